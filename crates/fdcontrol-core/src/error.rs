@@ -1,0 +1,74 @@
+//! The one error type of the runtime: every fallible call returns `Result<_, CoreError>`.
+
+use thiserror::Error;
+
+/// What went wrong, with the name of the offending argument and where in it.
+///
+/// Matrix positions are zero-based `[row, column]`, as numpy prints them.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum CoreError {
+    /// A matrix or vector has the wrong shape.
+    #[error("`{name}` has shape {rows}x{cols}, expected {expected}")]
+    Shape {
+        /// Name of the argument, e.g. `"b_y"`.
+        name: String,
+        /// Rows found.
+        rows: usize,
+        /// Columns found.
+        cols: usize,
+        /// The expected shape, spelled out, e.g. `"10x4 (n x ny)"`.
+        expected: String,
+    },
+    /// A matrix or sample holds NaN or an infinity.
+    #[error("`{name}` has a non-finite entry {value} at [{row}, {col}]")]
+    NonFinite {
+        /// Name of the argument.
+        name: String,
+        /// Row of the first non-finite entry (sample index for time series).
+        row: usize,
+        /// Column of the first non-finite entry (channel for time series).
+        col: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// A scalar parameter is outside its domain (for example `dt <= 0`).
+    #[error("`{name}` = {value} is invalid: {reason}")]
+    Parameter {
+        /// Name of the parameter.
+        name: String,
+        /// The value given.
+        value: f64,
+        /// What the value must satisfy.
+        reason: String,
+    },
+    /// A linear system that must be solved is singular to working precision.
+    #[error("{what} is singular to working precision")]
+    Singular {
+        /// The matrix that could not be inverted, e.g. `"I - D*d"`.
+        what: String,
+    },
+}
+
+impl CoreError {
+    /// Shape error for `name`, with the expected shape described in words.
+    pub fn shape(name: &str, rows: usize, cols: usize, expected: impl Into<String>) -> Self {
+        CoreError::Shape {
+            name: name.to_owned(),
+            rows,
+            cols,
+            expected: expected.into(),
+        }
+    }
+
+    /// Parameter error for `name`.
+    pub fn parameter(name: &str, value: f64, reason: impl Into<String>) -> Self {
+        CoreError::Parameter {
+            name: name.to_owned(),
+            value,
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Result alias of the runtime.
+pub type Result<T> = std::result::Result<T, CoreError>;

@@ -1,0 +1,17 @@
+//! fdcontrol-core: everything of fdcontrol that runs in time.
+//!
+//! Pure Rust on nalgebra; no I/O and no Python. The design side (Python) produces
+//! an observer-based controller, eq. (4) of Li, Zolotas, Jaimoukha & Grigoriadis,
+//! "Integrated Design of Dynamic Controller with Fault Diagnosis and Tolerance";
+//! this crate discretises and runs it.
+//!
+//! Conventions: SI units; matrices are `nalgebra::DMatrix<f64>` (column-major);
+//! every fallible call returns [`Result`] with a [`CoreError`] naming the argument.
+#![forbid(unsafe_code)]
+
+pub mod error;
+pub mod linalg;
+pub mod state_space;
+
+pub use error::{CoreError, Result};
+pub use state_space::{DiscreteStateSpace, StateSpace};

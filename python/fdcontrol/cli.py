@@ -1,0 +1,56 @@
+"""The ``fdcontrol`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+import fdcontrol
+
+
+def _cmd_version(_args: argparse.Namespace) -> int:
+    print(f"fdcontrol {fdcontrol.__version__}")
+    return 0
+
+
+def _cmd_zoh_example(_args: argparse.Namespace) -> int:
+    """Discretises a lightly damped oscillator (ω = 2π rad/s, ζ = 0.05) at dt = 0.01 s."""
+    omega, zeta, dt = 2.0 * np.pi, 0.05, 0.01
+    a = np.array([[0.0, 1.0], [-(omega**2), -2.0 * zeta * omega]])
+    b = np.array([[0.0], [1.0]])
+    ad, bd = fdcontrol.c2d_zoh(a, b, dt)
+    print(f"fdcontrol {fdcontrol.__version__}: ZOH of x' = A x + B u at dt = {dt} s")
+    with np.printoptions(precision=6, suppress=True):
+        print("A =", a, sep="\n")
+        print("B =", b, sep="\n")
+        print("Ad = e^(A dt) =", ad, sep="\n")
+        print("Bd =", bd, sep="\n")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``fdcontrol`` with all its subcommands."""
+    parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
+    parser.add_argument("--version", action="version", version=f"fdcontrol {fdcontrol.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("version", help="print the installed version").set_defaults(func=_cmd_version)
+    sub.add_parser("zoh-example", help="discretise an example oscillator").set_defaults(
+        func=_cmd_zoh_example
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``fdcontrol`` console script; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except fdcontrol.errors.FdcontrolError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""Exceptions raised by fdcontrol.
+
+Every error a user can cause is a subclass of :class:`FdcontrolError`. Those caused by a bad
+argument are also :class:`ValueError`, so ``except ValueError`` catches them. The Rust runtime
+(``fdcontrol._core``) raises these same classes.
+"""
+
+from __future__ import annotations
+
+
+class FdcontrolError(Exception):
+    """Base class of every fdcontrol error."""
+
+
+class InputError(FdcontrolError, ValueError):
+    """An argument is unusable; the message names it and says what was expected."""
+
+
+class ShapeError(InputError):
+    """A matrix or array has the wrong shape (the message gives found and expected shapes)."""
+
+
+class NonFiniteError(InputError):
+    """A matrix or sample holds NaN or an infinity (the message gives its position)."""
+
+
+class ParameterError(InputError):
+    """A scalar parameter is outside its domain, e.g. a sample time ``dt <= 0``."""
+
+
+class SingularMatrixError(InputError):
+    """A matrix that must be inverted is singular to working precision."""
+
+
+class SynthesisError(FdcontrolError, RuntimeError):
+    """The LMI synthesis failed or was infeasible (the message carries the solver status)."""
+
+
+class ControllerFileError(FdcontrolError, ValueError):
+    """A controller file is malformed or of an unsupported format version."""
