@@ -19,6 +19,16 @@ pub enum CoreError {
         /// The expected shape, spelled out, e.g. `"10x4 (n x ny)"`.
         expected: String,
     },
+    /// A slice (a vector or a row-major time series) has the wrong length.
+    #[error("`{name}` has length {len}, expected {expected}")]
+    Length {
+        /// Name of the slice, e.g. `"y"`.
+        name: String,
+        /// Length found.
+        len: usize,
+        /// The expected length, spelled out, e.g. `"40 (N*ny with N = 10, ny = 4)"`.
+        expected: String,
+    },
     /// A matrix or sample holds NaN or an infinity.
     #[error("`{name}` has a non-finite entry {value} at [{row}, {col}]")]
     NonFinite {
@@ -56,6 +66,15 @@ impl CoreError {
             name: name.to_owned(),
             rows,
             cols,
+            expected: expected.into(),
+        }
+    }
+
+    /// Length error for the slice `name`, with the expected length described in words.
+    pub fn length(name: &str, len: usize, expected: impl Into<String>) -> Self {
+        CoreError::Length {
+            name: name.to_owned(),
+            len,
             expected: expected.into(),
         }
     }

@@ -9,9 +9,17 @@
 //! every fallible call returns [`Result`] with a [`CoreError`] naming the argument.
 #![forbid(unsafe_code)]
 
+pub mod controller;
 pub mod error;
 pub mod linalg;
+mod matvec;
+pub mod plant;
+pub mod rk4;
+mod series;
 pub mod state_space;
 
+pub use controller::{Controller, ControllerMatrices, DiscreteController};
 pub use error::{CoreError, Result};
-pub use state_space::{DiscreteStateSpace, StateSpace};
+pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
+pub use rk4::{Rk4, rk4_matrices};
+pub use state_space::{DiscreteStateSpace, Discretization, StateSpace, check_dt, zoh_matrices};

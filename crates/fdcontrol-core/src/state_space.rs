@@ -1,9 +1,34 @@
-//! Continuous-time LTI state space and its zero-order-hold discretisation.
+//! Continuous-time LTI state space and its discretisation (exact ZOH or one RK4 step).
 
 use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
 use crate::linalg::{check_finite, check_shape, expm};
+use crate::rk4::rk4_matrices;
+
+/// How `x' = A x + B w` with `w` held over each sample becomes `x+ = Ad x + Bd w`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Discretization {
+    /// Exact zero-order hold: `Ad = e^(A dt)`, `Bd = ∫_0^dt e^(A s) ds B` ([`zoh_matrices`]).
+    Zoh,
+    /// One classical RK4 step of length `dt` ([`rk4_matrices`]).
+    Rk4,
+}
+
+impl Discretization {
+    /// `(Ad, Bd)` of `x' = A x + B w` at sample time `dt` seconds.
+    pub fn matrices(
+        self,
+        a: &DMatrix<f64>,
+        b: &DMatrix<f64>,
+        dt: f64,
+    ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+        match self {
+            Discretization::Zoh => zoh_matrices(a, b, dt),
+            Discretization::Rk4 => rk4_matrices(a, b, dt),
+        }
+    }
+}
 
 /// Continuous-time system `x' = A x + B u`, `y = C x + D u` (time in seconds).
 ///
@@ -165,6 +190,70 @@ mod tests {
             }
         }
         assert!((ad.sum() - ad.diagonal().sum()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn double_integrator_closed_form() {
+        // x1' = x2, x2' = u: Ad = [[1, dt], [0, 1]], Bd = [dt^2/2, dt].
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        for dt in [1e-3, 0.1, 2.5, 40.0] {
+            let (ad, bd) = zoh_matrices(&a, &b, dt).unwrap();
+            let want_a = DMatrix::from_row_slice(2, 2, &[1.0, dt, 0.0, 1.0]);
+            let want_b = DMatrix::from_row_slice(2, 1, &[dt * dt / 2.0, dt]);
+            assert!((&ad - &want_a).norm() <= 1e-15 * want_a.norm());
+            assert!((&bd - &want_b).norm() <= 1e-15 * want_b.norm());
+        }
+    }
+
+    /// `Ad = sum_k (A dt)^k / k!` and `Bd = sum_k A^k dt^(k+1) / (k+1)! B`, summed far past
+    /// convergence for `||A dt|| ~ 1`.
+    fn zoh_series(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        let n = a.nrows();
+        let mut term = DMatrix::<f64>::identity(n, n);
+        let mut ad = term.clone();
+        let mut integral = DMatrix::<f64>::identity(n, n) * dt;
+        let mut iterm = integral.clone();
+        for k in 1..60 {
+            term = &term * a * (dt / k as f64);
+            ad += &term;
+            iterm = &iterm * a * (dt / (k + 1) as f64);
+            integral += &iterm;
+        }
+        (ad, integral * b)
+    }
+
+    #[test]
+    fn matches_a_high_accuracy_series() {
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                -0.5, 1.2, 0.0, 0.3, -1.1, -0.2, 0.4, 0.0, 0.2, 0.0, -2.0, 1.5, 0.0, -0.6, -1.0,
+                -0.1,
+            ],
+        );
+        let b = DMatrix::from_row_slice(4, 2, &[1.0, 0.0, 0.0, 1.0, 0.5, -0.5, 2.0, 0.1]);
+        for dt in [0.01, 0.3, 1.0] {
+            let (ad, bd) = zoh_matrices(&a, &b, dt).unwrap();
+            let (sa, sb) = zoh_series(&a, &b, dt);
+            assert!((&ad - &sa).norm() <= 1e-14 * sa.norm(), "dt = {dt}");
+            assert!((&bd - &sb).norm() <= 1e-14 * sb.norm(), "dt = {dt}");
+        }
+    }
+
+    #[test]
+    fn rk4_matrices_approach_zoh_at_fourth_order() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -9.0, -0.6]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let local_err = |dt: f64| {
+            let (za, zb) = Discretization::Zoh.matrices(&a, &b, dt).unwrap();
+            let (ra, rb) = Discretization::Rk4.matrices(&a, &b, dt).unwrap();
+            (&za - &ra).norm() + (&zb - &rb).norm()
+        };
+        // Local error of RK4 is O(dt^5): halving dt divides it by about 32.
+        let ratio = local_err(0.02) / local_err(0.01);
+        assert!((28.0..36.0).contains(&ratio), "ratio {ratio}");
     }
 
     #[test]

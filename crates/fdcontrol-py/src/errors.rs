@@ -8,7 +8,7 @@ use pyo3::types::PyType;
 /// Name of the `fdcontrol.errors` class that stands for this error.
 fn class_name(err: &CoreError) -> &'static str {
     match err {
-        CoreError::Shape { .. } => "ShapeError",
+        CoreError::Shape { .. } | CoreError::Length { .. } => "ShapeError",
         CoreError::NonFinite { .. } => "NonFiniteError",
         CoreError::Parameter { .. } => "ParameterError",
         CoreError::Singular { .. } => "SingularMatrixError",
@@ -46,6 +46,7 @@ mod tests {
             let have_package = py.import("fdcontrol.errors").is_ok();
             let cases = [
                 (CoreError::shape("b_y", 3, 2, "10x4"), "ShapeError"),
+                (CoreError::length("y", 3, "4 (ny)"), "ShapeError"),
                 (
                     CoreError::parameter("dt", -1.0, "must be > 0"),
                     "ParameterError",
