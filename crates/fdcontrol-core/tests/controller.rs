@@ -1,4 +1,6 @@
 //! The observer-controller of eq. (4): discretisation, stepping, batch runs, state access.
+// Helpers outside #[test] functions unwrap too (clippy.toml only exempts test functions).
+#![allow(clippy::unwrap_used)]
 
 mod common;
 

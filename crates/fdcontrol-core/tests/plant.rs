@@ -1,4 +1,6 @@
 //! The plant of eqs. (1)-(3) in open loop.
+// Helpers outside #[test] functions unwrap too (clippy.toml only exempts test functions).
+#![allow(clippy::unwrap_used)]
 
 mod common;
 
