@@ -308,6 +308,16 @@ def test_paper_plant_is_stabilizable_and_detectable(plant):
     assert np.all(np.linalg.eigvals(plant.A).real < 0)
 
 
+@pytest.mark.parametrize(
+    "plant", [paper_plant(), paper_plant("kinematic"), vehicle_plant()], ids=lambda p: p.name
+)
+def test_one_actuator_or_one_sensor_suffices(plant):
+    for keep in ([1.0, 0.0], [0.0, 1.0]):
+        assert plant.replace(B=plant.B * keep).uncontrollable_modes() == []
+    for sensor in plant.output_names:
+        assert plant.select_sensors(sensor).unobservable_modes() == []
+
+
 def _mirror() -> np.ndarray:
     """Front/rear mirror of the state: swaps left and right, reverses the pitch."""
     perm = [0, 1, 3, 2, 5, 4, 7, 6, 9, 8]

@@ -13,7 +13,7 @@ Section IV scenario (:func:`paper_scenario`)
 ``f3`` (left deflection sensor) jumps abruptly at 2 s and ``f4`` (right deflection sensor) is
 a negative unit step at 6 s. The paper gives no magnitude for the jump of ``f3``; it is taken
 here as ``+1 m`` (a unit jump), and ``f4`` as ``−1 m``. Both persist to the end. These are
-large against the suspension deflections the default track causes (RMS about 6-8 mm for the
+large against the suspension deflections the default track causes (RMS about 5.5-8 mm for the
 passive vehicle), so the faults are obvious in the residual; the linear design does not depend
 on the magnitude, only alarm-threshold studies do, and both magnitudes are arguments.
 """
