@@ -9,6 +9,7 @@
 //! every fallible call returns [`Result`] with a [`CoreError`] naming the argument.
 #![forbid(unsafe_code)]
 
+pub mod closed_loop;
 pub mod controller;
 pub mod error;
 pub mod linalg;
@@ -18,6 +19,7 @@ pub mod rk4;
 mod series;
 pub mod state_space;
 
+pub use closed_loop::{ClosedLoop, LoopSeries, LoopTrace};
 pub use controller::{Controller, ControllerMatrices, DiscreteController};
 pub use error::{CoreError, Result};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
