@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -56,6 +59,15 @@ def test_matrices_are_read_only_float64_copies():
             matrix[...] = 1.0
     with pytest.raises(AttributeError):
         p.A = np.eye(2)  # type: ignore[misc]
+
+
+def test_copies_and_pickles_stay_read_only():
+    p = _random_plant(np.random.default_rng(13))
+    for q in (pickle.loads(pickle.dumps(p)), copy.deepcopy(p), copy.copy(p)):
+        assert q.output_names == p.output_names and q.name == p.name
+        for key in ("A", "B", "Df", "Dzd"):
+            np.testing.assert_array_equal(getattr(q, key), getattr(p, key))
+            assert not getattr(q, key).flags.writeable
 
 
 def test_omitted_matrices_are_zeros_of_the_inferred_shape():

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from fdcontrol._arrays import as_matrix
 from fdcontrol.errors import InputError, ShapeError
@@ -150,17 +151,17 @@ class Plant:
 
     def __init__(
         self,
-        A,
-        B=None,
-        Bd=None,
-        Bf=None,
-        C=None,
-        D=None,
-        Dd=None,
-        Df=None,
-        Cz=None,
-        Dz=None,
-        Dzd=None,
+        A: npt.ArrayLike,
+        B: npt.ArrayLike | None = None,
+        Bd: npt.ArrayLike | None = None,
+        Bf: npt.ArrayLike | None = None,
+        C: npt.ArrayLike | None = None,
+        D: npt.ArrayLike | None = None,
+        Dd: npt.ArrayLike | None = None,
+        Df: npt.ArrayLike | None = None,
+        Cz: npt.ArrayLike | None = None,
+        Dz: npt.ArrayLike | None = None,
+        Dzd: npt.ArrayLike | None = None,
         *,
         name: str = "plant",
         state_names: Sequence[str] | None = None,
@@ -258,6 +259,11 @@ class Plant:
             f"Plant({self.name!r}, n={self.n}, nu={self.nu}, nd={self.nd}, nf={self.nf}, "
             f"ny={self.ny}, nz={self.nz})"
         )
+
+    def __reduce__(self):
+        # rebuild through the constructor, so that copies and unpickled plants are validated
+        # and their matrices read-only again
+        return (_from_fields, (self._fields(),))
 
     # ------------------------------------------------------------------ derivation
     def _fields(self) -> dict[str, object]:
@@ -476,6 +482,10 @@ class Plant:
 
 
 # ---------------------------------------------------------------------- helpers
+def _from_fields(fields: dict[str, object]) -> Plant:
+    return Plant(**fields)  # type: ignore[arg-type]
+
+
 def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, str]]:
     """Dimension sizes and, for each, the matrix that fixed it."""
     dims = {"n": raw["A"].shape[0]}
