@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DVector, Dyn, LU};
 
 use crate::controller::{Controller, DiscreteController};
 use crate::error::{CoreError, Result};
-use crate::linalg::norm1;
+use crate::linalg::{check_finite, norm1};
 use crate::matvec::RowMajor;
 use crate::plant::{Plant, PlantKernels, PlantZoh};
 use crate::rk4::Rk4;
@@ -42,6 +42,7 @@ impl LoopSolver {
         let pm = plant.matrices();
         let ny = plant.ny();
         let m = DMatrix::<f64>::identity(ny, ny) - &pm.d * d;
+        check_finite("I - D*d", &m)?;
         let lu = m.clone().lu();
         let singular = || CoreError::Singular {
             what: "I - D*d".to_owned(),
@@ -300,20 +301,28 @@ impl ClosedLoop {
     /// Zeroed storage for a run of `n_samples` samples.
     pub fn trace(&self, n_samples: usize) -> Result<LoopTrace> {
         let dims = self.dims();
-        let alloc = |name: &str, width: usize| -> Result<Vec<f64>> {
-            n_samples
-                .checked_mul(width)
-                .map(|len| vec![0.0; len])
-                .ok_or_else(|| CoreError::parameter(name, n_samples as f64, "too many samples"))
+        let alloc = |width: usize| -> Result<Vec<f64>> {
+            let too_many = || {
+                CoreError::parameter(
+                    "n_samples",
+                    n_samples as f64,
+                    "the trace cannot be allocated",
+                )
+            };
+            let len = n_samples.checked_mul(width).ok_or_else(too_many)?;
+            let mut v = Vec::new();
+            v.try_reserve_exact(len).map_err(|_| too_many())?;
+            v.resize(len, 0.0);
+            Ok(v)
         };
         Ok(LoopTrace {
             n_samples,
-            x: alloc("n_samples", dims.n)?,
-            xhat: alloc("n_samples", dims.nc)?,
-            z: alloc("n_samples", dims.nz)?,
-            y: alloc("n_samples", dims.ny)?,
-            u: alloc("n_samples", dims.nu)?,
-            r: alloc("n_samples", dims.nr)?,
+            x: alloc(dims.n)?,
+            xhat: alloc(dims.nc)?,
+            z: alloc(dims.nz)?,
+            y: alloc(dims.ny)?,
+            u: alloc(dims.nu)?,
+            r: alloc(dims.nr)?,
         })
     }
 

@@ -11,6 +11,7 @@
 
 pub mod closed_loop;
 pub mod controller;
+pub mod cusum;
 pub mod error;
 pub mod linalg;
 mod matvec;
@@ -21,6 +22,7 @@ pub mod state_space;
 
 pub use closed_loop::{ClosedLoop, LoopSeries, LoopTrace};
 pub use controller::{Controller, ControllerMatrices, DiscreteController};
+pub use cusum::{AfterAlarm, Alarm, Calibration, Cusum, CusumChannel, Direction, calibrate};
 pub use error::{CoreError, Result};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::{Rk4, rk4_matrices};

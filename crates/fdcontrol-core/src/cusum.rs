@@ -1,0 +1,389 @@
+//! Residual evaluation: a two-sided Page CUSUM per residual channel.
+//!
+//! For channel `i` with the standardised residual `s_t = (r_t - mu0) / sigma`:
+//!
+//! ```text
+//! g+_t = max(0, g+_{t-1} + s_t - k)
+//! g-_t = max(0, g-_{t-1} - s_t - k)
+//! ```
+//!
+//! Both statistics start at the channel's head start (0, or typically `h/2` for a
+//! fast initial response). A statistic *exceeds* the threshold when `g > h`.
+//!
+//! * [`AfterAlarm::Reset`]: an alarm fires at every sample where a statistic exceeds `h`;
+//!   that statistic (only that direction) then restarts from the head start, i.e. the next
+//!   sample's recursion uses the head start as `g_{t-1}`. The value reported for the alarm
+//!   sample itself is the exceeding one, so series and [`Cusum::g_pos`] show the crossing.
+//! * [`AfterAlarm::Continue`]: the statistics are never reset; an alarm fires once per
+//!   upward crossing, at a sample `t` with `g_t > h` and `g_{t-1} <= h` (the head start
+//!   counts as `g_{-1}`). Another alarm of that direction needs the statistic to return to
+//!   `<= h` first.
+//!
+//! The onset estimate of an alarm is the last sample at which that statistic was zero
+//! (Page's change-point estimate: the change is estimated to begin right after it).
+
+use crate::error::{CoreError, Result};
+use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
+
+/// Settings of one residual channel, in units of the residual (`mu0`, `sigma`) or of the
+/// standardised residual (`k`, `h`, `head_start`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CusumChannel {
+    /// Drift (reference value) `k >= 0`, subtracted every sample.
+    pub k: f64,
+    /// Threshold `h > 0`.
+    pub h: f64,
+    /// Fault-free mean of the residual.
+    pub mu0: f64,
+    /// Fault-free standard deviation of the residual, `> 0`.
+    pub sigma: f64,
+    /// Start value of both statistics, at the start and after each reset;
+    /// `0 <= head_start < h` (0: no head start; `h/2`: the usual fast initial response).
+    pub head_start: f64,
+}
+
+impl CusumChannel {
+    /// Channel with drift `k` and threshold `h` on an already standardised residual
+    /// (`mu0 = 0`, `sigma = 1`) and no head start.
+    pub fn new(k: f64, h: f64) -> Self {
+        CusumChannel {
+            k,
+            h,
+            mu0: 0.0,
+            sigma: 1.0,
+            head_start: 0.0,
+        }
+    }
+
+    /// The same channel with `mu0` and `sigma` from a calibration.
+    pub fn with_calibration(self, cal: Calibration) -> Self {
+        CusumChannel {
+            mu0: cal.mu0,
+            sigma: cal.sigma,
+            ..self
+        }
+    }
+
+    /// The same channel with the head start `start` (typically `h / 2`).
+    pub fn with_head_start(self, start: f64) -> Self {
+        CusumChannel {
+            head_start: start,
+            ..self
+        }
+    }
+
+    /// Checks every parameter; errors name it with the channel, e.g. `k[1]`.
+    fn validate(&self, ch: usize) -> Result<()> {
+        let bad = |name: &str, value: f64, reason: &str| {
+            Err(CoreError::parameter(
+                &format!("{name}[{ch}]"),
+                value,
+                reason,
+            ))
+        };
+        if !(self.k.is_finite() && self.k >= 0.0) {
+            return bad("k", self.k, "the drift must be finite and >= 0");
+        }
+        if !(self.h.is_finite() && self.h > 0.0) {
+            return bad("h", self.h, "the threshold must be finite and > 0");
+        }
+        if !self.mu0.is_finite() {
+            return bad("mu0", self.mu0, "the mean must be finite");
+        }
+        if !(self.sigma.is_finite() && self.sigma > 0.0) {
+            return bad(
+                "sigma",
+                self.sigma,
+                "the standard deviation must be finite and > 0",
+            );
+        }
+        if !(self.head_start.is_finite() && self.head_start >= 0.0 && self.head_start < self.h) {
+            return bad(
+                "head_start",
+                self.head_start,
+                "the head start must satisfy 0 <= head_start < h",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Fault-free mean and standard deviation of one residual channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Calibration {
+    /// Sample mean.
+    pub mu0: f64,
+    /// Sample standard deviation (divisor `N - 1`).
+    pub sigma: f64,
+}
+
+/// Estimates `mu0` (mean) and `sigma` (sample standard deviation) of every channel from a
+/// fault-free segment `r` of `N x nr` residuals (row-major).
+///
+/// Errors: `nr == 0` or a length that is not a multiple of `nr`; fewer than 2 samples; a
+/// non-finite sample (row = sample); a zero or non-finite `sigma` (or non-finite `mu0`)
+/// for some channel, named `sigma[i]` (`mu0[i]`).
+pub fn calibrate(r: &[f64], nr: usize) -> Result<Vec<Calibration>> {
+    let n_samples = sample_count("r", r.len(), nr, "nr")?;
+    if n_samples < 2 {
+        return Err(CoreError::length(
+            "r",
+            r.len(),
+            format!("at least 2 samples (>= {} values for nr = {nr})", 2 * nr),
+        ));
+    }
+    for k in 0..n_samples {
+        check_sample("r", k, row(r, k, nr))?;
+    }
+    let count = n_samples as f64;
+    let mut out = Vec::with_capacity(nr);
+    for ch in 0..nr {
+        let channel = || r.iter().skip(ch).step_by(nr);
+        let mu0 = channel().sum::<f64>() / count;
+        let ss: f64 = channel().map(|v| (v - mu0) * (v - mu0)).sum();
+        let sigma = (ss / (count - 1.0)).sqrt();
+        if !mu0.is_finite() {
+            return Err(CoreError::parameter(
+                &format!("mu0[{ch}]"),
+                mu0,
+                "the calibration mean overflows",
+            ));
+        }
+        if !(sigma.is_finite() && sigma > 0.0) {
+            return Err(CoreError::parameter(
+                &format!("sigma[{ch}]"),
+                sigma,
+                "the calibration segment must vary (finite standard deviation > 0)",
+            ));
+        }
+        out.push(Calibration { mu0, sigma });
+    }
+    Ok(out)
+}
+
+/// What happens to a statistic after it raised an alarm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum AfterAlarm {
+    /// Restart that statistic from the head start; every exceedance is an alarm.
+    Reset,
+    /// Keep the statistic running; one alarm per upward crossing of `h`.
+    Continue,
+}
+
+/// Which statistic raised an alarm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Direction {
+    /// `g+`: the residual drifted above `mu0`.
+    Up,
+    /// `g-`: the residual drifted below `mu0`.
+    Down,
+}
+
+/// One alarm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alarm {
+    /// Sample index at which the statistic exceeded `h`.
+    pub sample: usize,
+    /// Residual channel.
+    pub channel: usize,
+    /// Which statistic.
+    pub direction: Direction,
+    /// Last sample index at which that statistic was zero (after its update at that sample,
+    /// or after a reset at that sample to a zero head start); `None` when it has not been
+    /// zero since monitoring started or since its last reset to a non-zero head start.
+    pub onset: Option<usize>,
+    /// Value of the statistic at the alarm (`> h`).
+    pub statistic: f64,
+}
+
+/// One direction of the statistic of every channel.
+#[derive(Debug, Clone, PartialEq)]
+struct Side {
+    g: Vec<f64>,
+    /// Start from the head start at the next update (a reset was triggered).
+    pending_reset: Vec<bool>,
+    /// `g > h` after the last update.
+    above: Vec<bool>,
+    last_zero: Vec<Option<usize>>,
+}
+
+impl Side {
+    fn new(channels: &[CusumChannel]) -> Self {
+        let nr = channels.len();
+        Side {
+            g: channels.iter().map(|c| c.head_start).collect(),
+            pending_reset: vec![false; nr],
+            above: vec![false; nr],
+            last_zero: vec![None; nr],
+        }
+    }
+
+    /// Updates channel `ch` with the signed increment `s` (`s` for `g+`, `-s` for `g-`);
+    /// returns the statistic and onset when an alarm fires.
+    fn update(
+        &mut self,
+        ch: usize,
+        c: &CusumChannel,
+        s: f64,
+        reset: bool,
+        sample: usize,
+    ) -> Option<(f64, Option<usize>)> {
+        let prev = if self.pending_reset[ch] {
+            self.pending_reset[ch] = false;
+            c.head_start
+        } else {
+            self.g[ch]
+        };
+        let g = (prev + s - c.k).max(0.0);
+        self.g[ch] = g;
+        if g == 0.0 {
+            self.last_zero[ch] = Some(sample);
+        }
+        let exceeded = g > c.h;
+        let fire = exceeded && (reset || !self.above[ch]);
+        self.above[ch] = exceeded;
+        if !fire {
+            return None;
+        }
+        let onset = self.last_zero[ch];
+        if reset {
+            self.pending_reset[ch] = true;
+            self.above[ch] = false;
+            self.last_zero[ch] = (c.head_start == 0.0).then_some(sample);
+        }
+        Some((g, onset))
+    }
+}
+
+/// Two-sided CUSUM over `nr` residual channels (see the module documentation).
+///
+/// Buffers are allocated at construction; [`Cusum::update`] allocates nothing except by
+/// pushing to the caller's alarm vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cusum {
+    channels: Vec<CusumChannel>,
+    after_alarm: AfterAlarm,
+    up: Side,
+    down: Side,
+    /// Standardised residual of the current sample.
+    s: Vec<f64>,
+}
+
+impl Cusum {
+    /// CUSUM with one entry of `channels` per residual (at least one).
+    pub fn new(channels: Vec<CusumChannel>, after_alarm: AfterAlarm) -> Result<Self> {
+        if channels.is_empty() {
+            return Err(CoreError::length("channels", 0, "at least 1 (nr >= 1)"));
+        }
+        for (ch, c) in channels.iter().enumerate() {
+            c.validate(ch)?;
+        }
+        Ok(Cusum {
+            up: Side::new(&channels),
+            down: Side::new(&channels),
+            s: vec![0.0; channels.len()],
+            channels,
+            after_alarm,
+        })
+    }
+
+    /// Processes the residual `r` (length `nr`) of sample `sample`, appends its alarms to
+    /// `alarms` (channel order, `Up` before `Down`) and returns how many it appended.
+    ///
+    /// A non-finite residual, or one whose standardised value overflows, is a
+    /// [`CoreError::NonFinite`] with `row = sample` and leaves the statistics untouched.
+    pub fn update(&mut self, sample: usize, r: &[f64], alarms: &mut Vec<Alarm>) -> Result<usize> {
+        check_len("r", r.len(), self.channels.len(), "nr")?;
+        check_sample("r", sample, r)?;
+        for ((s, ri), c) in self.s.iter_mut().zip(r).zip(&self.channels) {
+            *s = (ri - c.mu0) / c.sigma;
+        }
+        check_sample("(r - mu0)/sigma", sample, &self.s)?;
+        let reset = self.after_alarm == AfterAlarm::Reset;
+        let mut fired = 0;
+        for (ch, (c, &s)) in self.channels.iter().zip(&self.s).enumerate() {
+            for (side, dir, inc) in [
+                (&mut self.up, Direction::Up, s),
+                (&mut self.down, Direction::Down, -s),
+            ] {
+                if let Some((statistic, onset)) = side.update(ch, c, inc, reset, sample) {
+                    alarms.push(Alarm {
+                        sample,
+                        channel: ch,
+                        direction: dir,
+                        onset,
+                        statistic,
+                    });
+                    fired += 1;
+                }
+            }
+        }
+        Ok(fired)
+    }
+
+    /// Processes `N = r.len() / nr` samples numbered `first_sample, first_sample + 1, ...`
+    /// from `r` (`N x nr`, row-major), writes `g+` and `g-` after each sample into `g_pos_out`
+    /// and `g_neg_out` (`N x nr` each), appends the alarms, and returns `N`.
+    ///
+    /// Lengths are checked first. On a non-finite sample the run stops with an error whose
+    /// row is that sample's number (`first_sample + k`); earlier rows are written.
+    pub fn run(
+        &mut self,
+        first_sample: usize,
+        r: &[f64],
+        g_pos_out: &mut [f64],
+        g_neg_out: &mut [f64],
+        alarms: &mut Vec<Alarm>,
+    ) -> Result<usize> {
+        let nr = self.channels.len();
+        let n_samples = sample_count("r", r.len(), nr, "nr")?;
+        check_series("g_pos", g_pos_out.len(), n_samples, nr, "nr")?;
+        check_series("g_neg", g_neg_out.len(), n_samples, nr, "nr")?;
+        if first_sample.checked_add(n_samples).is_none() {
+            return Err(CoreError::parameter(
+                "first_sample",
+                first_sample as f64,
+                "the sample numbers overflow",
+            ));
+        }
+        for k in 0..n_samples {
+            self.update(first_sample + k, row(r, k, nr), alarms)?;
+            row_mut(g_pos_out, k, nr).copy_from_slice(&self.up.g);
+            row_mut(g_neg_out, k, nr).copy_from_slice(&self.down.g);
+        }
+        Ok(n_samples)
+    }
+
+    /// Restarts monitoring: both statistics back to the head start, no pending reset, no
+    /// onset history.
+    pub fn reset(&mut self) {
+        self.up = Side::new(&self.channels);
+        self.down = Side::new(&self.channels);
+    }
+
+    /// Current `g+` of every channel (the value computed at the last sample, before any
+    /// reset that sample triggered).
+    pub fn g_pos(&self) -> &[f64] {
+        &self.up.g
+    }
+
+    /// Current `g-` of every channel (as [`Cusum::g_pos`]).
+    pub fn g_neg(&self) -> &[f64] {
+        &self.down.g
+    }
+
+    /// Settings of every channel.
+    pub fn channels(&self) -> &[CusumChannel] {
+        &self.channels
+    }
+
+    /// Behaviour after an alarm.
+    pub fn after_alarm(&self) -> AfterAlarm {
+        self.after_alarm
+    }
+
+    /// Number of residual channels `nr`.
+    pub fn nr(&self) -> usize {
+        self.channels.len()
+    }
+}
