@@ -1,0 +1,71 @@
+"""Independent certification of a design: closed-loop stability and the H∞ norms of T_inf (9).
+
+Nothing here uses the LMI: the closed loop is formed from the signal equations
+(:func:`fdcontrol.closed_loop.closed_loop`) and its norms are computed by the Hamiltonian
+level-set method (:func:`fdcontrol.norms.hinf_peak`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdcontrol.closed_loop import closed_loop
+from fdcontrol.controller import ObserverController
+from fdcontrol.norms import hinf_peak
+
+#: ``certified`` requires ``gamma_verified <= gamma * (1 + CERTIFY_RTOL)``.
+CERTIFY_RTOL = 1e-3
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """What the closed loop of a plant and a controller does, computed independently.
+
+    Attributes
+    ----------
+    stable
+        Every closed-loop pole has ``Re λ < 0``.
+    max_real_part
+        Largest real part of the closed-loop poles (1/s).
+    poles
+        Closed-loop poles (rad/s).
+    gamma_verified
+        ``‖T_inf‖∞`` (``inf`` when unstable).
+    peak_frequency
+        Frequency (rad/s) of that peak.
+    hinf_zd, hinf_zf, hinf_e
+        ``‖T_zd‖∞``, ``‖T_zf‖∞`` and ``‖[T_ed T_ef]‖∞``.
+    """
+
+    stable: bool
+    max_real_part: float
+    poles: np.ndarray
+    gamma_verified: float
+    peak_frequency: float
+    hinf_zd: float
+    hinf_zf: float
+    hinf_e: float
+
+    def within(self, gamma: float, rtol: float = CERTIFY_RTOL) -> bool:
+        """True when the loop is stable and ``gamma_verified <= gamma (1 + rtol)``."""
+        return self.stable and self.gamma_verified <= gamma * (1.0 + rtol)
+
+
+def certify(plant, controller: ObserverController) -> Certificate:
+    """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4)."""
+    loop = closed_loop(plant, controller)
+    poles = loop.poles()
+    max_real = float(np.max(poles.real)) if poles.size else -np.inf
+    total = hinf_peak(*loop.block("ze", "df"))
+    return Certificate(
+        stable=bool(max_real < 0),
+        max_real_part=max_real,
+        poles=poles,
+        gamma_verified=total.norm,
+        peak_frequency=total.frequency,
+        hinf_zd=hinf_peak(*loop.block("z", "d")).norm,
+        hinf_zf=hinf_peak(*loop.block("z", "f")).norm,
+        hinf_e=hinf_peak(*loop.block("e", "df")).norm,
+    )

@@ -1,0 +1,100 @@
+"""Closed loop of a plant (1)-(3) and an observer-controller (4), and its transfer T_inf (9).
+
+The interconnection is formed from the signal equations directly, solving the algebraic loop
+``y = C x + D u + Dd d + Df f``, ``u = Ĉ x̂ + D̂ y`` exactly. It holds for any ``D``, ``B̂u`` and
+``D̂ru``, and does not use the paper's closed-loop formulas (5) (which assume ``D = 0``), so it
+can check them and the synthesis that relies on them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdcontrol.controller import ObserverController
+from fdcontrol.errors import ShapeError, SingularMatrixError
+
+#: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular.
+LOOP_RCOND = 1e-12
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """State space of ``T_inf`` (9): inputs ``[d; f]``, outputs ``[z; e]`` with ``e = r - f``.
+
+    The state is ``[x; x̂]`` (plant, then controller). ``nd, nf, nz`` give the partition: the
+    first ``nd`` inputs are ``d``, the next ``nf`` are ``f``; the first ``nz`` outputs are ``z``,
+    the rest are ``e``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    nd: int
+    nf: int
+    nz: int
+
+    def block(self, outputs: str, inputs: str) -> tuple[np.ndarray, ...]:
+        """``(A, B, C, D)`` of one block: ``outputs`` in ``{"z", "e", "ze"}``, ``inputs`` in
+        ``{"d", "f", "df"}``; e.g. ``block("z", "d")`` is ``T_zd``, ``block("e", "df")`` is
+        ``[T_ed T_ef]``."""
+        rows = {"z": slice(0, self.nz), "e": slice(self.nz, None), "ze": slice(None)}[outputs]
+        cols = {"d": slice(0, self.nd), "f": slice(self.nd, None), "df": slice(None)}[inputs]
+        return self.A, self.B[:, cols], self.C[rows], self.D[rows, cols]
+
+    def poles(self) -> np.ndarray:
+        """Closed-loop poles (rad/s)."""
+        return np.linalg.eigvals(self.A)
+
+
+def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
+    """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
+
+    Raises
+    ------
+    ShapeError
+        The controller's ``ny``, ``nu`` or ``nr`` does not match the plant's ``ny``, ``nu``, ``nf``.
+    SingularMatrixError
+        ``I - D̂ D`` is singular, so the algebraic loop has no unique solution.
+    """
+    k = controller
+    n, nu = plant.B.shape
+    ny, nd, nf, nz = plant.C.shape[0], plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]
+    for what, got, want in (("ny", k.ny, ny), ("nu", k.nu, nu), ("nr", k.nr, nf)):
+        if got != want:
+            raise ShapeError(
+                f"controller has {what} = {got}, but the plant needs {want} "
+                f"(ny, nu of the plant; nr = nf = number of faults)"
+            )
+    nk = k.n
+    # Algebraic loop: (I - D̂ D) u = Ĉ x̂ + D̂ (C x + Dd d + Df f), then y from (3).
+    loop = np.eye(nu) - k.d @ plant.D
+    if nu and np.linalg.cond(loop) * LOOP_RCOND > 1:
+        raise SingularMatrixError("the algebraic loop matrix I - d D is singular")
+    u_x = np.linalg.solve(loop, np.hstack([k.d @ plant.C, k.c]))
+    u_w = np.linalg.solve(loop, k.d @ np.hstack([plant.Dd, plant.Df]))
+    y_x = np.hstack([plant.C, np.zeros((ny, nk))]) + plant.D @ u_x
+    y_w = np.hstack([plant.Dd, plant.Df]) + plant.D @ u_w
+
+    a_open = np.block([[plant.A, np.zeros((n, nk))], [np.zeros((nk, n)), k.a]])
+    b_open = np.block([[plant.Bd, plant.Bf], [np.zeros((nk, nd + nf))]])
+    into_u = np.vstack([plant.B, k.b_u])
+    into_y = np.vstack([np.zeros((n, ny)), k.b_y])
+    a_cl = a_open + into_u @ u_x + into_y @ y_x
+    b_cl = b_open + into_u @ u_w + into_y @ y_w
+
+    z_x = np.hstack([plant.Cz, np.zeros((nz, nk))]) + plant.Dz @ u_x
+    z_w = np.hstack([plant.Dzd, np.zeros((nz, nf))]) + plant.Dz @ u_w
+    e_x = np.hstack([np.zeros((nf, n)), k.c_r]) + k.d_ru @ u_x + k.d_ry @ y_x
+    e_w = k.d_ru @ u_w + k.d_ry @ y_w - np.hstack([np.zeros((nf, nd)), np.eye(nf)])
+    return ClosedLoop(
+        A=a_cl,
+        B=b_cl,
+        C=np.vstack([z_x, e_x]),
+        D=np.vstack([z_w, e_w]),
+        nd=nd,
+        nf=nf,
+        nz=nz,
+    )

@@ -1,0 +1,132 @@
+"""The observer-based controller with residual output, the paper's equation (4).
+
+.. math::
+
+    \\dot{\\hat x} = \\hat A \\hat x + \\hat B_u u + \\hat B_y y,\\qquad
+    u = \\hat C \\hat x + \\hat D y,\\qquad
+    r = \\hat C_r \\hat x + \\hat D_{ru} u + \\hat D_{ry} y.
+
+Matrices are named ``a, b_u, b_y, c, d, c_r, d_ru, d_ry``; time is in seconds, and the units of
+``u``, ``y`` and ``r`` are those of the plant the controller was designed for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.signal
+
+from fdcontrol._arrays import as_matrix
+
+_MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
+
+
+@dataclass(frozen=True, eq=False)
+class ObserverController:
+    """Continuous-time observer-controller of eq. (4), with residual output ``r``.
+
+    Parameters
+    ----------
+    a : (n, n) array
+        Observer state matrix ``Â`` (1/s).
+    b_u : (n, nu) array
+        Gain of the applied control ``u`` into the observer, ``B̂u``.
+    b_y : (n, ny) array
+        Gain of the measurements ``y`` into the observer, ``B̂y``.
+    c : (nu, n) array
+        Control gain on the observer state, ``Ĉ``.
+    d : (nu, ny) array
+        Direct feedthrough from measurements to control, ``D̂``.
+    c_r : (nr, n) array
+        Residual gain on the observer state, ``Ĉr``.
+    d_ru : (nr, nu) array
+        Residual feedthrough of the control, ``D̂ru``.
+    d_ry : (nr, ny) array
+        Residual feedthrough of the measurements, ``D̂ry``.
+
+    Every matrix is validated (2-D, finite, consistent shapes); a bad one raises
+    :class:`fdcontrol.errors.ShapeError` or :class:`~fdcontrol.errors.NonFiniteError` naming it.
+    The stored arrays are read-only copies.
+    """
+
+    a: np.ndarray
+    b_u: np.ndarray
+    b_y: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    c_r: np.ndarray
+    d_ru: np.ndarray
+    d_ry: np.ndarray
+    n: int = field(init=False)
+    nu: int = field(init=False)
+    ny: int = field(init=False)
+    nr: int = field(init=False)
+
+    def __init__(self, *, a, b_u, b_y, c, d, c_r, d_ru, d_ry) -> None:
+        a = as_matrix("a", a)
+        n = a.shape[0]
+        a = as_matrix("a", a, n, n, f"square (n x n) = ({n}, {n})")
+        c = as_matrix("c", c, None, n, f"(nu, n) with n = {n} columns as `a`")
+        nu = c.shape[0]
+        b_y = as_matrix("b_y", b_y, n, None, f"(n, ny) with n = {n} rows as `a`")
+        ny = b_y.shape[1]
+        c_r = as_matrix("c_r", c_r, None, n, f"(nr, n) with n = {n} columns as `a`")
+        nr = c_r.shape[0]
+        values = {
+            "a": a,
+            "b_u": as_matrix("b_u", b_u, n, nu, f"(n, nu) = ({n}, {nu})"),
+            "b_y": b_y,
+            "c": c,
+            "d": as_matrix("d", d, nu, ny, f"(nu, ny) = ({nu}, {ny})"),
+            "c_r": c_r,
+            "d_ru": as_matrix("d_ru", d_ru, nr, nu, f"(nr, nu) = ({nr}, {nu})"),
+            "d_ry": as_matrix("d_ry", d_ry, nr, ny, f"(nr, ny) = ({nr}, {ny})"),
+        }
+        for name, value in values.items():
+            value = np.array(value, dtype=np.float64, order="C")
+            value.flags.writeable = False
+            object.__setattr__(self, name, value)
+        for name, size in (("n", n), ("nu", nu), ("ny", ny), ("nr", nr)):
+            object.__setattr__(self, name, size)
+
+    def matrices(self) -> dict[str, np.ndarray]:
+        """The eight matrices of eq. (4) by name, in the order ``a, b_u, ..., d_ry``."""
+        return {name: getattr(self, name) for name in _MATRIX_NAMES}
+
+    def replace(self, **changes: object) -> ObserverController:
+        """A new controller with some matrices replaced (validated again)."""
+        return ObserverController(**{**self.matrices(), **changes})
+
+    def io_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A_k, B_k, C_k, D_k)`` of the controller as a system from ``y`` to ``[u; r]``.
+
+        Eliminating the internal ``u`` from eq. (4): ``A_k = Â + B̂u Ĉ``,
+        ``B_k = B̂y + B̂u D̂``, ``C_k = [Ĉ; Ĉr + D̂ru Ĉ]``, ``D_k = [D̂; D̂ry + D̂ru D̂]``.
+        These are the ``Ā, B̄y, C̄r, D̄ry`` of Lemmas 3.1-3.2, on which alone the closed loop
+        depends.
+        """
+        a_k = self.a + self.b_u @ self.c
+        b_k = self.b_y + self.b_u @ self.d
+        c_k = np.vstack([self.c, self.c_r + self.d_ru @ self.c])
+        d_k = np.vstack([self.d, self.d_ry + self.d_ru @ self.d])
+        return a_k, b_k, c_k, d_k
+
+    def poles(self) -> np.ndarray:
+        """Poles (rad/s) of the controller as a system from ``y`` to ``[u; r]``: eig(Â + B̂u Ĉ)."""
+        return np.linalg.eigvals(self.io_matrices()[0])
+
+    def fastest_mode(self) -> float:
+        """Largest pole magnitude ``max |λ|`` of the controller, in rad/s (0 for a static gain)."""
+        poles = self.poles()
+        return float(np.max(np.abs(poles))) if poles.size else 0.0
+
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """The controller as a continuous ``scipy.signal.StateSpace`` from ``y`` to ``[u; r]``."""
+        return scipy.signal.StateSpace(*self.io_matrices())
+
+    def __repr__(self) -> str:
+        return (
+            f"ObserverController(n={self.n}, nu={self.nu}, ny={self.ny}, nr={self.nr}, "
+            f"fastest mode {self.fastest_mode():.3g} rad/s)"
+        )

@@ -1,0 +1,175 @@
+"""System norms used to certify designs: the H∞ norm by the Hamiltonian level-set method.
+
+The H∞ norm of a stable continuous-time system ``G(s) = C (sI - A)^{-1} B + D`` is
+``sup_ω σ̄(G(jω))`` (the paper's ``‖G‖∞``, Section I). It is computed here by the quadratically
+convergent algorithm of Bruinsma & Steinbuch (Systems & Control Letters 14, 1990): for a level
+``γ`` above ``σ̄(D)``, the frequencies where ``σ̄(G(jω)) = γ`` are the imaginary eigenvalues of a
+Hamiltonian matrix; the level is raised to the largest singular value found between them until
+no crossing is left. This routine is independent of the LMI machinery in
+:mod:`fdcontrol.synthesis`, which is what makes it a certificate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from fdcontrol._arrays import as_matrix
+from fdcontrol.errors import ParameterError
+
+#: An eigenvalue ``λ`` of the Hamiltonian counts as imaginary when ``|Re λ| <= IMAG_TOL·|λ|``
+#: (plus a tiny absolute floor). Counting too many is harmless: spurious crossings only add
+#: test frequencies, whose singular values are exact lower bounds.
+IMAG_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class HinfResult:
+    """Outcome of :func:`hinf_peak`.
+
+    Attributes
+    ----------
+    norm
+        ``‖G‖∞`` (``inf`` for an unstable system): an upper bound, at most ``2·rtol`` above the
+        true value (under the imaginary-eigenvalue tolerance :data:`IMAG_TOL`), so that a
+        certificate built on it errs on the safe side.
+    frequency
+        A frequency in rad/s where the peak is attained (``inf`` when the peak is ``σ̄(D)`` at
+        infinite frequency, ``nan`` for an unstable system).
+    iterations
+        Number of Hamiltonian eigenvalue problems solved.
+    """
+
+    norm: float
+    frequency: float
+    iterations: int
+
+
+def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    A = as_matrix("A", A)
+    n = A.shape[0]
+    A = as_matrix("A", A, n, n, f"square ({n} x {n})")
+    B = as_matrix("B", B, n, None, f"{n} x m (rows as A)")
+    C = as_matrix("C", C, None, n, f"p x {n} (columns as A)")
+    D = as_matrix("D", D, C.shape[0], B.shape[1], f"{C.shape[0]} x {B.shape[1]} (p x m)")
+    return A, B, C, D
+
+
+def is_stable(A, margin: float = 0.0) -> bool:
+    """True when every eigenvalue of ``A`` has real part ``< -margin`` (continuous time)."""
+    A = as_matrix("A", A)
+    if A.size == 0:
+        return True
+    return bool(np.max(np.linalg.eigvals(A).real) < -margin)
+
+
+def freqresp(A, B, C, D, omega) -> np.ndarray:
+    """Frequency response ``G(jω)`` at the frequencies ``omega`` (rad/s), shape ``(len, p, m)``."""
+    A, B, C, D = _check_system(A, B, C, D)
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    return _freqresp(A, B, C, D, omega)
+
+
+def _freqresp(A, B, C, D, omega: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    out = np.empty((omega.size, C.shape[0], B.shape[1]), dtype=complex)
+    ident = np.eye(n)
+    for i, w in enumerate(omega):
+        if np.isinf(w) or n == 0:
+            out[i] = D
+        else:
+            out[i] = C @ np.linalg.solve(1j * w * ident - A, B) + D
+    return out
+
+
+def _sigma_max(A, B, C, D, w: float) -> float:
+    g = _freqresp(A, B, C, D, np.array([w]))[0]
+    return float(np.linalg.norm(g, 2)) if g.size else 0.0
+
+
+def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
+    """H∞ norm ``sup_ω σ̄(C (jωI - A)^{-1} B + D)`` of a continuous-time system.
+
+    Parameters
+    ----------
+    A, B, C, D
+        State-space matrices, shapes ``(n, n), (n, m), (p, n), (p, m)``.
+    rtol
+        Relative accuracy: the result lies in ``[‖G‖∞, (1 + 2 rtol) ‖G‖∞]``.
+
+    Returns
+    -------
+    float
+        The norm, or ``inf`` when ``A`` has an eigenvalue with ``Re λ >= 0``.
+    """
+    return hinf_peak(A, B, C, D, rtol=rtol).norm
+
+
+def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> HinfResult:
+    """H∞ norm and a peak frequency; see :func:`hinf_norm` and :class:`HinfResult`."""
+    A, B, C, D = _check_system(A, B, C, D)
+    if not (np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"`rtol` = {rtol} is invalid: it must lie in (0, 1)")
+    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
+    if n == 0 or m == 0 or p == 0:
+        return HinfResult(sigma_d, np.inf, 0)
+    # Balancing is a diagonal similarity: it leaves G(s) unchanged and helps every eigensolve.
+    A, T = scipy.linalg.matrix_balance(A, permute=False)
+    B = np.linalg.solve(T, B)
+    C = C @ T
+    poles = np.linalg.eigvals(A)
+    if np.max(poles.real) >= 0:
+        return HinfResult(np.inf, np.nan, 0)
+
+    # Initial lower bound (Bruinsma & Steinbuch, step 1): D, zero frequency, and the pole
+    # with the largest |Im/Re|/|λ| (the most lightly damped one).
+    candidates = [0.0]
+    if np.all(poles.imag == 0):
+        candidates.append(float(np.max(np.abs(poles))))
+    else:
+        measure = np.abs(poles.imag / poles.real) / np.abs(poles)
+        candidates.append(float(np.abs(poles[np.argmax(measure)])))
+    gamma_lb, peak = sigma_d, np.inf
+    for w in candidates:
+        s = _sigma_max(A, B, C, D, w)
+        if s > gamma_lb:
+            gamma_lb, peak = s, w
+    if gamma_lb == 0.0:
+        return HinfResult(0.0, np.inf, 0)
+
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        gamma = (1.0 + 2.0 * rtol) * gamma_lb
+        omegas = _crossing_frequencies(A, B, C, D, gamma)
+        if omegas.size == 0:
+            break
+        tests = (omegas[:-1] + omegas[1:]) / 2.0 if omegas.size > 1 else omegas
+        sigmas = np.array([_sigma_max(A, B, C, D, w) for w in tests])
+        best = int(np.argmax(sigmas))
+        if sigmas[best] <= gamma:
+            break
+        gamma_lb, peak = float(sigmas[best]), float(tests[best])
+    return HinfResult(gamma_lb * (1.0 + 2.0 * rtol), peak, iterations)
+
+
+def _crossing_frequencies(A, B, C, D, gamma: float) -> np.ndarray:
+    """Sorted frequencies ``ω >= 0`` where ``σ(G(jω)) = γ`` for some singular value."""
+    m, p = B.shape[1], C.shape[0]
+    r = D.T @ D - gamma**2 * np.eye(m)
+    s = D @ D.T - gamma**2 * np.eye(p)
+    r_inv_bt = np.linalg.solve(r, B.T)
+    r_inv_dt_c = np.linalg.solve(r, D.T @ C)
+    h11 = A - B @ r_inv_dt_c
+    h12 = -gamma * B @ r_inv_bt
+    h21 = gamma * C.T @ np.linalg.solve(s, C)
+    h22 = -A.T + C.T @ D @ r_inv_bt
+    ham = np.block([[h11, h12], [h21, h22]])
+    eig = scipy.linalg.eigvals(ham)
+    floor = 1e-12 * max(1.0, np.linalg.norm(ham, 1))
+    imaginary = eig[np.abs(eig.real) <= IMAG_TOL * np.abs(eig) + floor]
+    omegas = np.unique(np.round(np.abs(imaginary.imag), 12))
+    return np.sort(omegas)

@@ -1,0 +1,438 @@
+"""Integrated synthesis of the generic dynamic observer (Lemma 3.1) with certification.
+
+:func:`synthesize` takes a plant (1)-(3) and returns a :class:`Design`: the observer-controller
+(4) for the true plant, the LMI bound γ, and an independent certificate of the closed loop.
+The steps:
+
+1. **Checks**: the plant must be stabilisable from ``u`` and detectable from ``y`` (PBH).
+2. **Loop shift** (for ``D != 0``): design for the measurement ``y₀ = y - D u``, i.e. the
+   plant with ``D = 0``; step 6 maps the controller back exactly.
+3. **Scaling**: a diagonal state similarity (balancing of ``A``), and diagonal scalings of
+   ``u`` and ``y₀``, none of which changes T_inf; they bring the LMI data to unit scale.
+4. **LMI (12)**: minimise γ, optionally subject to a closed-loop pole region
+   (:class:`~fdcontrol.lmi.PoleRegion`). With ``backoff = δ > 0`` a second solve fixes
+   ``γ = (1 + δ) γ_min`` and minimises ``t`` with ``X, Y <= t I``, which keeps the Lyapunov
+   matrix and the reconstruction well conditioned.
+5. **Reconstruction (13)** in the scaled coordinates, then unscaling.
+6. **Loop shift back**: with ``u = Ĉ₀ x̂ + D̂₀ y₀`` and ``y₀ = y - D u``,
+   ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``, and the observer and residual see ``y - D u``. The free
+   gains ``B̂u``, ``D̂ru`` (Lemma 3.2) are then applied.
+7. **Certification**: closed loop of the *true* plant and the final controller, its stability
+   and ``‖T_inf‖∞`` computed independently (:mod:`fdcontrol.certify`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from fdcontrol._arrays import as_matrix
+from fdcontrol.certify import Certificate, certify
+from fdcontrol.controller import ObserverController
+from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
+from fdcontrol.lmi import LmiPlant, LmiSolution, PoleRegion, solve_lmi12
+from fdcontrol.reconstruct import IoController, ReconstructionReport, reconstruct
+
+
+@dataclass(frozen=True)
+class SynthesisOptions:
+    """The options a design was made with (see :func:`synthesize`)."""
+
+    gamma: float | None = None
+    backoff: float = 0.01
+    region: PoleRegion = field(default_factory=PoleRegion)
+    strictly_proper: bool = False
+    scale: bool = True
+    margin: float = 1e-7
+    solver: str = "CLARABEL"
+
+
+@dataclass(frozen=True)
+class Design:
+    """Result of :func:`synthesize`.
+
+    Attributes
+    ----------
+    controller
+        Observer-controller (4) for the true plant (after the loop shift), SI units.
+    gamma
+        The LMI bound: the plant's ``‖T_inf‖∞ < gamma`` is what the LMI solution proves.
+    gamma_min
+        The minimum γ of LMI (12) under the options' pole region (equal to ``gamma`` without
+        back-off, ``None`` when γ was given).
+    gamma_verified
+        ``‖T_inf‖∞`` of the true closed loop, computed independently of the LMI.
+    certified
+        True only when the closed loop is stable and ``gamma_verified <= gamma (1 + 1e-3)``.
+    certificate
+        Stability, poles, and the norms of each block of T_inf.
+    reconstruction
+        Condition numbers met in (13).
+    timings
+        Seconds spent in ``"setup"`` (cvxpy canonicalisation), ``"solve"``,
+        ``"reconstruct"``, ``"certify"`` and ``"total"``.
+    """
+
+    plant_name: str
+    controller: ObserverController
+    gamma: float
+    gamma_min: float | None
+    gamma_verified: float
+    certified: bool
+    certificate: Certificate
+    reconstruction: ReconstructionReport
+    options: SynthesisOptions
+    status: str
+    iterations: int
+    timings: dict[str, float]
+    conditioning: str
+    shifted_controller: ObserverController
+
+    @property
+    def closed_loop_poles(self) -> np.ndarray:
+        """Poles of the true closed loop (rad/s)."""
+        return self.certificate.poles
+
+    @property
+    def controller_poles(self) -> np.ndarray:
+        """Poles of the controller from ``y`` to ``[u; r]`` (rad/s)."""
+        return self.controller.poles()
+
+    @property
+    def fastest_mode(self) -> float:
+        """Largest controller pole magnitude (rad/s)."""
+        return self.controller.fastest_mode()
+
+    def summary(self) -> str:
+        """A few lines for a terminal: γ, its certificate, the norms per block, timings."""
+        c = self.certificate
+        verdict = "certified" if self.certified else "NOT CERTIFIED"
+        lines = [
+            f"design for {self.plant_name}: {verdict}",
+            f"  gamma (LMI bound)    {self.gamma:.6g}",
+            f"  gamma verified       {self.gamma_verified:.6g}  (stable: {c.stable}, "
+            f"max Re pole {c.max_real_part:.4g} 1/s)",
+            f"  ||T_zd||, ||T_zf||, ||[T_ed T_ef]||  "
+            f"{c.hinf_zd:.4g}, {c.hinf_zf:.4g}, {c.hinf_e:.4g}",
+            f"  controller fastest mode {self.fastest_mode:.4g} rad/s; "
+            f"cond(I - XY) {self.reconstruction.cond_i_minus_xy:.3g}",
+            f"  solver {self.options.solver}: {self.status}, {self.iterations} iterations, "
+            f"{self.timings['total']:.3f} s total",
+        ]
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class _Scaling:
+    """``x = T x̃``, ``u = Su ũ``, ``y₀ = Sy ỹ`` (all diagonal)."""
+
+    T: np.ndarray
+    Su: np.ndarray
+    Sy: np.ndarray
+
+
+def synthesize(
+    plant,
+    *,
+    gamma: float | None = None,
+    backoff: float = 0.01,
+    alpha: float | None = None,
+    rho: float | None = None,
+    min_damping: float | None = None,
+    strictly_proper: bool = False,
+    b_u=None,
+    d_ru=None,
+    scale: bool = True,
+    margin: float = 1e-7,
+    separation: float = 1.5,
+    solver: str = "CLARABEL",
+    solver_options: dict | None = None,
+    require_certified: bool = True,
+) -> Design:
+    """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
+
+    Parameters
+    ----------
+    plant
+        A :class:`fdcontrol.plant.Plant` (any object with the matrices ``A, B, Bd, Bf, C, D,
+        Dd, Df, Cz, Dz, Dzd``). The residual has one channel per fault, ``e = r - f``.
+    gamma
+        ``None`` minimises γ; a number asks for a controller with ``‖T_inf‖∞ < gamma``.
+    backoff
+        ``δ >= 0``: after minimising, settle for ``γ = (1 + δ) γ_min`` and use the slack to
+        bound ``X`` and ``Y`` (better conditioned, slower controller). The default 1 % is
+        there because the γ-optimal point itself often has ``I - XY`` singular (the coupling
+        condition ``ρ(XY) = γ²`` of the Riccati theory is active), and then (13) fails;
+        ``backoff=0`` asks for it anyway. With ``gamma`` given, the conditioning objective is
+        always used.
+    alpha, rho, min_damping
+        Closed-loop pole region: ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping
+        ratio ``>= min_damping``.
+    strictly_proper
+        ``D̂ = 0``: no direct feedthrough from ``y`` to ``u``. (The residual keeps its
+        feedthrough ``D̂ry``; without it ``T_ef(∞) = -I`` and γ could not go below 1.)
+    b_u, d_ru
+        The free gains ``B̂u`` (n x nu) and ``D̂ru`` (nf x nu) of Lemma 3.2, default zero.
+    scale
+        Scale states, inputs and outputs before solving, and solve a second time in state
+        coordinates where ``X`` and ``Y`` are balanced (recommended: this problem class is
+        badly scaled and the first pass alone often leaves the conditioning solve unsolvable).
+    margin
+        Strictness margin of the LMIs, in the scaled coordinates.
+    separation
+        ``κ`` of the conditioning solve (back-off or given γ): ``[[X, κI], [κI, Y]] >= 0``
+        keeps ``I - XY`` away from singular. Should that solve fail, a plain feasibility solve
+        at the same γ is used instead (reported in ``Design.conditioning``).
+    solver, solver_options
+        cvxpy solver (default Clarabel) and its keyword options.
+    require_certified
+        Raise :class:`SynthesisError` when the certificate fails (default). With ``False`` the
+        uncertified design is returned, ``certified`` set to ``False``.
+
+    Raises
+    ------
+    SynthesisError
+        Unstabilisable/undetectable plant, solver failure or infeasibility, singular
+        reconstruction, or (with ``require_certified``) a failed certificate.
+    """
+    t_start = time.perf_counter()
+    if backoff < 0 or not np.isfinite(backoff):
+        raise ParameterError(f"`backoff` = {backoff} is invalid: it must be finite and >= 0")
+    if gamma is not None and not (np.isfinite(gamma) and gamma > 0):
+        raise ParameterError(f"`gamma` = {gamma} is invalid: it must be finite and > 0")
+    region = _pole_region(alpha, rho, min_damping)
+    options = SynthesisOptions(
+        gamma=gamma,
+        backoff=backoff,
+        region=region,
+        strictly_proper=strictly_proper,
+        scale=scale,
+        margin=margin,
+        solver=solver,
+    )
+    _check_plant(plant)
+    n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
+    b_u = np.zeros((n, nu)) if b_u is None else b_u
+    d_ru = np.zeros((nf, nu)) if d_ru is None else d_ru
+    # Validate the free gains before the solve: the controller dimension n equals the plant's.
+    b_u = as_matrix("b_u", b_u, n, nu, f"(n, nu) = ({n}, {nu})")
+    d_ru = as_matrix("d_ru", d_ru, nf, nu, f"(nf, nu) = ({nf}, {nu})")
+
+    scaling = _scaling(plant) if scale else _identity_scaling(plant)
+    common = dict(
+        region=region,
+        strictly_proper=strictly_proper,
+        margin=margin,
+        solver=solver,
+        solver_options=solver_options,
+    )
+    solutions = []
+    lmi_plant = _scaled_lmi_plant(plant, scaling)
+    solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
+    if scale:
+        # Second pass in coordinates where the Lyapunov blocks X and Y are balanced.
+        scaling = _rebalanced(scaling, solutions[-1])
+        lmi_plant = _scaled_lmi_plant(plant, scaling)
+        solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
+    gamma_min = solutions[-1].gamma if gamma is None else None
+    conditioning = "none"
+    if gamma is not None or backoff > 0:
+        target = gamma if gamma is not None else (1.0 + backoff) * gamma_min
+        try:
+            solutions.append(
+                solve_lmi12(lmi_plant, gamma=target, xy_bound=True, separation=separation, **common)
+            )
+            conditioning = f"xy-bound (separation {separation:g})"
+        except SynthesisError:
+            solutions.append(solve_lmi12(lmi_plant, gamma=target, **common))
+            conditioning = "feasibility (xy-bound solve failed)"
+    solution = solutions[-1]
+
+    t_rec = time.perf_counter()
+    io_scaled, report = reconstruct(lmi_plant, solution)
+    io_shifted = _balance(_unscale(io_scaled, scaling))
+    controller = _with_free_gains(_loop_shift_back(io_shifted, plant.D), b_u, d_ru)
+    t_cert = time.perf_counter()
+    certificate = certify(plant, controller)
+    t_end = time.perf_counter()
+
+    design = Design(
+        plant_name=str(getattr(plant, "name", "plant")),
+        controller=controller,
+        gamma=solution.gamma,
+        gamma_min=gamma_min,
+        gamma_verified=certificate.gamma_verified,
+        certified=certificate.within(solution.gamma),
+        certificate=certificate,
+        reconstruction=report,
+        options=options,
+        status=", ".join(s.status for s in solutions),
+        iterations=sum(s.iterations for s in solutions),
+        timings={
+            "setup": sum(s.setup_seconds for s in solutions),
+            "solve": sum(s.solve_seconds for s in solutions),
+            "reconstruct": t_cert - t_rec,
+            "certify": t_end - t_cert,
+            "total": t_end - t_start,
+        },
+        conditioning=conditioning,
+        shifted_controller=_with_free_gains(io_shifted, b_u, d_ru),
+    )
+    if require_certified and not design.certified:
+        raise SynthesisError(
+            f"design failed certification: LMI bound γ = {design.gamma:.6g}, but the closed "
+            f"loop has ‖T_inf‖∞ = {design.gamma_verified:.6g} (stable: {certificate.stable}); "
+            f"cond(I - XY) = {report.cond_i_minus_xy:.3g}. Try backoff > 0 or a pole region."
+        )
+    return design
+
+
+def _pole_region(alpha, rho, min_damping) -> PoleRegion:
+    if alpha is not None and not (np.isfinite(alpha) and alpha >= 0):
+        raise ParameterError(f"`alpha` = {alpha} is invalid: it must be finite and >= 0 (1/s)")
+    if rho is not None and not (np.isfinite(rho) and rho > 0):
+        raise ParameterError(f"`rho` = {rho} is invalid: it must be finite and > 0 (rad/s)")
+    if min_damping is not None and not (0 < min_damping <= 1):
+        raise ParameterError(f"`min_damping` = {min_damping} is invalid: it must lie in (0, 1]")
+    return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping)
+
+
+def _check_plant(plant) -> None:
+    """Reject plants no controller can stabilise, naming the failing modes (PBH)."""
+    bad_u = plant.unstabilizable_modes()
+    if len(bad_u):
+        raise SynthesisError(
+            f"plant {getattr(plant, 'name', '')!r} is not stabilisable from u: "
+            f"uncontrollable modes with Re λ >= 0: {_modes(bad_u)}"
+        )
+    bad_y = plant.undetectable_modes()
+    if len(bad_y):
+        raise SynthesisError(
+            f"plant {getattr(plant, 'name', '')!r} is not detectable from y: "
+            f"unobservable modes with Re λ >= 0: {_modes(bad_y)}"
+        )
+
+
+def _modes(modes) -> str:
+    return ", ".join(f"{complex(m):.6g}" for m in modes)
+
+
+def _identity_scaling(plant) -> _Scaling:
+    return _Scaling(
+        T=np.eye(plant.A.shape[0]), Su=np.eye(plant.B.shape[1]), Sy=np.eye(plant.C.shape[0])
+    )
+
+
+def _scaling(plant) -> _Scaling:
+    """Balancing of ``A`` for the states, then unit column norms of ``[B; Dz]`` for ``u`` and
+    unit row norms of ``[C, Dd, Df]`` for ``y₀`` (powers of two, so scaling is exact)."""
+    _, T = scipy.linalg.matrix_balance(plant.A, permute=False)
+    t = np.diag(T)
+    b = np.vstack([plant.B / t[:, None], plant.Dz])
+    c = np.hstack([plant.C * t[None, :], plant.Dd, plant.Df])
+    su = _power_of_two(1.0 / _nonzero(np.linalg.norm(b, axis=0)))
+    sy = _power_of_two(_nonzero(np.linalg.norm(c, axis=1)))
+    return _Scaling(T=np.diag(t), Su=np.diag(su), Sy=np.diag(sy))
+
+
+def _rebalanced(s: _Scaling, sol: LmiSolution) -> _Scaling:
+    """Extra diagonal state scaling ``x̃ = D x̄`` with ``D_ii = (X_ii / Y_ii)^¼`` (powers of two).
+
+    Under ``x̃ = D x̄`` the LMI variables become ``X̄ = D⁻¹ X D⁻¹`` and ``Ȳ = D Y D``, so this
+    choice makes ``diag(X̄) ≈ diag(Ȳ)``: neither block is much larger than the other.
+    """
+    ratio = np.diag(sol.X) / np.diag(sol.Y)
+    extra = np.where(np.isfinite(ratio) & (ratio > 0), ratio, 1.0) ** 0.25
+    return _Scaling(T=s.T @ np.diag(_power_of_two(extra)), Su=s.Su, Sy=s.Sy)
+
+
+def _nonzero(v: np.ndarray) -> np.ndarray:
+    return np.where(v > 0, v, 1.0)
+
+
+def _power_of_two(v: np.ndarray) -> np.ndarray:
+    return 2.0 ** np.round(np.log2(v))
+
+
+def _scaled_lmi_plant(plant, s: _Scaling) -> LmiPlant:
+    """The plant with ``D = 0`` (loop shift) in the coordinates ``x̃, ũ, ỹ``."""
+    t = np.diag(s.T)
+    su, sy = np.diag(s.Su), np.diag(s.Sy)
+    return LmiPlant(
+        A=plant.A * t[None, :] / t[:, None],
+        B=plant.B * su[None, :] / t[:, None],
+        Bd=plant.Bd / t[:, None],
+        Bf=plant.Bf / t[:, None],
+        C=plant.C * t[None, :] / sy[:, None],
+        Dd=plant.Dd / sy[:, None],
+        Df=plant.Df / sy[:, None],
+        Cz=plant.Cz * t[None, :],
+        Dz=plant.Dz * su[None, :],
+        Dzd=plant.Dzd,
+    )
+
+
+def _unscale(k: IoController, s: _Scaling) -> IoController:
+    """Controller in the plant's units: ``u = Su ũ`` and ``ỹ = Sy⁻¹ y₀``."""
+    su, sy = np.diag(s.Su), np.diag(s.Sy)
+    return IoController(
+        a=k.a,
+        b_y=k.b_y / sy[None, :],
+        c=k.c * su[:, None],
+        d=k.d * su[:, None] / sy[None, :],
+        c_r=k.c_r,
+        d_ry=k.d_ry / sy[None, :],
+    )
+
+
+def _loop_shift_back(k: IoController, D: np.ndarray) -> IoController:
+    """Controller for the true plant from the one designed for ``y₀ = y - D u`` (step 6)."""
+    if not np.any(D):
+        return k
+    nu = k.d.shape[0]
+    lhs = np.eye(nu) + k.d @ D
+    if np.linalg.cond(lhs) > 1e12:
+        raise SingularMatrixError("loop shift: I + D̂ D is singular, the loop is ill-posed")
+    c = np.linalg.solve(lhs, k.c)
+    d = np.linalg.solve(lhs, k.d)
+    return IoController(
+        a=k.a - k.b_y @ D @ c,
+        b_y=k.b_y - k.b_y @ D @ d,
+        c=c,
+        d=d,
+        c_r=k.c_r - k.d_ry @ D @ c,
+        d_ry=k.d_ry - k.d_ry @ D @ d,
+    )
+
+
+def _balance(k: IoController) -> IoController:
+    """Diagonal similarity of the controller state (balancing of ``Ā``); I/O unchanged."""
+    if k.a.size == 0:
+        return k
+    a, T = scipy.linalg.matrix_balance(k.a, permute=False)
+    t = np.diag(T)
+    return IoController(
+        a=a,
+        b_y=k.b_y / t[:, None],
+        c=k.c * t[None, :],
+        d=k.d,
+        c_r=k.c_r * t[None, :],
+        d_ry=k.d_ry,
+    )
+
+
+def _with_free_gains(k: IoController, b_u: np.ndarray, d_ru: np.ndarray) -> ObserverController:
+    """Eq. (4) matrices from the I/O controller and the free gains (Lemma 3.2, (13))."""
+    return ObserverController(
+        a=k.a - b_u @ k.c,
+        b_u=b_u,
+        b_y=k.b_y - b_u @ k.d,
+        c=k.c,
+        d=k.d,
+        c_r=k.c_r - d_ru @ k.c,
+        d_ru=d_ru,
+        d_ry=k.d_ry - d_ru @ k.d,
+    )

@@ -1,0 +1,109 @@
+"""hinf_norm against closed forms, a dense frequency sweep and instability."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fdcontrol import errors
+from fdcontrol.norms import freqresp, hinf_norm, hinf_peak, is_stable
+from reference_hinf import sweep_peak
+
+
+@pytest.mark.parametrize("a", [0.01, 1.0, 250.0])
+@pytest.mark.parametrize("bc", [-3.0, 0.5])
+def test_first_order_closed_form(a, bc):
+    # G(s) = bc / (s + a): peak |bc| / a at ω = 0.
+    norm = hinf_norm([[-a]], [[bc]], [[1.0]], [[0.0]])
+    assert norm == pytest.approx(abs(bc) / a, rel=3e-9)
+
+
+@pytest.mark.parametrize("zeta", [0.6, 0.3, 0.05, 1e-3])
+@pytest.mark.parametrize("wn", [0.2, 3.0, 400.0])
+def test_second_order_resonance_closed_form(zeta, wn):
+    # G(s) = wn² / (s² + 2ζ wn s + wn²): peak 1/(2ζ√(1-ζ²)) at wn √(1 - 2ζ²).
+    A = np.array([[0.0, 1.0], [-(wn**2), -2 * zeta * wn]])
+    result = hinf_peak(A, [[0.0], [wn**2]], [[1.0, 0.0]], [[0.0]])
+    assert result.norm == pytest.approx(1 / (2 * zeta * np.sqrt(1 - zeta**2)), rel=1e-8)
+    assert result.frequency == pytest.approx(wn * np.sqrt(1 - 2 * zeta**2), rel=1e-4)
+
+
+def test_feedthrough_dominates_at_infinite_frequency():
+    # G(s) = 2 + 1/(s + 10): |G| decreases from 2.1 at ω = 0 to 2; with D = -2 the peak is
+    # |-2 + 0.1| at ω = 0 vs 2 at ω = ∞.
+    assert hinf_norm([[-10.0]], [[1.0]], [[1.0]], [[2.0]]) == pytest.approx(2.1, rel=3e-9)
+    result = hinf_peak([[-10.0]], [[1.0]], [[1.0]], [[-2.0]])
+    assert result.norm == pytest.approx(2.0, rel=1e-8)
+
+
+def test_unstable_and_marginal_systems_are_infinite():
+    assert hinf_norm([[0.5]], [[1.0]], [[1.0]], [[0.0]]) == np.inf
+    oscillator = np.array([[0.0, 1.0], [-4.0, 0.0]])
+    assert hinf_norm(oscillator, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]) == np.inf
+    assert not is_stable(oscillator)
+
+
+def _random_stable(rng, n, m, p, damping_floor):
+    """A random stable system with some lightly damped modes (damping down to the floor)."""
+    blocks = []
+    k = 0
+    while k < n:
+        if n - k >= 2 and rng.random() < 0.6:
+            wn = 10 ** rng.uniform(-1, 2)
+            zeta = 10 ** rng.uniform(np.log10(damping_floor), 0)
+            blocks.append(np.array([[-zeta * wn, wn], [-wn, -zeta * wn]]))
+            k += 2
+        else:
+            blocks.append(np.array([[-(10 ** rng.uniform(-1, 2))]]))
+            k += 1
+    a = np.zeros((n, n))
+    i = 0
+    for b in blocks:
+        a[i : i + len(b), i : i + len(b)] = b
+        i += len(b)
+    t = rng.standard_normal((n, n)) + 3 * np.eye(n)
+    a = t @ a @ np.linalg.inv(t)
+    return a, rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(1, 8),
+    m=st.integers(1, 3),
+    p=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+    light=st.booleans(),
+)
+def test_matches_dense_sweep_on_random_stable_systems(n, m, p, seed, light):
+    rng = np.random.default_rng(seed)
+    A, B, C, D = _random_stable(rng, n, m, p, 1e-3 if light else 0.1)
+    result = hinf_peak(A, B, C, D)
+    # The sweep is a lower bound; it comes within 1e-6 around the reported peak frequency.
+    omega = np.concatenate([np.logspace(-3, 4, 4000), [0.0]])
+    coarse = sweep_peak(A, B, C, D, omega)
+    assert coarse <= result.norm * (1 + 1e-8)
+    if np.isfinite(result.frequency):
+        w0 = result.frequency
+        fine = sweep_peak(A, B, C, D, w0 * (1 + np.linspace(-1e-3, 1e-3, 2001)))
+        assert fine == pytest.approx(result.norm, rel=1e-6)
+    else:
+        assert result.norm == pytest.approx(np.linalg.norm(D, 2), rel=1e-8)
+
+
+def test_freqresp_shape_and_value():
+    g = freqresp([[-1.0]], [[2.0]], [[3.0]], [[0.5]], [0.0, 1.0])
+    assert g.shape == (2, 1, 1)
+    assert g[1, 0, 0] == pytest.approx(6.0 / (1j + 1.0) + 0.5)
+
+
+def test_bad_input_names_the_matrix():
+    with pytest.raises(errors.ShapeError, match="`B`"):
+        hinf_norm(np.eye(2), np.ones((3, 1)), np.ones((1, 2)), np.zeros((1, 1)))
+    with pytest.raises(errors.ShapeError, match="`D`"):
+        hinf_norm(-np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.zeros((2, 1)))
+    with pytest.raises(errors.NonFiniteError, match="`C`"):
+        hinf_norm(-np.eye(1), [[1.0]], [[np.nan]], [[0.0]])
+    with pytest.raises(errors.ParameterError, match="rtol"):
+        hinf_norm(-np.eye(1), [[1.0]], [[1.0]], [[0.0]], rtol=0)
