@@ -1,6 +1,7 @@
 //! Bad input of every kind is a typed error, never a panic.
-// Helpers outside #[test] functions unwrap too (clippy.toml only exempts test functions).
-#![allow(clippy::unwrap_used)]
+// Helpers outside #[test] functions unwrap and panic too (clippy.toml only exempts test
+// functions).
+#![allow(clippy::unwrap_used, clippy::panic)]
 
 mod common;
 
@@ -536,11 +537,11 @@ proptest! {
                         let _ = cl.run(samples, &d, &f, &mut tr.series());
                     }
                 }
-                if let Ok(disc) = k.discretize(dt, Discretization::Zoh) {
-                    if let Ok(mut cl) = ClosedLoop::sampled(p.clone(), disc) {
-                        let _ = cl.set_controller_state(&w.series(1, n));
-                        let _ = cl.simulate(samples, &d, &f);
-                    }
+                if let Ok(disc) = k.discretize(dt, Discretization::Zoh)
+                    && let Ok(mut cl) = ClosedLoop::sampled(p.clone(), disc)
+                {
+                    let _ = cl.set_controller_state(&w.series(1, n));
+                    let _ = cl.simulate(samples, &d, &f);
                 }
                 if let Ok(mut sim) = PlantSimulator::new(p, dt, method) {
                     let u = w.series(samples, nu);
