@@ -147,7 +147,7 @@ def synthesize(
     d_ru=None,
     scale: bool = True,
     margin: float = 1e-7,
-    separation: float = 1.5,
+    separation: float = 1.1,
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
     require_certified: bool = True,
