@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector, Dyn, LU};
 use crate::controller::{Controller, DiscreteController};
 use crate::error::{CoreError, Result};
 use crate::linalg::{check_finite, norm1};
-use crate::matvec::RowMajor;
+use crate::matvec::Packed;
 use crate::plant::{Plant, PlantKernels, PlantZoh};
 use crate::rk4::Rk4;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
@@ -23,13 +23,13 @@ const MIN_RCOND: f64 = 1e-12;
 #[derive(Debug, Clone)]
 struct LoopSolver {
     /// Plant `C`.
-    c: RowMajor,
+    c: Packed,
     /// Plant `D` times controller `c`.
-    dc: RowMajor,
+    dc: Packed,
     /// Controller `c`.
-    ck: RowMajor,
+    ck: Packed,
     /// Controller `d`.
-    dk: RowMajor,
+    dk: Packed,
     /// LU factors of `I - D d`.
     lu: LU<f64, Dyn, Dyn>,
     rhs: DVector<f64>,
@@ -53,10 +53,10 @@ impl LoopSolver {
             return Err(singular());
         }
         Ok(LoopSolver {
-            c: RowMajor::from_dmatrix(&pm.c),
-            dc: RowMajor::from_dmatrix(&(&pm.d * c)),
-            ck: RowMajor::from_dmatrix(c),
-            dk: RowMajor::from_dmatrix(d),
+            c: Packed::from_dmatrix(&pm.c),
+            dc: Packed::from_dmatrix(&(&pm.d * c)),
+            ck: Packed::from_dmatrix(c),
+            dk: Packed::from_dmatrix(d),
             lu,
             rhs: DVector::zeros(ny),
         })
@@ -79,26 +79,26 @@ impl LoopSolver {
     }
 }
 
-/// Row-major copies of the continuous controller's matrices.
+/// Packed copies of the continuous controller's matrices.
 #[derive(Debug, Clone)]
 struct ControllerKernels {
-    a: RowMajor,
-    b_u: RowMajor,
-    b_y: RowMajor,
-    c_r: RowMajor,
-    d_ru: RowMajor,
-    d_ry: RowMajor,
+    a: Packed,
+    b_u: Packed,
+    b_y: Packed,
+    c_r: Packed,
+    d_ru: Packed,
+    d_ry: Packed,
 }
 
 impl ControllerKernels {
     fn new(k: &Controller) -> Self {
         ControllerKernels {
-            a: RowMajor::from_dmatrix(k.a()),
-            b_u: RowMajor::from_dmatrix(k.b_u()),
-            b_y: RowMajor::from_dmatrix(k.b_y()),
-            c_r: RowMajor::from_dmatrix(k.c_r()),
-            d_ru: RowMajor::from_dmatrix(k.d_ru()),
-            d_ry: RowMajor::from_dmatrix(k.d_ry()),
+            a: Packed::from_dmatrix(k.a()),
+            b_u: Packed::from_dmatrix(k.b_u()),
+            b_y: Packed::from_dmatrix(k.b_y()),
+            c_r: Packed::from_dmatrix(k.c_r()),
+            d_ru: Packed::from_dmatrix(k.d_ru()),
+            d_ry: Packed::from_dmatrix(k.d_ry()),
         }
     }
 

@@ -15,7 +15,7 @@ use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
 use crate::linalg::{check_finite, check_shape};
-use crate::matvec::RowMajor;
+use crate::matvec::Packed;
 use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
 use crate::state_space::{Discretization, check_dt};
 
@@ -205,16 +205,18 @@ impl Controller {
 ///
 /// The three lines are evaluated as one product with the fused matrix
 /// `[[Ad + Bud c, Byd + Bud d], [c, d], [c_r + d_ru c, d_ry + d_ru d]]` acting on `[x̂; y]`,
-/// stored row-major. Work buffers are allocated at construction; stepping allocates nothing.
+/// packed for the step kernel. Work buffers are allocated at construction; stepping
+/// allocates nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteController {
     m: ControllerMatrices,
     dims: Dims,
     dt: f64,
-    fused: RowMajor,
-    state: Vec<f64>,
-    input: Vec<f64>,
-    output: Vec<f64>,
+    fused: Packed,
+    /// `[x̂[k]; y[k]]`: the state lives in the first `n` entries.
+    z: Vec<f64>,
+    /// `[x̂[k+1]; u[k]; r[k]]`.
+    out: Vec<f64>,
 }
 
 impl DiscreteController {
@@ -240,10 +242,9 @@ impl DiscreteController {
             m,
             dims,
             dt,
-            fused: RowMajor::from_dmatrix(&f),
-            state: vec![0.0; n],
-            input: vec![0.0; n + ny],
-            output: vec![0.0; n + nu + nr],
+            fused: Packed::from_dmatrix(&f),
+            z: vec![0.0; n + ny],
+            out: vec![0.0; n + nu + nr],
         })
     }
 
@@ -284,33 +285,32 @@ impl DiscreteController {
     /// One fused step; lengths and finiteness are checked by the caller.
     pub(crate) fn advance(&mut self, y: &[f64], u_out: &mut [f64], r_out: &mut [f64]) {
         let Dims { n, nu, .. } = self.dims;
-        let (xs, ys) = self.input.split_at_mut(n);
-        xs.copy_from_slice(&self.state);
-        ys.copy_from_slice(y);
-        self.fused.mul_to(&self.input, &mut self.output);
-        let (next, rest) = self.output.split_at(n);
+        self.z[n..].copy_from_slice(y);
+        self.fused.mul_to(&self.z, &mut self.out);
+        let (next, rest) = self.out.split_at(n);
         let (u, r) = rest.split_at(nu);
-        self.state.copy_from_slice(next);
+        self.z[..n].copy_from_slice(next);
         u_out.copy_from_slice(u);
         r_out.copy_from_slice(r);
     }
 
     /// Current state `x̂[k]` (length `n`).
     pub fn state(&self) -> &[f64] {
-        &self.state
+        &self.z[..self.dims.n]
     }
 
     /// Sets the state to `x0` (length `n`, finite).
     pub fn set_state(&mut self, x0: &[f64]) -> Result<()> {
         check_len("x0", x0.len(), self.dims.n, "n")?;
         check_sample("x0", 0, x0)?;
-        self.state.copy_from_slice(x0);
+        self.z[..self.dims.n].copy_from_slice(x0);
         Ok(())
     }
 
     /// Sets the state to zero.
     pub fn reset(&mut self) {
-        self.state.fill(0.0);
+        let n = self.dims.n;
+        self.z[..n].fill(0.0);
     }
 
     /// Sample time in seconds.

@@ -196,63 +196,51 @@ pub struct Alarm {
     pub statistic: f64,
 }
 
-/// One direction of the statistic of every channel.
-#[derive(Debug, Clone, PartialEq)]
-struct Side {
-    g: Vec<f64>,
-    /// Start from the head start at the next update (a reset was triggered).
-    pending_reset: Vec<bool>,
+/// Bookkeeping of one statistic of one channel beside its value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Track {
+    /// Start from the head start at the next update (an alarm triggered a reset).
+    pending_reset: bool,
     /// `g > h` after the last update.
-    above: Vec<bool>,
-    last_zero: Vec<Option<usize>>,
+    above: bool,
+    /// Last sample at which the statistic was zero.
+    last_zero: Option<usize>,
 }
 
-impl Side {
-    fn new(channels: &[CusumChannel]) -> Self {
-        let nr = channels.len();
-        Side {
-            g: channels.iter().map(|c| c.head_start).collect(),
-            pending_reset: vec![false; nr],
-            above: vec![false; nr],
-            last_zero: vec![None; nr],
-        }
+/// One update of one statistic `g` with the signed increment `inc` (`s` for `g+`, `-s` for
+/// `g-`); returns the onset when an alarm fires.
+#[inline(always)]
+fn advance(
+    g: &mut f64,
+    t: &mut Track,
+    c: &CusumChannel,
+    inc: f64,
+    reset: bool,
+    sample: usize,
+) -> Option<Option<usize>> {
+    let prev = if t.pending_reset { c.head_start } else { *g };
+    t.pending_reset = false;
+    let value = (prev + inc - c.k).max(0.0);
+    *g = value;
+    // A select rather than a branch: in control, `g` is zero about half the time.
+    t.last_zero = if value == 0.0 {
+        Some(sample)
+    } else {
+        t.last_zero
+    };
+    let exceeded = value > c.h;
+    let fire = exceeded && (reset || !t.above);
+    t.above = exceeded;
+    if !fire {
+        return None;
     }
-
-    /// Updates channel `ch` with the signed increment `s` (`s` for `g+`, `-s` for `g-`);
-    /// returns the statistic and onset when an alarm fires.
-    fn update(
-        &mut self,
-        ch: usize,
-        c: &CusumChannel,
-        s: f64,
-        reset: bool,
-        sample: usize,
-    ) -> Option<(f64, Option<usize>)> {
-        let prev = if self.pending_reset[ch] {
-            self.pending_reset[ch] = false;
-            c.head_start
-        } else {
-            self.g[ch]
-        };
-        let g = (prev + s - c.k).max(0.0);
-        self.g[ch] = g;
-        if g == 0.0 {
-            self.last_zero[ch] = Some(sample);
-        }
-        let exceeded = g > c.h;
-        let fire = exceeded && (reset || !self.above[ch]);
-        self.above[ch] = exceeded;
-        if !fire {
-            return None;
-        }
-        let onset = self.last_zero[ch];
-        if reset {
-            self.pending_reset[ch] = true;
-            self.above[ch] = false;
-            self.last_zero[ch] = (c.head_start == 0.0).then_some(sample);
-        }
-        Some((g, onset))
+    let onset = t.last_zero;
+    if reset {
+        t.pending_reset = true;
+        t.above = false;
+        t.last_zero = (c.head_start == 0.0).then_some(sample);
     }
+    Some(onset)
 }
 
 /// Two-sided CUSUM over `nr` residual channels (see the module documentation).
@@ -263,8 +251,10 @@ impl Side {
 pub struct Cusum {
     channels: Vec<CusumChannel>,
     after_alarm: AfterAlarm,
-    up: Side,
-    down: Side,
+    g_pos: Vec<f64>,
+    g_neg: Vec<f64>,
+    t_pos: Vec<Track>,
+    t_neg: Vec<Track>,
     /// Standardised residual of the current sample.
     s: Vec<f64>,
 }
@@ -278,13 +268,18 @@ impl Cusum {
         for (ch, c) in channels.iter().enumerate() {
             c.validate(ch)?;
         }
-        Ok(Cusum {
-            up: Side::new(&channels),
-            down: Side::new(&channels),
-            s: vec![0.0; channels.len()],
+        let nr = channels.len();
+        let mut cusum = Cusum {
+            g_pos: vec![0.0; nr],
+            g_neg: vec![0.0; nr],
+            t_pos: vec![Track::default(); nr],
+            t_neg: vec![Track::default(); nr],
+            s: vec![0.0; nr],
             channels,
             after_alarm,
-        })
+        };
+        cusum.reset();
+        Ok(cusum)
     }
 
     /// Processes the residual `r` (length `nr`) of sample `sample`, appends its alarms to
@@ -301,16 +296,24 @@ impl Cusum {
         check_sample("(r - mu0)/sigma", sample, &self.s)?;
         let reset = self.after_alarm == AfterAlarm::Reset;
         let mut fired = 0;
-        for (ch, (c, &s)) in self.channels.iter().zip(&self.s).enumerate() {
-            for (side, dir, inc) in [
-                (&mut self.up, Direction::Up, s),
-                (&mut self.down, Direction::Down, -s),
-            ] {
-                if let Some((statistic, onset)) = side.update(ch, c, inc, reset, sample) {
+        let state = self
+            .g_pos
+            .iter_mut()
+            .zip(&mut self.g_neg)
+            .zip(self.t_pos.iter_mut().zip(&mut self.t_neg));
+        for (channel, ((c, &s), ((gp, gn), (tp, tn)))) in
+            self.channels.iter().zip(&self.s).zip(state).enumerate()
+        {
+            let up = advance(gp, tp, c, s, reset, sample);
+            let down = advance(gn, tn, c, -s, reset, sample);
+            for (onset, direction, statistic) in
+                [(up, Direction::Up, *gp), (down, Direction::Down, *gn)]
+            {
+                if let Some(onset) = onset {
                     alarms.push(Alarm {
                         sample,
-                        channel: ch,
-                        direction: dir,
+                        channel,
+                        direction,
                         onset,
                         statistic,
                     });
@@ -348,8 +351,8 @@ impl Cusum {
         }
         for k in 0..n_samples {
             self.update(first_sample + k, row(r, k, nr), alarms)?;
-            row_mut(g_pos_out, k, nr).copy_from_slice(&self.up.g);
-            row_mut(g_neg_out, k, nr).copy_from_slice(&self.down.g);
+            row_mut(g_pos_out, k, nr).copy_from_slice(&self.g_pos);
+            row_mut(g_neg_out, k, nr).copy_from_slice(&self.g_neg);
         }
         Ok(n_samples)
     }
@@ -357,19 +360,27 @@ impl Cusum {
     /// Restarts monitoring: both statistics back to the head start, no pending reset, no
     /// onset history.
     pub fn reset(&mut self) {
-        self.up = Side::new(&self.channels);
-        self.down = Side::new(&self.channels);
+        for (((gp, gn), c), (tp, tn)) in self
+            .g_pos
+            .iter_mut()
+            .zip(&mut self.g_neg)
+            .zip(&self.channels)
+            .zip(self.t_pos.iter_mut().zip(&mut self.t_neg))
+        {
+            (*gp, *gn) = (c.head_start, c.head_start);
+            (*tp, *tn) = (Track::default(), Track::default());
+        }
     }
 
     /// Current `g+` of every channel (the value computed at the last sample, before any
     /// reset that sample triggered).
     pub fn g_pos(&self) -> &[f64] {
-        &self.up.g
+        &self.g_pos
     }
 
     /// Current `g-` of every channel (as [`Cusum::g_pos`]).
     pub fn g_neg(&self) -> &[f64] {
-        &self.down.g
+        &self.g_neg
     }
 
     /// Settings of every channel.

@@ -1,68 +1,89 @@
-//! Row-major dense matrix and the matrix-vector kernels of the allocation-free step loops.
+//! Packed dense matrix and the matrix-vector kernels of the allocation-free step loops.
 //!
 //! `nalgebra` stays the type of the public API; hot loops copy their matrices into
-//! [`RowMajor`] once at construction and then only read slices.
+//! [`Packed`] once at construction and then only read slices.
 
 use nalgebra::DMatrix;
 
-/// A dense `rows x cols` matrix stored row by row in one `Vec<f64>`.
+/// Rows per panel.
+const P: usize = 4;
+
+/// A dense `rows x cols` matrix packed in panels of four rows: panel `b` holds rows
+/// `4b .. 4b + 4` column by column (`a[4b][j], a[4b+1][j], a[4b+2][j], a[4b+3][j]` for
+/// `j = 0, 1, ...`), the last panel padded with zero rows.
+///
+/// A product then walks `x` once per panel with four independent accumulators that the
+/// compiler keeps in vector registers. Every row is still summed in column order, so the
+/// result equals the plain `sum_j a[i][j] x[j]` bit for bit.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct RowMajor {
+pub(crate) struct Packed {
     rows: usize,
     cols: usize,
     data: Vec<f64>,
 }
 
-impl RowMajor {
-    /// Row-major copy of `m`.
+impl Packed {
+    /// Packed copy of `m`.
     pub(crate) fn from_dmatrix(m: &DMatrix<f64>) -> Self {
         let (rows, cols) = m.shape();
-        // `m.transpose()` is column-major storage of the transpose, i.e. `m` row by row.
-        let data = m.transpose().as_slice().to_vec();
-        RowMajor { rows, cols, data }
+        let panels = rows.div_ceil(P);
+        let mut data = Vec::with_capacity(panels * cols * P);
+        for b in 0..panels {
+            for j in 0..cols {
+                for i in b * P..b * P + P {
+                    data.push(if i < rows { m[(i, j)] } else { 0.0 });
+                }
+            }
+        }
+        Packed { rows, cols, data }
     }
 
     /// `out = self * x`. Callers guarantee `x.len() == cols` and `out.len() == rows`.
     pub(crate) fn mul_to(&self, x: &[f64], out: &mut [f64]) {
-        if self.cols == 0 {
-            out.fill(0.0);
-            return;
-        }
-        for (o, row) in out.iter_mut().zip(self.data.chunks_exact(self.cols)) {
-            *o = dot(row, x);
-        }
+        self.apply(x, out, |o, v| *o = v);
     }
 
     /// `out += self * x`. Callers guarantee `x.len() == cols` and `out.len() == rows`.
     pub(crate) fn mul_add_to(&self, x: &[f64], out: &mut [f64]) {
+        self.apply(x, out, |o, v| *o += v);
+    }
+
+    #[inline(always)]
+    fn apply(&self, x: &[f64], out: &mut [f64], store: impl Fn(&mut f64, f64)) {
+        debug_assert_eq!((x.len(), out.len()), (self.cols, self.rows));
         if self.cols == 0 {
+            for o in out.iter_mut() {
+                store(o, 0.0);
+            }
             return;
         }
-        for (o, row) in out.iter_mut().zip(self.data.chunks_exact(self.cols)) {
-            *o += dot(row, x);
+        let mut panels = self.data.chunks_exact(P * self.cols);
+        let mut outs = out.chunks_exact_mut(P);
+        for (o, panel) in (&mut outs).zip(&mut panels) {
+            for (oi, v) in o.iter_mut().zip(panel_product(panel, x)) {
+                store(oi, v);
+            }
+        }
+        let rest = outs.into_remainder();
+        if let Some(panel) = panels.next() {
+            for (oi, v) in rest.iter_mut().zip(panel_product(panel, x)) {
+                store(oi, v);
+            }
         }
     }
 }
 
-/// Dot product with four independent partial sums, so that the compiler can keep the
-/// multiply-adds in flight instead of waiting on one accumulator.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let mut a4 = a.chunks_exact(4);
-    let mut b4 = b.chunks_exact(4);
-    for (p, q) in (&mut a4).zip(&mut b4) {
-        acc[0] += p[0] * q[0];
-        acc[1] += p[1] * q[1];
-        acc[2] += p[2] * q[2];
-        acc[3] += p[3] * q[3];
+/// The four row sums of one panel times `x`.
+#[inline(always)]
+fn panel_product(panel: &[f64], x: &[f64]) -> [f64; P] {
+    let mut acc = [0.0; P];
+    for (&xj, col) in x.iter().zip(panel.chunks_exact(P)) {
+        acc[0] += col[0] * xj;
+        acc[1] += col[1] * xj;
+        acc[2] += col[2] * xj;
+        acc[3] += col[3] * xj;
     }
-    let tail: f64 = a4
-        .remainder()
-        .iter()
-        .zip(b4.remainder())
-        .map(|(p, q)| p * q)
-        .sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    acc
 }
 
 #[cfg(test)]
@@ -70,21 +91,31 @@ mod tests {
     use super::*;
 
     #[test]
-    fn matches_nalgebra() {
-        for (rows, cols) in [(0, 0), (3, 0), (0, 3), (1, 1), (5, 7), (14, 14), (2, 9)] {
+    fn matches_the_plain_row_sum_exactly() {
+        for (rows, cols) in [
+            (0, 0),
+            (3, 0),
+            (0, 3),
+            (1, 1),
+            (5, 7),
+            (14, 14),
+            (2, 9),
+            (8, 3),
+        ] {
             let m = DMatrix::from_fn(rows, cols, |i, j| (i as f64 + 1.0) * 0.3 - j as f64 * 0.7);
             let x: Vec<f64> = (0..cols).map(|j| (j as f64).sin()).collect();
-            let want = &m * nalgebra::DVector::from_column_slice(&x);
-            let r = RowMajor::from_dmatrix(&m);
-            assert_eq!((r.rows, r.cols, r.data.len()), (rows, cols, rows * cols));
+            let want: Vec<f64> = (0..rows)
+                .map(|i| (0..cols).fold(0.0, |acc, j| acc + m[(i, j)] * x[j]))
+                .collect();
+            let p = Packed::from_dmatrix(&m);
+            assert_eq!(p.data.len(), rows.div_ceil(4) * 4 * cols);
+            assert_eq!((p.rows, p.cols), (rows, cols));
             let mut out = vec![1.0; rows];
-            r.mul_to(&x, &mut out);
+            p.mul_to(&x, &mut out);
+            assert_eq!(out, want);
+            p.mul_add_to(&x, &mut out);
             for i in 0..rows {
-                assert!((out[i] - want[i]).abs() <= 1e-14 * (1.0 + want[i].abs()));
-            }
-            r.mul_add_to(&x, &mut out);
-            for i in 0..rows {
-                assert!((out[i] - 2.0 * want[i]).abs() <= 1e-14 * (1.0 + want[i].abs()));
+                assert_eq!(out[i], want[i] + want[i]);
             }
         }
     }

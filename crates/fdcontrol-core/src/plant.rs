@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 
 use crate::error::Result;
 use crate::linalg::{check_finite, check_shape};
-use crate::matvec::RowMajor;
+use crate::matvec::Packed;
 use crate::rk4::Rk4;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
 use crate::state_space::{Discretization, check_dt, zoh_matrices};
@@ -112,37 +112,37 @@ impl Plant {
     }
 }
 
-/// Row-major copies of the plant's matrices for the step loops.
+/// Packed copies of the plant's matrices for the step loops.
 #[derive(Debug, Clone)]
 pub(crate) struct PlantKernels {
-    pub(crate) a: RowMajor,
-    pub(crate) b: RowMajor,
-    pub(crate) bd: RowMajor,
-    pub(crate) bf: RowMajor,
-    pub(crate) c: RowMajor,
-    pub(crate) d: RowMajor,
-    pub(crate) dd: RowMajor,
-    pub(crate) df: RowMajor,
-    pub(crate) cz: RowMajor,
-    pub(crate) dz: RowMajor,
-    pub(crate) dzd: RowMajor,
+    pub(crate) a: Packed,
+    pub(crate) b: Packed,
+    pub(crate) bd: Packed,
+    pub(crate) bf: Packed,
+    pub(crate) c: Packed,
+    pub(crate) d: Packed,
+    pub(crate) dd: Packed,
+    pub(crate) df: Packed,
+    pub(crate) cz: Packed,
+    pub(crate) dz: Packed,
+    pub(crate) dzd: Packed,
 }
 
 impl PlantKernels {
     pub(crate) fn new(p: &Plant) -> Self {
         let m = &p.m;
         PlantKernels {
-            a: RowMajor::from_dmatrix(&m.a),
-            b: RowMajor::from_dmatrix(&m.b),
-            bd: RowMajor::from_dmatrix(&m.bd),
-            bf: RowMajor::from_dmatrix(&m.bf),
-            c: RowMajor::from_dmatrix(&m.c),
-            d: RowMajor::from_dmatrix(&m.d),
-            dd: RowMajor::from_dmatrix(&m.dd),
-            df: RowMajor::from_dmatrix(&m.df),
-            cz: RowMajor::from_dmatrix(&m.cz),
-            dz: RowMajor::from_dmatrix(&m.dz),
-            dzd: RowMajor::from_dmatrix(&m.dzd),
+            a: Packed::from_dmatrix(&m.a),
+            b: Packed::from_dmatrix(&m.b),
+            bd: Packed::from_dmatrix(&m.bd),
+            bf: Packed::from_dmatrix(&m.bf),
+            c: Packed::from_dmatrix(&m.c),
+            d: Packed::from_dmatrix(&m.d),
+            dd: Packed::from_dmatrix(&m.dd),
+            df: Packed::from_dmatrix(&m.df),
+            cz: Packed::from_dmatrix(&m.cz),
+            dz: Packed::from_dmatrix(&m.dz),
+            dzd: Packed::from_dmatrix(&m.dzd),
         }
     }
 
@@ -166,13 +166,13 @@ impl PlantKernels {
     }
 }
 
-/// ZOH matrices of the plant with inputs `[d, u, f]` held over each sample, row-major.
+/// ZOH matrices of the plant with inputs `[d, u, f]` held over each sample, packed.
 #[derive(Debug, Clone)]
 pub(crate) struct PlantZoh {
-    pub(crate) ad: RowMajor,
-    pub(crate) bdd: RowMajor,
-    pub(crate) bud: RowMajor,
-    pub(crate) bfd: RowMajor,
+    pub(crate) ad: Packed,
+    pub(crate) bdd: Packed,
+    pub(crate) bud: Packed,
+    pub(crate) bfd: Packed,
 }
 
 impl PlantZoh {
@@ -186,10 +186,10 @@ impl PlantZoh {
         b.view_mut((0, nd + nu), (n, nf)).copy_from(&m.bf);
         let (ad, bdisc) = zoh_matrices(&m.a, &b, dt)?;
         Ok(PlantZoh {
-            ad: RowMajor::from_dmatrix(&ad),
-            bdd: RowMajor::from_dmatrix(&bdisc.columns(0, nd).into_owned()),
-            bud: RowMajor::from_dmatrix(&bdisc.columns(nd, nu).into_owned()),
-            bfd: RowMajor::from_dmatrix(&bdisc.columns(nd + nu, nf).into_owned()),
+            ad: Packed::from_dmatrix(&ad),
+            bdd: Packed::from_dmatrix(&bdisc.columns(0, nd).into_owned()),
+            bud: Packed::from_dmatrix(&bdisc.columns(nd, nu).into_owned()),
+            bfd: Packed::from_dmatrix(&bdisc.columns(nd + nu, nf).into_owned()),
         })
     }
 
