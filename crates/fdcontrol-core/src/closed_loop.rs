@@ -190,8 +190,10 @@ impl LoopTrace {
 
 /// Plant and controller in closed loop, sampled every `dt` seconds.
 ///
-/// The exogenous inputs `d[k]` and `f[k]` are held over `[t_k, t_k + dt)`. Both states
-/// start at zero. Work buffers are allocated at construction; a run allocates nothing.
+/// The exogenous inputs `d[k]` and `f[k]` are held over `[t_k, t_k + dt)`. The plant state
+/// starts at zero; the controller state starts at zero in the continuous mode and keeps the
+/// discrete controller's current state (zero for a new one) in the sampled-data mode. Work
+/// buffers are allocated at construction; a run allocates nothing.
 #[derive(Debug, Clone)]
 pub struct ClosedLoop {
     plant: Plant,

@@ -207,7 +207,7 @@ impl Controller {
 /// `[[Ad + Bud c, Byd + Bud d], [c, d], [c_r + d_ru c, d_ry + d_ru d]]` acting on `[x̂; y]`,
 /// packed for the step kernel. Work buffers are allocated at construction; stepping
 /// allocates nothing.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct DiscreteController {
     m: ControllerMatrices,
     dims: Dims,
@@ -217,6 +217,14 @@ pub struct DiscreteController {
     z: Vec<f64>,
     /// `[x̂[k+1]; u[k]; r[k]]`.
     out: Vec<f64>,
+}
+
+/// Equal when the matrices, the sample time and the state are equal (scratch buffers are
+/// not compared).
+impl PartialEq for DiscreteController {
+    fn eq(&self, other: &Self) -> bool {
+        self.m == other.m && self.dt == other.dt && self.state() == other.state()
+    }
 }
 
 impl DiscreteController {

@@ -247,7 +247,7 @@ fn advance(
 ///
 /// Buffers are allocated at construction; [`Cusum::update`] allocates nothing except by
 /// pushing to the caller's alarm vector.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Cusum {
     channels: Vec<CusumChannel>,
     after_alarm: AfterAlarm,
@@ -257,6 +257,19 @@ pub struct Cusum {
     t_neg: Vec<Track>,
     /// Standardised residual of the current sample.
     s: Vec<f64>,
+}
+
+/// Equal when settings and statistics (with their reset and onset bookkeeping) are equal
+/// (the scratch buffer is not compared).
+impl PartialEq for Cusum {
+    fn eq(&self, other: &Self) -> bool {
+        self.channels == other.channels
+            && self.after_alarm == other.after_alarm
+            && self.g_pos == other.g_pos
+            && self.g_neg == other.g_neg
+            && self.t_pos == other.t_pos
+            && self.t_neg == other.t_neg
+    }
 }
 
 impl Cusum {
