@@ -1,0 +1,137 @@
+"""Readings of the paper's Section IV example, and the γ each one gives.
+
+The print leaves three choices open, and γ depends on them:
+
+* **C rows**: the acceleration rows of ``C`` (and ``D``) as printed (rounded to 4 and 2
+  digits), or the exact kinematic relation ``Z3l'' = Z3c'' − l θ''`` (:func:`paper_plant`).
+* **D**: kept, and handled exactly by the loop shift, or set to zero as the paper's
+  "without loss of generality, D = 0" suggests. With ``D = 0`` the regulated rows taken from
+  the output equation lose their ``D`` part too (``Dz`` rows 2-3).
+* **Controller**: proper (``D̂`` free) or strictly proper (``D̂ = 0``; the residual keeps its
+  feedthrough, see :func:`fdcontrol.synthesis.synthesize`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from fdcontrol.errors import SynthesisError
+from fdcontrol.plant import Plant
+from fdcontrol.railway import paper_plant
+
+#: γ0 reported in Section IV of the paper.
+PAPER_GAMMA0 = 0.2155
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reading of the example: which ``C`` rows, whether ``D`` is kept, controller type."""
+
+    c_rows: str
+    keep_d: bool
+    strictly_proper: bool
+
+    @property
+    def label(self) -> str:
+        """Short description, e.g. ``"printed C, D kept (loop shift), proper"``."""
+        d = "D kept (loop shift)" if self.keep_d else "D = 0"
+        k = "strictly proper" if self.strictly_proper else "proper"
+        return f"{self.c_rows} C, {d}, {k}"
+
+    def plant(self) -> Plant:
+        """The plant of this reading."""
+        plant = paper_plant(self.c_rows)
+        if self.keep_d:
+            return plant
+        dz = plant.Dz.copy()
+        dz[1:] = 0.0  # the rows of z taken from the output equation carry D
+        return plant.replace(D=np.zeros_like(plant.D), Dz=dz, name=f"{plant.name}, D = 0")
+
+
+#: The literal reading (printed matrices, D kept, proper controller) first.
+READINGS = tuple(
+    Reading(c, keep, sp)
+    for c, keep, sp in itertools.product(("printed", "kinematic"), (True, False), (False, True))
+)
+
+
+@dataclass(frozen=True)
+class GammaRow:
+    """The outcome of one reading: γ from the LMI and its independent verification.
+
+    ``gamma_min`` is the minimum of LMI (12); ``gamma`` the bound of the delivered design
+    (the default 1 % back-off); ``gamma_verified`` the H∞ norm of its true closed loop. Only a
+    ``certified`` row carries a γ that a controller achieves; otherwise ``error`` says why.
+    """
+
+    reading: str
+    gamma_min: float | None
+    gamma: float | None
+    gamma_verified: float | None
+    certified: bool
+    hinf_zd: float | None
+    hinf_zf: float | None
+    hinf_e: float | None
+    solver: str
+    seconds: float
+    error: str | None = None
+
+    def as_dict(self) -> dict:
+        """JSON-ready dictionary."""
+        return asdict(self)
+
+
+def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> GammaRow:
+    """Synthesise and certify one reading; a failed synthesis becomes a row with ``error``."""
+    from fdcontrol.synthesis import synthesize
+
+    t0 = time.perf_counter()
+    try:
+        d = synthesize(reading.plant(), strictly_proper=reading.strictly_proper, solver=solver,
+                       **options)  # fmt: skip
+    except SynthesisError as exc:
+        return GammaRow(reading.label, None, None, None, False, None, None, None, solver,
+                        time.perf_counter() - t0, str(exc))  # fmt: skip
+    c = d.certificate
+    return GammaRow(
+        reading=reading.label,
+        gamma_min=d.gamma_min,
+        gamma=d.gamma,
+        gamma_verified=d.gamma_verified,
+        certified=d.certified,
+        hinf_zd=c.hinf_zd,
+        hinf_zf=c.hinf_zf,
+        hinf_e=c.hinf_e,
+        solver=solver,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def gamma_table(readings=READINGS, *, solver: str = "CLARABEL", **options) -> list[GammaRow]:
+    """One :class:`GammaRow` per reading."""
+    return [gamma_row(r, solver=solver, **options) for r in readings]
+
+
+def markdown_table(rows: list[GammaRow]) -> str:
+    """The rows as a Markdown table (γ to 4 significant digits, time in seconds)."""
+
+    def fmt(v):
+        return "—" if v is None else f"{v:.4g}"
+
+    lines = [
+        "| reading | γ_min (LMI) | γ (bound) | γ verified | certified | ‖T_zd‖∞ | ‖T_zf‖∞ "
+        "| ‖[T_ed T_ef]‖∞ | solver | time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        cert = "yes" if r.certified else ("no: " + (r.error or "")[:60])
+        lines.append(
+            f"| {r.reading} | {fmt(r.gamma_min)} | {fmt(r.gamma)} | {fmt(r.gamma_verified)} "
+            f"| {cert} | {fmt(r.hinf_zd)} | {fmt(r.hinf_zf)} | {fmt(r.hinf_e)} | {r.solver} "
+            f"| {r.seconds:.2f} |"
+        )
+    return "\n".join(lines)
