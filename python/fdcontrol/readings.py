@@ -4,9 +4,10 @@ The print leaves three choices open, and γ depends on them:
 
 * **C rows**: the acceleration rows of ``C`` (and ``D``) as printed (rounded to 4 and 2
   digits), or the exact kinematic relation ``Z3l'' = Z3c'' − l θ''`` (:func:`paper_plant`).
-* **D**: kept, and handled exactly by the loop shift, or set to zero as the paper's
-  "without loss of generality, D = 0" suggests. With ``D = 0`` the regulated rows taken from
-  the output equation lose their ``D`` part too (``Dz`` rows 2-3).
+* **D**: kept, and handled exactly by the loop shift; or set to zero as the paper's
+  "without loss of generality, D = 0" suggests, either in the measurement equation (3) only
+  (``z`` keeps its physical ``Dz``), or also in the two regulated rows that were taken from
+  the output equation (``Dz`` rows 2-3).
 * **Controller**: proper (``D̂`` free) or strictly proper (``D̂ = 0``; the residual keeps its
   feedthrough, see :func:`fdcontrol.synthesis.synthesize`).
 """
@@ -19,7 +20,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from fdcontrol.errors import SynthesisError
+from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.plant import Plant
 from fdcontrol.railway import paper_plant
 
@@ -32,30 +33,38 @@ class Reading:
     """One reading of the example: which ``C`` rows, whether ``D`` is kept, controller type."""
 
     c_rows: str
-    keep_d: bool
+    d: str
     strictly_proper: bool
+
+    def __post_init__(self) -> None:
+        if self.d not in _D_LABELS:
+            raise ParameterError(f"`d` must be one of {sorted(_D_LABELS)}, got {self.d!r}")
 
     @property
     def label(self) -> str:
         """Short description, e.g. ``"printed C, D kept (loop shift), proper"``."""
-        d = "D kept (loop shift)" if self.keep_d else "D = 0"
         k = "strictly proper" if self.strictly_proper else "proper"
-        return f"{self.c_rows} C, {d}, {k}"
+        return f"{self.c_rows} C, {_D_LABELS[self.d]}, {k}"
 
     def plant(self) -> Plant:
         """The plant of this reading."""
         plant = paper_plant(self.c_rows)
-        if self.keep_d:
+        if self.d == "kept":
             return plant
         dz = plant.Dz.copy()
-        dz[1:] = 0.0  # the rows of z taken from the output equation carry D
-        return plant.replace(D=np.zeros_like(plant.D), Dz=dz, name=f"{plant.name}, D = 0")
+        if self.d == "zero":
+            dz[1:] = 0.0  # the rows of z taken from the output equation carry D
+        return plant.replace(
+            D=np.zeros_like(plant.D), Dz=dz, name=f"{plant.name}, {_D_LABELS[self.d]}"
+        )
 
+
+_D_LABELS = {"kept": "D kept (loop shift)", "zero_y": "D = 0 in y", "zero": "D = 0 in y and z"}
 
 #: The literal reading (printed matrices, D kept, proper controller) first.
 READINGS = tuple(
-    Reading(c, keep, sp)
-    for c, keep, sp in itertools.product(("printed", "kinematic"), (True, False), (False, True))
+    Reading(c, d, sp)
+    for c, d, sp in itertools.product(("printed", "kinematic"), _D_LABELS, (False, True))
 )
 
 
