@@ -173,3 +173,14 @@ def test_bad_options_are_value_errors_naming_the_option(kwargs, needle):
     plant, _ = _normalised_problem(0)
     with pytest.raises(ValueError, match=needle):
         synthesize(plant, **kwargs)
+
+
+def test_stabilizing_bu_makes_the_observer_hurwitz_and_keeps_the_loop():
+    plant = paper_plant()
+    base = synthesize(plant)
+    stab = synthesize(plant, b_u="stabilizing")
+    assert np.max(np.linalg.eigvals(base.controller.a).real) > 0  # Ā itself is unstable here
+    assert np.max(np.linalg.eigvals(stab.controller.a).real) < 0
+    _freq_close(closed_loop(plant, stab.controller), closed_loop(plant, base.controller))
+    with pytest.raises(errors.ParameterError, match="b_u"):
+        synthesize(plant, b_u="stable")

@@ -176,6 +176,12 @@ def synthesize(
         feedthrough ``D̂ry``; without it ``T_ef(∞) = -I`` and γ could not go below 1.)
     b_u, d_ru
         The free gains ``B̂u`` (n x nu) and ``D̂ru`` (nf x nu) of Lemma 3.2, default zero.
+        They leave the closed loop unchanged, but ``Â`` is the dynamics of the observer when it
+        is driven by *measured* ``(u, y)`` (a residual generator run on recorded data, or
+        beside another controller). ``b_u="stabilizing"`` chooses ``B̂u`` so that ``Â`` is
+        Hurwitz: ``B̂u = P Ĉᵀ`` from the filter Riccati equation of ``(Ā, Ĉ)`` with a tiny
+        state weight, which mirrors the unstable poles of ``Ā`` into the left half-plane and
+        barely moves the stable ones (``B̂u = 0`` when ``Ā`` is already Hurwitz).
     scale
         Scale states, inputs and outputs before solving, and solve a second time in state
         coordinates where ``X`` and ``Y`` are balanced (recommended: this problem class is
@@ -215,7 +221,10 @@ def synthesize(
     )
     _check_plant(plant)
     n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
-    b_u = np.zeros((n, nu)) if b_u is None else b_u
+    stabilizing = isinstance(b_u, str)
+    if stabilizing and b_u != "stabilizing":
+        raise ParameterError(f"`b_u` must be a matrix or 'stabilizing', got {b_u!r}")
+    b_u = np.zeros((n, nu)) if b_u is None or stabilizing else b_u
     d_ru = np.zeros((nf, nu)) if d_ru is None else d_ru
     # Validate the free gains before the solve: the controller dimension n equals the plant's.
     b_u = as_matrix("b_u", b_u, n, nu, f"(n, nu) = ({n}, {nu})")
@@ -254,7 +263,10 @@ def synthesize(
     t_rec = time.perf_counter()
     io_scaled, report = reconstruct(lmi_plant, solution)
     io_shifted = _balance(_unscale(io_scaled, scaling))
-    controller = _with_free_gains(_loop_shift_back(io_shifted, plant.D), b_u, d_ru)
+    io_true = _loop_shift_back(io_shifted, plant.D)
+    if stabilizing:
+        b_u = stabilizing_b_u(io_true.a, io_true.c)
+    controller = _with_free_gains(io_true, b_u, d_ru)
     t_cert = time.perf_counter()
     certificate = certify(plant, controller)
     t_end = time.perf_counter()
@@ -422,6 +434,29 @@ def _balance(k: IoController) -> IoController:
         c_r=k.c_r * t[None, :],
         d_ry=k.d_ry,
     )
+
+
+def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """A gain ``B̂u`` with ``Ā - B̂u Ĉ`` Hurwitz (see ``b_u`` in :func:`synthesize`).
+
+    Raises
+    ------
+    SynthesisError
+        ``(Ā, Ĉ)`` is not detectable, so no such gain exists.
+    """
+    n, nu = a_bar.shape[0], c.shape[0]
+    if n == 0 or np.max(np.linalg.eigvals(a_bar).real) < 0:
+        return np.zeros((n, nu))
+    scale = np.linalg.norm(c, 2)
+    c_n = c / scale if scale > 0 else c
+    try:
+        p = scipy.linalg.solve_continuous_are(a_bar.T, c_n.T, 1e-9 * np.eye(n), np.eye(nu))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SynthesisError(f"no stabilising B̂u: (Ā, Ĉ) is not detectable ({exc})") from exc
+    b_u = p @ c_n.T / (scale if scale > 0 else 1.0)
+    if not np.max(np.linalg.eigvals(a_bar - b_u @ c).real) < 0:
+        raise SynthesisError("no stabilising B̂u: (Ā, Ĉ) is not detectable")
+    return b_u
 
 
 def _with_free_gains(k: IoController, b_u: np.ndarray, d_ru: np.ndarray) -> ObserverController:
