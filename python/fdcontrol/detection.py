@@ -1,0 +1,87 @@
+"""Design rules for the CUSUM residual evaluator: thresholds from false-alarm targets.
+
+The runtime (:class:`fdcontrol.runtime.Cusum`) runs the two-sided Page CUSUM on the
+standardised residual ``s = (r - mu0) / sigma`` with drift ``k`` and threshold ``h``. For
+independent unit Gaussian ``s``, Siegmund's approximation of the one-sided in-control average
+run length (D. Siegmund, *Sequential Analysis*, Springer 1985, eq. (2.56)) is
+
+    ARL₁(k, h) ≈ (exp(2 k b) - 2 k b - 1) / (2 k²),   b = h + 1.166,
+
+and the two-sided scheme, alarming when either side does, has ``1/ARL = 2/ARL₁``.
+A residual sampled much faster than it decorrelates is not independent from sample to sample;
+:func:`block_means` averages it over windows longer than its correlation time first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.optimize
+
+from fdcontrol.errors import ParameterError
+
+#: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
+SIEGMUND_OVERSHOOT = 1.166
+
+
+def _check(name: str, value: float, low: float, inclusive: bool) -> None:
+    ok = np.isfinite(value) and (value >= low if inclusive else value > low)
+    if not ok:
+        relation = ">=" if inclusive else ">"
+        raise ParameterError(f"`{name}` = {value} is invalid: need finite {relation} {low}")
+
+
+def arl0_two_sided(k: float, h: float) -> float:
+    """In-control average run length (samples) of the two-sided CUSUM, Siegmund's approximation."""
+    _check("k", k, 0.0, inclusive=False)
+    _check("h", h, 0.0, inclusive=False)
+    b = h + SIEGMUND_OVERSHOOT
+    one_sided = (np.expm1(2 * k * b) - 2 * k * b) / (2 * k**2)
+    return float(one_sided / 2)
+
+
+def threshold_for_arl0(k: float, arl0: float) -> float:
+    """Threshold ``h`` at which the two-sided CUSUM with drift ``k`` has in-control ARL ``arl0``.
+
+    ``arl0`` is in samples of the CUSUM's input (e.g. windows, see :func:`block_means`).
+    """
+    _check("k", k, 0.0, inclusive=False)
+    _check("arl0", arl0, 1.0, inclusive=False)
+    if arl0_two_sided(k, 1e-9) >= arl0:
+        raise ParameterError(f"`arl0` = {arl0} is below what any threshold gives with k = {k}")
+    upper = 1.0
+    while arl0_two_sided(k, upper) < arl0:
+        upper *= 2
+    return float(scipy.optimize.brentq(lambda h: arl0_two_sided(k, h) - arl0, 1e-9, upper))
+
+
+def block_means(r: np.ndarray, window: int) -> np.ndarray:
+    """Means of ``r`` (N, channels) over consecutive blocks of ``window`` samples.
+
+    A trailing partial block is dropped. Block ``j`` covers samples ``j·window`` to
+    ``(j + 1)·window - 1`` and is complete at the last of them.
+    """
+    if not (isinstance(window, int | np.integer) and window >= 1):
+        raise ParameterError(f"`window` = {window!r} is invalid: it must be an integer >= 1")
+    r = np.asarray(r, dtype=float)
+    if r.ndim != 2:
+        raise ParameterError(f"`r` must be a 2-D array (N, channels), got shape {r.shape}")
+    blocks = r.shape[0] // window
+    return r[: blocks * window].reshape(blocks, window, r.shape[1]).mean(axis=1)
+
+
+def correlation_time(r: np.ndarray, *, max_lag: int | None = None) -> int:
+    """First lag (samples) at which the autocorrelation of each channel of ``r`` drops below
+    ``1/e``; the largest over channels. ``max_lag`` (default N/4) bounds the search."""
+    r = np.asarray(r, dtype=float)
+    if r.ndim != 2 or r.shape[0] < 8:
+        raise ParameterError(f"`r` must be (N >= 8, channels), got shape {r.shape}")
+    max_lag = max_lag or r.shape[0] // 4
+    worst = 1
+    for x in (r - r.mean(axis=0)).T:
+        spectrum = np.fft.rfft(x, 2 * x.size)
+        acf = np.fft.irfft(spectrum * np.conj(spectrum))[: max_lag + 1]
+        if acf[0] <= 0:
+            continue
+        below = np.nonzero(acf / acf[0] < np.exp(-1))[0]
+        worst = max(worst, int(below[0]) if below.size else max_lag)
+    return worst
