@@ -184,3 +184,11 @@ def test_stabilizing_bu_makes_the_observer_hurwitz_and_keeps_the_loop():
     _freq_close(closed_loop(plant, stab.controller), closed_loop(plant, base.controller))
     with pytest.raises(errors.ParameterError, match="b_u"):
         synthesize(plant, b_u="stable")
+
+
+def test_feasibility_conditioning_and_bad_choice():
+    plant, _ = _normalised_problem(2)
+    design = synthesize(plant, conditioning="feasibility", backoff=0.05)
+    assert design.conditioning == "feasibility" and design.certified
+    with pytest.raises(errors.ParameterError, match="conditioning"):
+        synthesize(plant, conditioning="tight")

@@ -148,6 +148,7 @@ def synthesize(
     scale: bool = True,
     margin: float = 1e-7,
     separation: float = 1.1,
+    conditioning: str = "xy-bound",
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
     require_certified: bool = True,
@@ -190,8 +191,14 @@ def synthesize(
         Strictness margin of the LMIs, in the scaled coordinates.
     separation
         ``κ`` of the conditioning solve (back-off or given γ): ``[[X, κI], [κI, Y]] >= 0``
-        keeps ``I - XY`` away from singular. Should that solve fail, a plain feasibility solve
-        at the same γ is used instead (reported in ``Design.conditioning``).
+        keeps ``I - XY`` away from singular.
+    conditioning
+        How the final solve (back-off or given γ) picks its point: ``"xy-bound"`` minimises
+        the bound ``t`` on ``X`` and ``Y`` with the separation above; should that solve fail,
+        a plain feasibility solve at the same γ is used instead (an interior-point method then
+        returns a point well inside the feasible set). ``"feasibility"`` goes straight to the
+        latter; with a pole region Clarabel often fails the xy-bound solve, so this saves a
+        solve. What was done is reported in ``Design.conditioning``.
     solver, solver_options
         cvxpy solver (default Clarabel) and its keyword options.
     require_certified
@@ -207,6 +214,10 @@ def synthesize(
     t_start = time.perf_counter()
     if backoff < 0 or not np.isfinite(backoff):
         raise ParameterError(f"`backoff` = {backoff} is invalid: it must be finite and >= 0")
+    if conditioning not in ("xy-bound", "feasibility"):
+        raise ParameterError(
+            f"`conditioning` must be 'xy-bound' or 'feasibility', got {conditioning!r}"
+        )
     if gamma is not None and not (np.isfinite(gamma) and gamma > 0):
         raise ParameterError(f"`gamma` = {gamma} is invalid: it must be finite and > 0")
     region = _pole_region(alpha, rho, min_damping)
@@ -240,24 +251,32 @@ def synthesize(
     )
     solutions = []
     lmi_plant = _scaled_lmi_plant(plant, scaling)
-    solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
     if scale:
-        # Second pass in coordinates where the Lyapunov blocks X and Y are balanced.
-        scaling = _rebalanced(scaling, solutions[-1])
+        # A first pass, without the (costly) pole region, only to find state coordinates in
+        # which the Lyapunov blocks X and Y are balanced; the real solves follow in them.
+        first = solve_lmi12(lmi_plant, gamma=gamma, **{**common, "region": None})
+        solutions.append(first)
+        scaling = _rebalanced(scaling, first)
         lmi_plant = _scaled_lmi_plant(plant, scaling)
-        solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
+    solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
     gamma_min = solutions[-1].gamma if gamma is None else None
-    conditioning = "none"
+    chosen = "none"
     if gamma is not None or backoff > 0:
         target = gamma if gamma is not None else (1.0 + backoff) * gamma_min
-        try:
-            solutions.append(
-                solve_lmi12(lmi_plant, gamma=target, xy_bound=True, separation=separation, **common)
-            )
-            conditioning = f"xy-bound (separation {separation:g})"
-        except SynthesisError:
+        if conditioning == "xy-bound":
+            try:
+                solutions.append(
+                    solve_lmi12(
+                        lmi_plant, gamma=target, xy_bound=True, separation=separation, **common
+                    )
+                )
+                chosen = f"xy-bound (separation {separation:g})"
+            except SynthesisError:
+                chosen = "feasibility (xy-bound solve failed)"
+        else:
+            chosen = "feasibility"
+        if chosen.startswith("feasibility"):
             solutions.append(solve_lmi12(lmi_plant, gamma=target, **common))
-            conditioning = "feasibility (xy-bound solve failed)"
     solution = solutions[-1]
 
     t_rec = time.perf_counter()
@@ -290,7 +309,7 @@ def synthesize(
             "certify": t_end - t_cert,
             "total": t_end - t_start,
         },
-        conditioning=conditioning,
+        conditioning=chosen,
         shifted_controller=_with_free_gains(io_shifted, b_u, d_ru),
     )
     if require_certified and not design.certified:
