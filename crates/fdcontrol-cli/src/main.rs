@@ -1,15 +1,18 @@
 //! `fdcontrol-replay`: replays CSV sensor streams through a saved fdcontrol controller.
 #![forbid(unsafe_code)]
 
+use std::process::ExitCode;
+
 use clap::Parser;
+use fdcontrol_cli::args::Args;
 
-/// Replays CSV sensor streams through a saved fdcontrol controller.
-#[derive(Debug, Parser)]
-#[command(name = "fdcontrol-replay", version, about)]
-struct Args {}
-
-fn main() {
-    let _args = Args::parse();
-    eprintln!("error: fdcontrol-replay has no controller input yet");
-    std::process::exit(2);
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match fdcontrol_cli::replay::run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(failure) => {
+            eprintln!("error: {failure}");
+            ExitCode::from(failure.exit_code())
+        }
+    }
 }

@@ -1,0 +1,176 @@
+//! Command-line arguments of `fdcontrol-replay`.
+
+use clap::{Parser, ValueEnum};
+
+/// Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
+/// evaluator, writing the controls, residuals, CUSUM statistics and alarms per row.
+#[derive(Debug, Clone, Parser)]
+#[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = AFTER_HELP)]
+pub struct Args {
+    /// Controller file (JSON, format version 1, docs/controller-format.md).
+    #[arg(long, short, value_name = "FILE")]
+    pub controller: String,
+
+    /// Sensor CSV: a header line, then one row per sample with a time column (seconds) and
+    /// one column per controller measurement, matched by header name. `-` reads stdin.
+    #[arg(
+        long,
+        value_name = "CSV|-",
+        required_unless_present = "dump_controller"
+    )]
+    pub input: Option<String>,
+
+    /// Where to write the replay CSV; `-` is stdout.
+    #[arg(long, short, value_name = "CSV|-", default_value = "-")]
+    pub output: String,
+
+    /// Read the controller measurement Y from the CSV column COLUMN instead of the column
+    /// named Y (repeatable).
+    #[arg(long = "map", value_name = "Y=COLUMN", value_parser = parse_map)]
+    pub map: Vec<(String, String)>,
+
+    /// Name of the time column (seconds) [default: `t`, else `time`].
+    #[arg(long, value_name = "NAME")]
+    pub time_column: Option<String>,
+
+    /// Nominal sample time in seconds, instead of the step between the first two rows.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
+    pub dt: Option<f64>,
+
+    /// How to discretise the continuous controller when the file has no discrete form at
+    /// the data's sample time.
+    #[arg(long, value_enum, default_value_t = Method::Zoh)]
+    pub method: Method,
+
+    /// Largest accepted deviation of a time step from the nominal sample time, relative
+    /// to it.
+    #[arg(long, value_name = "REL", default_value_t = 1e-6, value_parser = parse_tolerance)]
+    pub time_tolerance: f64,
+
+    /// What to do with a time step that deviates from the nominal sample time by more than
+    /// the tolerance: `error` stops, `nominal` replays at the nominal sample time and counts
+    /// the deviations. A time that does not increase is always an error.
+    #[arg(long, value_enum, default_value_t = Irregular::Error)]
+    pub irregular: Irregular,
+
+    /// What to do with a row that has an empty, non-numeric, NaN or infinite cell in the
+    /// time or a measurement column, or the wrong number of fields: `error` stops; `skip`
+    /// drops the row (no output, the controller does not advance); `hold` replaces each bad
+    /// measurement by the last good value of its column and a bad time by the nominal next
+    /// sample time (a row with nothing to hold yet is skipped). Counts go to the summary.
+    #[arg(long, value_enum, default_value_t = BadRow::Error)]
+    pub on_bad_row: BadRow,
+
+    /// No progress bar and no summary (warnings and errors are still printed).
+    #[arg(long, short)]
+    pub quiet: bool,
+
+    /// Benchmark aid: parse and format only. Writes the same columns with the controller
+    /// and the CUSUM replaced by copies of the measurements (alarm 0).
+    #[arg(long)]
+    pub passthrough: bool,
+
+    /// Write the parsed controller file as normalised JSON to FILE (`-`: stdout) and exit.
+    #[arg(long, value_name = "FILE|-")]
+    pub dump_controller: Option<String>,
+}
+
+const LONG_ABOUT: &str = "\
+Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual evaluator, \
+writing the controls, residuals, CUSUM statistics and alarms per row. Streams in constant \
+memory.";
+
+const AFTER_HELP: &str = "\
+Sample time: the step between the first two rows (or --dt). Every later step must be \
+within --time-tolerance (relative) of it. The controller's discrete form runs when its dt \
+matches the sample time (relative 1e-9); otherwise its continuous form is discretised at \
+the sample time (--method).
+
+Output columns: t, the controls u, the residuals r, then per residual gpos_<r> and \
+gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row) and \
+`alarm` (1 when any statistic raised an alarm at that row, else 0). The CUSUM columns and \
+`alarm` are absent when the controller file has no CUSUM settings. Numbers are written in \
+the shortest form that reads back to the same double.
+
+Warnings: the sample time is too slow when w_fast * dt > 0.05 (fdcontrol's SAMPLES_RULE), \
+w_fast the largest |pole| of the controller (rad/s); the discrete controller is unstable \
+when its spectral radius exceeds 1.
+
+Exit status: 0 success, 1 I/O failure, 2 bad input (CSV, controller file or arguments). \
+On an error every row written before it is complete and flushed.";
+
+/// Discretisation method of the continuous controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// Exact zero-order hold.
+    Zoh,
+    /// One classical Runge-Kutta step of the held-input ODE.
+    Rk4,
+}
+
+/// Handling of time steps that deviate from the nominal sample time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Irregular {
+    /// Stop with an error at the first deviating step.
+    Error,
+    /// Replay at the nominal sample time and count the deviating steps.
+    Nominal,
+}
+
+/// Handling of rows with bad cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BadRow {
+    /// Stop with an error naming the line and column.
+    Error,
+    /// Drop the row.
+    Skip,
+    /// Hold the last good value of each bad cell's column.
+    Hold,
+}
+
+fn parse_map(text: &str) -> Result<(String, String), String> {
+    match text.split_once('=') {
+        Some((y, column)) if !y.trim().is_empty() && !column.trim().is_empty() => {
+            Ok((y.trim().to_owned(), column.trim().to_owned()))
+        }
+        _ => Err(format!("`{text}` is not Y=COLUMN")),
+    }
+}
+
+fn parse_positive(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{text}` is not a finite number > 0")),
+    }
+}
+
+fn parse_tolerance(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{text}` is not a finite number >= 0")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn map_and_numbers_are_checked() {
+        assert_eq!(parse_map("y1=acc"), Ok(("y1".into(), "acc".into())));
+        assert_eq!(parse_map("y1=a=b"), Ok(("y1".into(), "a=b".into())));
+        assert!(parse_map("y1").is_err());
+        assert!(parse_map("=acc").is_err());
+        assert_eq!(parse_positive("1e-3"), Ok(1e-3));
+        assert!(parse_positive("0").is_err());
+        assert!(parse_positive("nan").is_err());
+        assert_eq!(parse_tolerance("0"), Ok(0.0));
+        assert!(parse_tolerance("-1").is_err());
+    }
+
+    #[test]
+    fn the_command_is_well_formed() {
+        use clap::CommandFactory;
+        Args::command().debug_assert();
+    }
+}

@@ -1,0 +1,85 @@
+//! Warnings about the controller at the data's sample time: too slow a sample time for its
+//! fastest mode, and an unstable discrete controller.
+
+use fdcontrol_core::{ControllerFile, DiscreteController};
+use nalgebra::{DMatrix, Schur};
+
+/// The sample-time rule of fdcontrol (`fdcontrol.sampled.SAMPLES_RULE`): `w_fast * dt` at
+/// most this, about 125 samples per period of the fastest mode.
+pub const SAMPLES_RULE: f64 = 0.05;
+/// Iterations allowed to the Schur decomposition.
+const SCHUR_ITERATIONS: usize = 10_000;
+
+/// Eigenvalues `(re, im)` of `m`, `None` when the iteration does not converge.
+fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
+    if m.is_empty() {
+        return Some(Vec::new());
+    }
+    let schur = Schur::try_new(m.clone(), f64::EPSILON, SCHUR_ITERATIONS)?;
+    Some(
+        schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| (z.re, z.im))
+            .collect(),
+    )
+}
+
+/// Fastest mode `w_fast` of the controller in rad/s, with the form it was computed from:
+/// `max |λ|` of the continuous `a + b_u c`, or else `max |ln z| / dt` of the file's discrete
+/// `Ad + Bud c`. `None` when no eigenvalues could be computed.
+pub fn fastest_mode(file: &ControllerFile) -> Option<(f64, &'static str)> {
+    if let Some(c) = file.continuous() {
+        let poles = eigenvalues(&(c.a() + c.b_u() * c.c()))?;
+        let w = poles
+            .iter()
+            .map(|&(re, im)| re.hypot(im))
+            .fold(0.0, f64::max);
+        return Some((w, "continuous form"));
+    }
+    let d = file.discrete()?.controller();
+    let z = eigenvalues(&(d.a() + d.b_u() * d.c()))?;
+    let w = z
+        .iter()
+        .map(|&(re, im)| re.hypot(im).ln().hypot(im.atan2(re)))
+        .fold(0.0, f64::max);
+    Some((w / d.dt(), "discrete form, |ln z|/dt"))
+}
+
+/// Spectral radius of the running controller, `max |z|` of `Ad + Bud c`.
+pub fn spectral_radius(runtime: &DiscreteController) -> Option<f64> {
+    let z = eigenvalues(&(runtime.a() + runtime.b_u() * runtime.c()))?;
+    Some(z.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
+}
+
+/// The warnings (one line each, without the `warning: ` prefix) for replaying `file` with
+/// `runtime` at `dt` seconds.
+pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    match fastest_mode(file) {
+        Some((w, from)) if w * dt > SAMPLES_RULE => out.push(format!(
+            "the sample time {dt} s is too slow for the controller's fastest mode {w:.4} \
+             rad/s ({from}): w_fast*dt = {:.3} > {SAMPLES_RULE} (fdcontrol's sample-time \
+             rule, about 125 samples per period of the fastest mode)",
+            w * dt
+        )),
+        Some(_) => {}
+        None => out.push(
+            "the controller's poles could not be computed, so the sample time is not checked"
+                .to_owned(),
+        ),
+    }
+    match spectral_radius(runtime) {
+        Some(rho) if rho > 1.0 => out.push(format!(
+            "the discrete controller is unstable (spectral radius {rho:.6} > 1 at dt = {dt} \
+             s): a replay of recorded data through it diverges"
+        )),
+        Some(_) => {}
+        None => out.push(
+            "the discrete controller's poles could not be computed, so its stability is not \
+             checked"
+                .to_owned(),
+        ),
+    }
+    out
+}

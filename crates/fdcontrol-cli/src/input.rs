@@ -1,0 +1,470 @@
+//! The sensor CSV: header resolution and row parsing, streaming with one reused record.
+//!
+//! The first record is the header. Cells are trimmed of ASCII whitespace; records and quoting
+//! are those of [`crate::records`]. A time cell or measurement cell that is empty, non-numeric,
+//! NaN or infinite is *bad*: its value becomes NaN in the [`Row`] and the first bad cell of
+//! the row is described in [`Row::problem`]. A row with another number of fields than the
+//! header, or a malformed record, is bad as a whole.
+
+use std::fmt;
+use std::io::{BufReader, Read};
+
+use crate::error::Failure;
+use crate::records::{Malformed, Next, ReadError, Records};
+
+/// Input buffer size, bytes.
+pub const CAPACITY: usize = 1 << 16;
+
+/// Most characters of a cell or header name quoted in a message.
+const QUOTE_MAX: usize = 40;
+/// Most header names listed in a message.
+const HEADER_LIST_MAX: usize = 24;
+
+/// What is wrong with one cell.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CellProblem {
+    /// The cell is empty (or only whitespace).
+    Empty,
+    /// The cell is not a number; the text, shortened.
+    NonNumeric(String),
+    /// The cell is NaN or an infinity.
+    NonFinite(f64),
+}
+
+impl fmt::Display for CellProblem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CellProblem::Empty => f.write_str("empty cell"),
+            CellProblem::NonNumeric(text) => write!(f, "non-numeric value {text:?}"),
+            CellProblem::NonFinite(v) => write!(f, "non-finite value {v}"),
+        }
+    }
+}
+
+/// Parses one cell as a finite number, after trimming ASCII whitespace.
+pub fn parse_cell(bytes: &[u8]) -> Result<f64, CellProblem> {
+    let bytes = bytes.trim_ascii();
+    if bytes.is_empty() {
+        return Err(CellProblem::Empty);
+    }
+    let parsed = std::str::from_utf8(bytes)
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok());
+    match parsed {
+        Some(v) if v.is_finite() => Ok(v),
+        Some(v) => Err(CellProblem::NonFinite(v)),
+        None => Err(CellProblem::NonNumeric(shorten(&String::from_utf8_lossy(
+            bytes,
+        )))),
+    }
+}
+
+/// `text` cut to [`QUOTE_MAX`] characters (with `...` when cut).
+fn shorten(text: &str) -> String {
+    if text.chars().count() <= QUOTE_MAX {
+        text.to_owned()
+    } else {
+        let mut s: String = text.chars().take(QUOTE_MAX).collect();
+        s.push_str("...");
+        s
+    }
+}
+
+/// The first bad cell of a row.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RowProblem {
+    /// Cell `column` (0-based index into the header) is bad.
+    Cell {
+        /// Column index, 0-based.
+        column: usize,
+        /// What is wrong.
+        problem: CellProblem,
+    },
+    /// The row has `found` fields, the header `expected`.
+    FieldCount {
+        /// Fields in the row.
+        found: usize,
+        /// Fields in the header.
+        expected: usize,
+    },
+    /// The record is not valid CSV.
+    Malformed(Malformed),
+}
+
+/// One parsed data row; reused from row to row.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Row {
+    /// Line of the row in the file, 1-based (the header is line 1 when it is the first line).
+    pub line: u64,
+    /// Bytes of the input consumed up to the end of this row.
+    pub byte_end: u64,
+    /// Time in seconds, NaN when its cell is bad.
+    pub t: f64,
+    /// Measurements in the controller's order, NaN where a cell is bad.
+    pub y: Vec<f64>,
+    /// The first bad cell, if any.
+    pub problem: Option<RowProblem>,
+}
+
+/// Reads the sensor CSV row by row in constant memory.
+pub struct SensorReader<R: Read> {
+    records: Records<BufReader<R>>,
+    /// File name for messages (`<stdin>` for standard input).
+    name: String,
+    header: Vec<String>,
+    time_col: usize,
+    y_cols: Vec<usize>,
+}
+
+/// The header names of a message: `[t, y1, y2]`, shortened when long.
+fn header_list(header: &[String]) -> String {
+    let mut shown: Vec<String> = header
+        .iter()
+        .take(HEADER_LIST_MAX)
+        .map(|h| shorten(h))
+        .collect();
+    if header.len() > HEADER_LIST_MAX {
+        shown.push(format!("... ({} columns)", header.len()));
+    }
+    format!("[{}]", shown.join(", "))
+}
+
+/// Index of the column `name`; an error when it is absent (naming `what` it is for and the
+/// header found) or appears more than once.
+fn find_column(
+    file: &str,
+    header: &[String],
+    name: &str,
+    what: &str,
+    hint: &str,
+) -> Result<usize, Failure> {
+    let mut at = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| h.as_str() == name);
+    match (at.next(), at.next()) {
+        (Some((i, _)), None) => Ok(i),
+        (Some((i, _)), Some((j, _))) => Err(Failure::bad(format!(
+            "{file} line 1: column `{}` ({what}) appears more than once in the header \
+             (columns {} and {})",
+            shorten(name),
+            i + 1,
+            j + 1
+        ))),
+        (None, _) => Err(Failure::bad(format!(
+            "{file} line 1: no column `{}` ({what}) in the header {}{hint}",
+            shorten(name),
+            header_list(header)
+        ))),
+    }
+}
+
+impl<R: Read> SensorReader<R> {
+    /// Reads the header from `input` (named `name` in messages) and resolves the time column
+    /// (`time_column`, or `t`, else `time`) and the measurement columns: `y_names` in the
+    /// controller's order, each read from the column `map` gives it or else from the column
+    /// of its own name.
+    pub fn new(
+        input: R,
+        name: &str,
+        time_column: Option<&str>,
+        y_names: &[&str],
+        map: &[(String, String)],
+    ) -> Result<Self, Failure> {
+        let mut records = Records::new(BufReader::with_capacity(CAPACITY, input));
+        let header: Vec<String> = match records.next_record().map_err(|e| read_failure(name, e))? {
+            Next::End => {
+                return Err(Failure::bad(format!(
+                    "{name}: the input is empty (expected a header line with a time column \
+                     and the measurements {})",
+                    y_names.join(", ")
+                )));
+            }
+            Next::Malformed { line, why } => {
+                return Err(Failure::bad(format!(
+                    "{name} line {line}: malformed header: {}",
+                    malformed(&why)
+                )));
+            }
+            Next::Record { .. } => (0..records.len())
+                .map(|i| {
+                    let cell = records.field(i);
+                    let cell = if i == 0 {
+                        cell.strip_prefix("\u{feff}".as_bytes()).unwrap_or(cell)
+                    } else {
+                        cell
+                    };
+                    String::from_utf8_lossy(cell.trim_ascii()).into_owned()
+                })
+                .collect(),
+        };
+        for (y, _) in map {
+            if !y_names.contains(&y.as_str()) {
+                return Err(Failure::bad(format!(
+                    "--map {y}=...: `{y}` is not a measurement of the controller (its \
+                     measurements are {})",
+                    y_names.join(", ")
+                )));
+            }
+        }
+        let time_col = match time_column {
+            Some(t) => find_column(name, &header, t, "time, from --time-column", "")?,
+            None if header.iter().any(|h| h == "t") => find_column(name, &header, "t", "time", "")?,
+            None => find_column(
+                name,
+                &header,
+                "time",
+                "time",
+                "; there is no column `t` either (name the time column with --time-column)",
+            )?,
+        };
+        let ny = y_names.len();
+        let mut y_cols = Vec::with_capacity(ny);
+        for (i, y) in y_names.iter().enumerate() {
+            let mapped = map.iter().rev().find(|(from, _)| from == y);
+            let (column, what) = match mapped {
+                Some((_, column)) => (
+                    column.as_str(),
+                    format!("measurement {y}, {} of {ny}, from --map", i + 1),
+                ),
+                None => (*y, format!("measurement {} of {ny}", i + 1)),
+            };
+            let hint = match mapped {
+                Some(_) => String::new(),
+                None => format!(
+                    "; the controller's measurements are {} (rename a column with --map \
+                     {y}=COLUMN)",
+                    y_names.join(", ")
+                ),
+            };
+            y_cols.push(find_column(name, &header, column, &what, &hint)?);
+        }
+        Ok(SensorReader {
+            records,
+            name: name.to_owned(),
+            header,
+            time_col,
+            y_cols,
+        })
+    }
+
+    /// The header, trimmed.
+    pub fn header(&self) -> &[String] {
+        &self.header
+    }
+
+    /// File name used in messages.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Reads the next data row into `row` (its `y` is resized to the number of measurements).
+    /// Returns `false` at the end of the input. Errors are read failures and records longer
+    /// than [`crate::records::MAX_RECORD`]; bad cells and malformed records are not errors
+    /// but [`Row::problem`].
+    pub fn read(&mut self, row: &mut Row) -> Result<bool, Failure> {
+        let next = self
+            .records
+            .next_record()
+            .map_err(|e| read_failure(&self.name, e))?;
+        row.problem = None;
+        row.y.resize(self.y_cols.len(), f64::NAN);
+        row.byte_end = self.records.bytes();
+        let whole_row = match next {
+            Next::End => return Ok(false),
+            Next::Malformed { line, why } => {
+                row.line = line;
+                RowProblem::Malformed(why)
+            }
+            Next::Record { line } if self.records.len() != self.header.len() => {
+                row.line = line;
+                RowProblem::FieldCount {
+                    found: self.records.len(),
+                    expected: self.header.len(),
+                }
+            }
+            Next::Record { line } => {
+                row.line = line;
+                let records = &self.records;
+                let cell = |column: usize, problem: &mut Option<RowProblem>| match parse_cell(
+                    records.field(column),
+                ) {
+                    Ok(v) => v,
+                    Err(p) => {
+                        if problem.is_none() {
+                            *problem = Some(RowProblem::Cell { column, problem: p });
+                        }
+                        f64::NAN
+                    }
+                };
+                row.t = cell(self.time_col, &mut row.problem);
+                for (y, &column) in row.y.iter_mut().zip(&self.y_cols) {
+                    *y = cell(column, &mut row.problem);
+                }
+                return Ok(true);
+            }
+        };
+        row.t = f64::NAN;
+        row.y.fill(f64::NAN);
+        row.problem = Some(whole_row);
+        Ok(true)
+    }
+
+    /// One-line description of a row's problem: `data.csv line 7, column `y2` (3): ...`.
+    pub fn describe(&self, line: u64, problem: &RowProblem) -> String {
+        match problem {
+            RowProblem::Cell { column, problem } => format!(
+                "{} line {line}, column `{}` ({}): {problem}",
+                self.name,
+                self.header.get(*column).map_or("", |h| h.as_str()),
+                column + 1
+            ),
+            RowProblem::FieldCount { found, expected } => format!(
+                "{} line {line}: the row has {found} fields, the header {expected}",
+                self.name
+            ),
+            RowProblem::Malformed(why) => {
+                format!(
+                    "{} line {line}: malformed CSV: {}",
+                    self.name,
+                    malformed(why)
+                )
+            }
+        }
+    }
+}
+
+fn malformed(why: &Malformed) -> String {
+    match why {
+        Malformed::AfterQuote { field } => {
+            format!("text after the closing quote of field {}", field + 1)
+        }
+        Malformed::OpenQuote => "the input ends inside a quoted field".to_owned(),
+    }
+}
+
+/// A read failure naming the file (and the line of a record that is too long).
+fn read_failure(name: &str, e: ReadError) -> Failure {
+    match e {
+        ReadError::Io(e) => Failure::io(&format!("reading {name}"), &e),
+        ReadError::TooLong { line } => Failure::bad(format!(
+            "{name} line {line}: the record is longer than {} bytes",
+            crate::records::MAX_RECORD
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_parse_trimmed_and_finite_only() {
+        assert_eq!(parse_cell(b" 1.5 "), Ok(1.5));
+        assert_eq!(parse_cell(b"-2e-3"), Ok(-2e-3));
+        assert_eq!(parse_cell(b"\t"), Err(CellProblem::Empty));
+        assert_eq!(parse_cell(b""), Err(CellProblem::Empty));
+        assert_eq!(
+            parse_cell(b"abc"),
+            Err(CellProblem::NonNumeric("abc".into()))
+        );
+        assert!(matches!(parse_cell(b"NaN"), Err(CellProblem::NonFinite(v)) if v.is_nan()));
+        assert_eq!(
+            parse_cell(b"-inf"),
+            Err(CellProblem::NonFinite(f64::NEG_INFINITY))
+        );
+        assert_eq!(
+            parse_cell(b"1e999"),
+            Err(CellProblem::NonFinite(f64::INFINITY))
+        );
+        assert!(matches!(
+            parse_cell(&[0xff, b'1']),
+            Err(CellProblem::NonNumeric(_))
+        ));
+        let long = "x".repeat(100);
+        match parse_cell(long.as_bytes()) {
+            Err(CellProblem::NonNumeric(s)) => assert_eq!(s.len(), QUOTE_MAX + 3),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    fn reader<'a>(text: &'a str, y: &[&str]) -> Result<SensorReader<&'a [u8]>, Failure> {
+        SensorReader::new(text.as_bytes(), "in.csv", None, y, &[])
+    }
+
+    #[test]
+    fn header_resolution_names_what_is_missing() {
+        let r = reader("time, b ,a\n", &["a", "b"]).unwrap();
+        assert_eq!((r.time_col, r.y_cols.clone()), (0, vec![2, 1]));
+        let Err(e) = reader("t,a\n", &["a", "b"]) else {
+            panic!()
+        };
+        assert_eq!(e.exit_code(), 2);
+        let text = e.to_string();
+        assert!(
+            text.contains("no column `b`") && text.contains("[t, a]"),
+            "{text}"
+        );
+        let Err(e) = reader("x,a\n", &["a"]) else {
+            panic!()
+        };
+        assert!(e.to_string().contains("--time-column"), "{e}");
+        let Err(e) = reader("t,a,a\n", &["a"]) else {
+            panic!()
+        };
+        assert!(e.to_string().contains("more than once"), "{e}");
+        let Err(e) = reader("", &["a"]) else { panic!() };
+        assert!(e.to_string().contains("empty"), "{e}");
+        let mapped = SensorReader::new(
+            "t,acc\n".as_bytes(),
+            "in.csv",
+            None,
+            &["y1"],
+            &[("y1".into(), "acc".into())],
+        )
+        .unwrap();
+        assert_eq!(mapped.y_cols, vec![1]);
+        let Err(e) = SensorReader::new(
+            "t,acc\n".as_bytes(),
+            "in.csv",
+            None,
+            &["y1"],
+            &[("y9".into(), "acc".into())],
+        ) else {
+            panic!()
+        };
+        assert!(e.to_string().contains("`y9` is not a measurement"), "{e}");
+    }
+
+    #[test]
+    fn rows_carry_line_values_and_the_first_problem() {
+        let mut r = reader("t,a,b\n0,1,2\n\n0.1, x ,\n0.2,3\n\"1\"x,2,3\n", &["b", "a"]).unwrap();
+        let mut row = Row::default();
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!((row.line, row.t, row.y.clone()), (2, 0.0, vec![2.0, 1.0]));
+        assert_eq!(row.problem, None);
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!(row.line, 4);
+        assert!(row.y.iter().all(|v| v.is_nan()));
+        let problem = row.problem.clone().unwrap();
+        assert_eq!(
+            r.describe(row.line, &problem),
+            "in.csv line 4, column `b` (3): empty cell"
+        );
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!(
+            row.problem,
+            Some(RowProblem::FieldCount {
+                found: 2,
+                expected: 3
+            })
+        );
+        assert!(r.read(&mut row).unwrap());
+        let problem = row.problem.clone().unwrap();
+        assert_eq!(
+            r.describe(row.line, &problem),
+            "in.csv line 6: malformed CSV: text after the closing quote of field 1"
+        );
+        assert!(!r.read(&mut row).unwrap());
+    }
+}

@@ -1,0 +1,107 @@
+//! The replay CSV: header and rows, each row built in a reused line buffer and written whole.
+//!
+//! Numbers are written by `ryu` in the shortest form that reads back to the same double
+//! (`1.0`, `-2.5e-7`, `NaN`/`inf` cannot occur: values are checked finite before).
+
+use std::io::{self, Write};
+
+/// Writes the replay CSV to `W` through a buffer of [`CAPACITY`] bytes.
+pub struct RowWriter<W: Write> {
+    out: io::BufWriter<W>,
+    line: Vec<u8>,
+    number: ryu::Buffer,
+}
+
+/// Output buffer size, bytes.
+pub const CAPACITY: usize = 1 << 18;
+
+impl<W: Write> RowWriter<W> {
+    /// Writer onto `out`.
+    pub fn new(out: W) -> Self {
+        RowWriter {
+            out: io::BufWriter::with_capacity(CAPACITY, out),
+            line: Vec::with_capacity(256),
+            number: ryu::Buffer::new(),
+        }
+    }
+
+    /// Writes the header line of `names` (validated signal names: no commas or quotes).
+    pub fn header<S: AsRef<str>>(&mut self, names: &[S]) -> io::Result<()> {
+        self.line.clear();
+        for (i, name) in names.iter().enumerate() {
+            if i > 0 {
+                self.line.push(b',');
+            }
+            self.line.extend_from_slice(name.as_ref().as_bytes());
+        }
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)
+    }
+
+    /// Starts a row.
+    #[inline]
+    pub fn begin(&mut self) {
+        self.line.clear();
+    }
+
+    /// Appends the numbers `values` to the row.
+    #[inline]
+    pub fn numbers(&mut self, values: &[f64]) {
+        for &v in values {
+            if !self.line.is_empty() {
+                self.line.push(b',');
+            }
+            self.line
+                .extend_from_slice(self.number.format(v).as_bytes());
+        }
+    }
+
+    /// Appends the flag `on` as `1` or `0`.
+    #[inline]
+    pub fn flag(&mut self, on: bool) {
+        if !self.line.is_empty() {
+            self.line.push(b',');
+        }
+        self.line.push(if on { b'1' } else { b'0' });
+    }
+
+    /// Ends the row and hands it, whole, to the buffer.
+    #[inline]
+    pub fn end(&mut self) -> io::Result<()> {
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)
+    }
+
+    /// Writes out everything buffered.
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_shortest_round_trip_csv() {
+        let mut w = RowWriter::new(Vec::new());
+        w.header(&["t", "u1"]).unwrap();
+        w.begin();
+        w.numbers(&[0.1, -0.0]);
+        w.numbers(&[1e-300, 1.0 / 3.0]);
+        w.flag(true);
+        w.end().unwrap();
+        w.flush().unwrap();
+        let text = String::from_utf8(w.out.into_inner().unwrap()).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,u1"));
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(row[..2], ["0.1", "-0.0"]);
+        assert_eq!(row[2].parse::<f64>().unwrap(), 1e-300);
+        assert_eq!(
+            row[3].parse::<f64>().unwrap().to_bits(),
+            (1.0f64 / 3.0).to_bits()
+        );
+        assert_eq!(row[4], "1");
+    }
+}

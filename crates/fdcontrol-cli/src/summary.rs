@@ -1,0 +1,238 @@
+//! The end-of-replay summary on stderr: rows, alarms per residual channel with the first
+//! alarm's time and onset, and the counts of skipped, held and irregular rows.
+
+use std::fmt::Write as _;
+
+use fdcontrol_core::cusum::{Alarm, Direction};
+
+/// `(sample, time in seconds)` of a past event of one statistic.
+type Mark = Option<(usize, f64)>;
+
+/// Alarms of one statistic (one direction of one channel).
+#[derive(Debug, Clone, Default)]
+struct StatisticLog {
+    count: u64,
+    /// Last sample at which the statistic was zero, and its time.
+    last_zero: Mark,
+    /// Last alarm of the statistic, and its time (a reset to a zero head start is a zero).
+    last_alarm: Mark,
+}
+
+impl StatisticLog {
+    /// Time of `sample`, if it is the last zero or the last alarm seen.
+    fn time_of(&self, sample: usize) -> Option<f64> {
+        [self.last_zero, self.last_alarm]
+            .into_iter()
+            .flatten()
+            .find(|&(s, _)| s == sample)
+            .map(|(_, t)| t)
+    }
+}
+
+/// The first alarm of a channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstAlarm {
+    /// Time of the row, seconds.
+    pub t: f64,
+    /// Line of the row in the input.
+    pub line: u64,
+    /// Sample number (0-based count of replayed rows).
+    pub sample: usize,
+    /// Which statistic.
+    pub direction: Direction,
+    /// Its value.
+    pub statistic: f64,
+    /// Page's onset estimate: sample and, when known, time.
+    pub onset: Option<(usize, Option<f64>)>,
+}
+
+/// Alarms of one residual channel.
+#[derive(Debug, Clone, Default)]
+struct ChannelLog {
+    up: StatisticLog,
+    down: StatisticLog,
+    first: Option<FirstAlarm>,
+}
+
+/// Everything the summary reports.
+#[derive(Debug, Clone, Default)]
+pub struct Summary {
+    /// Rows replayed (one output row each).
+    pub rows: u64,
+    /// Rows dropped under `--on-bad-row skip`, or under `hold` with nothing to hold yet.
+    pub skipped: u64,
+    /// Rows replayed with held values.
+    pub held: u64,
+    /// Irregular steps passed under `--irregular nominal`, and the first (line, step, expected).
+    pub irregular: u64,
+    /// First irregular step: line, step and expected step in seconds.
+    pub first_irregular: Option<(u64, f64, f64)>,
+    /// Time of the first and of the last replayed row, seconds.
+    pub span: Option<(f64, f64)>,
+    /// Nominal sample time, seconds.
+    pub dt: Option<f64>,
+    /// Which controller ran.
+    pub controller: String,
+    channels: Vec<ChannelLog>,
+    names: Vec<String>,
+}
+
+impl Summary {
+    /// Summary for the residual channels `names`.
+    pub fn new(names: Vec<String>) -> Self {
+        Summary {
+            channels: vec![ChannelLog::default(); names.len()],
+            names,
+            ..Summary::default()
+        }
+    }
+
+    /// Records `alarm` of channel `channel`, raised at time `t` on `line`.
+    pub fn alarm(&mut self, channel: usize, alarm: &Alarm, t: f64, line: u64) {
+        let Some(log) = self.channels.get_mut(channel) else {
+            return;
+        };
+        let stat = match alarm.direction {
+            Direction::Up => &mut log.up,
+            Direction::Down => &mut log.down,
+        };
+        stat.count += 1;
+        let onset = alarm.onset.map(|s| (s, stat.time_of(s)));
+        stat.last_alarm = Some((alarm.sample, t));
+        log.first.get_or_insert(FirstAlarm {
+            t,
+            line,
+            sample: alarm.sample,
+            direction: alarm.direction,
+            statistic: alarm.statistic,
+            onset,
+        });
+    }
+
+    /// Notes the statistics of `channel` after the update of `sample` at time `t` (call
+    /// after [`Summary::alarm`] for that sample).
+    #[inline]
+    pub fn statistics(&mut self, channel: usize, sample: usize, t: f64, g_pos: f64, g_neg: f64) {
+        if let Some(log) = self.channels.get_mut(channel) {
+            if g_pos == 0.0 {
+                log.up.last_zero = Some((sample, t));
+            }
+            if g_neg == 0.0 {
+                log.down.last_zero = Some((sample, t));
+            }
+        }
+    }
+
+    /// Total alarms of every channel.
+    pub fn alarms(&self) -> u64 {
+        self.channels
+            .iter()
+            .map(|c| c.up.count + c.down.count)
+            .sum()
+    }
+
+    /// The first alarm of `channel`.
+    pub fn first_alarm(&self, channel: usize) -> Option<FirstAlarm> {
+        self.channels.get(channel).and_then(|c| c.first)
+    }
+
+    /// The summary as lines of text for stderr; `input` names the input file.
+    pub fn render(&self, input: &str, monitored: bool) -> String {
+        let mut s = String::new();
+        let span = match self.span {
+            Some((a, b)) => format!(", t = {a} .. {b} s"),
+            None => String::new(),
+        };
+        let dt = self
+            .dt
+            .map(|dt| format!(", dt = {dt} s"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "fdcontrol-replay: {} rows from {input}{span}{dt}; controller: {}",
+            self.rows, self.controller
+        );
+        if !monitored {
+            let _ = writeln!(
+                s,
+                "alarms: none (the controller file has no CUSUM settings)"
+            );
+        } else {
+            let _ = writeln!(s, "alarms: {}", self.alarms());
+            for (name, log) in self.names.iter().zip(&self.channels) {
+                let _ = write!(s, "  {name}: ");
+                match &log.first {
+                    None => {
+                        let _ = writeln!(s, "none");
+                    }
+                    Some(f) => {
+                        let dir = match f.direction {
+                            Direction::Up => "g+",
+                            Direction::Down => "g-",
+                        };
+                        let onset = match f.onset {
+                            Some((_, Some(t))) => format!(", onset t = {t} s"),
+                            Some((sample, None)) => format!(", onset sample {sample}"),
+                            None => ", no onset (the statistic was never zero)".to_owned(),
+                        };
+                        let _ = writeln!(
+                            s,
+                            "{} (g+ {}, g- {}), first at t = {} s (line {}, {dir} = {:.4}){onset}",
+                            log.up.count + log.down.count,
+                            log.up.count,
+                            log.down.count,
+                            f.t,
+                            f.line,
+                            f.statistic
+                        );
+                    }
+                }
+            }
+        }
+        let _ = write!(
+            s,
+            "bad rows: {} skipped, {} held; irregular steps: {}",
+            self.skipped, self.held, self.irregular
+        );
+        if let Some((line, step, expected)) = self.first_irregular {
+            let _ = write!(
+                s,
+                " (first at line {line}: {step} s instead of {expected} s)"
+            );
+        }
+        s.push('\n');
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn onsets_are_timed_from_the_last_zero() {
+        let mut s = Summary::new(vec!["r1".into(), "r2".into()]);
+        s.statistics(0, 0, 0.0, 0.0, 0.0);
+        s.statistics(0, 1, 0.1, 0.5, 0.0);
+        let alarm = Alarm {
+            sample: 2,
+            channel: 0,
+            direction: Direction::Up,
+            onset: Some(0),
+            statistic: 9.0,
+        };
+        s.alarm(0, &alarm, 0.2, 4);
+        s.statistics(0, 2, 0.2, 9.0, 0.0);
+        let first = s.first_alarm(0).unwrap();
+        assert_eq!(first.onset, Some((0, Some(0.0))));
+        assert_eq!((first.t, first.line), (0.2, 4));
+        assert_eq!(s.alarms(), 1);
+        let text = s.render("in.csv", true);
+        assert!(
+            text.contains("r1: 1 (g+ 1, g- 0), first at t = 0.2 s"),
+            "{text}"
+        );
+        assert!(text.contains("onset t = 0 s"), "{text}");
+        assert!(text.contains("r2: none"), "{text}");
+    }
+}
