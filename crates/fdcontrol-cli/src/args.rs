@@ -15,6 +15,7 @@ pub struct Args {
     /// one column per controller measurement, matched by header name. `-` reads stdin.
     #[arg(
         long,
+        short,
         value_name = "CSV|-",
         required_unless_present = "dump_controller"
     )]
