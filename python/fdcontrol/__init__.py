@@ -16,18 +16,25 @@ from fdcontrol._core import __version__, c2d_zoh
 from fdcontrol.controller import ObserverController
 from fdcontrol.norms import hinf_norm
 from fdcontrol.plant import Plant
+from fdcontrol.runtime import Alarm, Cusum, DiscreteController
+from fdcontrol.simulate import simulate, simulate_open_loop
 
 if TYPE_CHECKING:
     from fdcontrol.synthesis import Design, synthesize
 
 __all__ = [
+    "Alarm",
+    "Cusum",
     "Design",
+    "DiscreteController",
     "ObserverController",
     "Plant",
     "__version__",
     "c2d_zoh",
     "errors",
     "hinf_norm",
+    "simulate",
+    "simulate_open_loop",
     "synthesize",
 ]
 

@@ -1,15 +1,237 @@
-"""Type stubs of the Rust extension ``fdcontrol._core``."""
+"""Type stubs of the Rust extension ``fdcontrol._core``.
+
+Array arguments must be numpy float64 arrays (any memory order); anything else raises
+``fdcontrol.errors.InputError`` (wrong type or dtype) or ``ShapeError`` (wrong shape), naming
+the argument and the expected shape. Non-finite entries raise ``NonFiniteError``, bad scalar
+parameters ``ParameterError``; all are ``ValueError`` subclasses. Arguments typed as one of the
+classes below raise ``TypeError`` when given anything else. Time is in seconds; series are
+``(N, width)`` with one sample per row. Batch calls release the GIL; a failed call leaves the
+object's state unchanged.
+"""
+
+from typing import final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
 
-def c2d_zoh(
-    a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], dt: float
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+_Array = npt.NDArray[np.float64]
+#: ``(sample, channel, direction, onset, statistic)``, direction "up" or "down".
+_AlarmTuple = tuple[int, int, str, int | None, float]
+
+def c2d_zoh(a: _Array, b: _Array, dt: float) -> tuple[_Array, _Array]:
     """Zero-order-hold discretisation of ``x' = A x + B u`` at sample time ``dt`` seconds.
 
     Returns ``(Ad, Bd)``. Raises ``fdcontrol.errors.ShapeError`` for mismatched shapes,
     ``NonFiniteError`` for NaN/inf entries and ``ParameterError`` for ``dt <= 0``.
     """
+
+@final
+class Controller:
+    """Continuous-time observer-controller of eq. (4)."""
+
+    def __new__(
+        cls,
+        *,
+        a: _Array,
+        b_u: _Array,
+        b_y: _Array,
+        c: _Array,
+        d: _Array,
+        c_r: _Array,
+        d_ru: _Array,
+        d_ry: _Array,
+    ) -> Controller: ...
+    def discretize(self, dt: float, method: str) -> DiscreteController:
+        """The sampled runtime at ``dt`` seconds; ``method`` "zoh" or "rk4"."""
+    @property
+    def a(self) -> _Array: ...
+    @property
+    def b_u(self) -> _Array: ...
+    @property
+    def b_y(self) -> _Array: ...
+    @property
+    def c(self) -> _Array: ...
+    @property
+    def d(self) -> _Array: ...
+    @property
+    def c_r(self) -> _Array: ...
+    @property
+    def d_ru(self) -> _Array: ...
+    @property
+    def d_ry(self) -> _Array: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def ny(self) -> int: ...
+    @property
+    def nr(self) -> int: ...
+
+@final
+class DiscreteController:
+    """The sampled observer-controller of eq. (4); the state starts at zero."""
+
+    def __new__(
+        cls,
+        *,
+        a: _Array,
+        b_u: _Array,
+        b_y: _Array,
+        c: _Array,
+        d: _Array,
+        c_r: _Array,
+        d_ru: _Array,
+        d_ry: _Array,
+        dt: float,
+    ) -> DiscreteController: ...
+    def step(self, y: _Array) -> tuple[_Array, _Array]:
+        """``y`` ``(ny,)`` in, ``(u, r)`` of shapes ``(nu,)``, ``(nr,)`` out."""
+    def run(self, y: _Array) -> tuple[_Array, _Array]:
+        """``y`` ``(N, ny)`` in, ``(u, r)`` of shapes ``(N, nu)``, ``(N, nr)`` out."""
+    @property
+    def state(self) -> _Array: ...
+    def set_state(self, x0: _Array) -> None: ...
+    def reset(self) -> None: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def a(self) -> _Array: ...
+    @property
+    def b_u(self) -> _Array: ...
+    @property
+    def b_y(self) -> _Array: ...
+    @property
+    def c(self) -> _Array: ...
+    @property
+    def d(self) -> _Array: ...
+    @property
+    def c_r(self) -> _Array: ...
+    @property
+    def d_ru(self) -> _Array: ...
+    @property
+    def d_ry(self) -> _Array: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def ny(self) -> int: ...
+    @property
+    def nr(self) -> int: ...
+
+@final
+class Plant:
+    """The continuous LTI plant of eqs. (1)-(3)."""
+
+    def __new__(
+        cls,
+        *,
+        a: _Array,
+        b: _Array,
+        bd: _Array,
+        bf: _Array,
+        c: _Array,
+        d: _Array,
+        dd: _Array,
+        df: _Array,
+        cz: _Array,
+        dz: _Array,
+        dzd: _Array,
+    ) -> Plant: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def nd(self) -> int: ...
+    @property
+    def nf(self) -> int: ...
+    @property
+    def ny(self) -> int: ...
+    @property
+    def nz(self) -> int: ...
+
+@final
+class PlantSimulator:
+    """Open-loop plant simulation, ``method`` "zoh" or "rk4"; the state starts at zero."""
+
+    def __new__(cls, plant: Plant, dt: float, method: str) -> PlantSimulator: ...
+    def run(self, d: _Array, u: _Array, f: _Array) -> tuple[_Array, _Array, _Array]:
+        """``d, u, f`` ``(N, nd)``, ``(N, nu)``, ``(N, nf)`` in; ``(x, z, y)`` out."""
+    @property
+    def state(self) -> _Array: ...
+    def set_state(self, x0: _Array) -> None: ...
+    def reset(self) -> None: ...
+    @property
+    def dt(self) -> float: ...
+
+@final
+class ClosedLoop:
+    """Plant and controller in closed loop, sampled every ``dt`` seconds."""
+
+    @staticmethod
+    def continuous(plant: Plant, controller: Controller, dt: float) -> ClosedLoop:
+        """Plant and continuous controller integrated together by RK4 with step ``dt``."""
+    @staticmethod
+    def sampled(plant: Plant, controller: DiscreteController) -> ClosedLoop:
+        """Plant ZOH at the controller's ``dt`` with a copy of the discrete controller."""
+    def run(
+        self, d: _Array, f: _Array
+    ) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array]:
+        """``d, f`` ``(N, nd)``, ``(N, nf)`` in; ``(x, xhat, z, y, u, r)`` out."""
+    @property
+    def plant_state(self) -> _Array: ...
+    @property
+    def controller_state(self) -> _Array: ...
+    def set_plant_state(self, x0: _Array) -> None: ...
+    def set_controller_state(self, xhat0: _Array) -> None: ...
+    def reset(self) -> None: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def nc(self) -> int: ...
+
+@final
+class Cusum:
+    """Two-sided Page CUSUM; settings are ``(nr,)`` arrays, ``nr`` fixed by ``k``."""
+
+    def __new__(
+        cls,
+        k: _Array,
+        h: _Array,
+        mu0: _Array,
+        sigma: _Array,
+        head_start: _Array,
+        reset: bool,
+    ) -> Cusum: ...
+    def update(self, r: _Array) -> list[_AlarmTuple]:
+        """One sample ``r`` ``(nr,)``; returns its alarms."""
+    def run(self, r: _Array) -> tuple[_Array, _Array, list[_AlarmTuple]]:
+        """``r`` ``(N, nr)`` in; ``(g_pos, g_neg, alarms)`` out, ``g_*`` of shape ``(N, nr)``."""
+    def reset(self) -> None: ...
+    @property
+    def g_pos(self) -> _Array: ...
+    @property
+    def g_neg(self) -> _Array: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def nr(self) -> int: ...
+    @property
+    def k(self) -> _Array: ...
+    @property
+    def h(self) -> _Array: ...
+    @property
+    def mu0(self) -> _Array: ...
+    @property
+    def sigma(self) -> _Array: ...
+    @property
+    def head_start(self) -> _Array: ...
+    @property
+    def reset_after_alarm(self) -> bool: ...
+
+def calibrate(r: _Array) -> tuple[_Array, _Array]:
+    """``(mu0, sigma)`` per channel of the fault-free residuals ``r`` ``(N, nr)``, ``N >= 2``."""

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.signal
 
+from fdcontrol import _core
 from fdcontrol._arrays import as_matrix
+from fdcontrol.runtime import DiscreteController
 
 _MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
 
@@ -124,6 +126,39 @@ class ObserverController:
     def to_scipy(self) -> scipy.signal.StateSpace:
         """The controller as a continuous ``scipy.signal.StateSpace`` from ``y`` to ``[u; r]``."""
         return scipy.signal.StateSpace(*self.io_matrices())
+
+    def discretize(self, dt: float, method: str = "zoh") -> DiscreteController:
+        """The sampled runtime of this controller at sample time ``dt`` seconds.
+
+        Over each sample ``[t_k, t_k + dt)`` the inputs of eq. (4), ``u[k]`` (what the hold
+        outputs) and ``y[k]``, are held, so
+        ``x̂[k+1] = Â_d x̂[k] + B̂u_d u[k] + B̂y_d y[k]`` with ``(Â_d, [B̂u_d B̂y_d])`` the
+        discretisation of ``(Â, [B̂u B̂y])``; the output equations are unchanged.
+
+        Parameters
+        ----------
+        dt : float
+            Sample time in seconds, ``> 0``.
+        method : {"zoh", "rk4"}
+            ``"zoh"``: the exact zero-order hold, ``Â_d = e^{Â dt}``,
+            ``[B̂u_d B̂y_d] = ∫_0^dt e^{Â s} ds [B̂u B̂y]``. ``"rk4"``: one classical
+            Runge-Kutta step of the held-input ODE.
+
+        Returns
+        -------
+        fdcontrol.runtime.DiscreteController
+            Runs the controller (``run``, ``step``), state starting at zero.
+
+        Raises
+        ------
+        ParameterError
+            ``dt`` is not finite and positive (or too large for the matrix exponential), or
+            ``method`` is unknown.
+        ShapeError
+            The controller has no measurement (``ny = 0``).
+        """
+        core = _core.Controller(**self.matrices()).discretize(dt, method)
+        return DiscreteController._from_core(core, method)
 
     def __repr__(self) -> str:
         return (

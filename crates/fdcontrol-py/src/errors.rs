@@ -1,7 +1,7 @@
 //! Maps errors onto the exception classes of `fdcontrol.errors`.
 
 use fdcontrol_core::CoreError;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
@@ -33,6 +33,47 @@ pub fn py_error(py: Python<'_>, class: &str, message: String) -> PyErr {
 /// Turns a core error into the matching `fdcontrol.errors` exception (all are `ValueError`s).
 pub fn to_pyerr(py: Python<'_>, err: CoreError) -> PyErr {
     py_error(py, class_name(&err), err.to_string())
+}
+
+/// What can go wrong while the GIL is released: an error of the core, or an output buffer
+/// that cannot be allocated. Turned into a Python exception by [`Failure::into_pyerr`] once
+/// the GIL is held again.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Failure {
+    /// An error of `fdcontrol-core`.
+    Core(CoreError),
+    /// `len` values of the array `name` cannot be allocated (or `len` overflows).
+    Memory {
+        /// Name of the array, e.g. `"u"`.
+        name: &'static str,
+        /// Number of `f64` values requested, `None` when the count itself overflows.
+        len: Option<usize>,
+    },
+}
+
+impl From<CoreError> for Failure {
+    fn from(err: CoreError) -> Self {
+        Failure::Core(err)
+    }
+}
+
+impl Failure {
+    /// The matching Python exception: a `fdcontrol.errors` class for core errors, a
+    /// `MemoryError` naming the array for allocation failures.
+    pub fn into_pyerr(self, py: Python<'_>) -> PyErr {
+        match self {
+            Failure::Core(err) => to_pyerr(py, err),
+            Failure::Memory {
+                name,
+                len: Some(len),
+            } => PyMemoryError::new_err(format!(
+                "`{name}` needs {len} float64 values, which cannot be allocated"
+            )),
+            Failure::Memory { name, len: None } => PyMemoryError::new_err(format!(
+                "`{name}` would need more float64 values than fit in memory"
+            )),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -70,6 +111,33 @@ mod tests {
                     assert_eq!(type_name, "ValueError");
                 }
             }
+        });
+    }
+
+    #[test]
+    fn failures_map_to_their_exceptions() {
+        Python::initialize();
+        Python::attach(|py| {
+            let core = Failure::from(CoreError::length("y", 3, "4 (ny)")).into_pyerr(py);
+            assert!(core.is_instance_of::<PyValueError>(py));
+            assert_eq!(
+                core.value(py).to_string(),
+                "`y` has length 3, expected 4 (ny)"
+            );
+            let sized = Failure::Memory {
+                name: "u",
+                len: Some(7),
+            }
+            .into_pyerr(py);
+            assert!(sized.is_instance_of::<PyMemoryError>(py));
+            assert!(sized.value(py).to_string().contains("`u` needs 7 float64"));
+            let overflow = Failure::Memory {
+                name: "r",
+                len: None,
+            }
+            .into_pyerr(py);
+            assert!(overflow.is_instance_of::<PyMemoryError>(py));
+            assert!(overflow.value(py).to_string().contains("`r`"));
         });
     }
 }

@@ -1,8 +1,16 @@
 //! `fdcontrol._core`: the Rust runtime seen from Python. Glue only: convert the arguments,
 //! call `fdcontrol-core`, map its errors onto `fdcontrol.errors`.
+//!
+//! One module per job: [`controller`] (eq. (4), continuous and sampled), [`simulate`] (the
+//! plant of eqs. (1)-(3) alone and in closed loop), [`cusum`] (residual evaluation). Batch
+//! calls take `(N, width)` float64 arrays of any memory order, release the GIL while they
+//! run, and return new C-ordered arrays.
 
+mod controller;
 mod convert;
+mod cusum;
 mod errors;
+mod simulate;
 
 use numpy::PyArray2;
 use pyo3::prelude::*;
@@ -38,5 +46,12 @@ fn c2d_zoh<'py>(
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(c2d_zoh, m)?)?;
+    m.add_class::<controller::PyController>()?;
+    m.add_class::<controller::PyDiscreteController>()?;
+    m.add_class::<simulate::PyPlant>()?;
+    m.add_class::<simulate::PyPlantSimulator>()?;
+    m.add_class::<simulate::PyClosedLoop>()?;
+    m.add_class::<cusum::PyCusum>()?;
+    m.add_function(wrap_pyfunction!(cusum::py_calibrate, m)?)?;
     Ok(())
 }

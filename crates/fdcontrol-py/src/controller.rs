@@ -1,0 +1,298 @@
+//! The observer-controller of eq. (4): `Controller` (continuous time) and
+//! `DiscreteController` (the sampled runtime, stepped per sample or run over a batch).
+
+use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController};
+use numpy::{PyArray1, PyArray2};
+use pyo3::prelude::*;
+
+use crate::convert::{
+    contiguous, float_arg, matrix_arg, matrix_to_numpy, method_arg, new_series, series_arg,
+    slice_mut, vector_arg, vector_to_numpy, writable,
+};
+use crate::errors::{Failure, to_pyerr};
+
+/// `(u, r)` as two new 2-D numpy arrays.
+type SeriesPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+/// `(u, r)` of one sample as two new 1-D numpy arrays.
+type SamplePair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// Reads the eight matrices of eq. (4), each a 2-D float64 array named as the argument.
+#[allow(clippy::too_many_arguments)]
+fn read_matrices(
+    a: &Bound<'_, PyAny>,
+    b_u: &Bound<'_, PyAny>,
+    b_y: &Bound<'_, PyAny>,
+    c: &Bound<'_, PyAny>,
+    d: &Bound<'_, PyAny>,
+    c_r: &Bound<'_, PyAny>,
+    d_ru: &Bound<'_, PyAny>,
+    d_ry: &Bound<'_, PyAny>,
+) -> PyResult<ControllerMatrices> {
+    Ok(ControllerMatrices {
+        a: matrix_arg("a", a)?,
+        b_u: matrix_arg("b_u", b_u)?,
+        b_y: matrix_arg("b_y", b_y)?,
+        c: matrix_arg("c", c)?,
+        d: matrix_arg("d", d)?,
+        c_r: matrix_arg("c_r", c_r)?,
+        d_ru: matrix_arg("d_ru", d_ru)?,
+        d_ry: matrix_arg("d_ry", d_ry)?,
+    })
+}
+
+/// Continuous-time observer-controller of eq. (4), time in seconds.
+#[pyclass(module = "fdcontrol._core", name = "Controller", frozen)]
+pub struct PyController {
+    pub(crate) inner: Controller,
+}
+
+#[pymethods]
+impl PyController {
+    /// Validates the eight matrices of eq. (4) (2-D float64, consistent shapes, finite).
+    #[new]
+    #[pyo3(signature = (*, a, b_u, b_y, c, d, c_r, d_ru, d_ry))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        a: &Bound<'_, PyAny>,
+        b_u: &Bound<'_, PyAny>,
+        b_y: &Bound<'_, PyAny>,
+        c: &Bound<'_, PyAny>,
+        d: &Bound<'_, PyAny>,
+        c_r: &Bound<'_, PyAny>,
+        d_ru: &Bound<'_, PyAny>,
+        d_ry: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let m = read_matrices(a, b_u, b_y, c, d, c_r, d_ru, d_ry)?;
+        let inner = Controller::new(m).map_err(|e| to_pyerr(py, e))?;
+        Ok(PyController { inner })
+    }
+
+    /// The sampled runtime at `dt` seconds, inputs `u[k]`, `y[k]` held over each sample:
+    /// `method` "zoh" (exact) or "rk4" (one classical Runge-Kutta step).
+    fn discretize(
+        &self,
+        py: Python<'_>,
+        dt: &Bound<'_, PyAny>,
+        method: &Bound<'_, PyAny>,
+    ) -> PyResult<PyDiscreteController> {
+        let dt = float_arg("dt", dt)?;
+        let method = method_arg(method)?;
+        let inner = py
+            .detach(|| self.inner.discretize(dt, method))
+            .map_err(|e| to_pyerr(py, e))?;
+        Ok(PyDiscreteController { inner })
+    }
+
+    #[getter]
+    fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.a())
+    }
+    #[getter]
+    fn b_u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.b_u())
+    }
+    #[getter]
+    fn b_y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.b_y())
+    }
+    #[getter]
+    fn c<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.c())
+    }
+    #[getter]
+    fn d<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d())
+    }
+    #[getter]
+    fn c_r<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.c_r())
+    }
+    #[getter]
+    fn d_ru<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d_ru())
+    }
+    #[getter]
+    fn d_ry<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d_ry())
+    }
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+    #[getter]
+    fn nu(&self) -> usize {
+        self.inner.nu()
+    }
+    #[getter]
+    fn ny(&self) -> usize {
+        self.inner.ny()
+    }
+    #[getter]
+    fn nr(&self) -> usize {
+        self.inner.nr()
+    }
+
+    fn __repr__(&self) -> String {
+        let k = &self.inner;
+        format!(
+            "Controller(n={}, nu={}, ny={}, nr={})",
+            k.n(),
+            k.nu(),
+            k.ny(),
+            k.nr()
+        )
+    }
+}
+
+/// The sampled observer-controller: `u[k] = c x̂[k] + d y[k]`,
+/// `r[k] = c_r x̂[k] + d_ru u[k] + d_ry y[k]`, `x̂[k+1] = Ad x̂[k] + Bud u[k] + Byd y[k]`.
+#[pyclass(module = "fdcontrol._core", name = "DiscreteController")]
+pub struct PyDiscreteController {
+    pub(crate) inner: DiscreteController,
+}
+
+#[pymethods]
+impl PyDiscreteController {
+    /// Builds the runtime from discrete matrices (`a = Ad`, `b_u = Bud`, `b_y = Byd`) and
+    /// the sample time `dt` seconds; the state starts at zero.
+    #[new]
+    #[pyo3(signature = (*, a, b_u, b_y, c, d, c_r, d_ru, d_ry, dt))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        a: &Bound<'_, PyAny>,
+        b_u: &Bound<'_, PyAny>,
+        b_y: &Bound<'_, PyAny>,
+        c: &Bound<'_, PyAny>,
+        d: &Bound<'_, PyAny>,
+        c_r: &Bound<'_, PyAny>,
+        d_ru: &Bound<'_, PyAny>,
+        d_ry: &Bound<'_, PyAny>,
+        dt: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let m = read_matrices(a, b_u, b_y, c, d, c_r, d_ru, d_ry)?;
+        let dt = float_arg("dt", dt)?;
+        let inner = DiscreteController::new(m, dt).map_err(|e| to_pyerr(py, e))?;
+        Ok(PyDiscreteController { inner })
+    }
+
+    /// One sample: `y` of shape `(ny,)` in, `(u, r)` of shapes `(nu,)`, `(nr,)` out; the
+    /// state moves to `x̂[k+1]`. On error the state is unchanged.
+    fn step<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SamplePair<'py>> {
+        let k = &mut self.inner;
+        let y = vector_arg("y", y, Some((k.ny(), "ny")))?;
+        let (mut u, mut r) = (vec![0.0; k.nu()], vec![0.0; k.nr()]);
+        k.step(&y, &mut u, &mut r).map_err(|e| to_pyerr(py, e))?;
+        Ok((vector_to_numpy(py, &u), vector_to_numpy(py, &r)))
+    }
+
+    /// `N` samples: `y` of shape `(N, ny)` (any memory order) in, `(u, r)` of shapes
+    /// `(N, nu)`, `(N, nr)` out; the GIL is released while it runs. The state carries over
+    /// to the next call; on error (a non-finite sample) it is unchanged.
+    fn run<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SeriesPair<'py>> {
+        let k = &mut self.inner;
+        let (nu, nr) = (k.nu(), k.nr());
+        let y = series_arg("y", y, None, Some((k.ny(), "ny")))?;
+        let view = y.as_array();
+        let rows = view.nrows();
+        let (u, r) = (new_series(py, rows, nu)?, new_series(py, rows, nr)?);
+        let (mut u_rw, mut r_rw) = (writable("u", &u)?, writable("r", &r)?);
+        let (u_out, r_out) = (slice_mut("u", &mut u_rw)?, slice_mut("r", &mut r_rw)?);
+        py.detach(|| -> Result<_, Failure> {
+            let y = contiguous("y", &view)?;
+            let before = k.state().to_vec();
+            if let Err(err) = k.run(&y, u_out, r_out) {
+                k.set_state(&before)?;
+                return Err(err.into());
+            }
+            Ok(())
+        })
+        .map_err(|e| e.into_pyerr(py))?;
+        drop((u_rw, r_rw));
+        Ok((u, r))
+    }
+
+    /// Current state `x̂[k]`, shape `(n,)` (a copy).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector_to_numpy(py, self.inner.state())
+    }
+
+    /// Sets the state to `x0`, shape `(n,)`, finite.
+    fn set_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x0 = vector_arg("x0", x0, Some((self.inner.n(), "n")))?;
+        self.inner.set_state(&x0).map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets the state to zero.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Sample time in seconds.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+    #[getter]
+    fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.a())
+    }
+    #[getter]
+    fn b_u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.b_u())
+    }
+    #[getter]
+    fn b_y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.b_y())
+    }
+    #[getter]
+    fn c<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.c())
+    }
+    #[getter]
+    fn d<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d())
+    }
+    #[getter]
+    fn c_r<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.c_r())
+    }
+    #[getter]
+    fn d_ru<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d_ru())
+    }
+    #[getter]
+    fn d_ry<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix_to_numpy(py, self.inner.d_ry())
+    }
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+    #[getter]
+    fn nu(&self) -> usize {
+        self.inner.nu()
+    }
+    #[getter]
+    fn ny(&self) -> usize {
+        self.inner.ny()
+    }
+    #[getter]
+    fn nr(&self) -> usize {
+        self.inner.nr()
+    }
+
+    fn __repr__(&self) -> String {
+        let k = &self.inner;
+        format!(
+            "DiscreteController(n={}, nu={}, ny={}, nr={}, dt={})",
+            k.n(),
+            k.nu(),
+            k.ny(),
+            k.nr(),
+            k.dt()
+        )
+    }
+}

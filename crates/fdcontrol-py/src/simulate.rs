@@ -1,0 +1,374 @@
+//! Simulation of the plant, eqs. (1)-(3): alone (`PlantSimulator`) or in closed loop with
+//! the controller of eq. (4) (`ClosedLoop`). Inputs are held over each sample.
+
+use fdcontrol_core::{ClosedLoop, LoopSeries, Plant, PlantMatrices, PlantSeries, PlantSimulator};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+use crate::controller::{PyController, PyDiscreteController};
+use crate::convert::{
+    contiguous, float_arg, matrix_arg, method_arg, new_series, series_arg, slice_mut, vector_arg,
+    vector_to_numpy, writable,
+};
+use crate::errors::{Failure, to_pyerr};
+
+/// `(x, z, y)` of an open-loop run.
+type PlantRun<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+/// `(x, xhat, z, y, u, r)` of a closed-loop run.
+type LoopRun<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// The continuous LTI plant of eqs. (1)-(3), validated at construction.
+#[pyclass(module = "fdcontrol._core", name = "Plant", frozen)]
+pub struct PyPlant {
+    inner: Plant,
+}
+
+#[pymethods]
+impl PyPlant {
+    /// The eleven matrices of eqs. (1)-(3), each a 2-D float64 array (zero-sized where a
+    /// signal is absent).
+    #[new]
+    #[pyo3(signature = (*, a, b, bd, bf, c, d, dd, df, cz, dz, dzd))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        a: &Bound<'_, PyAny>,
+        b: &Bound<'_, PyAny>,
+        bd: &Bound<'_, PyAny>,
+        bf: &Bound<'_, PyAny>,
+        c: &Bound<'_, PyAny>,
+        d: &Bound<'_, PyAny>,
+        dd: &Bound<'_, PyAny>,
+        df: &Bound<'_, PyAny>,
+        cz: &Bound<'_, PyAny>,
+        dz: &Bound<'_, PyAny>,
+        dzd: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let m = PlantMatrices {
+            a: matrix_arg("a", a)?,
+            b: matrix_arg("b", b)?,
+            bd: matrix_arg("bd", bd)?,
+            bf: matrix_arg("bf", bf)?,
+            c: matrix_arg("c", c)?,
+            d: matrix_arg("d", d)?,
+            dd: matrix_arg("dd", dd)?,
+            df: matrix_arg("df", df)?,
+            cz: matrix_arg("cz", cz)?,
+            dz: matrix_arg("dz", dz)?,
+            dzd: matrix_arg("dzd", dzd)?,
+        };
+        let inner = Plant::new(m).map_err(|e| to_pyerr(py, e))?;
+        Ok(PyPlant { inner })
+    }
+
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+    #[getter]
+    fn nu(&self) -> usize {
+        self.inner.nu()
+    }
+    #[getter]
+    fn nd(&self) -> usize {
+        self.inner.nd()
+    }
+    #[getter]
+    fn nf(&self) -> usize {
+        self.inner.nf()
+    }
+    #[getter]
+    fn ny(&self) -> usize {
+        self.inner.ny()
+    }
+    #[getter]
+    fn nz(&self) -> usize {
+        self.inner.nz()
+    }
+
+    fn __repr__(&self) -> String {
+        let p = &self.inner;
+        format!(
+            "Plant(n={}, nu={}, nd={}, nf={}, ny={}, nz={})",
+            p.n(),
+            p.nu(),
+            p.nd(),
+            p.nf(),
+            p.ny(),
+            p.nz()
+        )
+    }
+}
+
+/// Reads the input series `name` of `width` channels and exactly `rows` samples.
+fn input_series<'py>(
+    name: &str,
+    obj: &Bound<'py, PyAny>,
+    rows: usize,
+    width: (usize, &str),
+) -> PyResult<PyReadonlyArray2<'py, f64>> {
+    series_arg(name, obj, Some((rows, "as `d`")), Some(width))
+}
+
+/// Open-loop simulation of the plant with `d`, `u`, `f` held over each sample of `dt`
+/// seconds; the state starts at zero.
+#[pyclass(module = "fdcontrol._core", name = "PlantSimulator")]
+pub struct PyPlantSimulator {
+    inner: PlantSimulator,
+}
+
+#[pymethods]
+impl PyPlantSimulator {
+    /// Simulator of `plant` at `dt` seconds: `method` "zoh" (exact) or "rk4" (one classical
+    /// Runge-Kutta step per sample).
+    #[new]
+    fn new(
+        py: Python<'_>,
+        plant: &Bound<'_, PyPlant>,
+        dt: &Bound<'_, PyAny>,
+        method: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let dt = float_arg("dt", dt)?;
+        let method = method_arg(method)?;
+        let plant = plant.get().inner.clone();
+        let inner = py
+            .detach(|| PlantSimulator::new(plant, dt, method))
+            .map_err(|e| to_pyerr(py, e))?;
+        Ok(PyPlantSimulator { inner })
+    }
+
+    /// `N` samples: `d` `(N, nd)`, `u` `(N, nu)`, `f` `(N, nf)` in (any memory order), the
+    /// series `(x, z, y)` of shapes `(N, n)`, `(N, nz)`, `(N, ny)` out, row `k` at `t_k`.
+    /// The GIL is released while it runs; on error the state is unchanged.
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        d: &Bound<'py, PyAny>,
+        u: &Bound<'py, PyAny>,
+        f: &Bound<'py, PyAny>,
+    ) -> PyResult<PlantRun<'py>> {
+        let sim = &mut self.inner;
+        let p = sim.plant();
+        let (n, nz, ny) = (p.n(), p.nz(), p.ny());
+        let d = series_arg("d", d, None, Some((p.nd(), "nd")))?;
+        let rows = d.as_array().nrows();
+        let u = input_series("u", u, rows, (p.nu(), "nu"))?;
+        let f = input_series("f", f, rows, (p.nf(), "nf"))?;
+        let (d, u, f) = (d.as_array(), u.as_array(), f.as_array());
+        let (x, z, y) = (
+            new_series(py, rows, n)?,
+            new_series(py, rows, nz)?,
+            new_series(py, rows, ny)?,
+        );
+        let (mut x_rw, mut z_rw, mut y_rw) =
+            (writable("x", &x)?, writable("z", &z)?, writable("y", &y)?);
+        let mut out = PlantSeries {
+            x: slice_mut("x", &mut x_rw)?,
+            z: slice_mut("z", &mut z_rw)?,
+            y: slice_mut("y", &mut y_rw)?,
+        };
+        py.detach(|| -> Result<_, Failure> {
+            let (d, u, f) = (
+                contiguous("d", &d)?,
+                contiguous("u", &u)?,
+                contiguous("f", &f)?,
+            );
+            let before = sim.state().to_vec();
+            if let Err(err) = sim.run(rows, &d, &u, &f, &mut out) {
+                sim.set_state(&before)?;
+                return Err(err.into());
+            }
+            Ok(())
+        })
+        .map_err(|e| e.into_pyerr(py))?;
+        drop((x_rw, z_rw, y_rw));
+        Ok((x, z, y))
+    }
+
+    /// Current state `x[k]`, shape `(n,)` (a copy).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector_to_numpy(py, self.inner.state())
+    }
+
+    /// Sets the state to `x0`, shape `(n,)`, finite.
+    fn set_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x0 = vector_arg("x0", x0, Some((self.inner.plant().n(), "n")))?;
+        self.inner.set_state(&x0).map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets the state to zero.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Sample time in seconds.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+}
+
+/// Plant and controller in closed loop, sampled every `dt` seconds, `d` and `f` held over
+/// each sample; the algebraic loop between `y` and `u` is solved exactly.
+#[pyclass(module = "fdcontrol._core", name = "ClosedLoop")]
+pub struct PyClosedLoop {
+    inner: ClosedLoop,
+}
+
+#[pymethods]
+impl PyClosedLoop {
+    /// Plant and continuous controller as one continuous system with state `[x; x̂]`,
+    /// integrated by classical RK4 with step `dt` seconds. Both states start at zero.
+    #[staticmethod]
+    fn continuous(
+        py: Python<'_>,
+        plant: &Bound<'_, PyPlant>,
+        controller: &Bound<'_, PyController>,
+        dt: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let dt = float_arg("dt", dt)?;
+        let plant = plant.get().inner.clone();
+        let controller = controller.get().inner.clone();
+        let inner = py
+            .detach(|| ClosedLoop::continuous(plant, controller, dt))
+            .map_err(|e| to_pyerr(py, e))?;
+        Ok(PyClosedLoop { inner })
+    }
+
+    /// Sampled-data loop: the plant discretised by exact ZOH at the controller's `dt`, and
+    /// a copy of the discrete controller (its current state is the initial `x̂`; the plant
+    /// state starts at zero).
+    #[staticmethod]
+    fn sampled(
+        py: Python<'_>,
+        plant: &Bound<'_, PyPlant>,
+        controller: PyRef<'_, PyDiscreteController>,
+    ) -> PyResult<Self> {
+        let plant = plant.get().inner.clone();
+        let controller = controller.inner.clone();
+        let inner = py
+            .detach(|| ClosedLoop::sampled(plant, controller))
+            .map_err(|e| to_pyerr(py, e))?;
+        Ok(PyClosedLoop { inner })
+    }
+
+    /// `N` samples: `d` `(N, nd)` and `f` `(N, nf)` in (any memory order), the series
+    /// `(x, xhat, z, y, u, r)` out, row `k` at `t_k`. The GIL is released while it runs; on
+    /// error both states are unchanged.
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        d: &Bound<'py, PyAny>,
+        f: &Bound<'py, PyAny>,
+    ) -> PyResult<LoopRun<'py>> {
+        let lp = &mut self.inner;
+        let p = lp.plant();
+        let (n, nz, ny, nu) = (p.n(), p.nz(), p.ny(), p.nu());
+        let nc = lp.nc();
+        let nr = match (lp.continuous_controller(), lp.discrete_controller()) {
+            (Some(k), _) => k.nr(),
+            (None, Some(k)) => k.nr(),
+            (None, None) => 0,
+        };
+        let d = series_arg("d", d, None, Some((p.nd(), "nd")))?;
+        let rows = d.as_array().nrows();
+        let f = input_series("f", f, rows, (p.nf(), "nf"))?;
+        let (d, f) = (d.as_array(), f.as_array());
+        let (x, xhat, z) = (
+            new_series(py, rows, n)?,
+            new_series(py, rows, nc)?,
+            new_series(py, rows, nz)?,
+        );
+        let (y, u, r) = (
+            new_series(py, rows, ny)?,
+            new_series(py, rows, nu)?,
+            new_series(py, rows, nr)?,
+        );
+        let mut guards = [
+            writable("x", &x)?,
+            writable("xhat", &xhat)?,
+            writable("z", &z)?,
+            writable("y", &y)?,
+            writable("u", &u)?,
+            writable("r", &r)?,
+        ];
+        let [gx, gxhat, gz, gy, gu, gr] = &mut guards;
+        let mut series = LoopSeries {
+            x: slice_mut("x", gx)?,
+            xhat: slice_mut("xhat", gxhat)?,
+            z: slice_mut("z", gz)?,
+            y: slice_mut("y", gy)?,
+            u: slice_mut("u", gu)?,
+            r: slice_mut("r", gr)?,
+        };
+        py.detach(|| -> Result<_, Failure> {
+            let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
+            let plant_before = lp.plant_state().to_vec();
+            let controller_before = lp.controller_state().to_vec();
+            if let Err(err) = lp.run(rows, &d, &f, &mut series) {
+                lp.set_plant_state(&plant_before)?;
+                lp.set_controller_state(&controller_before)?;
+                return Err(err.into());
+            }
+            Ok(())
+        })
+        .map_err(|e| e.into_pyerr(py))?;
+        drop(guards);
+        Ok((x, xhat, z, y, u, r))
+    }
+
+    /// Plant state `x`, shape `(n,)` (a copy).
+    #[getter]
+    fn plant_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector_to_numpy(py, self.inner.plant_state())
+    }
+
+    /// Controller state `x̂`, shape `(nc,)` (a copy).
+    #[getter]
+    fn controller_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector_to_numpy(py, self.inner.controller_state())
+    }
+
+    /// Sets the plant state to `x0`, shape `(n,)`, finite.
+    fn set_plant_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x0 = vector_arg("x0", x0, Some((self.inner.plant().n(), "n")))?;
+        self.inner.set_plant_state(&x0).map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets the controller state to `xhat0`, shape `(nc,)`, finite.
+    fn set_controller_state(&mut self, py: Python<'_>, xhat0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let xhat0 = vector_arg("xhat0", xhat0, Some((self.inner.nc(), "nc")))?;
+        self.inner
+            .set_controller_state(&xhat0)
+            .map_err(|e| to_pyerr(py, e))
+    }
+
+    /// Sets both states to zero.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Sample time in seconds (the RK4 step of the continuous loop).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.dt()
+    }
+
+    /// Number of controller states `nc`.
+    #[getter]
+    fn nc(&self) -> usize {
+        self.inner.nc()
+    }
+}

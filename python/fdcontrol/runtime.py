@@ -1,0 +1,526 @@
+"""The runtime from Python: the sampled controller of eq. (4) and the CUSUM residual evaluator.
+
+Both wrap the Rust core (``fdcontrol._core``). Batch calls (:meth:`DiscreteController.run`,
+:meth:`Cusum.run`) take a whole ``(N, width)`` array, run without the GIL and without any
+per-sample Python work, and return new arrays; a C-ordered float64 input is read in place,
+anything else (F-ordered, strided, integer) is converted once. State carries over from one call
+to the next, so a long record can be fed in pieces.
+
+Sampled controller (time in seconds, sample ``k`` at ``t_k = k dt``; ``u[k]`` and ``y[k]`` are
+held over ``[t_k, t_k + dt)``):
+
+.. math::
+
+    u[k] = \\hat C \\hat x[k] + \\hat D y[k], \\qquad
+    r[k] = \\hat C_r \\hat x[k] + \\hat D_{ru} u[k] + \\hat D_{ry} y[k], \\qquad
+    \\hat x[k+1] = \\hat A_d \\hat x[k] + \\hat B_{u,d} u[k] + \\hat B_{y,d} y[k].
+
+CUSUM, per residual channel ``i`` with ``s = (r - mu0) / sigma``: ``g+ = max(0, g+ + s - k)``,
+``g- = max(0, g- - s - k)``, alarm when a statistic exceeds ``h``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+import scipy.signal
+
+from fdcontrol import _core
+from fdcontrol._arrays import as_matrix
+from fdcontrol.errors import InputError, ParameterError, ShapeError
+
+_MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
+_METHODS = ("zoh", "rk4")
+
+
+def as_float_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 numpy array, without a copy when it already is one.
+
+    Real numeric input (Python numbers, nested lists, integer, boolean or other float arrays) is
+    converted; anything else raises :class:`~fdcontrol.errors.InputError` naming ``name``.
+    Shapes and finiteness are left to the runtime, which names the expected shape.
+    """
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"`{name}` must be an array of real numbers: {exc}") from exc
+    if array.dtype.kind not in "biuf":
+        raise InputError(f"`{name}` must be an array of real numbers; got dtype {array.dtype}")
+    return array.astype(np.float64)
+
+
+def _matrix_property(name: str, doc: str) -> property:
+    return property(lambda self: self._matrices[name], doc=doc)
+
+
+class DiscreteController:
+    """The observer-controller of eq. (4) sampled every ``dt`` seconds, run by the Rust core.
+
+    Usually obtained from :meth:`fdcontrol.ObserverController.discretize`; this constructor
+    builds one directly from discrete matrices (e.g. read from a controller file).
+
+    Parameters
+    ----------
+    a : (n, n) array_like
+        Discrete state matrix ``Â_d`` (dimensionless).
+    b_u : (n, nu) array_like
+        Discrete gain of the held control ``u[k]`` into the state, ``B̂u_d``.
+    b_y : (n, ny) array_like
+        Discrete gain of the held measurement ``y[k]`` into the state, ``B̂y_d``.
+    c, d, c_r, d_ru, d_ry : array_like
+        Output matrices of eq. (4), unchanged by the discretisation: ``c`` (nu, n), ``d``
+        (nu, ny), ``c_r`` (nr, n), ``d_ru`` (nr, nu), ``d_ry`` (nr, ny).
+    dt : float
+        Sample time in seconds, ``> 0``.
+    method : {"zoh", "rk4"} or None
+        How the matrices were obtained from the continuous eq. (4), if known: exact zero-order
+        hold, or one classical Runge-Kutta step of the held-input ODE.
+
+    Raises
+    ------
+    ShapeError
+        A matrix is not 2-D or does not fit the others (the message gives both shapes).
+    NonFiniteError
+        A matrix has a NaN or infinite entry.
+    ParameterError
+        ``dt`` is not finite and positive, or ``method`` is unknown.
+
+    Notes
+    -----
+    The state starts at zero. :meth:`run` and :meth:`step` advance it; a call that fails (a
+    non-finite sample, a wrong shape) leaves it unchanged. The matrix attributes are read-only
+    copies.
+    """
+
+    __slots__ = ("_core", "_matrices", "_method")
+
+    def __init__(self, *, a, b_u, b_y, c, d, c_r, d_ru, d_ry, dt, method=None) -> None:
+        given = dict(zip(_MATRIX_NAMES, (a, b_u, b_y, c, d, c_r, d_ru, d_ry), strict=True))
+        matrices = {
+            name: as_matrix(name, as_float_array(name, value)) for name, value in given.items()
+        }
+        self._attach(_core.DiscreteController(**matrices, dt=dt), method)
+
+    @classmethod
+    def _from_core(cls, core: _core.DiscreteController, method: str | None) -> DiscreteController:
+        """Wrap a runtime object built by ``_core`` (used by ``ObserverController.discretize``)."""
+        self = cls.__new__(cls)
+        self._attach(core, method)
+        return self
+
+    def _attach(self, core: _core.DiscreteController, method: str | None) -> None:
+        if method is not None and method not in _METHODS:
+            raise ParameterError(f'`method` = {method!r} is invalid: expected "zoh", "rk4" or None')
+        matrices = {}
+        for name in _MATRIX_NAMES:
+            value = getattr(core, name)
+            value.flags.writeable = False
+            matrices[name] = value
+        self._core = core
+        self._matrices = matrices
+        self._method = method
+
+    a = _matrix_property("a", "Discrete state matrix ``Â_d``, shape (n, n).")
+    b_u = _matrix_property("b_u", "Discrete control gain ``B̂u_d``, shape (n, nu).")
+    b_y = _matrix_property("b_y", "Discrete measurement gain ``B̂y_d``, shape (n, ny).")
+    c = _matrix_property("c", "Control gain on the state ``Ĉ``, shape (nu, n).")
+    d = _matrix_property("d", "Control feedthrough ``D̂``, shape (nu, ny).")
+    c_r = _matrix_property("c_r", "Residual gain on the state ``Ĉr``, shape (nr, n).")
+    d_ru = _matrix_property("d_ru", "Residual feedthrough of the control ``D̂ru``, (nr, nu).")
+    d_ry = _matrix_property("d_ry", "Residual feedthrough of the measurements ``D̂ry``, (nr, ny).")
+
+    @property
+    def dt(self) -> float:
+        """Sample time in seconds."""
+        return self._core.dt
+
+    @property
+    def method(self) -> str | None:
+        """``"zoh"`` or ``"rk4"`` when known: how the continuous eq. (4) was discretised."""
+        return self._method
+
+    @property
+    def n(self) -> int:
+        """Number of controller states."""
+        return self._core.n
+
+    @property
+    def nu(self) -> int:
+        """Number of controls."""
+        return self._core.nu
+
+    @property
+    def ny(self) -> int:
+        """Number of measurements."""
+        return self._core.ny
+
+    @property
+    def nr(self) -> int:
+        """Number of residuals."""
+        return self._core.nr
+
+    def run(self, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Run the controller over ``N`` samples of measurements.
+
+        Parameters
+        ----------
+        y : (N, ny) array_like
+            Measurements ``y[k]``, one sample per row, in the plant's output units. Any memory
+            order; a C-ordered float64 array is read in place.
+
+        Returns
+        -------
+        u : (N, nu) ndarray
+            Controls ``u[k]`` (to be held over ``[t_k, t_k + dt)``).
+        r : (N, nr) ndarray
+            Residuals ``r[k]``.
+
+        Raises
+        ------
+        ShapeError
+            ``y`` is not of shape ``(N, ny)``.
+        NonFiniteError
+            A sample is NaN or infinite (the message gives sample and channel); the state is
+            then unchanged.
+        InputError
+            ``y`` is not numeric.
+        """
+        return self._core.run(as_float_array("y", y))
+
+    def step(self, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Advance one sample: ``y[k]`` of shape ``(ny,)`` in, ``(u[k], r[k])`` out.
+
+        Shapes ``(nu,)`` and ``(nr,)``. Errors as for :meth:`run`.
+        """
+        return self._core.step(as_float_array("y", y))
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state ``x̂[k]`` before the next sample, shape ``(n,)`` (a copy)."""
+        return self._core.state
+
+    def set_state(self, x0: npt.ArrayLike) -> None:
+        """Set the state to ``x0``, shape ``(n,)``, finite."""
+        self._core.set_state(as_float_array("x0", x0))
+
+    def reset(self) -> None:
+        """Set the state to zero."""
+        self._core.reset()
+
+    def matrices(self) -> dict[str, np.ndarray]:
+        """The eight discrete matrices by name, in the order ``a, b_u, ..., d_ry``."""
+        return dict(self._matrices)
+
+    def io_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` of the controller as a discrete system from ``y`` to ``[u; r]``.
+
+        Eliminating ``u[k]``: ``A = Â_d + B̂u_d Ĉ``, ``B = B̂y_d + B̂u_d D̂``,
+        ``C = [Ĉ; Ĉr + D̂ru Ĉ]``, ``D = [D̂; D̂ry + D̂ru D̂]``, as
+        :meth:`fdcontrol.ObserverController.io_matrices` does in continuous time.
+        """
+        m = self._matrices
+        a = m["a"] + m["b_u"] @ m["c"]
+        b = m["b_y"] + m["b_u"] @ m["d"]
+        c = np.vstack([m["c"], m["c_r"] + m["d_ru"] @ m["c"]])
+        d = np.vstack([m["d"], m["d_ry"] + m["d_ru"] @ m["d"]])
+        return a, b, c, d
+
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """The controller as a discrete ``scipy.signal.StateSpace`` (``dt`` seconds) from ``y``
+        to ``[u; r]`` (see :meth:`io_matrices`)."""
+        return scipy.signal.StateSpace(*self.io_matrices(), dt=self.dt)
+
+    def __repr__(self) -> str:
+        method = "" if self._method is None else f", method={self._method!r}"
+        return (
+            f"DiscreteController(n={self.n}, nu={self.nu}, ny={self.ny}, nr={self.nr}, "
+            f"dt={self.dt!r}{method})"
+        )
+
+
+class Alarm(NamedTuple):
+    """One CUSUM alarm."""
+
+    #: Sample index at which the statistic exceeded ``h`` (counted since construction or the
+    #: last :meth:`Cusum.reset`).
+    sample: int
+    #: Residual channel.
+    channel: int
+    #: ``"up"`` (``g+``: the residual drifted above ``mu0``) or ``"down"`` (``g-``).
+    direction: str
+    #: Page's change-point estimate: the last sample at which that statistic was zero (the
+    #: change began right after it); ``None`` when it has not been zero since monitoring
+    #: started or since its last reset to a non-zero head start.
+    onset: int | None
+    #: Value of the statistic at the alarm (``> h``, in units of ``sigma``).
+    statistic: float
+
+
+@dataclass(frozen=True)
+class CusumResult:
+    """Output of :meth:`Cusum.run` over ``N`` samples."""
+
+    #: ``g+`` after each sample, shape ``(N, nr)`` (at an alarm sample: the exceeding value).
+    g_pos: np.ndarray
+    #: ``g-`` after each sample, shape ``(N, nr)``.
+    g_neg: np.ndarray
+    #: The alarms in sample order (within a sample: channel order, "up" before "down").
+    alarms: list[Alarm]
+    #: Index of the first row's sample (samples seen before this call).
+    first_sample: int
+
+
+_CUSUM_SETTINGS = ("k", "h", "mu0", "sigma", "head_start")
+
+
+class Cusum:
+    """Two-sided Page CUSUM on every residual channel, run by the Rust core.
+
+    For channel ``i`` and the standardised residual ``s = (r - mu0) / sigma``::
+
+        g+[t] = max(0, g+[t-1] + s[t] - k)
+        g-[t] = max(0, g-[t-1] - s[t] - k)
+
+    both starting at ``head_start``; an alarm is raised when a statistic exceeds ``h``.
+
+    Parameters
+    ----------
+    k : float or sequence of float
+        Drift (reference value) ``>= 0``, in units of ``sigma`` (typically half the fault size
+        to detect).
+    h : float or sequence of float
+        Threshold ``> 0``, in units of ``sigma``.
+    mu0 : float or sequence of float
+        Fault-free mean of the residual, in the residual's units.
+    sigma : float or sequence of float
+        Fault-free standard deviation ``> 0``, in the residual's units.
+    reset : bool
+        True: after an alarm that statistic restarts from ``head_start`` (every exceedance is
+        an alarm). False: statistics run on, one alarm per upward crossing of ``h``.
+    head_start : float or sequence of float
+        Start value of both statistics, ``0 <= head_start < h`` (``h/2`` for a fast initial
+        response).
+    nr : int, optional
+        Number of residual channels. A scalar setting applies to every channel, a sequence
+        gives one value per channel; the number of channels is fixed by ``nr``, else by the
+        sequences, else by the first :meth:`run` or :meth:`update` (the width of ``r``).
+
+    Raises
+    ------
+    ParameterError
+        A setting is outside its domain (named with its channel, e.g. ``k[0]``), or ``nr``
+        is not a positive integer.
+    ShapeError
+        Per-channel sequences of different lengths, or a length other than ``nr``.
+    InputError
+        ``reset`` is not a bool, or a setting is not numeric.
+    """
+
+    def __init__(
+        self,
+        k: npt.ArrayLike,
+        h: npt.ArrayLike,
+        mu0: npt.ArrayLike = 0.0,
+        sigma: npt.ArrayLike = 1.0,
+        reset: bool = True,
+        head_start: npt.ArrayLike = 0.0,
+        *,
+        nr: int | None = None,
+    ) -> None:
+        if not isinstance(reset, bool | np.bool_):
+            raise InputError(f"`reset` must be True or False; got {type(reset).__name__}")
+        if nr is not None and (
+            isinstance(nr, bool) or not isinstance(nr, int | np.integer) or nr < 1
+        ):
+            raise ParameterError(f"`nr` = {nr!r} is invalid: need an integer >= 1")
+        settings = {}
+        for name, value in zip(_CUSUM_SETTINGS, (k, h, mu0, sigma, head_start), strict=True):
+            array = as_float_array(name, value)
+            if array.ndim > 1:
+                raise ShapeError(
+                    f"`{name}` must be a scalar or one value per channel; got shape {array.shape}"
+                )
+            settings[name] = array
+        sized = [(name, a.shape[0]) for name, a in settings.items() if a.ndim == 1]
+        if nr is not None:
+            sized.insert(0, ("nr", int(nr)))
+        for name, size in sized[1:]:
+            if size != sized[0][1]:
+                first = sized[0][0]
+                raise ShapeError(
+                    f"`{name}` has {size} entries, expected {sized[0][1]} (one per residual "
+                    f"channel, as {'given by `nr`' if first == 'nr' else f'`{first}`'})"
+                )
+        self._settings = settings
+        self._reset = bool(reset)
+        self._core: _core.Cusum | None = None
+        if sized:
+            self._core = self._build(sized[0][1])
+        else:
+            self._build(1)
+
+    def _build(self, nr: int) -> _core.Cusum:
+        """A runtime CUSUM with the settings broadcast to ``nr`` channels."""
+        if nr < 1:
+            raise ShapeError("`r` has no channels; the CUSUM needs at least one residual")
+        per_channel = {
+            name: np.ascontiguousarray(np.broadcast_to(value, (nr,)))
+            for name, value in self._settings.items()
+        }
+        return _core.Cusum(**per_channel, reset=self._reset)
+
+    def _runtime(self, r: np.ndarray, ndim: int) -> tuple[_core.Cusum, bool]:
+        """The runtime CUSUM, built for the width of ``r`` if the channel count is still open;
+        the flag tells whether it is new (kept only if the call succeeds)."""
+        if self._core is not None:
+            return self._core, False
+        if r.ndim != ndim:
+            shape = "(N, nr)" if ndim == 2 else "(nr,)"
+            raise ShapeError(
+                f"`r` must be a {ndim}-D array of shape {shape}; got {r.ndim} dimensions"
+            )
+        return self._build(r.shape[-1]), True
+
+    @classmethod
+    def calibrated(
+        cls,
+        r_fault_free: npt.ArrayLike,
+        k: npt.ArrayLike,
+        h: npt.ArrayLike,
+        *,
+        reset: bool = True,
+        head_start: npt.ArrayLike = 0.0,
+    ) -> Cusum:
+        """A CUSUM whose ``mu0`` and ``sigma`` are estimated from fault-free residuals.
+
+        Parameters
+        ----------
+        r_fault_free : (N, nr) array_like
+            Fault-free residuals, ``N >= 2`` samples; ``mu0`` is each channel's mean and
+            ``sigma`` its sample standard deviation (divisor ``N - 1``).
+        k, h, reset, head_start
+            As for :class:`Cusum`; ``nr`` is the width of ``r_fault_free``.
+
+        Raises
+        ------
+        ShapeError
+            ``r_fault_free`` is not 2-D or has fewer than 2 samples.
+        NonFiniteError
+            A sample is NaN or infinite.
+        ParameterError
+            A channel does not vary (``sigma`` would be 0), named ``sigma[i]``.
+        """
+        mu0, sigma = _core.calibrate(as_float_array("r_fault_free", r_fault_free))
+        return cls(k, h, mu0=mu0, sigma=sigma, reset=reset, head_start=head_start)
+
+    def run(self, r: npt.ArrayLike) -> CusumResult:
+        """Process ``N`` residual samples.
+
+        Parameters
+        ----------
+        r : (N, nr) array_like
+            Residuals, one sample per row, in the residuals' units. Any memory order.
+
+        Returns
+        -------
+        CusumResult
+            ``g_pos`` and ``g_neg`` after each sample and the alarms; sample indices continue
+            from earlier calls.
+
+        Raises
+        ------
+        ShapeError
+            ``r`` is not of shape ``(N, nr)``.
+        NonFiniteError
+            A sample is NaN or infinite (the message gives sample and channel); nothing
+            changes then.
+        """
+        r = as_float_array("r", r)
+        core, new = self._runtime(r, 2)
+        first = core.samples
+        g_pos, g_neg, alarms = core.run(r)
+        if new:
+            self._core = core
+        return CusumResult(g_pos, g_neg, [Alarm._make(a) for a in alarms], first)
+
+    def update(self, r: npt.ArrayLike) -> list[Alarm]:
+        """Process one residual sample ``r`` of shape ``(nr,)``; returns its alarms.
+
+        The statistics are then :attr:`g_pos` and :attr:`g_neg`. Errors as for :meth:`run`.
+        """
+        r = as_float_array("r", r)
+        core, new = self._runtime(r, 1)
+        alarms = core.update(r)
+        if new:
+            self._core = core
+        return [Alarm._make(a) for a in alarms]
+
+    def reset(self) -> None:
+        """Restart monitoring: statistics back to the head start, no onset history, sample
+        indices from 0 again (the channel count stays fixed)."""
+        if self._core is not None:
+            self._core.reset()
+
+    @property
+    def nr(self) -> int | None:
+        """Number of residual channels, or None while it is not fixed yet."""
+        return None if self._core is None else self._core.nr
+
+    @property
+    def samples(self) -> int:
+        """Samples processed since construction or the last :meth:`reset`."""
+        return 0 if self._core is None else self._core.samples
+
+    @property
+    def g_pos(self) -> np.ndarray | None:
+        """Current ``g+`` of every channel, shape ``(nr,)`` (None before the first use when
+        ``nr`` is not fixed)."""
+        return None if self._core is None else self._core.g_pos
+
+    @property
+    def g_neg(self) -> np.ndarray | None:
+        """Current ``g-`` of every channel, shape ``(nr,)`` (as :attr:`g_pos`)."""
+        return None if self._core is None else self._core.g_neg
+
+    def _setting(self, name: str) -> np.ndarray:
+        if self._core is None:
+            return self._settings[name].copy()
+        return getattr(self._core, name)
+
+    @property
+    def k(self) -> np.ndarray:
+        """Drift per channel, shape ``(nr,)`` (0-d, to be broadcast, while ``nr`` is open)."""
+        return self._setting("k")
+
+    @property
+    def h(self) -> np.ndarray:
+        """Threshold per channel (shapes as :attr:`k`)."""
+        return self._setting("h")
+
+    @property
+    def mu0(self) -> np.ndarray:
+        """Fault-free mean per channel (shapes as :attr:`k`)."""
+        return self._setting("mu0")
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Fault-free standard deviation per channel (shapes as :attr:`k`)."""
+        return self._setting("sigma")
+
+    @property
+    def head_start(self) -> np.ndarray:
+        """Head start per channel (shapes as :attr:`k`)."""
+        return self._setting("head_start")
+
+    @property
+    def reset_after_alarm(self) -> bool:
+        """The ``reset`` setting: True when a statistic restarts after its alarm."""
+        return self._reset
+
+    def __repr__(self) -> str:
+        return f"Cusum(nr={self.nr}, reset={self._reset}, samples={self.samples})"
