@@ -358,7 +358,7 @@ impl Replayer {
         let alarm = if let Some(runtime) = self.runtime.as_mut() {
             runtime_step(runtime, row, &mut self.u, &mut self.r, sensors)?;
             let sample = usize::try_from(self.summary.rows).unwrap_or(usize::MAX);
-            self.control(sample, t, row.line)?
+            self.control(sample, t, sensors.name(), row.line)?
         } else {
             copy_cycled(&row.y, &mut self.u);
             copy_cycled(&row.y, &mut self.r);
@@ -379,17 +379,20 @@ impl Replayer {
     }
 
     /// Under skip/hold: makes the bad row replayable and returns `true`, or returns `false`
-    /// when it is dropped.
+    /// when it is dropped. Under hold, the row's good cells become the values to hold even
+    /// when the row itself is dropped.
     fn repair(&mut self, row: &mut Row, t: f64) -> bool {
-        if self.policy != BadRow::Hold || t.is_nan() {
+        if self.policy != BadRow::Hold {
             return false;
         }
+        let mut complete = !t.is_nan();
         row.t = t;
-        let mut complete = true;
-        for (y, &held) in row.y.iter_mut().zip(&self.last_good) {
+        for (y, held) in row.y.iter_mut().zip(self.last_good.iter_mut()) {
             if y.is_nan() {
-                *y = held;
+                *y = *held;
                 complete &= !held.is_nan();
+            } else {
+                *held = *y;
             }
         }
         if complete {
@@ -398,14 +401,16 @@ impl Replayer {
         complete
     }
 
-    /// Runs the CUSUM on the residual of the row at `line` (time `t`); returns whether any
-    /// statistic raised an alarm.
-    fn control(&mut self, sample: usize, t: f64, line: u64) -> Result<bool, Failure> {
+    /// Runs the CUSUM on the residual of the row at `line` of `file` (time `t`); returns
+    /// whether any statistic raised an alarm.
+    fn control(&mut self, sample: usize, t: f64, file: &str, line: u64) -> Result<bool, Failure> {
         let mut any = false;
         for (ch, cusum) in self.cusums.iter_mut().enumerate() {
             cusum
                 .update(sample, &self.r[ch..=ch], &mut self.alarms)
-                .map_err(|e| Failure::bad(format!("line {line}: CUSUM of residual {ch}: {e}")))?;
+                .map_err(|e| {
+                    Failure::bad(format!("{file} line {line}: CUSUM of residual {ch}: {e}"))
+                })?;
             for alarm in self.alarms.drain(..) {
                 self.summary.alarm(ch, &alarm, t, line);
                 any = true;
