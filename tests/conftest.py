@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
 from pathlib import Path
+
+import pytest
 
 import fdcontrol
 
-SOURCE_TREE = Path(__file__).resolve().parent.parent / "python"
+ROOT = Path(__file__).resolve().parent.parent
+SOURCE_TREE = ROOT / "python"
 
 
 def pytest_report_header(config):
@@ -21,3 +26,17 @@ def pytest_sessionstart(session):
         raise RuntimeError(
             f"fdcontrol was imported from the source tree ({location}), not installed"
         )
+
+
+@pytest.fixture(scope="session")
+def replay_binary() -> Path:
+    """The debug build of fdcontrol-replay, built now (a no-op when up to date).
+
+    Tests that need the binary never skip silently: without cargo and without a build they fail.
+    """
+    binary = ROOT / "target" / "debug" / "fdcontrol-replay"
+    if shutil.which("cargo"):
+        subprocess.run(["cargo", "build", "--quiet", "-p", "fdcontrol-cli"], cwd=ROOT, check=True)
+    if not binary.exists():
+        pytest.fail(f"{binary} is missing and cargo is not available to build it")
+    return binary

@@ -18,7 +18,7 @@ from fdcontrol import _core, errors
 from fdcontrol.controller import ObserverController
 from fdcontrol.plant import Plant
 from fdcontrol.runtime import Cusum, DiscreteController
-from fdcontrol.simulate import simulate, simulate_open_loop
+from fdcontrol.simulation import simulate, simulate_open_loop
 
 STUB = Path(fdcontrol.__file__).parent / "_core.pyi"
 

@@ -8,7 +8,6 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.detection import (
     arl0_two_sided,
-    block_means,
     correlation_time,
     threshold_for_arl0,
 )
@@ -45,13 +44,6 @@ def test_threshold_inverts_arl0(arl0):
     assert arl0_two_sided(0.5, h) == pytest.approx(arl0, rel=1e-9)
 
 
-def test_block_means_against_loop_and_partial_block_dropped():
-    r = np.arange(23.0).reshape(-1, 1) * np.array([[1.0, -2.0]])
-    got = block_means(r, 5)
-    want = np.array([[r[5 * j : 5 * j + 5, c].mean() for c in range(2)] for j in range(4)])
-    np.testing.assert_allclose(got, want)
-
-
 def test_correlation_time_of_ar1():
     rng = np.random.default_rng(2)
     phi, n = 0.9, 200_000
@@ -70,7 +62,5 @@ def test_bad_parameters_name_themselves():
         arl0_two_sided(0.5, -1.0)
     with pytest.raises(errors.ParameterError, match="`arl0`"):
         threshold_for_arl0(0.5, 0.5)
-    with pytest.raises(errors.ParameterError, match="`window`"):
-        block_means(np.zeros((4, 1)), 0)
     with pytest.raises(errors.ParameterError, match="`r`"):
         correlation_time(np.zeros(10))

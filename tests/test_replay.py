@@ -8,7 +8,6 @@ tests never skip silently for want of it.
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -20,17 +19,6 @@ from fdcontrol.controller_file import CusumSettings, load_controller, save_contr
 from fdcontrol.sampled import discrete_controller
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-@pytest.fixture(scope="module")
-def replay_binary() -> Path:
-    """The debug build of fdcontrol-replay, built now when cargo is available."""
-    binary = ROOT / "target" / "debug" / "fdcontrol-replay"
-    if shutil.which("cargo"):
-        subprocess.run(["cargo", "build", "--quiet", "-p", "fdcontrol-cli"], cwd=ROOT, check=True)
-    if not binary.exists():
-        pytest.fail(f"{binary} is missing and cargo is not available to build it")
-    return binary
 
 
 def controller(seed: int = 7) -> ObserverController:

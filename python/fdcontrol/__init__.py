@@ -17,7 +17,7 @@ from fdcontrol.controller import ObserverController
 from fdcontrol.norms import hinf_norm
 from fdcontrol.plant import Plant
 from fdcontrol.runtime import Alarm, Cusum, DiscreteController
-from fdcontrol.simulate import simulate, simulate_open_loop
+from fdcontrol.simulation import simulate, simulate_open_loop
 
 if TYPE_CHECKING:
     from fdcontrol.synthesis import Design, synthesize

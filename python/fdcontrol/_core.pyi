@@ -178,9 +178,7 @@ class ClosedLoop:
     @staticmethod
     def sampled(plant: Plant, controller: DiscreteController) -> ClosedLoop:
         """Plant ZOH at the controller's ``dt`` with a copy of the discrete controller."""
-    def run(
-        self, d: _Array, f: _Array
-    ) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array]:
+    def run(self, d: _Array, f: _Array) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array]:
         """``d, f`` ``(N, nd)``, ``(N, nf)`` in; ``(x, xhat, z, y, u, r)`` out."""
     @property
     def plant_state(self) -> _Array: ...

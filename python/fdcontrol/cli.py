@@ -30,6 +30,40 @@ def _cmd_zoh_example(_args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run the paper's Section IV example end to end (see :mod:`fdcontrol.reproduce`)."""
+    from fdcontrol.reproduce import reproduce
+
+    result = reproduce(
+        args.out, seed=args.seed, duration=args.duration, all_readings=not args.quick
+    )
+    report = result.report
+    literal = report["gamma_table"][0]
+    design = report["design"]
+    detection = report["detection"]
+    print(f"fdcontrol {fdcontrol.__version__}: reproduction of Section IV, seed {args.seed}")
+    print(
+        f"  gamma0 (literal reading): LMI minimum {literal['gamma_min']:.4g}, certified "
+        f"{literal['gamma_verified']:.4g}; paper {report['gamma_paper']}"
+    )
+    print(
+        f"  runtime design: gamma verified {design['gamma_verified']:.4g}, sample time "
+        f"{report['simulation']['dt']:g} s"
+    )
+    delays = ", ".join(
+        f"{event} " + ("missed" if hit is None else f"{1e3 * hit['delay']:.1f} ms")
+        for event, hit in detection["first_alarm_after"].items()
+    )
+    print(
+        f"  detection delays: {delays}; false alarms without faults: "
+        f"{detection['false_alarms_fault_free']}"
+    )
+    print("  wrote:")
+    for name, path in result.files.items():
+        print(f"    {name:<20} {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
     parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
@@ -39,6 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("zoh-example", help="discretise an example oscillator").set_defaults(
         func=_cmd_zoh_example
     )
+    rep = sub.add_parser("reproduce", help="reproduce the paper's Section IV example")
+    rep.add_argument("--out", default="results", help="output folder (default: results/)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of the track input (default 0)")
+    rep.add_argument("--duration", type=float, default=10.0, help="simulated seconds (>= 7)")
+    rep.add_argument("--quick", action="store_true", help="γ of the literal reading only")
+    rep.set_defaults(func=_cmd_reproduce)
     return parser
 
 

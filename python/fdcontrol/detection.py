@@ -8,8 +8,9 @@ run length (D. Siegmund, *Sequential Analysis*, Springer 1985, eq. (2.56)) is
     ARL₁(k, h) ≈ (exp(2 k b) - 2 k b - 1) / (2 k²),   b = h + 1.166,
 
 and the two-sided scheme, alarming when either side does, has ``1/ARL = 2/ARL₁``.
-A residual sampled much faster than it decorrelates is not independent from sample to sample;
-:func:`block_means` averages it over windows longer than its correlation time first.
+A residual sampled much faster than it decorrelates is not independent from sample to sample
+(:func:`correlation_time` measures by how much), so the approximation holds for samples
+spaced by more than the correlation time, or when ``k`` is many ``sigma``.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def arl0_two_sided(k: float, h: float) -> float:
 def threshold_for_arl0(k: float, arl0: float) -> float:
     """Threshold ``h`` at which the two-sided CUSUM with drift ``k`` has in-control ARL ``arl0``.
 
-    ``arl0`` is in samples of the CUSUM's input (e.g. windows, see :func:`block_means`).
+    ``arl0`` is in samples of the CUSUM's input.
     """
     _check("k", k, 0.0, inclusive=False)
     _check("arl0", arl0, 1.0, inclusive=False)
@@ -52,21 +53,6 @@ def threshold_for_arl0(k: float, arl0: float) -> float:
     while arl0_two_sided(k, upper) < arl0:
         upper *= 2
     return float(scipy.optimize.brentq(lambda h: arl0_two_sided(k, h) - arl0, 1e-9, upper))
-
-
-def block_means(r: np.ndarray, window: int) -> np.ndarray:
-    """Means of ``r`` (N, channels) over consecutive blocks of ``window`` samples.
-
-    A trailing partial block is dropped. Block ``j`` covers samples ``j·window`` to
-    ``(j + 1)·window - 1`` and is complete at the last of them.
-    """
-    if not (isinstance(window, int | np.integer) and window >= 1):
-        raise ParameterError(f"`window` = {window!r} is invalid: it must be an integer >= 1")
-    r = np.asarray(r, dtype=float)
-    if r.ndim != 2:
-        raise ParameterError(f"`r` must be a 2-D array (N, channels), got shape {r.shape}")
-    blocks = r.shape[0] // window
-    return r[: blocks * window].reshape(blocks, window, r.shape[1]).mean(axis=1)
 
 
 def correlation_time(r: np.ndarray, *, max_lag: int | None = None) -> int:

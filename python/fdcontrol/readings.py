@@ -85,6 +85,8 @@ class GammaRow:
     hinf_zd: float | None
     hinf_zf: float | None
     hinf_e: float | None
+    controller_fastest_mode: float | None
+    closed_loop_max_real_pole: float | None
     solver: str
     seconds: float
     error: str | None = None
@@ -103,8 +105,8 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
         d = synthesize(reading.plant(), strictly_proper=reading.strictly_proper, solver=solver,
                        **options)  # fmt: skip
     except SynthesisError as exc:
-        return GammaRow(reading.label, None, None, None, False, None, None, None, solver,
-                        time.perf_counter() - t0, str(exc))  # fmt: skip
+        return GammaRow(reading.label, None, None, None, False, None, None, None, None, None,
+                        solver, time.perf_counter() - t0, str(exc))  # fmt: skip
     c = d.certificate
     return GammaRow(
         reading=reading.label,
@@ -115,6 +117,8 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
         hinf_zd=c.hinf_zd,
         hinf_zf=c.hinf_zf,
         hinf_e=c.hinf_e,
+        controller_fastest_mode=d.fastest_mode,
+        closed_loop_max_real_pole=c.max_real_part,
         solver=solver,
         seconds=time.perf_counter() - t0,
     )

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.linalg
@@ -90,6 +91,7 @@ class Design:
     timings: dict[str, float]
     conditioning: str
     shifted_controller: ObserverController
+    signals: dict[str, list[tuple[str, str]]]
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
@@ -105,6 +107,27 @@ class Design:
     def fastest_mode(self) -> float:
         """Largest controller pole magnitude (rad/s)."""
         return self.controller.fastest_mode()
+
+    def save(self, path, *, discrete_dt: float | None = None, method: str = "zoh",
+             cusum=None) -> Path:  # fmt: skip
+        """Write the controller file of this design (``docs/controller-format.md``).
+
+        The signals' names and units come from the plant, and the provenance records γ,
+        γ verified, the certificate and the plant name. ``discrete_dt`` (seconds) adds the
+        discretised form, ``cusum`` the residual evaluator settings (see
+        :func:`fdcontrol.controller_file.save_controller`). Returns the path.
+        """
+        from fdcontrol.controller_file import design_provenance, save_controller
+
+        return save_controller(
+            path,
+            self.controller,
+            discrete_dt=discrete_dt,
+            method=method,
+            signals=self.signals,
+            cusum=cusum,
+            provenance=design_provenance(self),
+        )
 
     def summary(self) -> str:
         """A few lines for a terminal: γ, its certificate, the norms per block, timings."""
@@ -311,6 +334,7 @@ def synthesize(
         },
         conditioning=chosen,
         shifted_controller=_with_free_gains(io_shifted, b_u, d_ru),
+        signals=_signals(plant),
     )
     if require_certified and not design.certified:
         raise SynthesisError(
@@ -319,6 +343,22 @@ def synthesize(
             f"cond(I - XY) = {report.cond_i_minus_xy:.3g}. Try backoff > 0 or a pole region."
         )
     return design
+
+
+def _signals(plant) -> dict[str, list[tuple[str, str]]]:
+    """Names and units of ``y``, ``u`` and ``r`` (one residual per fault) from the plant."""
+    ny, nu, nf = plant.C.shape[0], plant.B.shape[1], plant.Bf.shape[1]
+
+    def pairs(kind, count, prefix):
+        names = getattr(plant, f"{kind}_names", None) or [f"{prefix}{i + 1}" for i in range(count)]
+        units = getattr(plant, f"{kind}_units", None) or [""] * count
+        return list(zip(names, units, strict=True))
+
+    return {
+        "y": pairs("output", ny, "y"),
+        "u": pairs("input", nu, "u"),
+        "r": [(f"r_{name}", unit) for name, unit in pairs("fault", nf, "f")],
+    }
 
 
 def _pole_region(alpha, rho, min_damping) -> PoleRegion:

@@ -11,7 +11,7 @@ import scipy.linalg
 from fdcontrol import errors
 from fdcontrol.controller import ObserverController
 from fdcontrol.plant import Plant
-from fdcontrol.simulate import OpenLoopSimulation, Simulation, simulate, simulate_open_loop
+from fdcontrol.simulation import OpenLoopSimulation, Simulation, simulate, simulate_open_loop
 
 
 def make_pair(seed: int = 0):

@@ -1,0 +1,95 @@
+"""The reproduction pipeline on a short horizon: physical and detection facts, not snapshots."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fdcontrol import errors
+from fdcontrol.cli import main
+from fdcontrol.controller_file import load_controller
+from fdcontrol.reproduce import reproduce
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory, replay_binary):
+    out = tmp_path_factory.mktemp("results")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("FDCONTROL_REPLAY", str(replay_binary))
+    try:
+        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=lambda _: None)
+    finally:
+        mp.undo()
+
+
+def test_closed_loop_is_stable_and_certified(run):
+    design, sim = run.report["design"], run.report["simulation"]
+    assert design["certified"] and design["closed_loop_max_real_pole"] < 0
+    assert 0 < sim["sampled_loop_spectral_radius"] < 1
+    assert run.report["gamma_table"][0]["certified"]
+
+
+def test_active_suspension_beats_the_passive_vehicle(run):
+    ride = run.report["ride"]
+    assert np.all(np.array(ride["rms_active_faulty"]) < np.array(ride["rms_passive"]))
+    assert np.all(np.array(ride["rms_active_fault_free"]) < np.array(ride["rms_passive"]))
+
+
+def test_each_residual_follows_its_fault(run):
+    # Tolerance: 1 % of the unit faults, 0.1 s after each event.
+    for interval in run.report["residual_tracking"]["intervals"]:
+        assert max(interval["max_abs_error"]) < 0.01
+
+
+def test_cusum_alarms_on_the_right_channel_after_each_onset_and_never_before(run):
+    det = run.report["detection"]
+    assert det["false_alarms_fault_free"] == 0
+    assert det["alarms_before_first_fault"] == 0
+    assert det["alarms_before_own_fault"] == 0
+    for event, channel, onset in (("f3", 0, 2.0), ("f4", 1, 6.0)):
+        hit = det["first_alarm_after"][event]
+        assert hit is not None and hit["channel"] == channel
+        assert hit["direction"] == hit["expected_direction"]
+        assert onset <= hit["alarm_time"] < onset + 0.1
+
+
+def test_figures_are_non_empty_png_images(run):
+    import matplotlib.image
+
+    for key in ("fig3", "fig4"):
+        path = run.files[key]
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+        image = matplotlib.image.imread(path)
+        assert image.shape[0] > 200 and image.shape[1] > 200
+        assert image[..., :3].std() > 0.05  # not a blank canvas
+
+
+def test_outputs_are_consistent(run):
+    report = json.loads(run.files["report.json"].read_text())
+    assert report["design"]["gamma_verified"] == run.report["design"]["gamma_verified"]
+    text = run.files["REPORT.md"].read_text()
+    assert "0.2155" in text and "fdcontrol-replay" in text
+    controller = load_controller(run.files["controller"])
+    assert controller.discrete.dt == report["simulation"]["dt"]
+    assert [s.name for s in controller.signals.r] == ["r_f3", "r_f4"]
+    assert len(controller.cusum) == 2
+
+
+def test_replay_of_the_saved_controller_matches_the_in_process_run(run):
+    replay = run.report["replay"]
+    assert replay["ran"] and replay["ok"], replay["summary"]
+    assert replay["alarm_rows_replay"] == replay["alarm_rows_inprocess"]
+
+
+def test_too_short_a_horizon_is_refused(tmp_path):
+    with pytest.raises(errors.ParameterError, match="duration"):
+        reproduce(tmp_path, duration=3.0, progress=lambda _: None)
+
+
+def test_cli_reports_bad_options_as_errors(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--duration", "1"]) == 2
+    assert "error: `duration`" in capsys.readouterr().err
