@@ -40,10 +40,26 @@ def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
             "details below the print's precision (how consistent the rounded acceleration rows "
             "are with the rigid body, whether D enters z)."
         )
+    by_label = {r.reading: r for r in certified}
+    pairs = [
+        (r, by_label.get(r.reading.replace("D kept (loop shift)", "D = 0 in y")))
+        for r in certified
+        if "D kept" in r.reading
+    ]
+    pairs = [(a, b) for a, b in pairs if b is not None]
+    if pairs and all(abs(a.gamma_verified - b.gamma_verified) <= 1e-9 * a.gamma_verified
+                     for a, b in pairs):  # fmt: skip
+        lines.append("")
+        lines.append(
+            "The rows 'D kept (loop shift)' and 'D = 0 in y' agree to every digit, as they "
+            "must: the loop shift designs for exactly the plant with D = 0 in y and maps the "
+            "controller back exactly, so the true closed loop is the designed one."
+        )
     below = [r for r in certified if r.gamma_verified < r.gamma_min * (1 - 1e-3)]
     if below:
+        lines.append("")
         lines.append(
-            "In " + ", ".join(r.reading for r in below) + " the verified norm of the delivered "
+            "In " + "; ".join(r.reading for r in below) + " the verified norm of the delivered "
             "controller lies below the solver's γ_min: there the LMI minimum is ill-determined "
             "(only an infimum approached along ill-conditioned solutions), and the certified "
             "value is the trustworthy one."
@@ -116,7 +132,8 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
         "",
         f"Sampled-data loop through the Rust runtime at dt = {sim['dt']:g} s (rule: "
         f"{sim['rule']}; fastest mode {_g(sim['fastest_mode'])} rad/s), spectral radius "
-        f"{sim['sampled_loop_spectral_radius']:.9f} (stable), {sim['duration']:g} s. Track: "
+        f"{sim['sampled_loop_spectral_radius']:.9f} (stable; at 1 kHz it would be "
+        f"{sim['sampled_loop_spectral_radius_1khz']:.6f}), {sim['duration']:g} s. Track: "
         f"white vertical velocity of one-sided density 2π²·Ar·v = "
         f"{_g(sim['track']['density'])} (m/s)²/Hz (v = {sim['track']['speed']} m/s, "
         f"Ar = {sim['track']['roughness']} m), i.e. sample standard deviation "

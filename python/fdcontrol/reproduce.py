@@ -41,7 +41,7 @@ from fdcontrol.sampled import choose_sample_time, spectral_radius
 #: Runtime design: minimum closed-loop decay rate (1/s).
 ALPHA = 0.1
 #: Runtime design: largest closed-loop pole magnitude (rad/s).
-RHO = 300.0
+RHO = 100.0
 #: Smallest deflection-sensor fault the CUSUM is tuned to detect (m): 1 cm, about the RMS
 #: suspension deflection of the passive vehicle, 1 % of the paper's unit faults.
 MIN_FAULT = 0.01
@@ -209,6 +209,7 @@ def reproduce(
             "rule": "largest dt of the 1-2-5 series with fastest_mode * dt <= 0.05, <= 1 ms",
             "fastest_mode": fastest,
             "sampled_loop_spectral_radius": radius,
+            "sampled_loop_spectral_radius_1khz": spectral_radius(plant, controller, 1e-3),
             "duration": n * dt,
             "samples": n,
             "track": {
