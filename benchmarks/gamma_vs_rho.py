@@ -33,14 +33,14 @@ def row(plant, alpha, rho, dt_runtime) -> str:
         f"| {alpha if alpha is not None else '—'} | {rho if rho is not None else '∞'} "
         f"| {d.gamma_min:.4g} | {d.gamma_verified:.4g} | {np.max(np.abs(poles)):.4g} "
         f"| {-np.max(poles.real):.3g} | {d.fastest_mode:.4g} | {np.max(k_poles.real):.3g} "
-        f"| {sr:.6g}{' (unstable)' if sr >= 1 else ''} | {time.perf_counter() - t0:.1f} |"
+        f"| {sr:.9f}{' (unstable)' if sr >= 1 else ''} | {time.perf_counter() - t0:.1f} |"
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--alpha", type=float, default=None)
-    parser.add_argument("--rho", type=float, nargs="*", default=[None, 1e4, 3e3, 1e3, 300, 100])
+    parser.add_argument("--rho", type=float, nargs="*", default=[None, 1e4, 3e3, 1e3, 300, 100, 50])
     parser.add_argument("--dt", type=float, default=1e-3, help="runtime sample time (s)")
     args = parser.parse_args()
     plant = paper_plant()
