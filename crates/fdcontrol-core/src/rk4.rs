@@ -4,9 +4,9 @@
 use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
-use crate::linalg::{check_finite, check_shape};
+use crate::linalg::check_finite;
 use crate::series::check_len;
-use crate::state_space::check_dt;
+use crate::state_space::check_held_input_ode;
 
 /// Stage-by-stage classical RK4 for an autonomous ODE `x' = f(x)`.
 ///
@@ -82,12 +82,8 @@ pub fn rk4_matrices(
     b: &DMatrix<f64>,
     dt: f64,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    check_held_input_ode(a, b, dt)?;
     let n = a.nrows();
-    check_shape("A", a, n, n, "square (n x n)")?;
-    check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
-    check_finite("A", a)?;
-    check_finite("B", b)?;
-    check_dt(dt)?;
     let ident = DMatrix::<f64>::identity(n, n);
     let ha = a * dt;
     // Horner: P = I + hA/2 (I + hA/3 (I + hA/4)).

@@ -128,6 +128,17 @@ pub fn check_dt(dt: f64) -> Result<()> {
     }
 }
 
+/// Checks the data of `x' = A x + B w` with `w` held over a step of `dt` seconds: `A` square
+/// and `B` with as many rows, both finite, `dt` finite and positive.
+pub(crate) fn check_held_input_ode(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Result<()> {
+    let n = a.nrows();
+    check_shape("A", a, n, n, "square (n x n)")?;
+    check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
+    check_finite("A", a)?;
+    check_finite("B", b)?;
+    check_dt(dt)
+}
+
 /// ZOH matrices `(Ad, Bd)` of `x' = A x + B u` at sample time `dt` seconds, read off the
 /// exponential of the augmented matrix `[[A, B], [0, 0]] dt`:
 /// `e^(M dt) = [[Ad, Bd], [0, I]]` (Van Loan 1978).
@@ -136,13 +147,8 @@ pub fn zoh_matrices(
     b: &DMatrix<f64>,
     dt: f64,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
-    let n = a.nrows();
-    check_shape("A", a, n, n, "square (n x n)")?;
-    check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
-    check_finite("A", a)?;
-    check_finite("B", b)?;
-    check_dt(dt)?;
-    let m = b.ncols();
+    check_held_input_ode(a, b, dt)?;
+    let (n, m) = (a.nrows(), b.ncols());
     let mut aug = DMatrix::<f64>::zeros(n + m, n + m);
     aug.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
     aug.view_mut((0, n), (n, m)).copy_from(&(b * dt));
