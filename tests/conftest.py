@@ -8,8 +8,14 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 import fdcontrol
+
+# CI runs a fixed set of examples (reproducible landings); elsewhere hypothesis explores.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("FDCONTROL_CI") == "1":
+    settings.load_profile("ci")
 
 ROOT = Path(__file__).resolve().parent.parent
 SOURCE_TREE = ROOT / "python"

@@ -22,7 +22,7 @@ from fdcontrol.errors import ParameterError
 #: An eigenvalue ``λ`` of the Hamiltonian counts as imaginary when ``|Re λ| <= IMAG_TOL·|λ|``
 #: (plus a tiny absolute floor). Counting too many is harmless: spurious crossings only add
 #: test frequencies, whose singular values are exact lower bounds.
-IMAG_TOL = 1e-7
+IMAG_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -124,14 +124,20 @@ def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> H
     if np.max(poles.real) >= 0:
         return HinfResult(np.inf, np.nan, 0)
 
-    # Initial lower bound (Bruinsma & Steinbuch, step 1): D, zero frequency, and the pole
-    # with the largest |Im/Re|/|λ| (the most lightly damped one).
-    candidates = [0.0]
-    if np.all(poles.imag == 0):
-        candidates.append(float(np.max(np.abs(poles))))
-    else:
-        measure = np.abs(poles.imag / poles.real) / np.abs(poles)
-        candidates.append(float(np.abs(poles[np.argmax(measure)])))
+    # Initial lower bound (Bruinsma & Steinbuch, step 1, extended): σ̄ at zero frequency, at
+    # every pole magnitude and damped frequency, and on a logarithmic grid around them. A
+    # level close to σ̄(D) makes the Hamiltonian ill-conditioned (DᵀD - γ²I nearly singular)
+    # and its imaginary eigenvalues unreliable, so the iteration starts as high as cheap
+    # evaluations allow.
+    magnitudes = np.abs(poles)
+    candidates = np.concatenate(
+        [
+            [0.0],
+            magnitudes,
+            np.abs(poles.imag),
+            np.geomspace(magnitudes.min() / 10, magnitudes.max() * 10, 40),
+        ]
+    )
     gamma_lb, peak = sigma_d, np.inf
     for w in candidates:
         s = _sigma_max(A, B, C, D, w)
@@ -147,7 +153,14 @@ def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> H
         omegas = _crossing_frequencies(A, B, C, D, gamma)
         if omegas.size == 0:
             break
-        tests = (omegas[:-1] + omegas[1:]) / 2.0 if omegas.size > 1 else omegas
+        # Between consecutive crossings: the arithmetic midpoint (Bruinsma-Steinbuch) and the
+        # geometric one (for intervals spanning decades, where the arithmetic midpoint sits
+        # where σ is barely above the level); one point beyond each end (the intervals
+        # (0, ω₁) and (ω_k, ∞) matter when the count is odd or a crossing is missed).
+        low, high = omegas[:-1], omegas[1:]
+        tests = np.concatenate(
+            [(low + high) / 2.0, np.sqrt(low * high), [omegas[0] / 2, omegas[-1] * 2]]
+        )
         sigmas = np.array([_sigma_max(A, B, C, D, w) for w in tests])
         best = int(np.argmax(sigmas))
         if sigmas[best] <= gamma:
