@@ -2,6 +2,7 @@
 
 Run: ``python benchmarks/bench_synthesis.py [--sizes 10 20 40] [--solvers CLARABEL SCS]``.
 Prints one row per (plant, solver): γ_min, γ, γ verified, certified, and seconds spent.
+SCS is capped at ``--scs-max-iters`` iterations per solve (default 20000) to bound the run.
 The target is the paper plant designed and certified in under 1 s; nothing is asserted.
 """
 
@@ -37,10 +38,11 @@ def random_plant(n: int, seed: int) -> Plant:
     return plant
 
 
-def run_case(plant: Plant, solver: str) -> str:
+def run_case(plant: Plant, solver: str, scs_max_iters: int) -> str:
     t0 = time.perf_counter()
+    options = {"max_iters": scs_max_iters} if solver == "SCS" else None
     try:
-        d = synthesize(plant, solver=solver, require_certified=False)
+        d = synthesize(plant, solver=solver, solver_options=options, require_certified=False)
     except SynthesisError as exc:
         wall = time.perf_counter() - t0
         return f"| {plant.name} | {solver} | failed: {str(exc)[:60]} | | | | {wall:.2f} |"
@@ -56,13 +58,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--sizes", type=int, nargs="*", default=[10, 20, 40])
     parser.add_argument("--solvers", nargs="*", default=["CLARABEL", "SCS"])
+    parser.add_argument(
+        "--scs-max-iters", type=int, default=20000, help="SCS iteration cap per solve"
+    )
     args = parser.parse_args()
     plants = [paper_plant()] + [random_plant(n, seed=n) for n in args.sizes]
     print("| plant | solver | γ_min (LMI) | γ (back-off 1 %) | γ verified | certified | seconds |")
     print("|---|---|---|---|---|---|---|")
     for plant in plants:
         for solver in args.solvers:
-            print(run_case(plant, solver), flush=True)
+            print(run_case(plant, solver, args.scs_max_iters), flush=True)
 
 
 if __name__ == "__main__":

@@ -62,5 +62,9 @@ def test_bad_parameters_name_themselves():
         arl0_two_sided(0.5, -1.0)
     with pytest.raises(errors.ParameterError, match="`arl0`"):
         threshold_for_arl0(0.5, 0.5)
-    with pytest.raises(errors.ParameterError, match="`r`"):
+    with pytest.raises(errors.ShapeError, match="`r`"):
         correlation_time(np.zeros(10))
+    with pytest.raises(errors.NonFiniteError, match="`r`"):
+        correlation_time(np.full((100, 1), np.nan))
+    with pytest.raises(errors.ParameterError, match="`max_lag`"):
+        correlation_time(np.ones((100, 1)), max_lag=-5)

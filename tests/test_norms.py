@@ -107,3 +107,30 @@ def test_bad_input_names_the_matrix():
         hinf_norm(-np.eye(1), [[1.0]], [[np.nan]], [[0.0]])
     with pytest.raises(errors.ParameterError, match="rtol"):
         hinf_norm(-np.eye(1), [[1.0]], [[1.0]], [[0.0]], rtol=0)
+
+
+@pytest.mark.parametrize(
+    ("seed", "n", "m", "p", "floor"),
+    [(9738, 5, 1, 1, 0.1), (9738, 5, 1, 2, 1e-3), (2274771062, 4, 2, 2, 0.1),
+     (1506947574, 8, 1, 2, 0.1), (3277428663, 2, 2, 2, 1e-3)],
+)  # fmt: skip
+def test_regressions_near_sigma_d_and_at_sharp_peaks(seed, n, m, p, floor):
+    # Cases hypothesis found: a level near σ̄(D) (ill-conditioned Hamiltonian), an odd
+    # number of crossings, and a sharp peak between nearly coalescing crossings.
+    A, B, C, D = _random_stable(np.random.default_rng(seed), n, m, p, floor)
+    result = hinf_peak(A, B, C, D)
+    omega = np.concatenate([np.logspace(-3, 4, 20000), [0.0]])
+    assert sweep_peak(A, B, C, D, omega) <= result.norm * (1 + 1e-8)
+    w0 = result.frequency
+    fine = sweep_peak(A, B, C, D, w0 * (1 + np.linspace(-1e-3, 1e-3, 4001)))
+    assert fine == pytest.approx(result.norm, rel=1e-6)
+
+
+def test_iteration_limit_is_reported_and_validated():
+    A = np.array([[-1.0, 1.0], [-1.0, -0.01]])
+    B, C, D = np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
+    assert hinf_peak(A, B, C, D).converged
+    assert not hinf_peak(A, B, C, D, max_iterations=1).converged
+    for bad in (0, -3, 2.5):
+        with pytest.raises(errors.ParameterError, match="max_iterations"):
+            hinf_peak(A, B, C, D, max_iterations=bad)

@@ -91,5 +91,16 @@ def test_sample_time_rule(fastest, dt):
 def test_sample_time_rule_rejects_bad_input():
     with pytest.raises(errors.ParameterError, match="fastest_mode"):
         choose_sample_time(float("nan"))
+    with pytest.raises(errors.ParameterError, match="fastest_mode"):
+        choose_sample_time("fast")
     with pytest.raises(errors.ParameterError, match="rule"):
         choose_sample_time(1.0, rule=0.0)
+    with pytest.raises(errors.ParameterError, match="dt_max"):
+        choose_sample_time(1.0, dt_max=0.0)
+
+
+def test_loop_matrix_rejects_a_controller_of_another_plant():
+    plant, k = _stable_pair(0)
+    other = k.replace(b_y=np.zeros((k.n, 3)), d=np.zeros((k.nu, 3)), d_ry=np.zeros((k.nr, 3)))
+    with pytest.raises(errors.ShapeError, match="ny"):
+        sampled_loop_matrix(plant, other, 0.01)

@@ -10,7 +10,7 @@ from fdcontrol.closed_loop import closed_loop
 from fdcontrol.norms import freqresp
 from fdcontrol.plant import Plant
 from fdcontrol.railway import paper_plant
-from fdcontrol.synthesis import synthesize
+from fdcontrol.synthesis import loop_shift_margin, synthesize
 from reference_hinf import dgkf_gamma_opt
 
 
@@ -165,6 +165,11 @@ def test_unstabilisable_plant_is_rejected_naming_the_mode():
         (dict(alpha=-1.0), "alpha"),
         (dict(rho=0.0), "rho"),
         (dict(min_damping=1.5), "min_damping"),
+        (dict(min_damping=1.0), "min_damping"),
+        (dict(gamma="big"), "gamma"),
+        (dict(alpha=float("nan")), "alpha"),
+        (dict(separation=0.5), "separation"),
+        (dict(margin=-1e-7), "margin"),
         (dict(b_u=np.zeros((3, 3))), "b_u"),
         (dict(d_ru=np.zeros((1, 5))), "d_ru"),
     ],
@@ -192,3 +197,12 @@ def test_feasibility_conditioning_and_bad_choice():
     assert design.conditioning == "feasibility" and design.certified
     with pytest.raises(errors.ParameterError, match="conditioning"):
         synthesize(plant, conditioning="tight")
+
+
+def test_loop_shift_margin_is_the_smallest_singular_value():
+    plant = paper_plant()
+    design = synthesize(plant)
+    want = np.linalg.svd(np.eye(2) + design.shifted_controller.d @ plant.D, compute_uv=False)[-1]
+    assert design.loop_shift_margin == pytest.approx(want, rel=1e-12)
+    assert 0 < design.loop_shift_margin < 1
+    assert loop_shift_margin(np.zeros((2, 4)), plant.D) == 1.0

@@ -37,6 +37,8 @@ class Certificate:
         Frequency (rad/s) of that peak.
     hinf_zd, hinf_zf, hinf_e
         ``‖T_zd‖∞``, ``‖T_zf‖∞`` and ``‖[T_ed T_ef]‖∞``.
+    converged
+        Every norm computation converged (otherwise they are only lower bounds).
     """
 
     stable: bool
@@ -47,10 +49,12 @@ class Certificate:
     hinf_zd: float
     hinf_zf: float
     hinf_e: float
+    converged: bool
 
     def within(self, gamma: float, rtol: float = CERTIFY_RTOL) -> bool:
-        """True when the loop is stable and ``gamma_verified <= gamma (1 + rtol)``."""
-        return self.stable and self.gamma_verified <= gamma * (1.0 + rtol)
+        """True when the loop is stable, the norms converged and
+        ``gamma_verified <= gamma (1 + rtol)``."""
+        return self.stable and self.converged and self.gamma_verified <= gamma * (1.0 + rtol)
 
 
 def certify(plant, controller: ObserverController) -> Certificate:
@@ -59,13 +63,16 @@ def certify(plant, controller: ObserverController) -> Certificate:
     poles = loop.poles()
     max_real = float(np.max(poles.real)) if poles.size else -np.inf
     total = hinf_peak(*loop.block("ze", "df"))
+    channels = (("z", "d"), ("z", "f"), ("e", "df"))
+    blocks = [hinf_peak(*loop.block(out, inp)) for out, inp in channels]
     return Certificate(
         stable=bool(max_real < 0),
         max_real_part=max_real,
         poles=poles,
         gamma_verified=total.norm,
         peak_frequency=total.frequency,
-        hinf_zd=hinf_peak(*loop.block("z", "d")).norm,
-        hinf_zf=hinf_peak(*loop.block("z", "f")).norm,
-        hinf_e=hinf_peak(*loop.block("e", "df")).norm,
+        hinf_zd=blocks[0].norm,
+        hinf_zf=blocks[1].norm,
+        hinf_e=blocks[2].norm,
+        converged=total.converged and all(b.converged for b in blocks),
     )

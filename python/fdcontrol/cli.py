@@ -42,10 +42,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     design = report["design"]
     detection = report["detection"]
     print(f"fdcontrol {fdcontrol.__version__}: reproduction of Section IV, seed {args.seed}")
-    print(
-        f"  gamma0 (literal reading): LMI minimum {literal['gamma_min']:.4g}, certified "
-        f"{literal['gamma_verified']:.4g}; paper {report['gamma_paper']}"
-    )
+    if literal["certified"]:
+        print(
+            f"  gamma0 (literal reading): LMI minimum {literal['gamma_min']:.4g}, certified "
+            f"{literal['gamma_verified']:.4g}; paper {report['gamma_paper']}"
+        )
+    else:
+        print(f"  gamma0 (literal reading): no certified design: {literal['error']}")
     print(
         f"  runtime design: gamma verified {design['gamma_verified']:.4g}, sample time "
         f"{report['simulation']['dt']:g} s"

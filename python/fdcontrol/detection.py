@@ -18,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.optimize
 
-from fdcontrol.errors import ParameterError
+from fdcontrol._arrays import as_matrix
+from fdcontrol.errors import ParameterError, ShapeError
 
 #: Siegmund's correction of the threshold for the overshoot of a Gaussian random walk.
 SIEGMUND_OVERSHOOT = 1.166
@@ -58,10 +59,13 @@ def threshold_for_arl0(k: float, arl0: float) -> float:
 def correlation_time(r: np.ndarray, *, max_lag: int | None = None) -> int:
     """First lag (samples) at which the autocorrelation of each channel of ``r`` drops below
     ``1/e``; the largest over channels. ``max_lag`` (default N/4) bounds the search."""
-    r = np.asarray(r, dtype=float)
-    if r.ndim != 2 or r.shape[0] < 8:
-        raise ParameterError(f"`r` must be (N >= 8, channels), got shape {r.shape}")
-    max_lag = max_lag or r.shape[0] // 4
+    r = as_matrix("r", r, expected="(N >= 8, channels)")
+    if r.shape[0] < 8:
+        raise ShapeError(f"`r` has shape {r.shape}, expected (N >= 8, channels)")
+    if max_lag is None:
+        max_lag = r.shape[0] // 4
+    if not (isinstance(max_lag, int | np.integer) and 1 <= max_lag < r.shape[0]):
+        raise ParameterError(f"`max_lag` = {max_lag!r} is invalid: need an int in [1, N)")
     worst = 1
     for x in (r - r.mean(axis=0)).T:
         spectrum = np.fft.rfft(x, 2 * x.size)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
 from fdcontrol._arrays import as_matrix
 from fdcontrol.errors import ParameterError
@@ -32,19 +33,25 @@ class HinfResult:
     Attributes
     ----------
     norm
-        ``‖G‖∞`` (``inf`` for an unstable system): an upper bound, at most ``2·rtol`` above the
-        true value (under the imaginary-eigenvalue tolerance :data:`IMAG_TOL`), so that a
-        certificate built on it errs on the safe side.
+        ``‖G‖∞`` (``inf`` for an unstable system): at most ``2·rtol`` above the largest
+        computed ``σ̄(G(jω))``, and no computed ``σ̄`` found above it, so that a certificate
+        built on it errs on the safe side. Its accuracy is that of evaluating ``G(jω)``: for
+        extremely lightly damped, high-gain systems (damping ``< 1e-4``, gains ``> 1e6``) two
+        equivalent realisations can differ by ``1e-3`` relative at the peak.
     frequency
         A frequency in rad/s where the peak is attained (``inf`` when the peak is ``σ̄(D)`` at
         infinite frequency, ``nan`` for an unstable system).
     iterations
         Number of Hamiltonian eigenvalue problems solved.
+    converged
+        ``False`` when ``max_iterations`` ran out before the level iteration stopped: ``norm``
+        is then only a lower bound, and no certificate may rest on it.
     """
 
     norm: float
     frequency: float
     iterations: int
+    converged: bool = True
 
 
 def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -110,8 +117,10 @@ def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
 def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> HinfResult:
     """H∞ norm and a peak frequency; see :func:`hinf_norm` and :class:`HinfResult`."""
     A, B, C, D = _check_system(A, B, C, D)
-    if not (np.isfinite(rtol) and 0 < rtol < 1):
-        raise ParameterError(f"`rtol` = {rtol} is invalid: it must lie in (0, 1)")
+    if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"`rtol` = {rtol!r} is invalid: it must lie in (0, 1)")
+    if not (isinstance(max_iterations, int | np.integer) and max_iterations >= 1):
+        raise ParameterError(f"`max_iterations` = {max_iterations!r} is invalid: need an int >= 1")
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
     if n == 0 or m == 0 or p == 0:
@@ -147,26 +156,71 @@ def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> H
         return HinfResult(0.0, np.inf, 0)
 
     iterations = 0
-    while iterations < max_iterations:
+    while True:
+        if iterations == max_iterations:
+            return HinfResult(gamma_lb * (1.0 + 2.0 * rtol), peak, iterations, converged=False)
         iterations += 1
         gamma = (1.0 + 2.0 * rtol) * gamma_lb
         omegas = _crossing_frequencies(A, B, C, D, gamma)
-        if omegas.size == 0:
-            break
-        # Between consecutive crossings: the arithmetic midpoint (Bruinsma-Steinbuch) and the
-        # geometric one (for intervals spanning decades, where the arithmetic midpoint sits
-        # where σ is barely above the level); one point beyond each end (the intervals
-        # (0, ω₁) and (ω_k, ∞) matter when the count is odd or a crossing is missed).
-        low, high = omegas[:-1], omegas[1:]
-        tests = np.concatenate(
-            [(low + high) / 2.0, np.sqrt(low * high), [omegas[0] / 2, omegas[-1] * 2]]
+        best_sigma, best_w = _best_between(A, B, C, D, omegas)
+        if best_sigma <= gamma:
+            # No test point rose above the level. Crossings at a sharp peak come from nearly
+            # coalescing eigenvalues, accurate only to about √eps, and may straddle the true
+            # interval; a peak may also hide between crossings that were missed. So maximise
+            # σ̄ locally around each crossing, each lightly damped pole and the peak so far
+            # before accepting the level as an upper bound.
+            best_sigma, best_w = _local_refinement(A, B, C, D, omegas, poles, peak)
+        if best_sigma <= gamma:
+            return HinfResult(gamma, peak, iterations)
+        gamma_lb, peak = best_sigma, best_w
+
+
+def _best_between(A, B, C, D, omegas: np.ndarray) -> tuple[float, float]:
+    """Largest σ̄ over the test frequencies of one level-set step (``-inf`` without crossings).
+
+    Between consecutive crossings: the arithmetic midpoint (Bruinsma-Steinbuch) and the
+    geometric one (for intervals spanning decades, where the arithmetic midpoint sits where σ̄
+    is barely above the level); one point beyond each end (the intervals (0, ω₁) and (ω_k, ∞)
+    matter when the count is odd or a crossing is missed).
+    """
+    if omegas.size == 0:
+        return -np.inf, np.nan
+    low, high = omegas[:-1], omegas[1:]
+    tests = np.concatenate(
+        [(low + high) / 2.0, np.sqrt(low * high), [omegas[0] / 2, omegas[-1] * 2]]
+    )
+    sigmas = [_sigma_max(A, B, C, D, w) for w in tests]
+    best = int(np.argmax(sigmas))
+    return float(sigmas[best]), float(tests[best])
+
+
+#: Relative half-width of the neighbourhoods searched by :func:`_local_refinement`.
+REFINE_WIDTH = 1e-2
+
+
+def _local_refinement(A, B, C, D, omegas, poles, peak) -> tuple[float, float]:
+    """Largest local maximum of σ̄ near the crossings, the lightly damped poles and ``peak``."""
+    centres = list(omegas)
+    damping = -poles.real / np.abs(poles)
+    light = (damping < 0.2) & (poles.imag > 0)
+    centres += list(np.abs(poles[light]))
+    widths = [REFINE_WIDTH] * len(omegas) + list(np.maximum(3 * damping[light], REFINE_WIDTH))
+    if np.isfinite(peak) and peak > 0:
+        centres.append(peak)
+        widths.append(REFINE_WIDTH)
+    best_sigma, best_w = -np.inf, np.nan
+    for centre, width in zip(centres, widths, strict=True):
+        if not centre > 0:
+            continue
+        result = scipy.optimize.minimize_scalar(
+            lambda log_w: -_sigma_max(A, B, C, D, float(np.exp(log_w))),
+            bounds=(np.log(centre) + np.log1p(-min(width, 0.5)), np.log(centre) + np.log1p(width)),
+            method="bounded",
+            options={"xatol": 1e-12},
         )
-        sigmas = np.array([_sigma_max(A, B, C, D, w) for w in tests])
-        best = int(np.argmax(sigmas))
-        if sigmas[best] <= gamma:
-            break
-        gamma_lb, peak = float(sigmas[best]), float(tests[best])
-    return HinfResult(gamma_lb * (1.0 + 2.0 * rtol), peak, iterations)
+        if -result.fun > best_sigma:
+            best_sigma, best_w = float(-result.fun), float(np.exp(result.x))
+    return best_sigma, best_w
 
 
 def _crossing_frequencies(A, B, C, D, gamma: float) -> np.ndarray:

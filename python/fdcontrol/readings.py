@@ -87,6 +87,8 @@ class GammaRow:
     hinf_e: float | None
     controller_fastest_mode: float | None
     closed_loop_max_real_pole: float | None
+    shifted_fastest_mode: float | None
+    loop_shift_margin: float | None
     solver: str
     seconds: float
     error: str | None = None
@@ -106,7 +108,7 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
                        **options)  # fmt: skip
     except SynthesisError as exc:
         return GammaRow(reading.label, None, None, None, False, None, None, None, None, None,
-                        solver, time.perf_counter() - t0, str(exc))  # fmt: skip
+                        None, None, solver, time.perf_counter() - t0, str(exc))  # fmt: skip
     c = d.certificate
     return GammaRow(
         reading=reading.label,
@@ -119,6 +121,8 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
         hinf_e=c.hinf_e,
         controller_fastest_mode=d.fastest_mode,
         closed_loop_max_real_pole=c.max_real_part,
+        shifted_fastest_mode=d.shifted_controller.fastest_mode(),
+        loop_shift_margin=d.loop_shift_margin,
         solver=solver,
         seconds=time.perf_counter() - t0,
     )
@@ -137,14 +141,14 @@ def markdown_table(rows: list[GammaRow]) -> str:
 
     lines = [
         "| reading | γ_min (LMI) | γ (bound) | γ verified | certified | ‖T_zd‖∞ | ‖T_zf‖∞ "
-        "| ‖[T_ed T_ef]‖∞ | solver | time (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| ‖[T_ed T_ef]‖∞ | max Re λ_cl (1/s) | solver | time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         cert = "yes" if r.certified else ("no: " + (r.error or "")[:60])
         lines.append(
             f"| {r.reading} | {fmt(r.gamma_min)} | {fmt(r.gamma)} | {fmt(r.gamma_verified)} "
-            f"| {cert} | {fmt(r.hinf_zd)} | {fmt(r.hinf_zf)} | {fmt(r.hinf_e)} | {r.solver} "
-            f"| {r.seconds:.2f} |"
+            f"| {cert} | {fmt(r.hinf_zd)} | {fmt(r.hinf_zf)} | {fmt(r.hinf_e)} "
+            f"| {fmt(r.closed_loop_max_real_pole)} | {r.solver} | {r.seconds:.2f} |"
         )
     return "\n".join(lines)

@@ -11,11 +11,11 @@ def _g(value, digits: int = 4) -> str:
     return "—" if value is None else f"{value:.{digits}g}"
 
 
-def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
+def _gamma_discussion(rows: list[GammaRow], paper: float, plant: dict) -> list[str]:
     """The paragraph under the γ0 table, from this run's numbers."""
     literal = rows[0]
     lines = []
-    if literal.certified and abs(literal.gamma_verified - paper) > 0.01 * paper:
+    if literal.certified and abs(literal.gamma_min - paper) > 0.01 * paper:
         lines.append(
             f"**Not reproduced.** On the matrices exactly as printed, LMI (12) has minimum "
             f"γ ≈ {_g(literal.gamma_min)}, and the reconstructed controller's independently "
@@ -23,7 +23,10 @@ def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
             f"paper's {paper}. We did not tune anything toward the paper's number."
         )
     elif literal.certified:
-        lines.append(f"Reproduced within 1 %: certified γ = {_g(literal.gamma_verified)}.")
+        lines.append(
+            f"Reproduced within 1 %: γ_min = {_g(literal.gamma_min)}, certified controller "
+            f"{_g(literal.gamma_verified)}."
+        )
     else:
         lines.append(f"The literal reading gave no certified design: {literal.error}")
     certified = [r for r in rows if r.certified]
@@ -34,11 +37,12 @@ def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
         lines.append(
             f"Across the readings below the certified γ ranges from {_g(low.gamma_verified)} "
             f"({low.reading}) to {_g(high.gamma_verified)} ({high.reading}), a factor "
-            f"{high.gamma_verified / low.gamma_verified:.3g}. The problem is singular: the "
-            "accelerometers carry no noise (D_21 = [D_d D_f] has rank 2 for 4 sensors) and "
-            "neither control effort nor suspension deflection is penalised, so γ0 hinges on "
-            "details below the print's precision (how consistent the rounded acceleration rows "
-            "are with the rigid body, whether D enters z)."
+            f"{high.gamma_verified / low.gamma_verified:.3g}. The problem is singular: "
+            f"D_21 = [D_d D_f] has rank {plant['rank_d21']} for {plant['ny']} sensors (no "
+            f"measurement noise on the others), and z = [{', '.join(plant['regulated_names'])}] "
+            "has no control-effort or deflection channel, so γ0 hinges on details below the "
+            "print's precision (how consistent the rounded acceleration rows are with the rigid "
+            "body, whether D enters z)."
         )
     by_label = {r.reading: r for r in certified}
     pairs = [
@@ -47,15 +51,22 @@ def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
         if "D kept" in r.reading
     ]
     pairs = [(a, b) for a, b in pairs if b is not None]
-    if pairs and all(abs(a.gamma_verified - b.gamma_verified) <= 1e-9 * a.gamma_verified
-                     for a, b in pairs):  # fmt: skip
-        lines.append("")
-        lines.append(
-            "The rows 'D kept (loop shift)' and 'D = 0 in y' agree to every digit, as they "
-            "must: the loop shift designs for exactly the plant with D = 0 in y and maps the "
-            "controller back exactly, so the true closed loop is the designed one."
-        )
-    below = [r for r in certified if r.gamma_verified < r.gamma_min * (1 - 1e-3)]
+    if pairs:
+        same_min = all(a.gamma_min == b.gamma_min for a, b in pairs)
+        worst = max(abs(a.gamma_verified - b.gamma_verified) / a.gamma_verified for a, b in pairs)
+        if same_min and worst < 1e-6:
+            lines.append("")
+            lines.append(
+                "The rows 'D kept (loop shift)' and 'D = 0 in y' agree, as they must: the loop "
+                "shift designs for exactly the plant with D = 0 in y (identical γ_min) and maps "
+                "the controller back exactly, so the true closed loop is the designed one "
+                f"(verified norms equal to {worst:.1g} relative)."
+            )
+    below = [
+        r
+        for r in certified
+        if r.gamma_min is not None and r.gamma_verified < r.gamma_min * (1 - 1e-3)
+    ]
     if below:
         lines.append("")
         lines.append(
@@ -65,6 +76,75 @@ def _gamma_discussion(rows: list[GammaRow], paper: float) -> list[str]:
             "value is the trustworthy one."
         )
     return lines
+
+
+def _backoff(rows: list[GammaRow]) -> str:
+    ratios = {round(r.gamma / r.gamma_min - 1, 6) for r in rows if r.certified and r.gamma_min}
+    return ", ".join(f"{100 * x:g} %" for x in sorted(ratios)) or "no"
+
+
+def _runtime_intro(literal: GammaRow, design: dict) -> list[str]:
+    """Why the simulated controller is not the literal one, and what its free gain did."""
+    lines = []
+    if literal.certified:
+        lines.append(
+            f"The literal reading's design has its fastest controller mode at "
+            f"{_g(literal.controller_fastest_mode, 3)} rad/s and its slowest closed-loop pole "
+            f"at Re λ = {_g(literal.closed_loop_max_real_pole, 3)} 1/s. Before the loop shift "
+            f"(the controller for y₀ = y − D u) its fastest mode is "
+            f"{_g(literal.shifted_fastest_mode, 3)} rad/s: the smallest singular value of "
+            f"I + D̂₀ D is {_g(literal.loop_shift_margin, 3)}, and the nearly ill-posed "
+            "algebraic loop between the controller's feedthrough and the actuators' direct "
+            "effect on the accelerometers is what speeds the true controller up."
+        )
+        lines.append("")
+    if design["b_u_max_abs"] == 0.0:
+        gain = (
+            "B̂u = 0 was kept: Ā is already Hurwitz (max Re λ = "
+            f"{_g(design['controller_max_real_pole'], 3)} 1/s), so the observer is stable "
+            "on measured data as it is."
+        )
+    else:
+        gain = (
+            f"The free gain B̂u of Lemma 3.2 moves the observer's slowest pole from Re λ = "
+            f"{_g(design['controller_max_real_pole'], 3)} to "
+            f"{_g(design['observer_max_real_pole'], 3)} 1/s, so that it is stable on measured "
+            "data without changing the closed loop."
+        )
+    lines.append(
+        f"The simulated controller confines the closed-loop poles to Re λ ≤ "
+        f"−{design['alpha']} 1/s and |λ| ≤ {design['rho']:g} rad/s (Chilali–Gahinet regions "
+        f"in the same LMI). {gain}"
+    )
+    return lines
+
+
+def _cusum_paragraph(det: dict) -> list[str]:
+    """How the CUSUM was tuned, with the comparison against the textbook tuning."""
+    tau = det["correlation_time_seconds"]
+    floored = [h == det["h_floor"] for h in det["h"]]
+    h_words = (
+        f"(floored at {det['h_floor']:g}, where Siegmund's ARL at h = {det['h_floor']:g} "
+        "already exceeds the target)"
+        if any(floored)
+        else ""
+    )
+    return [
+        "The runtime's two-sided CUSUM runs on every sample of each residual, standardised "
+        "by mu0, sigma from an independent fault-free run (different track seed): "
+        f"sigma = {', '.join(_g(v, 3) for v in det['sigma'])} m. Drift "
+        f"k = MIN_FAULT / (2 sigma) = {', '.join(_g(v, 3) for v in det['k'])} (tuned to a "
+        f"{det['min_fault'] * 100:g} cm sensor fault); threshold "
+        f"h = {', '.join(_g(v, 3) for v in det['h'])} from a false-alarm target of one per "
+        f"{det['false_alarm_target_seconds']:g} s per channel by Siegmund's approximation "
+        f"{h_words}. No reset: one alarm per upward crossing of h.",
+        "",
+        "Siegmund's approximation assumes independent samples; the fault-free residual "
+        f"decorrelates in about {tau * 1e3:.3g} ms = {tau / det['dt']:.0f} samples. With the "
+        f"textbook k = {det['textbook_k']} (and h = {_g(det['textbook_h'], 3)} from the same "
+        "target) the fault-free run raises "
+        f"{det['textbook_false_alarms_fault_free']} false alarms (with reset).",
+    ]
 
 
 def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
@@ -92,7 +172,7 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
         f"| {report['gamma_paper']} | LMI minimum {_g(literal.gamma_min)}; certified "
         f"controller {_g(literal.gamma_verified)} |",
         "",
-        *_gamma_discussion(rows, report["gamma_paper"]),
+        *_gamma_discussion(rows, report["gamma_paper"], report["plant"]),
         "",
         markdown_table(rows),
         "",
@@ -100,19 +180,14 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
         f"{_g(report['vehicle_plant']['gamma_min'])}, certified "
         f"{_g(report['vehicle_plant']['gamma_verified'])}.",
         "",
-        "γ_min: minimum of LMI (12) from Clarabel; γ (bound): the delivered design at 1 % "
-        "back-off; γ verified: H∞ norm of T_inf (9) of the closed loop of the true plant and "
-        "the reconstructed controller, by the Hamiltonian level-set method. Only certified "
-        "rows are results.",
+        f"γ_min: minimum of LMI (12) from {literal.solver}; γ (bound): the delivered design "
+        f"({_backoff(rows)} back-off); γ verified: H∞ norm of T_inf (9) of the closed loop of "
+        "the true plant and the reconstructed controller, by the Hamiltonian level-set method. "
+        "Only certified rows are results.",
         "",
         "## The runtime design",
         "",
-        f"The literal reading's design above has its fastest controller mode at "
-        f"{_g(literal.controller_fastest_mode, 3)} rad/s and its slowest closed-loop pole at "
-        f"Re λ = {_g(literal.closed_loop_max_real_pole, 3)} 1/s. The simulated controller "
-        f"confines the closed-loop poles to Re λ ≤ −{design['alpha']} 1/s and "
-        f"|λ| ≤ {design['rho']:g} rad/s (Chilali–Gahinet regions in the same LMI), and uses "
-        "the free gain B̂u of Lemma 3.2 to make the observer stable on measured data.",
+        *_runtime_intro(literal, design),
         "",
         "| quantity | value |",
         "|---|---|",
@@ -141,7 +216,8 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
         f"{sim['track']['rear_delay']:.6g} s. Faults: f3 = "
         f"{sim['faults']['f3']['magnitude']:+g} m from {sim['faults']['f3']['time']} s, "
         f"f4 = {sim['faults']['f4']['magnitude']:+g} m from {sim['faults']['f4']['time']} s "
-        "(the paper gives no magnitude for the jump; unit steps are assumed).",
+        "(the paper calls f4 a negative unit step and gives no magnitude for the f3 jump"
+        + ("; a unit jump is assumed)." if abs(sim["faults"]["f3"]["magnitude"]) == 1 else ")."),
         "",
         "| RMS (m/s²) | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),
@@ -171,18 +247,7 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
         )
     lines += [
         "",
-        "The runtime's two-sided CUSUM runs on every sample of each residual, standardised "
-        "by mu0, sigma from an independent fault-free run (different track seed): "
-        f"sigma = {', '.join(_g(v, 3) for v in det['sigma'])} m. Drift "
-        f"k = MIN_FAULT / (2 sigma) = {', '.join(_g(v, 3) for v in det['k'])} (tuned to a "
-        f"{det['min_fault'] * 100:g} cm sensor fault); threshold "
-        f"h = {', '.join(_g(v, 3) for v in det['h'])} from a false-alarm target of one per "
-        f"{det['false_alarm_target_seconds']:g} s per channel by Siegmund's approximation "
-        f"(floored at {det['h_floor']:g}, where any h meets the target). Siegmund assumes "
-        "independent samples; the residual decorrelates in about "
-        f"{det['correlation_time_seconds'] * 1e3:.3g} ms, far longer than dt, so the target is "
-        "met only because k is many sigma: a k near 0.5 would raise false alarms at this "
-        "sample rate. No reset: one alarm per upward crossing of h.",
+        *_cusum_paragraph(det),
         "",
         "| event | alarm channel, direction | alarm time (s) | detection delay (s) |",
         "|---|---|---|---|",
@@ -198,7 +263,8 @@ def write_markdown(path: Path, report: dict, files: dict[str, Path]) -> Path:
     lines += [
         "",
         f"False alarms: {det['false_alarms_fault_free']} in the fault-free run, "
-        f"{det['alarms_before_first_fault']} before 2 s in the faulty run, "
+        f"{det['alarms_before_first_fault']} before the first fault "
+        f"({sim['faults']['f3']['time']} s) in the faulty run, "
         f"{det['alarms_before_own_fault']} on a channel before its own fault (isolation). "
         "The paper says the "
         "residual 'can perfectly indicate occurring faults'. ![Figure 4](fig4_residuals.png)",

@@ -6,9 +6,9 @@ Steps (each timed and reported through ``progress``):
    physical-parameter :func:`~fdcontrol.railway.vehicle_plant`;
 2. γ for every reading of the print (:mod:`fdcontrol.readings`), each certified;
 3. the runtime design: the same LMI with the closed-loop poles confined to
-   ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the γ-optimal controller has modes far beyond any
-   sample rate and a closed-loop pole at ``Re λ ≈ -4e-4``), and ``B̂u`` chosen so that the
-   observer is stable on measured data (Lemma 3.2);
+   ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has controller modes far beyond
+   any sample rate and a nearly marginal closed-loop pole, see ``REPORT.md``), and
+   ``b_u="stabilizing"`` so that the observer is stable on measured data (Lemma 3.2);
 4. the sample time from the controller's fastest mode
    (:func:`fdcontrol.sampled.choose_sample_time`), a check that the sampled-data loop is
    stable, and three simulations through the Rust runtime: the paper's fault scenario on the
@@ -36,7 +36,7 @@ from fdcontrol import faults, figures, track
 from fdcontrol.detection import arl0_two_sided, correlation_time, threshold_for_arl0
 from fdcontrol.railway import SEMI_SPACING, paper_plant, vehicle_plant
 from fdcontrol.readings import PAPER_GAMMA0, READINGS, gamma_table
-from fdcontrol.sampled import choose_sample_time, spectral_radius
+from fdcontrol.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
 
 #: Runtime design: minimum closed-loop decay rate (1/s).
 ALPHA = 0.1
@@ -47,8 +47,11 @@ RHO = 100.0
 MIN_FAULT = 0.01
 #: False-alarm target: mean time between false alarms of each residual channel (s).
 FALSE_ALARM_SECONDS = 3600.0
-#: Smallest threshold used (units of sigma), where Siegmund's ARL meets the target for any h.
+#: Smallest threshold used (units of sigma): where Siegmund's ARL at h = H_FLOOR already
+#: exceeds the target, h = H_FLOOR.
 H_FLOOR = 1.0
+#: The textbook drift (units of sigma), run for comparison on the fault-free residual.
+TEXTBOOK_K = 0.5
 #: Residual tracking is judged from this long after each fault event (s).
 SETTLING = 0.1
 
@@ -140,6 +143,8 @@ def reproduce(
             "ny": plant.ny, "nz": plant.nz,
             "stabilizable": plant.is_stabilizable(),
             "detectable": plant.is_detectable(),
+            "rank_d21": int(np.linalg.matrix_rank(np.hstack([plant.Dd, plant.Df]))),
+            "regulated_names": list(plant.regulated_names),
         }  # fmt: skip
 
     with _Timer(steps, "γ of each reading of the print (LMI (12), certified)", progress):
@@ -156,6 +161,8 @@ def reproduce(
         progress(
             f"    literal reading: γ_min = {literal.gamma_min:.4g}, certified γ = "
             f"{literal.gamma_verified:.4g} (paper: γ0 = {PAPER_GAMMA0})"
+            if literal.certified
+            else f"    literal reading: no certified design ({literal.error})"
         )
 
     with _Timer(steps, f"runtime design (α = {ALPHA} 1/s, ρ = {RHO} rad/s)", progress):
@@ -179,6 +186,9 @@ def reproduce(
             "controller_fastest_mode": controller.fastest_mode(),
             "controller_max_real_pole": float(np.max(controller.poles().real)),
             "observer_max_real_pole": float(np.max(np.linalg.eigvals(controller.a).real)),
+            "b_u_max_abs": float(np.max(np.abs(controller.b_u))),
+            "shifted_fastest_mode": design.shifted_controller.fastest_mode(),
+            "loop_shift_margin": design.loop_shift_margin,
             "cond_i_minus_xy": design.reconstruction.cond_i_minus_xy,
             "solver": design.options.solver,
             "status": design.status,
@@ -206,7 +216,8 @@ def reproduce(
         passive = simulate_open_loop(plant, d, np.zeros((n, plant.nu)), f, dt)
         report["simulation"] = {
             "dt": dt,
-            "rule": "largest dt of the 1-2-5 series with fastest_mode * dt <= 0.05, <= 1 ms",
+            "rule": f"largest dt of the 1-2-5 series with fastest_mode * dt <= {SAMPLES_RULE}, "
+            "and at most 1 ms",
             "fastest_mode": fastest,
             "sampled_loop_spectral_radius": radius,
             "sampled_loop_spectral_radius_1khz": spectral_radius(plant, controller, 1e-3),
@@ -356,7 +367,7 @@ def _detection(r_cal, r_clean, r_faulty, dt) -> dict:
     ``mu0``, ``sigma`` per channel from the independent calibration run; drift
     ``k = MIN_FAULT / (2 sigma)`` (the classical choice for detecting a mean shift of
     ``MIN_FAULT``); ``h`` from the false-alarm target by Siegmund's approximation, floored
-    at :data:`H_FLOOR` where the target holds for any threshold.
+    at :data:`H_FLOOR` (used where that threshold already meets the target).
     """
     from fdcontrol.runtime import Cusum
 
@@ -382,6 +393,11 @@ def _detection(r_cal, r_clean, r_faulty, dt) -> dict:
 
     clean_alarms = alarms_of(r_clean)
     faulty_alarms = alarms_of(r_faulty)
+    # The textbook tuning (k = 0.5, h from the same target assuming independent samples) on
+    # the same fault-free run, to show what the residual's correlation does to it.
+    h_textbook = threshold_for_arl0(TEXTBOOK_K, arl0)
+    textbook = Cusum(k=TEXTBOOK_K, h=h_textbook, mu0=list(mu0), sigma=list(sigma), reset=True)
+    textbook_false_alarms = len(textbook.run(r_clean).alarms)
     first = {}
     for event, channel, time_s, magnitude in (
         ("f3", 0, faults.PAPER_F3_TIME, faults.PAPER_F3_MAGNITUDE),
@@ -416,6 +432,10 @@ def _detection(r_cal, r_clean, r_faulty, dt) -> dict:
             "k": [float(v) for v in k],
             "h": [float(v) for v in h],
             "correlation_time_seconds": correlation_time(r_cal) * dt,
+            "dt": dt,
+            "textbook_k": TEXTBOOK_K,
+            "textbook_h": h_textbook,
+            "textbook_false_alarms_fault_free": textbook_false_alarms,
             "false_alarms_fault_free": len(clean_alarms),
             "alarms_before_first_fault": sum(
                 a["time"] < faults.PAPER_F3_TIME for a in faulty_alarms
@@ -431,7 +451,7 @@ def _detection(r_cal, r_clean, r_faulty, dt) -> dict:
 
 
 def _threshold(k: float, arl0: float) -> float:
-    """``h`` for the false-alarm target, or :data:`H_FLOOR` when any ``h`` meets it."""
+    """``h`` for the false-alarm target, or :data:`H_FLOOR` when ``h = H_FLOOR`` meets it."""
     if arl0_two_sided(k, H_FLOOR) >= arl0:
         return H_FLOOR
     return threshold_for_arl0(k, arl0)

@@ -16,7 +16,7 @@ import numpy as np
 
 from fdcontrol._core import c2d_zoh
 from fdcontrol.controller import ObserverController
-from fdcontrol.errors import ParameterError, SingularMatrixError
+from fdcontrol.errors import ParameterError, ShapeError, SingularMatrixError
 
 #: The sample-time rule of :func:`choose_sample_time`: ``ω_fast · dt <= SAMPLES_RULE``.
 SAMPLES_RULE = 0.05
@@ -33,10 +33,15 @@ def discrete_controller(
 def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.ndarray:
     """Transition matrix of the autonomous sampled-data loop, state ``[x; x̂]``."""
     n, nu, nk = plant.n, plant.nu, controller.n
+    if (controller.nu, controller.ny) != (nu, plant.ny):
+        raise ShapeError(
+            f"controller has nu = {controller.nu}, ny = {controller.ny}; the plant needs "
+            f"nu = {nu}, ny = {plant.ny}"
+        )
     phi, gamma_u = c2d_zoh(plant.A, plant.B, dt)
     ad, bud, byd = discrete_controller(controller, dt)
     loop = np.eye(nu) - controller.d @ plant.D
-    if np.linalg.cond(loop) > 1e12:
+    if nu and np.linalg.cond(loop) > 1e12:
         raise SingularMatrixError("the algebraic loop matrix I - d D is singular")
     # u[k] = U [x; x̂], y[k] = Yk [x; x̂] with d = f = 0.
     u_of = np.linalg.solve(loop, np.hstack([controller.d @ plant.C, controller.c]))
@@ -58,10 +63,12 @@ def choose_sample_time(fastest_mode: float, *, rule: float = SAMPLES_RULE, dt_ma
     ``fastest_mode · dt <= rule`` (default 0.05: about 125 samples per period of the fastest
     mode), and never above ``dt_max`` (1 ms, i.e. at least 1 kHz).
     """
-    if not (np.isfinite(fastest_mode) and fastest_mode >= 0):
-        raise ParameterError(f"`fastest_mode` = {fastest_mode} is invalid: need finite >= 0")
-    if not (np.isfinite(rule) and rule > 0):
-        raise ParameterError(f"`rule` = {rule} is invalid: need finite > 0")
+    for name, value, low in (("fastest_mode", fastest_mode, None), ("rule", rule, 0.0),
+                             ("dt_max", dt_max, 0.0)):  # fmt: skip
+        number = isinstance(value, int | float | np.integer | np.floating)
+        if not (number and np.isfinite(value) and (value >= 0 if low is None else value > low)):
+            relation = ">= 0" if low is None else "> 0"
+            raise ParameterError(f"`{name}` = {value!r} is invalid: need a finite {relation}")
     limit = dt_max if fastest_mode == 0 else min(dt_max, rule / fastest_mode)
     exponent = int(np.floor(np.log10(limit)))
     for mantissa in (5.0, 2.0):

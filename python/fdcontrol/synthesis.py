@@ -33,7 +33,7 @@ import scipy.linalg
 from fdcontrol._arrays import as_matrix
 from fdcontrol.certify import Certificate, certify
 from fdcontrol.controller import ObserverController
-from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
+from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.lmi import LmiPlant, LmiSolution, PoleRegion, solve_lmi12
 from fdcontrol.reconstruct import IoController, ReconstructionReport, reconstruct
 
@@ -72,9 +72,30 @@ class Design:
         Stability, poles, and the norms of each block of T_inf.
     reconstruction
         Condition numbers met in (13).
+    options
+        The options the design was made with.
+    status, iterations
+        Solver status of each solve, and interior-point iterations summed over them.
     timings
         Seconds spent in ``"setup"`` (cvxpy canonicalisation), ``"solve"``,
         ``"reconstruct"``, ``"certify"`` and ``"total"``.
+    conditioning
+        How the final solve chose among feasible points: ``"none"`` (the γ-optimal point),
+        ``"xy-bound ..."`` or ``"feasibility ..."`` (see ``conditioning`` in
+        :func:`synthesize`).
+    shifted_controller
+        The controller designed for the loop-shifted measurement ``y₀ = y - D u``, i.e. for
+        the plant with ``D = 0``, with the same free gains ``B̂u``, ``D̂ru`` as ``controller``
+        (with ``b_u="stabilizing"`` that ``B̂u`` was computed for ``controller``). It equals
+        ``controller`` when ``D = 0``.
+    signals
+        ``{"y": [(name, unit), ...], "u": [...], "r": [...]}`` from the plant's measurement,
+        input and fault names (residual ``r_<fault>`` estimates fault ``<fault>``), used by
+        :meth:`save`.
+    loop_shift_margin
+        Smallest singular value of ``I + D̂₀ D`` (1 when ``D = 0``); see
+        :func:`loop_shift_margin`. Well below 1, the loop shift makes the controller much
+        faster than ``shifted_controller``.
     """
 
     plant_name: str
@@ -92,6 +113,7 @@ class Design:
     conditioning: str
     shifted_controller: ObserverController
     signals: dict[str, list[tuple[str, str]]]
+    loop_shift_margin: float
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
@@ -235,14 +257,15 @@ def synthesize(
         reconstruction, or (with ``require_certified``) a failed certificate.
     """
     t_start = time.perf_counter()
-    if backoff < 0 or not np.isfinite(backoff):
-        raise ParameterError(f"`backoff` = {backoff} is invalid: it must be finite and >= 0")
+    backoff = _scalar("backoff", backoff, lambda v: v >= 0, "need a finite number >= 0")
+    margin = _scalar("margin", margin, lambda v: v >= 0, "need a finite number >= 0")
+    separation = _scalar("separation", separation, lambda v: v >= 1, "need a finite κ >= 1")
     if conditioning not in ("xy-bound", "feasibility"):
         raise ParameterError(
             f"`conditioning` must be 'xy-bound' or 'feasibility', got {conditioning!r}"
         )
-    if gamma is not None and not (np.isfinite(gamma) and gamma > 0):
-        raise ParameterError(f"`gamma` = {gamma} is invalid: it must be finite and > 0")
+    if gamma is not None:
+        gamma = _scalar("gamma", gamma, lambda v: v > 0, "need a finite number > 0")
     region = _pole_region(alpha, rho, min_damping)
     options = SynthesisOptions(
         gamma=gamma,
@@ -281,7 +304,8 @@ def synthesize(
         solutions.append(first)
         scaling = _rebalanced(scaling, first)
         lmi_plant = _scaled_lmi_plant(plant, scaling)
-    solutions.append(solve_lmi12(lmi_plant, gamma=gamma, **common))
+    if gamma is None:
+        solutions.append(solve_lmi12(lmi_plant, **common))
     gamma_min = solutions[-1].gamma if gamma is None else None
     chosen = "none"
     if gamma is not None or backoff > 0:
@@ -335,6 +359,7 @@ def synthesize(
         conditioning=chosen,
         shifted_controller=_with_free_gains(io_shifted, b_u, d_ru),
         signals=_signals(plant),
+        loop_shift_margin=loop_shift_margin(io_shifted.d, plant.D),
     )
     if require_certified and not design.certified:
         raise SynthesisError(
@@ -361,13 +386,24 @@ def _signals(plant) -> dict[str, list[tuple[str, str]]]:
     }
 
 
+def _scalar(name: str, value, ok, words: str) -> float:
+    """``value`` as a float, or a :class:`ParameterError` naming ``name`` and ``words``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ParameterError(f"`{name}` = {value!r} is invalid: {words}")
+    value = float(value)
+    if not (np.isfinite(value) and ok(value)):
+        raise ParameterError(f"`{name}` = {value!r} is invalid: {words}")
+    return value
+
+
 def _pole_region(alpha, rho, min_damping) -> PoleRegion:
-    if alpha is not None and not (np.isfinite(alpha) and alpha >= 0):
-        raise ParameterError(f"`alpha` = {alpha} is invalid: it must be finite and >= 0 (1/s)")
-    if rho is not None and not (np.isfinite(rho) and rho > 0):
-        raise ParameterError(f"`rho` = {rho} is invalid: it must be finite and > 0 (rad/s)")
-    if min_damping is not None and not (0 < min_damping <= 1):
-        raise ParameterError(f"`min_damping` = {min_damping} is invalid: it must lie in (0, 1]")
+    if alpha is not None:
+        alpha = _scalar("alpha", alpha, lambda v: v >= 0, "need a finite number >= 0 (1/s)")
+    if rho is not None:
+        rho = _scalar("rho", rho, lambda v: v > 0, "need a finite number > 0 (rad/s)")
+    if min_damping is not None:
+        # ζ = 1 is the negative real axis: the sector LMI degenerates and is never strict.
+        min_damping = _scalar("min_damping", min_damping, lambda v: 0 < v < 1, "need 0 < ζ < 1")
     return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping)
 
 
@@ -459,14 +495,33 @@ def _unscale(k: IoController, s: _Scaling) -> IoController:
     )
 
 
+#: Smallest singular value of ``I + D̂₀ D`` accepted by the loop shift (the identity sets the
+#: scale, so the test is absolute).
+LOOP_SHIFT_TOL = 1e-9
+
+
+def loop_shift_margin(d_hat: np.ndarray, D: np.ndarray) -> float:
+    """Smallest singular value of ``I + D̂₀ D``: how far the true loop is from ill-posed.
+
+    A small value (not only a singular one) matters: ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``
+    amplifies by its inverse, and the controller's modes speed up accordingly.
+    """
+    if d_hat.size == 0 or not np.any(D):
+        return 1.0
+    return float(np.linalg.svd(np.eye(d_hat.shape[0]) + d_hat @ D, compute_uv=False)[-1])
+
+
 def _loop_shift_back(k: IoController, D: np.ndarray) -> IoController:
     """Controller for the true plant from the one designed for ``y₀ = y - D u`` (step 6)."""
     if not np.any(D):
         return k
-    nu = k.d.shape[0]
-    lhs = np.eye(nu) + k.d @ D
-    if np.linalg.cond(lhs) > 1e12:
-        raise SingularMatrixError("loop shift: I + D̂ D is singular, the loop is ill-posed")
+    lhs = np.eye(k.d.shape[0]) + k.d @ D
+    sigma_min = loop_shift_margin(k.d, D)
+    if sigma_min < LOOP_SHIFT_TOL:
+        raise SynthesisError(
+            f"loop shift: I + D̂₀ D is singular (smallest singular value {sigma_min:.3g} < "
+            f"{LOOP_SHIFT_TOL:g}), so the loop with the true D is ill-posed"
+        )
     c = np.linalg.solve(lhs, k.c)
     d = np.linalg.solve(lhs, k.d)
     return IoController(
