@@ -26,7 +26,7 @@ pub struct Args {
     pub output: String,
 
     /// Read the controller measurement Y from the CSV column COLUMN instead of the column
-    /// named Y (repeatable).
+    /// named Y (repeatable, once per Y).
     #[arg(long = "map", value_name = "Y=COLUMN", value_parser = parse_map)]
     pub map: Vec<(String, String)>,
 
@@ -35,7 +35,7 @@ pub struct Args {
     pub time_column: Option<String>,
 
     /// Nominal sample time in seconds, instead of the step between the first two rows.
-    #[arg(long, value_name = "SECONDS", value_parser = parse_positive)]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_positive, allow_negative_numbers = true)]
     pub dt: Option<f64>,
 
     /// How to discretise the continuous controller when the file has no discrete form at
@@ -45,7 +45,13 @@ pub struct Args {
 
     /// Largest accepted deviation of a time step from the nominal sample time, relative
     /// to it.
-    #[arg(long, value_name = "REL", default_value_t = 1e-6, value_parser = parse_tolerance)]
+    #[arg(
+        long,
+        value_name = "REL",
+        default_value_t = 1e-6,
+        value_parser = parse_tolerance,
+        allow_negative_numbers = true
+    )]
     pub time_tolerance: f64,
 
     /// What to do with a time step that deviates from the nominal sample time by more than
@@ -82,10 +88,12 @@ writing the controls, residuals, CUSUM statistics and alarms per row. Streams in
 memory.";
 
 const AFTER_HELP: &str = "\
-Sample time: the step between the first two rows (or --dt). Every later step must be \
-within --time-tolerance (relative) of it. The controller's discrete form runs when its dt \
-matches the sample time (relative 1e-9); otherwise its continuous form is discretised at \
-the sample time (--method).
+Sample time: the step between the first two rows (or --dt). Under --on-bad-row error, a bad \
+row among them is the error; under skip and hold, it is the step between the first two rows \
+whose times are readable, divided by the number of rows from one to the other (they must be \
+within the first 256 rows). Every later step must be within --time-tolerance (relative) of \
+it. The controller's discrete form runs when its dt matches the sample time (relative \
+1e-9); otherwise its continuous form is discretised at the sample time (--method).
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r> and \
 gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row) and \
@@ -97,8 +105,14 @@ Warnings: the sample time is too slow when w_fast * dt > 0.05 (fdcontrol's SAMPL
 w_fast the largest |pole| of the controller (rad/s); the discrete controller is unstable \
 when its spectral radius exceeds 1.
 
+Output file: created once the header, the sample time and the controller are known, so an \
+error before that (a missing column, too few rows for the sample time) leaves no output \
+and an existing file untouched; an input without data rows gives the header alone. An \
+--output that is the input or the controller file (by path or hard link) is an error.
+
 Exit status: 0 success, 1 I/O failure, 2 bad input (CSV, controller file or arguments). \
-On an error every row written before it is complete and flushed.";
+On an error every row written before it is complete and flushed; a failing write is \
+reported as such (the rows replayed before it may not all have reached the output).";
 
 /// Discretisation method of the continuous controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -129,26 +143,59 @@ pub enum BadRow {
     Hold,
 }
 
+/// A command-line error of clap as one line, without the `error: ` prefix: the headline,
+/// then its details (`tip: ...`, the missing arguments, the possible values), then a pointer
+/// to `--help`; the usage lines clap adds are left out.
+pub fn one_line_error(e: &clap::Error) -> String {
+    let rendered = e.to_string();
+    let mut lines = rendered
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty());
+    let headline = lines.next().unwrap_or("invalid arguments");
+    let headline = headline.strip_prefix("error: ").unwrap_or(headline);
+    let details: Vec<&str> = lines.collect();
+    let mut out = headline.to_owned();
+    if !details.is_empty() {
+        if headline.ends_with(':') {
+            out.push(' ');
+            out.push_str(&details.join(", "));
+        } else {
+            out.push_str("; ");
+            out.push_str(&details.join("; "));
+        }
+    }
+    out.push_str(" (see --help)");
+    out
+}
+
 fn parse_map(text: &str) -> Result<(String, String), String> {
     match text.split_once('=') {
         Some((y, column)) if !y.trim().is_empty() && !column.trim().is_empty() => {
             Ok((y.trim().to_owned(), column.trim().to_owned()))
         }
-        _ => Err(format!("`{text}` is not Y=COLUMN")),
+        _ => Err(format!("`{}` is not Y=COLUMN", crate::text::name(text))),
     }
 }
 
 fn parse_positive(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("`{text}` is not a finite number > 0")),
+        _ => Err(format!(
+            "`{}` is not a finite number > 0",
+            crate::text::name(text)
+        )),
     }
 }
 
 fn parse_tolerance(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("`{text}` is not a finite number >= 0")),
+        _ => Err(format!(
+            "`{}` is not a finite number >= 0",
+            crate::text::name(text)
+        )),
     }
 }
 
@@ -167,6 +214,12 @@ mod tests {
         assert!(parse_positive("nan").is_err());
         assert_eq!(parse_tolerance("0"), Ok(0.0));
         assert!(parse_tolerance("-1").is_err());
+    }
+
+    #[test]
+    fn the_help_states_the_priming_limit() {
+        let limit = format!("first {} rows", crate::replay::PRIMING_MAX);
+        assert!(AFTER_HELP.contains(&limit), "{limit}");
     }
 
     #[test]

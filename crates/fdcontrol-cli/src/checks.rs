@@ -4,6 +4,8 @@
 use fdcontrol_core::{ControllerFile, DiscreteController};
 use nalgebra::{DMatrix, Schur};
 
+use crate::text::{approx, num};
+
 /// The sample-time rule of fdcontrol (`fdcontrol.sampled.SAMPLES_RULE`): `w_fast * dt` at
 /// most this, about 125 samples per period of the fastest mode.
 pub const SAMPLES_RULE: f64 = 0.05;
@@ -58,10 +60,12 @@ pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) ->
     let mut out = Vec::new();
     match fastest_mode(file) {
         Some((w, from)) if w * dt > SAMPLES_RULE => out.push(format!(
-            "the sample time {dt} s is too slow for the controller's fastest mode {w:.4} \
-             rad/s ({from}): w_fast*dt = {:.3} > {SAMPLES_RULE} (fdcontrol's sample-time \
-             rule, about 125 samples per period of the fastest mode)",
-            w * dt
+            "the sample time {} s is too slow for the controller's fastest mode {} rad/s \
+             ({from}): w_fast*dt = {} > {SAMPLES_RULE} (fdcontrol's sample-time rule, about \
+             125 samples per period of the fastest mode)",
+            num(dt),
+            approx(w, 4),
+            approx(w * dt, 3)
         )),
         Some(_) => {}
         None => out.push(
@@ -71,8 +75,10 @@ pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) ->
     }
     match spectral_radius(runtime) {
         Some(rho) if rho > 1.0 => out.push(format!(
-            "the discrete controller is unstable (spectral radius {rho:.6} > 1 at dt = {dt} \
-             s): a replay of recorded data through it diverges"
+            "the discrete controller is unstable (spectral radius {} > 1 at dt = {} s): a \
+             replay of recorded data through it diverges",
+            approx(rho, 6),
+            num(dt)
         )),
         Some(_) => {}
         None => out.push(

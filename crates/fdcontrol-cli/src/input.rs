@@ -2,21 +2,23 @@
 //!
 //! The first record is the header. Cells are trimmed of ASCII whitespace; records and quoting
 //! are those of [`crate::records`]. A time cell or measurement cell that is empty, non-numeric,
-//! NaN or infinite is *bad*: its value becomes NaN in the [`Row`] and the first bad cell of
-//! the row is described in [`Row::problem`]. A row with another number of fields than the
-//! header, or a malformed record, is bad as a whole.
+//! NaN, infinite or beyond the range of a double is *bad*: its value becomes NaN in the
+//! [`Row`] and the first bad cell of the row is described in [`Row::problem`]. A row with
+//! another number of fields than the header, or a malformed record, is bad as a whole.
+//!
+//! Names from the header or the command line appear in messages escaped onto one line and
+//! shortened ([`crate::text::name`]).
 
 use std::fmt;
 use std::io::{BufReader, Read};
 
 use crate::error::Failure;
 use crate::records::{Malformed, Next, ReadError, Records};
+use crate::text::{self, num};
 
 /// Input buffer size, bytes.
 pub const CAPACITY: usize = 1 << 16;
 
-/// Most characters of a cell or header name quoted in a message.
-const QUOTE_MAX: usize = 40;
 /// Most header names listed in a message.
 const HEADER_LIST_MAX: usize = 24;
 
@@ -25,18 +27,22 @@ const HEADER_LIST_MAX: usize = 24;
 pub enum CellProblem {
     /// The cell is empty (or only whitespace).
     Empty,
-    /// The cell is not a number; the text, shortened.
+    /// The cell is not a number; the text, shortened and escaped.
     NonNumeric(String),
-    /// The cell is NaN or an infinity.
+    /// The cell is NaN or an infinity (spelled so).
     NonFinite(f64),
+    /// The cell is a number beyond the range of a double (e.g. `1e400`); the text, shortened
+    /// and escaped.
+    Overflow(String),
 }
 
 impl fmt::Display for CellProblem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             CellProblem::Empty => f.write_str("empty cell"),
-            CellProblem::NonNumeric(text) => write!(f, "non-numeric value {text:?}"),
-            CellProblem::NonFinite(v) => write!(f, "non-finite value {v}"),
+            CellProblem::NonNumeric(text) => write!(f, "non-numeric value \"{text}\""),
+            CellProblem::NonFinite(v) => write!(f, "non-finite value {}", num(*v)),
+            CellProblem::Overflow(text) => write!(f, "the value \"{text}\" overflows a double"),
         }
     }
 }
@@ -47,27 +53,28 @@ pub fn parse_cell(bytes: &[u8]) -> Result<f64, CellProblem> {
     if bytes.is_empty() {
         return Err(CellProblem::Empty);
     }
-    let parsed = std::str::from_utf8(bytes)
+    let Some((text, v)) = std::str::from_utf8(bytes)
         .ok()
-        .and_then(|s| s.parse::<f64>().ok());
-    match parsed {
-        Some(v) if v.is_finite() => Ok(v),
-        Some(v) => Err(CellProblem::NonFinite(v)),
-        None => Err(CellProblem::NonNumeric(shorten(&String::from_utf8_lossy(
-            bytes,
-        )))),
+        .and_then(|s| Some((s, s.parse::<f64>().ok()?)))
+    else {
+        return Err(CellProblem::NonNumeric(text::name(
+            &String::from_utf8_lossy(bytes),
+        )));
+    };
+    if v.is_finite() {
+        Ok(v)
+    } else if v.is_nan() || spells_infinity(text) {
+        Err(CellProblem::NonFinite(v))
+    } else {
+        Err(CellProblem::Overflow(text::name(text)))
     }
 }
 
-/// `text` cut to [`QUOTE_MAX`] characters (with `...` when cut).
-fn shorten(text: &str) -> String {
-    if text.chars().count() <= QUOTE_MAX {
-        text.to_owned()
-    } else {
-        let mut s: String = text.chars().take(QUOTE_MAX).collect();
-        s.push_str("...");
-        s
-    }
+/// Whether `text` (a number that parses to an infinity) spells one, as `-inf` or `Infinity`,
+/// rather than overflowing, as `1e400`.
+fn spells_infinity(text: &str) -> bool {
+    let unsigned = text.strip_prefix(['+', '-']).unwrap_or(text);
+    unsigned.eq_ignore_ascii_case("inf") || unsigned.eq_ignore_ascii_case("infinity")
 }
 
 /// The first bad cell of a row.
@@ -111,6 +118,7 @@ pub struct SensorReader<R: Read> {
     records: Records<BufReader<R>>,
     /// File name for messages (`<stdin>` for standard input).
     name: String,
+    /// The header names, trimmed.
     header: Vec<String>,
     time_col: usize,
     y_cols: Vec<usize>,
@@ -121,7 +129,7 @@ fn header_list(header: &[String]) -> String {
     let mut shown: Vec<String> = header
         .iter()
         .take(HEADER_LIST_MAX)
-        .map(|h| shorten(h))
+        .map(|h| text::name(h))
         .collect();
     if header.len() > HEADER_LIST_MAX {
         shown.push(format!("... ({} columns)", header.len()));
@@ -129,15 +137,21 @@ fn header_list(header: &[String]) -> String {
     format!("[{}]", shown.join(", "))
 }
 
-/// Index of the column `name`; an error when it is absent (naming `what` it is for and the
-/// header found) or appears more than once.
-fn find_column(
-    file: &str,
-    header: &[String],
-    name: &str,
-    what: &str,
-    hint: &str,
-) -> Result<usize, Failure> {
+/// The header: its names and its line.
+struct Header<'a> {
+    file: &'a str,
+    names: &'a [String],
+    line: u64,
+}
+
+/// Index of the column `name` in the header; an error when it is absent (naming `what` it
+/// is for and the header found) or appears more than once.
+fn find_column(header: &Header<'_>, name: &str, what: &str, hint: &str) -> Result<usize, Failure> {
+    let Header {
+        file,
+        names: header,
+        line,
+    } = *header;
     let mut at = header
         .iter()
         .enumerate()
@@ -145,15 +159,15 @@ fn find_column(
     match (at.next(), at.next()) {
         (Some((i, _)), None) => Ok(i),
         (Some((i, _)), Some((j, _))) => Err(Failure::bad(format!(
-            "{file} line 1: column `{}` ({what}) appears more than once in the header \
+            "{file} line {line}: column `{}` ({what}) appears more than once in the header \
              (columns {} and {})",
-            shorten(name),
+            text::name(name),
             i + 1,
             j + 1
         ))),
         (None, _) => Err(Failure::bad(format!(
-            "{file} line 1: no column `{}` ({what}) in the header {}{hint}",
-            shorten(name),
+            "{file} line {line}: no column `{}` ({what}) in the header {}{hint}",
+            text::name(name),
             header_list(header)
         ))),
     }
@@ -172,11 +186,14 @@ impl<R: Read> SensorReader<R> {
         map: &[(String, String)],
     ) -> Result<Self, Failure> {
         let mut records = Records::new(BufReader::with_capacity(CAPACITY, input));
-        let header: Vec<String> = match records.next_record().map_err(|e| read_failure(name, e))? {
+        let (header, header_line): (Vec<String>, u64) = match records
+            .next_record()
+            .map_err(|e| read_failure(name, e))?
+        {
             Next::End => {
                 return Err(Failure::bad(format!(
-                    "{name}: the input is empty (expected a header line with a time column \
-                     and the measurements {})",
+                    "{name}: the input is empty (expected a header line with a time \
+                         column and the measurements {})",
                     y_names.join(", ")
                 )));
             }
@@ -186,33 +203,24 @@ impl<R: Read> SensorReader<R> {
                     malformed(&why)
                 )));
             }
-            Next::Record { .. } => (0..records.len())
-                .map(|i| {
-                    let cell = records.field(i);
-                    let cell = if i == 0 {
-                        cell.strip_prefix("\u{feff}".as_bytes()).unwrap_or(cell)
-                    } else {
-                        cell
-                    };
-                    String::from_utf8_lossy(cell.trim_ascii()).into_owned()
-                })
-                .collect(),
+            Next::Record { line } => (
+                (0..records.field_count())
+                    .map(|i| String::from_utf8_lossy(records.field(i).trim_ascii()).into_owned())
+                    .collect(),
+                line,
+            ),
         };
-        for (y, _) in map {
-            if !y_names.contains(&y.as_str()) {
-                return Err(Failure::bad(format!(
-                    "--map {y}=...: `{y}` is not a measurement of the controller (its \
-                     measurements are {})",
-                    y_names.join(", ")
-                )));
-            }
-        }
+        check_map(map, y_names)?;
+        let at = Header {
+            file: name,
+            names: &header,
+            line: header_line,
+        };
         let time_col = match time_column {
-            Some(t) => find_column(name, &header, t, "time, from --time-column", "")?,
-            None if header.iter().any(|h| h == "t") => find_column(name, &header, "t", "time", "")?,
+            Some(t) => find_column(&at, t, "time, from --time-column", "")?,
+            None if header.iter().any(|h| h == "t") => find_column(&at, "t", "time", "")?,
             None => find_column(
-                name,
-                &header,
+                &at,
                 "time",
                 "time",
                 "; there is no column `t` either (name the time column with --time-column)",
@@ -221,7 +229,7 @@ impl<R: Read> SensorReader<R> {
         let ny = y_names.len();
         let mut y_cols = Vec::with_capacity(ny);
         for (i, y) in y_names.iter().enumerate() {
-            let mapped = map.iter().rev().find(|(from, _)| from == y);
+            let mapped = map.iter().find(|(from, _)| from == y);
             let (column, what) = match mapped {
                 Some((_, column)) => (
                     column.as_str(),
@@ -237,7 +245,17 @@ impl<R: Read> SensorReader<R> {
                     y_names.join(", ")
                 ),
             };
-            y_cols.push(find_column(name, &header, column, &what, &hint)?);
+            let col = find_column(&at, column, &what, &hint)?;
+            if col == time_col {
+                return Err(Failure::bad(format!(
+                    "{name} line {header_line}: the measurement `{y}` and the time would \
+                     both be read from column `{}` ({}); read the measurement from another \
+                     column with --map {y}=COLUMN, or the time with --time-column",
+                    text::name(&header[col]),
+                    col + 1
+                )));
+            }
+            y_cols.push(col);
         }
         Ok(SensorReader {
             records,
@@ -246,11 +264,6 @@ impl<R: Read> SensorReader<R> {
             time_col,
             y_cols,
         })
-    }
-
-    /// The header, trimmed.
-    pub fn header(&self) -> &[String] {
-        &self.header
     }
 
     /// File name used in messages.
@@ -276,10 +289,10 @@ impl<R: Read> SensorReader<R> {
                 row.line = line;
                 RowProblem::Malformed(why)
             }
-            Next::Record { line } if self.records.len() != self.header.len() => {
+            Next::Record { line } if self.records.field_count() != self.header.len() => {
                 row.line = line;
                 RowProblem::FieldCount {
-                    found: self.records.len(),
+                    found: self.records.field_count(),
                     expected: self.header.len(),
                 }
             }
@@ -316,7 +329,9 @@ impl<R: Read> SensorReader<R> {
             RowProblem::Cell { column, problem } => format!(
                 "{} line {line}, column `{}` ({}): {problem}",
                 self.name,
-                self.header.get(*column).map_or("", |h| h.as_str()),
+                self.header
+                    .get(*column)
+                    .map_or(String::new(), |h| text::name(h)),
                 column + 1
             ),
             RowProblem::FieldCount { found, expected } => format!(
@@ -332,6 +347,33 @@ impl<R: Read> SensorReader<R> {
             }
         }
     }
+}
+
+/// Checks the `--map` pairs: each for a measurement of the controller, at most once.
+fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> {
+    for (i, (y, column)) in map.iter().enumerate() {
+        if !y_names.contains(&y.as_str()) {
+            return Err(Failure::bad(format!(
+                "--map {}={}: `{}` is not a measurement of the controller (its measurements \
+                 are {})",
+                text::name(y),
+                text::name(column),
+                text::name(y),
+                y_names.join(", ")
+            )));
+        }
+        if let Some((_, first)) = map[..i].iter().find(|(other, _)| other == y) {
+            return Err(Failure::bad(format!(
+                "--map is given twice for the measurement `{}` ({}={} and {}={}); give it once",
+                text::name(y),
+                text::name(y),
+                text::name(first),
+                text::name(y),
+                text::name(column)
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn malformed(why: &Malformed) -> String {
@@ -374,16 +416,29 @@ mod tests {
             Err(CellProblem::NonFinite(f64::NEG_INFINITY))
         );
         assert_eq!(
-            parse_cell(b"1e999"),
+            parse_cell(b"+Infinity"),
             Err(CellProblem::NonFinite(f64::INFINITY))
         );
+        assert_eq!(
+            parse_cell(b"1e999"),
+            Err(CellProblem::Overflow("1e999".into()))
+        );
+        assert_eq!(
+            parse_cell(b"-1e400").unwrap_err().to_string(),
+            "the value \"-1e400\" overflows a double"
+        );
+        let long = format!("1{}", "0".repeat(400));
+        match parse_cell(long.as_bytes()) {
+            Err(CellProblem::Overflow(s)) => assert_eq!(s.len(), text::QUOTE_MAX + 3),
+            other => panic!("{other:?}"),
+        }
         assert!(matches!(
             parse_cell(&[0xff, b'1']),
             Err(CellProblem::NonNumeric(_))
         ));
         let long = "x".repeat(100);
         match parse_cell(long.as_bytes()) {
-            Err(CellProblem::NonNumeric(s)) => assert_eq!(s.len(), QUOTE_MAX + 3),
+            Err(CellProblem::NonNumeric(s)) => assert_eq!(s.len(), text::QUOTE_MAX + 3),
             other => panic!("{other:?}"),
         }
     }
@@ -434,6 +489,93 @@ mod tests {
             panic!()
         };
         assert!(e.to_string().contains("`y9` is not a measurement"), "{e}");
+    }
+
+    fn error_of(text: &str, y: &[&str], map: &[(&str, &str)]) -> String {
+        let map: Vec<(String, String)> = map
+            .iter()
+            .map(|(a, b)| ((*a).to_owned(), (*b).to_owned()))
+            .collect();
+        match SensorReader::new(text.as_bytes(), "in.csv", None, y, &map) {
+            Ok(_) => panic!("{text:?} is accepted"),
+            Err(e) => {
+                assert_eq!(e.exit_code(), 2);
+                e.to_string()
+            }
+        }
+    }
+
+    #[test]
+    fn header_errors_name_the_header_line() {
+        let e = error_of("\n \n\r\nt,a\n", &["a", "b"], &[]);
+        assert!(e.starts_with("in.csv line 4: no column `b`"), "{e}");
+        let e = error_of("\n\nt,a,a\n", &["a"], &[]);
+        assert!(e.starts_with("in.csv line 3: column `a`"), "{e}");
+        let e = error_of("\n\"t\nx\",a\n", &["a"], &[]);
+        assert!(e.starts_with("in.csv line 2: no column `time`"), "{e}");
+    }
+
+    #[test]
+    fn header_names_in_messages_are_escaped_onto_one_line() {
+        let e = error_of("\"t\nx\",\"a\r\nb\",\"c\\d\u{1b}\"\n", &["y"], &[]);
+        assert!(!e.contains(['\n', '\r', '\u{1b}']), "{e:?}");
+        assert!(e.contains(r"[t\nx, a\r\nb, c\\d\u{1b}]"), "{e}");
+        let e = error_of("t,y\n", &["y"], &[("y", "a\nb")]);
+        assert!(e.contains(r"no column `a\nb`"), "{e}");
+        let mut r = reader("t,\"y\ny\",a\n0,1,x\n", &["a"]).unwrap();
+        let mut row = Row::default();
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!(
+            r.describe(row.line, &row.problem.clone().unwrap()),
+            "in.csv line 3, column `a` (3): non-numeric value \"x\""
+        );
+        let mut r = reader("t,\"y\ny\",a\n0,x,1\n", &["y\ny"]).unwrap();
+        assert!(r.read(&mut row).unwrap());
+        let text = r.describe(row.line, &row.problem.clone().unwrap());
+        assert_eq!(
+            text,
+            r#"in.csv line 3, column `y\ny` (2): non-numeric value "x""#
+        );
+    }
+
+    #[test]
+    fn a_byte_order_mark_before_a_quoted_header_is_dropped() {
+        for text in [
+            "\u{feff}\"t\",\"y1\"\n0,1\n",
+            "\u{feff}t,y1\n0,1\n",
+            "\u{feff}\n\"t\",y1\n0,1\n",
+        ] {
+            let mut r = reader(text, &["y1"]).unwrap_or_else(|e| panic!("{text:?}: {e}"));
+            let mut row = Row::default();
+            assert!(r.read(&mut row).unwrap());
+            assert_eq!(
+                (row.t, row.y.clone(), row.problem.clone()),
+                (0.0, vec![1.0], None)
+            );
+        }
+        // Only at the start of the stream: a BOM in a later cell is text.
+        let e = error_of("t,\u{feff}y1\n", &["y1"], &[]);
+        assert!(e.contains("no column `y1`"), "{e}");
+    }
+
+    #[test]
+    fn a_measurement_mapped_twice_or_onto_the_time_column_is_an_error() {
+        let e = error_of("t,a,b\n", &["y"], &[("y", "a"), ("y", "b")]);
+        assert!(
+            e.contains("--map is given twice for the measurement `y` (y=a and y=b)"),
+            "{e}"
+        );
+        let e = error_of("t,a\n", &["t"], &[]);
+        assert!(
+            e.contains("the measurement `t` and the time would both be read from column `t` (1)"),
+            "{e}"
+        );
+        let e = error_of("time,a\n", &["y"], &[("y", "time")]);
+        assert!(e.contains("measurement `y` and the time"), "{e}");
+        // Mapped elsewhere, a measurement named `t` is fine.
+        let map = [("t".to_owned(), "a".to_owned())];
+        let r = SensorReader::new("t,a\n".as_bytes(), "in.csv", None, &["t"], &map).unwrap();
+        assert_eq!((r.time_col, r.y_cols.clone()), (0, vec![1]));
     }
 
     #[test]

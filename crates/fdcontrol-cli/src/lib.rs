@@ -3,7 +3,7 @@
 //! One job per module: [`args`] (command line), [`records`] (CSV records), [`input`] (sensor columns and cells), [`sampling`]
 //! (sample-time rules), [`checks`] (warnings about the controller), [`replay`] (the loop),
 //! [`output`] (replay CSV), [`summary`] (stderr summary), [`progress`] (progress bar),
-//! [`error`] (failures and exit statuses).
+//! [`error`] (failures and exit statuses), [`text`] (names and numbers in messages).
 #![forbid(unsafe_code)]
 
 pub mod args;
@@ -16,3 +16,4 @@ pub mod records;
 pub mod replay;
 pub mod sampling;
 pub mod summary;
+pub mod text;

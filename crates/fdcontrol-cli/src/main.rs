@@ -4,14 +4,26 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use fdcontrol_cli::args::Args;
+use fdcontrol_cli::args::{self, Args};
+use fdcontrol_cli::text;
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = match Args::try_parse() {
+        Ok(args) => args,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version: printed as clap prints them, exit status 0.
+            let _ = e.print();
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(0));
+        }
+        Err(e) => {
+            eprintln!("error: {}", text::one_line(&args::one_line_error(&e)));
+            return ExitCode::from(2);
+        }
+    };
     match fdcontrol_cli::replay::run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure) => {
-            eprintln!("error: {failure}");
+            eprintln!("error: {}", text::one_line(&failure.to_string()));
             ExitCode::from(failure.exit_code())
         }
     }

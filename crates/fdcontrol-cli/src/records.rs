@@ -3,13 +3,21 @@
 //! Fields are separated by `,`; a record ends at `\n` (a preceding `\r` is dropped). A field
 //! whose first non-blank byte is `"` is quoted: it runs to the next `"` that is not doubled
 //! (`""` stands for one `"`), may contain commas and line breaks, and may be followed only by
-//! blanks before the next comma. Lines that are empty or blank are skipped. A record longer
-//! than [`MAX_RECORD`] bytes is an error, so memory stays bounded whatever the input.
+//! blanks before the next comma. Lines that are empty or blank are skipped. A UTF-8 byte order
+//! mark at the very start of the stream is dropped. A record longer than [`MAX_RECORD`] bytes
+//! (not counting the `\n` or `\r\n` that ends it) is an error, so memory stays bounded
+//! whatever the input.
+//!
+//! Time is linear in the input: a record with quotes is scanned once as its lines arrive
+//! (the quote state is kept from line to line), then split once when it is complete.
 
 use std::io::{self, BufRead, Read};
 
-/// Longest accepted record, bytes.
+/// Longest accepted record, bytes, without the line break that ends it.
 pub const MAX_RECORD: usize = 1 << 20;
+
+/// The UTF-8 byte order mark.
+const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Why a record is malformed.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -90,12 +98,13 @@ impl<R: BufRead> Records<R> {
     }
 
     /// Appends one line (with its `\n`, if any) to `raw`; returns the bytes read (0 at the end).
+    /// At most [`MAX_RECORD`] bytes of record and 2 of line break are kept: more is an error.
     fn read_line(&mut self, first_line: u64) -> Result<usize, ReadError> {
-        let room = (MAX_RECORD + 1).saturating_sub(self.raw.len()) as u64;
+        let room = (MAX_RECORD + 2).saturating_sub(self.raw.len()) as u64;
         let n = Read::take(&mut self.inner, room)
             .read_until(b'\n', &mut self.raw)
             .map_err(ReadError::Io)?;
-        if self.raw.len() > MAX_RECORD {
+        if trim_newline(&self.raw) > MAX_RECORD {
             return Err(ReadError::TooLong { line: first_line });
         }
         if n > 0 {
@@ -112,6 +121,9 @@ impl<R: BufRead> Records<R> {
             let line = self.lines + 1;
             if self.read_line(line)? == 0 {
                 return Ok(Next::End);
+            }
+            if line == 1 && self.raw.starts_with(BOM) {
+                self.raw.drain(..BOM.len());
             }
             if self.raw.iter().all(u8::is_ascii_whitespace) {
                 continue;
@@ -134,36 +146,54 @@ impl<R: BufRead> Records<R> {
         }
     }
 
-    /// Splits a record with quotes, reading further lines while a quote is open.
+    /// Splits a record with quotes, reading further lines while a quote is open. Each line
+    /// is scanned once, from where the previous one ended; the record is split once, when
+    /// it is complete.
     fn split_quoted(&mut self, line: u64) -> Result<Next, ReadError> {
         self.quoted = true;
+        let mut scan = Scan::default();
+        let mut from = 0;
         loop {
-            match split_fields(&self.raw, &mut self.unquoted, &mut self.fields) {
-                Split::Done => return Ok(Next::Record { line }),
-                Split::Bad(why) => {
+            let end = trim_newline(&self.raw);
+            match scan.advance(&self.raw[from..end]) {
+                Some(why) => {
                     self.fields.clear();
                     return Ok(Next::Malformed { line, why });
                 }
-                Split::OpenQuote => {
+                None if scan.is_open() => {
+                    // The line break belongs to the quoted field: scanned as text.
+                    from = self.raw.len();
                     if self.read_line(line)? == 0 {
+                        self.fields.clear();
                         return Ok(Next::Malformed {
                             line,
                             why: Malformed::OpenQuote,
                         });
                     }
                 }
+                None => break,
+            }
+        }
+        match split_fields(&self.raw, &mut self.unquoted, &mut self.fields) {
+            Split::Done => Ok(Next::Record { line }),
+            Split::Bad(why) => {
+                self.fields.clear();
+                Ok(Next::Malformed { line, why })
+            }
+            // The scan found every quote closed, and the split reads the same rules.
+            Split::OpenQuote => {
+                self.fields.clear();
+                Ok(Next::Malformed {
+                    line,
+                    why: Malformed::OpenQuote,
+                })
             }
         }
     }
 
-    /// Number of fields of the last record.
-    pub fn len(&self) -> usize {
+    /// Number of fields of the last record (at least 1 after [`Next::Record`]).
+    pub fn field_count(&self) -> usize {
         self.fields.len()
-    }
-
-    /// Whether the last record has no fields (never true after [`Next::Record`]).
-    pub fn is_empty(&self) -> bool {
-        self.fields.is_empty()
     }
 
     /// Field `i` of the last record (empty when out of range).
@@ -190,6 +220,61 @@ fn trim_newline(raw: &[u8]) -> usize {
         end -= 1;
     }
     end
+}
+
+/// Where the scan of a record with quotes is, between two bytes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+enum State {
+    /// At the start of a field, before its first non-blank byte.
+    #[default]
+    FieldStart,
+    /// In a field that is not quoted.
+    Unquoted,
+    /// Inside quotes.
+    Quoted,
+    /// Just after a `"` inside quotes: a closing quote, or the first of `""`.
+    QuoteSeen,
+    /// After the closing quote: only blanks may follow before the comma.
+    Closed,
+}
+
+/// The incremental scan of a record with quotes: the rules of [`split_fields`], kept
+/// between calls so that each line of a record is scanned once.
+#[derive(Debug, Clone, Copy, Default)]
+struct Scan {
+    state: State,
+    /// The field being scanned, 0-based.
+    field: usize,
+}
+
+impl Scan {
+    /// Scans `bytes`, the next part of the record; the first malformation, if any.
+    fn advance(&mut self, bytes: &[u8]) -> Option<Malformed> {
+        for &b in bytes {
+            self.state = match (self.state, b) {
+                (State::Quoted, b'"') => State::QuoteSeen,
+                (State::Quoted, _) => State::Quoted,
+                (State::QuoteSeen, b'"') => State::Quoted,
+                (State::FieldStart, b' ' | b'\t') => State::FieldStart,
+                (State::FieldStart, b'"') => State::Quoted,
+                (_, b',') => {
+                    self.field += 1;
+                    State::FieldStart
+                }
+                (State::FieldStart | State::Unquoted, _) => State::Unquoted,
+                (State::QuoteSeen | State::Closed, b) if b.is_ascii_whitespace() => State::Closed,
+                (State::QuoteSeen | State::Closed, _) => {
+                    return Some(Malformed::AfterQuote { field: self.field });
+                }
+            };
+        }
+        None
+    }
+
+    /// Whether a quote is open: the record goes on on the next line.
+    fn is_open(&self) -> bool {
+        self.state == State::Quoted
+    }
 }
 
 enum Split {
@@ -263,7 +348,7 @@ mod tests {
             if next == Next::End {
                 return out;
             }
-            let fields = (0..r.len())
+            let fields = (0..r.field_count())
                 .map(|i| String::from_utf8_lossy(r.field(i)).into_owned())
                 .collect();
             out.push((next, fields));
@@ -323,5 +408,175 @@ mod tests {
         assert_eq!(r.next_record().unwrap(), Next::Record { line: 2 });
         assert_eq!(r.field(0).len(), MAX_RECORD - 1);
         assert_eq!(r.bytes(), text.len() as u64);
+    }
+
+    /// The first record of `text`: its length in field 0, or the error.
+    fn first_field_len(text: &[u8]) -> Result<usize, String> {
+        let mut r = Records::new(text);
+        match r.next_record() {
+            Ok(Next::Record { line: 1 }) => Ok(r.field(0).len()),
+            Ok(other) => Err(format!("{other:?}")),
+            Err(ReadError::TooLong { line }) => Err(format!("too long at line {line}")),
+            Err(ReadError::Io(e)) => Err(e.to_string()),
+        }
+    }
+
+    #[test]
+    fn a_record_of_exactly_the_limit_is_accepted_with_any_line_break() {
+        let record = "7".repeat(MAX_RECORD);
+        for (end, next) in [("\n", "2\n"), ("\r\n", "2\n"), ("", "")] {
+            let text = format!("{record}{end}{next}");
+            assert_eq!(first_field_len(text.as_bytes()), Ok(MAX_RECORD), "{end:?}");
+            let text = format!("{record}8{end}{next}");
+            assert_eq!(
+                first_field_len(text.as_bytes()),
+                Err("too long at line 1".to_owned()),
+                "{end:?}"
+            );
+        }
+        // Quoted over lines: the inner line breaks count, the last one does not.
+        let (a, b) = (
+            "9".repeat(MAX_RECORD / 2 - 2),
+            "9".repeat(MAX_RECORD / 2 - 1),
+        );
+        let text = format!("\"{a}\n{b}\"\r\n");
+        assert_eq!(text.len(), MAX_RECORD + 2);
+        assert_eq!(first_field_len(text.as_bytes()), Ok(MAX_RECORD - 2));
+        let text = format!("\"{a}\n{b}9\"\n");
+        assert_eq!(
+            first_field_len(text.as_bytes()),
+            Err("too long at line 1".to_owned())
+        );
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_dropped_only_at_the_start_of_the_stream() {
+        let got = all("\u{feff}\"t\",\"y\"\n\u{feff}1,2\n");
+        assert_eq!(
+            got[0],
+            (Next::Record { line: 1 }, vec!["t".into(), "y".into()])
+        );
+        assert_eq!(got[1].1, vec!["\u{feff}1", "2"]);
+        let got = all("\u{feff}\n\n\"a\"\n");
+        assert_eq!(got, vec![(Next::Record { line: 3 }, vec!["a".into()])]);
+        let mut r = Records::new("\u{feff}a\n".as_bytes());
+        r.next_record().unwrap();
+        assert_eq!(r.bytes(), 5, "the mark is counted as input read");
+    }
+
+    #[test]
+    fn a_quoted_field_of_many_lines_is_read_in_linear_time() {
+        // 200 000 lines in one field, 400 kB: quadratic re-splitting would take minutes.
+        let lines = 200_000;
+        let mut text = String::from("t,\"");
+        for i in 0..lines {
+            text.push(char::from(b'a' + (i % 26) as u8));
+            text.push('\n');
+        }
+        text.push_str("\",x\n1,2,3\n");
+        assert!(text.len() < MAX_RECORD);
+        let mut r = Records::new(text.as_bytes());
+        assert_eq!(r.next_record().unwrap(), Next::Record { line: 1 });
+        assert_eq!(r.field_count(), 3);
+        assert_eq!(r.field(1).len(), 2 * lines);
+        assert!(r.field(1).starts_with(b"a\nb\nc\n"));
+        assert_eq!(r.field(2), b"x");
+        assert_eq!(
+            r.next_record().unwrap(),
+            Next::Record {
+                line: lines as u64 + 2
+            }
+        );
+        assert_eq!(r.field(2), b"3");
+    }
+
+    /// The reader before the incremental scan: the whole record split again after each
+    /// line (quadratic, but the reference for what a record is).
+    fn reference(text: &[u8]) -> Vec<(Next, Vec<Vec<u8>>)> {
+        let mut out = Vec::new();
+        let mut lines = text.split_inclusive(|&b| b == b'\n').peekable();
+        let mut line_no = 0u64;
+        let mut first = true;
+        while let Some(first_line) = lines.next() {
+            line_no += 1;
+            let line = line_no;
+            let mut raw = first_line.to_vec();
+            if first && raw.starts_with(BOM) {
+                raw.drain(..BOM.len());
+            }
+            first = false;
+            if raw.iter().all(u8::is_ascii_whitespace) {
+                continue;
+            }
+            if !raw.contains(&b'"') {
+                let end = trim_newline(&raw);
+                let fields = raw[..end]
+                    .split(|&b| b == b',')
+                    .map(<[u8]>::to_vec)
+                    .collect();
+                out.push((Next::Record { line }, fields));
+                continue;
+            }
+            let (mut unquoted, mut fields) = (Vec::new(), Vec::new());
+            loop {
+                match split_fields(&raw, &mut unquoted, &mut fields) {
+                    Split::Done => {
+                        let cells = fields
+                            .iter()
+                            .map(|&(a, b)| unquoted[a..b].to_vec())
+                            .collect();
+                        out.push((Next::Record { line }, cells));
+                        break;
+                    }
+                    Split::Bad(why) => {
+                        out.push((Next::Malformed { line, why }, Vec::new()));
+                        break;
+                    }
+                    Split::OpenQuote => match lines.next() {
+                        Some(more) => {
+                            line_no += 1;
+                            raw.extend_from_slice(more);
+                        }
+                        None => {
+                            let why = Malformed::OpenQuote;
+                            out.push((Next::Malformed { line, why }, Vec::new()));
+                            break;
+                        }
+                    },
+                }
+            }
+        }
+        out
+    }
+
+    fn records_of(text: &[u8]) -> Vec<(Next, Vec<Vec<u8>>)> {
+        let mut r = Records::new(text);
+        let mut out = Vec::new();
+        loop {
+            let next = r.next_record().unwrap();
+            if next == Next::End {
+                return out;
+            }
+            let fields = (0..r.field_count()).map(|i| r.field(i).to_vec()).collect();
+            out.push((next, fields));
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+
+        #[test]
+        fn the_incremental_scan_reads_what_splitting_again_reads(
+            pieces in proptest::collection::vec(
+                proptest::sample::select(vec![
+                    "\"", "\"\"", ",", "\n", "\r\n", "\r", " ", "\t", "a", "1", "\u{feff}", "\" ",
+                    "\"x", "x\"",
+                ]),
+                0..40,
+            )
+        ) {
+            let text = pieces.concat().into_bytes();
+            proptest::prop_assert_eq!(records_of(&text), reference(&text));
+        }
     }
 }

@@ -1,11 +1,16 @@
 //! The replay: opens the files, chooses the runtime at the data's sample time, and steps it
 //! row by row through the sensor CSV, writing one output row per replayed row.
+//!
+//! The output is created (and an existing file truncated) only once the header, the sample
+//! time and the controller are known: an error before that leaves no output. An output that
+//! is the input file or the controller file (also through a hard link, or stdout redirected
+//! to it) is refused before anything is written.
 
-use std::fs::File;
+use std::fs::{File, Metadata};
 use std::io::{self, IsTerminal, Read, Write};
 
 use fdcontrol_core::file::RuntimeSource;
-use fdcontrol_core::{ControllerFile, Cusum, DiscreteController, Discretization};
+use fdcontrol_core::{ControllerFile, CoreError, Cusum, DiscreteController, Discretization};
 
 use crate::args::{Args, BadRow, Method};
 use crate::checks;
@@ -15,19 +20,27 @@ use crate::output::RowWriter;
 use crate::progress::Progress;
 use crate::sampling::Clock;
 use crate::summary::Summary;
+use crate::text::{self, num};
 
 /// Name of standard input and output in messages.
 const STDIN: &str = "<stdin>";
 const STDOUT: &str = "<stdout>";
 
+/// Most data rows read to find the two readable times that give the sample time (under
+/// `--on-bad-row skip` or `hold`, without `--dt`); they are held in memory until replayed.
+pub const PRIMING_MAX: usize = 256;
+
 /// Runs `fdcontrol-replay` with `args`: the replay, or the controller dump.
 pub fn run(args: &Args) -> Result<(), Failure> {
+    let controller_name = text::escape(&args.controller);
     let file = load_controller(&args.controller)?;
     if let Some(dest) = &args.dump_controller {
         return dump_controller(&file, dest);
     }
     let input = args.input.as_deref().unwrap_or("-");
-    let (reader, size, input_name) = open_input(input)?;
+    let (reader, metadata, input_name) = open_input(input)?;
+    refuse_overwrite(args, input, metadata.as_ref())?;
+    let size = metadata.as_ref().filter(|m| m.is_file()).map(Metadata::len);
     let y_names: Vec<&str> = file.signals().y.iter().map(|s| s.name.as_str()).collect();
     let mut sensors = SensorReader::new(
         reader,
@@ -37,7 +50,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         &args.map,
     )?;
     let monitored = file.cusum().is_some() && file.nr() > 0;
-    let columns = output_columns(&file, monitored, &args.controller)?;
+    let columns = output_columns(&file, monitored, &controller_name)?;
+    let r_names: Vec<String> = file.signals().r.iter().map(|s| s.name.clone()).collect();
+    let mut summary = Summary::new(r_names);
+    let start = prime(args, &file, &controller_name, &mut sensors, &mut summary)
+        .map_err(|f| f.with_suffix(" [no output written]"))?;
+
     let (out, output_name) = open_output(&args.output)?;
     let show_progress = !args.quiet
         && size.is_some()
@@ -45,43 +63,61 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         && !(args.output == "-" && io::stdout().is_terminal());
     let mut progress = Progress::new(size.unwrap_or(0), show_progress);
     let mut writer = RowWriter::new(out);
-
+    let output = Output {
+        writer: &mut writer,
+        columns: &columns,
+    };
     let result = replay(
         args,
         &file,
+        start,
+        summary,
         &mut sensors,
-        &mut writer,
-        &columns,
+        output,
         &mut progress,
     );
     progress.finish();
-    let flushed = writer
-        .flush()
-        .map_err(|e| Failure::io(&format!("writing {output_name}"), &e));
-    let summary = match result {
-        Ok(summary) => summary,
-        Err((failure, rows)) => {
-            return Err(failure.with_suffix(&format!(" [rows written before it: {rows}]")));
+    let flushed = writer.flush();
+    let writing = |e: &io::Error| format!("writing {output_name}: {e}");
+    match (result, flushed) {
+        (Ok(summary), Ok(())) => {
+            if !args.quiet {
+                eprint!("{}", summary.render(&input_name, monitored));
+            }
+            Ok(())
         }
-    };
-    flushed?;
-    if !args.quiet {
-        eprint!("{}", summary.render(&input_name, monitored));
+        (Ok(summary), Err(e)) => Err(Failure::Io(format!(
+            "{} [rows replayed: {}; the output may hold fewer]",
+            writing(&e),
+            summary.rows
+        ))),
+        (Err(Stop::Write(e, rows)), _) => Err(Failure::Io(format!(
+            "{} [rows replayed before it: {rows}; the output may hold fewer]",
+            writing(&e)
+        ))),
+        (Err(Stop::Input(failure, rows)), Ok(())) => {
+            Err(failure.with_suffix(&format!(" [rows written before it: {rows}]")))
+        }
+        (Err(Stop::Input(failure, rows)), Err(e)) => Err(Failure::Io(format!(
+            "{} [the output may be incomplete; the replay had stopped after {rows} rows on: \
+             {failure}]",
+            writing(&e)
+        ))),
     }
-    Ok(())
 }
 
 /// Reads and parses the controller file at `path`.
 fn load_controller(path: &str) -> Result<ControllerFile, Failure> {
+    let name = text::escape(path);
     let bytes = std::fs::read(path)
-        .map_err(|e| Failure::io(&format!("cannot read controller file {path}"), &e))?;
+        .map_err(|e| Failure::io(&format!("cannot read controller file {name}"), &e))?;
     let text = String::from_utf8(bytes).map_err(|e| {
         Failure::bad(format!(
-            "{path}: not UTF-8 text (invalid byte at offset {})",
+            "{name}: not UTF-8 text (invalid byte at offset {})",
             e.utf8_error().valid_up_to()
         ))
     })?;
-    fdcontrol_core::file::parse(&text).map_err(|e| Failure::bad(format!("{path}: {e}")))
+    fdcontrol_core::file::parse(&text).map_err(|e| Failure::bad(format!("{name}: {e}")))
 }
 
 /// Writes the controller file as normalised JSON to `dest` (`-`: stdout).
@@ -94,17 +130,99 @@ fn dump_controller(file: &ControllerFile, dest: &str) -> Result<(), Failure> {
         .map_err(|e| Failure::io(&format!("writing {name}"), &e))
 }
 
-/// An opened input, its size in bytes when it is a regular file, and its name for messages.
-type Input = (Box<dyn Read>, Option<u64>, String);
+/// An opened input, its metadata when it is a file, and its name for messages.
+type Input = (Box<dyn Read>, Option<Metadata>, String);
 
 /// Opens the input (`-`: stdin).
 fn open_input(path: &str) -> Result<Input, Failure> {
     if path == "-" {
-        return Ok((Box::new(io::stdin().lock()), None, STDIN.to_owned()));
+        let metadata = std_metadata(StdStream::In);
+        return Ok((Box::new(io::stdin().lock()), metadata, STDIN.to_owned()));
     }
-    let f = File::open(path).map_err(|e| Failure::io(&format!("cannot open {path}"), &e))?;
-    let size = f.metadata().ok().filter(|m| m.is_file()).map(|m| m.len());
-    Ok((Box::new(f), size, path.to_owned()))
+    let name = text::escape(path);
+    let f = File::open(path).map_err(|e| Failure::io(&format!("cannot open {name}"), &e))?;
+    let metadata = f.metadata().ok();
+    Ok((Box::new(f), metadata, name))
+}
+
+/// Refuses an output (a file, or stdout redirected to one) that is the input (`input`, its
+/// `metadata`) or the controller file: creating the output would truncate it. The same file
+/// is the same canonical path or, on Unix, the same device and inode (a hard link, or a
+/// redirection).
+fn refuse_overwrite(args: &Args, input: &str, metadata: Option<&Metadata>) -> Result<(), Failure> {
+    let output = args.output.as_str();
+    let out_metadata = if output == "-" {
+        std_metadata(StdStream::Out)
+    } else {
+        std::fs::metadata(output).ok()
+    };
+    let Some(out_metadata) = out_metadata.filter(Metadata::is_file) else {
+        return Ok(()); // Not a file, or none yet.
+    };
+    let controller = std::fs::metadata(&args.controller).ok();
+    for (what, path, metadata) in [
+        ("input", input, metadata),
+        ("controller", args.controller.as_str(), controller.as_ref()),
+    ] {
+        let Some(metadata) = metadata.filter(|m| m.is_file()) else {
+            continue;
+        };
+        let same_path = output != "-"
+            && path != "-"
+            && match (std::fs::canonicalize(output), std::fs::canonicalize(path)) {
+                (Ok(a), Ok(b)) => a == b,
+                _ => false,
+            };
+        if same_path || same_inode(metadata, &out_metadata) {
+            let output = match output {
+                "-" => "the standard output".to_owned(),
+                _ => format!("--output {}", text::escape(output)),
+            };
+            let path = match path {
+                "-" => "(the standard input)".to_owned(),
+                _ => text::escape(path),
+            };
+            return Err(Failure::bad(format!(
+                "{output} is the {what} file {path}: writing the replay would truncate it; \
+                 choose another output"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Standard input or output.
+#[derive(Debug, Clone, Copy)]
+enum StdStream {
+    In,
+    Out,
+}
+
+/// Metadata of what standard input or output is (Unix only).
+#[cfg(unix)]
+fn std_metadata(stream: StdStream) -> Option<Metadata> {
+    use std::os::fd::AsFd;
+    let fd = match stream {
+        StdStream::In => io::stdin().as_fd().try_clone_to_owned(),
+        StdStream::Out => io::stdout().as_fd().try_clone_to_owned(),
+    };
+    File::from(fd.ok()?).metadata().ok()
+}
+
+#[cfg(not(unix))]
+fn std_metadata(_: StdStream) -> Option<Metadata> {
+    None
+}
+
+#[cfg(unix)]
+fn same_inode(a: &Metadata, b: &Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_inode(_: &Metadata, _: &Metadata) -> bool {
+    false
 }
 
 /// Creates the output (`-`: stdout); returns it with its name for messages.
@@ -112,8 +230,9 @@ fn open_output(path: &str) -> Result<(Box<dyn Write>, String), Failure> {
     if path == "-" {
         return Ok((Box::new(io::stdout().lock()), STDOUT.to_owned()));
     }
-    let f = File::create(path).map_err(|e| Failure::io(&format!("cannot create {path}"), &e))?;
-    Ok((Box::new(f), path.to_owned()))
+    let name = text::escape(path);
+    let f = File::create(path).map_err(|e| Failure::io(&format!("cannot create {name}"), &e))?;
+    Ok((Box::new(f), name))
 }
 
 /// The output header: `t`, the `u` names, the `r` names, then (when monitored) `gpos_<r>`
@@ -160,46 +279,158 @@ fn method_name(m: Discretization) -> &'static str {
     }
 }
 
-/// The nominal sample time: `--dt`, or the step between the first two rows.
-fn nominal_dt<R: Read>(
+/// What is known before the output is opened: the rows read so far, in order, and (when
+/// there is a data row) the sample time and the runtime.
+struct Start {
+    /// Rows read, not yet replayed.
+    pending: Vec<Row>,
+    /// Sample time, runtime and CUSUMs; `None` when the input has no data rows.
+    run: Option<(f64, Option<DiscreteController>, Vec<Cusum>)>,
+}
+
+/// Reads the rows that give the sample time (one row with `--dt`), then builds the runtime
+/// at that sample time and prints its warnings.
+fn prime<R: Read>(
     args: &Args,
-    sensors: &SensorReader<R>,
-    first: &Row,
-    second: Option<&Row>,
-) -> Result<f64, Failure> {
-    if let Some(dt) = args.dt {
-        return Ok(dt);
-    }
-    let name = sensors.name();
-    let unreadable = |row: &Row| {
-        let why = match &row.problem {
-            Some(p) => sensors.describe(row.line, p),
-            None => format!("{name} line {}: unreadable time", row.line),
-        };
-        Failure::bad(format!(
-            "{why}; the sample time is the step between the first two rows, whose times \
-             must be readable (or give --dt)"
-        ))
+    file: &ControllerFile,
+    controller_name: &str,
+    sensors: &mut SensorReader<R>,
+    summary: &mut Summary,
+) -> Result<Start, Failure> {
+    let mut pending = Vec::new();
+    let dt = match args.dt {
+        Some(dt) => {
+            let mut row = Row::default();
+            if sensors.read(&mut row)? {
+                pending.push(row);
+            }
+            (!pending.is_empty()).then_some(dt)
+        }
+        None => sample_time(args.on_bad_row, sensors, &mut pending)?,
     };
-    if first.t.is_nan() {
-        return Err(unreadable(first));
+    let Some(dt) = dt else {
+        summary.controller = "none (no data rows)".to_owned();
+        return Ok(Start { pending, run: None });
+    };
+    summary.dt = Some(dt);
+    if args.passthrough {
+        summary.controller = "none (--passthrough: parse and format only)".to_owned();
+        return Ok(Start {
+            pending,
+            run: Some((dt, None, Vec::new())),
+        });
     }
-    let Some(second) = second else {
+    let (runtime, source) = file
+        .runtime(dt, method(args.method))
+        .map_err(|e| Failure::bad(format!("{controller_name}: {e}")))?;
+    summary.controller = match source {
+        RuntimeSource::FileDiscrete { method } => format!(
+            "the file's discrete form ({}, dt = {} s)",
+            method_name(method),
+            num(runtime.dt())
+        ),
+        RuntimeSource::Discretized { method } => format!(
+            "the file's continuous form, discretised here ({}) at dt = {} s",
+            method_name(method),
+            num(dt)
+        ),
+    };
+    for w in checks::warnings(file, &runtime, dt) {
+        eprintln!("warning: {w}");
+    }
+    let cusums = file
+        .cusums()
+        .map_err(|e| Failure::bad(format!("{controller_name}: {e}")))?;
+    Ok(Start {
+        pending,
+        run: Some((dt, Some(runtime), cusums)),
+    })
+}
+
+/// The sample time from the file: the step between the first two rows whose times are
+/// readable, divided by the number of rows from one to the other (1 when they are
+/// consecutive). Reads the rows up to the second of them into `pending`; `None` when the
+/// input has no data rows.
+///
+/// Under `--on-bad-row error`, a bad row among them is the error. Under skip and hold, at
+/// most [`PRIMING_MAX`] rows are read.
+fn sample_time<R: Read>(
+    policy: BadRow,
+    sensors: &mut SensorReader<R>,
+    pending: &mut Vec<Row>,
+) -> Result<Option<f64>, Failure> {
+    let name = sensors.name().to_owned();
+    let mut readable: Vec<usize> = Vec::with_capacity(2);
+    while readable.len() < 2 {
+        if pending.len() == PRIMING_MAX {
+            return Err(Failure::bad(format!(
+                "{name} lines {}-{}: fewer than two of the first {PRIMING_MAX} data rows have \
+                 a readable time, so the sample time cannot be taken from the file; give --dt",
+                pending.first().map_or(0, |r| r.line),
+                pending.last().map_or(0, |r| r.line),
+            )));
+        }
+        let mut row = Row::default();
+        if !sensors.read(&mut row)? {
+            break;
+        }
+        if let (BadRow::Error, Some(p)) = (policy, &row.problem) {
+            return Err(Failure::bad(sensors.describe(row.line, p)));
+        }
+        if !row.t.is_nan() {
+            readable.push(pending.len());
+        }
+        pending.push(row);
+    }
+    let (a, b) = match (readable.first(), readable.get(1)) {
+        (Some(&a), Some(&b)) => (a, b),
+        _ if pending.is_empty() => return Ok(None),
+        _ if pending.len() == 1 => {
+            return Err(Failure::bad(format!(
+                "{name}: only one data row, so the sample time cannot be taken from the file; \
+                 give --dt"
+            )));
+        }
+        _ => {
+            return Err(Failure::bad(format!(
+                "{name}: {} of the {} data rows {} a readable time, so the sample time cannot \
+                 be taken from the file; give --dt",
+                readable.len(),
+                pending.len(),
+                if readable.len() == 1 { "has" } else { "have" }
+            )));
+        }
+    };
+    let (first, second) = (&pending[a], &pending[b]);
+    let step = second.t - first.t;
+    let at = format!(
+        "t = {} s after t = {} s at line {}",
+        num(second.t),
+        num(first.t),
+        first.line
+    );
+    if step <= 0.0 {
         return Err(Failure::bad(format!(
-            "{name}: only one data row, so the sample time cannot be taken from the file; \
-             give --dt"
+            "{name} line {}: the time does not increase: {at}",
+            second.line
         )));
-    };
-    if second.t.is_nan() {
-        return Err(unreadable(second));
     }
-    let dt = second.t - first.t;
-    if dt > 0.0 && dt.is_finite() {
-        Ok(dt)
+    if !step.is_finite() {
+        return Err(Failure::bad(format!(
+            "{name} line {}: the time step overflows a double: {at}",
+            second.line
+        )));
+    }
+    let dt = step / (b - a) as f64;
+    if dt > 0.0 {
+        Ok(Some(dt))
     } else {
         Err(Failure::bad(format!(
-            "{name} line {}: the time does not increase: t = {} s after t = {} s at line {}",
-            second.line, second.t, first.t, first.line
+            "{name} line {}: the sample time {} s / {} rows is too small for a double; give \
+             --dt",
+            second.line,
+            num(step),
+            b - a
         )))
     }
 }
@@ -208,6 +439,8 @@ fn nominal_dt<R: Read>(
 struct Replayer {
     runtime: Option<DiscreteController>,
     cusums: Vec<Cusum>,
+    /// Names of the residuals, for messages.
+    r_names: Vec<String>,
     clock: Clock,
     policy: BadRow,
     /// Last good value of each measurement column (NaN: none yet).
@@ -221,99 +454,73 @@ struct Replayer {
     monitored: bool,
 }
 
-/// Replays every row; on failure returns it with the number of rows written.
+/// Why the replay stopped early, with the number of rows replayed before it.
+#[derive(Debug)]
+enum Stop {
+    /// Bad input, or reading the input failed; every row before it is in the writer.
+    Input(Failure, u64),
+    /// Writing the output failed.
+    Write(io::Error, u64),
+}
+
+/// The output of a replay: where it goes, and its header.
+struct Output<'a, W: Write> {
+    writer: &'a mut RowWriter<W>,
+    columns: &'a [String],
+}
+
+/// Writes the header, then replays the pending rows of `start` and every further row.
 fn replay<R: Read, W: Write>(
     args: &Args,
     file: &ControllerFile,
+    start: Start,
+    summary: Summary,
     sensors: &mut SensorReader<R>,
-    writer: &mut RowWriter<W>,
-    columns: &[String],
+    output: Output<'_, W>,
     progress: &mut Progress,
-) -> Result<Summary, (Failure, u64)> {
-    let output_failure = |e: io::Error| {
-        let name = if args.output == "-" {
-            STDOUT
-        } else {
-            &args.output
-        };
-        Failure::io(&format!("writing {name}"), &e)
-    };
-    let mut first = Row::default();
-    let mut second = Row::default();
-    let have_first = sensors.read(&mut first).map_err(|f| (f, 0))?;
-    let have_second = have_first && sensors.read(&mut second).map_err(|f| (f, 0))?;
-    let monitored = file.cusum().is_some() && file.nr() > 0;
-    let r_names: Vec<String> = file.signals().r.iter().map(|s| s.name.clone()).collect();
-    let mut summary = Summary::new(r_names);
-    if !have_first {
-        writer.header(columns).map_err(|e| (output_failure(e), 0))?;
-        summary.controller = "none (no data rows)".to_owned();
+) -> Result<Summary, Stop> {
+    let Output { writer, columns } = output;
+    writer.header(columns).map_err(|e| Stop::Write(e, 0))?;
+    let Start { mut pending, run } = start;
+    let Some((dt, runtime, cusums)) = run else {
         return Ok(summary);
-    }
-    let dt =
-        nominal_dt(args, sensors, &first, have_second.then_some(&second)).map_err(|f| (f, 0))?;
-    let (runtime, cusums) = if args.passthrough {
-        summary.controller = "none (--passthrough: parse and format only)".to_owned();
-        (None, Vec::new())
-    } else {
-        let (runtime, source) = file
-            .runtime(dt, method(args.method))
-            .map_err(|e| (Failure::bad(format!("{}: {e}", args.controller)), 0))?;
-        summary.controller = match source {
-            RuntimeSource::FileDiscrete { method } => format!(
-                "the file's discrete form ({}, dt = {} s)",
-                method_name(method),
-                runtime.dt()
-            ),
-            RuntimeSource::Discretized { method } => format!(
-                "the file's continuous form, discretised here ({}) at dt = {dt} s",
-                method_name(method)
-            ),
-        };
-        for w in checks::warnings(file, &runtime, dt) {
-            eprintln!("warning: {w}");
-        }
-        let cusums = file
-            .cusums()
-            .map_err(|e| (Failure::bad(format!("{}: {e}", args.controller)), 0))?;
-        (Some(runtime), cusums)
     };
-    summary.dt = Some(dt);
-    writer.header(columns).map_err(|e| (output_failure(e), 0))?;
+    let nr = file.nr();
     let mut state = Replayer {
         runtime,
         cusums,
+        r_names: file.signals().r.iter().map(|s| s.name.clone()).collect(),
         clock: Clock::new(dt, args.time_tolerance, args.irregular),
         policy: args.on_bad_row,
         last_good: vec![f64::NAN; file.ny()],
         u: vec![0.0; file.nu()],
-        r: vec![0.0; file.nr()],
-        g: vec![0.0; 2 * file.nr()],
-        alarms: Vec::with_capacity(2 * file.nr()),
+        r: vec![0.0; nr],
+        g: vec![0.0; 2 * nr],
+        alarms: Vec::with_capacity(2 * nr),
         summary,
-        monitored,
+        monitored: file.cusum().is_some() && nr > 0,
     };
     let mut step = |state: &mut Replayer, row: &mut Row, sensors: &SensorReader<R>| {
         let rows = state.summary.rows;
         state.process(row, sensors, writer).map_err(|f| match f {
-            Step::Bad(f) => (f, rows),
-            Step::Write(e) => (output_failure(e), rows),
+            Step::Bad(f) => Stop::Input(f, rows),
+            Step::Write(e) => Stop::Write(e, rows),
         })
     };
-    step(&mut state, &mut first, sensors)?;
-    if have_second {
-        step(&mut state, &mut second, sensors)?;
-        let mut row = second;
-        let mut read: u64 = 2;
-        loop {
-            let rows = state.summary.rows;
-            if !sensors.read(&mut row).map_err(|f| (f, rows))? {
-                break;
-            }
-            step(&mut state, &mut row, sensors)?;
-            read += 1;
-            progress.tick(read, row.byte_end);
+    for row in &mut pending {
+        step(&mut state, row, sensors)?;
+    }
+    let mut read = pending.len() as u64;
+    let mut row = pending.pop().unwrap_or_default();
+    drop(pending);
+    loop {
+        let rows = state.summary.rows;
+        if !sensors.read(&mut row).map_err(|f| Stop::Input(f, rows))? {
+            break;
         }
+        step(&mut state, &mut row, sensors)?;
+        read += 1;
+        progress.tick(read, row.byte_end);
     }
     state.summary.irregular = state.clock.deviations();
     state.summary.first_irregular = state
@@ -406,16 +613,28 @@ impl Replayer {
     fn control(&mut self, sample: usize, t: f64, file: &str, line: u64) -> Result<bool, Failure> {
         let mut any = false;
         for (ch, cusum) in self.cusums.iter_mut().enumerate() {
+            let r = &self.r[ch..=ch];
+            let name = self.r_names.get(ch).map_or("", String::as_str);
             cusum
-                .update(sample, &self.r[ch..=ch], &mut self.alarms)
-                .map_err(|e| {
-                    Failure::bad(format!("{file} line {line}: CUSUM of residual {ch}: {e}"))
-                })?;
+                .update(sample, r, &mut self.alarms)
+                .map_err(|e| cusum_failure(&e, cusum, name, r[0], file, line))?;
             for alarm in self.alarms.drain(..) {
                 self.summary.alarm(ch, &alarm, t, line);
                 any = true;
             }
             let (gp, gn) = (cusum.g_pos()[0], cusum.g_neg()[0]);
+            for (g, value) in [("g+", gp), ("g-", gn)] {
+                if !value.is_finite() {
+                    return Err(Failure::bad(format!(
+                        "{file} line {line}: the CUSUM statistic {g} of residual `{name}` \
+                         overflows a double (residual {} with mu0 = {}, sigma = {}, k = {})",
+                        num(r[0]),
+                        num(cusum.channels()[0].mu0),
+                        num(cusum.channels()[0].sigma),
+                        num(cusum.channels()[0].k)
+                    )));
+                }
+            }
             self.summary.statistics(ch, sample, t, gp, gn);
             self.g[2 * ch] = gp;
             self.g[2 * ch + 1] = gn;
@@ -424,7 +643,33 @@ impl Replayer {
     }
 }
 
-/// Steps `runtime` with the row's measurements into `u` and `r`. A non-finite output (the controller diverged) is an error naming the row.
+/// The failure of the CUSUM of the residual `name` on its value `r`: the standardised
+/// residual `(r - mu0)/sigma` overflowing a double, or (not expected) another error.
+fn cusum_failure(
+    e: &CoreError,
+    cusum: &Cusum,
+    name: &str,
+    r: f64,
+    file: &str,
+    line: u64,
+) -> Failure {
+    let channel = cusum.channels().first();
+    match (e, channel) {
+        (CoreError::NonFinite { .. }, Some(c)) => Failure::bad(format!(
+            "{file} line {line}: the standardised residual (r - mu0)/sigma of `{name}` \
+             overflows a double: r = {}, mu0 = {}, sigma = {}",
+            num(r),
+            num(c.mu0),
+            num(c.sigma)
+        )),
+        _ => Failure::bad(format!(
+            "{file} line {line}: the CUSUM of residual `{name}`: {e}"
+        )),
+    }
+}
+
+/// Steps `runtime` with the row's measurements into `u` and `r`. A non-finite output (the
+/// controller diverged) is an error naming the row.
 fn runtime_step<R: Read>(
     runtime: &mut DiscreteController,
     row: &Row,

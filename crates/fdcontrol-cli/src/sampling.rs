@@ -5,11 +5,13 @@
 //! before it (`m = 1` unless times in between were unreadable): its step must be positive,
 //! else the time does not increase (always an error), and within `tolerance * m * dt` of
 //! `m * dt`, else the step is *irregular* (an error, or counted under
-//! [`Irregular::Nominal`]). A row whose time is unknown is placed at the nominal time
-//! `t_last + m * dt`.
+//! [`Irregular::Nominal`]). A step too large for a double (`t = 1e308` after `-1e308`) is an
+//! error of its own. A row whose time is unknown is placed at the nominal time
+//! `t_last + m * dt`, which must be finite.
 
 use crate::args::Irregular;
 use crate::error::Failure;
+use crate::text::num;
 
 /// The first irregular step seen.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,11 +52,6 @@ impl Clock {
         }
     }
 
-    /// Nominal sample time, seconds.
-    pub fn dt(&self) -> f64 {
-        self.dt
-    }
-
     /// Takes the time `t` of the row at `line` (NaN: unknown) and returns the time to use
     /// for it: `t` itself, or the nominal time when `t` is unknown (NaN before any time is
     /// known). `file` names the input in messages.
@@ -62,20 +59,40 @@ impl Clock {
         let m = self.since + 1;
         if t.is_nan() {
             self.since = m;
-            return Ok(self
-                .last
-                .map_or(f64::NAN, |(t0, _)| t0 + m as f64 * self.dt));
+            let Some((t0, line0)) = self.last else {
+                return Ok(f64::NAN);
+            };
+            let nominal = t0 + m as f64 * self.dt;
+            if !nominal.is_finite() {
+                return Err(Failure::bad(format!(
+                    "{file} line {line}: the nominal time of the row, t = {} s + {m} * {} s \
+                     from line {line0}, overflows a double",
+                    num(t0),
+                    num(self.dt)
+                )));
+            }
+            return Ok(nominal);
         }
         if let Some((t0, line0)) = self.last {
             let step = t - t0;
             if step <= 0.0 {
                 return Err(Failure::bad(format!(
-                    "{file} line {line}: the time does not increase: t = {t} s after t = {t0} \
-                     s at line {line0}"
+                    "{file} line {line}: the time does not increase: t = {} s after t = {} s \
+                     at line {line0}",
+                    num(t),
+                    num(t0)
+                )));
+            }
+            if !step.is_finite() {
+                return Err(Failure::bad(format!(
+                    "{file} line {line}: the time step overflows a double: t = {} s after \
+                     t = {} s at line {line0}",
+                    num(t),
+                    num(t0)
                 )));
             }
             let expected = m as f64 * self.dt;
-            if (step - expected).abs() > self.tolerance * expected {
+            if !expected.is_finite() || (step - expected).abs() > self.tolerance * expected {
                 self.note_deviation(file, line, step, expected, line0)?;
             }
         }
@@ -95,9 +112,11 @@ impl Clock {
         if self.irregular == Irregular::Error {
             return Err(Failure::bad(format!(
                 "{file} line {line}: irregular sampling: the time step from line {line0} is \
-                 {step} s, expected {expected} s within a relative {tol:e} \
-                 (--time-tolerance); --irregular nominal replays at the nominal sample time",
-                tol = self.tolerance
+                 {} s, expected {} s within a relative {} (--time-tolerance); --irregular \
+                 nominal replays at the nominal sample time",
+                num(step),
+                num(expected),
+                num(self.tolerance)
             )));
         }
         self.deviations += 1;

@@ -5,6 +5,8 @@ use std::fmt::Write as _;
 
 use fdcontrol_core::cusum::{Alarm, Direction};
 
+use crate::text::{approx, num};
+
 /// `(sample, time in seconds)` of a past event of one statistic.
 type Mark = Option<(usize, f64)>;
 
@@ -131,21 +133,16 @@ impl Summary {
             .sum()
     }
 
-    /// The first alarm of `channel`.
-    pub fn first_alarm(&self, channel: usize) -> Option<FirstAlarm> {
-        self.channels.get(channel).and_then(|c| c.first)
-    }
-
     /// The summary as lines of text for stderr; `input` names the input file.
     pub fn render(&self, input: &str, monitored: bool) -> String {
         let mut s = String::new();
         let span = match self.span {
-            Some((a, b)) => format!(", t = {a} .. {b} s"),
+            Some((a, b)) => format!(", t = {} .. {} s", num(a), num(b)),
             None => String::new(),
         };
         let dt = self
             .dt
-            .map(|dt| format!(", dt = {dt} s"))
+            .map(|dt| format!(", dt = {} s", num(dt)))
             .unwrap_or_default();
         let _ = writeln!(
             s,
@@ -171,19 +168,19 @@ impl Summary {
                             Direction::Down => "g-",
                         };
                         let onset = match f.onset {
-                            Some((_, Some(t))) => format!(", onset t = {t} s"),
+                            Some((_, Some(t))) => format!(", onset t = {} s", num(t)),
                             Some((sample, None)) => format!(", onset sample {sample}"),
                             None => ", no onset (the statistic was never zero)".to_owned(),
                         };
                         let _ = writeln!(
                             s,
-                            "{} (g+ {}, g- {}), first at t = {} s (line {}, {dir} = {:.4}){onset}",
+                            "{} (g+ {}, g- {}), first at t = {} s (line {}, {dir} = {}){onset}",
                             log.up.count + log.down.count,
                             log.up.count,
                             log.down.count,
-                            f.t,
+                            num(f.t),
                             f.line,
-                            f.statistic
+                            approx(f.statistic, 4)
                         );
                     }
                 }
@@ -197,7 +194,9 @@ impl Summary {
         if let Some((line, step, expected)) = self.first_irregular {
             let _ = write!(
                 s,
-                " (first at line {line}: {step} s instead of {expected} s)"
+                " (first at line {line}: {} s instead of {} s)",
+                num(step),
+                num(expected)
             );
         }
         s.push('\n');
@@ -223,7 +222,7 @@ mod tests {
         };
         s.alarm(0, &alarm, 0.2, 4);
         s.statistics(0, 2, 0.2, 9.0, 0.0);
-        let first = s.first_alarm(0).unwrap();
+        let first = s.channels[0].first.unwrap();
         assert_eq!(first.onset, Some((0, Some(0.0))));
         assert_eq!((first.t, first.line), (0.2, 4));
         assert_eq!(s.alarms(), 1);

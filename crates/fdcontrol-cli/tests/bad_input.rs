@@ -99,7 +99,8 @@ fn non_numeric_empty_and_non_finite_cells_name_line_and_column() {
         ("", "empty cell"),
         ("NaN", "non-finite value NaN"),
         ("-inf", "non-finite value -inf"),
-        ("1e999", "non-finite value inf"),
+        ("1e999", "the value \"1e999\" overflows a double"),
+        ("-Infinity", "non-finite value -inf"),
     ] {
         let keep = lines[20].clone();
         let t = keep.split(',').next().unwrap().to_owned();
@@ -309,6 +310,14 @@ fn bad_arguments_exit_with_status_2() {
     let c = case(&small_controller(true));
     for args in [
         vec!["--controller", c.controller.as_str()],
+        vec!["--input", "-"],
+        vec![
+            "--controller",
+            c.controller.as_str(),
+            "-i",
+            "-",
+            "--contoller",
+        ],
         vec![
             "--controller",
             c.controller.as_str(),
@@ -337,7 +346,43 @@ fn bad_arguments_exit_with_status_2() {
         let r = run(&args, b"");
         assert_eq!(r.code, 2, "{args:?}: {}", r.stderr);
         assert!(r.stderr.starts_with("error: "), "{}", r.stderr);
+        assert_eq!(r.stderr.lines().count(), 1, "one line: {}", r.stderr);
+        assert!(r.stderr.ends_with("(see --help)\n"), "{}", r.stderr);
+        assert!(!r.stderr.contains("Usage:"), "{}", r.stderr);
     }
+    let r = run(&["--controller", &c.controller], b"");
+    assert!(
+        r.stderr
+            .contains("required arguments were not provided: --input <CSV|->"),
+        "{}",
+        r.stderr
+    );
+    let r = run(&["-c", &c.controller, "-i", "-", "--dt", "-1"], b"");
+    assert!(
+        r.stderr.contains("`-1` is not a finite number > 0"),
+        "{}",
+        r.stderr
+    );
+    let r = run(&["-c", &c.controller, "-i", "-", "--contoller"], b"");
+    assert!(
+        r.stderr
+            .contains("found; tip: a similar argument exists: '--controller'"),
+        "{}",
+        r.stderr
+    );
+    // --help and --version print normally and succeed.
+    for flag in ["--help", "-h", "--version", "-V"] {
+        let r = run(&[flag], b"");
+        assert_eq!(r.code, 0, "{flag}: {}", r.stderr);
+        assert!(r.stderr.is_empty(), "{flag}: {}", r.stderr);
+        assert!(
+            r.stdout.contains("fdcontrol-replay"),
+            "{flag}: {}",
+            r.stdout
+        );
+    }
+    let r = run(&["--help"], b"");
+    assert!(r.stdout.contains("Usage:") && r.stdout.contains("Output file: created once"));
 }
 
 #[test]

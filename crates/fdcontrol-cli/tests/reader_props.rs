@@ -76,7 +76,7 @@ proptest! {
             }
             let next = records.next_record().unwrap();
             prop_assert_eq!(next, Next::Record { line: i as u64 + 1 });
-            prop_assert_eq!(records.len(), row.len());
+            prop_assert_eq!(records.field_count(), row.len());
             for (j, cell) in row.iter().enumerate() {
                 prop_assert_eq!(records.field(j), cell.as_bytes());
             }
