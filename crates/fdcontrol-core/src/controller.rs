@@ -14,7 +14,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
-use crate::linalg::{check_finite, check_shape};
+use crate::linalg::{check_finite, check_shape, check_work_size};
 use crate::matvec::Packed;
 use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
 use crate::state_space::{Discretization, check_dt};
@@ -80,6 +80,11 @@ impl ControllerMatrices {
         for (name, m) in self.named() {
             check_finite(name, m)?;
         }
+        check_work_size(
+            "the controller's fused step matrix",
+            n.saturating_add(nu).saturating_add(nr),
+            n.saturating_add(ny),
+        )?;
         Ok(Dims { n, nu, ny, nr })
     }
 

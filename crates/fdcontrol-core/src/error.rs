@@ -42,7 +42,7 @@ pub enum CoreError {
         value: f64,
     },
     /// A scalar parameter is outside its domain (for example `dt <= 0`).
-    #[error("`{name}` = {value} is invalid: {reason}")]
+    #[error("`{name}` = {} is invalid: {reason}", Compact(*value))]
     Parameter {
         /// Name of the parameter.
         name: String,
@@ -89,5 +89,42 @@ impl CoreError {
     }
 }
 
+/// A number for a message: plain in `[1e-4, 1e6)`, scientific outside (Rust's `{}` would print
+/// `1e300` with 300 digits). Round-trips like `{}` and `{:e}` do.
+#[derive(Debug, Clone, Copy)]
+pub struct Compact(pub f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}
+
 /// Result alias of the runtime.
 pub type Result<T> = std::result::Result<T, CoreError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compact_numbers_in_messages() {
+        for (v, want) in [
+            (0.5, "0.5"),
+            (0.0, "0"),
+            (-3.25, "-3.25"),
+            (1e300, "1e300"),
+            (-2.5e-9, "-2.5e-9"),
+            (f64::INFINITY, "inf"),
+        ] {
+            assert_eq!(Compact(v).to_string(), want);
+        }
+        let e = CoreError::parameter("dt", 1e300, "too large");
+        assert_eq!(e.to_string(), "`dt` = 1e300 is invalid: too large");
+    }
+}

@@ -209,8 +209,103 @@ struct RawFile {
     signals: RawSignals,
     #[serde(default)]
     cusum: Option<Vec<RawCusum>>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "strict_object"
+    )]
     provenance: Option<Map<String, Value>>,
+}
+
+/// Reads a JSON object like `Map<String, Value>` does, but a key repeated in it or in any
+/// object nested in it is an error (serde_json's own maps keep the last one silently).
+fn strict_object<'de, D: serde::Deserializer<'de>>(
+    de: D,
+) -> Result<Option<Map<String, Value>>, D::Error> {
+    match StrictValue::deserialize(de)?.0 {
+        Value::Object(map) => Ok(Some(map)),
+        other => Err(serde::de::Error::invalid_type(
+            serde::de::Unexpected::Other(json_kind(&other)),
+            &"an object",
+        )),
+    }
+}
+
+fn json_kind(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// A JSON value whose objects have unique keys at every depth.
+struct StrictValue(Value);
+
+impl<'de> Deserialize<'de> for StrictValue {
+    fn deserialize<D: serde::Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
+        de.deserialize_any(StrictVisitor).map(StrictValue)
+    }
+}
+
+struct StrictVisitor;
+
+impl<'de> serde::de::Visitor<'de> for StrictVisitor {
+    type Value = Value;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("any JSON value")
+    }
+    fn visit_bool<E>(self, v: bool) -> Result<Value, E> {
+        Ok(Value::Bool(v))
+    }
+    fn visit_i64<E>(self, v: i64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_u64<E>(self, v: u64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Value, E> {
+        serde_json::Number::from_f64(v)
+            .map(Value::Number)
+            .ok_or_else(|| E::custom("a non-finite number"))
+    }
+    fn visit_str<E>(self, v: &str) -> Result<Value, E> {
+        Ok(Value::String(v.to_owned()))
+    }
+    fn visit_string<E>(self, v: String) -> Result<Value, E> {
+        Ok(Value::String(v))
+    }
+    fn visit_unit<E>(self) -> Result<Value, E> {
+        Ok(Value::Null)
+    }
+    fn visit_none<E>(self) -> Result<Value, E> {
+        Ok(Value::Null)
+    }
+    fn visit_some<D: serde::Deserializer<'de>>(self, de: D) -> Result<Value, D::Error> {
+        StrictValue::deserialize(de).map(|v| v.0)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Value, A::Error> {
+        let mut items = Vec::new();
+        while let Some(StrictValue(v)) = seq.next_element()? {
+            items.push(v);
+        }
+        Ok(Value::Array(items))
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Value, A::Error> {
+        let mut out = Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            let StrictValue(value) = map.next_value()?;
+            if out.contains_key(&key) {
+                return Err(serde::de::Error::custom(format!("duplicate key `{key}`")));
+            }
+            out.insert(key, value);
+        }
+        Ok(Value::Object(out))
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1133,6 +1228,26 @@ mod tests {
             e.to_string().contains("duplicate field") || matches!(e, FileError::Format { .. }),
             "{e}"
         );
+    }
+
+    #[test]
+    fn duplicate_provenance_keys_are_errors_at_every_depth() {
+        for (from, to) in [
+            (r#""gamma": 0.51,"#, r#""gamma": 0.51, "gamma": 0.6,"#),
+            (
+                r#""gamma": 0.51,"#,
+                r#""gamma": 0.51, "nested": {"a": [1, {"b": 1, "b": 2}]},"#,
+            ),
+        ] {
+            let e = err(&edited(from, to));
+            assert!(e.to_string().contains("duplicate key"), "{e}");
+        }
+        let nested = edited(
+            r#""gamma": 0.51,"#,
+            r#""gamma": 0.51, "n": {"a": [1, {"b": null}]},"#,
+        );
+        let f = parse(&nested).unwrap();
+        assert_eq!(f.provenance()["n"]["a"][1]["b"], Value::Null);
     }
 
     #[test]

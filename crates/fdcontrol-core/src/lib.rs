@@ -24,7 +24,7 @@ pub mod state_space;
 pub use closed_loop::{ClosedLoop, LoopSeries, LoopTrace};
 pub use controller::{Controller, ControllerMatrices, DiscreteController};
 pub use cusum::{AfterAlarm, Alarm, Calibration, Cusum, CusumChannel, Direction, calibrate};
-pub use error::{CoreError, Result};
+pub use error::{Compact, CoreError, Result};
 pub use file::{ControllerFile, FileError};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::{Rk4, rk4_matrices};

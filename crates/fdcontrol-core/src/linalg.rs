@@ -37,6 +37,27 @@ pub fn check_finite(name: &str, m: &DMatrix<f64>) -> Result<()> {
     Ok(())
 }
 
+/// Largest number of entries of any work matrix or buffer the runtime allocates
+/// (2^28 doubles, 2 GiB): dimensions beyond it are an error, never an abort.
+pub const MAX_WORK_ENTRIES: usize = 1 << 28;
+
+/// Checks that a `rows x cols` work matrix fits in [`MAX_WORK_ENTRIES`], and so does each of
+/// its dimensions alone; `what` names it.
+///
+/// Empty matrices can carry any dimension (`0 x 2^60` holds no data), but buffers and loops
+/// derived from the dimensions would not be small, so they are checked before use.
+pub fn check_work_size(what: &str, rows: usize, cols: usize) -> Result<()> {
+    let fits = rows <= MAX_WORK_ENTRIES && cols <= MAX_WORK_ENTRIES;
+    match rows.checked_mul(cols) {
+        Some(entries) if fits && entries <= MAX_WORK_ENTRIES => Ok(()),
+        _ => Err(CoreError::parameter(
+            what,
+            rows as f64 * cols as f64,
+            format!("a {rows}x{cols} work matrix exceeds {MAX_WORK_ENTRIES} entries"),
+        )),
+    }
+}
+
 /// One-norm (largest absolute column sum) of `m`.
 pub fn norm1(m: &DMatrix<f64>) -> f64 {
     m.column_iter()
@@ -104,6 +125,14 @@ pub fn expm(name: &str, a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         return Ok(DMatrix::zeros(0, 0));
     }
     let norm = norm1(a);
+    if !norm.is_finite() {
+        // Finite entries whose column sum overflows: so would the exponential.
+        return Err(CoreError::parameter(
+            name,
+            norm,
+            "its one-norm overflows double precision, and so would its exponential",
+        ));
+    }
     let ident = DMatrix::<f64>::identity(n, n);
     let a2 = a * a;
     for (coeffs, theta) in [
@@ -119,7 +148,7 @@ pub fn expm(name: &str, a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     }
     // Degree 13 with scaling: A <- A / 2^s so that ||A / 2^s||_1 <= theta_13.
     let s = (norm / THETA[4]).log2().ceil().max(0.0);
-    // `s` is finite and below ~1100 for finite input, so the cast is exact.
+    // `norm` is finite, so `s` is finite and below ~1030: the cast is exact.
     let squarings = s as i32;
     let scale = 2f64.powi(-squarings);
     let a1 = a * scale;
@@ -263,5 +292,11 @@ mod tests {
         ));
         let big = DMatrix::from_element(1, 1, 1e6);
         assert!(matches!(expm("m", &big), Err(CoreError::Parameter { .. })));
+        // Finite entries, overflowing column sum: an error, not 2^31 squarings.
+        let sum_overflows = DMatrix::from_row_slice(2, 2, &[1e308, 0.0, 1e308, 0.0]);
+        assert!(matches!(
+            expm("m", &sum_overflows),
+            Err(CoreError::Parameter { .. })
+        ));
     }
 }

@@ -12,7 +12,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::Result;
-use crate::linalg::{check_finite, check_shape};
+use crate::linalg::{check_finite, check_shape, check_work_size};
 use crate::matvec::Packed;
 use crate::rk4::Rk4;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
@@ -79,6 +79,10 @@ impl Plant {
         for (name, mat, ..) in shapes {
             check_finite(name, mat)?;
         }
+        let signals = [nu, nd, nf, ny, nz]
+            .iter()
+            .fold(n, |acc, &k| acc.saturating_add(k));
+        check_work_size("the plant's signal buffers", 1, signals)?;
         Ok(Plant { m })
     }
 

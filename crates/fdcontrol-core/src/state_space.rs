@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
-use crate::linalg::{check_finite, check_shape, expm};
+use crate::linalg::{check_finite, check_shape, check_work_size, expm};
 use crate::rk4::rk4_matrices;
 
 /// How `x' = A x + B w` with `w` held over each sample becomes `x+ = Ad x + Bd w`.
@@ -136,6 +136,8 @@ pub(crate) fn check_held_input_ode(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) 
     check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
     check_finite("A", a)?;
     check_finite("B", b)?;
+    let size = n.saturating_add(b.ncols());
+    check_work_size("[[A, B], [0, 0]]", size, size)?;
     check_dt(dt)
 }
 

@@ -575,3 +575,30 @@ proptest! {
         let _ = fdcontrol_core::calibrate(&r, nr);
     }
 }
+
+#[test]
+fn huge_dimensions_of_empty_matrices_are_errors_not_aborts() {
+    use fdcontrol_core::{ControllerMatrices, DiscreteController};
+    use nalgebra::DMatrix;
+    // n = nu = nr = 0 and ny = 2^60: every matrix is empty, the work buffers would not be.
+    let ny = 1usize << 60;
+    let m = ControllerMatrices {
+        a: DMatrix::zeros(0, 0),
+        b_u: DMatrix::zeros(0, 0),
+        b_y: DMatrix::zeros(0, ny),
+        c: DMatrix::zeros(0, 0),
+        d: DMatrix::zeros(0, ny),
+        c_r: DMatrix::zeros(0, 0),
+        d_ru: DMatrix::zeros(0, 0),
+        d_ry: DMatrix::zeros(0, ny),
+    };
+    assert!(matches!(
+        DiscreteController::new(m, 0.01),
+        Err(fdcontrol_core::CoreError::Parameter { .. })
+    ));
+    let zoh = fdcontrol_core::zoh_matrices(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 1 << 40), 0.1);
+    assert!(matches!(
+        zoh,
+        Err(fdcontrol_core::CoreError::Parameter { .. })
+    ));
+}
