@@ -19,6 +19,66 @@ use crate::matvec::Packed;
 use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
 use crate::state_space::{Discretization, check_dt};
 
+/// The read accessors shared by [`Controller`] and [`DiscreteController`] (both hold their
+/// matrices in `m` and their dimensions in `dims`); the three strings document the matrices
+/// that differ between the continuous and the discrete form.
+macro_rules! accessors {
+    ($all:literal, $a:literal, $b_u:literal, $b_y:literal) => {
+        #[doc = $all]
+        pub fn matrices(&self) -> &ControllerMatrices {
+            &self.m
+        }
+        #[doc = $a]
+        pub fn a(&self) -> &DMatrix<f64> {
+            &self.m.a
+        }
+        #[doc = $b_u]
+        pub fn b_u(&self) -> &DMatrix<f64> {
+            &self.m.b_u
+        }
+        #[doc = $b_y]
+        pub fn b_y(&self) -> &DMatrix<f64> {
+            &self.m.b_y
+        }
+        /// Control output matrix `c` (`nu x n`).
+        pub fn c(&self) -> &DMatrix<f64> {
+            &self.m.c
+        }
+        /// Control feedthrough `d` (`nu x ny`).
+        pub fn d(&self) -> &DMatrix<f64> {
+            &self.m.d
+        }
+        /// Residual output matrix `c_r` (`nr x n`).
+        pub fn c_r(&self) -> &DMatrix<f64> {
+            &self.m.c_r
+        }
+        /// Residual feedthrough from the controls `d_ru` (`nr x nu`).
+        pub fn d_ru(&self) -> &DMatrix<f64> {
+            &self.m.d_ru
+        }
+        /// Residual feedthrough from the measurements `d_ry` (`nr x ny`).
+        pub fn d_ry(&self) -> &DMatrix<f64> {
+            &self.m.d_ry
+        }
+        /// Number of controller states `n`.
+        pub fn n(&self) -> usize {
+            self.dims.n
+        }
+        /// Number of controls `nu`.
+        pub fn nu(&self) -> usize {
+            self.dims.nu
+        }
+        /// Number of measurements `ny`.
+        pub fn ny(&self) -> usize {
+            self.dims.ny
+        }
+        /// Number of residuals `nr`.
+        pub fn nr(&self) -> usize {
+            self.dims.nr
+        }
+    };
+}
+
 /// The eight matrices of eq. (4), named as in the code base.
 ///
 /// For a [`DiscreteController`] built directly from discrete matrices, `a`, `b_u` and `b_y`
@@ -143,58 +203,12 @@ impl Controller {
         )
     }
 
-    /// All eight matrices.
-    pub fn matrices(&self) -> &ControllerMatrices {
-        &self.m
-    }
-    /// State matrix `a` (`n x n`).
-    pub fn a(&self) -> &DMatrix<f64> {
-        &self.m.a
-    }
-    /// Control input matrix `b_u` (`n x nu`).
-    pub fn b_u(&self) -> &DMatrix<f64> {
-        &self.m.b_u
-    }
-    /// Measurement input matrix `b_y` (`n x ny`).
-    pub fn b_y(&self) -> &DMatrix<f64> {
-        &self.m.b_y
-    }
-    /// Control output matrix `c` (`nu x n`).
-    pub fn c(&self) -> &DMatrix<f64> {
-        &self.m.c
-    }
-    /// Control feedthrough `d` (`nu x ny`).
-    pub fn d(&self) -> &DMatrix<f64> {
-        &self.m.d
-    }
-    /// Residual output matrix `c_r` (`nr x n`).
-    pub fn c_r(&self) -> &DMatrix<f64> {
-        &self.m.c_r
-    }
-    /// Residual feedthrough from the controls `d_ru` (`nr x nu`).
-    pub fn d_ru(&self) -> &DMatrix<f64> {
-        &self.m.d_ru
-    }
-    /// Residual feedthrough from the measurements `d_ry` (`nr x ny`).
-    pub fn d_ry(&self) -> &DMatrix<f64> {
-        &self.m.d_ry
-    }
-    /// Number of controller states `n`.
-    pub fn n(&self) -> usize {
-        self.dims.n
-    }
-    /// Number of controls `nu`.
-    pub fn nu(&self) -> usize {
-        self.dims.nu
-    }
-    /// Number of measurements `ny`.
-    pub fn ny(&self) -> usize {
-        self.dims.ny
-    }
-    /// Number of residuals `nr`.
-    pub fn nr(&self) -> usize {
-        self.dims.nr
-    }
+    accessors!(
+        "All eight matrices.",
+        "State matrix `a` (`n x n`).",
+        "Control input matrix `b_u` (`n x nu`).",
+        "Measurement input matrix `b_y` (`n x ny`)."
+    );
 }
 
 /// The sampled controller: eq. (4) with held inputs, advanced one sample of `dt` seconds per
@@ -330,56 +344,10 @@ impl DiscreteController {
     pub fn dt(&self) -> f64 {
         self.dt
     }
-    /// All eight discrete matrices.
-    pub fn matrices(&self) -> &ControllerMatrices {
-        &self.m
-    }
-    /// Discrete state matrix `Ad` (`n x n`).
-    pub fn a(&self) -> &DMatrix<f64> {
-        &self.m.a
-    }
-    /// Discrete control input matrix `Bud` (`n x nu`).
-    pub fn b_u(&self) -> &DMatrix<f64> {
-        &self.m.b_u
-    }
-    /// Discrete measurement input matrix `Byd` (`n x ny`).
-    pub fn b_y(&self) -> &DMatrix<f64> {
-        &self.m.b_y
-    }
-    /// Control output matrix `c` (`nu x n`).
-    pub fn c(&self) -> &DMatrix<f64> {
-        &self.m.c
-    }
-    /// Control feedthrough `d` (`nu x ny`).
-    pub fn d(&self) -> &DMatrix<f64> {
-        &self.m.d
-    }
-    /// Residual output matrix `c_r` (`nr x n`).
-    pub fn c_r(&self) -> &DMatrix<f64> {
-        &self.m.c_r
-    }
-    /// Residual feedthrough from the controls `d_ru` (`nr x nu`).
-    pub fn d_ru(&self) -> &DMatrix<f64> {
-        &self.m.d_ru
-    }
-    /// Residual feedthrough from the measurements `d_ry` (`nr x ny`).
-    pub fn d_ry(&self) -> &DMatrix<f64> {
-        &self.m.d_ry
-    }
-    /// Number of controller states `n`.
-    pub fn n(&self) -> usize {
-        self.dims.n
-    }
-    /// Number of controls `nu`.
-    pub fn nu(&self) -> usize {
-        self.dims.nu
-    }
-    /// Number of measurements `ny`.
-    pub fn ny(&self) -> usize {
-        self.dims.ny
-    }
-    /// Number of residuals `nr`.
-    pub fn nr(&self) -> usize {
-        self.dims.nr
-    }
+    accessors!(
+        "All eight discrete matrices.",
+        "Discrete state matrix `Ad` (`n x n`).",
+        "Discrete control input matrix `Bud` (`n x nu`).",
+        "Discrete measurement input matrix `Byd` (`n x ny`)."
+    );
 }
