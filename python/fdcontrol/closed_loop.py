@@ -49,8 +49,19 @@ class ClosedLoop:
         return np.linalg.eigvals(self.A)
 
 
-def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
-    """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
+@dataclass(frozen=True)
+class LoopSignals:
+    """``u`` and ``y`` of the closed loop as linear maps, with the algebraic loop solved:
+    ``u = u_x [x; x̂] + u_w [d; f]`` and ``y = y_x [x; x̂] + y_w [d; f]``."""
+
+    u_x: np.ndarray
+    u_w: np.ndarray
+    y_x: np.ndarray
+    y_w: np.ndarray
+
+
+def loop_signals(plant, controller: ObserverController) -> LoopSignals:
+    """Solve ``(I - D̂ D) u = Ĉ x̂ + D̂ (C x + Dd d + Df f)``, then ``y`` from (3).
 
     Raises
     ------
@@ -60,23 +71,34 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
         ``I - D̂ D`` is singular, so the algebraic loop has no unique solution.
     """
     k = controller
-    n, nu = plant.B.shape
-    ny, nd, nf, nz = plant.C.shape[0], plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]
+    nu, ny, nf = plant.B.shape[1], plant.C.shape[0], plant.Bf.shape[1]
     for what, got, want in (("ny", k.ny, ny), ("nu", k.nu, nu), ("nr", k.nr, nf)):
         if got != want:
             raise ShapeError(
                 f"controller has {what} = {got}, but the plant needs {want} "
                 f"(ny, nu of the plant; nr = nf = number of faults)"
             )
-    nk = k.n
-    # Algebraic loop: (I - D̂ D) u = Ĉ x̂ + D̂ (C x + Dd d + Df f), then y from (3).
     loop = np.eye(nu) - k.d @ plant.D
     if nu and np.linalg.cond(loop) * LOOP_RCOND > 1:
         raise SingularMatrixError("the algebraic loop matrix I - d D is singular")
     u_x = np.linalg.solve(loop, np.hstack([k.d @ plant.C, k.c]))
     u_w = np.linalg.solve(loop, k.d @ np.hstack([plant.Dd, plant.Df]))
-    y_x = np.hstack([plant.C, np.zeros((ny, nk))]) + plant.D @ u_x
+    y_x = np.hstack([plant.C, np.zeros((ny, k.n))]) + plant.D @ u_x
     y_w = np.hstack([plant.Dd, plant.Df]) + plant.D @ u_w
+    return LoopSignals(u_x=u_x, u_w=u_w, y_x=y_x, y_w=y_w)
+
+
+def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
+    """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
+
+    Raises the errors of :func:`loop_signals`.
+    """
+    k = controller
+    n, ny = plant.A.shape[0], plant.C.shape[0]
+    nd, nf, nz = plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]
+    nk = k.n
+    signals = loop_signals(plant, k)
+    u_x, u_w, y_x, y_w = signals.u_x, signals.u_w, signals.y_x, signals.y_w
 
     a_open = np.block([[plant.A, np.zeros((n, nk))], [np.zeros((nk, n)), k.a]])
     b_open = np.block([[plant.Bd, plant.Bf], [np.zeros((nk, nd + nf))]])

@@ -15,8 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from fdcontrol._core import c2d_zoh
+from fdcontrol.closed_loop import loop_signals
 from fdcontrol.controller import ObserverController
-from fdcontrol.errors import ParameterError, ShapeError, SingularMatrixError
+from fdcontrol.errors import ParameterError
 
 #: The sample-time rule of :func:`choose_sample_time`: ``ω_fast · dt <= SAMPLES_RULE``.
 SAMPLES_RULE = 0.05
@@ -32,20 +33,12 @@ def discrete_controller(
 
 def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.ndarray:
     """Transition matrix of the autonomous sampled-data loop, state ``[x; x̂]``."""
-    n, nu, nk = plant.n, plant.nu, controller.n
-    if (controller.nu, controller.ny) != (nu, plant.ny):
-        raise ShapeError(
-            f"controller has nu = {controller.nu}, ny = {controller.ny}; the plant needs "
-            f"nu = {nu}, ny = {plant.ny}"
-        )
+    n, nk = plant.n, controller.n
+    # u[k] = U [x; x̂], y[k] = Y [x; x̂] with d = f = 0: the loop equations hold per sample.
+    signals = loop_signals(plant, controller)
+    u_of, y_of = signals.u_x, signals.y_x
     phi, gamma_u = c2d_zoh(plant.A, plant.B, dt)
     ad, bud, byd = discrete_controller(controller, dt)
-    loop = np.eye(nu) - controller.d @ plant.D
-    if nu and np.linalg.cond(loop) > 1e12:
-        raise SingularMatrixError("the algebraic loop matrix I - d D is singular")
-    # u[k] = U [x; x̂], y[k] = Yk [x; x̂] with d = f = 0.
-    u_of = np.linalg.solve(loop, np.hstack([controller.d @ plant.C, controller.c]))
-    y_of = np.hstack([plant.C, np.zeros((plant.ny, nk))]) + plant.D @ u_of
     top = np.hstack([phi, np.zeros((n, nk))]) + gamma_u @ u_of
     bottom = np.hstack([np.zeros((nk, n)), ad]) + bud @ u_of + byd @ y_of
     return np.vstack([top, bottom])
