@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import fdcontrol
-from fdcontrol import railway
 from fdcontrol.controller_file import CusumSettings, design_provenance, save_controller
-from fdcontrol.sampled import choose_sample_time
+from fdcontrol.model.sampled import choose_sample_time
+from fdcontrol.paper import railway
 
 ROOT = Path(__file__).resolve().parent.parent
 BINARY = ROOT / "target" / "release" / "fdcontrol-replay"

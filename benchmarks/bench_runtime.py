@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import scipy.signal
 
-from fdcontrol.controller import ObserverController
 from fdcontrol.runtime import Cusum
+from fdcontrol.runtime.observer import ObserverController
 
 DT = 1e-3
 ROOT = Path(__file__).resolve().parent.parent

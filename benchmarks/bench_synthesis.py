@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
+from fdcontrol.design.synthesis import synthesize
 from fdcontrol.errors import SynthesisError
-from fdcontrol.plant import Plant
-from fdcontrol.railway import paper_plant
-from fdcontrol.synthesis import synthesize
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper.railway import paper_plant
 
 
 def random_plant(n: int, seed: int) -> Plant:

@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
+from fdcontrol.design.synthesis import synthesize
 from fdcontrol.errors import SynthesisError
-from fdcontrol.railway import paper_plant
-from fdcontrol.sampled import spectral_radius
-from fdcontrol.synthesis import synthesize
+from fdcontrol.model.sampled import spectral_radius
+from fdcontrol.paper.railway import paper_plant
 
 
 def row(plant, alpha, rho, dt_runtime) -> str:

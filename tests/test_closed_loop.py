@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.closed_loop import closed_loop
-from fdcontrol.controller import ObserverController
-from fdcontrol.norms import freqresp
-from fdcontrol.plant import Plant
+from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol.model.norms import freqresp
+from fdcontrol.model.plant import Plant
+from fdcontrol.runtime.observer import ObserverController
 
 
 def _random_pair(rng, n=4, nk=3, nu=2, ny=3, nd=2, nf=2, nz=2, with_d=True):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.controller import ObserverController
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.observer import ObserverController
 
 
 def controller(ny: int = 2) -> ObserverController:

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import fdcontrol
-from fdcontrol.controller import ObserverController
 from fdcontrol.controller_file import (
     ControllerFile,
     CusumSettings,
@@ -19,7 +18,8 @@ from fdcontrol.controller_file import (
     save_controller,
 )
 from fdcontrol.errors import ControllerFileError
-from fdcontrol.sampled import discrete_controller
+from fdcontrol.model.sampled import discrete_controller
+from fdcontrol.runtime.observer import ObserverController
 
 
 def random_controller(seed: int = 0, n: int = 4, nu: int = 2, ny: int = 3, nr: int = 2):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.detection import (
+from fdcontrol.design.detection import (
     arl0_two_sided,
     correlation_time,
     threshold_for_arl0,

@@ -10,7 +10,7 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.cli import main
 from fdcontrol.controller_file import load_controller
-from fdcontrol.reproduce import reproduce
+from fdcontrol.paper.reproduce import reproduce
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

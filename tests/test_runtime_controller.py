@@ -10,8 +10,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.controller import ObserverController
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.observer import ObserverController
 
 MATRICES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
 
@@ -86,8 +86,8 @@ def test_batch_run_equals_dlsim_on_the_same_discrete_system(n, nu, ny, nr, log_d
 
 @pytest.fixture(scope="module")
 def paper_controller() -> ObserverController:
-    from fdcontrol.railway import paper_plant
-    from fdcontrol.synthesis import synthesize
+    from fdcontrol.design.synthesis import synthesize
+    from fdcontrol.paper.railway import paper_plant
 
     return synthesize(paper_plant()).controller
 

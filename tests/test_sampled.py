@@ -7,10 +7,10 @@ import pytest
 import scipy.signal
 
 from fdcontrol import errors
-from fdcontrol.closed_loop import closed_loop
-from fdcontrol.controller import ObserverController
-from fdcontrol.plant import Plant
-from fdcontrol.sampled import choose_sample_time, sampled_loop_matrix, spectral_radius
+from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol.model.plant import Plant
+from fdcontrol.model.sampled import choose_sample_time, sampled_loop_matrix, spectral_radius
+from fdcontrol.runtime.observer import ObserverController
 
 
 def _stable_pair(seed: int):

@@ -9,9 +9,9 @@ import scipy.integrate
 import scipy.linalg
 
 from fdcontrol import errors
-from fdcontrol.controller import ObserverController
-from fdcontrol.plant import Plant
-from fdcontrol.simulation import OpenLoopSimulation, Simulation, simulate, simulate_open_loop
+from fdcontrol.model.plant import Plant
+from fdcontrol.model.simulation import OpenLoopSimulation, Simulation, simulate, simulate_open_loop
+from fdcontrol.runtime.observer import ObserverController
 
 
 def make_pair(seed: int = 0):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.closed_loop import closed_loop
-from fdcontrol.norms import freqresp
-from fdcontrol.plant import Plant
-from fdcontrol.railway import paper_plant
-from fdcontrol.synthesis import loop_shift_margin, synthesize
+from fdcontrol.design.synthesis import loop_shift_margin, synthesize
+from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol.model.norms import freqresp
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper.railway import paper_plant
 from reference_hinf import dgkf_gamma_opt
 
 

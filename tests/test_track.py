@@ -11,8 +11,9 @@ import scipy.stats
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fdcontrol import errors, track
-from fdcontrol.railway import SEMI_SPACING
+from fdcontrol import errors
+from fdcontrol.paper import track
+from fdcontrol.paper.railway import SEMI_SPACING
 
 
 def test_paper_density_and_delay():

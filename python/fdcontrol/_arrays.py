@@ -58,3 +58,21 @@ def as_matrix(
 
 def _shape_words(rows: int | None, cols: int | None) -> str:
     return f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
+
+
+def as_float_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 numpy array, without a copy when it already is one.
+
+    Real numeric input (Python numbers, nested lists, integer, boolean or other float arrays) is
+    converted; anything else raises :class:`~fdcontrol.errors.InputError` naming ``name``.
+    Shapes and finiteness are left to the runtime, which names the expected shape.
+    """
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        return value
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"`{name}` must be an array of real numbers: {exc}") from exc
+    if array.dtype.kind not in "biuf":
+        raise InputError(f"`{name}` must be an array of real numbers; got dtype {array.dtype}")
+    return array.astype(np.float64)

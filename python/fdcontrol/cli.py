@@ -31,8 +31,8 @@ def _cmd_zoh_example(_args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    """Run the paper's Section IV example end to end (see :mod:`fdcontrol.reproduce`)."""
-    from fdcontrol.reproduce import reproduce
+    """Run the paper's Section IV example end to end (see :mod:`fdcontrol.paper.reproduce`)."""
+    from fdcontrol.paper.reproduce import reproduce
 
     result = reproduce(
         args.out, seed=args.seed, duration=args.duration, all_readings=not args.quick

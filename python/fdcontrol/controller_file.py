@@ -24,10 +24,10 @@ from typing import Any
 
 import numpy as np
 
-import fdcontrol
-from fdcontrol.controller import ObserverController
+from fdcontrol._core import __version__
 from fdcontrol.errors import ControllerFileError, FdcontrolError
-from fdcontrol.sampled import discrete_controller
+from fdcontrol.model.sampled import discrete_controller
+from fdcontrol.runtime.observer import ObserverController
 
 #: Value of the top-level ``format`` key.
 FORMAT = "fdcontrol-controller"
@@ -212,7 +212,7 @@ def save_controller(
         written as it is (the other arguments must then be left at their defaults).
     discrete_dt
         Also write the discrete form at this sample time (seconds), computed by ``method``:
-        ``"zoh"`` with :func:`fdcontrol.sampled.discrete_controller` (the runtime's
+        ``"zoh"`` with :func:`fdcontrol.model.sampled.discrete_controller` (the runtime's
         convention), ``"rk4"`` with :func:`rk4_matrices`.
     signals
         ``{"y": [...], "u": [...], "r": [...]}``, each entry a name, ``(name, unit)`` or
@@ -244,7 +244,7 @@ def save_controller(
         if discrete_dt is not None:
             discrete = _discretise(controller, discrete_dt, method)
         prov = {
-            "fdcontrol_version": fdcontrol.__version__,
+            "fdcontrol_version": __version__,
             "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         }
         prov.update(provenance or {})
@@ -267,7 +267,7 @@ def save_controller(
 
 
 def design_provenance(design: Any) -> dict[str, Any]:
-    """Provenance of a :class:`fdcontrol.synthesis.Design`: γ, γ verified, certified, plant."""
+    """Provenance of a :class:`fdcontrol.Design`: γ, γ verified, certified, plant."""
     return {
         "gamma": float(design.gamma),
         "gamma_verified": float(design.gamma_verified),

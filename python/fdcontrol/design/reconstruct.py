@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdcontrol.design.lmi import LmiPlant, LmiSolution
 from fdcontrol.errors import SynthesisError
-from fdcontrol.lmi import LmiPlant, LmiSolution
 
 
 @dataclass(frozen=True)

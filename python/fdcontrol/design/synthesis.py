@@ -10,7 +10,7 @@ The steps:
 3. **Scaling**: a diagonal state similarity (balancing of ``A``), and diagonal scalings of
    ``u`` and ``y₀``, none of which changes T_inf; they bring the LMI data to unit scale.
 4. **LMI (12)**: minimise γ, optionally subject to a closed-loop pole region
-   (:class:`~fdcontrol.lmi.PoleRegion`). With ``backoff = δ > 0`` a second solve fixes
+   (:class:`~fdcontrol.design.lmi.PoleRegion`). With ``backoff = δ > 0`` a second solve fixes
    ``γ = (1 + δ) γ_min`` and minimises ``t`` with ``X, Y <= t I``, which keeps the Lyapunov
    matrix and the reconstruction well conditioned.
 5. **Reconstruction (13)** in the scaled coordinates, then unscaling.
@@ -18,7 +18,7 @@ The steps:
    ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``, and the observer and residual see ``y - D u``. The free
    gains ``B̂u``, ``D̂ru`` (Lemma 3.2) are then applied.
 7. **Certification**: closed loop of the *true* plant and the final controller, its stability
-   and ``‖T_inf‖∞`` computed independently (:mod:`fdcontrol.certify`).
+   and ``‖T_inf‖∞`` computed independently (:mod:`fdcontrol.design.certify`).
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ import numpy as np
 import scipy.linalg
 
 from fdcontrol._arrays import as_matrix
-from fdcontrol.certify import Certificate, certify
-from fdcontrol.controller import ObserverController
+from fdcontrol.design.certify import Certificate, certify
+from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion, solve_lmi12
+from fdcontrol.design.reconstruct import IoController, ReconstructionReport, reconstruct
 from fdcontrol.errors import ParameterError, SynthesisError
-from fdcontrol.lmi import LmiPlant, LmiSolution, PoleRegion, solve_lmi12
-from fdcontrol.reconstruct import IoController, ReconstructionReport, reconstruct
+from fdcontrol.runtime.observer import ObserverController
 
 
 @dataclass(frozen=True)
@@ -203,7 +203,7 @@ def synthesize(
     Parameters
     ----------
     plant
-        A :class:`fdcontrol.plant.Plant` (any object with the matrices ``A, B, Bd, Bf, C, D,
+        A :class:`fdcontrol.Plant` (any object with the matrices ``A, B, Bd, Bf, C, D,
         Dd, Df, Cz, Dz, Dzd``). The residual has one channel per fault, ``e = r - f``.
     gamma
         ``None`` minimises γ; a number asks for a controller with ``‖T_inf‖∞ < gamma``.

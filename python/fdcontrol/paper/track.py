@@ -42,7 +42,7 @@ import math
 import numpy as np
 
 from fdcontrol.errors import ParameterError
-from fdcontrol.railway import SEMI_SPACING
+from fdcontrol.paper.railway import SEMI_SPACING
 
 #: Train speed of Section IV (m/s).
 TRAIN_SPEED = 55.0

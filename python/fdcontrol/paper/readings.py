@@ -9,7 +9,7 @@ The print leaves three choices open, and γ depends on them:
   (``z`` keeps its physical ``Dz``), or also in the two regulated rows that were taken from
   the output equation (``Dz`` rows 2-3).
 * **Controller**: proper (``D̂`` free) or strictly proper (``D̂ = 0``; the residual keeps its
-  feedthrough, see :func:`fdcontrol.synthesis.synthesize`).
+  feedthrough, see :func:`fdcontrol.design.synthesis.synthesize`).
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from fdcontrol.errors import ParameterError, SynthesisError
-from fdcontrol.plant import Plant
-from fdcontrol.railway import paper_plant
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper.railway import paper_plant
 
 #: γ0 reported in Section IV of the paper.
 PAPER_GAMMA0 = 0.2155
@@ -100,7 +100,7 @@ class GammaRow:
 
 def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> GammaRow:
     """Synthesise and certify one reading; a failed synthesis becomes a row with ``error``."""
-    from fdcontrol.synthesis import synthesize
+    from fdcontrol.design.synthesis import synthesize
 
     t0 = time.perf_counter()
     try:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fdcontrol.readings import GammaRow, markdown_table
+from fdcontrol.paper.readings import GammaRow, markdown_table
 
 
 def _g(value, digits: int = 4) -> str:

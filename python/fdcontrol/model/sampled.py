@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 
 from fdcontrol._core import c2d_zoh
-from fdcontrol.closed_loop import loop_signals
-from fdcontrol.controller import ObserverController
 from fdcontrol.errors import ParameterError
+from fdcontrol.model.closed_loop import loop_signals
+from fdcontrol.runtime.observer import ObserverController
 
 #: The sample-time rule of :func:`choose_sample_time`: ``ω_fast · dt <= SAMPLES_RULE``.
 SAMPLES_RULE = 0.05

@@ -13,14 +13,13 @@ Matrices are named ``a, b_u, b_y, c, d, c_r, d_ru, d_ry``; time is in seconds, a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix
-from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.discrete import DiscreteController
 
 _MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
 
@@ -123,16 +122,6 @@ class ObserverController:
         """Largest pole magnitude ``max |λ|`` of the controller, in rad/s (0 for a static gain)."""
         poles = self.poles()
         return float(np.max(np.abs(poles))) if poles.size else 0.0
-
-    def save(self, path, **options) -> Path:
-        """Write this controller as a controller file (``docs/controller-format.md``).
-
-        ``options`` are those of :func:`fdcontrol.controller_file.save_controller`
-        (``discrete_dt``, ``method``, ``signals``, ``cusum``, ``provenance``). Returns the path.
-        """
-        from fdcontrol.controller_file import save_controller
-
-        return save_controller(path, self, **options)
 
     def to_scipy(self) -> scipy.signal.StateSpace:
         """The controller as a continuous ``scipy.signal.StateSpace`` from ``y`` to ``[u; r]``."""

@@ -17,7 +17,7 @@ stiffness/damping, ``Z0`` the track height under each bogie (m).
 Inputs, eq. (15): ``u = [Ul, Ur]`` actuator forces between bogie and body (N; a positive force
 pushes the bogie up and the body down), ``d = [Z0l', Z0r']`` vertical track velocities (m/s).
 Left is the front bogie: the rear (right) one sees the same track ``2 l / v`` seconds later
-(:mod:`fdcontrol.track`). Positive pitch ``θ`` raises the rear end.
+(:mod:`fdcontrol.paper.track`). Positive pitch ``θ`` raises the rear end.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fdcontrol.errors import ParameterError
-from fdcontrol.plant import Plant
+from fdcontrol.model.plant import Plant
 
 #: Bogie semi-spacing ``l`` of the paper's vehicle (m): the ``9.5`` printed in rows 5-6 of A.
 SEMI_SPACING = 9.5

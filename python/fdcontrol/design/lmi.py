@@ -1,9 +1,9 @@
 """The LMI (12) of Lemma 3.1, with Chilali-Gahinet pole-region LMIs, built and solved in cvxpy.
 
-The plant must have ``D = 0`` here (the loop shift in :mod:`fdcontrol.synthesis` takes care of
-``D != 0``). With the residual ``r`` treated as a second controller output and ``e = r - f``,
-T_inf (9) is a standard output-feedback problem, and (12) is its bounded-real LMI after the
-change of variables of Lemma 3.1:
+The plant must have ``D = 0`` here (the loop shift in :mod:`fdcontrol.design.synthesis`
+takes care of ``D != 0``). With the residual ``r`` treated as a second controller output and
+``e = r - f``, T_inf (9) is a standard output-feedback problem, and (12) is its bounded-real
+LMI after the change of variables of Lemma 3.1:
 
 * ``𝒜 = [[A X + B C̃, A + B D̂ C], [Ã, Y A + B̃y C]]``  (the blocks (1,1), (2,1), (2,2) of (12)),
 * ``ℬ = [[Bd + B D̂ Dd, Bf + B D̂ Df], [Y Bd + B̃y Dd, Y Bf + B̃y Df]]``,

@@ -24,9 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from fdcontrol import _core
-from fdcontrol.controller import ObserverController
+from fdcontrol._arrays import as_float_array
 from fdcontrol.errors import InputError, ParameterError
-from fdcontrol.runtime import DiscreteController, as_float_array
+from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.observer import ObserverController
 
 _PLANT_MATRICES = {
     "a": "A", "b": "B", "bd": "Bd", "bf": "Bf", "c": "C", "d": "D", "dd": "Dd", "df": "Df",
@@ -74,7 +75,7 @@ def _core_plant(plant: object) -> _core.Plant:
         matrices = {key: getattr(plant, attr) for key, attr in _PLANT_MATRICES.items()}
     except AttributeError as exc:
         raise InputError(
-            f"`plant` must be a fdcontrol.plant.Plant (matrices A, B, Bd, Bf, C, D, Dd, Df, Cz, "
+            f"`plant` must be a fdcontrol.Plant (matrices A, B, Bd, Bf, C, D, Dd, Df, Cz, "
             f"Dz, Dzd); got {type(plant).__name__}"
         ) from exc
     return _core.Plant(**{key: as_float_array(key, m) for key, m in matrices.items()})
@@ -117,7 +118,7 @@ def simulate(
 
     Parameters
     ----------
-    plant : fdcontrol.plant.Plant
+    plant : fdcontrol.Plant
         The plant (anything with its matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``).
     controller : ObserverController or DiscreteController
         The continuous controller of eq. (4), discretised at ``dt`` by ZOH for ``"zoh"``; or a
@@ -212,7 +213,7 @@ def simulate_open_loop(
 
     Parameters
     ----------
-    plant : fdcontrol.plant.Plant
+    plant : fdcontrol.Plant
         The plant.
     d, u, f : (N, nd), (N, nu), (N, nf) array_like or None
         Disturbance, control and faults, held over each sample; None for zero (at least one

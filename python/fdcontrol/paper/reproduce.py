@@ -2,15 +2,15 @@
 
 Steps (each timed and reported through ``progress``):
 
-1. plants: :func:`~fdcontrol.railway.paper_plant` (literal reading) and the
-   physical-parameter :func:`~fdcontrol.railway.vehicle_plant`;
-2. γ for every reading of the print (:mod:`fdcontrol.readings`), each certified;
+1. plants: :func:`~fdcontrol.paper.railway.paper_plant` (literal reading) and the
+   physical-parameter :func:`~fdcontrol.paper.railway.vehicle_plant`;
+2. γ for every reading of the print (:mod:`fdcontrol.paper.readings`), each certified;
 3. the runtime design: the same LMI with the closed-loop poles confined to
    ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has controller modes far beyond
    any sample rate and a nearly marginal closed-loop pole, see ``REPORT.md``), and
    ``b_u="stabilizing"`` so that the observer is stable on measured data (Lemma 3.2);
 4. the sample time from the controller's fastest mode
-   (:func:`fdcontrol.sampled.choose_sample_time`), a check that the sampled-data loop is
+   (:func:`fdcontrol.model.sampled.choose_sample_time`), a check that the sampled-data loop is
    stable, and three simulations through the Rust runtime: the paper's fault scenario on the
    stochastic track, the same track without faults, and the passive vehicle (``u = 0``); a
    fourth fault-free run on an independent track calibrates the residual evaluator;
@@ -32,11 +32,12 @@ from pathlib import Path
 import numpy as np
 
 import fdcontrol
-from fdcontrol import faults, figures, track
-from fdcontrol.detection import arl0_two_sided, correlation_time, threshold_for_arl0
-from fdcontrol.railway import SEMI_SPACING, paper_plant, vehicle_plant
-from fdcontrol.readings import PAPER_GAMMA0, READINGS, gamma_table
-from fdcontrol.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
+from fdcontrol.design.detection import arl0_two_sided, correlation_time, threshold_for_arl0
+from fdcontrol.model import faults
+from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
+from fdcontrol.paper import figures, track
+from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
+from fdcontrol.paper.readings import PAPER_GAMMA0, READINGS, gamma_table
 
 #: Runtime design: minimum closed-loop decay rate (1/s).
 ALPHA = 0.1
@@ -122,8 +123,8 @@ def reproduce(
     progress
         Called with one line of text per step.
     """
-    from fdcontrol.simulation import simulate, simulate_open_loop
-    from fdcontrol.synthesis import synthesize
+    from fdcontrol.design.synthesis import synthesize
+    from fdcontrol.model.simulation import simulate, simulate_open_loop
 
     if not duration >= 7.0:
         raise fdcontrol.errors.ParameterError(
@@ -254,7 +255,7 @@ def reproduce(
     report["steps"] = [{"name": s.name, "seconds": s.seconds} for s in steps]
     (out / "report.json").write_text(json.dumps(report, indent=2, default=_json_default))
     files["report.json"] = out / "report.json"
-    from fdcontrol.report import write_markdown
+    from fdcontrol.paper.report import write_markdown
 
     files["REPORT.md"] = write_markdown(out / "REPORT.md", report, files)
     return Reproduction(out_dir=out, report=report, files=files, steps=steps)

@@ -1,8 +1,8 @@
 """Independent certification of a design: closed-loop stability and the H∞ norms of T_inf (9).
 
 Nothing here uses the LMI: the closed loop is formed from the signal equations
-(:func:`fdcontrol.closed_loop.closed_loop`) and its norms are computed by the Hamiltonian
-level-set method (:func:`fdcontrol.norms.hinf_peak`).
+(:func:`fdcontrol.model.closed_loop.closed_loop`) and its norms are computed by the Hamiltonian
+level-set method (:func:`fdcontrol.model.norms.hinf_peak`).
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdcontrol.closed_loop import closed_loop
-from fdcontrol.controller import ObserverController
-from fdcontrol.norms import hinf_peak
+from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol.model.norms import hinf_peak
+from fdcontrol.runtime.observer import ObserverController
 
 #: ``certified`` requires ``gamma_verified <= gamma * (1 + CERTIFY_RTOL)``.
 CERTIFY_RTOL = 1e-3

@@ -6,7 +6,7 @@ convergent algorithm of Bruinsma & Steinbuch (Systems & Control Letters 14, 1990
 ``γ`` above ``σ̄(D)``, the frequencies where ``σ̄(G(jω)) = γ`` are the imaginary eigenvalues of a
 Hamiltonian matrix; the level is raised to the largest singular value found between them until
 no crossing is left. This routine is independent of the LMI machinery in
-:mod:`fdcontrol.synthesis`, which is what makes it a certificate.
+:mod:`fdcontrol.design.synthesis`, which is what makes it a certificate.
 """
 
 from __future__ import annotations

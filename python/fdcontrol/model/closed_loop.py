@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdcontrol.controller import ObserverController
 from fdcontrol.errors import ShapeError, SingularMatrixError
+from fdcontrol.runtime.observer import ObserverController
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular.
 LOOP_RCOND = 1e-12

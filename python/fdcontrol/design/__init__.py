@@ -1,0 +1,40 @@
+"""Design of the observer-controller (4): LMI (12), reconstruction (13), certification, rules.
+
+- :mod:`~fdcontrol.design.lmi`: LMI (12) of Lemma 3.1, with pole regions;
+- :mod:`~fdcontrol.design.reconstruct`: the controller from the LMI variables, eq. (13);
+- :mod:`~fdcontrol.design.synthesis`: :func:`synthesize`, the whole pipeline;
+- :mod:`~fdcontrol.design.certify`: independent certificate of a closed loop;
+- :mod:`~fdcontrol.design.detection`: CUSUM design rules (ARL, thresholds).
+
+The LMI modules import cvxpy (about a second); they load on first use.
+"""
+
+import importlib
+
+from fdcontrol.design.certify import Certificate, certify
+from fdcontrol.design.detection import arl0_two_sided, correlation_time, threshold_for_arl0
+
+__all__ = [
+    "Certificate",
+    "Design",
+    "PoleRegion",
+    "SynthesisOptions",
+    "arl0_two_sided",
+    "certify",
+    "correlation_time",
+    "synthesize",
+    "threshold_for_arl0",
+]
+
+_LAZY = {
+    "Design": "fdcontrol.design.synthesis",
+    "SynthesisOptions": "fdcontrol.design.synthesis",
+    "synthesize": "fdcontrol.design.synthesis",
+    "PoleRegion": "fdcontrol.design.lmi",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'fdcontrol.design' has no attribute {name!r}")

@@ -1,0 +1,48 @@
+"""Models and analysis of the plant (1)-(3) and its loop with the controller (4).
+
+- :mod:`~fdcontrol.model.plant`: the generic plant of eqs. (1)-(3);
+- :mod:`~fdcontrol.model.faults`: fault signals ``f(t)``;
+- :mod:`~fdcontrol.model.closed_loop`: the closed loop (5) and ``T_inf`` (9);
+- :mod:`~fdcontrol.model.sampled`: the sampled-data loop that the runtime executes;
+- :mod:`~fdcontrol.model.norms`: H∞ norms and frequency responses;
+- :mod:`~fdcontrol.model.simulation`: closed- and open-loop simulation through the Rust runtime.
+"""
+
+from fdcontrol.model.closed_loop import ClosedLoop, LoopSignals, closed_loop, loop_signals
+from fdcontrol.model.norms import HinfResult, freqresp, hinf_norm, hinf_peak, is_stable
+from fdcontrol.model.plant import Plant
+from fdcontrol.model.sampled import (
+    SAMPLES_RULE,
+    choose_sample_time,
+    discrete_controller,
+    sampled_loop_matrix,
+    spectral_radius,
+)
+from fdcontrol.model.simulation import (
+    OpenLoopSimulation,
+    Simulation,
+    simulate,
+    simulate_open_loop,
+)
+
+__all__ = [
+    "SAMPLES_RULE",
+    "ClosedLoop",
+    "HinfResult",
+    "LoopSignals",
+    "OpenLoopSimulation",
+    "Plant",
+    "Simulation",
+    "choose_sample_time",
+    "closed_loop",
+    "discrete_controller",
+    "freqresp",
+    "hinf_norm",
+    "hinf_peak",
+    "is_stable",
+    "loop_signals",
+    "sampled_loop_matrix",
+    "simulate",
+    "simulate_open_loop",
+    "spectral_radius",
+]
