@@ -16,6 +16,11 @@ LMI ``L ⊗ 𝒳 + M ⊗ 𝒜 + Mᵀ ⊗ 𝒜ᵀ < 0`` in the same variables, wi
 (Chilali & Gahinet, IEEE TAC 41(3), 1996), sharing the Lyapunov matrix with the H∞ LMI.
 
 Strict inequalities are imposed with a margin: ``F(x) <= -margin·I`` and ``𝒳 >= margin·I``.
+
+:func:`solve_lmi12` is six steps, each a function: :func:`lmi12_variables` (the variables of
+Lemma 3.1), :func:`lmi12_blocks` (``𝒜, ℬ, 𝒞, 𝒟, 𝒳``), :func:`lmi12_constraints` (LMI (12)),
+:func:`region_constraints` (pole regions), :func:`lmi12_objective` and :func:`solve_problem`
+(objective and solve), :func:`lmi12_solution` (the values at the solution).
 """
 
 from __future__ import annotations
@@ -92,8 +97,216 @@ class LmiSolution:
     solve_seconds: float
 
 
+@dataclass(frozen=True)
+class Lmi12Variables:
+    """The cvxpy variables of (12): ``X, Y, Ã, B̃y, C̃, C̃r, D̃ry, D̂`` and ``γ``.
+
+    ``D_hat`` is the zero matrix for a strictly proper control law, and ``g`` the float γ
+    when γ is given (then (12) is linear in the remaining variables).
+    """
+
+    X: cp.Variable
+    Y: cp.Variable
+    A_t: cp.Variable
+    By_t: cp.Variable
+    C_t: cp.Variable
+    Cr_t: cp.Variable
+    Dry_t: cp.Variable
+    D_hat: cp.Variable | np.ndarray
+    g: cp.Variable | float
+
+
+@dataclass(frozen=True)
+class Lmi12Blocks:
+    """The affine blocks ``𝒜, ℬ, 𝒞, 𝒟`` of (12) and ``𝒳 = [[X, I], [I, Y]]``."""
+
+    a: cp.Expression
+    b: cp.Expression
+    c: cp.Expression
+    d: cp.Expression
+    x: cp.Expression
+
+
 def _sym(m):
     return (m + m.T) / 2
+
+
+def lmi12_variables(
+    p: LmiPlant, gamma: float | None = None, strictly_proper: bool = False
+) -> Lmi12Variables:
+    """Step 1: the variables of Lemma 3.1 for the plant ``p`` (``X, Y`` are n x n, symmetric).
+
+    ``gamma`` given fixes γ (the H∞ bound on T_inf (9), in the units of ``z`` and ``e`` per
+    unit of ``d`` and ``f``); ``strictly_proper`` fixes ``D̂ = 0``.
+    """
+    n, nu = p.B.shape
+    ny, nf = p.C.shape[0], p.Bf.shape[1]
+    return Lmi12Variables(
+        X=cp.Variable((n, n), symmetric=True, name="X"),
+        Y=cp.Variable((n, n), symmetric=True, name="Y"),
+        A_t=cp.Variable((n, n), name="A_tilde"),
+        By_t=cp.Variable((n, ny), name="By_tilde"),
+        C_t=cp.Variable((nu, n), name="C_tilde"),
+        Cr_t=cp.Variable((nf, n), name="Cr_tilde"),
+        Dry_t=cp.Variable((nf, ny), name="Dry_tilde"),
+        D_hat=np.zeros((nu, ny)) if strictly_proper else cp.Variable((nu, ny), name="D_hat"),
+        g=cp.Variable(name="gamma", nonneg=True) if gamma is None else float(gamma),
+    )
+
+
+def lmi12_blocks(p: LmiPlant, v: Lmi12Variables) -> Lmi12Blocks:
+    """Step 2: the blocks ``𝒜, ℬ, 𝒞, 𝒟`` of (12) (see the module docstring), affine in ``v``."""
+    n, nf = p.A.shape[0], p.Bf.shape[1]
+    X, Y, D_hat, ident = v.X, v.Y, v.D_hat, np.eye(n)
+    a_blk = cp.bmat(
+        [
+            [p.A @ X + p.B @ v.C_t, p.A + p.B @ D_hat @ p.C],
+            [v.A_t, Y @ p.A + v.By_t @ p.C],
+        ]
+    )
+    b_blk = cp.bmat(
+        [
+            [p.Bd + p.B @ D_hat @ p.Dd, p.Bf + p.B @ D_hat @ p.Df],
+            [Y @ p.Bd + v.By_t @ p.Dd, Y @ p.Bf + v.By_t @ p.Df],
+        ]
+    )
+    c_blk = cp.bmat(
+        [
+            [p.Cz @ X + p.Dz @ v.C_t, p.Cz + p.Dz @ D_hat @ p.C],
+            [v.Cr_t, v.Dry_t @ p.C],
+        ]
+    )
+    d_blk = cp.bmat(
+        [
+            [p.Dzd + p.Dz @ D_hat @ p.Dd, p.Dz @ D_hat @ p.Df],
+            [v.Dry_t @ p.Dd, v.Dry_t @ p.Df - np.eye(nf)],
+        ]
+    )
+    x_blk = cp.bmat([[X, ident], [ident, Y]])
+    return Lmi12Blocks(a=a_blk, b=b_blk, c=c_blk, d=d_blk, x=x_blk)
+
+
+def lmi12_constraints(blocks: Lmi12Blocks, g, margin: float) -> list:
+    """Step 3: LMI (12), ``[[𝒜 + 𝒜ᵀ, ℬ, 𝒞ᵀ], [ℬᵀ, -γI, 𝒟ᵀ], [𝒞, 𝒟, -γI]] <= -margin·I``, and
+    ``𝒳 >= margin·I`` (the second inequality of (12)); ``g`` is γ, variable or float."""
+    a_blk, b_blk, c_blk, d_blk = blocks.a, blocks.b, blocks.c, blocks.d
+    nw, nv = b_blk.shape[1], c_blk.shape[0]
+    hinf = cp.bmat(
+        [
+            [a_blk + a_blk.T, b_blk, c_blk.T],
+            [b_blk.T, -g * np.eye(nw), d_blk.T],
+            [c_blk, d_blk, -g * np.eye(nv)],
+        ]
+    )
+    size = a_blk.shape[0] + nw + nv
+    return [
+        _sym(hinf) << -margin * np.eye(size),
+        _sym(blocks.x) >> margin * np.eye(blocks.x.shape[0]),
+    ]
+
+
+def region_constraints(region: PoleRegion | None, blocks: Lmi12Blocks, margin: float) -> list:
+    """Step 4: Chilali-Gahinet LMIs for the closed-loop poles, in the variables of (12).
+
+    ``𝒜 + 𝒜ᵀ + 2α𝒳 < 0`` (decay rate α, 1/s), ``[[-ρ𝒳, 𝒜], [𝒜ᵀ, -ρ𝒳]] < 0`` (disc of radius
+    ρ, rad/s) and the sector of half-angle ``acos ζ`` (damping ζ), each ``<= -margin·I``.
+    """
+    if region is None or region.is_empty_constraint():
+        return []
+    a_blk, x_blk = blocks.a, blocks.x
+    size = x_blk.shape[0]
+    out = []
+    if region.alpha is not None:
+        out.append(_sym(a_blk + a_blk.T + 2.0 * region.alpha * x_blk) << -margin * np.eye(size))
+    if region.rho is not None:
+        disc = cp.bmat([[-region.rho * x_blk, a_blk], [a_blk.T, -region.rho * x_blk]])
+        out.append(_sym(disc) << -margin * np.eye(2 * size))
+    if region.min_damping is not None:
+        theta = np.arccos(region.min_damping)
+        s, c = np.sin(theta), np.cos(theta)
+        sector = cp.bmat(
+            [
+                [s * (a_blk + a_blk.T), c * (a_blk - a_blk.T)],
+                [c * (a_blk.T - a_blk), s * (a_blk + a_blk.T)],
+            ]
+        )
+        out.append(_sym(sector) << -margin * np.eye(2 * size))
+    return out
+
+
+def lmi12_objective(
+    v: Lmi12Variables, gamma: float | None, xy_bound: bool, separation: float
+) -> tuple[cp.Minimize, list]:
+    """Step 5a: the objective and its extra constraints.
+
+    Minimise γ (``gamma`` is ``None``); or, at a given γ with ``xy_bound``, minimise ``t`` with
+    ``X, Y <= t I`` and ``[[X, κI], [κI, Y]] >= 0`` (κ = ``separation`` > 1); otherwise a plain
+    feasibility problem.
+    """
+    if gamma is None:
+        return cp.Minimize(v.g), []
+    if not xy_bound:
+        return cp.Minimize(0), []
+    ident = np.eye(v.X.shape[0])
+    t = cp.Variable(name="t")
+    extra = [v.X << t * ident, v.Y << t * ident]
+    if separation > 1.0:
+        kappa = separation * ident
+        extra.append(_sym(cp.bmat([[v.X, kappa], [kappa, v.Y]])) >> 0)
+    return cp.Minimize(t), extra
+
+
+def solve_problem(
+    problem: cp.Problem,
+    v: Lmi12Variables,
+    gamma: float | None,
+    solver: str,
+    solver_options: dict | None,
+) -> tuple[str, float, int]:
+    """Step 5b: run ``solver`` on ``problem``; returns (status, solve seconds, iterations).
+
+    Raises
+    ------
+    SynthesisError
+        The solver failed, or its status is neither optimal nor optimal-inaccurate, or it left
+        ``X`` without a value.
+    """
+    try:
+        with warnings.catch_warnings():
+            # An inaccurate solution is reported through `status` and judged by certification.
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            problem.solve(solver=solver, **(solver_options or {}))
+    except cp.error.SolverError as exc:
+        raise SynthesisError(f"LMI (12): solver {solver} failed: {exc}") from exc
+    stats = problem.solver_stats
+    solve_seconds = float(stats.solve_time or 0.0) if stats is not None else 0.0
+    iterations = int(stats.num_iters or 0) if stats is not None else 0
+    status = str(problem.status)
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or v.X.value is None:
+        what = f"γ = {gamma:.6g}" if gamma is not None else "minimum γ"
+        raise SynthesisError(f"LMI (12) with {what}: solver {solver} returned status {status!r}")
+    return status, solve_seconds, iterations
+
+
+def lmi12_solution(
+    v: Lmi12Variables, status: str, iterations: int, setup_seconds: float, solve_seconds: float
+) -> LmiSolution:
+    """Step 6: the variables' values at the solution (``X``, ``Y`` symmetrised)."""
+    return LmiSolution(
+        X=_sym(v.X.value),
+        Y=_sym(v.Y.value),
+        A_t=v.A_t.value,
+        By_t=v.By_t.value,
+        C_t=v.C_t.value,
+        Cr_t=v.Cr_t.value,
+        D_hat=v.D_hat if isinstance(v.D_hat, np.ndarray) else v.D_hat.value,
+        Dry_t=v.Dry_t.value,
+        gamma=float(v.g) if isinstance(v.g, float) else float(v.g.value),
+        status=status,
+        iterations=iterations,
+        setup_seconds=max(setup_seconds - solve_seconds, 0.0),
+        solve_seconds=solve_seconds,
+    )
 
 
 def solve_lmi12(
@@ -108,7 +321,7 @@ def solve_lmi12(
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
 ) -> LmiSolution:
-    """Solve LMI (12) (plus pole regions) for the plant ``p``.
+    """Solve LMI (12) (plus pole regions) for the plant ``p``: steps 1-6 of this module.
 
     Parameters
     ----------
@@ -137,121 +350,12 @@ def solve_lmi12(
         The solver failed, or reported the problem infeasible.
     """
     t0 = time.perf_counter()
-    n, nu = p.B.shape
-    ny, nd, nf, nz = p.C.shape[0], p.Bd.shape[1], p.Bf.shape[1], p.Cz.shape[0]
-    X = cp.Variable((n, n), symmetric=True, name="X")
-    Y = cp.Variable((n, n), symmetric=True, name="Y")
-    A_t = cp.Variable((n, n), name="A_tilde")
-    By_t = cp.Variable((n, ny), name="By_tilde")
-    C_t = cp.Variable((nu, n), name="C_tilde")
-    Cr_t = cp.Variable((nf, n), name="Cr_tilde")
-    Dry_t = cp.Variable((nf, ny), name="Dry_tilde")
-    D_hat = np.zeros((nu, ny)) if strictly_proper else cp.Variable((nu, ny), name="D_hat")
-    g = cp.Variable(name="gamma", nonneg=True) if gamma is None else float(gamma)
-
-    ident = np.eye(n)
-    a_blk = cp.bmat(
-        [
-            [p.A @ X + p.B @ C_t, p.A + p.B @ D_hat @ p.C],
-            [A_t, Y @ p.A + By_t @ p.C],
-        ]
-    )
-    b_blk = cp.bmat(
-        [
-            [p.Bd + p.B @ D_hat @ p.Dd, p.Bf + p.B @ D_hat @ p.Df],
-            [Y @ p.Bd + By_t @ p.Dd, Y @ p.Bf + By_t @ p.Df],
-        ]
-    )
-    c_blk = cp.bmat(
-        [
-            [p.Cz @ X + p.Dz @ C_t, p.Cz + p.Dz @ D_hat @ p.C],
-            [Cr_t, Dry_t @ p.C],
-        ]
-    )
-    d_blk = cp.bmat(
-        [
-            [p.Dzd + p.Dz @ D_hat @ p.Dd, p.Dz @ D_hat @ p.Df],
-            [Dry_t @ p.Dd, Dry_t @ p.Df - np.eye(nf)],
-        ]
-    )
-    nw, nv = nd + nf, nz + nf
-    hinf = cp.bmat(
-        [
-            [a_blk + a_blk.T, b_blk, c_blk.T],
-            [b_blk.T, -g * np.eye(nw), d_blk.T],
-            [c_blk, d_blk, -g * np.eye(nv)],
-        ]
-    )
-    x_blk = cp.bmat([[X, ident], [ident, Y]])
-    size = 2 * n + nw + nv
-    constraints = [
-        _sym(hinf) << -margin * np.eye(size),
-        _sym(x_blk) >> margin * np.eye(2 * n),
-    ]
-    constraints += _region_constraints(region, a_blk, x_blk, margin)
-
-    if gamma is None:
-        objective = cp.Minimize(g)
-    elif xy_bound:
-        t = cp.Variable(name="t")
-        constraints += [X << t * ident, Y << t * ident]
-        if separation > 1.0:
-            kappa = separation * ident
-            constraints.append(_sym(cp.bmat([[X, kappa], [kappa, Y]])) >> 0)
-        objective = cp.Minimize(t)
-    else:
-        objective = cp.Minimize(0)
-    problem = cp.Problem(objective, constraints)
-    try:
-        with warnings.catch_warnings():
-            # An inaccurate solution is reported through `status` and judged by certification.
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            problem.solve(solver=solver, **(solver_options or {}))
-    except cp.error.SolverError as exc:
-        raise SynthesisError(f"LMI (12): solver {solver} failed: {exc}") from exc
+    v = lmi12_variables(p, gamma, strictly_proper)
+    blocks = lmi12_blocks(p, v)
+    constraints = lmi12_constraints(blocks, v.g, margin)
+    constraints += region_constraints(region, blocks, margin)
+    objective, extra = lmi12_objective(v, gamma, xy_bound, separation)
+    problem = cp.Problem(objective, constraints + extra)
+    status, solve_seconds, iterations = solve_problem(problem, v, gamma, solver, solver_options)
     setup = time.perf_counter() - t0
-    stats = problem.solver_stats
-    solve_seconds = float(stats.solve_time or 0.0) if stats is not None else 0.0
-    status = str(problem.status)
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or X.value is None:
-        what = f"γ = {gamma:.6g}" if gamma is not None else "minimum γ"
-        raise SynthesisError(f"LMI (12) with {what}: solver {solver} returned status {status!r}")
-    return LmiSolution(
-        X=_sym(X.value),
-        Y=_sym(Y.value),
-        A_t=A_t.value,
-        By_t=By_t.value,
-        C_t=C_t.value,
-        Cr_t=Cr_t.value,
-        D_hat=np.zeros((nu, ny)) if strictly_proper else D_hat.value,
-        Dry_t=Dry_t.value,
-        gamma=float(g.value) if gamma is None else float(gamma),
-        status=status,
-        iterations=int(stats.num_iters or 0) if stats is not None else 0,
-        setup_seconds=max(setup - solve_seconds, 0.0),
-        solve_seconds=solve_seconds,
-    )
-
-
-def _region_constraints(region: PoleRegion | None, a_blk, x_blk, margin: float) -> list:
-    """Chilali-Gahinet LMIs for the closed-loop poles, in the variables of (12)."""
-    if region is None or region.is_empty_constraint():
-        return []
-    size = x_blk.shape[0]
-    out = []
-    if region.alpha is not None:
-        out.append(_sym(a_blk + a_blk.T + 2.0 * region.alpha * x_blk) << -margin * np.eye(size))
-    if region.rho is not None:
-        disc = cp.bmat([[-region.rho * x_blk, a_blk], [a_blk.T, -region.rho * x_blk]])
-        out.append(_sym(disc) << -margin * np.eye(2 * size))
-    if region.min_damping is not None:
-        theta = np.arccos(region.min_damping)
-        s, c = np.sin(theta), np.cos(theta)
-        sector = cp.bmat(
-            [
-                [s * (a_blk + a_blk.T), c * (a_blk - a_blk.T)],
-                [c * (a_blk.T - a_blk), s * (a_blk + a_blk.T)],
-            ]
-        )
-        out.append(_sym(sector) << -margin * np.eye(2 * size))
-    return out
+    return lmi12_solution(v, status, iterations, setup, solve_seconds)

@@ -43,15 +43,16 @@ class ReconstructionReport:
     cond_n: float
 
 
-def reconstruct(p: LmiPlant, sol: LmiSolution) -> tuple[IoController, ReconstructionReport]:
-    """Controller (13) for the plant ``p`` (``D = 0``) from the LMI solution ``sol``.
+def factor_i_minus_xy(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Square factors ``M``, ``N`` with ``M Nᵀ = I - X Y`` (Lemma 3.1), and the singular values.
+
+    ``I - X Y = U Σ Vᵀ``, ``M = U Σ^½``, ``N = V Σ^½``; returns ``(M, N, diag Σ)``.
 
     Raises
     ------
     SynthesisError
         ``I - X Y`` is singular to working precision, so (13) has no solution.
     """
-    X, Y = sol.X, sol.Y
     n = X.shape[0]
     u, s, vt = np.linalg.svd(np.eye(n) - X @ Y)
     if s[-1] <= s[0] * np.finfo(float).eps * n:
@@ -60,8 +61,23 @@ def reconstruct(p: LmiPlant, sol: LmiSolution) -> tuple[IoController, Reconstruc
             "back off γ or bound X and Y"
         )
     root = np.sqrt(s)
-    M = u * root
-    N = vt.T * root
+    return u * root, vt.T * root, s
+
+
+def reconstruct(p: LmiPlant, sol: LmiSolution) -> tuple[IoController, ReconstructionReport]:
+    """Controller (13) for the plant ``p`` (``D = 0``) from the LMI solution ``sol``.
+
+    ``Ĉ = (C̃ - D̂ C X) M⁻ᵀ``, ``C̄r = (C̃r - D̃ry C X) M⁻ᵀ``, ``B̄y = N⁻¹ (B̃y - Y B D̂)``,
+    ``Ā = N⁻¹ (Ã - Y A X - Y B D̂ C X - N B̄y C X - Y B Ĉ Mᵀ) M⁻ᵀ``, with ``M``, ``N`` from
+    :func:`factor_i_minus_xy`. The result is in the units of ``p``.
+
+    Raises
+    ------
+    SynthesisError
+        ``I - X Y`` is singular to working precision, so (13) has no solution.
+    """
+    X, Y = sol.X, sol.Y
+    M, N, s = factor_i_minus_xy(X, Y)
 
     def right_solve_mt(z: np.ndarray) -> np.ndarray:
         """``z M^{-T}``."""

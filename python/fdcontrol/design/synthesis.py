@@ -2,29 +2,35 @@
 
 :func:`synthesize` takes a plant (1)-(3) and returns a :class:`Design`: the observer-controller
 (4) for the true plant, the LMI bound γ, and an independent certificate of the closed loop.
-The steps:
+It is a sequence of steps, each a function of this module that can be run and tested alone:
 
-1. **Checks**: the plant must be stabilisable from ``u`` and detectable from ``y`` (PBH).
-2. **Loop shift** (for ``D != 0``): design for the measurement ``y₀ = y - D u``, i.e. the
-   plant with ``D = 0``; step 6 maps the controller back exactly.
-3. **Scaling**: a diagonal state similarity (balancing of ``A``), and diagonal scalings of
-   ``u`` and ``y₀``, none of which changes T_inf; they bring the LMI data to unit scale.
-4. **LMI (12)**: minimise γ, optionally subject to a closed-loop pole region
-   (:class:`~fdcontrol.design.lmi.PoleRegion`). With ``backoff = δ > 0`` a second solve fixes
+1. **Check** (:func:`check`): the options, and the plant must be stabilisable from ``u`` and
+   detectable from ``y`` (PBH). The result is the :class:`SynthesisOptions` of the design.
+2. **Scale** (:func:`initial_scaling`, :func:`scaled_lmi_plant`): the loop shift (for
+   ``D != 0``) designs for the measurement ``y₀ = y - D u``, i.e. the plant with ``D = 0``;
+   a diagonal state similarity (balancing of ``A``) and diagonal scalings of ``u`` and ``y₀``,
+   none of which changes T_inf (9), bring the LMI data to unit scale.
+3. **Rebalance** (:func:`rebalance`): a first solve of LMI (12) without pole region, and a
+   further diagonal state scaling in which its ``X`` and ``Y`` are balanced.
+4. **Solve** (:func:`minimise_gamma`): minimise γ in (12), subject to the closed-loop pole
+   region (:class:`~fdcontrol.design.lmi.PoleRegion`) if one is asked for.
+5. **Back off** (:func:`back_off`): with ``backoff = δ > 0`` (or γ given) a last solve fixes
    ``γ = (1 + δ) γ_min`` and minimises ``t`` with ``X, Y <= t I``, which keeps the Lyapunov
    matrix and the reconstruction well conditioned.
-5. **Reconstruction (13)** in the scaled coordinates, then unscaling.
-6. **Loop shift back**: with ``u = Ĉ₀ x̂ + D̂₀ y₀`` and ``y₀ = y - D u``,
-   ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``, and the observer and residual see ``y - D u``. The free
-   gains ``B̂u``, ``D̂ru`` (Lemma 3.2) are then applied.
-7. **Certification**: closed loop of the *true* plant and the final controller, its stability
-   and ``‖T_inf‖∞`` computed independently (:mod:`fdcontrol.design.certify`).
+6. **Reconstruct** (:func:`reconstruct_shifted`): the controller (13) in the scaled
+   coordinates, then unscaled and balanced: the controller for ``y₀``.
+7. **Map back** (:func:`map_back`): the loop shift back, with ``u = Ĉ₀ x̂ + D̂₀ y₀`` and
+   ``y₀ = y - D u``: ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``, and the observer and residual see
+   ``y - D u``. The free gains ``B̂u``, ``D̂ru`` (Lemma 3.2) are then applied.
+8. **Certify** (:func:`certify_design`): closed loop of the *true* plant and the final
+   controller, its stability and ``‖T_inf‖∞`` computed independently
+   (:mod:`fdcontrol.design.certify`).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -37,18 +43,46 @@ from fdcontrol.design.reconstruct import IoController, ReconstructionReport, rec
 from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 
+#: A free gain as recorded in :class:`SynthesisOptions`: rows of floats (exact and hashable).
+Rows = tuple[tuple[float, ...], ...]
+
 
 @dataclass(frozen=True)
 class SynthesisOptions:
-    """The options a design was made with (see :func:`synthesize`)."""
+    """Every option of :func:`synthesize`, as checked: the record that repeats a design.
+
+    The fields are the keywords of :func:`synthesize`, with the same names and meanings, so
+    ``synthesize(plant, **dataclasses.asdict(design.options))`` makes the same design again
+    (same solves, same numbers). Numbers are floats; a free gain ``b_u`` or ``d_ru`` given as a
+    matrix is kept as a tuple of rows of floats (exact), ``b_u`` may also be ``"stabilizing"``,
+    and ``None`` stands for the zero default. ``solver_options`` is a copy of the dict given
+    (compared, not hashed).
+    """
 
     gamma: float | None = None
     backoff: float = 0.01
-    region: PoleRegion = field(default_factory=PoleRegion)
+    alpha: float | None = None
+    rho: float | None = None
+    min_damping: float | None = None
     strictly_proper: bool = False
+    b_u: str | Rows | None = None
+    d_ru: Rows | None = None
     scale: bool = True
     margin: float = 1e-7
+    separation: float = 1.1
+    conditioning: str = "xy-bound"
     solver: str = "CLARABEL"
+    solver_options: dict | None = field(default=None, hash=False)
+    require_certified: bool = True
+
+    @property
+    def region(self) -> PoleRegion:
+        """The closed-loop pole region of ``alpha`` (1/s), ``rho`` (rad/s), ``min_damping``."""
+        return PoleRegion(alpha=self.alpha, rho=self.rho, min_damping=self.min_damping)
+
+
+#: The keywords of :func:`synthesize` (all of them are recorded in :class:`SynthesisOptions`).
+OPTION_NAMES = tuple(f.name for f in fields(SynthesisOptions))
 
 
 @dataclass(frozen=True)
@@ -73,7 +107,8 @@ class Design:
     reconstruction
         Condition numbers met in (13).
     options
-        The options the design was made with.
+        Every option the design was made with:
+        ``synthesize(plant, **dataclasses.asdict(design.options))`` repeats the design.
     status, iterations
         Solver status of each solve, and interior-point iterations summed over them.
     timings
@@ -171,8 +206,8 @@ class Design:
 
 
 @dataclass(frozen=True)
-class _Scaling:
-    """``x = T x̃``, ``u = Su ũ``, ``y₀ = Sy ỹ`` (all diagonal)."""
+class Scaling:
+    """``x = T x̃``, ``u = Su ũ``, ``y₀ = Sy ỹ`` (all diagonal, powers of two)."""
 
     T: np.ndarray
     Su: np.ndarray
@@ -250,6 +285,15 @@ def synthesize(
         Raise :class:`SynthesisError` when the certificate fails (default). With ``False`` the
         uncertified design is returned, ``certified`` set to ``False``.
 
+    Returns
+    -------
+    Design
+        Its ``options`` record every keyword above, checked:
+        ``synthesize(plant, **dataclasses.asdict(design.options))`` makes the same design.
+        The steps are the functions :func:`check`, :func:`initial_scaling`,
+        :func:`rebalance`, :func:`minimise_gamma`, :func:`back_off`,
+        :func:`reconstruct_shifted`, :func:`map_back` and :func:`certify_design`.
+
     Raises
     ------
     SynthesisError
@@ -257,117 +301,222 @@ def synthesize(
         reconstruction, or (with ``require_certified``) a failed certificate.
     """
     t_start = time.perf_counter()
-    backoff = _scalar("backoff", backoff, lambda v: v >= 0, "need a finite number >= 0")
-    margin = _scalar("margin", margin, lambda v: v >= 0, "need a finite number >= 0")
-    separation = _scalar("separation", separation, lambda v: v >= 1, "need a finite κ >= 1")
-    if conditioning not in ("xy-bound", "feasibility"):
-        raise ParameterError(
-            f"`conditioning` must be 'xy-bound' or 'feasibility', got {conditioning!r}"
-        )
-    if gamma is not None:
-        gamma = _scalar("gamma", gamma, lambda v: v > 0, "need a finite number > 0")
-    region = _pole_region(alpha, rho, min_damping)
-    options = SynthesisOptions(
-        gamma=gamma,
-        backoff=backoff,
-        region=region,
-        strictly_proper=strictly_proper,
-        scale=scale,
-        margin=margin,
-        solver=solver,
-    )
-    _check_plant(plant)
-    n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
-    stabilizing = isinstance(b_u, str)
-    if stabilizing and b_u != "stabilizing":
-        raise ParameterError(f"`b_u` must be a matrix or 'stabilizing', got {b_u!r}")
-    b_u = np.zeros((n, nu)) if b_u is None or stabilizing else b_u
-    d_ru = np.zeros((nf, nu)) if d_ru is None else d_ru
-    # Validate the free gains before the solve: the controller dimension n equals the plant's.
-    b_u = as_matrix("b_u", b_u, n, nu, f"(n, nu) = ({n}, {nu})")
-    d_ru = as_matrix("d_ru", d_ru, nf, nu, f"(nf, nu) = ({nf}, {nu})")
-
-    scaling = _scaling(plant) if scale else _identity_scaling(plant)
-    common = dict(
-        region=region,
-        strictly_proper=strictly_proper,
-        margin=margin,
-        solver=solver,
-        solver_options=solver_options,
-    )
-    solutions = []
-    lmi_plant = _scaled_lmi_plant(plant, scaling)
-    if scale:
-        # A first pass, without the (costly) pole region, only to find state coordinates in
-        # which the Lyapunov blocks X and Y are balanced; the real solves follow in them.
-        first = solve_lmi12(lmi_plant, gamma=gamma, **{**common, "region": None})
-        solutions.append(first)
-        scaling = _rebalanced(scaling, first)
-        lmi_plant = _scaled_lmi_plant(plant, scaling)
-    if gamma is None:
-        solutions.append(solve_lmi12(lmi_plant, **common))
-    gamma_min = solutions[-1].gamma if gamma is None else None
-    chosen = "none"
-    if gamma is not None or backoff > 0:
-        target = gamma if gamma is not None else (1.0 + backoff) * gamma_min
-        if conditioning == "xy-bound":
-            try:
-                solutions.append(
-                    solve_lmi12(
-                        lmi_plant, gamma=target, xy_bound=True, separation=separation, **common
-                    )
-                )
-                chosen = f"xy-bound (separation {separation:g})"
-            except SynthesisError:
-                chosen = "feasibility (xy-bound solve failed)"
-        else:
-            chosen = "feasibility"
-        if chosen.startswith("feasibility"):
-            solutions.append(solve_lmi12(lmi_plant, gamma=target, **common))
-    solution = solutions[-1]
-
+    options = check(plant, **{k: v for k, v in locals().items() if k in OPTION_NAMES})
+    scaling = initial_scaling(plant, options.scale)
+    solutions, scaling = rebalance(plant, scaling, options)
+    lmi_plant = scaled_lmi_plant(plant, scaling)
+    solutions += minimise_gamma(lmi_plant, options)
+    gamma_min = solutions[-1].gamma if options.gamma is None else None
+    final, chosen = back_off(lmi_plant, gamma_min, options)
+    solutions += final
     t_rec = time.perf_counter()
-    io_scaled, report = reconstruct(lmi_plant, solution)
-    io_shifted = _balance(_unscale(io_scaled, scaling))
-    io_true = _loop_shift_back(io_shifted, plant.D)
-    if stabilizing:
-        b_u = stabilizing_b_u(io_true.a, io_true.c)
-    controller = _with_free_gains(io_true, b_u, d_ru)
+    io_shifted, report = reconstruct_shifted(lmi_plant, solutions[-1], scaling)
+    controller, shifted_controller = map_back(io_shifted, plant, options)
     t_cert = time.perf_counter()
-    certificate = certify(plant, controller)
+    gamma = solutions[-1].gamma
+    certificate = certify_design(plant, controller, gamma, report, options.require_certified)
     t_end = time.perf_counter()
-
-    design = Design(
+    return Design(
         plant_name=str(getattr(plant, "name", "plant")),
         controller=controller,
-        gamma=solution.gamma,
+        gamma=gamma,
         gamma_min=gamma_min,
         gamma_verified=certificate.gamma_verified,
-        certified=certificate.within(solution.gamma),
+        certified=certificate.within(gamma),
         certificate=certificate,
         reconstruction=report,
         options=options,
         status=", ".join(s.status for s in solutions),
         iterations=sum(s.iterations for s in solutions),
-        timings={
-            "setup": sum(s.setup_seconds for s in solutions),
-            "solve": sum(s.solve_seconds for s in solutions),
-            "reconstruct": t_cert - t_rec,
-            "certify": t_end - t_cert,
-            "total": t_end - t_start,
-        },
+        timings=_timings(solutions, t_end - t_start, t_cert - t_rec, t_end - t_cert),
         conditioning=chosen,
-        shifted_controller=_with_free_gains(io_shifted, b_u, d_ru),
+        shifted_controller=shifted_controller,
         signals=_signals(plant),
         loop_shift_margin=loop_shift_margin(io_shifted.d, plant.D),
     )
-    if require_certified and not design.certified:
-        raise SynthesisError(
-            f"design failed certification: LMI bound γ = {design.gamma:.6g}, but the closed "
-            f"loop has ‖T_inf‖∞ = {design.gamma_verified:.6g} (stable: {certificate.stable}); "
-            f"cond(I - XY) = {report.cond_i_minus_xy:.3g}. Try backoff > 0 or a pole region."
+
+
+def check(plant, **options) -> SynthesisOptions:
+    """Step 1: check the keywords of :func:`synthesize` and the plant; record them.
+
+    Scalars must be finite (``backoff, margin >= 0``, ``separation = κ >= 1``, ``gamma > 0``,
+    ``alpha >= 0`` in 1/s, ``rho > 0`` in rad/s, ``0 < min_damping < 1``); the plant must be
+    stabilisable from ``u`` and detectable from ``y`` (PBH); ``b_u`` must be ``n x nu`` or
+    ``"stabilizing"`` and ``d_ru`` ``nf x nu`` (the free gains of Lemma 3.2). Keywords not
+    given take the defaults of :class:`SynthesisOptions`.
+
+    Raises
+    ------
+    ParameterError
+        An option is out of range (the message names it).
+    SynthesisError
+        The plant is not stabilisable or not detectable (the message names the modes).
+    """
+    o = {**{f.name: f.default for f in fields(SynthesisOptions)}, **options}
+    o["backoff"] = _scalar("backoff", o["backoff"], lambda v: v >= 0, "need a finite number >= 0")
+    o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
+    o["separation"] = _scalar(
+        "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
+    )
+    if o["conditioning"] not in ("xy-bound", "feasibility"):
+        raise ParameterError(
+            f"`conditioning` must be 'xy-bound' or 'feasibility', got {o['conditioning']!r}"
         )
-    return design
+    if o["gamma"] is not None:
+        o["gamma"] = _scalar("gamma", o["gamma"], lambda v: v > 0, "need a finite number > 0")
+    region = _pole_region(o["alpha"], o["rho"], o["min_damping"])
+    o.update(alpha=region.alpha, rho=region.rho, min_damping=region.min_damping)
+    _check_plant(plant)
+    n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
+    if isinstance(o["b_u"], str) and o["b_u"] != "stabilizing":
+        raise ParameterError(f"`b_u` must be a matrix or 'stabilizing', got {o['b_u']!r}")
+    if o["b_u"] is not None and not isinstance(o["b_u"], str):
+        o["b_u"] = _rows(as_matrix("b_u", o["b_u"], n, nu, f"(n, nu) = ({n}, {nu})"))
+    if o["d_ru"] is not None:
+        o["d_ru"] = _rows(as_matrix("d_ru", o["d_ru"], nf, nu, f"(nf, nu) = ({nf}, {nu})"))
+    if o["solver_options"] is not None:
+        o["solver_options"] = dict(o["solver_options"])
+    return SynthesisOptions(**o)
+
+
+def _rows(m: np.ndarray) -> Rows:
+    return tuple(tuple(row) for row in m.tolist())
+
+
+def _matrix(rows: Rows | None, shape: tuple[int, int]) -> np.ndarray:
+    """A recorded free gain as an array (``None``: zeros)."""
+    if rows is None:
+        return np.zeros(shape)
+    return np.array(rows, dtype=np.float64).reshape(shape)
+
+
+def _lmi_options(options: SynthesisOptions, region: bool = True) -> dict:
+    """Keywords of :func:`~fdcontrol.design.lmi.solve_lmi12` common to every solve."""
+    return dict(
+        region=options.region if region else None,
+        strictly_proper=options.strictly_proper,
+        margin=options.margin,
+        solver=options.solver,
+        solver_options=options.solver_options,
+    )
+
+
+def rebalance(plant, scaling: Scaling, options: SynthesisOptions):
+    """Step 3: a first solve of (12), then state coordinates where ``X`` and ``Y`` balance.
+
+    Only with ``options.scale``: the first pass leaves out the (costly) pole region and is at
+    the given γ if any, else minimises γ. Returns ``([first solution], rebalanced scaling)``,
+    or ``([], scaling)`` unchanged without scaling. See :func:`rebalanced` for the scaling.
+    """
+    if not options.scale:
+        return [], scaling
+    first = solve_lmi12(
+        scaled_lmi_plant(plant, scaling), gamma=options.gamma, **_lmi_options(options, False)
+    )
+    return [first], rebalanced(scaling, first)
+
+
+def minimise_gamma(lmi_plant: LmiPlant, options: SynthesisOptions) -> list[LmiSolution]:
+    """Step 4: minimise γ (the bound on ``‖T_inf‖∞`` (8)-(9)) in LMI (12), in the pole region.
+
+    Returns ``[solution]``, or ``[]`` when γ is given (nothing to minimise).
+    """
+    if options.gamma is not None:
+        return []
+    return [solve_lmi12(lmi_plant, **_lmi_options(options))]
+
+
+def back_off(
+    lmi_plant: LmiPlant, gamma_min: float | None, options: SynthesisOptions
+) -> tuple[list[LmiSolution], str]:
+    """Step 5: the conditioning solve at ``γ = (1 + δ) γ_min`` (``δ = options.backoff``) or at
+    the given γ; returns ``([solution], how)``, or ``([], "none")`` with ``δ = 0`` and no γ.
+
+    ``options.conditioning == "xy-bound"`` minimises ``t`` with ``X, Y <= t I`` and
+    ``[[X, κI], [κI, Y]] >= 0`` (κ = ``options.separation``), falling back to a feasibility
+    solve at the same γ if that fails; ``"feasibility"`` does the latter only.
+    """
+    if options.gamma is None and options.backoff <= 0:
+        return [], "none"
+    target = options.gamma if options.gamma is not None else (1.0 + options.backoff) * gamma_min
+    common = _lmi_options(options)
+    if options.conditioning == "xy-bound":
+        try:
+            sol = solve_lmi12(
+                lmi_plant, gamma=target, xy_bound=True, separation=options.separation, **common
+            )
+            return [sol], f"xy-bound (separation {options.separation:g})"
+        except SynthesisError:
+            chosen = "feasibility (xy-bound solve failed)"
+    else:
+        chosen = "feasibility"
+    return [solve_lmi12(lmi_plant, gamma=target, **common)], chosen
+
+
+def reconstruct_shifted(
+    lmi_plant: LmiPlant, solution: LmiSolution, scaling: Scaling
+) -> tuple[IoController, ReconstructionReport]:
+    """Step 6: the controller (13) from ``y₀ = y - D u`` to ``[u; r]``, in the plant's units.
+
+    Reconstruction (13) in the scaled coordinates (``M Nᵀ = I - XY``), then the scaling undone
+    (``u = Su ũ``, ``ỹ = Sy⁻¹ y₀``) and the controller state balanced; I/O unchanged.
+    """
+    io_scaled, report = reconstruct(lmi_plant, solution)
+    return _balance(unscale(io_scaled, scaling)), report
+
+
+def map_back(
+    io_shifted: IoController, plant, options: SynthesisOptions
+) -> tuple[ObserverController, ObserverController]:
+    """Step 7: loop shift back to the true ``D``, then the free gains of Lemma 3.2.
+
+    Returns ``(controller, shifted_controller)``: the observer-controller (4) for the true
+    plant, and the one for the plant with ``D = 0`` (measurement ``y₀``) with the same
+    ``B̂u`` (n x nu) and ``D̂ru`` (nf x nu). ``b_u="stabilizing"`` computes ``B̂u`` for the
+    true controller (:func:`stabilizing_b_u`).
+    """
+    n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
+    io_true = loop_shift_back(io_shifted, plant.D)
+    if options.b_u == "stabilizing":
+        b_u = stabilizing_b_u(io_true.a, io_true.c)
+    else:
+        b_u = _matrix(options.b_u, (n, nu))
+    d_ru = _matrix(options.d_ru, (nf, nu))
+    return with_free_gains(io_true, b_u, d_ru), with_free_gains(io_shifted, b_u, d_ru)
+
+
+def certify_design(
+    plant,
+    controller: ObserverController,
+    gamma: float,
+    report: ReconstructionReport,
+    require_certified: bool = True,
+) -> Certificate:
+    """Step 8: the independent certificate of the true closed loop (5), (9).
+
+    With ``require_certified``, raise :class:`SynthesisError` unless the loop is stable and
+    ``‖T_inf‖∞ <= γ (1 + 1e-3)`` (:meth:`Certificate.within`).
+    """
+    certificate = certify(plant, controller)
+    if require_certified and not certificate.within(gamma):
+        raise SynthesisError(
+            f"design failed certification: LMI bound γ = {gamma:.6g}, but the closed "
+            f"loop has ‖T_inf‖∞ = {certificate.gamma_verified:.6g} (stable: "
+            f"{certificate.stable}); cond(I - XY) = {report.cond_i_minus_xy:.3g}. "
+            "Try backoff > 0 or a pole region."
+        )
+    return certificate
+
+
+def _timings(solutions, total: float, reconstruct_s: float, certify_s: float) -> dict:
+    """``Design.timings`` (seconds): solver setup and solve summed over the solves."""
+    return {
+        "setup": sum(s.setup_seconds for s in solutions),
+        "solve": sum(s.solve_seconds for s in solutions),
+        "reconstruct": reconstruct_s,
+        "certify": certify_s,
+        "total": total,
+    }
 
 
 def _signals(plant) -> dict[str, list[tuple[str, str]]]:
@@ -427,25 +576,28 @@ def _modes(modes) -> str:
     return ", ".join(f"{complex(m):.6g}" for m in modes)
 
 
-def _identity_scaling(plant) -> _Scaling:
-    return _Scaling(
-        T=np.eye(plant.A.shape[0]), Su=np.eye(plant.B.shape[1]), Sy=np.eye(plant.C.shape[0])
-    )
+def initial_scaling(plant, scale: bool = True) -> Scaling:
+    """Step 2: the diagonal scalings ``x = T x̃``, ``u = Su ũ``, ``y₀ = Sy ỹ`` of the LMI data.
 
-
-def _scaling(plant) -> _Scaling:
-    """Balancing of ``A`` for the states, then unit column norms of ``[B; Dz]`` for ``u`` and
-    unit row norms of ``[C, Dd, Df]`` for ``y₀`` (powers of two, so scaling is exact)."""
+    Balancing of ``A`` for the states, then unit column norms of ``[B; Dz]`` for ``u`` and
+    unit row norms of ``[C, Dd, Df]`` for ``y₀`` (powers of two, so scaling is exact). Each is
+    a change of units of a state, input or measurement, so T_inf (9) is unchanged. With
+    ``scale=False``, identities.
+    """
+    if not scale:
+        return Scaling(
+            T=np.eye(plant.A.shape[0]), Su=np.eye(plant.B.shape[1]), Sy=np.eye(plant.C.shape[0])
+        )
     _, T = scipy.linalg.matrix_balance(plant.A, permute=False)
     t = np.diag(T)
     b = np.vstack([plant.B / t[:, None], plant.Dz])
     c = np.hstack([plant.C * t[None, :], plant.Dd, plant.Df])
     su = _power_of_two(1.0 / _nonzero(np.linalg.norm(b, axis=0)))
     sy = _power_of_two(_nonzero(np.linalg.norm(c, axis=1)))
-    return _Scaling(T=np.diag(t), Su=np.diag(su), Sy=np.diag(sy))
+    return Scaling(T=np.diag(t), Su=np.diag(su), Sy=np.diag(sy))
 
 
-def _rebalanced(s: _Scaling, sol: LmiSolution) -> _Scaling:
+def rebalanced(s: Scaling, sol: LmiSolution) -> Scaling:
     """Extra diagonal state scaling ``x̃ = D x̄`` with ``D_ii = (X_ii / Y_ii)^¼`` (powers of two).
 
     Under ``x̃ = D x̄`` the LMI variables become ``X̄ = D⁻¹ X D⁻¹`` and ``Ȳ = D Y D``, so this
@@ -453,7 +605,7 @@ def _rebalanced(s: _Scaling, sol: LmiSolution) -> _Scaling:
     """
     ratio = np.diag(sol.X) / np.diag(sol.Y)
     extra = np.where(np.isfinite(ratio) & (ratio > 0), ratio, 1.0) ** 0.25
-    return _Scaling(T=s.T @ np.diag(_power_of_two(extra)), Su=s.Su, Sy=s.Sy)
+    return Scaling(T=s.T @ np.diag(_power_of_two(extra)), Su=s.Su, Sy=s.Sy)
 
 
 def _nonzero(v: np.ndarray) -> np.ndarray:
@@ -464,8 +616,9 @@ def _power_of_two(v: np.ndarray) -> np.ndarray:
     return 2.0 ** np.round(np.log2(v))
 
 
-def _scaled_lmi_plant(plant, s: _Scaling) -> LmiPlant:
-    """The plant with ``D = 0`` (loop shift) in the coordinates ``x̃, ũ, ỹ``."""
+def scaled_lmi_plant(plant, s: Scaling) -> LmiPlant:
+    """Step 2: the plant with ``D = 0`` (loop shift, ``y₀ = y - D u``) in the coordinates
+    ``x̃ = T⁻¹ x``, ``ũ = Su⁻¹ u``, ``ỹ = Sy⁻¹ y₀``: the data of LMI (12)."""
     t = np.diag(s.T)
     su, sy = np.diag(s.Su), np.diag(s.Sy)
     return LmiPlant(
@@ -482,7 +635,7 @@ def _scaled_lmi_plant(plant, s: _Scaling) -> LmiPlant:
     )
 
 
-def _unscale(k: IoController, s: _Scaling) -> IoController:
+def unscale(k: IoController, s: Scaling) -> IoController:
     """Controller in the plant's units: ``u = Su ũ`` and ``ỹ = Sy⁻¹ y₀``."""
     su, sy = np.diag(s.Su), np.diag(s.Sy)
     return IoController(
@@ -511,8 +664,16 @@ def loop_shift_margin(d_hat: np.ndarray, D: np.ndarray) -> float:
     return float(np.linalg.svd(np.eye(d_hat.shape[0]) + d_hat @ D, compute_uv=False)[-1])
 
 
-def _loop_shift_back(k: IoController, D: np.ndarray) -> IoController:
-    """Controller for the true plant from the one designed for ``y₀ = y - D u`` (step 6)."""
+def loop_shift_back(k: IoController, D: np.ndarray) -> IoController:
+    """Controller for the true plant from the one designed for ``y₀ = y - D u`` (step 7).
+
+    ``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)``; the state and residual equations see ``y₀ = y - D u``.
+
+    Raises
+    ------
+    SynthesisError
+        ``I + D̂₀ D`` is singular (smallest singular value below :data:`LOOP_SHIFT_TOL`).
+    """
     if not np.any(D):
         return k
     lhs = np.eye(k.d.shape[0]) + k.d @ D
@@ -573,7 +734,7 @@ def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray) -> np.ndarray:
     return b_u
 
 
-def _with_free_gains(k: IoController, b_u: np.ndarray, d_ru: np.ndarray) -> ObserverController:
+def with_free_gains(k: IoController, b_u: np.ndarray, d_ru: np.ndarray) -> ObserverController:
     """Eq. (4) matrices from the I/O controller and the free gains (Lemma 3.2, (13))."""
     return ObserverController(
         a=k.a - b_u @ k.c,
