@@ -1,11 +1,15 @@
 //! Command-line arguments of `fdcontrol-replay`.
 
 use clap::{Parser, ValueEnum};
+use fdcontrol_core::SAMPLES_RULE;
+use fdcontrol_file::DT_MATCH_RTOL;
+
+use crate::replay::PRIMING_MAX;
 
 /// Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
 /// evaluator, writing the controls, residuals, CUSUM statistics and alarms per row.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = AFTER_HELP)]
+#[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = after_help())]
 pub struct Args {
     /// Controller file (JSON, format version 1, docs/controller-format.md).
     #[arg(long, short, value_name = "FILE")]
@@ -87,13 +91,17 @@ Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
 writing the controls, residuals, CUSUM statistics and alarms per row. Streams in constant \
 memory.";
 
-const AFTER_HELP: &str = "\
+/// The text after the options of `--help`, its numbers taken from the constants they
+/// describe.
+fn after_help() -> String {
+    format!(
+        "\
 Sample time: the step between the first two rows (or --dt). Under --on-bad-row error, a bad \
 row among them is the error; under skip and hold, it is the step between the first two rows \
 whose times are readable, divided by the number of rows from one to the other (they must be \
-within the first 256 rows). Every later step must be within --time-tolerance (relative) of \
+within the first {PRIMING_MAX} rows). Every later step must be within --time-tolerance (relative) of \
 it. The controller's discrete form runs when its dt matches the sample time (relative \
-1e-9); otherwise its continuous form is discretised at the sample time (--method).
+{DT_MATCH_RTOL:e}); otherwise its continuous form is discretised at the sample time (--method).
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r> and \
 gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row) and \
@@ -101,7 +109,7 @@ gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row
 `alarm` are absent when the controller file has no CUSUM settings. Numbers are written in \
 the shortest form that reads back to the same double.
 
-Warnings: the sample time is too slow when w_fast * dt > 0.05 (fdcontrol's SAMPLES_RULE), \
+Warnings: the sample time is too slow when w_fast * dt > {SAMPLES_RULE} (fdcontrol's SAMPLES_RULE), \
 w_fast the largest |pole| of the controller (rad/s); the discrete controller is unstable \
 when its spectral radius exceeds 1.
 
@@ -112,7 +120,9 @@ and an existing file untouched; an input without data rows gives the header alon
 
 Exit status: 0 success, 1 I/O failure, 2 bad input (CSV, controller file or arguments). \
 On an error every row written before it is complete and flushed; a failing write is \
-reported as such (the rows replayed before it may not all have reached the output).";
+reported as such (the rows replayed before it may not all have reached the output)."
+    )
+}
 
 /// Discretisation method of the continuous controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -219,7 +229,7 @@ mod tests {
     #[test]
     fn the_help_states_the_priming_limit() {
         let limit = format!("first {} rows", crate::replay::PRIMING_MAX);
-        assert!(AFTER_HELP.contains(&limit), "{limit}");
+        assert!(after_help().contains(&limit), "{limit}");
     }
 
     #[test]

@@ -1,14 +1,12 @@
 //! Warnings about the controller at the data's sample time: too slow a sample time for its
 //! fastest mode, and an unstable discrete controller.
 
-use fdcontrol_core::{ControllerFile, DiscreteController};
+use fdcontrol_core::{DiscreteController, SAMPLES_RULE};
+use fdcontrol_file::ControllerFile;
 use nalgebra::{DMatrix, Schur};
 
 use crate::text::{approx, num};
 
-/// The sample-time rule of fdcontrol (`fdcontrol.sampled.SAMPLES_RULE`): `w_fast * dt` at
-/// most this, about 125 samples per period of the fastest mode.
-pub const SAMPLES_RULE: f64 = 0.05;
 /// Iterations allowed to the Schur decomposition.
 const SCHUR_ITERATIONS: usize = 10_000;
 

@@ -1,19 +1,28 @@
 //! `fdcontrol-replay`: replays CSV sensor streams through a saved fdcontrol controller.
 //!
-//! One job per module: [`args`] (command line), [`records`] (CSV records), [`input`] (sensor columns and cells), [`sampling`]
-//! (sample-time rules), [`checks`] (warnings about the controller), [`replay`] (the loop),
-//! [`output`] (replay CSV), [`summary`] (stderr summary), [`progress`] (progress bar),
-//! [`error`] (failures and exit statuses), [`text`] (names and numbers in messages).
+//! One job per module (all private, their public items listed below): `args` (command
+//! line), `records` (CSV records), `input` (sensor columns and cells), `sampling`
+//! (sample-time rules), `checks` (warnings about the controller), `replay` (the loop),
+//! `output` (replay CSV), `summary` (stderr summary), `progress` (progress bar), `error`
+//! (failures and exit statuses), `text` (names and numbers in messages).
 #![forbid(unsafe_code)]
+#![deny(missing_docs)]
 
-pub mod args;
-pub mod checks;
-pub mod error;
-pub mod input;
-pub mod output;
-pub mod progress;
-pub mod records;
-pub mod replay;
-pub mod sampling;
-pub mod summary;
-pub mod text;
+mod args;
+mod checks;
+mod error;
+mod input;
+mod output;
+mod progress;
+mod records;
+mod replay;
+mod sampling;
+mod summary;
+mod text;
+
+pub use args::{Args, BadRow, Irregular, Method, one_line_error};
+pub use error::Failure;
+pub use input::{Row, SensorReader};
+pub use records::{MAX_RECORD, Next, Records};
+pub use replay::{PRIMING_MAX, run};
+pub use text::one_line;

@@ -4,8 +4,7 @@
 use std::process::ExitCode;
 
 use clap::Parser;
-use fdcontrol_cli::args::{self, Args};
-use fdcontrol_cli::text;
+use fdcontrol_cli::{Args, one_line, one_line_error};
 
 fn main() -> ExitCode {
     let args = match Args::try_parse() {
@@ -16,14 +15,14 @@ fn main() -> ExitCode {
             return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(0));
         }
         Err(e) => {
-            eprintln!("error: {}", text::one_line(&args::one_line_error(&e)));
+            eprintln!("error: {}", one_line(&one_line_error(&e)));
             return ExitCode::from(2);
         }
     };
-    match fdcontrol_cli::replay::run(&args) {
+    match fdcontrol_cli::run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(failure) => {
-            eprintln!("error: {}", text::one_line(&failure.to_string()));
+            eprintln!("error: {}", one_line(&failure.to_string()));
             ExitCode::from(failure.exit_code())
         }
     }

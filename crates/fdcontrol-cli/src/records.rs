@@ -1,3 +1,5 @@
+// Home-made rather than the csv crate: memory is bounded per record and every message names
+// the exact line (and field) of the input.
 //! CSV records from a byte stream, line by line in bounded memory, with exact line numbers.
 //!
 //! Fields are separated by `,`; a record ends at `\n` (a preceding `\r` is dropped). A field

@@ -9,8 +9,8 @@
 use std::fs::{File, Metadata};
 use std::io::{self, IsTerminal, Read, Write};
 
-use fdcontrol_core::file::RuntimeSource;
-use fdcontrol_core::{ControllerFile, CoreError, Cusum, DiscreteController, Discretization};
+use fdcontrol_core::{CoreError, Cusum, DiscreteController, Discretization};
+use fdcontrol_file::{ControllerFile, RuntimeSource};
 
 use crate::args::{Args, BadRow, Method};
 use crate::checks;
@@ -117,14 +117,13 @@ fn load_controller(path: &str) -> Result<ControllerFile, Failure> {
             e.utf8_error().valid_up_to()
         ))
     })?;
-    fdcontrol_core::file::parse(&text).map_err(|e| Failure::bad(format!("{name}: {e}")))
+    fdcontrol_file::parse(&text).map_err(|e| Failure::bad(e.in_source(&name)))
 }
 
 /// Writes the controller file as normalised JSON to `dest` (`-`: stdout).
 fn dump_controller(file: &ControllerFile, dest: &str) -> Result<(), Failure> {
     let (mut out, name) = open_output(dest)?;
-    let mut text = file.to_json();
-    text.push('\n');
+    let text = file.to_text();
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
         .map_err(|e| Failure::io(&format!("writing {name}"), &e))
@@ -272,13 +271,6 @@ fn method(m: Method) -> Discretization {
     }
 }
 
-fn method_name(m: Discretization) -> &'static str {
-    match m {
-        Discretization::Zoh => "zoh",
-        Discretization::Rk4 => "rk4",
-    }
-}
-
 /// What is known before the output is opened: the rows read so far, in order, and (when
 /// there is a data row) the sample time and the runtime.
 struct Start {
@@ -326,12 +318,12 @@ fn prime<R: Read>(
     summary.controller = match source {
         RuntimeSource::FileDiscrete { method } => format!(
             "the file's discrete form ({}, dt = {} s)",
-            method_name(method),
+            method.name(),
             num(runtime.dt())
         ),
         RuntimeSource::Discretized { method } => format!(
             "the file's continuous form, discretised here ({}) at dt = {} s",
-            method_name(method),
+            method.name(),
             num(dt)
         ),
     };

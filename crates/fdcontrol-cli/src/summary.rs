@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use fdcontrol_core::cusum::{Alarm, Direction};
+use fdcontrol_core::{Alarm, Direction};
 
 use crate::text::{approx, num};
 

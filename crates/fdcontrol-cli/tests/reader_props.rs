@@ -4,8 +4,7 @@
 
 mod common;
 
-use fdcontrol_cli::input::{Row, SensorReader};
-use fdcontrol_cli::records::{Next, Records};
+use fdcontrol_cli::{Next, Records, Row, SensorReader};
 use proptest::prelude::*;
 
 /// Reads everything `bytes` holds; checks the invariants of what comes out.

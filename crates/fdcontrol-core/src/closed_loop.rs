@@ -8,16 +8,17 @@
 use nalgebra::{DMatrix, DVector, Dyn, LU};
 
 use crate::controller::{Controller, DiscreteController};
+use crate::discretize::check_dt;
 use crate::error::{CoreError, Result};
 use crate::linalg::{check_finite, norm1};
 use crate::matvec::Packed;
 use crate::plant::{Plant, PlantKernels, PlantZoh};
 use crate::rk4::Rk4;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
-use crate::state_space::check_dt;
 
-/// Smallest accepted reciprocal one-norm condition number of `I - D d`.
-const MIN_RCOND: f64 = 1e-12;
+/// Smallest accepted reciprocal condition number of the algebraic-loop matrix `I - D d`
+/// (plant `D`, controller `d`): below it the loop is called singular.
+pub const ALGEBRAIC_LOOP_RCOND: f64 = 1e-12;
 
 /// Solves the algebraic loop for `y` and `u` given the states and the exogenous inputs.
 #[derive(Debug, Clone)]
@@ -36,7 +37,8 @@ struct LoopSolver {
 }
 
 impl LoopSolver {
-    /// Factors `I - D d`; a singular or badly conditioned (reciprocal condition below 1e-12)
+    /// Factors `I - D d`; a singular or badly conditioned (reciprocal one-norm condition below
+    /// [`ALGEBRAIC_LOOP_RCOND`])
     /// matrix is a [`CoreError::Singular`] naming `"I - D*d"`.
     fn new(plant: &Plant, c: &DMatrix<f64>, d: &DMatrix<f64>) -> Result<Self> {
         let pm = plant.matrices();
@@ -49,7 +51,7 @@ impl LoopSolver {
         };
         let inv = lu.try_inverse().ok_or_else(singular)?;
         let rcond = 1.0 / (norm1(&m) * norm1(&inv));
-        if rcond.is_nan() || rcond < MIN_RCOND {
+        if rcond.is_nan() || rcond < ALGEBRAIC_LOOP_RCOND {
             return Err(singular());
         }
         Ok(LoopSolver {

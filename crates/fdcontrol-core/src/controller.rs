@@ -13,11 +13,11 @@
 
 use nalgebra::DMatrix;
 
+use crate::discretize::{Discretization, check_dt, discretize};
 use crate::error::{CoreError, Result};
 use crate::linalg::{check_finite, check_shape, check_work_size};
 use crate::matvec::Packed;
 use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
-use crate::state_space::{Discretization, check_dt};
 
 /// The read accessors shared by [`Controller`] and [`DiscreteController`] (both hold their
 /// matrices in `m` and their dimensions in `dims`); the three strings document the matrices
@@ -79,7 +79,10 @@ macro_rules! accessors {
     };
 }
 
-/// The eight matrices of eq. (4), named as in the code base.
+/// The names of the eight matrices of eq. (4), in the order of the paper and of the file.
+pub const CONTROLLER_MATRIX_NAMES: [&str; 8] = ["a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry"];
+
+/// The eight matrices of eq. (4), named as in the code base ([`CONTROLLER_MATRIX_NAMES`]).
 ///
 /// For a [`DiscreteController`] built directly from discrete matrices, `a`, `b_u` and `b_y`
 /// hold the discrete `Ad`, `Bud`, `Byd` of `x̂[k+1] = Ad x̂[k] + Bud u[k] + Byd y[k]`; the
@@ -148,17 +151,18 @@ impl ControllerMatrices {
         Ok(Dims { n, nu, ny, nr })
     }
 
-    /// The matrices with their names, in the order of eq. (4).
-    fn named(&self) -> [(&'static str, &DMatrix<f64>); 8] {
+    /// The matrices with their names ([`CONTROLLER_MATRIX_NAMES`]), in the order of eq. (4).
+    pub fn named(&self) -> [(&'static str, &DMatrix<f64>); 8] {
+        let [a, b_u, b_y, c, d, c_r, d_ru, d_ry] = CONTROLLER_MATRIX_NAMES;
         [
-            ("a", &self.a),
-            ("b_u", &self.b_u),
-            ("b_y", &self.b_y),
-            ("c", &self.c),
-            ("d", &self.d),
-            ("c_r", &self.c_r),
-            ("d_ru", &self.d_ru),
-            ("d_ry", &self.d_ry),
+            (a, &self.a),
+            (b_u, &self.b_u),
+            (b_y, &self.b_y),
+            (c, &self.c),
+            (d, &self.d),
+            (c_r, &self.c_r),
+            (d_ru, &self.d_ru),
+            (d_ry, &self.d_ry),
         ]
     }
 }
@@ -191,7 +195,7 @@ impl Controller {
         let mut b = DMatrix::<f64>::zeros(n, nu + ny);
         b.view_mut((0, 0), (n, nu)).copy_from(&self.m.b_u);
         b.view_mut((0, nu), (n, ny)).copy_from(&self.m.b_y);
-        let (ad, bd) = method.matrices(&self.m.a, &b, dt)?;
+        let (ad, bd) = discretize(&self.m.a, &b, dt, method)?;
         DiscreteController::new(
             ControllerMatrices {
                 a: ad,

@@ -5,27 +5,33 @@
 //! "Integrated Design of Dynamic Controller with Fault Diagnosis and Tolerance";
 //! this crate discretises and runs it.
 //!
+//! One job per module (all private, their public items listed below): `discretize` (ZOH or
+//! one RK4 step of a held-input ODE), `rk4` (the stage-by-stage integrator), `controller`
+//! (eq. (4), continuous and sampled), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
+//! the algebraic loop solved), `cusum` (residual evaluation), `error` (the error type),
+//! `linalg`, `matvec` and `series` (checks and kernels shared by the others).
+//!
 //! Conventions: SI units; matrices are `nalgebra::DMatrix<f64>` (column-major);
 //! every fallible call returns [`Result`] with a [`CoreError`] naming the argument.
 #![forbid(unsafe_code)]
+#![deny(missing_docs)]
 
-pub mod closed_loop;
-pub mod controller;
-pub mod cusum;
-pub mod error;
-pub mod file;
-pub mod linalg;
+mod closed_loop;
+mod controller;
+mod cusum;
+mod discretize;
+mod error;
+mod linalg;
 mod matvec;
-pub mod plant;
-pub mod rk4;
+mod plant;
+mod rk4;
 mod series;
-pub mod state_space;
 
-pub use closed_loop::{ClosedLoop, LoopSeries, LoopTrace};
-pub use controller::{Controller, ControllerMatrices, DiscreteController};
+pub use closed_loop::{ALGEBRAIC_LOOP_RCOND, ClosedLoop, LoopSeries, LoopTrace};
+pub use controller::{CONTROLLER_MATRIX_NAMES, Controller, ControllerMatrices, DiscreteController};
 pub use cusum::{AfterAlarm, Alarm, Calibration, Cusum, CusumChannel, Direction, calibrate};
+pub use discretize::{Discretization, METHODS, SAMPLES_RULE, check_dt, discretize};
 pub use error::{Compact, CoreError, Result};
-pub use file::{ControllerFile, FileError};
+pub use linalg::{MAX_WORK_ENTRIES, norm1};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
-pub use rk4::{Rk4, rk4_matrices};
-pub use state_space::{DiscreteStateSpace, Discretization, StateSpace, check_dt, zoh_matrices};
+pub use rk4::Rk4;

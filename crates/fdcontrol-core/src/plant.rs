@@ -11,12 +11,12 @@
 
 use nalgebra::DMatrix;
 
+use crate::discretize::{Discretization, check_dt, discretize};
 use crate::error::Result;
 use crate::linalg::{check_finite, check_shape, check_work_size};
 use crate::matvec::Packed;
 use crate::rk4::Rk4;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
-use crate::state_space::{Discretization, check_dt, zoh_matrices};
 
 /// The eleven matrices of eqs. (1)-(3), snake-case names of the paper's symbols.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,7 +188,7 @@ impl PlantZoh {
         b.view_mut((0, 0), (n, nd)).copy_from(&m.bd);
         b.view_mut((0, nd), (n, nu)).copy_from(&m.b);
         b.view_mut((0, nd + nu), (n, nf)).copy_from(&m.bf);
-        let (ad, bdisc) = zoh_matrices(&m.a, &b, dt)?;
+        let (ad, bdisc) = discretize(&m.a, &b, dt, Discretization::Zoh)?;
         Ok(PlantZoh {
             ad: Packed::from_dmatrix(&ad),
             bdd: Packed::from_dmatrix(&bdisc.columns(0, nd).into_owned()),

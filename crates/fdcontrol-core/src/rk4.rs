@@ -1,12 +1,8 @@
-//! Classical fourth-order Runge-Kutta: a stage-by-stage integrator and, for linear systems
-//! with held inputs, the equivalent one-step matrices.
-
-use nalgebra::DMatrix;
+//! Classical fourth-order Runge-Kutta, stage by stage (its one-step matrices for a linear
+//! system with held inputs are [`crate::discretize`]'s RK4).
 
 use crate::error::{CoreError, Result};
-use crate::linalg::check_finite;
 use crate::series::check_len;
-use crate::state_space::check_held_input_ode;
 
 /// Stage-by-stage classical RK4 for an autonomous ODE `x' = f(x)`.
 ///
@@ -74,37 +70,10 @@ fn axpy_to(out: &mut [f64], x: &[f64], a: f64, k: &[f64]) {
     }
 }
 
-/// One RK4 step of `x' = A x + B w` with `w` held, as matrices: `x+ = Ad x + Bd w` with
-/// `P = I + hA/2 + (hA)^2/6 + (hA)^3/24`, `Ad = I + hA P` and `Bd = h P B` (`h = dt`
-/// seconds). This is exactly what [`Rk4::step`] computes for that ODE, up to rounding.
-pub fn rk4_matrices(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    dt: f64,
-) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
-    check_held_input_ode(a, b, dt)?;
-    let n = a.nrows();
-    let ident = DMatrix::<f64>::identity(n, n);
-    let ha = a * dt;
-    // Horner: P = I + hA/2 (I + hA/3 (I + hA/4)).
-    let p = &ident + &ha * (&ident + &ha * (&ident + &ha / 4.0) / 3.0) / 2.0;
-    let ad = &ident + &ha * &p;
-    let bd = (&p * b) * dt;
-    for (name, m) in [("Ad", &ad), ("Bd", &bd)] {
-        check_finite(name, m).map_err(|_| {
-            CoreError::parameter(
-                "dt",
-                dt,
-                format!("the RK4 step matrix {name} overflows double precision"),
-            )
-        })?;
-    }
-    Ok((ad, bd))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DMatrix;
 
     /// Damped oscillator x'' + 2 zeta w x' + w^2 x = 0 as a first-order system.
     fn oscillator() -> DMatrix<f64> {
@@ -149,36 +118,6 @@ mod tests {
     }
 
     #[test]
-    fn stage_integrator_equals_one_step_matrices() {
-        let a = DMatrix::from_row_slice(3, 3, &[-1.0, 2.0, 0.5, -0.3, -4.0, 1.0, 0.0, 0.7, -0.2]);
-        let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.5, -1.0, 0.0, 2.0]);
-        let w = [0.7, -1.3];
-        let dt = 0.05;
-        let (ad, bd) = rk4_matrices(&a, &b, dt).unwrap();
-        let mut x = vec![0.3, -0.2, 1.1];
-        let mut rk = Rk4::new(3);
-        for _ in 0..50 {
-            let want: Vec<f64> = (0..3)
-                .map(|i| {
-                    (0..3).map(|j| ad[(i, j)] * x[j]).sum::<f64>()
-                        + (0..2).map(|j| bd[(i, j)] * w[j]).sum::<f64>()
-                })
-                .collect();
-            rk.step(&mut x, dt, |s, ds| {
-                for i in 0..3 {
-                    ds[i] = (0..3).map(|j| a[(i, j)] * s[j]).sum::<f64>()
-                        + (0..2).map(|j| b[(i, j)] * w[j]).sum::<f64>();
-                }
-            })
-            .unwrap();
-            let scale = want.iter().map(|v| v.abs()).fold(0.0, f64::max);
-            for i in 0..3 {
-                assert!((x[i] - want[i]).abs() <= 1e-13 * scale, "{x:?} vs {want:?}");
-            }
-        }
-    }
-
-    #[test]
     fn bad_arguments_are_errors() {
         let mut rk = Rk4::new(2);
         let mut x = vec![0.0; 3];
@@ -189,14 +128,6 @@ mod tests {
         let mut x = vec![0.0; 2];
         assert!(matches!(
             rk.step(&mut x, f64::NAN, |_, _| {}),
-            Err(CoreError::Parameter { .. })
-        ));
-        let a = DMatrix::zeros(2, 2);
-        assert!(rk4_matrices(&a, &DMatrix::zeros(2, 1), 0.0).is_err());
-        assert!(rk4_matrices(&a, &DMatrix::zeros(3, 1), 0.1).is_err());
-        let big = DMatrix::from_element(1, 1, 1e300);
-        assert!(matches!(
-            rk4_matrices(&big, &DMatrix::zeros(1, 1), 1e10),
             Err(CoreError::Parameter { .. })
         ));
     }

@@ -596,7 +596,12 @@ fn huge_dimensions_of_empty_matrices_are_errors_not_aborts() {
         DiscreteController::new(m, 0.01),
         Err(fdcontrol_core::CoreError::Parameter { .. })
     ));
-    let zoh = fdcontrol_core::zoh_matrices(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 1 << 40), 0.1);
+    let zoh = fdcontrol_core::discretize(
+        &DMatrix::zeros(0, 0),
+        &DMatrix::zeros(0, 1 << 40),
+        0.1,
+        Discretization::Zoh,
+    );
     assert!(matches!(
         zoh,
         Err(fdcontrol_core::CoreError::Parameter { .. })

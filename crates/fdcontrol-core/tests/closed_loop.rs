@@ -7,7 +7,7 @@ mod common;
 use common::{Rng, add, mat_vec, rel_diff};
 use fdcontrol_core::{
     ClosedLoop, Controller, ControllerMatrices, CoreError, Discretization, LoopTrace, Plant,
-    PlantMatrices, zoh_matrices,
+    PlantMatrices, discretize,
 };
 use nalgebra::DMatrix;
 
@@ -172,7 +172,7 @@ fn continuous_loop_converges_to_the_exact_solution_at_fourth_order() {
     // Constant exogenous inputs, so the exact solution does not depend on the step.
     let w = [0.7, -0.4, 1.5];
     let t_end = 0.5;
-    let (ad, bd) = zoh_matrices(&a_cl, &b_cl, t_end).unwrap();
+    let (ad, bd) = discretize(&a_cl, &b_cl, t_end, Discretization::Zoh).unwrap();
     let exact = add(&[&mat_vec(&ad, &x0), &mat_vec(&bd, &w)]);
     let error = |steps: usize| {
         let mut cl = ClosedLoop::continuous(p.clone(), k.clone(), t_end / steps as f64).unwrap();
@@ -202,7 +202,7 @@ fn sampled_loop_matches_a_hand_written_recursion() {
     bp.columns_mut(0, ND).copy_from(&m.bd);
     bp.columns_mut(ND, NU).copy_from(&m.b);
     bp.columns_mut(ND + NU, NF).copy_from(&m.bf);
-    let (ap, bpd) = zoh_matrices(&m.a, &bp, dt).unwrap();
+    let (ap, bpd) = discretize(&m.a, &bp, dt, Discretization::Zoh).unwrap();
     let minv = (DMatrix::identity(NY, NY) - &m.d * disc.d())
         .try_inverse()
         .unwrap();

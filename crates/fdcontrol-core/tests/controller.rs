@@ -6,7 +6,7 @@ mod common;
 
 use common::{Rng, add, mat_vec, rel_diff};
 use fdcontrol_core::{
-    Controller, ControllerMatrices, DiscreteController, Discretization, Rk4, zoh_matrices,
+    Controller, ControllerMatrices, DiscreteController, Discretization, Rk4, discretize,
 };
 use nalgebra::DMatrix;
 
@@ -77,7 +77,7 @@ fn zoh_discretisation_holds_u_and_y() {
     let mut b = DMatrix::zeros(10, 6);
     b.columns_mut(0, 2).copy_from(cont.b_u());
     b.columns_mut(2, 4).copy_from(cont.b_y());
-    let (ad, bd) = zoh_matrices(cont.a(), &b, dt).unwrap();
+    let (ad, bd) = discretize(cont.a(), &b, dt, Discretization::Zoh).unwrap();
     assert_eq!(disc.a(), &ad);
     assert_eq!(disc.b_u(), &bd.columns(0, 2).into_owned());
     assert_eq!(disc.b_y(), &bd.columns(2, 4).into_owned());

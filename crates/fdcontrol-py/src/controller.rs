@@ -1,4 +1,4 @@
-//! The observer-controller of eq. (4): `Controller` (continuous time) and
+//! The observer-controller of eq. (4): `ObserverController` (continuous time) and
 //! `DiscreteController` (the sampled runtime, stepped per sample or run over a batch).
 
 use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController};
@@ -41,13 +41,13 @@ fn read_matrices(
 }
 
 /// Continuous-time observer-controller of eq. (4), time in seconds.
-#[pyclass(module = "fdcontrol._core", name = "Controller", frozen)]
-pub struct PyController {
+#[pyclass(module = "fdcontrol._core", name = "ObserverController", frozen)]
+pub struct PyObserverController {
     pub(crate) inner: Controller,
 }
 
 #[pymethods]
-impl PyController {
+impl PyObserverController {
     /// Validates the eight matrices of eq. (4) (2-D float64, consistent shapes, finite).
     #[new]
     #[pyo3(signature = (*, a, b_u, b_y, c, d, c_r, d_ru, d_ry))]
@@ -65,7 +65,7 @@ impl PyController {
     ) -> PyResult<Self> {
         let m = read_matrices(a, b_u, b_y, c, d, c_r, d_ru, d_ry)?;
         let inner = Controller::new(m).map_err(|e| to_pyerr(py, e))?;
-        Ok(PyController { inner })
+        Ok(PyObserverController { inner })
     }
 
     /// The sampled runtime at `dt` seconds, inputs `u[k]`, `y[k]` held over each sample:
@@ -136,7 +136,7 @@ impl PyController {
     fn __repr__(&self) -> String {
         let k = &self.inner;
         format!(
-            "Controller(n={}, nu={}, ny={}, nr={})",
+            "ObserverController(n={}, nu={}, ny={}, nr={})",
             k.n(),
             k.nu(),
             k.ny(),

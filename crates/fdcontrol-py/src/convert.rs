@@ -8,7 +8,7 @@
 
 use std::borrow::Cow;
 
-use fdcontrol_core::Discretization;
+use fdcontrol_core::{Discretization, METHODS};
 use nalgebra::DMatrix;
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{
@@ -240,10 +240,13 @@ pub fn bool_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<bool> {
 /// Reads the argument `method`: `"zoh"` (exact zero-order hold) or `"rk4"` (one classical
 /// Runge-Kutta step per sample); anything else raises `ParameterError`.
 pub fn method_arg(obj: &Bound<'_, PyAny>) -> PyResult<Discretization> {
-    match obj.extract::<&str>() {
-        Ok("zoh") => Ok(Discretization::Zoh),
-        Ok("rk4") => Ok(Discretization::Rk4),
-        _ => {
+    match obj
+        .extract::<&str>()
+        .ok()
+        .and_then(Discretization::from_name)
+    {
+        Some(method) => Ok(method),
+        None => {
             let shown = obj
                 .repr()
                 .map(|r| r.to_string())
@@ -251,7 +254,10 @@ pub fn method_arg(obj: &Bound<'_, PyAny>) -> PyResult<Discretization> {
             Err(py_error(
                 obj.py(),
                 "ParameterError",
-                format!("`method` = {shown} is invalid: expected \"zoh\" or \"rk4\""),
+                format!(
+                    "`method` = {shown} is invalid: expected \"{}\" or \"{}\"",
+                    METHODS[0], METHODS[1]
+                ),
             ))
         }
     }

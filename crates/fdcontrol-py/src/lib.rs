@@ -1,30 +1,54 @@
 //! `fdcontrol._core`: the Rust runtime seen from Python. Glue only: convert the arguments,
-//! call `fdcontrol-core`, map its errors onto `fdcontrol.errors`.
+//! call `fdcontrol-core` and `fdcontrol-file`, map their errors onto `fdcontrol.errors`.
 //!
-//! One module per job: [`controller`] (eq. (4), continuous and sampled), [`simulate`] (the
-//! plant of eqs. (1)-(3) alone and in closed loop), [`cusum`] (residual evaluation). Batch
-//! calls take `(N, width)` float64 arrays of any memory order, release the GIL while they
-//! run, and return new C-ordered arrays.
+//! One module per job: `controller` (eq. (4), continuous and sampled), `simulate` (the plant
+//! of eqs. (1)-(3) alone and in closed loop), `cusum` (residual evaluation), `file` and
+//! `document` (the controller file), `convert` and `json` (Python values to Rust and back),
+//! `errors` (the exceptions). Batch calls take `(N, width)` float64 arrays of any memory
+//! order, release the GIL while they run, and return new C-ordered arrays.
+#![deny(missing_docs)]
 
 mod controller;
 mod convert;
 mod cusum;
+mod document;
 mod errors;
+mod file;
+mod json;
 mod simulate;
 
+use fdcontrol_core::{
+    ALGEBRAIC_LOOP_RCOND, CONTROLLER_MATRIX_NAMES, Discretization, METHODS, SAMPLES_RULE,
+};
+use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, VERSION};
 use numpy::PyArray2;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
-use convert::{matrix_arg, matrix_to_numpy};
+use convert::{matrix_arg, matrix_to_numpy, method_arg};
 use errors::to_pyerr;
 
 /// Two numpy matrices, e.g. `(Ad, Bd)`.
 type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
-/// Zero-order-hold discretisation of `x' = A x + B u` at sample time `dt` seconds.
-///
-/// Returns `(Ad, Bd)` with `Ad = e^(A dt)` and `Bd = ∫_0^dt e^(A s) ds B`, read off the
-/// exponential of the augmented matrix `[[A, B], [0, 0]] dt`.
+/// `(Ad, Bd)` of `x' = A x + B w` with `w` held over a sample of `dt` seconds, by `method`
+/// ("zoh": `Ad = e^(A dt)`, `Bd = ∫_0^dt e^(A s) ds B`; "rk4": one classical Runge-Kutta
+/// step), through the core's one discretisation.
+#[pyfunction]
+#[pyo3(signature = (a, b, dt, method))]
+fn discretize<'py>(
+    py: Python<'py>,
+    a: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+    dt: f64,
+    method: &Bound<'py, PyAny>,
+) -> PyResult<MatrixPair<'py>> {
+    let method = method_arg(method)?;
+    discretize_with(py, a, b, dt, method)
+}
+
+/// Zero-order-hold discretisation of `x' = A x + B u` at sample time `dt` seconds:
+/// `discretize(a, b, dt, "zoh")`.
 #[pyfunction]
 #[pyo3(signature = (a, b, dt))]
 fn c2d_zoh<'py>(
@@ -33,20 +57,50 @@ fn c2d_zoh<'py>(
     b: &Bound<'py, PyAny>,
     dt: f64,
 ) -> PyResult<MatrixPair<'py>> {
+    discretize_with(py, a, b, dt, Discretization::Zoh)
+}
+
+fn discretize_with<'py>(
+    py: Python<'py>,
+    a: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+    dt: f64,
+    method: Discretization,
+) -> PyResult<MatrixPair<'py>> {
     let a = matrix_arg("A", a)?;
     let b = matrix_arg("B", b)?;
     let (ad, bd) = py
-        .detach(|| fdcontrol_core::state_space::zoh_matrices(&a, &b, dt))
+        .detach(|| fdcontrol_core::discretize(&a, &b, dt, method))
         .map_err(|e| to_pyerr(py, e))?;
     Ok((matrix_to_numpy(py, &ad), matrix_to_numpy(py, &bd)))
+}
+
+/// The constants defined once in Rust and shared with Python.
+fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("SAMPLES_RULE", SAMPLES_RULE)?;
+    m.add("FILE_FORMAT", FORMAT)?;
+    m.add("FILE_VERSION", VERSION)?;
+    m.add("DT_MATCH_RTOL", DT_MATCH_RTOL)?;
+    m.add("ALGEBRAIC_LOOP_RCOND", ALGEBRAIC_LOOP_RCOND)?;
+    m.add(
+        "CONTROLLER_MATRIX_NAMES",
+        PyTuple::new(py, CONTROLLER_MATRIX_NAMES)?,
+    )?;
+    m.add("METHODS", PyTuple::new(py, METHODS)?)?;
+    Ok(())
 }
 
 /// The extension module `fdcontrol._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    add_constants(m)?;
+    m.add_function(wrap_pyfunction!(discretize, m)?)?;
     m.add_function(wrap_pyfunction!(c2d_zoh, m)?)?;
-    m.add_class::<controller::PyController>()?;
+    m.add_function(wrap_pyfunction!(file::parse_controller_file, m)?)?;
+    m.add_function(wrap_pyfunction!(file::write_controller_file, m)?)?;
+    m.add_class::<controller::PyObserverController>()?;
     m.add_class::<controller::PyDiscreteController>()?;
     m.add_class::<simulate::PyPlant>()?;
     m.add_class::<simulate::PyPlantSimulator>()?;

@@ -5,7 +5,7 @@ use fdcontrol_core::{ClosedLoop, LoopSeries, Plant, PlantMatrices, PlantSeries, 
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use crate::controller::{PyController, PyDiscreteController};
+use crate::controller::{PyDiscreteController, PyObserverController};
 use crate::convert::{
     contiguous, float_arg, matrix_arg, method_arg, new_series, series_arg, slice_mut, vector_arg,
     vector_to_numpy, writable,
@@ -235,7 +235,7 @@ impl PyClosedLoop {
     fn continuous(
         py: Python<'_>,
         plant: &Bound<'_, PyPlant>,
-        controller: &Bound<'_, PyController>,
+        controller: &Bound<'_, PyObserverController>,
         dt: &Bound<'_, PyAny>,
     ) -> PyResult<Self> {
         let dt = float_arg("dt", dt)?;

@@ -45,7 +45,7 @@ impl Rng {
     /// `n x n` matrix scaled to one-norm `rho < 1`, so its spectral radius is below `rho`.
     pub fn contraction(&mut self, n: usize, rho: f64) -> DMatrix<f64> {
         let m = self.matrix(n, n);
-        let norm = fdcontrol_core::linalg::norm1(&m);
+        let norm = fdcontrol_core::norm1(&m);
         m * (rho / norm)
     }
 

@@ -1,0 +1,133 @@
+//! Discretisation of `x' = A x + B w` with `w` held over each sample: the exact zero-order
+//! hold or one classical RK4 step, behind the one entry [`discretize`].
+
+use nalgebra::DMatrix;
+
+use crate::error::{CoreError, Result};
+use crate::linalg::{check_finite, check_shape, check_work_size, expm};
+
+/// The names of the discretisation methods, in the order of [`Discretization`]'s variants
+/// (as the controller file and the Python API spell them).
+pub const METHODS: [&str; 2] = ["zoh", "rk4"];
+
+/// The sample-time rule of fdcontrol: the sample time `dt` (seconds) is fast enough for a
+/// mode of `w` rad/s when `w * dt <= SAMPLES_RULE`, about 125 samples per period.
+pub const SAMPLES_RULE: f64 = 0.05;
+
+/// How `x' = A x + B w` with `w` held over each sample becomes `x+ = Ad x + Bd w`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Discretization {
+    /// Exact zero-order hold: `Ad = e^(A dt)`, `Bd = ∫_0^dt e^(A s) ds B`.
+    Zoh,
+    /// One classical RK4 step of length `dt`.
+    Rk4,
+}
+
+impl Discretization {
+    /// The method's name, one of [`METHODS`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Discretization::Zoh => METHODS[0],
+            Discretization::Rk4 => METHODS[1],
+        }
+    }
+
+    /// The method named `name` (one of [`METHODS`]), `None` for any other name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Discretization::Zoh, Discretization::Rk4]
+            .into_iter()
+            .find(|m| m.name() == name)
+    }
+}
+
+/// `(Ad, Bd)` of `x' = A x + B w` with `w` held over a sample of `dt` seconds, by `method`.
+///
+/// `A` must be square, `B` have as many rows, both finite, and `dt` finite and positive.
+/// ZOH reads `(Ad, Bd)` off the exponential of `[[A, B], [0, 0]] dt` (Van Loan 1978); RK4 is
+/// `P = I + hA/2 + (hA)^2/6 + (hA)^3/24`, `Ad = I + hA P`, `Bd = h P B` (`h = dt`), exactly
+/// what [`crate::Rk4::step`] computes for that ODE, up to rounding.
+pub fn discretize(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+    method: Discretization,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    check_held_input_ode(a, b, dt)?;
+    match method {
+        Discretization::Zoh => zoh_matrices(a, b, dt),
+        Discretization::Rk4 => rk4_matrices(a, b, dt),
+    }
+}
+
+/// Checks that a sample time is finite and positive.
+pub fn check_dt(dt: f64) -> Result<()> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(CoreError::parameter(
+            "dt",
+            dt,
+            "the sample time must be finite and > 0 seconds",
+        ))
+    }
+}
+
+/// Checks the data of `x' = A x + B w` with `w` held over a step of `dt` seconds: `A` square
+/// and `B` with as many rows, both finite, `dt` finite and positive.
+fn check_held_input_ode(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Result<()> {
+    let n = a.nrows();
+    check_shape("A", a, n, n, "square (n x n)")?;
+    check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
+    check_finite("A", a)?;
+    check_finite("B", b)?;
+    let size = n.saturating_add(b.ncols());
+    check_work_size("[[A, B], [0, 0]]", size, size)?;
+    check_dt(dt)
+}
+
+/// ZOH matrices, read off `e^(M dt) = [[Ad, Bd], [0, I]]` with `M = [[A, B], [0, 0]]`; the
+/// data are checked by the caller.
+fn zoh_matrices(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut aug = DMatrix::<f64>::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    aug.view_mut((0, n), (n, m)).copy_from(&(b * dt));
+    let e = expm("[[A, B], [0, 0]]*dt", &aug)?;
+    Ok((
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, m)).into_owned(),
+    ))
+}
+
+/// One RK4 step as matrices (Horner form of `P`); the data are checked by the caller, the
+/// result here (an overflow is a parameter error naming `dt`).
+fn rk4_matrices(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = a.nrows();
+    let ident = DMatrix::<f64>::identity(n, n);
+    let ha = a * dt;
+    // Horner: P = I + hA/2 (I + hA/3 (I + hA/4)).
+    let p = &ident + &ha * (&ident + &ha * (&ident + &ha / 4.0) / 3.0) / 2.0;
+    let ad = &ident + &ha * &p;
+    let bd = (&p * b) * dt;
+    for (name, m) in [("Ad", &ad), ("Bd", &bd)] {
+        check_finite(name, m).map_err(|_| {
+            CoreError::parameter(
+                "dt",
+                dt,
+                format!("the RK4 step matrix {name} overflows double precision"),
+            )
+        })?;
+    }
+    Ok((ad, bd))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,41 @@
+//! fdcontrol-file: the controller file, format version 1 (`docs/controller-format.md`).
+//!
+//! The file carries one observer-controller of eq. (4) from the design side to a runtime, in
+//! its continuous form (time in seconds), a discretised form (with its sample time `dt` in
+//! seconds and method), or both; the names and units of `y`, `u` and `r`; CUSUM settings per
+//! residual; and free-form provenance. Numbers are parsed correctly rounded and written in
+//! the shortest form that reads back to the same double, so a file round-trips bit-exactly.
+//!
+//! One job per module (all private, their public items listed below): `model` (the validated
+//! data types and the checks that span them), `raw` (serde structs of the exact JSON, unknown
+//! and repeated keys rejected), `read` ([`parse`]: the text into the model), `write`
+//! ([`ControllerFile::to_text`]: the model into the text Python's writer writes), `error`
+//! ([`FileError`]). No I/O: text in, text out.
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+mod error;
+mod model;
+mod raw;
+mod read;
+mod write;
+
+pub use error::FileError;
+pub use model::{
+    ControllerFile, CusumSettings, DiscreteForm, MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource,
+    Signal, Signals, continuous_form, signal_name_problem,
+};
+pub use read::{check_format, check_version, matrix_from_rows, parse};
+
+/// Value of the top-level `format` key.
+pub const FORMAT: &str = "fdcontrol-controller";
+/// The format version this crate writes.
+pub const VERSION: u64 = 1;
+/// The format versions this crate reads.
+pub const SUPPORTED_VERSIONS: [u64; 1] = [1];
+/// Relative tolerance within which a requested sample time matches the file's discrete `dt`
+/// (see [`ControllerFile::runtime`]).
+pub const DT_MATCH_RTOL: f64 = 1e-9;
+
+#[cfg(test)]
+mod tests;
