@@ -9,26 +9,121 @@ classes below raise ``TypeError`` when given anything else. Time is in seconds; 
 object's state unchanged.
 """
 
-from typing import final
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
 
+#: The sample-time rule: ``dt`` is fast enough for a mode of ``w`` rad/s when ``w * dt <= 0.05``.
+SAMPLES_RULE: float
+#: Value of the controller file's top-level ``format`` key, ``"fdcontrol-controller"``.
+FILE_FORMAT: str
+#: The controller-file format version written and read, ``1``.
+FILE_VERSION: int
+#: Relative tolerance within which a sample time matches a file's discrete ``dt`` (1e-9).
+DT_MATCH_RTOL: float
+#: Smallest accepted reciprocal condition number of the algebraic-loop matrix ``I - D d``
+#: (1e-12); below it the loop is singular.
+ALGEBRAIC_LOOP_RCOND: float
+#: The eight matrix names of eq. (4), in order: ``("a", "b_u", "b_y", "c", "d", "c_r", "d_ru",
+#: "d_ry")``.
+CONTROLLER_MATRIX_NAMES: tuple[str, str, str, str, str, str, str, str]
+#: The discretisation methods, ``("zoh", "rk4")``.
+METHODS: tuple[str, str]
+
 _Array = npt.NDArray[np.float64]
 #: ``(sample, channel, direction, onset, statistic)``, direction "up" or "down".
 _AlarmTuple = tuple[int, int, str, int | None, float]
 
+def discretize(
+    a: _Array, b: _Array, dt: float, method: Literal["zoh", "rk4"]
+) -> tuple[_Array, _Array]:
+    """``(Ad, Bd)`` of ``x' = A x + B w`` with ``w`` held over a sample of ``dt`` seconds.
+
+    ``"zoh"``: ``Ad = e^(A dt)``, ``Bd = ∫_0^dt e^(A s) ds B``; ``"rk4"``: one classical RK4 step,
+    ``P = I + hA/2 + (hA)^2/6 + (hA)^3/24``, ``Ad = I + hA P``, ``Bd = h P B``. The one
+    discretisation of the project. Raises ``ShapeError``, ``NonFiniteError``, ``ParameterError``
+    (``dt <= 0``, an unknown ``method``, or an RK4 step that overflows).
+    """
+
 def c2d_zoh(a: _Array, b: _Array, dt: float) -> tuple[_Array, _Array]:
     """Zero-order-hold discretisation of ``x' = A x + B u`` at sample time ``dt`` seconds.
 
-    Returns ``(Ad, Bd)``. Raises ``fdcontrol.errors.ShapeError`` for mismatched shapes,
-    ``NonFiniteError`` for NaN/inf entries and ``ParameterError`` for ``dt <= 0``.
+    ``discretize(a, b, dt, "zoh")``. Returns ``(Ad, Bd)``. Raises
+    ``fdcontrol.errors.ShapeError`` for mismatched shapes, ``NonFiniteError`` for NaN/inf
+    entries and ``ParameterError`` for ``dt <= 0``.
+    """
+
+class _SignalDict(TypedDict):
+    """One signal of a controller file: name and SI unit (``""``: unspecified)."""
+
+    name: str
+    unit: str
+
+class _SignalsDict(TypedDict):
+    """Names and units of the measurements ``y``, controls ``u`` and residuals ``r``."""
+
+    y: list[_SignalDict]
+    u: list[_SignalDict]
+    r: list[_SignalDict]
+
+class _CusumDict(TypedDict):
+    """CUSUM settings of one residual channel."""
+
+    mu0: float
+    sigma: float
+    k: float
+    h: float
+    reset: bool
+    head_start: float
+
+class _DiscreteDict(TypedDict):
+    """The discrete form: sample time (seconds), method and the eight discrete matrices."""
+
+    dt: float
+    method: Literal["zoh", "rk4"]
+    matrices: dict[str, _Array]
+
+class _ControllerFileDict(TypedDict):
+    """A controller file as plain data (``parse_controller_file``, ``write_controller_file``).
+
+    ``continuous`` and ``discrete["matrices"]`` map the names of ``CONTROLLER_MATRIX_NAMES`` to
+    2-D float64 arrays; ``provenance`` holds JSON-able values (dicts keep their key order).
+    """
+
+    format: str
+    version: int
+    continuous: dict[str, _Array] | None
+    discrete: _DiscreteDict | None
+    signals: _SignalsDict
+    cusum: list[_CusumDict] | None
+    provenance: dict[str, Any]
+
+def parse_controller_file(text: str, source: str = "<text>") -> _ControllerFileDict:
+    """Read and validate the controller file ``text`` with the strict Rust reader.
+
+    Raises ``fdcontrol.errors.ControllerFileError`` with the message ``fdcontrol-replay``
+    prints: ``"{source}: ..."`` naming the JSON path (and line and column while reading the
+    text): bad JSON, another ``format`` or ``version``, unknown, missing, repeated (also inside
+    ``provenance``) or mistyped keys, inconsistent shapes, non-finite numbers, bad signals or
+    CUSUM settings.
+    """
+
+def write_controller_file(doc: _ControllerFileDict | dict[str, Any]) -> str:
+    """The text of the controller file ``doc``, as the Rust writer writes it (with a final newline).
+
+    ``doc`` as returned by ``parse_controller_file``; ``format`` and ``version`` may be left
+    out, ``continuous``, ``discrete``, ``cusum`` and ``provenance`` left out or None. Matrices
+    must be 2-D float64 numpy arrays. Validated as the reader validates a file; raises
+    ``fdcontrol.errors.ControllerFileError`` naming the field. The text is byte for byte what
+    ``fdcontrol.controller_file.save_controller`` writes today (two-space indentation, arrays
+    of scalars on one line, floats as ``repr``), so ``parse_controller_file`` of it round-trips.
     """
 
 @final
-class Controller:
+class ObserverController:
     """Continuous-time observer-controller of eq. (4)."""
 
     def __new__(
@@ -42,7 +137,7 @@ class Controller:
         c_r: _Array,
         d_ru: _Array,
         d_ry: _Array,
-    ) -> Controller: ...
+    ) -> ObserverController: ...
     def discretize(self, dt: float, method: str) -> DiscreteController:
         """The sampled runtime at ``dt`` seconds; ``method`` "zoh" or "rk4"."""
     @property
@@ -173,7 +268,7 @@ class ClosedLoop:
     """Plant and controller in closed loop, sampled every ``dt`` seconds."""
 
     @staticmethod
-    def continuous(plant: Plant, controller: Controller, dt: float) -> ClosedLoop:
+    def continuous(plant: Plant, controller: ObserverController, dt: float) -> ClosedLoop:
         """Plant and continuous controller integrated together by RK4 with step ``dt``."""
     @staticmethod
     def sampled(plant: Plant, controller: DiscreteController) -> ClosedLoop:
