@@ -173,6 +173,86 @@ fn find_column(header: &Header<'_>, name: &str, what: &str, hint: &str) -> Resul
     }
 }
 
+/// Reads the header record: its trimmed names and its line, or why there is none.
+fn read_header<R: Read>(
+    records: &mut Records<BufReader<R>>,
+    name: &str,
+    y_names: &[&str],
+) -> Result<(Vec<String>, u64), Failure> {
+    match records.next_record().map_err(|e| read_failure(name, e))? {
+        Next::End => Err(Failure::bad(format!(
+            "{name}: the input is empty (expected a header line with a time \
+                 column and the measurements {})",
+            y_names.join(", ")
+        ))),
+        Next::Malformed { line, why } => Err(Failure::bad(format!(
+            "{name} line {line}: malformed header: {}",
+            malformed(&why)
+        ))),
+        Next::Record { line } => Ok((
+            (0..records.field_count())
+                .map(|i| String::from_utf8_lossy(records.field(i).trim_ascii()).into_owned())
+                .collect(),
+            line,
+        )),
+    }
+}
+
+/// The time column: `time_column`, or `t`, else `time`.
+fn time_column(at: &Header<'_>, time_column: Option<&str>) -> Result<usize, Failure> {
+    match time_column {
+        Some(t) => find_column(at, t, "time, from --time-column", ""),
+        None if at.names.iter().any(|h| h == "t") => find_column(at, "t", "time", ""),
+        None => find_column(
+            at,
+            "time",
+            "time",
+            "; there is no column `t` either (name the time column with --time-column)",
+        ),
+    }
+}
+
+/// The column of measurement `i` of `y_names`: the one `map` gives it, else its own name;
+/// an error when that is the time column.
+fn measurement_column(
+    at: &Header<'_>,
+    i: usize,
+    y_names: &[&str],
+    map: &[(String, String)],
+    time_col: usize,
+) -> Result<usize, Failure> {
+    let (y, ny) = (y_names[i], y_names.len());
+    let mapped = map.iter().find(|(from, _)| from == y);
+    let (column, what) = match mapped {
+        Some((_, column)) => (
+            column.as_str(),
+            format!("measurement {y}, {} of {ny}, from --map", i + 1),
+        ),
+        None => (y, format!("measurement {} of {ny}", i + 1)),
+    };
+    let hint = match mapped {
+        Some(_) => String::new(),
+        None => format!(
+            "; the controller's measurements are {} (rename a column with --map \
+             {y}=COLUMN)",
+            y_names.join(", ")
+        ),
+    };
+    let col = find_column(at, column, &what, &hint)?;
+    if col == time_col {
+        return Err(Failure::bad(format!(
+            "{} line {}: the measurement `{y}` and the time would \
+             both be read from column `{}` ({}); read the measurement from another \
+             column with --map {y}=COLUMN, or the time with --time-column",
+            at.file,
+            at.line,
+            text::name(&at.names[col]),
+            col + 1
+        )));
+    }
+    Ok(col)
+}
+
 impl<R: Read> SensorReader<R> {
     /// Reads the header from `input` (named `name` in messages) and resolves the time column
     /// (`time_column`, or `t`, else `time`) and the measurement columns: `y_names` in the
@@ -186,77 +266,17 @@ impl<R: Read> SensorReader<R> {
         map: &[(String, String)],
     ) -> Result<Self, Failure> {
         let mut records = Records::new(BufReader::with_capacity(CAPACITY, input));
-        let (header, header_line): (Vec<String>, u64) = match records
-            .next_record()
-            .map_err(|e| read_failure(name, e))?
-        {
-            Next::End => {
-                return Err(Failure::bad(format!(
-                    "{name}: the input is empty (expected a header line with a time \
-                         column and the measurements {})",
-                    y_names.join(", ")
-                )));
-            }
-            Next::Malformed { line, why } => {
-                return Err(Failure::bad(format!(
-                    "{name} line {line}: malformed header: {}",
-                    malformed(&why)
-                )));
-            }
-            Next::Record { line } => (
-                (0..records.field_count())
-                    .map(|i| String::from_utf8_lossy(records.field(i).trim_ascii()).into_owned())
-                    .collect(),
-                line,
-            ),
-        };
+        let (header, header_line) = read_header(&mut records, name, y_names)?;
         check_map(map, y_names)?;
         let at = Header {
             file: name,
             names: &header,
             line: header_line,
         };
-        let time_col = match time_column {
-            Some(t) => find_column(&at, t, "time, from --time-column", "")?,
-            None if header.iter().any(|h| h == "t") => find_column(&at, "t", "time", "")?,
-            None => find_column(
-                &at,
-                "time",
-                "time",
-                "; there is no column `t` either (name the time column with --time-column)",
-            )?,
-        };
-        let ny = y_names.len();
-        let mut y_cols = Vec::with_capacity(ny);
-        for (i, y) in y_names.iter().enumerate() {
-            let mapped = map.iter().find(|(from, _)| from == y);
-            let (column, what) = match mapped {
-                Some((_, column)) => (
-                    column.as_str(),
-                    format!("measurement {y}, {} of {ny}, from --map", i + 1),
-                ),
-                None => (*y, format!("measurement {} of {ny}", i + 1)),
-            };
-            let hint = match mapped {
-                Some(_) => String::new(),
-                None => format!(
-                    "; the controller's measurements are {} (rename a column with --map \
-                     {y}=COLUMN)",
-                    y_names.join(", ")
-                ),
-            };
-            let col = find_column(&at, column, &what, &hint)?;
-            if col == time_col {
-                return Err(Failure::bad(format!(
-                    "{name} line {header_line}: the measurement `{y}` and the time would \
-                     both be read from column `{}` ({}); read the measurement from another \
-                     column with --map {y}=COLUMN, or the time with --time-column",
-                    text::name(&header[col]),
-                    col + 1
-                )));
-            }
-            y_cols.push(col);
-        }
+        let time_col = self::time_column(&at, time_column)?;
+        let y_cols = (0..y_names.len())
+            .map(|i| measurement_column(&at, i, y_names, map, time_col))
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(SensorReader {
             records,
             name: name.to_owned(),

@@ -57,11 +57,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         .map_err(|f| f.with_suffix(" [no output written]"))?;
 
     let (out, output_name) = open_output(&args.output)?;
-    let show_progress = !args.quiet
-        && size.is_some()
-        && io::stderr().is_terminal()
-        && !(args.output == "-" && io::stdout().is_terminal());
-    let mut progress = Progress::new(size.unwrap_or(0), show_progress);
+    let mut progress = Progress::new(size.unwrap_or(0), show_progress(args, size));
     let mut writer = RowWriter::new(out);
     let output = Output {
         writer: &mut writer,
@@ -78,11 +74,42 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     );
     progress.finish();
     let flushed = writer.flush();
-    let writing = |e: &io::Error| format!("writing {output_name}: {e}");
+    let names = Names {
+        input: &input_name,
+        output: &output_name,
+    };
+    conclude(args, names, monitored, result, flushed)
+}
+
+/// Whether to draw progress: not `--quiet`, the input a file of known size, stderr a
+/// terminal, and the output not that terminal.
+fn show_progress(args: &Args, size: Option<u64>) -> bool {
+    !args.quiet
+        && size.is_some()
+        && io::stderr().is_terminal()
+        && !(args.output == "-" && io::stdout().is_terminal())
+}
+
+/// The input's and the output's names for messages.
+struct Names<'a> {
+    input: &'a str,
+    output: &'a str,
+}
+
+/// The end of a replay: the summary (unless `--quiet`) when the replay and the final flush
+/// succeeded, else the error, naming what was written before it.
+fn conclude(
+    args: &Args,
+    names: Names<'_>,
+    monitored: bool,
+    result: Result<Summary, Stop>,
+    flushed: io::Result<()>,
+) -> Result<(), Failure> {
+    let writing = |e: &io::Error| format!("writing {}: {e}", names.output);
     match (result, flushed) {
         (Ok(summary), Ok(())) => {
             if !args.quiet {
-                eprint!("{}", summary.render(&input_name, monitored));
+                eprint!("{}", summary.render(names.input, monitored));
             }
             Ok(())
         }
@@ -352,12 +379,28 @@ fn sample_time<R: Read>(
     pending: &mut Vec<Row>,
 ) -> Result<Option<f64>, Failure> {
     let name = sensors.name().to_owned();
+    let readable = read_two_times(policy, sensors, pending)?;
+    let Some((a, b)) = first_two(&name, &readable, pending)? else {
+        return Ok(None);
+    };
+    step_per_row(&name, &pending[a], &pending[b], b - a).map(Some)
+}
+
+/// Reads rows into `pending` until two have readable times (or the input ends); returns
+/// their indices into `pending`. At most [`PRIMING_MAX`] rows; under `--on-bad-row error`,
+/// a bad row is the error.
+fn read_two_times<R: Read>(
+    policy: BadRow,
+    sensors: &mut SensorReader<R>,
+    pending: &mut Vec<Row>,
+) -> Result<Vec<usize>, Failure> {
     let mut readable: Vec<usize> = Vec::with_capacity(2);
     while readable.len() < 2 {
         if pending.len() == PRIMING_MAX {
             return Err(Failure::bad(format!(
-                "{name} lines {}-{}: fewer than two of the first {PRIMING_MAX} data rows have \
+                "{} lines {}-{}: fewer than two of the first {PRIMING_MAX} data rows have \
                  a readable time, so the sample time cannot be taken from the file; give --dt",
+                sensors.name(),
                 pending.first().map_or(0, |r| r.line),
                 pending.last().map_or(0, |r| r.line),
             )));
@@ -374,26 +417,36 @@ fn sample_time<R: Read>(
         }
         pending.push(row);
     }
-    let (a, b) = match (readable.first(), readable.get(1)) {
-        (Some(&a), Some(&b)) => (a, b),
-        _ if pending.is_empty() => return Ok(None),
-        _ if pending.len() == 1 => {
-            return Err(Failure::bad(format!(
-                "{name}: only one data row, so the sample time cannot be taken from the file; \
-                 give --dt"
-            )));
-        }
-        _ => {
-            return Err(Failure::bad(format!(
-                "{name}: {} of the {} data rows {} a readable time, so the sample time cannot \
-                 be taken from the file; give --dt",
-                readable.len(),
-                pending.len(),
-                if readable.len() == 1 { "has" } else { "have" }
-            )));
-        }
-    };
-    let (first, second) = (&pending[a], &pending[b]);
+    Ok(readable)
+}
+
+/// The indices of the two rows with readable times; `None` when there are no data rows,
+/// an error when fewer than two rows have a readable time.
+fn first_two(
+    name: &str,
+    readable: &[usize],
+    pending: &[Row],
+) -> Result<Option<(usize, usize)>, Failure> {
+    match (readable.first(), readable.get(1)) {
+        (Some(&a), Some(&b)) => Ok(Some((a, b))),
+        _ if pending.is_empty() => Ok(None),
+        _ if pending.len() == 1 => Err(Failure::bad(format!(
+            "{name}: only one data row, so the sample time cannot be taken from the file; \
+             give --dt"
+        ))),
+        _ => Err(Failure::bad(format!(
+            "{name}: {} of the {} data rows {} a readable time, so the sample time cannot \
+             be taken from the file; give --dt",
+            readable.len(),
+            pending.len(),
+            if readable.len() == 1 { "has" } else { "have" }
+        ))),
+    }
+}
+
+/// The sample time from the times of `first` and `second`, `rows` rows apart: an error
+/// when the time does not increase, the step overflows or the quotient underflows.
+fn step_per_row(name: &str, first: &Row, second: &Row, rows: usize) -> Result<f64, Failure> {
     let step = second.t - first.t;
     let at = format!(
         "t = {} s after t = {} s at line {}",
@@ -413,16 +466,16 @@ fn sample_time<R: Read>(
             second.line
         )));
     }
-    let dt = step / (b - a) as f64;
+    let dt = step / rows as f64;
     if dt > 0.0 {
-        Ok(Some(dt))
+        Ok(dt)
     } else {
         Err(Failure::bad(format!(
             "{name} line {}: the sample time {} s / {} rows is too small for a double; give \
              --dt",
             second.line,
             num(step),
-            b - a
+            rows
         )))
     }
 }

@@ -136,6 +136,21 @@ impl Summary {
     /// The summary as lines of text for stderr; `input` names the input file.
     pub fn render(&self, input: &str, monitored: bool) -> String {
         let mut s = String::new();
+        self.render_rows(&mut s, input);
+        if monitored {
+            self.render_alarms(&mut s);
+        } else {
+            let _ = writeln!(
+                s,
+                "alarms: none (the controller file has no CUSUM settings)"
+            );
+        }
+        self.render_bad_rows(&mut s);
+        s
+    }
+
+    /// The first line: rows, input, time span, sample time and controller.
+    fn render_rows(&self, s: &mut String, input: &str) {
         let span = match self.span {
             Some((a, b)) => format!(", t = {} .. {} s", num(a), num(b)),
             None => String::new(),
@@ -149,43 +164,24 @@ impl Summary {
             "fdcontrol-replay: {} rows from {input}{span}{dt}; controller: {}",
             self.rows, self.controller
         );
-        if !monitored {
-            let _ = writeln!(
-                s,
-                "alarms: none (the controller file has no CUSUM settings)"
-            );
-        } else {
-            let _ = writeln!(s, "alarms: {}", self.alarms());
-            for (name, log) in self.names.iter().zip(&self.channels) {
-                let _ = write!(s, "  {name}: ");
-                match &log.first {
-                    None => {
-                        let _ = writeln!(s, "none");
-                    }
-                    Some(f) => {
-                        let dir = match f.direction {
-                            Direction::Up => "g+",
-                            Direction::Down => "g-",
-                        };
-                        let onset = match f.onset {
-                            Some((_, Some(t))) => format!(", onset t = {} s", num(t)),
-                            Some((sample, None)) => format!(", onset sample {sample}"),
-                            None => ", no onset (the statistic was never zero)".to_owned(),
-                        };
-                        let _ = writeln!(
-                            s,
-                            "{} (g+ {}, g- {}), first at t = {} s (line {}, {dir} = {}){onset}",
-                            log.up.count + log.down.count,
-                            log.up.count,
-                            log.down.count,
-                            num(f.t),
-                            f.line,
-                            approx(f.statistic, 4)
-                        );
-                    }
+    }
+
+    /// The alarm count, then one line per channel.
+    fn render_alarms(&self, s: &mut String) {
+        let _ = writeln!(s, "alarms: {}", self.alarms());
+        for (name, log) in self.names.iter().zip(&self.channels) {
+            let _ = write!(s, "  {name}: ");
+            match &log.first {
+                None => {
+                    let _ = writeln!(s, "none");
                 }
+                Some(f) => render_channel(s, log, f),
             }
         }
+    }
+
+    /// The last line: skipped, held and irregular rows, and the first irregular step.
+    fn render_bad_rows(&self, s: &mut String) {
         let _ = write!(
             s,
             "bad rows: {} skipped, {} held; irregular steps: {}",
@@ -200,8 +196,31 @@ impl Summary {
             );
         }
         s.push('\n');
-        s
     }
+}
+
+/// The alarms of channel `log` with its first alarm `f`: counts, time, line, statistic and
+/// onset.
+fn render_channel(s: &mut String, log: &ChannelLog, f: &FirstAlarm) {
+    let dir = match f.direction {
+        Direction::Up => "g+",
+        Direction::Down => "g-",
+    };
+    let onset = match f.onset {
+        Some((_, Some(t))) => format!(", onset t = {} s", num(t)),
+        Some((sample, None)) => format!(", onset sample {sample}"),
+        None => ", no onset (the statistic was never zero)".to_owned(),
+    };
+    let _ = writeln!(
+        s,
+        "{} (g+ {}, g- {}), first at t = {} s (line {}, {dir} = {}){onset}",
+        log.up.count + log.down.count,
+        log.up.count,
+        log.down.count,
+        num(f.t),
+        f.line,
+        approx(f.statistic, 4)
+    );
 }
 
 #[cfg(test)]

@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use common::Rng;
 use fdcontrol_core::{
-    AfterAlarm, Alarm, ControllerMatrices, CoreError, Cusum, CusumChannel, DiscreteController,
-    calibrate,
+    AfterAlarm, Alarm, Calibration, ControllerMatrices, CoreError, Cusum, CusumChannel,
+    DiscreteController, calibrate,
 };
 
 const N: usize = 10;
@@ -153,12 +153,31 @@ fn time_per_sample(mut f: impl FnMut() -> Result<(), CoreError>) -> Result<f64, 
     Ok(best)
 }
 
+/// One variant's result: nanoseconds per sample, the final controller state and the alarms.
+struct Timing {
+    ns: f64,
+    state: Vec<f64>,
+    alarms: usize,
+}
+
 fn main() -> Result<(), CoreError> {
     let mut rng = Rng::new(0x5EED);
     let template = controller(&mut rng)?;
     let y: Vec<f64> = (0..SAMPLES * NY).map(|_| rng.gaussian()).collect();
+    let (cusum, cal) = calibrated_cusum(&template, &y)?;
+    let step = time_step(&template, &cusum, &y)?;
+    let batch = time_batch(&template, &cusum, &y)?;
+    let cal_pairs: Vec<(f64, f64)> = cal.iter().map(|c| (c.mu0, c.sigma)).collect();
+    let reference = time_reference(&template, &cal_pairs, &y)?;
+    print_table(&step, &batch, &reference);
+    Ok(())
+}
 
-    // Calibrate the CUSUM on the first 10^4 fault-free samples.
+/// The two-sided CUSUM with reset, calibrated on the first 10^4 fault-free samples of `y`.
+fn calibrated_cusum(
+    template: &DiscreteController,
+    y: &[f64],
+) -> Result<(Cusum, Vec<Calibration>), CoreError> {
     let mut calib = template.clone();
     let n_cal = 10_000;
     let (mut u_cal, mut r_cal) = (vec![0.0; n_cal * NU], vec![0.0; n_cal * NR]);
@@ -168,12 +187,14 @@ fn main() -> Result<(), CoreError> {
         .iter()
         .map(|&c| CusumChannel::new(K, H).with_calibration(c))
         .collect();
-    let cusum = Cusum::new(channels, AfterAlarm::Reset)?;
-    let mut alarms: Vec<Alarm> = Vec::with_capacity(SAMPLES);
+    Ok((Cusum::new(channels, AfterAlarm::Reset)?, cal))
+}
 
-    // (a) streaming: one step + one CUSUM update per call.
+/// (a) streaming: one step + one CUSUM update per call.
+fn time_step(template: &DiscreteController, cusum: &Cusum, y: &[f64]) -> Result<Timing, CoreError> {
+    let mut alarms: Vec<Alarm> = Vec::with_capacity(SAMPLES);
     let mut last_step = (Vec::new(), 0usize);
-    let step_ns = time_per_sample(|| {
+    let ns = time_per_sample(|| {
         let (mut k, mut c) = (template.clone(), cusum.clone());
         alarms.clear();
         let (mut u, mut r) = ([0.0; NU], [0.0; NR]);
@@ -187,26 +208,45 @@ fn main() -> Result<(), CoreError> {
         last_step = (k.state().to_vec(), alarms.len());
         Ok(())
     })?;
+    let (state, alarms) = last_step;
+    Ok(Timing { ns, state, alarms })
+}
 
-    // (b) batch: controller run over all samples, then the CUSUM run over the residuals.
+/// (b) batch: controller run over all samples, then the CUSUM run over the residuals.
+fn time_batch(
+    template: &DiscreteController,
+    cusum: &Cusum,
+    y: &[f64],
+) -> Result<Timing, CoreError> {
+    let mut alarms: Vec<Alarm> = Vec::with_capacity(SAMPLES);
     let (mut u_all, mut r_all) = (vec![0.0; SAMPLES * NU], vec![0.0; SAMPLES * NR]);
     let (mut g_pos, mut g_neg) = (vec![0.0; SAMPLES * NR], vec![0.0; SAMPLES * NR]);
     let mut batch_alarms = 0;
-    let batch_ns = time_per_sample(|| {
+    let ns = time_per_sample(|| {
         let (mut k, mut c) = (template.clone(), cusum.clone());
         alarms.clear();
-        k.run(black_box(&y), &mut u_all, &mut r_all)?;
+        k.run(black_box(y), &mut u_all, &mut r_all)?;
         c.run(0, &r_all, &mut g_pos, &mut g_neg, &mut alarms)?;
         batch_alarms = alarms.len();
         Ok(())
     })?;
+    Ok(Timing {
+        ns,
+        state: Vec::new(),
+        alarms: batch_alarms,
+    })
+}
 
-    // (c) reference: fixed-size arrays and plain loops.
-    let cal_pairs: Vec<(f64, f64)> = cal.iter().map(|c| (c.mu0, c.sigma)).collect();
+/// (c) reference: fixed-size arrays and plain loops.
+fn time_reference(
+    template: &DiscreteController,
+    cal_pairs: &[(f64, f64)],
+    y: &[f64],
+) -> Result<Timing, CoreError> {
     let mut ref_state = [0.0; N];
     let mut ref_alarms = 0;
-    let ref_ns = time_per_sample(|| {
-        let mut rf = Reference::new(&template, &cal_pairs);
+    let ns = time_per_sample(|| {
+        let mut rf = Reference::new(template, cal_pairs);
         let (mut u, mut r) = ([0.0; NU], [0.0; NR]);
         let mut yk = [0.0; NY];
         let (mut acc, mut count) = (0.0, 0);
@@ -220,11 +260,19 @@ fn main() -> Result<(), CoreError> {
         ref_alarms = count;
         Ok(())
     })?;
+    Ok(Timing {
+        ns,
+        state: ref_state.to_vec(),
+        alarms: ref_alarms,
+    })
+}
 
-    let diff = last_step
-        .0
+/// Prints the table of the three variants, their alarms and the final state difference.
+fn print_table(step: &Timing, batch: &Timing, reference: &Timing) {
+    let diff = step
+        .state
         .iter()
-        .zip(&ref_state)
+        .zip(&reference.state)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     println!(
@@ -235,18 +283,17 @@ fn main() -> Result<(), CoreError> {
     println!("| variant                                      | ns/sample | vs reference |");
     println!("|----------------------------------------------|----------:|-------------:|");
     let rows = [
-        ("(a) DiscreteController::step + Cusum::update", step_ns),
-        ("(b) DiscreteController::run + Cusum::run", batch_ns),
-        ("(c) reference: fixed-size arrays, loops", ref_ns),
+        ("(a) DiscreteController::step + Cusum::update", step.ns),
+        ("(b) DiscreteController::run + Cusum::run", batch.ns),
+        ("(c) reference: fixed-size arrays, loops", reference.ns),
     ];
     for (name, ns) in rows {
-        println!("| {name:<44} | {ns:>9.1} | {:>11.2}x |", ns / ref_ns);
+        println!("| {name:<44} | {ns:>9.1} | {:>11.2}x |", ns / reference.ns);
     }
     println!();
     println!(
-        "alarms: step {}, batch {batch_alarms}, reference {ref_alarms}; \
+        "alarms: step {}, batch {}, reference {}; \
          max |x̂_runtime - x̂_reference| at the end = {diff:.1e}",
-        last_step.1
+        step.alarms, batch.alarms, reference.alarms
     );
-    Ok(())
 }

@@ -117,21 +117,9 @@ const THETA: [f64; 5] = [
 /// Padé denominator is singular (which cannot happen for finite input in exact arithmetic).
 pub fn expm(name: &str, a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let n = a.nrows();
-    if a.ncols() != n {
-        return Err(CoreError::shape(name, a.nrows(), a.ncols(), "square"));
-    }
-    check_finite(name, a)?;
+    let norm = expm_norm(name, a)?;
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
-    }
-    let norm = norm1(a);
-    if !norm.is_finite() {
-        // Finite entries whose column sum overflows: so would the exponential.
-        return Err(CoreError::parameter(
-            name,
-            norm,
-            "its one-norm overflows double precision, and so would its exponential",
-        ));
     }
     let ident = DMatrix::<f64>::identity(n, n);
     let a2 = a * a;
@@ -150,23 +138,7 @@ pub fn expm(name: &str, a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let s = (norm / THETA[4]).log2().ceil().max(0.0);
     // `norm` is finite, so `s` is finite and below ~1030: the cast is exact.
     let squarings = s as i32;
-    let scale = 2f64.powi(-squarings);
-    let a1 = a * scale;
-    let a2 = &a2 * (scale * scale);
-    let a4 = &a2 * &a2;
-    let a6 = &a4 * &a2;
-    let b = &PADE13;
-    let u_inner = &a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9])
-        + &a6 * b[7]
-        + &a4 * b[5]
-        + &a2 * b[3]
-        + &ident * b[1];
-    let u = &a1 * u_inner;
-    let v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8])
-        + &a6 * b[6]
-        + &a4 * b[4]
-        + &a2 * b[2]
-        + &ident * b[0];
+    let (u, v) = pade13(a, &a2, &ident, 2f64.powi(-squarings));
     let mut e = pade_solve(name, &u, &v)?;
     for _ in 0..squarings {
         e = &e * &e;
@@ -179,6 +151,54 @@ pub fn expm(name: &str, a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         )
     })?;
     Ok(e)
+}
+
+/// The one-norm of the argument `a` of [`expm`], checked square, finite and not overflowing.
+fn expm_norm(name: &str, a: &DMatrix<f64>) -> Result<f64> {
+    if a.ncols() != a.nrows() {
+        return Err(CoreError::shape(name, a.nrows(), a.ncols(), "square"));
+    }
+    check_finite(name, a)?;
+    if a.nrows() == 0 {
+        return Ok(0.0);
+    }
+    let norm = norm1(a);
+    if !norm.is_finite() {
+        // Finite entries whose column sum overflows: so would the exponential.
+        return Err(CoreError::parameter(
+            name,
+            norm,
+            "its one-norm overflows double precision, and so would its exponential",
+        ));
+    }
+    Ok(norm)
+}
+
+/// Odd part `U` and even part `V` of the degree-13 Padé approximant of `a * scale`, from
+/// `a2` = `a * a`.
+fn pade13(
+    a: &DMatrix<f64>,
+    a2: &DMatrix<f64>,
+    ident: &DMatrix<f64>,
+    scale: f64,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let a1 = a * scale;
+    let a2 = a2 * (scale * scale);
+    let a4 = &a2 * &a2;
+    let a6 = &a4 * &a2;
+    let b = &PADE13;
+    let u_inner = &a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9])
+        + &a6 * b[7]
+        + &a4 * b[5]
+        + &a2 * b[3]
+        + ident * b[1];
+    let u = &a1 * u_inner;
+    let v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8])
+        + &a6 * b[6]
+        + &a4 * b[4]
+        + &a2 * b[2]
+        + ident * b[0];
+    (u, v)
 }
 
 /// Odd part `U` and even part `V` of a Padé approximant of degree <= 9.

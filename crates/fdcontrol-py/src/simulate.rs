@@ -276,12 +276,7 @@ impl PyClosedLoop {
         let lp = &mut self.inner;
         let p = lp.plant();
         let (n, nz, ny, nu) = (p.n(), p.nz(), p.ny(), p.nu());
-        let nc = lp.nc();
-        let nr = match (lp.continuous_controller(), lp.discrete_controller()) {
-            (Some(k), _) => k.nr(),
-            (None, Some(k)) => k.nr(),
-            (None, None) => 0,
-        };
+        let (nc, nr) = (lp.nc(), loop_nr(lp));
         let d = series_arg("d", d, None, Some((p.nd(), "nd")))?;
         let rows = d.as_array().nrows();
         let f = input_series("f", f, rows, (p.nf(), "nf"))?;
@@ -315,14 +310,7 @@ impl PyClosedLoop {
         };
         py.detach(|| -> Result<_, Failure> {
             let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
-            let plant_before = lp.plant_state().to_vec();
-            let controller_before = lp.controller_state().to_vec();
-            if let Err(err) = lp.run(rows, &d, &f, &mut series) {
-                lp.set_plant_state(&plant_before)?;
-                lp.set_controller_state(&controller_before)?;
-                return Err(err.into());
-            }
-            Ok(())
+            run_or_restore(lp, rows, &d, &f, &mut series)
         })
         .map_err(|e| e.into_pyerr(py))?;
         drop(guards);
@@ -371,4 +359,31 @@ impl PyClosedLoop {
     fn nc(&self) -> usize {
         self.inner.nc()
     }
+}
+
+/// Number of residuals of the loop's controller (0 without one).
+fn loop_nr(lp: &ClosedLoop) -> usize {
+    match (lp.continuous_controller(), lp.discrete_controller()) {
+        (Some(k), _) => k.nr(),
+        (None, Some(k)) => k.nr(),
+        (None, None) => 0,
+    }
+}
+
+/// Runs `lp` for `rows` samples into `series`; on error puts both states back as they were.
+fn run_or_restore(
+    lp: &mut ClosedLoop,
+    rows: usize,
+    d: &[f64],
+    f: &[f64],
+    series: &mut LoopSeries<'_>,
+) -> Result<(), Failure> {
+    let plant_before = lp.plant_state().to_vec();
+    let controller_before = lp.controller_state().to_vec();
+    if let Err(err) = lp.run(rows, d, f, series) {
+        lp.set_plant_state(&plant_before)?;
+        lp.set_controller_state(&controller_before)?;
+        return Err(err.into());
+    }
+    Ok(())
 }
