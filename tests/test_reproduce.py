@@ -79,6 +79,23 @@ def test_outputs_are_consistent(run):
     assert len(controller.cusum) == 2
 
 
+def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
+    report = json.loads(run.files["report.json"].read_text())
+    assert list(report) == [
+        "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
+        "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
+        "steps", "status",
+    ]  # fmt: skip
+    assert report == json.loads(json.dumps(run.report))
+    assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
+                                     "residuals_inprocess"]  # fmt: skip
+    status = report["status"]
+    assert status["complete"] and status["failed_step"] is None and status["error"] is None
+    assert status["completed_steps"] == [s["name"] for s in report["steps"]]
+    assert len(status["completed_steps"]) == 7
+    assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
+
+
 def test_replay_of_the_saved_controller_matches_the_in_process_run(run):
     replay = run.report["replay"]
     assert replay["ran"] and replay["ok"], replay["summary"]

@@ -37,34 +37,37 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     result = reproduce(
         args.out, seed=args.seed, duration=args.duration, all_readings=not args.quick
     )
-    report = result.report
-    literal = report["gamma_table"][0]
-    design = report["design"]
-    detection = report["detection"]
-    print(f"fdcontrol {fdcontrol.__version__}: reproduction of Section IV, seed {args.seed}")
-    if literal["certified"]:
+    _print_reproduction(result, args.seed)
+    return 0
+
+
+def _print_reproduction(result, seed: int) -> None:
+    """The summary of a finished reproduction on stdout: γ0, design, detection, files."""
+    s = result.sections
+    literal, design, detection = s.gamma.literal, s.design, s.detection
+    print(f"fdcontrol {fdcontrol.__version__}: reproduction of Section IV, seed {seed}")
+    if literal.certified:
         print(
-            f"  gamma0 (literal reading): LMI minimum {literal['gamma_min']:.4g}, certified "
-            f"{literal['gamma_verified']:.4g}; paper {report['gamma_paper']}"
+            f"  gamma0 (literal reading): LMI minimum {literal.gamma_min:.4g}, certified "
+            f"{literal.gamma_verified:.4g}; paper {s.gamma.paper}"
         )
     else:
-        print(f"  gamma0 (literal reading): no certified design: {literal['error']}")
+        print(f"  gamma0 (literal reading): no certified design: {literal.error}")
     print(
-        f"  runtime design: gamma verified {design['gamma_verified']:.4g}, sample time "
-        f"{report['simulation']['dt']:g} s"
+        f"  runtime design: gamma verified {design.gamma_verified:.4g}, sample time "
+        f"{s.simulation.dt:g} s"
     )
     delays = ", ".join(
-        f"{event} " + ("missed" if hit is None else f"{1e3 * hit['delay']:.1f} ms")
-        for event, hit in detection["first_alarm_after"].items()
+        f"{event} " + ("missed" if hit is None else f"{1e3 * hit.delay:.1f} ms")
+        for event, hit in detection.first_alarm_after.items()
     )
     print(
         f"  detection delays: {delays}; false alarms without faults: "
-        f"{detection['false_alarms_fault_free']}"
+        f"{detection.false_alarms_fault_free}"
     )
     print("  wrote:")
     for name, path in result.files.items():
         print(f"    {name:<20} {path}")
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,8 +94,21 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except fdcontrol.errors.FdcontrolError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+    except ImportError as exc:
+        top = (exc.name or "").split(".")[0]
+        hint = f": pip install {top}" if top else ""
+        print(f"error: cannot import {top or 'a module'} ({_one_line(str(exc))}){hint}",
+              file=sys.stderr)  # fmt: skip
+    except OSError as exc:
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"error: {_one_line(exc.strerror or str(exc))}{where}", file=sys.stderr)
+    return 2
+
+
+def _one_line(message: str) -> str:
+    """``message`` on one line (its lines joined with "; ")."""
+    return "; ".join(line.strip() for line in message.splitlines() if line.strip())
 
 
 if __name__ == "__main__":

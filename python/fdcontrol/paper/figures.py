@@ -7,6 +7,18 @@ from pathlib import Path
 
 import numpy as np
 
+#: The one line printed when matplotlib is not installed.
+MATPLOTLIB_MISSING = "matplotlib is not installed; the figures need it: pip install matplotlib"
+
+
+def require_matplotlib() -> None:
+    """Import matplotlib (not pyplot, which is slower), or raise the :class:`ImportError`.
+
+    ``fdcontrol reproduce`` calls this before its long steps, so that a missing matplotlib
+    stops the run in its first second instead of after the synthesis.
+    """
+    import matplotlib  # noqa: F401
+
 
 def _pyplot():
     import matplotlib

@@ -1,22 +1,35 @@
 """``fdcontrol reproduce``: the paper's Section IV example end to end.
 
-Steps (each timed and reported through ``progress``):
+Before any long step, :func:`preflight` checks the horizon, that the output folder is
+writable and that matplotlib imports (else it fails at once), and looks for
+``fdcontrol-replay`` (without it the replay check is skipped, with a warning). Then the
+steps, each one function returning one section of the report
+(:mod:`fdcontrol.paper.report`), each timed and reported through ``progress``:
 
-1. plants: :func:`~fdcontrol.paper.railway.paper_plant` (literal reading) and the
-   physical-parameter :func:`~fdcontrol.paper.railway.vehicle_plant`;
-2. γ for every reading of the print (:mod:`fdcontrol.paper.readings`), each certified;
-3. the runtime design: the same LMI with the closed-loop poles confined to
-   ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has controller modes far beyond
-   any sample rate and a nearly marginal closed-loop pole, see ``REPORT.md``), and
+1. plants (:func:`plants_step`): :func:`~fdcontrol.paper.railway.paper_plant` (literal
+   reading) and the physical-parameter :func:`~fdcontrol.paper.railway.vehicle_plant`;
+2. γ for every reading of the print (:func:`gamma_step`, :mod:`fdcontrol.paper.readings`),
+   each certified;
+3. the runtime design (:func:`design_step`): the same LMI with the closed-loop poles confined
+   to ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has controller modes far
+   beyond any sample rate and a nearly marginal closed-loop pole, see ``REPORT.md``), and
    ``b_u="stabilizing"`` so that the observer is stable on measured data (Lemma 3.2);
 4. the sample time from the controller's fastest mode
    (:func:`fdcontrol.model.sampled.choose_sample_time`), a check that the sampled-data loop is
-   stable, and three simulations through the Rust runtime: the paper's fault scenario on the
-   stochastic track, the same track without faults, and the passive vehicle (``u = 0``); a
-   fourth fault-free run on an independent track calibrates the residual evaluator;
-5. the runtime's per-sample CUSUM on each residual, ``mu0`` and ``sigma`` from the calibration
-   run, ``k`` from the smallest fault to detect, ``h`` from a false-alarm target;
-6. figures, the controller file, the sensor CSV, ``report.json`` and ``REPORT.md``.
+   stable, and three simulations through the Rust runtime (:func:`simulation_step`): the
+   paper's fault scenario on the stochastic track, the same track without faults, and the
+   passive vehicle (``u = 0``); a fourth fault-free run on an independent track calibrates
+   the residual evaluator; the ride comfort of the runs (:func:`ride_section`);
+5. the runtime's per-sample CUSUM on each residual (:func:`detection_step`), ``mu0`` and
+   ``sigma`` from the calibration run, ``k`` from the smallest fault to detect, ``h`` from a
+   false-alarm target; how closely each residual tracks its fault (:func:`tracking_section`);
+6. the controller file, the sensor CSV, the in-process residuals and the figures
+   (:func:`outputs_step`);
+7. the replay of the saved controller by ``fdcontrol-replay`` (:func:`replay_step`).
+
+``report.json`` is rewritten after every step, with ``status`` saying which steps completed;
+if a step fails, it records which one and why, and :class:`StepError` (an
+:class:`~fdcontrol.errors.FdcontrolError`) says so in one line. ``REPORT.md`` is written last.
 """
 
 from __future__ import annotations
@@ -25,19 +38,53 @@ import itertools
 import json
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
-import fdcontrol
+from fdcontrol._core import __version__
 from fdcontrol.design.detection import arl0_two_sided, correlation_time, threshold_for_arl0
+from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.model import faults
 from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
 from fdcontrol.paper import figures, track
 from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
 from fdcontrol.paper.readings import PAPER_GAMMA0, READINGS, gamma_table
+from fdcontrol.paper.report import (
+    Alarm,
+    DesignSection,
+    DetectionSection,
+    FaultStep,
+    FirstAlarm,
+    GammaSection,
+    OutputsSection,
+    PlantsSection,
+    ReplaySection,
+    ReportSections,
+    RideSection,
+    SimulationSection,
+    Step,
+    TrackingInterval,
+    TrackingSection,
+    TrackInput,
+    VehicleGamma,
+    write_markdown,
+)
+
+__all__ = [
+    "Preflight",
+    "Reproduction",
+    "ReproductionError",
+    "Step",
+    "StepError",
+    "find_replay_binary",
+    "preflight",
+    "reproduce",
+]
 
 #: Runtime design: minimum closed-loop decay rate (1/s).
 ALPHA = 0.1
@@ -55,14 +102,29 @@ H_FLOOR = 1.0
 TEXTBOOK_K = 0.5
 #: Residual tracking is judged from this long after each fault event (s).
 SETTLING = 0.1
+#: How to get the replay binary, for the warning and the report.
+REPLAY_HINT = "build it with `cargo build --release -p fdcontrol-cli`, or set FDCONTROL_REPLAY"
 
 
-@dataclass
-class Step:
-    """One timed step of the pipeline, for the progress display and the report."""
+class ReproductionError(FdcontrolError):
+    """``fdcontrol reproduce`` cannot start (preflight) or cannot go on; one-line message."""
 
-    name: str
-    seconds: float
+
+class StepError(ReproductionError):
+    """A step of the reproduction raised; ``report.json`` holds the steps that completed.
+
+    ``step`` is the step's name, ``reason`` one line on why, ``report_path`` the
+    ``report.json`` written (``None`` if it could not be written).
+    """
+
+    def __init__(self, number: int, step: str, reason: str, report_path: Path | None):
+        self.number, self.step, self.reason, self.report_path = number, step, reason, report_path
+        kept = (
+            f"; the finished steps are in {report_path}"
+            if report_path is not None
+            else "; report.json could not be written"
+        )
+        super().__init__(f"step {number} ({step}) failed: {reason}{kept}")
 
 
 @dataclass
@@ -70,9 +132,26 @@ class Reproduction:
     """Everything ``fdcontrol reproduce`` computed, and where it wrote it."""
 
     out_dir: Path
-    report: dict
+    sections: ReportSections
     files: dict[str, Path]
-    steps: list[Step] = field(default_factory=list)
+
+    @property
+    def report(self) -> dict:
+        """The content of ``report.json``."""
+        return self.sections.as_dict()
+
+    @property
+    def steps(self) -> list[Step]:
+        """The completed steps with their durations."""
+        return self.sections.steps
+
+
+@dataclass
+class Preflight:
+    """What :func:`preflight` found: the output folder and the replay binary (or ``None``)."""
+
+    out_dir: Path
+    replay_binary: Path | None
 
 
 def _stderr_progress(message: str) -> None:
@@ -81,23 +160,105 @@ def _stderr_progress(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-class _Timer:
-    """Context manager announcing a step and recording its duration."""
+def describe_exception(exc: BaseException) -> str:
+    """One line on why ``exc`` stopped a step, with the fix where there is one."""
+    if isinstance(exc, ImportError):
+        name = (exc.name or "").split(".")[0]
+        if name == "matplotlib":
+            return figures.MATPLOTLIB_MISSING
+        return f"cannot import {name} ({exc}): pip install {name}" if name else str(exc)
+    if isinstance(exc, OSError):
+        where = f": {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror or exc}{where}"
+    if isinstance(exc, FdcontrolError):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"
 
-    def __init__(self, steps: list[Step], name: str, progress: Callable[[str], None]):
-        self.steps, self.name, self.progress = steps, name, progress
 
-    def __enter__(self):
-        self.progress(f"[{len(self.steps) + 1}] {self.name} ...")
-        self.t0 = time.perf_counter()
-        return self
+def preflight(out_dir: str | Path, duration: float) -> Preflight:
+    """Check, in well under a second, what the late steps need before the long ones run.
 
-    def __exit__(self, *exc):
-        seconds = time.perf_counter() - self.t0
-        self.steps.append(Step(self.name, seconds))
-        if exc[0] is None:
-            self.progress(f"    done in {seconds:.1f} s")
-        return False
+    Raises :class:`~fdcontrol.errors.ParameterError` for a horizon under 7 s and
+    :class:`ReproductionError` when the output folder (created) is not writable or matplotlib
+    (the figures) does not import. A missing ``fdcontrol-replay`` is not an error: the
+    replay check is then skipped.
+    """
+    import tempfile
+
+    if not duration >= 7.0:
+        raise ParameterError(
+            f"`duration` = {duration} is invalid: need >= 7 s to see both faults (2 s and 6 s)"
+        )
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out, prefix=".fdcontrol-write-check-"):
+            pass
+    except OSError as exc:
+        raise ReproductionError(
+            f"the output folder {out} is not writable: {exc.strerror or exc}"
+        ) from exc
+    try:
+        figures.require_matplotlib()
+    except ImportError as exc:
+        raise ReproductionError(describe_exception(exc)) from exc
+    return Preflight(out_dir=out, replay_binary=find_replay_binary())
+
+
+class _Run:
+    """The sections of one run, its steps, and ``report.json`` rewritten after each step."""
+
+    def __init__(self, out: Path, sections: ReportSections, progress: Callable[[str], None]):
+        self.out, self.sections, self.progress = out, sections, progress
+        self.json_path = out / "report.json"
+
+    def save(self) -> None:
+        """Write ``report.json`` with every section computed so far."""
+        text = json.dumps(self.sections.as_dict(), indent=2, default=_json_default)
+        self.json_path.write_text(text)
+
+    @contextmanager
+    def step(self, name: str) -> Iterator[None]:
+        """Announce, time and record one step; save ``report.json`` after it, failed or not."""
+        number = len(self.sections.steps) + 1
+        self.progress(f"[{number}] {name} ...")
+        t0 = time.perf_counter()
+        try:
+            yield
+            seconds = time.perf_counter() - t0
+            self.sections.steps.append(Step(name, seconds))
+            self.sections.status.completed_steps.append(name)
+            self.save()
+        except Exception as exc:
+            self._fail(number, name, exc)
+            raise  # not reached: _fail raises StepError
+        self.progress(f"    done in {seconds:.1f} s")
+
+    def _fail(self, number: int, name: str, exc: Exception) -> NoReturn:
+        if self.sections.status.completed_steps[-1:] == [name]:  # only the save failed
+            self.sections.steps.pop()
+            self.sections.status.completed_steps.pop()
+        reason = describe_exception(exc)
+        self.sections.status.failed_step, self.sections.status.error = name, reason
+        try:
+            self.save()
+            saved = self.json_path
+        except OSError:
+            saved = None
+        raise StepError(number, name, reason, saved) from exc
+
+    def finish(self, files: dict[str, Path]) -> dict[str, Path]:
+        """Write ``REPORT.md`` and the final ``report.json``; all the files written."""
+        files = {**files, "report.json": self.json_path}
+        markdown = self.out / "REPORT.md"
+        self.sections.status.complete = True
+        try:
+            write_markdown(markdown, self.sections, files)
+            self.save()
+        except Exception as exc:
+            self.sections.status.complete = False
+            self._fail(len(self.sections.steps) + 1, "writing REPORT.md", exc)
+        return {**files, "REPORT.md": markdown}
 
 
 def reproduce(
@@ -121,144 +282,353 @@ def reproduce(
     all_readings
         Compute γ for all twelve readings of the print (``False``: the literal one only).
     progress
-        Called with one line of text per step.
+        Called with one line of text per step (and with a ``warning:`` line when the replay
+        check will be skipped).
+
+    Raises
+    ------
+    ReproductionError
+        Before any step, when the run could not finish (see :func:`preflight`).
+    StepError
+        When a step fails; ``report.json`` then holds the completed steps and the failure.
     """
+    checked = preflight(out_dir, duration)
+    if checked.replay_binary is None:
+        progress(f"warning: fdcontrol-replay not found, the replay check will be skipped "
+                 f"({REPLAY_HINT})")  # fmt: skip
+    run = _Run(checked.out_dir, ReportSections(__version__, seed), progress)
+    s = run.sections
+    with run.step("plants: paper_plant() and vehicle_plant()"):
+        s.plants = plants_step()
+    with run.step("γ of each reading of the print (LMI (12), certified)"):
+        s.gamma = gamma_step(s.plants, all_readings, progress)
+    with run.step(f"runtime design (α = {ALPHA} 1/s, ρ = {RHO} rad/s)"):
+        s.design = design_step(s.plants, progress)
+    with run.step("sample time, sampled-data stability, simulations (Rust runtime)"):
+        s.simulation = simulation_step(s.plants, s.design, duration, seed)
+        s.ride = ride_section(s.plants, s.simulation)
+    with run.step("residual evaluation (CUSUM)"):
+        s.detection = detection_step(s.simulation)
+        s.tracking = tracking_section(s.simulation)
+    with run.step("figures, controller file, sensor CSV, reports"):
+        s.outputs = outputs_step(run.out, s.plants, s.design, s.simulation, s.detection)
+    with run.step("replay of the saved controller with fdcontrol-replay"):
+        s.replay = replay_step(checked.replay_binary, s.outputs, s.simulation, s.detection)
+        progress("    " + s.replay.summary)
+    files = dict(s.outputs.files)
+    if s.replay.output is not None:
+        files["replay"] = s.replay.output
+    files = run.finish(files)
+    return Reproduction(out_dir=run.out, sections=s, files=files)
+
+
+# --------------------------------------------------------------------------- steps 1-3
+
+
+def plants_step() -> PlantsSection:
+    """Step 1: the literal plant and the physical-parameter vehicle."""
+    plant = paper_plant()
+    return PlantsSection(
+        name=plant.name,
+        n=plant.n, nu=plant.nu, nd=plant.nd, nf=plant.nf, ny=plant.ny, nz=plant.nz,
+        stabilizable=plant.is_stabilizable(),
+        detectable=plant.is_detectable(),
+        rank_d21=int(np.linalg.matrix_rank(np.hstack([plant.Dd, plant.Df]))),
+        regulated_names=list(plant.regulated_names),
+        plant=plant,
+        vehicle=vehicle_plant(),
+    )  # fmt: skip
+
+
+def gamma_step(
+    plants: PlantsSection, all_readings: bool, progress: Callable[[str], None]
+) -> GammaSection:
+    """Step 2: γ of each reading of the print (or the literal one only) and of the vehicle."""
     from fdcontrol.design.synthesis import synthesize
+
+    rows = gamma_table(READINGS if all_readings else READINGS[:1])
+    vehicle = synthesize(plants.vehicle)
+    literal = rows[0]
+    progress(
+        f"    literal reading: γ_min = {literal.gamma_min:.4g}, certified γ = "
+        f"{literal.gamma_verified:.4g} (paper: γ0 = {PAPER_GAMMA0})"
+        if literal.certified
+        else f"    literal reading: no certified design ({literal.error})"
+    )
+    return GammaSection(
+        rows=rows,
+        paper=PAPER_GAMMA0,
+        vehicle=VehicleGamma(vehicle.gamma_min, vehicle.gamma_verified, vehicle.certified),
+    )
+
+
+def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> DesignSection:
+    """Step 3: the runtime design, poles in ``Re λ <= -ALPHA``, ``|λ| <= RHO``."""
+    from fdcontrol.design.synthesis import synthesize
+
+    design = synthesize(
+        plants.plant, alpha=ALPHA, rho=RHO, b_u="stabilizing", conditioning="feasibility"
+    )
+    controller, cert = design.controller, design.certificate
+    progress("    " + design.summary().replace("\n", "\n    "))
+    return DesignSection(
+        alpha=ALPHA,
+        rho=RHO,
+        gamma_min=design.gamma_min,
+        gamma=design.gamma,
+        gamma_verified=design.gamma_verified,
+        certified=design.certified,
+        hinf_zd=cert.hinf_zd,
+        hinf_zf=cert.hinf_zf,
+        hinf_e=cert.hinf_e,
+        closed_loop_max_real_pole=cert.max_real_part,
+        closed_loop_fastest_pole=float(np.max(np.abs(cert.poles))),
+        controller_fastest_mode=controller.fastest_mode(),
+        controller_max_real_pole=float(np.max(controller.poles().real)),
+        observer_max_real_pole=float(np.max(np.linalg.eigvals(controller.a).real)),
+        b_u_max_abs=float(np.max(np.abs(controller.b_u))),
+        shifted_fastest_mode=design.shifted_controller.fastest_mode(),
+        loop_shift_margin=design.loop_shift_margin,
+        cond_i_minus_xy=design.reconstruction.cond_i_minus_xy,
+        solver=design.options.solver,
+        status=design.status,
+        seconds=design.timings["total"],
+        design=design,
+    )
+
+
+# --------------------------------------------------------------------------- step 4
+
+
+def simulation_step(
+    plants: PlantsSection, design: DesignSection, duration: float, seed: int
+) -> SimulationSection:
+    """Step 4: sample time, sampled-data stability check, and the four runs."""
     from fdcontrol.model.simulation import simulate, simulate_open_loop
 
-    if not duration >= 7.0:
-        raise fdcontrol.errors.ParameterError(
-            f"`duration` = {duration} is invalid: need >= 7 s to see both faults (2 s and 6 s)"
+    plant, controller = plants.plant, design.design.controller
+    fastest = max(controller.fastest_mode(), float(np.max(np.abs(design.design.certificate.poles))))
+    dt = choose_sample_time(fastest)
+    radius = spectral_radius(plant, controller, dt)
+    if not radius < 1.0:
+        raise FdcontrolError(
+            f"the sampled-data loop at dt = {dt:g} s is unstable (spectral radius {radius})"
         )
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    steps: list[Step] = []
-    report: dict = {"fdcontrol_version": fdcontrol.__version__, "seed": seed}
+    n = round(duration / dt)
+    t = np.arange(n) * dt
+    d = track.track_velocity(n, dt, seed=seed)
+    f = faults.paper_scenario(t)
+    no_f = np.zeros_like(f)
+    return SimulationSection(
+        dt=dt,
+        rule=f"largest dt of the 1-2-5 series with fastest_mode * dt <= {SAMPLES_RULE}, "
+        "and at most 1 ms",
+        fastest_mode=fastest,
+        sampled_loop_spectral_radius=radius,
+        sampled_loop_spectral_radius_1khz=spectral_radius(plant, controller, 1e-3),
+        duration=n * dt,
+        samples=n,
+        track=_track_input(dt),
+        faults={
+            "f3": FaultStep(faults.PAPER_F3_TIME, faults.PAPER_F3_MAGNITUDE),
+            "f4": FaultStep(faults.PAPER_F4_TIME, faults.PAPER_F4_MAGNITUDE),
+        },
+        t=t,
+        f=f,
+        faulty=simulate(plant, controller, d, f, dt),
+        clean=simulate(plant, controller, d, no_f, dt),
+        calib=simulate(plant, controller, track.track_velocity(n, dt, seed=seed + 1), no_f, dt),
+        passive=simulate_open_loop(plant, d, np.zeros((n, plant.nu)), f, dt),
+    )
 
-    with _Timer(steps, "plants: paper_plant() and vehicle_plant()", progress):
-        plant = paper_plant()
-        vehicle = vehicle_plant()
-        report["plant"] = {
-            "name": plant.name,
-            "n": plant.n, "nu": plant.nu, "nd": plant.nd, "nf": plant.nf,
-            "ny": plant.ny, "nz": plant.nz,
-            "stabilizable": plant.is_stabilizable(),
-            "detectable": plant.is_detectable(),
-            "rank_d21": int(np.linalg.matrix_rank(np.hstack([plant.Dd, plant.Df]))),
-            "regulated_names": list(plant.regulated_names),
-        }  # fmt: skip
 
-    with _Timer(steps, "γ of each reading of the print (LMI (12), certified)", progress):
-        rows = gamma_table(READINGS if all_readings else READINGS[:1])
-        vehicle_design = synthesize(vehicle)
-        report["gamma_table"] = [r.as_dict() for r in rows]
-        report["gamma_paper"] = PAPER_GAMMA0
-        report["vehicle_plant"] = {
-            "gamma_min": vehicle_design.gamma_min,
-            "gamma_verified": vehicle_design.gamma_verified,
-            "certified": vehicle_design.certified,
-        }
-        literal = rows[0]
-        progress(
-            f"    literal reading: γ_min = {literal.gamma_min:.4g}, certified γ = "
-            f"{literal.gamma_verified:.4g} (paper: γ0 = {PAPER_GAMMA0})"
-            if literal.certified
-            else f"    literal reading: no certified design ({literal.error})"
-        )
+def _track_input(dt: float) -> TrackInput:
+    """The track input's parameters at sample time ``dt`` (s)."""
+    return TrackInput(
+        speed=track.TRAIN_SPEED,
+        roughness=track.TRACK_ROUGHNESS,
+        density=track.velocity_density(),
+        sample_std=math.sqrt(track.sample_variance(track.velocity_density(), dt)),
+        rear_delay=track.realised_delay(dt, speed=track.TRAIN_SPEED, semi_spacing=SEMI_SPACING),
+    )
 
-    with _Timer(steps, f"runtime design (α = {ALPHA} 1/s, ρ = {RHO} rad/s)", progress):
-        design = synthesize(
-            plant, alpha=ALPHA, rho=RHO, b_u="stabilizing", conditioning="feasibility"
-        )
-        controller = design.controller
-        cert = design.certificate
-        report["design"] = {
-            "alpha": ALPHA,
-            "rho": RHO,
-            "gamma_min": design.gamma_min,
-            "gamma": design.gamma,
-            "gamma_verified": design.gamma_verified,
-            "certified": design.certified,
-            "hinf_zd": cert.hinf_zd,
-            "hinf_zf": cert.hinf_zf,
-            "hinf_e": cert.hinf_e,
-            "closed_loop_max_real_pole": cert.max_real_part,
-            "closed_loop_fastest_pole": float(np.max(np.abs(cert.poles))),
-            "controller_fastest_mode": controller.fastest_mode(),
-            "controller_max_real_pole": float(np.max(controller.poles().real)),
-            "observer_max_real_pole": float(np.max(np.linalg.eigvals(controller.a).real)),
-            "b_u_max_abs": float(np.max(np.abs(controller.b_u))),
-            "shifted_fastest_mode": design.shifted_controller.fastest_mode(),
-            "loop_shift_margin": design.loop_shift_margin,
-            "cond_i_minus_xy": design.reconstruction.cond_i_minus_xy,
-            "solver": design.options.solver,
-            "status": design.status,
-            "seconds": design.timings["total"],
-        }
-        progress("    " + design.summary().replace("\n", "\n    "))
 
-    with _Timer(steps, "sample time, sampled-data stability, simulations (Rust runtime)", progress):
-        fastest = max(controller.fastest_mode(), float(np.max(np.abs(cert.poles))))
-        dt = choose_sample_time(fastest)
-        radius = spectral_radius(plant, controller, dt)
-        if not radius < 1.0:
-            raise fdcontrol.errors.FdcontrolError(
-                f"the sampled-data loop at dt = {dt:g} s is unstable (spectral radius {radius})"
+def _rms(x: np.ndarray) -> list[float]:
+    return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
+
+
+def ride_section(plants: PlantsSection, sim: SimulationSection) -> RideSection:
+    """RMS body accelerations (m/s²) active vs passive."""
+    return RideSection(
+        names=list(plants.plant.regulated_names),
+        rms_active_faulty=_rms(sim.faulty.z),
+        rms_active_fault_free=_rms(sim.clean.z),
+        rms_passive=_rms(sim.passive.z),
+    )
+
+
+# --------------------------------------------------------------------------- step 5
+
+
+def tracking_section(sim: SimulationSection) -> TrackingSection:
+    """How closely each residual follows the fault vector after each event (m)."""
+    t, r, f = sim.t, sim.faulty.r, sim.f
+    events = [0.0, faults.PAPER_F3_TIME, faults.PAPER_F4_TIME, float(t[-1]) + t[1]]
+    intervals = []
+    for start, stop in itertools.pairwise(events):
+        mask = (t >= start + SETTLING) & (t < stop)
+        err = r[mask] - f[mask]
+        intervals.append(
+            TrackingInterval(
+                start=start + SETTLING,
+                stop=stop,
+                max_abs_error=[float(v) for v in np.max(np.abs(err), axis=0)],
+                rms_error=_rms(err),
             )
-        n = round(duration / dt)
-        t = np.arange(n) * dt
-        d = track.track_velocity(n, dt, seed=seed)
-        d_cal = track.track_velocity(n, dt, seed=seed + 1)
-        f = faults.paper_scenario(t)
-        no_f = np.zeros_like(f)
-        faulty = simulate(plant, controller, d, f, dt)
-        clean = simulate(plant, controller, d, no_f, dt)
-        calib = simulate(plant, controller, d_cal, no_f, dt)
-        passive = simulate_open_loop(plant, d, np.zeros((n, plant.nu)), f, dt)
-        report["simulation"] = {
-            "dt": dt,
-            "rule": f"largest dt of the 1-2-5 series with fastest_mode * dt <= {SAMPLES_RULE}, "
-            "and at most 1 ms",
-            "fastest_mode": fastest,
-            "sampled_loop_spectral_radius": radius,
-            "sampled_loop_spectral_radius_1khz": spectral_radius(plant, controller, 1e-3),
-            "duration": n * dt,
-            "samples": n,
-            "track": {
-                "speed": track.TRAIN_SPEED,
-                "roughness": track.TRACK_ROUGHNESS,
-                "density": track.velocity_density(),
-                "sample_std": math.sqrt(track.sample_variance(track.velocity_density(), dt)),
-                "rear_delay": track.realised_delay(
-                    dt, speed=track.TRAIN_SPEED, semi_spacing=SEMI_SPACING
-                ),
-            },
-            "faults": {
-                "f3": {"time": faults.PAPER_F3_TIME, "magnitude": faults.PAPER_F3_MAGNITUDE},
-                "f4": {"time": faults.PAPER_F4_TIME, "magnitude": faults.PAPER_F4_MAGNITUDE},
-            },
-        }
-        report["ride"] = _ride(plant, faulty.z, clean.z, passive.z)
+        )
+    return TrackingSection(settling=SETTLING, intervals=intervals)
 
-    with _Timer(steps, "residual evaluation (CUSUM)", progress):
-        detection = _detection(calib.r, clean.r, faulty.r, dt)
-        report["detection"] = detection["report"]
-        report["residual_tracking"] = _tracking(t, faulty.r, f)
 
-    with _Timer(steps, "figures, controller file, sensor CSV, reports", progress):
-        files = _write_outputs(out, plant, design, dt, t, faulty, passive, f, detection, report)
+def _threshold(k: float, arl0: float) -> float:
+    """``h`` for the false-alarm target, or :data:`H_FLOOR` when ``h = H_FLOOR`` meets it."""
+    if arl0_two_sided(k, H_FLOOR) >= arl0:
+        return H_FLOOR
+    return threshold_for_arl0(k, arl0)
 
-    with _Timer(steps, "replay of the saved controller with fdcontrol-replay", progress):
-        report["replay"] = _replay_check(files, faulty, detection["alarms"], dt)
-        progress("    " + report["replay"]["summary"])
 
-    report["steps"] = [{"name": s.name, "seconds": s.seconds} for s in steps]
-    (out / "report.json").write_text(json.dumps(report, indent=2, default=_json_default))
-    files["report.json"] = out / "report.json"
-    from fdcontrol.paper.report import write_markdown
+def _alarms(r: np.ndarray, dt: float, mu0, sigma, k, h) -> list[Alarm]:
+    """The runtime's CUSUM on residual ``r`` without reset: one alarm per upward crossing."""
+    from fdcontrol.runtime import Cusum
 
-    files["REPORT.md"] = write_markdown(out / "REPORT.md", report, files)
-    return Reproduction(out_dir=out, report=report, files=files, steps=steps)
+    cusum = Cusum(k=list(k), h=list(h), mu0=list(mu0), sigma=list(sigma), reset=False)
+    return [
+        Alarm(
+            channel=a.channel,
+            direction=a.direction,
+            sample=a.sample,
+            time=a.sample * dt,
+            onset_time=None if a.onset is None else a.onset * dt,
+        )
+        for a in cusum.run(r).alarms
+    ]
+
+
+def _first_alarms(alarms: list[Alarm]) -> dict[str, FirstAlarm | None]:
+    """The first alarm on each fault's channel at or after its onset."""
+    first: dict[str, FirstAlarm | None] = {}
+    for event, channel, time_s, magnitude in (
+        ("f3", 0, faults.PAPER_F3_TIME, faults.PAPER_F3_MAGNITUDE),
+        ("f4", 1, faults.PAPER_F4_TIME, faults.PAPER_F4_MAGNITUDE),
+    ):
+        hits = [a for a in alarms if a.channel == channel and a.time >= time_s]
+        first[event] = (
+            FirstAlarm(
+                channel=channel,
+                direction=hits[0].direction,
+                expected_direction="up" if magnitude > 0 else "down",
+                alarm_time=hits[0].time,
+                delay=hits[0].time - time_s,
+            )
+            if hits
+            else None
+        )
+    return first
+
+
+def detection_step(sim: SimulationSection) -> DetectionSection:
+    """Step 5: per-sample CUSUM on each residual (the runtime's, so a replay gives the same
+    alarms).
+
+    ``mu0``, ``sigma`` per channel from the independent calibration run; drift
+    ``k = MIN_FAULT / (2 sigma)`` (the classical choice for detecting a mean shift of
+    ``MIN_FAULT``); ``h`` from the false-alarm target by Siegmund's approximation, floored
+    at :data:`H_FLOOR` (used where that threshold already meets the target).
+    """
+    from fdcontrol.runtime import Cusum
+
+    r_cal, dt = sim.calib.r, sim.dt
+    mu0 = r_cal.mean(axis=0)
+    sigma = r_cal.std(axis=0, ddof=1)
+    k = MIN_FAULT / (2.0 * sigma)
+    arl0 = FALSE_ALARM_SECONDS / dt
+    h = np.array([_threshold(ki, arl0) for ki in k])
+    clean_alarms = _alarms(sim.clean.r, dt, mu0, sigma, k, h)
+    faulty_alarms = _alarms(sim.faulty.r, dt, mu0, sigma, k, h)
+    # The textbook tuning (k = 0.5, h from the same target assuming independent samples) on
+    # the same fault-free run, to show what the residual's correlation does to it.
+    h_textbook = threshold_for_arl0(TEXTBOOK_K, arl0)
+    textbook = Cusum(k=TEXTBOOK_K, h=h_textbook, mu0=list(mu0), sigma=list(sigma), reset=True)
+    wrong_channel = [
+        a
+        for a in faulty_alarms
+        if (a.channel == 0 and a.time < faults.PAPER_F3_TIME)
+        or (a.channel == 1 and a.time < faults.PAPER_F4_TIME)
+    ]
+    return DetectionSection(
+        min_fault=MIN_FAULT,
+        false_alarm_target_seconds=FALSE_ALARM_SECONDS,
+        arl0_samples=arl0,
+        h_floor=H_FLOOR,
+        mu0=[float(v) for v in mu0],
+        sigma=[float(v) for v in sigma],
+        k=[float(v) for v in k],
+        h=[float(v) for v in h],
+        correlation_time_seconds=correlation_time(r_cal) * dt,
+        dt=dt,
+        textbook_k=TEXTBOOK_K,
+        textbook_h=h_textbook,
+        textbook_false_alarms_fault_free=len(textbook.run(sim.clean.r).alarms),
+        false_alarms_fault_free=len(clean_alarms),
+        alarms_before_first_fault=sum(a.time < faults.PAPER_F3_TIME for a in faulty_alarms),
+        alarms_before_own_fault=len(wrong_channel),
+        first_alarm_after=_first_alarms(faulty_alarms),
+        alarm_count_faulty=len(faulty_alarms),
+        alarms_faulty_first=faulty_alarms[:20],
+        alarms=faulty_alarms,
+    )
+
+
+# --------------------------------------------------------------------------- steps 6-7
+
+
+def _save_csv(path: Path, columns: list[np.ndarray], header: list[str]) -> Path:
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(header),
+               comments="", fmt="%.17g")  # fmt: skip
+    return path
+
+
+def outputs_step(
+    out: Path,
+    plants: PlantsSection,
+    design: DesignSection,
+    sim: SimulationSection,
+    detection: DetectionSection,
+) -> OutputsSection:
+    """Step 6: the controller file and the CSVs (which need no matplotlib), then the figures."""
+    plant, faulty, t = plants.plant, sim.faulty, sim.t
+    d = detection
+    cusum = [
+        {"mu0": d.mu0[i], "sigma": d.sigma[i], "k": d.k[i], "h": d.h[i], "reset": False,
+         "head_start": 0.0}
+        for i in range(plant.nf)
+    ]  # fmt: skip
+    controller = out / "controller.json"
+    design.design.save(controller, discrete_dt=sim.dt, cusum=cusum)
+    sensors = _save_csv(out / "sensors.csv", [t, faulty.y, faulty.u],
+                        ["t", *plant.output_names, *plant.input_names])  # fmt: skip
+    inprocess = _save_csv(
+        out / "residuals_inprocess.csv", [t, faulty.u, faulty.r],
+        ["t", *plant.input_names, *(f"r_{n}" for n in plant.fault_names)],
+    )  # fmt: skip
+    fig3, fig4 = out / "fig3_regulated_outputs.png", out / "fig4_residuals.png"
+    figures.regulated_outputs(
+        fig3, t, faulty.z, sim.passive.z, plant.regulated_names, plant.regulated_units,
+        fault_times=(faults.PAPER_F3_TIME, faults.PAPER_F4_TIME),
+    )  # fmt: skip
+    alarm_times = [[a.time for a in d.alarms if a.channel == i] for i in range(plant.nf)]
+    figures.residuals(fig4, t, faulty.r, sim.f, plant.fault_names, plant.fault_units, alarm_times)
+    return OutputsSection(files={"fig3": fig3, "fig4": fig4, "controller": controller,
+                                 "sensors": sensors, "residuals_inprocess": inprocess})  # fmt: skip
 
 
 def find_replay_binary() -> Path | None:
@@ -274,49 +644,49 @@ def find_replay_binary() -> Path | None:
     return None
 
 
-def _replay_check(files: dict[str, Path], faulty, alarms: list[dict], dt: float) -> dict:
-    """Replay the sensor CSV through the saved controller and compare with the in-process run."""
+def replay_step(
+    binary: Path | None, outputs: OutputsSection, sim: SimulationSection, detection
+) -> ReplaySection:
+    """Step 7: replay the sensor CSV through the saved controller, compare with the run."""
     import subprocess
 
-    binary = find_replay_binary()
     if binary is None:
-        return {
-            "ran": False,
-            "summary": "Replay not run: fdcontrol-replay not found (build it with "
-            "`cargo build --release -p fdcontrol-cli`, or set FDCONTROL_REPLAY).",
-        }
+        return ReplaySection(
+            ran=False, summary=f"Replay not run: fdcontrol-replay not found ({REPLAY_HINT})."
+        )
+    files, faulty = outputs.files, sim.faulty
     output = files["controller"].parent / "replay.csv"
     command = [str(binary), "--controller", str(files["controller"]), "--input",
                str(files["sensors"]), "--output", str(output), "--quiet"]  # fmt: skip
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         message = f"Replay failed (exit {done.returncode}): {done.stderr.strip()}"
-        return {"ran": True, "ok": False, "command": command, "summary": message}
+        return ReplaySection(ran=True, ok=False, command=command, summary=message)
     table = np.genfromtxt(output, delimiter=",", names=True, deletechars="")
     nu, nr = faulty.u.shape[1], faulty.r.shape[1]
     names = table.dtype.names
     u = np.column_stack([table[n] for n in names[1 : 1 + nu]])
     r = np.column_stack([table[n] for n in names[1 + nu : 1 + nu + nr]])
-    replay_alarm_rows = np.nonzero(table["alarm"] > 0)[0].tolist()
-    inprocess_rows = sorted({a["sample"] for a in alarms})
+    replay_rows = np.nonzero(table["alarm"] > 0)[0].tolist()
+    inprocess_rows = sorted({a.sample for a in detection.alarms})
     du = float(np.max(np.abs(u - faulty.u)))
     dr = float(np.max(np.abs(r - faulty.r)))
-    same_alarms = replay_alarm_rows == inprocess_rows
-    files["replay"] = output
-    return {
-        "ran": True,
-        "ok": same_alarms and dr == 0.0 and du == 0.0,
-        "command": command,
-        "max_abs_u_difference": du,
-        "max_abs_r_difference": dr,
-        "alarm_rows_replay": replay_alarm_rows,
-        "alarm_rows_inprocess": inprocess_rows,
-        "summary": (
+    same = replay_rows == inprocess_rows
+    return ReplaySection(
+        ran=True,
+        ok=same and dr == 0.0 and du == 0.0,
+        command=command,
+        max_abs_u_difference=du,
+        max_abs_r_difference=dr,
+        alarm_rows_replay=replay_rows,
+        alarm_rows_inprocess=inprocess_rows,
+        summary=(
             f"Replay through {binary}: max |Δu| = {du:.3g}, max |Δr| = {dr:.3g} against the "
-            f"in-process run; alarm rows {'identical' if same_alarms else 'DIFFERENT'} "
-            f"({len(replay_alarm_rows)} alarms)."
+            f"in-process run; alarm rows {'identical' if same else 'DIFFERENT'} "
+            f"({len(replay_rows)} alarms)."
         ),
-    }
+        output=output,
+    )
 
 
 def _json_default(value):
@@ -325,189 +695,3 @@ def _json_default(value):
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-def _rms(x: np.ndarray) -> list[float]:
-    return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
-
-
-def _ride(plant, z_faulty, z_clean, z_passive) -> dict:
-    """RMS body accelerations (m/s²) active vs passive."""
-    return {
-        "names": list(plant.regulated_names),
-        "rms_active_faulty": _rms(z_faulty),
-        "rms_active_fault_free": _rms(z_clean),
-        "rms_passive": _rms(z_passive),
-    }
-
-
-def _tracking(t: np.ndarray, r: np.ndarray, f: np.ndarray) -> dict:
-    """How closely each residual follows the fault vector after each event (m)."""
-    events = [0.0, faults.PAPER_F3_TIME, faults.PAPER_F4_TIME, float(t[-1]) + t[1]]
-    out = []
-    for start, stop in itertools.pairwise(events):
-        mask = (t >= start + SETTLING) & (t < stop)
-        err = r[mask] - f[mask]
-        out.append(
-            {
-                "from": start + SETTLING,
-                "to": stop,
-                "max_abs_error": [float(v) for v in np.max(np.abs(err), axis=0)],
-                "rms_error": _rms(err),
-            }
-        )
-    return {"settling": SETTLING, "intervals": out}
-
-
-def _detection(r_cal, r_clean, r_faulty, dt) -> dict:
-    """Per-sample CUSUM on each residual (the runtime's, so a replay gives the same alarms).
-
-    Without reset: one alarm per upward crossing of ``h`` by a statistic, so a persisting
-    fault gives one alarm, not one per sample.
-
-    ``mu0``, ``sigma`` per channel from the independent calibration run; drift
-    ``k = MIN_FAULT / (2 sigma)`` (the classical choice for detecting a mean shift of
-    ``MIN_FAULT``); ``h`` from the false-alarm target by Siegmund's approximation, floored
-    at :data:`H_FLOOR` (used where that threshold already meets the target).
-    """
-    from fdcontrol.runtime import Cusum
-
-    mu0 = r_cal.mean(axis=0)
-    sigma = r_cal.std(axis=0, ddof=1)
-    k = MIN_FAULT / (2.0 * sigma)
-    arl0 = FALSE_ALARM_SECONDS / dt
-    h = np.array([_threshold(ki, arl0) for ki in k])
-    settings = {"mu0": mu0, "sigma": sigma, "k": k, "h": h}
-
-    def alarms_of(r):
-        cusum = Cusum(k=list(k), h=list(h), mu0=list(mu0), sigma=list(sigma), reset=False)
-        return [
-            {
-                "channel": a.channel,
-                "direction": a.direction,
-                "sample": a.sample,
-                "time": a.sample * dt,
-                "onset_time": None if a.onset is None else a.onset * dt,
-            }
-            for a in cusum.run(r).alarms
-        ]
-
-    clean_alarms = alarms_of(r_clean)
-    faulty_alarms = alarms_of(r_faulty)
-    # The textbook tuning (k = 0.5, h from the same target assuming independent samples) on
-    # the same fault-free run, to show what the residual's correlation does to it.
-    h_textbook = threshold_for_arl0(TEXTBOOK_K, arl0)
-    textbook = Cusum(k=TEXTBOOK_K, h=h_textbook, mu0=list(mu0), sigma=list(sigma), reset=True)
-    textbook_false_alarms = len(textbook.run(r_clean).alarms)
-    first = {}
-    for event, channel, time_s, magnitude in (
-        ("f3", 0, faults.PAPER_F3_TIME, faults.PAPER_F3_MAGNITUDE),
-        ("f4", 1, faults.PAPER_F4_TIME, faults.PAPER_F4_MAGNITUDE),
-    ):
-        hits = [a for a in faulty_alarms if a["channel"] == channel and a["time"] >= time_s]
-        first[event] = (
-            {
-                "channel": channel,
-                "direction": hits[0]["direction"],
-                "expected_direction": "up" if magnitude > 0 else "down",
-                "alarm_time": hits[0]["time"],
-                "delay": hits[0]["time"] - time_s,
-            }
-            if hits
-            else None
-        )
-    wrong_channel = [
-        a
-        for a in faulty_alarms
-        if (a["channel"] == 0 and a["time"] < faults.PAPER_F3_TIME)
-        or (a["channel"] == 1 and a["time"] < faults.PAPER_F4_TIME)
-    ]
-    return {
-        "report": {
-            "min_fault": MIN_FAULT,
-            "false_alarm_target_seconds": FALSE_ALARM_SECONDS,
-            "arl0_samples": arl0,
-            "h_floor": H_FLOOR,
-            "mu0": [float(v) for v in mu0],
-            "sigma": [float(v) for v in sigma],
-            "k": [float(v) for v in k],
-            "h": [float(v) for v in h],
-            "correlation_time_seconds": correlation_time(r_cal) * dt,
-            "dt": dt,
-            "textbook_k": TEXTBOOK_K,
-            "textbook_h": h_textbook,
-            "textbook_false_alarms_fault_free": textbook_false_alarms,
-            "false_alarms_fault_free": len(clean_alarms),
-            "alarms_before_first_fault": sum(
-                a["time"] < faults.PAPER_F3_TIME for a in faulty_alarms
-            ),
-            "alarms_before_own_fault": len(wrong_channel),
-            "first_alarm_after": first,
-            "alarm_count_faulty": len(faulty_alarms),
-            "alarms_faulty_first": faulty_alarms[:20],
-        },
-        "settings": settings,
-        "alarms": faulty_alarms,
-    }
-
-
-def _threshold(k: float, arl0: float) -> float:
-    """``h`` for the false-alarm target, or :data:`H_FLOOR` when ``h = H_FLOOR`` meets it."""
-    if arl0_two_sided(k, H_FLOOR) >= arl0:
-        return H_FLOOR
-    return threshold_for_arl0(k, arl0)
-
-
-def _write_outputs(out, plant, design, dt, t, faulty, passive, f, detection, report):
-
-    files = {}
-    fig3 = out / "fig3_regulated_outputs.png"
-    figures.regulated_outputs(
-        fig3, t, faulty.z, passive.z, plant.regulated_names, plant.regulated_units,
-        fault_times=(faults.PAPER_F3_TIME, faults.PAPER_F4_TIME),
-    )  # fmt: skip
-    files["fig3"] = fig3
-    alarm_times = [
-        [a["time"] for a in detection["alarms"] if a["channel"] == i] for i in range(plant.nf)
-    ]
-    fig4 = out / "fig4_residuals.png"
-    figures.residuals(fig4, t, faulty.r, f, plant.fault_names, plant.fault_units, alarm_times)
-    files["fig4"] = fig4
-
-    settings = detection["settings"]
-    controller_path = out / "controller.json"
-    design.save(
-        controller_path,
-        discrete_dt=dt,
-        cusum=[
-            {
-                "mu0": float(settings["mu0"][i]),
-                "sigma": float(settings["sigma"][i]),
-                "k": float(settings["k"][i]),
-                "h": float(settings["h"][i]),
-                "reset": False,
-                "head_start": 0.0,
-            }
-            for i in range(plant.nf)
-        ],
-    )
-    files["controller"] = controller_path
-
-    sensors = out / "sensors.csv"
-    header = ["t", *plant.output_names, *plant.input_names]
-    table = np.column_stack([t, faulty.y, faulty.u])
-    np.savetxt(sensors, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
-    files["sensors"] = sensors
-
-    inprocess = out / "residuals_inprocess.csv"
-    np.savetxt(
-        inprocess,
-        np.column_stack([t, faulty.u, faulty.r]),
-        delimiter=",",
-        header=",".join(["t", *plant.input_names, *(f"r_{n}" for n in plant.fault_names)]),
-        comments="",
-        fmt="%.17g",
-    )
-    files["residuals_inprocess"] = inprocess
-    report["files"] = {k: str(v) for k, v in files.items()}
-    return files
