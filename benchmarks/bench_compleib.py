@@ -116,6 +116,29 @@ def run_dkpy(name: str) -> Outcome:
     return Outcome(float(gam), norm, seconds)
 
 
+def _child(queue, runner, name) -> None:
+    queue.put(runner(name))
+
+
+def bounded(runner, name: str, seconds: float) -> Outcome:
+    """``runner(name)`` in a child process, stopped after ``seconds`` (SLICOT can hang)."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_child, args=(queue, runner, name), daemon=True)
+    t0 = time.perf_counter()
+    child.start()
+    child.join(seconds)
+    if child.is_alive():
+        child.kill()
+        child.join()
+        return Outcome(seconds=time.perf_counter() - t0, note=f"stopped after {seconds:g} s")
+    if queue.empty():
+        return Outcome(seconds=time.perf_counter() - t0, note=f"crashed (exit {child.exitcode})")
+    return queue.get()
+
+
 def fmt(x: float | None) -> str:
     return "—" if x is None else f"{x:.5g}"
 
@@ -129,9 +152,14 @@ def peer_available(module: str) -> bool:
 
 
 def row(name: str, n: int, ours: Outcome, attempts: str, peers: dict[str, Outcome]) -> str:
+    """One table row; ``peers`` maps each peer column group to its outcome (``None``: not run)."""
     cells = [name, str(n), fmt(ours.gamma), fmt(ours.norm), f"{ours.seconds:.2f}", attempts]
     for peer in peers.values():
-        cells += [fmt(peer.gamma), fmt(peer.norm), f"{peer.seconds:.2f}"]
+        if peer is None:
+            cells += ["—", "—", "—"]
+        else:
+            cells += [fmt(peer.gamma), fmt(peer.norm), f"{peer.seconds:.2f}"]
+    peers = {tool: o for tool, o in peers.items() if o is not None}
     notes = "; ".join(
         f"{tool}: {o.note}" for tool, o in {"fdcontrol": ours, **peers}.items() if o.note
     )
@@ -144,6 +172,7 @@ def main() -> None:
     parser.add_argument("--problems", nargs="*", help="COMPleib names (default: all <= max-n)")
     parser.add_argument("--random", type=int, nargs="*", default=[10, 20], help="random sizes")
     parser.add_argument("--no-peers", action="store_true", help="fdcontrol only")
+    parser.add_argument("--peer-timeout", type=float, default=60.0, help="s per peer run")
     args = parser.parse_args()
 
     names = args.problems or [
@@ -158,11 +187,12 @@ def main() -> None:
 
     plant = paper_plant()
     ours, attempts = run_fdcontrol(plant)
-    print(row("paper plant", plant.n, ours, attempts, {}), flush=True)
+    not_run = dict.fromkeys(peers)
+    print(row("paper plant", plant.n, ours, attempts, not_run), flush=True)
     for n in args.random:
         plant = random_plant(n, seed=n)
         ours, attempts = run_fdcontrol(plant)
-        print(row(plant.name, n, ours, attempts, {}), flush=True)
+        print(row(plant.name, n, ours, attempts, not_run), flush=True)
 
     solved, seconds = 0, []
     for name in names:
@@ -172,9 +202,9 @@ def main() -> None:
         seconds.append(ours.seconds)
         results = {}
         if "control" in peers:
-            results["control"] = run_python_control(name)
+            results["control"] = bounded(run_python_control, name, args.peer_timeout)
         if "dkpy" in peers:
-            results["dkpy"] = run_dkpy(name)
+            results["dkpy"] = bounded(run_dkpy, name, args.peer_timeout)
         print(row(name, plant.n, ours, attempts, results), flush=True)
     if names:
         print(
