@@ -212,8 +212,7 @@ fn time_column(at: &Header<'_>, time_column: Option<&str>) -> Result<usize, Fail
     }
 }
 
-/// The column of measurement `i` of `y_names`: the one `map` gives it, else its own name;
-/// an error when that is the time column.
+/// Column of measurement `i`: the one `map` gives it, else its own name; never the time's.
 fn measurement_column(
     at: &Header<'_>,
     i: usize,

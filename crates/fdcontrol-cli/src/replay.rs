@@ -81,8 +81,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     conclude(args, names, monitored, result, flushed)
 }
 
-/// Whether to draw progress: not `--quiet`, the input a file of known size, stderr a
-/// terminal, and the output not that terminal.
+/// Whether to draw progress: not quiet, a sized input file, on a terminal not the output.
 fn show_progress(args: &Args, size: Option<u64>) -> bool {
     !args.quiet
         && size.is_some()
@@ -96,8 +95,7 @@ struct Names<'a> {
     output: &'a str,
 }
 
-/// The end of a replay: the summary (unless `--quiet`) when the replay and the final flush
-/// succeeded, else the error, naming what was written before it.
+/// Ends the replay: the summary when it and the flush succeeded, else the error to report.
 fn conclude(
     args: &Args,
     names: Names<'_>,
@@ -386,9 +384,7 @@ fn sample_time<R: Read>(
     step_per_row(&name, &pending[a], &pending[b], b - a).map(Some)
 }
 
-/// Reads rows into `pending` until two have readable times (or the input ends); returns
-/// their indices into `pending`. At most [`PRIMING_MAX`] rows; under `--on-bad-row error`,
-/// a bad row is the error.
+/// Reads rows into `pending` until two have readable times; returns their indices there.
 fn read_two_times<R: Read>(
     policy: BadRow,
     sensors: &mut SensorReader<R>,
@@ -420,8 +416,7 @@ fn read_two_times<R: Read>(
     Ok(readable)
 }
 
-/// The indices of the two rows with readable times; `None` when there are no data rows,
-/// an error when fewer than two rows have a readable time.
+/// The two readable rows' indices; `None` without data rows, an error with one readable.
 fn first_two(
     name: &str,
     readable: &[usize],
@@ -444,8 +439,7 @@ fn first_two(
     }
 }
 
-/// The sample time from the times of `first` and `second`, `rows` rows apart: an error
-/// when the time does not increase, the step overflows or the quotient underflows.
+/// The time step from `first` to `second` over the `rows` rows between them, checked.
 fn step_per_row(name: &str, first: &Row, second: &Row, rows: usize) -> Result<f64, Failure> {
     let step = second.t - first.t;
     let at = format!(

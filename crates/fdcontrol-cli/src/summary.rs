@@ -199,8 +199,7 @@ impl Summary {
     }
 }
 
-/// The alarms of channel `log` with its first alarm `f`: counts, time, line, statistic and
-/// onset.
+/// One channel's alarm counts and its first alarm `f`: time, line, statistic and onset.
 fn render_channel(s: &mut String, log: &ChannelLog, f: &FirstAlarm) {
     let dir = match f.direction {
         Direction::Up => "g+",

@@ -350,6 +350,11 @@ fn bad_arguments_exit_with_status_2() {
         assert!(r.stderr.ends_with("(see --help)\n"), "{}", r.stderr);
         assert!(!r.stderr.contains("Usage:"), "{}", r.stderr);
     }
+}
+
+#[test]
+fn bad_argument_messages_say_what_is_wrong() {
+    let c = case(&small_controller(true));
     let r = run(&["--controller", &c.controller], b"");
     assert!(
         r.stderr
@@ -370,7 +375,10 @@ fn bad_arguments_exit_with_status_2() {
         "{}",
         r.stderr
     );
-    // --help and --version print normally and succeed.
+}
+
+#[test]
+fn help_and_version_print_normally_and_succeed() {
     for flag in ["--help", "-h", "--version", "-V"] {
         let r = run(&[flag], b"");
         assert_eq!(r.code, 0, "{flag}: {}", r.stderr);

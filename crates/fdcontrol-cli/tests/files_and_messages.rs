@@ -41,15 +41,21 @@ fn only_error(r: &Run, code: i32) -> &str {
     r.error_line()
 }
 
+/// Writes `in.csv` (20 rows) and its hard link `hard.csv`; returns path, text and link.
+fn linked_input(c: &Case) -> (String, String, String) {
+    let csv = sensor_csv(20);
+    let input = write(c.dir.path(), "in.csv", &csv);
+    let linked = c.path("hard.csv");
+    std::fs::hard_link(&input, &linked).unwrap();
+    (input, csv, linked)
+}
+
 #[test]
 fn the_output_may_not_be_the_input_by_any_path() {
     let c = case(&small_controller(true));
-    let csv = sensor_csv(20);
-    let input = write(c.dir.path(), "in.csv", &csv);
+    let (input, csv, linked) = linked_input(&c);
     std::fs::create_dir(c.path("sub")).unwrap();
     let dotted = format!("{}/sub/../in.csv", c.dir.path().display());
-    let linked = c.path("hard.csv");
-    std::fs::hard_link(&input, &linked).unwrap();
     let mut others = vec![input.clone(), dotted, linked];
     #[cfg(unix)]
     {
@@ -71,7 +77,12 @@ fn the_output_may_not_be_the_input_by_any_path() {
     let r = run(&["-c", &c.controller, "-i", &linked, "-o", &input], b"");
     only_error(&r, 2);
     assert_eq!(std::fs::read_to_string(&input).unwrap(), csv);
-    // Nor the controller file.
+}
+
+#[test]
+fn the_output_may_not_be_the_controller_file() {
+    let c = case(&small_controller(true));
+    let (input, _, _) = linked_input(&c);
     let text = std::fs::read_to_string(&c.controller).unwrap();
     let r = run(
         &["-c", &c.controller, "-i", &input, "-o", &c.controller],
@@ -83,6 +94,12 @@ fn the_output_may_not_be_the_input_by_any_path() {
         r.stderr
     );
     assert_eq!(std::fs::read_to_string(&c.controller).unwrap(), text);
+}
+
+#[test]
+fn standard_output_may_not_be_the_input_nor_standard_input_the_output() {
+    let c = case(&small_controller(true));
+    let (input, csv, linked) = linked_input(&c);
     // Standard output redirected to the input (`>>`), or the input as standard input.
     let append = std::fs::OpenOptions::new()
         .append(true)
@@ -114,7 +131,12 @@ fn the_output_may_not_be_the_input_by_any_path() {
         "{stderr}"
     );
     assert_eq!(std::fs::read_to_string(&input).unwrap(), csv);
-    // Another file is fine.
+}
+
+#[test]
+fn another_output_file_is_fine() {
+    let c = case(&small_controller(true));
+    let (input, _, _) = linked_input(&c);
     let out = c.path("out.csv");
     let r = run(&["-c", &c.controller, "-i", &input, "-o", &out, "-q"], b"");
     assert_eq!(r.code, 0, "{}", r.stderr);
@@ -345,7 +367,7 @@ fn numbers_in_messages_are_short() {
 }
 
 #[test]
-fn the_sample_time_comes_from_the_first_rows_with_readable_times() {
+fn under_error_a_bad_row_among_the_first_rows_is_the_error() {
     let c = case(&small_controller(true));
     // Under `error` the bad row itself is the error, without a --dt hint.
     for (csv, want) in [
@@ -371,6 +393,11 @@ fn the_sample_time_comes_from_the_first_rows_with_readable_times() {
         assert!(line.contains(want), "{csv:?}: {line}");
         assert!(!line.contains("--dt"), "{csv:?}: {line}");
     }
+}
+
+#[test]
+fn the_sample_time_comes_from_the_first_rows_with_readable_times() {
+    let c = case(&small_controller(true));
     // Under skip: the first two readable times, here lines 3 and 4.
     let csv = "t,y1,y2\n\"0\"x,1,1\n0.01,1,1\n0.02,1,1\n0.03,1,1\n";
     let r = c.replay(csv, &["--on-bad-row", "skip"]);
@@ -398,7 +425,11 @@ fn the_sample_time_comes_from_the_first_rows_with_readable_times() {
     assert!(r.stderr.contains("1 skipped, 1 held"), "{}", r.stderr);
     let same = c.replay("t,y1,y2\n0,1,1\n0.01,2,1\n0.02,1,1\n0.03,1,1\n", &["-q"]);
     assert_eq!(r.stdout, same.stdout);
-    // Too few readable times.
+}
+
+#[test]
+fn too_few_readable_times_are_an_error_that_asks_for_dt() {
+    let c = case(&small_controller(true));
     let r = c.replay("t,y1,y2\n,1,1\n0,1,1\nx,1,1\n", &["--on-bad-row", "skip"]);
     let line = only_error(&r, 2);
     assert!(

@@ -174,8 +174,7 @@ fn expm_norm(name: &str, a: &DMatrix<f64>) -> Result<f64> {
     Ok(norm)
 }
 
-/// Odd part `U` and even part `V` of the degree-13 Padé approximant of `a * scale`, from
-/// `a2` = `a * a`.
+/// Odd part `U` and even part `V` of the degree-13 Padé approximant of `a * scale`.
 fn pade13(
     a: &DMatrix<f64>,
     a2: &DMatrix<f64>,

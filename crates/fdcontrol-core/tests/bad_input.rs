@@ -213,16 +213,28 @@ fn invalid_sample_times_are_parameter_errors() {
     assert!(unstable.discretize(1e80, Discretization::Rk4).is_err());
 }
 
-#[test]
-fn wrong_slice_lengths_are_named_and_change_nothing() {
+/// The slice a length error names; panics on any other error.
+fn length_of(e: CoreError) -> String {
+    match e {
+        CoreError::Length { name, .. } => name,
+        other => panic!("expected a length error, got {other}"),
+    }
+}
+
+/// Seed 45: a discrete controller in state `[1, 2, 3]`, a plant and a continuous controller.
+fn length_fixture() -> (DiscreteController, Plant, Controller) {
     let mut rng = Rng::new(45);
     let mut k = DiscreteController::new(controller_matrices(&mut rng), 0.1).unwrap();
     k.set_state(&[1.0, 2.0, 3.0]).unwrap();
+    let p = Plant::new(plant_matrices(&mut rng)).unwrap();
+    let kc = Controller::new(controller_matrices(&mut rng)).unwrap();
+    (k, p, kc)
+}
+
+#[test]
+fn wrong_slice_lengths_of_the_discrete_controller_are_named_and_change_nothing() {
+    let (mut k, _, _) = length_fixture();
     let (mut u, mut r) = ([0.0; 2], [0.0; 2]);
-    let length_of = |e: CoreError| match e {
-        CoreError::Length { name, .. } => name,
-        other => panic!("expected a length error, got {other}"),
-    };
     assert_eq!(
         length_of(k.step(&[0.0; 3], &mut u, &mut r).unwrap_err()),
         "y"
@@ -255,9 +267,12 @@ fn wrong_slice_lengths_are_named_and_change_nothing() {
         "r"
     );
     assert_eq!(k.state(), &[1.0, 2.0, 3.0]);
+}
 
-    let p = Plant::new(plant_matrices(&mut rng)).unwrap();
-    let mut sim = PlantSimulator::new(p.clone(), 0.1, Discretization::Rk4).unwrap();
+#[test]
+fn wrong_slice_lengths_of_a_plant_step_are_named() {
+    let (_, p, _) = length_fixture();
+    let mut sim = PlantSimulator::new(p, 0.1, Discretization::Rk4).unwrap();
     let (mut z, mut yp) = ([0.0; 2], [0.0; 4]);
     let d2 = [0.0; 2];
     assert_eq!(
@@ -292,6 +307,12 @@ fn wrong_slice_lengths_are_named_and_change_nothing() {
         ),
         "y"
     );
+}
+
+#[test]
+fn wrong_slice_lengths_of_a_plant_run_are_named() {
+    let (_, p, _) = length_fixture();
+    let mut sim = PlantSimulator::new(p, 0.1, Discretization::Rk4).unwrap();
     let n = 5;
     let mut bufs = (vec![0.0; n * 3], vec![0.0; n * 2], vec![0.0; n * 4]);
     let mut out = PlantSeries {
@@ -313,8 +334,12 @@ fn wrong_slice_lengths_are_named_and_change_nothing() {
         ),
         "x"
     );
+}
 
-    let kc = Controller::new(controller_matrices(&mut rng)).unwrap();
+#[test]
+fn wrong_slice_lengths_of_a_closed_loop_run_are_named_and_change_nothing() {
+    let (_, p, kc) = length_fixture();
+    let n = 5;
     let mut cl = ClosedLoop::continuous(p, kc, 0.01).unwrap();
     let mut tr = cl.trace(n).unwrap();
     assert_eq!(
@@ -353,7 +378,14 @@ fn wrong_slice_lengths_are_named_and_change_nothing() {
 #[test]
 fn non_finite_samples_stop_runs_at_the_bad_sample() {
     let mut rng = Rng::new(46);
-    let mut k = DiscreteController::new(controller_matrices(&mut rng), 0.1).unwrap();
+    let n = 10;
+    controller_stops_at_the_bad_sample(&mut rng, n);
+    plant_and_loop_stop_at_the_bad_sample(&mut rng, n);
+}
+
+/// A non-finite measurement stops a step (state unchanged) and a run of `n` samples at it.
+fn controller_stops_at_the_bad_sample(rng: &mut Rng, n: usize) {
+    let mut k = DiscreteController::new(controller_matrices(rng), 0.1).unwrap();
     let x0 = [0.5, -0.5, 0.25];
     k.set_state(&x0).unwrap();
     let (mut u, mut r) = ([0.0; 2], [0.0; 2]);
@@ -367,7 +399,6 @@ fn non_finite_samples_stop_runs_at_the_bad_sample() {
     assert_eq!(k.state(), &x0);
 
     // Batch: sample 6, channel 3 is infinite.
-    let n = 10;
     let mut y: Vec<f64> = (0..n * 4).map(|_| rng.gaussian()).collect();
     y[6 * 4 + 3] = f64::INFINITY;
     let mut reference = k.clone();
@@ -379,9 +410,11 @@ fn non_finite_samples_stop_runs_at_the_bad_sample() {
     assert_eq!(&r[..12], &r_ref[..]);
     assert!(u[12..].iter().all(|v| v.is_nan()));
     assert_eq!(k.state(), reference.state());
+}
 
-    // Plant and closed loop: the series name, sample and channel are reported.
-    let p = Plant::new(plant_matrices(&mut rng)).unwrap();
+/// Plant and closed loop over `n` samples: the series name, sample and channel are reported.
+fn plant_and_loop_stop_at_the_bad_sample(rng: &mut Rng, n: usize) {
+    let p = Plant::new(plant_matrices(rng)).unwrap();
     let mut sim = PlantSimulator::new(p.clone(), 0.1, Discretization::Zoh).unwrap();
     let mut uu = vec![0.0; n * 2];
     uu[2 * 2 + 1] = f64::NAN;
@@ -396,7 +429,7 @@ fn non_finite_samples_stop_runs_at_the_bad_sample() {
         .unwrap_err();
     assert_non_finite(err, "u", 2, 1);
 
-    let disc = Controller::new(controller_matrices(&mut rng))
+    let disc = Controller::new(controller_matrices(rng))
         .unwrap()
         .discretize(0.1, Discretization::Zoh)
         .unwrap();
@@ -491,88 +524,151 @@ proptest! {
     ) {
         let mut w = Wild { rng: Rng::new(seed), p_value, p_shape };
         let (n, nu, ny, nr) = dims;
-        let km = ControllerMatrices {
-            a: w.matrix(n, n),
-            b_u: w.matrix(n, nu),
-            b_y: w.matrix(n, ny),
-            c: w.matrix(nu, n),
-            d: w.matrix(nu, ny),
-            c_r: w.matrix(nr, n),
-            d_ru: w.matrix(nr, nu),
-            d_ry: w.matrix(nr, ny),
-        };
+        let km = w.controller(dims);
         let (nd, nf, nz) = (w.index(3), w.index(2), 1);
-        let pm = PlantMatrices {
-            a: w.matrix(2, 2),
-            b: w.matrix(2, nu),
-            bd: w.matrix(2, nd),
-            bf: w.matrix(2, nf),
-            c: w.matrix(ny, 2),
-            d: w.matrix(ny, nu),
-            dd: w.matrix(ny, nd),
-            df: w.matrix(ny, nf),
-            cz: w.matrix(nz, 2),
-            dz: w.matrix(nz, nu),
-            dzd: w.matrix(nz, nd),
-        };
+        let pm = w.plant(nu, ny, nd, nf, nz);
         let samples = w.index(6);
         let dt = w.dt();
         let method = if w.rng.uniform() < 0.5 { Discretization::Zoh } else { Discretization::Rk4 };
 
         if let Ok(k) = Controller::new(km.clone()) {
-            if let Ok(mut disc) = k.discretize(dt, method) {
-                let y = w.series(samples, ny);
-                let (mut u, mut r) = (vec![0.0; samples * nu], vec![0.0; samples * nr]);
-                let _ = disc.run(&y, &mut u, &mut r);
-                let (ul, rl) = (nu.min(u.len()), nr.min(r.len()));
-                let _ = disc.step(&y[..ny.min(y.len())], &mut u[..ul], &mut r[..rl]);
-                let _ = disc.set_state(&w.series(1, n));
-            }
+            w.discrete_controller(&k, dt, method, samples, (n, nu, ny, nr));
             if let Ok(p) = Plant::new(pm.clone()) {
-                let d = w.series(samples, nd);
-                let f = w.series(samples, nf);
-                if let Ok(mut cl) = ClosedLoop::continuous(p.clone(), k.clone(), dt) {
-                    let _ = cl.set_plant_state(&w.series(1, 2));
-                    if let Ok(mut tr) = cl.trace(samples) {
-                        let _ = cl.run(samples, &d, &f, &mut tr.series());
-                    }
-                }
-                if let Ok(disc) = k.discretize(dt, Discretization::Zoh)
-                    && let Ok(mut cl) = ClosedLoop::sampled(p.clone(), disc)
-                {
-                    let _ = cl.set_controller_state(&w.series(1, n));
-                    let _ = cl.simulate(samples, &d, &f);
-                }
-                if let Ok(mut sim) = PlantSimulator::new(p, dt, method) {
-                    let u = w.series(samples, nu);
-                    let mut bufs = (vec![0.0; samples * 2], vec![0.0; samples * nz], vec![0.0; samples * ny]);
-                    let mut out = PlantSeries { x: &mut bufs.0, z: &mut bufs.1, y: &mut bufs.2 };
-                    let _ = sim.run(samples, &d, &u, &f, &mut out);
-                }
+                w.plant_and_loops(&k, p, Run { dt, method, samples }, (n, nu, ny, nd, nf, nz));
             }
         }
         let _ = DiscreteController::new(km, dt);
+        w.cusum(nr, samples);
+        let r = w.series(samples, nr.max(1));
+        let _ = fdcontrol_core::calibrate(&r, nr);
+    }
+}
 
+/// Sample time, discretisation and number of samples of a wild run.
+#[derive(Clone, Copy)]
+struct Run {
+    dt: f64,
+    method: Discretization,
+    samples: usize,
+}
+
+impl Wild {
+    /// Wild observer-controller matrices of dimensions `(n, nu, ny, nr)`.
+    fn controller(&mut self, (n, nu, ny, nr): (usize, usize, usize, usize)) -> ControllerMatrices {
+        ControllerMatrices {
+            a: self.matrix(n, n),
+            b_u: self.matrix(n, nu),
+            b_y: self.matrix(n, ny),
+            c: self.matrix(nu, n),
+            d: self.matrix(nu, ny),
+            c_r: self.matrix(nr, n),
+            d_ru: self.matrix(nr, nu),
+            d_ry: self.matrix(nr, ny),
+        }
+    }
+
+    /// Wild plant matrices with two states.
+    fn plant(&mut self, nu: usize, ny: usize, nd: usize, nf: usize, nz: usize) -> PlantMatrices {
+        PlantMatrices {
+            a: self.matrix(2, 2),
+            b: self.matrix(2, nu),
+            bd: self.matrix(2, nd),
+            bf: self.matrix(2, nf),
+            c: self.matrix(ny, 2),
+            d: self.matrix(ny, nu),
+            dd: self.matrix(ny, nd),
+            df: self.matrix(ny, nf),
+            cz: self.matrix(nz, 2),
+            dz: self.matrix(nz, nu),
+            dzd: self.matrix(nz, nd),
+        }
+    }
+
+    /// Discretises `k` and runs, steps and sets it on wild samples.
+    fn discrete_controller(
+        &mut self,
+        k: &Controller,
+        dt: f64,
+        method: Discretization,
+        samples: usize,
+        (n, nu, ny, nr): (usize, usize, usize, usize),
+    ) {
+        if let Ok(mut disc) = k.discretize(dt, method) {
+            let y = self.series(samples, ny);
+            let (mut u, mut r) = (vec![0.0; samples * nu], vec![0.0; samples * nr]);
+            let _ = disc.run(&y, &mut u, &mut r);
+            let (ul, rl) = (nu.min(u.len()), nr.min(r.len()));
+            let _ = disc.step(&y[..ny.min(y.len())], &mut u[..ul], &mut r[..rl]);
+            let _ = disc.set_state(&self.series(1, n));
+        }
+    }
+
+    /// Runs `p` with `k` in both closed loops, and alone, on wild samples.
+    fn plant_and_loops(
+        &mut self,
+        k: &Controller,
+        p: Plant,
+        Run {
+            dt,
+            method,
+            samples,
+        }: Run,
+        (n, nu, ny, nd, nf, nz): (usize, usize, usize, usize, usize, usize),
+    ) {
+        let d = self.series(samples, nd);
+        let f = self.series(samples, nf);
+        if let Ok(mut cl) = ClosedLoop::continuous(p.clone(), k.clone(), dt) {
+            let _ = cl.set_plant_state(&self.series(1, 2));
+            if let Ok(mut tr) = cl.trace(samples) {
+                let _ = cl.run(samples, &d, &f, &mut tr.series());
+            }
+        }
+        if let Ok(disc) = k.discretize(dt, Discretization::Zoh)
+            && let Ok(mut cl) = ClosedLoop::sampled(p.clone(), disc)
+        {
+            let _ = cl.set_controller_state(&self.series(1, n));
+            let _ = cl.simulate(samples, &d, &f);
+        }
+        if let Ok(mut sim) = PlantSimulator::new(p, dt, method) {
+            let u = self.series(samples, nu);
+            let mut bufs = (
+                vec![0.0; samples * 2],
+                vec![0.0; samples * nz],
+                vec![0.0; samples * ny],
+            );
+            let mut out = PlantSeries {
+                x: &mut bufs.0,
+                z: &mut bufs.1,
+                y: &mut bufs.2,
+            };
+            let _ = sim.run(samples, &d, &u, &f, &mut out);
+        }
+    }
+
+    /// A wild CUSUM on `nr` residuals, run and updated on wild residuals.
+    fn cusum(&mut self, nr: usize, samples: usize) {
         let channels: Vec<CusumChannel> = (0..nr)
             .map(|_| CusumChannel {
-                k: w.value().abs(),
-                h: w.value().abs() + 0.1,
-                mu0: w.value(),
-                sigma: w.value().abs(),
-                head_start: w.value().abs() * 0.01,
+                k: self.value().abs(),
+                h: self.value().abs() + 0.1,
+                mu0: self.value(),
+                sigma: self.value().abs(),
+                head_start: self.value().abs() * 0.01,
             })
             .collect();
-        let after = if w.rng.uniform() < 0.5 { AfterAlarm::Reset } else { AfterAlarm::Continue };
+        let after = if self.rng.uniform() < 0.5 {
+            AfterAlarm::Reset
+        } else {
+            AfterAlarm::Continue
+        };
         if let Ok(mut c) = Cusum::new(channels, after) {
-            let r = w.series(samples, nr);
+            let r = self.series(samples, nr);
             let mut alarms = Vec::new();
             let (mut gp, mut gn) = (vec![0.0; samples * nr], vec![0.0; samples * nr]);
-            let first = w.rng.next_u64() as usize;
+            let first = self.rng.next_u64() as usize;
             let _ = c.run(first, &r, &mut gp, &mut gn, &mut alarms);
             let _ = c.update(0, &r[..nr.min(r.len())], &mut alarms);
         }
-        let r = w.series(samples, nr.max(1));
-        let _ = fdcontrol_core::calibrate(&r, nr);
     }
 }
 

@@ -246,6 +246,11 @@ fn parameters_are_validated_by_name() {
         );
     }
     assert!(Cusum::new(vec![], AfterAlarm::Reset).is_err());
+}
+
+#[test]
+fn residual_and_statistic_slices_are_validated() {
+    let ok = CusumChannel::new(0.5, 4.0);
     let mut c = Cusum::new(vec![ok, ok], AfterAlarm::Continue).unwrap();
     let mut alarms = Vec::new();
     assert!(matches!(

@@ -12,8 +12,8 @@ use std::cell::Cell;
 
 use common::Rng;
 use fdcontrol_core::{
-    AfterAlarm, ClosedLoop, Controller, ControllerMatrices, Cusum, CusumChannel, Discretization,
-    Plant, PlantMatrices, PlantSeries, PlantSimulator, Rk4,
+    AfterAlarm, ClosedLoop, Controller, ControllerMatrices, Cusum, CusumChannel,
+    DiscreteController, Discretization, Plant, PlantMatrices, PlantSeries, PlantSimulator, Rk4,
 };
 use nalgebra::DMatrix;
 
@@ -54,13 +54,26 @@ fn allocations(f: impl FnOnce()) -> usize {
     ALLOCATIONS.with(Cell::get) - before
 }
 
+/// Dimensions `(n, nu, ny, nr)` of the controller.
+const DIMS: (usize, usize, usize, usize) = (10, 2, 4, 2);
+/// Samples of every run.
+const SAMPLES: usize = 1000;
+
 #[test]
 fn step_loops_allocate_nothing() {
     // The counter sees an allocation when there is one.
     assert_eq!(allocations(|| drop(std::hint::black_box(vec![0u8; 16]))), 1);
     let mut rng = Rng::new(51);
-    let (n, nu, ny, nr) = (10, 2, 4, 2);
-    let cont = Controller::new(ControllerMatrices {
+    let cont = controller(&mut rng);
+    let mut disc = cont.discretize(0.01, Discretization::Zoh).unwrap();
+    let u = controller_and_cusum_allocate_nothing(&mut rng, &mut disc);
+    loops_and_simulators_allocate_nothing(&mut rng, cont, disc, &u);
+}
+
+/// A random stable continuous controller of dimensions [`DIMS`].
+fn controller(rng: &mut Rng) -> Controller {
+    let (n, nu, ny, nr) = DIMS;
+    Controller::new(ControllerMatrices {
         a: rng.matrix(n, n) - DMatrix::identity(n, n) * 3.0,
         b_u: rng.matrix(n, nu),
         b_y: rng.matrix(n, ny),
@@ -70,10 +83,14 @@ fn step_loops_allocate_nothing() {
         d_ru: rng.matrix(nr, nu),
         d_ry: rng.matrix(nr, ny),
     })
-    .unwrap();
-    let mut disc = cont.discretize(0.01, Discretization::Zoh).unwrap();
+    .unwrap()
+}
+
+/// Steps and runs `disc` and a CUSUM on random measurements; returns the run's `u`.
+fn controller_and_cusum_allocate_nothing(rng: &mut Rng, disc: &mut DiscreteController) -> Vec<f64> {
+    let (_, nu, ny, nr) = DIMS;
+    let samples = SAMPLES;
     let mut cusum = Cusum::new(vec![CusumChannel::new(0.5, 4.0); nr], AfterAlarm::Reset).unwrap();
-    let samples = 1000;
     let y: Vec<f64> = (0..samples * ny).map(|_| rng.gaussian() * 3.0).collect();
     let (mut u, mut r) = (vec![0.0; samples * nu], vec![0.0; samples * nr]);
     let (mut gp, mut gn) = (vec![0.0; samples * nr], vec![0.0; samples * nr]);
@@ -94,8 +111,13 @@ fn step_loops_allocate_nothing() {
         !alarms.is_empty(),
         "the test should exercise the alarm path"
     );
+    u
+}
 
-    let plant = Plant::new(PlantMatrices {
+/// A random stable plant with four states for the controller of dimensions [`DIMS`].
+fn plant(rng: &mut Rng) -> Plant {
+    let (_, nu, ny, _) = DIMS;
+    Plant::new(PlantMatrices {
         a: rng.matrix(4, 4) - DMatrix::identity(4, 4) * 3.0,
         b: rng.matrix(4, nu),
         bd: rng.matrix(4, 2),
@@ -108,7 +130,19 @@ fn step_loops_allocate_nothing() {
         dz: rng.matrix(2, nu),
         dzd: rng.matrix(2, 2),
     })
-    .unwrap();
+    .unwrap()
+}
+
+/// Runs both closed loops, both plant simulators (on the controls `u`) and an RK4 step.
+fn loops_and_simulators_allocate_nothing(
+    rng: &mut Rng,
+    cont: Controller,
+    disc: DiscreteController,
+    u: &[f64],
+) {
+    let (_, _, ny, _) = DIMS;
+    let samples = SAMPLES;
+    let plant = plant(rng);
     let d: Vec<f64> = (0..samples * 2).map(|_| rng.gaussian()).collect();
     let f = vec![1.0; samples];
     let mut continuous = ClosedLoop::continuous(plant.clone(), cont, 0.01).unwrap();
@@ -141,7 +175,7 @@ fn step_loops_allocate_nothing() {
                 z: &mut bufs.1,
                 y: &mut bufs.2,
             };
-            sim.run(samples, &d, &u, &f, &mut out).unwrap();
+            sim.run(samples, &d, u, &f, &mut out).unwrap();
         }
         for _ in 0..samples {
             rk4.step(&mut x, 0.01, |s, ds| {
