@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.controller import ObserverController
-from fdcontrol.controller_file import CusumSettings, rk4_matrices, save_controller
-from fdcontrol.sampled import discrete_controller
+from fdcontrol._core import discretize
+from fdcontrol.model.sampled import discrete_controller
+from fdcontrol.runtime import ObserverController
+from fdcontrol.controller_file import CusumSettings, save_controller
 
 N_SAMPLES = 3000
 DT = 1e-3
@@ -102,7 +103,7 @@ def main(outdir: Path, case: str) -> None:
         "r": [("res_a", "m/s^2"), ("res_b", "m/s^2")],
     }
     if case == "rk4":
-        ad, bd = rk4_matrices(k.a, np.hstack([k.b_u, k.b_y]), DT)
+        ad, bd = discretize(k.a, np.hstack([k.b_u, k.b_y]), DT, "rk4")
         bud, byd = bd[:, :NU], bd[:, NU:]
     else:
         ad, bud, byd = discrete_controller(k, DT)
