@@ -67,6 +67,11 @@ def test_stub_functions_and_classes_match_signatures_and_members():
             assert _params(node) == _runtime_params(getattr(_core, node.name)), node.name
         if not isinstance(node, ast.ClassDef):
             continue
+        if node.name.startswith("_"):
+            # Type-only helpers of the stub (the TypedDicts of the controller-file dict).
+            assert [b.id for b in node.bases if isinstance(b, ast.Name)] == ["TypedDict"]
+            assert not hasattr(_core, node.name), node.name
+            continue
         cls = getattr(_core, node.name)
         assert cls.__module__ == "fdcontrol._core"
         stub_members = {}
@@ -190,16 +195,16 @@ def _controller_matrices(n=3, nu=1, ny=2, nr=1):
 def test_core_accepts_only_float64_arrays_and_names_the_argument():
     m = _controller_matrices()
     with pytest.raises(errors.InputError, match="`b_y` must be a 2-D float64 array"):
-        _core.Controller(**{**m, "b_y": m["b_y"].tolist()})
+        _core.ObserverController(**{**m, "b_y": m["b_y"].tolist()})
     with pytest.raises(errors.InputError, match=r"`a`.*int64"):
-        _core.Controller(**{**m, "a": np.eye(3, dtype=np.int64)})
+        _core.ObserverController(**{**m, "a": np.eye(3, dtype=np.int64)})
     with pytest.raises(errors.ShapeError, match=r"`d` has shape 1x3, expected 1x2 \(nu x ny\)"):
-        _core.Controller(**{**m, "d": np.zeros((1, 3))})
+        _core.ObserverController(**{**m, "d": np.zeros((1, 3))})
     with pytest.raises(
         errors.NonFiniteError, match=r"`c_r` has a non-finite entry NaN at \[0, 2\]"
     ):
-        _core.Controller(**{**m, "c_r": np.array([[0.0, 0.0, np.nan]])})
-    k = _core.Controller(**m)
+        _core.ObserverController(**{**m, "c_r": np.array([[0.0, 0.0, np.nan]])})
+    k = _core.ObserverController(**m)
     with pytest.raises(errors.ParameterError, match="`dt`"):
         k.discretize(-1.0, "zoh")
     with pytest.raises(errors.InputError, match="`dt` must be a real number"):
@@ -224,7 +229,7 @@ def test_core_accepts_only_float64_arrays_and_names_the_argument():
 
 
 def test_any_memory_order_gives_the_same_result_at_the_core():
-    dk = _core.Controller(**_controller_matrices()).discretize(0.05, "rk4")
+    dk = _core.ObserverController(**_controller_matrices()).discretize(0.05, "rk4")
     y = np.random.default_rng(5).standard_normal((40, 2))
     want = dk.run(y)
     for variant in (np.asfortranarray(y), np.repeat(y, 3, axis=1)[:, ::3], y[::-1][::-1]):
@@ -267,12 +272,18 @@ def _entry_points():
             ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd"), strict=True)}
     )  # fmt: skip
     k = ObserverController(**m)
-    core_k = _core.Controller(**m)
+    core_k = _core.ObserverController(**m)
     y, r, d = np.zeros((5, 2)), np.zeros((5, 1)), np.zeros((5, 1))
     cusum_args = (np.full(1, 0.5), np.full(1, 3.0), np.zeros(1), np.ones(1), np.zeros(1), True)
+    signals = {key: [{"name": f"{key}{i}", "unit": ""} for i in range(width)]
+               for key, width in (("y", 2), ("u", 1), ("r", 1))}  # fmt: skip
     return [
         ("c2d_zoh", _core.c2d_zoh, (m["a"], m["b_u"], 0.1)),
-        ("Controller", lambda *a: _core.Controller(**dict(zip(m, a, strict=True))),
+        ("_core.discretize", _core.discretize, (m["a"], m["b_u"], 0.1, "rk4")),
+        ("write_controller_file", lambda a, dt, method: _core.write_controller_file({
+            "continuous": {**m, "a": a}, "discrete": {"dt": dt, "method": method, "matrices": m},
+            "signals": signals}), (m["a"], 0.1, "zoh")),
+        ("ObserverController", lambda *a: _core.ObserverController(**dict(zip(m, a, strict=True))),
          tuple(m.values())),
         ("discretize", core_k.discretize, (0.1, "zoh")),
         ("DiscreteController", lambda *a: _core.DiscreteController(
@@ -343,7 +354,7 @@ def test_zero_sized_dimensions_run_or_raise_shape_errors():
     outcomes = set()
     for n, nu, ny, nr in np.ndindex(2, 2, 2, 2):
         try:
-            k = _core.Controller(
+            k = _core.ObserverController(
                 a=z(n, n), b_u=z(n, nu), b_y=z(n, ny), c=z(nu, n), d=z(nu, ny),
                 c_r=z(nr, n), d_ru=z(nr, nu), d_ry=z(nr, ny),
             )  # fmt: skip
@@ -365,7 +376,7 @@ def test_zero_sized_dimensions_run_or_raise_shape_errors():
 
 
 def test_inputs_too_large_to_copy_raise_memory_errors():
-    k = _core.Controller(**_controller_matrices()).discretize(0.1, "zoh")
+    k = _core.ObserverController(**_controller_matrices()).discretize(0.1, "zoh")
     huge = np.broadcast_to(0.0, (2**40, 2))  # 8 TiB once materialised
     with pytest.raises(MemoryError):
         k.run(huge)

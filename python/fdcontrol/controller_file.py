@@ -3,18 +3,20 @@
 It carries one observer-controller of eq. (4) to a runtime (the Rust core,
 ``fdcontrol-replay``): the continuous matrices and, optionally, a discretised form with its
 sample time; the names and units of ``y``, ``u`` and ``r``; CUSUM settings per residual; and
-provenance. Floats are written with ``repr`` (shortest round trip), so Python → file → Rust →
-file → Python is bit-exact.
+provenance. Floats are written in the shortest form that reads back to the same double, so
+Python → file → Rust → file → Python is bit-exact.
 
-:func:`save_controller` writes a file, :func:`load_controller` reads and validates one into a
-:class:`ControllerFile`; every problem raises :class:`~fdcontrol.errors.ControllerFileError`
-naming the JSON path of the offending value.
+There is one reader and one writer, in Rust (``crates/fdcontrol-file``), shared with
+``fdcontrol-replay`` through ``fdcontrol._core``: :func:`load_controller` reads and validates
+a file into a :class:`ControllerFile` (read-only views of what the reader returns),
+:func:`save_controller` writes one. Every problem raises
+:class:`~fdcontrol.errors.ControllerFileError` naming the JSON path of the offending value, in
+the words ``fdcontrol-replay`` prints.
 """
 
 from __future__ import annotations
 
-import json
-import math
+import dataclasses
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -24,21 +26,23 @@ from typing import Any
 
 import numpy as np
 
-from fdcontrol._core import __version__
+from fdcontrol import _core
 from fdcontrol.errors import ControllerFileError, FdcontrolError
-from fdcontrol.model.sampled import discrete_controller
 from fdcontrol.runtime.observer import ObserverController
 
 #: Value of the top-level ``format`` key.
-FORMAT = "fdcontrol-controller"
+FORMAT: str = _core.FILE_FORMAT
 #: The format version written; the only one read.
-VERSION = 1
+VERSION: int = _core.FILE_VERSION
 #: The discretisation methods of the ``discrete`` form.
-METHODS = ("zoh", "rk4")
+METHODS: tuple[str, ...] = _core.METHODS
+#: The eight matrices of eq. (4), in the order of the file.
+MATRIX_NAMES: tuple[str, ...] = _core.CONTROLLER_MATRIX_NAMES
 
-_MATRICES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
-_TOP_KEYS = {"format", "version", "continuous", "discrete", "signals", "cusum", "provenance"}
-_CUSUM_KEYS = ("mu0", "sigma", "k", "h", "reset", "head_start")
+
+def _read_only(m: np.ndarray) -> np.ndarray:
+    m.flags.writeable = False
+    return m
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,13 @@ class Signals:
             u=tuple(Signal(f"u{i + 1}") for i in range(nu)),
             r=tuple(Signal(f"r{i + 1}") for i in range(nr)),
         )
+
+    @classmethod
+    def _from_doc(cls, doc: Mapping[str, list[dict[str, str]]]) -> Signals:
+        return cls(**{key: tuple(Signal(**s) for s in doc[key]) for key in ("y", "u", "r")})
+
+    def _doc(self) -> dict[str, list[dict[str, str]]]:
+        return {key: [dataclasses.asdict(s) for s in getattr(self, key)] for key in ("y", "u", "r")}
 
 
 @dataclass(frozen=True)
@@ -104,7 +115,15 @@ class DiscreteForm:
 
     def matrices(self) -> dict[str, np.ndarray]:
         """The eight matrices by name."""
-        return {name: getattr(self, name) for name in _MATRICES}
+        return {name: getattr(self, name) for name in MATRIX_NAMES}
+
+    @classmethod
+    def _from_doc(cls, doc: Mapping[str, Any]) -> DiscreteForm:
+        matrices = {name: _read_only(m) for name, m in doc["matrices"].items()}
+        return cls(**matrices, dt=doc["dt"], method=doc["method"])
+
+    def _doc(self) -> dict[str, Any]:
+        return {"dt": self.dt, "method": self.method, "matrices": self.matrices()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,71 +145,28 @@ class ControllerFile:
             raise ControllerFileError("the controller file has no form")
         return form.a.shape[0], form.c.shape[0], form.b_y.shape[1], form.c_r.shape[0]
 
+    @classmethod
+    def _from_doc(cls, doc: Mapping[str, Any]) -> ControllerFile:
+        """The file of a document as ``_core.parse_controller_file`` returns it."""
+        continuous = doc["continuous"]
+        return cls(
+            continuous=None if continuous is None else ObserverController(**continuous),
+            discrete=None if doc["discrete"] is None else DiscreteForm._from_doc(doc["discrete"]),
+            signals=Signals._from_doc(doc["signals"]),
+            cusum=None if doc["cusum"] is None else tuple(CusumSettings(**c) for c in doc["cusum"]),
+            provenance=doc["provenance"],
+            version=doc["version"],
+        )
 
-def rk4_matrices(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """One classical RK4 step of ``x' = a x + b w`` (``w`` held) as ``x+ = Ad x + Bd w``.
-
-    ``P = I + hA/2 + (hA)^2/6 + (hA)^3/24``, ``Ad = I + hA P``, ``Bd = h P b`` with ``h = dt``
-    seconds, evaluated as in the Rust core (Horner form).
-    """
-    n = a.shape[0]
-    eye = np.eye(n)
-    ha = a * dt
-    p = eye + ha @ (eye + ha @ (eye + ha / 4.0) / 3.0) / 2.0
-    return eye + ha @ p, (p @ b) * dt
-
-
-def _signals_arg(
-    signals: Mapping[str, Sequence[Any]] | Signals | None, dims: tuple[int, int, int, int]
-) -> Signals:
-    _, nu, ny, nr = dims
-    default = Signals.default(ny, nu, nr)
-    if signals is None:
-        return default
-    if isinstance(signals, Signals):
-        return signals
-    unknown = set(signals) - {"y", "u", "r"}
-    if unknown:
-        raise ControllerFileError(f"`signals` has unknown keys {sorted(unknown)}")
-    out = {}
-    for key in ("y", "u", "r"):
-        if key not in signals:
-            out[key] = getattr(default, key)
-            continue
-        items = []
-        for i, item in enumerate(signals[key]):
-            if isinstance(item, Signal):
-                items.append(item)
-            elif isinstance(item, str):
-                items.append(Signal(item))
-            elif isinstance(item, Mapping):
-                items.append(Signal(str(item.get("name", "")), str(item.get("unit", ""))))
-            elif isinstance(item, Sequence) and len(item) == 2:
-                items.append(Signal(str(item[0]), str(item[1])))
-            else:
-                raise ControllerFileError(
-                    f"`signals.{key}[{i}]` must be a name, (name, unit) or "
-                    f"{{'name': ..., 'unit': ...}}; got {item!r}"
-                )
-        out[key] = tuple(items)
-    return Signals(**out)
-
-
-def _cusum_arg(cusum: Sequence[Any] | None) -> tuple[CusumSettings, ...] | None:
-    if cusum is None:
-        return None
-    out = []
-    for i, item in enumerate(cusum):
-        if isinstance(item, CusumSettings):
-            out.append(item)
-        elif isinstance(item, Mapping):
-            unknown = set(item) - set(_CUSUM_KEYS)
-            if unknown:
-                raise ControllerFileError(f"`cusum[{i}]` has unknown keys {sorted(unknown)}")
-            out.append(CusumSettings(**item))
-        else:
-            raise ControllerFileError(f"`cusum[{i}]` must be a CusumSettings or a dict")
-    return tuple(out)
+    def _doc(self) -> dict[str, Any]:
+        """The document ``_core.write_controller_file`` writes."""
+        return {
+            "continuous": None if self.continuous is None else self.continuous.matrices(),
+            "discrete": None if self.discrete is None else self.discrete._doc(),
+            "signals": self.signals._doc(),
+            "cusum": None if self.cusum is None else [dataclasses.asdict(c) for c in self.cusum],
+            "provenance": dict(self.provenance),
+        }
 
 
 def save_controller(
@@ -211,14 +187,14 @@ def save_controller(
         The continuous controller of eq. (4), always written; or a :class:`ControllerFile`,
         written as it is (the other arguments must then be left at their defaults).
     discrete_dt
-        Also write the discrete form at this sample time (seconds), computed by ``method``:
-        ``"zoh"`` with :func:`fdcontrol.model.sampled.discrete_controller` (the runtime's
-        convention), ``"rk4"`` with :func:`rk4_matrices`.
+        Also write the discrete form at this sample time (seconds), computed by ``method``
+        (``"zoh"`` or ``"rk4"``) with :func:`fdcontrol._core.discretize`, the runtime's one
+        discretisation.
     signals
         ``{"y": [...], "u": [...], "r": [...]}``, each entry a name, ``(name, unit)`` or
         ``{"name": ..., "unit": ...}``; missing lists default to ``y1.., u1.., r1..``.
     cusum
-        One :class:`CusumSettings` (or dict of its fields) per residual, or None.
+        One :class:`CusumSettings` (or dict of some of its fields) per residual, or None.
     provenance
         Extra provenance; ``fdcontrol_version`` and ``created`` (UTC, ISO 8601) are added
         unless given.
@@ -226,7 +202,8 @@ def save_controller(
     Raises
     ------
     ControllerFileError
-        An argument does not make a valid file (the message names the field).
+        An argument does not make a valid file (the message names the field, as the reader
+        would); nothing is written then.
     """
     if isinstance(controller, ControllerFile):
         if (discrete_dt, method, signals, cusum, provenance) != (None, "zoh", None, None, None):
@@ -234,33 +211,25 @@ def save_controller(
                 "a ControllerFile is saved as it is: leave discrete_dt, method, signals, "
                 "cusum and provenance unset"
             )
-        document = _document(controller)
-    else:
-        if not isinstance(controller, ObserverController):
-            raise ControllerFileError(
-                f"`controller` must be an ObserverController, got {type(controller).__name__}"
-            )
-        discrete = None
-        if discrete_dt is not None:
-            discrete = _discretise(controller, discrete_dt, method)
-        prov = {
-            "fdcontrol_version": __version__,
-            "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        document = controller._doc()
+    elif isinstance(controller, ObserverController):
+        document = {
+            "continuous": controller.matrices(),
+            "discrete": None if discrete_dt is None else _discrete(controller, discrete_dt, method),
+            "signals": _signals_arg(signals, controller.ny, controller.nu, controller.nr),
+            "cusum": None if cusum is None else [_cusum_arg(c) for c in cusum],
+            "provenance": {
+                "fdcontrol_version": _core.__version__,
+                "created": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+                **(provenance or {}),
+            },
         }
-        prov.update(provenance or {})
-        dims = (controller.n, controller.nu, controller.ny, controller.nr)
-        document = _document(
-            ControllerFile(
-                continuous=controller,
-                discrete=discrete,
-                signals=_signals_arg(signals, dims),
-                cusum=_cusum_arg(cusum),
-                provenance=dict(prov),
-            )
+    else:
+        raise ControllerFileError(
+            f"`controller` must be an ObserverController, got {type(controller).__name__}"
         )
-    # Validate exactly as a reader would before anything is written.
-    _validate(document)
-    text = _dumps(document) + "\n"
+    # The writer validates exactly as the reader does before anything is written.
+    text = _core.write_controller_file(document)
     path = Path(path)
     path.write_text(text, encoding="utf-8")
     return path
@@ -276,84 +245,71 @@ def design_provenance(design: Any) -> dict[str, Any]:
     }
 
 
-def _discretise(controller: ObserverController, dt: float, method: str) -> DiscreteForm:
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise ControllerFileError(f"`discrete.dt` = {dt!r} is invalid: need a finite dt > 0")
-    if method == "zoh":
-        try:
-            ad, bud, byd = discrete_controller(controller, float(dt))
-        except FdcontrolError as exc:
-            raise ControllerFileError(f"`discrete`: {exc}") from exc
-    elif method == "rk4":
-        ad, bd = rk4_matrices(controller.a, np.hstack([controller.b_u, controller.b_y]), dt)
-        bud, byd = bd[:, : controller.nu], bd[:, controller.nu :]
-    else:
-        raise ControllerFileError(f"`discrete.method` = {method!r}, expected one of {METHODS}")
-    matrices = {**controller.matrices(), "a": ad, "b_u": bud, "b_y": byd}
-    return _discrete_form(matrices, float(dt), method)
+def _discrete(controller: ObserverController, dt: Any, method: Any) -> dict[str, Any]:
+    """The ``discrete`` form of ``controller`` at ``dt`` seconds by ``method``.
 
-
-def _discrete_form(matrices: Mapping[str, Any], dt: float, method: str) -> DiscreteForm:
+    An error of the discretisation is reported at the file's field it concerns,
+    ``discrete.dt`` or ``discrete.method`` (``discrete`` for anything else).
+    """
+    b = np.hstack([controller.b_u, controller.b_y])
     try:
-        checked = ObserverController(**matrices)
-    except FdcontrolError as exc:
-        raise ControllerFileError(f"`discrete`: {exc}") from exc
-    return DiscreteForm(**checked.matrices(), dt=dt, method=method)
+        ad, bd = _core.discretize(controller.a, b, dt, method)
+    except (FdcontrolError, TypeError) as exc:
+        message = str(exc)
+        field = next(
+            (name for name in ("dt", "method") if message.startswith(f"`{name}`")),
+            "dt" if isinstance(exc, TypeError) else None,
+        )
+        where = "discrete" if field is None else f"discrete.{field}"
+        raise ControllerFileError(f"`{where}`: {message}") from exc
+    nu = controller.nu
+    matrices = {**controller.matrices(), "a": ad, "b_u": bd[:, :nu], "b_y": bd[:, nu:]}
+    return {"dt": dt, "method": method, "matrices": matrices}
 
 
-def _matrix_json(m: np.ndarray) -> dict[str, Any]:
-    return {"shape": [int(m.shape[0]), int(m.shape[1])], "data": m.ravel(order="C").tolist()}
+def _signals_arg(
+    signals: Mapping[str, Sequence[Any]] | Signals | None, ny: int, nu: int, nr: int
+) -> Any:
+    """The ``signals`` of the document: the lists given (names, ``(name, unit)`` pairs,
+    dicts or :class:`Signal`), the missing ones ``y1.., u1.., r1..``; other keys are left for
+    the writer to reject."""
+    default = Signals.default(ny, nu, nr)
+    if signals is None:
+        return default._doc()
+    if isinstance(signals, Signals):
+        return signals._doc()
+    if not isinstance(signals, Mapping):
+        return signals
+    return {**default._doc(), **{key: _signal_list(items) for key, items in signals.items()}}
 
 
-def _document(f: ControllerFile) -> dict[str, Any]:
-    doc: dict[str, Any] = {"format": FORMAT, "version": VERSION}
-    if f.continuous is not None:
-        doc["continuous"] = {k: _matrix_json(v) for k, v in f.continuous.matrices().items()}
-    if f.discrete is not None:
-        doc["discrete"] = {
-            "dt": float(f.discrete.dt),
-            "method": f.discrete.method,
-            **{k: _matrix_json(v) for k, v in f.discrete.matrices().items()},
-        }
-    doc["signals"] = {
-        key: [{"name": s.name, "unit": s.unit} for s in getattr(f.signals, key)]
-        for key in ("y", "u", "r")
-    }
-    doc["cusum"] = (
-        None
-        if f.cusum is None
-        else [
-            {
-                "mu0": float(c.mu0),
-                "sigma": float(c.sigma),
-                "k": float(c.k),
-                "h": float(c.h),
-                "reset": bool(c.reset),
-                "head_start": float(c.head_start),
-            }
-            for c in f.cusum
-        ]
-    )
-    if f.provenance:
-        doc["provenance"] = dict(f.provenance)
-    return doc
+def _signal_list(items: Any) -> Any:
+    if isinstance(items, str | bytes) or not isinstance(items, Sequence):
+        return items
+    return [_signal(item) for item in items]
 
 
-def _dumps(value: Any, indent: str = "") -> str:
-    """JSON with two-space indentation and every list of scalars on one line."""
-    inner = indent + "  "
-    if isinstance(value, dict):
-        if not value:
-            return "{}"
-        items = [f"{inner}{json.dumps(k)}: {_dumps(v, inner)}" for k, v in value.items()]
-        return "{\n" + ",\n".join(items) + "\n" + indent + "}"
-    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
-        items = [inner + _dumps(v, inner) for v in value]
-        return "[\n" + ",\n".join(items) + "\n" + indent + "]"
-    try:
-        return json.dumps(value, allow_nan=False, ensure_ascii=False)
-    except (TypeError, ValueError) as exc:
-        raise ControllerFileError(f"cannot write {value!r} as JSON: {exc}") from exc
+def _signal(item: Any) -> Any:
+    """One signal as ``{"name", "unit"}`` from a name, a pair, a dict or a :class:`Signal`."""
+    if isinstance(item, Signal):
+        return dataclasses.asdict(item)
+    if isinstance(item, str):
+        return {"name": item, "unit": ""}
+    if isinstance(item, Mapping):
+        return {"name": str(item.get("name", "")), "unit": str(item.get("unit", ""))}
+    if isinstance(item, Sequence) and len(item) == 2:
+        return {"name": str(item[0]), "unit": str(item[1])}
+    return item
+
+
+def _cusum_arg(item: Any) -> Any:
+    """One CUSUM entry: a :class:`CusumSettings`, or a dict of some of its fields (the others
+    at their defaults); anything else is left for the writer to reject."""
+    if isinstance(item, CusumSettings):
+        return dataclasses.asdict(item)
+    if isinstance(item, Mapping):
+        return {**dataclasses.asdict(CusumSettings()), **item}
+    return item
 
 
 def load_controller(path: str | os.PathLike[str]) -> ControllerFile:
@@ -362,239 +318,24 @@ def load_controller(path: str | os.PathLike[str]) -> ControllerFile:
     Raises
     ------
     ControllerFileError
-        The file is not JSON, not a controller file, of another version, or invalid; the
-        message names the JSON path (and line/column for syntax errors).
+        The file is not UTF-8 (the message gives the byte offset), not JSON, not a controller
+        file, of another version, or invalid; the message names the file and the JSON path
+        (and line and column while reading the text).
     OSError
         The file cannot be read.
     """
-    text = Path(path).read_text(encoding="utf-8")
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        # The words of fdcontrol-replay.
+        raise ControllerFileError(
+            f"{path}: not UTF-8 text (invalid byte at offset {exc.start})"
+        ) from None
     return parse_controller(text, source=str(path))
 
 
 def parse_controller(text: str, *, source: str = "<text>") -> ControllerFile:
-    """Validate the controller file ``text`` (see :func:`load_controller`)."""
-    try:
-        document = json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
-    except json.JSONDecodeError as exc:
-        raise ControllerFileError(
-            f"{source}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from exc
-    except ControllerFileError as exc:
-        raise ControllerFileError(f"{source}: {exc}") from exc
-    try:
-        return _validate(document)
-    except ControllerFileError as exc:
-        raise ControllerFileError(f"{source}: {exc}") from exc
-
-
-def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in pairs:
-        if key in out:
-            raise ControllerFileError(f"duplicate key `{key}`")
-        out[key] = value
-    return out
-
-
-def _no_constant(name: str) -> float:
-    raise ControllerFileError(f"{name} is not valid JSON (matrix entries must be finite)")
-
-
-def _object(path: str, value: Any, keys: Sequence[str], optional: Sequence[str] = ()) -> dict:
-    if not isinstance(value, dict):
-        raise ControllerFileError(f"`{path}` must be an object, got {type(value).__name__}")
-    allowed = set(keys) | set(optional)
-    unknown = [k for k in value if k not in allowed]
-    if unknown:
-        raise ControllerFileError(f"`{path}` has unknown key `{unknown[0]}`")
-    missing = [k for k in keys if k not in value]
-    if missing:
-        raise ControllerFileError(f"`{path}` is missing the key `{missing[0]}`")
-    return value
-
-
-def _number(path: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ControllerFileError(f"`{path}` must be a number, got {value!r}")
-    result = float(value)
-    if not math.isfinite(result):
-        raise ControllerFileError(f"`{path}` = {value!r} is not finite")
-    return result
-
-
-def _string(path: str, value: Any) -> str:
-    if not isinstance(value, str):
-        raise ControllerFileError(f"`{path}` must be a string, got {value!r}")
-    return value
-
-
-def _matrix(path: str, value: Any) -> np.ndarray:
-    m = _object(path, value, ("shape", "data"))
-    shape = m["shape"]
-    if not (
-        isinstance(shape, list)
-        and len(shape) == 2
-        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in shape)
-    ):
-        raise ControllerFileError(f"`{path}.shape` must be [rows, cols], got {shape!r}")
-    data = m["data"]
-    if not isinstance(data, list):
-        raise ControllerFileError(f"`{path}.data` must be a list of numbers")
-    rows, cols = shape
-    if len(data) != rows * cols:
-        raise ControllerFileError(
-            f"`{path}.data` has {len(data)} entries, expected rows x cols = "
-            f"{rows} x {cols} = {rows * cols} from `shape`"
-        )
-    values = [_number(f"{path}.data[{i}]", v) for i, v in enumerate(data)]
-    return np.array(values, dtype=np.float64).reshape(rows, cols)
-
-
-def _matrices(path: str, value: dict) -> dict[str, np.ndarray]:
-    return {name: _matrix(f"{path}.{name}", value[name]) for name in _MATRICES}
-
-
-def _checked_controller(path: str, matrices: dict[str, np.ndarray]) -> ObserverController:
-    try:
-        return ObserverController(**matrices)
-    except FdcontrolError as exc:
-        raise ControllerFileError(f"`{path}`: {exc}") from exc
-
-
-def _has_control(text: str) -> bool:
-    """Whether ``text`` has a C0 or C1 control character (Unicode category Cc)."""
-    return any(ord(ch) < 32 or 127 <= ord(ch) < 160 for ch in text)
-
-
-def _signal_name_problem(name: str) -> str | None:
-    if not name:
-        return "is empty"
-    if name.strip() != name:
-        return "has leading or trailing whitespace"
-    if _has_control(name):
-        return "contains a control character"
-    if "," in name or '"' in name:
-        return "contains a comma or a double quote"
-    return None
-
-
-def _validate(document: Any) -> ControllerFile:
-    if not isinstance(document, dict):
-        raise ControllerFileError("the file must be a JSON object")
-    if document.get("format") != FORMAT:
-        raise ControllerFileError(
-            f"`format` is {json.dumps(document.get('format'))}, expected {json.dumps(FORMAT)} "
-            "(not an fdcontrol controller file)"
-        )
-    version = document.get("version")
-    if type(version) is not int or version != VERSION:
-        raise ControllerFileError(
-            f"unsupported format version {json.dumps(version)}; this reader supports "
-            f"version {VERSION}"
-        )
-    doc = _object(".", document, ("format", "version", "signals"), sorted(_TOP_KEYS))
-    continuous = None
-    if "continuous" in doc:
-        raw = _object("continuous", doc["continuous"], _MATRICES)
-        continuous = _checked_controller("continuous", _matrices("continuous", raw))
-    discrete = None
-    if "discrete" in doc:
-        raw = _object("discrete", doc["discrete"], ("dt", "method", *_MATRICES))
-        dt = _number("discrete.dt", raw["dt"])
-        if dt <= 0:
-            raise ControllerFileError(f"`discrete.dt` = {dt!r} is invalid: need dt > 0")
-        method = raw["method"]
-        if method not in METHODS:
-            raise ControllerFileError(
-                f"`discrete.method` = {method!r}, expected one of {list(METHODS)}"
-            )
-        checked = _checked_controller("discrete", _matrices("discrete", raw))
-        discrete = DiscreteForm(**checked.matrices(), dt=dt, method=method)
-    if continuous is None and discrete is None:
-        raise ControllerFileError("the file has neither a `continuous` nor a `discrete` form")
-    n, nu, ny, nr = _dims(continuous if continuous is not None else discrete)
-    if continuous is not None and discrete is not None and _dims(discrete) != (n, nu, ny, nr):
-        raise ControllerFileError(
-            f"`discrete`: dimensions (n, nu, ny, nr) = {_dims(discrete)} differ from those "
-            f"of `continuous`, {(n, nu, ny, nr)}"
-        )
-    signals = _validate_signals(doc["signals"], {"y": ny, "u": nu, "r": nr})
-    cusum = _validate_cusum(doc.get("cusum"), nr)
-    provenance = doc.get("provenance", {})
-    if not isinstance(provenance, dict):
-        raise ControllerFileError("`provenance` must be an object")
-    return ControllerFile(
-        continuous=continuous,
-        discrete=discrete,
-        signals=signals,
-        cusum=cusum,
-        provenance=provenance,
-    )
-
-
-def _dims(form: Any) -> tuple[int, int, int, int]:
-    return form.a.shape[0], form.c.shape[0], form.b_y.shape[1], form.c_r.shape[0]
-
-
-def _validate_signals(value: Any, sizes: dict[str, int]) -> Signals:
-    raw = _object("signals", value, ("y", "u", "r"))
-    seen: set[str] = set()
-    out = {}
-    for key in ("y", "u", "r"):
-        items = raw[key]
-        dim = {"y": "ny", "u": "nu", "r": "nr"}[key]
-        if not isinstance(items, list) or len(items) != sizes[key]:
-            count = len(items) if isinstance(items, list) else "no"
-            raise ControllerFileError(
-                f"`signals.{key}` has {count} entries, expected {dim} = {sizes[key]} "
-                "(from the matrices)"
-            )
-        signals = []
-        for i, item in enumerate(items):
-            path = f"signals.{key}[{i}]"
-            s = _object(path, item, ("name", "unit"))
-            name = _string(f"{path}.name", s["name"])
-            unit = _string(f"{path}.unit", s["unit"])
-            problem = _signal_name_problem(name)
-            if problem:
-                raise ControllerFileError(f"`{path}.name`: {name!r} {problem}")
-            if name in seen:
-                raise ControllerFileError(
-                    f"`{path}.name`: {name!r} is used twice (names are unique across y, u and r)"
-                )
-            if _has_control(unit):
-                raise ControllerFileError(f"`{path}.unit`: {unit!r} contains a control character")
-            seen.add(name)
-            signals.append(Signal(name, unit))
-        out[key] = tuple(signals)
-    return Signals(**out)
-
-
-def _validate_cusum(value: Any, nr: int) -> tuple[CusumSettings, ...] | None:
-    if value is None:
-        return None
-    if not isinstance(value, list) or len(value) != nr:
-        count = len(value) if isinstance(value, list) else "no"
-        raise ControllerFileError(
-            f"`cusum` has {count} entries, expected one per residual (nr = {nr}), or null"
-        )
-    out = []
-    for i, item in enumerate(value):
-        path = f"cusum[{i}]"
-        raw = _object(path, item, _CUSUM_KEYS)
-        numbers = {k: _number(f"{path}.{k}", raw[k]) for k in _CUSUM_KEYS if k != "reset"}
-        if not isinstance(raw["reset"], bool):
-            raise ControllerFileError(f"`{path}.reset` must be true or false")
-        c = CusumSettings(**numbers, reset=raw["reset"])
-        if c.k < 0:
-            raise ControllerFileError(f"`{path}.k` = {c.k!r}: the drift must be >= 0")
-        if c.h <= 0:
-            raise ControllerFileError(f"`{path}.h` = {c.h!r}: the threshold must be > 0")
-        if c.sigma <= 0:
-            raise ControllerFileError(f"`{path}.sigma` = {c.sigma!r}: must be > 0")
-        if not 0 <= c.head_start < c.h:
-            raise ControllerFileError(
-                f"`{path}.head_start` = {c.head_start!r}: must satisfy 0 <= head_start < h"
-            )
-        out.append(c)
-    return tuple(out)
+    """Validate the controller file ``text`` (see :func:`load_controller`); errors start with
+    ``"{source}: "``."""
+    return ControllerFile._from_doc(_core.parse_controller_file(text, source))

@@ -12,11 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdcontrol import _core
 from fdcontrol.errors import ShapeError, SingularMatrixError
 from fdcontrol.runtime.observer import ObserverController
 
-#: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular.
-LOOP_RCOND = 1e-12
+#: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
+#: (1e-12; defined once, in the Rust core, which applies the same rule).
+LOOP_RCOND: float = _core.ALGEBRAIC_LOOP_RCOND
 
 
 @dataclass(frozen=True)

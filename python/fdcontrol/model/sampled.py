@@ -14,20 +14,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdcontrol._core import c2d_zoh
+from fdcontrol import _core
 from fdcontrol.errors import ParameterError
 from fdcontrol.model.closed_loop import loop_signals
 from fdcontrol.runtime.observer import ObserverController
 
-#: The sample-time rule of :func:`choose_sample_time`: ``ω_fast · dt <= SAMPLES_RULE``.
-SAMPLES_RULE = 0.05
+#: The sample-time rule of :func:`choose_sample_time`: ``ω_fast · dt <= SAMPLES_RULE`` (0.05;
+#: defined once, in the Rust core).
+SAMPLES_RULE: float = _core.SAMPLES_RULE
 
 
 def discrete_controller(
     controller: ObserverController, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ZOH matrices ``(Â_d, B̂u_d, B̂y_d)`` of the controller's state equation at ``dt`` seconds."""
-    ad, bd = c2d_zoh(controller.a, np.hstack([controller.b_u, controller.b_y]), dt)
+    """ZOH matrices ``(Â_d, B̂u_d, B̂y_d)`` of the controller's state equation at ``dt`` seconds.
+
+    Computed by ``_core.discretize``, the discretisation the runtime and the controller file
+    use.
+    """
+    ad, bd = _core.discretize(controller.a, np.hstack([controller.b_u, controller.b_y]), dt, "zoh")
     return ad, bd[:, : controller.nu], bd[:, controller.nu :]
 
 
@@ -37,7 +42,7 @@ def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.
     # u[k] = U [x; x̂], y[k] = Y [x; x̂] with d = f = 0: the loop equations hold per sample.
     signals = loop_signals(plant, controller)
     u_of, y_of = signals.u_x, signals.y_x
-    phi, gamma_u = c2d_zoh(plant.A, plant.B, dt)
+    phi, gamma_u = _core.discretize(plant.A, plant.B, dt, "zoh")
     ad, bud, byd = discrete_controller(controller, dt)
     top = np.hstack([phi, np.zeros((n, nk))]) + gamma_u @ u_of
     bottom = np.hstack([np.zeros((nk, n)), ad]) + bud @ u_of + byd @ y_of

@@ -17,7 +17,6 @@ Two loops (``method``):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +32,7 @@ _PLANT_MATRICES = {
     "a": "A", "b": "B", "bd": "Bd", "bf": "Bf", "c": "C", "d": "D", "dd": "Dd", "df": "Df",
     "cz": "Cz", "dz": "Dz", "dzd": "Dzd",
 }  # fmt: skip
-_METHODS = ("zoh", "rk4")
+_METHODS = _core.METHODS
 
 
 @dataclass(frozen=True)
@@ -122,7 +121,8 @@ def simulate(
         The plant (anything with its matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``).
     controller : ObserverController or DiscreteController
         The continuous controller of eq. (4), discretised at ``dt`` by ZOH for ``"zoh"``; or a
-        :class:`~fdcontrol.runtime.DiscreteController` of sample time ``dt``, used as is
+        :class:`~fdcontrol.runtime.DiscreteController` of sample time ``dt`` (within a relative
+        ``_core.DT_MATCH_RTOL`` = 1e-9, as a runtime matches a file's ``dt``), used as is
         (``"zoh"`` only; its own state is neither used nor changed).
     d : (N, nd) array_like or None
         Disturbance ``d[k]``, held over each sample; None for zero.
@@ -168,8 +168,9 @@ def simulate(
                 '`method` = "rk4" needs the continuous ObserverController; a DiscreteController '
                 'runs in the sampled-data loop (method="zoh")'
             )
+        # The rule by which a runtime picks a file's discrete form for a requested dt.
         try:
-            same_dt = math.isclose(float(dt), controller.dt, rel_tol=1e-12)
+            same_dt = abs(float(dt) - controller.dt) <= _core.DT_MATCH_RTOL * controller.dt
         except (TypeError, ValueError):
             same_dt = False
         if not same_dt:
@@ -179,7 +180,7 @@ def simulate(
             )
         loop = _core.ClosedLoop.sampled(core_plant, controller._core)
     elif isinstance(controller, ObserverController):
-        core_controller = _core.Controller(**controller.matrices())
+        core_controller = _core.ObserverController(**controller.matrices())
         if method == "zoh":
             loop = _core.ClosedLoop.sampled(core_plant, core_controller.discretize(dt, "zoh"))
         else:

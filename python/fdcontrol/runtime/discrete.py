@@ -25,8 +25,8 @@ from fdcontrol import _core
 from fdcontrol._arrays import as_float_array, as_matrix
 from fdcontrol.errors import ParameterError
 
-_MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
-_METHODS = ("zoh", "rk4")
+_MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
+_METHODS = _core.METHODS
 
 
 def _matrix_property(name: str, doc: str) -> property:

@@ -21,7 +21,7 @@ from fdcontrol import _core
 from fdcontrol._arrays import as_matrix
 from fdcontrol.runtime.discrete import DiscreteController
 
-_MATRIX_NAMES = ("a", "b_u", "b_y", "c", "d", "c_r", "d_ru", "d_ry")
+_MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,7 +157,7 @@ class ObserverController:
         ShapeError
             The controller has no measurement (``ny = 0``).
         """
-        core = _core.Controller(**self.matrices()).discretize(dt, method)
+        core = _core.ObserverController(**self.matrices()).discretize(dt, method)
         return DiscreteController._from_core(core, method)
 
     def __repr__(self) -> str:

@@ -1,0 +1,139 @@
+"""One reader: Python's ``load_controller`` and ``fdcontrol-replay`` judge a file alike.
+
+Each malformed file is refused by both with the same message after the source prefix (the
+binary prints ``error: {path}: ...`` and exits 2); a valid one is accepted by both, and the
+binary's normalised dump of it is the file Python wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from fdcontrol.controller_file import CusumSettings, load_controller, save_controller
+from fdcontrol.errors import ControllerFileError
+from fdcontrol.runtime.observer import ObserverController
+
+
+def _controller() -> ObserverController:
+    rng = np.random.default_rng(11)
+    n, nu, ny, nr = 2, 1, 2, 1
+    return ObserverController(
+        a=rng.standard_normal((n, n)) - 3 * np.eye(n),
+        b_u=rng.standard_normal((n, nu)),
+        b_y=rng.standard_normal((n, ny)),
+        c=rng.standard_normal((nu, n)),
+        d=rng.standard_normal((nu, ny)),
+        c_r=rng.standard_normal((nr, n)),
+        d_ru=rng.standard_normal((nr, nu)),
+        d_ry=rng.standard_normal((nr, ny)),
+    )
+
+
+@pytest.fixture
+def good_file(tmp_path):
+    return save_controller(
+        tmp_path / "good.json",
+        _controller(),
+        discrete_dt=0.01,
+        cusum=[CusumSettings()],
+        provenance={"plant": "test"},
+    )
+
+
+def _edit(change):
+    def make(good: dict) -> bytes:
+        doc = json.loads(json.dumps(good))
+        change(doc)
+        return json.dumps(doc, indent=1).encode()
+
+    return make
+
+
+def _text(transform):
+    def make(good: dict) -> bytes:
+        return transform(json.dumps(good, indent=1)).encode()
+
+    return make
+
+
+def _set(path: str, value):
+    def change(doc):
+        *parents, last = path.split("/")
+        target = doc
+        for key in parents:
+            target = target[int(key)] if key.isdigit() else target[key]
+        if value is _DELETE:
+            del target[int(last) if last.isdigit() else last]
+        else:
+            target[int(last) if last.isdigit() else last] = value
+
+    return change
+
+
+_DELETE = object()
+
+MALFORMED = {
+    "truncated": _text(lambda t: t[: len(t) // 2]),
+    "nan": _text(lambda t: t.replace('"dt": 0.01', '"dt": NaN')),
+    "not utf-8": lambda good: json.dumps(good).encode().replace(b"test", b"t\xffst"),
+    "top level array": lambda good: b"[1, 2]",
+    "other format": _edit(_set("format", "other")),
+    "other version": _edit(_set("version", 2)),
+    "unknown key": _edit(_set("colour", "red")),
+    "missing signals": _edit(_set("signals", _DELETE)),
+    "repeated key": _text(lambda t: t.replace('"version": 1', '"version": 1, "version": 1')),
+    "repeated provenance key": _text(lambda t: t.replace('"plant": "test"', '"p": 1, "p": 2')),
+    "short data": _edit(_set("continuous/b_y/data", [1.0, 2.0, 3.0])),
+    "string entry": _edit(_set("continuous/c/data/0", "1")),
+    "bad shape": _edit(_set("discrete/c_r", {"shape": [1, 3], "data": [1.0, 2.0, 3.0]})),
+    "zero dt": _edit(_set("discrete/dt", 0)),
+    "unknown method": _edit(_set("discrete/method", "tustin")),
+    "too few signals": _edit(_set("signals/y", [{"name": "y1", "unit": ""}])),
+    "repeated signal name": _edit(_set("signals/r/0/name", "y1")),
+    "comma in a name": _edit(_set("signals/u/0/name", "a,b")),
+    "zero sigma": _edit(_set("cusum/0/sigma", 0.0)),
+    "integer reset": _edit(_set("cusum/0/reset", 1)),
+    "missing k": _edit(_set("cusum/0/k", _DELETE)),
+    "no form": lambda good: _edit(_set("discrete", _DELETE))(
+        json.loads(_edit(_set("continuous", _DELETE))(good))
+    ),
+    "overflowing step matrix": _edit(
+        lambda doc: [_set(f"discrete/{m}/data/0", 1e300)(doc) for m in ("b_u", "c")]
+    ),
+}
+
+
+def _replay_verdict(binary, path) -> tuple[int, str]:
+    out = subprocess.run(
+        [binary, "--controller", path, "--dump-controller", "-"], capture_output=True, text=True
+    )
+    return out.returncode, out.stderr if out.returncode else out.stdout
+
+
+@pytest.mark.parametrize("case", list(MALFORMED), ids=list(MALFORMED))
+def test_python_and_the_binary_refuse_a_malformed_file_with_the_same_message(
+    case, good_file, tmp_path, replay_binary
+):
+    path = tmp_path / "bad.json"
+    path.write_bytes(MALFORMED[case](json.loads(good_file.read_text())))
+    with pytest.raises(ControllerFileError) as info:
+        load_controller(path)
+    python = str(info.value)
+    code, stderr = _replay_verdict(replay_binary, path)
+    assert code == 2, stderr
+    prefix = f"{path}: "
+    assert python.startswith(prefix)
+    assert stderr.startswith(f"error: {prefix}"), stderr
+    assert stderr.rstrip("\n").removeprefix(f"error: {prefix}") == python.removeprefix(prefix)
+
+
+def test_python_and_the_binary_accept_a_valid_file_alike(good_file, replay_binary):
+    f = load_controller(good_file)
+    assert f.dims == (2, 1, 2, 1)
+    code, dumped = _replay_verdict(replay_binary, good_file)
+    assert code == 0
+    assert dumped == good_file.read_text(encoding="utf-8")
