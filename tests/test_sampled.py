@@ -6,10 +6,16 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from fdcontrol import errors
-from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol import _core, errors
+from fdcontrol.model.closed_loop import LOOP_RCOND, closed_loop
 from fdcontrol.model.plant import Plant
-from fdcontrol.model.sampled import choose_sample_time, sampled_loop_matrix, spectral_radius
+from fdcontrol.model.sampled import (
+    SAMPLES_RULE,
+    choose_sample_time,
+    discrete_controller,
+    sampled_loop_matrix,
+    spectral_radius,
+)
 from fdcontrol.runtime.observer import ObserverController
 
 
@@ -104,3 +110,20 @@ def test_loop_matrix_rejects_a_controller_of_another_plant():
     other = k.replace(b_y=np.zeros((k.n, 3)), d=np.zeros((k.nu, 3)), d_ry=np.zeros((k.nr, 3)))
     with pytest.raises(errors.ShapeError, match="ny"):
         sampled_loop_matrix(plant, other, 0.01)
+
+
+def test_the_constants_have_one_home_in_the_core():
+    assert SAMPLES_RULE is _core.SAMPLES_RULE and SAMPLES_RULE == 0.05
+    assert LOOP_RCOND is _core.ALGEBRAIC_LOOP_RCOND and LOOP_RCOND == 1e-12
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_discrete_controller_is_the_runtime_discretisation_bit_for_bit(seed):
+    _, k = _stable_pair(seed)
+    ad, bud, byd = discrete_controller(k, 0.01)
+    runtime = k.discretize(0.01, "zoh")
+    for got, ref in ((ad, runtime.a), (bud, runtime.b_u), (byd, runtime.b_y)):
+        np.testing.assert_array_equal(got, ref)
+    want_ad, want_bd = _zoh(k.a, np.hstack([k.b_u, k.b_y]), 0.01)
+    np.testing.assert_allclose(np.hstack([bud, byd]), want_bd, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(ad, want_ad, rtol=1e-10, atol=1e-13)

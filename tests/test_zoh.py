@@ -1,4 +1,4 @@
-"""ZOH discretisation through the Rust runtime, checked against scipy."""
+"""ZOH discretisation through the Rust runtime, checked against scipy; ``_core.discretize``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fdcontrol
-from fdcontrol import errors
+from fdcontrol import _core, errors
 
 
 def _random_system(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -80,3 +80,33 @@ def test_bad_input_raises_value_error_naming_the_argument(a, b, dt, exc, needle)
         fdcontrol.c2d_zoh(a, b, dt)
     assert isinstance(info.value, ValueError)
     assert needle in str(info.value)
+
+
+# --- the one discretisation entry, `_core.discretize` ------------------------------------------
+
+
+def test_discretize_zoh_is_c2d_zoh_bit_for_bit():
+    a, b = _random_system(np.random.default_rng(8), 5, 3)
+    for got, ref in zip(
+        _core.discretize(a, b, 0.02, "zoh"), fdcontrol.c2d_zoh(a, b, 0.02), strict=True
+    ):
+        np.testing.assert_array_equal(got, ref)
+
+
+def test_discretize_rk4_is_the_closed_form_of_one_rk4_step():
+    a, b = _random_system(np.random.default_rng(9), 4, 2)
+    h = 0.05
+    ha = a * h
+    p = np.eye(4) + ha / 2 + ha @ ha / 6 + ha @ ha @ ha / 24
+    ad, bd = _core.discretize(a, b, h, "rk4")
+    np.testing.assert_allclose(ad, np.eye(4) + ha @ p, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(bd, h * p @ b, rtol=1e-13, atol=1e-15)
+
+
+def test_discretize_names_a_bad_method_or_an_overflowing_rk4_step():
+    a, b = np.eye(2), np.ones((2, 1))
+    with pytest.raises(errors.ParameterError, match="`method` = 'tustin'"):
+        _core.discretize(a, b, 0.1, "tustin")
+    assert _core.METHODS == ("zoh", "rk4")
+    with pytest.raises(errors.ParameterError, match=r"`dt`.*RK4 step matrix .* overflows"):
+        _core.discretize(1e300 * a, b, 1e10, "rk4")
