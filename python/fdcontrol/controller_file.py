@@ -264,7 +264,7 @@ def _discrete(controller: ObserverController, dt: Any, method: Any) -> dict[str,
         raise ControllerFileError(f"`{where}`: {message}") from exc
     nu = controller.nu
     matrices = {**controller.matrices(), "a": ad, "b_u": bd[:, :nu], "b_y": bd[:, nu:]}
-    return {"dt": dt, "method": method, "matrices": matrices}
+    return {"dt": float(dt), "method": method, "matrices": matrices}
 
 
 def _signals_arg(
