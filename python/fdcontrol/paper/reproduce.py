@@ -243,7 +243,7 @@ class _Run:
         try:
             self.save()
             saved = self.json_path
-        except OSError:
+        except Exception:  # the step's own failure is the one to report
             saved = None
         raise StepError(number, name, reason, saved) from exc
 
