@@ -1,0 +1,183 @@
+"""Benchmark: Riccati γ-iteration vs python-control ``hinfsyn`` (SLICOT SB10AD) vs the LMI (12).
+
+Run: ``python benchmarks/bench_riccati.py [--sizes 10 20 40 60] [--lmi-max-n 60]
+[--slicot-timeout 120]``.
+
+One row per (plant, method): seconds, γ (γ_opt for the Riccati path, SB10AD's estimate,
+the LMI's γ_min), the certified ``‖T_inf‖∞`` of the method's controller (closed loop by
+:func:`fdcontrol.design.certify.certify`, on the plant with ``D = 0``: the loop shift is exact,
+so the norm is the true plant's), and the ratios to the Riccati row. The plants are random
+regular plants (``nu = 2, ny = 3, nd = 4, nf = 2, nz = 3``) and the paper plant made regular
+(sensor noise 1e-3 in ``Dd``, effort weight 1e-6 per N in ``z``). The LMI controller is
+reconstructed by (13) at γ_min (no back-off), SLICOT's is formed at its γ (no back-off); ours
+at 1.001 γ_opt. SLICOT runs in a child process with a time limit (on the paper plant
+``hinfsyn`` does not return within minutes). Nothing is asserted; timings are this machine's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import numpy as np
+
+from fdcontrol.design.certify import certify
+from fdcontrol.design.lmi import LmiPlant, solve_lmi12
+from fdcontrol.design.reconstruct import IoController, reconstruct
+from fdcontrol.design.riccati import generalized_plant, solve_riccati
+from fdcontrol.errors import FdcontrolError
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper import paper_plant
+from fdcontrol.runtime.observer import ObserverController
+
+FIELDS = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")
+
+
+def random_plant(n: int, seed: int) -> Plant:
+    """Random regular plant: ``Dz`` full column rank, ``Dd`` full row rank, ``D = 0``."""
+    g = np.random.default_rng(seed).standard_normal
+    return Plant(
+        A=g((n, n)) / np.sqrt(n),
+        B=g((n, 2)),
+        Bd=g((n, 4)),
+        Bf=g((n, 2)),
+        C=g((3, n)),
+        Dd=g((3, 4)),
+        Df=g((3, 2)),
+        Cz=g((3, n)),
+        Dz=g((3, 2)),
+        Dzd=g((3, 4)),
+        name=f"random n={n}",
+    )
+
+
+def regular_paper_plant(noise: float = 1e-3, effort: float = 1e-6) -> Plant:
+    """Paper plant with ``D`` dropped (loop shift), sensor noise and an effort weight."""
+    p = paper_plant()
+    n, nu, ny, nz, nd = p.A.shape[0], p.B.shape[1], p.C.shape[0], p.Cz.shape[0], p.Bd.shape[1]
+    return Plant(
+        A=p.A,
+        B=p.B,
+        Bd=np.hstack([p.Bd, np.zeros((n, ny))]),
+        Bf=p.Bf,
+        C=p.C,
+        Dd=np.hstack([p.Dd, noise * np.eye(ny)]),
+        Df=p.Df,
+        Cz=np.vstack([p.Cz, np.zeros((nu, n))]),
+        Dz=np.vstack([p.Dz, effort * np.eye(nu)]),
+        Dzd=np.vstack([np.hstack([p.Dzd, np.zeros((nz, ny))]), np.zeros((nu, nd + ny))]),
+        name="paper + noise 1e-3",
+    )
+
+
+def lmi_plant(plant: Plant) -> LmiPlant:
+    return LmiPlant(**{k: np.asarray(getattr(plant, k)) for k in FIELDS})
+
+
+def certified_norm(plant: Plant, k: IoController) -> str:
+    nu, nf, n = k.d.shape[0], k.d_ry.shape[0], k.a.shape[0]
+    oc = ObserverController(a=k.a, b_u=np.zeros((n, nu)), b_y=k.b_y, c=k.c, d=k.d, c_r=k.c_r,
+                            d_ru=np.zeros((nf, nu)), d_ry=k.d_ry)  # fmt: skip
+    try:
+        cert = certify(plant, oc)
+    except FdcontrolError as exc:
+        return f"failed ({type(exc).__name__})"
+    if not cert.stable:
+        return f"unstable (max Re {cert.max_real_part:.3g})"
+    return f"{cert.gamma_verified:.6g}"
+
+
+def _slicot_child(p: LmiPlant, queue) -> None:
+    import control
+
+    g = generalized_plant(p)
+    ny, ncon = g.C2.shape[0], g.B2.shape[1]
+    d = np.block([[g.D11, g.D12], [g.D21, np.zeros((ny, ncon))]])
+    sys = control.ss(g.A, np.hstack([g.B1, g.B2]), np.vstack([g.C1, g.C2]), d)
+    t0 = time.perf_counter()
+    k, _, gam, _ = control.hinfsyn(sys, ny, ncon)
+    queue.put((time.perf_counter() - t0, float(gam), k.A, k.B, k.C, k.D))
+
+
+def run_slicot(p: LmiPlant, timeout: float):
+    """(seconds, γ, IoController) from ``control.hinfsyn`` in a child process, or a reason."""
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_slicot_child, args=(p, queue))
+    proc.start()
+    proc.join(timeout)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join()
+        return f"timeout after {timeout:g} s"
+    if queue.empty():
+        return f"failed (exit code {proc.exitcode})"
+    secs, gam, a, b, c, d = queue.get()
+    nu = p.B.shape[1]
+    return secs, gam, IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
+
+
+def rows_for(plant: Plant, lmi_max_n: int, slicot_timeout: float) -> list[str]:
+    p = lmi_plant(plant)
+    out = []
+    sol = solve_riccati(p)
+    t_ric, g_ric = sol.diagnostics.seconds, sol.gamma_opt
+    norm = certified_norm(plant, sol.controller)
+    out.append(
+        f"| {plant.name} | Riccati | {t_ric:.3f} | {g_ric:.6g} | {norm} | 1 | 1 |"
+        f" {sol.diagnostics.iterations} level tests; limit {sol.diagnostics.lower_reason[:4]} |"
+    )
+    res = run_slicot(p, slicot_timeout)
+    if isinstance(res, str):
+        out.append(f"| {plant.name} | hinfsyn (SB10AD) | | | | | | {res} |")
+    else:
+        secs, gam, k = res
+        out.append(
+            f"| {plant.name} | hinfsyn (SB10AD) | {secs:.3f} | {gam:.6g} | "
+            f"{certified_norm(plant, k)} | {secs / t_ric:.3g} | {gam / g_ric:.7f} | |"
+        )
+    if p.A.shape[0] <= lmi_max_n:
+        t0 = time.perf_counter()
+        try:
+            lmi = solve_lmi12(p)
+            secs = time.perf_counter() - t0
+            try:
+                k, _ = reconstruct(p, lmi)
+                norm = certified_norm(plant, k)
+            except FdcontrolError as exc:
+                norm = f"reconstruction failed ({type(exc).__name__})"
+            out.append(
+                f"| {plant.name} | LMI (12) Clarabel | {secs:.3f} | {lmi.gamma:.6g} | {norm} | "
+                f"{secs / t_ric:.3g} | {lmi.gamma / g_ric:.7f} | {lmi.iterations} IP it |"
+            )
+        except FdcontrolError as exc:
+            secs = time.perf_counter() - t0
+            out.append(
+                f"| {plant.name} | LMI (12) Clarabel | {secs:.3f} | | | | | {str(exc)[:50]} |"
+            )
+    else:
+        out.append(f"| {plant.name} | LMI (12) Clarabel | | | | | | skipped (n > {lmi_max_n}) |")
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--sizes", type=int, nargs="*", default=[10, 20, 40, 60])
+    parser.add_argument("--lmi-max-n", type=int, default=60)
+    parser.add_argument("--slicot-timeout", type=float, default=120.0)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    print(
+        "| plant | method | seconds | γ | certified ‖T_inf‖∞ | time / Riccati | γ / γ_Riccati "
+        "| notes |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    plants = [random_plant(n, args.seed + n) for n in args.sizes] + [regular_paper_plant()]
+    for plant in plants:
+        for row in rows_for(plant, args.lmi_max_n, args.slicot_timeout):
+            print(row, flush=True)
+
+
+if __name__ == "__main__":
+    main()
