@@ -6,12 +6,19 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design.synthesis import loop_shift_margin, synthesize
+from fdcontrol.design.synthesis import loop_shift_margin
+from fdcontrol.design.synthesis import synthesize as _synthesize
 from fdcontrol.model.closed_loop import closed_loop
 from fdcontrol.model.norms import freqresp
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper.railway import paper_plant
 from reference_hinf import dgkf_gamma_opt
+
+
+def synthesize(plant, **options):
+    """The LMI path of :func:`fdcontrol.synthesize` (this file tests Lemma 3.1), with the 1 %
+    back-off these tests were written for unless another is given."""
+    return _synthesize(plant, **{"method": "lmi", "backoff": 0.01, **options})
 
 
 def _normalised_problem(seed: int, n: int = 3, with_fault_sensor: bool = True):

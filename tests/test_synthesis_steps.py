@@ -86,7 +86,7 @@ def _assert_same_loop(loop_a, loop_b):
 def problem():
     """A small random problem (n = 3) with a D != 0 copy, its Riccati γ, and its steps."""
     plant, gamma_opt = _normalised_problem(1)
-    options = syn.check(plant)
+    options = syn.check(plant, backoff=0.01)
     scaling = syn.initial_scaling(plant)
     first, balanced = syn.rebalance(plant, scaling, options)
     lmi_plant = syn.scaled_lmi_plant(plant, balanced)

@@ -33,7 +33,18 @@ class SingularMatrixError(InputError):
 
 
 class SynthesisError(FdcontrolError, RuntimeError):
-    """The LMI synthesis failed or was infeasible (the message carries the solver status)."""
+    """The LMI synthesis failed or was infeasible (the message carries the solver status).
+
+    Raised by :func:`fdcontrol.synthesize` after its recovery sequence, the error's
+    ``attempts`` attribute lists every solve tried (:class:`fdcontrol.design.solve.Attempt`),
+    and the message says what each attempt was and why it failed.
+    """
+
+    attempts: tuple = ()
+
+
+class InfeasibleError(SynthesisError):
+    """The solver returned a certificate that LMI (12) has no solution at the asked γ."""
 
 
 class ControllerFileError(FdcontrolError, ValueError):

@@ -44,7 +44,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion
-from fdcontrol.errors import ParameterError, SynthesisError
+from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
 
 __all__ = [
     "StandardPlant",
@@ -60,6 +60,8 @@ _SQRT2 = np.sqrt(2.0)
 
 #: Clarabel statuses accepted as a solution, and the (cvxpy) status names reported for them.
 _ACCEPTED = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate"}
+#: Clarabel statuses that carry a certificate of primal infeasibility.
+_INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
 
 
 # --------------------------------------------------------------------------------------------
@@ -546,7 +548,8 @@ def _run_clarabel(
     raw = str(sol.status)
     raw = raw.split(".")[-1]
     if raw not in _ACCEPTED:
-        raise SynthesisError(f"{what}: Clarabel returned status {raw!r} (direct conic path)")
+        kind = InfeasibleError if raw in _INFEASIBLE else SynthesisError
+        raise kind(f"{what}: Clarabel returned status {raw!r} (direct conic path)")
     return _ClarabelResult(
         x=np.asarray(sol.x, dtype=float),
         status=_ACCEPTED[raw],

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from fdcontrol.errors import SynthesisError
+from fdcontrol.errors import InfeasibleError, SynthesisError
 
 
 @dataclass(frozen=True)
@@ -284,7 +284,12 @@ def solve_problem(
     status = str(problem.status)
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or v.X.value is None:
         what = f"γ = {gamma:.6g}" if gamma is not None else "minimum γ"
-        raise SynthesisError(f"LMI (12) with {what}: solver {solver} returned status {status!r}")
+        kind = (
+            InfeasibleError
+            if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+            else SynthesisError
+        )
+        raise kind(f"LMI (12) with {what}: solver {solver} returned status {status!r}")
     return status, solve_seconds, iterations
 
 

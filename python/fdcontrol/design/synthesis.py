@@ -30,18 +30,35 @@ It is a sequence of steps, each a function of this module that can be run and te
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 
 from fdcontrol._arrays import as_matrix
+from fdcontrol.design import conic, riccati
 from fdcontrol.design.certify import Certificate, certify
-from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion, solve_lmi12
+from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion
 from fdcontrol.design.reconstruct import IoController, ReconstructionReport, reconstruct
+from fdcontrol.design.solve import RECOVERY, Attempt, SolveRequest, solve
 from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
+
+#: Values of ``method`` and ``backend`` (see :func:`synthesize`).
+METHODS = ("auto", "lmi", "riccati")
+BACKENDS = ("conic", "cvxpy")
+#: The back-offs ``δ`` that ``backoff="auto"`` tries, smallest first: the delivered γ is
+#: within ``δ`` of γ_min, so the first entry keeps it within 0.2 % when it works.
+AUTO_BACKOFFS = (1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+#: Largest ``cond(I - XY)`` accepted by ``backoff="auto"``: beyond it, (13) loses more than
+#: half the digits of a double and the controller is an artefact of rounding.
+COND_LIMIT = 1e8
+#: Suffix of the step name of an xy-bound conditioning solve (once one fails in a design,
+#: the larger back-offs go straight to the feasibility solve).
+XY_STEP = " (xy-bound)"
+#: Back-off of the Riccati central controller from γ_opt with ``backoff="auto"``.
+RICCATI_BACKOFF = 1e-3
 
 #: A free gain as recorded in :class:`SynthesisOptions`: rows of floats (exact and hashable).
 Rows = tuple[tuple[float, ...], ...]
@@ -60,7 +77,7 @@ class SynthesisOptions:
     """
 
     gamma: float | None = None
-    backoff: float = 0.01
+    backoff: float | str = "auto"
     alpha: float | None = None
     rho: float | None = None
     min_damping: float | None = None
@@ -74,6 +91,8 @@ class SynthesisOptions:
     solver: str = "CLARABEL"
     solver_options: dict | None = field(default=None, hash=False)
     require_certified: bool = True
+    method: str = "auto"
+    backend: str = "conic"
 
     @property
     def region(self) -> PoleRegion:
@@ -131,6 +150,16 @@ class Design:
         Smallest singular value of ``I + D̂₀ D`` (1 when ``D = 0``); see
         :func:`loop_shift_margin`. Well below 1, the loop shift makes the controller much
         faster than ``shifted_controller``.
+    method
+        ``"riccati"`` (γ-iteration, :mod:`fdcontrol.design.riccati`) or ``"lmi"`` (LMI (12)),
+        and why that method: ``method_reason``.
+    backoff_used, backoff_reason
+        The back-off ``δ`` of the delivered controller (``γ = (1 + δ) γ_min``; ``None`` with γ
+        given) and why it was chosen (with ``backoff="auto"``: the smallest of
+        :data:`AUTO_BACKOFFS` whose controller is well conditioned and certified).
+    attempts
+        Every solve tried, in order (:class:`fdcontrol.design.solve.Attempt`): what was tried
+        and how it ended, recovery included.
     """
 
     plant_name: str
@@ -149,6 +178,11 @@ class Design:
     shifted_controller: ObserverController
     signals: dict[str, list[tuple[str, str]]]
     loop_shift_margin: float
+    method: str = "lmi"
+    method_reason: str = ""
+    backoff_used: float | None = None
+    backoff_reason: str = ""
+    attempts: tuple[Attempt, ...] = ()
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
@@ -199,10 +233,20 @@ class Design:
             f"{c.hinf_zd:.4g}, {c.hinf_zf:.4g}, {c.hinf_e:.4g}",
             f"  controller fastest mode {self.fastest_mode:.4g} rad/s; "
             f"cond(I - XY) {self.reconstruction.cond_i_minus_xy:.3g}",
-            f"  solver {self.options.solver}: {self.status}, {self.iterations} iterations, "
-            f"{self.timings['total']:.3f} s total",
+            f"  method {self.method} ({self.method_reason}); back-off "
+            f"{'none' if self.backoff_used is None else f'{self.backoff_used:g}'}: "
+            f"{self.backoff_reason}",
+            f"  solver {self._solver_name()}: {self.status}, {self.iterations} iterations, "
+            f"{len(self.attempts)} solve attempts, {self.timings['total']:.3f} s total",
         ]
         return "\n".join(lines)
+
+    def _solver_name(self) -> str:
+        if self.method == "riccati":
+            return "Riccati γ-iteration"
+        if self.options.backend == "conic":
+            return "Clarabel (direct conic)"
+        return f"cvxpy {self.options.solver}"
 
 
 @dataclass(frozen=True)
@@ -218,7 +262,7 @@ def synthesize(
     plant,
     *,
     gamma: float | None = None,
-    backoff: float = 0.01,
+    backoff: float | str = "auto",
     alpha: float | None = None,
     rho: float | None = None,
     min_damping: float | None = None,
@@ -232,6 +276,8 @@ def synthesize(
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
     require_certified: bool = True,
+    method: str = "auto",
+    backend: str = "conic",
 ) -> Design:
     """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
 
@@ -244,11 +290,14 @@ def synthesize(
         ``None`` minimises γ; a number asks for a controller with ``‖T_inf‖∞ < gamma``.
     backoff
         ``δ >= 0``: after minimising, settle for ``γ = (1 + δ) γ_min`` and use the slack to
-        bound ``X`` and ``Y`` (better conditioned, slower controller). The default 1 % is
-        there because the γ-optimal point itself often has ``I - XY`` singular (the coupling
-        condition ``ρ(XY) = γ²`` of the Riccati theory is active), and then (13) fails;
-        ``backoff=0`` asks for it anyway. With ``gamma`` given, the conditioning objective is
-        always used.
+        bound ``X`` and ``Y`` (better conditioned, slower controller). Needed because the
+        γ-optimal point itself often has ``I - XY`` singular (the coupling condition
+        ``ρ(XY) = γ²`` of the Riccati theory is active), and then (13) fails; ``backoff=0``
+        asks for it anyway. ``"auto"`` (default) tries the back-offs of
+        :data:`AUTO_BACKOFFS` from the smallest and delivers the first whose controller is
+        certified and reconstructed with ``cond(I - XY) <= COND_LIMIT``; the choice and its
+        reason are in ``Design.backoff_used`` and ``Design.backoff_reason``. With ``gamma``
+        given, the conditioning objective is always used.
     alpha, rho, min_damping
         Closed-loop pole region: ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping
         ratio ``>= min_damping``.
@@ -280,7 +329,20 @@ def synthesize(
         latter; with a pole region Clarabel often fails the xy-bound solve, so this saves a
         solve. What was done is reported in ``Design.conditioning``.
     solver, solver_options
-        cvxpy solver (default Clarabel) and its keyword options.
+        Solver of the cvxpy formulation (default Clarabel) and its keyword options (with
+        ``backend="conic"``: Clarabel settings).
+    method
+        ``"auto"`` (default): the Riccati γ-iteration (:mod:`fdcontrol.design.riccati`) when
+        the problem is regular (``D12``, ``D21`` of full rank, no invariant zeros on the
+        imaginary axis) and neither a pole region nor a strictly proper controller nor a γ is
+        asked, else LMI (12), as MATLAB's ``hinfsyn`` does; should the Riccati path fail or
+        its design not certify, LMI (12) is solved instead. ``"lmi"`` or ``"riccati"``
+        forces one.
+    backend
+        Formulation of LMI (12): ``"conic"`` (default, built straight for Clarabel,
+        :mod:`fdcontrol.design.conic`) or ``"cvxpy"`` (the readable reference,
+        :mod:`fdcontrol.design.lmi`). Either way a failed solve goes through the recovery
+        sequence of :mod:`fdcontrol.design.solve`, recorded in ``Design.attempts``.
     require_certified
         Raise :class:`SynthesisError` when the certificate fails (default). With ``False`` the
         uncertified design is returned, ``certified`` set to ``False``.
@@ -302,38 +364,72 @@ def synthesize(
     """
     t_start = time.perf_counter()
     options = check(plant, **{k: v for k, v in locals().items() if k in OPTION_NAMES})
+    attempts: list[Attempt] = []
     scaling = initial_scaling(plant, options.scale)
-    solutions, scaling = rebalance(plant, scaling, options)
-    lmi_plant = scaled_lmi_plant(plant, scaling)
-    solutions += minimise_gamma(lmi_plant, options)
-    gamma_min = solutions[-1].gamma if options.gamma is None else None
-    final, chosen = back_off(lmi_plant, gamma_min, options)
-    solutions += final
-    t_rec = time.perf_counter()
-    io_shifted, report = reconstruct_shifted(lmi_plant, solutions[-1], scaling)
-    controller, shifted_controller = map_back(io_shifted, plant, options)
-    t_cert = time.perf_counter()
-    gamma = solutions[-1].gamma
-    certificate = certify_design(plant, controller, gamma, report, options.require_certified)
-    t_end = time.perf_counter()
+    path, reason = choose_method(scaled_lmi_plant(plant, scaling), options)
+    delivered = riccati_design(plant, scaling, options, attempts) if path == "riccati" else None
+    if delivered is None:
+        if path == "riccati":
+            if options.method == "riccati":
+                raise _attempts_error("the Riccati path failed", attempts)
+            reason = f"{reason}, but the Riccati path failed (see attempts): LMI (12) instead"
+        path = "lmi"
+        delivered = lmi_design(plant, scaling, options, attempts)
+    return assemble(plant, delivered, options, attempts, (path, reason), t_start)
+
+
+@dataclass(frozen=True)
+class Delivered:
+    """What a method (Riccati or LMI) delivers to :func:`assemble`."""
+
+    controller: ObserverController
+    shifted_controller: ObserverController
+    io_shifted: IoController
+    certificate: Certificate
+    report: ReconstructionReport
+    gamma: float
+    gamma_min: float | None
+    solutions: list[LmiSolution]
+    conditioning: str
+    backoff_used: float | None
+    backoff_reason: str
+    reconstruct_seconds: float
+    certify_seconds: float
+
+
+def assemble(plant, d: Delivered, options, attempts, method: tuple[str, str], t_start) -> Design:
+    """The :class:`Design` of a delivered controller, with its record of attempts."""
+    total = time.perf_counter() - t_start
     return Design(
         plant_name=str(getattr(plant, "name", "plant")),
-        controller=controller,
-        gamma=gamma,
-        gamma_min=gamma_min,
-        gamma_verified=certificate.gamma_verified,
-        certified=certificate.within(gamma),
-        certificate=certificate,
-        reconstruction=report,
+        controller=d.controller,
+        gamma=d.gamma,
+        gamma_min=d.gamma_min,
+        gamma_verified=d.certificate.gamma_verified,
+        certified=d.certificate.within(d.gamma),
+        certificate=d.certificate,
+        reconstruction=d.report,
         options=options,
-        status=", ".join(s.status for s in solutions),
-        iterations=sum(s.iterations for s in solutions),
-        timings=_timings(solutions, t_end - t_start, t_cert - t_rec, t_end - t_cert),
-        conditioning=chosen,
-        shifted_controller=shifted_controller,
+        status=", ".join(s.status for s in d.solutions) or "riccati",
+        iterations=sum(s.iterations for s in d.solutions),
+        timings=_timings(d.solutions, total, d.reconstruct_seconds, d.certify_seconds),
+        conditioning=d.conditioning,
+        shifted_controller=d.shifted_controller,
         signals=_signals(plant),
-        loop_shift_margin=loop_shift_margin(io_shifted.d, plant.D),
+        loop_shift_margin=loop_shift_margin(d.io_shifted.d, plant.D),
+        method=method[0],
+        method_reason=method[1],
+        backoff_used=d.backoff_used,
+        backoff_reason=d.backoff_reason,
+        attempts=tuple(attempts),
     )
+
+
+def _attempts_error(what: str, attempts: list[Attempt]) -> SynthesisError:
+    lines = "\n  ".join(a.line() for a in attempts)
+    err = SynthesisError(f"{what}; attempts:\n  {lines}")
+    err.attempts = tuple(attempts)
+    return err
 
 
 def check(plant, **options) -> SynthesisOptions:
@@ -353,7 +449,13 @@ def check(plant, **options) -> SynthesisOptions:
         The plant is not stabilisable or not detectable (the message names the modes).
     """
     o = {**{f.name: f.default for f in fields(SynthesisOptions)}, **options}
-    o["backoff"] = _scalar("backoff", o["backoff"], lambda v: v >= 0, "need a finite number >= 0")
+    if o["backoff"] != "auto":
+        o["backoff"] = _scalar(
+            "backoff", o["backoff"], lambda v: v >= 0, "need 'auto' or a finite number >= 0"
+        )
+    for name, allowed in (("method", METHODS), ("backend", BACKENDS)):
+        if o[name] not in allowed:
+            raise ParameterError(f"`{name}` must be one of {allowed}, got {o[name]!r}")
     o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
     o["separation"] = _scalar(
         "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
@@ -390,67 +492,297 @@ def _matrix(rows: Rows | None, shape: tuple[int, int]) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(shape)
 
 
-def _lmi_options(options: SynthesisOptions, region: bool = True) -> dict:
-    """Keywords of :func:`~fdcontrol.design.lmi.solve_lmi12` common to every solve."""
-    return dict(
+def _request(options: SynthesisOptions, region: bool = True, **changes) -> SolveRequest:
+    """The parts of a solve of (12) common to every solve of a design, with ``changes``."""
+    base = SolveRequest(
         region=options.region if region else None,
         strictly_proper=options.strictly_proper,
         margin=options.margin,
-        solver=options.solver,
-        solver_options=options.solver_options,
+    )
+    return replace(base, **changes)
+
+
+def _solve(lmi_plant, request, options, attempts, step, recovery=RECOVERY) -> LmiSolution:
+    """One solve of (12) through the recovery sequence of :mod:`fdcontrol.design.solve`."""
+    return solve(
+        lmi_plant, request, step=step, backend=options.backend, solver=options.solver,
+        solver_options=options.solver_options, attempts=attempts, recovery=recovery,
+    )  # fmt: skip
+
+
+def choose_method(lmi_plant: LmiPlant, options: SynthesisOptions) -> tuple[str, str]:
+    """``("riccati" | "lmi", why)`` for ``options.method`` (see :func:`synthesize`)."""
+    if options.method != "auto":
+        return options.method, "asked for"
+    if not options.region.is_empty_constraint():
+        return "lmi", "a pole region is asked for (only LMI (12) imposes one)"
+    if options.strictly_proper:
+        return "lmi", "a strictly proper controller is asked for"
+    regular, why = riccati.is_regular(lmi_plant)
+    if regular:
+        return "riccati", "the problem is regular"
+    return "lmi", f"the problem is singular ({why})"
+
+
+def riccati_design(plant, scaling: Scaling, options, attempts) -> Delivered | None:
+    """The Riccati path: γ-iteration and central controller, certified; ``None`` on failure.
+
+    The central controller is formed at ``(1 + δ) γ_opt`` with ``δ`` = :data:`RICCATI_BACKOFF`
+    (``backoff="auto"``) or the given ``backoff``; each outcome is recorded in ``attempts``.
+    """
+    backoff = RICCATI_BACKOFF if options.backoff == "auto" else options.backoff
+    t0 = time.perf_counter()
+    try:
+        sol = riccati.solve_riccati(
+            scaled_lmi_plant(plant, scaling), gamma=options.gamma, backoff=backoff
+        )
+    except SynthesisError as exc:
+        attempts.append(Attempt("Riccati", "γ-iteration", "failed", str(exc), _since(t0)))
+        return None
+    t_rec = time.perf_counter()
+    io_shifted = _balance(unscale(sol.controller, scaling))
+    controller, shifted = map_back(io_shifted, plant, options)
+    t_cert = time.perf_counter()
+    certificate = certify(plant, controller)
+    outcome = "solved" if certificate.within(sol.gamma) else "failed"
+    message = (
+        f"γ = {sol.gamma:.6g} after {sol.diagnostics.iterations} level tests; certified "
+        f"‖T_inf‖∞ = {certificate.gamma_verified:.6g} (stable: {certificate.stable})"
+    )
+    attempts.append(Attempt("Riccati", "γ-iteration", outcome, message, _since(t0)))
+    if outcome == "failed":
+        return None
+    nan = float("nan")
+    return Delivered(
+        controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
+        certificate=certificate, report=ReconstructionReport(nan, nan, nan, nan, nan),
+        gamma=sol.gamma, gamma_min=sol.gamma_opt, solutions=[],
+        conditioning="none (Riccati central controller)",
+        backoff_used=None if options.gamma is not None else backoff,
+        backoff_reason="central controller at (1 + δ) γ_opt: at γ_opt itself I - γ⁻²Y∞X∞ "
+        "is singular",
+        reconstruct_seconds=t_cert - t_rec, certify_seconds=time.perf_counter() - t_cert,
+    )  # fmt: skip
+
+
+def _since(t0: float) -> float:
+    return time.perf_counter() - t0
+
+
+def _eliminated(options: SynthesisOptions, region: bool) -> bool:
+    """Whether a γ minimisation may use the eliminated form (X, Y only; no controller)."""
+    no_region = not region or options.region.is_empty_constraint()
+    return (
+        options.backend == "conic"
+        and options.gamma is None
+        and no_region
+        and (not options.strictly_proper or not region)
     )
 
 
-def rebalance(plant, scaling: Scaling, options: SynthesisOptions):
+def _gamma_min(lmi_plant, options, attempts, step: str, region: bool) -> LmiSolution:
+    """Minimum γ of (12): the eliminated form when it applies (:func:`_eliminated`), else
+    (or if it fails) the full form through the recovery sequence."""
+    if _eliminated(options, region):
+        t0 = time.perf_counter()
+        try:
+            g, x, y, info = conic.gamma_min_eliminated(
+                lmi_plant, margin=options.margin, solver_options=options.solver_options
+            )
+        except SynthesisError as exc:
+            attempts.append(Attempt(step, "eliminated form", "failed", str(exc), _since(t0)))
+        else:
+            attempts.append(Attempt(step, "eliminated form", "solved", info["status"], _since(t0)))
+            empty = np.empty((0, 0))
+            return LmiSolution(
+                X=x, Y=y, A_t=empty, By_t=empty, C_t=empty, Cr_t=empty, D_hat=empty,
+                Dry_t=empty, gamma=g, status=f"{info['status']} (eliminated)",
+                iterations=info["iterations"], setup_seconds=info["setup_seconds"],
+                solve_seconds=info["solve_seconds"],
+            )  # fmt: skip
+    return _solve(lmi_plant, _request(options, region), options, attempts, step)
+
+
+def rebalance(plant, scaling: Scaling, options: SynthesisOptions, attempts: list | None = None):
     """Step 3: a first solve of (12), then state coordinates where ``X`` and ``Y`` balance.
 
     Only with ``options.scale``: the first pass leaves out the (costly) pole region and is at
-    the given γ if any, else minimises γ. Returns ``([first solution], rebalanced scaling)``,
-    or ``([], scaling)`` unchanged without scaling. See :func:`rebalanced` for the scaling.
+    the given γ if any, else minimises γ (by the eliminated form when it applies). Returns
+    ``([first solution], rebalanced scaling)``, or ``([], scaling)`` unchanged without
+    scaling. See :func:`rebalanced` for the scaling.
     """
     if not options.scale:
         return [], scaling
-    first = solve_lmi12(
-        scaled_lmi_plant(plant, scaling), gamma=options.gamma, **_lmi_options(options, False)
-    )
+    attempts = [] if attempts is None else attempts
+    lmi_plant = scaled_lmi_plant(plant, scaling)
+    if options.gamma is None:
+        first = _gamma_min(lmi_plant, options, attempts, "rebalance", region=False)
+    else:
+        request = _request(options, False, gamma=options.gamma)
+        first = _solve(lmi_plant, request, options, attempts, "rebalance")
     return [first], rebalanced(scaling, first)
 
 
-def minimise_gamma(lmi_plant: LmiPlant, options: SynthesisOptions) -> list[LmiSolution]:
+def minimise_gamma(
+    lmi_plant: LmiPlant, options: SynthesisOptions, attempts: list | None = None
+) -> list[LmiSolution]:
     """Step 4: minimise γ (the bound on ``‖T_inf‖∞`` (8)-(9)) in LMI (12), in the pole region.
 
-    Returns ``[solution]``, or ``[]`` when γ is given (nothing to minimise).
+    Returns ``[solution]``, or ``[]`` when γ is given (nothing to minimise). With a back-off
+    to follow and no pole region, the eliminated form gives γ_min (the controller comes from
+    the back-off solve); with ``backoff=0`` the full form is solved, since its point is the
+    one reconstructed.
     """
     if options.gamma is not None:
         return []
-    return [solve_lmi12(lmi_plant, **_lmi_options(options))]
+    attempts = [] if attempts is None else attempts
+    if options.backoff == 0:
+        return [_solve(lmi_plant, _request(options), options, attempts, "minimise γ")]
+    return [_gamma_min(lmi_plant, options, attempts, "minimise γ", region=True)]
 
 
 def back_off(
-    lmi_plant: LmiPlant, gamma_min: float | None, options: SynthesisOptions
+    lmi_plant: LmiPlant,
+    gamma_min: float | None,
+    options: SynthesisOptions,
+    attempts: list | None = None,
+    backoff: float | None = None,
+    recovery: tuple[str, ...] = RECOVERY,
 ) -> tuple[list[LmiSolution], str]:
-    """Step 5: the conditioning solve at ``γ = (1 + δ) γ_min`` (``δ = options.backoff``) or at
-    the given γ; returns ``([solution], how)``, or ``([], "none")`` with ``δ = 0`` and no γ.
+    """Step 5: the conditioning solve at ``γ = (1 + δ) γ_min`` (``δ = backoff``, default
+    ``options.backoff``, the first of :data:`AUTO_BACKOFFS` for ``"auto"``) or at the given γ; returns ``([solution], how)``, or ``([], "none")``
+    with ``δ = 0`` and no γ.
 
     ``options.conditioning == "xy-bound"`` minimises ``t`` with ``X, Y <= t I`` and
     ``[[X, κI], [κI, Y]] >= 0`` (κ = ``options.separation``), falling back to a feasibility
-    solve at the same γ if that fails; ``"feasibility"`` does the latter only.
+    solve at the same γ (through ``recovery``) if that fails; ``"feasibility"`` does the
+    latter only.
     """
-    if options.gamma is None and options.backoff <= 0:
+    attempts = [] if attempts is None else attempts
+    delta = options.backoff if backoff is None else backoff
+    if delta == "auto":
+        delta = AUTO_BACKOFFS[0]
+    if options.gamma is None and delta <= 0:
         return [], "none"
-    target = options.gamma if options.gamma is not None else (1.0 + options.backoff) * gamma_min
-    common = _lmi_options(options)
-    if options.conditioning == "xy-bound":
+    target = options.gamma if options.gamma is not None else (1.0 + delta) * gamma_min
+    step = "conditioning at γ" if options.gamma is not None else f"back off δ = {delta:g}"
+    xy_failed = any(a.step.endswith(XY_STEP) and a.outcome != "solved" for a in attempts)
+    if options.conditioning == "xy-bound" and not xy_failed:
+        request = _request(options, gamma=target, xy_bound=True, separation=options.separation)
         try:
-            sol = solve_lmi12(
-                lmi_plant, gamma=target, xy_bound=True, separation=options.separation, **common
-            )
+            sol = _solve(lmi_plant, request, options, attempts, step + XY_STEP, RECOVERY[:1])
             return [sol], f"xy-bound (separation {options.separation:g})"
         except SynthesisError:
             chosen = "feasibility (xy-bound solve failed)"
+    elif options.conditioning == "xy-bound":
+        chosen = "feasibility (xy-bound solve failed at a smaller back-off)"
     else:
         chosen = "feasibility"
-    return [solve_lmi12(lmi_plant, gamma=target, **common)], chosen
+    request = _request(options, gamma=target)
+    return [_solve(lmi_plant, request, options, attempts, step, recovery=recovery)], chosen
+
+
+def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> Delivered:
+    """The LMI path: rebalance, minimise γ, then back off and deliver (steps 3-8).
+
+    With ``backoff="auto"`` the back-offs of :data:`AUTO_BACKOFFS` are tried from the
+    smallest; the first whose controller is certified with ``cond(I - XY) <= COND_LIMIT`` is
+    delivered (a failed solve or reconstruction, an uncertified or unstable loop moves on to
+    the next). Otherwise the one back-off asked for (or the given γ) is delivered.
+    """
+    solutions, scaling = rebalance(plant, scaling, options, attempts)
+    lmi_plant = scaled_lmi_plant(plant, scaling)
+    solutions += minimise_gamma(lmi_plant, options, attempts)
+    gamma_min = solutions[-1].gamma if options.gamma is None else None
+    ladder = _ladder(options)
+    rejected: list[str] = []
+    for i, backoff in enumerate(ladder):
+        last = i == len(ladder) - 1
+        recovery = RECOVERY if last else RECOVERY[:2]
+        require = options.require_certified and last
+        try:
+            d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, backoff, recovery,
+                        require)  # fmt: skip
+        except SynthesisError as exc:
+            rejected.append(f"δ = {backoff}: {str(exc).splitlines()[0]}")
+            if last:
+                raise _attempts_error(_ladder_failure(rejected), attempts) from exc
+            continue
+        why_not = _rejection(d) if len(ladder) > 1 else None
+        if why_not is None or last:
+            reason = _backoff_reason(options, backoff, rejected, why_not)
+            return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
+        rejected.append(f"δ = {backoff:g}: {why_not}")
+    raise AssertionError("unreachable: the last back-off returns or raises")
+
+
+def _ladder(options: SynthesisOptions) -> tuple:
+    """Back-offs to try: :data:`AUTO_BACKOFFS`, the one asked for, or ``(None,)`` with γ."""
+    if options.gamma is not None:
+        return (None,)
+    if options.backoff == "auto":
+        return AUTO_BACKOFFS
+    return (options.backoff,)
+
+
+def _rejection(d: Delivered) -> str | None:
+    """Why ``backoff="auto"`` passes over a delivered controller, or ``None`` to accept it."""
+    if not d.certificate.within(d.gamma):
+        return (
+            f"not certified (‖T_inf‖∞ = {d.certificate.gamma_verified:.6g}, stable: "
+            f"{d.certificate.stable})"
+        )
+    if not d.report.cond_i_minus_xy <= COND_LIMIT:
+        return f"cond(I - XY) = {d.report.cond_i_minus_xy:.3g} > {COND_LIMIT:g}"
+    return None
+
+
+def _backoff_reason(options, backoff, rejected: list[str], why_not: str | None) -> str:
+    if options.gamma is not None:
+        return "γ given: no back-off"
+    if options.backoff != "auto":
+        return "asked for"
+    head = (
+        f"smallest of {AUTO_BACKOFFS} with a certified controller and cond(I - XY) <= "
+        f"{COND_LIMIT:g}"
+        if why_not is None
+        else f"largest of {AUTO_BACKOFFS}, delivered although {why_not}"
+    )
+    return head + ("" if not rejected else "; passed over: " + "; ".join(rejected))
+
+
+def _ladder_failure(rejected: list[str]) -> str:
+    return "no back-off gave a controller: " + "; ".join(rejected)
+
+
+def deliver(
+    plant,
+    lmi_plant,
+    scaling,
+    gamma_min,
+    options,
+    attempts,
+    backoff,
+    recovery=RECOVERY,
+    require_certified: bool = True,
+) -> Delivered:
+    """Steps 5-8 at one back-off: solve, reconstruct, map back, certify (raising with
+    ``require_certified`` when the certificate fails)."""
+    final, chosen = back_off(lmi_plant, gamma_min, options, attempts, backoff, recovery)
+    if not final:
+        raise SynthesisError("backoff = 0 needs the full γ-minimisation's solution")
+    t_rec = time.perf_counter()
+    io_shifted, report = reconstruct_shifted(lmi_plant, final[-1], scaling)
+    controller, shifted = map_back(io_shifted, plant, options)
+    t_cert = time.perf_counter()
+    gamma = final[-1].gamma
+    certificate = certify_design(plant, controller, gamma, report, require_certified)
+    return Delivered(
+        controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
+        certificate=certificate, report=report, gamma=gamma, gamma_min=gamma_min,
+        solutions=final, conditioning=chosen, backoff_used=backoff, backoff_reason="",
+        reconstruct_seconds=t_cert - t_rec, certify_seconds=time.perf_counter() - t_cert,
+    )  # fmt: skip
 
 
 def reconstruct_shifted(

@@ -1,0 +1,188 @@
+"""The synthesis engine: method choice, fast conic path vs the cvxpy reference, the back-off
+ladder, and the recovery sequence with its record of attempts."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fdcontrol import errors, synthesize
+from fdcontrol.design import solve as solve_module
+from fdcontrol.design.lmi import LmiPlant
+from fdcontrol.design.solve import RECOVERY, SolveRequest, solve
+from fdcontrol.design.synthesis import AUTO_BACKOFFS, COND_LIMIT
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper import paper_plant
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+import compleib
+
+
+def _regular_plant(seed: int, n: int = 4) -> Plant:
+    """Random plant with sensor noise on every measurement and an effort output: regular."""
+    rng = np.random.default_rng(seed)
+    return Plant(
+        A=rng.standard_normal((n, n)) / np.sqrt(n),
+        B=rng.standard_normal((n, 2)),
+        Bd=rng.standard_normal((n, 3)),
+        C=rng.standard_normal((3, n)),
+        Dd=np.hstack([np.zeros((3, 0)), 0.3 * rng.standard_normal((3, 3))]),
+        Cz=np.vstack([rng.standard_normal((2, n)), np.zeros((2, n))]),
+        Dz=np.vstack([np.zeros((2, 2)), 0.5 * np.eye(2)]),
+        Df=np.zeros((3, 0)),
+        name=f"regular {seed}",
+    ).with_sensor_faults([0])
+
+
+def test_auto_uses_riccati_on_a_regular_problem_and_lmi_on_the_paper_plant():
+    regular = synthesize(_regular_plant(0))
+    assert regular.method == "riccati" and regular.certified
+    assert regular.method_reason == "the problem is regular"
+    paper = synthesize(paper_plant())
+    assert paper.method == "lmi" and "singular" in paper.method_reason
+    assert "D21" in paper.method_reason
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_riccati_and_lmi_reach_the_same_gamma_on_regular_problems(seed):
+    plant = _regular_plant(seed)
+    ric = synthesize(plant, method="riccati")
+    lmi = synthesize(plant, method="lmi")
+    assert ric.certified and lmi.certified
+    assert ric.gamma_min == pytest.approx(lmi.gamma_min, rel=2e-3)
+    # Riccati γ is no worse than the LMI's certified γ (up to the LMI's tolerance).
+    assert ric.gamma_verified <= lmi.gamma_verified * (1 + 2e-3)
+
+
+def test_riccati_forced_on_a_singular_problem_names_the_rank():
+    with pytest.raises(errors.SynthesisError, match="D21") as info:
+        synthesize(paper_plant(), method="riccati")
+    assert info.value.attempts and info.value.attempts[0].step == "Riccati"
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_conic_path_equals_the_cvxpy_reference(seed):
+    plant = _regular_plant(seed)
+    fast = synthesize(plant, method="lmi", backend="conic", backoff=0.01)
+    ref = synthesize(plant, method="lmi", backend="cvxpy", backoff=0.01)
+    assert fast.certified and ref.certified
+    assert fast.gamma_min == pytest.approx(ref.gamma_min, rel=2e-3)
+    assert fast.gamma_verified == pytest.approx(ref.gamma_verified, rel=5e-3)
+
+
+@pytest.mark.parametrize("name", ["AC4", "DIS2", "HE2", "REA2"])
+def test_conic_path_equals_the_cvxpy_reference_on_compleib(name):
+    plant = compleib.load_plant(name)
+    fast = synthesize(plant, method="lmi", backend="conic", backoff=0.01)
+    ref = synthesize(plant, method="lmi", backend="cvxpy", backoff=0.01)
+    assert fast.certified and ref.certified
+    assert fast.gamma_min == pytest.approx(ref.gamma_min, rel=5e-3)
+
+
+def test_auto_backoff_is_near_optimal_and_says_why():
+    plant = _regular_plant(5)
+    d = synthesize(plant, method="lmi")
+    assert d.certified
+    assert d.backoff_used in AUTO_BACKOFFS
+    assert d.gamma == pytest.approx((1 + d.backoff_used) * d.gamma_min, rel=1e-12)
+    assert d.reconstruction.cond_i_minus_xy <= COND_LIMIT
+    assert "smallest of" in d.backoff_reason
+    if d.backoff_used == AUTO_BACKOFFS[0]:
+        assert d.gamma_verified <= d.gamma_min * 1.002
+
+
+def test_explicit_backoff_is_kept():
+    d = synthesize(_regular_plant(6), method="lmi", backoff=0.02)
+    assert d.backoff_used == 0.02 and d.backoff_reason == "asked for"
+    assert d.gamma == pytest.approx(1.02 * d.gamma_min, rel=1e-12)
+
+
+def _scaled_lmi_plant(seed: int, factor: float) -> LmiPlant:
+    """An LMI plant whose states are in wildly different units (``x → diag(10^k) x``)."""
+    from fdcontrol.design.synthesis import initial_scaling, scaled_lmi_plant
+
+    plant = _regular_plant(seed)
+    base = scaled_lmi_plant(plant, initial_scaling(plant, False))
+    t = np.diag(factor ** np.linspace(-1, 1, base.A.shape[0]))
+    ti = np.linalg.inv(t)
+    return LmiPlant(
+        A=ti @ base.A @ t, B=ti @ base.B, Bd=ti @ base.Bd, Bf=ti @ base.Bf, C=base.C @ t,
+        Dd=base.Dd, Df=base.Df, Cz=base.Cz @ t, Dz=base.Dz, Dzd=base.Dzd,
+    )  # fmt: skip
+
+
+def test_a_failed_first_solve_is_recovered_and_recorded():
+    p = _scaled_lmi_plant(7, 1.0)
+    attempts = []
+    sol = solve(
+        p, SolveRequest(), step="minimise γ", solver_options={"max_iter": 3},
+        attempts=attempts,
+    )  # fmt: skip
+    assert attempts[0].outcome == "failed" and "MaxIterations" in attempts[0].message
+    assert attempts[-1].outcome == "solved"
+    assert attempts[-1].method.startswith(RECOVERY[1])
+    reference = solve(p, SolveRequest(), step="reference", attempts=[])
+    assert sol.gamma == pytest.approx(reference.gamma, rel=1e-3)
+
+
+def test_extreme_scaling_ends_certified_or_lists_every_attempt():
+    plant = _regular_plant(8)
+    n = plant.A.shape[0]
+    t = np.diag(1e4 ** np.linspace(-1, 1, n))
+    ti = np.linalg.inv(t)
+    bad = Plant(
+        A=ti @ plant.A @ t, B=ti @ plant.B, Bd=ti @ plant.Bd, Bf=ti @ plant.Bf, C=plant.C @ t,
+        D=plant.D, Dd=plant.Dd, Df=plant.Df, Cz=plant.Cz @ t, Dz=plant.Dz, Dzd=plant.Dzd,
+    )  # fmt: skip
+    try:
+        d = synthesize(bad, method="lmi", scale=False)
+    except errors.SynthesisError as exc:
+        assert exc.attempts, "a SynthesisError must list the attempts"
+        for attempt in exc.attempts:
+            assert attempt.line() in str(exc)
+        assert any(a.outcome != "solved" for a in exc.attempts)
+    else:
+        assert d.certified
+        assert len(d.attempts) >= 2
+
+
+def test_infeasible_only_when_two_formulations_agree():
+    p = _scaled_lmi_plant(9, 1.0)
+    gamma_min = solve(p, SolveRequest(), step="minimise γ", attempts=[]).gamma
+    attempts = []
+    with pytest.raises(errors.InfeasibleError) as info:
+        solve(p, SolveRequest(gamma=0.5 * gamma_min), step="fixed γ", attempts=attempts)
+    verdicts = [a for a in attempts if a.outcome == "infeasible"]
+    assert len({a.method.split(": ")[-1] for a in verdicts}) >= 2
+    assert info.value.attempts == tuple(attempts)
+
+
+def test_bisection_finds_the_minimum_by_feasibility():
+    p = _scaled_lmi_plant(10, 1.0)
+    reference = solve(p, SolveRequest(), step="reference", attempts=[]).gamma
+    attempts = []
+    run = solve_module._formulation("conic", "CLARABEL", None)[1]
+    sol = solve_module.bisect(p, SolveRequest(), run, attempts, "bisection")
+    assert reference * (1 - 1e-3) <= sol.gamma <= reference * (1 + 2 * solve_module.BISECTION_RTOL)
+
+
+def test_riccati_path_with_d_nonzero_is_certified_on_the_true_plant():
+    plant0 = _regular_plant(11)
+    rng = np.random.default_rng(11)
+    plant = plant0.replace(D=0.3 * rng.standard_normal(plant0.D.shape))
+    d = synthesize(plant)
+    assert d.method == "riccati" and d.certified
+    lmi = synthesize(plant, method="lmi")
+    assert d.gamma_verified <= lmi.gamma_verified * (1 + 2e-3)
+
+
+def test_bad_method_and_backend_are_named():
+    with pytest.raises(errors.ParameterError, match="method"):
+        synthesize(_regular_plant(0), method="magic")
+    with pytest.raises(errors.ParameterError, match="backend"):
+        synthesize(_regular_plant(0), backend="mosek")
+    with pytest.raises(errors.ParameterError, match="backoff"):
+        synthesize(_regular_plant(0), backoff="smallest")
