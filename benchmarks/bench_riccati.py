@@ -10,8 +10,9 @@ so the norm is the true plant's), and the ratios to the Riccati row. The plants 
 regular plants (``nu = 2, ny = 3, nd = 4, nf = 2, nz = 3``) and the paper plant made regular
 (sensor noise 1e-3 in ``Dd``, effort weight 1e-6 per N in ``z``). The LMI controller is
 reconstructed by (13) at γ_min (no back-off), SLICOT's is formed at its γ (no back-off); ours
-at 1.001 γ_opt. SLICOT runs in a child process with a time limit (on the paper plant
-``hinfsyn`` does not return within minutes). Nothing is asserted; timings are this machine's.
+at 1.001 γ_opt. SLICOT runs in a spawned child process with a time limit, timed inside the
+child (on the paper plant ``hinfsyn`` does not return within minutes). Nothing is asserted;
+timings are this machine's, on 2 shared cores.
 """
 
 from __future__ import annotations
@@ -102,7 +103,7 @@ def _slicot_child(p: LmiPlant, queue) -> None:
 
 def run_slicot(p: LmiPlant, timeout: float):
     """(seconds, γ, IoController) from ``control.hinfsyn`` in a child process, or a reason."""
-    ctx = mp.get_context("fork")
+    ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     proc = ctx.Process(target=_slicot_child, args=(p, queue))
     proc.start()

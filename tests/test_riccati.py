@@ -143,6 +143,20 @@ def test_random_controller_is_certified(seed, n):
     assert_certified(plant, sol)
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_square_d12_and_d21(seed):
+    """``nz = nu`` and ``nd + nf = ny``: ``D12``, ``D21`` square, the blocks ``D1111``,
+    ``D1112``, ``D1121`` of the normalised ``D11`` are empty; γ_opt still equals SLICOT's."""
+    plant = random_plant(seed, 5, nu=2, ny=3, nd=1, nf=2, nz=2)
+    sol = solve_riccati(shifted(plant))
+    assert_certified(plant, sol)
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
+    A, B, C, D, nmeas, ncon = generalized_ss(shifted(plant))
+    _, _, gam, _ = control.hinfsyn(control.ss(A, B, C, D), nmeas, ncon)
+    assert sol.gamma_opt == pytest.approx(gam, rel=1e-4)
+
+
 def test_given_gamma_above_opt_is_met_and_below_is_refused():
     plant = random_plant(7, 5)
     p = shifted(plant)

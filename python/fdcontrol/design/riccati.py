@@ -42,9 +42,11 @@ Why the back-off: at ``γ_opt`` one of (ii)-(iv) is active. When (iv) is, ``I - 
 singular and ``Z∞ = (I - γ⁻² Y∞ X∞)⁻¹`` in the controller blows up; when (ii) or (iii) is, the
 Hamiltonian's stable and unstable eigenvalues meet on the imaginary axis and ``X∞`` (``Y∞``) is
 unbounded or ill-determined. Either way the controller formed *at* the bisection's γ would have
-huge gains and fast poles, computed with few correct digits. A back-off of 0.1 % (as MATLAB's
-``hinfsyn`` does by default) keeps all of these well conditioned at a cost of at most 0.1 % in
-the achieved norm.
+huge gains and fast poles, computed with few correct digits. A back-off of 0.1 % (MATLAB's
+``hinfsyn`` likewise forms its controller slightly above the optimum) keeps all of these well
+conditioned at a cost of at most 0.1 % in the achieved norm. SLICOT's SB10AD (python-control
+``hinfsyn``) forms its controller at its γ estimate itself: on a random n = 10 plant of
+``tests/test_riccati.py`` that controller has entries of 1e13 and an unstable closed loop.
 """
 
 from __future__ import annotations
