@@ -3,6 +3,7 @@ ladder, and the recovery sequence with its record of attempts."""
 
 from __future__ import annotations
 
+import itertools
 import sys
 from pathlib import Path
 
@@ -37,13 +38,38 @@ def _regular_plant(seed: int, n: int = 4) -> Plant:
     ).with_sensor_faults([0])
 
 
-def test_auto_uses_riccati_on_a_regular_problem_and_lmi_on_the_paper_plant():
+def test_auto_uses_riccati_on_regular_and_regularized_riccati_on_singular_problems():
     regular = synthesize(_regular_plant(0))
     assert regular.method == "riccati" and regular.certified
     assert regular.method_reason == "the problem is regular"
     paper = synthesize(paper_plant())
-    assert paper.method == "lmi" and "singular" in paper.method_reason
-    assert "D21" in paper.method_reason
+    assert paper.method == "riccati-regularized" and paper.certified
+    assert "singular" in paper.method_reason and "D21" in paper.method_reason
+    lmi = synthesize(paper_plant(), method="lmi")
+    # Certified on the true plant, and no worse than the LMI's certified γ.
+    assert paper.gamma_verified <= lmi.gamma_verified * (1 + 1e-3)
+
+
+def test_regularization_trades_gamma_for_controller_speed():
+    d = synthesize(paper_plant(), method="riccati-regularized")
+    eps = [row[0] for row in d.tradeoff]
+    gammas = [row[1] for row in d.tradeoff]
+    speeds = [row[2] for row in d.tradeoff]
+    assert len(d.tradeoff) >= 3 and eps == sorted(eps, reverse=True)
+    assert all(b < a for a, b in itertools.pairwise(gammas))
+    assert speeds[-1] > speeds[0]
+    assert "ε" in d.backoff_reason
+
+
+def test_max_gain_bounds_the_controller():
+    free = synthesize(paper_plant())
+    from fdcontrol.design.synthesis import _observer_gain
+
+    gain = _observer_gain(free.controller)
+    bounded = synthesize(paper_plant(), max_gain=gain / 100)
+    assert bounded.certified
+    assert _observer_gain(bounded.controller) <= gain / 100
+    assert bounded.gamma_verified > free.gamma_verified
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -46,7 +46,7 @@ from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 
 #: Values of ``method`` and ``backend`` (see :func:`synthesize`).
-METHODS = ("auto", "lmi", "riccati")
+METHODS = ("auto", "lmi", "riccati", "riccati-regularized")
 BACKENDS = ("conic", "cvxpy")
 #: The back-offs ``δ`` that ``backoff="auto"`` tries, smallest first: the delivered γ is
 #: within ``δ`` of γ_min, so the first entry keeps it within 0.2 % when it works.
@@ -57,6 +57,10 @@ COND_LIMIT = 1e8
 #: Suffix of the step name of an xy-bound conditioning solve (once one fails in a design,
 #: the larger back-offs go straight to the feasibility solve).
 XY_STEP = " (xy-bound)"
+#: Regularisations ε tried on a singular problem (:func:`regularized`), largest first.
+REGULARIZATIONS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+#: The ε ladder stops once γ improves by less than this (relative) from one ε to the next.
+REGULARIZATION_RTOL = 2e-3
 #: Back-off of the Riccati central controller from γ_opt with ``backoff="auto"``.
 RICCATI_BACKOFF = 1e-3
 
@@ -93,6 +97,7 @@ class SynthesisOptions:
     require_certified: bool = True
     method: str = "auto"
     backend: str = "conic"
+    max_gain: float | None = None
 
     @property
     def region(self) -> PoleRegion:
@@ -160,6 +165,10 @@ class Design:
     attempts
         Every solve tried, in order (:class:`fdcontrol.design.solve.Attempt`): what was tried
         and how it ended, recovery included.
+    tradeoff
+        Riccati paths: ``(ε, γ, controller fastest mode in rad/s)`` for each regularisation
+        tried (``ε = None``: none). On a singular problem γ falls toward the infimum only as
+        the controller gets faster: this is that trade-off, and ``max_gain`` bounds it.
     """
 
     plant_name: str
@@ -183,6 +192,7 @@ class Design:
     backoff_used: float | None = None
     backoff_reason: str = ""
     attempts: tuple[Attempt, ...] = ()
+    tradeoff: tuple[tuple[float | None, float, float], ...] = ()
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
@@ -278,6 +288,7 @@ def synthesize(
     require_certified: bool = True,
     method: str = "auto",
     backend: str = "conic",
+    max_gain: float | None = None,
 ) -> Design:
     """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
 
@@ -332,12 +343,18 @@ def synthesize(
         Solver of the cvxpy formulation (default Clarabel) and its keyword options (with
         ``backend="conic"``: Clarabel settings).
     method
-        ``"auto"`` (default): the Riccati γ-iteration (:mod:`fdcontrol.design.riccati`) when
-        the problem is regular (``D12``, ``D21`` of full rank, no invariant zeros on the
-        imaginary axis) and neither a pole region nor a strictly proper controller nor a γ is
-        asked, else LMI (12), as MATLAB's ``hinfsyn`` does; should the Riccati path fail or
-        its design not certify, LMI (12) is solved instead. ``"lmi"`` or ``"riccati"``
-        forces one.
+        ``"auto"`` (default): without a pole region or a strictly proper controller, the
+        Riccati γ-iteration (:mod:`fdcontrol.design.riccati`): on the problem itself when it
+        is regular (``D12``, ``D21`` of full rank, no invariant zeros on the imaginary axis),
+        as MATLAB's ``hinfsyn`` does, and on ε-regularised problems
+        (:func:`regularized`, ``"riccati-regularized"``) when it is singular; else LMI (12).
+        Should a Riccati path fail or its design not certify, LMI (12) is solved instead.
+        ``"lmi"``, ``"riccati"`` or ``"riccati-regularized"`` forces one.
+    max_gain
+        Optional bound on the controller's gain ``‖K‖∞`` from ``y`` to ``u`` (in the plant's
+        units). On a singular problem γ approaches its infimum only as the gain grows: the
+        regularised Riccati path stops its ε ladder before the bound, and the LMI back-off
+        ladder passes over controllers above it. ``Design.tradeoff`` shows the trade-off.
     backend
         Formulation of LMI (12): ``"conic"`` (default, built straight for Clarabel,
         :mod:`fdcontrol.design.conic`) or ``"cvxpy"`` (the readable reference,
@@ -367,12 +384,14 @@ def synthesize(
     attempts: list[Attempt] = []
     scaling = initial_scaling(plant, options.scale)
     path, reason = choose_method(scaled_lmi_plant(plant, scaling), options)
-    delivered = riccati_design(plant, scaling, options, attempts) if path == "riccati" else None
+    delivered = None
+    if path.startswith("riccati"):
+        delivered = riccati_design(plant, scaling, options, attempts, path)
     if delivered is None:
-        if path == "riccati":
-            if options.method == "riccati":
-                raise _attempts_error("the Riccati path failed", attempts)
-            reason = f"{reason}, but the Riccati path failed (see attempts): LMI (12) instead"
+        if path.startswith("riccati"):
+            if options.method != "auto":
+                raise _attempts_error(f"the {path} path failed", attempts)
+            reason = f"{reason}, but the {path} path failed (see attempts): LMI (12) instead"
         path = "lmi"
         delivered = lmi_design(plant, scaling, options, attempts)
     return assemble(plant, delivered, options, attempts, (path, reason), t_start)
@@ -395,6 +414,7 @@ class Delivered:
     backoff_reason: str
     reconstruct_seconds: float
     certify_seconds: float
+    tradeoff: tuple = ()
 
 
 def assemble(plant, d: Delivered, options, attempts, method: tuple[str, str], t_start) -> Design:
@@ -422,6 +442,7 @@ def assemble(plant, d: Delivered, options, attempts, method: tuple[str, str], t_
         backoff_used=d.backoff_used,
         backoff_reason=d.backoff_reason,
         attempts=tuple(attempts),
+        tradeoff=d.tradeoff,
     )
 
 
@@ -453,6 +474,8 @@ def check(plant, **options) -> SynthesisOptions:
         o["backoff"] = _scalar(
             "backoff", o["backoff"], lambda v: v >= 0, "need 'auto' or a finite number >= 0"
         )
+    if o["max_gain"] is not None:
+        o["max_gain"] = _scalar("max_gain", o["max_gain"], lambda v: v > 0, "need a number > 0")
     for name, allowed in (("method", METHODS), ("backend", BACKENDS)):
         if o[name] not in allowed:
             raise ParameterError(f"`{name}` must be one of {allowed}, got {o[name]!r}")
@@ -521,47 +544,144 @@ def choose_method(lmi_plant: LmiPlant, options: SynthesisOptions) -> tuple[str, 
     regular, why = riccati.is_regular(lmi_plant)
     if regular:
         return "riccati", "the problem is regular"
-    return "lmi", f"the problem is singular ({why})"
+    return "riccati-regularized", f"the problem is singular ({why})"
 
 
-def riccati_design(plant, scaling: Scaling, options, attempts) -> Delivered | None:
+def regularized(p: LmiPlant, eps: float) -> LmiPlant:
+    """The plant ``p`` with ε-regularisation: it makes a singular problem regular.
+
+    New disturbances ``ε I`` on every measurement and every state, new regulated outputs
+    ``ε x`` and ``ε u`` (ε relative to the unit-scaled data of :func:`scaled_lmi_plant`). The
+    true ``T_inf`` is a sub-block of the regularised one, so a controller with regularised
+    norm below γ has true ``‖T_inf‖∞ < γ`` too (the certificate computes the true value).
+    """
+    n, nu = p.B.shape
+    ny, nz, nd = p.C.shape[0], p.Cz.shape[0], p.Bd.shape[1]
+    return LmiPlant(
+        A=p.A, B=p.B, Bf=p.Bf, C=p.C, Df=p.Df,
+        Bd=np.hstack([p.Bd, np.zeros((n, ny)), eps * np.eye(n)]),
+        Dd=np.hstack([p.Dd, eps * np.eye(ny), np.zeros((ny, n))]),
+        Cz=np.vstack([p.Cz, eps * np.eye(n), np.zeros((nu, n))]),
+        Dz=np.vstack([p.Dz, np.zeros((n, nu)), eps * np.eye(nu)]),
+        Dzd=np.block([[p.Dzd, np.zeros((nz, ny + n))], [np.zeros((n + nu, nd + ny + n))]]),
+    )  # fmt: skip
+
+
+def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
     """The Riccati path: γ-iteration and central controller, certified; ``None`` on failure.
 
-    The central controller is formed at ``(1 + δ) γ_opt`` with ``δ`` = :data:`RICCATI_BACKOFF`
-    (``backoff="auto"``) or the given ``backoff``; each outcome is recorded in ``attempts``.
+    ``path="riccati"`` solves the problem as it is (it must be regular);
+    ``"riccati-regularized"`` solves :func:`regularized` problems for ε in
+    :data:`REGULARIZATIONS`, smallest γ first, until γ improves by less than
+    :data:`REGULARIZATION_RTOL` (or ``max_gain`` would be exceeded), and delivers the last
+    certified one: γ approaches the infimum of a singular problem only as the controller's
+    gain grows (``Design.tradeoff`` lists each ε). The central controller is formed at
+    ``(1 + δ) γ_opt`` with ``δ`` = :data:`RICCATI_BACKOFF` (``backoff="auto"``) or the given
+    ``backoff``. Each solve is recorded in ``attempts``.
     """
     backoff = RICCATI_BACKOFF if options.backoff == "auto" else options.backoff
-    t0 = time.perf_counter()
-    try:
-        sol = riccati.solve_riccati(
-            scaled_lmi_plant(plant, scaling), gamma=options.gamma, backoff=backoff
-        )
-    except SynthesisError as exc:
-        attempts.append(Attempt("Riccati", "γ-iteration", "failed", str(exc), _since(t0)))
-        return None
+    lmi_plant = scaled_lmi_plant(plant, scaling)
+    eps_list = (None,) if path == "riccati" else REGULARIZATIONS
+    candidates = _riccati_candidates(
+        plant, lmi_plant, eps_list, options, backoff, attempts, scaling
+    )
+    for eps, sol in reversed(candidates):
+        d = _riccati_delivered(plant, scaling, options, sol, attempts, eps)
+        if d is not None:
+            used = None if options.gamma is not None else backoff
+            table = tuple((e, s.gamma, s.controller_speed) for e, s in candidates)
+            return replace(d, backoff_used=used, tradeoff=table)
+    return None
+
+
+def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, scaling):
+    """``[(ε, RiccatiSolution)]`` along ``eps_list``, stopping once γ stops improving."""
+    out: list = []
+    for eps in eps_list:
+        t0 = time.perf_counter()
+        problem = lmi_plant if eps is None else regularized(lmi_plant, eps)
+        step = "Riccati" if eps is None else f"Riccati ε = {eps:g}"
+        try:
+            sol = riccati.solve_riccati(problem, gamma=options.gamma, backoff=backoff)
+        except SynthesisError as exc:
+            attempts.append(Attempt(step, "γ-iteration", "failed", str(exc), _since(t0)))
+            break
+        true_io = loop_shift_back(_balance(unscale(sol.controller, scaling)), plant.D)
+        sol = _with_speed(sol, true_io)
+        message = f"γ = {sol.gamma:.6g}, controller fastest mode {sol.controller_speed:.3g} rad/s"
+        attempts.append(Attempt(step, "γ-iteration", "solved", message, _since(t0)))
+        if options.max_gain is not None and _gain(true_io) > options.max_gain:
+            break
+        improved = not out or sol.gamma < out[-1][1].gamma * (1 - REGULARIZATION_RTOL)
+        out.append((eps, sol))
+        if not improved:
+            break
+    return out
+
+
+@dataclass(frozen=True)
+class _Speeded:
+    """A Riccati solution with its controller's fastest mode (rad/s)."""
+
+    controller: IoController
+    gamma: float
+    gamma_opt: float | None
+    diagnostics: object
+    controller_speed: float
+
+
+def _with_speed(sol, true_io: IoController) -> _Speeded:
+    """``sol`` with the fastest mode (rad/s) of its controller for the true plant."""
+    poles = np.linalg.eigvals(true_io.a) if true_io.a.size else np.zeros(0)
+    speed = float(np.max(np.abs(poles))) if poles.size else 0.0
+    return _Speeded(sol.controller, sol.gamma, sol.gamma_opt, sol.diagnostics, speed)
+
+
+def _gain(k: IoController) -> float:
+    """``‖K‖∞`` of the controller from ``y`` to ``u`` (inf when unstable)."""
+    from fdcontrol.model.norms import hinf_norm, is_stable
+
+    if k.a.size and not is_stable(k.a):
+        return float("inf")
+    return hinf_norm(k.a, k.b_y, k.c, k.d)
+
+
+def _observer_gain(k: ObserverController) -> float:
+    """``‖K‖∞`` from ``y`` to ``u`` of an observer-controller (inf when unstable)."""
+    a, b, c, d = k.io_matrices()
+    nu = k.c.shape[0]
+    return _gain(IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:]))
+
+
+def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered | None:
+    """Unscale, map back and certify one Riccati controller; ``None`` unless certified."""
     t_rec = time.perf_counter()
     io_shifted = _balance(unscale(sol.controller, scaling))
     controller, shifted = map_back(io_shifted, plant, options)
     t_cert = time.perf_counter()
     certificate = certify(plant, controller)
-    outcome = "solved" if certificate.within(sol.gamma) else "failed"
+    ok = certificate.within(sol.gamma)
+    step = "Riccati" if eps is None else f"Riccati ε = {eps:g}"
     message = (
-        f"γ = {sol.gamma:.6g} after {sol.diagnostics.iterations} level tests; certified "
-        f"‖T_inf‖∞ = {certificate.gamma_verified:.6g} (stable: {certificate.stable})"
+        f"certified ‖T_inf‖∞ = {certificate.gamma_verified:.6g} against γ = {sol.gamma:.6g} "
+        f"(stable: {certificate.stable})"
     )
-    attempts.append(Attempt("Riccati", "γ-iteration", outcome, message, _since(t0)))
-    if outcome == "failed":
+    attempts.append(
+        Attempt(step, "certificate", "solved" if ok else "failed", message, _since(t_cert))
+    )
+    if not ok:
         return None
     nan = float("nan")
+    reason = "central controller at (1 + δ) γ_opt: at γ_opt itself I - γ⁻²Y∞X∞ is singular"
+    if eps is not None:
+        reason += f"; regularisation ε = {eps:g}"
     return Delivered(
         controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
         certificate=certificate, report=ReconstructionReport(nan, nan, nan, nan, nan),
         gamma=sol.gamma, gamma_min=sol.gamma_opt, solutions=[],
-        conditioning="none (Riccati central controller)",
-        backoff_used=None if options.gamma is not None else backoff,
-        backoff_reason="central controller at (1 + δ) γ_opt: at γ_opt itself I - γ⁻²Y∞X∞ "
-        "is singular",
-        reconstruct_seconds=t_cert - t_rec, certify_seconds=time.perf_counter() - t_cert,
+        conditioning="none (Riccati central controller)", backoff_used=None,
+        backoff_reason=reason, reconstruct_seconds=t_cert - t_rec,
+        certify_seconds=time.perf_counter() - t_cert,
     )  # fmt: skip
 
 
@@ -650,8 +770,8 @@ def back_off(
     recovery: tuple[str, ...] = RECOVERY,
 ) -> tuple[list[LmiSolution], str]:
     """Step 5: the conditioning solve at ``γ = (1 + δ) γ_min`` (``δ = backoff``, default
-    ``options.backoff``, the first of :data:`AUTO_BACKOFFS` for ``"auto"``) or at the given γ; returns ``([solution], how)``, or ``([], "none")``
-    with ``δ = 0`` and no γ.
+    ``options.backoff``, the first of :data:`AUTO_BACKOFFS` for ``"auto"``) or at the given
+    γ; returns ``([solution], how)``, or ``([], "none")`` with ``δ = 0`` and no γ.
 
     ``options.conditioning == "xy-bound"`` minimises ``t`` with ``X, Y <= t I`` and
     ``[[X, κI], [κI, Y]] >= 0`` (κ = ``options.separation``), falling back to a feasibility
@@ -708,7 +828,7 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
             if last:
                 raise _attempts_error(_ladder_failure(rejected), attempts) from exc
             continue
-        why_not = _rejection(d) if len(ladder) > 1 else None
+        why_not = _rejection(d, options.max_gain) if len(ladder) > 1 else None
         if why_not is None or last:
             reason = _backoff_reason(options, backoff, rejected, why_not)
             return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
@@ -725,7 +845,7 @@ def _ladder(options: SynthesisOptions) -> tuple:
     return (options.backoff,)
 
 
-def _rejection(d: Delivered) -> str | None:
+def _rejection(d: Delivered, max_gain: float | None = None) -> str | None:
     """Why ``backoff="auto"`` passes over a delivered controller, or ``None`` to accept it."""
     if not d.certificate.within(d.gamma):
         return (
@@ -734,6 +854,8 @@ def _rejection(d: Delivered) -> str | None:
         )
     if not d.report.cond_i_minus_xy <= COND_LIMIT:
         return f"cond(I - XY) = {d.report.cond_i_minus_xy:.3g} > {COND_LIMIT:g}"
+    if max_gain is not None and (gain := _observer_gain(d.controller)) > max_gain:
+        return f"controller gain ‖K‖∞ = {gain:.3g} > max_gain = {max_gain:g}"
     return None
 
 

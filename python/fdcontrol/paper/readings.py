@@ -98,14 +98,21 @@ class GammaRow:
         return asdict(self)
 
 
+#: How the readings are designed: Lemma 3.1's LMI (12) (the paper's method, not the default
+#: Riccati paths), by the reference cvxpy formulation with the 1 % back-off that the numbers
+#: in ``docs/reproduction.md`` were made with.
+LMI_OPTIONS = {"method": "lmi", "backend": "cvxpy", "backoff": 0.01}
+
+
 def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> GammaRow:
-    """Synthesise and certify one reading; a failed synthesis becomes a row with ``error``."""
+    """Synthesise and certify one reading by :data:`LMI_OPTIONS` (overridden by ``options``);
+    a failed synthesis becomes a row with ``error``."""
     from fdcontrol.design.synthesis import synthesize
 
     t0 = time.perf_counter()
     try:
         d = synthesize(reading.plant(), strictly_proper=reading.strictly_proper, solver=solver,
-                       **options)  # fmt: skip
+                       **{**LMI_OPTIONS, **options})  # fmt: skip
     except SynthesisError as exc:
         return GammaRow(reading.label, None, None, None, False, None, None, None, None, None,
                         None, None, solver, time.perf_counter() - t0, str(exc))  # fmt: skip

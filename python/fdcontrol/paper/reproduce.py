@@ -53,7 +53,7 @@ from fdcontrol.model import faults
 from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
 from fdcontrol.paper import figures, track
 from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
-from fdcontrol.paper.readings import PAPER_GAMMA0, READINGS, gamma_table
+from fdcontrol.paper.readings import LMI_OPTIONS, PAPER_GAMMA0, READINGS, gamma_table
 from fdcontrol.paper.report import (
     Alarm,
     DesignSection,
@@ -347,7 +347,7 @@ def gamma_step(
     from fdcontrol.design.synthesis import synthesize
 
     rows = gamma_table(READINGS if all_readings else READINGS[:1])
-    vehicle = synthesize(plants.vehicle)
+    vehicle = synthesize(plants.vehicle, **LMI_OPTIONS)
     literal = rows[0]
     progress(
         f"    literal reading: γ_min = {literal.gamma_min:.4g}, certified γ = "
@@ -367,8 +367,9 @@ def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> Desig
     from fdcontrol.design.synthesis import synthesize
 
     design = synthesize(
-        plants.plant, alpha=ALPHA, rho=RHO, b_u="stabilizing", conditioning="feasibility"
-    )
+        plants.plant, alpha=ALPHA, rho=RHO, b_u="stabilizing", conditioning="feasibility",
+        **LMI_OPTIONS,
+    )  # fmt: skip
     controller, cert = design.controller, design.certificate
     progress("    " + design.summary().replace("\n", "\n    "))
     return DesignSection(
