@@ -30,13 +30,14 @@ ENGINES = {"default": {}, "LMI (conic)": {"method": "lmi"}, "baseline": BASELINE
 def random_plant(n: int, seed: int, singular: bool = False) -> Plant:
     """A random plant with a few unstable modes, 2 controls, 3 sensors, 2 sensor faults.
 
-    ``singular``: the first two sensors are noise-free (``D21`` rank deficient).
+    ``singular``: the third sensor (the one without a fault) is noise-free, so ``D21`` has a
+    zero row (rank deficient).
     """
     rng = np.random.default_rng(seed)
     a = rng.standard_normal((n, n)) / np.sqrt(n) - 0.3 * np.eye(n)
     dd = 0.1 * rng.standard_normal((3, 2))
     if singular:
-        dd[:2] = 0.0
+        dd[2] = 0.0
     plant = Plant(
         A=a,
         B=rng.standard_normal((n, 2)),
