@@ -270,7 +270,7 @@ mod tests {
 
     #[test]
     fn c_and_fortran_ordered_arrays_convert_alike() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let np = py.import("numpy").unwrap();
             let c_order = np
@@ -308,7 +308,7 @@ mod tests {
 
     #[test]
     fn wrong_dimensions_dtype_or_type_name_the_argument() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let np = py.import("numpy").unwrap();
             let one_d = np.call_method1("zeros", (3,)).unwrap();
@@ -354,7 +354,7 @@ mod tests {
 
     #[test]
     fn vectors_of_any_stride_and_named_length_errors() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let strided = np_call(py, "arange", (6.0,))
                 .get_item(pyo3::types::PySlice::new(py, 0, 6, 2))
@@ -382,7 +382,7 @@ mod tests {
 
     #[test]
     fn series_are_borrowed_when_c_ordered_and_copied_row_major_otherwise() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let c_order = grid(py, 3, 2);
             let f_order = np_call(py, "asfortranarray", (&c_order,));
@@ -405,7 +405,7 @@ mod tests {
 
     #[test]
     fn series_errors_spell_out_the_expected_shape() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let err = series_arg("y", &grid(py, 3, 2), None, Some((4, "ny"))).unwrap_err();
             assert_eq!(class(py, &err), "ShapeError");
@@ -435,7 +435,7 @@ mod tests {
 
     #[test]
     fn new_series_are_zeroed_writable_and_c_ordered() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let out = new_series(py, 2, 3).unwrap();
             assert_eq!(out.shape(), &[2, 3]);
@@ -456,7 +456,7 @@ mod tests {
 
     #[test]
     fn copies_that_cannot_be_allocated_are_memory_failures() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             // A broadcast view: 2^58 logical entries (2^61 bytes) of one float, never
             // materialised; its row-major copy cannot be allocated.
@@ -475,7 +475,7 @@ mod tests {
 
     #[test]
     fn scalars_and_methods_name_the_argument() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let text = pyo3::types::PyString::new(py, "0.1").into_any();
             let int = 3_i64.into_pyobject(py).unwrap().into_any();

@@ -82,7 +82,7 @@ mod tests {
 
     #[test]
     fn core_errors_become_value_errors_of_the_right_class() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let have_package = py.import("fdcontrol.errors").is_ok();
             let cases = [
@@ -116,7 +116,7 @@ mod tests {
 
     #[test]
     fn failures_map_to_their_exceptions() {
-        Python::initialize();
+        crate::test_python();
         Python::attach(|py| {
             let core = Failure::from(CoreError::length("y", 3, "4 (ny)")).into_pyerr(py);
             assert!(core.is_instance_of::<PyValueError>(py));

@@ -109,3 +109,23 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cusum::py_calibrate, m)?)?;
     Ok(())
 }
+
+/// Test support: starts the embedded interpreter with the packages of an activated virtual
+/// environment. An embedded interpreter does not see a venv (its executable is the test
+/// binary, not the venv's `python`), so `$VIRTUAL_ENV`'s site-packages (and its `.pth` files)
+/// are added as `python -m venv` would; without `$VIRTUAL_ENV` nothing changes.
+#[cfg(test)]
+pub(crate) fn test_python() {
+    Python::initialize();
+    Python::attach(|py| {
+        let code = c"import os, site, sys
+venv = os.environ.get('VIRTUAL_ENV')
+if venv:
+    version = f'python{sys.version_info[0]}.{sys.version_info[1]}'
+    site.addsitedir(os.path.join(venv, 'lib', version, 'site-packages'))
+";
+        if let Err(err) = py.run(code, None, None) {
+            err.print(py);
+        }
+    });
+}
