@@ -110,3 +110,13 @@ def test_too_short_a_horizon_is_refused(tmp_path):
 def test_cli_reports_bad_options_as_errors(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--duration", "1"]) == 2
     assert "error: `duration`" in capsys.readouterr().err
+
+
+def test_cli_summary_prints_files_and_total_time(run, capsys):
+    from fdcontrol.cli import _print_reproduction
+
+    _print_reproduction(run, seed=3)
+    out = capsys.readouterr().out
+    assert "wrote:" in out and "report.json" in out
+    total = sum(step.seconds for step in run.steps)
+    assert f"time: {total:.1f} s in {len(run.steps)} steps" in out

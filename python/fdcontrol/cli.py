@@ -68,6 +68,8 @@ def _print_reproduction(result, seed: int) -> None:
     print("  wrote:")
     for name, path in result.files.items():
         print(f"    {name:<20} {path}")
+    steps = result.steps
+    print(f"  time: {sum(st.seconds for st in steps):.1f} s in {len(steps)} steps")
 
 
 def build_parser() -> argparse.ArgumentParser:
