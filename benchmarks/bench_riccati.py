@@ -36,10 +36,12 @@ FIELDS = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")
 
 
 def random_plant(n: int, seed: int) -> Plant:
-    """Random regular plant: ``Dz`` full column rank, ``Dd`` full row rank, ``D = 0``."""
+    """Random regular plant: ``Dz`` full column rank, ``Dd`` full row rank, ``D = 0``; the
+    shift ``-0.8 I`` leaves a few unstable modes (without it, half the modes are unstable and
+    from n = 40 on no method solves the problem in double precision)."""
     g = np.random.default_rng(seed).standard_normal
     return Plant(
-        A=g((n, n)) / np.sqrt(n),
+        A=g((n, n)) / np.sqrt(n) - 0.8 * np.eye(n),
         B=g((n, 2)),
         Bd=g((n, 4)),
         Bf=g((n, 2)),

@@ -329,3 +329,12 @@ def test_is_regular_refuses_undetectable():
     C[:, 0] = 0.0
     ok, reason = is_regular(shifted(plant.replace(A=A, C=C)))
     assert not ok and "detectable" in reason
+
+
+def test_hopeless_plant_is_refused_with_a_reason():
+    """Half the modes unstable with 2 inputs (random n = 60): X∞ is numerically unbounded at
+    every γ; the iteration stops at the γ cap with a SynthesisError, it does not loop."""
+    rng = np.random.default_rng(60)
+    plant = random_plant(60, 60).replace(A=rng.standard_normal((60, 60)) / np.sqrt(60))
+    with pytest.raises(SynthesisError, match="no feasible γ"):
+        solve_riccati(shifted(plant), check_regular=False)

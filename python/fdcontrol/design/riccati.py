@@ -84,6 +84,12 @@ SYMMETRY_TOL = 1e-6
 #: ``X >= 0`` when its smallest eigenvalue is at least ``-PSD_TOL·‖X‖₂``.
 PSD_TOL = 1e-8
 
+#: The bracket search gives up above ``GAMMA_MAX·max(1, γ_D)``: there ``R`` holds ``γ²`` next to
+#: O(1) entries, so the level test no longer means anything in double precision. (Typical cause:
+#: many unstable modes per input, where ``X∞`` has a condition number beyond ``1e10`` at every
+#: γ: a random n = 60 plant with 30 unstable modes and 2 inputs.)
+GAMMA_MAX = 1e12
+
 
 @dataclass(frozen=True)
 class GeneralizedPlant:
@@ -552,7 +558,8 @@ def gamma_iteration(
     Raises
     ------
     SynthesisError
-        No feasible γ found (up to ``1e300``) or ``max_iterations`` exhausted.
+        No feasible γ found up to :data:`GAMMA_MAX` ``· max(1, γ_D)``, or ``max_iterations``
+        exhausted.
     """
     bound = gamma_d(q)
     count = 0
@@ -581,8 +588,11 @@ def gamma_iteration(
         lower, lower_reason = g, first.reason
         while True:
             g *= 4.0
-            if g > 1e300:
-                raise SynthesisError(f"γ-iteration: no feasible γ (last: {lower_reason})")
+            if g > GAMMA_MAX * max(bound, 1.0):
+                raise SynthesisError(
+                    f"γ-iteration: no feasible γ up to {lower:.3g} (there: {lower_reason}); "
+                    "at such γ the Riccati equations are beyond double precision"
+                )
             trial = test(g)
             if trial.feasible:
                 upper, upper_test = g, trial
