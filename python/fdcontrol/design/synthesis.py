@@ -57,6 +57,9 @@ COND_LIMIT = 1e8
 #: Suffix of the step name of an xy-bound conditioning solve (once one fails in a design,
 #: the larger back-offs go straight to the feasibility solve).
 XY_STEP = " (xy-bound)"
+#: Largest state dimension for which a failed Riccati path falls back to LMI (12) without
+#: being asked (the LMI's interior-point cost grows like n^6; at n = 40 a solve takes minutes).
+LMI_FALLBACK_MAX_N = 30
 #: Regularisations ε tried on a singular problem (:func:`regularized`), largest first.
 REGULARIZATIONS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 #: The ε ladder stops once γ improves by less than this (relative) from one ε to the next.
@@ -391,6 +394,13 @@ def synthesize(
         if path.startswith("riccati"):
             if options.method != "auto":
                 raise _attempts_error(f"the {path} path failed", attempts)
+            if plant.A.shape[0] > LMI_FALLBACK_MAX_N:
+                raise _attempts_error(
+                    f"the {path} path failed, and LMI (12) is not tried as a fallback for "
+                    f"n = {plant.A.shape[0]} > {LMI_FALLBACK_MAX_N} states (minutes to hours "
+                    "of interior-point work); pass method='lmi' to run it anyway",
+                    attempts,
+                )
             reason = f"{reason}, but the {path} path failed (see attempts): LMI (12) instead"
         path = "lmi"
         delivered = lmi_design(plant, scaling, options, attempts)
