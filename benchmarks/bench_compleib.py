@@ -121,10 +121,11 @@ def _child(queue, runner, name) -> None:
 
 
 def bounded(runner, name: str, seconds: float) -> Outcome:
-    """``runner(name)`` in a child process, stopped after ``seconds`` (SLICOT can hang)."""
+    """``runner(name)`` in a spawned child process (no fork: BLAS threads), stopped after
+    ``seconds`` (SLICOT can hang)."""
     import multiprocessing
 
-    context = multiprocessing.get_context("fork")
+    context = multiprocessing.get_context("spawn")
     queue = context.Queue()
     child = context.Process(target=_child, args=(queue, runner, name), daemon=True)
     t0 = time.perf_counter()
