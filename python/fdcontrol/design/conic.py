@@ -43,15 +43,13 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
-from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion
+from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion, generalized_plant
 from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
 
 __all__ = [
-    "StandardPlant",
     "clear_cache",
     "gamma_min_eliminated",
     "solve_lmi12",
-    "standard_plant",
     "svec",
     "svec_operator",
 ]
@@ -681,40 +679,6 @@ def _lmi12_solution(
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class StandardPlant:
-    """T_inf (9) as the standard output-feedback plant (``D22 = 0``), see the module docstring.
-
-    ``w = [d; f]``, ``z_all = [z; e]``, ``v = [u; r]``, ``e = r - f``.
-    """
-
-    A: np.ndarray
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-    D11: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-
-
-def standard_plant(p: LmiPlant) -> StandardPlant:
-    """``B1 = [Bd Bf]``, ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``D11 = [[Dzd, 0], [0, -I]]``,
-    ``D12 = [[Dz, 0], [0, I]]``, ``C2 = C``, ``D21 = [Dd Df]``."""
-    n, nu = p.B.shape
-    nf, nz, nd = p.Bf.shape[1], p.Cz.shape[0], p.Bd.shape[1]
-    return StandardPlant(
-        A=p.A,
-        B1=np.hstack([p.Bd, p.Bf]),
-        B2=np.hstack([p.B, np.zeros((n, nf))]),
-        C1=np.vstack([p.Cz, np.zeros((nf, n))]),
-        C2=p.C,
-        D11=np.block([[p.Dzd, np.zeros((nz, nf))], [np.zeros((nf, nd)), -np.eye(nf)]]),
-        D12=np.block([[p.Dz, np.zeros((nz, nf))], [np.zeros((nf, nu)), np.eye(nf)]]),
-        D21=np.hstack([p.Dd, p.Df]),
-    )
-
-
 def _null_space(m: np.ndarray) -> np.ndarray:
     """Orthonormal basis of ``ker m`` (columns); ``(m.shape[1], 0)`` if trivial."""
     if m.shape[0] == 0:
@@ -731,7 +695,7 @@ class _EliminatedStructure:
 
 def _eliminated_structure(p: LmiPlant) -> _EliminatedStructure:
     """The two projected bounded-real LMIs and the coupling LMI, in ``X, Y, γ``."""
-    sp_ = standard_plant(p)
+    sp_ = generalized_plant(p)
     n, nw, nza = p.A.shape[0], sp_.B1.shape[1], sp_.C1.shape[0]
     lay = _Layout.build([("X", (n, n), True), ("Y", (n, n), True), ("g", (1, 1), False)])
     nv = lay.nvar

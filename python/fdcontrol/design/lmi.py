@@ -52,6 +52,54 @@ class LmiPlant:
 
 
 @dataclass(frozen=True)
+class GeneralizedPlant:
+    """The integrated problem T_inf (9) as a standard output-feedback plant (``D22 = 0``).
+
+    Inputs ``[w; v]`` with ``w = [d; f]`` (``m1 = nd + nf``) and ``v = [u; r]``
+    (``m2 = nu + nf``); outputs ``[z; e]`` (``p1 = nz + nf``) and ``y`` (``p2 = ny``).
+    """
+
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    D11: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+
+    @property
+    def dims(self) -> tuple[int, int, int, int, int]:
+        """``(n, m1, m2, p1, p2)``."""
+        return (
+            self.A.shape[0],
+            self.B1.shape[1],
+            self.B2.shape[1],
+            self.C1.shape[0],
+            self.C2.shape[0],
+        )
+
+
+def generalized_plant(p: LmiPlant) -> GeneralizedPlant:
+    """The integrated problem of ``p`` (``D = 0``) as a standard plant: ``B1 = [Bd Bf]``,
+    ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``C2 = C``, ``D11 = [[Dzd, 0], [0, -I]]``,
+    ``D12 = [[Dz, 0], [0, I]]``, ``D21 = [Dd Df]`` (``e = r - f``)."""
+    n, nu = p.B.shape
+    nf, nz = p.Bf.shape[1], p.Cz.shape[0]
+    nd = p.Bd.shape[1]
+    return GeneralizedPlant(
+        A=np.asarray(p.A, dtype=float),
+        B1=np.hstack([p.Bd, p.Bf]),
+        B2=np.hstack([p.B, np.zeros((n, nf))]),
+        C1=np.vstack([p.Cz, np.zeros((nf, n))]),
+        C2=np.asarray(p.C, dtype=float),
+        D11=np.block([[p.Dzd, np.zeros((nz, nf))], [np.zeros((nf, nd)), -np.eye(nf)]]),
+        D12=np.block([[p.Dz, np.zeros((nz, nf))], [np.zeros((nf, nu)), np.eye(nf)]]),
+        D21=np.hstack([p.Dd, p.Df]),
+    )
+
+
+@dataclass(frozen=True)
 class PoleRegion:
     """Closed-loop pole region, the intersection of the regions whose parameter is set.
 

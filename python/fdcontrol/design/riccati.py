@@ -21,7 +21,7 @@ has rank ``nf < ny``; it needs the LMI path (or sensor noise in ``Dd``).
 
 The steps, each a function:
 
-1. :func:`generalized_plant`: the matrices above.
+1. :func:`~fdcontrol.design.lmi.generalized_plant`: the matrices above.
 2. :func:`normalize`: a diagonal (power-of-two) balancing of the states, then unitary
    rotations of ``w`` and ``[z; e]`` and non-singular changes of ``[u; r]`` and ``y`` with
    ``D12 → [0; I]`` and ``D21 → [0 I]`` (SVDs). None changes the H∞ norm of the closed loop.
@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from fdcontrol.design.lmi import LmiPlant
+from fdcontrol.design.lmi import GeneralizedPlant, LmiPlant, generalized_plant
 from fdcontrol.design.reconstruct import IoController
 from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.model.plant import Plant
@@ -89,35 +89,6 @@ PSD_TOL = 1e-8
 #: many unstable modes per input, where ``X∞`` has a condition number beyond ``1e10`` at every
 #: γ: a random n = 60 plant with 30 unstable modes and 2 inputs.)
 GAMMA_MAX = 1e12
-
-
-@dataclass(frozen=True)
-class GeneralizedPlant:
-    """The integrated problem as a standard plant (``D22 = 0``), see the module docstring.
-
-    Inputs ``[w; v]`` with ``w = [d; f]`` (``m1 = nd + nf``) and ``v = [u; r]``
-    (``m2 = nu + nf``); outputs ``[z; e]`` (``p1 = nz + nf``) and ``y`` (``p2 = ny``).
-    """
-
-    A: np.ndarray
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-    D11: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-
-    @property
-    def dims(self) -> tuple[int, int, int, int, int]:
-        """``(n, m1, m2, p1, p2)``."""
-        return (
-            self.A.shape[0],
-            self.B1.shape[1],
-            self.B2.shape[1],
-            self.C1.shape[0],
-            self.C2.shape[0],
-        )
 
 
 @dataclass(frozen=True)
@@ -214,24 +185,6 @@ class RiccatiSolution:
     gamma: float
     gamma_opt: float | None
     diagnostics: RiccatiDiagnostics
-
-
-# ------------------------------------------------------------------ step 1: generalized plant
-def generalized_plant(p: LmiPlant) -> GeneralizedPlant:
-    """Step 1: the integrated problem of ``p`` (``D = 0``) as a standard plant."""
-    n, nu = p.B.shape
-    nf, nz = p.Bf.shape[1], p.Cz.shape[0]
-    nd = p.Bd.shape[1]
-    return GeneralizedPlant(
-        A=np.asarray(p.A, dtype=float),
-        B1=np.hstack([p.Bd, p.Bf]),
-        B2=np.hstack([p.B, np.zeros((n, nf))]),
-        C1=np.vstack([p.Cz, np.zeros((nf, n))]),
-        C2=np.asarray(p.C, dtype=float),
-        D11=np.block([[p.Dzd, np.zeros((nz, nf))], [np.zeros((nf, nd)), -np.eye(nf)]]),
-        D12=np.block([[p.Dz, np.zeros((nz, nf))], [np.zeros((nf, nu)), np.eye(nf)]]),
-        D21=np.hstack([p.Dd, p.Df]),
-    )
 
 
 # ------------------------------------------------------------------ regularity
