@@ -64,8 +64,9 @@ LMI_FALLBACK_MAX_N = 30
 REGULARIZATIONS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
 #: The ε ladder stops once γ improves by less than this (relative) from one ε to the next.
 REGULARIZATION_RTOL = 2e-3
-#: Back-off of the Riccati central controller from γ_opt with ``backoff="auto"``.
-RICCATI_BACKOFF = 1e-3
+#: Back-offs of the Riccati central controller from γ_opt with ``backoff="auto"``, tried from
+#: the smallest until the controller certifies (at γ_opt itself I - γ⁻²Y∞X∞ is singular).
+RICCATI_BACKOFFS = (1e-4, 1e-3, 1e-2)
 
 #: A free gain as recorded in :class:`SynthesisOptions`: rows of floats (exact and hashable).
 Rows = tuple[tuple[float, ...], ...]
@@ -586,22 +587,45 @@ def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
     :data:`REGULARIZATION_RTOL` (or ``max_gain`` would be exceeded), and delivers the last
     certified one: γ approaches the infimum of a singular problem only as the controller's
     gain grows (``Design.tradeoff`` lists each ε). The central controller is formed at
-    ``(1 + δ) γ_opt`` with ``δ`` = :data:`RICCATI_BACKOFF` (``backoff="auto"``) or the given
-    ``backoff``. Each solve is recorded in ``attempts``.
+    ``(1 + δ) γ_opt``, ``δ`` the first of :data:`RICCATI_BACKOFFS` whose controller certifies
+    (``backoff="auto"``) or the given ``backoff``. Each solve is recorded in ``attempts``.
     """
-    backoff = RICCATI_BACKOFF if options.backoff == "auto" else options.backoff
+    ladder = RICCATI_BACKOFFS if options.backoff == "auto" else (options.backoff,)
     lmi_plant = scaled_lmi_plant(plant, scaling)
     eps_list = (None,) if path == "riccati" else REGULARIZATIONS
     candidates = _riccati_candidates(
-        plant, lmi_plant, eps_list, options, backoff, attempts, scaling
+        plant, lmi_plant, eps_list, options, ladder[0], attempts, scaling
     )
+    table = tuple((e, s.gamma, s.controller_speed) for e, s in candidates)
     for eps, sol in reversed(candidates):
-        d = _riccati_delivered(plant, scaling, options, sol, attempts, eps)
-        if d is not None:
-            used = None if options.gamma is not None else backoff
-            table = tuple((e, s.gamma, s.controller_speed) for e, s in candidates)
-            return replace(d, backoff_used=used, tradeoff=table)
+        problem = lmi_plant if eps is None else regularized(lmi_plant, eps)
+        for backoff in ladder if options.gamma is None else ladder[:1]:
+            if backoff != ladder[0]:
+                sol = _reformed(problem, sol, backoff, attempts, eps)
+                if sol is None:
+                    continue
+            d = _riccati_delivered(plant, scaling, options, sol, attempts, eps)
+            if d is not None:
+                used = None if options.gamma is not None else backoff
+                return replace(d, backoff_used=used, tradeoff=table)
     return None
+
+
+def _reformed(problem, sol, backoff: float, attempts, eps):
+    """The central controller of ``problem`` re-formed at ``(1 + backoff) γ_opt`` (no
+    γ-iteration: one level test), or ``None`` if that fails."""
+    t0 = time.perf_counter()
+    step = "Riccati" if eps is None else f"Riccati ε = {eps:g}"
+    target = (1.0 + backoff) * sol.gamma_opt
+    try:
+        again = riccati.solve_riccati(problem, gamma=target, check_regular=False)
+    except SynthesisError as exc:
+        attempts.append(Attempt(step, f"back-off {backoff:g}", "failed", str(exc), _since(t0)))
+        return None
+    attempts.append(Attempt(step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}",
+                            _since(t0)))  # fmt: skip
+    return _Speeded(again.controller, again.gamma, sol.gamma_opt, again.diagnostics,
+                    sol.controller_speed)  # fmt: skip
 
 
 def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, scaling):
