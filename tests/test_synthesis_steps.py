@@ -468,7 +468,7 @@ def test_loop_shift_back_refuses_an_ill_posed_loop():
 
 def test_certify_agrees_with_a_dense_frequency_sweep():
     plant = paper_plant()
-    design = syn.synthesize(plant)
+    design = syn.synthesize(plant, method="lmi", backoff=0.01)
     c = syn.certify_design(plant, design.controller, design.gamma, design.reconstruction)
     loop = closed_loop(plant, design.controller)
     assert c.stable == bool(np.max(np.linalg.eigvals(loop.A).real) < 0)
@@ -496,3 +496,15 @@ def test_certify_design_raises_only_when_required():
         syn.certify_design(plant, design.controller, low, design.reconstruction)
     c = syn.certify_design(plant, design.controller, low, design.reconstruction, False)
     assert not c.within(low) and c.within(design.gamma)
+
+
+def test_certify_of_the_default_design_agrees_with_a_dense_frequency_sweep():
+    """The default (regularised Riccati) design of the paper plant has modes near 1e6 rad/s;
+    its certified ‖T_inf‖∞ still matches a dense sweep."""
+    plant = paper_plant()
+    design = syn.synthesize(plant)
+    c = design.certificate
+    loop = closed_loop(plant, design.controller)
+    omegas = np.unique(np.concatenate([[0.0], np.logspace(-6, 8, 4000), [c.peak_frequency]]))
+    peak, _ = _sweep_peak(*loop.block("ze", "df"), omegas[np.isfinite(omegas)])
+    assert c.gamma_verified * (1 - 1e-3) <= peak <= c.gamma_verified * (1 + 1e-7)

@@ -850,24 +850,28 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
     gamma_min = solutions[-1].gamma if options.gamma is None else None
     ladder = _ladder(options)
     rejected: list[str] = []
-    for i, backoff in enumerate(ladder):
-        last = i == len(ladder) - 1
-        recovery = RECOVERY if last else RECOVERY[:2]
-        require = options.require_certified and last
+    for backoff in ladder[:-1]:
         try:
-            d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, backoff, recovery,
-                        require)  # fmt: skip
+            d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, backoff,
+                        RECOVERY[:2], require_certified=False)  # fmt: skip
         except SynthesisError as exc:
             rejected.append(f"δ = {backoff}: {str(exc).splitlines()[0]}")
-            if last:
-                raise _attempts_error(_ladder_failure(rejected), attempts) from exc
             continue
-        why_not = _rejection(d, options.max_gain) if len(ladder) > 1 else None
-        if why_not is None or last:
-            reason = _backoff_reason(options, backoff, rejected, why_not)
+        why_not = _rejection(d, options.max_gain)
+        if why_not is None:
+            reason = _backoff_reason(options, backoff, rejected, None)
             return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
         rejected.append(f"δ = {backoff:g}: {why_not}")
-    raise AssertionError("unreachable: the last back-off returns or raises")
+    last = ladder[-1]
+    try:
+        d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, last, RECOVERY,
+                    require_certified=options.require_certified)  # fmt: skip
+    except SynthesisError as exc:
+        rejected.append(f"δ = {last}: {str(exc).splitlines()[0]}")
+        raise _attempts_error(_ladder_failure(rejected), attempts) from exc
+    why_not = _rejection(d, options.max_gain) if len(ladder) > 1 else None
+    reason = _backoff_reason(options, last, rejected, why_not)
+    return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
 
 
 def _ladder(options: SynthesisOptions) -> tuple:
