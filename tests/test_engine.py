@@ -61,14 +61,12 @@ def test_regularization_trades_gamma_for_controller_speed():
     assert "ε" in d.backoff_reason
 
 
-def test_max_gain_bounds_the_controller():
+def test_max_speed_bounds_the_controller():
     free = synthesize(paper_plant())
-    from fdcontrol.design.synthesis import _observer_gain
-
-    gain = _observer_gain(free.controller)
-    bounded = synthesize(paper_plant(), max_gain=gain / 100)
+    bound = free.fastest_mode / 100
+    bounded = synthesize(paper_plant(), max_speed=bound)
     assert bounded.certified
-    assert _observer_gain(bounded.controller) <= gain / 100
+    assert bounded.fastest_mode <= bound
     assert bounded.gamma_verified > free.gamma_verified
 
 
@@ -189,9 +187,8 @@ def test_infeasible_only_when_two_formulations_agree():
 def test_bisection_finds_the_minimum_by_feasibility():
     p = _scaled_lmi_plant(10, 1.0)
     reference = solve(p, SolveRequest(), step="reference", attempts=[]).gamma
-    attempts = []
     run = solve_module._formulation("conic", "CLARABEL", None)[1]
-    sol = solve_module.bisect(p, SolveRequest(), run, attempts, "bisection")
+    sol = solve_module.bisect(p, SolveRequest(), run)
     assert reference * (1 - 1e-3) <= sol.gamma <= reference * (1 + 2 * solve_module.BISECTION_RTOL)
 
 
@@ -203,6 +200,35 @@ def test_riccati_path_with_d_nonzero_is_certified_on_the_true_plant():
     assert d.method == "riccati" and d.certified
     lmi = synthesize(plant, method="lmi")
     assert d.gamma_verified <= lmi.gamma_verified * (1 + 2e-3)
+
+
+def test_backoff_zero_reconstructs_the_gamma_optimal_point():
+    plant = _regular_plant(12)
+    d = synthesize(plant, method="lmi", backoff=0, require_certified=False)
+    assert d.backoff_used == 0 and d.gamma == d.gamma_min
+    assert d.conditioning == "none"
+
+
+def test_gamma_below_the_optimum_is_an_infeasible_error_with_every_attempt():
+    plant = _regular_plant(13)
+    best = synthesize(plant, method="lmi")
+    with pytest.raises(errors.InfeasibleError) as info:
+        synthesize(plant, method="lmi", gamma=0.5 * best.gamma_min)
+    assert info.value.attempts and all(a.line() in str(info.value) for a in info.value.attempts)
+
+
+def test_max_speed_is_honoured_with_a_fixed_backoff():
+    plant = paper_plant()
+    free = synthesize(plant, method="lmi", backoff=0.01)
+    with pytest.raises(errors.SynthesisError, match="max_speed"):
+        synthesize(plant, method="lmi", backoff=0.01, max_speed=free.fastest_mode / 1e3)
+
+
+def test_riccati_methods_refuse_pole_regions_and_strictly_proper():
+    with pytest.raises(errors.ParameterError, match="pole region"):
+        synthesize(paper_plant(), method="riccati-regularized", alpha=5.0)
+    with pytest.raises(errors.ParameterError, match="strictly proper"):
+        synthesize(_regular_plant(0), method="riccati", strictly_proper=True)
 
 
 def test_bad_method_and_backend_are_named():

@@ -44,6 +44,9 @@ BISECTION_RTOL = 1e-3
 #: Largest γ the bisection of step 4 looks for a feasible point at (the upper end of its
 #: bracket doubles from the first guess up to this).
 BISECTION_GAMMA_MAX = 1e8
+#: Below this γ the bisection of step 4 stops (every γ was feasible: γ_min is 0 to working
+#: precision).
+BISECTION_GAMMA_MIN = 1e-12
 #: SCS settings of step 5.
 SCS_OPTIONS = {"max_iters": 50_000, "eps": 1e-8}
 #: The recovery sequence, in order: names recorded in each :class:`Attempt`.
@@ -93,7 +96,7 @@ def _formulation(backend: str, solver: str, solver_options: dict | None):
     """``(name, solve)`` for a backend: ``solve(p, request)`` returns an :class:`LmiSolution`."""
     if backend == "conic":
         return "conic Clarabel", lambda p, r: conic.solve_lmi12(
-            p, **r.keywords(), solver="CLARABEL", solver_options=solver_options
+            p, **r.keywords(), solver=solver, solver_options=solver_options
         )
     return f"cvxpy {solver}", lambda p, r: lmi.solve_lmi12(
         p, **r.keywords(), solver=solver, solver_options=solver_options
@@ -117,6 +120,10 @@ def _try(
         return None
     except SynthesisError as exc:
         attempts.append(Attempt(step, method, "failed", str(exc), time.perf_counter() - t0))
+        return None
+    if method.endswith("SCS") and sol.status.endswith("inaccurate"):
+        # A first-order solver's inaccurate point is no evidence of feasibility.
+        attempts.append(Attempt(step, method, "failed", sol.status, time.perf_counter() - t0))
         return None
     attempts.append(Attempt(step, method, "solved", sol.status, time.perf_counter() - t0))
     return sol
@@ -170,7 +177,7 @@ def _sequence(p, request, backend, solver, solver_options, attempts, step):
     other_name, run_other = _formulation(_other(backend), "CLARABEL", None)
     yield f"{RECOVERY[2]}: {other_name}", lambda: run_other(p, request)
     if request.gamma is None:
-        yield f"{RECOVERY[3]}: {name}", lambda: bisect(p, request, run, attempts, step)
+        yield f"{RECOVERY[3]}: {name}", lambda: bisect(p, request, run)
     if importlib.util.find_spec("scs") is not None:
         _, run_scs = _formulation("cvxpy", "SCS", SCS_OPTIONS)
         yield f"{RECOVERY[4]}: cvxpy SCS", lambda: run_scs(p, request)
@@ -199,14 +206,14 @@ def bisect(
     p: LmiPlant,
     request: SolveRequest,
     run: Callable[[LmiPlant, SolveRequest], LmiSolution],
-    attempts: list[Attempt],
-    step: str,
 ) -> LmiSolution:
     """The smallest feasible γ of (12) to :data:`BISECTION_RTOL`, by fixed-γ solves.
 
     The upper end of the bracket starts at 1 and doubles until a solve succeeds (up to
-    :data:`BISECTION_GAMMA_MAX`); the lower end starts at 0. Returns the solution at the
-    upper end, whose ``gamma`` is that γ.
+    :data:`BISECTION_GAMMA_MAX`); the lower end starts at 0, and the search stops below
+    :data:`BISECTION_GAMMA_MIN`. Returns the solution at the upper end, whose ``gamma`` is that
+    γ and whose ``status`` counts the solves (the caller records the whole bisection as one
+    attempt).
 
     Raises
     ------
@@ -221,7 +228,7 @@ def bisect(
     if best is None:
         raise SynthesisError(f"no feasible γ up to {BISECTION_GAMMA_MAX:g} in {solves} solves")
     lo = hi / 2.0 if solves > 1 else 0.0
-    while hi - lo > BISECTION_RTOL * hi:
+    while hi - lo > BISECTION_RTOL * hi and hi > BISECTION_GAMMA_MIN:
         mid = 0.5 * (lo + hi)
         sol, solves = _feasible(p, request, run, mid), solves + 1
         if sol is None:

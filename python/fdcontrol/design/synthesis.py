@@ -101,7 +101,7 @@ class SynthesisOptions:
     require_certified: bool = True
     method: str = "auto"
     backend: str = "conic"
-    max_gain: float | None = None
+    max_speed: float | None = None
 
     @property
     def region(self) -> PoleRegion:
@@ -172,7 +172,7 @@ class Design:
     tradeoff
         Riccati paths: ``(ε, γ, controller fastest mode in rad/s)`` for each regularisation
         tried (``ε = None``: none). On a singular problem γ falls toward the infimum only as
-        the controller gets faster: this is that trade-off, and ``max_gain`` bounds it.
+        the controller gets faster: this is that trade-off, and ``max_speed`` bounds it.
     """
 
     plant_name: str
@@ -292,7 +292,7 @@ def synthesize(
     require_certified: bool = True,
     method: str = "auto",
     backend: str = "conic",
-    max_gain: float | None = None,
+    max_speed: float | None = None,
 ) -> Design:
     """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
 
@@ -354,11 +354,13 @@ def synthesize(
         (:func:`regularized`, ``"riccati-regularized"``) when it is singular; else LMI (12).
         Should a Riccati path fail or its design not certify, LMI (12) is solved instead.
         ``"lmi"``, ``"riccati"`` or ``"riccati-regularized"`` forces one.
-    max_gain
-        Optional bound on the controller's gain ``‖K‖∞`` from ``y`` to ``u`` (in the plant's
-        units). On a singular problem γ approaches its infimum only as the gain grows: the
-        regularised Riccati path stops its ε ladder before the bound, and the LMI back-off
-        ladder passes over controllers above it. ``Design.tradeoff`` shows the trade-off.
+    max_speed
+        Optional bound on the controller's fastest mode ``max |λ(Ā)|`` (rad/s). On a singular
+        problem γ approaches its infimum only as the controller's gain and speed grow
+        without bound (and the speed is what a sample rate must follow): the regularised
+        Riccati path stops its ε ladder before the bound, and the LMI back-off ladder passes
+        over faster controllers; with no controller within the bound,
+        :class:`SynthesisError` says so. ``Design.tradeoff`` shows the trade-off.
     backend
         Formulation of LMI (12): ``"conic"`` (default, built straight for Clarabel,
         :mod:`fdcontrol.design.conic`) or ``"cvxpy"`` (the readable reference,
@@ -404,7 +406,13 @@ def synthesize(
                 )
             reason = f"{reason}, but the {path} path failed (see attempts): LMI (12) instead"
         path = "lmi"
-        delivered = lmi_design(plant, scaling, options, attempts)
+        try:
+            delivered = lmi_design(plant, scaling, options, attempts)
+        except SynthesisError as exc:
+            if exc.attempts == tuple(attempts):
+                raise
+            first = str(exc).splitlines()[0]
+            raise _attempts_error(first, attempts, type(exc)) from exc
     return assemble(plant, delivered, options, attempts, (path, reason), t_start)
 
 
@@ -457,9 +465,10 @@ def assemble(plant, d: Delivered, options, attempts, method: tuple[str, str], t_
     )
 
 
-def _attempts_error(what: str, attempts: list[Attempt]) -> SynthesisError:
+def _attempts_error(what: str, attempts: list[Attempt], kind=SynthesisError) -> SynthesisError:
+    """``kind`` (a :class:`SynthesisError` class) saying ``what``, listing every attempt."""
     lines = "\n  ".join(a.line() for a in attempts)
-    err = SynthesisError(f"{what}; attempts:\n  {lines}")
+    err = kind(f"{what}; attempts:\n  {lines}")
     err.attempts = tuple(attempts)
     return err
 
@@ -485,11 +494,21 @@ def check(plant, **options) -> SynthesisOptions:
         o["backoff"] = _scalar(
             "backoff", o["backoff"], lambda v: v >= 0, "need 'auto' or a finite number >= 0"
         )
-    if o["max_gain"] is not None:
-        o["max_gain"] = _scalar("max_gain", o["max_gain"], lambda v: v > 0, "need a number > 0")
+    if o["max_speed"] is not None:
+        o["max_speed"] = _scalar(
+            "max_speed", o["max_speed"], lambda v: v > 0, "need a number > 0 (rad/s)"
+        )
     for name, allowed in (("method", METHODS), ("backend", BACKENDS)):
         if o[name] not in allowed:
             raise ParameterError(f"`{name}` must be one of {allowed}, got {o[name]!r}")
+    riccati_asked = str(o["method"]).startswith("riccati")
+    has_region = any(o[k] is not None for k in ("alpha", "rho", "min_damping"))
+    if riccati_asked and (has_region or o["strictly_proper"]):
+        raise ParameterError(
+            f"`method` = {o['method']!r} imposes neither a pole region nor a strictly proper "
+            "controller: use method='lmi' (or 'auto') with alpha, rho, min_damping or "
+            "strictly_proper"
+        )
     o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
     o["separation"] = _scalar(
         "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
@@ -583,8 +602,8 @@ def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
 
     ``path="riccati"`` solves the problem as it is (it must be regular);
     ``"riccati-regularized"`` solves :func:`regularized` problems for ε in
-    :data:`REGULARIZATIONS`, smallest γ first, until γ improves by less than
-    :data:`REGULARIZATION_RTOL` (or ``max_gain`` would be exceeded), and delivers the last
+    :data:`REGULARIZATIONS`, largest ε first, while each ε improves γ by at least
+    :data:`REGULARIZATION_RTOL` (and ``max_speed`` is not exceeded), and delivers the last
     certified one: γ approaches the infimum of a singular problem only as the controller's
     gain grows (``Design.tradeoff`` lists each ε). The central controller is formed at
     ``(1 + δ) γ_opt``, ``δ`` the first of :data:`RICCATI_BACKOFFS` whose controller certifies
@@ -600,11 +619,12 @@ def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
     for eps, sol in reversed(candidates):
         problem = lmi_plant if eps is None else regularized(lmi_plant, eps)
         for backoff in ladder if options.gamma is None else ladder[:1]:
-            if backoff != ladder[0]:
-                sol = _reformed(problem, sol, backoff, attempts, eps)
-                if sol is None:
-                    continue
-            d = _riccati_delivered(plant, scaling, options, sol, attempts, eps)
+            formed = (
+                sol if backoff == ladder[0] else _reformed(problem, sol, backoff, attempts, eps)
+            )
+            if formed is None:
+                continue
+            d = _riccati_delivered(plant, scaling, options, formed, attempts, eps)
             if d is not None:
                 used = None if options.gamma is not None else backoff
                 return replace(d, backoff_used=used, tradeoff=table)
@@ -644,12 +664,11 @@ def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, 
         sol = _with_speed(sol, true_io)
         message = f"γ = {sol.gamma:.6g}, controller fastest mode {sol.controller_speed:.3g} rad/s"
         attempts.append(Attempt(step, "γ-iteration", "solved", message, _since(t0)))
-        if options.max_gain is not None and _gain(true_io) > options.max_gain:
+        if options.max_speed is not None and sol.controller_speed > options.max_speed:
             break
-        improved = not out or sol.gamma < out[-1][1].gamma * (1 - REGULARIZATION_RTOL)
+        if out and sol.gamma >= out[-1][1].gamma * (1 - REGULARIZATION_RTOL):
+            break  # less than REGULARIZATION_RTOL better, for a faster controller: stop here
         out.append((eps, sol))
-        if not improved:
-            break
     return out
 
 
@@ -669,22 +688,6 @@ def _with_speed(sol, true_io: IoController) -> _Speeded:
     poles = np.linalg.eigvals(true_io.a) if true_io.a.size else np.zeros(0)
     speed = float(np.max(np.abs(poles))) if poles.size else 0.0
     return _Speeded(sol.controller, sol.gamma, sol.gamma_opt, sol.diagnostics, speed)
-
-
-def _gain(k: IoController) -> float:
-    """``‖K‖∞`` of the controller from ``y`` to ``u`` (inf when unstable)."""
-    from fdcontrol.model.norms import hinf_norm, is_stable
-
-    if k.a.size and not is_stable(k.a):
-        return float("inf")
-    return hinf_norm(k.a, k.b_y, k.c, k.d)
-
-
-def _observer_gain(k: ObserverController) -> float:
-    """``‖K‖∞`` from ``y`` to ``u`` of an observer-controller (inf when unstable)."""
-    a, b, c, d = k.io_matrices()
-    nu = k.c.shape[0]
-    return _gain(IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:]))
 
 
 def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered | None:
@@ -855,23 +858,34 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
             d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, backoff,
                         RECOVERY[:2], require_certified=False)  # fmt: skip
         except SynthesisError as exc:
-            rejected.append(f"δ = {backoff}: {str(exc).splitlines()[0]}")
+            rejected.append(f"{_delta(backoff)}: {str(exc).splitlines()[0]}")
             continue
-        why_not = _rejection(d, options.max_gain)
+        why_not = _rejection(d, options.max_speed)
         if why_not is None:
             reason = _backoff_reason(options, backoff, rejected, None)
             return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
-        rejected.append(f"δ = {backoff:g}: {why_not}")
+        rejected.append(f"{_delta(backoff)}: {why_not}")
     last = ladder[-1]
+    minimum = solutions[-1] if options.gamma is None and solutions else None
     try:
         d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, last, RECOVERY,
-                    require_certified=options.require_certified)  # fmt: skip
+                    require_certified=options.require_certified, minimum=minimum)  # fmt: skip
     except SynthesisError as exc:
-        rejected.append(f"δ = {last}: {str(exc).splitlines()[0]}")
-        raise _attempts_error(_ladder_failure(rejected), attempts) from exc
-    why_not = _rejection(d, options.max_gain) if len(ladder) > 1 else None
+        rejected.append(f"{_delta(last)}: {str(exc).splitlines()[0]}")
+        raise _attempts_error(_ladder_failure(rejected), attempts, type(exc)) from exc
+    why_not = _rejection(d, options.max_speed) if len(ladder) > 1 else None
+    if options.max_speed is not None and (speed := d.controller.fastest_mode()) > options.max_speed:
+        rejected.append(f"{_delta(last)}: controller fastest mode {speed:.3g} rad/s")
+        raise _attempts_error(
+            f"no controller within max_speed = {options.max_speed:g} rad/s: " + "; ".join(rejected),
+            attempts,
+        )
     reason = _backoff_reason(options, last, rejected, why_not)
     return replace(d, solutions=solutions + d.solutions, backoff_reason=reason)
+
+
+def _delta(backoff) -> str:
+    return "γ given" if backoff is None else f"δ = {backoff:g}"
 
 
 def _ladder(options: SynthesisOptions) -> tuple:
@@ -883,7 +897,7 @@ def _ladder(options: SynthesisOptions) -> tuple:
     return (options.backoff,)
 
 
-def _rejection(d: Delivered, max_gain: float | None = None) -> str | None:
+def _rejection(d: Delivered, max_speed: float | None = None) -> str | None:
     """Why ``backoff="auto"`` passes over a delivered controller, or ``None`` to accept it."""
     if not d.certificate.within(d.gamma):
         return (
@@ -892,8 +906,8 @@ def _rejection(d: Delivered, max_gain: float | None = None) -> str | None:
         )
     if not d.report.cond_i_minus_xy <= COND_LIMIT:
         return f"cond(I - XY) = {d.report.cond_i_minus_xy:.3g} > {COND_LIMIT:g}"
-    if max_gain is not None and (gain := _observer_gain(d.controller)) > max_gain:
-        return f"controller gain ‖K‖∞ = {gain:.3g} > max_gain = {max_gain:g}"
+    if max_speed is not None and (speed := d.controller.fastest_mode()) > max_speed:
+        return f"controller fastest mode {speed:.3g} rad/s > max_speed = {max_speed:g}"
     return None
 
 
@@ -925,10 +939,15 @@ def deliver(
     backoff,
     recovery=RECOVERY,
     require_certified: bool = True,
+    minimum: LmiSolution | None = None,
 ) -> Delivered:
     """Steps 5-8 at one back-off: solve, reconstruct, map back, certify (raising with
-    ``require_certified`` when the certificate fails)."""
+    ``require_certified`` when the certificate fails). ``minimum``: the full-form solution of
+    the γ minimisation, reconstructed itself when ``backoff = 0``."""
     final, chosen = back_off(lmi_plant, gamma_min, options, attempts, backoff, recovery)
+    if not final:
+        # δ = 0: the γ-optimal point of the (full-form) minimisation is reconstructed.
+        final = [minimum] if minimum is not None else []
     if not final:
         raise SynthesisError("backoff = 0 needs the full γ-minimisation's solution")
     t_rec = time.perf_counter()
@@ -940,7 +959,8 @@ def deliver(
     return Delivered(
         controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
         certificate=certificate, report=report, gamma=gamma, gamma_min=gamma_min,
-        solutions=final, conditioning=chosen, backoff_used=backoff, backoff_reason="",
+        solutions=[] if final[-1] is minimum else final, conditioning=chosen,
+        backoff_used=backoff, backoff_reason="",
         reconstruct_seconds=t_cert - t_rec, certify_seconds=time.perf_counter() - t_cert,
     )  # fmt: skip
 
