@@ -615,42 +615,53 @@ def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
     candidates = _riccati_candidates(
         plant, lmi_plant, eps_list, options, ladder[0], attempts, scaling
     )
-    table = tuple((e, s.gamma, s.controller_speed) for e, s in candidates)
-    for eps, sol in reversed(candidates):
-        problem = lmi_plant if eps is None else regularized(lmi_plant, eps)
+    table = tuple((c.eps, c.solution.gamma, c.speed) for c in candidates)
+    for c in reversed(candidates):
         for backoff in ladder if options.gamma is None else ladder[:1]:
-            formed = (
-                sol if backoff == ladder[0] else _reformed(problem, sol, backoff, attempts, eps)
-            )
+            formed = c.solution if backoff == ladder[0] else _reformed(c, backoff, attempts)
             if formed is None:
                 continue
-            d = _riccati_delivered(plant, scaling, options, formed, attempts, eps)
+            d = _riccati_delivered(plant, scaling, options, formed, attempts, c.eps)
             if d is not None:
                 used = None if options.gamma is not None else backoff
                 return replace(d, backoff_used=used, tradeoff=table)
     return None
 
 
-def _reformed(problem, sol, backoff: float, attempts, eps):
-    """The central controller of ``problem`` re-formed at ``(1 + backoff) γ_opt`` (no
+@dataclass(frozen=True)
+class _Candidate:
+    """One γ-iteration of the Riccati path: ε (``None``: not regularised), the problem solved,
+    its solution, and the fastest mode (rad/s) of its controller for the true plant."""
+
+    eps: float | None
+    problem: LmiPlant
+    solution: riccati.RiccatiSolution
+    speed: float
+
+    @property
+    def step(self) -> str:
+        """Name of the step in ``Design.attempts``."""
+        return "Riccati" if self.eps is None else f"Riccati ε = {self.eps:g}"
+
+
+def _reformed(c: _Candidate, backoff: float, attempts) -> riccati.RiccatiSolution | None:
+    """The central controller of ``c.problem`` re-formed at ``(1 + backoff) γ_opt`` (no
     γ-iteration: one level test), or ``None`` if that fails."""
     t0 = time.perf_counter()
-    step = "Riccati" if eps is None else f"Riccati ε = {eps:g}"
-    target = (1.0 + backoff) * sol.gamma_opt
+    target = (1.0 + backoff) * c.solution.gamma_opt
     try:
-        again = riccati.solve_riccati(problem, gamma=target, check_regular=False)
+        again = riccati.solve_riccati(c.problem, gamma=target, check_regular=False)
     except SynthesisError as exc:
-        attempts.append(Attempt(step, f"back-off {backoff:g}", "failed", str(exc), _since(t0)))
+        attempts.append(Attempt(c.step, f"back-off {backoff:g}", "failed", str(exc), _since(t0)))
         return None
-    attempts.append(Attempt(step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}",
+    attempts.append(Attempt(c.step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}",
                             _since(t0)))  # fmt: skip
-    return _Speeded(again.controller, again.gamma, sol.gamma_opt, again.diagnostics,
-                    sol.controller_speed)  # fmt: skip
+    return replace(again, gamma_opt=c.solution.gamma_opt)
 
 
 def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, scaling):
-    """``[(ε, RiccatiSolution)]`` along ``eps_list``, stopping once γ stops improving."""
-    out: list = []
+    """A :class:`_Candidate` per ε of ``eps_list``, stopping once γ stops improving."""
+    out: list[_Candidate] = []
     for eps in eps_list:
         t0 = time.perf_counter()
         problem = lmi_plant if eps is None else regularized(lmi_plant, eps)
@@ -660,34 +671,20 @@ def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, 
         except SynthesisError as exc:
             attempts.append(Attempt(step, "γ-iteration", "failed", str(exc), _since(t0)))
             break
-        true_io = loop_shift_back(_balance(unscale(sol.controller, scaling)), plant.D)
-        sol = _with_speed(sol, true_io)
-        message = f"γ = {sol.gamma:.6g}, controller fastest mode {sol.controller_speed:.3g} rad/s"
+        speed = _speed(loop_shift_back(_balance(unscale(sol.controller, scaling)), plant.D))
+        message = f"γ = {sol.gamma:.6g}, controller fastest mode {speed:.3g} rad/s"
         attempts.append(Attempt(step, "γ-iteration", "solved", message, _since(t0)))
-        if options.max_speed is not None and sol.controller_speed > options.max_speed:
+        if options.max_speed is not None and speed > options.max_speed:
             break
-        if out and sol.gamma >= out[-1][1].gamma * (1 - REGULARIZATION_RTOL):
+        if out and sol.gamma >= out[-1].solution.gamma * (1 - REGULARIZATION_RTOL):
             break  # less than REGULARIZATION_RTOL better, for a faster controller: stop here
-        out.append((eps, sol))
+        out.append(_Candidate(eps, problem, sol, speed))
     return out
 
 
-@dataclass(frozen=True)
-class _Speeded:
-    """A Riccati solution with its controller's fastest mode (rad/s)."""
-
-    controller: IoController
-    gamma: float
-    gamma_opt: float | None
-    diagnostics: object
-    controller_speed: float
-
-
-def _with_speed(sol, true_io: IoController) -> _Speeded:
-    """``sol`` with the fastest mode (rad/s) of its controller for the true plant."""
-    poles = np.linalg.eigvals(true_io.a) if true_io.a.size else np.zeros(0)
-    speed = float(np.max(np.abs(poles))) if poles.size else 0.0
-    return _Speeded(sol.controller, sol.gamma, sol.gamma_opt, sol.diagnostics, speed)
+def _speed(k: IoController) -> float:
+    """Fastest mode ``max |λ(Ā)|`` of a controller (rad/s; 0 for a static gain)."""
+    return float(np.max(np.abs(np.linalg.eigvals(k.a)))) if k.a.size else 0.0
 
 
 def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered | None:
