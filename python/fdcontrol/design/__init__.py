@@ -5,6 +5,8 @@
 - :mod:`~fdcontrol.design.synthesis`: :func:`synthesize`, the whole pipeline;
 - :mod:`~fdcontrol.design.certify`: independent certificate of a closed loop;
 - :mod:`~fdcontrol.design.detection`: CUSUM design rules (ARL, thresholds).
+- :mod:`~fdcontrol.design.sweep`: grids of independent tasks on Dask, resumable
+  (:func:`~fdcontrol.design.sweep.run_sweep`, ``docs/study.md``).
 
 The LMI modules import cvxpy (about a second); they load on first use.
 """
