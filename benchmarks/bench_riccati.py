@@ -27,6 +27,7 @@ from fdcontrol.design.certify import certify
 from fdcontrol.design.lmi import LmiPlant, solve_lmi12
 from fdcontrol.design.reconstruct import IoController, reconstruct
 from fdcontrol.design.riccati import generalized_plant, solve_riccati
+from fdcontrol.design.weighted import weighted_plant
 from fdcontrol.errors import FdcontrolError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import paper_plant
@@ -56,22 +57,10 @@ def random_plant(n: int, seed: int) -> Plant:
 
 
 def regular_paper_plant(noise: float = 1e-3, effort: float = 1e-6) -> Plant:
-    """Paper plant with ``D`` dropped (loop shift), sensor noise and an effort weight."""
-    p = paper_plant()
-    n, nu, ny, nz, nd = p.A.shape[0], p.B.shape[1], p.C.shape[0], p.Cz.shape[0], p.Bd.shape[1]
-    return Plant(
-        A=p.A,
-        B=p.B,
-        Bd=np.hstack([p.Bd, np.zeros((n, ny))]),
-        Bf=p.Bf,
-        C=p.C,
-        Dd=np.hstack([p.Dd, noise * np.eye(ny)]),
-        Df=p.Df,
-        Cz=np.vstack([p.Cz, np.zeros((nu, n))]),
-        Dz=np.vstack([p.Dz, effort * np.eye(nu)]),
-        Dzd=np.vstack([np.hstack([p.Dzd, np.zeros((nz, ny))]), np.zeros((nu, nd + ny))]),
-        name="paper + noise 1e-3",
-    )
+    """Paper plant with ``D`` dropped (loop shift), sensor noise and an effort weight (the
+    weighted-plant builder with static weights)."""
+    plant = weighted_plant(paper_plant(), noise=noise, u=effort).as_plant()
+    return plant.replace(D=np.zeros_like(plant.D), name="paper + noise 1e-3")
 
 
 def lmi_plant(plant: Plant) -> LmiPlant:

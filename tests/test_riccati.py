@@ -16,6 +16,7 @@ import pytest
 from fdcontrol.design.lmi import LmiPlant, solve_lmi12
 from fdcontrol.design.reconstruct import IoController
 from fdcontrol.design.riccati import is_regular, solve_riccati
+from fdcontrol.design.weighted import weighted_plant
 from fdcontrol.errors import SynthesisError
 from fdcontrol.model.closed_loop import closed_loop
 from fdcontrol.model.norms import hinf_norm
@@ -48,23 +49,9 @@ def random_plant(seed: int, n: int, nu=2, ny=3, nd=4, nf=2, nz=3) -> Plant:
 
 def regular_paper_plant(noise: float = 1e-3, effort: float = 1e-6) -> Plant:
     """The paper plant plus sensor noise ``Dd ← [Dd, noise·I]`` (new disturbances, m/s² and m
-    per unit) and an effort weight ``z ← [z; effort·u]`` (per N); ``D`` kept (≠ 0)."""
-    p = paper_plant()
-    n, nu, ny, nz, nd = p.A.shape[0], p.B.shape[1], p.C.shape[0], p.Cz.shape[0], p.Bd.shape[1]
-    return Plant(
-        A=p.A,
-        B=p.B,
-        Bd=np.hstack([p.Bd, np.zeros((n, ny))]),
-        Bf=p.Bf,
-        C=p.C,
-        D=p.D,
-        Dd=np.hstack([p.Dd, noise * np.eye(ny)]),
-        Df=p.Df,
-        Cz=np.vstack([p.Cz, np.zeros((nu, n))]),
-        Dz=np.vstack([p.Dz, effort * np.eye(nu)]),
-        Dzd=np.vstack([np.hstack([p.Dzd, np.zeros((nz, ny))]), np.zeros((nu, nd + ny))]),
-        name="paper plant with sensor noise and effort weight",
-    )
+    per unit) and an effort weight ``z ← [z; effort·u]`` (per N); ``D`` kept (≠ 0). Built by
+    the weighted-plant builder with static weights."""
+    return weighted_plant(paper_plant(), noise=noise, u=effort).as_plant()
 
 
 def shifted(plant: Plant) -> LmiPlant:

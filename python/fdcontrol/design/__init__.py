@@ -4,9 +4,12 @@
 - :mod:`~fdcontrol.design.reconstruct`: the controller from the LMI variables, eq. (13);
 - :mod:`~fdcontrol.design.synthesis`: :func:`synthesize`, the whole pipeline;
 - :mod:`~fdcontrol.design.certify`: independent certificate of a closed loop;
-- :mod:`~fdcontrol.design.detection`: CUSUM design rules (ARL, thresholds).
+- :mod:`~fdcontrol.design.detection`: CUSUM design rules (ARL, thresholds);
 - :mod:`~fdcontrol.design.sweep`: grids of independent tasks on Dask, resumable
-  (:func:`~fdcontrol.design.sweep.run_sweep`, ``docs/study.md``).
+  (:func:`~fdcontrol.design.sweep.run_sweep`, ``docs/study.md``);
+- :mod:`~fdcontrol.design.weights`, :mod:`~fdcontrol.design.weighted`,
+  :mod:`~fdcontrol.design.weighted_design`: frequency weights, the weighted generalized plant
+  and its synthesis (:func:`synthesize_weighted`).
 
 The LMI modules import cvxpy (about a second); they load on first use.
 """
@@ -21,11 +24,15 @@ __all__ = [
     "Design",
     "PoleRegion",
     "SynthesisOptions",
+    "Weight",
     "arl0_two_sided",
     "certify",
     "correlation_time",
+    "makeweight",
     "synthesize",
+    "synthesize_weighted",
     "threshold_for_arl0",
+    "weighted_plant",
 ]
 
 _LAZY = {
@@ -33,6 +40,10 @@ _LAZY = {
     "SynthesisOptions": "fdcontrol.design.synthesis",
     "synthesize": "fdcontrol.design.synthesis",
     "PoleRegion": "fdcontrol.design.lmi",
+    "Weight": "fdcontrol.design.weights",
+    "makeweight": "fdcontrol.design.weights",
+    "weighted_plant": "fdcontrol.design.weighted",
+    "synthesize_weighted": "fdcontrol.design.weighted_design",
 }
 
 
