@@ -154,7 +154,7 @@ def test_the_certificate_bounds_a_frequency_sweep():
     assert sweep <= design.gamma_verified * (1 + 1e-9)
     assert sweep >= 0.98 * design.gamma_verified
     assert design.gamma_verified <= design.gamma * (1 + 1e-3)
-    assert max(design.certificate.channels.values()) <= design.gamma_verified * (1 + 1e-6)
+    assert max(design.channel_norms().values()) <= design.gamma_verified * (1 + 1e-6)
 
 
 def test_design_saves_and_runs_in_the_runtime(tmp_path):

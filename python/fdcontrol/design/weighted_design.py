@@ -57,18 +57,13 @@ class WeightedLoop:
 
 @dataclass(frozen=True)
 class WeightedCertificate:
-    """Stability and H∞ norms of the weighted closed loop, computed independently.
-
-    ``channels[(rows, cols)]`` is the norm of one block, ``rows`` in ``"z", "u", "e"``
-    (``W_z z``, ``W_u u``, ``W_e e``), ``cols`` in ``"d", "v", "f"`` (``d₀``, noise, ``f₀``);
-    an empty block has norm 0.
-    """
+    """Stability and the H∞ norm of the weighted closed loop, computed independently (the
+    per-block norms are :func:`channel_norms`)."""
 
     stable: bool
     max_real_part: float
     gamma_verified: float
     peak_frequency: float
-    channels: dict[tuple[str, str], float]
     converged: bool
 
     def within(self, gamma: float, rtol: float = CERTIFY_RTOL) -> bool:
@@ -133,9 +128,12 @@ class WeightedDesign:
                                signals=self.signals, cusum=cusum,
                                provenance=provenance)  # fmt: skip
 
+    def channel_norms(self) -> dict[tuple[str, str], float]:
+        """The per-block norms of the weighted loop (:func:`channel_norms`)."""
+        return channel_norms(self.weighted.augmented, self.controller)
+
     def summary(self) -> str:
-        """A few lines: γ, its certificate and the per-channel norms."""
-        c = self.certificate
+        """A few lines: γ, its certificate, the controller's size and speed."""
         rows = [
             f"weighted design for {self.plant_name}: "
             f"{'certified' if self.certified else 'NOT CERTIFIED'}",
@@ -144,7 +142,6 @@ class WeightedDesign:
             f"  controller states {self.controller.n}, fastest mode "
             f"{self.controller.fastest_mode():.4g} rad/s",
         ]
-        rows += [f"  ||{r} <- {k}|| = {v:.4g}" for (r, k), v in c.channels.items() if v > 0]
         return "\n".join(rows)
 
 
@@ -272,21 +269,31 @@ def weighted_loop(aug: AugmentedPlant, k: ObserverController) -> WeightedLoop:
 
 
 def certify_weighted(aug: AugmentedPlant, k: ObserverController) -> WeightedCertificate:
-    """Stability and H∞ norms (whole loop and per block) of :func:`weighted_loop`."""
+    """Stability and the H∞ norm of :func:`weighted_loop` (one Hamiltonian level-set run)."""
     loop = weighted_loop(aug, k)
     poles = np.linalg.eigvals(loop.A)
     max_real = float(np.max(poles.real)) if poles.size else -np.inf
     total = hinf_peak(loop.A, loop.B, loop.C, loop.D)
-    channels, converged = {}, total.converged
+    return WeightedCertificate(stable=bool(max_real < 0), max_real_part=max_real,
+                               gamma_verified=total.norm, peak_frequency=total.frequency,
+                               converged=total.converged)  # fmt: skip
+
+
+def channel_norms(aug: AugmentedPlant, k: ObserverController) -> dict[tuple[str, str], float]:
+    """H∞ norm of each block of :func:`weighted_loop`: keys ``(rows, cols)`` with ``rows`` in
+    ``"z", "u", "e"`` (``W_z z``, ``W_u u``, ``W_e e``) and ``cols`` in ``"d", "v", "f"``
+    (``d₀``, noise, ``f₀``); an empty block has norm 0. Raises ``SynthesisError`` when a
+    norm computation does not converge."""
+    loop = weighted_loop(aug, k)
+    out: dict[tuple[str, str], float] = {}
     for r in ROW_GROUPS:
         for c in COLUMN_GROUPS:
             rows, cols = aug.rows(r), aug.columns(c)
             if rows.stop == rows.start or cols.stop == cols.start:
-                channels[(r, c)] = 0.0
+                out[(r, c)] = 0.0
                 continue
             peak = hinf_peak(loop.A, loop.B[:, cols], loop.C[rows], loop.D[rows, cols])
-            channels[(r, c)] = peak.norm
-            converged = converged and peak.converged
-    return WeightedCertificate(stable=bool(max_real < 0), max_real_part=max_real,
-                               gamma_verified=total.norm, peak_frequency=total.frequency,
-                               channels=channels, converged=converged)  # fmt: skip
+            if not peak.converged:
+                raise SynthesisError(f"the H∞ norm of block {r} <- {c} did not converge")
+            out[(r, c)] = peak.norm
+    return out
