@@ -84,7 +84,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
         "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
-        "steps", "status",
+        "weighted", "operating_range", "steps", "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
@@ -92,8 +92,32 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 7
+    assert len(status["completed_steps"]) == 9
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
+
+
+def test_weighted_design_section_is_certified_and_rows_agree(run):
+    weighted = run.report["weighted"]
+    assert [r["c_rows"] for r in weighted["designs"]] == ["printed", "kinematic"]
+    assert all(r["certified"] and r["states"] == 24 for r in weighted["designs"])
+    assert abs(weighted["printed_vs_kinematic_gamma"]) < 0.02
+    passive, ours = weighted["passive"], weighted["designs"][0]["practical"]
+    comfort = zip(ours["comfort_wk_rms"], passive["comfort_wk_rms"], strict=True)
+    assert all(active < still for active, still in comfort)
+    assert run.files["weighted_fig"].read_bytes().startswith(PNG_SIGNATURE)
+    assert "## Weighted design" in run.files["REPORT.md"].read_text()
+
+
+def test_operating_range_is_stable_and_the_multimodel_bound_holds_on_the_grid(run):
+    study = run.report["operating_range"]
+    for design in (study["nominal"], study["multimodel"]):
+        assert design["all_stable"]
+        assert len(design["points"]) == len(study["loads"]) * len(study["speeds"])
+    robust = study["multimodel"]
+    # the small-gain bound covers the whole segment and every speed up to the highest
+    assert max(p["gamma"] for p in robust["points"]) <= robust["design_gamma"] * (1 + 1e-6)
+    assert run.files["operating_range_fig"].read_bytes().startswith(PNG_SIGNATURE)
+    assert "## Robustness over load and speed" in run.files["REPORT.md"].read_text()
 
 
 def test_replay_of_the_saved_controller_matches_the_in_process_run(run):

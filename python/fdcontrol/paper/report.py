@@ -319,7 +319,8 @@ class RunStatus(Section):
 #: the section gives several keys).
 _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
          ("simulation", "simulation"), ("ride", "ride"), ("detection", "detection"),
-         ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"))  # fmt: skip
+         ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
+         ("weighted", "weighted"), ("operating_range", "operating_range"))  # fmt: skip
 
 
 @dataclass
@@ -337,6 +338,8 @@ class ReportSections:
     tracking: TrackingSection | None = None
     outputs: OutputsSection | None = None
     replay: ReplaySection | None = None
+    weighted: Any = None
+    operating_range: Any = None
     steps: list[Step] = field(default_factory=list)
     status: RunStatus = field(default_factory=RunStatus)
 
@@ -713,6 +716,8 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *_simulation_markdown(report.simulation, report.ride),
         *_residuals_markdown(report.tracking, report.detection, report.simulation),
         *_replay_markdown(report.replay, files),
+        *(report.weighted.markdown() if report.weighted is not None else []),
+        *(report.operating_range.markdown() if report.operating_range is not None else []),
         *_timings_and_files(report.steps, files),
     ]
     path.write_text("\n".join(lines))

@@ -315,9 +315,19 @@ def reproduce(
     with run.step("replay of the saved controller with fdcontrol-replay"):
         s.replay = replay_step(checked.replay_binary, s.outputs, s.simulation, s.detection)
         progress("    " + s.replay.summary)
+    with run.step("weighted design: sensor noise, effort, Wk comfort, low-pass on e"):
+        from fdcontrol.paper.weighted_railway import weighted_step
+
+        s.weighted = weighted_step(run.out, s.design.design.controller)
+    with run.step("robustness over load and speed: nominal and multi-model designs"):
+        from fdcontrol.paper.operating_range import operating_range
+
+        s.operating_range = operating_range(run.out)
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
+    files["weighted_fig"] = Path(s.weighted.figure)
+    files["operating_range_fig"] = Path(s.operating_range.figure)
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
 

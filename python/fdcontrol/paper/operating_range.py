@@ -1,0 +1,157 @@
+"""Robustness over the operating range: body load and train speed (:func:`operating_range`).
+
+The vehicle body mass varies with load from empty to crush-laden: :data:`LOADS` adds 0 to
+40 % to the tare body mass of :class:`~fdcontrol.paper.railway.VehicleParams` (38 t; +40 %
+is about 200 passengers of 75 kg), with the pitch inertia scaled alike (passengers spread
+along the body). The speed changes the track input (density ``2π² A_r v``) and the front-rear
+delay ``2 l / v``: :data:`SPEEDS`. For a controller, each grid point gets
+
+* certified closed-loop stability and γ: the independent H∞ norm of the weighted loop at
+  that load with the track weight of that speed (:func:`~fdcontrol.design.weighted_design.
+  certify_weighted`);
+* ride comfort: the Wk-weighted RMS acceleration at the body centre and above the bogies
+  (exact delay, :mod:`fdcontrol.paper.practical`);
+* residual accuracy: the fault-free RMS residual error (m) and the static fault-tracking
+  error ``max |T_rf(0) − I|``.
+
+Two designs are compared: the nominal weighted design (empty body, 55 m/s) and the
+multi-model design (:mod:`fdcontrol.design.multimodel`) for the segment empty → +40 % at the
+highest speed, whose track weight bounds the lower speeds' in the H∞ sense.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fdcontrol.design.multimodel import synthesize_multimodel
+from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
+from fdcontrol.model.plant import Plant
+from fdcontrol.paper import track
+from fdcontrol.paper.practical import Scenario, noisy, output_system, rms_values
+from fdcontrol.paper.railway import VehicleParams, vehicle_plant
+from fdcontrol.paper.report import INTERNAL, Section
+from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
+from fdcontrol.runtime.observer import ObserverController
+
+#: Added body mass, fraction of tare: empty to crush-laden.
+LOADS = (0.0, 0.1, 0.2, 0.3, 0.4)
+#: Train speeds (m/s).
+SPEEDS = (30.0, 55.0, 70.0)
+#: File name of the heat-map figure.
+FIGURE = "operating_range.png"
+
+
+def loaded_plant(load: float) -> Plant:
+    """The physical-parameter vehicle with body mass and pitch inertia times ``1 + load``."""
+    p = VehicleParams()
+    scale = 1.0 + load
+    loaded = dataclasses.replace(
+        p, body_mass=p.body_mass * scale, body_pitch_inertia=p.body_pitch_inertia * scale
+    )
+    return vehicle_plant(loaded)
+
+
+@dataclass
+class GridPoint(Section):
+    """One (load, speed) point of one design (``report.json``: ``operating_range.*[]``)."""
+
+    load: float
+    speed: float
+    stable: bool
+    gamma: float
+    comfort_wk_rms: list[float]
+    residual_error_rms: list[float]
+    static_tracking_error: float
+
+
+def grid_point(controller: ObserverController, load: float, speed: float) -> GridPoint:
+    """Evaluate ``controller`` at one load (fraction) and speed (m/s)."""
+    plant = loaded_plant(load)
+    cert = certify_weighted(railway_weighted_plant(plant, speed).augmented, controller)
+    scenario = Scenario(speed=speed, noise=sensor_noise())
+    p = noisy(plant, scenario.noise)
+    system = output_system(p, controller)
+    comfort = rms_values(p, system, scenario, slice(0, p.nz), comfort=True)
+    first_r = p.nz + p.nu + 2
+    residual = rms_values(p, system, scenario, slice(first_r, None))
+    a, b, c, d = system
+    t_rf = c[first_r:] @ np.linalg.solve(-a, b[:, p.nd :]) + d[first_r:, p.nd :]
+    return GridPoint(
+        load=load, speed=speed, stable=cert.stable, gamma=cert.gamma_verified,
+        comfort_wk_rms=comfort.tolist(), residual_error_rms=residual.tolist(),
+        static_tracking_error=float(np.max(np.abs(t_rf - np.eye(p.nf)))),
+    )  # fmt: skip
+
+
+@dataclass
+class DesignRange(Section):
+    """One design over the grid: its own γ bound, nominal and worst-case values."""
+
+    name: str
+    design_gamma: float
+    nominal_gamma: float
+    worst_gamma: float
+    worst_point: list[float]
+    nominal_comfort: float
+    worst_comfort: float
+    all_stable: bool
+    seconds: float
+    points: list[GridPoint]
+
+
+@dataclass
+class OperatingRangeSection(Section):
+    """Nominal and multi-model designs over (load, speed) (key ``operating_range``)."""
+
+    loads: list[float]
+    speeds: list[float]
+    nominal: DesignRange
+    multimodel: DesignRange
+    multimodel_alpha: float
+    figure: str = ""
+    controllers: dict = field(default_factory=dict, repr=False, metadata=INTERNAL)
+
+    def markdown(self) -> list[str]:
+        """The section of ``REPORT.md``."""
+        from fdcontrol.paper.operating_report import operating_markdown
+
+        return operating_markdown(self)
+
+
+def design_range(name: str, controller, design_gamma: float, seconds: float) -> DesignRange:
+    """Evaluate ``controller`` on the whole grid; nominal point: empty body at 55 m/s."""
+    points = [grid_point(controller, load, speed) for load in LOADS for speed in SPEEDS]
+    nominal = next(p for p in points if p.load == 0.0 and p.speed == track.TRAIN_SPEED)
+    worst = max(points, key=lambda p: p.gamma)
+    return DesignRange(
+        name=name, design_gamma=design_gamma, nominal_gamma=nominal.gamma,
+        worst_gamma=worst.gamma, worst_point=[worst.load, worst.speed],
+        nominal_comfort=nominal.comfort_wk_rms[0],
+        worst_comfort=max(p.comfort_wk_rms[0] for p in points),
+        all_stable=all(p.stable for p in points), seconds=seconds, points=points,
+    )  # fmt: skip
+
+
+def operating_range(out_dir: Path | None = None) -> OperatingRangeSection:
+    """Both designs over the grid (and the heat map in ``out_dir`` if given)."""
+    nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0)))
+    vertices = [railway_weighted_plant(loaded_plant(x), max(SPEEDS)) for x in (LOADS[0], LOADS[-1])]
+    robust = synthesize_multimodel(vertices)
+    section = OperatingRangeSection(
+        loads=list(LOADS), speeds=list(SPEEDS),
+        nominal=design_range("nominal (empty, 55 m/s)", nominal.controller, nominal.gamma,
+                             nominal.timings["total"]),
+        multimodel=design_range("multi-model (empty..+40 %, 70 m/s)", robust.controller,
+                                robust.gamma, robust.seconds),
+        multimodel_alpha=robust.alpha,
+        controllers={"nominal": nominal.controller, "multimodel": robust.controller},
+    )  # fmt: skip
+    if out_dir is not None:
+        from fdcontrol.paper.operating_report import heat_map
+
+        section.figure = str(heat_map(Path(out_dir) / FIGURE, section))
+    return section

@@ -1,0 +1,101 @@
+"""REPORT.md part and heat map of the operating-range study (:mod:`~.operating_range`).
+
+Takes the section by its fields (no import of the study, so the study may import this)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _matrix(design, loads, speeds, value) -> np.ndarray:
+    out = np.full((len(loads), len(speeds)), np.nan)
+    for p in design.points:
+        out[loads.index(p.load), speeds.index(p.speed)] = value(p)
+    return out
+
+
+def heat_map(path: Path, section) -> Path:
+    """γ and centre comfort over (load, speed) for both designs: a 2 x 2 grid of maps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loads, speeds = section.loads, section.speeds
+    designs = (section.nominal, section.multimodel)
+    quantities = (("certified γ (weighted loop)", lambda p: p.gamma),
+                  ("comfort a_w, body centre (m/s²)", lambda p: p.comfort_wk_rms[0]))  # fmt: skip
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), squeeze=False)
+    for col, (label, value) in enumerate(quantities):
+        grids = [_matrix(d, loads, speeds, value) for d in designs]
+        low, high = min(np.nanmin(g) for g in grids), max(np.nanmax(g) for g in grids)
+        for row, (design, grid) in enumerate(zip(designs, grids, strict=True)):
+            ax = axes[row, col]
+            image = ax.imshow(grid, origin="lower", aspect="auto", vmin=low, vmax=high,
+                              cmap="viridis")  # fmt: skip
+            for (i, j), v in np.ndenumerate(grid):
+                ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="w", fontsize=8)
+            ax.set_xticks(range(len(speeds)), [f"{s:g}" for s in speeds])
+            ax.set_yticks(range(len(loads)), [f"+{100 * x:.0f} %" for x in loads])
+            ax.set_xlabel("speed (m/s)")
+            ax.set_ylabel("body load")
+            ax.set_title(f"{design.name}: {label}", fontsize=9)
+            fig.colorbar(image, ax=ax)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _g(v, digits: int = 4) -> str:
+    return f"{v:.{digits}g}"
+
+
+def operating_markdown(s) -> list[str]:
+    """``## Operating range``: the grid table and the nominal-vs-worst summary."""
+    lines = [
+        "## Robustness over load and speed",
+        "",
+        "Body mass +0 to +40 % (empty to crush-laden, pitch inertia alike), speed "
+        f"{', '.join(f'{v:g}' for v in s.speeds)} m/s (track density and front-rear delay). "
+        "γ: the certified norm of the weighted loop at that point; comfort: Wk-weighted RMS "
+        "at centre / front / rear; residual: fault-free RMS error (mm), static tracking "
+        "error max |T_rf(0) − I|.",
+        "",
+        "| design | γ bound of the design | γ nominal (empty, 55 m/s) | γ worst (at) | comfort "
+        "nominal | comfort worst | stable everywhere | design s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for d in (s.nominal, s.multimodel):
+        lines.append(
+            f"| {d.name} | {_g(d.design_gamma)} | {_g(d.nominal_gamma)} | {_g(d.worst_gamma)} "
+            f"(+{100 * d.worst_point[0]:.0f} %, {d.worst_point[1]:g} m/s) | "
+            f"{_g(d.nominal_comfort, 3)} | {_g(d.worst_comfort, 3)} | "
+            f"{'yes' if d.all_stable else 'NO'} | {d.seconds:.1f} |"
+        )
+    lines += [
+        "",
+        f"The multi-model design is one controller for the segment empty → +40 % at "
+        f"{max(s.speeds):g} m/s, by the small-gain theorem with a constant scaling "
+        f"(α = {s.multimodel_alpha:.3g}): a convex relaxation whose bound holds for every "
+        "load in the segment and every speed up to the highest (the H∞ track weight grows "
+        "with speed). It is conservative: a repeated real parameter is treated as a complex "
+        "uncertainty of the same size.",
+        "",
+        "| design | load | speed (m/s) | stable | γ | comfort (m/s²) | residual RMS (mm) | "
+        "static tracking error |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for d in (s.nominal, s.multimodel):
+        for p in d.points:
+            lines.append(
+                f"| {d.name.split(' ')[0]} | +{100 * p.load:.0f} % | {p.speed:g} | "
+                f"{'yes' if p.stable else 'NO'} | {_g(p.gamma)} | "
+                f"{' / '.join(_g(v, 3) for v in p.comfort_wk_rms)} | "
+                f"{' / '.join(_g(1e3 * v, 3) for v in p.residual_error_rms)} | "
+                f"{p.static_tracking_error:.2g} |"
+            )
+    lines += ["", f"![operating range]({Path(s.figure).name if s.figure else ''})", ""]
+    return lines
