@@ -16,7 +16,8 @@ delay ``2 l / v``: :data:`SPEEDS`. For a controller, each grid point gets
 
 Two designs are compared: the nominal weighted design (empty body, 55 m/s) and the
 multi-model design (:mod:`fdcontrol.design.multimodel`) for the segment empty → +40 % at the
-highest speed, whose track weight bounds the lower speeds' in the H∞ sense.
+highest speed, whose track weight bounds the lower speeds' in the H∞ sense. The grid is a
+sweep (:mod:`fdcontrol.design.sweep`): in-process by default, on Dask when asked.
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from fdcontrol.design.multimodel import synthesize_multimodel
+from fdcontrol.design.sweep import SweepTask, run_sweep
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
+from fdcontrol.errors import SynthesisError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
 from fdcontrol.paper.practical import Scenario, noisy, output_system, rms_values
@@ -122,9 +125,34 @@ class OperatingRangeSection(Section):
         return operating_markdown(self)
 
 
-def design_range(name: str, controller, design_gamma: float, seconds: float) -> DesignRange:
+def point_summary(controller: ObserverController, load: float, speed: float) -> dict:
+    """:func:`grid_point` as a JSON summary: the task function of the sweep."""
+    return grid_point(controller, load, speed).as_dict()
+
+
+def evaluate_grid(controller: ObserverController, scheduler: object = "serial") -> list[GridPoint]:
+    """:func:`grid_point` at every (load, speed) of the grid, by
+    :func:`fdcontrol.design.sweep.run_sweep` (``scheduler``: ``"serial"``, ``"local"`` for a
+    Dask ``LocalCluster``, a scheduler address or a ``distributed.Client``).
+
+    Raises
+    ------
+    SynthesisError
+        A grid point failed (its error is in the message).
+    """
+    tasks = [SweepTask(args=(controller, load, speed), label={"load": load, "speed": speed})
+             for load in LOADS for speed in SPEEDS]  # fmt: skip
+    results = run_sweep(point_summary, tasks, scheduler=scheduler)
+    failed = [r for r in results if not r.ok]
+    if failed:
+        raise SynthesisError(f"grid point {failed[0].label} failed: {failed[0].error}")
+    return [GridPoint(**r.value) for r in results]
+
+
+def design_range(name: str, controller, design_gamma: float, seconds: float,
+                 scheduler: object = "serial") -> DesignRange:  # fmt: skip
     """Evaluate ``controller`` on the whole grid; nominal point: empty body at 55 m/s."""
-    points = [grid_point(controller, load, speed) for load in LOADS for speed in SPEEDS]
+    points = evaluate_grid(controller, scheduler)
     nominal = next(p for p in points if p.load == 0.0 and p.speed == track.TRAIN_SPEED)
     worst = max(points, key=lambda p: p.gamma)
     return DesignRange(
@@ -136,17 +164,20 @@ def design_range(name: str, controller, design_gamma: float, seconds: float) -> 
     )  # fmt: skip
 
 
-def operating_range(out_dir: Path | None = None) -> OperatingRangeSection:
-    """Both designs over the grid (and the heat map in ``out_dir`` if given)."""
+def operating_range(
+    out_dir: Path | None = None, scheduler: object = "serial"
+) -> OperatingRangeSection:
+    """Both designs over the grid (and the heat map in ``out_dir`` if given); the grid runs
+    on ``scheduler`` (see :func:`evaluate_grid`)."""
     nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0)))
     vertices = [railway_weighted_plant(loaded_plant(x), max(SPEEDS)) for x in (LOADS[0], LOADS[-1])]
     robust = synthesize_multimodel(vertices)
     section = OperatingRangeSection(
         loads=list(LOADS), speeds=list(SPEEDS),
         nominal=design_range("nominal (empty, 55 m/s)", nominal.controller, nominal.gamma,
-                             nominal.timings["total"]),
+                             nominal.timings["total"], scheduler),
         multimodel=design_range("multi-model (empty..+40 %, 70 m/s)", robust.controller,
-                                robust.gamma, robust.seconds),
+                                robust.gamma, robust.seconds, scheduler),
         multimodel_alpha=robust.alpha,
         controllers={"nominal": nominal.controller, "multimodel": robust.controller},
     )  # fmt: skip
