@@ -8,21 +8,11 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
+from random_systems import random_controller
 
 
 def controller(ny: int = 2) -> ObserverController:
-    rng = np.random.default_rng(0)
-    n, nu, nr = 3, 1, 2
-    return ObserverController(
-        a=rng.standard_normal((n, n)) - 3 * np.eye(n),
-        b_u=rng.standard_normal((n, nu)),
-        b_y=rng.standard_normal((n, ny)),
-        c=rng.standard_normal((nu, n)),
-        d=rng.standard_normal((nu, ny)),
-        c_r=rng.standard_normal((nr, n)),
-        d_ru=rng.standard_normal((nr, nu)),
-        d_ry=rng.standard_normal((nr, ny)),
-    )
+    return random_controller(0, (3, 1, ny, 2))
 
 
 @pytest.mark.parametrize("method", ["zoh", "rk4"])

@@ -10,34 +10,18 @@ from __future__ import annotations
 import json
 import subprocess
 
-import numpy as np
 import pytest
 
 from fdcontrol.controller_file import CusumSettings, load_controller, save_controller
 from fdcontrol.errors import ControllerFileError
-from fdcontrol.runtime.observer import ObserverController
-
-
-def _controller() -> ObserverController:
-    rng = np.random.default_rng(11)
-    n, nu, ny, nr = 2, 1, 2, 1
-    return ObserverController(
-        a=rng.standard_normal((n, n)) - 3 * np.eye(n),
-        b_u=rng.standard_normal((n, nu)),
-        b_y=rng.standard_normal((n, ny)),
-        c=rng.standard_normal((nu, n)),
-        d=rng.standard_normal((nu, ny)),
-        c_r=rng.standard_normal((nr, n)),
-        d_ru=rng.standard_normal((nr, nu)),
-        d_ry=rng.standard_normal((nr, ny)),
-    )
+from random_systems import random_controller
 
 
 @pytest.fixture
 def good_file(tmp_path):
     return save_controller(
         tmp_path / "good.json",
-        _controller(),
+        random_controller(11, (2, 1, 2, 1)),
         discrete_dt=0.01,
         cusum=[CusumSettings()],
         provenance={"plant": "test"},

@@ -32,6 +32,14 @@ ALGEBRAIC_LOOP_RCOND: float
 CONTROLLER_MATRIX_NAMES: tuple[str, str, str, str, str, str, str, str]
 #: The discretisation methods, ``("zoh", "rk4")``.
 METHODS: tuple[str, str]
+#: Largest controller file read, bytes (64 MiB).
+MAX_CONTROLLER_FILE_BYTES: int
+#: Largest number of entries of any matrix taken from Python or allocated by the runtime
+#: (2**28); a larger shape is refused before anything is copied.
+MAX_WORK_ENTRIES: int
+#: Largest order of a matrix exponential (1024): the ZOH of n states and m inputs needs
+#: order n + m when m <= n, else 2n.
+MAX_EXPM_ORDER: int
 
 _Array = npt.NDArray[np.float64]
 #: ``(sample, channel, direction, onset, statistic)``, direction "up" or "down".
@@ -101,8 +109,12 @@ class _ControllerFileDict(TypedDict):
     cusum: list[_CusumDict] | None
     provenance: dict[str, Any]
 
-def parse_controller_file(text: str, source: str = "<text>") -> _ControllerFileDict:
+def parse_controller_file(text: str | bytes, source: str = "<text>") -> _ControllerFileDict:
     """Read and validate the controller file ``text`` with the strict Rust reader.
+
+    Given ``bytes`` (the file's content), they are judged as ``fdcontrol-replay`` judges a
+    file: at most ``MAX_CONTROLLER_FILE_BYTES``, UTF-8 (else the offset of the first bad
+    byte), then the text.
 
     Raises ``fdcontrol.errors.ControllerFileError`` with the message ``fdcontrol-replay``
     prints: ``"{source}: ..."`` naming the JSON path (and line and column while reading the
@@ -328,3 +340,10 @@ class Cusum:
 
 def calibrate(r: _Array) -> tuple[_Array, _Array]:
     """``(mu0, sigma)`` per channel of the fault-free residuals ``r`` ``(N, nr)``, ``N >= 2``."""
+
+def replay_main(argv: list[str], closed: tuple[bool, bool, bool] = ...) -> int:
+    """Run ``fdcontrol-replay`` with the command line ``argv`` (program name first) in this
+    process, on descriptors 0, 1 and 2, and return its exit status (0, 1 I/O failure, 2 bad
+    input, 130/143 on SIGINT/SIGTERM). The GIL is released while it runs. ``closed`` says
+    which standard streams were closed at start-up (``sys.__stdin__ is None``, ...).
+    """

@@ -72,6 +72,22 @@ def _print_reproduction(result, seed: int) -> None:
     print(f"  time: {sum(st.seconds for st in steps):.1f} s in {len(steps)} steps")
 
 
+def _cmd_replay(argv: list[str]) -> int:
+    """``fdcontrol replay ARGS``: ``fdcontrol-replay ARGS`` run in this process.
+
+    The replay is the Rust library of ``fdcontrol-replay`` bound into ``fdcontrol._core``: the
+    same options, messages, output and exit statuses (0, 1 I/O, 2 bad input, 130/143 on
+    SIGINT/SIGTERM), the GIL released while it runs.
+    """
+    from fdcontrol import _core
+
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+    closed = (sys.__stdin__ is None, sys.__stdout__ is None, sys.__stderr__ is None)
+    return _core.replay_main(["fdcontrol-replay", *argv], closed)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
     parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
@@ -87,11 +103,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--duration", type=float, default=10.0, help="simulated seconds (>= 7)")
     rep.add_argument("--quick", action="store_true", help="γ of the literal reading only")
     rep.set_defaults(func=_cmd_reproduce)
+    # Listed for --help only: main() hands everything after `replay` to the replay.
+    sub.add_parser(
+        "replay",
+        add_help=False,
+        help="replay a sensor CSV through a controller file (fdcontrol-replay's options: "
+        "fdcontrol replay --help)",
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``fdcontrol`` console script; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["replay"]:
+        return _cmd_replay(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))

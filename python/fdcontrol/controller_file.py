@@ -318,21 +318,17 @@ def load_controller(path: str | os.PathLike[str]) -> ControllerFile:
     Raises
     ------
     ControllerFileError
-        The file is not UTF-8 (the message gives the byte offset), not JSON, not a controller
-        file, of another version, or invalid; the message names the file and the JSON path
-        (and line and column while reading the text).
+        The file is larger than ``_core.MAX_CONTROLLER_FILE_BYTES``, not UTF-8 (the message
+        gives the byte offset), not JSON, not a controller file, of another version, or
+        invalid; the message names the file and the JSON path (and line and column while
+        reading the text), in the words of ``fdcontrol-replay``.
     OSError
         The file cannot be read.
     """
-    data = Path(path).read_bytes()
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        # The words of fdcontrol-replay.
-        raise ControllerFileError(
-            f"{path}: not UTF-8 text (invalid byte at offset {exc.start})"
-        ) from None
-    return parse_controller(text, source=str(path))
+    with Path(path).open("rb") as f:
+        # As fdcontrol-replay reads it: at most one byte over the budget, judged in Rust.
+        data = f.read(_core.MAX_CONTROLLER_FILE_BYTES + 1)
+    return ControllerFile._from_doc(_core.parse_controller_file(data, str(path)))
 
 
 def parse_controller(text: str, *, source: str = "<text>") -> ControllerFile:

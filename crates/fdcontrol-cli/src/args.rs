@@ -11,8 +11,9 @@ use crate::replay::PRIMING_MAX;
 #[derive(Debug, Clone, Parser)]
 #[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = after_help())]
 pub struct Args {
-    /// Controller file (JSON, format version 1, docs/controller-format.md).
-    #[arg(long, short, value_name = "FILE")]
+    /// Controller file (JSON, format version 1, docs/controller-format.md); `-` reads
+    /// stdin.
+    #[arg(long, short, value_name = "FILE|-")]
     pub controller: String,
 
     /// Sensor CSV: a header line, then one row per sample with a time column (seconds) and
@@ -72,6 +73,11 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = BadRow::Error)]
     pub on_bad_row: BadRow,
 
+    /// Refuse a last line without a line terminator, even one that reads as a complete row
+    /// (by default such a line is replayed, with a warning; an incomplete one is an error).
+    #[arg(long)]
+    pub strict_eof: bool,
+
     /// No progress bar and no summary (warnings and errors are still printed).
     #[arg(long, short)]
     pub quiet: bool,
@@ -118,9 +124,19 @@ error before that (a missing column, too few rows for the sample time) leaves no
 and an existing file untouched; an input without data rows gives the header alone. An \
 --output that is the input or the controller file (by path or hard link) is an error.
 
-Exit status: 0 success, 1 I/O failure, 2 bad input (CSV, controller file or arguments). \
-On an error every row written before it is complete and flushed; a failing write is \
-reported as such (the rows replayed before it may not all have reached the output)."
+Last line: a last line without a line terminator (a file cut off, or written without a \
+final newline) is replayed only when it reads as a complete row (every field present and \
+numeric), with a warning, as a cut cannot be seen inside a number; any problem in it is an \
+error whatever --on-bad-row says. --strict-eof makes every such line an error.
+
+Exit status: 0 success, 1 I/O failure (a missing file, a failing write, a closed standard \
+output), 2 bad input (CSV, controller file or arguments), 130 and 143 when SIGINT and \
+SIGTERM stop the replay: it stops between two rows, flushes every replayed row and says \
+how many on stderr. A reader of the output that goes away (`fdcontrol-replay ... | head`, \
+a closed pipe) ends the replay quietly with status 0, as grep does; a closed or failing \
+standard output or file is an error. On an error every row written before it is complete \
+and flushed; a failing write is reported as such (the rows replayed before it may not all \
+have reached the output)."
     )
 }
 

@@ -9,6 +9,7 @@
 //! Names from the header or the command line appear in messages escaped onto one line and
 //! shortened ([`crate::text::name`]).
 
+use std::collections::HashMap;
 use std::fmt;
 use std::io::{BufReader, Read};
 
@@ -111,6 +112,9 @@ pub struct Row {
     pub y: Vec<f64>,
     /// The first bad cell, if any.
     pub problem: Option<RowProblem>,
+    /// The row is the last line of the input and has no line terminator (it reads as a
+    /// complete row: an incomplete one is an error of [`SensorReader::read`]).
+    pub unterminated: bool,
 }
 
 /// Reads the sensor CSV row by row in constant memory.
@@ -122,6 +126,8 @@ pub struct SensorReader<R: Read> {
     header: Vec<String>,
     time_col: usize,
     y_cols: Vec<usize>,
+    /// A last line without a terminator is an error even when it reads as complete.
+    strict_eof: bool,
 }
 
 /// The header names of a message: `[t, y1, y2]`, shortened when long.
@@ -137,38 +143,70 @@ fn header_list(header: &[String]) -> String {
     format!("[{}]", shown.join(", "))
 }
 
-/// The header: its names and its line.
+/// The names of a message, `a, b, c`, shortened when long.
+fn name_list(names: &[&str]) -> String {
+    let mut shown: Vec<String> = names
+        .iter()
+        .take(HEADER_LIST_MAX)
+        .map(|h| text::name(h))
+        .collect();
+    if names.len() > HEADER_LIST_MAX {
+        shown.push(format!("... ({} in all)", names.len()));
+    }
+    shown.join(", ")
+}
+
+/// The header: its names, its line, and where each name is (its first two columns).
 struct Header<'a> {
     file: &'a str,
     names: &'a [String],
     line: u64,
+    columns: HashMap<&'a str, (usize, Option<usize>)>,
+}
+
+impl<'a> Header<'a> {
+    fn new(file: &'a str, names: &'a [String], line: u64) -> Self {
+        let mut columns = HashMap::with_capacity(names.len());
+        for (i, name) in names.iter().enumerate() {
+            columns
+                .entry(name.as_str())
+                .and_modify(|(_, second): &mut (usize, Option<usize>)| {
+                    second.get_or_insert(i);
+                })
+                .or_insert((i, None));
+        }
+        Header {
+            file,
+            names,
+            line,
+            columns,
+        }
+    }
 }
 
 /// Index of the column `name` in the header; an error when it is absent (naming `what` it
-/// is for and the header found) or appears more than once.
-fn find_column(header: &Header<'_>, name: &str, what: &str, hint: &str) -> Result<usize, Failure> {
-    let Header {
-        file,
-        names: header,
-        line,
-    } = *header;
-    let mut at = header
-        .iter()
-        .enumerate()
-        .filter(|(_, h)| h.as_str() == name);
-    match (at.next(), at.next()) {
-        (Some((i, _)), None) => Ok(i),
-        (Some((i, _)), Some((j, _))) => Err(Failure::bad(format!(
+/// is for, the header found and `hint()`) or appears more than once.
+fn find_column(
+    header: &Header<'_>,
+    name: &str,
+    what: &str,
+    hint: &dyn Fn() -> String,
+) -> Result<usize, Failure> {
+    let (file, line) = (header.file, header.line);
+    match header.columns.get(name).copied() {
+        Some((i, None)) => Ok(i),
+        Some((i, Some(j))) => Err(Failure::bad(format!(
             "{file} line {line}: column `{}` ({what}) appears more than once in the header \
              (columns {} and {})",
             text::name(name),
             i + 1,
             j + 1
         ))),
-        (None, _) => Err(Failure::bad(format!(
-            "{file} line {line}: no column `{}` ({what}) in the header {}{hint}",
+        None => Err(Failure::bad(format!(
+            "{file} line {line}: no column `{}` ({what}) in the header {}{}",
             text::name(name),
-            header_list(header)
+            header_list(header.names),
+            hint()
         ))),
     }
 }
@@ -183,7 +221,7 @@ fn read_header<R: Read>(
         Next::End => Err(Failure::bad(format!(
             "{name}: the input is empty (expected a header line with a time \
                  column and the measurements {})",
-            y_names.join(", ")
+            name_list(y_names)
         ))),
         Next::Malformed { line, why } => Err(Failure::bad(format!(
             "{name} line {line}: malformed header: {}",
@@ -201,14 +239,11 @@ fn read_header<R: Read>(
 /// The time column: `time_column`, or `t`, else `time`.
 fn time_column(at: &Header<'_>, time_column: Option<&str>) -> Result<usize, Failure> {
     match time_column {
-        Some(t) => find_column(at, t, "time, from --time-column", ""),
-        None if at.names.iter().any(|h| h == "t") => find_column(at, "t", "time", ""),
-        None => find_column(
-            at,
-            "time",
-            "time",
-            "; there is no column `t` either (name the time column with --time-column)",
-        ),
+        Some(t) => find_column(at, t, "time, from --time-column", &String::new),
+        None if at.columns.contains_key("t") => find_column(at, "t", "time", &String::new),
+        None => find_column(at, "time", "time", &|| {
+            "; there is no column `t` either (name the time column with --time-column)".to_owned()
+        }),
     }
 }
 
@@ -229,12 +264,12 @@ fn measurement_column(
         ),
         None => (y, format!("measurement {} of {ny}", i + 1)),
     };
-    let hint = match mapped {
+    let hint = || match mapped {
         Some(_) => String::new(),
         None => format!(
             "; the controller's measurements are {} (rename a column with --map \
              {y}=COLUMN)",
-            y_names.join(", ")
+            name_list(y_names)
         ),
     };
     let col = find_column(at, column, &what, &hint)?;
@@ -267,11 +302,7 @@ impl<R: Read> SensorReader<R> {
         let mut records = Records::new(BufReader::with_capacity(CAPACITY, input));
         let (header, header_line) = read_header(&mut records, name, y_names)?;
         check_map(map, y_names)?;
-        let at = Header {
-            file: name,
-            names: &header,
-            line: header_line,
-        };
+        let at = Header::new(name, &header, header_line);
         let time_col = self::time_column(&at, time_column)?;
         let y_cols = (0..y_names.len())
             .map(|i| measurement_column(&at, i, y_names, map, time_col))
@@ -282,7 +313,14 @@ impl<R: Read> SensorReader<R> {
             header,
             time_col,
             y_cols,
+            strict_eof: false,
         })
+    }
+
+    /// Makes a last line without a line terminator an error even when it reads as a
+    /// complete row (`--strict-eof`).
+    pub fn strict_eof(&mut self, strict: bool) {
+        self.strict_eof = strict;
     }
 
     /// File name used in messages.
@@ -291,10 +329,31 @@ impl<R: Read> SensorReader<R> {
     }
 
     /// Reads the next data row into `row` (its `y` is resized to the number of measurements).
-    /// Returns `false` at the end of the input. Errors are read failures and records longer
-    /// than [`crate::records::MAX_RECORD`]; bad cells and malformed records are not errors
-    /// but [`Row::problem`].
+    /// Returns `false` at the end of the input. Errors are read failures, records longer
+    /// than [`crate::records::MAX_RECORD`], and a last line without a line terminator that
+    /// has a problem (the input looks cut off) or any such line under [`Self::strict_eof`];
+    /// other bad cells and malformed records are not errors but [`Row::problem`].
     pub fn read(&mut self, row: &mut Row) -> Result<bool, Failure> {
+        let more = self.read_row(row)?;
+        row.unterminated = more && self.records.unterminated();
+        if !row.unterminated {
+            return Ok(more);
+        }
+        let cut = "the last line has no line terminator";
+        match &row.problem {
+            Some(p) => Err(Failure::bad(format!(
+                "{} ({cut}: the input looks cut off)",
+                self.describe(row.line, p)
+            ))),
+            None if self.strict_eof => Err(Failure::bad(format!(
+                "{} line {}: {cut} (--strict-eof)",
+                self.name, row.line
+            ))),
+            None => Ok(true),
+        }
+    }
+
+    fn read_row(&mut self, row: &mut Row) -> Result<bool, Failure> {
         let next = self
             .records
             .next_record()
@@ -378,7 +437,7 @@ fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> 
                 text::name(y),
                 text::name(column),
                 text::name(y),
-                y_names.join(", ")
+                name_list(y_names)
             )));
         }
         if let Some((_, first)) = map[..i].iter().find(|(other, _)| other == y) {

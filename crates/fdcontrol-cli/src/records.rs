@@ -2,7 +2,8 @@
 // the exact line (and field) of the input.
 //! CSV records from a byte stream, line by line in bounded memory, with exact line numbers.
 //!
-//! Fields are separated by `,`; a record ends at `\n` (a preceding `\r` is dropped). A field
+//! Fields are separated by `,`; a record ends at `\n` (a preceding `\r` is dropped) or at
+//! the end of the input ([`Records::unterminated`] tells which). A field
 //! whose first non-blank byte is `"` is quoted: it runs to the next `"` that is not doubled
 //! (`""` stands for one `"`), may contain commas and line breaks, and may be followed only by
 //! blanks before the next comma. Lines that are empty or blank are skipped. A UTF-8 byte order
@@ -78,6 +79,8 @@ pub struct Records<R: BufRead> {
     /// Field ranges into `raw` (no quotes in the record) or `unquoted`.
     fields: Vec<(usize, usize)>,
     quoted: bool,
+    /// The last record ended at the end of the input, without a line break.
+    unterminated: bool,
 }
 
 impl<R: BufRead> Records<R> {
@@ -91,6 +94,7 @@ impl<R: BufRead> Records<R> {
             unquoted: Vec::new(),
             fields: Vec::with_capacity(16),
             quoted: false,
+            unterminated: false,
         }
     }
 
@@ -116,8 +120,21 @@ impl<R: BufRead> Records<R> {
         Ok(n)
     }
 
+    /// Whether the last record read ended at the end of the input without a line break (a
+    /// last line without a terminator: the input may have been cut off inside it).
+    pub fn unterminated(&self) -> bool {
+        self.unterminated
+    }
+
     /// Reads the next non-blank record.
     pub fn next_record(&mut self) -> Result<Next, ReadError> {
+        let next = self.next_record_inner()?;
+        // A line is only ever cut short by the end of the input (a longer one is an error).
+        self.unterminated = next != Next::End && self.raw.last() != Some(&b'\n');
+        Ok(next)
+    }
+
+    fn next_record_inner(&mut self) -> Result<Next, ReadError> {
         loop {
             self.raw.clear();
             let line = self.lines + 1;

@@ -5,20 +5,26 @@
 //! time and the controller are known: an error before that leaves no output. An output that
 //! is the input file or the controller file (also through a hard link, or stdout redirected
 //! to it) is refused before anything is written.
+//!
+//! The replay looks at the [`Interrupt`] before each row: on SIGINT or SIGTERM it stops,
+//! flushes the rows it replayed and reports how many. A write that fails because the
+//! output's reader went away (`EPIPE`) ends it quietly ([`Failure::ClosedPipe`]).
 
 use std::fs::{File, Metadata};
 use std::io::{self, IsTerminal, Read, Write};
 
 use fdcontrol_core::{CoreError, Cusum, DiscreteController, Discretization};
-use fdcontrol_file::{ControllerFile, RuntimeSource};
+use fdcontrol_file::{ControllerFile, MAX_FILE_BYTES, RuntimeSource};
 
 use crate::args::{Args, BadRow, Method};
 use crate::checks;
 use crate::error::Failure;
 use crate::input::{Row, SensorReader};
+use crate::interrupt::{Interrupt, Signal};
 use crate::output::RowWriter;
 use crate::progress::Progress;
 use crate::sampling::Clock;
+use crate::streams::StdStreams;
 use crate::summary::Summary;
 use crate::text::{self, num};
 
@@ -30,14 +36,25 @@ const STDOUT: &str = "<stdout>";
 /// `--on-bad-row skip` or `hold`, without `--dt`); they are held in memory until replayed.
 pub const PRIMING_MAX: usize = 256;
 
-/// Runs `fdcontrol-replay` with `args`: the replay, or the controller dump.
-pub fn run(args: &Args) -> Result<(), Failure> {
-    let controller_name = text::escape(&args.controller);
+/// What a replay runs in: the flag that stops it, and the standard streams as the process
+/// was given them.
+#[derive(Debug, Default)]
+pub struct Session {
+    /// Set by SIGINT or SIGTERM.
+    pub interrupt: Interrupt,
+    /// Which standard streams were closed at start.
+    pub streams: StdStreams,
+}
+
+/// Runs `fdcontrol-replay` with `args` in `session`: the replay, or the controller dump.
+pub fn run(args: &Args, session: &Session) -> Result<(), Failure> {
+    let input = args.input.as_deref().unwrap_or("-");
+    check_streams(args, input, session.streams)?;
+    let controller_name = name_of(&args.controller);
     let file = load_controller(&args.controller)?;
     if let Some(dest) = &args.dump_controller {
         return dump_controller(&file, dest);
     }
-    let input = args.input.as_deref().unwrap_or("-");
     let (reader, metadata, input_name) = open_input(input)?;
     refuse_overwrite(args, input, metadata.as_ref())?;
     let size = metadata.as_ref().filter(|m| m.is_file()).map(Metadata::len);
@@ -53,8 +70,18 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let columns = output_columns(&file, monitored, &controller_name)?;
     let r_names: Vec<String> = file.signals().r.iter().map(|s| s.name.clone()).collect();
     let mut summary = Summary::new(r_names);
+    sensors.strict_eof(args.strict_eof);
     let start = prime(args, &file, &controller_name, &mut sensors, &mut summary)
         .map_err(|f| f.with_suffix(" [no output written]"))?;
+    if let Some(signal) = session.interrupt.signal() {
+        return Err(Failure::Interrupted {
+            signal,
+            message: format!(
+                "interrupted by {} before the first row was replayed [no output written]",
+                signal.name()
+            ),
+        });
+    }
 
     let (out, output_name) = open_output(&args.output)?;
     let mut progress = Progress::new(size.unwrap_or(0), show_progress(args, size));
@@ -62,6 +89,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let output = Output {
         writer: &mut writer,
         columns: &columns,
+        interrupt: &session.interrupt,
     };
     let result = replay(
         args,
@@ -95,7 +123,8 @@ struct Names<'a> {
     output: &'a str,
 }
 
-/// Ends the replay: the summary when it and the flush succeeded, else the error to report.
+/// Ends the replay: the summary when it and the flush succeeded, else the error to report
+/// (nothing when the output's reader went away).
 fn conclude(
     args: &Args,
     names: Names<'_>,
@@ -103,6 +132,11 @@ fn conclude(
     result: Result<Summary, Stop>,
     flushed: io::Result<()>,
 ) -> Result<(), Failure> {
+    let broken = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
+    if matches!(&result, Err(Stop::Write(e, _)) if broken(e)) || flushed.as_ref().is_err_and(broken)
+    {
+        return Err(Failure::ClosedPipe);
+    }
     let writing = |e: &io::Error| format!("writing {}: {e}", names.output);
     match (result, flushed) {
         (Ok(summary), Ok(())) => {
@@ -128,21 +162,76 @@ fn conclude(
              {failure}]",
             writing(&e)
         ))),
+        (Err(Stop::Signal(signal, rows)), Ok(())) => Err(Failure::Interrupted {
+            signal,
+            message: format!(
+                "interrupted by {}: {rows} rows replayed, every one of them written to {}",
+                signal.name(),
+                names.output
+            ),
+        }),
+        (Err(Stop::Signal(signal, rows)), Err(e)) => Err(Failure::Io(format!(
+            "{} [interrupted by {} after {rows} rows; the output may hold fewer]",
+            writing(&e),
+            signal.name()
+        ))),
     }
 }
 
-/// Reads and parses the controller file at `path`.
+/// Refuses to read or write a standard stream that was closed when the process started
+/// (which would read nothing or write into nothing and succeed), and to read the
+/// controller and the CSV both from stdin.
+fn check_streams(args: &Args, input: &str, streams: StdStreams) -> Result<(), Failure> {
+    let writes_stdout = match &args.dump_controller {
+        Some(dest) => dest == "-",
+        None => args.output == "-",
+    };
+    if writes_stdout && streams.stdout_closed {
+        return Err(Failure::Io(format!(
+            "writing {STDOUT}: the standard output is closed; give --output FILE or \
+             redirect it"
+        )));
+    }
+    let controller_from_stdin = args.controller == "-";
+    let csv_from_stdin = args.dump_controller.is_none() && input == "-";
+    if controller_from_stdin && csv_from_stdin {
+        return Err(Failure::bad(
+            "--controller - and --input - both read the standard input; give one of them a \
+             file",
+        ));
+    }
+    if (controller_from_stdin || csv_from_stdin) && streams.stdin_closed {
+        return Err(Failure::Io(format!(
+            "reading {STDIN}: the standard input is closed"
+        )));
+    }
+    Ok(())
+}
+
+/// The name of the input file `path` in messages (`-`: `<stdin>`).
+fn name_of(path: &str) -> String {
+    if path == "-" {
+        STDIN.to_owned()
+    } else {
+        text::escape(path)
+    }
+}
+
+/// Reads and parses the controller file at `path` (`-`: stdin), reading at most one byte
+/// more than [`MAX_FILE_BYTES`].
 fn load_controller(path: &str) -> Result<ControllerFile, Failure> {
-    let name = text::escape(path);
-    let bytes = std::fs::read(path)
-        .map_err(|e| Failure::io(&format!("cannot read controller file {name}"), &e))?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        Failure::bad(format!(
-            "{name}: not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ))
-    })?;
-    fdcontrol_file::parse(&text).map_err(|e| Failure::bad(e.in_source(&name)))
+    let name = name_of(path);
+    let limit = u64::try_from(MAX_FILE_BYTES)
+        .unwrap_or(u64::MAX)
+        .saturating_add(1);
+    let mut bytes = Vec::new();
+    let read = if path == "-" {
+        io::stdin().lock().take(limit).read_to_end(&mut bytes)
+    } else {
+        File::open(path).and_then(|f| f.take(limit).read_to_end(&mut bytes))
+    };
+    read.map_err(|e| Failure::io(&format!("cannot read controller file {name}"), &e))?;
+    fdcontrol_file::parse_bytes(&bytes).map_err(|e| Failure::bad(e.in_source(&name)))
 }
 
 /// Writes the controller file as normalised JSON to `dest` (`-`: stdout).
@@ -151,7 +240,7 @@ fn dump_controller(file: &ControllerFile, dest: &str) -> Result<(), Failure> {
     let text = file.to_text();
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
-        .map_err(|e| Failure::io(&format!("writing {name}"), &e))
+        .map_err(|e| Failure::writing(&name, &e))
 }
 
 /// An opened input, its metadata when it is a file, and its name for messages.
@@ -183,7 +272,9 @@ fn refuse_overwrite(args: &Args, input: &str, metadata: Option<&Metadata>) -> Re
     let Some(out_metadata) = out_metadata.filter(Metadata::is_file) else {
         return Ok(()); // Not a file, or none yet.
     };
-    let controller = std::fs::metadata(&args.controller).ok();
+    let controller = (args.controller != "-")
+        .then(|| std::fs::metadata(&args.controller).ok())
+        .flatten();
     for (what, path, metadata) in [
         ("input", input, metadata),
         ("controller", args.controller.as_str(), controller.as_ref()),
@@ -252,11 +343,28 @@ fn same_inode(_: &Metadata, _: &Metadata) -> bool {
 /// Creates the output (`-`: stdout); returns it with its name for messages.
 fn open_output(path: &str) -> Result<(Box<dyn Write>, String), Failure> {
     if path == "-" {
-        return Ok((Box::new(io::stdout().lock()), STDOUT.to_owned()));
+        return Ok((stdout_file()?, STDOUT.to_owned()));
     }
     let name = text::escape(path);
     let f = File::create(path).map_err(|e| Failure::io(&format!("cannot create {name}"), &e))?;
     Ok((Box::new(f), name))
+}
+
+/// Standard output as a file of its own (a duplicate of descriptor 1): its write errors
+/// reach the replay, where `std::io::Stdout` would swallow a closed descriptor's.
+#[cfg(unix)]
+fn stdout_file() -> Result<Box<dyn Write>, Failure> {
+    use std::os::fd::AsFd;
+    let fd = io::stdout()
+        .as_fd()
+        .try_clone_to_owned()
+        .map_err(|e| Failure::io(&format!("writing {STDOUT}"), &e))?;
+    Ok(Box::new(File::from(fd)))
+}
+
+#[cfg(not(unix))]
+fn stdout_file() -> Result<Box<dyn Write>, Failure> {
+    Ok(Box::new(io::stdout()))
 }
 
 /// The output header: `t`, the `u` names, the `r` names, then (when monitored) `gpos_<r>`
@@ -500,12 +608,15 @@ enum Stop {
     Input(Failure, u64),
     /// Writing the output failed.
     Write(io::Error, u64),
+    /// A signal stopped it between two rows; every row before it is in the writer.
+    Signal(Signal, u64),
 }
 
-/// The output of a replay: where it goes, and its header.
+/// The output of a replay: where it goes, its header, and the flag that stops it.
 struct Output<'a, W: Write> {
     writer: &'a mut RowWriter<W>,
     columns: &'a [String],
+    interrupt: &'a Interrupt,
 }
 
 /// Writes the header, then replays the pending rows of `start` and every further row.
@@ -518,7 +629,11 @@ fn replay<R: Read, W: Write>(
     output: Output<'_, W>,
     progress: &mut Progress,
 ) -> Result<Summary, Stop> {
-    let Output { writer, columns } = output;
+    let Output {
+        writer,
+        columns,
+        interrupt,
+    } = output;
     writer.header(columns).map_err(|e| Stop::Write(e, 0))?;
     let Start { mut pending, run } = start;
     let Some((dt, runtime, cusums)) = run else {
@@ -541,6 +656,9 @@ fn replay<R: Read, W: Write>(
     };
     let mut step = |state: &mut Replayer, row: &mut Row, sensors: &SensorReader<R>| {
         let rows = state.summary.rows;
+        if let Some(signal) = interrupt.signal() {
+            return Err(Stop::Signal(signal, rows));
+        }
         state.process(row, sensors, writer).map_err(|f| match f {
             Step::Bad(f) => Stop::Input(f, rows),
             Step::Write(e) => Stop::Write(e, rows),
@@ -554,6 +672,9 @@ fn replay<R: Read, W: Write>(
     drop(pending);
     loop {
         let rows = state.summary.rows;
+        if let Some(signal) = interrupt.signal() {
+            return Err(Stop::Signal(signal, rows));
+        }
         if !sensors.read(&mut row).map_err(|f| Stop::Input(f, rows))? {
             break;
         }
@@ -591,6 +712,14 @@ impl Replayer {
     ) -> Result<(), Step> {
         if let (BadRow::Error, Some(p)) = (self.policy, &row.problem) {
             return Err(Failure::bad(sensors.describe(row.line, p)).into());
+        }
+        if row.unterminated {
+            eprintln!(
+                "warning: {} line {}: the last line has no line terminator; it reads as a \
+                 complete row and is replayed (--strict-eof refuses it)",
+                sensors.name(),
+                row.line
+            );
         }
         let t = self.clock.observe(sensors.name(), row.line, row.t)?;
         if row.problem.is_some() && !self.repair(row, t) {

@@ -4,7 +4,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{CoreError, Result};
-use crate::linalg::{check_finite, check_shape, check_work_size, expm};
+use crate::linalg::{check_expm_order, check_finite, check_shape, check_work_size, expm};
 
 /// The names of the discretisation methods, in the order of [`Discretization`]'s variants
 /// (as the controller file and the Python API spell them).
@@ -42,17 +42,22 @@ impl Discretization {
 
 /// `(Ad, Bd)` of `x' = A x + B w` with `w` held over a sample of `dt` seconds, by `method`.
 ///
-/// `A` must be square, `B` have as many rows, both finite, and `dt` finite and positive.
-/// ZOH reads `(Ad, Bd)` off the exponential of `[[A, B], [0, 0]] dt` (Van Loan 1978); RK4 is
-/// `P = I + hA/2 + (hA)^2/6 + (hA)^3/24`, `Ad = I + hA P`, `Bd = h P B` (`h = dt`), exactly
-/// what [`crate::Rk4::step`] computes for that ODE, up to rounding.
+/// `A` must be square (`n x n`), `B` have as many rows (`n x m`), both finite, and `dt`
+/// finite and positive. ZOH reads `(Ad, Bd)` off the exponential of `[[A, B], [0, 0]] dt`
+/// (Van Loan 1978) when `m <= n`; for more inputs than states it reads
+/// `(Ad, Γ) = (e^(A dt), ∫_0^dt e^(A s) ds)` off the `2n x 2n` exponential of
+/// `[[A, I], [0, 0]] dt` and forms `Bd = Γ B`, so the cost is `O(n^3 + n^2 m)`, never
+/// `O((n + m)^3)`. The exponential's order (at most `2n`) is checked against
+/// [`crate::MAX_EXPM_ORDER`] and `B`, `Bd` against [`crate::MAX_WORK_ENTRIES`] before anything is
+/// allocated. RK4 is `P = I + hA/2 + (hA)^2/6 + (hA)^3/24`, `Ad = I + hA P`, `Bd = h P B`
+/// (`h = dt`), exactly what [`crate::Rk4::step`] computes for that ODE, up to rounding.
 pub fn discretize(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     dt: f64,
     method: Discretization,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
-    check_held_input_ode(a, b, dt)?;
+    check_held_input_ode(a, b, dt, method)?;
     match method {
         Discretization::Zoh => zoh_matrices(a, b, dt),
         Discretization::Rk4 => rk4_matrices(a, b, dt),
@@ -73,21 +78,66 @@ pub fn check_dt(dt: f64) -> Result<()> {
 }
 
 /// Checks the data of `x' = A x + B w` with `w` held over a step of `dt` seconds: `A` square
-/// and `B` with as many rows, both finite, `dt` finite and positive.
-fn check_held_input_ode(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> Result<()> {
+/// and `B` with as many rows, both finite, `dt` finite and positive, and the work of `method`
+/// within the budgets ([`crate::MAX_EXPM_ORDER`], [`crate::MAX_WORK_ENTRIES`]).
+fn check_held_input_ode(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+    method: Discretization,
+) -> Result<()> {
     let n = a.nrows();
     check_shape("A", a, n, n, "square (n x n)")?;
     check_shape("B", b, n, b.ncols(), &format!("{n}x(m) (n rows, as A)"))?;
+    check_discretization_work(n, b.ncols(), method)?;
     check_finite("A", a)?;
     check_finite("B", b)?;
-    let size = n.saturating_add(b.ncols());
-    check_work_size("[[A, B], [0, 0]]", size, size)?;
     check_dt(dt)
 }
 
-/// ZOH matrices, read off `e^(M dt) = [[Ad, Bd], [0, I]]` with `M = [[A, B], [0, 0]]`; the
-/// data are checked by the caller.
+/// Checks that discretising `n` states and `m` held inputs by `method` stays within the
+/// budgets: `A` (`n x n`), `B` and `Bd` (`n x m`) within [`crate::MAX_WORK_ENTRIES`] entries,
+/// and for ZOH the exponential's order (`n + m` or `2n`, see [`discretize`]) within
+/// [`crate::MAX_EXPM_ORDER`]. Callers that copy `A` and `B` from elsewhere check this first.
+pub fn check_discretization_work(n: usize, m: usize, method: Discretization) -> Result<()> {
+    check_work_size("A", n, n)?;
+    check_work_size("B", n, m)?;
+    if method == Discretization::Zoh {
+        let (what, order) = zoh_exponential(n, m);
+        check_expm_order(what, order)?;
+    }
+    Ok(())
+}
+
+/// The matrix whose exponential gives the ZOH of `n` states and `m` inputs, and its order:
+/// `[[A, B], [0, 0]]` (order `n + m`) when `m <= n`, else `[[A, I], [0, 0]]` (order `2n`).
+fn zoh_exponential(n: usize, m: usize) -> (&'static str, usize) {
+    if m <= n {
+        ("[[A, B], [0, 0]]*dt", n.saturating_add(m))
+    } else {
+        ("[[A, I], [0, 0]]*dt", n.saturating_mul(2))
+    }
+}
+
+/// ZOH matrices (see [`discretize`]); the data are checked by the caller.
 fn zoh_matrices(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = a.nrows();
+    let (what, _) = zoh_exponential(n, b.ncols());
+    if b.ncols() <= n {
+        return van_loan(what, a, b, dt);
+    }
+    let (ad, gamma) = van_loan(what, a, &DMatrix::identity(n, n), dt)?;
+    Ok((ad, gamma * b))
+}
+
+/// `(Ad, Bd)` read off `e^(M dt) = [[Ad, Bd], [0, I]]` with `M = [[A, B], [0, 0]]`, the
+/// exponential named `what` in errors.
+fn van_loan(
+    what: &str,
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     dt: f64,
@@ -96,7 +146,7 @@ fn zoh_matrices(
     let mut aug = DMatrix::<f64>::zeros(n + m, n + m);
     aug.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
     aug.view_mut((0, n), (n, m)).copy_from(&(b * dt));
-    let e = expm("[[A, B], [0, 0]]*dt", &aug)?;
+    let e = expm(what, &aug)?;
     Ok((
         e.view((0, 0), (n, n)).into_owned(),
         e.view((0, n), (n, m)).into_owned(),

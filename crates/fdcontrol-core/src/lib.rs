@@ -30,8 +30,10 @@ mod series;
 pub use closed_loop::{ALGEBRAIC_LOOP_RCOND, ClosedLoop, LoopSeries, LoopTrace};
 pub use controller::{CONTROLLER_MATRIX_NAMES, Controller, ControllerMatrices, DiscreteController};
 pub use cusum::{AfterAlarm, Alarm, Calibration, Cusum, CusumChannel, Direction, calibrate};
-pub use discretize::{Discretization, METHODS, SAMPLES_RULE, check_dt, discretize};
+pub use discretize::{
+    Discretization, METHODS, SAMPLES_RULE, check_discretization_work, check_dt, discretize,
+};
 pub use error::{Compact, CoreError, Result};
-pub use linalg::{MAX_WORK_ENTRIES, norm1};
+pub use linalg::{MAX_EXPM_ORDER, MAX_WORK_ENTRIES, norm1};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::Rk4;

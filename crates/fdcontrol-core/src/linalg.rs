@@ -53,8 +53,31 @@ pub fn check_work_size(what: &str, rows: usize, cols: usize) -> Result<()> {
         _ => Err(CoreError::parameter(
             what,
             rows as f64 * cols as f64,
-            format!("a {rows}x{cols} work matrix exceeds {MAX_WORK_ENTRIES} entries"),
+            format!("a {rows}x{cols} work matrix exceeds the budget of {MAX_WORK_ENTRIES} entries"),
         )),
+    }
+}
+
+/// Largest order `k` of a matrix whose exponential is computed. Scaling and squaring with
+/// the degree-13 Padé approximant costs about `20 k^3` flops and ten `k x k` work matrices:
+/// seconds and tens of MB at `k = 1024` (`benchmarks/bench_zoh.py` prints the time). A
+/// larger order is refused before anything is allocated.
+pub const MAX_EXPM_ORDER: usize = 1024;
+
+/// Checks that the exponential of the `order x order` matrix `what` is within
+/// [`MAX_EXPM_ORDER`].
+pub fn check_expm_order(what: &str, order: usize) -> Result<()> {
+    if order <= MAX_EXPM_ORDER {
+        Ok(())
+    } else {
+        Err(CoreError::parameter(
+            what,
+            order as f64,
+            format!(
+                "the matrix exponential of order {order} exceeds the budget of order \
+                 {MAX_EXPM_ORDER} (its cost grows as the cube of the order)"
+            ),
+        ))
     }
 }
 

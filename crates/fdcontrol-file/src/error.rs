@@ -10,6 +10,18 @@ use crate::{DT_MATCH_RTOL, FORMAT};
 /// problem was found while reading the text.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum FileError {
+    /// The file is larger than [`crate::MAX_FILE_BYTES`].
+    #[error("the file is larger than {limit} bytes, the budget of a controller file")]
+    TooLarge {
+        /// The budget, bytes.
+        limit: usize,
+    },
+    /// The bytes are not UTF-8.
+    #[error("not UTF-8 text (invalid byte at offset {offset})")]
+    NotUtf8 {
+        /// Offset of the first invalid byte, 0-based.
+        offset: usize,
+    },
     /// The text is not JSON (or is truncated).
     #[error("invalid JSON at line {line}, column {column}: {message}")]
     Syntax {

@@ -25,7 +25,7 @@ pub use model::{
     ControllerFile, CusumSettings, DiscreteForm, MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource,
     Signal, Signals, continuous_form, signal_name_problem,
 };
-pub use read::{check_format, check_version, matrix_from_rows, parse};
+pub use read::{check_format, check_version, matrix_from_rows, parse, parse_bytes};
 
 /// Value of the top-level `format` key.
 pub const FORMAT: &str = "fdcontrol-controller";
@@ -33,6 +33,9 @@ pub const FORMAT: &str = "fdcontrol-controller";
 pub const VERSION: u64 = 1;
 /// The format versions this crate reads.
 pub const SUPPORTED_VERSIONS: [u64; 1] = [1];
+/// Largest controller file read, bytes (64 MiB). Paper-sized files are a few kB; a file with
+/// 16,000 measurements is under 1 MB.
+pub const MAX_FILE_BYTES: usize = 64 << 20;
 /// Relative tolerance within which a requested sample time matches the file's discrete `dt`
 /// (see [`ControllerFile::runtime`]).
 pub const DT_MATCH_RTOL: f64 = 1e-9;

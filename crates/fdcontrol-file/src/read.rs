@@ -7,7 +7,23 @@ use serde_json::{Map, Value};
 
 use crate::model::{ControllerFile, CusumSettings, DiscreteForm, Signal, Signals, continuous_form};
 use crate::raw::{RawContinuous, RawCusum, RawDiscrete, RawFile, RawMatrix, RawSignal};
-use crate::{FORMAT, FileError, SUPPORTED_VERSIONS};
+use crate::{FORMAT, FileError, MAX_FILE_BYTES, SUPPORTED_VERSIONS};
+
+/// Parses and validates the bytes of a controller file (format version 1): at most
+/// [`MAX_FILE_BYTES`] of them ([`FileError::TooLarge`]), UTF-8 ([`FileError::NotUtf8`]),
+/// then [`parse`]. Readers that read a file or a stream read at most `MAX_FILE_BYTES + 1`
+/// bytes and hand them here, so that every reader gives the same verdict.
+pub fn parse_bytes(bytes: &[u8]) -> Result<ControllerFile, FileError> {
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(FileError::TooLarge {
+            limit: MAX_FILE_BYTES,
+        });
+    }
+    let text = std::str::from_utf8(bytes).map_err(|e| FileError::NotUtf8 {
+        offset: e.valid_up_to(),
+    })?;
+    parse(text)
+}
 
 /// Parses and validates a controller file (format version 1).
 ///

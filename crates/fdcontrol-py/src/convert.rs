@@ -8,7 +8,7 @@
 
 use std::borrow::Cow;
 
-use fdcontrol_core::{Discretization, METHODS};
+use fdcontrol_core::{Discretization, MAX_WORK_ENTRIES, METHODS};
 use nalgebra::DMatrix;
 use numpy::ndarray::{Array2, ArrayView2};
 use numpy::{
@@ -86,11 +86,33 @@ fn readonly<'py, D: numpy::ndarray::Dimension>(
 ///
 /// Anything else raises `fdcontrol.errors.ShapeError` (wrong number of dimensions) or
 /// `InputError` (wrong type or dtype), naming the argument and what was found.
+///
+/// The shape is checked against [`MAX_WORK_ENTRIES`] before anything is copied, so a view
+/// that holds little memory but claims a huge shape (`np.broadcast_to(x, (6, 2**40))`, zero
+/// strides) is a `ShapeError`, not an allocation that aborts the interpreter.
 pub fn matrix_arg(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<DMatrix<f64>> {
-    match obj.cast::<PyArray2<f64>>() {
-        Ok(array) => Ok(matrix_from_numpy(&readonly(name, array)?)),
-        Err(_) => Err(not_an_array(name, obj, 2, "a 2-D float64 array")),
+    let array = obj
+        .cast::<PyArray2<f64>>()
+        .map_err(|_| not_an_array(name, obj, 2, "a 2-D float64 array"))?;
+    let (rows, cols) = (array.shape()[0], array.shape()[1]);
+    if rows.checked_mul(cols).is_none_or(|n| n > MAX_WORK_ENTRIES) {
+        return Err(py_error(
+            obj.py(),
+            "ShapeError",
+            format!(
+                "`{name}` has shape ({rows}, {cols}): more than the budget of \
+                 {MAX_WORK_ENTRIES} entries per matrix"
+            ),
+        ));
     }
+    Ok(matrix_from_numpy(&readonly(name, array)?))
+}
+
+/// The shape of a 2-D numpy array without reading it (`(0, 0)` for anything else, which
+/// [`matrix_arg`] then refuses with its own message).
+pub fn shape_of(obj: &Bound<'_, PyAny>) -> (usize, usize) {
+    obj.cast::<PyArray2<f64>>()
+        .map_or((0, 0), |a| (a.shape()[0], a.shape()[1]))
 }
 
 /// A required size: the number and what it is, e.g. `(4, "ny")`.

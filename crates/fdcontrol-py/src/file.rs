@@ -5,7 +5,7 @@
 use fdcontrol_core::ControllerMatrices;
 use fdcontrol_file::{ControllerFile, FORMAT, FileError, Signal, VERSION};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 use crate::convert::matrix_to_numpy;
 use crate::document::file_from_py;
@@ -28,14 +28,21 @@ fn file_error(py: Python<'_>, message: String) -> PyErr {
 ///
 /// Raises `ControllerFileError` with the message `fdcontrol-replay` prints,
 /// `"{source}: ..."` naming the JSON path, and the line and column while reading the text.
+///
+/// `text` may also be the file's bytes (`bytes`), judged as `fdcontrol-replay` judges them:
+/// at most `MAX_CONTROLLER_FILE_BYTES`, UTF-8, then the text.
 #[pyfunction]
 #[pyo3(signature = (text, source = "<text>"))]
 pub fn parse_controller_file<'py>(
     py: Python<'py>,
-    text: &str,
+    text: &Bound<'py, PyAny>,
     source: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let file = fdcontrol_file::parse(text).map_err(|e| file_error(py, e.in_source(source)))?;
+    let parsed = match text.cast::<PyBytes>() {
+        Ok(bytes) => fdcontrol_file::parse_bytes(bytes.as_bytes()),
+        Err(_) => fdcontrol_file::parse(&text.extract::<String>()?),
+    };
+    let file = parsed.map_err(|e| file_error(py, e.in_source(source)))?;
     file_to_py(py, &file)
 }
 

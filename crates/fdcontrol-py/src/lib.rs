@@ -4,8 +4,9 @@
 //! One module per job: `controller` (eq. (4), continuous and sampled), `simulate` (the plant
 //! of eqs. (1)-(3) alone and in closed loop), `cusum` (residual evaluation), `file` and
 //! `document` (the controller file), `convert` and `json` (Python values to Rust and back),
-//! `errors` (the exceptions). Batch calls take `(N, width)` float64 arrays of any memory
-//! order, release the GIL while they run, and return new C-ordered arrays.
+//! `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`).
+//! Batch calls take `(N, width)` float64 arrays of any memory order, release the GIL while
+//! they run, and return new C-ordered arrays.
 #![deny(missing_docs)]
 
 mod controller;
@@ -15,17 +16,18 @@ mod document;
 mod errors;
 mod file;
 mod json;
+mod replay;
 mod simulate;
 
 use fdcontrol_core::{
     ALGEBRAIC_LOOP_RCOND, CONTROLLER_MATRIX_NAMES, Discretization, METHODS, SAMPLES_RULE,
 };
-use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, VERSION};
+use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, VERSION};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use convert::{matrix_arg, matrix_to_numpy, method_arg};
+use convert::{matrix_arg, matrix_to_numpy, method_arg, shape_of};
 use errors::to_pyerr;
 
 /// Two numpy matrices, e.g. `(Ad, Bd)`.
@@ -67,6 +69,8 @@ fn discretize_with<'py>(
     dt: f64,
     method: Discretization,
 ) -> PyResult<MatrixPair<'py>> {
+    let (n, m) = (shape_of(a).0, shape_of(b).1);
+    fdcontrol_core::check_discretization_work(n, m, method).map_err(|e| to_pyerr(py, e))?;
     let a = matrix_arg("A", a)?;
     let b = matrix_arg("B", b)?;
     let (ad, bd) = py
@@ -82,6 +86,9 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FILE_FORMAT", FORMAT)?;
     m.add("FILE_VERSION", VERSION)?;
     m.add("DT_MATCH_RTOL", DT_MATCH_RTOL)?;
+    m.add("MAX_CONTROLLER_FILE_BYTES", MAX_FILE_BYTES)?;
+    m.add("MAX_WORK_ENTRIES", fdcontrol_core::MAX_WORK_ENTRIES)?;
+    m.add("MAX_EXPM_ORDER", fdcontrol_core::MAX_EXPM_ORDER)?;
     m.add("ALGEBRAIC_LOOP_RCOND", ALGEBRAIC_LOOP_RCOND)?;
     m.add(
         "CONTROLLER_MATRIX_NAMES",
@@ -107,6 +114,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulate::PyClosedLoop>()?;
     m.add_class::<cusum::PyCusum>()?;
     m.add_function(wrap_pyfunction!(cusum::py_calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(replay::replay_main, m)?)?;
     Ok(())
 }
 

@@ -171,3 +171,108 @@ fn method_names_round_trip() {
     assert_eq!(METHODS, ["zoh", "rk4"]);
     assert_eq!(Discretization::from_name("euler"), None);
 }
+
+/// The ZOH by the full Van Loan exponential of `[[A, B], [0, 0]] dt` of order `n + m`, the
+/// textbook form, whatever `m`.
+fn zoh_full_augmented(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut aug = DMatrix::<f64>::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(a * dt));
+    aug.view_mut((0, n), (n, m)).copy_from(&(b * dt));
+    let e = crate::linalg::expm("aug", &aug).unwrap();
+    (
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, m)).into_owned(),
+    )
+}
+
+#[test]
+fn many_inputs_use_the_state_sized_exponential_and_agree_with_the_full_one() {
+    // m = 40 inputs on n = 3 states: Bd = Γ B from the 6x6 exponential.
+    let a = DMatrix::from_row_slice(3, 3, &[-1.0, 2.0, 0.5, -0.3, -4.0, 1.0, 0.0, 0.7, -0.2]);
+    let b = DMatrix::from_fn(3, 40, |i, j| ((i * 13 + j * 7) % 11) as f64 * 0.3 - 1.5);
+    let (ad, bd) = zoh(&a, &b, 0.05).unwrap();
+    let (fa, fb) = zoh_full_augmented(&a, &b, 0.05);
+    assert!((&ad - &fa).norm() <= 1e-14 * fa.norm());
+    assert!((&bd - &fb).norm() <= 1e-14 * fb.norm());
+    let (sa, sb) = zoh_series(&a, &b, 0.05);
+    assert!((&ad - &sa).norm() <= 1e-14 * sa.norm());
+    assert!((&bd - &sb).norm() <= 1e-14 * sb.norm());
+}
+
+#[test]
+fn thousands_of_inputs_on_few_states_are_cheap() {
+    // ny = 16000 measurements of a 4-state controller (issue 19): the full exponential
+    // would be 16004 x 16004 (2 GB each); the state-sized one is 8 x 8.
+    let a = DMatrix::from_row_slice(
+        4,
+        4,
+        &[
+            -0.5, 1.2, 0.0, 0.3, -1.1, -0.2, 0.4, 0.0, 0.2, 0.0, -2.0, 1.5, 0.0, -0.6, -1.0, -0.1,
+        ],
+    );
+    let b = DMatrix::from_fn(4, 16_000, |i, j| ((i + 3 * j) % 17) as f64 / 17.0 - 0.5);
+    let (ad, bd) = zoh(&a, &b, 0.01).unwrap();
+    // Column j of Bd is the ZOH of the single input j: checked on a few by the series.
+    let (sa, _) = zoh_series(&a, &b.columns(0, 1).into_owned(), 0.01);
+    assert!((&ad - &sa).norm() <= 1e-14 * sa.norm());
+    for j in [0, 1, 7_919, 15_999] {
+        let (_, sb) = zoh_series(&a, &b.columns(j, 1).into_owned(), 0.01);
+        let got = bd.columns(j, 1).into_owned();
+        assert!((&got - &sb).norm() <= 1e-14 * sb.norm(), "column {j}");
+    }
+}
+
+#[test]
+fn an_exponential_over_the_budget_is_refused_before_allocation() {
+    let n = crate::MAX_EXPM_ORDER / 2 + 1;
+    // Zero-sized B keeps the test small; the ZOH of n states with m = n + 1 inputs needs
+    // order 2n > MAX_EXPM_ORDER. A is not allocated big either: n x n with n ~ 513.
+    let a = DMatrix::<f64>::zeros(n, n);
+    let b = DMatrix::<f64>::zeros(n, n + 1);
+    match zoh(&a, &b, 0.1) {
+        Err(CoreError::Parameter { name, reason, .. }) => {
+            assert_eq!(name, "[[A, I], [0, 0]]*dt");
+            assert!(reason.contains("budget of order 1024"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+    // RK4 has no exponential: the same system discretises.
+    assert!(rk4(&a, &b, 0.1).is_ok());
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn system() -> impl Strategy<Value = (DMatrix<f64>, DMatrix<f64>, f64)> {
+        (1usize..6, 0usize..14, -3.0f64..0.5).prop_flat_map(|(n, m, log_dt)| {
+            (
+                proptest::collection::vec(-3.0f64..3.0, n * n),
+                proptest::collection::vec(-5.0f64..5.0, n * m),
+            )
+                .prop_map(move |(a, b)| {
+                    (
+                        DMatrix::from_row_slice(n, n, &a),
+                        DMatrix::from_row_slice(n, m, &b),
+                        10f64.powf(log_dt),
+                    )
+                })
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// Whichever exponential the ZOH uses, it equals the full Van Loan form of order
+        /// `n + m` to rounding.
+        #[test]
+        fn zoh_equals_the_full_augmented_exponential((a, b, dt) in system()) {
+            let (ad, bd) = zoh(&a, &b, dt).unwrap();
+            let (fa, fb) = zoh_full_augmented(&a, &b, dt);
+            let scale = fa.norm().max(1.0);
+            prop_assert!((&ad - &fa).norm() <= 1e-12 * scale);
+            prop_assert!((&bd - &fb).norm() <= 1e-12 * fb.norm().max(dt));
+        }
+    }
+}

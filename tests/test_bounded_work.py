@@ -1,0 +1,90 @@
+"""Bounded work (issue 19): the ZOH of many inputs on few states costs O(n³ + n²·m) through
+the state-sized exponential, checked against scipy; sizes beyond the budgets are refused by
+shape, before any copy, with a typed error naming the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import fdcontrol
+from fdcontrol import _core, errors
+
+
+def _full_van_loan(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """scipy's exponential of the whole ``[[A, B], [0, 0]] dt``: the textbook form."""
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n], aug[:n, n:] = a * dt, b * dt
+    e = scipy.linalg.expm(aug)
+    return e[:n, :n], e[:n, n:]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(1, 8),
+    extra=st.integers(1, 60),
+    log_dt=st.floats(-3, 0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_many_inputs_match_scipy_full_exponential(n, extra, log_dt, seed):
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((n, n)) / np.sqrt(n)
+    b = rng.standard_normal((n, n + extra))
+    dt = 10.0**log_dt
+    ad, bd = _core.discretize(a, b, dt, "zoh")
+    want_a, want_b = _full_van_loan(a, b, dt)
+    assert np.linalg.norm(ad - want_a) <= 1e-13 * np.linalg.norm(want_a)
+    assert np.linalg.norm(bd - want_b) <= 1e-13 * np.linalg.norm(want_b)
+
+
+def test_the_issue_case_6_states_3000_inputs_matches_scipy():
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((6, 6)) - 3 * np.eye(6)
+    b = rng.standard_normal((6, 3000))
+    ad, bd = fdcontrol.c2d_zoh(a, b, 1e-3)
+    # Column j of Bd depends on column j of B alone: scipy's full form, 50 columns at a time
+    # (the whole 3006 x 3006 exponential takes scipy ~20 s).
+    for j in range(0, 3000, 50):
+        want_a, want_b = _full_van_loan(a, b[:, j : j + 50], 1e-3)
+        np.testing.assert_allclose(ad, want_a, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(bd[:, j : j + 50], want_b, rtol=0, atol=1e-16)
+
+
+@pytest.mark.parametrize("func", ["c2d_zoh", "discretize"])
+def test_a_zero_stride_view_of_a_huge_shape_is_refused_before_any_copy(func):
+    a = np.zeros((6, 6))
+    huge = np.broadcast_to(np.float64(1.0), (6, 2**40))
+    call = getattr(_core, func)
+    args = (a, huge, 0.01) if func == "c2d_zoh" else (a, huge, 0.01, "zoh")
+    with pytest.raises(errors.InputError, match="budget of 268435456 entries") as info:
+        call(*args)
+    assert "`B`" in str(info.value)
+
+
+def test_every_matrix_argument_is_checked_by_size_before_the_copy():
+    # 2**29 entries held in 8 bytes: refused by shape as `A`, not copied.
+    huge = np.broadcast_to(np.float64(0.0), (2**15, 2**14))
+    with pytest.raises(errors.ShapeError, match=r"`a` has shape \(32768, 16384\): more than"):
+        _core.ObserverController(
+            a=huge,
+            b_u=np.zeros((1, 1)),
+            b_y=np.zeros((1, 1)),
+            c=np.zeros((1, 1)),
+            d=np.zeros((1, 1)),
+            c_r=np.zeros((1, 1)),
+            d_ru=np.zeros((1, 1)),
+            d_ry=np.zeros((1, 1)),
+        )
+
+
+def test_an_exponential_over_the_budget_is_refused_by_shape():
+    n = _core.MAX_EXPM_ORDER // 2 + 1
+    # Views of one zero: nothing of this size exists, and nothing is allocated.
+    a = np.broadcast_to(np.float64(0.0), (n, n))
+    b = np.broadcast_to(np.float64(0.0), (n, n + 1))
+    with pytest.raises(errors.ParameterError, match="exceeds the budget of order 1024"):
+        _core.discretize(a, b, 0.1, "zoh")
