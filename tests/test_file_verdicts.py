@@ -12,7 +12,13 @@ import subprocess
 
 import pytest
 
-from fdcontrol.controller_file import CusumSettings, load_controller, save_controller
+from fdcontrol import _core
+from fdcontrol.controller_file import (
+    MAX_PROVENANCE_DEPTH,
+    CusumSettings,
+    load_controller,
+    save_controller,
+)
 from fdcontrol.errors import ControllerFileError
 from random_systems import random_controller
 
@@ -91,6 +97,35 @@ MALFORMED = {
 }
 
 
+def _without_measurements(doc: dict) -> None:
+    """ny = 0: no `y` signals, and the matrices that multiply `y` with no columns."""
+    doc["signals"]["y"] = []
+    for form in ("continuous", "discrete"):
+        for name in ("b_y", "d", "d_ry"):
+            rows = doc[form][name]["shape"][0]
+            doc[form][name] = {"shape": [rows, 0], "data": []}
+
+
+def _provenance(value: str):
+    return _text(lambda t: t.replace('"plant": "test"', f'"plant": {value}'))
+
+
+# The cases of issue 19 where the two readers disagreed, and the nesting limit.
+MALFORMED |= {
+    "400-digit integer": _provenance("9" * 400),
+    "400-digit shape": _edit(_set("continuous/a/shape/0", 10**400)),
+    "1000-deep nesting": _provenance("[" * 1000 + "]" * 1000),
+    "provenance 1e400": _provenance("1e400"),
+    "no measurements": _edit(_without_measurements),
+    "provenance over the nesting limit": _provenance(
+        "[" * MAX_PROVENANCE_DEPTH + '"x"' + "]" * MAX_PROVENANCE_DEPTH
+    ),
+    "over the size budget": lambda good: (
+        json.dumps(good).encode() + b" " * _core.MAX_CONTROLLER_FILE_BYTES
+    ),
+}
+
+
 def _replay_verdict(binary, path) -> tuple[int, str]:
     out = subprocess.run(
         [binary, "--controller", path, "--dump-controller", "-"], capture_output=True, text=True
@@ -121,3 +156,30 @@ def test_python_and_the_binary_accept_a_valid_file_alike(good_file, replay_binar
     code, dumped = _replay_verdict(replay_binary, good_file)
     assert code == 0
     assert dumped == good_file.read_text(encoding="utf-8")
+
+
+def _nested(depth: int):
+    """A provenance value that makes the provenance ``depth`` levels deep (itself level 1)."""
+    value = "x"
+    for _ in range(depth - 1):
+        value = [value]
+    return value
+
+
+def test_the_writer_writes_the_deepest_provenance_the_readers_read(tmp_path, replay_binary):
+    path = save_controller(
+        tmp_path / "deep.json",
+        random_controller(11, (2, 1, 2, 1)),
+        provenance={"deep": _nested(MAX_PROVENANCE_DEPTH)},
+    )
+    assert load_controller(path).provenance["deep"] == _nested(MAX_PROVENANCE_DEPTH)
+    code, dumped = _replay_verdict(replay_binary, path)
+    assert code == 0, dumped
+    assert dumped == path.read_text(encoding="utf-8")
+    with pytest.raises(ControllerFileError, match=f"deeper than {MAX_PROVENANCE_DEPTH} levels"):
+        save_controller(
+            tmp_path / "deeper.json",
+            random_controller(11, (2, 1, 2, 1)),
+            provenance={"deep": _nested(MAX_PROVENANCE_DEPTH + 1)},
+        )
+    assert not (tmp_path / "deeper.json").exists()

@@ -34,6 +34,8 @@ CONTROLLER_MATRIX_NAMES: tuple[str, str, str, str, str, str, str, str]
 METHODS: tuple[str, str]
 #: Largest controller file read, bytes (64 MiB).
 MAX_CONTROLLER_FILE_BYTES: int
+#: Deepest nesting of the controller file's provenance (itself level 1), 126.
+MAX_PROVENANCE_DEPTH: int
 #: Largest number of entries of any matrix taken from Python or allocated by the runtime
 #: (2**28); a larger shape is refused before anything is copied.
 MAX_WORK_ENTRIES: int

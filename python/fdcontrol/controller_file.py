@@ -38,6 +38,9 @@ VERSION: int = _core.FILE_VERSION
 METHODS: tuple[str, ...] = _core.METHODS
 #: The eight matrices of eq. (4), in the order of the file.
 MATRIX_NAMES: tuple[str, ...] = _core.CONTROLLER_MATRIX_NAMES
+#: Deepest nesting of lists and dicts in the provenance, the provenance dict being level 1:
+#: the writer refuses deeper, so whatever it writes reads back.
+MAX_PROVENANCE_DEPTH: int = _core.MAX_PROVENANCE_DEPTH
 
 
 def _read_only(m: np.ndarray) -> np.ndarray:

@@ -138,9 +138,11 @@ pub enum RuntimeSource {
 /// keys keep their order.
 pub type Provenance = Map<String, Value>;
 
-/// Deepest nesting of arrays and objects accepted in the provenance (the provenance object
-/// itself is depth 1), as deep as serde_json reads.
-pub const MAX_PROVENANCE_DEPTH: usize = 127;
+/// Deepest nesting of arrays and objects in the provenance, the provenance object itself
+/// being depth 1. The reader (serde_json) reads at most 127 levels in the whole file, and the
+/// provenance object is the second level: 126 is what a reader can read, so the writer
+/// refuses deeper provenance, and what it writes always reads back.
+pub const MAX_PROVENANCE_DEPTH: usize = 126;
 
 /// Checks that `provenance` nests at most [`MAX_PROVENANCE_DEPTH`] levels deep (without
 /// recursion, so that any value can be checked).

@@ -22,7 +22,7 @@ mod simulate;
 use fdcontrol_core::{
     ALGEBRAIC_LOOP_RCOND, CONTROLLER_MATRIX_NAMES, Discretization, METHODS, SAMPLES_RULE,
 };
-use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, VERSION};
+use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, MAX_PROVENANCE_DEPTH, VERSION};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -87,6 +87,7 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FILE_VERSION", VERSION)?;
     m.add("DT_MATCH_RTOL", DT_MATCH_RTOL)?;
     m.add("MAX_CONTROLLER_FILE_BYTES", MAX_FILE_BYTES)?;
+    m.add("MAX_PROVENANCE_DEPTH", MAX_PROVENANCE_DEPTH)?;
     m.add("MAX_WORK_ENTRIES", fdcontrol_core::MAX_WORK_ENTRIES)?;
     m.add("MAX_EXPM_ORDER", fdcontrol_core::MAX_EXPM_ORDER)?;
     m.add("ALGEBRAIC_LOOP_RCOND", ALGEBRAIC_LOOP_RCOND)?;
