@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import json
 import subprocess
+from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from fdcontrol import _core
 from fdcontrol.controller_file import (
@@ -183,3 +186,72 @@ def test_the_writer_writes_the_deepest_provenance_the_readers_read(tmp_path, rep
             provenance={"deep": _nested(MAX_PROVENANCE_DEPTH + 1)},
         )
     assert not (tmp_path / "deeper.json").exists()
+
+
+CORPUS = Path(__file__).resolve().parent.parent / "crates" / "fdcontrol-file" / "tests" / "corpus"
+CORPUS_FILES = sorted(CORPUS.glob("*/*.json"))
+
+
+def _python_verdict(path) -> tuple[bool, str]:
+    """(accepted, the message after the source prefix, or the normalised text)."""
+    try:
+        load_controller(path)
+    except ControllerFileError as exc:
+        return False, str(exc).removeprefix(f"{path}: ")
+    return True, ""
+
+
+def _binary_verdict(binary, path) -> tuple[bool, str]:
+    code, text = _replay_verdict(binary, path)
+    assert code in (0, 2), text
+    if code == 0:
+        return True, ""
+    assert text.startswith(f"error: {path}: ") and text.endswith("\n"), text
+    return False, text.removeprefix(f"error: {path}: ").removesuffix("\n")
+
+
+@pytest.mark.parametrize(
+    "path", CORPUS_FILES, ids=[f"{p.parent.name}/{p.name}" for p in CORPUS_FILES]
+)
+def test_the_corpus_gets_the_same_verdict_and_message_from_python_and_the_binary(
+    path, replay_binary
+):
+    python = _python_verdict(path)
+    assert python == _binary_verdict(replay_binary, path)
+    assert python[0] == (path.parent.name == "accept"), python[1]
+
+
+_TOKENS = ["1e400", "-0", "18446744073709551616", "[[", "]", "{}", "null", '"', ",", "NaN"]
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    pick=st.integers(0, len(CORPUS_FILES) - 1),
+    edits=st.lists(
+        st.tuples(
+            st.sampled_from(["replace", "delete", "insert", "cut"]),
+            st.floats(0, 1),
+            st.integers(0, 255),
+            st.sampled_from(_TOKENS),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+)
+def test_python_and_the_binary_agree_on_mutated_files(pick, edits, tmp_path, replay_binary):
+    data = bytearray(CORPUS_FILES[pick].read_bytes())
+    for kind, where, byte, token in edits:
+        at = min(int(where * len(data)), max(len(data) - 1, 0))
+        if kind == "replace" and data:
+            data[at] = byte
+        elif kind == "delete":
+            del data[at : at + 1 + byte % 16]
+        elif kind == "insert":
+            data[at:at] = token.encode()
+        else:
+            del data[at:]
+    path = tmp_path / "mutated.json"
+    path.write_bytes(bytes(data))
+    assert _python_verdict(path) == _binary_verdict(replay_binary, path)
