@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -148,3 +149,25 @@ def test_sigint_stops_the_python_entry_with_every_replayed_row_written(files):
     assert len(rows) == replayed > 0
     times = [float(r.split(",")[0]) for r in rows]
     assert times == [k * 0.01 for k in range(replayed)]
+
+
+def test_the_replay_releases_the_gil(files):
+    """The replay blocks reading a pipe that only this thread fills: were the GIL held while
+    it runs, this thread could not write, and the replay would never end."""
+    import threading
+
+    from fdcontrol import _core
+
+    read_end, write_end = os.pipe()
+    codes: list[int] = []
+    argv = ["fdcontrol-replay", "-c", str(files / "ctl.json"), "-i", f"/dev/fd/{read_end}"]
+    argv += ["-o", str(files / "out.csv"), "-q"]
+    replay = threading.Thread(target=lambda: codes.append(_core.replay_main(argv)))
+    replay.start()
+    with os.fdopen(write_end, "w") as pipe:
+        pipe.write("t,y1,y2\n" + _rows(100))
+    replay.join(timeout=60)
+    os.close(read_end)
+    assert not replay.is_alive()
+    assert codes == [0]
+    assert len((files / "out.csv").read_text().splitlines()) == 101
