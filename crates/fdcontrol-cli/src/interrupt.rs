@@ -96,3 +96,25 @@ impl Drop for Interrupt {
 pub fn survive_closed_pipes() {
     let _ = signal_hook::flag::register(SIGPIPE, Arc::new(AtomicBool::new(false)));
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_statuses_are_the_conventional_ones() {
+        assert_eq!(Signal::Int.exit_code(), 130);
+        assert_eq!(Signal::Term.exit_code(), 143);
+        assert_eq!(Interrupt::none().signal(), None);
+    }
+
+    #[test]
+    fn a_signal_sets_the_flag_while_registered() {
+        let interrupt = Interrupt::register();
+        assert_eq!(interrupt.signal(), None);
+        signal_hook::low_level::raise(SIGTERM).unwrap();
+        assert_eq!(interrupt.signal(), Some(Signal::Term));
+        signal_hook::low_level::raise(SIGINT).unwrap();
+        assert_eq!(interrupt.signal(), Some(Signal::Int));
+    }
+}
