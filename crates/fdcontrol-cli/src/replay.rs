@@ -639,21 +639,7 @@ fn replay<R: Read, W: Write>(
     let Some((dt, runtime, cusums)) = run else {
         return Ok(summary);
     };
-    let nr = file.nr();
-    let mut state = Replayer {
-        runtime,
-        cusums,
-        r_names: file.signals().r.iter().map(|s| s.name.clone()).collect(),
-        clock: Clock::new(dt, args.time_tolerance, args.irregular),
-        policy: args.on_bad_row,
-        last_good: vec![f64::NAN; file.ny()],
-        u: vec![0.0; file.nu()],
-        r: vec![0.0; nr],
-        g: vec![0.0; 2 * nr],
-        alarms: Vec::with_capacity(2 * nr),
-        summary,
-        monitored: file.cusum().is_some() && nr > 0,
-    };
+    let mut state = Replayer::new(args, file, dt, (runtime, cusums), summary);
     let mut step = |state: &mut Replayer, row: &mut Row, sensors: &SensorReader<R>| {
         let rows = state.summary.rows;
         if let Some(signal) = interrupt.signal() {
@@ -703,6 +689,32 @@ impl From<Failure> for Step {
 }
 
 impl Replayer {
+    /// The state at the first row: `runtime` and `cusums` (none under `--passthrough`) at
+    /// the sample time `dt` seconds.
+    fn new(
+        args: &Args,
+        file: &ControllerFile,
+        dt: f64,
+        (runtime, cusums): (Option<DiscreteController>, Vec<Cusum>),
+        summary: Summary,
+    ) -> Self {
+        let nr = file.nr();
+        Replayer {
+            runtime,
+            cusums,
+            r_names: file.signals().r.iter().map(|s| s.name.clone()).collect(),
+            clock: Clock::new(dt, args.time_tolerance, args.irregular),
+            policy: args.on_bad_row,
+            last_good: vec![f64::NAN; file.ny()],
+            u: vec![0.0; file.nu()],
+            r: vec![0.0; nr],
+            g: vec![0.0; 2 * nr],
+            alarms: Vec::with_capacity(2 * nr),
+            summary,
+            monitored: file.cusum().is_some() && nr > 0,
+        }
+    }
+
     /// Checks, repairs (under skip/hold) and replays one row, writing its output row.
     fn process<R: Read, W: Write>(
         &mut self,
