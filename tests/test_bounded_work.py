@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 
 import fdcontrol
 from fdcontrol import _core, errors
+from fdcontrol.controller_file import load_controller, save_controller
+from random_systems import random_controller
 
 
 def _full_van_loan(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,3 +90,17 @@ def test_an_exponential_over_the_budget_is_refused_by_shape():
     b = np.broadcast_to(np.float64(0.0), (n, n + 1))
     with pytest.raises(errors.ParameterError, match="exceeds the budget of order 1024"):
         _core.discretize(a, b, 0.1, "zoh")
+
+
+@pytest.mark.parametrize("ny", [4000, 16000])
+def test_a_controller_with_thousands_of_measurements_discretises_and_saves(ny, tmp_path):
+    """Issue 19: ny = 4000 ran 20 s at 863 MB and ny = 16000 aborted; the ZOH now works on
+    the 2n-order exponential. Checked against scipy's full form on a slice of columns."""
+    k = random_controller(7, (4, 2, ny, 1), a_scale=0.5)
+    path = save_controller(tmp_path / "wide.json", k, discrete_dt=0.01)
+    discrete = load_controller(path).discrete
+    b = np.hstack([k.b_u, k.b_y])
+    for j in (0, 2, ny // 2, ny + 1):
+        _, want = _full_van_loan(k.a, b[:, j : j + 1], 0.01)
+        got = np.hstack([discrete.b_u, discrete.b_y])[:, j : j + 1]
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
