@@ -182,13 +182,13 @@ fn conclude(
 /// (which would read nothing or write into nothing and succeed), and to read the
 /// controller and the CSV both from stdin.
 fn check_streams(args: &Args, input: &str, streams: StdStreams) -> Result<(), Failure> {
-    let writes_stdout = match &args.dump_controller {
-        Some(dest) => dest == "-",
-        None => args.output == "-",
+    let (destination, option) = match &args.dump_controller {
+        Some(dest) => (dest.as_str(), "--dump-controller"),
+        None => (args.output.as_str(), "--output"),
     };
-    if writes_stdout && streams.stdout_closed {
+    if destination == "-" && streams.stdout_closed {
         return Err(Failure::Io(format!(
-            "writing {STDOUT}: the standard output is closed; give --output FILE or \
+            "writing {STDOUT}: the standard output is closed; give {option} FILE or \
              redirect it"
         )));
     }

@@ -161,6 +161,11 @@ fn a_closed_standard_output_is_an_error_not_a_silent_success() {
         b"",
     );
     assert_eq!(code, 1, "{stderr}");
+    assert_eq!(
+        stderr,
+        "error: writing <stdout>: the standard output is closed; give --dump-controller FILE \
+         or redirect it\n"
+    );
     // With --output, a closed stdout does not matter, and no file lands on descriptor 1.
     let out = dir.path().join("out.csv");
     let (code, _, stderr) = shell(
