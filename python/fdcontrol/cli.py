@@ -88,6 +88,64 @@ def _cmd_replay(argv: list[str]) -> int:
     return _core.replay_main(["fdcontrol-replay", *argv], closed)
 
 
+def _cmd_study_sensors(args: argparse.Namespace) -> int:
+    """The sensor-configuration study (see :mod:`fdcontrol.paper.study`, ``docs/study.md``)."""
+    from fdcontrol.paper.study import StudyConfig, run_study
+    from fdcontrol.paper.study_report import write_study
+
+    config = StudyConfig(max_size=args.max_size)
+    rows = run_study(config, args.out, scheduler=args.scheduler, n_workers=args.workers,
+                     retry_failed=args.retry_failed, progress=_progress_bar)  # fmt: skip
+    print(file=sys.stderr)
+    paths = write_study(args.out, config, rows)
+    counts = {s: sum(r.status == s for r in rows) for s in ("designed", "failed", "cannot work")}
+    cached = sum(bool(r.result and r.result.cached) for r in rows)
+    print(
+        f"fdcontrol {fdcontrol.__version__}: sensor study, {len(rows)} rows: "
+        + ", ".join(f"{v} {k}" for k, v in counts.items())
+        + f" ({cached} from earlier runs)"
+    )
+    for name, path in paths.items():
+        print(f"  {name:<9} {path}")
+    return 0
+
+
+def _progress_bar(done: int, total: int, result) -> None:
+    """One self-overwriting line on stderr: bar, count, the last task and its outcome."""
+    width = 30
+    filled = int(width * done / total) if total else width
+    what = ",".join(result.label.get("sensors", [])) + " " + str(result.label.get("hypothesis", ""))
+    state = "cached" if result.cached else ("ok" if result.ok else "FAILED")
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} "
+                     f"{what[:40]:<40} {state:<6}")  # fmt: skip
+    sys.stderr.flush()
+
+
+def _add_study(sub) -> None:
+    study = sub.add_parser("study", help="design studies (sweeps on Dask)")
+    kinds = study.add_subparsers(dest="study", required=True)
+    sens = kinds.add_parser("sensors", help="which sensors? subsets x fault hypotheses")
+    sens.add_argument("--max-size", type=int, default=3,
+                      help="all subsets of up to K candidate sensors (default 3; the paper's "
+                      "four are always included)")  # fmt: skip
+    sens.add_argument("--out", default="study", help="output folder (default: study/)")
+    sens.add_argument("--scheduler", default="local",
+                      help="'local' (embedded LocalCluster, default), 'serial', or the "
+                      "address tcp://host:port of a running Dask scheduler")  # fmt: skip
+    sens.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="workers of the embedded LocalCluster (default: one per core)",
+    )
+    sens.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the designs that failed in an earlier run",
+    )
+    sens.set_defaults(func=_cmd_study_sensors)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
     parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
@@ -110,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="replay a sensor CSV through a controller file (fdcontrol-replay's options: "
         "fdcontrol replay --help)",
     )
+    _add_study(sub)
     return parser
 
 

@@ -308,6 +308,7 @@ def run_sweep(
     InputError
         ``fn`` is not importable, or an argument has no content key.
     """
+    check_scheduler(scheduler)
     tasks = list(tasks)
     keys = [content_key(fn, t.args, t.kwargs) for t in tasks]
     store = ResultStore(store) if isinstance(store, str | os.PathLike) else store
@@ -359,6 +360,22 @@ def _result(key: str, task: SweepTask, out: dict) -> TaskResult:
     return TaskResult(key=key, label=_json_label(task.label), **out)
 
 
+def check_scheduler(scheduler: object) -> None:
+    """Raise :class:`ParameterError` unless ``scheduler`` is one :func:`run_sweep` takes."""
+    if isinstance(scheduler, str):
+        if scheduler in ("local", "serial") or scheduler.startswith(SCHEMES):
+            return
+    else:
+        from distributed import Client
+
+        if isinstance(scheduler, Client):
+            return
+    raise ParameterError(
+        "`scheduler` must be 'local', 'serial', an address like 'tcp://host:8786' or a "
+        f"distributed.Client; got {scheduler!r}"
+    )
+
+
 def _execute(fn, todo, scheduler, n_workers):
     """Yield the :class:`TaskResult` of each ``(key, task)`` in ``todo`` as it finishes."""
     if isinstance(scheduler, str) and scheduler == "serial":
@@ -404,13 +421,8 @@ class _ClientFor:
             cluster = local_cluster(self.n_workers)
             self.owned.append(cluster)
             client = Client(cluster)
-        elif isinstance(s, str) and s.startswith(SCHEMES):
-            client = _connect(s)
         else:
-            raise ParameterError(
-                f"`scheduler` must be 'local', 'serial', an address like 'tcp://host:8786' or a "
-                f"distributed.Client; got {s!r}"
-            )
+            client = _connect(s)
         self.owned.insert(0, client)
         return client
 
