@@ -107,7 +107,7 @@ def test_pareto_and_cheapest_by_hand():
     assert cheapest(items, 0.5, 1.0) == []
 
 
-def test_files_and_command(tmp_path, capsys):
+def test_files(tmp_path):
     rows = run_study(SMALL, tmp_path, scheduler="serial")
     paths = write_study(tmp_path, SMALL, rows)
     doc = json.loads(paths["json"].read_text())
@@ -116,7 +116,20 @@ def test_files_and_command(tmp_path, capsys):
     assert paths["figure"].stat().st_size > 1000
     # only the single-fault family is complete for {Zl, Zr}
     assert [x.family for x in scores(rows)] == ["each sensor in turn"]
-    assert main(["study", "sensors", "--scheduler", "nowhere", "--out", str(tmp_path)]) == 2
+
+
+def test_command(tmp_path, capsys):
+    out = tmp_path / "s"
+    argv = ["study", "sensors", "--subsets", "Zl,Zr", "--scheduler", "serial", "--out", str(out)]
+    assert main(argv) == 0
+    doc = json.loads((out / "study.json").read_text())
+    subsets = {tuple(r["sensors"]) for r in doc["rows"]}
+    assert subsets == {("Zl", "Zr"), PAPER_SENSORS}  # the paper's set is the reference
+    assert {a["family"] for a in doc["answer"]} == {"deflection", "each sensor in turn"}
+    assert "8 designed" in capsys.readouterr().out
+    assert main(argv) == 0  # resumed: everything read back
+    assert "(8 from earlier runs)" in capsys.readouterr().out
+    assert main(["study", "sensors", "--scheduler", "nowhere", "--out", str(out)]) == 2
     assert "scheduler" in capsys.readouterr().err
 
 

@@ -93,7 +93,15 @@ def _cmd_study_sensors(args: argparse.Namespace) -> int:
     from fdcontrol.paper.study import StudyConfig, run_study
     from fdcontrol.paper.study_report import write_study
 
-    config = StudyConfig(max_size=args.max_size)
+    subsets = (
+        None
+        if args.subsets is None
+        else tuple(
+            tuple(name.strip() for name in group.split(",") if name.strip())
+            for group in args.subsets
+        )
+    )
+    config = StudyConfig(max_size=args.max_size, subsets=subsets, noise=not args.perfect_sensors)
     rows = run_study(config, args.out, scheduler=args.scheduler, n_workers=args.workers,
                      retry_failed=args.retry_failed, progress=_progress_bar)  # fmt: skip
     print(file=sys.stderr)
@@ -128,6 +136,15 @@ def _add_study(sub) -> None:
     sens.add_argument("--max-size", type=int, default=3,
                       help="all subsets of up to K candidate sensors (default 3; the paper's "
                       "four are always included)")  # fmt: skip
+    sens.add_argument(
+        "--subsets",
+        nargs="+",
+        metavar="S1,S2,...",
+        help="study these subsets instead (comma-separated sensor names)",
+    )
+    sens.add_argument(
+        "--perfect-sensors", action="store_true", help="no sensor noise (the paper's assumption)"
+    )
     sens.add_argument("--out", default="study", help="output folder (default: study/)")
     sens.add_argument("--scheduler", default="local",
                       help="'local' (embedded LocalCluster, default), 'serial', or the "

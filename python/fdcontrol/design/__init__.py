@@ -5,6 +5,7 @@
 - :mod:`~fdcontrol.design.synthesis`: :func:`synthesize`, the whole pipeline;
 - :mod:`~fdcontrol.design.certify`: independent certificate of a closed loop;
 - :mod:`~fdcontrol.design.detection`: CUSUM design rules (ARL, thresholds);
+- :mod:`~fdcontrol.design.structure`: can a sensor set detect and isolate its faults at all;
 - :mod:`~fdcontrol.design.sweep`: grids of independent tasks on Dask, resumable
   (:func:`~fdcontrol.design.sweep.run_sweep`, ``docs/study.md``);
 - :mod:`~fdcontrol.design.weights`, :mod:`~fdcontrol.design.weighted`,

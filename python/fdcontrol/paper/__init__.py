@@ -7,6 +7,9 @@
 - :mod:`~fdcontrol.paper.reproduce`: the reproduction, step by step;
 - :mod:`~fdcontrol.paper.report`: ``REPORT.md``;
 - :mod:`~fdcontrol.paper.figures`: Figures 3 and 4 (matplotlib).
+- :mod:`~fdcontrol.paper.sensors`: candidate sensors derived from the vehicle model;
+- :mod:`~fdcontrol.paper.study`, :mod:`~fdcontrol.paper.study_report`: which sensors?
+  (``fdcontrol study sensors``).
 """
 
 from fdcontrol.paper.railway import VehicleParams, paper_plant, vehicle_plant
