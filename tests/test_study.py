@@ -137,3 +137,21 @@ def test_noise_makes_the_paper_set_a_different_problem():
     noisy, quiet = subset_plant(PAPER_SENSORS), subset_plant(PAPER_SENSORS, noise=False)
     assert noisy.nd == quiet.nd + 4
     np.testing.assert_array_equal(noisy.Dd[:, :2], quiet.Dd)
+
+
+def test_ride_comfort_against_the_rk4_closed_loop():
+    """The exact ZOH of the closed loop against the Rust RK4 integration of plant and
+    continuous controller (the algebraic loop solved there, not through closed_loop)."""
+    from fdcontrol.model.simulation import simulate
+    from fdcontrol.paper import track
+
+    plant = subset_plant(["Z3l''", "Z3r''"], faults=["Z3l''"], noise=False)
+    design = synthesize(plant)
+    dt, duration, seed = 1e-4, 0.5, 3
+    ride = ride_comfort(plant, design, duration, seed, dt=dt)
+    n = round(duration / dt)
+    d = track.track_velocity(n, dt, seed=seed)
+    sim = simulate(plant, design.controller, d, np.zeros((n, 1)), dt, method="rk4")
+    np.testing.assert_allclose(ride["rms_z"], np.sqrt(np.mean(sim.z**2, axis=0)), rtol=1e-4)
+    np.testing.assert_allclose(ride["rms_u"], np.sqrt(np.mean(sim.u**2, axis=0)), rtol=1e-4)
+    assert ride["samples"] == n and ride["closed_loop_fastest_pole"] > 0

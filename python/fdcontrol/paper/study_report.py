@@ -98,7 +98,7 @@ def answer(rows: Sequence[StudyRow]) -> list[dict]:
         items = [s for s in all_scores if s.family == family]
         ref = next((s for s in items if s.is_paper), None)
         if ref is None:
-            found.append({"family": family, "levels": None, "reason": "paper set not designed"})
+            found.append({"family": family, "reason": "the paper's four sensors were not designed"})
             continue
         for fc, fd in LEVEL_FACTORS:
             control, diagnosis = fc * ref.hinf_zd, fd * ref.hinf_e
@@ -180,7 +180,7 @@ def _table(doc: dict) -> list[str]:
 def _answer_lines(doc: dict) -> list[str]:
     lines = []
     for a in doc["answer"]:
-        if a.get("levels", 1) is None:
+        if "reason" in a:
             lines.append(f"- {a['family']}: no answer ({a['reason']}).")
             continue
         head = (f"- {a['family']}, ‖T_zd‖ <= {a['control_level']:.4g} and ‖[T_ed T_ef]‖ <= "
