@@ -19,6 +19,7 @@ from fdcontrol.paper.sensors import (
     sensor_rows,
     subset_plant,
 )
+from fdcontrol.paper.weighted_railway import ACCELEROMETER_NOISE, DEFLECTION_NOISE
 
 MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
 
@@ -76,7 +77,9 @@ def test_noise_channels_carry_the_density_over_the_track_density():
     plant = subset_plant(["Z3c''", "Zl"], faults=["Zl"])
     assert plant.disturbance_names == ("Z0l'", "Z0r'", "n_Z3c''", "n_Zl")
     root = math.sqrt(track.velocity_density())
-    np.testing.assert_allclose(plant.Dd[:, 2:], np.diag([1e-3 / root, 1e-5 / root]))
+    np.testing.assert_allclose(
+        plant.Dd[:, 2:], np.diag([ACCELEROMETER_NOISE / root, DEFLECTION_NOISE / root])
+    )
     assert not np.any(plant.Bd[:, 2:]) and not np.any(plant.Dzd[:, 2:])
     quiet = subset_plant(["Z3c''", "Zl"], faults=["Zl"],
                          catalogue=candidates(noise={"Z3c''": 0.0}))  # fmt: skip
@@ -93,7 +96,7 @@ def test_overrides_and_bad_input():
     custom = candidates(noise={"Zl": 2e-5}, cost={"theta'": 4.0})
     by_name = {s.name: s for s in custom}
     assert by_name["Zl"].noise == 2e-5 and by_name["theta'"].cost == 4.0
-    assert by_name["Zr"].noise == 1e-5  # the others are unchanged
+    assert by_name["Zr"].noise == DEFLECTION_NOISE  # the others are unchanged
     with pytest.raises(InputError, match="unknown sensor"):
         candidates(cost={"lidar": 1.0})
     with pytest.raises(ParameterError, match="noise"):

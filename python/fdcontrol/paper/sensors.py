@@ -14,9 +14,11 @@ velocity (:func:`fdcontrol.paper.track.velocity_density`, (m/s)²/Hz): all distu
 channels are then white of the same intensity, so the H∞ problem weighs track and noise as
 they are. ``noise = 0`` is a perfect sensor (the paper's assumption).
 
-The noise densities and costs of :data:`CANDIDATES` are indicative (typical of datasheets of
-each kind of sensor; costs relative to a body accelerometer = 1): override them with
-:func:`candidates`.
+The noise densities of the paper's accelerometers and deflection sensors are those of the
+weighted design (:data:`~fdcontrol.paper.weighted_railway.ACCELEROMETER_NOISE`,
+:data:`~fdcontrol.paper.weighted_railway.DEFLECTION_NOISE`, with their datasheet sources);
+those of the other kinds, and all costs (relative to a body accelerometer = 1), are
+indicative orders of magnitude: override them with :func:`candidates`.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
 from fdcontrol.paper.railway import STATE_NAMES, VehicleParams, vehicle_plant
+from fdcontrol.paper.weighted_railway import ACCELEROMETER_NOISE, DEFLECTION_NOISE
 
 #: The paper's four sensors (Section IV), in the paper's order.
 PAPER_SENSORS = ("Z3l''", "Z3r''", "Zl", "Zr")
@@ -87,28 +90,38 @@ _ACC, _GYRO, _LVDT, _VEL = (
     "accelerometer", "pitch-rate gyro", "deflection sensor", "relative-velocity sensor",
 )  # fmt: skip
 
-#: The candidates: the paper's four and six more, with indicative noise (unit/√Hz) and cost.
+#: Bogie-frame accelerometers: a ±50 g class for the primary-suspension shocks, about four
+#: times noisier than the body's ±2 g class (indicative).
+BOGIE_ACCELEROMETER_NOISE = 4 * ACCELEROMETER_NOISE
+#: Pitch-rate gyro, (rad/s)/√Hz: about 0.005 °/s/√Hz, a MEMS gyro (indicative).
+GYRO_NOISE = 1e-4
+#: Relative-velocity sensor across the secondary suspension, (m/s)/√Hz (indicative).
+RELATIVE_VELOCITY_NOISE = 1e-4
+
+#: The candidates: the paper's four and six more, with noise (unit/√Hz) and indicative cost.
 CANDIDATES: tuple[CandidateSensor, ...] = (
     CandidateSensor("Z3l''", "m/s^2", _ACC, "body, above the front bogie",
-                    derivative=(("Z3c'", 1.0),), arm=("theta'", -1.0), noise=1e-3, cost=1.0),
+                    derivative=(("Z3c'", 1.0),), arm=("theta'", -1.0),
+                    noise=ACCELEROMETER_NOISE, cost=1.0),
     CandidateSensor("Z3r''", "m/s^2", _ACC, "body, above the rear bogie",
-                    derivative=(("Z3c'", 1.0),), arm=("theta'", 1.0), noise=1e-3, cost=1.0),
+                    derivative=(("Z3c'", 1.0),), arm=("theta'", 1.0),
+                    noise=ACCELEROMETER_NOISE, cost=1.0),
     CandidateSensor("Zl", "m", _LVDT, "front secondary suspension",
-                    state=(("Z3l-Z1l", 1.0),), noise=1e-5, cost=0.8),
+                    state=(("Z3l-Z1l", 1.0),), noise=DEFLECTION_NOISE, cost=0.8),
     CandidateSensor("Zr", "m", _LVDT, "rear secondary suspension",
-                    state=(("Z3r-Z1r", 1.0),), noise=1e-5, cost=0.8),
+                    state=(("Z3r-Z1r", 1.0),), noise=DEFLECTION_NOISE, cost=0.8),
     CandidateSensor("Z3c''", "m/s^2", _ACC, "body centre",
-                    derivative=(("Z3c'", 1.0),), noise=1e-3, cost=1.0),
+                    derivative=(("Z3c'", 1.0),), noise=ACCELEROMETER_NOISE, cost=1.0),
     CandidateSensor("theta'", "rad/s", _GYRO, "body",
-                    state=(("theta'", 1.0),), noise=1e-4, cost=2.5),
+                    state=(("theta'", 1.0),), noise=GYRO_NOISE, cost=2.5),
     CandidateSensor("Z1l''", "m/s^2", _ACC, "front bogie frame",
-                    derivative=(("Z1l'", 1.0),), noise=3e-3, cost=1.2),
+                    derivative=(("Z1l'", 1.0),), noise=BOGIE_ACCELEROMETER_NOISE, cost=1.2),
     CandidateSensor("Z1r''", "m/s^2", _ACC, "rear bogie frame",
-                    derivative=(("Z1r'", 1.0),), noise=3e-3, cost=1.2),
+                    derivative=(("Z1r'", 1.0),), noise=BOGIE_ACCELEROMETER_NOISE, cost=1.2),
     CandidateSensor("Zl'", "m/s", _VEL, "front secondary suspension",
-                    derivative=(("Z3l-Z1l", 1.0),), noise=1e-4, cost=1.5),
+                    derivative=(("Z3l-Z1l", 1.0),), noise=RELATIVE_VELOCITY_NOISE, cost=1.5),
     CandidateSensor("Zr'", "m/s", _VEL, "rear secondary suspension",
-                    derivative=(("Z3r-Z1r", 1.0),), noise=1e-4, cost=1.5),
+                    derivative=(("Z3r-Z1r", 1.0),), noise=RELATIVE_VELOCITY_NOISE, cost=1.5),
 )  # fmt: skip
 
 

@@ -215,26 +215,22 @@ def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT)
     """RMS ``z`` (m/s²) and ``u`` (N) of the fault-free closed loop on the stochastic track.
 
     The continuous closed loop of ``plant`` and the design's controller (the loop the H∞
-    numbers describe) is discretised exactly (ZOH, inputs held over ``dt``) and run by the
-    Rust core for ``duration`` s. The track (:func:`fdcontrol.paper.track.track_velocity`)
-    drives the first two disturbance channels; the sensor-noise channels get independent
-    white sequences of the same sample variance (their weights carry the noise densities).
-    The exact discretisation is stable however fast the loop; whether a sampled-data runtime
-    could follow it is a separate question, answered by the fastest closed-loop pole
-    (recorded beside).
+    numbers describe; :func:`fdcontrol.paper.practical.output_system`) is discretised
+    exactly (ZOH, inputs held over ``dt``) and run by the Rust core for ``duration`` s. The
+    track (:func:`fdcontrol.paper.track.track_velocity`) drives the first two disturbance
+    channels; the sensor-noise channels get independent white sequences of the same sample
+    variance (their weights carry the noise densities). The exact discretisation is stable
+    however fast the loop; whether a sampled-data runtime could follow it is a separate
+    question, answered by the fastest closed-loop pole (recorded beside).
     """
-    from fdcontrol.model.closed_loop import closed_loop, loop_signals
     from fdcontrol.model.simulation import simulate_open_loop
+    from fdcontrol.paper.practical import output_system
 
     t0 = time.perf_counter()
-    loop = closed_loop(plant, design.controller)
-    sig = loop_signals(plant, design.controller)
-    nd, ncl = plant.nd, loop.A.shape[0]
-    outputs = Plant(
-        A=loop.A, B=np.zeros((ncl, 0)), Bd=loop.B[:, :nd], Bf=np.zeros((ncl, 0)),
-        C=np.zeros((0, ncl)), Cz=np.vstack([loop.C[: plant.nz], sig.u_x]),
-        Dzd=np.vstack([loop.D[: plant.nz, :nd], sig.u_w[:, :nd]]),
-    )  # fmt: skip
+    a, b, c, dmat = output_system(plant, design.controller)  # [d; f] -> [z; u; ...]
+    nd, ncl, rows = plant.nd, a.shape[0], plant.nz + plant.nu
+    outputs = Plant(A=a, B=np.zeros((ncl, 0)), Bd=b[:, :nd], Bf=np.zeros((ncl, 0)),
+                    C=np.zeros((0, ncl)), Cz=c[:rows], Dzd=dmat[:rows, :nd])  # fmt: skip
     n = round(duration / dt)
     d = track.track_velocity(n, dt, seed=seed)
     if nd > d.shape[1]:
@@ -248,7 +244,7 @@ def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT)
         "samples": n,
         "rms_z": [float(v) for v in rms[: plant.nz]],
         "rms_u": [float(v) for v in rms[plant.nz :]],
-        "closed_loop_fastest_pole": float(np.max(np.abs(loop.poles()))),
+        "closed_loop_fastest_pole": float(np.max(np.abs(np.linalg.eigvals(a)))),
         "seconds": time.perf_counter() - t0,
     }
 
