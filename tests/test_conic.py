@@ -414,10 +414,13 @@ def test_eliminated_bounds_full_when_ill_posed(case):
     eliminated minimum is never above the full one; loosely equal."""
     p = _case(*case)
     full = conic.solve_lmi12(p)
+    # An ill-posed optimum (unbounded X or Y) may end at Clarabel's AlmostSolved, whose
+    # feasibility is only guaranteed to its reduced tolerances (1e-4 instead of 1e-8).
+    tol = 1e-6 if full.status == "optimal" else 1e-3
     mx, my, coupling = eliminated_matrices(p, full.X, full.Y, full.gamma)
-    assert_negative(mx)
-    assert_negative(my)
-    assert_negative(-coupling)
+    assert_negative(mx, tol)
+    assert_negative(my, tol)
+    assert_negative(-coupling, tol)
     gamma, _, _, _ = conic.gamma_min_eliminated(p)
     assert gamma <= full.gamma * (1 + 1e-4)
     assert rel(gamma, full.gamma) < 5e-2
