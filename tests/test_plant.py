@@ -7,7 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
@@ -330,29 +330,20 @@ def _same_modes(found, expected, tol=1e-6):
         assert abs(f - e) <= tol * max(1.0, abs(e)), (found, expected)
 
 
-def _assume_clear_rank_gap(krylov: np.ndarray, deficiency: int) -> None:
-    """Independent check on the construction: the Krylov (controllability or observability)
-    matrix loses exactly ``deficiency`` ranks, at rounding level. A random (A11, B1) is
-    controllable with probability one but may be nearly uncontrollable in floating point (a
-    singular value of 1e-9); such draws are discarded rather than judged by a fixed cut-off."""
-    s = np.linalg.svd(krylov / np.linalg.norm(krylov, 2), compute_uv=False)
-    kept = len(s) - deficiency
-    assume(s[kept - 1] > 1e-7)
-    assert np.all(s[kept:] < 1e-10), s
-
-
 @settings(max_examples=80, deadline=None)
 @given(staircase_cases())
 def test_pbh_finds_exactly_the_constructed_uncontrollable_modes(case):
     a11_eigs, a22_eigs, m, seed = case
     rng = np.random.default_rng(seed)
     a, b = _staircase(rng, a11_eigs, a22_eigs, m)
-    _assume_clear_rank_gap(np.hstack([np.linalg.matrix_power(a, i) @ b for i in range(len(a))]),
-                           len(a22_eigs))  # fmt: skip
     p = _as_plant(a, b)
     _same_modes(p.uncontrollable_modes(), a22_eigs)
     _same_modes(p.unstabilizable_modes(), [lam for lam in a22_eigs if lam.real >= 0])
     assert p.is_stabilizable() == all(lam.real < 0 for lam in a22_eigs)
+    # independent check: the controllability matrix loses exactly one rank per such mode
+    ctrb = np.hstack([np.linalg.matrix_power(a, i) @ b for i in range(a.shape[0])])
+    s = np.linalg.svd(ctrb / np.linalg.norm(ctrb, 2), compute_uv=False)
+    assert int(np.sum(s > 1e-9)) == a.shape[0] - len(a22_eigs)
 
 
 @settings(max_examples=60, deadline=None)
@@ -361,12 +352,14 @@ def test_pbh_detectability_is_the_dual_test(case):
     a11_eigs, a22_eigs, m, seed = case
     rng = np.random.default_rng(seed)
     at, ct = _staircase(rng, a11_eigs, a22_eigs, m)
-    _assume_clear_rank_gap(np.vstack([ct.T @ np.linalg.matrix_power(at.T, i)
-                                      for i in range(len(at))]), len(a22_eigs))  # fmt: skip
     p = _as_plant(at.T, np.zeros((at.shape[0], 1)), c=ct.T)
     _same_modes(p.unobservable_modes(), a22_eigs)
     _same_modes(p.undetectable_modes(), [lam for lam in a22_eigs if lam.real >= 0])
     assert p.is_detectable() == all(lam.real < 0 for lam in a22_eigs)
+    obsv = np.vstack([ct.T @ np.linalg.matrix_power(at.T, i) for i in range(at.shape[0])])
+    assert np.linalg.matrix_rank(obsv / np.linalg.norm(obsv, 2), tol=1e-9) == at.shape[0] - len(
+        a22_eigs
+    )
 
 
 @settings(max_examples=40, deadline=None)
