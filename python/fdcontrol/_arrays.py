@@ -1,10 +1,53 @@
-"""Argument checking shared by the Python API: every matrix passes through :func:`as_matrix`."""
+"""Argument checking shared by the Python API: every matrix passes through :func:`as_matrix`.
+
+Only real numbers pass: complex arrays (whose imaginary part numpy would drop with a mere
+warning), object and string arrays, and masked arrays with masked entries (whose hidden values
+numpy would use) are refused with an :class:`~fdcontrol.errors.InputError` naming the argument.
+"""
 
 from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
 from fdcontrol.errors import InputError, NonFiniteError, ShapeError
+
+#: dtype kinds accepted as real numbers: boolean, signed and unsigned integer, float.
+REAL_KINDS = "biuf"
+
+
+def real_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a numpy array of real numbers (dtype kind b, i, u or f), not yet float64.
+
+    Raises
+    ------
+    InputError
+        ``value`` is complex, masked with masked entries, or not numeric (object, string,
+        ragged); the message names ``name``.
+    """
+    if isinstance(value, np.ma.MaskedArray):
+        mask = np.ma.getmaskarray(value)
+        if mask.any():
+            first = tuple(int(i) for i in np.argwhere(mask)[0])
+            raise InputError(
+                f"`{name}` is a masked array with {int(mask.sum())} masked entries (first at "
+                f"{list(first)}); fill or drop them first, e.g. `{name}.filled(0.0)`"
+            )
+        value = np.ma.getdata(value)
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"`{name}` must be an array of real numbers: {exc}") from exc
+    if array.dtype.kind == "c":
+        raise InputError(
+            f"`{name}` is complex (dtype {array.dtype}); fdcontrol works with real matrices: "
+            f"pass `{name}.real` if the imaginary part is only rounding"
+        )
+    if array.dtype.kind not in REAL_KINDS:
+        raise InputError(f"`{name}` must be an array of real numbers; got dtype {array.dtype}")
+    return array
 
 
 def as_matrix(
@@ -21,8 +64,8 @@ def as_matrix(
     name
         Name of the argument, used in every error message (e.g. ``"Bd"``).
     value
-        Anything ``numpy.asarray`` accepts. Scalars and 1-D input are *not* promoted: a
-        matrix argument must be 2-D, so that a row and a column cannot be confused.
+        Real numeric array-like (see :func:`real_array`). Scalars and 1-D input are *not*
+        promoted: a matrix argument must be 2-D, so that a row and a column cannot be confused.
     rows, cols
         Required number of rows / columns; ``None`` leaves that dimension free.
     expected
@@ -31,16 +74,13 @@ def as_matrix(
     Raises
     ------
     InputError
-        ``value`` is not numeric.
+        ``value`` is not real and numeric (complex, object, string, masked entries).
     ShapeError
         ``value`` is not 2-D or its shape differs from ``(rows, cols)``.
     NonFiniteError
         ``value`` has a NaN or infinite entry (the message gives the first position).
     """
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"`{name}` must be a numeric matrix: {exc}") from exc
+    array = real_array(name, value).astype(np.float64, copy=False)
     want = expected or _shape_words(rows, cols)
     if array.ndim != 2:
         raise ShapeError(
@@ -64,15 +104,81 @@ def as_float_array(name: str, value: object) -> np.ndarray:
     """``value`` as a float64 numpy array, without a copy when it already is one.
 
     Real numeric input (Python numbers, nested lists, integer, boolean or other float arrays) is
-    converted; anything else raises :class:`~fdcontrol.errors.InputError` naming ``name``.
-    Shapes and finiteness are left to the runtime, which names the expected shape.
+    converted; anything else raises :class:`~fdcontrol.errors.InputError` naming ``name``
+    (see :func:`real_array`). Shapes and finiteness are left to the runtime, which names the
+    expected shape.
     """
-    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+    if (
+        isinstance(value, np.ndarray)
+        and not isinstance(value, np.ma.MaskedArray)
+        and value.dtype == np.float64
+    ):
         return value
-    try:
-        array = np.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"`{name}` must be an array of real numbers: {exc}") from exc
-    if array.dtype.kind not in "biuf":
-        raise InputError(f"`{name}` must be an array of real numbers; got dtype {array.dtype}")
-    return array.astype(np.float64)
+    return real_array(name, value).astype(np.float64)
+
+
+def matrix_dims(
+    matrices: Mapping[str, np.ndarray], layout: Mapping[str, tuple[str, str]]
+) -> dict[str, int]:
+    """Sizes of the named dimensions of 2-D ``matrices``, checked against each other.
+
+    ``layout`` maps each matrix name to its (row, column) dimension names, e.g.
+    ``{"c_r": ("nr", "n"), ...}``. Each size is the one most of the matrices carrying that
+    dimension agree on (the first listed wins a tie), so the :class:`ShapeError` blames the
+    matrix that disagrees, e.g. ``c_r`` with a wrong row count rather than ``d_ru`` after it.
+    """
+    votes: dict[str, list[tuple[int, str]]] = {}
+    for key, (row_dim, col_dim) in layout.items():
+        shape = matrices[key].shape
+        votes.setdefault(row_dim, []).append((shape[0], key))
+        votes.setdefault(col_dim, []).append((shape[1], key))
+    dims = {dim: Counter(s for s, _ in cast).most_common(1)[0][0] for dim, cast in votes.items()}
+    for key, (row_dim, col_dim) in layout.items():
+        want = (dims[row_dim], dims[col_dim])
+        if matrices[key].shape != want:
+            why = "; ".join(
+                f"{dim} = {dims[dim]} from {_agreeing(votes[dim], dims[dim])}"
+                for dim in dict.fromkeys((row_dim, col_dim))
+            )
+            raise ShapeError(
+                f"`{key}` has shape {matrices[key].shape}, expected ({row_dim}, {col_dim}) = "
+                f"{want} ({why})"
+            )
+    return dims
+
+
+def _agreeing(cast: list[tuple[int, str]], size: int) -> str:
+    """The matrices (each once, in order) that gave a dimension ``size``."""
+    return ", ".join(f"`{key}`" for key in dict.fromkeys(k for s, k in cast if s == size))
+
+
+def select(
+    what: str, selection: object, names: Sequence[str], *, allow_empty: bool = False
+) -> list[int]:
+    """0-based indices of ``selection`` (index, name, or sequence of them) among ``names``.
+
+    Raises :class:`~fdcontrol.errors.InputError` naming ``what`` for an unknown name, an index
+    out of range, a repeated entry, or (unless ``allow_empty``) an empty selection.
+    """
+    items = [selection] if isinstance(selection, (str, int, np.integer)) else selection
+    if not isinstance(items, Iterable):
+        raise InputError(f"`{what}` must be an index, a name or a sequence of them")
+    out: list[int] = []
+    for item in items:
+        if isinstance(item, str):
+            if item not in names:
+                raise InputError(f"`{what}`: unknown name {item!r}; known: {list(names)}")
+            out.append(names.index(item))
+        elif isinstance(item, (int, np.integer)) and not isinstance(item, (bool, np.bool_)):
+            if not 0 <= item < len(names):
+                raise InputError(
+                    f"`{what}`: index {item} out of range 0..{len(names) - 1} ({list(names)})"
+                )
+            out.append(int(item))
+        else:
+            raise InputError(f"`{what}`: expected an index or a name, got {item!r}")
+    if not out and not allow_empty:
+        raise InputError(f"`{what}`: select at least one of {list(names)}")
+    if len(set(out)) != len(out):
+        raise InputError(f"`{what}`: repeated selection {[names[i] for i in out]}")
+    return out

@@ -49,3 +49,18 @@ class InfeasibleError(SynthesisError):
 
 class ControllerFileError(FdcontrolError, ValueError):
     """A controller file is malformed or of an unsupported format version."""
+
+
+class TimebaseError(InputError):
+    """A discrete-time system was given where a continuous-time one is needed, or the reverse
+    (the message gives the system's sample time)."""
+
+
+class NumericalError(FdcontrolError, ArithmeticError):
+    """A computation left the range of float64 (an overflow, e.g. matrix entries near 1e160
+    whose squares exceed 1.8e308); the message names the routine and the argument."""
+
+
+class MissingDependencyError(FdcontrolError, ImportError):
+    """An optional dependency is not installed; the message gives the ``pip install`` command
+    (e.g. python-control: ``pip install 'fdcontrol[control]'``)."""

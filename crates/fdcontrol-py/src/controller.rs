@@ -1,6 +1,8 @@
 //! The observer-controller of eq. (4): `ObserverController` (continuous time) and
 //! `DiscreteController` (the sampled runtime, stepped per sample or run over a batch).
 
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
 use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -81,7 +83,7 @@ impl PyObserverController {
         let inner = py
             .detach(|| self.inner.discretize(dt, method))
             .map_err(|e| to_pyerr(py, e))?;
-        Ok(PyDiscreteController { inner })
+        Ok(PyDiscreteController::from_runtime(inner))
     }
 
     #[getter]
@@ -147,9 +149,45 @@ impl PyObserverController {
 
 /// The sampled observer-controller: `u[k] = c x̂[k] + d y[k]`,
 /// `r[k] = c_r x̂[k] + d_ru u[k] + d_ry y[k]`, `x̂[k+1] = Ad x̂[k] + Bud u[k] + Byd y[k]`.
-#[pyclass(module = "fdcontrol._core", name = "DiscreteController")]
+///
+/// One object may be used from several Python threads: each call holds a lock on the
+/// runtime for its whole duration, so calls run one after another (a `run` is never
+/// interleaved with another call's samples) and a waiting call releases the GIL.
+#[pyclass(module = "fdcontrol._core", name = "DiscreteController", frozen)]
 pub struct PyDiscreteController {
-    pub(crate) inner: DiscreteController,
+    inner: Mutex<DiscreteController>,
+}
+
+/// The runtime behind `lock`, also after a panic in another thread (its state is then the
+/// one before or after that thread's call: every call leaves it consistent or unchanged).
+fn locked(lock: &Mutex<DiscreteController>) -> MutexGuard<'_, DiscreteController> {
+    lock.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+impl PyDiscreteController {
+    fn from_runtime(inner: DiscreteController) -> Self {
+        PyDiscreteController {
+            inner: Mutex::new(inner),
+        }
+    }
+
+    /// Runs `work` on the locked runtime: at once when no other thread holds it, else after
+    /// waiting for it with the GIL released (so the holder can finish).
+    fn with<R: Send>(
+        &self,
+        py: Python<'_>,
+        work: impl FnOnce(&mut DiscreteController) -> R + Send,
+    ) -> R {
+        if let Ok(mut k) = self.inner.try_lock() {
+            return work(&mut k);
+        }
+        py.detach(|| work(&mut locked(&self.inner)))
+    }
+
+    /// A copy of the runtime, state included.
+    pub(crate) fn snapshot(&self, py: Python<'_>) -> DiscreteController {
+        self.with(py, |k| k.clone())
+    }
 }
 
 #[pymethods]
@@ -174,26 +212,26 @@ impl PyDiscreteController {
         let m = read_matrices(a, b_u, b_y, c, d, c_r, d_ru, d_ry)?;
         let dt = float_arg("dt", dt)?;
         let inner = DiscreteController::new(m, dt).map_err(|e| to_pyerr(py, e))?;
-        Ok(PyDiscreteController { inner })
+        Ok(PyDiscreteController::from_runtime(inner))
     }
 
     /// One sample: `y` of shape `(ny,)` in, `(u, r)` of shapes `(nu,)`, `(nr,)` out; the
     /// state moves to `x̂[k+1]`. On error the state is unchanged.
-    fn step<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SamplePair<'py>> {
-        let k = &mut self.inner;
-        let y = vector_arg("y", y, Some((k.ny(), "ny")))?;
-        let (mut u, mut r) = (vec![0.0; k.nu()], vec![0.0; k.nr()]);
-        k.step(&y, &mut u, &mut r).map_err(|e| to_pyerr(py, e))?;
+    fn step<'py>(&self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SamplePair<'py>> {
+        let (ny, nu, nr) = self.with(py, |k| (k.ny(), k.nu(), k.nr()));
+        let y = vector_arg("y", y, Some((ny, "ny")))?;
+        let (mut u, mut r) = (vec![0.0; nu], vec![0.0; nr]);
+        self.with(py, |k| k.step(&y, &mut u, &mut r))
+            .map_err(|e| to_pyerr(py, e))?;
         Ok((vector_to_numpy(py, &u), vector_to_numpy(py, &r)))
     }
 
     /// `N` samples: `y` of shape `(N, ny)` (any memory order) in, `(u, r)` of shapes
     /// `(N, nu)`, `(N, nr)` out; the GIL is released while it runs. The state carries over
     /// to the next call; on error (a non-finite sample) it is unchanged.
-    fn run<'py>(&mut self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SeriesPair<'py>> {
-        let k = &mut self.inner;
-        let (nu, nr) = (k.nu(), k.nr());
-        let y = series_arg("y", y, None, Some((k.ny(), "ny")))?;
+    fn run<'py>(&self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<SeriesPair<'py>> {
+        let (ny, nu, nr) = self.with(py, |k| (k.ny(), k.nu(), k.nr()));
+        let y = series_arg("y", y, None, Some((ny, "ny")))?;
         let view = y.as_array();
         let rows = view.nrows();
         let (u, r) = (new_series(py, rows, nu)?, new_series(py, rows, nr)?);
@@ -201,6 +239,7 @@ impl PyDiscreteController {
         let (u_out, r_out) = (slice_mut("u", &mut u_rw)?, slice_mut("r", &mut r_rw)?);
         py.detach(|| -> Result<_, Failure> {
             let y = contiguous("y", &view)?;
+            let mut k = locked(&self.inner);
             let before = k.state().to_vec();
             if let Err(err) = k.run(&y, u_out, r_out) {
                 k.set_state(&before)?;
@@ -216,76 +255,79 @@ impl PyDiscreteController {
     /// Current state `x̂[k]`, shape `(n,)` (a copy).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.state())
+        let state = self.with(py, |k| k.state().to_vec());
+        vector_to_numpy(py, &state)
     }
 
     /// Sets the state to `x0`, shape `(n,)`, finite.
-    fn set_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
-        let x0 = vector_arg("x0", x0, Some((self.inner.n(), "n")))?;
-        self.inner.set_state(&x0).map_err(|e| to_pyerr(py, e))
+    fn set_state(&self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.with(py, |k| k.n());
+        let x0 = vector_arg("x0", x0, Some((n, "n")))?;
+        self.with(py, |k| k.set_state(&x0))
+            .map_err(|e| to_pyerr(py, e))
     }
 
     /// Sets the state to zero.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.with(py, |k| k.reset());
     }
 
     /// Sample time in seconds.
     #[getter]
-    fn dt(&self) -> f64 {
-        self.inner.dt()
+    fn dt(&self, py: Python<'_>) -> f64 {
+        self.with(py, |k| k.dt())
     }
     #[getter]
     fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.a())
+        matrix_to_numpy(py, &self.with(py, |k| k.a().clone()))
     }
     #[getter]
     fn b_u<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.b_u())
+        matrix_to_numpy(py, &self.with(py, |k| k.b_u().clone()))
     }
     #[getter]
     fn b_y<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.b_y())
+        matrix_to_numpy(py, &self.with(py, |k| k.b_y().clone()))
     }
     #[getter]
     fn c<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.c())
+        matrix_to_numpy(py, &self.with(py, |k| k.c().clone()))
     }
     #[getter]
     fn d<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.d())
+        matrix_to_numpy(py, &self.with(py, |k| k.d().clone()))
     }
     #[getter]
     fn c_r<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.c_r())
+        matrix_to_numpy(py, &self.with(py, |k| k.c_r().clone()))
     }
     #[getter]
     fn d_ru<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.d_ru())
+        matrix_to_numpy(py, &self.with(py, |k| k.d_ru().clone()))
     }
     #[getter]
     fn d_ry<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        matrix_to_numpy(py, self.inner.d_ry())
+        matrix_to_numpy(py, &self.with(py, |k| k.d_ry().clone()))
     }
     #[getter]
-    fn n(&self) -> usize {
-        self.inner.n()
+    fn n(&self, py: Python<'_>) -> usize {
+        self.with(py, |k| k.n())
     }
     #[getter]
-    fn nu(&self) -> usize {
-        self.inner.nu()
+    fn nu(&self, py: Python<'_>) -> usize {
+        self.with(py, |k| k.nu())
     }
     #[getter]
-    fn ny(&self) -> usize {
-        self.inner.ny()
+    fn ny(&self, py: Python<'_>) -> usize {
+        self.with(py, |k| k.ny())
     }
     #[getter]
-    fn nr(&self) -> usize {
-        self.inner.nr()
+    fn nr(&self, py: Python<'_>) -> usize {
+        self.with(py, |k| k.nr())
     }
 
-    fn __repr__(&self) -> String {
-        let k = &self.inner;
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let k = self.snapshot(py);
         format!(
             "DiscreteController(n={}, nu={}, ny={}, nr={}, dt={})",
             k.n(),

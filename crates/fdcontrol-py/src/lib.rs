@@ -27,7 +27,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use convert::{matrix_arg, matrix_to_numpy, method_arg, shape_of};
+use convert::{float_arg, matrix_arg, matrix_to_numpy, method_arg, shape_of};
 use errors::to_pyerr;
 
 /// Two numpy matrices, e.g. `(Ad, Bd)`.
@@ -42,11 +42,11 @@ fn discretize<'py>(
     py: Python<'py>,
     a: &Bound<'py, PyAny>,
     b: &Bound<'py, PyAny>,
-    dt: f64,
+    dt: &Bound<'py, PyAny>,
     method: &Bound<'py, PyAny>,
 ) -> PyResult<MatrixPair<'py>> {
     let method = method_arg(method)?;
-    discretize_with(py, a, b, dt, method)
+    discretize_with(py, a, b, float_arg("dt", dt)?, method)
 }
 
 /// Zero-order-hold discretisation of `x' = A x + B u` at sample time `dt` seconds:
@@ -57,9 +57,9 @@ fn c2d_zoh<'py>(
     py: Python<'py>,
     a: &Bound<'py, PyAny>,
     b: &Bound<'py, PyAny>,
-    dt: f64,
+    dt: &Bound<'py, PyAny>,
 ) -> PyResult<MatrixPair<'py>> {
-    discretize_with(py, a, b, dt, Discretization::Zoh)
+    discretize_with(py, a, b, float_arg("dt", dt)?, Discretization::Zoh)
 }
 
 fn discretize_with<'py>(

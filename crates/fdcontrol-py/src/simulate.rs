@@ -254,10 +254,10 @@ impl PyClosedLoop {
     fn sampled(
         py: Python<'_>,
         plant: &Bound<'_, PyPlant>,
-        controller: PyRef<'_, PyDiscreteController>,
+        controller: &Bound<'_, PyDiscreteController>,
     ) -> PyResult<Self> {
         let plant = plant.get().inner.clone();
-        let controller = controller.inner.clone();
+        let controller = controller.get().snapshot(py);
         let inner = py
             .detach(|| ClosedLoop::sampled(plant, controller))
             .map_err(|e| to_pyerr(py, e))?;

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdcontrol.errors import NumericalError
 from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.norms import hinf_peak
+from fdcontrol.model.norms import HinfResult, hinf_peak
 from fdcontrol.runtime.observer import ObserverController
 
 #: ``certified`` requires ``gamma_verified <= gamma * (1 + CERTIFY_RTOL)``.
@@ -57,14 +58,23 @@ class Certificate:
         return self.stable and self.converged and self.gamma_verified <= gamma * (1.0 + rtol)
 
 
+def _peak(a, b, c, d) -> HinfResult:
+    """:func:`hinf_peak`, with a norm that overflows float64 an unconverged ``inf`` (a loop
+    with such gains is never certified)."""
+    try:
+        return hinf_peak(a, b, c, d)
+    except NumericalError:
+        return HinfResult(np.inf, np.nan, 0, converged=False)
+
+
 def certify(plant, controller: ObserverController) -> Certificate:
     """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4)."""
     loop = closed_loop(plant, controller)
     poles = loop.poles()
     max_real = float(np.max(poles.real)) if poles.size else -np.inf
-    total = hinf_peak(*loop.block("ze", "df"))
+    total = _peak(*loop.block("ze", "df"))
     channels = (("z", "d"), ("z", "f"), ("e", "df"))
-    blocks = [hinf_peak(*loop.block(out, inp)) for out, inp in channels]
+    blocks = [_peak(*loop.block(out, inp)) for out, inp in channels]
     return Certificate(
         stable=bool(max_real < 0),
         max_real_part=max_real,

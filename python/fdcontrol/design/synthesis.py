@@ -42,7 +42,7 @@ from fdcontrol.design.certify import Certificate, certify
 from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion
 from fdcontrol.design.reconstruct import IoController, ReconstructionReport, reconstruct
 from fdcontrol.design.solve import RECOVERY, Attempt, SolveRequest, solve
-from fdcontrol.errors import ParameterError, SynthesisError
+from fdcontrol.errors import InputError, ParameterError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 
 #: Values of ``method`` and ``backend`` (see :func:`synthesize`).
@@ -1065,8 +1065,22 @@ def _pole_region(alpha, rho, min_damping) -> PoleRegion:
     return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping)
 
 
+#: What :func:`synthesize` reads from its ``plant``: the matrices of eqs. (1)-(3) and the PBH tests.
+PLANT_ATTRIBUTES = (
+    "A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd",
+    "unstabilizable_modes", "undetectable_modes",
+)  # fmt: skip
+
+
 def _check_plant(plant) -> None:
-    """Reject plants no controller can stabilise, naming the failing modes (PBH)."""
+    """Reject a non-plant (:class:`~fdcontrol.errors.InputError`) and plants no controller can
+    stabilise, naming the failing modes (PBH)."""
+    missing = [name for name in PLANT_ATTRIBUTES if not hasattr(plant, name)]
+    if missing:
+        raise InputError(
+            f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__}, which lacks "
+            f"{', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"
+        )
     bad_u = plant.unstabilizable_modes()
     if len(bad_u):
         raise SynthesisError(

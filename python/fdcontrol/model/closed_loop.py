@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdcontrol import _core
-from fdcontrol.errors import ShapeError, SingularMatrixError
+from fdcontrol.errors import InputError, ShapeError, SingularMatrixError
 from fdcontrol.runtime.observer import ObserverController
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
@@ -72,6 +72,7 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     SingularMatrixError
         ``I - D̂ D`` is singular, so the algebraic loop has no unique solution.
     """
+    _check_arguments(plant, controller)
     k = controller
     nu, ny, nf = plant.B.shape[1], plant.C.shape[0], plant.Bf.shape[1]
     for what, got, want in (("ny", k.ny, ny), ("nu", k.nu, nu), ("nr", k.nr, nf)):
@@ -90,11 +91,30 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     return LoopSignals(u_x=u_x, u_w=u_w, y_x=y_x, y_w=y_w)
 
 
+#: The matrices of eqs. (1)-(3) that the closed loop reads from its ``plant``.
+PLANT_MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
+
+
+def _check_arguments(plant, controller) -> None:
+    """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``controller`` is
+    an :class:`ObserverController`."""
+    missing = [name for name in PLANT_MATRICES if not hasattr(plant, name)]
+    if missing:
+        raise InputError(
+            f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__} (no {missing[0]})"
+        )
+    if not isinstance(controller, ObserverController):
+        raise InputError(
+            f"`controller` must be a fdcontrol.ObserverController; got {type(controller).__name__}"
+        )
+
+
 def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
 
     Raises the errors of :func:`loop_signals`.
     """
+    _check_arguments(plant, controller)
     k = controller
     n, ny = plant.A.shape[0], plant.C.shape[0]
     nd, nf, nz = plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]

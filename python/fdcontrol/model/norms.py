@@ -17,8 +17,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from fdcontrol._arrays import as_matrix
-from fdcontrol.errors import ParameterError
+from fdcontrol._arrays import as_matrix, matrix_dims
+from fdcontrol.errors import NumericalError, ParameterError
 
 #: An eigenvalue ``λ`` of the Hamiltonian counts as imaginary when ``|Re λ| <= IMAG_TOL·|λ|``
 #: (plus a tiny absolute floor). Counting too many is harmless: spurious crossings only add
@@ -54,14 +54,15 @@ class HinfResult:
     converged: bool = True
 
 
+#: (row, column) dimensions of ``A, B, C, D``: ``n`` states, ``m`` inputs, ``p`` outputs.
+SYSTEM_DIMS = {"A": ("n", "n"), "B": ("n", "m"), "C": ("p", "n"), "D": ("p", "m")}
+
+
 def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    A = as_matrix("A", A)
-    n = A.shape[0]
-    A = as_matrix("A", A, n, n, f"square ({n} x {n})")
-    B = as_matrix("B", B, n, None, f"{n} x m (rows as A)")
-    C = as_matrix("C", C, None, n, f"p x {n} (columns as A)")
-    D = as_matrix("D", D, C.shape[0], B.shape[1], f"{C.shape[0]} x {B.shape[1]} (p x m)")
-    return A, B, C, D
+    given = {"A": A, "B": B, "C": C, "D": D}
+    matrices = {key: as_matrix(key, value) for key, value in given.items()}
+    matrix_dims(matrices, SYSTEM_DIMS)
+    return matrices["A"], matrices["B"], matrices["C"], matrices["D"]
 
 
 def is_stable(A, margin: float = 0.0) -> bool:
@@ -115,8 +116,36 @@ def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
 
 
 def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> HinfResult:
-    """H∞ norm and a peak frequency; see :func:`hinf_norm` and :class:`HinfResult`."""
+    """H∞ norm and a peak frequency; see :func:`hinf_norm` and :class:`HinfResult`.
+
+    Raises :class:`~fdcontrol.errors.NumericalError` when the computation overflows float64
+    (entries so large that ``γ²`` or ``G(jω)`` exceed 1.8e308, e.g. 1e160): a stable system's
+    norm is finite, so an infinite or failed evaluation is never returned as its norm.
+    """
     A, B, C, D = _check_system(A, B, C, D)
+    try:
+        with np.errstate(over="raise"):
+            result = _hinf_peak(A, B, C, D, rtol, max_iterations)
+    except (OverflowError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        raise _overflow(A, B, C, D, exc) from exc
+    if np.isinf(result.norm) and np.isnan(result.frequency):
+        return result  # unstable: the norm is infinite by definition
+    if not np.isfinite(result.norm):
+        raise _overflow(A, B, C, D, OverflowError("the peak gain is not finite"))
+    return result
+
+
+def _overflow(A, B, C, D, exc: BaseException) -> NumericalError:
+    largest = max((float(np.max(np.abs(m))) for m in (A, B, C, D) if m.size), default=0.0)
+    return NumericalError(
+        f"hinf_norm: the computation fails in float64 ({exc}); the largest entry of A, B, C, "
+        f"D is {largest:.3g}: rescale the system's units (states, inputs, outputs, time) so "
+        "that its gains and rates are far below 1e150"
+    )
+
+
+def _hinf_peak(A, B, C, D, rtol, max_iterations) -> HinfResult:
+    """The Bruinsma-Steinbuch iteration on checked matrices."""
     if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
         raise ParameterError(f"`rtol` = {rtol!r} is invalid: it must lie in (0, 1)")
     if not (isinstance(max_iterations, int | np.integer) and max_iterations >= 1):

@@ -13,13 +13,14 @@ the units of every signal are carried as strings on the :class:`Plant`.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from fdcontrol._arrays import as_matrix
+from fdcontrol._arrays import as_matrix, select
 from fdcontrol.errors import InputError, ShapeError
 
 #: Default relative rank tolerance of the PBH tests (see :meth:`Plant.unstabilizable_modes`).
@@ -312,7 +313,7 @@ class Plant:
         InputError
             Unknown name, index out of range, repeated or empty selection.
         """
-        rows = _resolve("sensors", sensors, self.output_names)
+        rows = select("sensors", sensors, self.output_names)
         fields = self._fields()
         for key in ("C", "D", "Dd", "Df"):
             fields[key] = getattr(self, key)[rows, :]
@@ -347,7 +348,7 @@ class Plant:
         InputError
             Bad selection, wrong number of names, or a fault name already in use.
         """
-        rows = _resolve("sensors", sensors, self.output_names)
+        rows = select("sensors", sensors, self.output_names)
         bf = np.zeros((self.n, len(rows)))
         df = np.eye(self.ny)[:, rows]
         default = [f"f_{self.output_names[i]}" for i in rows]
@@ -382,7 +383,7 @@ class Plant:
         InputError
             Bad selection, wrong number of names, or a fault name already in use.
         """
-        cols = _resolve("inputs", inputs, self.input_names)
+        cols = select("inputs", inputs, self.input_names)
         default = [f"f_{self.input_names[j]}" for j in cols]
         units = [self.input_units[j] for j in cols]
         return self._with_faults(self.B[:, cols], self.D[:, cols], names, default, units, append)
@@ -487,7 +488,7 @@ def _from_fields(fields: dict[str, object]) -> Plant:
 
 
 def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, str]]:
-    """Dimension sizes and, for each, the matrix that fixed it."""
+    """Dimension sizes and, for each, a matrix that fixed it."""
     dims = {"n": raw["A"].shape[0]}
     source = {"n": "A"}
     candidates = {
@@ -498,11 +499,12 @@ def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, s
         "nz": [("Cz", 0), ("Dz", 0), ("Dzd", 0)],
     }
     for dim, options in candidates.items():
-        for key, axis in options:
-            if key in raw:
-                dims[dim] = raw[key].shape[axis]
-                source[dim] = key
-                break
+        # the size most given matrices agree on (the first wins a tie), so that a shape error
+        # blames the odd one out
+        given = [(raw[key].shape[axis], key) for key, axis in options if key in raw]
+        if given:
+            dims[dim] = Counter(size for size, _ in given).most_common(1)[0][0]
+            source[dim] = next(key for size, key in given if size == dims[dim])
         else:
             keys = ", ".join(f"`{key}`" for key, _ in options)
             raise InputError(
@@ -530,32 +532,6 @@ def _labels(
     bad = [v for v in out if not isinstance(v, str)]
     if bad:
         raise InputError(f"`{what}` must hold strings; got {bad!r}")
-    return out
-
-
-def _resolve(what: str, selection: object, names: tuple[str, ...]) -> list[int]:
-    """0-based indices of ``selection`` (index, name, or sequence of them) among ``names``."""
-    items = [selection] if isinstance(selection, (str, int, np.integer)) else selection
-    if not isinstance(items, Iterable):
-        raise InputError(f"`{what}` must be an index, a name or a sequence of them")
-    out: list[int] = []
-    for item in items:
-        if isinstance(item, str):
-            if item not in names:
-                raise InputError(f"`{what}`: unknown name {item!r}; known: {list(names)}")
-            out.append(names.index(item))
-        elif isinstance(item, (int, np.integer)) and not isinstance(item, (bool, np.bool_)):
-            if not 0 <= item < len(names):
-                raise InputError(
-                    f"`{what}`: index {item} out of range 0..{len(names) - 1} ({list(names)})"
-                )
-            out.append(int(item))
-        else:
-            raise InputError(f"`{what}`: expected an index or a name, got {item!r}")
-    if not out:
-        raise InputError(f"`{what}`: select at least one of {list(names)}")
-    if len(set(out)) != len(out):
-        raise InputError(f"`{what}`: repeated selection {[names[i] for i in out]}")
     return out
 
 

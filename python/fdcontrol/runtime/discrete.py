@@ -22,11 +22,17 @@ import numpy.typing as npt
 import scipy.signal
 
 from fdcontrol import _core
-from fdcontrol._arrays import as_float_array, as_matrix
+from fdcontrol._arrays import as_float_array, as_matrix, matrix_dims
 from fdcontrol.errors import ParameterError
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 _METHODS = _core.METHODS
+#: (row, column) dimensions of each matrix of eq. (4): ``n`` states, ``nu`` controls, ``ny``
+#: measurements, ``nr`` residuals.
+CONTROLLER_DIMS = {
+    "a": ("n", "n"), "b_u": ("n", "nu"), "b_y": ("n", "ny"), "c": ("nu", "n"),
+    "d": ("nu", "ny"), "c_r": ("nr", "n"), "d_ru": ("nr", "nu"), "d_ry": ("nr", "ny"),
+}  # fmt: skip
 
 
 def _matrix_property(name: str, doc: str) -> property:
@@ -70,15 +76,19 @@ class DiscreteController:
     The state starts at zero. :meth:`run` and :meth:`step` advance it; a call that fails (a
     non-finite sample, a wrong shape) leaves it unchanged. The matrix attributes are read-only
     copies.
+
+    One object may be used from several threads: each call holds the runtime's lock for its
+    whole duration, so calls run one after another, each one whole (a :meth:`run` is never
+    interleaved with another call's samples), in the order the threads get the lock. A waiting
+    call releases the GIL. For independent streams use one controller per stream.
     """
 
     __slots__ = ("_core", "_matrices", "_method")
 
     def __init__(self, *, a, b_u, b_y, c, d, c_r, d_ru, d_ry, dt, method=None) -> None:
         given = dict(zip(_MATRIX_NAMES, (a, b_u, b_y, c, d, c_r, d_ru, d_ry), strict=True))
-        matrices = {
-            name: as_matrix(name, as_float_array(name, value)) for name, value in given.items()
-        }
+        matrices = {name: as_matrix(name, value) for name, value in given.items()}
+        matrix_dims(matrices, CONTROLLER_DIMS)
         self._attach(_core.DiscreteController(**matrices, dt=dt), method)
 
     @classmethod

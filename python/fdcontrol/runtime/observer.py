@@ -18,8 +18,8 @@ import numpy as np
 import scipy.signal
 
 from fdcontrol import _core
-from fdcontrol._arrays import as_matrix
-from fdcontrol.runtime.discrete import DiscreteController
+from fdcontrol._arrays import as_matrix, matrix_dims
+from fdcontrol.runtime.discrete import CONTROLLER_DIMS, DiscreteController
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 
@@ -66,31 +66,15 @@ class ObserverController:
     nr: int = field(init=False)
 
     def __init__(self, *, a, b_u, b_y, c, d, c_r, d_ru, d_ry) -> None:
-        a = as_matrix("a", a)
-        n = a.shape[0]
-        a = as_matrix("a", a, n, n, f"square (n x n) = ({n}, {n})")
-        c = as_matrix("c", c, None, n, f"(nu, n) with n = {n} columns as `a`")
-        nu = c.shape[0]
-        b_y = as_matrix("b_y", b_y, n, None, f"(n, ny) with n = {n} rows as `a`")
-        ny = b_y.shape[1]
-        c_r = as_matrix("c_r", c_r, None, n, f"(nr, n) with n = {n} columns as `a`")
-        nr = c_r.shape[0]
-        values = {
-            "a": a,
-            "b_u": as_matrix("b_u", b_u, n, nu, f"(n, nu) = ({n}, {nu})"),
-            "b_y": b_y,
-            "c": c,
-            "d": as_matrix("d", d, nu, ny, f"(nu, ny) = ({nu}, {ny})"),
-            "c_r": c_r,
-            "d_ru": as_matrix("d_ru", d_ru, nr, nu, f"(nr, nu) = ({nr}, {nu})"),
-            "d_ry": as_matrix("d_ry", d_ry, nr, ny, f"(nr, ny) = ({nr}, {ny})"),
-        }
+        given = dict(zip(_MATRIX_NAMES, (a, b_u, b_y, c, d, c_r, d_ru, d_ry), strict=True))
+        values = {name: as_matrix(name, value) for name, value in given.items()}
+        sizes = matrix_dims(values, CONTROLLER_DIMS)
         for name, value in values.items():
             value = np.array(value, dtype=np.float64, order="C")
             value.flags.writeable = False
             object.__setattr__(self, name, value)
-        for name, size in (("n", n), ("nu", nu), ("ny", ny), ("nr", nr)):
-            object.__setattr__(self, name, size)
+        for name in ("n", "nu", "ny", "nr"):
+            object.__setattr__(self, name, sizes[name])
 
     def matrices(self) -> dict[str, np.ndarray]:
         """The eight matrices of eq. (4) by name, in the order ``a, b_u, ..., d_ry``."""
