@@ -21,6 +21,7 @@ LAYERS = {
     "fdcontrol._core": 0,
     "fdcontrol.errors": 0,
     "fdcontrol._arrays": 0,
+    "fdcontrol._interop": 0,
     "fdcontrol.runtime": 1,
     "fdcontrol.model": 2,
     "fdcontrol.controller_file": 3,

@@ -9,11 +9,15 @@ can check them and the synthesis that relies on them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import scipy.signal
 
 from fdcontrol import _core
+from fdcontrol._interop import save_mat, to_control
 from fdcontrol.errors import InputError, ShapeError, SingularMatrixError
+from fdcontrol.model.interop import closed_loop_signals, closed_loop_system
 from fdcontrol.runtime.observer import ObserverController
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
@@ -27,7 +31,8 @@ class ClosedLoop:
 
     The state is ``[x; x̂]`` (plant, then controller). ``nd, nf, nz`` give the partition: the
     first ``nd`` inputs are ``d``, the next ``nf`` are ``f``; the first ``nz`` outputs are ``z``,
-    the rest are ``e``.
+    the rest are ``e``. The names are the plant's (``e_<fault>`` for ``e``, ``xhat1..`` for the
+    controller's states), used by :meth:`to_control` and :meth:`save_mat`.
     """
 
     A: np.ndarray
@@ -37,6 +42,9 @@ class ClosedLoop:
     nd: int
     nf: int
     nz: int
+    input_names: tuple[str, ...] = ()
+    output_names: tuple[str, ...] = ()
+    state_names: tuple[str, ...] = ()
 
     def block(self, outputs: str, inputs: str) -> tuple[np.ndarray, ...]:
         """``(A, B, C, D)`` of one block: ``outputs`` in ``{"z", "e", "ze"}``, ``inputs`` in
@@ -49,6 +57,22 @@ class ClosedLoop:
     def poles(self) -> np.ndarray:
         """Closed-loop poles (rad/s)."""
         return np.linalg.eigvals(self.A)
+
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """``T_inf`` as a continuous ``scipy.signal.StateSpace`` from ``[d; f]`` to ``[z; e]``."""
+        return scipy.signal.StateSpace(self.A, self.B, self.C, self.D)
+
+    def to_control(self):
+        """``T_inf`` as a ``control.StateSpace`` with the signal names (the ``control``
+        extra)."""
+        matrices, signals = closed_loop_system(self)
+        return to_control(matrices, None, signals, "closed loop")
+
+    def save_mat(self, path: str | Path) -> Path:
+        """Write ``T_inf`` to a MATLAB ``.mat`` file with its names and the groups ``d, f`` /
+        ``z, e`` (see :func:`fdcontrol._interop.save_mat`)."""
+        matrices, signals = closed_loop_system(self)
+        return save_mat(path, matrices, None, signals, "closed loop")
 
 
 @dataclass(frozen=True)
@@ -141,4 +165,5 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
         nd=nd,
         nf=nf,
         nz=nz,
+        **closed_loop_signals(plant, nk),
     )

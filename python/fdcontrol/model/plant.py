@@ -14,11 +14,13 @@ the units of every signal are carried as strings on the :class:`Plant`.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+import scipy.signal
 
 from fdcontrol._arrays import as_matrix, select
 from fdcontrol.errors import InputError, ShapeError
@@ -415,6 +417,54 @@ class Plant:
         else:
             new_units = tuple(units)
         return self.replace(Bf=bf, Df=df, fault_names=new_names, fault_units=new_units)
+
+    # ------------------------------------------------------------------ interop
+    @classmethod
+    def from_statespace(
+        cls,
+        sys: object,
+        inputs: Mapping[str, object],
+        outputs: Mapping[str, object],
+        *,
+        name: str | None = None,
+    ) -> Plant:
+        """The plant of a continuous ``control.StateSpace`` or ``scipy.signal.StateSpace``.
+
+        ``inputs={"u": ..., "d": ..., "f": ...}`` and ``outputs={"y": ..., "z": ...}`` say
+        which signals are which (names or 0-based indices; python-control's signal names
+        become the plant's). Every input must be in one group; an output may be both ``y``
+        and ``z``. See :func:`fdcontrol.model.interop.plant_fields` for the errors: a
+        discrete system raises :class:`~fdcontrol.errors.TimebaseError`, a transfer function
+        an :class:`~fdcontrol.errors.InputError` with the command that converts it.
+        """
+        from fdcontrol.model.interop import plant_fields
+
+        return cls(**plant_fields(sys, inputs, outputs, name))  # type: ignore[arg-type]
+
+    def to_control(self):
+        """The plant as a ``control.StateSpace``: inputs ``[u; d; f]``, outputs ``[y; z]``,
+        named as the plant's signals (python-control, the ``control`` extra)."""
+        from fdcontrol._interop import to_control
+        from fdcontrol.model.interop import plant_system
+
+        matrices, signals = plant_system(self)
+        return to_control(matrices, None, signals, self.name)
+
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """The plant as a continuous ``scipy.signal.StateSpace`` from ``[u; d; f]`` to
+        ``[y; z]`` (no names)."""
+        from fdcontrol.model.interop import plant_system
+
+        return scipy.signal.StateSpace(*plant_system(self)[0])
+
+    def save_mat(self, path: str | Path) -> Path:
+        """Write the plant to a MATLAB ``.mat`` file, loadable as ``ss(A, B, C, D)`` with its
+        names and the groups ``u, d, f`` / ``y, z`` (see :func:`fdcontrol._interop.save_mat`)."""
+        from fdcontrol._interop import save_mat
+        from fdcontrol.model.interop import plant_system
+
+        matrices, signals = plant_system(self)
+        return save_mat(path, matrices, None, signals, self.name)
 
     # ------------------------------------------------------------------ PBH tests
     def uncontrollable_modes(self, tol: float = PBH_RANK_TOL) -> list[complex]:

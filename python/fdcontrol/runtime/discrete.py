@@ -17,12 +17,15 @@ Time in seconds, sample ``k`` at ``t_k = k dt``; ``u[k]`` and ``y[k]`` are held 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import numpy.typing as npt
 import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array, as_matrix, matrix_dims
+from fdcontrol._interop import controller_signals, save_mat, to_control
 from fdcontrol.errors import ParameterError
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
@@ -219,6 +222,23 @@ class DiscreteController:
         """The controller as a discrete ``scipy.signal.StateSpace`` (``dt`` seconds) from ``y``
         to ``[u; r]`` (see :meth:`io_matrices`)."""
         return scipy.signal.StateSpace(*self.io_matrices(), dt=self.dt)
+
+    def to_control(self, plant: object = None):
+        """The controller as a discrete ``control.StateSpace`` from ``y`` to ``[u; r]`` (see
+        :meth:`io_matrices`), python-control's (the ``control`` extra).
+
+        With the ``plant`` it was designed for, the signals take its names (``y``, ``u`` and
+        ``r_<fault>``); else ``y1..``, ``u1..``, ``r1..``. States are ``xhat1..``.
+        """
+        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
+        return to_control(self.io_matrices(), self.dt, signals, "discrete controller")
+
+    def save_mat(self, path: str | Path, plant: object = None) -> Path:
+        """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
+        (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is dt
+        (see :func:`fdcontrol._interop.save_mat`)."""
+        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
+        return save_mat(path, self.io_matrices(), self.dt, signals, "discrete controller")
 
     def __repr__(self) -> str:
         method = "" if self._method is None else f", method={self._method!r}"

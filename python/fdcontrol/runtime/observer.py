@@ -13,12 +13,14 @@ Matrices are named ``a, b_u, b_y, c, d, c_r, d_ru, d_ry``; time is in seconds, a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, matrix_dims
+from fdcontrol._interop import controller_signals, save_mat, to_control
 from fdcontrol.runtime.discrete import CONTROLLER_DIMS, DiscreteController
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
@@ -110,6 +112,23 @@ class ObserverController:
     def to_scipy(self) -> scipy.signal.StateSpace:
         """The controller as a continuous ``scipy.signal.StateSpace`` from ``y`` to ``[u; r]``."""
         return scipy.signal.StateSpace(*self.io_matrices())
+
+    def to_control(self, plant: object = None):
+        """The controller as a continuous ``control.StateSpace`` from ``y`` to ``[u; r]`` (see
+        :meth:`io_matrices`), python-control's (the ``control`` extra).
+
+        With the ``plant`` it was designed for, the signals take its names (``y``, ``u`` and
+        ``r_<fault>``); else ``y1..``, ``u1..``, ``r1..``. States are ``xhat1..``.
+        """
+        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
+        return to_control(self.io_matrices(), None, signals, "controller")
+
+    def save_mat(self, path: str | Path, plant: object = None) -> Path:
+        """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
+        (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is 0
+        (see :func:`fdcontrol._interop.save_mat`)."""
+        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
+        return save_mat(path, self.io_matrices(), None, signals, "controller")
 
     def discretize(self, dt: float, method: str = "zoh") -> DiscreteController:
         """The sampled runtime of this controller at sample time ``dt`` seconds.
