@@ -27,6 +27,7 @@ LAYERS = {
     "fdcontrol.controller_file": 3,
     "fdcontrol.design": 4,
     "fdcontrol.paper": 5,
+    "fdcontrol.plots": 5,
     "fdcontrol.cli": 6,
     "fdcontrol": 6,
 }

@@ -15,15 +15,27 @@ from fdcontrol.paper.reproduce import reproduce
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
+#: The progress lines of the module's run.
+PROGRESS: list[str] = []
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory, replay_binary):
     out = tmp_path_factory.mktemp("results")
     mp = pytest.MonkeyPatch()
     mp.setenv("FDCONTROL_REPLAY", str(replay_binary))
     try:
-        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=lambda _: None)
+        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append)
     finally:
         mp.undo()
+
+
+def test_progress_shows_each_gamma_row_inside_its_step(run):
+    start = next(i for i, line in enumerate(PROGRESS) if line.startswith("[2] γ"))
+    row = next(i for i, line in enumerate(PROGRESS) if "reading 1/1 " in line)
+    done = next(i for i, line in enumerate(PROGRESS) if i > start and "done in" in line)
+    assert start < row < done
+    assert "γ verified" in PROGRESS[row]
 
 
 def test_closed_loop_is_stable_and_certified(run):
@@ -60,7 +72,7 @@ def test_cusum_alarms_on_the_right_channel_after_each_onset_and_never_before(run
 def test_figures_are_non_empty_png_images(run):
     import matplotlib.image
 
-    for key in ("fig3", "fig4"):
+    for key in ("fig3", "fig4", "singular_values", "controller_magnitude", "pole_map"):
         path = run.files[key]
         assert path.read_bytes()[:8] == PNG_SIGNATURE
         image = matplotlib.image.imread(path)
@@ -84,7 +96,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
         "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
-        "weighted", "operating_range", "steps", "status",
+        "weighted", "operating_range", "design_plots", "steps", "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
@@ -92,7 +104,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 9
+    assert len(status["completed_steps"]) == 10
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -118,6 +130,17 @@ def test_operating_range_is_stable_and_the_multimodel_bound_holds_on_the_grid(ru
     assert max(p["gamma"] for p in robust["points"]) <= robust["design_gamma"] * (1 + 1e-6)
     assert run.files["operating_range_fig"].read_bytes().startswith(PNG_SIGNATURE)
     assert "## Robustness over load and speed" in run.files["REPORT.md"].read_text()
+
+
+def test_design_plots_section_matches_the_certificate(run):
+    plots, design = run.report["design_plots"], run.report["design"]
+    assert plots["gamma"] == design["gamma"] and plots["poles_inside"]
+    assert plots["peaks"]["T_zd"]["norm"] == pytest.approx(design["hinf_zd"], rel=1e-6)
+    assert plots["peaks"]["T_zf"]["norm"] == pytest.approx(design["hinf_zf"], rel=1e-6)
+    e = max(plots["peaks"]["T_ed"]["norm"], plots["peaks"]["T_ef"]["norm"])
+    assert e <= design["hinf_e"] * (1 + 1e-6)  # each half of [T_ed T_ef] is at most the whole
+    assert "## Design plots" in run.files["REPORT.md"].read_text()
+    assert "![pole_map](design_pole_map.png)" in run.files["REPORT.md"].read_text()
 
 
 def test_replay_of_the_saved_controller_matches_the_in_process_run(run):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
 import numpy as np
@@ -189,12 +190,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def configure_logging(stream=None) -> logging.Handler:
+    """Show the library's INFO records (the progress of ``fdcontrol reproduce``) on
+    ``stream`` (default stderr), one message per line; returns the handler added to the
+    ``fdcontrol`` logger (a second call replaces it rather than doubling the lines)."""
+    root = logging.getLogger("fdcontrol")
+    for old in [h for h in root.handlers if getattr(h, "_fdcontrol_cli", False)]:
+        root.removeHandler(old)
+    handler = logging.StreamHandler(sys.stderr if stream is None else stream)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    handler._fdcontrol_cli = True  # type: ignore[attr-defined]
+    root.addHandler(handler)
+    root.setLevel(logging.INFO)
+    return handler
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``fdcontrol`` console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["replay"]:
         return _cmd_replay(argv[1:])
     args = build_parser().parse_args(argv)
+    configure_logging()
     try:
         return int(args.func(args))
     except fdcontrol.errors.FdcontrolError as exc:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -135,9 +136,22 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
     )
 
 
-def gamma_table(readings=READINGS, *, solver: str = "CLARABEL", **options) -> list[GammaRow]:
-    """One :class:`GammaRow` per reading."""
-    return [gamma_row(r, solver=solver, **options) for r in readings]
+def gamma_table(
+    readings=READINGS,
+    *,
+    solver: str = "CLARABEL",
+    on_row: Callable[[int, int, GammaRow], None] | None = None,
+    **options,
+) -> list[GammaRow]:
+    """One :class:`GammaRow` per reading; ``on_row(i, count, row)`` (1-based ``i``) is called
+    as soon as each row is computed, so that a caller can show progress."""
+    readings = list(readings)
+    rows = []
+    for index, reading in enumerate(readings, start=1):
+        rows.append(gamma_row(reading, solver=solver, **options))
+        if on_row is not None:
+            on_row(index, len(readings), rows[-1])
+    return rows
 
 
 def markdown_table(rows: list[GammaRow]) -> str:

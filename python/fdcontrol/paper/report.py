@@ -320,7 +320,8 @@ class RunStatus(Section):
 _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
          ("simulation", "simulation"), ("ride", "ride"), ("detection", "detection"),
          ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
-         ("weighted", "weighted"), ("operating_range", "operating_range"))  # fmt: skip
+         ("weighted", "weighted"), ("operating_range", "operating_range"),
+         ("plots", "design_plots"))  # fmt: skip
 
 
 @dataclass
@@ -340,6 +341,7 @@ class ReportSections:
     replay: ReplaySection | None = None
     weighted: Any = None
     operating_range: Any = None
+    plots: Any = None
     steps: list[Step] = field(default_factory=list)
     status: RunStatus = field(default_factory=RunStatus)
 
@@ -718,6 +720,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *_replay_markdown(report.replay, files),
         *(report.weighted.markdown() if report.weighted is not None else []),
         *(report.operating_range.markdown() if report.operating_range is not None else []),
+        *(report.plots.markdown() if report.plots is not None else []),
         *_timings_and_files(report.steps, files),
     ]
     path.write_text("\n".join(lines))

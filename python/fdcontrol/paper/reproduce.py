@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -154,10 +155,13 @@ class Preflight:
     replay_binary: Path | None
 
 
-def _stderr_progress(message: str) -> None:
-    import sys
+#: The reproduction's logger; ``fdcontrol reproduce`` shows its INFO records on stderr.
+logger = logging.getLogger(__name__)
 
-    print(message, file=sys.stderr, flush=True)
+
+def _log_progress(message: str) -> None:
+    """The default ``progress``: one INFO record per line on :data:`logger`."""
+    logger.info(message)
 
 
 def describe_exception(exc: BaseException) -> str:
@@ -267,7 +271,7 @@ def reproduce(
     *,
     duration: float = 10.0,
     all_readings: bool = True,
-    progress: Callable[[str], None] = _stderr_progress,
+    progress: Callable[[str], None] = _log_progress,
 ) -> Reproduction:
     """Run the reproduction and write its outputs into ``out_dir``.
 
@@ -282,8 +286,9 @@ def reproduce(
     all_readings
         Compute γ for all twelve readings of the print (``False``: the literal one only).
     progress
-        Called with one line of text per step (and with a ``warning:`` line when the replay
-        check will be skipped).
+        Called with one line of text per step, per row of the γ table as it is computed, and
+        with a ``warning:`` line when the replay check will be skipped. Default: INFO records
+        on the logger ``fdcontrol.paper.reproduce`` (the CLI shows them on stderr).
 
     Raises
     ------
@@ -323,11 +328,16 @@ def reproduce(
         from fdcontrol.paper.operating_range import operating_range
 
         s.operating_range = operating_range(run.out)
+    with run.step("design plots: singular values, controller magnitude, pole map"):
+        from fdcontrol.paper.design_figures import plots_step
+
+        s.plots = plots_step(run.out, s.plants, s.design)
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
     files["weighted_fig"] = Path(s.weighted.figure)
     files["operating_range_fig"] = Path(s.operating_range.figure)
+    files.update(s.plots.files)
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
 
@@ -356,7 +366,12 @@ def gamma_step(
     """Step 2: γ of each reading of the print (or the literal one only) and of the vehicle."""
     from fdcontrol.design.synthesis import synthesize
 
-    rows = gamma_table(READINGS if all_readings else READINGS[:1])
+    def row_done(index: int, count: int, row) -> None:
+        verdict = (f"γ verified {row.gamma_verified:.4g}" if row.certified
+                   else "no certified design")  # fmt: skip
+        progress(f"    reading {index}/{count} {row.reading}: {verdict} ({row.seconds:.1f} s)")
+
+    rows = gamma_table(READINGS if all_readings else READINGS[:1], on_row=row_done)
     vehicle = synthesize(plants.vehicle, **LMI_OPTIONS)
     literal = rows[0]
     progress(

@@ -1,0 +1,190 @@
+"""The plots a control engineer expects of a design, drawn with matplotlib.
+
+- :func:`singular_values`: the largest singular value ``σ̄(T(jω))`` of the closed-loop blocks
+  ``T_zd``, ``T_zf``, ``T_ed``, ``T_ef`` of ``T_inf`` (9) over frequency, against the level γ;
+- :func:`controller_magnitude`: the Bode magnitude of every channel of the controller (4),
+  from ``y`` to ``[u; r]`` (continuous, or discrete up to the Nyquist frequency);
+- :func:`pole_map`: the closed-loop poles with the pole region of the design drawn
+  (``Re λ <= -α``, ``|λ| <= ρ``, damping ``>= ζ``).
+
+Each function draws into ``ax`` (a new figure when ``None``) and returns the
+:class:`matplotlib.figure.Figure`. Frequencies are in rad/s, magnitudes in absolute units (the
+plant's signal units) on logarithmic axes, or dB for the Bode magnitude.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from fdcontrol.model.norms import freqresp
+
+#: The blocks of ``T_inf`` (9) drawn by :func:`singular_values`: label -> (outputs, inputs).
+BLOCKS = {"T_zd": ("z", "d"), "T_zf": ("z", "f"), "T_ed": ("e", "d"), "T_ef": ("e", "f")}
+#: Number of frequencies of the default grid.
+GRID_POINTS = 400
+
+
+def _axes(ax):
+    """``ax``, or the axes of a new figure (pyplot is imported only here)."""
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    return plt.figure(figsize=(7.0, 4.5)).add_subplot()
+
+
+def frequency_grid(poles: np.ndarray, points: int = GRID_POINTS) -> np.ndarray:
+    """Log-spaced frequencies (rad/s) two decades beyond the slowest and fastest pole."""
+    magnitudes = np.abs(np.asarray(poles))
+    magnitudes = magnitudes[np.isfinite(magnitudes) & (magnitudes > 0)]
+    if magnitudes.size == 0:
+        magnitudes = np.array([1.0])
+    return np.geomspace(magnitudes.min() / 100.0, magnitudes.max() * 100.0, points)
+
+
+def sigma_max(a, b, c, d, omega: np.ndarray) -> np.ndarray:
+    """``σ̄(C (jωI − A)⁻¹ B + D)`` at each frequency ``omega`` (rad/s); zeros for an empty
+    block."""
+    response = freqresp(a, b, c, d, omega)
+    if response.shape[1] == 0 or response.shape[2] == 0:
+        return np.zeros(omega.size)
+    return np.linalg.svd(response, compute_uv=False)[:, 0]
+
+
+def singular_values(loop, *, gamma: float | None = None, omega=None, ax=None,
+                    blocks: Sequence[str] = tuple(BLOCKS)):  # fmt: skip
+    """σ̄ of the blocks of ``T_inf`` (9) over frequency, with the level ``gamma``.
+
+    Parameters
+    ----------
+    loop
+        A :class:`fdcontrol.ClosedLoop` (``fdcontrol.closed_loop(plant, controller)``).
+    gamma
+        The design's γ (``design.gamma``), drawn as a horizontal line; ``None``: not drawn.
+    omega
+        Frequencies (rad/s); default :func:`frequency_grid` of the closed-loop poles.
+    blocks
+        Which of ``"T_zd", "T_zf", "T_ed", "T_ef"`` to draw (empty blocks are skipped).
+    """
+    ax = _axes(ax)
+    omega = frequency_grid(loop.poles()) if omega is None else np.asarray(omega, dtype=float)
+    for label in blocks:
+        outputs, inputs = BLOCKS[label]
+        a, b, c, d = loop.block(outputs, inputs)
+        if b.shape[1] and c.shape[0]:
+            ax.loglog(omega, sigma_max(a, b, c, d, omega), label=f"σ̄({label})")
+    if gamma is not None:
+        ax.axhline(gamma, color="k", ls="--", lw=1.0, label=f"γ = {gamma:.4g}")
+    ax.set_xlabel("frequency ω (rad/s)")
+    ax.set_ylabel("largest singular value")
+    ax.set_title("closed-loop blocks of T_inf")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return ax.figure
+
+
+def controller_magnitude(controller, *, names=None, omega=None, ax=None):
+    """Bode magnitude (dB) of each channel ``y_j → u_i`` and ``y_j → r_i`` of the controller.
+
+    Parameters
+    ----------
+    controller
+        An :class:`fdcontrol.ObserverController` or a :class:`fdcontrol.DiscreteController`
+        (evaluated at ``z = e^{jω dt}``, up to the Nyquist frequency ``π/dt``).
+    names
+        ``(inputs, outputs)`` labels; default the controller's
+        ``to_control``-style names ``y1.., u1.., r1..`` (see
+        :func:`fdcontrol._interop.controller_signals`; pass a plant's names for its own).
+    omega
+        Frequencies (rad/s); default :func:`frequency_grid` of the controller's poles.
+    """
+    from fdcontrol._interop import controller_signals
+
+    ax = _axes(ax)
+    a, b, c, d = controller.io_matrices()
+    dt = getattr(controller, "dt", None)
+    if omega is None:
+        poles = np.linalg.eigvals(a).astype(complex)
+        with np.errstate(divide="ignore"):  # a pole at z = 0 has no continuous equivalent
+            omega = frequency_grid(np.log(poles) / dt if dt else poles)
+        if dt:
+            omega = omega[omega < np.pi / dt]
+    omega = np.asarray(omega, dtype=float)
+    response = channel_response(a, b, c, d, omega, dt)
+    if names is None:
+        signals = controller_signals(controller.n, controller.nu, controller.ny, controller.nr)
+        names = (signals.inputs, signals.outputs)
+    for i, out in enumerate(names[1]):
+        for j, inp in enumerate(names[0]):
+            decibels = 20.0 * np.log10(np.maximum(np.abs(response[:, i, j]), 1e-300))
+            ax.semilogx(omega, decibels, label=f"{inp} → {out}")
+    ax.set_xlabel("frequency ω (rad/s)")
+    ax.set_ylabel("magnitude (dB)")
+    ax.set_title("controller, y to [u; r]" + ("" if dt is None else f" (dt = {dt:g} s)"))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small", ncol=max(1, len(names[0]) // 4))
+    return ax.figure
+
+
+def channel_response(a, b, c, d, omega: np.ndarray, dt: float | None = None) -> np.ndarray:
+    """``C (sI − A)⁻¹ B + D`` at ``s = jω`` (continuous, ``dt = None``) or at
+    ``z = e^{jω dt}`` (discrete), shape ``(len(omega), p, m)``."""
+    if dt is None:
+        return freqresp(a, b, c, d, omega)
+    n = a.shape[0]
+    out = np.empty((omega.size, c.shape[0], b.shape[1]), dtype=complex)
+    for k, w in enumerate(omega):
+        z = np.exp(1j * w * dt)
+        out[k] = c @ np.linalg.solve(z * np.eye(n) - a, b) + d if n else d
+    return out
+
+
+def pole_map(poles, *, alpha: float | None = None, rho: float | None = None,
+             min_damping: float | None = None, region=None, ax=None):  # fmt: skip
+    """The closed-loop poles in the complex plane, with the pole region's boundaries.
+
+    Parameters
+    ----------
+    poles
+        Poles (rad/s), or anything with a ``poles()`` method (a :class:`fdcontrol.ClosedLoop`).
+    alpha, rho, min_damping
+        The region ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping ratio
+        ``>= min_damping``; each drawn when given.
+    region
+        An object with ``alpha``, ``rho``, ``min_damping`` attributes (``design.options`` or a
+        :class:`fdcontrol.PoleRegion`), used for those not given.
+    """
+    ax = _axes(ax)
+    poles = np.asarray(poles.poles() if hasattr(poles, "poles") else poles, dtype=complex)
+    if region is not None:
+        alpha = region.alpha if alpha is None else alpha
+        rho = region.rho if rho is None else rho
+        min_damping = region.min_damping if min_damping is None else min_damping
+    ax.plot(poles.real, poles.imag, "x", color="C3", ms=7, label="closed-loop poles")
+    extent = max(float(np.max(np.abs(poles))) if poles.size else 1.0, rho or 0.0) * 1.1
+    _draw_region(ax, alpha, rho, min_damping, extent)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.axvline(0.0, color="0.6", lw=0.5)
+    ax.set_xlabel("Re λ (1/s)")
+    ax.set_ylabel("Im λ (rad/s)")
+    ax.set_title("closed-loop poles and pole region")
+    ax.legend(fontsize="small")
+    return ax.figure
+
+
+def _draw_region(ax, alpha, rho, min_damping, extent: float) -> None:
+    """Boundaries of the pole region: the line ``Re λ = -α``, the circle ``|λ| = ρ`` and the
+    damping cone ``|Im λ| = tan(acos ζ) |Re λ|``."""
+    if alpha is not None:
+        ax.axvline(-alpha, color="C0", ls="--", lw=1.0, label=f"Re λ = -α = {-alpha:g}")
+    if rho is not None:
+        theta = np.linspace(np.pi / 2, 3 * np.pi / 2, 200)
+        ax.plot(rho * np.cos(theta), rho * np.sin(theta), color="C1", ls="--", lw=1.0,
+                label=f"|λ| = ρ = {rho:g}")  # fmt: skip
+    if min_damping is not None:
+        slope = np.tan(np.arccos(min_damping))
+        x = np.array([0.0, -extent])
+        ax.plot(x, slope * -x, color="C2", ls="--", lw=1.0, label=f"damping ζ = {min_damping:g}")
+        ax.plot(x, -slope * -x, color="C2", ls="--", lw=1.0)
