@@ -22,6 +22,8 @@ from fdcontrol.model.norms import freqresp
 
 #: The blocks of ``T_inf`` (9) drawn by :func:`singular_values`: label -> (outputs, inputs).
 BLOCKS = {"T_zd": ("z", "d"), "T_zf": ("z", "f"), "T_ed": ("e", "d"), "T_ef": ("e", "f")}
+#: Line styles of the outputs in :func:`controller_magnitude` (colours are the inputs).
+LINE_STYLES = ("-", "--", ":", "-.")
 #: Number of frequencies of the default grid.
 GRID_POINTS = 400
 
@@ -116,15 +118,16 @@ def controller_magnitude(controller, *, names=None, omega=None, ax=None):
     if names is None:
         signals = controller_signals(controller.n, controller.nu, controller.ny, controller.nr)
         names = (signals.inputs, signals.outputs)
-    for i, out in enumerate(names[1]):
+    for i, out in enumerate(names[1]):  # one line style per output, one colour per input
         for j, inp in enumerate(names[0]):
             decibels = 20.0 * np.log10(np.maximum(np.abs(response[:, i, j]), 1e-300))
-            ax.semilogx(omega, decibels, label=f"{inp} → {out}")
+            ax.semilogx(omega, decibels, color=f"C{j % 10}", ls=LINE_STYLES[i % 4],
+                        label=f"{inp} → {out}")  # fmt: skip
     ax.set_xlabel("frequency ω (rad/s)")
     ax.set_ylabel("magnitude (dB)")
     ax.set_title("controller, y to [u; r]" + ("" if dt is None else f" (dt = {dt:g} s)"))
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small", ncol=max(1, len(names[0]) // 4))
+    ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.01, 0.5))
     return ax.figure
 
 
@@ -167,6 +170,9 @@ def pole_map(poles, *, alpha: float | None = None, rho: float | None = None,
     _draw_region(ax, alpha, rho, min_damping, extent)
     ax.axhline(0.0, color="0.6", lw=0.5)
     ax.axvline(0.0, color="0.6", lw=0.5)
+    right = max(0.05 * extent, float(np.max(poles.real)) * 1.1 if poles.size else 0.0)
+    ax.set_xlim(-extent, right)
+    ax.set_ylim(-extent, extent)
     ax.set_xlabel("Re λ (1/s)")
     ax.set_ylabel("Im λ (rad/s)")
     ax.set_title("closed-loop poles and pole region")
