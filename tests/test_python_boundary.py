@@ -223,3 +223,30 @@ def test_one_discrete_controller_from_two_threads_runs_calls_one_after_another()
     )
     assert matched == list(range(6))
     np.testing.assert_array_equal(shared.state, alone.state)
+
+
+def test_one_cusum_from_two_threads_runs_calls_one_after_another():
+    """The CUSUM is shared like the controller: whole calls, one after another; the sample
+    numbers of the alarms continue across the calls of both threads."""
+    r = np.random.default_rng(6).normal(size=(40_000, 1))
+    shared = fdcontrol.Cusum(k=0.5, h=3.0, reset=True)
+    results, failures = [], []
+
+    def work():
+        try:
+            for _ in range(3):
+                results.append(shared.run(r))
+        except Exception as exc:
+            failures.append(exc)
+
+    workers = [threading.Thread(target=work) for _ in range(2)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    assert failures == []
+    alone = fdcontrol.Cusum(k=0.5, h=3.0, reset=True)
+    sequential = [alone.run(r) for _ in range(6)]
+    firsts = sorted(result.alarms[0].sample for result in results)
+    assert firsts == [result.alarms[0].sample for result in sequential]
+    assert shared.samples == alone.samples == 6 * len(r)

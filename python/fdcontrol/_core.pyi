@@ -316,8 +316,9 @@ class Cusum:
     ) -> Cusum: ...
     def update(self, r: _Array) -> list[_AlarmTuple]:
         """One sample ``r`` ``(nr,)``; returns its alarms."""
-    def run(self, r: _Array) -> tuple[_Array, _Array, list[_AlarmTuple]]:
-        """``r`` ``(N, nr)`` in; ``(g_pos, g_neg, alarms)`` out, ``g_*`` of shape ``(N, nr)``."""
+    def run(self, r: _Array) -> tuple[_Array, _Array, list[_AlarmTuple], int]:
+        """``r`` ``(N, nr)`` in; ``(g_pos, g_neg, alarms, first)`` out, ``g_*`` of shape
+        ``(N, nr)``, ``first`` the number of the first sample."""
     def reset(self) -> None: ...
     @property
     def g_pos(self) -> _Array: ...

@@ -1,8 +1,6 @@
 //! The observer-controller of eq. (4): `ObserverController` (continuous time) and
 //! `DiscreteController` (the sampled runtime, stepped per sample or run over a batch).
 
-use std::sync::{Mutex, MutexGuard, PoisonError};
-
 use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
@@ -12,6 +10,7 @@ use crate::convert::{
     slice_mut, vector_arg, vector_to_numpy, writable,
 };
 use crate::errors::{Failure, to_pyerr};
+use crate::shared::Shared;
 
 /// `(u, r)` as two new 2-D numpy arrays.
 type SeriesPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
@@ -155,33 +154,22 @@ impl PyObserverController {
 /// interleaved with another call's samples) and a waiting call releases the GIL.
 #[pyclass(module = "fdcontrol._core", name = "DiscreteController", frozen)]
 pub struct PyDiscreteController {
-    inner: Mutex<DiscreteController>,
-}
-
-/// The runtime behind `lock`, also after a panic in another thread (its state is then the
-/// one before or after that thread's call: every call leaves it consistent or unchanged).
-fn locked(lock: &Mutex<DiscreteController>) -> MutexGuard<'_, DiscreteController> {
-    lock.lock().unwrap_or_else(PoisonError::into_inner)
+    inner: Shared<DiscreteController>,
 }
 
 impl PyDiscreteController {
     fn from_runtime(inner: DiscreteController) -> Self {
         PyDiscreteController {
-            inner: Mutex::new(inner),
+            inner: Shared::new(inner),
         }
     }
 
-    /// Runs `work` on the locked runtime: at once when no other thread holds it, else after
-    /// waiting for it with the GIL released (so the holder can finish).
     fn with<R: Send>(
         &self,
         py: Python<'_>,
         work: impl FnOnce(&mut DiscreteController) -> R + Send,
     ) -> R {
-        if let Ok(mut k) = self.inner.try_lock() {
-            return work(&mut k);
-        }
-        py.detach(|| work(&mut locked(&self.inner)))
+        self.inner.with(py, work)
     }
 
     /// A copy of the runtime, state included.
@@ -239,7 +227,7 @@ impl PyDiscreteController {
         let (u_out, r_out) = (slice_mut("u", &mut u_rw)?, slice_mut("r", &mut r_rw)?);
         py.detach(|| -> Result<_, Failure> {
             let y = contiguous("y", &view)?;
-            let mut k = locked(&self.inner);
+            let mut k = self.inner.lock();
             let before = k.state().to_vec();
             if let Err(err) = k.run(&y, u_out, r_out) {
                 k.set_state(&before)?;

@@ -11,14 +11,16 @@ use crate::convert::{
     bool_arg, contiguous, new_series, series_arg, slice_mut, vector_arg, vector_to_numpy, writable,
 };
 use crate::errors::{Failure, py_error, to_pyerr};
+use crate::shared::Shared;
 
 /// One alarm as seen from Python: `(sample, channel, direction, onset, statistic)`.
 type AlarmTuple = (usize, usize, &'static str, Option<usize>, f64);
-/// `(g_pos, g_neg, alarms)` of a batch run.
+/// `(g_pos, g_neg, alarms, first)` of a batch run, `first` the number of its first sample.
 type CusumRun<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray2<f64>>,
     Vec<AlarmTuple>,
+    usize,
 );
 /// `(mu0, sigma)` per channel.
 type CalibrationPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
@@ -31,13 +33,20 @@ fn alarm_tuple(a: &Alarm) -> AlarmTuple {
     (a.sample, a.channel, direction, a.onset, a.statistic)
 }
 
-/// Two-sided CUSUM over `nr` residual channels; counts the samples it has seen, so sample
-/// numbers continue from one call to the next.
-#[pyclass(module = "fdcontrol._core", name = "Cusum")]
-pub struct PyCusum {
-    inner: Cusum,
-    /// Number of the next sample (samples seen since construction or the last reset).
+/// The CUSUM and the number of the next sample (samples seen since construction or the
+/// last reset).
+#[derive(Clone)]
+struct Monitor {
+    cusum: Cusum,
     samples: usize,
+}
+
+/// Two-sided CUSUM over `nr` residual channels; counts the samples it has seen, so sample
+/// numbers continue from one call to the next. One object may be used from several Python
+/// threads: each call holds its lock for the whole call, so calls run one after another.
+#[pyclass(module = "fdcontrol._core", name = "Cusum", frozen)]
+pub struct PyCusum {
+    inner: Shared<Monitor>,
 }
 
 impl PyCusum {
@@ -47,8 +56,14 @@ impl PyCusum {
         py: Python<'py>,
         pick: fn(&CusumChannel) -> f64,
     ) -> Bound<'py, PyArray1<f64>> {
-        let values: Vec<f64> = self.inner.channels().iter().map(pick).collect();
+        let values: Vec<f64> = self
+            .inner
+            .with(py, |m| m.cusum.channels().iter().map(pick).collect());
         vector_to_numpy(py, &values)
+    }
+
+    fn nr_of(&self, py: Python<'_>) -> usize {
+        self.inner.with(py, |m| m.cusum.nr())
     }
 }
 
@@ -89,87 +104,99 @@ impl PyCusum {
                 head_start: head_start[i],
             })
             .collect();
-        let inner = Cusum::new(channels, after_alarm).map_err(|e| to_pyerr(py, e))?;
-        Ok(PyCusum { inner, samples: 0 })
+        let cusum = Cusum::new(channels, after_alarm).map_err(|e| to_pyerr(py, e))?;
+        Ok(PyCusum {
+            inner: Shared::new(Monitor { cusum, samples: 0 }),
+        })
     }
 
     /// Processes one residual sample `r`, shape `(nr,)`; returns its alarms (channel order,
     /// "up" before "down"). On error nothing changes.
-    fn update(&mut self, py: Python<'_>, r: &Bound<'_, PyAny>) -> PyResult<Vec<AlarmTuple>> {
-        let r = vector_arg("r", r, Some((self.inner.nr(), "nr")))?;
-        let next = self.samples.checked_add(1).ok_or_else(|| {
-            py_error(
+    fn update(&self, py: Python<'_>, r: &Bound<'_, PyAny>) -> PyResult<Vec<AlarmTuple>> {
+        let r = vector_arg("r", r, Some((self.nr_of(py), "nr")))?;
+        let outcome = self.inner.with(py, |m| {
+            let next = m.samples.checked_add(1).ok_or(None)?;
+            let mut alarms = Vec::new();
+            m.cusum.update(m.samples, &r, &mut alarms).map_err(Some)?;
+            m.samples = next;
+            Ok(alarms)
+        });
+        match outcome {
+            Ok(alarms) => Ok(alarms.iter().map(alarm_tuple).collect()),
+            Err(Some(err)) => Err(to_pyerr(py, err)),
+            Err(None) => Err(py_error(
                 py,
                 "ParameterError",
                 "the sample count overflows".to_owned(),
-            )
-        })?;
-        let mut alarms = Vec::new();
-        self.inner
-            .update(self.samples, &r, &mut alarms)
-            .map_err(|e| to_pyerr(py, e))?;
-        self.samples = next;
-        Ok(alarms.iter().map(alarm_tuple).collect())
+            )),
+        }
     }
 
     /// Processes `N` samples `r` of shape `(N, nr)` (any memory order); returns `g+` and `g-`
-    /// after each sample (shapes `(N, nr)`) and the alarms. The GIL is released while it
-    /// runs; on error (a non-finite sample) nothing changes.
-    fn run<'py>(&mut self, py: Python<'py>, r: &Bound<'py, PyAny>) -> PyResult<CusumRun<'py>> {
-        let nr = self.inner.nr();
+    /// after each sample (shapes `(N, nr)`), the alarms and the number of the first sample
+    /// (read under the same lock as the run). The GIL is released while it runs; on error
+    /// (a non-finite sample) nothing changes.
+    fn run<'py>(&self, py: Python<'py>, r: &Bound<'py, PyAny>) -> PyResult<CusumRun<'py>> {
+        let nr = self.nr_of(py);
         let r = series_arg("r", r, None, Some((nr, "nr")))?;
         let view = r.as_array();
         let rows = view.nrows();
-        let (cusum, first) = (&mut self.inner, self.samples);
         let (g_pos, g_neg) = (new_series(py, rows, nr)?, new_series(py, rows, nr)?);
         let (mut pos_rw, mut neg_rw) = (writable("g_pos", &g_pos)?, writable("g_neg", &g_neg)?);
         let (pos_out, neg_out) = (
             slice_mut("g_pos", &mut pos_rw)?,
             slice_mut("g_neg", &mut neg_rw)?,
         );
-        let alarms = py
+        let (alarms, first) = py
             .detach(|| -> Result<_, Failure> {
                 let r = contiguous("r", &view)?;
                 let mut alarms = Vec::new();
-                let before = cusum.clone();
-                if let Err(err) = cusum.run(first, &r, pos_out, neg_out, &mut alarms) {
-                    *cusum = before;
+                let mut m = self.inner.lock();
+                let first = m.samples;
+                let before = m.cusum.clone();
+                if let Err(err) = m.cusum.run(first, &r, pos_out, neg_out, &mut alarms) {
+                    m.cusum = before;
                     return Err(err.into());
                 }
-                Ok(alarms)
+                m.samples = first + rows;
+                Ok((alarms, first))
             })
             .map_err(|e| e.into_pyerr(py))?;
         drop((pos_rw, neg_rw));
-        self.samples = first + rows;
-        Ok((g_pos, g_neg, alarms.iter().map(alarm_tuple).collect()))
+        let alarms = alarms.iter().map(alarm_tuple).collect();
+        Ok((g_pos, g_neg, alarms, first))
     }
 
     /// Restarts monitoring: statistics back to the head start, no onset history, sample
     /// numbers from 0 again.
-    fn reset(&mut self) {
-        self.inner.reset();
-        self.samples = 0;
+    fn reset(&self, py: Python<'_>) {
+        self.inner.with(py, |m| {
+            m.cusum.reset();
+            m.samples = 0;
+        });
     }
 
     /// Current `g+` of every channel, shape `(nr,)`.
     #[getter]
     fn g_pos<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.g_pos())
+        let values = self.inner.with(py, |m| m.cusum.g_pos().to_vec());
+        vector_to_numpy(py, &values)
     }
     /// Current `g-` of every channel, shape `(nr,)`.
     #[getter]
     fn g_neg<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.g_neg())
+        let values = self.inner.with(py, |m| m.cusum.g_neg().to_vec());
+        vector_to_numpy(py, &values)
     }
     /// Samples seen since construction or the last reset (the number of the next one).
     #[getter]
-    fn samples(&self) -> usize {
-        self.samples
+    fn samples(&self, py: Python<'_>) -> usize {
+        self.inner.with(py, |m| m.samples)
     }
     /// Number of residual channels.
     #[getter]
-    fn nr(&self) -> usize {
-        self.inner.nr()
+    fn nr(&self, py: Python<'_>) -> usize {
+        self.nr_of(py)
     }
     /// Drift of every channel.
     #[getter]
@@ -198,16 +225,18 @@ impl PyCusum {
     }
     /// True when a statistic restarts after its alarm.
     #[getter]
-    fn reset_after_alarm(&self) -> bool {
-        self.inner.after_alarm() == AfterAlarm::Reset
+    fn reset_after_alarm(&self, py: Python<'_>) -> bool {
+        self.inner
+            .with(py, |m| m.cusum.after_alarm() == AfterAlarm::Reset)
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let m = self.inner.with(py, |m| m.clone());
         format!(
             "Cusum(nr={}, reset={}, samples={})",
-            self.inner.nr(),
-            self.reset_after_alarm(),
-            self.samples
+            m.cusum.nr(),
+            m.cusum.after_alarm() == AfterAlarm::Reset,
+            m.samples
         )
     }
 }

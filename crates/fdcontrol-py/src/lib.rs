@@ -17,6 +17,7 @@ mod errors;
 mod file;
 mod json;
 mod replay;
+mod shared;
 mod simulate;
 
 use fdcontrol_core::{

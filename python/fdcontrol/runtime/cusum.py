@@ -7,6 +7,7 @@ whole ``(N, nr)`` array and runs without the GIL; state carries over between cal
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -85,6 +86,10 @@ class Cusum:
         gives one value per channel; the number of channels is fixed by ``nr``, else by the
         sequences, else by the first :meth:`run` or :meth:`update` (the width of ``r``).
 
+    One object may be used from several threads: calls run one after another, each one whole
+    (the runtime holds a lock for each call and releases the GIL while it waits), and sample
+    numbers continue across the calls of every thread.
+
     Raises
     ------
     ParameterError
@@ -133,6 +138,7 @@ class Cusum:
                 )
         self._settings = settings
         self._reset = bool(reset)
+        self._first_call = threading.Lock()
         self._core: _core.Cusum | None = None
         if sized:
             self._core = self._build(sized[0][1])
@@ -149,17 +155,14 @@ class Cusum:
         }
         return _core.Cusum(**per_channel, reset=self._reset)
 
-    def _runtime(self, r: np.ndarray, ndim: int) -> tuple[_core.Cusum, bool]:
-        """The runtime CUSUM, built for the width of ``r`` if the channel count is still open;
-        the flag tells whether it is new (kept only if the call succeeds)."""
-        if self._core is not None:
-            return self._core, False
+    def _runtime(self, r: np.ndarray, ndim: int) -> _core.Cusum:
+        """A runtime CUSUM built for the width of ``r`` (the channel count is still open)."""
         if r.ndim != ndim:
             shape = "(N, nr)" if ndim == 2 else "(nr,)"
             raise ShapeError(
                 f"`r` must be a {ndim}-D array of shape {shape}; got {r.ndim} dimensions"
             )
-        return self._build(r.shape[-1]), True
+        return self._build(r.shape[-1])
 
     @classmethod
     def calibrated(
@@ -215,12 +218,7 @@ class Cusum:
             A sample is NaN or infinite (the message gives sample and channel); nothing
             changes then.
         """
-        r = as_float_array("r", r)
-        core, new = self._runtime(r, 2)
-        first = core.samples
-        g_pos, g_neg, alarms = core.run(r)
-        if new:
-            self._core = core
+        g_pos, g_neg, alarms, first = self._call(as_float_array("r", r), 2)
         return CusumResult(g_pos, g_neg, [Alarm._make(a) for a in alarms], first)
 
     def update(self, r: npt.ArrayLike) -> list[Alarm]:
@@ -228,12 +226,22 @@ class Cusum:
 
         The statistics are then :attr:`g_pos` and :attr:`g_neg`. Errors as for :meth:`run`.
         """
-        r = as_float_array("r", r)
-        core, new = self._runtime(r, 1)
-        alarms = core.update(r)
-        if new:
-            self._core = core
-        return [Alarm._make(a) for a in alarms]
+        return [Alarm._make(a) for a in self._call(as_float_array("r", r), 1)]
+
+    def _call(self, r: np.ndarray, ndim: int):
+        """``run`` (2-D ``r``) or ``update`` (1-D) of the runtime CUSUM. While the channel
+        count is open, the first call holds a lock, so that two threads cannot each fix it;
+        the new runtime is kept only if that call succeeds."""
+        core = self._core
+        if core is None:
+            with self._first_call:
+                if self._core is None:
+                    core = self._runtime(r, ndim)
+                    out = core.run(r) if ndim == 2 else core.update(r)
+                    self._core = core
+                    return out
+                core = self._core
+        return core.run(r) if ndim == 2 else core.update(r)
 
     def reset(self) -> None:
         """Restart monitoring: statistics back to the head start, no onset history, sample
