@@ -91,7 +91,7 @@ def test_keyword_construction_equals_positional():
 @pytest.mark.parametrize(
     ("key", "bad_shape", "expected"),
     [
-        ("B", (4, 3), "expected n x nu = (4, 2)"),
+        ("B", (4, 3), "expected ny x nu = (3, 3)"),
         ("Bd", (3, 3), "expected n x nd = (4, 3)"),
         ("C", (3, 5), "expected ny x n = (3, 4)"),
         ("D", (2, 2), "expected ny x nu = (3, 2)"),
@@ -105,8 +105,9 @@ def test_shape_error_names_matrix_shape_and_expected(key, bad_shape, expected):
     with pytest.raises(errors.ShapeError) as info:
         p.replace(**{key: np.zeros(bad_shape)})
     message = str(info.value)
-    # the message names the bad matrix and its shape, also when it is the first matrix that
-    # carries a dimension (here `B`, outvoted on nu by `D` and `Dz`)
+    # the message names the bad matrix and its shape; when the bad matrix is the one that
+    # fixes a dimension (here `B` fixes nu), the mismatch is reported on the next matrix
+    # using it, together with `B` and its shape
     assert f"`{key}` {bad_shape}" in message or f"`{key}` has shape {bad_shape}" in message
     assert expected in message
     assert isinstance(info.value, ValueError)

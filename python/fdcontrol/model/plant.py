@@ -13,7 +13,6 @@ the units of every signal are carried as strings on the :class:`Plant`.
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -538,7 +537,7 @@ def _from_fields(fields: dict[str, object]) -> Plant:
 
 
 def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, str]]:
-    """Dimension sizes and, for each, a matrix that fixed it."""
+    """Dimension sizes and, for each, the matrix that fixed it."""
     dims = {"n": raw["A"].shape[0]}
     source = {"n": "A"}
     candidates = {
@@ -549,12 +548,11 @@ def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, s
         "nz": [("Cz", 0), ("Dz", 0), ("Dzd", 0)],
     }
     for dim, options in candidates.items():
-        # the size most given matrices agree on (the first wins a tie), so that a shape error
-        # blames the odd one out
-        given = [(raw[key].shape[axis], key) for key, axis in options if key in raw]
-        if given:
-            dims[dim] = Counter(size for size, _ in given).most_common(1)[0][0]
-            source[dim] = next(key for size, key in given if size == dims[dim])
+        for key, axis in options:
+            if key in raw:
+                dims[dim] = raw[key].shape[axis]
+                source[dim] = key
+                break
         else:
             keys = ", ".join(f"`{key}`" for key, _ in options)
             raise InputError(
