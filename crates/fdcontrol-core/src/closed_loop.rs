@@ -14,6 +14,7 @@ use crate::linalg::{check_finite, norm1};
 use crate::matvec::Packed;
 use crate::plant::{Plant, PlantKernels, PlantZoh};
 use crate::rk4::Rk4;
+use crate::sensor_faults::SensorFaults;
 use crate::series::{check_len, check_sample, check_series, row, row_mut};
 
 /// Smallest accepted reciprocal condition number of the algebraic-loop matrix `I - D d`
@@ -34,6 +35,21 @@ struct LoopSolver {
     /// LU factors of `I - D d`.
     lu: LU<f64, Dyn, Dyn>,
     rhs: DVector<f64>,
+    /// Plant `D` times controller `d` (`ny x ny`), and whether it is exactly zero.
+    dd: DMatrix<f64>,
+    dd_packed: Packed,
+    dd_zero: bool,
+    /// Sensor gains `G` and the LU factors of `I - G D d` of the last faulty sample.
+    mapped: Option<(Vec<f64>, LU<f64, Dyn, Dyn>)>,
+    /// True sensor reading `C x + D u + e_y` of the last solve.
+    reading: Vec<f64>,
+}
+
+/// What the sensors report: their true reading, or `G y + b` (see `sensor_faults`).
+#[derive(Debug, Clone, Copy)]
+enum Sensing<'a> {
+    Nominal,
+    Faulty { gain: &'a [f64], offset: &'a [f64] },
 }
 
 impl LoopSolver {
@@ -43,18 +59,14 @@ impl LoopSolver {
     fn new(plant: &Plant, c: &DMatrix<f64>, d: &DMatrix<f64>) -> Result<Self> {
         let pm = plant.matrices();
         let ny = plant.ny();
-        let m = DMatrix::<f64>::identity(ny, ny) - &pm.d * d;
-        check_finite("I - D*d", &m)?;
-        let lu = m.clone().lu();
-        let singular = || CoreError::Singular {
-            what: "I - D*d".to_owned(),
-        };
-        let inv = lu.try_inverse().ok_or_else(singular)?;
-        let rcond = 1.0 / (norm1(&m) * norm1(&inv));
-        if rcond.is_nan() || rcond < ALGEBRAIC_LOOP_RCOND {
-            return Err(singular());
-        }
+        let dd = &pm.d * d;
+        let lu = factor_loop("I - D*d", DMatrix::<f64>::identity(ny, ny) - &dd)?;
         Ok(LoopSolver {
+            dd_packed: Packed::from_dmatrix(&dd),
+            dd_zero: dd.iter().all(|v| *v == 0.0),
+            dd,
+            mapped: None,
+            reading: vec![0.0; ny],
             c: Packed::from_dmatrix(&pm.c),
             dc: Packed::from_dmatrix(&(&pm.d * c)),
             ck: Packed::from_dmatrix(c),
@@ -79,6 +91,77 @@ impl LoopSolver {
         self.ck.mul_to(xhat, u);
         self.dk.mul_add_to(y, u);
     }
+
+    /// Factors `I - G D d` for the sensor gains `gain` unless the last factors are for them
+    /// (or `D d = 0`); a singular matrix is a [`CoreError::Singular`] naming `"I - G*D*d"`.
+    fn set_gain(&mut self, gain: &[f64]) -> Result<()> {
+        if self.dd_zero || self.mapped.as_ref().is_some_and(|(g, _)| g == gain) {
+            return Ok(());
+        }
+        let ny = gain.len();
+        let m = DMatrix::from_fn(ny, ny, |i, j| {
+            f64::from(u8::from(i == j)) - gain[i] * self.dd[(i, j)]
+        });
+        self.mapped = Some((gain.to_vec(), factor_loop("I - G*D*d", m)?));
+        Ok(())
+    }
+
+    /// Solves the loop with what the sensors report (`y`), keeping the true reading.
+    ///
+    /// Faulty: `(I - G D d) y = G (C x + D c x̂ + e_y) + b`, after [`LoopSolver::set_gain`]
+    /// for `G`; the true reading is `C x + D c x̂ + e_y + D d y`.
+    fn solve_sensing(
+        &mut self,
+        x: &[f64],
+        xhat: &[f64],
+        e_y: &[f64],
+        sensing: Sensing<'_>,
+        y: &mut [f64],
+        u: &mut [f64],
+    ) {
+        let Sensing::Faulty { gain, offset } = sensing else {
+            self.solve(x, xhat, e_y, y, u);
+            self.reading.copy_from_slice(y);
+            return;
+        };
+        let rhs = self.rhs.as_mut_slice();
+        self.c.mul_to(x, rhs);
+        self.dc.mul_add_to(xhat, rhs);
+        for (((ri, ei), gi), bi) in rhs.iter_mut().zip(e_y).zip(gain).zip(offset) {
+            *ri += ei;
+            *ri = *gi * *ri + bi;
+        }
+        if let (false, Some((_, lu))) = (self.dd_zero, &self.mapped) {
+            // `I - G D d` was shown invertible by `set_gain`, so the solve succeeds.
+            let _invertible = lu.solve_mut(&mut self.rhs);
+        }
+        y.copy_from_slice(self.rhs.as_slice());
+        self.ck.mul_to(xhat, u);
+        self.dk.mul_add_to(y, u);
+        self.c.mul_to(x, &mut self.reading);
+        self.dc.mul_add_to(xhat, &mut self.reading);
+        self.dd_packed.mul_add_to(y, &mut self.reading);
+        for (ri, ei) in self.reading.iter_mut().zip(e_y) {
+            *ri += ei;
+        }
+    }
+}
+
+/// LU factors of the algebraic-loop matrix `m` named `what`; singular or badly conditioned
+/// (reciprocal one-norm condition below [`ALGEBRAIC_LOOP_RCOND`]) is a
+/// [`CoreError::Singular`].
+fn factor_loop(what: &str, m: DMatrix<f64>) -> Result<LU<f64, Dyn, Dyn>> {
+    check_finite(what, &m)?;
+    let lu = m.clone().lu();
+    let singular = || CoreError::Singular {
+        what: what.to_owned(),
+    };
+    let inv = lu.try_inverse().ok_or_else(singular)?;
+    let rcond = 1.0 / (norm1(&m) * norm1(&inv));
+    if rcond.is_nan() || rcond < ALGEBRAIC_LOOP_RCOND {
+        return Err(singular());
+    }
+    Ok(lu)
 }
 
 /// Packed copies of the continuous controller's matrices.
@@ -204,6 +287,8 @@ pub struct ClosedLoop {
     dt: f64,
     /// `Dd d + Df f` for the current sample.
     e_y: Vec<f64>,
+    /// True sensor reading at the current sample (before any sensor fault).
+    reading: Vec<f64>,
     mode: Mode,
 }
 
@@ -248,6 +333,7 @@ impl ClosedLoop {
         ClosedLoop {
             kernels: PlantKernels::new(&plant),
             e_y: vec![0.0; plant.ny()],
+            reading: vec![0.0; plant.ny()],
             plant,
             solver,
             dt,
@@ -268,31 +354,94 @@ impl ClosedLoop {
         f: &[f64],
         out: &mut LoopSeries<'_>,
     ) -> Result<()> {
-        let (nd, nf) = (self.plant.nd(), self.plant.nf());
+        self.check_run(n_samples, d, f, out)?;
+        for k in 0..n_samples {
+            self.sample_row(k, d, f, out, Sensing::Nominal)?;
+        }
+        Ok(())
+    }
+
+    /// Runs as [`ClosedLoop::run`] with the sensor faults `faults` acting on what the sensors
+    /// report (module `sensor_faults`): `out.y` holds the reported measurements, the ones the
+    /// controller sees, and `reading` (`N x ny`) the true sensor readings, so that the
+    /// additive sensor fault is `y - reading`.
+    ///
+    /// `faults` continues from its current sample. A fault whose onset lies past the run's
+    /// end, a fault set for another number of sensors, or a singular `I - G D d` is an error
+    /// before that sample is run. Factoring `I - G D d` when the gains change allocates.
+    pub fn run_with_sensor_faults(
+        &mut self,
+        n_samples: usize,
+        d: &[f64],
+        f: &[f64],
+        faults: &mut SensorFaults,
+        out: &mut LoopSeries<'_>,
+        reading: &mut [f64],
+    ) -> Result<()> {
+        let ny = self.plant.ny();
+        self.check_run(n_samples, d, f, out)?;
+        check_series("reading", reading.len(), n_samples, ny, "ny")?;
+        check_len("faults gain", faults.gain().len(), ny, "ny")?;
+        faults.check_horizon(faults.sample().saturating_add(n_samples))?;
+        for k in 0..n_samples {
+            let sensing = if faults.prepare() {
+                self.solver.set_gain(faults.gain())?;
+                Sensing::Faulty {
+                    gain: faults.gain(),
+                    offset: faults.offset(),
+                }
+            } else {
+                Sensing::Nominal
+            };
+            self.sample_row(k, d, f, out, sensing)?;
+            row_mut(reading, k, ny).copy_from_slice(&self.reading);
+            faults.record(row(out.y, k, ny));
+        }
+        Ok(())
+    }
+
+    /// Checks the lengths of a run's inputs and outputs.
+    fn check_run(
+        &self,
+        n_samples: usize,
+        d: &[f64],
+        f: &[f64],
+        out: &LoopSeries<'_>,
+    ) -> Result<()> {
         let dims = self.dims();
-        check_series("d", d.len(), n_samples, nd, "nd")?;
-        check_series("f", f.len(), n_samples, nf, "nf")?;
+        check_series("d", d.len(), n_samples, self.plant.nd(), "nd")?;
+        check_series("f", f.len(), n_samples, self.plant.nf(), "nf")?;
         check_series("x", out.x.len(), n_samples, dims.n, "n")?;
         check_series("xhat", out.xhat.len(), n_samples, dims.nc, "nc")?;
         check_series("z", out.z.len(), n_samples, dims.nz, "nz")?;
         check_series("y", out.y.len(), n_samples, dims.ny, "ny")?;
         check_series("u", out.u.len(), n_samples, dims.nu, "nu")?;
-        check_series("r", out.r.len(), n_samples, dims.nr, "nr")?;
-        for k in 0..n_samples {
-            let (dk, fk) = (row(d, k, nd), row(f, k, nf));
-            check_sample("d", k, dk)?;
-            check_sample("f", k, fk)?;
-            let rows = SampleRows {
-                x: row_mut(out.x, k, dims.n),
-                xhat: row_mut(out.xhat, k, dims.nc),
-                z: row_mut(out.z, k, dims.nz),
-                y: row_mut(out.y, k, dims.ny),
-                u: row_mut(out.u, k, dims.nu),
-                r: row_mut(out.r, k, dims.nr),
-            };
-            self.sample(dk, fk, rows)?;
-        }
-        Ok(())
+        check_series("r", out.r.len(), n_samples, dims.nr, "nr")
+    }
+
+    /// Checks row `k` of the inputs and runs it into row `k` of `out`.
+    fn sample_row(
+        &mut self,
+        k: usize,
+        d: &[f64],
+        f: &[f64],
+        out: &mut LoopSeries<'_>,
+        sensing: Sensing<'_>,
+    ) -> Result<()> {
+        let (nd, nf) = (self.plant.nd(), self.plant.nf());
+        let dims = self.dims();
+        let (dk, fk) = (row(d, k, nd), row(f, k, nf));
+        check_sample("d", k, dk)?;
+        check_sample("f", k, fk)?;
+        let rows = SampleRows {
+            x: row_mut(out.x, k, dims.n),
+            xhat: row_mut(out.xhat, k, dims.nc),
+            z: row_mut(out.z, k, dims.nz),
+            y: row_mut(out.y, k, dims.ny),
+            u: row_mut(out.u, k, dims.nu),
+            r: row_mut(out.r, k, dims.nr),
+        };
+        self.sample(dk, fk, rows, sensing)
     }
 
     /// Allocates a trace for `n_samples` samples and runs into it (see [`ClosedLoop::run`]).
@@ -331,7 +480,13 @@ impl ClosedLoop {
     }
 
     /// Writes the values at `t_k` and advances one sample; inputs are checked by the caller.
-    fn sample(&mut self, d: &[f64], f: &[f64], out: SampleRows<'_>) -> Result<()> {
+    fn sample(
+        &mut self,
+        d: &[f64],
+        f: &[f64],
+        out: SampleRows<'_>,
+        sensing: Sensing<'_>,
+    ) -> Result<()> {
         let np = self.plant.n();
         let pk = &self.kernels;
         let solver = &mut self.solver;
@@ -349,7 +504,8 @@ impl ClosedLoop {
             } => {
                 pk.exogenous_x(d, f, e_x);
                 let (x, xhat) = state.split_at(np);
-                solver.solve(x, xhat, e_y, out.y, out.u);
+                solver.solve_sensing(x, xhat, e_y, sensing, out.y, out.u);
+                self.reading.copy_from_slice(&solver.reading);
                 kernels.residual(xhat, out.u, out.y, out.r);
                 pk.regulated(x, d, out.u, out.z);
                 out.x.copy_from_slice(x);
@@ -357,7 +513,7 @@ impl ClosedLoop {
                 rk4.step(state, self.dt, |s, ds| {
                     let (x, xhat) = s.split_at(np);
                     let (dx, dxhat) = ds.split_at_mut(np);
-                    solver.solve(x, xhat, e_y, y, u);
+                    solver.solve_sensing(x, xhat, e_y, sensing, y, u);
                     pk.a.mul_to(x, dx);
                     pk.b.mul_add_to(u, dx);
                     for (di, ei) in dx.iter_mut().zip(e_x.iter()) {
@@ -375,7 +531,8 @@ impl ClosedLoop {
                 next,
                 u,
             } => {
-                solver.solve(state, controller.state(), e_y, out.y, u);
+                solver.solve_sensing(state, controller.state(), e_y, sensing, out.y, u);
+                self.reading.copy_from_slice(&solver.reading);
                 out.x.copy_from_slice(state);
                 out.xhat.copy_from_slice(controller.state());
                 controller.advance(out.y, out.u, out.r);

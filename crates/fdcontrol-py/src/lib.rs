@@ -2,9 +2,9 @@
 //! call `fdcontrol-core` and `fdcontrol-file`, map their errors onto `fdcontrol.errors`.
 //!
 //! One module per job: `controller` (eq. (4), continuous and sampled), `simulate` (the plant
-//! of eqs. (1)-(3) alone and in closed loop), `cusum` (residual evaluation), `file` and
-//! `document` (the controller file), `convert` and `json` (Python values to Rust and back),
-//! `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`).
+//! of eqs. (1)-(3) alone and in closed loop), `sensor_faults` (closed-loop runs with faulty
+//! sensors), `cusum` (residual evaluation), `file` and `document` (the controller file),
+//! `convert` and `json` (Python values to Rust and back), `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`).
 //! Batch calls take `(N, width)` float64 arrays of any memory order, release the GIL while
 //! they run, and return new C-ordered arrays.
 #![deny(missing_docs)]
@@ -17,6 +17,7 @@ mod errors;
 mod file;
 mod json;
 mod replay;
+mod sensor_faults;
 mod shared;
 mod simulate;
 
@@ -114,6 +115,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulate::PyPlant>()?;
     m.add_class::<simulate::PyPlantSimulator>()?;
     m.add_class::<simulate::PyClosedLoop>()?;
+    m.add_function(wrap_pyfunction!(sensor_faults::run_with_sensor_faults, m)?)?;
     m.add_class::<cusum::PyCusum>()?;
     m.add_function(wrap_pyfunction!(cusum::py_calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(replay::replay_main, m)?)?;

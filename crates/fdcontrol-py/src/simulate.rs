@@ -224,7 +224,7 @@ impl PyPlantSimulator {
 /// each sample; the algebraic loop between `y` and `u` is solved exactly.
 #[pyclass(module = "fdcontrol._core", name = "ClosedLoop")]
 pub struct PyClosedLoop {
-    inner: ClosedLoop,
+    pub(crate) inner: ClosedLoop,
 }
 
 #[pymethods]
@@ -362,7 +362,7 @@ impl PyClosedLoop {
 }
 
 /// Number of residuals of the loop's controller (0 without one).
-fn loop_nr(lp: &ClosedLoop) -> usize {
+pub(crate) fn loop_nr(lp: &ClosedLoop) -> usize {
     match (lp.continuous_controller(), lp.discrete_controller()) {
         (Some(k), _) => k.nr(),
         (None, Some(k)) => k.nr(),

@@ -160,6 +160,24 @@ def simulate(
     InputError
         ``plant`` or ``controller`` is of the wrong type, or an input is not numeric.
     """
+    loop, core_plant = _runtime_loop(plant, controller, dt, method)
+    loop.set_controller_state(
+        np.zeros(loop.nc) if xhat0 is None else as_float_array("xhat0", xhat0)
+    )
+    if x0 is not None:
+        loop.set_plant_state(as_float_array("x0", x0))
+    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf})
+    x, xhat, z, y, u, r = loop.run(series["d"], series["f"])
+    return Simulation(_times(x.shape[0], loop.dt), x, xhat, z, y, u, r)
+
+
+def runtime_loop(plant, controller, dt: float, method: str = "zoh") -> _core.ClosedLoop:
+    """The runtime's closed loop of ``plant`` and ``controller`` (arguments as for
+    :func:`simulate`), both states zero; errors as :func:`simulate` raises them."""
+    return _runtime_loop(plant, controller, dt, method)[0]
+
+
+def _runtime_loop(plant, controller, dt, method) -> tuple[_core.ClosedLoop, _core.Plant]:
     method = _check_method(method)
     core_plant = _core_plant(plant)
     if isinstance(controller, DiscreteController):
@@ -190,14 +208,7 @@ def simulate(
             "`controller` must be a fdcontrol.ObserverController or "
             f"fdcontrol.runtime.DiscreteController; got {type(controller).__name__}"
         )
-    loop.set_controller_state(
-        np.zeros(loop.nc) if xhat0 is None else as_float_array("xhat0", xhat0)
-    )
-    if x0 is not None:
-        loop.set_plant_state(as_float_array("x0", x0))
-    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf})
-    x, xhat, z, y, u, r = loop.run(series["d"], series["f"])
-    return Simulation(_times(x.shape[0], loop.dt), x, xhat, z, y, u, r)
+    return loop, core_plant
 
 
 def simulate_open_loop(

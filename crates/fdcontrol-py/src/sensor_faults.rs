@@ -1,0 +1,151 @@
+//! Closed-loop runs with sensor faults (`fdcontrol_core::SensorFaults`): what faulty sensors
+//! report is computed inside the loop, sample by sample.
+
+use fdcontrol_core::{ClosedLoop, LoopSeries, SensorFault, SensorFaultKind, SensorFaults};
+use numpy::PyArray2;
+use pyo3::prelude::*;
+
+use crate::convert::{contiguous, new_series, series_arg, slice_mut, writable};
+use crate::errors::{Failure, py_error};
+use crate::simulate::PyClosedLoop;
+
+/// One fault as Python gives it: `(kind, sensor, onset, end, value, period, width, seed)`,
+/// samples for `onset`, `end` (`None`: to the end), `period`, `width`; `value` is the size,
+/// rate (unit/s), gain or standard deviation of `kind`.
+type FaultSpec = (String, usize, usize, Option<usize>, f64, usize, usize, u64);
+
+/// `(x, xhat, z, y, u, r, reading)` of a run with sensor faults.
+type FaultyRun<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// The core fault of one spec; an unknown kind is a `ParameterError` naming `faults[i].kind`.
+fn fault(py: Python<'_>, i: usize, spec: &FaultSpec) -> PyResult<SensorFault> {
+    let (kind, sensor, onset, end, value, period, width, seed) = spec.clone();
+    let kind = match kind.as_str() {
+        "bias" => SensorFaultKind::Bias { size: value },
+        "drift" => SensorFaultKind::Drift { rate: value },
+        "stuck" => SensorFaultKind::StuckAt,
+        "gain" => SensorFaultKind::Gain { gain: value },
+        "intermittent" => SensorFaultKind::Intermittent {
+            size: value,
+            period,
+            width,
+        },
+        "noise" => SensorFaultKind::NoiseBurst { std: value, seed },
+        other => {
+            let message = format!(
+                "`faults[{i}].kind` = {other:?} is invalid: expected bias, drift, stuck, gain, \
+                 intermittent or noise"
+            );
+            return Err(py_error(py, "ParameterError", message));
+        }
+    };
+    Ok(SensorFault {
+        sensor,
+        kind,
+        onset,
+        end,
+    })
+}
+
+/// Runs `lp` for `N` samples of `d` `(N, nd)` and `f` `(N, nf)` with the sensor faults
+/// `faults` (counted from sample 0 of this run); returns `(x, xhat, z, y, u, r, reading)`,
+/// `y` what the sensors reported and `reading` their true values. The GIL is released while
+/// it runs; on error both states are unchanged.
+#[pyfunction]
+pub fn run_with_sensor_faults<'py>(
+    py: Python<'py>,
+    lp: &Bound<'py, PyClosedLoop>,
+    d: &Bound<'py, PyAny>,
+    f: &Bound<'py, PyAny>,
+    faults: Vec<FaultSpec>,
+) -> PyResult<FaultyRun<'py>> {
+    let mut lp = lp.borrow_mut();
+    let lp = &mut lp.inner;
+    let p = lp.plant();
+    let (n, nz, ny, nu, nd, nf) = (p.n(), p.nz(), p.ny(), p.nu(), p.nd(), p.nf());
+    let core_faults = faults
+        .iter()
+        .enumerate()
+        .map(|(i, s)| fault(py, i, s))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mut sensors =
+        SensorFaults::new(core_faults, ny, lp.dt()).map_err(|e| crate::errors::to_pyerr(py, e))?;
+    let d = series_arg("d", d, None, Some((nd, "nd")))?;
+    let rows = d.as_array().nrows();
+    let f = series_arg("f", f, Some((rows, "as `d`")), Some((nf, "nf")))?;
+    let (d, f) = (d.as_array(), f.as_array());
+    let (nc, nr) = (lp.nc(), crate::simulate::loop_nr(lp));
+    let widths = [n, nc, nz, ny, nu, nr, ny];
+    let arrays = widths
+        .iter()
+        .map(|&w| new_series(py, rows, w))
+        .collect::<PyResult<Vec<_>>>()?;
+    let names = ["x", "xhat", "z", "y", "u", "r", "reading"];
+    let mut guards = names
+        .iter()
+        .zip(&arrays)
+        .map(|(name, a)| writable(name, a))
+        .collect::<PyResult<Vec<_>>>()?;
+    let mut slices = Vec::with_capacity(names.len());
+    for (name, g) in names.iter().zip(guards.iter_mut()) {
+        slices.push(slice_mut(name, g)?);
+    }
+    let [x, xhat, z, y, u, r, reading]: [&mut [f64]; 7] = slices
+        .try_into()
+        .map_err(|_| py_error(py, "InputError", "output arrays".to_owned()))?;
+    let mut series = LoopSeries {
+        x,
+        xhat,
+        z,
+        y,
+        u,
+        r,
+    };
+    py.detach(|| -> Result<_, Failure> {
+        let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
+        run_or_restore(lp, rows, (&d, &f), &mut sensors, &mut series, reading)
+    })
+    .map_err(|e| e.into_pyerr(py))?;
+    drop(guards);
+    let mut it = arrays.into_iter();
+    let mut next = || {
+        it.next()
+            .ok_or_else(|| py_error(py, "InputError", "output".to_owned()))
+    };
+    Ok((
+        next()?,
+        next()?,
+        next()?,
+        next()?,
+        next()?,
+        next()?,
+        next()?,
+    ))
+}
+
+/// Runs with the faults; on error puts both states back as they were.
+fn run_or_restore(
+    lp: &mut ClosedLoop,
+    rows: usize,
+    (d, f): (&[f64], &[f64]),
+    sensors: &mut SensorFaults,
+    series: &mut LoopSeries<'_>,
+    reading: &mut [f64],
+) -> Result<(), Failure> {
+    let plant_before = lp.plant_state().to_vec();
+    let controller_before = lp.controller_state().to_vec();
+    if let Err(err) = lp.run_with_sensor_faults(rows, d, f, sensors, series, reading) {
+        lp.set_plant_state(&plant_before)?;
+        lp.set_controller_state(&controller_before)?;
+        return Err(Failure::Core(err));
+    }
+    Ok(())
+}
