@@ -96,7 +96,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
         "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
-        "weighted", "operating_range", "design_plots", "steps", "status",
+        "weighted", "operating_range", "design_plots", "sensor_faults", "steps", "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
@@ -104,7 +104,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 10
+    assert len(status["completed_steps"]) == 11
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -167,3 +167,22 @@ def test_cli_summary_prints_files_and_total_time(run, capsys):
     assert "wrote:" in out and "report.json" in out
     total = sum(step.seconds for step in run.steps)
     assert f"time: {total:.1f} s in {len(run.steps)} steps" in out
+
+
+def test_sensor_fault_evaluation_calibrates_and_detects_bias_faults(run):
+    from fdcontrol.controller_file import load_controller
+
+    ev = run.report["sensor_faults"]
+    cal = ev["calibration"]
+    assert cal["runs"]["calibration"] >= 10 / (1 - np.exp(-cal["false_alarm_rate"] * 9 / 3600))
+    for sensor in (2, 3):
+        rows = sorted((d for d in ev["detections"] if d["sensor"] == sensor),
+                      key=lambda d: d["size"])  # fmt: skip
+        assert [d["size"] for d in rows] == [0.001, 0.003, 0.01]
+        delays = [d["median_delay"] for d in rows]
+        assert delays == sorted(delays, reverse=True)  # larger faults are found sooner
+        # The residual of a deflection sensor's fault is its own channel (2 -> r1, 3 -> r2).
+        assert rows[-1]["first_channel"][sensor - 2] == rows[-1]["runs"]
+    saved = load_controller(ev["files"]["controller"]).cusum
+    assert [c.h for c in saved] == cal["h"] and [c.k for c in saved] == cal["k"]
+    assert "## Sensor faults" in run.files["REPORT.md"].read_text()

@@ -164,6 +164,35 @@ def _add_study(sub) -> None:
     sens.set_defaults(func=_cmd_study_sensors)
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    """Detection performance on sensor faults (see :mod:`fdcontrol.paper.evaluation`)."""
+    from fdcontrol.paper import evaluation
+
+    setup = evaluation.default_setup(args.controller, dt=args.dt)
+    result = evaluation.evaluate(
+        setup, args.out, false_alarm_rate=args.false_alarm_rate, min_fault=args.min_fault,
+        short=args.short, seed=args.seed,
+    )  # fmt: skip
+    print(f"fdcontrol {fdcontrol.__version__}: evaluation in {result['seconds']:.1f} s; wrote")
+    for name, path in result["files"].items():
+        print(f"    {name:<20} {path}")
+    return 0
+
+
+def _add_evaluate(sub) -> None:
+    ev = sub.add_parser("evaluate", help="detection delay and false alarms on sensor faults")
+    ev.add_argument("--out", default="results", help="output folder (default: results/)")
+    ev.add_argument("--controller", help="controller file (default: synthesise the design)")
+    ev.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
+    ev.add_argument("--false-alarm-rate", type=float, default=10.0,
+                    help="target alarms per hour per channel (default 10)")  # fmt: skip
+    ev.add_argument("--min-fault", type=float, default=0.001,
+                    help="bias the drift k is tuned to, in m (default 0.001)")  # fmt: skip
+    ev.add_argument("--short", action="store_true", help="bias faults of 1, 3, 10 mm only")
+    ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
+    ev.set_defaults(func=_cmd_evaluate)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
     parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
@@ -187,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         "fdcontrol replay --help)",
     )
     _add_study(sub)
+    _add_evaluate(sub)
     return parser
 
 

@@ -63,9 +63,9 @@ __all__ = [
 #: Fewest calibration runs whose maximum must exceed the chosen threshold.
 MIN_EXCEEDANCES = 10
 #: Most residual samples (runs x samples) kept in memory for the calibration runs.
-MAX_STORED_SAMPLES = 25_000_000
-#: Bisection steps on ``h`` (the bracket shrinks by 2^-40).
-BISECTION_STEPS = 40
+MAX_STORED_SAMPLES = 10_000_000
+#: Bisection steps on ``h`` (the bracket shrinks by 2^-30).
+BISECTION_STEPS = 30
 #: A threshold no statistic reaches: used to record the statistics without alarms.
 _NO_ALARM = 1e300
 #: Seconds per hour.
@@ -178,10 +178,13 @@ def runs_needed(false_alarm_rate: float, monitored_seconds: float) -> int:
 
 
 def _stderr_progress(done: int, total: int, label: str) -> None:
+    """A progress bar on stderr, redrawn at every tenth of the runs."""
+    if done != total and done % max(total // 10, 1):
+        return
     width = 30
     filled = width * done // max(total, 1)
     end = "\n" if done == total else ""
-    print(f"\r  {label:<14} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs",
+    print(f"\r  {label:<12} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs",
           end=end, file=sys.stderr, flush=True)  # fmt: skip
 
 
@@ -346,7 +349,7 @@ def _quantile_threshold(maxima: np.ndarray, p: float) -> np.ndarray:
     return np.maximum(h, 1e-9)
 
 
-def _count_threshold(residuals, k, h0, mu0, sigma, allowed: float) -> np.ndarray:
+def threshold_for_count(residuals, k, h0, mu0, sigma, allowed: float) -> np.ndarray:
     """Smallest ``h >= h0`` (per channel, to bisection precision) at which the runtime's
     CUSUM with reset raises at most ``allowed`` alarms over ``residuals``."""
     count = lambda h: sum(count_alarms(r, k, h, mu0, sigma) for r in residuals)  # noqa: E731
@@ -381,7 +384,9 @@ def calibrate_threshold(
     progress: Progress | None = _stderr_progress,
 ) -> ThresholdCalibration:  # fmt: skip
     """Choose ``h`` per residual channel for ``false_alarm_rate`` (alarms/hour/channel) at
-    drift ``k`` (units of ``sigma``, scalar or per channel), and validate it.
+    drift ``k`` (units of ``sigma``: scalar, per channel, or a function of the
+    standardisation's ``sigma`` array, e.g. ``lambda s: 0.001 / (2 * s)`` for a 1 mm shift),
+    and validate it.
 
     ``disturbance(seed)`` gives a fault-free run's ``(N, nd)`` disturbance at ``dt`` seconds
     with ``N = round(duration / dt)``; the first ``warmup`` seconds of each run are not
@@ -400,13 +405,14 @@ def calibrate_threshold(
         progress=progress, label=label,
     )  # fmt: skip
     mu0, sigma = _standardise(go(plan.standardisation, "standardise"))
-    k = np.broadcast_to(np.asarray(k, dtype=float), mu0.shape).copy()
+    k = np.broadcast_to(np.asarray(k(sigma) if callable(k) else k, dtype=float), mu0.shape)
+    k = k.copy()
     monitored = (plan.samples - plan.warmup) * dt
     residuals = list(go(plan.calibration, "calibrate"))
     maxima = np.array([run_maxima(r, k, mu0, sigma) for r in residuals])
     h0 = _quantile_threshold(maxima, -math.expm1(-false_alarm_rate * monitored / HOUR))
     allowed = false_alarm_rate * len(residuals) * monitored / HOUR
-    h = _count_threshold(residuals, k, h0, mu0, sigma, allowed)
+    h = threshold_for_count(residuals, k, h0, mu0, sigma, allowed)
     del residuals
     arl0 = HOUR / (false_alarm_rate * dt)
     h_siegmund = np.array([threshold_for_arl0(ki, arl0) for ki in k])

@@ -160,7 +160,7 @@ def noise_burst(sensor, std: float, onset: float, until: float, *, seed: int = 0
     return SensorFault("noise", _sensor(sensor), *_times(onset, until), std, seed=int(seed))
 
 
-def _first_sample(time: float, dt: float) -> int:
+def first_sample(time: float, dt: float) -> int:
     """Index of the first sample with ``k·dt >= time``."""
     k = max(math.ceil(time / dt), 0)
     while k > 0 and (k - 1) * dt >= time:
@@ -195,7 +195,7 @@ def runtime_spec(
             f"`faults[{index}].sensor` = {sensor}: no such sensor (the plant has "
             f"ny = {len(names)}: {names})"
         )
-    onset = _first_sample(fault.onset, dt)
+    onset = first_sample(fault.onset, dt)
     if onset >= n_samples:
         raise ParameterError(
             f"`faults[{index}].onset` = {fault.onset!r} s is past the run's end "
@@ -206,7 +206,7 @@ def runtime_spec(
             f"`faults[{index}].onset` = {fault.onset!r} s: a stuck-at fault freezes the last "
             "value before its onset, so it needs onset >= dt"
         )
-    end = None if fault.until is None else _first_sample(fault.until, dt)
+    end = None if fault.until is None else first_sample(fault.until, dt)
     period = width = 0
     if fault.kind == "intermittent":
         period = _samples(f"faults[{index}].period", fault.period, dt)

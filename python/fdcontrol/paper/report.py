@@ -321,7 +321,8 @@ _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
          ("simulation", "simulation"), ("ride", "ride"), ("detection", "detection"),
          ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
          ("weighted", "weighted"), ("operating_range", "operating_range"),
-         ("plots", "design_plots"))  # fmt: skip
+         ("plots", "design_plots"),
+         ("evaluation", "sensor_faults"))  # fmt: skip
 
 
 @dataclass
@@ -342,6 +343,7 @@ class ReportSections:
     weighted: Any = None
     operating_range: Any = None
     plots: Any = None
+    evaluation: Any = None
     steps: list[Step] = field(default_factory=list)
     status: RunStatus = field(default_factory=RunStatus)
 
@@ -721,6 +723,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *(report.weighted.markdown() if report.weighted is not None else []),
         *(report.operating_range.markdown() if report.operating_range is not None else []),
         *(report.plots.markdown() if report.plots is not None else []),
+        *(report.evaluation.markdown() if report.evaluation is not None else []),
         *_timings_and_files(report.steps, files),
     ]
     path.write_text("\n".join(lines))

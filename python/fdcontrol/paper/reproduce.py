@@ -25,7 +25,10 @@ steps, each one function returning one section of the report
    false-alarm target; how closely each residual tracks its fault (:func:`tracking_section`);
 6. the controller file, the sensor CSV, the in-process residuals and the figures
    (:func:`outputs_step`);
-7. the replay of the saved controller by ``fdcontrol-replay`` (:func:`replay_step`).
+7. the replay of the saved controller by ``fdcontrol-replay`` (:func:`replay_step`);
+8. after the weighted-design and operating-range steps, the short sensor-fault evaluation
+   at 1 kHz (:func:`~fdcontrol.paper.evaluation.evaluation_step`): CUSUM threshold
+   calibrated by Monte Carlo, delays for bias faults of 1, 3 and 10 mm.
 
 ``report.json`` is rewritten after every step, with ``status`` saying which steps completed;
 if a step fails, it records which one and why, and :class:`StepError` (an
@@ -53,6 +56,7 @@ from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.model import faults
 from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
 from fdcontrol.paper import figures, track
+from fdcontrol.paper.evaluation import evaluation_step
 from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
 from fdcontrol.paper.readings import LMI_OPTIONS, PAPER_GAMMA0, READINGS, gamma_table
 from fdcontrol.paper.report import (
@@ -332,6 +336,9 @@ def reproduce(
         from fdcontrol.paper.design_figures import plots_step
 
         s.plots = plots_step(run.out, s.plants, s.design)
+    with run.step("sensor faults: Monte-Carlo CUSUM threshold, detection delays (1 kHz)"):
+        s.evaluation = evaluation_step(run.out, s.plants.plant, s.design.design.controller,
+                                       progress)  # fmt: skip
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
