@@ -168,7 +168,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     """Detection performance on sensor faults (see :mod:`fdcontrol.paper.evaluation`)."""
     from fdcontrol.paper import evaluation
 
-    setup = evaluation.default_setup(args.controller, dt=args.dt)
+    if args.controller is not None:
+        setup = evaluation.setup_from_file(args.controller, dt=args.dt)
+    else:
+        from fdcontrol.paper.reproduce import design_step, plants_step
+
+        print("synthesising the runtime design (as fdcontrol reproduce does)", file=sys.stderr)
+        plants = plants_step()
+        controller = design_step(plants, lambda _m: None).design.controller
+        setup = evaluation.Setup(plants.plant, controller, dt=args.dt)
     result = evaluation.evaluate(
         setup, args.out, false_alarm_rate=args.false_alarm_rate, min_fault=args.min_fault,
         short=args.short, seed=args.seed,

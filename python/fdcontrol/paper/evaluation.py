@@ -386,23 +386,15 @@ def _plain(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def default_setup(controller_path=None, dt: float = 1e-3, progress=print) -> Setup:
-    """The literal plant with the controller of ``controller_path`` (a controller file's
-    continuous matrices), or with the reproduction's runtime design synthesised now."""
+def setup_from_file(controller_path, dt: float = 1e-3) -> Setup:
+    """The literal plant with the continuous controller of the file ``controller_path``."""
+    from fdcontrol.controller_file import load_controller
     from fdcontrol.paper.railway import paper_plant
 
-    if controller_path is not None:
-        from fdcontrol.controller_file import load_controller
-
-        controller = load_controller(controller_path).continuous
-        if controller is None:
-            raise ParameterError(f"`controller` {controller_path} has no continuous matrices")
-        return Setup(paper_plant(), controller, dt=dt)
-    from fdcontrol.paper.reproduce import design_step, plants_step
-
-    progress("  synthesising the runtime design (as fdcontrol reproduce)")
-    plants = plants_step()
-    return Setup(plants.plant, design_step(plants, lambda _m: None).design.controller, dt=dt)
+    controller = load_controller(controller_path).continuous
+    if controller is None:
+        raise ParameterError(f"`controller` {controller_path} has no continuous matrices")
+    return Setup(paper_plant(), controller, dt=dt)
 
 
 @dataclass
