@@ -1,0 +1,57 @@
+"""``fdcontrol evaluate``: fault cases and the command's errors before any simulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fdcontrol import errors
+from fdcontrol.cli import main
+from fdcontrol.controller_file import save_controller
+from fdcontrol.paper.evaluation import FaultCase, plan
+from fdcontrol.runtime.observer import ObserverController
+
+
+@pytest.mark.parametrize("model", ["bias", "drift", "gain", "stuck", "intermittent", "noise"])
+def test_every_fault_model_builds_its_sensor_fault(model):
+    fault = FaultCase(model, 2, 0.003).fault(onset=3.0, duration=10.0)
+    assert fault.sensor == 2 and fault.onset == 3.0
+    assert fault.kind == {"stuck": "stuck", "noise": "noise"}.get(model, model)
+
+
+def test_unknown_model_is_a_parameter_error():
+    with pytest.raises(errors.ParameterError, match="`model`"):
+        FaultCase("melted", 2, 0.003).fault(onset=3.0, duration=10.0)
+
+
+def test_short_plan_is_bias_faults_of_1_3_10_mm_on_both_deflection_sensors():
+    cases = plan(short=True).cases
+    assert {(c.model, c.sensor, c.size) for c in cases} == {
+        ("bias", j, s) for j in (2, 3) for s in (0.001, 0.003, 0.01)
+    }
+
+
+def _controller_file(tmp_path):
+    rng = np.random.default_rng(0)
+    n, nu, ny, nr = 3, 2, 4, 2
+    k = ObserverController(
+        a=-np.eye(n), b_u=rng.standard_normal((n, nu)), b_y=rng.standard_normal((n, ny)),
+        c=rng.standard_normal((nu, n)), d=np.zeros((nu, ny)), c_r=rng.standard_normal((nr, n)),
+        d_ru=np.zeros((nr, nu)), d_ry=np.zeros((nr, ny)),
+    )  # fmt: skip
+    return save_controller(tmp_path / "k.json", k)
+
+
+def test_cli_refuses_an_unreachable_target_before_simulating(tmp_path, capsys):
+    path = _controller_file(tmp_path)
+    argv = ["evaluate", "--controller", str(path), "--false-alarm-rate", "1e-4",
+            "--out", str(tmp_path / "out")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "false_alarm_rate" in err and "unreachable" in err
+    assert not (tmp_path / "out" / "evaluation.json").exists()
+
+
+def test_cli_reports_a_missing_controller_file(tmp_path, capsys):
+    assert main(["evaluate", "--controller", str(tmp_path / "none.json")]) == 2
+    assert "none.json" in capsys.readouterr().err
