@@ -301,6 +301,15 @@ class ClosedLoop:
     @property
     def nc(self) -> int: ...
 
+def run_with_sensor_faults(
+    lp: ClosedLoop,
+    d: _Array,
+    f: _Array,
+    faults: list[tuple[str, int, int, int | None, float, int, int, int]],
+) -> tuple[_Array, _Array, _Array, _Array, _Array, _Array, _Array]:
+    """``lp`` run with sensor faults ``(kind, sensor, onset, end, value, period, width,
+    seed)`` (samples); ``(x, xhat, z, y, u, r, reading)`` out, ``y`` as reported."""
+
 @final
 class Cusum:
     """Two-sided Page CUSUM; settings are ``(nr,)`` arrays, ``nr`` fixed by ``k``."""
