@@ -132,3 +132,20 @@ def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_p
     replay_rows = np.nonzero(table[:, header.index("alarm")] > 0)[0].tolist()
     assert replay_rows == sorted({a.sample for a in inprocess})
     np.testing.assert_array_equal(table[:, header.index("r1")], run.sim.r[:, 0])
+
+
+def test_threshold_for_count_is_the_smallest_h_meeting_the_count():
+    rng = np.random.default_rng(4)
+    # An AR(1) residual (correlated, so alarms cluster), two channels.
+    runs = []
+    for _ in range(30):
+        e = rng.standard_normal((3000, 2))
+        r = np.zeros_like(e)
+        for t in range(1, len(e)):
+            r[t] = 0.9 * r[t - 1] + e[t]
+        runs.append(r)
+    k, mu0, sigma = np.array([0.5, 0.5]), np.zeros(2), np.full(2, 2.3)
+    h = cal.threshold_for_count(runs, k, np.array([1.0, 1.0]), mu0, sigma, allowed=12)
+    count = lambda hh: sum(cal.count_alarms(r, k, hh, mu0, sigma) for r in runs)  # noqa: E731
+    assert np.all(count(h) <= 12)
+    assert np.all(count(h * (1 - 1e-6)) > 12)
