@@ -32,6 +32,11 @@ class SingularMatrixError(InputError):
     """A matrix that must be inverted is singular to working precision."""
 
 
+class TimeDomainError(InputError):
+    """A routine for one time domain got a plant or design of the other: a discrete-time
+    plant (``Plant.dt`` set) where continuous time is assumed, or the reverse."""
+
+
 class SynthesisError(FdcontrolError, RuntimeError):
     """The LMI synthesis failed or was infeasible (the message carries the solver status).
 

@@ -2,7 +2,10 @@
 
 Nothing here uses the LMI: the closed loop is formed from the signal equations
 (:func:`fdcontrol.model.closed_loop.closed_loop`) and its norms are computed by the Hamiltonian
-level-set method (:func:`fdcontrol.model.norms.hinf_peak`).
+level-set method (:func:`fdcontrol.model.norms.hinf_peak`). A discrete-time plant (``dt`` set)
+and its discrete controller are certified in discrete time only: the same interconnection
+(the signal equations hold at each sample) and the discrete H∞ norm
+(:func:`fdcontrol.model.discrete_norms.dhinf_peak`), stability being ``|z| < 1``.
 """
 
 from __future__ import annotations
@@ -11,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdcontrol.errors import NumericalError
+from fdcontrol.errors import NumericalError, TimeDomainError
 from fdcontrol.model.closed_loop import closed_loop
+from fdcontrol.model.discrete_norms import dhinf_peak
 from fdcontrol.model.norms import HinfResult, hinf_peak
 from fdcontrol.runtime.observer import ObserverController
 
@@ -27,19 +31,23 @@ class Certificate:
     Attributes
     ----------
     stable
-        Every closed-loop pole has ``Re λ < 0``.
+        Every closed-loop pole has ``Re λ < 0`` (discrete time: ``|z| < 1``).
     max_real_part
-        Largest real part of the closed-loop poles (1/s).
+        Largest real part of the closed-loop poles (1/s); in discrete time that of the
+        equivalent continuous poles, ``max log|z| / dt``.
     poles
-        Closed-loop poles (rad/s).
+        Closed-loop poles (rad/s; discrete time: the ``z``-plane poles, dimensionless).
     gamma_verified
-        ``‖T_inf‖∞`` (``inf`` when unstable).
+        ``‖T_inf‖∞`` (``inf`` when unstable; discrete time: the discrete norm over the unit
+        circle).
     peak_frequency
         Frequency (rad/s) of that peak.
     hinf_zd, hinf_zf, hinf_e
         ``‖T_zd‖∞``, ``‖T_zf‖∞`` and ``‖[T_ed T_ef]‖∞``.
     converged
         Every norm computation converged (otherwise they are only lower bounds).
+    dt
+        Sample time (s) of a discrete-time certificate; ``None`` in continuous time.
     """
 
     stable: bool
@@ -51,6 +59,7 @@ class Certificate:
     hinf_zf: float
     hinf_e: float
     converged: bool
+    dt: float | None = None
 
     def within(self, gamma: float, rtol: float = CERTIFY_RTOL) -> bool:
         """True when the loop is stable, the norms converged and
@@ -58,23 +67,44 @@ class Certificate:
         return self.stable and self.converged and self.gamma_verified <= gamma * (1.0 + rtol)
 
 
-def _peak(a, b, c, d) -> HinfResult:
-    """:func:`hinf_peak`, with a norm that overflows float64 an unconverged ``inf`` (a loop
-    with such gains is never certified)."""
+def _peak(a, b, c, d, dt: float | None = None) -> HinfResult:
+    """:func:`hinf_peak` (``dt`` given: :func:`dhinf_peak`), with a norm that overflows float64
+    an unconverged ``inf`` (a loop with such gains is never certified)."""
     try:
-        return hinf_peak(a, b, c, d)
+        return hinf_peak(a, b, c, d) if dt is None else dhinf_peak(a, b, c, d, dt=dt)
     except NumericalError:
         return HinfResult(np.inf, np.nan, 0, converged=False)
 
 
 def certify(plant, controller: ObserverController) -> Certificate:
-    """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4)."""
+    """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4).
+
+    For a discrete plant (``plant.dt`` set) the controller's matrices are those of the
+    discrete recursion (4) (a :class:`~fdcontrol.runtime.DiscreteController` must have the
+    plant's ``dt``), and the certificate is the discrete one.
+
+    Raises
+    ------
+    TimeDomainError
+        A discrete controller for a continuous plant, or one of another sample time.
+    """
+    dt = getattr(plant, "dt", None)
+    k_dt = getattr(controller, "dt", None)
+    if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
+        raise TimeDomainError(
+            f"controller sampled at dt = {k_dt!r} s cannot be certified on a plant with "
+            f"dt = {dt!r} s (None: continuous time)"
+        )
     loop = closed_loop(plant, controller)
     poles = loop.poles()
-    max_real = float(np.max(poles.real)) if poles.size else -np.inf
-    total = _peak(*loop.block("ze", "df"))
+    if dt is None:
+        max_real = float(np.max(poles.real)) if poles.size else -np.inf
+    else:
+        radius = float(np.max(np.abs(poles))) if poles.size else 0.0
+        max_real = np.log(radius) / dt if radius > 0 else -np.inf
+    total = _peak(*loop.block("ze", "df"), dt=dt)
     channels = (("z", "d"), ("z", "f"), ("e", "df"))
-    blocks = [_peak(*loop.block(out, inp)) for out, inp in channels]
+    blocks = [_peak(*loop.block(out, inp), dt=dt) for out, inp in channels]
     return Certificate(
         stable=bool(max_real < 0),
         max_real_part=max_real,
@@ -85,4 +115,5 @@ def certify(plant, controller: ObserverController) -> Certificate:
         hinf_zf=blocks[1].norm,
         hinf_e=blocks[2].norm,
         converged=total.converged and all(b.converged for b in blocks),
+        dt=dt,
     )

@@ -43,6 +43,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
+from fdcontrol.design import discrete
 from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion, generalized_plant
 from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
 
@@ -322,6 +323,7 @@ class _Lmi12Structure:
     a_blk: _Affine
     x_blk: _Affine
     rows: dict[tuple, _Rows] = field(default_factory=dict)
+    dt: float | None = None
 
 
 def _lmi12_blocks(p: LmiPlant, lay: _Layout) -> tuple[_Affine, ...]:
@@ -373,16 +375,21 @@ def _lmi12_structure(p: LmiPlant) -> _Lmi12Structure:
     nv, nf = lay.nvar, p.Bf.shape[1]
     nw, nz = p.Bd.shape[1] + nf, p.Cz.shape[0] + nf
     a_blk, b_blk, c_blk, d_blk, x_blk = _lmi12_blocks(p, lay)
-    hinf = _bmat(
-        [
-            [a_blk + a_blk.T, b_blk, c_blk.T],
-            [b_blk.T, lay.scalar_eye("g", nw, -1.0), d_blk.T],
-            [c_blk, d_blk, lay.scalar_eye("g", nz, -1.0)],
-        ],
-        nv,
-    )
-    s = _Lmi12Structure(layout=lay, a_blk=a_blk, x_blk=x_blk)
-    s.rows[("hinf",)] = _psd_rows(-hinf, 1.0)
+    s = _Lmi12Structure(layout=lay, a_blk=a_blk, x_blk=x_blk, dt=p.dt)
+    if p.dt is not None:
+        g_w, g_z = lay.scalar_eye("g", nw), lay.scalar_eye("g", nz)
+        blocks = discrete.hinf_blocks(a_blk, b_blk, c_blk, d_blk, x_blk, g_w, g_z, p.dt)
+        s.rows[("hinf",)] = _psd_rows(_bmat(blocks, nv), 1.0)
+    else:
+        hinf = _bmat(
+            [
+                [a_blk + a_blk.T, b_blk, c_blk.T],
+                [b_blk.T, lay.scalar_eye("g", nw, -1.0), d_blk.T],
+                [c_blk, d_blk, lay.scalar_eye("g", nz, -1.0)],
+            ],
+            nv,
+        )
+        s.rows[("hinf",)] = _psd_rows(-hinf, 1.0)
     s.rows[("x",)] = _psd_rows(x_blk, 1.0)
     g_col = lay.slices["g"].start
     s.rows[("g>=0",)] = _Rows(
@@ -399,6 +406,14 @@ def _region_rows(s: _Lmi12Structure, region: PoleRegion | None) -> list[_Rows]:
     if region is None or region.is_empty_constraint():
         return []
     a_blk, x_blk, nv = s.a_blk, s.x_blk, s.layout.nvar
+    if s.dt is not None:
+        radius = discrete.disc_radius(region.alpha, region.radius, s.dt)
+        key = ("disc", radius)
+        if key not in s.rows:
+            s.rows[key] = _psd_rows(
+                _bmat(discrete.disc_blocks(a_blk, x_blk, radius, s.dt), nv), 1.0
+            )
+        return [s.rows[key]]
     out = []
     if region.alpha is not None:
         key = ("alpha", float(region.alpha))
@@ -463,7 +478,7 @@ _cache: OrderedDict[tuple, object] = OrderedDict()
 def _plant_key(kind: str, p: LmiPlant) -> tuple:
     names = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")
     mats = [np.ascontiguousarray(getattr(p, k), dtype=float) for k in names]
-    return (kind, *((m.shape, m.tobytes()) for m in mats))
+    return (kind, p.dt, *((m.shape, m.tobytes()) for m in mats))
 
 
 def _cached(kind: str, p: LmiPlant, build):

@@ -17,6 +17,10 @@ LMI ``L ⊗ 𝒳 + M ⊗ 𝒜 + Mᵀ ⊗ 𝒜ᵀ < 0`` in the same variables, wi
 
 Strict inequalities are imposed with a margin: ``F(x) <= -margin·I`` and ``𝒳 >= margin·I``.
 
+An :class:`LmiPlant` with ``dt`` set holds the delta form of a discrete plant, and (12) is then
+replaced by its discrete-time analogue and the pole region by a disc
+(:mod:`fdcontrol.design.discrete`).
+
 :func:`solve_lmi12` is six steps, each a function: :func:`lmi12_variables` (the variables of
 Lemma 3.1), :func:`lmi12_blocks` (``𝒜, ℬ, 𝒞, 𝒟, 𝒳``), :func:`lmi12_constraints` (LMI (12)),
 :func:`region_constraints` (pole regions), :func:`lmi12_objective` and :func:`solve_problem`
@@ -32,12 +36,17 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from fdcontrol.design import discrete
 from fdcontrol.errors import InfeasibleError, SynthesisError
 
 
 @dataclass(frozen=True)
 class LmiPlant:
-    """A plant (1)-(3) with ``D = 0``, in the (scaled) coordinates the LMI is solved in."""
+    """A plant (1)-(3) with ``D = 0``, in the (scaled) coordinates the LMI is solved in.
+
+    ``dt`` (s) set: the delta form of a discrete plant
+    (:func:`fdcontrol.design.discrete.lmi_view`), whose LMI is the discrete analogue of (12).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -49,6 +58,7 @@ class LmiPlant:
     Cz: np.ndarray
     Dz: np.ndarray
     Dzd: np.ndarray
+    dt: float | None = None
 
 
 @dataclass(frozen=True)
@@ -111,15 +121,24 @@ class PoleRegion:
         Maximum pole magnitude (rad/s): ``|λ| <= rho``.
     min_damping
         Minimum damping ratio ``ζ`` in (0, 1]: ``|Im λ| <= tan(acos ζ) |Re λ|``, ``Re λ < 0``.
+    radius
+        Discrete time only: ``|z| <= radius`` (in (0, 1]); with ``alpha`` the disc of radius
+        ``min(radius, e^{-alpha dt})``.
     """
 
     alpha: float | None = None
     rho: float | None = None
     min_damping: float | None = None
+    radius: float | None = None
 
     def is_empty_constraint(self) -> bool:
         """True when no region is requested."""
-        return self.alpha is None and self.rho is None and self.min_damping is None
+        return (
+            self.alpha is None
+            and self.rho is None
+            and self.min_damping is None
+            and self.radius is None
+        )
 
 
 @dataclass(frozen=True)
@@ -234,11 +253,20 @@ def lmi12_blocks(p: LmiPlant, v: Lmi12Variables) -> Lmi12Blocks:
     return Lmi12Blocks(a=a_blk, b=b_blk, c=c_blk, d=d_blk, x=x_blk)
 
 
-def lmi12_constraints(blocks: Lmi12Blocks, g, margin: float) -> list:
+def lmi12_constraints(blocks: Lmi12Blocks, g, margin: float, dt: float | None = None) -> list:
     """Step 3: LMI (12), ``[[𝒜 + 𝒜ᵀ, ℬ, 𝒞ᵀ], [ℬᵀ, -γI, 𝒟ᵀ], [𝒞, 𝒟, -γI]] <= -margin·I``, and
-    ``𝒳 >= margin·I`` (the second inequality of (12)); ``g`` is γ, variable or float."""
+    ``𝒳 >= margin·I`` (the second inequality of (12)); ``g`` is γ, variable or float. With
+    ``dt`` (delta form of a discrete plant): the discrete analogue ``>= margin·I``
+    (:func:`fdcontrol.design.discrete.hinf_blocks`)."""
     a_blk, b_blk, c_blk, d_blk = blocks.a, blocks.b, blocks.c, blocks.d
     nw, nv = b_blk.shape[1], c_blk.shape[0]
+    size = a_blk.shape[0] + nw + nv
+    x_ok = _sym(blocks.x) >> margin * np.eye(blocks.x.shape[0])
+    if dt is not None:
+        rows = discrete.hinf_blocks(
+            a_blk, b_blk, c_blk, d_blk, blocks.x, g * np.eye(nw), g * np.eye(nv), dt
+        )
+        return [_sym(cp.bmat(rows)) >> margin * np.eye(size + blocks.x.shape[0]), x_ok]
     hinf = cp.bmat(
         [
             [a_blk + a_blk.T, b_blk, c_blk.T],
@@ -246,23 +274,26 @@ def lmi12_constraints(blocks: Lmi12Blocks, g, margin: float) -> list:
             [c_blk, d_blk, -g * np.eye(nv)],
         ]
     )
-    size = a_blk.shape[0] + nw + nv
-    return [
-        _sym(hinf) << -margin * np.eye(size),
-        _sym(blocks.x) >> margin * np.eye(blocks.x.shape[0]),
-    ]
+    return [_sym(hinf) << -margin * np.eye(size), x_ok]
 
 
-def region_constraints(region: PoleRegion | None, blocks: Lmi12Blocks, margin: float) -> list:
+def region_constraints(
+    region: PoleRegion | None, blocks: Lmi12Blocks, margin: float, dt: float | None = None
+) -> list:
     """Step 4: Chilali-Gahinet LMIs for the closed-loop poles, in the variables of (12).
 
     ``𝒜 + 𝒜ᵀ + 2α𝒳 < 0`` (decay rate α, 1/s), ``[[-ρ𝒳, 𝒜], [𝒜ᵀ, -ρ𝒳]] < 0`` (disc of radius
-    ρ, rad/s) and the sector of half-angle ``acos ζ`` (damping ζ), each ``<= -margin·I``.
+    ρ, rad/s) and the sector of half-angle ``acos ζ`` (damping ζ), each ``<= -margin·I``. With
+    ``dt`` (discrete plant): the disc ``|z| <= r`` of :func:`fdcontrol.design.discrete.disc_radius`.
     """
     if region is None or region.is_empty_constraint():
         return []
     a_blk, x_blk = blocks.a, blocks.x
     size = x_blk.shape[0]
+    if dt is not None:
+        radius = discrete.disc_radius(region.alpha, region.radius, dt)
+        rows = discrete.disc_blocks(a_blk, x_blk, radius, dt)
+        return [_sym(cp.bmat(rows)) >> margin * np.eye(2 * size)]
     out = []
     if region.alpha is not None:
         out.append(_sym(a_blk + a_blk.T + 2.0 * region.alpha * x_blk) << -margin * np.eye(size))
@@ -405,8 +436,8 @@ def solve_lmi12(
     t0 = time.perf_counter()
     v = lmi12_variables(p, gamma, strictly_proper)
     blocks = lmi12_blocks(p, v)
-    constraints = lmi12_constraints(blocks, v.g, margin)
-    constraints += region_constraints(region, blocks, margin)
+    constraints = lmi12_constraints(blocks, v.g, margin, p.dt)
+    constraints += region_constraints(region, blocks, margin, p.dt)
     objective, extra = lmi12_objective(v, gamma, xy_bound, separation)
     problem = cp.Problem(objective, constraints + extra)
     status, solve_seconds, iterations = solve_problem(problem, v, gamma, solver, solver_options)

@@ -25,6 +25,12 @@ It is a sequence of steps, each a function of this module that can be run and te
 8. **Certify** (:func:`certify_design`): closed loop of the *true* plant and the final
    controller, its stability and ``‖T_inf‖∞`` computed independently
    (:mod:`fdcontrol.design.certify`).
+
+A discrete-time plant (``plant.dt`` set) takes the same steps with the discrete analogue of
+(12) in delta form (:mod:`fdcontrol.design.discrete`): the LMI data are the delta plant
+(:func:`~fdcontrol.design.discrete.lmi_view`), the reconstruction gives the discrete
+controller of eq. (4), certified by the discrete H∞ norm, and the design is a
+:class:`~fdcontrol.runtime.DiscreteController` (``Design.dt`` set).
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ import numpy as np
 import scipy.linalg
 
 from fdcontrol._arrays import as_matrix
-from fdcontrol.design import conic, riccati
+from fdcontrol.design import conic, discrete, riccati
 from fdcontrol.design.certify import Certificate, certify
 from fdcontrol.design.lmi import LmiPlant, LmiSolution, PoleRegion
 from fdcontrol.design.reconstruct import IoController, ReconstructionReport, reconstruct
@@ -102,11 +108,15 @@ class SynthesisOptions:
     method: str = "auto"
     backend: str = "conic"
     max_speed: float | None = None
+    radius: float | None = None
 
     @property
     def region(self) -> PoleRegion:
-        """The closed-loop pole region of ``alpha`` (1/s), ``rho`` (rad/s), ``min_damping``."""
-        return PoleRegion(alpha=self.alpha, rho=self.rho, min_damping=self.min_damping)
+        """The closed-loop pole region of ``alpha`` (1/s), ``rho`` (rad/s), ``min_damping``
+        and, in discrete time, ``radius``."""
+        return PoleRegion(
+            alpha=self.alpha, rho=self.rho, min_damping=self.min_damping, radius=self.radius
+        )
 
 
 #: The keywords of :func:`synthesize` (all of them are recorded in :class:`SynthesisOptions`).
@@ -173,6 +183,11 @@ class Design:
         Riccati paths: ``(ε, γ, controller fastest mode in rad/s)`` for each regularisation
         tried (``ε = None``: none). On a singular problem γ falls toward the infimum only as
         the controller gets faster: this is that trade-off, and ``max_speed`` bounds it.
+    dt
+        The time domain: ``None`` for a continuous-time design; the sample time (s) of a
+        design made for a discrete plant, whose ``controller`` and ``shifted_controller`` are
+        then :class:`~fdcontrol.runtime.DiscreteController` objects (the discrete recursion
+        (4)), whose γ and certificate are discrete-time H∞ norms.
     """
 
     plant_name: str
@@ -197,20 +212,30 @@ class Design:
     backoff_reason: str = ""
     attempts: tuple[Attempt, ...] = ()
     tradeoff: tuple[tuple[float | None, float, float], ...] = ()
+    dt: float | None = None
+
+    @property
+    def time_domain(self) -> str:
+        """``"continuous"`` or ``"discrete"`` (see ``dt``)."""
+        return "continuous" if self.dt is None else "discrete"
 
     @property
     def closed_loop_poles(self) -> np.ndarray:
-        """Poles of the true closed loop (rad/s)."""
+        """Poles of the true closed loop (rad/s; ``z``-plane poles in discrete time)."""
         return self.certificate.poles
 
     @property
     def controller_poles(self) -> np.ndarray:
-        """Poles of the controller from ``y`` to ``[u; r]`` (rad/s)."""
+        """Poles of the controller from ``y`` to ``[u; r]`` (rad/s; ``z`` in discrete time)."""
+        if self.dt is not None:
+            return np.linalg.eigvals(self.controller.io_matrices()[0])
         return self.controller.poles()
 
     @property
     def fastest_mode(self) -> float:
-        """Largest controller pole magnitude (rad/s)."""
+        """Largest controller pole magnitude (rad/s; in discrete time ``max |log z| / dt``)."""
+        if self.dt is not None:
+            return discrete.fastest_mode(self.controller)
         return self.controller.fastest_mode()
 
     def save(self, path, *, discrete_dt: float | None = None, method: str = "zoh",
@@ -293,6 +318,7 @@ def synthesize(
     method: str = "auto",
     backend: str = "conic",
     max_speed: float | None = None,
+    radius: float | None = None,
 ) -> Design:
     """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
 
@@ -315,7 +341,10 @@ def synthesize(
         given, the conditioning objective is always used.
     alpha, rho, min_damping
         Closed-loop pole region: ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping
-        ratio ``>= min_damping``.
+        ratio ``>= min_damping``. For a discrete plant only ``alpha`` (as ``|z| <=
+        e^{-alpha dt}``) and ``radius`` apply.
+    radius
+        Discrete plants only: closed-loop poles ``|z| <= radius``, ``0 < radius <= 1``.
     strictly_proper
         ``D̂ = 0``: no direct feedthrough from ``y`` to ``u``. (The residual keeps its
         feedthrough ``D̂ry``; without it ``T_ef(∞) = -I`` and γ could not go below 1.)
@@ -462,6 +491,7 @@ def assemble(plant, d: Delivered, options, attempts, method: tuple[str, str], t_
         backoff_reason=d.backoff_reason,
         attempts=tuple(attempts),
         tradeoff=d.tradeoff,
+        dt=getattr(plant, "dt", None),
     )
 
 
@@ -519,8 +549,10 @@ def check(plant, **options) -> SynthesisOptions:
         )
     if o["gamma"] is not None:
         o["gamma"] = _scalar("gamma", o["gamma"], lambda v: v > 0, "need a finite number > 0")
-    region = _pole_region(o["alpha"], o["rho"], o["min_damping"])
-    o.update(alpha=region.alpha, rho=region.rho, min_damping=region.min_damping)
+    region = _pole_region(o["alpha"], o["rho"], o["min_damping"], o["radius"])
+    o.update(alpha=region.alpha, rho=region.rho, min_damping=region.min_damping,
+             radius=region.radius)  # fmt: skip
+    _check_domain(plant, o)
     _check_plant(plant)
     n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
     if isinstance(o["b_u"], str) and o["b_u"] != "stabilizing":
@@ -565,6 +597,8 @@ def _solve(lmi_plant, request, options, attempts, step, recovery=RECOVERY) -> Lm
 
 def choose_method(lmi_plant: LmiPlant, options: SynthesisOptions) -> tuple[str, str]:
     """``("riccati" | "lmi", why)`` for ``options.method`` (see :func:`synthesize`)."""
+    if lmi_plant.dt is not None:
+        return "lmi", "discrete-time plant: the discrete analogue of LMI (12)"
     if options.method != "auto":
         return options.method, "asked for"
     if not options.region.is_empty_constraint():
@@ -737,7 +771,7 @@ def _eliminated(options: SynthesisOptions, region: bool) -> bool:
 def _gamma_min(lmi_plant, options, attempts, step: str, region: bool) -> LmiSolution:
     """Minimum γ of (12): the eliminated form when it applies (:func:`_eliminated`), else
     (or if it fails) the full form through the recovery sequence."""
-    if _eliminated(options, region):
+    if lmi_plant.dt is None and _eliminated(options, region):
         t0 = time.perf_counter()
         try:
             g, x, y, info = conic.gamma_min_eliminated(
@@ -968,10 +1002,16 @@ def reconstruct_shifted(
     """Step 6: the controller (13) from ``y₀ = y - D u`` to ``[u; r]``, in the plant's units.
 
     Reconstruction (13) in the scaled coordinates (``M Nᵀ = I - XY``), then the scaling undone
-    (``u = Su ũ``, ``ỹ = Sy⁻¹ y₀``) and the controller state balanced; I/O unchanged.
+    (``u = Su ũ``, ``ỹ = Sy⁻¹ y₀``) and the controller state balanced; I/O unchanged. In
+    discrete time (``lmi_plant.dt``) the delta controller is then sampled:
+    ``Ā = I + dt Ā_δ``, ``B̄y = dt B̄y_δ``.
     """
     io_scaled, report = reconstruct(lmi_plant, solution)
-    return _balance(unscale(io_scaled, scaling)), report
+    io = _balance(unscale(io_scaled, scaling))
+    if lmi_plant.dt is not None:
+        a, b_y = discrete.from_delta(io.a, io.b_y, lmi_plant.dt)
+        io = replace(io, a=a, b_y=b_y)
+    return io, report
 
 
 def map_back(
@@ -982,7 +1022,9 @@ def map_back(
     Returns ``(controller, shifted_controller)``: the observer-controller (4) for the true
     plant, and the one for the plant with ``D = 0`` (measurement ``y₀``) with the same
     ``B̂u`` (n x nu) and ``D̂ru`` (nf x nu). ``b_u="stabilizing"`` computes ``B̂u`` for the
-    true controller (:func:`stabilizing_b_u`).
+    true controller (:func:`stabilizing_b_u`). For a discrete plant the algebra is the same
+    (the signal equations hold at each sample) and both are
+    :class:`~fdcontrol.runtime.DiscreteController` objects at ``plant.dt``.
     """
     n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
     io_true = loop_shift_back(io_shifted, plant.D)
@@ -991,7 +1033,11 @@ def map_back(
     else:
         b_u = _matrix(options.b_u, (n, nu))
     d_ru = _matrix(options.d_ru, (nf, nu))
-    return with_free_gains(io_true, b_u, d_ru), with_free_gains(io_shifted, b_u, d_ru)
+    pair = (with_free_gains(io_true, b_u, d_ru), with_free_gains(io_shifted, b_u, d_ru))
+    dt = getattr(plant, "dt", None)
+    if dt is None:
+        return pair
+    return tuple(discrete.as_discrete_controller(k, dt) for k in pair)
 
 
 def certify_design(
@@ -1054,7 +1100,28 @@ def _scalar(name: str, value, ok, words: str) -> float:
     return value
 
 
-def _pole_region(alpha, rho, min_damping) -> PoleRegion:
+def _check_domain(plant, o: dict) -> None:
+    """Options that exist in one time domain only (see :func:`synthesize`)."""
+    if getattr(plant, "dt", None) is None:
+        if o["radius"] is not None:
+            raise ParameterError("`radius` (|z| <= radius) is for discrete-time plants only")
+        return
+    unsupported = {
+        "rho": o["rho"] is not None,
+        "min_damping": o["min_damping"] is not None,
+        "max_speed": o["max_speed"] is not None,
+        "b_u='stabilizing'": isinstance(o["b_u"], str) and o["b_u"] == "stabilizing",
+        f"method={o['method']!r}": o["method"] not in ("auto", "lmi"),
+    }
+    bad = [name for name, given in unsupported.items() if given]
+    if bad:
+        raise ParameterError(
+            f"discrete-time plant (dt = {plant.dt!r} s): {', '.join(bad)} not supported; the "
+            "discrete synthesis is LMI (12) with a disc region (alpha, radius)"
+        )
+
+
+def _pole_region(alpha, rho, min_damping, radius=None) -> PoleRegion:
     if alpha is not None:
         alpha = _scalar("alpha", alpha, lambda v: v >= 0, "need a finite number >= 0 (1/s)")
     if rho is not None:
@@ -1062,7 +1129,9 @@ def _pole_region(alpha, rho, min_damping) -> PoleRegion:
     if min_damping is not None:
         # ζ = 1 is the negative real axis: the sector LMI degenerates and is never strict.
         min_damping = _scalar("min_damping", min_damping, lambda v: 0 < v < 1, "need 0 < ζ < 1")
-    return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping)
+    if radius is not None:
+        radius = _scalar("radius", radius, lambda v: 0 < v <= 1, "need 0 < radius <= 1")
+    return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping, radius=radius)
 
 
 #: What :func:`synthesize` reads from its ``plant``: the matrices of eqs. (1)-(3) and the PBH tests.
@@ -1107,6 +1176,7 @@ def initial_scaling(plant, scale: bool = True) -> Scaling:
     a change of units of a state, input or measurement, so T_inf (9) is unchanged. With
     ``scale=False``, identities.
     """
+    plant, _ = discrete.lmi_view(plant)
     if not scale:
         return Scaling(
             T=np.eye(plant.A.shape[0]), Su=np.eye(plant.B.shape[1]), Sy=np.eye(plant.C.shape[0])
@@ -1141,7 +1211,9 @@ def _power_of_two(v: np.ndarray) -> np.ndarray:
 
 def scaled_lmi_plant(plant, s: Scaling) -> LmiPlant:
     """Step 2: the plant with ``D = 0`` (loop shift, ``y₀ = y - D u``) in the coordinates
-    ``x̃ = T⁻¹ x``, ``ũ = Su⁻¹ u``, ``ỹ = Sy⁻¹ y₀``: the data of LMI (12)."""
+    ``x̃ = T⁻¹ x``, ``ũ = Su⁻¹ u``, ``ỹ = Sy⁻¹ y₀``: the data of LMI (12) (for a discrete
+    plant, of its delta form, with ``dt`` set)."""
+    plant, dt = discrete.lmi_view(plant)
     t = np.diag(s.T)
     su, sy = np.diag(s.Su), np.diag(s.Sy)
     return LmiPlant(
@@ -1155,6 +1227,7 @@ def scaled_lmi_plant(plant, s: Scaling) -> LmiPlant:
         Cz=plant.Cz * t[None, :],
         Dz=plant.Dz * su[None, :],
         Dzd=plant.Dzd,
+        dt=dt,
     )
 
 

@@ -5,10 +5,18 @@
 - :mod:`~fdcontrol.model.closed_loop`: the closed loop (5) and ``T_inf`` (9);
 - :mod:`~fdcontrol.model.sampled`: the sampled-data loop that the runtime executes;
 - :mod:`~fdcontrol.model.norms`: H∞ norms and frequency responses;
+- :mod:`~fdcontrol.model.discrete_norms`: the discrete-time H∞ norm;
 - :mod:`~fdcontrol.model.simulation`: closed- and open-loop simulation through the Rust runtime.
 """
 
 from fdcontrol.model.closed_loop import ClosedLoop, LoopSignals, closed_loop, loop_signals
+from fdcontrol.model.discrete_norms import (
+    bilinear_to_continuous,
+    dfreqresp,
+    dhinf_norm,
+    dhinf_peak,
+    is_schur_stable,
+)
 from fdcontrol.model.norms import HinfResult, freqresp, hinf_norm, hinf_peak, is_stable
 from fdcontrol.model.plant import Plant
 from fdcontrol.model.sampled import (
@@ -33,12 +41,17 @@ __all__ = [
     "OpenLoopSimulation",
     "Plant",
     "Simulation",
+    "bilinear_to_continuous",
     "choose_sample_time",
     "closed_loop",
+    "dfreqresp",
+    "dhinf_norm",
+    "dhinf_peak",
     "discrete_controller",
     "freqresp",
     "hinf_norm",
     "hinf_peak",
+    "is_schur_stable",
     "is_stable",
     "loop_signals",
     "sampled_loop_matrix",

@@ -9,6 +9,10 @@
 with state ``x`` (``n``), control ``u`` (``nu``), disturbance ``d`` (``nd``), faults ``f``
 (``nf``), regulated output ``z`` (``nz``) and measurements ``y`` (``ny``). Time is in seconds;
 the units of every signal are carried as strings on the :class:`Plant`.
+
+A plant with ``dt`` set is the discrete-time plant ``x[k+1] = A x[k] + Bd d[k] + B u[k] +
+Bf f[k]`` with the same output equations at ``t_k = k dt``; :meth:`Plant.discretize` makes one
+from a continuous plant (zero-order hold on ``u``, ``d`` and ``f``).
 """
 
 from __future__ import annotations
@@ -21,8 +25,9 @@ import numpy as np
 import numpy.typing as npt
 import scipy.signal
 
+from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, select
-from fdcontrol.errors import InputError, ShapeError
+from fdcontrol.errors import InputError, ParameterError, ShapeError, TimeDomainError
 
 #: Default relative rank tolerance of the PBH tests (see :meth:`Plant.unstabilizable_modes`).
 PBH_RANK_TOL = 1e-9
@@ -60,7 +65,11 @@ _DIMS = {
 
 @dataclass(frozen=True, init=False, eq=False, repr=False)
 class Plant:
-    """A continuous-time LTI plant with control, disturbance and fault inputs, eqs. (1)-(3).
+    """An LTI plant with control, disturbance and fault inputs, eqs. (1)-(3).
+
+    Continuous time (``dt = None``, the default), or discrete time with sample time ``dt``:
+    then ``A, B, Bd, Bf`` are the per-sample matrices of ``x[k+1] = A x[k] + ...`` (see
+    :meth:`discretize`) and the output equations hold at each sample.
 
     Parameters
     ----------
@@ -88,6 +97,9 @@ class Plant:
         Disturbance feedthrough to the regulated output.
     name : str
         Name of the plant, used in messages and reports.
+    dt : float or None
+        Sample time in seconds (finite, > 0) of a discrete-time plant; ``None`` (default): a
+        continuous-time plant.
     state_names, input_names, disturbance_names, fault_names, output_names, regulated_names
         One string per signal component; unique within each signal. Default ``x1, x2, ...``,
         ``u1, ...``, ``d1, ...``, ``f1, ...``, ``y1, ...``, ``z1, ...``.
@@ -150,6 +162,7 @@ class Plant:
     fault_units: tuple[str, ...]
     output_units: tuple[str, ...]
     regulated_units: tuple[str, ...]
+    dt: float | None
 
     def __init__(
         self,
@@ -166,6 +179,7 @@ class Plant:
         Dzd: npt.ArrayLike | None = None,
         *,
         name: str = "plant",
+        dt: float | None = None,
         state_names: Sequence[str] | None = None,
         input_names: Sequence[str] | None = None,
         disturbance_names: Sequence[str] | None = None,
@@ -204,6 +218,7 @@ class Plant:
             matrix.flags.writeable = False
             object.__setattr__(self, key, matrix)
         object.__setattr__(self, "name", name)
+        object.__setattr__(self, "dt", _check_dt(dt))
         labels = {
             "state": (state_names, state_units),
             "input": (input_names, input_units),
@@ -256,10 +271,16 @@ class Plant:
         """Number of regulated outputs."""
         return self.Cz.shape[0]
 
+    @property
+    def is_discrete(self) -> bool:
+        """``True`` for a discrete-time plant (``dt`` set)."""
+        return self.dt is not None
+
     def __repr__(self) -> str:
+        sampled = "" if self.dt is None else f", dt={self.dt!r}"
         return (
             f"Plant({self.name!r}, n={self.n}, nu={self.nu}, nd={self.nd}, nf={self.nf}, "
-            f"ny={self.ny}, nz={self.nz})"
+            f"ny={self.ny}, nz={self.nz}{sampled})"
         )
 
     def __reduce__(self):
@@ -271,6 +292,7 @@ class Plant:
     def _fields(self) -> dict[str, object]:
         fields: dict[str, object] = {key: getattr(self, key) for key in _MATRICES}
         fields["name"] = self.name
+        fields["dt"] = self.dt
         for signal in _SIGNALS:
             fields[f"{signal}_names"] = getattr(self, f"{signal}_names")
             fields[f"{signal}_units"] = getattr(self, f"{signal}_units")
@@ -447,13 +469,15 @@ class Plant:
         from fdcontrol.model.interop import plant_system
 
         matrices, signals = plant_system(self)
-        return to_control(matrices, None, signals, self.name)
+        return to_control(matrices, self.dt, signals, self.name)
 
     def to_scipy(self) -> scipy.signal.StateSpace:
-        """The plant as a continuous ``scipy.signal.StateSpace`` from ``[u; d; f]`` to
-        ``[y; z]`` (no names)."""
+        """The plant as a ``scipy.signal.StateSpace`` from ``[u; d; f]`` to ``[y; z]`` (no
+        names; discrete with ``dt`` for a discrete plant)."""
         from fdcontrol.model.interop import plant_system
 
+        if self.dt is not None:
+            return scipy.signal.StateSpace(*plant_system(self)[0], dt=self.dt)
         return scipy.signal.StateSpace(*plant_system(self)[0])
 
     def save_mat(self, path: str | Path) -> Path:
@@ -463,7 +487,47 @@ class Plant:
         from fdcontrol.model.interop import plant_system
 
         matrices, signals = plant_system(self)
-        return save_mat(path, matrices, None, signals, self.name)
+        return save_mat(path, matrices, self.dt, signals, self.name)
+
+    def discretize(self, dt: float) -> Plant:
+        """The discrete-time plant at sample time ``dt`` (seconds): the exact per-sample map.
+
+        Zero-order hold on every input: ``u``, ``d`` and ``f`` are held constant over each
+        ``[t_k, t_k + dt)``, so ``[A_d, B_d, Bd_d, Bf_d]`` is the exact ZOH of ``(A, [B Bd
+        Bf])`` (``_core.discretize``, the runtime's one discretisation) and the plant's state
+        at the samples is exact for piecewise-constant inputs. The output equations (2)-(3)
+        are unchanged (``z`` and ``y`` sampled at ``t_k``). A disturbance that varies within
+        a sample (the track input) is thereby represented by its sample values held, which is
+        what a sampled simulation feeds the plant; its effect between samples is what
+        :mod:`fdcontrol.model.lifting` measures.
+
+        Raises
+        ------
+        TimeDomainError
+            The plant is already discrete.
+        ParameterError
+            ``dt`` is not finite and positive.
+        """
+        if self.dt is not None:
+            raise TimeDomainError(
+                f"plant {self.name!r} is already discrete (dt = {self.dt!r} s): discretize a "
+                "continuous-time plant"
+            )
+        dt = _check_dt(dt)
+        inputs = np.hstack([self.B, self.Bd, self.Bf])
+        phi, gamma = _core.discretize(self.A, inputs, dt, "zoh")
+        nu, nd = self.nu, self.nd
+        return self.replace(
+            A=phi, B=gamma[:, :nu], Bd=gamma[:, nu : nu + nd], Bf=gamma[:, nu + nd :], dt=dt
+        )
+
+    def require_continuous(self, what: str) -> None:
+        """Raise :class:`TimeDomainError` naming ``what`` unless the plant is continuous."""
+        if self.dt is not None:
+            raise TimeDomainError(
+                f"{what} needs a continuous-time plant; plant {self.name!r} is discrete "
+                f"(dt = {self.dt!r} s)"
+            )
 
     # ------------------------------------------------------------------ PBH tests
     def uncontrollable_modes(self, tol: float = PBH_RANK_TOL) -> list[complex]:
@@ -471,20 +535,21 @@ class Plant:
 
         See :meth:`unstabilizable_modes` for the test and its tolerances.
         """
-        return _pbh_modes(self.A, self.B, tol, None)
+        return _pbh_modes(self.A, self.B, tol, None, self.is_discrete)
 
     def unobservable_modes(self, tol: float = PBH_RANK_TOL) -> list[complex]:
         """Eigenvalues of ``A`` not observable from ``y`` (PBH), stable or not.
 
         See :meth:`undetectable_modes` for the test and its tolerances.
         """
-        return _pbh_modes(self.A.T, self.C.T, tol, None)
+        return _pbh_modes(self.A.T, self.C.T, tol, None, self.is_discrete)
 
     def unstabilizable_modes(
         self, tol: float = PBH_RANK_TOL, re_tol: float = PBH_REAL_TOL
     ) -> list[complex]:
         """Eigenvalues ``λ`` of ``A`` with ``Re λ ≥ 0`` that ``u`` cannot move (PBH test).
 
+        For a discrete plant the unstable modes are those with ``|λ| ≥ 1 − re_tol``.
         ``λ`` is reported when ``rank [A − λI, B] < n``. Stabilisability is with respect to
         the control input ``B`` only (not ``Bd`` or ``Bf``).
 
@@ -508,7 +573,7 @@ class Plant:
             at their mean, which is accurate even for a defective (Jordan) eigenvalue whose
             computed copies are spread by ~sqrt(eps).
         """
-        return _pbh_modes(self.A, self.B, tol, re_tol)
+        return _pbh_modes(self.A, self.B, tol, re_tol, self.is_discrete)
 
     def undetectable_modes(
         self, tol: float = PBH_RANK_TOL, re_tol: float = PBH_REAL_TOL
@@ -520,7 +585,7 @@ class Plant:
         scaled likewise, and the same ``tol`` and ``re_tol``. Detectability is with respect
         to the measurements ``C`` (not ``Cz``).
         """
-        return _pbh_modes(self.A.T, self.C.T, tol, re_tol)
+        return _pbh_modes(self.A.T, self.C.T, tol, re_tol, self.is_discrete)
 
     def is_stabilizable(self, tol: float = PBH_RANK_TOL, re_tol: float = PBH_REAL_TOL) -> bool:
         """``True`` when :meth:`unstabilizable_modes` is empty."""
@@ -583,10 +648,23 @@ def _labels(
     return out
 
 
-def _pbh_modes(a: np.ndarray, b: np.ndarray, tol: float, re_tol: float | None) -> list[complex]:
+def _check_dt(dt: object) -> float | None:
+    """``None``, or ``dt`` as a float when it is a finite number > 0 (seconds)."""
+    if dt is None:
+        return None
+    number = isinstance(dt, int | float | np.integer | np.floating) and not isinstance(dt, bool)
+    if not (number and np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"`dt` = {dt!r} is invalid: the sample time must be finite and > 0 s")
+    return float(dt)
+
+
+def _pbh_modes(
+    a: np.ndarray, b: np.ndarray, tol: float, re_tol: float | None, discrete: bool = False
+) -> list[complex]:
     """Modes λ of ``a`` (distinct, clustered) with ``rank [a − λI, b] < n``.
 
-    With ``re_tol`` given, only modes with ``Re λ ≥ −re_tol·s`` are tested.
+    With ``re_tol`` given, only modes that are not asymptotically stable are tested:
+    ``Re λ ≥ −re_tol·s`` in continuous time, ``|λ| ≥ 1 − re_tol`` in discrete time.
     """
     for label, value in (("tol", tol), ("re_tol", re_tol)):
         if value is not None and not (np.isfinite(value) and value >= 0):
@@ -599,7 +677,9 @@ def _pbh_modes(a: np.ndarray, b: np.ndarray, tol: float, re_tol: float | None) -
     b_hat = b[:, norms > 0] * (scale / norms[norms > 0])
     failing: list[complex] = []
     for lam in _cluster_means(np.linalg.eigvals(a), PBH_CLUSTER_TOL * scale):
-        if re_tol is not None and lam.real < -re_tol * scale:
+        if re_tol is not None and (
+            abs(lam) < 1 - re_tol if discrete else lam.real < -re_tol * scale
+        ):
             continue
         pencil = np.hstack([a - lam * np.eye(n), b_hat])
         sv = np.linalg.svd(pencil, compute_uv=False)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdcontrol import _core
-from fdcontrol.errors import ParameterError
+from fdcontrol.errors import ParameterError, TimeDomainError
 from fdcontrol.model.closed_loop import loop_signals
 from fdcontrol.runtime.observer import ObserverController
 
@@ -37,7 +37,16 @@ def discrete_controller(
 
 
 def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.ndarray:
-    """Transition matrix of the autonomous sampled-data loop, state ``[x; x̂]``."""
+    """Transition matrix of the autonomous sampled-data loop, state ``[x; x̂]``.
+
+    ``plant`` is continuous (the loop samples it); a discrete plant raises
+    :class:`~fdcontrol.errors.TimeDomainError`.
+    """
+    if getattr(plant, "dt", None) is not None:
+        raise TimeDomainError(
+            f"the sampled-data loop samples a continuous-time plant; this one is discrete "
+            f"(dt = {plant.dt!r} s)"
+        )
     n, nk = plant.n, controller.n
     # u[k] = U [x; x̂], y[k] = Y [x; x̂] with d = f = 0: the loop equations hold per sample.
     signals = loop_signals(plant, controller)

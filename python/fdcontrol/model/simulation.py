@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array
-from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.errors import InputError, ParameterError, TimeDomainError
 from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
@@ -70,6 +70,11 @@ class OpenLoopSimulation:
 
 
 def _core_plant(plant: object) -> _core.Plant:
+    if getattr(plant, "dt", None) is not None:
+        raise TimeDomainError(
+            "simulation integrates a continuous-time plant between samples; this plant is "
+            f"discrete (dt = {plant.dt!r} s): simulate the continuous plant it came from"
+        )
     try:
         matrices = {key: getattr(plant, attr) for key, attr in _PLANT_MATRICES.items()}
     except AttributeError as exc:

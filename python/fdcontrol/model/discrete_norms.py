@@ -1,0 +1,115 @@
+"""The H∞ norm of a discrete-time system, by the bilinear (Cayley) map to continuous time.
+
+For ``G(z) = C (zI - A)^{-1} B + D`` the norm is ``sup_θ σ̄(G(e^{jθ}))``, ``θ`` in radians per
+sample (``ω = θ / dt`` rad/s). The Cayley map ``z = (1 + s) / (1 - s)`` takes the imaginary
+axis onto the unit circle (``s = jν`` ↦ ``θ = 2 atan ν``) and the open left half-plane onto the
+open unit disc, so with ``M = (I + A)^{-1}``
+
+.. math::
+
+    A_c = M (A - I), \\quad B_c = \\sqrt 2 M B, \\quad C_c = \\sqrt 2 C M, \\quad
+    D_c = D - C M B
+
+is a continuous-time system with ``G_c(jν) = G(e^{jθ})`` for every ``ν``: the same peak, the
+same stability. Its norm is computed by the level-set method of :mod:`fdcontrol.model.norms`,
+and the peak is checked by evaluating ``G`` on the unit circle directly. When ``A`` has an
+eigenvalue near ``-1`` (``I + A`` ill-conditioned), the map is applied to ``G(-z)``, the system
+``(-A, B, -C, D)``, whose frequency response is that of ``G`` turned by ``π``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fdcontrol.errors import ParameterError
+from fdcontrol.model.norms import HinfResult, _check_system, hinf_peak
+
+
+def spectral_radius(A) -> float:
+    """Largest eigenvalue magnitude of ``A`` (0 for an empty matrix)."""
+    A = np.asarray(A, dtype=float)
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+
+
+def is_schur_stable(A, margin: float = 0.0) -> bool:
+    """True when every eigenvalue of ``A`` has ``|λ| < 1 - margin`` (discrete time)."""
+    return spectral_radius(A) < 1.0 - margin
+
+
+def dfreqresp(A, B, C, D, theta) -> np.ndarray:
+    """``G(e^{jθ})`` at the angles ``theta`` (rad/sample), shape ``(len, p, m)``."""
+    A, B, C, D = _check_system(A, B, C, D)
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    n = A.shape[0]
+    out = np.empty((theta.size, C.shape[0], B.shape[1]), dtype=complex)
+    for i, t in enumerate(theta):
+        out[i] = D if n == 0 else C @ np.linalg.solve(np.exp(1j * t) * np.eye(n) - A, B) + D
+    return out
+
+
+def bilinear_to_continuous(A, B, C, D) -> tuple[np.ndarray, ...]:
+    """``(A_c, B_c, C_c, D_c)`` with ``G_c(s) = G((1 + s) / (1 - s))`` (module docstring).
+
+    Raises
+    ------
+    ParameterError
+        ``A`` has an eigenvalue at ``-1`` (``I + A`` singular to working precision).
+    """
+    A, B, C, D = _check_system(A, B, C, D)
+    n = A.shape[0]
+    ident = np.eye(n)
+    plus = ident + A
+    if n and np.linalg.cond(plus) * np.finfo(float).eps > 1e-3:
+        raise ParameterError("`A` has an eigenvalue at -1: the Cayley map z = (1+s)/(1-s) fails")
+    mb = np.linalg.solve(plus, B)
+    a_c = np.linalg.solve(plus, A - ident)
+    c_m = np.linalg.solve(plus.T, C.T).T
+    return a_c, np.sqrt(2.0) * mb, np.sqrt(2.0) * c_m, D - C @ mb
+
+
+def dhinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
+    """H∞ norm ``sup_θ σ̄(C (e^{jθ} I - A)^{-1} B + D)`` of a discrete-time system.
+
+    ``inf`` when ``A`` has an eigenvalue with ``|λ| >= 1``. See :func:`dhinf_peak`.
+    """
+    return dhinf_peak(A, B, C, D, rtol=rtol).norm
+
+
+def dhinf_peak(A, B, C, D, *, dt: float | None = None, rtol: float = 1e-9) -> HinfResult:
+    """Discrete H∞ norm and a peak frequency (module docstring).
+
+    Parameters
+    ----------
+    A, B, C, D
+        State-space matrices of ``x[k+1] = A x[k] + B w[k]``, ``v[k] = C x[k] + D w[k]``.
+    dt
+        Sample time (s): the peak frequency is returned in rad/s; ``None``: in rad/sample.
+    rtol
+        Relative accuracy, as for :func:`fdcontrol.model.norms.hinf_peak`.
+
+    Returns
+    -------
+    HinfResult
+        ``norm`` (``inf`` when unstable), ``frequency`` of the peak in ``[0, π/dt]`` (``nan``
+        when unstable), iterations and convergence of the level-set iteration.
+    """
+    A, B, C, D = _check_system(A, B, C, D)
+    if dt is not None and not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"`dt` = {dt!r} is invalid: need a finite number > 0 (s)")
+    scale = 1.0 if dt is None else float(dt)
+    n = A.shape[0]
+    if n == 0 or B.shape[1] == 0 or C.shape[0] == 0:
+        return HinfResult(float(np.linalg.norm(D, 2)) if D.size else 0.0, 0.0, 0)
+    if spectral_radius(A) >= 1.0:
+        return HinfResult(np.inf, np.nan, 0)
+    ident = np.eye(n)
+    # G(-z) when I - A is better conditioned than I + A: the map fails only at z = -1.
+    sign = -1.0 if np.linalg.cond(ident - A) < np.linalg.cond(ident + A) else 1.0
+    continuous = bilinear_to_continuous(sign * A, B, sign * C, D)
+    result = hinf_peak(*continuous, rtol=rtol)
+    theta = 2.0 * np.arctan(result.frequency) if np.isfinite(result.frequency) else np.pi
+    if sign < 0:
+        theta = np.pi - theta  # z ↦ -z turns the circle by π; σ̄ is even in θ
+    direct = float(np.linalg.norm(dfreqresp(A, B, C, D, theta)[0], 2))
+    norm = max(result.norm, direct)
+    return HinfResult(norm, float(theta) / scale, result.iterations, result.converged)

@@ -1,0 +1,124 @@
+"""The discrete H∞ norm against a dense unit-circle sweep, SLICOT's AB13DD and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from fdcontrol import errors
+from fdcontrol.model.discrete_norms import (
+    bilinear_to_continuous,
+    dfreqresp,
+    dhinf_norm,
+    dhinf_peak,
+    is_schur_stable,
+)
+from fdcontrol.model.norms import freqresp
+
+
+def _sweep(A, B, C, D, points: int = 20001) -> float:
+    """Largest σ̄ of ``C (e^{jθ} I - A)^{-1} B + D`` over a dense grid of θ in [0, π]
+    (diagonalised ``A``: ``C V (zI - Λ)^{-1} V^{-1} B``)."""
+    lam, v = np.linalg.eig(A)
+    cv, vb = C @ v, np.linalg.solve(v, B)
+    z = np.exp(1j * np.linspace(0.0, np.pi, points))
+    g = np.einsum("pi,ki,im->kpm", cv, 1.0 / (z[:, None] - lam[None, :]), vb) + D
+    return float(np.max(np.linalg.svd(g, compute_uv=False)[:, 0]))
+
+
+def _random_schur(rng, n, m, p, radius_max=0.99):
+    """A random stable discrete system: eigenvalues inside the disc, some near z = ±1."""
+    blocks, k = [], 0
+    while k < n:
+        r = rng.uniform(0.2, radius_max)
+        if n - k >= 2 and rng.random() < 0.6:
+            t = rng.uniform(0.01, 3.1)
+            blocks.append(r * np.array([[np.cos(t), np.sin(t)], [-np.sin(t), np.cos(t)]]))
+            k += 2
+        else:
+            blocks.append(np.array([[r * rng.choice([-1.0, 1.0])]]))
+            k += 1
+    t = rng.standard_normal((n, n))
+    a = t @ scipy.linalg.block_diag(*blocks) @ np.linalg.inv(t)
+    return a, rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+
+
+def test_first_order_closed_form():
+    # G(z) = b / (z - a): peak |b| / (1 - |a|), at θ = 0 for a > 0 and θ = π for a < 0.
+    for a, theta in ((0.9, 0.0), (-0.95, np.pi), (0.999, 0.0)):
+        result = dhinf_peak([[a]], [[2.0]], [[1.0]], [[0.0]])
+        assert result.norm == pytest.approx(2.0 / (1 - abs(a)), rel=1e-8)
+        assert result.frequency == pytest.approx(theta, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_systems_against_a_dense_unit_circle_sweep(seed):
+    rng = np.random.default_rng(seed)
+    n, m, p = rng.integers(1, 7), rng.integers(1, 4), rng.integers(1, 4)
+    A, B, C, D = _random_schur(rng, n, m, p)
+    norm = dhinf_norm(A, B, C, D)
+    sweep = _sweep(A, B, C, D)
+    # The sweep is a lower bound; a dense grid gets within a little of the peak.
+    assert sweep <= norm * (1 + 1e-8)
+    assert norm <= sweep * (1 + 2e-3)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_against_slicot_ab13dd(seed):
+    slycot = pytest.importorskip("slycot")
+    rng = np.random.default_rng(100 + seed)
+    n, m, p = rng.integers(2, 8), rng.integers(1, 4), rng.integers(1, 4)
+    A, B, C, D = _random_schur(rng, n, m, p, radius_max=0.999)
+    gpeak, _ = slycot.ab13dd("D", "I", "N", "D", n, m, p, A, np.eye(n), B, C, D)
+    assert dhinf_norm(A, B, C, D) == pytest.approx(float(gpeak), rel=1e-6)
+
+
+def test_peak_frequency_is_in_rad_per_second_with_dt():
+    rng = np.random.default_rng(7)
+    A, B, C, D = _random_schur(rng, 4, 2, 2)
+    per_sample = dhinf_peak(A, B, C, D)
+    dt = 1e-3
+    timed = dhinf_peak(A, B, C, D, dt=dt)
+    assert timed.norm == per_sample.norm
+    assert timed.frequency == pytest.approx(per_sample.frequency / dt)
+    sigma = np.linalg.norm(dfreqresp(A, B, C, D, per_sample.frequency)[0], 2)
+    assert sigma == pytest.approx(per_sample.norm, rel=1e-6)
+
+
+def test_eigenvalues_near_minus_one_use_the_turned_map():
+    # A pole at z = -0.9999: I + A is nearly singular, the peak is at θ = π.
+    A = np.diag([-0.9999, 0.5])
+    B = np.array([[1.0], [1.0]])
+    C = np.array([[1e-3, 1.0]])
+    expected = abs(1e-3 / (-1 + 0.9999) + 1.0 / (-1 - 0.5))
+    assert dhinf_norm(A, B, C, np.zeros((1, 1))) == pytest.approx(expected, rel=1e-7)
+
+
+def test_unstable_and_marginal_systems_are_infinite():
+    assert dhinf_norm([[1.01]], [[1.0]], [[1.0]], [[0.0]]) == np.inf
+    assert dhinf_norm([[1.0]], [[1.0]], [[1.0]], [[0.0]]) == np.inf
+    rotation = np.array([[0.0, 1.0], [-1.0, 0.0]])  # poles ±j on the unit circle
+    assert dhinf_norm(rotation, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]) == np.inf
+    assert not is_schur_stable(rotation)
+    assert is_schur_stable(0.5 * rotation)
+
+
+def test_cayley_map_preserves_the_frequency_response():
+    rng = np.random.default_rng(3)
+    A, B, C, D = _random_schur(rng, 5, 2, 3)
+    ac, bc, cc, dc = bilinear_to_continuous(A, B, C, D)
+    nu = np.array([0.0, 0.3, 2.0, 40.0])
+    theta = 2 * np.arctan(nu)
+    np.testing.assert_allclose(freqresp(ac, bc, cc, dc, nu), dfreqresp(A, B, C, D, theta),
+                               rtol=1e-9, atol=1e-12)  # fmt: skip
+    assert np.max(np.linalg.eigvals(ac).real) < 0
+
+
+def test_bad_arguments_are_typed_errors():
+    with pytest.raises(errors.ShapeError, match="B"):
+        dhinf_norm(np.eye(2), np.ones((3, 1)), np.ones((1, 2)), np.zeros((1, 1)))
+    with pytest.raises(errors.ParameterError, match="dt"):
+        dhinf_peak([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.0)
+    with pytest.raises(errors.ParameterError, match="-1"):
+        bilinear_to_continuous([[-1.0]], [[1.0]], [[1.0]], [[0.0]])
