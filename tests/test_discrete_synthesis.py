@@ -10,6 +10,7 @@ from fdcontrol import errors
 from fdcontrol.design.synthesis import synthesize
 from fdcontrol.model.plant import Plant
 from fdcontrol.runtime import DiscreteController
+from oscillator_case import oscillator
 
 
 def _discrete_plant(seed: int, dt: float = 0.1, D: bool = False, sensor_fault=False) -> Plant:
@@ -137,11 +138,7 @@ def test_disc_pole_regions_are_respected(kwargs, bound):
 
 def test_gamma_tends_to_the_continuous_gamma_as_dt_tends_to_zero():
     # A continuous plant sampled fast: the per-sample problem approaches the continuous one.
-    cont = Plant(
-        [[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[0.0], [1.0]], [[0.0], [0.5]],
-        [[1.0, 0.0], [0.0, 1.0]], np.zeros((2, 1)), np.zeros((2, 1)), [[0.0], [0.0]],
-        [[1.0, 0.0], [0.0, 0.0]], [[0.0], [0.1]], [[0.0], [0.0]], name="oscillator",
-    )  # fmt: skip
+    cont = oscillator(1.0, 0.1)
     gamma_c = synthesize(cont, method="lmi").gamma_min
     gaps = [abs(synthesize(cont.discretize(dt)).gamma_min - gamma_c) for dt in (0.1, 0.01, 1e-3)]
     assert gaps[2] < gaps[0]

@@ -42,6 +42,8 @@ MAX_WORK_ENTRIES: int
 #: Largest order of a matrix exponential (1024): the ZOH of n states and m inputs needs
 #: order n + m when m <= n, else 2n.
 MAX_EXPM_ORDER: int
+#: ``discrete.method`` of a controller designed in discrete time (``"discrete-design"``).
+DISCRETE_DESIGN: str
 
 _Array = npt.NDArray[np.float64]
 #: ``(sample, channel, direction, onset, statistic)``, direction "up" or "down".
@@ -93,7 +95,7 @@ class _DiscreteDict(TypedDict):
     """The discrete form: sample time (seconds), method and the eight discrete matrices."""
 
     dt: float
-    method: Literal["zoh", "rk4"]
+    method: Literal["zoh", "rk4", "discrete-design"]
     matrices: dict[str, _Array]
 
 class _ControllerFileDict(TypedDict):

@@ -2,9 +2,10 @@
 
 It carries one observer-controller of eq. (4) to a runtime (the Rust core,
 ``fdcontrol-replay``): the continuous matrices and, optionally, a discretised form with its
-sample time; the names and units of ``y``, ``u`` and ``r``; CUSUM settings per residual; and
-provenance. Floats are written in the shortest form that reads back to the same double, so
-Python → file → Rust → file → Python is bit-exact.
+sample time, or a controller designed in discrete time by its discrete form only
+(``method`` :data:`DISCRETE_DESIGN`); the names and units of ``y``, ``u`` and ``r``; CUSUM
+settings per residual; and provenance. Floats are written in the shortest form that reads
+back to the same double, so Python → file → Rust → file → Python is bit-exact.
 
 There is one reader and one writer, in Rust (``crates/fdcontrol-file``), shared with
 ``fdcontrol-replay`` through ``fdcontrol._core``: :func:`load_controller` reads and validates
@@ -28,6 +29,7 @@ import numpy as np
 
 from fdcontrol import _core
 from fdcontrol.errors import ControllerFileError, FdcontrolError
+from fdcontrol.runtime.discrete import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
 #: Value of the top-level ``format`` key.
@@ -36,6 +38,9 @@ FORMAT: str = _core.FILE_FORMAT
 VERSION: int = _core.FILE_VERSION
 #: The discretisation methods of the ``discrete`` form.
 METHODS: tuple[str, ...] = _core.METHODS
+#: ``discrete.method`` of a controller designed in discrete time (``"discrete-design"``): the
+#: file then has no continuous form.
+DISCRETE_DESIGN: str = _core.DISCRETE_DESIGN
 #: The eight matrices of eq. (4), in the order of the file.
 MATRIX_NAMES: tuple[str, ...] = _core.CONTROLLER_MATRIX_NAMES
 #: Deepest nesting of lists and dicts in the provenance, the provenance dict being level 1:
@@ -102,7 +107,8 @@ class CusumSettings:
 class DiscreteForm:
     """The discretised controller: ``x̂[k+1] = a x̂[k] + b_u u[k] + b_y y[k]`` (``a, b_u, b_y``
     are ``Â_d, B̂u_d, B̂y_d``), outputs as in eq. (4), inputs held over ``[t_k, t_k + dt)``.
-    ``dt`` in seconds; ``method`` is ``"zoh"`` or ``"rk4"``. Matrices are read-only arrays.
+    ``dt`` in seconds; ``method`` is ``"zoh"`` or ``"rk4"`` (discretised from the continuous
+    form), or :data:`DISCRETE_DESIGN` (designed in discrete time). Matrices are read-only.
     """
 
     a: np.ndarray
@@ -174,7 +180,7 @@ class ControllerFile:
 
 def save_controller(
     path: str | os.PathLike[str],
-    controller: ObserverController | ControllerFile,
+    controller: ObserverController | DiscreteController | ControllerFile,
     *,
     discrete_dt: float | None = None,
     method: str = "zoh",
@@ -187,8 +193,12 @@ def save_controller(
     Parameters
     ----------
     controller
-        The continuous controller of eq. (4), always written; or a :class:`ControllerFile`,
-        written as it is (the other arguments must then be left at their defaults).
+        The continuous controller of eq. (4), always written; or a sampled
+        :class:`~fdcontrol.runtime.DiscreteController`, written as the discrete form only
+        (its ``method``, or :data:`DISCRETE_DESIGN` when it has none: a controller designed
+        in discrete time; ``discrete_dt`` and ``method`` must be left unset); or a
+        :class:`ControllerFile`, written as it is (the other arguments must then be left at
+        their defaults).
     discrete_dt
         Also write the discrete form at this sample time (seconds), computed by ``method``
         (``"zoh"`` or ``"rk4"``) with :func:`fdcontrol._core.discretize`, the runtime's one
@@ -215,10 +225,9 @@ def save_controller(
                 "cusum and provenance unset"
             )
         document = controller._doc()
-    elif isinstance(controller, ObserverController):
+    elif isinstance(controller, ObserverController | DiscreteController):
         document = {
-            "continuous": controller.matrices(),
-            "discrete": None if discrete_dt is None else _discrete(controller, discrete_dt, method),
+            **_forms(controller, discrete_dt, method),
             "signals": _signals_arg(signals, controller.ny, controller.nu, controller.nr),
             "cusum": None if cusum is None else [_cusum_arg(c) for c in cusum],
             "provenance": {
@@ -229,7 +238,8 @@ def save_controller(
         }
     else:
         raise ControllerFileError(
-            f"`controller` must be an ObserverController, got {type(controller).__name__}"
+            "`controller` must be an ObserverController, a DiscreteController or a "
+            f"ControllerFile, got {type(controller).__name__}"
         )
     # The writer validates exactly as the reader does before anything is written.
     text = _core.write_controller_file(document)
@@ -238,14 +248,33 @@ def save_controller(
     return path
 
 
+def _forms(controller, discrete_dt: Any, method: Any) -> dict[str, Any]:
+    """The ``continuous`` and ``discrete`` entries of the document for ``controller``."""
+    if isinstance(controller, ObserverController):
+        discrete = None if discrete_dt is None else _discrete(controller, discrete_dt, method)
+        return {"continuous": controller.matrices(), "discrete": discrete}
+    if (discrete_dt, method) != (None, "zoh"):
+        raise ControllerFileError(
+            "a DiscreteController is saved at its own dt and method: leave discrete_dt and "
+            "method unset"
+        )
+    origin = controller.method if controller.method is not None else DISCRETE_DESIGN
+    form = {"dt": controller.dt, "method": origin, "matrices": controller.matrices()}
+    return {"continuous": None, "discrete": form}
+
+
 def design_provenance(design: Any) -> dict[str, Any]:
-    """Provenance of a :class:`fdcontrol.Design`: γ, γ verified, certified, plant."""
-    return {
+    """Provenance of a :class:`fdcontrol.Design`: γ, γ verified, certified, plant (and, for a
+    design made in discrete time, ``time_domain`` and ``dt``)."""
+    out = {
         "gamma": float(design.gamma),
         "gamma_verified": float(design.gamma_verified),
         "certified": bool(design.certified),
         "plant": str(design.plant_name),
     }
+    if getattr(design, "dt", None) is not None:
+        out.update(time_domain="discrete", dt=float(design.dt))
+    return out
 
 
 def _discrete(controller: ObserverController, dt: Any, method: Any) -> dict[str, Any]:

@@ -22,8 +22,9 @@ mod write;
 
 pub use error::FileError;
 pub use model::{
-    ControllerFile, CusumSettings, DiscreteForm, MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource,
-    Signal, Signals, continuous_form, signal_name_problem,
+    ControllerFile, CusumSettings, DISCRETE_DESIGN, DiscreteForm, DiscreteOrigin,
+    MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource, Signal, Signals, continuous_form,
+    signal_name_problem,
 };
 pub use read::{check_format, check_version, matrix_from_rows, parse, parse_bytes};
 

@@ -5,7 +5,7 @@ use std::collections::HashSet;
 
 use fdcontrol_core::{
     AfterAlarm, Controller, ControllerMatrices, CoreError, Cusum, CusumChannel, DiscreteController,
-    Discretization,
+    Discretization, METHODS,
 };
 use serde_json::{Map, Value};
 
@@ -80,18 +80,51 @@ impl CusumSettings {
     }
 }
 
+/// The `discrete.method` of a controller designed in discrete time (not discretised).
+pub const DISCRETE_DESIGN: &str = "discrete-design";
+
+/// How a file's discrete form was obtained (its `discrete.method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DiscreteOrigin {
+    /// Discretised from the continuous form by this method (`"zoh"`, `"rk4"`).
+    Discretized(Discretization),
+    /// Designed in discrete time ([`DISCRETE_DESIGN`]): there is no continuous form.
+    DiscreteDesign,
+}
+
+impl DiscreteOrigin {
+    /// The names a file may give, in the order `"zoh"`, `"rk4"`, [`DISCRETE_DESIGN`].
+    pub const NAMES: [&'static str; 3] = [METHODS[0], METHODS[1], DISCRETE_DESIGN];
+
+    /// The name written in the file.
+    pub fn name(self) -> &'static str {
+        match self {
+            DiscreteOrigin::Discretized(m) => m.name(),
+            DiscreteOrigin::DiscreteDesign => DISCRETE_DESIGN,
+        }
+    }
+
+    /// The origin named `name` (one of [`DiscreteOrigin::NAMES`]), `None` for any other.
+    pub fn from_name(name: &str) -> Option<Self> {
+        if name == DISCRETE_DESIGN {
+            return Some(DiscreteOrigin::DiscreteDesign);
+        }
+        Discretization::from_name(name).map(DiscreteOrigin::Discretized)
+    }
+}
+
 /// The discretised form stored in a file: a validated runtime (state zero) and how it was
 /// obtained.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteForm {
     controller: DiscreteController,
-    method: Discretization,
+    method: DiscreteOrigin,
 }
 
 impl DiscreteForm {
     /// Validates discrete matrices (`m.a = Ad`, `m.b_u = Bud`, `m.b_y = Byd`) at sample time
     /// `dt` seconds.
-    pub fn new(m: ControllerMatrices, dt: f64, method: Discretization) -> Result<Self, FileError> {
+    pub fn new(m: ControllerMatrices, dt: f64, method: DiscreteOrigin) -> Result<Self, FileError> {
         let controller =
             DiscreteController::new(m, dt).map_err(|e| FileError::from_core("discrete", e))?;
         Ok(DiscreteForm { controller, method })
@@ -107,8 +140,8 @@ impl DiscreteForm {
         self.controller.dt()
     }
 
-    /// How the form was obtained from the continuous one.
-    pub fn method(&self) -> Discretization {
+    /// How the form was obtained: from the continuous one, or designed in discrete time.
+    pub fn method(&self) -> DiscreteOrigin {
         self.method
     }
 }
@@ -125,7 +158,7 @@ pub enum RuntimeSource {
     /// The file's discrete form, obtained by `method` at the file's `dt`.
     FileDiscrete {
         /// The method stored in the file.
-        method: Discretization,
+        method: DiscreteOrigin,
     },
     /// The continuous form, discretised here by `method` at the requested sample time.
     Discretized {
@@ -198,6 +231,15 @@ impl ControllerFile {
             }
             (Some(c), None) => (c.n(), c.nu(), c.ny(), c.nr()),
             (None, Some(d)) => discrete_dims(d),
+            (Some(_), Some(d)) if d.method == DiscreteOrigin::DiscreteDesign => {
+                return Err(FileError::invalid(
+                    "continuous",
+                    format!(
+                        "a controller designed in discrete time (`discrete.method` = \
+                         \"{DISCRETE_DESIGN}\") has no continuous form: remove `continuous`"
+                    ),
+                ));
+            }
             (Some(c), Some(d)) => {
                 let cd = (c.n(), c.nu(), c.ny(), c.nr());
                 let dd = discrete_dims(d);

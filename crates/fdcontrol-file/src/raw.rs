@@ -3,7 +3,7 @@
 //! a key repeated in an object at any depth (serde_json's recursion limit of 128 bounds the
 //! nesting).
 
-use fdcontrol_core::{Discretization, METHODS};
+use crate::DiscreteOrigin;
 use serde::Deserialize;
 use serde::de::IgnoredAny;
 use serde_json::{Map, Value};
@@ -30,16 +30,16 @@ pub(crate) struct RawContinuous {
     pub(crate) d_ry: RawMatrix,
 }
 
-/// A discretisation method, read by its name ([`METHODS`]).
+/// How the discrete form was obtained, read by its name ([`DiscreteOrigin::NAMES`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RawMethod(pub(crate) Discretization);
+pub(crate) struct RawMethod(pub(crate) DiscreteOrigin);
 
 impl<'de> Deserialize<'de> for RawMethod {
     fn deserialize<D: serde::Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
         let name = String::deserialize(de)?;
-        Discretization::from_name(&name)
+        DiscreteOrigin::from_name(&name)
             .map(RawMethod)
-            .ok_or_else(|| serde::de::Error::unknown_variant(&name, &METHODS))
+            .ok_or_else(|| serde::de::Error::unknown_variant(&name, &DiscreteOrigin::NAMES))
     }
 }
 

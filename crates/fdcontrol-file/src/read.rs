@@ -1,7 +1,7 @@
 //! Reading: the text through the raw layer (`crate::raw`), then validation into the model,
 //! with every error naming its JSON path (and line and column while reading the text).
 
-use fdcontrol_core::{ControllerMatrices, Discretization};
+use fdcontrol_core::ControllerMatrices;
 use nalgebra::DMatrix;
 use serde_json::{Map, Value};
 
@@ -206,8 +206,7 @@ fn discrete(d: RawDiscrete) -> Result<DiscreteForm, FileError> {
     let m = matrices(
         "discrete", d.a, d.b_u, d.b_y, d.c, d.d, d.c_r, d.d_ru, d.d_ry,
     )?;
-    let method: Discretization = d.method.0;
-    DiscreteForm::new(m, d.dt, method)
+    DiscreteForm::new(m, d.dt, d.method.0)
 }
 
 fn cusum_settings(c: RawCusum) -> CusumSettings {

@@ -70,7 +70,7 @@ fn the_example_parses_with_every_part() {
     assert_eq!(f.continuous().unwrap().a()[(0, 0)], -2.0);
     let d = f.discrete().unwrap();
     assert_eq!(d.dt(), 0.001);
-    assert_eq!(d.method(), Discretization::Zoh);
+    assert_eq!(d.method(), DiscreteOrigin::Discretized(Discretization::Zoh));
     assert_eq!(d.controller().a()[(0, 0)], 0.9980019986673331);
     assert_eq!(f.signals().y, vec![Signal::new("y1", "m")]);
     assert_eq!(f.signals().u[0].unit, "N");
@@ -386,7 +386,7 @@ fn runtime_prefers_a_matching_discrete_form() {
     assert_eq!(
         source,
         RuntimeSource::FileDiscrete {
-            method: Discretization::Zoh
+            method: DiscreteOrigin::Discretized(Discretization::Zoh)
         }
     );
     assert_eq!(rt.a()[(0, 0)], 0.9980019986673331);
@@ -469,4 +469,43 @@ proptest! {
     ) {
         let _ = parse(&pieces.concat());
     }
+}
+
+#[test]
+fn a_discrete_design_has_its_discrete_form_only() {
+    let start = EXAMPLE.find(r#""continuous""#).unwrap();
+    let end = EXAMPLE.find(r#""discrete""#).unwrap();
+    let designed = format!("{}{}", &EXAMPLE[..start], &EXAMPLE[end..]).replacen(
+        r#""method": "zoh""#,
+        r#""method": "discrete-design""#,
+        1,
+    );
+    let f = parse(&designed).unwrap();
+    let d = f.discrete().unwrap();
+    assert_eq!(d.method(), DiscreteOrigin::DiscreteDesign);
+    assert_eq!(d.method().name(), DISCRETE_DESIGN);
+    let (_, source) = f.runtime(0.001, Discretization::Zoh).unwrap();
+    assert_eq!(
+        source,
+        RuntimeSource::FileDiscrete {
+            method: DiscreteOrigin::DiscreteDesign
+        }
+    );
+    assert!(matches!(
+        f.runtime(0.002, Discretization::Zoh),
+        Err(FileError::SampleTime { .. })
+    ));
+    assert_eq!(
+        ControllerFile::to_text(&f)
+            .matches("discrete-design")
+            .count(),
+        1
+    );
+    // with a continuous form as well: a contradiction, refused at `continuous`
+    let both = edited(r#""method": "zoh""#, r#""method": "discrete-design""#);
+    assert_eq!(invalid_path(&err(&both)), "continuous");
+    for name in DiscreteOrigin::NAMES {
+        assert_eq!(DiscreteOrigin::from_name(name).unwrap().name(), name);
+    }
+    assert!(DiscreteOrigin::from_name("tustin").is_none());
 }

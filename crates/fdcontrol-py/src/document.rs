@@ -1,10 +1,10 @@
 //! The Python form of a controller file (a dict, see `fdcontrol._core.parse_controller_file`)
 //! into the validated model of `fdcontrol-file`, every problem a [`FileError`] naming its path.
 
-use fdcontrol_core::{CONTROLLER_MATRIX_NAMES, ControllerMatrices, Discretization, METHODS};
+use fdcontrol_core::{CONTROLLER_MATRIX_NAMES, ControllerMatrices};
 use fdcontrol_file::{
-    ControllerFile, CusumSettings, DiscreteForm, FileError, Provenance, Signal, Signals,
-    check_format, check_version, continuous_form,
+    ControllerFile, CusumSettings, DiscreteForm, DiscreteOrigin, FileError, Provenance, Signal,
+    Signals, check_format, check_version, continuous_form,
 };
 use nalgebra::DMatrix;
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -187,7 +187,7 @@ fn matrix_from_py(obj: &Bound<'_, PyAny>, path: &str) -> Result<DMatrix<f64>, Fi
     Ok(matrix_from_numpy(&readonly))
 }
 
-/// `{"dt": seconds, "method": "zoh" | "rk4", "matrices": {...}}`.
+/// `{"dt": seconds, "method": "zoh" | "rk4" | "discrete-design", "matrices": {...}}`.
 fn discrete_from_py(obj: &Bound<'_, PyAny>) -> Result<DiscreteForm, FileError> {
     let dict = dict_at(obj, "discrete", &["dt", "method", "matrices"], &[])?;
     let dt = number(&required(dict, "discrete", "dt")?, "discrete.dt")?;
@@ -195,15 +195,13 @@ fn discrete_from_py(obj: &Bound<'_, PyAny>) -> Result<DiscreteForm, FileError> {
     let method = method
         .cast::<PyString>()
         .ok()
-        .and_then(|s| s.to_str().ok().and_then(Discretization::from_name))
+        .and_then(|s| s.to_str().ok().and_then(DiscreteOrigin::from_name))
         .ok_or_else(|| {
             let shown = method.repr().map(|r| r.to_string()).unwrap_or_default();
+            let [zoh, rk4, design] = DiscreteOrigin::NAMES;
             FileError::invalid(
                 "discrete.method",
-                format!(
-                    "unknown variant {shown}, expected `{}` or `{}`",
-                    METHODS[0], METHODS[1]
-                ),
+                format!("unknown variant {shown}, expected one of `{zoh}`, `{rk4}`, `{design}`"),
             )
         })?;
     let matrices = required(dict, "discrete", "matrices")?;

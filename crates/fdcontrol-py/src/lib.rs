@@ -24,7 +24,9 @@ mod simulate;
 use fdcontrol_core::{
     ALGEBRAIC_LOOP_RCOND, CONTROLLER_MATRIX_NAMES, Discretization, METHODS, SAMPLES_RULE,
 };
-use fdcontrol_file::{DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, MAX_PROVENANCE_DEPTH, VERSION};
+use fdcontrol_file::{
+    DISCRETE_DESIGN, DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, MAX_PROVENANCE_DEPTH, VERSION,
+};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -98,6 +100,7 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
         PyTuple::new(py, CONTROLLER_MATRIX_NAMES)?,
     )?;
     m.add("METHODS", PyTuple::new(py, METHODS)?)?;
+    m.add("DISCRETE_DESIGN", DISCRETE_DESIGN)?;
     Ok(())
 }
 

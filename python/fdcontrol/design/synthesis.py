@@ -245,9 +245,17 @@ class Design:
         The signals' names and units come from the plant, and the provenance records γ,
         γ verified, the certificate and the plant name. ``discrete_dt`` (seconds) adds the
         discretised form, ``cusum`` the residual evaluator settings (see
-        :func:`fdcontrol.controller_file.save_controller`). Returns the path.
+        :func:`fdcontrol.controller_file.save_controller`). Returns the path. A design made
+        in discrete time is saved by its discrete form only (``method``
+        ``"discrete-design"``, at ``Design.dt``); ``discrete_dt`` must then be unset.
         """
         from fdcontrol.controller_file import design_provenance, save_controller
+
+        if self.dt is not None and discrete_dt is not None:
+            raise ParameterError(
+                f"a design made in discrete time is saved at its own dt = {self.dt!r} s: "
+                "leave discrete_dt unset"
+            )
 
         return save_controller(
             path,

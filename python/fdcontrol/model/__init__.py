@@ -6,6 +6,7 @@
 - :mod:`~fdcontrol.model.sampled`: the sampled-data loop that the runtime executes;
 - :mod:`~fdcontrol.model.norms`: H∞ norms and frequency responses;
 - :mod:`~fdcontrol.model.discrete_norms`: the discrete-time H∞ norm;
+- :mod:`~fdcontrol.model.lifting`: the sampled-data norm of the loop that runs (fast sampling);
 - :mod:`~fdcontrol.model.simulation`: closed- and open-loop simulation through the Rust runtime.
 """
 
@@ -17,6 +18,7 @@ from fdcontrol.model.discrete_norms import (
     dhinf_peak,
     is_schur_stable,
 )
+from fdcontrol.model.lifting import SampledDataNorm, sampled_data_convergence, sampled_data_norm
 from fdcontrol.model.norms import HinfResult, freqresp, hinf_norm, hinf_peak, is_stable
 from fdcontrol.model.plant import Plant
 from fdcontrol.model.sampled import (
@@ -40,6 +42,7 @@ __all__ = [
     "LoopSignals",
     "OpenLoopSimulation",
     "Plant",
+    "SampledDataNorm",
     "Simulation",
     "bilinear_to_continuous",
     "choose_sample_time",
@@ -54,6 +57,8 @@ __all__ = [
     "is_schur_stable",
     "is_stable",
     "loop_signals",
+    "sampled_data_convergence",
+    "sampled_data_norm",
     "sampled_loop_matrix",
     "simulate",
     "simulate_open_loop",
