@@ -25,7 +25,8 @@ def run(tmp_path_factory, replay_binary):
     mp = pytest.MonkeyPatch()
     mp.setenv("FDCONTROL_REPLAY", str(replay_binary))
     try:
-        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append)
+        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append,
+                        rates=(1000.0,))  # fmt: skip
     finally:
         mp.undo()
 
@@ -96,7 +97,8 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
         "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
-        "weighted", "operating_range", "design_plots", "sensor_faults", "steps", "status",
+        "weighted", "operating_range", "design_plots", "sensor_faults", "sample_rates", "steps",
+        "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
@@ -104,7 +106,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 11
+    assert len(status["completed_steps"]) == 12
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -147,6 +149,21 @@ def test_replay_of_the_saved_controller_matches_the_in_process_run(run):
     replay = run.report["replay"]
     assert replay["ran"] and replay["ok"], replay["summary"]
     assert replay["alarm_rows_replay"] == replay["alarm_rows_inprocess"]
+
+
+def test_the_design_for_1_khz_does_at_least_as_well_per_sample_as_the_zoh_design(run):
+    zoh, designed = run.report["sample_rates"]["rows"]
+    assert (zoh["controller"], designed["controller"]) == ("continuous + ZOH", "discrete design")
+    assert zoh["stable"] and designed["stable"] and designed["error"] is None
+    # the ZOH design meets the discrete problem's pole disc, so the designed one (1 % back-off)
+    # can only be better per sample
+    assert designed["gamma_discrete"] <= 1.01 * zoh["gamma_discrete"] * (1 + 1e-3)
+    for row in (zoh, designed):
+        assert row["sampled_data_norm"] >= 0.99 * row["gamma_discrete"]
+        assert max(row["rms_residual_error"]) < 0.05
+    passive = np.array(run.report["ride"]["rms_passive"])
+    assert np.all(np.array(designed["rms_body_acceleration"]) < passive)
+    assert "## Sample rates" in run.files["REPORT.md"].read_text()
 
 
 def test_too_short_a_horizon_is_refused(tmp_path):

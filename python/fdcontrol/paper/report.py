@@ -322,7 +322,7 @@ _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
          ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
          ("weighted", "weighted"), ("operating_range", "operating_range"),
          ("plots", "design_plots"),
-         ("evaluation", "sensor_faults"))  # fmt: skip
+         ("evaluation", "sensor_faults"), ("rates", "sample_rates"))  # fmt: skip
 
 
 @dataclass
@@ -344,6 +344,8 @@ class ReportSections:
     operating_range: Any = None
     plots: Any = None
     evaluation: Any = None
+    #: The sample-rate table (:class:`fdcontrol.paper.rates.RatesSection`).
+    rates: Section | None = None
     steps: list[Step] = field(default_factory=list)
     status: RunStatus = field(default_factory=RunStatus)
 
@@ -724,6 +726,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *(report.operating_range.markdown() if report.operating_range is not None else []),
         *(report.plots.markdown() if report.plots is not None else []),
         *(report.evaluation.markdown() if report.evaluation is not None else []),
+        *(report.rates.markdown() if report.rates is not None else []),
         *_timings_and_files(report.steps, files),
     ]
     path.write_text("\n".join(lines))

@@ -276,6 +276,7 @@ def reproduce(
     duration: float = 10.0,
     all_readings: bool = True,
     progress: Callable[[str], None] = _log_progress,
+    rates: tuple[float, ...] | None = None,
 ) -> Reproduction:
     """Run the reproduction and write its outputs into ``out_dir``.
 
@@ -293,6 +294,9 @@ def reproduce(
         Called with one line of text per step, per row of the γ table as it is computed, and
         with a ``warning:`` line when the replay check will be skipped. Default: INFO records
         on the logger ``fdcontrol.paper.reproduce`` (the CLI shows them on stderr).
+    rates
+        Sample rates (Hz) of the sample-rate table (:mod:`fdcontrol.paper.rates`); ``None``:
+        all of :data:`fdcontrol.paper.rates.RATES_HZ`, ``()``: no table.
 
     Raises
     ------
@@ -339,6 +343,8 @@ def reproduce(
     with run.step("sensor faults: Monte-Carlo CUSUM threshold, detection delays (1 kHz)"):
         s.evaluation = evaluation_step(run.out, s.plants.plant, s.design.design.controller,
                                        progress)  # fmt: skip
+    with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
+        s.rates = rates_section(s.plants, s.design, duration, seed, progress, rates)
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
@@ -347,6 +353,16 @@ def reproduce(
     files.update(s.plots.files)
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
+
+
+def rates_section(plants, design, duration, seed, progress, rates):
+    """The sample-rate table (:func:`fdcontrol.paper.rates.rates_step`), ``None`` for none."""
+    from fdcontrol.paper.rates import RATES_HZ, rates_step
+
+    rates = RATES_HZ if rates is None else tuple(rates)
+    if not rates:
+        return None
+    return rates_step(plants.plant, design.design, ALPHA, duration, seed, progress, rates)
 
 
 # --------------------------------------------------------------------------- steps 1-3
