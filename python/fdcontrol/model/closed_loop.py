@@ -3,7 +3,9 @@
 The interconnection is formed from the signal equations directly, solving the algebraic loop
 ``y = C x + D u + Dd d + Df f``, ``u = Ĉ x̂ + D̂ y`` exactly. It holds for any ``D``, ``B̂u`` and
 ``D̂ru``, and does not use the paper's closed-loop formulas (5) (which assume ``D = 0``), so it
-can check them and the synthesis that relies on them.
+can check them and the synthesis that relies on them. A discrete plant (``plant.dt`` set) with
+the matrices of a discrete controller gives the discrete closed loop by the same equations,
+which hold at each sample (its ``A`` is then a transition matrix, its poles ``z``-plane poles).
 """
 
 from __future__ import annotations
