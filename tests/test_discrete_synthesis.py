@@ -56,8 +56,11 @@ def test_gamma_min_equals_that_of_the_cayley_transformed_continuous_problem(seed
     p = _discrete_plant(seed, sensor_fault=True)
     discrete = synthesize(p)
     continuous = synthesize(_cayley_plant(p), method="lmi")
+    # and by a second algorithm: the Riccati γ-iteration (the problem is regular)
+    riccati = synthesize(_cayley_plant(p), method="riccati")
     assert discrete.time_domain == "discrete" and discrete.dt == p.dt
     assert discrete.gamma_min == pytest.approx(continuous.gamma_min, rel=2e-3)
+    assert discrete.gamma_min == pytest.approx(riccati.gamma_min, rel=2e-3)
     assert discrete.certified and discrete.certificate.dt == p.dt
     assert discrete.gamma_verified <= discrete.gamma * (1 + 1e-3)
 
