@@ -59,6 +59,7 @@ def test_gamma_min_equals_that_of_the_cayley_transformed_continuous_problem(seed
     # and by a second algorithm: the Riccati γ-iteration (the problem is regular)
     riccati = synthesize(_cayley_plant(p), method="riccati")
     assert discrete.time_domain == "discrete" and discrete.dt == p.dt
+    assert "discrete time, dt = 0.1 s" in discrete.summary()
     assert discrete.gamma_min == pytest.approx(continuous.gamma_min, rel=2e-3)
     assert discrete.gamma_min == pytest.approx(riccati.gamma_min, rel=2e-3)
     assert discrete.certified and discrete.certificate.dt == p.dt

@@ -271,8 +271,9 @@ class Design:
         """A few lines for a terminal: γ, its certificate, the norms per block, timings."""
         c = self.certificate
         verdict = "certified" if self.certified else "NOT CERTIFIED"
+        domain = "" if self.dt is None else f" (discrete time, dt = {self.dt:g} s)"
         lines = [
-            f"design for {self.plant_name}: {verdict}",
+            f"design for {self.plant_name}{domain}: {verdict}",
             f"  gamma (LMI bound)    {self.gamma:.6g}",
             f"  gamma verified       {self.gamma_verified:.6g}  (stable: {c.stable}, "
             f"max Re pole {c.max_real_part:.4g} 1/s)",
