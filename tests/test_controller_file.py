@@ -181,8 +181,8 @@ def test_bad_files_are_named_by_their_field(good_doc):
     doc = json.loads(json.dumps(good_doc))
     doc["discrete"]["method"] = "tustin"
     expect_error(
-        doc, "`discrete.method` at line 1, column ", "unknown variant `tustin`, expected `zoh` or "
-        "`rk4`"
+        doc, "`discrete.method` at line 1, column ", "unknown variant `tustin`, expected one of "
+        "`zoh`, `rk4`, `discrete-design`"
     )  # fmt: skip
     doc = json.loads(json.dumps(good_doc))
     doc["signals"]["y"] = doc["signals"]["y"][:1]
