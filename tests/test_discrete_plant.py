@@ -72,7 +72,7 @@ def test_bad_sample_times_are_parameter_errors(dt):
 
 def test_discretizing_a_discrete_plant_is_refused():
     q = _plant(np.random.default_rng(4)).discretize(0.1)
-    with pytest.raises(errors.TimeDomainError, match="already discrete"):
+    with pytest.raises(errors.TimebaseError, match="already discrete"):
         q.discretize(0.1)
 
 
@@ -99,10 +99,10 @@ def test_continuous_time_consumers_refuse_a_discrete_plant():
         a=-np.eye(2), b_u=np.zeros((2, 2)), b_y=np.zeros((2, 3)), c=np.zeros((2, 2)),
         d=np.zeros((2, 3)), c_r=np.zeros((1, 2)), d_ru=np.zeros((1, 2)), d_ry=np.zeros((1, 3)),
     )  # fmt: skip
-    with pytest.raises(errors.TimeDomainError, match="discrete"):
+    with pytest.raises(errors.TimebaseError, match="discrete"):
         simulate_open_loop(q, np.zeros((5, 2)), None, None, 0.01)
-    with pytest.raises(errors.TimeDomainError, match="discrete"):
+    with pytest.raises(errors.TimebaseError, match="discrete"):
         sampled_loop_matrix(q, k, 0.01)
-    with pytest.raises(errors.TimeDomainError):
+    with pytest.raises(errors.TimebaseError):
         q.require_continuous("this routine")
     p.require_continuous("this routine")

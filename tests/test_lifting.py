@@ -60,9 +60,9 @@ def test_the_sampled_data_norm_tends_to_the_continuous_gamma(loop):
 
 def test_bad_arguments_are_typed_errors(loop):
     plant, design = loop
-    with pytest.raises(errors.TimeDomainError):
+    with pytest.raises(errors.TimebaseError):
         sampled_data_norm(plant.discretize(0.1), design.controller, 0.1)
-    with pytest.raises(errors.TimeDomainError):
+    with pytest.raises(errors.TimebaseError):
         sampled_data_norm(plant, design.controller.discretize(0.1), 0.2)
     with pytest.raises(errors.ParameterError, match="oversampling"):
         sampled_data_norm(plant, design.controller, 0.1, oversampling=0)

@@ -32,11 +32,6 @@ class SingularMatrixError(InputError):
     """A matrix that must be inverted is singular to working precision."""
 
 
-class TimeDomainError(InputError):
-    """A routine for one time domain got a plant or design of the other: a discrete-time
-    plant (``Plant.dt`` set) where continuous time is assumed, or the reverse."""
-
-
 class SynthesisError(FdcontrolError, RuntimeError):
     """The LMI synthesis failed or was infeasible (the message carries the solver status).
 
@@ -58,7 +53,9 @@ class ControllerFileError(FdcontrolError, ValueError):
 
 class TimebaseError(InputError):
     """A discrete-time system was given where a continuous-time one is needed, or the reverse
-    (the message gives the system's sample time)."""
+    (the message gives the system's sample time): a python-control or scipy system, a
+    discrete :class:`~fdcontrol.Plant` (``dt`` set) where continuous time is assumed, or a
+    controller sampled at another rate."""
 
 
 class NumericalError(FdcontrolError, ArithmeticError):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fdcontrol.errors import NumericalError, TimeDomainError
+from fdcontrol.errors import NumericalError, TimebaseError
 from fdcontrol.model.closed_loop import closed_loop
 from fdcontrol.model.discrete_norms import dhinf_peak
 from fdcontrol.model.norms import HinfResult, hinf_peak
@@ -85,13 +85,13 @@ def certify(plant, controller: ObserverController) -> Certificate:
 
     Raises
     ------
-    TimeDomainError
+    TimebaseError
         A discrete controller for a continuous plant, or one of another sample time.
     """
     dt = getattr(plant, "dt", None)
     k_dt = getattr(controller, "dt", None)
     if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
-        raise TimeDomainError(
+        raise TimebaseError(
             f"controller sampled at dt = {k_dt!r} s cannot be certified on a plant with "
             f"dt = {dt!r} s (None: continuous time)"
         )

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdcontrol import _core
-from fdcontrol.errors import ParameterError, TimeDomainError
+from fdcontrol.errors import ParameterError, TimebaseError
 from fdcontrol.model.closed_loop import loop_signals
 from fdcontrol.model.discrete_norms import dhinf_peak, spectral_radius
 from fdcontrol.model.sampled import discrete_controller
@@ -81,7 +81,7 @@ def _controller_state(controller, dt: float) -> tuple[np.ndarray, np.ndarray, np
         return discrete_controller(controller, dt)
     k_dt = getattr(controller, "dt", None)
     if k_dt is None or abs(k_dt - dt) > 1e-9 * dt:
-        raise TimeDomainError(f"controller sampled at {k_dt!r} s does not run at dt = {dt!r} s")
+        raise TimebaseError(f"controller sampled at {k_dt!r} s does not run at dt = {dt!r} s")
     return controller.a, controller.b_u, controller.b_y
 
 
@@ -174,7 +174,7 @@ def sampled_data_norm(
 
     Raises
     ------
-    TimeDomainError
+    TimebaseError
         ``plant`` is discrete, or a sampled ``controller`` runs at another ``dt``.
     ParameterError
         ``dt`` or ``oversampling`` is invalid, or the lifted system exceeds :data:`MAX_LIFTED`.

@@ -27,7 +27,7 @@ import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, select
-from fdcontrol.errors import InputError, ParameterError, ShapeError, TimeDomainError
+from fdcontrol.errors import InputError, ParameterError, ShapeError, TimebaseError
 
 #: Default relative rank tolerance of the PBH tests (see :meth:`Plant.unstabilizable_modes`).
 PBH_RANK_TOL = 1e-9
@@ -503,13 +503,13 @@ class Plant:
 
         Raises
         ------
-        TimeDomainError
+        TimebaseError
             The plant is already discrete.
         ParameterError
             ``dt`` is not finite and positive.
         """
         if self.dt is not None:
-            raise TimeDomainError(
+            raise TimebaseError(
                 f"plant {self.name!r} is already discrete (dt = {self.dt!r} s): discretize a "
                 "continuous-time plant"
             )
@@ -522,9 +522,9 @@ class Plant:
         )
 
     def require_continuous(self, what: str) -> None:
-        """Raise :class:`TimeDomainError` naming ``what`` unless the plant is continuous."""
+        """Raise :class:`TimebaseError` naming ``what`` unless the plant is continuous."""
         if self.dt is not None:
-            raise TimeDomainError(
+            raise TimebaseError(
                 f"{what} needs a continuous-time plant; plant {self.name!r} is discrete "
                 f"(dt = {self.dt!r} s)"
             )

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdcontrol import _core
-from fdcontrol.errors import ParameterError, TimeDomainError
+from fdcontrol.errors import ParameterError, TimebaseError
 from fdcontrol.model.closed_loop import loop_signals
 from fdcontrol.runtime.observer import ObserverController
 
@@ -40,10 +40,10 @@ def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.
     """Transition matrix of the autonomous sampled-data loop, state ``[x; x̂]``.
 
     ``plant`` is continuous (the loop samples it); a discrete plant raises
-    :class:`~fdcontrol.errors.TimeDomainError`.
+    :class:`~fdcontrol.errors.TimebaseError`.
     """
     if getattr(plant, "dt", None) is not None:
-        raise TimeDomainError(
+        raise TimebaseError(
             f"the sampled-data loop samples a continuous-time plant; this one is discrete "
             f"(dt = {plant.dt!r} s)"
         )

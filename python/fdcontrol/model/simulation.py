@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array
-from fdcontrol.errors import InputError, ParameterError, TimeDomainError
+from fdcontrol.errors import InputError, ParameterError, TimebaseError
 from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
@@ -71,7 +71,7 @@ class OpenLoopSimulation:
 
 def _core_plant(plant: object) -> _core.Plant:
     if getattr(plant, "dt", None) is not None:
-        raise TimeDomainError(
+        raise TimebaseError(
             "simulation integrates a continuous-time plant between samples; this plant is "
             f"discrete (dt = {plant.dt!r} s): simulate the continuous plant it came from"
         )
