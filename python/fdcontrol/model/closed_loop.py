@@ -20,6 +20,7 @@ from fdcontrol import _core
 from fdcontrol._interop import save_mat, to_control
 from fdcontrol.errors import InputError, ShapeError, SingularMatrixError
 from fdcontrol.model.interop import closed_loop_signals, closed_loop_system
+from fdcontrol.runtime.discrete import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
@@ -123,15 +124,16 @@ PLANT_MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
 
 def _check_arguments(plant, controller) -> None:
     """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``controller`` is
-    an :class:`ObserverController`."""
+    an :class:`ObserverController` (or, for the discrete loop, a :class:`DiscreteController`)."""
     missing = [name for name in PLANT_MATRICES if not hasattr(plant, name)]
     if missing:
         raise InputError(
             f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__} (no {missing[0]})"
         )
-    if not isinstance(controller, ObserverController):
+    if not isinstance(controller, ObserverController | DiscreteController):
         raise InputError(
-            f"`controller` must be a fdcontrol.ObserverController; got {type(controller).__name__}"
+            "`controller` must be a fdcontrol.ObserverController or DiscreteController; got "
+            f"{type(controller).__name__}"
         )
 
 
