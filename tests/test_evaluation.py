@@ -55,3 +55,28 @@ def test_cli_refuses_an_unreachable_target_before_simulating(tmp_path, capsys):
 def test_cli_reports_a_missing_controller_file(tmp_path, capsys):
     assert main(["evaluate", "--controller", str(tmp_path / "none.json")]) == 2
     assert "none.json" in capsys.readouterr().err
+
+
+def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
+    """The operating points perturb ``vehicle_plant``, so the study's thresholds are those of
+    a direct calibration on the nominal vehicle plant (not the literal plant the rest of the
+    evaluation uses), and the robust threshold is at least the calibrated one."""
+    import dataclasses
+
+    from fdcontrol.design.calibration import calibrate_threshold
+    from fdcontrol.paper import evaluation as ev
+    from fdcontrol.paper.reproduce import design_step, plants_step
+
+    plants = plants_step()
+    controller = design_step(plants, lambda _m: None).design.controller
+    setup = ev.Setup(plants.plant, controller, duration=2.0, warmup=0.5, onset=1.0)
+    p = dataclasses.replace(ev.plan(True), mismatch_runs=8, validation_runs=8, curve_runs=8)
+    study = ev.mismatch_study(setup, p, 360.0, 0.001, seed=7)
+    direct = calibrate_threshold(
+        ev.OperatingPoint(1.0, setup.speed).plant(), controller, setup.dt, setup.disturbance(),
+        false_alarm_rate=360.0, k=lambda sigma: 0.001 / (2 * sigma), duration=2.0, warmup=0.5,
+        validation_runs=8, seed=7, workers=setup.workers,
+    )  # fmt: skip
+    np.testing.assert_array_equal(study["calibration"]["h"], direct.h)
+    assert np.all(np.array(study["h_robust"]) >= direct.h)
+    assert len(study["points"]) == len(ev.MISMATCH_POINTS)

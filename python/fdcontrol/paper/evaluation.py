@@ -237,6 +237,35 @@ def mismatch(setup: Setup, cal: ThresholdCalibration, points, runs: int, seed: i
             "h_robust": [float(v) for v in robust], "runs_per_point": runs}  # fmt: skip
 
 
+def mismatch_study(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float,
+                   seed: int) -> dict:  # fmt: skip
+    """The mismatch study on the physical vehicle: thresholds calibrated on the nominal
+    ``vehicle_plant`` (mass factor 1, the setup's speed), then run at every operating point.
+
+    The operating points perturb ``vehicle_plant``, so their baseline must be that plant too:
+    against thresholds calibrated on the printed ``paper_plant`` the printed-versus-rebuilt
+    difference alone raised the nominal point's false-alarm rate about tenfold."""
+    import dataclasses
+
+    nominal = dataclasses.replace(setup, plant=OperatingPoint(1.0, setup.speed).plant())
+    cal = calibrate_threshold(
+        nominal.plant, nominal.controller, nominal.dt, nominal.disturbance(),
+        false_alarm_rate=false_alarm_rate, k=lambda sigma: min_fault / (2 * sigma),
+        duration=nominal.duration, warmup=nominal.warmup, validation_runs=p.validation_runs,
+        seed=seed, workers=nominal.workers,
+    )  # fmt: skip
+    points = [OperatingPoint(m, v) for m, v in MISMATCH_POINTS]
+    study = mismatch(nominal, cal, points, p.mismatch_runs, seed + 100_000)
+    robust = dataclasses.replace(cal, h=np.array(study["h_robust"]))
+    faulty = faulty_residuals(nominal, p.reference,
+                              range(seed + 200_000, seed + 200_000 + p.curve_runs))  # fmt: skip
+    study["calibrated_on"] = "vehicle_plant (mass factor 1.0)"
+    study["calibration"] = calibration_dict(cal)
+    study["reference_fault_calibrated"] = detect(nominal, cal, p.reference, faulty).as_dict()
+    study["reference_fault_robust"] = detect(nominal, robust, p.reference, faulty).as_dict()
+    return study
+
+
 #: Sizes of the full evaluation per fault model (m, m/s, |gain − 1|, m, m; stuck-at: none).
 FULL_SIZES = {
     "bias": (0.0003, 0.001, 0.003, 0.01),
@@ -328,11 +357,7 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
         "isolation": isolation(setup, cal, (0, 1, 2, 3), p.runs, base + 700_000),
     }  # fmt: skip
     if p.mismatch_runs:
-        points = [OperatingPoint(m, v) for m, v in MISMATCH_POINTS]
-        result["mismatch"] = mismatch(setup, cal, points, p.mismatch_runs, base + 800_000)
-        robust = dataclasses.replace(cal, h=np.array(result["mismatch"]["h_robust"]))
-        result["mismatch"]["reference_fault_calibrated"] = detect(setup, cal, ref, faulty).as_dict()
-        result["mismatch"]["reference_fault_robust"] = detect(setup, robust, ref, faulty).as_dict()
+        result["mismatch"] = mismatch_study(setup, p, false_alarm_rate, min_fault, base + 800_000)
     files = {
         "delay_vs_size": figs.delay_vs_size(out / "eval_delay_vs_size.png",
                                             [d for d in result["detections"] if d["size"] > 0],
