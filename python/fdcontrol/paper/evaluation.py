@@ -237,6 +237,18 @@ def mismatch(setup: Setup, cal: ThresholdCalibration, points, runs: int, seed: i
             "h_robust": [float(v) for v in robust], "runs_per_point": runs}  # fmt: skip
 
 
+def calibrate_setup(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float,
+                    seed: int) -> ThresholdCalibration:  # fmt: skip
+    """The CUSUM of ``setup``'s loop calibrated to ``false_alarm_rate`` (alarms/h/channel),
+    ``k`` tuned to a bias of ``min_fault`` (m), validated on ``p.validation_runs`` runs."""
+    return calibrate_threshold(
+        setup.plant, setup.controller, setup.dt, setup.disturbance(),
+        false_alarm_rate=false_alarm_rate, k=lambda sigma: min_fault / (2 * sigma),
+        duration=setup.duration, warmup=setup.warmup, validation_runs=p.validation_runs,
+        seed=seed, workers=setup.workers,
+    )  # fmt: skip
+
+
 def mismatch_study(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float,
                    seed: int) -> dict:  # fmt: skip
     """The mismatch study on the physical vehicle: thresholds calibrated on the nominal
@@ -248,12 +260,7 @@ def mismatch_study(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: fl
     import dataclasses
 
     nominal = dataclasses.replace(setup, plant=OperatingPoint(1.0, setup.speed).plant())
-    cal = calibrate_threshold(
-        nominal.plant, nominal.controller, nominal.dt, nominal.disturbance(),
-        false_alarm_rate=false_alarm_rate, k=lambda sigma: min_fault / (2 * sigma),
-        duration=nominal.duration, warmup=nominal.warmup, validation_runs=p.validation_runs,
-        seed=seed, workers=nominal.workers,
-    )  # fmt: skip
+    cal = calibrate_setup(nominal, p, false_alarm_rate, min_fault, seed)
     points = [OperatingPoint(m, v) for m, v in MISMATCH_POINTS]
     study = mismatch(nominal, cal, points, p.mismatch_runs, seed + 100_000)
     robust = dataclasses.replace(cal, h=np.array(study["h_robust"]))
@@ -331,12 +338,7 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
 
     started, out, p = time.perf_counter(), Path(out_dir), plan(short)
     out.mkdir(parents=True, exist_ok=True)
-    cal = calibrate_threshold(
-        setup.plant, setup.controller, setup.dt, setup.disturbance(),
-        false_alarm_rate=false_alarm_rate, k=lambda sigma: min_fault / (2 * sigma),
-        duration=setup.duration, warmup=setup.warmup, validation_runs=p.validation_runs,
-        seed=seed, workers=setup.workers,
-    )  # fmt: skip
+    cal = calibrate_setup(setup, p, false_alarm_rate, min_fault, seed)
     progress(_calibration_line(cal))
     base = seed + 1_000_000
     found = performance(setup, cal, p.cases, p.runs, base, progress)
