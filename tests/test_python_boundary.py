@@ -4,7 +4,8 @@ Complex, object, string and masked inputs are refused (numpy alone would drop an
 part with a warning, or use the hidden value of a masked entry); a non-plant given to
 ``synthesize`` says so; an overflow inside ``hinf_norm`` is a :class:`NumericalError`; shape
 errors blame the matrix that disagrees; a string ``dt`` names ``dt``; one
-``DiscreteController`` can be used from several threads.
+``DiscreteController``, ``Cusum``, ``PlantSimulator`` or ``ClosedLoop`` can be used from
+several threads.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ import numpy as np
 import pytest
 
 import fdcontrol
-from fdcontrol import errors
+from fdcontrol import _core, errors
 from fdcontrol.model import sampled
+from fdcontrol.model.simulation import runtime_loop
 
 A = np.array([[-1.0, 0.5], [0.0, -2.0]])
 B = np.array([[0.0], [1.0]])
@@ -175,26 +177,26 @@ def test_string_dt_names_dt(call):
         call()
 
 
-def _run_in_threads(controller, y: np.ndarray, threads: int, runs: int) -> list:
-    """``runs`` calls of ``controller.run(y)`` in each of ``threads`` threads, while one more
-    thread reads the state and the matrices; every call's result."""
+def _run_in_threads(run, read, threads: int, runs: int) -> list:
+    """``runs`` calls of ``run()`` in each of ``threads`` threads, while one more thread
+    calls ``read()`` over and over (state, settings); every ``run`` call's result."""
     results, failures, done = [], [], threading.Event()
 
     def work():
         try:
             for _ in range(runs):
-                results.append(controller.run(y))
+                results.append(run())
         except Exception as exc:  # the test reports any failure, typed or not
             failures.append(exc)
 
-    def read():
+    def read_until_done():
         try:
             while not done.is_set():
-                _ = (controller.state, controller.a, controller.dt, repr(controller))
+                read()
         except Exception as exc:
             failures.append(exc)
 
-    reader = threading.Thread(target=read)
+    reader = threading.Thread(target=read_until_done)
     workers = [threading.Thread(target=work) for _ in range(threads)]
     reader.start()
     for worker in workers:
@@ -212,17 +214,69 @@ def test_one_discrete_controller_from_two_threads_runs_calls_one_after_another()
     y = np.random.default_rng(5).normal(size=(50_000, 1))
     # 5 s per run at dt = 0.1 ms: the state after each run still differs (slowest pole -0.6/s)
     shared = fdcontrol.ObserverController(**_controller_matrices()).discretize(1e-4)
-    results = _run_in_threads(shared, y, threads=2, runs=3)
-    # the same six runs one after another: each threaded run equals a different one of them
-    # exactly (it started from the state that whole earlier runs left)
+
+    def read():
+        return shared.state, shared.a, shared.dt, repr(shared)
+
+    results = _run_in_threads(lambda: shared.run(y), read, threads=2, runs=3)
     alone = fdcontrol.ObserverController(**_controller_matrices()).discretize(1e-4)
-    sequential = [alone.run(y) for _ in range(6)]
-    matched = sorted(
-        next(i for i, s in enumerate(sequential) if all(map(np.array_equal, (u, r), s)))
-        for u, r in results
-    )
-    assert matched == list(range(6))
+    _assert_each_is_a_different_serial_run(results, [alone.run(y) for _ in range(6)])
     np.testing.assert_array_equal(shared.state, alone.state)
+
+
+def _assert_each_is_a_different_serial_run(results: list, sequential: list) -> None:
+    """The same runs one after another: each threaded run equals a different one of them
+    exactly (it started from the state that whole earlier runs left)."""
+    assert len(results) == len(sequential)
+    matched = sorted(
+        next(i for i, s in enumerate(sequential) if all(map(np.array_equal, result, s)))
+        for result in results
+    )
+    assert matched == list(range(len(sequential)))
+
+
+def _core_plant() -> _core.Plant:
+    """The runtime plant of :func:`_plant` (n = 2, one channel of each signal)."""
+    blocks = {"a": A, "b": B, "bd": B, "bf": B, "c": C, "cz": C}
+    zeros = {key: ZERO for key in ("d", "dd", "df", "dz", "dzd")}
+    return _core.Plant(**blocks, **zeros)
+
+
+def test_one_plant_simulator_from_two_threads_runs_calls_one_after_another():
+    """The open-loop simulator is shared like the controller: whole runs, one after another,
+    each continuing from the state the previous whole run left; no "Already borrowed"."""
+    rng = np.random.default_rng(7)
+    d, u, f = (rng.normal(size=(50_000, 1)) for _ in range(3))
+    # 0.5 s per run at dt = 10 µs: the state after each run still differs (poles -1, -2 /s)
+    shared = _core.PlantSimulator(_core_plant(), 1e-5, "zoh")
+
+    def read():
+        return shared.state, shared.dt
+
+    results = _run_in_threads(lambda: shared.run(d, u, f), read, threads=2, runs=3)
+    alone = _core.PlantSimulator(_core_plant(), 1e-5, "zoh")
+    _assert_each_is_a_different_serial_run(results, [alone.run(d, u, f) for _ in range(6)])
+    np.testing.assert_array_equal(shared.state, alone.state)
+
+
+def test_one_closed_loop_from_two_threads_runs_calls_one_after_another():
+    """The closed loop is shared the same way, through ``run`` and through
+    ``run_with_sensor_faults`` (both hold the loop's lock); no "Already borrowed"."""
+    rng = np.random.default_rng(8)
+    d, f = rng.normal(size=(50_000, 1)), rng.normal(size=(50_000, 1))
+    controller = fdcontrol.ObserverController(**_controller_matrices())
+    # 5 s per run at dt = 0.1 ms: the states after each run still differ (slowest pole -0.47/s)
+    shared = runtime_loop(_plant(), controller, 1e-4)
+    calls = iter([shared.run, lambda *a: _core.run_with_sensor_faults(shared, *a, [])[:6]] * 3)
+
+    def read():
+        return shared.plant_state, shared.controller_state, shared.dt, shared.nc
+
+    results = _run_in_threads(lambda: next(calls)(d, f), read, threads=2, runs=3)
+    alone = runtime_loop(_plant(), controller, 1e-4)
+    _assert_each_is_a_different_serial_run(results, [alone.run(d, f) for _ in range(6)])
+    np.testing.assert_array_equal(shared.plant_state, alone.plant_state)
+    np.testing.assert_array_equal(shared.controller_state, alone.controller_state)
 
 
 def test_one_cusum_from_two_threads_runs_calls_one_after_another():

@@ -267,7 +267,8 @@ class Plant:
 
 @final
 class PlantSimulator:
-    """Open-loop plant simulation, ``method`` "zoh" or "rk4"; the state starts at zero."""
+    """Open-loop plant simulation, ``method`` "zoh" or "rk4"; the state starts at zero.
+    Calls from several threads run one after another, each whole (a lock per object)."""
 
     def __new__(cls, plant: Plant, dt: float, method: str) -> PlantSimulator: ...
     def run(self, d: _Array, u: _Array, f: _Array) -> tuple[_Array, _Array, _Array]:
@@ -281,7 +282,8 @@ class PlantSimulator:
 
 @final
 class ClosedLoop:
-    """Plant and controller in closed loop, sampled every ``dt`` seconds."""
+    """Plant and controller in closed loop, sampled every ``dt`` seconds. Calls from several
+    threads (``run_with_sensor_faults`` too) run one after another, each whole."""
 
     @staticmethod
     def continuous(plant: Plant, controller: ObserverController, dt: float) -> ClosedLoop:

@@ -67,22 +67,20 @@ pub fn run_with_sensor_faults<'py>(
     f: &Bound<'py, PyAny>,
     faults: Vec<FaultSpec>,
 ) -> PyResult<FaultyRun<'py>> {
-    let mut lp = lp.borrow_mut();
-    let lp = &mut lp.inner;
-    let p = lp.plant();
-    let (n, nz, ny, nu, nd, nf) = (p.n(), p.nz(), p.ny(), p.nu(), p.nd(), p.nf());
+    let lp = lp.get();
+    let [n, nz, ny, nu, nd, nf, nc, nr] = lp.sizes(py);
+    let dt = lp.inner.with(py, |lp| lp.dt());
     let core_faults = faults
         .iter()
         .enumerate()
         .map(|(i, s)| fault(py, i, s))
         .collect::<PyResult<Vec<_>>>()?;
     let mut sensors =
-        SensorFaults::new(core_faults, ny, lp.dt()).map_err(|e| crate::errors::to_pyerr(py, e))?;
+        SensorFaults::new(core_faults, ny, dt).map_err(|e| crate::errors::to_pyerr(py, e))?;
     let d = series_arg("d", d, None, Some((nd, "nd")))?;
     let rows = d.as_array().nrows();
     let f = series_arg("f", f, Some((rows, "as `d`")), Some((nf, "nf")))?;
     let (d, f) = (d.as_array(), f.as_array());
-    let (nc, nr) = (lp.nc(), crate::simulate::loop_nr(lp));
     let widths = [n, nc, nz, ny, nu, nr, ny];
     let arrays = widths
         .iter()
@@ -111,7 +109,8 @@ pub fn run_with_sensor_faults<'py>(
     };
     py.detach(|| -> Result<_, Failure> {
         let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
-        run_or_restore(lp, rows, (&d, &f), &mut sensors, &mut series, reading)
+        let mut lp = lp.inner.lock();
+        run_or_restore(&mut lp, rows, (&d, &f), &mut sensors, &mut series, reading)
     })
     .map_err(|e| e.into_pyerr(py))?;
     drop(guards);

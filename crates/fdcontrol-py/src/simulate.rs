@@ -11,6 +11,7 @@ use crate::convert::{
     vector_to_numpy, writable,
 };
 use crate::errors::{Failure, to_pyerr};
+use crate::shared::Shared;
 
 /// `(x, z, y)` of an open-loop run.
 type PlantRun<'py> = (
@@ -123,9 +124,18 @@ fn input_series<'py>(
 
 /// Open-loop simulation of the plant with `d`, `u`, `f` held over each sample of `dt`
 /// seconds; the state starts at zero.
-#[pyclass(module = "fdcontrol._core", name = "PlantSimulator")]
+///
+/// One object may be used from several Python threads: each call holds a lock on the
+/// simulator for its whole duration, so calls run one after another (a `run` is never
+/// interleaved with another call's samples) and a waiting call releases the GIL.
+#[pyclass(module = "fdcontrol._core", name = "PlantSimulator", frozen)]
 pub struct PyPlantSimulator {
-    inner: PlantSimulator,
+    inner: Shared<PlantSimulator>,
+}
+
+/// `(n, nz, ny, nd, nu, nf)` of a plant.
+fn plant_sizes(p: &Plant) -> [usize; 6] {
+    [p.n(), p.nz(), p.ny(), p.nd(), p.nu(), p.nf()]
 }
 
 #[pymethods]
@@ -145,26 +155,26 @@ impl PyPlantSimulator {
         let inner = py
             .detach(|| PlantSimulator::new(plant, dt, method))
             .map_err(|e| to_pyerr(py, e))?;
-        Ok(PyPlantSimulator { inner })
+        Ok(PyPlantSimulator {
+            inner: Shared::new(inner),
+        })
     }
 
     /// `N` samples: `d` `(N, nd)`, `u` `(N, nu)`, `f` `(N, nf)` in (any memory order), the
     /// series `(x, z, y)` of shapes `(N, n)`, `(N, nz)`, `(N, ny)` out, row `k` at `t_k`.
     /// The GIL is released while it runs; on error the state is unchanged.
     fn run<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         d: &Bound<'py, PyAny>,
         u: &Bound<'py, PyAny>,
         f: &Bound<'py, PyAny>,
     ) -> PyResult<PlantRun<'py>> {
-        let sim = &mut self.inner;
-        let p = sim.plant();
-        let (n, nz, ny) = (p.n(), p.nz(), p.ny());
-        let d = series_arg("d", d, None, Some((p.nd(), "nd")))?;
+        let [n, nz, ny, nd, nu, nf] = self.inner.with(py, |sim| plant_sizes(sim.plant()));
+        let d = series_arg("d", d, None, Some((nd, "nd")))?;
         let rows = d.as_array().nrows();
-        let u = input_series("u", u, rows, (p.nu(), "nu"))?;
-        let f = input_series("f", f, rows, (p.nf(), "nf"))?;
+        let u = input_series("u", u, rows, (nu, "nu"))?;
+        let f = input_series("f", f, rows, (nf, "nf"))?;
         let (d, u, f) = (d.as_array(), u.as_array(), f.as_array());
         let (x, z, y) = (
             new_series(py, rows, n)?,
@@ -184,6 +194,7 @@ impl PyPlantSimulator {
                 contiguous("u", &u)?,
                 contiguous("f", &f)?,
             );
+            let mut sim = self.inner.lock();
             let before = sim.state().to_vec();
             if let Err(err) = sim.run(rows, &d, &u, &f, &mut out) {
                 sim.set_state(&before)?;
@@ -199,32 +210,56 @@ impl PyPlantSimulator {
     /// Current state `x[k]`, shape `(n,)` (a copy).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.state())
+        let state = self.inner.with(py, |sim| sim.state().to_vec());
+        vector_to_numpy(py, &state)
     }
 
     /// Sets the state to `x0`, shape `(n,)`, finite.
-    fn set_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
-        let x0 = vector_arg("x0", x0, Some((self.inner.plant().n(), "n")))?;
-        self.inner.set_state(&x0).map_err(|e| to_pyerr(py, e))
+    fn set_state(&self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.inner.with(py, |sim| sim.plant().n());
+        let x0 = vector_arg("x0", x0, Some((n, "n")))?;
+        self.inner
+            .with(py, |sim| sim.set_state(&x0))
+            .map_err(|e| to_pyerr(py, e))
     }
 
     /// Sets the state to zero.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.inner.with(py, |sim| sim.reset());
     }
 
     /// Sample time in seconds.
     #[getter]
-    fn dt(&self) -> f64 {
-        self.inner.dt()
+    fn dt(&self, py: Python<'_>) -> f64 {
+        self.inner.with(py, |sim| sim.dt())
     }
 }
 
 /// Plant and controller in closed loop, sampled every `dt` seconds, `d` and `f` held over
 /// each sample; the algebraic loop between `y` and `u` is solved exactly.
-#[pyclass(module = "fdcontrol._core", name = "ClosedLoop")]
+///
+/// One object may be used from several Python threads (also through
+/// `run_with_sensor_faults`): each call holds a lock on the loop for its whole duration, so
+/// calls run one after another, each one whole, and a waiting call releases the GIL.
+#[pyclass(module = "fdcontrol._core", name = "ClosedLoop", frozen)]
 pub struct PyClosedLoop {
-    pub(crate) inner: ClosedLoop,
+    pub(crate) inner: Shared<ClosedLoop>,
+}
+
+impl PyClosedLoop {
+    fn from_runtime(inner: ClosedLoop) -> Self {
+        PyClosedLoop {
+            inner: Shared::new(inner),
+        }
+    }
+
+    /// `(n, nz, ny, nu, nd, nf, nc, nr)` of the loop.
+    pub(crate) fn sizes(&self, py: Python<'_>) -> [usize; 8] {
+        self.inner.with(py, |lp| {
+            let [n, nz, ny, nd, nu, nf] = plant_sizes(lp.plant());
+            [n, nz, ny, nu, nd, nf, lp.nc(), loop_nr(lp)]
+        })
+    }
 }
 
 #[pymethods]
@@ -244,7 +279,7 @@ impl PyClosedLoop {
         let inner = py
             .detach(|| ClosedLoop::continuous(plant, controller, dt))
             .map_err(|e| to_pyerr(py, e))?;
-        Ok(PyClosedLoop { inner })
+        Ok(PyClosedLoop::from_runtime(inner))
     }
 
     /// Sampled-data loop: the plant discretised by exact ZOH at the controller's `dt`, and
@@ -261,25 +296,22 @@ impl PyClosedLoop {
         let inner = py
             .detach(|| ClosedLoop::sampled(plant, controller))
             .map_err(|e| to_pyerr(py, e))?;
-        Ok(PyClosedLoop { inner })
+        Ok(PyClosedLoop::from_runtime(inner))
     }
 
     /// `N` samples: `d` `(N, nd)` and `f` `(N, nf)` in (any memory order), the series
     /// `(x, xhat, z, y, u, r)` out, row `k` at `t_k`. The GIL is released while it runs; on
     /// error both states are unchanged.
     fn run<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         d: &Bound<'py, PyAny>,
         f: &Bound<'py, PyAny>,
     ) -> PyResult<LoopRun<'py>> {
-        let lp = &mut self.inner;
-        let p = lp.plant();
-        let (n, nz, ny, nu) = (p.n(), p.nz(), p.ny(), p.nu());
-        let (nc, nr) = (lp.nc(), loop_nr(lp));
-        let d = series_arg("d", d, None, Some((p.nd(), "nd")))?;
+        let [n, nz, ny, nu, nd, nf, nc, nr] = self.sizes(py);
+        let d = series_arg("d", d, None, Some((nd, "nd")))?;
         let rows = d.as_array().nrows();
-        let f = input_series("f", f, rows, (p.nf(), "nf"))?;
+        let f = input_series("f", f, rows, (nf, "nf"))?;
         let (d, f) = (d.as_array(), f.as_array());
         let (x, xhat, z) = (
             new_series(py, rows, n)?,
@@ -310,7 +342,7 @@ impl PyClosedLoop {
         };
         py.detach(|| -> Result<_, Failure> {
             let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
-            run_or_restore(lp, rows, &d, &f, &mut series)
+            run_or_restore(&mut self.inner.lock(), rows, &d, &f, &mut series)
         })
         .map_err(|e| e.into_pyerr(py))?;
         drop(guards);
@@ -320,49 +352,55 @@ impl PyClosedLoop {
     /// Plant state `x`, shape `(n,)` (a copy).
     #[getter]
     fn plant_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.plant_state())
+        let state = self.inner.with(py, |lp| lp.plant_state().to_vec());
+        vector_to_numpy(py, &state)
     }
 
     /// Controller state `x̂`, shape `(nc,)` (a copy).
     #[getter]
     fn controller_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        vector_to_numpy(py, self.inner.controller_state())
+        let state = self.inner.with(py, |lp| lp.controller_state().to_vec());
+        vector_to_numpy(py, &state)
     }
 
     /// Sets the plant state to `x0`, shape `(n,)`, finite.
-    fn set_plant_state(&mut self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
-        let x0 = vector_arg("x0", x0, Some((self.inner.plant().n(), "n")))?;
-        self.inner.set_plant_state(&x0).map_err(|e| to_pyerr(py, e))
+    fn set_plant_state(&self, py: Python<'_>, x0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let n = self.inner.with(py, |lp| lp.plant().n());
+        let x0 = vector_arg("x0", x0, Some((n, "n")))?;
+        self.inner
+            .with(py, |lp| lp.set_plant_state(&x0))
+            .map_err(|e| to_pyerr(py, e))
     }
 
     /// Sets the controller state to `xhat0`, shape `(nc,)`, finite.
-    fn set_controller_state(&mut self, py: Python<'_>, xhat0: &Bound<'_, PyAny>) -> PyResult<()> {
-        let xhat0 = vector_arg("xhat0", xhat0, Some((self.inner.nc(), "nc")))?;
+    fn set_controller_state(&self, py: Python<'_>, xhat0: &Bound<'_, PyAny>) -> PyResult<()> {
+        let nc = self.inner.with(py, |lp| lp.nc());
+        let xhat0 = vector_arg("xhat0", xhat0, Some((nc, "nc")))?;
         self.inner
-            .set_controller_state(&xhat0)
+            .with(py, |lp| lp.set_controller_state(&xhat0))
             .map_err(|e| to_pyerr(py, e))
     }
 
     /// Sets both states to zero.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.inner.with(py, |lp| lp.reset());
     }
 
     /// Sample time in seconds (the RK4 step of the continuous loop).
     #[getter]
-    fn dt(&self) -> f64 {
-        self.inner.dt()
+    fn dt(&self, py: Python<'_>) -> f64 {
+        self.inner.with(py, |lp| lp.dt())
     }
 
     /// Number of controller states `nc`.
     #[getter]
-    fn nc(&self) -> usize {
-        self.inner.nc()
+    fn nc(&self, py: Python<'_>) -> usize {
+        self.inner.with(py, |lp| lp.nc())
     }
 }
 
 /// Number of residuals of the loop's controller (0 without one).
-pub(crate) fn loop_nr(lp: &ClosedLoop) -> usize {
+fn loop_nr(lp: &ClosedLoop) -> usize {
     match (lp.continuous_controller(), lp.discrete_controller()) {
         (Some(k), _) => k.nr(),
         (None, Some(k)) => k.nr(),

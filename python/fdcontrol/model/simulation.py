@@ -178,7 +178,8 @@ def simulate(
 
 def runtime_loop(plant, controller, dt: float, method: str = "zoh") -> _core.ClosedLoop:
     """The runtime's closed loop of ``plant`` and ``controller`` (arguments as for
-    :func:`simulate`), both states zero; errors as :func:`simulate` raises them."""
+    :func:`simulate`), both states zero; errors as :func:`simulate` raises them. Calls on it
+    from several threads run one after another, each whole (docs/toolbox.md, Threads)."""
     return _runtime_loop(plant, controller, dt, method)[0]
 
 
