@@ -30,9 +30,9 @@ Rates are in alarms per hour per channel.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -45,6 +45,8 @@ from fdcontrol.design.detection import threshold_for_arl0
 from fdcontrol.errors import ParameterError
 from fdcontrol.model.simulation import runtime_loop
 from fdcontrol.runtime import Cusum
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "MIN_EXCEEDANCES",
@@ -177,15 +179,11 @@ def runs_needed(false_alarm_rate: float, monitored_seconds: float) -> int:
     return math.ceil(MIN_EXCEEDANCES / p)
 
 
-def _stderr_progress(done: int, total: int, label: str) -> None:
-    """A progress bar on stderr, redrawn at every tenth of the runs."""
-    if done != total and done % max(total // 10, 1):
-        return
-    width = 30
-    filled = width * done // max(total, 1)
-    end = "\n" if done == total else ""
-    print(f"\r  {label:<12} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs",
-          end=end, file=sys.stderr, flush=True)  # fmt: skip
+def _log_progress(done: int, total: int, label: str) -> None:
+    """The default progress report: an INFO record on this module's logger at every quarter
+    of the runs (the ``fdcontrol`` command shows it on stderr)."""
+    if done == total or done % max(total // 4, 1) == 0:
+        logger.info("  %-12s %d/%d runs", label, done, total)
 
 
 def residual_runs(
@@ -381,7 +379,7 @@ def calibrate_threshold(
     calibration_runs: int | None = None, validation_runs: int = 200,
     standardisation_runs: int = 20, max_runs: int = 20_000, seed: int = 0,
     confidence: float = 0.95, workers: int | None = None,
-    progress: Progress | None = _stderr_progress,
+    progress: Progress | None = _log_progress,
 ) -> ThresholdCalibration:  # fmt: skip
     """Choose ``h`` per residual channel for ``false_alarm_rate`` (alarms/hour/channel) at
     drift ``k`` (units of ``sigma``: scalar, per channel, or a function of the

@@ -14,6 +14,7 @@ it; a run with no alarm by the end of the run is a missed detection.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -33,6 +34,8 @@ from fdcontrol.errors import ParameterError
 from fdcontrol.model import sensor_faults as sf
 from fdcontrol.paper import track
 from fdcontrol.runtime import Cusum
+
+logger = logging.getLogger(__name__)
 
 #: Fault sizes of the short form (``fdcontrol reproduce``): bias faults (m).
 SHORT_BIAS_SIZES = (0.001, 0.003, 0.01)
@@ -325,7 +328,7 @@ def isolation(setup, cal, sensors, runs: int, seed: int) -> dict:
 
 
 def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float, short: bool,
-             seed: int = 0, progress=print) -> dict:  # fmt: skip
+             seed: int = 0, progress=None) -> dict:  # fmt: skip
     """Calibrate, evaluate and write ``evaluation.json``, the figures and the controller file
     with the calibrated CUSUM (``controller_evaluated.json``) into ``out_dir``."""
     import dataclasses
@@ -336,6 +339,7 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
     from fdcontrol.controller_file import save_controller
     from fdcontrol.paper import evaluation_figures as figs
 
+    progress = logger.info if progress is None else progress
     started, out, p = time.perf_counter(), Path(out_dir), plan(short)
     out.mkdir(parents=True, exist_ok=True)
     cal = calibrate_setup(setup, p, false_alarm_rate, min_fault, seed)
