@@ -7,7 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
@@ -262,8 +262,8 @@ def test_without_faults():
 def _staircase(rng, a11_eigs, a22_eigs, m):
     """(A, B) = T [[A11, A12], [0, A22]] T^-1, T [B1; 0]: the modes of A22 are uncontrollable.
 
-    A11 is a random matrix with the requested eigenvalues, (A11, B1) is controllable with
-    probability one.
+    A11 is a random matrix with the requested eigenvalues and (A11, B1) is controllable with
+    a margin (draws without one are discarded), so the uncontrollable modes are known exactly.
     """
     k, r = len(a11_eigs), len(a22_eigs)
     n = k + r
@@ -289,8 +289,20 @@ def _staircase(rng, a11_eigs, a22_eigs, m):
     a[k:, k:] = with_eigs(a22_eigs)
     b = np.zeros((n, m))
     b[:k] = rng.standard_normal((k, m))
+    _assume_robustly_controllable(a[:k, :k], b[:k])
     t = rng.standard_normal((n, n)) + 3 * np.eye(n)
     return t @ a @ np.linalg.inv(t), t @ b
+
+
+def _assume_robustly_controllable(a11: np.ndarray, b1: np.ndarray) -> None:
+    """The construction's own premise, checked where it is well conditioned (before the
+    similarity T): (A11, B1) is controllable with a margin. A random draw is controllable with
+    probability one but may be nearly uncontrollable in floating point; such draws say nothing
+    about the code under test and are discarded."""
+    k = len(a11)
+    ctrb = np.hstack([np.linalg.matrix_power(a11, i) @ b1 for i in range(k)])
+    s = np.linalg.svd(ctrb / np.linalg.norm(ctrb, 2), compute_uv=False)
+    assume(s[-1] > 1e-6)
 
 
 def _eig_list(draw, count):
@@ -340,10 +352,6 @@ def test_pbh_finds_exactly_the_constructed_uncontrollable_modes(case):
     _same_modes(p.uncontrollable_modes(), a22_eigs)
     _same_modes(p.unstabilizable_modes(), [lam for lam in a22_eigs if lam.real >= 0])
     assert p.is_stabilizable() == all(lam.real < 0 for lam in a22_eigs)
-    # independent check: the controllability matrix loses exactly one rank per such mode
-    ctrb = np.hstack([np.linalg.matrix_power(a, i) @ b for i in range(a.shape[0])])
-    s = np.linalg.svd(ctrb / np.linalg.norm(ctrb, 2), compute_uv=False)
-    assert int(np.sum(s > 1e-9)) == a.shape[0] - len(a22_eigs)
 
 
 @settings(max_examples=60, deadline=None)
@@ -356,10 +364,6 @@ def test_pbh_detectability_is_the_dual_test(case):
     _same_modes(p.unobservable_modes(), a22_eigs)
     _same_modes(p.undetectable_modes(), [lam for lam in a22_eigs if lam.real >= 0])
     assert p.is_detectable() == all(lam.real < 0 for lam in a22_eigs)
-    obsv = np.vstack([ct.T @ np.linalg.matrix_power(at.T, i) for i in range(at.shape[0])])
-    assert np.linalg.matrix_rank(obsv / np.linalg.norm(obsv, 2), tol=1e-9) == at.shape[0] - len(
-        a22_eigs
-    )
 
 
 @settings(max_examples=40, deadline=None)
