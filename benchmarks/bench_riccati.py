@@ -18,8 +18,9 @@ timings are this machine's, on 2 shared cores.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from fdcontrol.errors import FdcontrolError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import paper_plant
 from fdcontrol.runtime.observer import ObserverController
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from slicot_peer import hinfsyn_in_child
 
 FIELDS = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")
 
@@ -80,36 +84,6 @@ def certified_norm(plant: Plant, k: IoController) -> str:
     return f"{cert.gamma_verified:.6g}"
 
 
-def _slicot_child(p: LmiPlant, queue) -> None:
-    import control
-
-    g = generalized_plant(p)
-    ny, ncon = g.C2.shape[0], g.B2.shape[1]
-    d = np.block([[g.D11, g.D12], [g.D21, np.zeros((ny, ncon))]])
-    sys = control.ss(g.A, np.hstack([g.B1, g.B2]), np.vstack([g.C1, g.C2]), d)
-    t0 = time.perf_counter()
-    k, _, gam, _ = control.hinfsyn(sys, ny, ncon)
-    queue.put((time.perf_counter() - t0, float(gam), k.A, k.B, k.C, k.D))
-
-
-def run_slicot(p: LmiPlant, timeout: float):
-    """(seconds, γ, IoController) from ``control.hinfsyn`` in a child process, or a reason."""
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_slicot_child, args=(p, queue))
-    proc.start()
-    proc.join(timeout)
-    if proc.is_alive():
-        proc.terminate()
-        proc.join()
-        return f"timeout after {timeout:g} s"
-    if queue.empty():
-        return f"failed (exit code {proc.exitcode})"
-    secs, gam, a, b, c, d = queue.get()
-    nu = p.B.shape[1]
-    return secs, gam, IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
-
-
 def rows_for(plant: Plant, lmi_max_n: int, slicot_timeout: float) -> list[str]:
     p = lmi_plant(plant)
     out = []
@@ -120,7 +94,7 @@ def rows_for(plant: Plant, lmi_max_n: int, slicot_timeout: float) -> list[str]:
         f"| {plant.name} | Riccati | {t_ric:.3f} | {g_ric:.6g} | {norm} | 1 | 1 |"
         f" {sol.diagnostics.iterations} level tests; limit {sol.diagnostics.lower_reason[:4]} |"
     )
-    res = run_slicot(p, slicot_timeout)
+    res = hinfsyn_in_child(generalized_plant(p), p.B.shape[1], slicot_timeout)
     if isinstance(res, str):
         out.append(f"| {plant.name} | hinfsyn (SB10AD) | | | | | | {res} |")
     else:

@@ -18,17 +18,20 @@ Nothing is asserted; timings are this machine's, on 2 shared cores. Best of ``--
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.reconstruct import IoController
 from fdcontrol.design.synthesis import synthesize, with_free_gains
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.errors import FdcontrolError
 from fdcontrol.paper import paper_plant
 from fdcontrol.paper.weighted_railway import railway_weighted_plant
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from slicot_peer import hinfsyn_in_child
 
 
 def best_of(repeat: int, run):
@@ -40,43 +43,16 @@ def best_of(repeat: int, run):
     return min(times), out
 
 
-def _slicot_child(g, queue) -> None:
-    import control
-
-    ny, ncon = g.C2.shape[0], g.B2.shape[1]
-    d = np.block([[g.D11, g.D12], [g.D21, np.zeros((ny, ncon))]])
-    sys = control.ss(g.A, np.hstack([g.B1, g.B2]), np.vstack([g.C1, g.C2]), d)
-    t0 = time.perf_counter()
-    k, _, gam, _ = control.hinfsyn(sys, ny, ncon)
-    queue.put((time.perf_counter() - t0, float(gam), k.A, k.B, k.C, k.D))
-
-
-def run_slicot(g, timeout: float):
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_slicot_child, args=(g, queue))
-    proc.start()
-    proc.join(timeout)
-    if proc.is_alive():
-        proc.terminate()
-        proc.join()
-        return f"timeout after {timeout:g} s"
-    if queue.empty():
-        return f"failed (exit code {proc.exitcode})"
-    return queue.get()
-
-
 def slicot_row(wp, timeout: float, ours: float) -> str:
     """SB10AD on the loop-shifted plant; its controller is for y₀ = y − D u, certified on the
     loop-shifted augmented plant (the loop shift is exact, so the norm is the true one)."""
     aug = wp.augmented
-    res = run_slicot(aug.generalized(), timeout)
+    nu = wp.plant.nu
+    res = hinfsyn_in_child(aug.generalized(), nu, timeout)
     if isinstance(res, str):
         return f"| hinfsyn (SB10AD), same plant | | | | {res} |"
-    secs, gam, a, b, c, d = res
-    nu = wp.plant.nu
-    k = IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
-    controller = with_free_gains(k, np.zeros((a.shape[0], nu)), np.zeros((aug.nf, nu)))
+    secs, gam, k = res
+    controller = with_free_gains(k, np.zeros((k.a.shape[0], nu)), np.zeros((aug.nf, nu)))
     shifted = type(aug)(**{**aug.__dict__, "D22": np.zeros_like(aug.D22)})
     try:
         cert = certify_weighted(shifted, controller)

@@ -18,11 +18,9 @@ def _matrix(design, loads, speeds, value) -> np.ndarray:
 
 def heat_map(path: Path, section) -> Path:
     """γ and centre comfort over (load, speed) for both designs: a 2 x 2 grid of maps."""
-    import matplotlib
+    from fdcontrol.paper.figures import _pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     loads, speeds = section.loads, section.speeds
     designs = (section.nominal, section.multimodel)
     quantities = (("certified γ (weighted loop)", lambda p: p.gamma),

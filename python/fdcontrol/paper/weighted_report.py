@@ -54,11 +54,9 @@ class WeightedSection(Section):
 
 def time_figure(path: Path, runs: dict) -> Path:
     """Body-centre acceleration, front actuator force and front stroke against time."""
-    import matplotlib
+    from fdcontrol.paper.figures import _pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     rows = (("z", 0, "Z3c'' (m/s²)"), ("u", 0, "Ul (N)"), ("stroke", 0, "Z3l - Z1l (m)"))
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for ax, (key, col, label) in zip(axes, rows, strict=True):
