@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from fdcontrol.model.discrete_norms import dfreqresp
 from fdcontrol.model.norms import freqresp
 
 #: The blocks of ``T_inf`` (9) drawn by :func:`singular_values`: label -> (outputs, inputs).
@@ -136,12 +137,7 @@ def channel_response(a, b, c, d, omega: np.ndarray, dt: float | None = None) -> 
     ``z = e^{jω dt}`` (discrete), shape ``(len(omega), p, m)``."""
     if dt is None:
         return freqresp(a, b, c, d, omega)
-    n = a.shape[0]
-    out = np.empty((omega.size, c.shape[0], b.shape[1]), dtype=complex)
-    for k, w in enumerate(omega):
-        z = np.exp(1j * w * dt)
-        out[k] = c @ np.linalg.solve(z * np.eye(n) - a, b) + d if n else d
-    return out
+    return dfreqresp(a, b, c, d, np.asarray(omega) * dt)
 
 
 def pole_map(poles, *, alpha: float | None = None, rho: float | None = None,

@@ -174,9 +174,7 @@ pub struct SensorFaults {
 impl SensorFaults {
     /// Faults for a loop with `ny` sensors sampled every `dt` seconds, starting at sample 0.
     pub fn new(faults: Vec<SensorFault>, ny: usize, dt: f64) -> Result<Self> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(CoreError::parameter("dt", dt, "need a finite dt > 0"));
-        }
+        crate::discretize::check_dt(dt)?;
         for (i, fault) in faults.iter().enumerate() {
             fault.validate(i, ny)?;
         }

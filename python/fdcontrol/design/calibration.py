@@ -203,7 +203,6 @@ def residual_runs(
     def one(seed: int) -> np.ndarray:
         d = np.asarray(disturbance(int(seed)), dtype=np.float64)
         loop = loop_of()
-        loop.set_controller_state(np.zeros(loop.nc))
         return loop.run(d, np.zeros((d.shape[0], nf)))[5][warmup_samples:]
 
     workers = workers or os.cpu_count() or 1

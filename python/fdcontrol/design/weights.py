@@ -26,6 +26,7 @@ import scipy.signal
 
 from fdcontrol._arrays import as_matrix
 from fdcontrol.errors import InputError, ParameterError, ShapeError
+from fdcontrol.model.norms import freqresp
 
 #: A weight is stable when every pole has ``Re λ < −STABILITY_TOL·max(1, ‖A‖₂)`` (1/s).
 STABILITY_TOL = 1e-9
@@ -99,15 +100,7 @@ class Weight:
 
     def freqresp(self, omega) -> np.ndarray:
         """``W(jω)`` at the frequencies ``omega`` (rad/s), shape ``(len(omega), p, m)``."""
-        omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        out = np.empty((omega.size, self.outputs, self.inputs), dtype=complex)
-        for i, w in enumerate(omega):
-            if self.n == 0:
-                out[i] = self.D
-            else:
-                out[i] = self.C @ np.linalg.solve(1j * w * np.eye(self.n) - self.A, self.B)
-                out[i] += self.D
-        return out
+        return freqresp(self.A, self.B, self.C, self.D, omega)
 
     def renamed(self, name: str) -> Weight:
         """The same weight under another name."""

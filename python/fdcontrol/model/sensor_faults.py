@@ -254,7 +254,6 @@ def simulate_sensor_faults(
         The plant's own fault inputs (eqs. (1), (3)); default zero.
     """
     loop = runtime_loop(plant, controller, dt, "zoh")
-    loop.set_controller_state(np.zeros(loop.nc))
     d = as_float_array("d", d)
     n_samples = d.shape[0] if d.ndim == 2 else 0
     f = np.zeros((n_samples, plant.Bf.shape[1])) if f is None else as_float_array("f", f)
