@@ -149,10 +149,66 @@ def test_gamma_tends_to_the_continuous_gamma_as_dt_tends_to_zero():
     assert gaps[2] <= 0.01 * gamma_c
 
 
+def _delta_poles(p: Plant, k: DiscreteController) -> np.ndarray:
+    """``δ = (z - 1)/dt`` for the closed-loop poles ``z``, the loop formed by explicit block
+    formulas (:func:`_closed_loop_sweep`'s), not by the certificate."""
+    m = k.matrices()
+    dh, c = m["d"], m["c"]
+    a_cl = np.block([[p.A + p.B @ dh @ p.C, p.B @ c],
+                     [m["b_u"] @ dh @ p.C + m["b_y"] @ p.C, m["a"] + m["b_u"] @ c]])  # fmt: skip
+    return (np.linalg.eigvals(a_cl) - 1.0) / p.dt
+
+
+def test_delta_disc_rho_is_respected():
+    p = _discrete_plant(5)
+    free = synthesize(p)
+    rho = 4.0  # |z - 1| <= rho dt = 0.4
+    assert np.max(np.abs(_delta_poles(p, free.controller))) > rho  # the region is active
+    design = synthesize(p, rho=rho, alpha=0.5)
+    delta = _delta_poles(p, design.controller)
+    assert np.max(np.abs(delta)) <= rho * (1 + 1e-6)
+    assert np.max(np.abs(1.0 + p.dt * delta)) <= np.exp(-0.5 * p.dt) * (1 + 1e-6)
+    assert design.gamma_min >= free.gamma_min * (1 - 1e-4)
+    assert design.certified
+
+
+def test_delta_sector_min_damping_is_respected():
+    p = _discrete_plant(6)
+    zeta = 0.9
+    slope = np.tan(np.arccos(zeta))
+    free = synthesize(p)
+    d_free = _delta_poles(p, free.controller)
+    assert np.any(np.abs(d_free.imag) > slope * -d_free.real)  # the region is active
+    design = synthesize(p, min_damping=zeta)
+    delta = _delta_poles(p, design.controller)
+    assert np.all(np.abs(delta.imag) <= slope * -delta.real + 1e-6 * np.abs(delta))
+    assert design.certified
+
+
+def test_gamma_with_alpha_and_rho_tends_to_the_continuous_gamma():
+    # rho = 3 is active here: without it γ_min = 1 and the poles reach |λ| = 14
+    cont = oscillator(10.0, 0.3)
+    region = {"alpha": 0.5, "rho": 3.0}
+    gamma_c = synthesize(cont, **region).gamma_min
+    assert gamma_c > 1.1
+    gaps = [abs(synthesize(cont.discretize(dt), **region).gamma_min - gamma_c)
+            for dt in (0.1, 0.01, 1e-3)]  # fmt: skip
+    assert gaps[2] < gaps[0]
+    assert gaps[2] <= 0.01 * gamma_c
+
+
+def test_stabilizing_b_u_makes_the_observer_schur():
+    p = _discrete_plant(7)
+    design = synthesize(p, b_u="stabilizing")
+    plain = synthesize(p)
+    k = design.controller
+    assert np.max(np.abs(np.linalg.eigvals(k.a))) < 1
+    assert design.gamma_verified == pytest.approx(plain.gamma_verified, rel=1e-3)
+
+
 def test_options_of_one_time_domain_are_refused_in_the_other():
     p = _discrete_plant(6)
-    for kwargs in ({"rho": 10.0}, {"min_damping": 0.5}, {"method": "riccati"},
-                   {"b_u": "stabilizing"}, {"max_speed": 100.0}):  # fmt: skip
+    for kwargs in ({"method": "riccati"}, {"max_speed": 100.0}):
         with pytest.raises(errors.ParameterError, match="discrete"):
             synthesize(p, **kwargs)
     with pytest.raises(errors.ParameterError, match="radius"):

@@ -402,20 +402,23 @@ def _lmi12_structure(p: LmiPlant) -> _Lmi12Structure:
 
 
 def _region_rows(s: _Lmi12Structure, region: PoleRegion | None) -> list[_Rows]:
-    """Chilali-Gahinet LMIs of the region (each ``<= -margin·I``), cached per parameter."""
+    """Chilali-Gahinet LMIs of the region (each ``<= -margin·I``), cached per parameter.
+
+    In delta form (``s.dt`` set) ``alpha``/``radius`` are the disc ``|z| <= r`` and ``rho``,
+    ``min_damping`` the continuous LMIs on the delta block (regions of ``δ = (z - 1)/dt``)."""
     if region is None or region.is_empty_constraint():
         return []
     a_blk, x_blk, nv = s.a_blk, s.x_blk, s.layout.nvar
-    if s.dt is not None:
-        radius = discrete.disc_radius(region.alpha, region.radius, s.dt)
+    out = []
+    radius = None if s.dt is None else discrete.disc_radius(region.alpha, region.radius, s.dt)
+    if radius is not None:
         key = ("disc", radius)
         if key not in s.rows:
             s.rows[key] = _psd_rows(
                 _bmat(discrete.disc_blocks(a_blk, x_blk, radius, s.dt), nv), 1.0
             )
-        return [s.rows[key]]
-    out = []
-    if region.alpha is not None:
+        out.append(s.rows[key])
+    elif s.dt is None and region.alpha is not None:
         key = ("alpha", float(region.alpha))
         if key not in s.rows:
             s.rows[key] = _psd_rows(-(a_blk + a_blk.T + x_blk * (2.0 * region.alpha)), 1.0)

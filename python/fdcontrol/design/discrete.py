@@ -33,6 +33,15 @@ reconstruction (13) applied to the delta plant gives the delta controller, and
 ``[[r𝒳, √h (c𝒳 + 𝒜)], [√h (c𝒳 + 𝒜)ᵀ, -(𝒜 + 𝒜ᵀ) - 2c𝒳]] > 0`` with ``c = (1 - r)/h`` (for
 ``r = e^{-αh}`` the continuous decay-rate LMI as ``h → 0``).
 
+The closed loop in delta form is ``𝔸_δ = (𝔸 - I)/h`` and ``𝒜 = Π₁ᵀ P 𝔸_δ Π₁``, so every
+continuous Chilali-Gahinet region LMI written on ``𝒜`` (with ``𝒳``) is exactly that region for
+the delta poles ``δ = (z - 1)/h``: ``rho`` is ``[[-ρ𝒳, 𝒜], [𝒜ᵀ, -ρ𝒳]] < 0``, the disc
+``|δ| <= ρ``, i.e. ``|z - 1| <= ρ h`` (centre 1, radius ``ρ h``; it tends to ``|s| <= ρ``
+as ``h → 0``); ``min_damping = ζ`` is the sector ``|Im δ| <= tan(acos ζ) (-Re δ)``, a cone
+of half-angle ``acos ζ`` with apex ``z = 1`` opening towards ``z < 1`` (it tends to the
+continuous damping sector, but for finite ``h`` it is not the image ``e^{sh}`` of that sector,
+a spiral-bounded region that no LMI describes exactly).
+
 The block builders take the blocks of either formulation (cvxpy expressions or the conic
 path's affine maps) and return nested lists for that formulation's ``bmat``.
 """

@@ -284,18 +284,21 @@ def region_constraints(
 
     ``𝒜 + 𝒜ᵀ + 2α𝒳 < 0`` (decay rate α, 1/s), ``[[-ρ𝒳, 𝒜], [𝒜ᵀ, -ρ𝒳]] < 0`` (disc of radius
     ρ, rad/s) and the sector of half-angle ``acos ζ`` (damping ζ), each ``<= -margin·I``. With
-    ``dt`` (discrete plant): the disc ``|z| <= r`` of :func:`fdcontrol.design.discrete.disc_radius`.
+    ``dt`` (discrete plant, delta form): ``alpha``/``radius`` give the disc ``|z| <= r`` of
+    :func:`fdcontrol.design.discrete.disc_radius`, and ``rho``, ``min_damping`` the same disc
+    and sector LMIs on the delta block, i.e. regions of ``δ = (z - 1)/dt``
+    (:mod:`fdcontrol.design.discrete`).
     """
     if region is None or region.is_empty_constraint():
         return []
     a_blk, x_blk = blocks.a, blocks.x
     size = x_blk.shape[0]
-    if dt is not None:
-        radius = discrete.disc_radius(region.alpha, region.radius, dt)
-        rows = discrete.disc_blocks(a_blk, x_blk, radius, dt)
-        return [_sym(cp.bmat(rows)) >> margin * np.eye(2 * size)]
     out = []
-    if region.alpha is not None:
+    radius = None if dt is None else discrete.disc_radius(region.alpha, region.radius, dt)
+    if radius is not None:
+        rows = discrete.disc_blocks(a_blk, x_blk, radius, dt)
+        out.append(_sym(cp.bmat(rows)) >> margin * np.eye(2 * size))
+    elif dt is None and region.alpha is not None:
         out.append(_sym(a_blk + a_blk.T + 2.0 * region.alpha * x_blk) << -margin * np.eye(size))
     if region.rho is not None:
         disc = cp.bmat([[-region.rho * x_blk, a_blk], [a_blk.T, -region.rho * x_blk]])

@@ -350,8 +350,10 @@ def synthesize(
         given, the conditioning objective is always used.
     alpha, rho, min_damping
         Closed-loop pole region: ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping
-        ratio ``>= min_damping``. For a discrete plant only ``alpha`` (as ``|z| <=
-        e^{-alpha dt}``) and ``radius`` apply.
+        ratio ``>= min_damping``. For a discrete plant (poles ``z``, ``δ = (z - 1)/dt``):
+        ``alpha`` is ``|z| <= e^{-alpha dt}``, ``rho`` is ``|δ| <= rho``, i.e.
+        ``|z - 1| <= rho dt``, and ``min_damping`` is the sector ``|Im δ| <= tan(acos ζ)
+        (-Re δ)``, a cone with apex ``z = 1`` (each the continuous region as ``dt → 0``).
     radius
         Discrete plants only: closed-loop poles ``|z| <= radius``, ``0 < radius <= 1``.
     strictly_proper
@@ -364,7 +366,8 @@ def synthesize(
         beside another controller). ``b_u="stabilizing"`` chooses ``B̂u`` so that ``Â`` is
         Hurwitz: ``B̂u = P Ĉᵀ`` from the filter Riccati equation of ``(Ā, Ĉ)`` with a tiny
         state weight, which mirrors the unstable poles of ``Ā`` into the left half-plane and
-        barely moves the stable ones (``B̂u = 0`` when ``Ā`` is already Hurwitz).
+        barely moves the stable ones (``B̂u = 0`` when ``Ā`` is already Hurwitz). For a
+        discrete plant the same with the discrete Riccati equation: ``Â`` Schur.
     scale
         Scale states, inputs and outputs before solving, and solve a second time in state
         coordinates where ``X`` and ``Y`` are balanced (recommended: this problem class is
@@ -1037,13 +1040,13 @@ def map_back(
     """
     n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
     io_true = loop_shift_back(io_shifted, plant.D)
+    dt = getattr(plant, "dt", None)
     if options.b_u == "stabilizing":
-        b_u = stabilizing_b_u(io_true.a, io_true.c)
+        b_u = stabilizing_b_u(io_true.a, io_true.c, discrete=dt is not None)
     else:
         b_u = _matrix(options.b_u, (n, nu))
     d_ru = _matrix(options.d_ru, (nf, nu))
     pair = (with_free_gains(io_true, b_u, d_ru), with_free_gains(io_shifted, b_u, d_ru))
-    dt = getattr(plant, "dt", None)
     if dt is None:
         return pair
     return tuple(discrete.as_discrete_controller(k, dt) for k in pair)
@@ -1116,17 +1119,14 @@ def _check_domain(plant, o: dict) -> None:
             raise ParameterError("`radius` (|z| <= radius) is for discrete-time plants only")
         return
     unsupported = {
-        "rho": o["rho"] is not None,
-        "min_damping": o["min_damping"] is not None,
         "max_speed": o["max_speed"] is not None,
-        "b_u='stabilizing'": isinstance(o["b_u"], str) and o["b_u"] == "stabilizing",
         f"method={o['method']!r}": o["method"] not in ("auto", "lmi"),
     }
     bad = [name for name, given in unsupported.items() if given]
     if bad:
         raise ParameterError(
             f"discrete-time plant (dt = {plant.dt!r} s): {', '.join(bad)} not supported; the "
-            "discrete synthesis is LMI (12) with a disc region (alpha, radius)"
+            "discrete synthesis is LMI (12) with the regions alpha, radius, rho, min_damping"
         )
 
 
@@ -1316,8 +1316,11 @@ def _balance(k: IoController) -> IoController:
     )
 
 
-def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """A gain ``B̂u`` with ``Ā - B̂u Ĉ`` Hurwitz (see ``b_u`` in :func:`synthesize`).
+def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray, discrete: bool = False) -> np.ndarray:
+    """A gain ``B̂u`` with ``Ā - B̂u Ĉ`` Hurwitz (see ``b_u`` in :func:`synthesize`); with
+    ``discrete``, Schur (``|λ| < 1``): the Kalman gain ``Ā P Ĉᵀ (I + Ĉ P Ĉᵀ)⁻¹`` of the
+    discrete filter Riccati equation with a tiny state weight, which mirrors the poles outside
+    the unit circle to ``1/λ̄`` and barely moves the others.
 
     Raises
     ------
@@ -1325,16 +1328,26 @@ def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray) -> np.ndarray:
         ``(Ā, Ĉ)`` is not detectable, so no such gain exists.
     """
     n, nu = a_bar.shape[0], c.shape[0]
-    if n == 0 or np.max(np.linalg.eigvals(a_bar).real) < 0:
+
+    def stable(a):
+        lam = np.linalg.eigvals(a)
+        return bool(np.max(np.abs(lam)) < 1) if discrete else bool(np.max(lam.real) < 0)
+
+    if n == 0 or stable(a_bar):
         return np.zeros((n, nu))
     scale = np.linalg.norm(c, 2)
     c_n = c / scale if scale > 0 else c
+    riccati_eq = scipy.linalg.solve_discrete_are if discrete else scipy.linalg.solve_continuous_are
     try:
-        p = scipy.linalg.solve_continuous_are(a_bar.T, c_n.T, 1e-9 * np.eye(n), np.eye(nu))
+        p = riccati_eq(a_bar.T, c_n.T, 1e-9 * np.eye(n), np.eye(nu))
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SynthesisError(f"no stabilising B̂u: (Ā, Ĉ) is not detectable ({exc})") from exc
-    b_u = p @ c_n.T / (scale if scale > 0 else 1.0)
-    if not np.max(np.linalg.eigvals(a_bar - b_u @ c).real) < 0:
+    if discrete:
+        gain = a_bar @ p @ c_n.T @ np.linalg.inv(np.eye(nu) + c_n @ p @ c_n.T)
+    else:
+        gain = p @ c_n.T
+    b_u = gain / (scale if scale > 0 else 1.0)
+    if not stable(a_bar - b_u @ c):
         raise SynthesisError("no stabilising B̂u: (Ā, Ĉ) is not detectable")
     return b_u
 
