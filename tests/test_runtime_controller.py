@@ -261,3 +261,49 @@ def test_existing_continuous_to_scipy_is_unchanged():
     assert sys.dt is None
     for got, want in zip((sys.A, sys.B, sys.C, sys.D), k.io_matrices(), strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+def _sorted(z: np.ndarray) -> np.ndarray:
+    return np.sort_complex(np.round(np.asarray(z, dtype=complex), 12))
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 8), log_dt=st.floats(-4, -1.5), seed=st.integers(0, 2**32 - 1))
+def test_discrete_poles_of_a_zoh_controller_without_feedback_are_e_to_the_s_dt(n, log_dt, seed):
+    """With ``Ĉ = 0`` the held control does not feed the state, so the poles of the ZOH are
+    ``z = e^{s dt}`` for the eigenvalues ``s`` of ``Â`` and the fastest mode is ``max |s|``."""
+    dt = 10.0**log_dt
+    k = random_controller(seed, n, 1, 2, 1)
+    speed = np.max(np.abs(np.linalg.eigvals(k.a)))
+    k = k.replace(c=np.zeros_like(k.c), a=k.a * min(1.0, 1.0 / (speed * dt)))  # |s dt| <= 1
+    s = scipy.linalg.eigvals(k.a)
+    discrete = k.discretize(dt)
+    np.testing.assert_allclose(_sorted(discrete.poles()), _sorted(np.exp(s * dt)), atol=1e-9)
+    assert discrete.fastest_mode() == pytest.approx(float(np.max(np.abs(s))), rel=1e-8)
+    assert discrete.fastest_mode() == pytest.approx(k.fastest_mode(), rel=1e-8)
+
+
+def test_discrete_poles_are_those_of_the_runtime_state_recursion():
+    """The runtime's state map with ``y = 0``, read column by column from ``step`` (state
+    ``e_i`` in, ``M e_i`` out), has the eigenvalues :meth:`DiscreteController.poles` gives."""
+    k = random_controller(21, 5, 2, 3, 2).discretize(0.05)
+    columns = []
+    for i in range(k.n):
+        k.set_state(np.eye(k.n)[i])
+        k.step(np.zeros(k.ny))
+        columns.append(k.state)
+    recursion = np.column_stack(columns)
+    z = scipy.linalg.eigvals(recursion)
+    np.testing.assert_allclose(_sorted(k.poles()), _sorted(z), atol=1e-10)
+    rate = np.max(np.abs(np.log(z.astype(complex)))) / k.dt
+    assert k.fastest_mode() == pytest.approx(rate, rel=1e-10)
+
+
+def test_a_static_discrete_controller_has_no_poles_and_fastest_mode_zero():
+    k = DiscreteController(
+        a=np.zeros((0, 0)), b_u=np.zeros((0, 1)), b_y=np.zeros((0, 2)), c=np.zeros((1, 0)),
+        d=np.ones((1, 2)), c_r=np.zeros((1, 0)), d_ru=np.zeros((1, 1)), d_ry=np.zeros((1, 2)),
+        dt=0.01,
+    )  # fmt: skip
+    assert k.poles().size == 0
+    assert k.fastest_mode() == 0.0

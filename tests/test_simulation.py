@@ -10,7 +10,13 @@ import scipy.linalg
 
 from fdcontrol import errors
 from fdcontrol.model.plant import Plant
-from fdcontrol.model.simulation import OpenLoopSimulation, Simulation, simulate, simulate_open_loop
+from fdcontrol.model.simulation import (
+    OpenLoopSimulation,
+    Simulation,
+    simulate,
+    simulate_open_loop,
+    time_rms,
+)
 from fdcontrol.runtime.observer import ObserverController
 
 
@@ -290,3 +296,11 @@ def test_singular_algebraic_loop_is_reported():
     k = k.replace(d=np.array([[0.5, 0.5]]))
     with pytest.raises(errors.SingularMatrixError, match="I - D"):
         simulate(plant, k, None, np.zeros((5, 1)), 0.01)
+
+
+def test_time_rms_is_amplitude_over_root_two_for_whole_sine_periods():
+    """Closed forms: a sine of amplitude A over whole periods has RMS A/√2, a constant c |c|."""
+    t = np.arange(1000) / 1000.0
+    series = np.column_stack([3.0 * np.sin(2 * np.pi * 5 * t), np.full(t.size, -2.0)])
+    np.testing.assert_allclose(time_rms(series), [3.0 / np.sqrt(2.0), 2.0], rtol=1e-12)
+    assert time_rms(np.zeros((4, 0))).shape == (0,)

@@ -109,9 +109,7 @@ def controller_magnitude(controller, *, names=None, omega=None, ax=None):
     a, b, c, d = controller.io_matrices()
     dt = getattr(controller, "dt", None)
     if omega is None:
-        poles = np.linalg.eigvals(a).astype(complex)
-        with np.errstate(divide="ignore"):  # a pole at z = 0 has no continuous equivalent
-            omega = frequency_grid(np.log(poles) / dt if dt else poles)
+        omega = frequency_grid(controller.equivalent_poles() if dt else controller.poles())
         if dt:
             omega = omega[omega < np.pi / dt]
     omega = np.asarray(omega, dtype=float)

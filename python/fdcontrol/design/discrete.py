@@ -110,13 +110,3 @@ def as_discrete_controller(k: ObserverController, dt: float) -> DiscreteControll
     :class:`DiscreteController` at ``dt`` seconds (``method`` ``None``: designed in discrete
     time, not discretised)."""
     return DiscreteController(**k.matrices(), dt=dt)
-
-
-def fastest_mode(controller: DiscreteController) -> float:
-    """Fastest mode of a discrete controller as an equivalent continuous rate,
-    ``max |log z| / dt`` over the poles of ``Â + B̂u Ĉ`` (rad/s)."""
-    a = controller.io_matrices()[0]
-    if a.size == 0:
-        return 0.0
-    z = np.linalg.eigvals(a).astype(complex)
-    return float(np.max(np.abs(np.log(np.where(z == 0, np.finfo(float).tiny, z))))) / controller.dt

@@ -227,15 +227,11 @@ class Design:
     @property
     def controller_poles(self) -> np.ndarray:
         """Poles of the controller from ``y`` to ``[u; r]`` (rad/s; ``z`` in discrete time)."""
-        if self.dt is not None:
-            return np.linalg.eigvals(self.controller.io_matrices()[0])
         return self.controller.poles()
 
     @property
     def fastest_mode(self) -> float:
         """Largest controller pole magnitude (rad/s; in discrete time ``max |log z| / dt``)."""
-        if self.dt is not None:
-            return discrete.fastest_mode(self.controller)
         return self.controller.fastest_mode()
 
     def save(self, path, *, discrete_dt: float | None = None, method: str = "zoh",

@@ -33,6 +33,7 @@ from fdcontrol.model.simulation import (
     Simulation,
     simulate,
     simulate_open_loop,
+    time_rms,
 )
 
 __all__ = [
@@ -63,4 +64,5 @@ __all__ = [
     "simulate",
     "simulate_open_loop",
     "spectral_radius",
+    "time_rms",
 ]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fdcontrol import _core
-from fdcontrol.errors import ParameterError, TimebaseError
+from fdcontrol.errors import ParameterError
 from fdcontrol.model.closed_loop import loop_signals
 from fdcontrol.runtime.observer import ObserverController
 
@@ -42,11 +42,7 @@ def sampled_loop_matrix(plant, controller: ObserverController, dt: float) -> np.
     ``plant`` is continuous (the loop samples it); a discrete plant raises
     :class:`~fdcontrol.errors.TimebaseError`.
     """
-    if getattr(plant, "dt", None) is not None:
-        raise TimebaseError(
-            f"the sampled-data loop samples a continuous-time plant; this one is discrete "
-            f"(dt = {plant.dt!r} s)"
-        )
+    plant.require_continuous("the sampled-data loop (it samples the plant)")
     n, nk = plant.n, controller.n
     # u[k] = U [x; x̂], y[k] = Y [x; x̂] with d = f = 0: the loop equations hold per sample.
     signals = loop_signals(plant, controller)

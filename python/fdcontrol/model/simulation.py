@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array
-from fdcontrol.errors import InputError, ParameterError, TimebaseError
+from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
@@ -70,12 +70,8 @@ class OpenLoopSimulation:
 
 
 def _core_plant(plant: object) -> _core.Plant:
-    if getattr(plant, "dt", None) is not None:
-        raise TimebaseError(
-            "simulation integrates a continuous-time plant between samples; this plant is "
-            f"discrete (dt = {plant.dt!r} s): simulate the continuous plant it came from"
-        )
     try:
+        plant.require_continuous("simulation (it integrates the plant between samples)")
         matrices = {key: getattr(plant, attr) for key, attr in _PLANT_MATRICES.items()}
     except AttributeError as exc:
         raise InputError(
@@ -262,3 +258,10 @@ def simulate_open_loop(
     series = _inputs({"d": d, "u": u, "f": f}, widths)
     x, z, y = sim.run(series["d"], series["u"], series["f"])
     return OpenLoopSimulation(_times(x.shape[0], sim.dt), x, z, y)
+
+
+def time_rms(series: npt.ArrayLike) -> np.ndarray:
+    """Root mean square over time of each column of a sampled series (rows are samples):
+    ``sqrt(mean_k x[k]²)`` per channel, in the series' unit, shape ``(channels,)``."""
+    series = np.asarray(series, dtype=float)
+    return np.sqrt(np.mean(series**2, axis=0))

@@ -316,10 +316,10 @@ def plan(short: bool, sensors=(2, 3)) -> Plan:
 
 def isolation(setup, cal, sensors, runs: int, seed: int) -> dict:
     """First-alarm channel shares for a bias of each sensor's fault-free RMS reading."""
-    from fdcontrol.model.simulation import simulate
+    from fdcontrol.model.simulation import simulate, time_rms
 
     d = setup.disturbance()(seed)
-    rms = np.sqrt(np.mean(simulate(setup.plant, setup.controller, d, None, setup.dt).y ** 2, 0))
+    rms = time_rms(simulate(setup.plant, setup.controller, d, None, setup.dt).y)
     cases = [FaultCase("bias", j, float(rms[j])) for j in sensors]
     found = performance(setup, cal, cases, runs, seed + 1)
     matrix = np.array([np.array(f.first_channel) / f.runs for f in found])

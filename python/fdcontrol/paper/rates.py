@@ -29,7 +29,7 @@ from fdcontrol.design.synthesis import synthesize
 from fdcontrol.errors import FdcontrolError
 from fdcontrol.model import faults
 from fdcontrol.model.lifting import sampled_data_norm
-from fdcontrol.model.simulation import simulate
+from fdcontrol.model.simulation import simulate, time_rms
 from fdcontrol.paper import track
 from fdcontrol.paper.report import INTERNAL, Section
 
@@ -131,13 +131,9 @@ def evaluate(plant, controller, label: str, dt: float, scenario, fastest: float)
         return row
     sim = simulate(plant, controller, d, f, dt)
     after = t >= SETTLING
-    row.rms_body_acceleration = _rms(sim.z)
-    row.rms_residual_error = _rms(sim.r[after] - f[after])
+    row.rms_body_acceleration = time_rms(sim.z).tolist()
+    row.rms_residual_error = time_rms(sim.r[after] - f[after]).tolist()
     return row
-
-
-def _rms(x: np.ndarray) -> list[float]:
-    return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
 
 
 def discrete_row(plant, alpha: float, dt: float, scenario) -> tuple[RateRow, object]:

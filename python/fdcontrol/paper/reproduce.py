@@ -55,6 +55,7 @@ from fdcontrol.design.detection import arl0_two_sided, correlation_time, thresho
 from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.model import faults
 from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
+from fdcontrol.model.simulation import time_rms
 from fdcontrol.paper import figures, track
 from fdcontrol.paper.evaluation import evaluation_step
 from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
@@ -502,17 +503,13 @@ def _track_input(dt: float) -> TrackInput:
     )
 
 
-def _rms(x: np.ndarray) -> list[float]:
-    return [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]
-
-
 def ride_section(plants: PlantsSection, sim: SimulationSection) -> RideSection:
     """RMS body accelerations (m/s²) active vs passive."""
     return RideSection(
         names=list(plants.plant.regulated_names),
-        rms_active_faulty=_rms(sim.faulty.z),
-        rms_active_fault_free=_rms(sim.clean.z),
-        rms_passive=_rms(sim.passive.z),
+        rms_active_faulty=time_rms(sim.faulty.z).tolist(),
+        rms_active_fault_free=time_rms(sim.clean.z).tolist(),
+        rms_passive=time_rms(sim.passive.z).tolist(),
     )
 
 
@@ -532,7 +529,7 @@ def tracking_section(sim: SimulationSection) -> TrackingSection:
                 start=start + SETTLING,
                 stop=stop,
                 max_abs_error=[float(v) for v in np.max(np.abs(err), axis=0)],
-                rms_error=_rms(err),
+                rms_error=time_rms(err).tolist(),
             )
         )
     return TrackingSection(settling=SETTLING, intervals=intervals)

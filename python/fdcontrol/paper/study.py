@@ -223,7 +223,7 @@ def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT)
     however fast the loop; whether a sampled-data runtime could follow it is a separate
     question, answered by the fastest closed-loop pole (recorded beside).
     """
-    from fdcontrol.model.simulation import simulate_open_loop
+    from fdcontrol.model.simulation import simulate_open_loop, time_rms
     from fdcontrol.paper.practical import output_system
 
     t0 = time.perf_counter()
@@ -238,7 +238,7 @@ def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT)
         noise = np.random.default_rng([seed, 1]).standard_normal((n, nd - d.shape[1]))
         d = np.hstack([d, sigma * noise])
     zu = simulate_open_loop(outputs, d, None, None, dt).z
-    rms = np.sqrt(np.mean(zu**2, axis=0))
+    rms = time_rms(zu)
     return {
         "dt": dt,
         "samples": n,

@@ -218,6 +218,25 @@ class DiscreteController:
         d = np.vstack([m["d"], m["d_ry"] + m["d_ru"] @ m["d"]])
         return a, b, c, d
 
+    def poles(self) -> np.ndarray:
+        """Poles (``z``-plane, dimensionless) of the controller from ``y`` to ``[u; r]``:
+        eig(Â_d + B̂u_d Ĉ), the ``A`` of :meth:`io_matrices`."""
+        return np.linalg.eigvals(self.io_matrices()[0]).astype(complex)
+
+    def equivalent_poles(self) -> np.ndarray:
+        """The poles as continuous-time rates ``s = log(z) / dt`` (rad/s, principal branch,
+        so ``|Im s| <= π/dt``); a pole at ``z = 0`` is taken at the smallest positive float,
+        ``log z ≈ -708``."""
+        z = self.poles()
+        return np.log(np.where(z == 0, np.finfo(float).tiny, z)) / self.dt
+
+    def fastest_mode(self) -> float:
+        """Fastest mode as an equivalent continuous rate ``max |log z| / dt`` over the poles
+        (rad/s; 0 for a static gain), comparable with
+        :meth:`fdcontrol.ObserverController.fastest_mode`."""
+        s = self.equivalent_poles()
+        return float(np.max(np.abs(s))) if s.size else 0.0
+
     def to_scipy(self) -> scipy.signal.StateSpace:
         """The controller as a discrete ``scipy.signal.StateSpace`` (``dt`` seconds) from ``y``
         to ``[u; r]`` (see :meth:`io_matrices`)."""
