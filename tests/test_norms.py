@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
+import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -96,6 +98,28 @@ def test_freqresp_shape_and_value():
     g = freqresp([[-1.0]], [[2.0]], [[3.0]], [[0.5]], [0.0, 1.0])
     assert g.shape == (2, 1, 1)
     assert g[1, 0, 0] == pytest.approx(6.0 / (1j + 1.0) + 0.5)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(0, 8), m=st.integers(1, 3), p=st.integers(1, 3), seed=st.integers(0, 2**31))
+def test_batched_freqresp_equals_per_frequency_solves_and_scipy(n, m, p, seed):
+    """Over more frequencies than one batch, with 0 and ∞ among them: each ``G(jω)`` equals
+    a separate ``scipy.linalg.solve`` and scipy.signal's response of each SISO channel."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) - 3.0 * np.eye(n)
+    B, C, D = rng.standard_normal((n, m)), rng.standard_normal((p, n)), rng.standard_normal((p, m))
+    omega = np.concatenate([[0.0, np.inf], np.geomspace(1e-2, 1e3, 300), [np.inf]])
+    got = freqresp(A, B, C, D, omega)
+    for k in (0, 1, 7, 150, 301, 302):
+        want = D if not np.isfinite(omega[k]) or n == 0 else (
+            C @ scipy.linalg.solve(1j * omega[k] * np.eye(n) - A, B) + D)  # fmt: skip
+        np.testing.assert_allclose(got[k], want, rtol=1e-12, atol=1e-12)
+    finite = np.isfinite(omega)
+    for i in range(p):
+        for j in range(m):
+            channel = scipy.signal.StateSpace(A, B[:, [j]], C[[i]], D[[i]][:, [j]])
+            _, h = scipy.signal.freqresp(channel, w=omega[finite])
+            np.testing.assert_allclose(got[finite, i, j], h, rtol=1e-7, atol=1e-9)
 
 
 def test_bad_input_names_the_matrix():

@@ -11,11 +11,11 @@ from fdcontrol.paper import paper_plant
 from fdcontrol.paper.practical import (
     Limits,
     Scenario,
-    noisy,
     output_system,
     practical,
     rms_values,
     scenario_run,
+    with_sensor_noise,
 )
 from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
 
@@ -27,7 +27,7 @@ def simulated_rms(run: dict, key: str) -> np.ndarray:
 
 
 def test_passive_stroke_and_acceleration_rms_match_a_long_simulation():
-    plant = noisy(paper_plant(), LONG.noise)
+    plant = with_sensor_noise(paper_plant(), LONG.noise)
     system = output_system(plant, None)
     run = scenario_run(plant, None, LONG)
     rms = rms_values(plant, system, LONG, slice(0, None))
@@ -40,7 +40,7 @@ def test_closed_loop_force_rms_matches_a_long_simulation():
     from fdcontrol.design.weighted_design import synthesize_weighted
 
     design = synthesize_weighted(railway_weighted_plant(paper_plant()))
-    plant = noisy(paper_plant(), LONG.noise)
+    plant = with_sensor_noise(paper_plant(), LONG.noise)
     system = output_system(plant, design.controller)
     run = scenario_run(plant, design.controller, LONG)
     rms = rms_values(plant, system, LONG, slice(0, None))
@@ -80,3 +80,22 @@ def test_weighted_railway_design_printed_and_kinematic_rows_agree():
         assert design.certified
         gammas.append(design.gamma_verified)
     assert gammas[1] == pytest.approx(gammas[0], rel=0.02)
+
+
+def test_sensor_noise_channels_have_the_density_over_the_reference_and_skip_zeros():
+    from fdcontrol import errors
+
+    plant = paper_plant()
+    densities = (2.0, 0.0, 3.0, 5.0)
+    unit = with_sensor_noise(plant, densities)
+    scaled = with_sensor_noise(plant, densities, reference_density=4.0, unit="m/s")
+    assert unit.nd == scaled.nd == plant.nd + 3
+    np.testing.assert_array_equal(unit.Dd[[0, 2, 3], plant.nd :], np.diag([2.0, 3.0, 5.0]))
+    np.testing.assert_array_equal(unit.Dd[1, plant.nd :], 0.0)
+    np.testing.assert_array_equal(scaled.Dd[:, plant.nd :], unit.Dd[:, plant.nd :] / 2.0)
+    assert scaled.disturbance_names[plant.nd :] == tuple(
+        f"n_{plant.output_names[i]}" for i in (0, 2, 3)
+    )
+    assert scaled.disturbance_units[plant.nd :] == ("m/s",) * 3
+    with pytest.raises(errors.ShapeError, match="`densities`"):
+        with_sensor_noise(plant, (1.0, 2.0))

@@ -80,21 +80,36 @@ def freqresp(A, B, C, D, omega) -> np.ndarray:
     return _freqresp(A, B, C, D, omega)
 
 
+#: Frequencies per batch of the linear solves of :func:`freqresp` (bounds the work memory to
+#: ``FREQUENCY_BATCH · n (n + m)`` complex numbers).
+FREQUENCY_BATCH = 128
+
+
 def _freqresp(A, B, C, D, omega: np.ndarray) -> np.ndarray:
-    n = A.shape[0]
+    """``C (jωI − A)⁻¹ B + D`` by batched solves; ``D`` at an infinite ``ω`` or for ``n = 0``."""
     out = np.empty((omega.size, C.shape[0], B.shape[1]), dtype=complex)
-    ident = np.eye(n)
-    for i, w in enumerate(omega):
-        if np.isinf(w) or n == 0:
-            out[i] = D
-        else:
-            out[i] = C @ np.linalg.solve(1j * w * ident - A, B) + D
+    out[:] = D
+    finite = np.isfinite(omega) & (A.shape[0] > 0)
+    w = omega[finite]
+    solved = np.empty((w.size, *out.shape[1:]), dtype=complex)
+    for start in range(0, w.size, FREQUENCY_BATCH):
+        batch = w[start : start + FREQUENCY_BATCH]
+        pencil = 1j * batch[:, None, None] * np.eye(A.shape[0]) - A
+        solved[start : start + batch.size] = C @ np.linalg.solve(pencil, B[None]) + D
+    out[finite] = solved
     return out
 
 
+def _sigma_maxes(A, B, C, D, omega: np.ndarray) -> np.ndarray:
+    """``σ̄(G(jω))`` at each frequency of ``omega`` (zeros for an empty ``G``)."""
+    g = _freqresp(A, B, C, D, np.asarray(omega, dtype=float))
+    if g.shape[1] == 0 or g.shape[2] == 0:
+        return np.zeros(g.shape[0])
+    return np.linalg.svd(g, compute_uv=False)[:, 0]
+
+
 def _sigma_max(A, B, C, D, w: float) -> float:
-    g = _freqresp(A, B, C, D, np.array([w]))[0]
-    return float(np.linalg.norm(g, 2)) if g.size else 0.0
+    return float(_sigma_maxes(A, B, C, D, np.array([w]))[0])
 
 
 def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
@@ -177,10 +192,10 @@ def _hinf_peak(A, B, C, D, rtol, max_iterations) -> HinfResult:
         ]
     )
     gamma_lb, peak = sigma_d, np.inf
-    for w in candidates:
-        s = _sigma_max(A, B, C, D, w)
-        if s > gamma_lb:
-            gamma_lb, peak = s, w
+    sigmas = _sigma_maxes(A, B, C, D, candidates)
+    if sigmas.size and sigmas.max() > gamma_lb:
+        best = int(np.argmax(sigmas))
+        gamma_lb, peak = float(sigmas[best]), float(candidates[best])
     if gamma_lb == 0.0:
         return HinfResult(0.0, np.inf, 0)
 
@@ -218,7 +233,7 @@ def _best_between(A, B, C, D, omegas: np.ndarray) -> tuple[float, float]:
     tests = np.concatenate(
         [(low + high) / 2.0, np.sqrt(low * high), [omegas[0] / 2, omegas[-1] * 2]]
     )
-    sigmas = [_sigma_max(A, B, C, D, w) for w in tests]
+    sigmas = _sigma_maxes(A, B, C, D, tests)
     best = int(np.argmax(sigmas))
     return float(sigmas[best]), float(tests[best])
 

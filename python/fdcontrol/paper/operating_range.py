@@ -34,7 +34,7 @@ from fdcontrol.design.weighted_design import certify_weighted, synthesize_weight
 from fdcontrol.errors import SynthesisError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
-from fdcontrol.paper.practical import Scenario, noisy, output_system, rms_values
+from fdcontrol.paper.practical import Scenario, output_system, rms_values, with_sensor_noise
 from fdcontrol.paper.railway import VehicleParams, vehicle_plant
 from fdcontrol.paper.report import INTERNAL, Section
 from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
@@ -76,7 +76,7 @@ def grid_point(controller: ObserverController, load: float, speed: float) -> Gri
     plant = loaded_plant(load)
     cert = certify_weighted(railway_weighted_plant(plant, speed).augmented, controller)
     scenario = Scenario(speed=speed, noise=sensor_noise())
-    p = noisy(plant, scenario.noise)
+    p = with_sensor_noise(plant, scenario.noise)
     system = output_system(p, controller)
     comfort = rms_values(p, system, scenario, slice(0, p.nz), comfort=True)
     first_r = p.nz + p.nu + 2

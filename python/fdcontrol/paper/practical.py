@@ -22,12 +22,15 @@ matters). Peaks are the largest absolute values over one sampled-data simulation
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from fdcontrol.errors import ShapeError
 from fdcontrol.model.closed_loop import closed_loop, loop_signals
 from fdcontrol.model.comfort import delayed_pair_rms, spectral_rms, wk_gain
+from fdcontrol.model.norms import freqresp
 from fdcontrol.model.plant import Plant
 from fdcontrol.model.sampled import spectral_radius
 from fdcontrol.model.simulation import simulate, simulate_open_loop
@@ -78,15 +81,32 @@ class Scenario:
     seed: int = 0
 
 
-def noisy(plant: Plant, noise: tuple[float, ...]) -> Plant:
-    """``plant`` with sensor noise ``diag(noise) v`` added to ``y`` (``d ← [d; v]``)."""
-    ny = plant.ny
+def with_sensor_noise(plant: Plant, densities: Sequence[float], *,
+                      reference_density: float = 1.0, unit: str = "1") -> Plant:  # fmt: skip
+    """``plant`` with a noise channel ``n_<sensor>`` appended to ``d`` for each sensor whose
+    noise density (one-sided, sensor unit/√Hz) is positive, of weight
+    ``density / sqrt(reference_density)`` on that sensor: driven by white noise of density
+    ``reference_density`` (``unit``²/Hz; default 1, the unit-density channels of
+    :func:`rms_values` and :func:`scenario_run`) the sensor reads noise of its density."""
+    densities = np.asarray(densities, dtype=float)
+    if densities.shape != (plant.ny,):
+        raise ShapeError(
+            f"`densities` has shape {densities.shape}: expected ({plant.ny},), one per sensor"
+        )
+    weights = densities / math.sqrt(reference_density)
+    rows = np.flatnonzero(weights > 0)
+    if rows.size == 0:
+        return plant
+    w = np.zeros((plant.ny, rows.size))
+    w[rows, np.arange(rows.size)] = weights[rows]
     return plant.replace(
-        Bd=np.hstack([plant.Bd, np.zeros((plant.n, ny))]),
-        Dd=np.hstack([plant.Dd, np.diag(noise)]),
-        Dzd=np.hstack([plant.Dzd, np.zeros((plant.nz, ny))]),
-        disturbance_names=None, disturbance_units=None,
-    )  # fmt: skip
+        Bd=np.hstack([plant.Bd, np.zeros((plant.n, rows.size))]),
+        Dd=np.hstack([plant.Dd, w]),
+        Dzd=np.hstack([plant.Dzd, np.zeros((plant.nz, rows.size))]),
+        disturbance_names=plant.disturbance_names
+        + tuple(f"n_{plant.output_names[i]}" for i in rows),
+        disturbance_units=plant.disturbance_units + (unit,) * rows.size,
+    )
 
 
 def output_system(plant: Plant, controller: ObserverController | None):
@@ -117,25 +137,6 @@ def frequency_grid(dt: float) -> np.ndarray:
     return np.concatenate([[0.0], grid])
 
 
-#: Frequencies per batch of the frequency-response solves (bounds the memory to
-#: ``FREQUENCY_BATCH · n²`` complex numbers).
-FREQUENCY_BATCH = 128
-
-
-def frequency_response(system, omega: np.ndarray) -> np.ndarray:
-    """``C (jωI − A)⁻¹ B + D`` at each ``ω`` (rad/s), shape ``(len(omega), p, m)``, by
-    batched linear solves."""
-    a, b, c, d = system
-    n = a.shape[0]
-    out = np.empty((omega.size, c.shape[0], b.shape[1]), dtype=complex)
-    for start in range(0, omega.size, FREQUENCY_BATCH):
-        w = omega[start : start + FREQUENCY_BATCH]
-        pencil = 1j * w[:, None, None] * np.eye(n)[None] - a[None]
-        x = np.linalg.solve(pencil, np.broadcast_to(b, (w.size, *b.shape)))
-        out[start : start + w.size] = c @ x + d
-    return out
-
-
 def rms_values(plant: Plant, system, scenario: Scenario, rows: slice,
                comfort: bool = False) -> np.ndarray:  # fmt: skip
     """RMS of the outputs ``rows`` of ``system``, the track (a delayed pair, columns 0-1)
@@ -143,7 +144,7 @@ def rms_values(plant: Plant, system, scenario: Scenario, rows: slice,
     multiplies the integrand by ``|Wk(f)|²``."""
     a, b, c, d = system
     omega = frequency_grid(scenario.dt)
-    responses = frequency_response((a, b, c[rows], d[rows]), omega)
+    responses = freqresp(a, b, c[rows], d[rows], omega)
     if comfort:
         wk = np.zeros(omega.size)  # Wk has a double zero at 0 Hz (band-limiting high-pass)
         wk[1:] = wk_gain(omega[1:] / (2 * math.pi))
@@ -158,8 +159,8 @@ def rms_values(plant: Plant, system, scenario: Scenario, rows: slice,
 
 def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.ndarray]:
     """One sampled-data run of the scenario on ``plant`` (with its noise columns, see
-    :func:`noisy`): ``t`` (s), ``z`` (m/s²), ``u`` (N), ``stroke`` (m); ``None`` when the
-    sampled-data loop at ``scenario.dt`` is unstable."""
+    :func:`with_sensor_noise`): ``t`` (s), ``z`` (m/s²), ``u`` (N), ``stroke`` (m); ``None``
+    when the sampled-data loop at ``scenario.dt`` is unstable."""
     n = round(scenario.duration / scenario.dt)
     if controller is not None and not spectral_radius(plant, controller, scenario.dt) < 1:
         return None
@@ -184,7 +185,7 @@ def practical(plant: Plant, controller: ObserverController | None, scenario: Sce
     ``plant`` (:func:`~fdcontrol.paper.railway.paper_plant` or ``vehicle_plant``) with the
     sensor noise of ``scenario``; see the module docstring."""
     limits = limits or Limits()
-    p = noisy(plant, scenario.noise) if scenario.noise else plant
+    p = with_sensor_noise(plant, scenario.noise) if scenario.noise else plant
     system = output_system(p, controller)
     nz, nu = p.nz, p.nu
     comfort = rms_values(p, system, scenario, slice(0, nz), comfort=True)

@@ -32,6 +32,7 @@ import numpy as np
 from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
+from fdcontrol.paper.practical import with_sensor_noise
 from fdcontrol.paper.railway import STATE_NAMES, VehicleParams, vehicle_plant
 from fdcontrol.paper.weighted_railway import ACCELEROMETER_NOISE, DEFLECTION_NOISE
 
@@ -204,7 +205,10 @@ def subset_plant(
     if not noise:
         return plant
     chosen = [catalogue[names.index(n)] for n in plant.output_names]
-    return with_sensor_noise(plant, [s.noise for s in chosen])
+    densities = [s.noise for s in chosen]
+    return with_sensor_noise(
+        plant, densities, reference_density=track.velocity_density(), unit="m/s"
+    )
 
 
 def _catalogue_plant(catalogue: Sequence[CandidateSensor], params) -> Plant:
@@ -216,22 +220,3 @@ def _catalogue_plant(catalogue: Sequence[CandidateSensor], params) -> Plant:
         output_names=tuple(s.name for s in catalogue),
         output_units=tuple(s.unit for s in catalogue),
     )  # fmt: skip
-
-
-def with_sensor_noise(plant: Plant, densities: Sequence[float]) -> Plant:
-    """``plant`` with a noise channel ``n_<sensor>`` of weight ``density / sqrt(S_track)``
-    on each sensor whose density (unit/√Hz) is positive, appended to ``d``."""
-    weights = np.asarray(densities, dtype=float) / math.sqrt(track.velocity_density())
-    rows = np.flatnonzero(weights > 0)
-    if rows.size == 0:
-        return plant
-    w = np.zeros((plant.ny, rows.size))
-    w[rows, np.arange(rows.size)] = weights[rows]
-    return plant.replace(
-        Bd=np.hstack([plant.Bd, np.zeros((plant.n, rows.size))]),
-        Dd=np.hstack([plant.Dd, w]),
-        Dzd=np.hstack([plant.Dzd, np.zeros((plant.nz, rows.size))]),
-        disturbance_names=plant.disturbance_names
-        + tuple(f"n_{plant.output_names[i]}" for i in rows),
-        disturbance_units=plant.disturbance_units + ("m/s",) * rows.size,
-    )

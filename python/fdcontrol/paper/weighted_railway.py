@@ -35,9 +35,9 @@ from fdcontrol.paper import track
 from fdcontrol.paper.practical import (
     Limits,
     Scenario,
-    noisy,
     practical,
     scenario_run,
+    with_sensor_noise,
 )
 from fdcontrol.paper.railway import paper_plant
 from fdcontrol.paper.weighted_report import FIGURE, WeightedRow, WeightedSection, time_figure
@@ -138,7 +138,7 @@ def time_responses(plant: Plant, controllers: dict[str, ObserverController | Non
                    scenario: Scenario) -> dict[str, dict[str, np.ndarray] | None]:  # fmt: skip
     """:func:`~fdcontrol.paper.practical.scenario_run` of each controller (``None``: passive)
     on ``plant`` with the scenario's sensor noise: same track, same noise samples."""
-    p = noisy(plant, scenario.noise) if scenario.noise else plant
+    p = with_sensor_noise(plant, scenario.noise) if scenario.noise else plant
     return {name: scenario_run(p, k, scenario) for name, k in controllers.items()}
 
 
