@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -122,14 +123,20 @@ def test_weighted_design_section_is_certified_and_rows_agree(run):
     assert "## Weighted design" in run.files["REPORT.md"].read_text()
 
 
-def test_operating_range_is_stable_and_the_multimodel_bound_holds_on_the_grid(run):
+def test_operating_range_is_stable_and_the_multimodel_design_trades(run):
     study = run.report["operating_range"]
-    for design in (study["nominal"], study["multimodel"]):
+    designs = (study["nominal"], study["multimodel"], study["tradeoff"])
+    for design in designs:
         assert design["all_stable"]
         assert len(design["points"]) == len(study["loads"]) * len(study["speeds"])
-    robust = study["multimodel"]
-    # the small-gain bound covers the whole segment and every speed up to the highest
-    assert max(p["gamma"] for p in robust["points"]) <= robust["design_gamma"] * (1 + 1e-6)
+    nominal, robust, traded = designs
+    # the multi-model designs give up nominal γ for a lower worst case over the grid
+    assert robust["worst_gamma"] < nominal["worst_gamma"]
+    assert traded["worst_gamma"] < nominal["worst_gamma"]
+    assert robust["nominal_gamma"] >= nominal["nominal_gamma"] * (1 - 1e-3)
+    assert traded["nominal_gamma"] <= (1 + study["tradeoff_slack"]) * nominal["design_gamma"]
+    history = [w for w, _ in study["multimodel_history"]]
+    assert all(b <= a for a, b in itertools.pairwise(history))
     assert run.files["operating_range_fig"].read_bytes().startswith(PNG_SIGNATURE)
     assert "## Robustness over load and speed" in run.files["REPORT.md"].read_text()
 

@@ -14,9 +14,11 @@ delay ``2 l / v``: :data:`SPEEDS`. For a controller, each grid point gets
 * residual accuracy: the fault-free RMS residual error (m) and the static fault-tracking
   error ``max |T_rf(0) − I|``.
 
-Two designs are compared: the nominal weighted design (empty body, 55 m/s) and the
-multi-model design (:mod:`fdcontrol.design.multimodel`) for the segment empty → +40 % at the
-highest speed, whose track weight bounds the lower speeds' in the H∞ sense. The grid is a
+Three designs are compared: the nominal weighted design (empty body, 55 m/s) and two
+multi-model designs (:mod:`fdcontrol.design.multimodel`) for :func:`design_vertices`, the
+nominal point and every load at the highest speed (whose track weight bounds the lower
+speeds' in the H∞ sense): one minimising the worst vertex alone, one keeping the nominal γ
+within :data:`TRADEOFF_SLACK` of its optimum. The grid is a
 sweep (:mod:`fdcontrol.design.sweep`): in-process by default, on Dask when asked.
 """
 
@@ -28,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.multimodel import synthesize_multimodel
+from fdcontrol.design.multimodel import MultiModelDesign, synthesize_multimodel, vertex_designs
 from fdcontrol.design.sweep import SweepTask, run_sweep
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.errors import SynthesisError
@@ -44,6 +46,10 @@ from fdcontrol.runtime.observer import ObserverController
 LOADS = (0.0, 0.1, 0.2, 0.3, 0.4)
 #: Train speeds (m/s).
 SPEEDS = (30.0, 55.0, 70.0)
+#: The trade-off design's nominal slack β: ‖T_nominal‖∞ <= (1 + β) γ_opt.
+TRADEOFF_SLACK = 0.2
+#: Iterations of each multi-model design (the reproduce budget).
+MULTIMODEL_ITERATIONS = 20
 #: File name of the heat-map figure.
 FIGURE = "operating_range.png"
 
@@ -114,7 +120,9 @@ class OperatingRangeSection(Section):
     speeds: list[float]
     nominal: DesignRange
     multimodel: DesignRange
-    multimodel_alpha: float
+    tradeoff: DesignRange
+    tradeoff_slack: float
+    multimodel_history: list[list[float]]
     figure: str = ""
     controllers: dict = field(default_factory=dict, repr=False, metadata=INTERNAL)
 
@@ -164,22 +172,40 @@ def design_range(name: str, controller, design_gamma: float, seconds: float,
     )  # fmt: skip
 
 
+def design_vertices() -> list:
+    """The multi-model vertices: the nominal point (empty, 55 m/s) first, then every load
+    of :data:`LOADS` at the highest speed."""
+    points = [(0.0, track.TRAIN_SPEED)] + [(x, max(SPEEDS)) for x in LOADS]
+    return [railway_weighted_plant(loaded_plant(x), v) for x, v in points]
+
+
+def multimodel_range(name: str, design: MultiModelDesign, scheduler: object) -> DesignRange:
+    """:func:`design_range` of a multi-model design (its bound: the worst vertex γ)."""
+    return design_range(name, design.controller, design.worst_gamma, design.seconds, scheduler)
+
+
 def operating_range(
     out_dir: Path | None = None, scheduler: object = "serial"
 ) -> OperatingRangeSection:
-    """Both designs over the grid (and the heat map in ``out_dir`` if given); the grid runs
-    on ``scheduler`` (see :func:`evaluate_grid`)."""
+    """The three designs over the grid (and the heat map in ``out_dir`` if given); the grid
+    runs on ``scheduler`` (see :func:`evaluate_grid`)."""
     nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0)))
-    vertices = [railway_weighted_plant(loaded_plant(x), max(SPEEDS)) for x in (LOADS[0], LOADS[-1])]
-    robust = synthesize_multimodel(vertices)
+    vertices = design_vertices()
+    starts = vertex_designs(vertices)
+    robust = synthesize_multimodel(vertices, start=starts, max_iterations=MULTIMODEL_ITERATIONS)
+    traded = synthesize_multimodel(vertices, nominal_slack=TRADEOFF_SLACK, start=starts,
+                                   max_iterations=MULTIMODEL_ITERATIONS)  # fmt: skip
     section = OperatingRangeSection(
         loads=list(LOADS), speeds=list(SPEEDS),
         nominal=design_range("nominal (empty, 55 m/s)", nominal.controller, nominal.gamma,
                              nominal.timings["total"], scheduler),
-        multimodel=design_range("multi-model (empty..+40 %, 70 m/s)", robust.controller,
-                                robust.gamma, robust.seconds, scheduler),
-        multimodel_alpha=robust.alpha,
-        controllers={"nominal": nominal.controller, "multimodel": robust.controller},
+        multimodel=multimodel_range("multi-model (worst vertex)", robust, scheduler),
+        tradeoff=multimodel_range(f"multi-model (nominal <= {1 + TRADEOFF_SLACK:g} γ_opt)",
+                                  traded, scheduler),
+        tradeoff_slack=TRADEOFF_SLACK,
+        multimodel_history=[[h.worst_gamma, h.nominal_gamma] for h in robust.history if h.accepted],
+        controllers={"nominal": nominal.controller, "multimodel": robust.controller,
+                     "tradeoff": traded.controller},
     )  # fmt: skip
     if out_dir is not None:
         from fdcontrol.paper.operating_report import heat_map

@@ -17,15 +17,15 @@ def _matrix(design, loads, speeds, value) -> np.ndarray:
 
 
 def heat_map(path: Path, section) -> Path:
-    """γ and centre comfort over (load, speed) for both designs: a 2 x 2 grid of maps."""
+    """γ and centre comfort over (load, speed) for every design: one row of two maps each."""
     from fdcontrol.paper.figures import _pyplot
 
     plt = _pyplot()
     loads, speeds = section.loads, section.speeds
-    designs = (section.nominal, section.multimodel)
+    designs = _designs(section)
     quantities = (("certified γ (weighted loop)", lambda p: p.gamma),
                   ("comfort a_w, body centre (m/s²)", lambda p: p.comfort_wk_rms[0]))  # fmt: skip
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), squeeze=False)
+    fig, axes = plt.subplots(len(designs), 2, figsize=(10, 3.4 * len(designs)), squeeze=False)
     for col, (label, value) in enumerate(quantities):
         grids = [_matrix(d, loads, speeds, value) for d in designs]
         low, high = min(np.nanmin(g) for g in grids), max(np.nanmax(g) for g in grids)
@@ -47,6 +47,10 @@ def heat_map(path: Path, section) -> Path:
     return path
 
 
+def _designs(section) -> tuple:
+    return (section.nominal, section.multimodel, section.tradeoff)
+
+
 def _g(v, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
@@ -66,7 +70,7 @@ def operating_markdown(s) -> list[str]:
         "nominal | comfort worst | stable everywhere | design s |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for d in (s.nominal, s.multimodel):
+    for d in _designs(s):
         lines.append(
             f"| {d.name} | {_g(d.design_gamma)} | {_g(d.nominal_gamma)} | {_g(d.worst_gamma)} "
             f"(+{100 * d.worst_point[0]:.0f} %, {d.worst_point[1]:g} m/s) | "
@@ -75,21 +79,27 @@ def operating_markdown(s) -> list[str]:
         )
     lines += [
         "",
-        f"The multi-model design is one controller for the segment empty → +40 % at "
-        f"{max(s.speeds):g} m/s, by the small-gain theorem with a constant scaling "
-        f"(α = {s.multimodel_alpha:.3g}): a convex relaxation whose bound holds for every "
-        "load in the segment and every speed up to the highest (the H∞ track weight grows "
-        "with speed). It is conservative: a repeated real parameter is treated as a complex "
-        "uncertainty of the same size.",
+        "The multi-model designs are one controller each for the vertices (the nominal point "
+        f"and every load at {max(s.speeds):g} m/s), by sequential convex programming on the "
+        "worst vertex norm (`fdcontrol.design.multimodel`): started from the best of the "
+        "vertices' own designs, every accepted step certified at every vertex by the "
+        "independent H∞ norm, so the worst vertex γ never increases. The first minimises "
+        "the worst vertex alone; the second keeps the nominal γ within "
+        f"{100 * s.tradeoff_slack:.0f} % of its optimum. The guarantee is at the vertices; "
+        "the grid above checks the other speeds. Worst / nominal γ of the accepted "
+        "iterates of the first: "
+        + ", ".join(f"{w:.4g} / {n:.4g}" for w, n in s.multimodel_history[:12])
+        + (" ..." if len(s.multimodel_history) > 12 else "")
+        + ".",
         "",
         "| design | load | speed (m/s) | stable | γ | comfort (m/s²) | residual RMS (mm) | "
         "static tracking error |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for d in (s.nominal, s.multimodel):
+    for d in _designs(s):
         for p in d.points:
             lines.append(
-                f"| {d.name.split(' ')[0]} | +{100 * p.load:.0f} % | {p.speed:g} | "
+                f"| {d.name} | +{100 * p.load:.0f} % | {p.speed:g} | "
                 f"{'yes' if p.stable else 'NO'} | {_g(p.gamma)} | "
                 f"{' / '.join(_g(v, 3) for v in p.comfort_wk_rms)} | "
                 f"{' / '.join(_g(1e3 * v, 3) for v in p.residual_error_rms)} | "
