@@ -22,6 +22,11 @@ golden-section search on ``log α``. With one vertex (``ΔM = 0``) nothing is ad
 design is :func:`~fdcontrol.design.weighted_design.synthesize_weighted`'s.
 The certificate is computed independently at every vertex given
 (:func:`~fdcontrol.design.weighted_design.certify_weighted`).
+
+When to use it rather than :func:`fdcontrol.design.multimodel.synthesize_multimodel`: when
+the bound must hold for every member of the segment, also between the vertices and for a
+parameter varying in time. It is conservative (a real parameter bounded as a complex one):
+on the railway its bound is above the nominal design's worst case on the load grid.
 """
 
 from __future__ import annotations
