@@ -11,6 +11,7 @@ import pytest
 import scipy.linalg
 
 from fdcontrol.design.multimodel import (
+    blended,
     k_matrices,
     loop_sigma,
     observer_controller,
@@ -84,6 +85,23 @@ def test_it_trades_the_nominal_for_the_worst_case(design):
     k_nominal = synthesize_weighted(weighted(0.0)).controller
     worst_of_nominal = max(sweep_peak(weighted(t).augmented, k_nominal) for t in VERTICES)
     assert design.worst_gamma < 0.9 * worst_of_nominal
+
+
+def test_the_start_is_no_worse_than_any_vertex_design(design):
+    for t in VERTICES:
+        k = synthesize_weighted(weighted(t)).controller
+        worst = max(sweep_peak(weighted(v).augmented, k) for v in VERTICES)
+        assert design.start_worst_gamma <= worst * (1 + 1e-6)
+
+
+def test_a_blended_design_model_is_the_convex_combination_of_the_vertices():
+    a, b = weighted(-1.0), weighted(1.0)
+    assert blended(a, b, 0.0).augmented.A.tolist() == a.augmented.A.tolist()
+    mid = blended(a, b, 0.25).augmented
+    for name in ("A", "B2", "C2", "D22"):
+        expected = 0.75 * getattr(a.augmented, name) + 0.25 * getattr(b.augmented, name)
+        np.testing.assert_allclose(getattr(mid, name), expected, rtol=1e-15, atol=1e-15)
+    assert mid.blocks == a.augmented.blocks and mid.nu == a.augmented.nu
 
 
 def test_the_worst_case_never_increases_over_the_iterations(design):

@@ -28,10 +28,12 @@ cap holds; otherwise ``ρ`` is divided by 4. So every accepted iterate is certif
 vertex and the worst-vertex γ is non-increasing (:attr:`MultiModelDesign.history`). The start
 is the nominal design (:func:`~.weighted_design.synthesize_weighted` of vertex 0), so with
 one vertex the method can only move from ``(1 + δ) γ_opt`` towards ``γ_opt``. With several,
-the start is the best (lowest worst-vertex γ within the nominal cap) of the vertices' own
-designs (:func:`vertex_designs`, :func:`best_start`): the local method alone, from the
-nominal design, stalls on the railway (its steps are tiny in the badly conditioned
-controller coordinates), the vertex designs are cheap (one Riccati iteration each).
+the start (:func:`first_iterate`) is the best (lowest worst-vertex γ within the nominal cap)
+of the vertices' own designs (:func:`vertex_designs`), refined by a golden-section search
+over design models between that vertex and the vertex that limits it (:func:`blended`,
+:func:`blend_search`): the local method alone, from the nominal design, stalls on the
+railway (its steps are tiny in the badly conditioned controller coordinates), and each
+candidate costs one Riccati γ-iteration.
 
 Guarantee: the vertices given, not the points between them (check a finer grid with
 :func:`certify_vertices`). Why not the sequential LMI over a common Lyapunov matrix: see
@@ -41,6 +43,7 @@ this machine, and the convex-concave iteration needs dozens of larger ones).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -70,6 +73,8 @@ ACCEPT_RATIO = 0.1
 STATIONARY_RTOL = 1e-4
 #: Floor of a parameter's scale, relative to its block's RMS entry (:meth:`KMatrices.scales`).
 SCALE_FLOOR = 1e-3
+#: Golden-section steps of the start's search between two vertices (:func:`blend_search`).
+BLEND_STEPS = 6
 #: Stop when the proximal weight has shrunk below this fraction of the first one.
 MIN_PROXIMAL = 1e-6
 #: Relative step of the first iteration (size of ``Δ`` in units of each block's RMS entry).
@@ -374,33 +379,104 @@ def _step(vertices, augs, it: _Iterate, grids, scales, cap: float, nu: int) -> t
     return ok, len(objective) + len(capped)
 
 
-def vertex_designs(vertices: Sequence[WeightedPlant]) -> list[ObserverController]:
-    """The nominal design (:func:`~.weighted_design.synthesize_weighted`) of every vertex
-    (vertex 0 first); a vertex whose design fails is skipped."""
-    out = []
+def vertex_designs(vertices: Sequence[WeightedPlant]) -> list[ObserverController | None]:
+    """The nominal design (:func:`~.weighted_design.synthesize_weighted`) of every vertex,
+    ``None`` where it fails."""
+    out: list[ObserverController | None] = []
     for v in vertices:
         try:
             out.append(synthesize_weighted(v).controller)
         except SynthesisError:
-            continue
+            out.append(None)
     return out
 
 
-def best_start(
-    vertices: Sequence[WeightedPlant], starts: Sequence[ObserverController], cap: float
-) -> tuple[ObserverController, tuple[WeightedCertificate, ...]]:
-    """Of ``starts``, the controller stable at every vertex with the smallest worst-vertex γ
-    among those meeting the nominal ``cap`` (vertex 0); the one nearest the cap if none
-    meets it (ties: the earlier)."""
-    scored = []
-    for k in starts:
-        certs = certify_vertices(vertices, k)
-        if np.isfinite(_worst(certs)):
-            scored.append((max(certs[0].gamma_verified - cap, 0.0), _worst(certs), k, certs))
+def best_start(vertices: Sequence[WeightedPlant], starts: Sequence[ObserverController | None],
+               cap: float):  # fmt: skip
+    """Of ``starts``, the one stable at every vertex with the smallest worst-vertex γ among
+    those meeting the nominal ``cap`` (vertex 0), else the one nearest the cap (ties: the
+    earlier): ``(index, (score, controller, certificates))``.
+
+    Raises
+    ------
+    SynthesisError
+        No start is stable at every vertex.
+    """
+    scored = [(i, r) for i, k in enumerate(starts) if k is not None
+              and (r := _score(vertices, k, cap)) is not None]  # fmt: skip
     if not scored:
         raise SynthesisError("multi-model: no start controller is stable at every vertex")
-    best = min(scored, key=lambda t: (t[0], t[1]))
-    return best[2], best[3]
+    return min(scored, key=lambda t: t[1][0])
+
+
+def first_iterate(vertices: Sequence[WeightedPlant], start, cap: float):
+    """The start of the iteration: the best of ``start`` (a controller or candidates), or,
+    by default, of the vertices' own designs refined by :func:`blend_search` between the
+    best one's vertex and the vertex that limits it. Returns ``(controller, certificates)``."""
+    if start is not None:
+        starts = [start] if isinstance(start, ObserverController) else list(start)
+        _, (_, k, certs) = best_start(vertices, starts, cap)
+        return k, certs
+    i, best = best_start(vertices, vertex_designs(vertices), cap)
+    j = int(np.argmax([c.gamma_verified for c in best[2]]))
+    if j != i:
+        found = blend_search(vertices, i, j, cap)
+        if found is not None and found[0] < best[0]:
+            best = found
+    return best[1], best[2]
+
+
+_MATRICES = ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22")
+
+
+def blended(a: WeightedPlant, b: WeightedPlant, s: float) -> WeightedPlant:
+    """A design model between two vertices: every augmented matrix ``(1 − s) a + s b``
+    (structure, weights and names of ``a``)."""
+    ga, gb = a.augmented, b.augmented
+    mats = {k: (1 - s) * getattr(ga, k) + s * getattr(gb, k) for k in _MATRICES}
+    fields = {k: getattr(ga, k) for k in ("blocks", "nd", "nv", "nf", "nz", "nu", "ne")}
+    return dataclasses.replace(a, augmented=AugmentedPlant(**mats, **fields))
+
+
+def _score(vertices, k: ObserverController, cap: float):
+    """``(cap violation, worst γ)`` of a start candidate (``None`` if unstable somewhere)."""
+    try:
+        certs = certify_vertices(vertices, k)
+    except FdcontrolError:
+        return None
+    if not np.isfinite(_worst(certs)):
+        return None
+    return (max(certs[0].gamma_verified - cap, 0.0), _worst(certs)), k, certs
+
+
+def blend_search(vertices: Sequence[WeightedPlant], i: int, j: int, cap: float):
+    """Golden-section search of :data:`BLEND_STEPS` steps on ``s ∈ (0, 1)`` for the nominal
+    design of :func:`blended` ``(vertices[i], vertices[j], s)`` with the best
+    :func:`_score`; returns ``(score, controller, certificates)`` or ``None``."""
+
+    def run(s: float):
+        try:
+            k = synthesize_weighted(blended(vertices[i], vertices[j], s)).controller
+        except FdcontrolError:
+            return None
+        return _score(vertices, k, cap)
+
+    ratio, lo, hi = (np.sqrt(5) - 1) / 2, 0.0, 1.0
+    a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    fa, fb = run(a), run(b)
+    best = [r for r in (fa, fb) if r is not None]
+    for _ in range(BLEND_STEPS):
+        if fb is None or (fa is not None and fa[0] < fb[0]):
+            hi, b, fb = b, a, fa
+            a = hi - ratio * (hi - lo)
+            fa = run(a)
+            best += [fa] if fa is not None else []
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + ratio * (hi - lo)
+            fb = run(b)
+            best += [fb] if fb is not None else []
+    return min(best, key=lambda r: r[0]) if best else None
 
 
 def synthesize_multimodel(vertices: Sequence[WeightedPlant], *, nominal_slack: float | None = None,
@@ -418,7 +494,7 @@ def synthesize_multimodel(vertices: Sequence[WeightedPlant], *, nominal_slack: f
         minimises the worst case alone.
     start
         The first iterate, or candidates for it (:func:`best_start` picks one); default
-        every vertex's own nominal design (:func:`vertex_designs`).
+        the vertices' own designs and a search between two of them (:func:`first_iterate`).
     max_iterations
         Iterations of the sequential convex method (accepted or not).
 
@@ -435,12 +511,8 @@ def synthesize_multimodel(vertices: Sequence[WeightedPlant], *, nominal_slack: f
     _checked(vertices, nominal_slack, max_iterations)
     augs = [v.augmented for v in vertices]
     gamma_opt = synthesize_weighted(vertices[0]).gamma_opt
-    if start is None:
-        starts = vertex_designs(vertices)
-    else:
-        starts = [start] if isinstance(start, ObserverController) else list(start)
     cap = np.inf if nominal_slack is None else (1 + nominal_slack) * gamma_opt
-    k0, start_certs = best_start(vertices, starts, cap)
+    k0, start_certs = first_iterate(vertices, start, cap)
     cap = max(cap, start_certs[0].gamma_verified) if np.isfinite(cap) else cap
     it = _Iterate(k_matrices(k0), start_certs)
     grids = [frequency_grid(a, k0) for a in augs]

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.multimodel import MultiModelDesign, synthesize_multimodel, vertex_designs
+from fdcontrol.design.multimodel import MultiModelDesign, synthesize_multimodel
 from fdcontrol.design.sweep import SweepTask, run_sweep
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.errors import SynthesisError
@@ -49,7 +49,7 @@ SPEEDS = (30.0, 55.0, 70.0)
 #: The trade-off design's nominal slack β: ‖T_nominal‖∞ <= (1 + β) γ_opt.
 TRADEOFF_SLACK = 0.2
 #: Iterations of each multi-model design (the reproduce budget).
-MULTIMODEL_ITERATIONS = 20
+MULTIMODEL_ITERATIONS = 15
 #: File name of the heat-map figure.
 FIGURE = "operating_range.png"
 
@@ -191,9 +191,8 @@ def operating_range(
     runs on ``scheduler`` (see :func:`evaluate_grid`)."""
     nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0)))
     vertices = design_vertices()
-    starts = vertex_designs(vertices)
-    robust = synthesize_multimodel(vertices, start=starts, max_iterations=MULTIMODEL_ITERATIONS)
-    traded = synthesize_multimodel(vertices, nominal_slack=TRADEOFF_SLACK, start=starts,
+    robust = synthesize_multimodel(vertices, max_iterations=MULTIMODEL_ITERATIONS)
+    traded = synthesize_multimodel(vertices, nominal_slack=TRADEOFF_SLACK,
                                    max_iterations=MULTIMODEL_ITERATIONS)  # fmt: skip
     section = OperatingRangeSection(
         loads=list(LOADS), speeds=list(SPEEDS),
