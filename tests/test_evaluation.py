@@ -80,3 +80,34 @@ def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
     np.testing.assert_array_equal(study["calibration"]["h"], direct.h)
     assert np.all(np.array(study["h_robust"]) >= direct.h)
     assert len(study["points"]) == len(ev.MISMATCH_POINTS)
+
+
+@pytest.mark.parametrize("mass_factor", [0.8, 1.0, 1.4])
+def test_mismatch_points_are_the_operating_range_plants_of_the_same_load(mass_factor):
+    """One meaning of a load: the mismatch study's vehicle at body mass × m is the operating
+    range's ``loaded_plant(m − 1)``, and both scale the pitch inertia with the mass, checked
+    against the equations of motion (A[0,4] = −ks/mb, A[1,4] = l ks/Iy, B[0,0] = −1/mb,
+    B[1,0] = l/Iy for the front side)."""
+    from fdcontrol.paper import evaluation as ev
+    from fdcontrol.paper.operating_range import loaded_plant
+    from fdcontrol.paper.railway import VehicleParams
+
+    point = ev.OperatingPoint(mass_factor, 55.0).plant()
+    grid = loaded_plant(mass_factor - 1.0)
+    for name in ("A", "B", "Bd", "C", "D", "Dd", "Cz", "Dz", "Dzd"):
+        np.testing.assert_array_equal(getattr(point, name), getattr(grid, name), err_msg=name)
+    p = VehicleParams()
+    mb, iy = p.body_mass * mass_factor, p.body_pitch_inertia * mass_factor
+    ks, ls = p.secondary_stiffness, p.semi_spacing
+    np.testing.assert_allclose(
+        [point.A[0, 4], point.A[1, 4], point.B[0, 0], point.B[1, 0]],
+        [-ks / mb, ls * ks / iy, -1.0 / mb, ls / iy], rtol=1e-12,
+    )  # fmt: skip
+
+
+def test_a_load_of_minus_one_or_nan_is_a_parameter_error():
+    from fdcontrol.paper.railway import loaded_plant
+
+    for bad in (-1.0, float("nan"), "0.4"):
+        with pytest.raises(errors.ParameterError, match="`load`"):
+            loaded_plant(bad)

@@ -99,3 +99,31 @@ def test_sensor_noise_channels_have_the_density_over_the_reference_and_skip_zero
     assert scaled.disturbance_units[plant.nd :] == ("m/s",) * 3
     with pytest.raises(errors.ShapeError, match="`densities`"):
         with_sensor_noise(plant, (1.0, 2.0))
+
+
+def test_weighted_step_simulates_each_loop_once_and_draws_the_same_runs(tmp_path, monkeypatch):
+    """Passive, literal and both weighted designs are simulated once each (four runs, not
+    seven), and the peaks are those of a fresh simulation of the same loop."""
+    from fdcontrol.paper import practical as practical_module
+    from fdcontrol.paper import weighted_railway as wr
+
+    calls = []
+    real = practical_module.scenario_run
+
+    def counted(plant, controller, scenario):
+        calls.append(controller)
+        return real(plant, controller, scenario)
+
+    monkeypatch.setattr(practical_module, "scenario_run", counted)
+    monkeypatch.setattr(wr, "scenario_run", counted)
+    drawn = {}
+    monkeypatch.setattr(wr, "time_figure", lambda path, runs: drawn.update(runs) or path)
+    short = Scenario(noise=sensor_noise(), duration=0.5)
+    monkeypatch.setattr(wr, "Scenario", lambda noise: short)
+    literal = wr.synthesize_weighted(railway_weighted_plant(paper_plant("kinematic"))).controller
+    section = wr.weighted_step(tmp_path, literal)
+    assert len(calls) == 4 and set(drawn) == {"passive", "paper-literal", "weighted"}
+    assert drawn["weighted"] is section.designs[0].run
+    fresh = practical(paper_plant(), section.designs[0].design.controller, short)
+    assert section.designs[0].practical.force_peak == fresh.force_peak
+    assert section.passive.stroke_peak == practical(paper_plant(), None, short).stroke_peak

@@ -202,13 +202,11 @@ class OperatingPoint:
     speed: float
 
     def plant(self):
-        import dataclasses
+        """The vehicle at this body mass factor: ``loaded_plant(mass_factor − 1)``, the same
+        plant as the operating range's for the same load (pitch inertia scaled alike)."""
+        from fdcontrol.paper.railway import loaded_plant
 
-        from fdcontrol.paper.railway import VehicleParams, vehicle_plant
-
-        base = VehicleParams()
-        mass = base.body_mass * self.mass_factor
-        return vehicle_plant(dataclasses.replace(base, body_mass=mass))
+        return loaded_plant(self.mass_factor - 1.0)
 
 
 def mismatch(setup: Setup, cal: ThresholdCalibration, points, runs: int, seed: int) -> dict:

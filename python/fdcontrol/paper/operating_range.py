@@ -3,8 +3,9 @@
 The vehicle body mass varies with load from empty to crush-laden: :data:`LOADS` adds 0 to
 40 % to the tare body mass of :class:`~fdcontrol.paper.railway.VehicleParams` (38 t; +40 %
 is about 200 passengers of 75 kg), with the pitch inertia scaled alike (passengers spread
-along the body). The speed changes the track input (density ``2π² A_r v``) and the front-rear
-delay ``2 l / v``: :data:`SPEEDS`. For a controller, each grid point gets
+along the body; :func:`~fdcontrol.paper.railway.loaded_plant`, re-exported here). The speed
+changes the track input (density ``2π² A_r v``) and the front-rear delay ``2 l / v``:
+:data:`SPEEDS`. For a controller, each grid point gets
 
 * certified closed-loop stability and γ: the independent H∞ norm of the weighted loop at
   that load with the track weight of that speed (:func:`~fdcontrol.design.weighted_design.
@@ -24,7 +25,6 @@ sweep (:mod:`fdcontrol.design.sweep`): in-process by default, on Dask when asked
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,10 +34,9 @@ from fdcontrol.design.multimodel import MultiModelDesign, synthesize_multimodel
 from fdcontrol.design.sweep import SweepTask, run_sweep
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.errors import SynthesisError
-from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
 from fdcontrol.paper.practical import Scenario, output_system, rms_values, with_sensor_noise
-from fdcontrol.paper.railway import VehicleParams, vehicle_plant
+from fdcontrol.paper.railway import loaded_plant
 from fdcontrol.paper.report import INTERNAL, Section
 from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
 from fdcontrol.runtime.observer import ObserverController
@@ -52,16 +51,6 @@ TRADEOFF_SLACK = 0.2
 MULTIMODEL_ITERATIONS = 10
 #: File name of the heat-map figure.
 FIGURE = "operating_range.png"
-
-
-def loaded_plant(load: float) -> Plant:
-    """The physical-parameter vehicle with body mass and pitch inertia times ``1 + load``."""
-    p = VehicleParams()
-    scale = 1.0 + load
-    loaded = dataclasses.replace(
-        p, body_mass=p.body_mass * scale, body_pitch_inertia=p.body_pitch_inertia * scale
-    )
-    return vehicle_plant(loaded)
 
 
 @dataclass

@@ -179,18 +179,26 @@ def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.n
     return {"t": run.t, "z": run.z, "u": u, "stroke": run.x[:, list(STROKE_STATES)]}
 
 
+#: Default of :func:`practical`'s ``run``: make the peaks' simulation there.
+SIMULATE = object()
+
+
 def practical(plant: Plant, controller: ObserverController | None, scenario: Scenario,
-              limits: Limits | None = None) -> PracticalQuantities:  # fmt: skip
+              limits: Limits | None = None, run=SIMULATE) -> PracticalQuantities:  # fmt: skip
     """The practical quantities of ``controller`` (``None``: passive) on the railway
     ``plant`` (:func:`~fdcontrol.paper.railway.paper_plant` or ``vehicle_plant``) with the
-    sensor noise of ``scenario``; see the module docstring."""
+    sensor noise of ``scenario``; see the module docstring. ``run``: the peaks' simulation
+    if already made (the result of :func:`scenario_run` for the same plant with the
+    scenario's noise, controller and scenario, ``None`` included, e.g. for a figure);
+    default :data:`SIMULATE`: simulated here."""
     limits = limits or Limits()
     p = with_sensor_noise(plant, scenario.noise) if scenario.noise else plant
     system = output_system(p, controller)
     nz, nu = p.nz, p.nu
     comfort = rms_values(p, system, scenario, slice(0, nz), comfort=True)
     rms = rms_values(p, system, scenario, slice(nz, None))
-    run = scenario_run(p, controller, scenario)
+    if run is SIMULATE:
+        run = scenario_run(p, controller, scenario)
     if run is None:  # the sampled-data loop is unstable at scenario.dt
         force_peak, stroke_peak = np.full(nu, np.inf), np.full(2, np.inf)
     else:

@@ -23,7 +23,7 @@ Left is the front bogie: the rear (right) one sees the same track ``2 l / v`` se
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -265,6 +265,31 @@ def vehicle_plant(params: VehicleParams | None = None) -> Plant:
     c[2, 4] = 1.0
     c[3, 5] = 1.0
     return _assemble(a, b, bd, c, d, dd, name="railway vehicle (physical parameters)")
+
+
+def loaded_plant(load: float) -> Plant:
+    """The physical-parameter vehicle with body mass and pitch inertia times ``1 + load``.
+
+    The one meaning of a load in this project (the operating range of
+    :mod:`fdcontrol.paper.operating_range` and the mismatch study of
+    :mod:`fdcontrol.paper.evaluation`): ``load`` is the added body mass as a fraction of the
+    tare 38 t (``0.4`` = +40 %, about 200 passengers of 75 kg; ``-0.2`` = 20 % lighter), and
+    the pitch inertia scales alike (passengers spread along the body, so the radius of
+    gyration is unchanged).
+
+    Raises
+    ------
+    ParameterError
+        ``load`` is not a finite number ``> -1``.
+    """
+    if isinstance(load, bool) or not isinstance(load, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"`load` must be a number, got {load!r}")
+    if not (math.isfinite(load) and load > -1.0):
+        raise ParameterError(f"`load` must be finite and > -1 (a fraction of tare), got {load!r}")
+    p = VehicleParams()
+    scale = 1.0 + float(load)
+    return vehicle_plant(replace(p, body_mass=p.body_mass * scale,
+                                 body_pitch_inertia=p.body_pitch_inertia * scale))  # fmt: skip
 
 
 def _kinematic_rows(rows: np.ndarray, arm: float) -> np.ndarray:

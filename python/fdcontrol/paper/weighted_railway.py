@@ -94,10 +94,12 @@ def railway_weighted_plant(plant: Plant, speed: float = track.TRAIN_SPEED) -> We
 
 
 def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) -> WeightedRow:
-    """Design, certify and evaluate the weighted design of ``plant``."""
+    """Design, certify and evaluate the weighted design of ``plant``; its scenario run (the
+    peaks' simulation) is kept in ``row.run``."""
     wp = railway_weighted_plant(plant, scenario.speed)
     design = synthesize_weighted(wp)
     norms = {f"{r}<-{c}": v for (r, c), v in design.channel_norms().items()}
+    run = time_responses(plant, {"weighted": design.controller}, scenario)["weighted"]
     return WeightedRow(
         c_rows=c_rows, states=wp.augmented.A.shape[0], gamma=design.gamma,
         gamma_opt=design.gamma_opt, gamma_verified=design.gamma_verified,
@@ -105,7 +107,8 @@ def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) 
         controller_states=design.controller.n,
         controller_fastest_mode=design.controller.fastest_mode(),
         seconds=design.timings["total"],
-        practical=practical(plant, design.controller, scenario, limits), design=design,
+        practical=practical(plant, design.controller, scenario, limits, run), design=design,
+        run=run,
     )  # fmt: skip
 
 
@@ -118,20 +121,26 @@ def weighted_railway_design(
     """The weighted design for the printed and the kinematic acceleration rows, with the
     practical quantities of both, of ``literal`` (the paper-literal design, if given) and of
     the passive vehicle, all on the printed plant with the sensor noise of
-    :func:`sensor_noise`."""
+    :func:`sensor_noise`. Each loop's scenario run (for the peaks and the time-response
+    figure) is made once: ``section.runs`` holds passive, literal and the printed-row
+    weighted design's."""
     scenario = scenario or Scenario(noise=sensor_noise())
     limits = limits or Limits()
     printed = paper_plant("printed")
     rows = [weighted_row(paper_plant(c), c, scenario, limits) for c in ("printed", "kinematic")]
+    runs = time_responses(printed, {"passive": None, "paper-literal": literal}, scenario)
+    runs["weighted"] = rows[0].run
     return WeightedSection(
         noise=list(scenario.noise),
         weights=dict(WEIGHT_PARAMETERS),
         limits={"force_N": limits.force, "stroke_m": limits.stroke},
         designs=rows,
-        literal=None if literal is None else practical(printed, literal, scenario, limits),
-        passive=practical(printed, None, scenario, limits),
+        literal=None if literal is None else practical(printed, literal, scenario, limits,
+                                                       runs["paper-literal"]),
+        passive=practical(printed, None, scenario, limits, runs["passive"]),
         printed_vs_kinematic_gamma=rows[1].gamma_verified / rows[0].gamma_verified - 1.0,
-    )
+        runs=runs,
+    )  # fmt: skip
 
 
 def time_responses(plant: Plant, controllers: dict[str, ObserverController | None],
@@ -143,13 +152,8 @@ def time_responses(plant: Plant, controllers: dict[str, ObserverController | Non
 
 
 def weighted_step(out_dir: Path, literal_controller) -> WeightedSection:
-    """The reproduction's weighted step: both designs, the practical quantities, the figure."""
+    """The reproduction's weighted step: both designs, the practical quantities, and the
+    figure drawn from the same scenario runs (each loop simulated once)."""
     section = weighted_railway_design(literal_controller)
-    controllers = {
-        "passive": None,
-        "paper-literal": literal_controller,
-        "weighted": section.designs[0].design.controller,
-    }
-    runs = time_responses(paper_plant("printed"), controllers, Scenario(noise=sensor_noise()))
-    section.figure = str(time_figure(Path(out_dir) / FIGURE, runs))
+    section.figure = str(time_figure(Path(out_dir) / FIGURE, section.runs))
     return section

@@ -30,6 +30,7 @@ class WeightedRow(Section):
     seconds: float
     practical: PracticalQuantities
     design: WeightedDesign = field(repr=False, metadata=INTERNAL)
+    run: dict | None = field(default=None, repr=False, metadata=INTERNAL)
 
 
 @dataclass
@@ -46,6 +47,7 @@ class WeightedSection(Section):
     printed_vs_kinematic_gamma: float
 
     figure: str = ""
+    runs: dict = field(default_factory=dict, repr=False, metadata=INTERNAL)
 
     def markdown(self) -> list[str]:
         """The section of ``REPORT.md``."""
