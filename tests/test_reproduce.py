@@ -97,7 +97,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     report = json.loads(run.files["report.json"].read_text())
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
-        "design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
+        "design", "rate_design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
         "weighted", "operating_range", "design_plots", "sensor_faults", "sample_rates", "steps",
         "status",
     ]  # fmt: skip
@@ -107,7 +107,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 12
+    assert len(status["completed_steps"]) == 13
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -171,6 +171,48 @@ def test_the_design_for_1_khz_does_at_least_as_well_per_sample_as_the_zoh_design
     passive = np.array(run.report["ride"]["rms_passive"])
     assert np.all(np.array(designed["rms_body_acceleration"]) < passive)
     assert "## Sample rates" in run.files["REPORT.md"].read_text()
+
+
+def test_the_shipped_controller_is_the_1_khz_discrete_design(run):
+    from fdcontrol.controller_file import DISCRETE_DESIGN
+
+    shipped = run.sections.rate_design.design
+    assert shipped.dt == 1e-3 and shipped.certified
+    assert run.report["rate_design"]["rate_hz"] == 1000.0
+    # the file holds that design's discrete recursion only, at its dt
+    saved = load_controller(run.files["controller"])
+    assert saved.continuous is None
+    assert saved.discrete.method == DISCRETE_DESIGN and saved.discrete.dt == 1e-3
+    for name, matrix in shipped.controller.matrices().items():
+        np.testing.assert_array_equal(saved.discrete.matrices()[name], matrix, err_msg=name)
+    # the simulation, the sensor CSV and the sensor-fault evaluation run it at 1 kHz
+    assert run.report["simulation"]["dt"] == 1e-3
+    t = np.genfromtxt(run.files["sensors"], delimiter=",", skip_header=1, usecols=0)
+    np.testing.assert_allclose(np.diff(t), 1e-3, rtol=1e-9)
+    evaluated = load_controller(run.report["sensor_faults"]["files"]["controller"])
+    assert evaluated.continuous is None and evaluated.discrete.method == DISCRETE_DESIGN
+    np.testing.assert_array_equal(evaluated.discrete.a, saved.discrete.a)
+
+
+def test_the_rate_table_reuses_the_shipped_design_at_1_khz(run):
+    rates, shipped = run.sections.rates, run.sections.rate_design
+    assert rates.designs[1000.0] is shipped.design  # designed once
+    designed = next(r for r in rates.rows if r.controller == "discrete design")
+    assert designed.gamma_discrete == shipped.gamma_verified
+    assert designed.design_seconds == shipped.design.timings["total"]
+
+
+def test_the_continuous_design_keeps_its_continuous_certificate(run):
+    design = run.sections.design.design
+    assert design.dt is None and design.certified
+    assert run.report["design"]["closed_loop_max_real_pole"] < -0.1 * (1 - 1e-3)
+    # run through ZOH it would need a faster rate than the 1 kHz the shipped design runs at
+    sim = run.report["simulation"]
+    assert (
+        sim["zoh_rule_dt"] * sim["zoh_rule_fastest_mode"]
+        <= 0.05
+        < sim["dt"] * (sim["zoh_rule_fastest_mode"])
+    )
 
 
 def test_too_short_a_horizon_is_refused(tmp_path):

@@ -171,12 +171,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     if args.controller is not None:
         setup = evaluation.setup_from_file(args.controller, dt=args.dt)
     else:
-        from fdcontrol.paper.reproduce import design_step, plants_step
+        from fdcontrol.paper.railway import paper_plant
+        from fdcontrol.paper.rate_design import design_for_rate
 
-        print("synthesising the runtime design (as fdcontrol reproduce does)", file=sys.stderr)
-        plants = plants_step()
-        controller = design_step(plants, lambda _m: None).design.controller
-        setup = evaluation.Setup(plants.plant, controller, dt=args.dt)
+        print(f"synthesising the runtime design for dt = {args.dt:g} s (as fdcontrol reproduce "
+              "does for 1 ms)", file=sys.stderr)  # fmt: skip
+        plant = paper_plant()
+        setup = evaluation.Setup(plant, design_for_rate(plant, args.dt).controller, dt=args.dt)
     result = evaluation.evaluate(
         setup, args.out, false_alarm_rate=args.false_alarm_rate, min_fault=args.min_fault,
         short=args.short, seed=args.seed,

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fdcontrol import _core
 from fdcontrol.design.calibration import (
     HOUR,
     ThresholdCalibration,
@@ -33,7 +34,7 @@ from fdcontrol.design.calibration import (
 from fdcontrol.errors import ParameterError
 from fdcontrol.model import sensor_faults as sf
 from fdcontrol.paper import track
-from fdcontrol.runtime import Cusum
+from fdcontrol.runtime import Cusum, DiscreteController
 
 logger = logging.getLogger(__name__)
 
@@ -375,7 +376,8 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
                                            [f"sensor {j}" for j in (0, 1, 2, 3)],
                                            [f"r{i + 1}" for i in range(len(cal.h))]),
         "controller": save_controller(out / "controller_evaluated.json", setup.controller,
-                                      discrete_dt=setup.dt, cusum=cal.cusum_settings()),
+                                      discrete_dt=_discrete_dt(setup),
+                                      cusum=cal.cusum_settings()),
     }  # fmt: skip
     result["files"] = {k: str(v) for k, v in files.items()}
     result["seconds"] = time.perf_counter() - started
@@ -415,15 +417,30 @@ def _plain(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
+def _discrete_dt(setup: Setup) -> float | None:
+    """The sample time of the discrete form to save beside a continuous controller; ``None``
+    for a discrete controller (saved as its own discrete form)."""
+    return None if isinstance(setup.controller, DiscreteController) else setup.dt
+
+
 def setup_from_file(controller_path, dt: float = 1e-3) -> Setup:
-    """The literal plant with the continuous controller of the file ``controller_path``."""
-    from fdcontrol.controller_file import load_controller
+    """The literal plant with the controller of the file ``controller_path``: its continuous
+    form, run at ``dt``; or, for a design made in discrete time (no continuous form), its
+    discrete form, which runs at its own sample time only (``dt`` must be that)."""
+    from fdcontrol.controller_file import DISCRETE_DESIGN, load_controller
     from fdcontrol.paper.railway import paper_plant
 
-    controller = load_controller(controller_path).continuous
-    if controller is None:
+    file = load_controller(controller_path)
+    if file.continuous is not None:
+        return Setup(paper_plant(), file.continuous, dt=dt)
+    form = file.discrete
+    if form is None or form.method != DISCRETE_DESIGN:
         raise ParameterError(f"`controller` {controller_path} has no continuous matrices")
-    return Setup(paper_plant(), controller, dt=dt)
+    if abs(dt - form.dt) > _core.DT_MATCH_RTOL * form.dt:
+        raise ParameterError(
+            f"`dt` = {dt!r} is invalid: {controller_path} was designed for dt = {form.dt!r} s"
+        )
+    return Setup(paper_plant(), DiscreteController(**form.matrices(), dt=form.dt), dt=form.dt)
 
 
 @dataclass

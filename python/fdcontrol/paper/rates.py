@@ -5,12 +5,15 @@ For each rate ``1/dt`` two controllers are compared on the paper plant:
 
 * **continuous + ZOH**: the runtime design of the reproduction (continuous LMI (12), ``α``,
   ``ρ``) discretised by ZOH at ``dt``, as the runtime runs it;
-* **discrete design**: ``synthesize(plant.discretize(dt), alpha=α)``, the discrete analogue
-  of LMI (12) (:mod:`fdcontrol.design.discrete`), poles in ``|z| <= e^{-α dt}``.
+* **discrete design**: :func:`fdcontrol.paper.rate_design.design_for_rate`, the runtime
+  design's options for ``plant.discretize(dt)`` (the discrete analogue of LMI (12),
+  :mod:`fdcontrol.design.discrete`, poles in ``|z| <= e^{-α dt}``). At the runtime rate it
+  is the shipped controller itself, passed in (designed once).
 
 Each row gives the discrete γ (the per-sample ``‖T_inf‖∞`` of the loop with
-``plant.discretize(dt)``, certified independently), the sampled-data norm of the continuous
-plant with the sampled controller (:func:`fdcontrol.model.lifting.sampled_data_norm`,
+``plant.discretize(dt)``, certified independently: by ``synthesize`` for a discrete design,
+by :func:`~fdcontrol.design.certify.certify` for the ZOH one), the sampled-data norm of the
+continuous plant with the sampled controller (:func:`fdcontrol.model.lifting.sampled_data_norm`,
 oversampling :data:`OVERSAMPLING`), the sampled loop's spectral radius, and, in the paper's
 scenario (track input, faults f3 at 2 s and f4 at 6 s, the reproduction's seed), the RMS body
 accelerations (m/s²) and the RMS residual error ``r - f`` (m) after :data:`SETTLING` s.
@@ -19,27 +22,25 @@ accelerations (m/s²) and the RMS residual error ``r - f`` (m) after :data:`SETT
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from fdcontrol.design.certify import certify
-from fdcontrol.design.synthesis import synthesize
+from fdcontrol.design.synthesis import Design
 from fdcontrol.errors import FdcontrolError
 from fdcontrol.model import faults
 from fdcontrol.model.lifting import sampled_data_norm
 from fdcontrol.model.simulation import simulate, time_rms
 from fdcontrol.paper import track
+from fdcontrol.paper.rate_design import NOT_IN_DISCRETE, design_for_rate, rate_options
 from fdcontrol.paper.report import INTERNAL, Section
 
 #: The sample rates of the table (Hz).
 RATES_HZ = (200.0, 500.0, 1000.0, 2000.0, 5000.0)
 #: Oversampling factor ``N`` of the sampled-data norm in the table.
 OVERSAMPLING = 8
-#: Options of the discrete designs (besides ``alpha``): LMI, 1 % back-off, feasibility
-#: conditioning (the runtime design's).
-DISCRETE_OPTIONS = {"backoff": 0.01, "conditioning": "feasibility"}
 #: Seconds after the start left out of the residual error (the observer's transient).
 SETTLING = 0.1
 
@@ -67,6 +68,8 @@ class RatesSection(Section):
     """The sample-rate table (``report.json`` key ``sample_rates``)."""
 
     alpha: float
+    options: dict
+    left_out: list[str]
     oversampling: int
     regulated_names: list[str]
     rows: list[RateRow]
@@ -83,8 +86,9 @@ class RatesSection(Section):
             "",
             f"Discrete γ: per-sample ‖T_inf‖∞ with `plant.discretize(dt)`; sampled-data norm: "
             f"continuous plant and sampled controller, fast sampling N = {self.oversampling} "
-            f"(`fdcontrol.model.lifting`); discrete designs with α = {self.alpha} 1/s "
-            f"(|z| <= e^(-α dt)). Paper scenario; body accelerations "
+            f"(`fdcontrol.model.lifting`); discrete designs: `design_for_rate` "
+            f"({', '.join(f'{k}={v!r}' for k, v in self.options.items())}; "
+            f"|z| <= e^(-α dt)){_left_out(self.left_out)}. Paper scenario; body accelerations "
             f"{', '.join(self.regulated_names)}. Computed in {self.seconds:.1f} s.",
             "",
             head,
@@ -92,6 +96,12 @@ class RatesSection(Section):
             *rows,
             "",
         ]
+
+
+def _left_out(names: list[str]) -> str:
+    if not names:
+        return ""
+    return f", without {', '.join(names)} (not taken by the discrete synthesis yet)"
 
 
 def _g(value, digits: int = 4) -> str:
@@ -117,13 +127,15 @@ def _scenario(dt: float, duration: float, seed: int):
     return t, track.track_velocity(n, dt, seed=seed), faults.paper_scenario(t)
 
 
-def evaluate(plant, controller, label: str, dt: float, scenario, fastest: float) -> RateRow:
-    """One row: discrete γ, sampled-data norm, stability and the scenario's RMS values."""
+def evaluate(
+    plant, controller, label: str, dt: float, scenario, fastest: float, gamma_discrete: float
+) -> RateRow:
+    """One row: sampled-data norm, stability and the scenario's RMS values beside the
+    certified per-sample ``gamma_discrete``."""
     t, d, f = scenario
-    cert = certify(plant.discretize(dt), controller)
     sd = sampled_data_norm(plant, controller, dt, oversampling=OVERSAMPLING)
     row = RateRow(
-        rate_hz=1.0 / dt, dt=dt, controller=label, gamma_discrete=cert.gamma_verified,
+        rate_hz=1.0 / dt, dt=dt, controller=label, gamma_discrete=gamma_discrete,
         sampled_data_norm=sd.norm, spectral_radius=sd.spectral_radius,
         stable=bool(sd.spectral_radius < 1.0), controller_fastest_mode=fastest,
     )  # fmt: skip
@@ -136,49 +148,58 @@ def evaluate(plant, controller, label: str, dt: float, scenario, fastest: float)
     return row
 
 
-def discrete_row(plant, alpha: float, dt: float, scenario) -> tuple[RateRow, object]:
-    """The design for the rate and its row (a row with ``error`` when the design failed)."""
-    t0 = time.perf_counter()
-    try:
-        design = synthesize(plant.discretize(dt), alpha=alpha, **DISCRETE_OPTIONS)
-    except FdcontrolError as exc:
-        message = str(exc).splitlines()[0]
-        return RateRow(rate_hz=1.0 / dt, dt=dt, controller="discrete design", error=message), None
-    seconds = time.perf_counter() - t0
-    row = evaluate(plant, design.controller, "discrete design", dt, scenario, design.fastest_mode)
-    row.design_seconds = seconds
+def zoh_row(plant, runtime_design: Design, dt: float, scenario) -> RateRow:
+    """The continuous ``runtime_design`` through ZOH at ``dt``, certified per sample."""
+    zoh = runtime_design.controller.discretize(dt)
+    gamma = certify(plant.discretize(dt), zoh).gamma_verified
+    return evaluate(plant, zoh, "continuous + ZOH", dt, scenario, runtime_design.fastest_mode,
+                    gamma)  # fmt: skip
+
+
+def discrete_row(plant, dt: float, scenario, design: Design | None = None):
+    """The design for the rate (``design``, or :func:`design_for_rate`) and its row; a row
+    with ``error`` and no design when the synthesis failed."""
+    if design is None:
+        try:
+            design = design_for_rate(plant, dt)
+        except FdcontrolError as exc:
+            message = str(exc).splitlines()[0]
+            return RateRow(rate_hz=1.0 / dt, dt=dt, controller="discrete design",
+                           error=message), None  # fmt: skip
+    row = evaluate(plant, design.controller, "discrete design", dt, scenario,
+                   design.fastest_mode, design.gamma_verified)  # fmt: skip
+    row.design_seconds = design.timings["total"]
     return row, design
 
 
 def rates_step(
     plant,
-    runtime_design,
-    alpha: float,
+    runtime_design: Design,
     duration: float,
     seed: int,
     progress: Callable[[str], None],
     rates: tuple[float, ...] = RATES_HZ,
+    designs: Mapping[float, Design] | None = None,
 ) -> RatesSection:
     """The table for ``rates`` (Hz): the continuous ``runtime_design`` through ZOH and a
-    discrete design at each rate, in the scenario of ``duration`` s with track ``seed``."""
+    discrete design at each rate, in the scenario of ``duration`` s with track ``seed``.
+    ``designs`` holds designs for a rate already made, by rate (Hz); they are used as they
+    are (the shipped controller is not designed twice)."""
     t0 = time.perf_counter()
-    rows, designs = [], {}
-    controller = runtime_design.controller
+    rows, made = [], dict(designs or {})
     for rate in rates:
         dt = 1.0 / rate
         scenario = _scenario(dt, duration, seed)
-        zoh = controller.discretize(dt)
-        rows.append(evaluate(plant, zoh, "continuous + ZOH", dt, scenario,
-                             runtime_design.fastest_mode))  # fmt: skip
-        row, design = discrete_row(plant, alpha, dt, scenario)
+        rows.append(zoh_row(plant, runtime_design, dt, scenario))
+        row, made[rate] = discrete_row(plant, dt, scenario, made.get(rate))
         rows.append(row)
-        designs[rate] = design
         progress(
             f"    {rate:g} Hz: discrete γ {_g(rows[-2].gamma_discrete)} (ZOH) vs "
             f"{_g(row.gamma_discrete)} (designed), sampled-data {_g(rows[-2].sampled_data_norm)}"
             f" vs {_g(row.sampled_data_norm)}"
         )
     return RatesSection(
-        alpha=alpha, oversampling=OVERSAMPLING, regulated_names=list(plant.regulated_names),
-        rows=rows, seconds=time.perf_counter() - t0, designs=designs,
+        alpha=rate_options()["alpha"], options=rate_options(), left_out=list(NOT_IN_DISCRETE),
+        oversampling=OVERSAMPLING, regulated_names=list(plant.regulated_names), rows=rows,
+        seconds=time.perf_counter() - t0, designs=made,
     )  # fmt: skip

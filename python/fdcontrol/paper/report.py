@@ -164,13 +164,18 @@ class FaultStep(Section):
 
 @dataclass
 class SimulationSection(Section):
-    """Step 4: sample time (s), sampled-data stability and the runs (key ``simulation``)."""
+    """Step 4: the sampled-data loop of the controller that runs (key ``simulation``): its
+    sample time (s), controller, fastest mode (rad/s), spectral radius and the runs; beside
+    it the sample time the ZOH rule asks for the continuous design, with the rule and that
+    design's fastest mode."""
 
     dt: float
-    rule: str
+    controller: str
     fastest_mode: float
     sampled_loop_spectral_radius: float
-    sampled_loop_spectral_radius_1khz: float
+    zoh_rule_dt: float
+    zoh_rule: str
+    zoh_rule_fastest_mode: float
     duration: float
     samples: int
     track: TrackInput
@@ -318,7 +323,8 @@ class RunStatus(Section):
 #: Attribute of :class:`ReportSections` and the ``report.json`` key it goes to (``None``:
 #: the section gives several keys).
 _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
-         ("simulation", "simulation"), ("ride", "ride"), ("detection", "detection"),
+         ("rate_design", "rate_design"), ("simulation", "simulation"), ("ride", "ride"),
+         ("detection", "detection"),
          ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
          ("weighted", "weighted"), ("operating_range", "operating_range"),
          ("plots", "design_plots"),
@@ -334,6 +340,8 @@ class ReportSections:
     plants: PlantsSection | None = None
     gamma: GammaSection | None = None
     design: DesignSection | None = None
+    #: The controller that runs (:class:`fdcontrol.paper.rate_design.RateDesignSection`).
+    rate_design: Section | None = None
     simulation: SimulationSection | None = None
     ride: RideSection | None = None
     detection: DetectionSection | None = None
@@ -495,9 +503,11 @@ def _runtime_intro(literal: GammaRow, design: DesignSection) -> list[str]:
             "data without changing the closed loop."
         )
     lines.append(
-        f"The simulated controller confines the closed-loop poles to Re λ ≤ "
+        f"The runtime design confines the closed-loop poles to Re λ ≤ "
         f"−{design.alpha} 1/s and |λ| ≤ {design.rho:g} rad/s (Chilali–Gahinet regions "
-        f"in the same LMI). {gain}"
+        f"in the same LMI). {gain} It is designed and certified in continuous time; the "
+        "controller that runs is the same design made for the runtime's sample rate (next "
+        "section), and this one is what the sample-rate table runs through ZOH."
     )
     return lines
 
@@ -571,7 +581,7 @@ def _design_markdown(literal: GammaRow, design: DesignSection) -> list[str]:
     """``## The runtime design``: why it differs from the literal one, and its numbers."""
     d = design
     return [
-        "## The runtime design",
+        "## The runtime design (continuous time)",
         "",
         *_runtime_intro(literal, d),
         "",
@@ -598,10 +608,13 @@ def _simulation_markdown(sim: SimulationSection, ride: RideSection) -> list[str]
     return [
         "## Simulation (Figure 3)",
         "",
-        f"Sampled-data loop through the Rust runtime at dt = {sim.dt:g} s (rule: "
-        f"{sim.rule}; fastest mode {_g(sim.fastest_mode)} rad/s), spectral radius "
-        f"{sim.sampled_loop_spectral_radius:.9f} (stable; at 1 kHz it would be "
-        f"{sim.sampled_loop_spectral_radius_1khz:.6f}), {sim.duration:g} s. Track: "
+        f"Sampled-data loop through the Rust runtime at dt = {sim.dt:g} s: the continuous "
+        f"plant (exact ZOH of u, d, f over each sample) and the controller {sim.controller} "
+        f"(fastest mode {_g(sim.fastest_mode)} rad/s), spectral radius "
+        f"{sim.sampled_loop_spectral_radius:.9f} (stable), {sim.duration:g} s; the figures "
+        "show its samples. (Run through ZOH, the continuous design would need dt = "
+        f"{sim.zoh_rule_dt:g} s by the sample-time rule, {sim.zoh_rule}, for its fastest mode "
+        f"{_g(sim.zoh_rule_fastest_mode)} rad/s.) Track: "
         f"white vertical velocity of one-sided density 2π²·Ar·v = "
         f"{_g(tr.density)} (m/s)²/Hz (v = {tr.speed} m/s, "
         f"Ar = {tr.roughness} m), i.e. sample standard deviation "
@@ -719,6 +732,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *_header(report),
         *_gamma_markdown(report.gamma, report.plants),
         *_design_markdown(report.gamma.literal, report.design),
+        *(report.rate_design.markdown() if report.rate_design is not None else []),
         *_simulation_markdown(report.simulation, report.ride),
         *_residuals_markdown(report.tracking, report.detection, report.simulation),
         *_replay_markdown(report.replay, files),

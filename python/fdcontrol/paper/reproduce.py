@@ -10,25 +10,29 @@ steps, each one function returning one section of the report
    reading) and the physical-parameter :func:`~fdcontrol.paper.railway.vehicle_plant`;
 2. γ for every reading of the print (:func:`gamma_step`, :mod:`fdcontrol.paper.readings`),
    each certified;
-3. the runtime design (:func:`design_step`): the same LMI with the closed-loop poles confined
-   to ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has controller modes far
-   beyond any sample rate and a nearly marginal closed-loop pole, see ``REPORT.md``), and
-   ``b_u="stabilizing"`` so that the observer is stable on measured data (Lemma 3.2);
-4. the sample time from the controller's fastest mode
-   (:func:`fdcontrol.model.sampled.choose_sample_time`), a check that the sampled-data loop is
-   stable, and three simulations through the Rust runtime (:func:`simulation_step`): the
-   paper's fault scenario on the stochastic track, the same track without faults, and the
-   passive vehicle (``u = 0``); a fourth fault-free run on an independent track calibrates
-   the residual evaluator; the ride comfort of the runs (:func:`ride_section`);
+3. the runtime design (:func:`design_step`), in continuous time: the same LMI with the
+   closed-loop poles confined to ``Re λ <= -ALPHA`` and ``|λ| <= RHO`` (the literal design has
+   controller modes far beyond any sample rate and a nearly marginal closed-loop pole, see
+   ``REPORT.md``), and ``b_u="stabilizing"`` so that the observer is stable on measured data
+   (Lemma 3.2); the options are :data:`~fdcontrol.paper.rate_design.RUNTIME_OPTIONS`;
+   then the controller that runs, the same design made for 1 kHz
+   (:func:`~fdcontrol.paper.rate_design.rate_design_step`: discrete LMI (12) on
+   ``plant.discretize(1e-3)``, certified per sample);
+4. the sampled-data loop of the continuous plant and that 1 kHz controller: its stability,
+   and three simulations through the Rust runtime (:func:`simulation_step`): the paper's fault
+   scenario on the stochastic track, the same track without faults, and the passive vehicle
+   (``u = 0``); a fourth fault-free run on an independent track calibrates the residual
+   evaluator; the ride comfort of the runs (:func:`ride_section`);
 5. the runtime's per-sample CUSUM on each residual (:func:`detection_step`), ``mu0`` and
    ``sigma`` from the calibration run, ``k`` from the smallest fault to detect, ``h`` from a
    false-alarm target; how closely each residual tracks its fault (:func:`tracking_section`);
-6. the controller file, the sensor CSV, the in-process residuals and the figures
-   (:func:`outputs_step`);
+6. the controller file (the 1 kHz design, discrete form only), the sensor CSV, the
+   in-process residuals and the figures (:func:`outputs_step`);
 7. the replay of the saved controller by ``fdcontrol-replay`` (:func:`replay_step`);
 8. after the weighted-design and operating-range steps, the short sensor-fault evaluation
-   at 1 kHz (:func:`~fdcontrol.paper.evaluation.evaluation_step`): CUSUM threshold
-   calibrated by Monte Carlo, delays for bias faults of 1, 3 and 10 mm.
+   at 1 kHz with the same controller (:func:`~fdcontrol.paper.evaluation.evaluation_step`):
+   CUSUM threshold calibrated by Monte Carlo, delays for bias faults of 1, 3 and 10 mm;
+9. the sample-rate table (:mod:`fdcontrol.paper.rates`), its 1 kHz design the one of step 3.
 
 ``report.json`` is rewritten after every step, with ``status`` saying which steps completed;
 if a step fails, it records which one and why, and :class:`StepError` (an
@@ -54,11 +58,19 @@ from fdcontrol._core import __version__
 from fdcontrol.design.detection import arl0_two_sided, correlation_time, threshold_for_arl0
 from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.model import faults
-from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time, spectral_radius
+from fdcontrol.model.sampled import SAMPLES_RULE, choose_sample_time
 from fdcontrol.model.simulation import time_rms
 from fdcontrol.paper import figures, track
 from fdcontrol.paper.evaluation import evaluation_step
 from fdcontrol.paper.railway import SEMI_SPACING, paper_plant, vehicle_plant
+from fdcontrol.paper.rate_design import (
+    ALPHA,
+    RHO,
+    RUNTIME_OPTIONS,
+    RUNTIME_RATE_HZ,
+    RateDesignSection,
+    rate_design_step,
+)
 from fdcontrol.paper.readings import LMI_OPTIONS, PAPER_GAMMA0, READINGS, gamma_table
 from fdcontrol.paper.report import (
     Alarm,
@@ -92,10 +104,6 @@ __all__ = [
     "reproduce",
 ]
 
-#: Runtime design: minimum closed-loop decay rate (1/s).
-ALPHA = 0.1
-#: Runtime design: largest closed-loop pole magnitude (rad/s).
-RHO = 100.0
 #: Smallest deflection-sensor fault the CUSUM is tuned to detect (m): 1 cm, about the RMS
 #: suspension deflection of the passive vehicle, 1 % of the paper's unit faults.
 MIN_FAULT = 0.01
@@ -318,14 +326,16 @@ def reproduce(
         s.gamma = gamma_step(s.plants, all_readings, progress)
     with run.step(f"runtime design (α = {ALPHA} 1/s, ρ = {RHO} rad/s)"):
         s.design = design_step(s.plants, progress)
-    with run.step("sample time, sampled-data stability, simulations (Rust runtime)"):
-        s.simulation = simulation_step(s.plants, s.design, duration, seed)
+    with run.step(f"the runtime design for {RUNTIME_RATE_HZ:g} Hz (discrete LMI (12))"):
+        s.rate_design = rate_design_step(s.plants.plant, progress)
+    with run.step("sampled-data loop at the design's rate: stability, simulations (Rust)"):
+        s.simulation = simulation_step(s.plants, s.design, s.rate_design, duration, seed)
         s.ride = ride_section(s.plants, s.simulation)
     with run.step("residual evaluation (CUSUM)"):
         s.detection = detection_step(s.simulation)
         s.tracking = tracking_section(s.simulation)
     with run.step("figures, controller file, sensor CSV, reports"):
-        s.outputs = outputs_step(run.out, s.plants, s.design, s.simulation, s.detection)
+        s.outputs = outputs_step(run.out, s.plants, s.rate_design, s.simulation, s.detection)
     with run.step("replay of the saved controller with fdcontrol-replay"):
         s.replay = replay_step(checked.replay_binary, s.outputs, s.simulation, s.detection)
         progress("    " + s.replay.summary)
@@ -342,10 +352,11 @@ def reproduce(
 
         s.plots = plots_step(run.out, s.plants, s.design)
     with run.step("sensor faults: Monte-Carlo CUSUM threshold, detection delays (1 kHz)"):
-        s.evaluation = evaluation_step(run.out, s.plants.plant, s.design.design.controller,
-                                       progress)  # fmt: skip
+        s.evaluation = evaluation_step(run.out, s.plants.plant,
+                                       s.rate_design.design.controller, progress)  # fmt: skip
     with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
-        s.rates = rates_section(s.plants, s.design, duration, seed, progress, rates)
+        s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress,
+                                rates)  # fmt: skip
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
@@ -356,14 +367,16 @@ def reproduce(
     return Reproduction(out_dir=run.out, sections=s, files=files)
 
 
-def rates_section(plants, design, duration, seed, progress, rates):
-    """The sample-rate table (:func:`fdcontrol.paper.rates.rates_step`), ``None`` for none."""
+def rates_section(plants, design, rate_design, duration, seed, progress, rates):
+    """The sample-rate table (:func:`fdcontrol.paper.rates.rates_step`), ``None`` for none;
+    at the rate of ``rate_design`` its design is used (designed once)."""
     from fdcontrol.paper.rates import RATES_HZ, rates_step
 
     rates = RATES_HZ if rates is None else tuple(rates)
     if not rates:
         return None
-    return rates_step(plants.plant, design.design, ALPHA, duration, seed, progress, rates)
+    made = {rate_design.rate_hz: rate_design.design}
+    return rates_step(plants.plant, design.design, duration, seed, progress, rates, made)
 
 
 # --------------------------------------------------------------------------- steps 1-3
@@ -415,10 +428,7 @@ def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> Desig
     """Step 3: the runtime design, poles in ``Re λ <= -ALPHA``, ``|λ| <= RHO``."""
     from fdcontrol.design.synthesis import synthesize
 
-    design = synthesize(
-        plants.plant, alpha=ALPHA, rho=RHO, b_u="stabilizing", conditioning="feasibility",
-        **LMI_OPTIONS,
-    )  # fmt: skip
+    design = synthesize(plants.plant, **RUNTIME_OPTIONS)
     controller, cert = design.controller, design.certificate
     progress("    " + design.summary().replace("\n", "\n    "))
     return DesignSection(
@@ -451,19 +461,28 @@ def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> Desig
 
 
 def simulation_step(
-    plants: PlantsSection, design: DesignSection, duration: float, seed: int
+    plants: PlantsSection,
+    design: DesignSection,
+    rate_design: RateDesignSection,
+    duration: float,
+    seed: int,
 ) -> SimulationSection:
-    """Step 4: sample time, sampled-data stability check, and the four runs."""
+    """Step 4: the sampled-data loop of the continuous plant and the controller designed for
+    its rate (``rate_design``): stability check and the four runs at its ``dt``.
+
+    The loop's transition matrix is that of the discrete closed loop the design was certified
+    on (``plant.discretize(dt)`` holds ``u``, ``d``, ``f`` as the runtime does), so its
+    spectral radius is the certificate's. The ZOH rule's sample time for the continuous
+    ``design`` is reported beside it."""
     from fdcontrol.model.simulation import simulate, simulate_open_loop
 
-    plant, controller = plants.plant, design.design.controller
-    fastest = max(controller.fastest_mode(), float(np.max(np.abs(design.design.certificate.poles))))
-    dt = choose_sample_time(fastest)
-    radius = spectral_radius(plant, controller, dt)
+    plant, controller, dt = plants.plant, rate_design.design.controller, rate_design.dt
+    radius = rate_design.closed_loop_spectral_radius
     if not radius < 1.0:
         raise FdcontrolError(
             f"the sampled-data loop at dt = {dt:g} s is unstable (spectral radius {radius})"
         )
+    continuous_fastest = max(design.design.fastest_mode, design.closed_loop_fastest_pole)
     n = round(duration / dt)
     t = np.arange(n) * dt
     d = track.track_velocity(n, dt, seed=seed)
@@ -471,11 +490,13 @@ def simulation_step(
     no_f = np.zeros_like(f)
     return SimulationSection(
         dt=dt,
-        rule=f"largest dt of the 1-2-5 series with fastest_mode * dt <= {SAMPLES_RULE}, "
-        "and at most 1 ms",
-        fastest_mode=fastest,
+        controller=f"designed for {rate_design.rate_hz:g} Hz (discrete LMI (12))",
+        fastest_mode=rate_design.controller_fastest_mode,
         sampled_loop_spectral_radius=radius,
-        sampled_loop_spectral_radius_1khz=spectral_radius(plant, controller, 1e-3),
+        zoh_rule_dt=choose_sample_time(continuous_fastest),
+        zoh_rule=f"largest dt of the 1-2-5 series with fastest_mode * dt <= {SAMPLES_RULE}, "
+        "and at most 1 ms",
+        zoh_rule_fastest_mode=continuous_fastest,
         duration=n * dt,
         samples=n,
         track=_track_input(dt),
@@ -646,11 +667,12 @@ def _save_csv(path: Path, columns: list[np.ndarray], header: list[str]) -> Path:
 def outputs_step(
     out: Path,
     plants: PlantsSection,
-    design: DesignSection,
+    design: RateDesignSection,
     sim: SimulationSection,
     detection: DetectionSection,
 ) -> OutputsSection:
-    """Step 6: the controller file and the CSVs (which need no matplotlib), then the figures."""
+    """Step 6: the controller file (``design``, made for ``sim.dt``: its discrete form only),
+    the CSVs (which need no matplotlib), then the figures of the sampled-data runs."""
     plant, faulty, t = plants.plant, sim.faulty, sim.t
     d = detection
     cusum = [
@@ -659,7 +681,7 @@ def outputs_step(
         for i in range(plant.nf)
     ]  # fmt: skip
     controller = out / "controller.json"
-    design.design.save(controller, discrete_dt=sim.dt, cusum=cusum)
+    design.design.save(controller, cusum=cusum)
     sensors = _save_csv(out / "sensors.csv", [t, faulty.y, faulty.u],
                         ["t", *plant.output_names, *plant.input_names])  # fmt: skip
     inprocess = _save_csv(
