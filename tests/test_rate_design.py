@@ -118,3 +118,24 @@ def test_a_file_with_a_continuous_form_still_runs_it_at_the_dt_asked(tmp_path):
     setup = setup_from_file(design.save(tmp_path / "k.json", discrete_dt=DT), dt=2e-3)
     assert setup.dt == 2e-3 and not isinstance(setup.controller, DiscreteController)
     np.testing.assert_array_equal(setup.controller.a, design.controller.a)
+
+
+def test_replay_applies_no_sample_time_rule_to_a_discrete_design(made, tmp_path, replay_binary):
+    import subprocess
+
+    from fdcontrol.controller_file import save_controller
+
+    k = made.design.controller
+    assert made.controller_fastest_mode * DT > 0.05  # the rule would warn for a discretisation
+    rows = ["t,y1,y2"] + [f"{i * DT!r},0.0,0.0" for i in range(20)]
+    csv = "\n".join(rows) + "\n"
+
+    def warnings(path) -> list[str]:
+        out = subprocess.run([replay_binary, "--controller", path, "--input", "-"],
+                             input=csv, capture_output=True, text=True)  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        return [line for line in out.stderr.splitlines() if "too slow" in line]
+
+    assert warnings(made.design.save(tmp_path / "designed.json")) == []
+    zoh = DiscreteController(**k.matrices(), dt=DT, method="zoh")
+    assert len(warnings(save_controller(tmp_path / "zoh.json", zoh))) == 1

@@ -97,9 +97,9 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     report = json.loads(run.files["report.json"].read_text())
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
-        "design", "rate_design", "simulation", "ride", "detection", "residual_tracking", "files", "replay",
-        "weighted", "operating_range", "design_plots", "sensor_faults", "sample_rates", "steps",
-        "status",
+        "design", "rate_design", "simulation", "ride", "detection", "residual_tracking", "files",
+        "replay", "weighted", "operating_range", "design_plots", "sensor_faults", "sample_rates",
+        "steps", "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",

@@ -116,8 +116,9 @@ gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row
 the shortest form that reads back to the same double.
 
 Warnings: the sample time is too slow when w_fast * dt > {SAMPLES_RULE} (fdcontrol's SAMPLES_RULE), \
-w_fast the largest |pole| of the controller (rad/s); the discrete controller is unstable \
-when its spectral radius exceeds 1.
+w_fast the largest |pole| of the controller (rad/s), except for a controller designed in \
+discrete time (it runs at its own dt only); the discrete controller is unstable when its \
+spectral radius exceeds 1.
 
 Output file: created once the header, the sample time and the controller are known, so an \
 error before that (a missing column, too few rows for the sample time) leaves no output \

@@ -2,7 +2,7 @@
 //! fastest mode, and an unstable discrete controller.
 
 use fdcontrol_core::{DiscreteController, SAMPLES_RULE};
-use fdcontrol_file::ControllerFile;
+use fdcontrol_file::{ControllerFile, DiscreteOrigin};
 use nalgebra::{DMatrix, Schur};
 
 use crate::text::{approx, num};
@@ -52,12 +52,28 @@ pub fn spectral_radius(runtime: &DiscreteController) -> Option<f64> {
     Some(z.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
 }
 
+/// Whether the file's controller was designed in discrete time (no continuous form, discrete
+/// method `discrete-design`): the sample-time rule, which asks that a discretisation follow
+/// the continuous controller, does not apply to it (it runs at its own `dt` only).
+fn designed_in_discrete_time(file: &ControllerFile) -> bool {
+    file.continuous().is_none()
+        && file
+            .discrete()
+            .is_some_and(|d| d.method() == DiscreteOrigin::DiscreteDesign)
+}
+
 /// The warnings (one line each, without the `warning: ` prefix) for replaying `file` with
 /// `runtime` at `dt` seconds.
 pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) -> Vec<String> {
     let mut out = Vec::new();
-    match fastest_mode(file) {
-        Some((w, from)) if w * dt > SAMPLES_RULE => out.push(format!(
+    let rule = if designed_in_discrete_time(file) {
+        None
+    } else {
+        Some(fastest_mode(file))
+    };
+    match rule {
+        None => {}
+        Some(Some((w, from))) if w * dt > SAMPLES_RULE => out.push(format!(
             "the sample time {} s is too slow for the controller's fastest mode {} rad/s \
              ({from}): w_fast*dt = {} > {SAMPLES_RULE} (fdcontrol's sample-time rule, about \
              125 samples per period of the fastest mode)",
@@ -65,8 +81,8 @@ pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) ->
             approx(w, 4),
             approx(w * dt, 3)
         )),
-        Some(_) => {}
-        None => out.push(
+        Some(Some(_)) => {}
+        Some(None) => out.push(
             "the controller's poles could not be computed, so the sample time is not checked"
                 .to_owned(),
         ),
