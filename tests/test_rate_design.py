@@ -35,8 +35,13 @@ def test_the_design_for_a_rate_is_a_certified_discrete_design_at_that_rate(made)
     design = made.design
     assert design.dt == DT and design.certified
     assert isinstance(design.controller, DiscreteController) and design.controller.dt == DT
-    assert made.rate_hz == pytest.approx(1 / DT) and made.left_out == ["rho", "b_u"]
+    assert made.rate_hz == pytest.approx(1 / DT)
+    assert made.left_out == list(rate_design.NOT_IN_DISCRETE)
     assert design.options.alpha == rate_design.ALPHA
+    if "rho" not in rate_design.NOT_IN_DISCRETE:
+        assert design.options.rho == rate_design.RHO
+    if "b_u" not in rate_design.NOT_IN_DISCRETE:  # a Schur observer on measured data
+        assert made.observer_spectral_radius < 1
     assert design.options.method == "lmi" and design.options.backend == "cvxpy"
 
 

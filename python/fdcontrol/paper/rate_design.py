@@ -37,7 +37,7 @@ RUNTIME_OPTIONS = {"alpha": ALPHA, "rho": RHO, "b_u": "stabilizing",
                    "conditioning": "feasibility", **LMI_OPTIONS}  # fmt: skip
 #: Options of :data:`RUNTIME_OPTIONS` the discrete synthesis does not take yet (``synthesize``
 #: refuses them for a discrete plant); the designs for a rate leave them out.
-NOT_IN_DISCRETE = ("rho", "b_u")
+NOT_IN_DISCRETE: tuple[str, ...] = ()
 
 
 def rate_options() -> dict:
