@@ -128,7 +128,7 @@ def test_a_failed_figures_step_exits_with_one_error_line(failed_in_figures):
     stderr = failed_in_figures["stderr"]
     assert "Traceback" not in stderr
     [line] = error_lines(stderr)
-    assert line.startswith("error: step 6 (figures, controller file, sensor CSV, reports) failed")
+    assert line.startswith("error: step 7 (figures, controller file, sensor CSV, reports) failed")
     assert "pip install matplotlib" in line
     assert str(failed_in_figures["out"] / "report.json") in line
 
@@ -151,7 +151,7 @@ def test_a_failed_step_leaves_the_finished_work_in_report_json(failed_in_figures
     assert "files" not in report and "replay" not in report
     status = report["status"]
     assert status["complete"] is False
-    assert len(status["completed_steps"]) == 5 == len(report["steps"])
+    assert len(status["completed_steps"]) == 6 == len(report["steps"])
     assert status["failed_step"] == "figures, controller file, sensor CSV, reports"
     assert "matplotlib" in status["error"]
     # The outputs that need no matplotlib were written before the figures.
