@@ -16,7 +16,8 @@ of P. Apkarian and D. Noll, "Nonsmooth H∞ synthesis", IEEE TAC 51(1), 2006, us
 several plants). At the iterate ``K`` each vertex's ``σ̄(T_i(jω))`` is evaluated on a
 frequency grid and at its exact peak; every near-active local maximum ``(i, ω)`` gives a cut
 ``σ_iω + g_iωᵀ Δ`` (``g`` the exact derivative ``Re(u₁ᴴ dT v₁)`` with respect to the
-controller's matrices, :func:`sigma_gradient`). The convex step is the QP
+controller's matrices, :func:`sigma_gradient`), ``Δ`` the relative change of every entry
+(:meth:`KMatrices.scales`). The convex step is the QP
 
 .. math::  \\min_{Δ, t} \\; t + \\|Δ\\|^2 / (2ρ) \\quad\\text{s.t.}\\quad
     σ_{iω} + g_{iω}^T Δ \\le t, \\;\\; σ_{0ω} + g_{0ω}^T Δ \\le γ_{cap},
@@ -71,8 +72,6 @@ ACTIVE_FRACTION = 0.25
 ACCEPT_RATIO = 0.1
 #: Stop when the model predicts a decrease below this fraction of the worst γ.
 STATIONARY_RTOL = 1e-4
-#: Floor of a parameter's scale, relative to its block's RMS entry (:meth:`KMatrices.scales`).
-SCALE_FLOOR = 1e-3
 #: Golden-section steps of the start's search between two vertices (:func:`blend_search`).
 BLEND_STEPS = 6
 #: Stop when the proximal weight has shrunk below this fraction of the first one.
@@ -103,13 +102,10 @@ class KMatrices:
         return KMatrices(*out)
 
     def scales(self) -> np.ndarray:
-        """Per entry, its own magnitude, floored at 1e-3 of its block's RMS entry: the units
-        of the step ``Δ`` (a relative change of every entry)."""
-        out = []
-        for m in (self.A, self.B, self.C, self.D):
-            rms = float(np.sqrt(np.mean(m * m))) if m.size else 0.0
-            out.append(np.maximum(np.abs(m).ravel(), SCALE_FLOOR * rms if rms > 0 else 1.0))
-        return np.concatenate(out)
+        """Per entry, its magnitude: the step ``Δ`` is a relative change of every entry, so
+        an entry that is zero stays zero (the start's structure is kept, for example a
+        strictly proper ``u``), and entries of very different sizes move alike."""
+        return np.abs(self.vector())
 
 
 def k_matrices(k: ObserverController) -> KMatrices:

@@ -48,7 +48,7 @@ SPEEDS = (30.0, 55.0, 70.0)
 #: The trade-off design's nominal slack β: ‖T_nominal‖∞ <= (1 + β) γ_opt.
 TRADEOFF_SLACK = 0.2
 #: Iterations of each multi-model design (the reproduce budget).
-MULTIMODEL_ITERATIONS = 10
+MULTIMODEL_ITERATIONS = 15
 #: File name of the heat-map figure.
 FIGURE = "operating_range.png"
 
