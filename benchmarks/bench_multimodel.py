@@ -6,7 +6,8 @@ Run: ``python benchmarks/bench_multimodel.py [--iterations 40] [--fine 41] [--sm
 Vertices: the nominal point (empty, 55 m/s) and every load of the operating grid at 70 m/s
 (``fdcontrol.paper.operating_range.design_vertices``). Rows: the nominal weighted design,
 the multi-model design minimising the worst vertex, the one with the nominal cap
-``(1 + β) γ_opt`` for a few β, and (``--small-gain``) the small-gain segment design. Each
+``(1 + β) γ_opt`` for a few β (each with its start's nominal / worst γ), and
+(``--small-gain``) the small-gain segment design. Each
 controller is certified (independent H∞ norm of the weighted loop) at every vertex and on a
 fine load grid at 70 m/s (``--fine`` loads from +0 to +40 %), which also checks between the
 vertices. Nothing is asserted; timings are this machine's, on 2 shared cores.
@@ -19,7 +20,7 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.multimodel import synthesize_multimodel, vertex_designs
+from fdcontrol.design.multimodel import synthesize_multimodel
 from fdcontrol.design.small_gain import synthesize_small_gain
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.paper.operating_range import LOADS, SPEEDS, design_vertices, loaded_plant
@@ -60,23 +61,21 @@ def main() -> None:
     nominal = synthesize_weighted(vertices[0])
     base = time.perf_counter() - t0
     print(row("nominal weighted", base, nominal.controller, vertices, loads), flush=True)
-    t0 = time.perf_counter()
-    starts = vertex_designs(vertices)
-    t_starts = time.perf_counter() - t0
     for beta in (None, 0.1, 0.2, 0.3):
         t0 = time.perf_counter()
-        d = synthesize_multimodel(vertices, nominal_slack=beta, start=starts,
-                                  max_iterations=args.iterations)  # fmt: skip
-        secs = time.perf_counter() - t0 + t_starts
+        d = synthesize_multimodel(vertices, nominal_slack=beta, max_iterations=args.iterations)
+        secs = time.perf_counter() - t0
         accepted = sum(h.accepted for h in d.history)
-        name = f"multi-model β={beta} ({len(d.history)} it., {accepted} accepted)"
+        name = (
+            f"multi-model β={beta} (start {d.start_certificates[0].gamma_verified:.4f} / "
+            f"{d.start_worst_gamma:.4f}; {len(d.history)} it., {accepted} accepted)"
+        )
         print(row(name, secs, d.controller, vertices, loads), flush=True)
         if beta is None:
             path = [(round(h.worst_gamma, 4), round(h.nominal_gamma, 4))
                     for h in d.history if h.accepted]  # fmt: skip
             print(f"  worst/nominal of accepted iterates: {path}")
-            print(f"  start worst {d.start_worst_gamma:.4f}; time / nominal design "
-                  f"{secs / base:.3g}")  # fmt: skip
+            print(f"  time / nominal design {secs / base:.3g}")
     if args.small_gain:
         t0 = time.perf_counter()
         seg = [railway_weighted_plant(loaded_plant(x), max(SPEEDS)) for x in (LOADS[0], LOADS[-1])]
