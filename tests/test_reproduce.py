@@ -98,8 +98,8 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     assert list(report) == [
         "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
         "design", "rate_design", "simulation", "ride", "detection", "residual_tracking", "files",
-        "replay", "weighted", "operating_range", "design_plots", "sensor_faults", "sample_rates",
-        "steps", "status",
+        "replay", "weighted", "track_delay", "operating_range", "design_plots", "sensor_faults",
+        "sample_rates", "steps", "status",
     ]  # fmt: skip
     assert report == json.loads(json.dumps(run.report))
     assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
@@ -107,7 +107,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 13
+    assert len(status["completed_steps"]) == 14
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -121,6 +121,20 @@ def test_weighted_design_section_is_certified_and_rows_agree(run):
     assert all(active < still for active, still in comfort)
     assert run.files["weighted_fig"].read_bytes().startswith(PNG_SIGNATURE)
     assert "## Weighted design" in run.files["REPORT.md"].read_text()
+
+
+def test_track_delay_section_converges_and_compares_the_two_designs(run):
+    study = run.report["track_delay"]
+    independent, with_delay = study["designs"]
+    sweep = independent["gamma_delayed"]
+    for order, norm in study["pade_convergence"]:
+        if order >= 8:
+            assert norm == pytest.approx(sweep, rel=1e-6)
+    assert study["pade_max_phase_error"] <= study["phase_tolerance"]
+    assert independent["gamma_delayed"] > independent["gamma_independent"]
+    assert with_delay["gamma_delayed"] == pytest.approx(with_delay["design_gamma"], rel=0.01)
+    assert with_delay["model_states"] == 24 + study["pade_order"]
+    assert "## The front-rear delay in the H∞ model" in run.files["REPORT.md"].read_text()
 
 
 def test_operating_range_is_stable_and_the_multimodel_design_trades(run):

@@ -9,7 +9,11 @@ changes the track input (density ``2π² A_r v``) and the front-rear delay ``2 l
 
 * certified closed-loop stability and γ: the independent H∞ norm of the weighted loop at
   that load with the track weight of that speed (:func:`~fdcontrol.design.weighted_design.
-  certify_weighted`);
+  certify_weighted`), front and rear track inputs independent;
+* ``gamma_delayed``: the norm of the same loop with the rear track input the front one
+  delayed by ``2 l / v`` (:func:`~fdcontrol.paper.weighted_railway.delayed_weighted_norm`,
+  a refined sweep: attained, so a lower bound, cross-checked by Padé models), the loop the
+  vehicle really has; it may exceed γ by up to √2;
 * ride comfort: the Wk-weighted RMS acceleration at the body centre and above the bogies
   (exact delay, :mod:`fdcontrol.paper.practical`);
 * residual accuracy: the fault-free RMS residual error (m) and the static fault-tracking
@@ -38,7 +42,11 @@ from fdcontrol.paper import track
 from fdcontrol.paper.practical import Scenario, output_system, rms_values, with_sensor_noise
 from fdcontrol.paper.railway import loaded_plant
 from fdcontrol.paper.report import INTERNAL, Section
-from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
+from fdcontrol.paper.weighted_railway import (
+    delayed_weighted_norm,
+    railway_weighted_plant,
+    sensor_noise,
+)
 from fdcontrol.runtime.observer import ObserverController
 
 #: Added body mass, fraction of tare: empty to crush-laden.
@@ -64,12 +72,15 @@ class GridPoint(Section):
     comfort_wk_rms: list[float]
     residual_error_rms: list[float]
     static_tracking_error: float
+    gamma_delayed: float
 
 
 def grid_point(controller: ObserverController, load: float, speed: float) -> GridPoint:
     """Evaluate ``controller`` at one load (fraction) and speed (m/s)."""
     plant = loaded_plant(load)
-    cert = certify_weighted(railway_weighted_plant(plant, speed).augmented, controller)
+    aug = railway_weighted_plant(plant, speed).augmented
+    cert = certify_weighted(aug, controller)
+    delayed = delayed_weighted_norm(aug, controller, speed)
     scenario = Scenario(speed=speed, noise=sensor_noise())
     p = with_sensor_noise(plant, scenario.noise)
     system = output_system(p, controller)
@@ -82,6 +93,7 @@ def grid_point(controller: ObserverController, load: float, speed: float) -> Gri
         load=load, speed=speed, stable=cert.stable, gamma=cert.gamma_verified,
         comfort_wk_rms=comfort.tolist(), residual_error_rms=residual.tolist(),
         static_tracking_error=float(np.max(np.abs(t_rf - np.eye(p.nf)))),
+        gamma_delayed=delayed.norm,
     )  # fmt: skip
 
 
@@ -99,6 +111,9 @@ class DesignRange(Section):
     all_stable: bool
     seconds: float
     points: list[GridPoint]
+    nominal_gamma_delayed: float
+    worst_gamma_delayed: float
+    worst_point_delayed: list[float]
 
 
 @dataclass
@@ -152,12 +167,16 @@ def design_range(name: str, controller, design_gamma: float, seconds: float,
     points = evaluate_grid(controller, scheduler)
     nominal = next(p for p in points if p.load == 0.0 and p.speed == track.TRAIN_SPEED)
     worst = max(points, key=lambda p: p.gamma)
+    worst_delayed = max(points, key=lambda p: p.gamma_delayed)
     return DesignRange(
         name=name, design_gamma=design_gamma, nominal_gamma=nominal.gamma,
         worst_gamma=worst.gamma, worst_point=[worst.load, worst.speed],
         nominal_comfort=nominal.comfort_wk_rms[0],
         worst_comfort=max(p.comfort_wk_rms[0] for p in points),
         all_stable=all(p.stable for p in points), seconds=seconds, points=points,
+        nominal_gamma_delayed=nominal.gamma_delayed,
+        worst_gamma_delayed=worst_delayed.gamma_delayed,
+        worst_point_delayed=[worst_delayed.load, worst_delayed.speed],
     )  # fmt: skip
 
 

@@ -62,20 +62,26 @@ def operating_markdown(s) -> list[str]:
         "",
         "Body mass +0 to +40 % (empty to crush-laden, pitch inertia alike), speed "
         f"{', '.join(f'{v:g}' for v in s.speeds)} m/s (track density and front-rear delay). "
-        "γ: the certified norm of the weighted loop at that point; comfort: Wk-weighted RMS "
+        "γ: the certified norm of the weighted loop at that point with front and rear track "
+        "inputs independent; γ delayed: the norm of the same loop with the rear input the "
+        "front one delayed by 2l/v (the vehicle's real, single track input; a refined sweep, "
+        "up to √2 × γ); comfort: Wk-weighted RMS "
         "at centre / front / rear; residual: fault-free RMS error (mm), static tracking "
         "error max |T_rf(0) − I|.",
         "",
         "| design | γ bound of the design | γ nominal (empty, 55 m/s) | γ worst (at) | comfort "
-        "nominal | comfort worst | stable everywhere | design s |",
-        "|---|---|---|---|---|---|---|---|",
+        "nominal | comfort worst | stable everywhere | design s | γ delayed nominal | "
+        "γ delayed worst (at) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for d in _designs(s):
         lines.append(
             f"| {d.name} | {_g(d.design_gamma)} | {_g(d.nominal_gamma)} | {_g(d.worst_gamma)} "
             f"(+{100 * d.worst_point[0]:.0f} %, {d.worst_point[1]:g} m/s) | "
             f"{_g(d.nominal_comfort, 3)} | {_g(d.worst_comfort, 3)} | "
-            f"{'yes' if d.all_stable else 'NO'} | {d.seconds:.1f} |"
+            f"{'yes' if d.all_stable else 'NO'} | {d.seconds:.1f} | "
+            f"{_g(d.nominal_gamma_delayed)} | {_g(d.worst_gamma_delayed)} "
+            f"(+{100 * d.worst_point_delayed[0]:.0f} %, {d.worst_point_delayed[1]:g} m/s) |"
         )
     lines += [
         "",
@@ -92,15 +98,15 @@ def operating_markdown(s) -> list[str]:
         + (" ..." if len(s.multimodel_history) > 12 else "")
         + ".",
         "",
-        "| design | load | speed (m/s) | stable | γ | comfort (m/s²) | residual RMS (mm) | "
-        "static tracking error |",
-        "|---|---|---|---|---|---|---|---|",
+        "| design | load | speed (m/s) | stable | γ | γ delayed | comfort (m/s²) | "
+        "residual RMS (mm) | static tracking error |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for d in _designs(s):
         for p in d.points:
             lines.append(
                 f"| {d.name} | +{100 * p.load:.0f} % | {p.speed:g} | "
-                f"{'yes' if p.stable else 'NO'} | {_g(p.gamma)} | "
+                f"{'yes' if p.stable else 'NO'} | {_g(p.gamma)} | {_g(p.gamma_delayed)} | "
                 f"{' / '.join(_g(v, 3) for v in p.comfort_wk_rms)} | "
                 f"{' / '.join(_g(1e3 * v, 3) for v in p.residual_error_rms)} | "
                 f"{p.static_tracking_error:.2g} |"

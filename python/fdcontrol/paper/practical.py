@@ -35,7 +35,6 @@ from fdcontrol.model.plant import Plant
 from fdcontrol.model.sampled import spectral_radius
 from fdcontrol.model.simulation import simulate, simulate_open_loop
 from fdcontrol.paper import track
-from fdcontrol.paper.railway import SEMI_SPACING
 from fdcontrol.paper.report import Section
 from fdcontrol.runtime.observer import ObserverController
 
@@ -150,7 +149,7 @@ def rms_values(plant: Plant, system, scenario: Scenario, rows: slice,
         wk[1:] = wk_gain(omega[1:] / (2 * math.pi))
         responses *= wk[:, None, None]
     density = track.velocity_density(scenario.speed, scenario.roughness)
-    delay = 2 * SEMI_SPACING / scenario.speed
+    delay = track.front_rear_delay(scenario.speed)
     total = delayed_pair_rms(lambda _: responses[:, :, :2], density, delay, omega) ** 2
     if plant.nd > 2:
         total += spectral_rms(lambda _: responses[:, :, 2 : plant.nd], 1.0, omega) ** 2

@@ -326,7 +326,8 @@ _KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
          ("rate_design", "rate_design"), ("simulation", "simulation"), ("ride", "ride"),
          ("detection", "detection"),
          ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
-         ("weighted", "weighted"), ("operating_range", "operating_range"),
+         ("weighted", "weighted"), ("track_delay", "track_delay"),
+         ("operating_range", "operating_range"),
          ("plots", "design_plots"),
          ("evaluation", "sensor_faults"), ("rates", "sample_rates"))  # fmt: skip
 
@@ -349,6 +350,8 @@ class ReportSections:
     outputs: OutputsSection | None = None
     replay: ReplaySection | None = None
     weighted: Any = None
+    #: The front-rear delay study (:class:`fdcontrol.paper.delay_study.DelaySection`).
+    track_delay: Any = None
     operating_range: Any = None
     plots: Any = None
     evaluation: Any = None
@@ -737,6 +740,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *_residuals_markdown(report.tracking, report.detection, report.simulation),
         *_replay_markdown(report.replay, files),
         *(report.weighted.markdown() if report.weighted is not None else []),
+        *(report.track_delay.markdown() if report.track_delay is not None else []),
         *(report.operating_range.markdown() if report.operating_range is not None else []),
         *(report.plots.markdown() if report.plots is not None else []),
         *(report.evaluation.markdown() if report.evaluation is not None else []),

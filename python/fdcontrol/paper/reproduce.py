@@ -29,9 +29,11 @@ steps, each one function returning one section of the report
 6. the controller file (the 1 kHz design, discrete form only), the sensor CSV, the
    in-process residuals and the figures (:func:`outputs_step`);
 7. the replay of the saved controller by ``fdcontrol-replay`` (:func:`replay_step`);
-8. after the weighted-design and operating-range steps, the short sensor-fault evaluation
-   at 1 kHz with the same controller (:func:`~fdcontrol.paper.evaluation.evaluation_step`):
-   CUSUM threshold calibrated by Monte Carlo, delays for bias faults of 1, 3 and 10 mm;
+8. after the weighted-design step, the front-rear delay study
+   (:func:`~fdcontrol.paper.delay_study.delay_study`), then the operating-range step and
+   the short sensor-fault evaluation at 1 kHz with the same controller
+   (:func:`~fdcontrol.paper.evaluation.evaluation_step`): CUSUM threshold calibrated by
+   Monte Carlo, delays for bias faults of 1, 3 and 10 mm;
 9. the sample-rate table (:mod:`fdcontrol.paper.rates`), its 1 kHz design the one of step 3.
 
 ``report.json`` is rewritten after every step, with ``status`` saying which steps completed;
@@ -343,6 +345,10 @@ def reproduce(
         from fdcontrol.paper.weighted_railway import weighted_step
 
         s.weighted = weighted_step(run.out, s.design.design.controller)
+    with run.step("front-rear delay in the H∞ model: delayed-input norm, Padé design"):
+        from fdcontrol.paper.delay_study import delay_study
+
+        s.track_delay = delay_study()
     with run.step("robustness over load and speed: nominal and multi-model designs"):
         from fdcontrol.paper.operating_range import operating_range
 

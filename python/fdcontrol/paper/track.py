@@ -70,6 +70,14 @@ def velocity_density(speed: float = TRAIN_SPEED, roughness: float = TRACK_ROUGHN
     return 2.0 * math.pi**2 * roughness * speed
 
 
+def front_rear_delay(speed: float = TRAIN_SPEED, semi_spacing: float = SEMI_SPACING) -> float:
+    """The rear bogie's delay ``2 l / v`` (s) behind the front one: the distance between the
+    bogie centres over the train speed ``v`` (m/s); 0.3455 s at the defaults."""
+    _positive("speed", speed)
+    _positive("semi_spacing", semi_spacing, allow_zero=True)
+    return 2.0 * semi_spacing / speed
+
+
 def sample_variance(density: float, dt: float) -> float:
     """Variance ``S_1 / (2 dt)`` of the step-averaged samples of a white noise.
 

@@ -3,9 +3,12 @@ low-pass weight on the fault-estimation error (:func:`weighted_railway_design`).
 
 Weights (all inputs normalised to unit one-sided density, 1/√Hz):
 
-* ``W_d = √S₁ I``: the paper's track velocity density ``S₁ = 2π² A_r v`` at each bogie
-  (front and rear treated as independent in the H∞ design: the worst case over their
-  correlation; the RMS figures use the exact delay);
+* ``W_d = √S₁ I``: the paper's track velocity density ``S₁ = 2π² A_r v`` at each bogie,
+  front and rear as independent inputs (the default); or, with ``delay=True``, one track
+  input ``d₀`` and ``W_d = √S₁ [1; P_N(s)]``, ``P_N`` the Padé model of the front-rear
+  delay ``2 l / v`` (:func:`track_delay_weight`, 24 + N states). The RMS figures always use
+  the exact delay, and :func:`delayed_weighted_norm` gives the H∞ norm of a weighted loop
+  with the exact delay;
 * sensor noise (``W_n``, appended to ``d``), :data:`ACCELEROMETER_NOISE` and
   :data:`DEFLECTION_NOISE`;
 * ``W_z = Wk_band / A_REF`` on the three body accelerations: the a-v transition and upward
@@ -26,10 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.weighted import WeightedPlant, weighted_plant
-from fdcontrol.design.weighted_design import synthesize_weighted
+from fdcontrol.design.weighted import AugmentedPlant, WeightedPlant, weighted_plant
+from fdcontrol.design.weighted_design import synthesize_weighted, weighted_loop
 from fdcontrol.design.weights import Weight, as_weight, makeweight
 from fdcontrol.model.comfort import wk_comfort_band
+from fdcontrol.model.delayed_norm import DelayedNorm, delayed_input_norm
+from fdcontrol.model.norms import freqresp
+from fdcontrol.model.pade import pade_delay, pade_order
 from fdcontrol.model.plant import Plant
 from fdcontrol.paper import track
 from fdcontrol.paper.practical import (
@@ -79,18 +85,81 @@ def error_weight() -> Weight:
                       name="W_e")  # fmt: skip
 
 
-def railway_weighted_plant(plant: Plant, speed: float = track.TRAIN_SPEED) -> WeightedPlant:
-    """The weighted railway plant of the module docstring at train speed ``speed`` (m/s)."""
+#: Phase-error tolerance (rad) of the Padé delay model over :func:`track_band`: at the band
+#: edge the rear channel's response is then within 10 % (``|1 − e^{jε}| ≈ ε``) of the exact
+#: delay's, where the weighted track response is itself down to TRACK_BAND_FRACTION of its
+#: peak (so within 1 % of the peak); the error shrinks as ``(ωτ)^{2N+1}`` below the edge.
+DELAY_PHASE_TOLERANCE = 0.1
+#: The track band ends where the passive vehicle's weighted track response falls below this
+#: fraction of its peak (W_d is white, so the band is the vehicle's, seen through the weights).
+TRACK_BAND_FRACTION = 0.1
+
+
+def railway_weighted_plant(
+    plant: Plant,
+    speed: float = track.TRAIN_SPEED,
+    *,
+    delay: bool = False,
+    delay_order: int | None = None,
+) -> WeightedPlant:
+    """The weighted railway plant of the module docstring at train speed ``speed`` (m/s):
+    front and rear track inputs independent, or with ``delay`` one track input and the
+    rear's delay as a Padé model (``delay_order`` states; default the order
+    :func:`track_delay_weight` chooses)."""
     density = track.velocity_density(speed, track.TRACK_ROUGHNESS)
+    if delay:
+        track_weight = track_delay_weight(plant, speed, delay_order)
+    else:
+        track_weight = math.sqrt(density)
     return weighted_plant(
         plant,
         z=comfort_weight(),
         u=1.0 / F_REF,
         e=error_weight(),
-        d=math.sqrt(density),
+        d=track_weight,
         f=F_SIZE,
         noise=list(sensor_noise()),
     )
+
+
+def track_band(plant: Plant, speed: float = track.TRAIN_SPEED) -> float:
+    """The track band (rad/s): the highest frequency of a 0.01 .. 1e5 rad/s grid (200 per
+    decade) where ``σ̄(W_z T_zd W_d)`` of the passive ``plant`` (independent inputs, ``u = 0``)
+    is at least :data:`TRACK_BAND_FRACTION` of its peak; 86 rad/s (13.7 Hz) for the printed
+    plant, at every speed (``W_d`` scales with ``√v``)."""
+    g = railway_weighted_plant(plant, speed).augmented
+    cols = g.columns("d")
+    omega = np.geomspace(1e-2, 1e5, 1401)
+    gain = np.linalg.norm(freqresp(g.A, g.B1[:, cols], g.C1, g.D11[:, cols], omega), 2,
+                          axis=(1, 2))  # fmt: skip
+    return float(omega[gain >= TRACK_BAND_FRACTION * np.max(gain)][-1])
+
+
+def track_delay_weight(plant: Plant, speed: float = track.TRAIN_SPEED,
+                       order: int | None = None) -> Weight:  # fmt: skip
+    """``W_d = √S₁ [1; P_N(s)]`` (one input, the front track velocity; outputs front and
+    rear), ``P_N`` the ``[N/N]`` Padé model of ``e^{−s·2l/v}``
+    (:func:`fdcontrol.model.pade.pade_delay`); ``N`` = ``order`` or the smallest order whose
+    phase error is within :data:`DELAY_PHASE_TOLERANCE` over :func:`track_band`."""
+    tau = track.front_rear_delay(speed)
+    if order is None:
+        order = pade_order(tau, track_band(plant, speed), DELAY_PHASE_TOLERANCE)
+    a, b, c, d = pade_delay(tau, order)
+    root = math.sqrt(track.velocity_density(speed, track.TRACK_ROUGHNESS))
+    c_out = root * np.vstack([np.zeros((1, a.shape[0])), c])
+    return Weight(a, b, c_out, root * np.vstack([[1.0], d]), "W_d")
+
+
+def delayed_weighted_norm(aug: AugmentedPlant, controller: ObserverController,
+                          speed: float) -> DelayedNorm:  # fmt: skip
+    """The H∞ norm of the weighted loop of ``controller`` on ``aug`` (a
+    :func:`railway_weighted_plant` with independent track inputs at ``speed``) with the rear
+    track input the front one delayed by exactly ``2 l / v``
+    (:func:`fdcontrol.model.delayed_norm.delayed_input_norm`)."""
+    loop = weighted_loop(aug, controller)
+    front, rear = range(aug.columns("d").start, aug.columns("d").stop)
+    return delayed_input_norm(loop.A, loop.B, loop.C, loop.D, lead=front, lag=rear,
+                              delay=track.front_rear_delay(speed))  # fmt: skip
 
 
 def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) -> WeightedRow:
