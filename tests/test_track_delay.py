@@ -98,3 +98,12 @@ def test_a_design_with_the_padé_delay_model_is_certified_on_the_real_delay():
     aug = railway_weighted_plant(plant, 55.0).augmented
     exact = delayed_weighted_norm(aug, design.controller, 55.0).norm
     assert exact == pytest.approx(design.gamma_verified, rel=0.01)
+
+
+def test_an_explicit_delay_order_is_used_and_a_bad_one_is_refused():
+    from fdcontrol import errors
+
+    plant = paper_plant()
+    assert railway_weighted_plant(plant, 55.0, delay=True, delay_order=4).weights["W_d"].n == 4
+    with pytest.raises(errors.ParameterError, match="`order`"):
+        railway_weighted_plant(plant, 55.0, delay=True, delay_order=0)
