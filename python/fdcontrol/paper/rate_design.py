@@ -104,12 +104,22 @@ class RateDesignSection(Section):
             f"| closed loop: spectral radius, decay rate | "
             f"{self.closed_loop_spectral_radius:.7f}, {_g(self.closed_loop_decay_rate)} 1/s |",
             f"| controller Â + B̂u Ĉ: fastest mode, spectral radius | "
-            f"{_g(self.controller_fastest_mode)} rad/s, {self.controller_spectral_radius:.6g} |",
+            f"{_g(self.controller_fastest_mode)} rad/s, {self.controller_spectral_radius:.6g}"
+            f"{_compensator(self.controller_spectral_radius)} |",
             f"| observer Â: spectral radius | {self.observer_spectral_radius:.6g} ({observer}) |",
             f"| max abs(B̂u), cond(I − XY) | {_g(self.b_u_max_abs)}, "
             f"{_g(self.cond_i_minus_xy, 3)} |",
             f"| synthesis time | {self.seconds:.1f} s |", "",
         ]  # fmt: skip
+
+
+def _compensator(radius: float) -> str:
+    """A note when the controller alone (its own ``u`` fed back) is unstable."""
+    return (
+        ""
+        if radius < 1
+        else " (an unstable compensator: the loop is stable, the controller alone is not)"
+    )
 
 
 def _g(value, digits: int = 4) -> str:

@@ -87,8 +87,9 @@ class RatesSection(Section):
             f"Discrete γ: per-sample ‖T_inf‖∞ with `plant.discretize(dt)`; sampled-data norm: "
             f"continuous plant and sampled controller, fast sampling N = {self.oversampling} "
             f"(`fdcontrol.model.lifting`); discrete designs: `design_for_rate` "
-            f"({', '.join(f'{k}={v!r}' for k, v in self.options.items())}; "
-            f"|z| <= e^(-α dt)){_left_out(self.left_out)}. Paper scenario; body accelerations "
+            f"({', '.join(f'{k}={v!r}' for k, v in self.options.items())}; α as "
+            f"|z| <= e^(-α dt), ρ as |z − 1| <= ρ dt){_left_out(self.left_out)}. Paper "
+            f"scenario; body accelerations "
             f"{', '.join(self.regulated_names)}. Computed in {self.seconds:.1f} s.",
             "",
             head,
