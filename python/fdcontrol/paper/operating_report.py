@@ -88,13 +88,14 @@ def operating_markdown(s) -> list[str]:
         "The multi-model designs are one controller each for the vertices (the nominal point "
         f"and every load at {max(s.speeds):g} m/s), by sequential convex programming on the "
         "worst vertex norm (`fdcontrol.design.multimodel`): started from the best of the "
-        "vertices' own designs, every accepted step certified at every vertex by the "
-        "independent H∞ norm, so the worst vertex γ never increases. The first minimises "
+        "vertices' own designs and of design models between two vertices, every accepted "
+        "step certified at every vertex by the independent H∞ norm, so the worst vertex γ "
+        "never increases. The first minimises "
         "the worst vertex alone; the second keeps the nominal γ within "
         f"{100 * s.tradeoff_slack:.0f} % of its optimum. The guarantee is at the vertices; "
         "the grid above checks the other speeds. Worst / nominal γ of the accepted "
         "iterates of the first: "
-        + ", ".join(f"{w:.4g} / {n:.4g}" for w, n in s.multimodel_history[:12])
+        + (", ".join(f"{w:.4g} / {n:.4g}" for w, n in s.multimodel_history[:12]) or "none")
         + (" ..." if len(s.multimodel_history) > 12 else "")
         + ".",
         "",
