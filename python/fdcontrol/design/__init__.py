@@ -10,7 +10,10 @@
   (:func:`~fdcontrol.design.sweep.run_sweep`, ``docs/study.md``);
 - :mod:`~fdcontrol.design.weights`, :mod:`~fdcontrol.design.weighted`,
   :mod:`~fdcontrol.design.weighted_design`: frequency weights, the weighted generalized plant
-  and its synthesis (:func:`synthesize_weighted`).
+  and its synthesis (:func:`synthesize_weighted`);
+- :mod:`~fdcontrol.design.multimodel`: one controller for several weighted plants, minimising
+  the worst vertex norm (:func:`~fdcontrol.design.multimodel.synthesize_multimodel`);
+  :mod:`~fdcontrol.design.small_gain`: the small-gain segment design.
 
 The LMI modules import cvxpy (about a second); they load on first use.
 """
