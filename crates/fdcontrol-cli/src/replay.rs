@@ -640,17 +640,21 @@ fn replay<R: Read, W: Write>(
         return Ok(summary);
     };
     let mut state = Replayer::new(args, file, dt, (runtime, cusums), summary);
+    // The flag is looked at once per row, before the row is replayed (before it is read,
+    // for the rows after the pending ones).
+    let unless_interrupted = |rows: u64| match interrupt.signal() {
+        Some(signal) => Err(Stop::Signal(signal, rows)),
+        None => Ok(()),
+    };
     let mut step = |state: &mut Replayer, row: &mut Row, sensors: &SensorReader<R>| {
         let rows = state.summary.rows;
-        if let Some(signal) = interrupt.signal() {
-            return Err(Stop::Signal(signal, rows));
-        }
         state.process(row, sensors, writer).map_err(|f| match f {
             Step::Bad(f) => Stop::Input(f, rows),
             Step::Write(e) => Stop::Write(e, rows),
         })
     };
     for row in &mut pending {
+        unless_interrupted(state.summary.rows)?;
         step(&mut state, row, sensors)?;
     }
     let mut read = pending.len() as u64;
@@ -658,9 +662,7 @@ fn replay<R: Read, W: Write>(
     drop(pending);
     loop {
         let rows = state.summary.rows;
-        if let Some(signal) = interrupt.signal() {
-            return Err(Stop::Signal(signal, rows));
-        }
+        unless_interrupted(rows)?;
         if !sensors.read(&mut row).map_err(|f| Stop::Input(f, rows))? {
             break;
         }

@@ -41,8 +41,6 @@ struct LoopSolver {
     dd_zero: bool,
     /// Sensor gains `G` and the LU factors of `I - G D d` of the last faulty sample.
     mapped: Option<(Vec<f64>, LU<f64, Dyn, Dyn>)>,
-    /// True sensor reading `C x + D u + e_y` of the last solve.
-    reading: Vec<f64>,
 }
 
 /// What the sensors report: their true reading, or `G y + b` (see `sensor_faults`).
@@ -66,7 +64,6 @@ impl LoopSolver {
             dd_zero: dd.iter().all(|v| *v == 0.0),
             dd,
             mapped: None,
-            reading: vec![0.0; ny],
             c: Packed::from_dmatrix(&pm.c),
             dc: Packed::from_dmatrix(&(&pm.d * c)),
             ck: Packed::from_dmatrix(c),
@@ -106,10 +103,13 @@ impl LoopSolver {
         Ok(())
     }
 
-    /// Solves the loop with what the sensors report (`y`), keeping the true reading.
+    /// Solves the loop with what the sensors report (`y`), and writes the true reading into
+    /// `reading` when one is asked for (a nominal sample reports it: `reading = y`).
     ///
     /// Faulty: `(I - G D d) y = G (C x + D c x̂ + e_y) + b`, after [`LoopSolver::set_gain`]
-    /// for `G`; the true reading is `C x + D c x̂ + e_y + D d y`.
+    /// for `G`; the true reading is `C x + D c x̂ + e_y + D d y`, its first two terms taken
+    /// from the right-hand side before `G` scales it.
+    #[allow(clippy::too_many_arguments)]
     fn solve_sensing(
         &mut self,
         x: &[f64],
@@ -118,15 +118,21 @@ impl LoopSolver {
         sensing: Sensing<'_>,
         y: &mut [f64],
         u: &mut [f64],
+        mut reading: Option<&mut [f64]>,
     ) {
         let Sensing::Faulty { gain, offset } = sensing else {
             self.solve(x, xhat, e_y, y, u);
-            self.reading.copy_from_slice(y);
+            if let Some(reading) = reading {
+                reading.copy_from_slice(y);
+            }
             return;
         };
         let rhs = self.rhs.as_mut_slice();
         self.c.mul_to(x, rhs);
         self.dc.mul_add_to(xhat, rhs);
+        if let Some(reading) = reading.as_deref_mut() {
+            reading.copy_from_slice(rhs);
+        }
         for (((ri, ei), gi), bi) in rhs.iter_mut().zip(e_y).zip(gain).zip(offset) {
             *ri += ei;
             *ri = *gi * *ri + bi;
@@ -138,11 +144,11 @@ impl LoopSolver {
         y.copy_from_slice(self.rhs.as_slice());
         self.ck.mul_to(xhat, u);
         self.dk.mul_add_to(y, u);
-        self.c.mul_to(x, &mut self.reading);
-        self.dc.mul_add_to(xhat, &mut self.reading);
-        self.dd_packed.mul_add_to(y, &mut self.reading);
-        for (ri, ei) in self.reading.iter_mut().zip(e_y) {
-            *ri += ei;
+        if let Some(reading) = reading {
+            self.dd_packed.mul_add_to(y, reading);
+            for (ri, ei) in reading.iter_mut().zip(e_y) {
+                *ri += ei;
+            }
         }
     }
 }
@@ -287,8 +293,6 @@ pub struct ClosedLoop {
     dt: f64,
     /// `Dd d + Df f` for the current sample.
     e_y: Vec<f64>,
-    /// True sensor reading at the current sample (before any sensor fault).
-    reading: Vec<f64>,
     mode: Mode,
 }
 
@@ -333,7 +337,6 @@ impl ClosedLoop {
         ClosedLoop {
             kernels: PlantKernels::new(&plant),
             e_y: vec![0.0; plant.ny()],
-            reading: vec![0.0; plant.ny()],
             plant,
             solver,
             dt,
@@ -356,7 +359,7 @@ impl ClosedLoop {
     ) -> Result<()> {
         self.check_run(n_samples, d, f, out)?;
         for k in 0..n_samples {
-            self.sample_row(k, d, f, out, Sensing::Nominal)?;
+            self.sample_row(k, d, f, out, Sensing::Nominal, None)?;
         }
         Ok(())
     }
@@ -393,8 +396,7 @@ impl ClosedLoop {
             } else {
                 Sensing::Nominal
             };
-            self.sample_row(k, d, f, out, sensing)?;
-            row_mut(reading, k, ny).copy_from_slice(&self.reading);
+            self.sample_row(k, d, f, out, sensing, Some(row_mut(reading, k, ny)))?;
             faults.record(row(out.y, k, ny));
         }
         Ok(())
@@ -419,7 +421,8 @@ impl ClosedLoop {
         check_series("r", out.r.len(), n_samples, dims.nr, "nr")
     }
 
-    /// Checks row `k` of the inputs and runs it into row `k` of `out`.
+    /// Checks row `k` of the inputs and runs it into row `k` of `out` (and the true sensor
+    /// reading into `reading`, when given).
     fn sample_row(
         &mut self,
         k: usize,
@@ -427,6 +430,7 @@ impl ClosedLoop {
         f: &[f64],
         out: &mut LoopSeries<'_>,
         sensing: Sensing<'_>,
+        reading: Option<&mut [f64]>,
     ) -> Result<()> {
         let (nd, nf) = (self.plant.nd(), self.plant.nf());
         let dims = self.dims();
@@ -440,6 +444,7 @@ impl ClosedLoop {
             y: row_mut(out.y, k, dims.ny),
             u: row_mut(out.u, k, dims.nu),
             r: row_mut(out.r, k, dims.nr),
+            reading,
         };
         self.sample(dk, fk, rows, sensing)
     }
@@ -504,8 +509,7 @@ impl ClosedLoop {
             } => {
                 pk.exogenous_x(d, f, e_x);
                 let (x, xhat) = state.split_at(np);
-                solver.solve_sensing(x, xhat, e_y, sensing, out.y, out.u);
-                self.reading.copy_from_slice(&solver.reading);
+                solver.solve_sensing(x, xhat, e_y, sensing, out.y, out.u, out.reading);
                 kernels.residual(xhat, out.u, out.y, out.r);
                 pk.regulated(x, d, out.u, out.z);
                 out.x.copy_from_slice(x);
@@ -513,7 +517,7 @@ impl ClosedLoop {
                 rk4.step(state, self.dt, |s, ds| {
                     let (x, xhat) = s.split_at(np);
                     let (dx, dxhat) = ds.split_at_mut(np);
-                    solver.solve_sensing(x, xhat, e_y, sensing, y, u);
+                    solver.solve_sensing(x, xhat, e_y, sensing, y, u, None);
                     pk.a.mul_to(x, dx);
                     pk.b.mul_add_to(u, dx);
                     for (di, ei) in dx.iter_mut().zip(e_x.iter()) {
@@ -531,8 +535,8 @@ impl ClosedLoop {
                 next,
                 u,
             } => {
-                solver.solve_sensing(state, controller.state(), e_y, sensing, out.y, u);
-                self.reading.copy_from_slice(&solver.reading);
+                let xhat = controller.state();
+                solver.solve_sensing(state, xhat, e_y, sensing, out.y, u, out.reading);
                 out.x.copy_from_slice(state);
                 out.xhat.copy_from_slice(controller.state());
                 controller.advance(out.y, out.u, out.r);
@@ -658,7 +662,7 @@ struct LoopDims {
     nr: usize,
 }
 
-/// Row `k` of every output series.
+/// Row `k` of every output series, and of the true sensor readings when they are kept.
 struct SampleRows<'a> {
     x: &'a mut [f64],
     xhat: &'a mut [f64],
@@ -666,6 +670,7 @@ struct SampleRows<'a> {
     y: &'a mut [f64],
     u: &'a mut [f64],
     r: &'a mut [f64],
+    reading: Option<&'a mut [f64]>,
 }
 
 /// The controller's `nu` and `ny` must be the plant's.

@@ -103,19 +103,45 @@ pub fn check_discretization_work(n: usize, m: usize, method: Discretization) -> 
     check_work_size("A", n, n)?;
     check_work_size("B", n, m)?;
     if method == Discretization::Zoh {
-        let (what, order) = zoh_exponential(n, m);
-        check_expm_order(what, order)?;
+        let path = ZohPath::of(n, m);
+        check_expm_order(path.name(), path.order(n, m))?;
     }
     Ok(())
 }
 
-/// The matrix whose exponential gives the ZOH of `n` states and `m` inputs, and its order:
-/// `[[A, B], [0, 0]]` (order `n + m`) when `m <= n`, else `[[A, I], [0, 0]]` (order `2n`).
-fn zoh_exponential(n: usize, m: usize) -> (&'static str, usize) {
-    if m <= n {
-        ("[[A, B], [0, 0]]*dt", n.saturating_add(m))
-    } else {
-        ("[[A, I], [0, 0]]*dt", n.saturating_mul(2))
+/// Which exponential gives the ZOH of `n` states and `m` inputs (see [`discretize`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ZohPath {
+    /// `[[A, B], [0, 0]]`, order `n + m`: when `m <= n`.
+    WithInputs,
+    /// `[[A, I], [0, 0]]`, order `2n`, then `Bd = Γ B`: when `m > n`.
+    WithIdentity,
+}
+
+impl ZohPath {
+    /// The path for `n` states and `m` inputs: the smaller exponential.
+    fn of(n: usize, m: usize) -> Self {
+        if m <= n {
+            ZohPath::WithInputs
+        } else {
+            ZohPath::WithIdentity
+        }
+    }
+
+    /// The exponential's name in errors.
+    fn name(self) -> &'static str {
+        match self {
+            ZohPath::WithInputs => "[[A, B], [0, 0]]*dt",
+            ZohPath::WithIdentity => "[[A, I], [0, 0]]*dt",
+        }
+    }
+
+    /// The exponential's order.
+    fn order(self, n: usize, m: usize) -> usize {
+        match self {
+            ZohPath::WithInputs => n.saturating_add(m),
+            ZohPath::WithIdentity => n.saturating_mul(2),
+        }
     }
 }
 
@@ -126,12 +152,14 @@ fn zoh_matrices(
     dt: f64,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     let n = a.nrows();
-    let (what, _) = zoh_exponential(n, b.ncols());
-    if b.ncols() <= n {
-        return van_loan(what, a, b, dt);
+    let path = ZohPath::of(n, b.ncols());
+    match path {
+        ZohPath::WithInputs => van_loan(path.name(), a, b, dt),
+        ZohPath::WithIdentity => {
+            let (ad, gamma) = van_loan(path.name(), a, &DMatrix::identity(n, n), dt)?;
+            Ok((ad, gamma * b))
+        }
     }
-    let (ad, gamma) = van_loan(what, a, &DMatrix::identity(n, n), dt)?;
-    Ok((ad, gamma * b))
 }
 
 /// `(Ad, Bd)` read off `e^(M dt) = [[Ad, Bd], [0, I]]` with `M = [[A, B], [0, 0]]`, the

@@ -1,13 +1,13 @@
 //! Closed-loop runs with sensor faults (`fdcontrol_core::SensorFaults`): what faulty sensors
 //! report is computed inside the loop, sample by sample.
 
-use fdcontrol_core::{ClosedLoop, LoopSeries, SensorFault, SensorFaultKind, SensorFaults};
+use fdcontrol_core::{SensorFault, SensorFaultKind, SensorFaults};
 use numpy::PyArray2;
 use pyo3::prelude::*;
 
 use crate::convert::{contiguous, new_series, series_arg, slice_mut, writable};
 use crate::errors::{Failure, py_error};
-use crate::simulate::PyClosedLoop;
+use crate::simulate::{PyClosedLoop, loop_arrays, loop_guards, loop_series, run_or_restore};
 
 /// One fault as Python gives it: `(kind, sensor, onset, end, value, period, width, seed)`,
 /// samples for `onset`, `end` (`None`: to the end), `period`, `width`; `value` is the size,
@@ -81,70 +81,20 @@ pub fn run_with_sensor_faults<'py>(
     let rows = d.as_array().nrows();
     let f = series_arg("f", f, Some((rows, "as `d`")), Some((nf, "nf")))?;
     let (d, f) = (d.as_array(), f.as_array());
-    let widths = [n, nc, nz, ny, nu, nr, ny];
-    let arrays = widths
-        .iter()
-        .map(|&w| new_series(py, rows, w))
-        .collect::<PyResult<Vec<_>>>()?;
-    let names = ["x", "xhat", "z", "y", "u", "r", "reading"];
-    let mut guards = names
-        .iter()
-        .zip(&arrays)
-        .map(|(name, a)| writable(name, a))
-        .collect::<PyResult<Vec<_>>>()?;
-    let mut slices = Vec::with_capacity(names.len());
-    for (name, g) in names.iter().zip(guards.iter_mut()) {
-        slices.push(slice_mut(name, g)?);
-    }
-    let [x, xhat, z, y, u, r, reading]: [&mut [f64]; 7] = slices
-        .try_into()
-        .map_err(|_| py_error(py, "InputError", "output arrays".to_owned()))?;
-    let mut series = LoopSeries {
-        x,
-        xhat,
-        z,
-        y,
-        u,
-        r,
-    };
+    let arrays = loop_arrays(py, rows, [n, nc, nz, ny, nu, nr])?;
+    let reading = new_series(py, rows, ny)?;
+    let mut guards = loop_guards(&arrays)?;
+    let mut reading_guard = writable("reading", &reading)?;
+    let mut series = loop_series(&mut guards)?;
+    let reading_rows = slice_mut("reading", &mut reading_guard)?;
     py.detach(|| -> Result<_, Failure> {
         let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
-        let mut lp = lp.inner.lock();
-        run_or_restore(&mut lp, rows, (&d, &f), &mut sensors, &mut series, reading)
+        run_or_restore(&mut lp.inner.lock(), |lp| {
+            lp.run_with_sensor_faults(rows, &d, &f, &mut sensors, &mut series, reading_rows)
+        })
     })
     .map_err(|e| e.into_pyerr(py))?;
-    drop(guards);
-    let mut it = arrays.into_iter();
-    let mut next = || {
-        it.next()
-            .ok_or_else(|| py_error(py, "InputError", "output".to_owned()))
-    };
-    Ok((
-        next()?,
-        next()?,
-        next()?,
-        next()?,
-        next()?,
-        next()?,
-        next()?,
-    ))
-}
-
-/// Runs with the faults; on error puts both states back as they were.
-fn run_or_restore(
-    lp: &mut ClosedLoop,
-    rows: usize,
-    (d, f): (&[f64], &[f64]),
-    sensors: &mut SensorFaults,
-    series: &mut LoopSeries<'_>,
-    reading: &mut [f64],
-) -> Result<(), Failure> {
-    let plant_before = lp.plant_state().to_vec();
-    let controller_before = lp.controller_state().to_vec();
-    if let Err(err) = lp.run_with_sensor_faults(rows, d, f, sensors, series, reading) {
-        lp.set_plant_state(&plant_before)?;
-        lp.set_controller_state(&controller_before)?;
-        return Err(Failure::Core(err));
-    }
-    Ok(())
+    drop((guards, reading_guard));
+    let [x, xhat, z, y, u, r] = arrays;
+    Ok((x, xhat, z, y, u, r, reading))
 }

@@ -1,8 +1,10 @@
 //! Simulation of the plant, eqs. (1)-(3): alone (`PlantSimulator`) or in closed loop with
 //! the controller of eq. (4) (`ClosedLoop`). Inputs are held over each sample.
 
-use fdcontrol_core::{ClosedLoop, LoopSeries, Plant, PlantMatrices, PlantSeries, PlantSimulator};
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use fdcontrol_core::{
+    ClosedLoop, LoopSeries, Plant, PlantMatrices, PlantSeries, PlantSimulator, Result as CoreResult,
+};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray2};
 use pyo3::prelude::*;
 
 use crate::controller::{PyDiscreteController, PyObserverController};
@@ -313,39 +315,18 @@ impl PyClosedLoop {
         let rows = d.as_array().nrows();
         let f = input_series("f", f, rows, (nf, "nf"))?;
         let (d, f) = (d.as_array(), f.as_array());
-        let (x, xhat, z) = (
-            new_series(py, rows, n)?,
-            new_series(py, rows, nc)?,
-            new_series(py, rows, nz)?,
-        );
-        let (y, u, r) = (
-            new_series(py, rows, ny)?,
-            new_series(py, rows, nu)?,
-            new_series(py, rows, nr)?,
-        );
-        let mut guards = [
-            writable("x", &x)?,
-            writable("xhat", &xhat)?,
-            writable("z", &z)?,
-            writable("y", &y)?,
-            writable("u", &u)?,
-            writable("r", &r)?,
-        ];
-        let [gx, gxhat, gz, gy, gu, gr] = &mut guards;
-        let mut series = LoopSeries {
-            x: slice_mut("x", gx)?,
-            xhat: slice_mut("xhat", gxhat)?,
-            z: slice_mut("z", gz)?,
-            y: slice_mut("y", gy)?,
-            u: slice_mut("u", gu)?,
-            r: slice_mut("r", gr)?,
-        };
+        let arrays = loop_arrays(py, rows, [n, nc, nz, ny, nu, nr])?;
+        let mut guards = loop_guards(&arrays)?;
+        let mut series = loop_series(&mut guards)?;
         py.detach(|| -> Result<_, Failure> {
             let (d, f) = (contiguous("d", &d)?, contiguous("f", &f)?);
-            run_or_restore(&mut self.inner.lock(), rows, &d, &f, &mut series)
+            run_or_restore(&mut self.inner.lock(), |lp| {
+                lp.run(rows, &d, &f, &mut series)
+            })
         })
         .map_err(|e| e.into_pyerr(py))?;
         drop(guards);
+        let [x, xhat, z, y, u, r] = arrays;
         Ok((x, xhat, z, y, u, r))
     }
 
@@ -408,17 +389,51 @@ fn loop_nr(lp: &ClosedLoop) -> usize {
     }
 }
 
-/// Runs `lp` for `rows` samples into `series`; on error puts both states back as they were.
-fn run_or_restore(
-    lp: &mut ClosedLoop,
+/// The series of a closed-loop run, in the order of [`LoopRun`] and [`LoopSeries`].
+const LOOP_SERIES: [&str; 6] = ["x", "xhat", "z", "y", "u", "r"];
+
+/// Zeroed `(rows, width)` arrays for the series `x, xhat, z, y, u, r` of a closed-loop run,
+/// `widths` `[n, nc, nz, ny, nu, nr]`.
+pub(crate) fn loop_arrays(
+    py: Python<'_>,
     rows: usize,
-    d: &[f64],
-    f: &[f64],
-    series: &mut LoopSeries<'_>,
+    widths: [usize; 6],
+) -> PyResult<[Bound<'_, PyArray2<f64>>; 6]> {
+    let [x, xhat, z, y, u, r] = widths.map(|w| new_series(py, rows, w));
+    Ok([x?, xhat?, z?, y?, u?, r?])
+}
+
+/// Exclusive write access to the arrays of [`loop_arrays`].
+pub(crate) fn loop_guards<'py>(
+    arrays: &[Bound<'py, PyArray2<f64>>; 6],
+) -> PyResult<[PyReadwriteArray2<'py, f64>; 6]> {
+    let [x, xhat, z, y, u, r] = std::array::from_fn(|i| writable(LOOP_SERIES[i], &arrays[i]));
+    Ok([x?, xhat?, z?, y?, u?, r?])
+}
+
+/// The [`LoopSeries`] writing into the arrays behind `guards` (see [`loop_guards`]).
+pub(crate) fn loop_series<'a>(
+    guards: &'a mut [PyReadwriteArray2<'_, f64>; 6],
+) -> PyResult<LoopSeries<'a>> {
+    let [x, xhat, z, y, u, r] = guards;
+    Ok(LoopSeries {
+        x: slice_mut("x", x)?,
+        xhat: slice_mut("xhat", xhat)?,
+        z: slice_mut("z", z)?,
+        y: slice_mut("y", y)?,
+        u: slice_mut("u", u)?,
+        r: slice_mut("r", r)?,
+    })
+}
+
+/// Runs `run` on `lp`; on error puts both states back as they were.
+pub(crate) fn run_or_restore(
+    lp: &mut ClosedLoop,
+    run: impl FnOnce(&mut ClosedLoop) -> CoreResult<()>,
 ) -> Result<(), Failure> {
     let plant_before = lp.plant_state().to_vec();
     let controller_before = lp.controller_state().to_vec();
-    if let Err(err) = lp.run(rows, d, f, series) {
+    if let Err(err) = run(lp) {
         lp.set_plant_state(&plant_before)?;
         lp.set_controller_state(&controller_before)?;
         return Err(err.into());
