@@ -12,6 +12,7 @@ from fdcontrol.model.discrete_norms import (
     dfreqresp,
     dhinf_norm,
     dhinf_peak,
+    dhinf_peaks,
     is_schur_stable,
 )
 from fdcontrol.model.norms import freqresp
@@ -122,3 +123,34 @@ def test_bad_arguments_are_typed_errors():
         dhinf_peak([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.0)
     with pytest.raises(errors.ParameterError, match="-1"):
         bilinear_to_continuous([[-1.0]], [[1.0]], [[1.0]], [[0.0]])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_blocks_on_one_a_against_the_sweep_and_one_at_a_time(seed):
+    """:func:`dhinf_peaks` maps ``A`` once for all blocks: each norm is that of the block
+    alone and within the dense sweep's bracket; static and empty blocks are ``σ̄(D)``."""
+    rng = np.random.default_rng(200 + seed)
+    n = int(rng.integers(2, 8))
+    A, B, C, D = _random_schur(rng, n, 3, 3)
+    if seed % 2:  # a pole at z = -0.999: I + A nearly singular, the turned map G(-z)
+        A = scipy.linalg.block_diag(A, [[-0.999]])
+        B, C = np.vstack([B, rng.standard_normal((1, 3))]), np.hstack([C, np.ones((3, 1))])
+    blocks = [(B, C, D), (B[:, :1], C[1:], D[1:, :1]), (B[:, :0], C, D[:, :0]), (B, C[:0], D[:0])]
+    results = dhinf_peaks(A, blocks, dt=1e-3)
+    for (b, c, d), result in zip(blocks[:2], results[:2], strict=True):
+        assert result.norm == dhinf_peak(A, b, c, d, dt=1e-3).norm
+        sweep = _sweep(A, b, c, d)
+        assert sweep <= result.norm * (1 + 1e-8)
+        assert result.norm <= sweep * (1 + 2e-3)
+    assert [r.norm for r in results[2:]] == [0.0, 0.0]
+    unstable = dhinf_peaks(
+        np.diag([1.5, 0.2]), [(np.ones((2, 1)), np.ones((1, 2)), np.ones((1, 1)))]
+    )
+    assert unstable[0].norm == np.inf
+
+
+def test_bilinear_map_of_an_empty_system_keeps_d():
+    a_c, b_c, c_c, d_c = bilinear_to_continuous(np.zeros((0, 0)), np.zeros((0, 2)),
+                                                np.zeros((1, 0)), np.ones((1, 2)))  # fmt: skip
+    assert a_c.shape == (0, 0) and b_c.shape == (0, 2) and c_c.shape == (1, 0)
+    np.testing.assert_array_equal(d_c, np.ones((1, 2)))

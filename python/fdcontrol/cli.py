@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 
 import numpy as np
@@ -264,6 +265,35 @@ def main(argv: list[str] | None = None) -> int:
         where = f": {exc.filename}" if exc.filename else ""
         print(f"error: {_one_line(exc.strerror or str(exc))}{where}", file=sys.stderr)
     return 2
+
+
+#: Thread-count variables of the BLAS and OpenMP runtimes that numpy and scipy may load; the
+#: ``fdcontrol`` command sets each one the user has not set to 1 (see :func:`console_main`).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def console_main() -> int:
+    """The ``fdcontrol`` console script: :func:`main` with single-threaded BLAS.
+
+    fdcontrol's matrices are small (tens of states): a multi-threaded BLAS gains nothing on
+    them, and on a loaded machine its waiting threads made small SVDs and eigenproblems
+    tens to hundreds of times slower. A BLAS reads its thread count once, when numpy loads
+    it, and the console script imports numpy (with this package) before it calls this
+    function. So when a variable of :data:`BLAS_THREAD_VARIABLES` is unset, the command runs
+    itself again, once, as ``python -m fdcontrol.cli`` with the same arguments and that
+    variable set to 1 (POSIX ``exec``: the same process, streams and exit status); variables
+    the user set are kept. ``fdcontrol replay`` (Rust, no BLAS) is not run again, nor is
+    anything where ``exec`` is not available.
+    """
+    argv = sys.argv[1:]
+    missing = [name for name in BLAS_THREAD_VARIABLES if name not in os.environ]
+    if missing and argv[:1] != ["replay"] and os.name == "posix" and sys.executable:
+        env = {**os.environ, **dict.fromkeys(missing, "1")}
+        try:
+            os.execve(sys.executable, [sys.executable, "-m", "fdcontrol.cli", *argv], env)
+        except OSError:
+            pass  # not run again: the BLAS keeps the thread count it was loaded with
+    return main(argv)
 
 
 def _one_line(message: str) -> str:

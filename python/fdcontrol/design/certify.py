@@ -16,7 +16,7 @@ import numpy as np
 
 from fdcontrol.errors import NumericalError, TimebaseError
 from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.discrete_norms import dhinf_peak
+from fdcontrol.model.discrete_norms import dhinf_peak, dhinf_peaks
 from fdcontrol.model.norms import HinfResult, hinf_peak
 from fdcontrol.runtime.observer import ObserverController
 
@@ -76,6 +76,23 @@ def _peak(a, b, c, d, dt: float | None = None) -> HinfResult:
         return HinfResult(np.inf, np.nan, 0, converged=False)
 
 
+#: The blocks of ``T_inf`` (9) a certificate measures: the whole, ``T_zd``, ``T_zf`` and
+#: ``[T_ed T_ef]``, as ``(outputs, inputs)`` of :meth:`fdcontrol.ClosedLoop.block`.
+BLOCKS = (("ze", "df"), ("z", "d"), ("z", "f"), ("e", "df"))
+
+
+def _peaks(loop, dt: float | None) -> list[HinfResult]:
+    """:func:`_peak` of each of :data:`BLOCKS`; in discrete time all blocks through one
+    Cayley map of the loop's ``A`` (:func:`dhinf_peaks`), block by block should one fail."""
+    blocks = [loop.block(out, inp) for out, inp in BLOCKS]
+    if dt is not None:
+        try:
+            return dhinf_peaks(loop.A, [b[1:] for b in blocks], dt=dt)
+        except NumericalError:
+            pass  # the failing block alone becomes an unconverged inf below
+    return [_peak(*b, dt=dt) for b in blocks]
+
+
 def certify(plant, controller: ObserverController) -> Certificate:
     """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4).
 
@@ -102,9 +119,7 @@ def certify(plant, controller: ObserverController) -> Certificate:
     else:
         radius = float(np.max(np.abs(poles))) if poles.size else 0.0
         max_real = np.log(radius) / dt if radius > 0 else -np.inf
-    total = _peak(*loop.block("ze", "df"), dt=dt)
-    channels = (("z", "d"), ("z", "f"), ("e", "df"))
-    blocks = [_peak(*loop.block(out, inp), dt=dt) for out, inp in channels]
+    total, *blocks = _peaks(loop, dt)
     return Certificate(
         stable=bool(max_real < 0),
         max_real_part=max_real,

@@ -15,11 +15,18 @@ same stability. Its norm is computed by the level-set method of :mod:`fdcontrol.
 and the peak is checked by evaluating ``G`` on the unit circle directly. When ``A`` has an
 eigenvalue near ``-1`` (``I + A`` ill-conditioned), the map is applied to ``G(-z)``, the system
 ``(-A, B, -C, D)``, whose frequency response is that of ``G`` turned by ``π``.
+
+Several systems on one ``A`` (the blocks of a closed loop, :func:`dhinf_peaks`) share the
+spectral radius, the choice of side, the factors of ``I ± A`` and ``A_c``: they are computed
+once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+import scipy.linalg
 
 from fdcontrol.errors import ParameterError
 from fdcontrol.model.norms import HinfResult, _check_system, hinf_peak
@@ -47,6 +54,37 @@ def dfreqresp(A, B, C, D, theta) -> np.ndarray:
     return out
 
 
+class _CayleyMap:
+    """The map of the module docstring for ``G(sign · z)`` on one ``A``: ``I + sign·A``
+    factored and ``A_c`` formed once, then :meth:`apply` for each ``(B, C, D)``."""
+
+    def __init__(self, A: np.ndarray, sign: float, cond: float | None = None) -> None:
+        n = A.shape[0]
+        ident = np.eye(n)
+        a = sign * A
+        plus = ident + a
+        if n and (np.linalg.cond(plus) if cond is None else cond) * np.finfo(float).eps > 1e-3:
+            raise ParameterError(
+                "`A` has an eigenvalue at -1: the Cayley map z = (1+s)/(1-s) fails"
+            )
+        self.sign = sign
+        self.factors = scipy.linalg.lu_factor(plus) if n else None
+        self.a_c = self._solve(a - ident)
+
+    def _solve(self, rhs: np.ndarray, trans: int = 0) -> np.ndarray:
+        """``(I + sign·A)⁻¹ rhs`` (``trans = 1``: with the transpose)."""
+        if self.factors is None:
+            return np.zeros_like(rhs)
+        return scipy.linalg.lu_solve(self.factors, rhs, trans=trans)
+
+    def apply(self, B: np.ndarray, C: np.ndarray, D: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(A_c, B_c, C_c, D_c)`` of ``(sign·A, B, sign·C, D)``."""
+        c = self.sign * C
+        mb = self._solve(B)
+        c_m = self._solve(c.T, trans=1).T
+        return self.a_c, np.sqrt(2.0) * mb, np.sqrt(2.0) * c_m, D - c @ mb
+
+
 def bilinear_to_continuous(A, B, C, D) -> tuple[np.ndarray, ...]:
     """``(A_c, B_c, C_c, D_c)`` with ``G_c(s) = G((1 + s) / (1 - s))`` (module docstring).
 
@@ -56,15 +94,7 @@ def bilinear_to_continuous(A, B, C, D) -> tuple[np.ndarray, ...]:
         ``A`` has an eigenvalue at ``-1`` (``I + A`` singular to working precision).
     """
     A, B, C, D = _check_system(A, B, C, D)
-    n = A.shape[0]
-    ident = np.eye(n)
-    plus = ident + A
-    if n and np.linalg.cond(plus) * np.finfo(float).eps > 1e-3:
-        raise ParameterError("`A` has an eigenvalue at -1: the Cayley map z = (1+s)/(1-s) fails")
-    mb = np.linalg.solve(plus, B)
-    a_c = np.linalg.solve(plus, A - ident)
-    c_m = np.linalg.solve(plus.T, C.T).T
-    return a_c, np.sqrt(2.0) * mb, np.sqrt(2.0) * c_m, D - C @ mb
+    return _CayleyMap(A, 1.0).apply(B, C, D)
 
 
 def dhinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
@@ -93,22 +123,47 @@ def dhinf_peak(A, B, C, D, *, dt: float | None = None, rtol: float = 1e-9) -> Hi
         ``norm`` (``inf`` when unstable), ``frequency`` of the peak in ``[0, π/dt]`` (``nan``
         when unstable), iterations and convergence of the level-set iteration.
     """
-    A, B, C, D = _check_system(A, B, C, D)
+    return dhinf_peaks(A, [(B, C, D)], dt=dt, rtol=rtol)[0]
+
+
+def dhinf_peaks(A, blocks: Sequence[tuple], *, dt: float | None = None,
+                rtol: float = 1e-9) -> list[HinfResult]:  # fmt: skip
+    """:func:`dhinf_peak` of each system ``(A, B, C, D)`` for ``(B, C, D)`` in ``blocks``,
+    with the spectral radius of ``A`` and its Cayley map computed once for all of them."""
+    checked = [_check_system(A, B, C, D) for B, C, D in blocks]
     if dt is not None and not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
         raise ParameterError(f"`dt` = {dt!r} is invalid: need a finite number > 0 (s)")
     scale = 1.0 if dt is None else float(dt)
-    n = A.shape[0]
-    if n == 0 or B.shape[1] == 0 or C.shape[0] == 0:
-        return HinfResult(float(np.linalg.norm(D, 2)) if D.size else 0.0, 0.0, 0)
+    trivial = [A.shape[0] == 0 or B.shape[1] == 0 or C.shape[0] == 0 for A, B, C, D in checked]
+    cayley = None if all(trivial) else _map_of_stable(checked[0][0])
+    results = []
+    for (A, B, C, D), static in zip(checked, trivial, strict=True):
+        if static:
+            results.append(HinfResult(float(np.linalg.norm(D, 2)) if D.size else 0.0, 0.0, 0))
+        elif cayley is None:
+            results.append(HinfResult(np.inf, np.nan, 0))
+        else:
+            results.append(_peak_through(cayley, A, B, C, D, scale, rtol))
+    return results
+
+
+def _map_of_stable(A: np.ndarray) -> _CayleyMap | None:
+    """The Cayley map of ``A`` on the better-conditioned side, ``None`` when ``A`` is not
+    Schur stable. ``G(-z)`` when ``I - A`` is better conditioned than ``I + A``: the map
+    fails only at ``z = -1``."""
     if spectral_radius(A) >= 1.0:
-        return HinfResult(np.inf, np.nan, 0)
-    ident = np.eye(n)
-    # G(-z) when I - A is better conditioned than I + A: the map fails only at z = -1.
-    sign = -1.0 if np.linalg.cond(ident - A) < np.linalg.cond(ident + A) else 1.0
-    continuous = bilinear_to_continuous(sign * A, B, sign * C, D)
-    result = hinf_peak(*continuous, rtol=rtol)
+        return None
+    ident = np.eye(A.shape[0])
+    minus, plus = np.linalg.cond(ident - A), np.linalg.cond(ident + A)
+    return _CayleyMap(A, -1.0, minus) if minus < plus else _CayleyMap(A, 1.0, plus)
+
+
+def _peak_through(cayley: _CayleyMap, A, B, C, D, scale: float, rtol: float) -> HinfResult:
+    """The continuous peak of the mapped system, its frequency mapped back and checked on
+    the unit circle."""
+    result = hinf_peak(*cayley.apply(B, C, D), rtol=rtol)
     theta = 2.0 * np.arctan(result.frequency) if np.isfinite(result.frequency) else np.pi
-    if sign < 0:
+    if cayley.sign < 0:
         theta = np.pi - theta  # z ↦ -z turns the circle by π; σ̄ is even in θ
     direct = float(np.linalg.norm(dfreqresp(A, B, C, D, theta)[0], 2))
     norm = max(result.norm, direct)
