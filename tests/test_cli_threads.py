@@ -6,54 +6,63 @@ import os
 import subprocess
 import sys
 
+import threadpoolctl
+
 import fdcontrol
 from fdcontrol import cli
 
 
-def _capture(monkeypatch, argv):
-    calls = []
+def _pools_during_command(monkeypatch, argv):
+    """The thread counts of the loaded pools, by user API, while ``main`` runs ``argv``."""
+    seen = {}
 
-    def fake_execve(path, args, env):
-        calls.append((path, args, env))
-        raise OSError("exec refused by the test")
+    def record(args):
+        seen["argv"] = args
+        for pool in threadpoolctl.threadpool_info():
+            seen.setdefault(pool["user_api"], set()).add(pool["num_threads"])
+        return 0
 
-    monkeypatch.setattr(os, "execve", fake_execve)
+    monkeypatch.setattr(cli, "main", record)
     monkeypatch.setattr(sys, "argv", ["fdcontrol", *argv])
-    return calls
-
-
-def test_unset_variables_are_set_to_one_and_the_command_runs_again(monkeypatch, capsys):
-    for name in cli.BLAS_THREAD_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's choice is kept
-    calls = _capture(monkeypatch, ["version"])
-    assert cli.console_main() == 0  # exec refused: runs on in this process
-    [(path, args, env)] = calls
-    assert path == sys.executable
-    assert args == [sys.executable, "-m", "fdcontrol.cli", "version"]
-    assert env["OPENBLAS_NUM_THREADS"] == env["MKL_NUM_THREADS"] == "1"
-    assert env["OMP_NUM_THREADS"] == "3"
-    assert capsys.readouterr().out.strip() == f"fdcontrol {fdcontrol.__version__}"
-
-
-def test_no_second_run_when_all_are_set(monkeypatch):
-    for name in cli.BLAS_THREAD_VARIABLES:
-        monkeypatch.setenv(name, "2")
-    calls = _capture(monkeypatch, ["version"])
     assert cli.console_main() == 0
-    assert calls == []
+    return seen
 
 
-def test_the_replay_is_not_run_again(monkeypatch):
-    for name in cli.BLAS_THREAD_VARIABLES:
-        monkeypatch.delenv(name, raising=False)
-    calls = _capture(monkeypatch, ["replay", "--help"])
-    assert cli.console_main() == 0
-    assert calls == []
+def _unset_all(monkeypatch):
+    for names in cli.BLAS_THREAD_VARIABLES.values():
+        for name in names:
+            monkeypatch.delenv(name, raising=False)
 
 
-def test_the_second_run_is_a_real_exec_with_the_same_output_and_status():
-    env = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREAD_VARIABLES}
+def test_blas_pools_run_single_threaded_during_the_command_and_are_restored(monkeypatch):
+    _unset_all(monkeypatch)
+    before = {p["filepath"]: p["num_threads"] for p in threadpoolctl.threadpool_info()}
+    assert any(p["user_api"] == "blas" for p in threadpoolctl.threadpool_info())
+    seen = _pools_during_command(monkeypatch, ["version"])
+    assert seen["argv"] == ["version"]
+    assert seen["blas"] == {1}
+    after = {p["filepath"]: p["num_threads"] for p in threadpoolctl.threadpool_info()}
+    assert after == before
+
+
+def test_a_thread_count_the_user_set_is_kept(monkeypatch):
+    _unset_all(monkeypatch)
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        seen = _pools_during_command(monkeypatch, ["version"])
+    assert seen["blas"] == {2}
+
+
+def test_the_replay_runs_as_it_is(monkeypatch):
+    _unset_all(monkeypatch)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        seen = _pools_during_command(monkeypatch, ["replay", "--help"])
+    assert seen["blas"] == {2}
+
+
+def test_the_console_script_runs_the_command():
+    env = {k: v for k, v in os.environ.items()
+           if not any(k in names for names in cli.BLAS_THREAD_VARIABLES.values())}  # fmt: skip
     code = (
         "import sys; from fdcontrol.cli import console_main; "
         "sys.argv = ['fdcontrol', 'version']; sys.exit(console_main())"

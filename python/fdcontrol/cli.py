@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -267,9 +268,13 @@ def main(argv: list[str] | None = None) -> int:
     return 2
 
 
-#: Thread-count variables of the BLAS and OpenMP runtimes that numpy and scipy may load; the
-#: ``fdcontrol`` command sets each one the user has not set to 1 (see :func:`console_main`).
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: Thread-count variables of the BLAS and OpenMP runtimes that numpy and scipy may load, by
+#: the threadpoolctl API each one sets; the ``fdcontrol`` command limits an API to one thread
+#: when the user has set none of its variables (see :func:`console_main`).
+BLAS_THREAD_VARIABLES = {
+    "blas": ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"),
+    "openmp": ("OMP_NUM_THREADS",),
+}
 
 
 def console_main() -> int:
@@ -277,23 +282,24 @@ def console_main() -> int:
 
     fdcontrol's matrices are small (tens of states): a multi-threaded BLAS gains nothing on
     them, and on a loaded machine its waiting threads made small SVDs and eigenproblems
-    tens to hundreds of times slower. A BLAS reads its thread count once, when numpy loads
-    it, and the console script imports numpy (with this package) before it calls this
-    function. So when a variable of :data:`BLAS_THREAD_VARIABLES` is unset, the command runs
-    itself again, once, as ``python -m fdcontrol.cli`` with the same arguments and that
-    variable set to 1 (POSIX ``exec``: the same process, streams and exit status); variables
-    the user set are kept. ``fdcontrol replay`` (Rust, no BLAS) is not run again, nor is
-    anything where ``exec`` is not available.
+    tens to hundreds of times slower. The console script has imported numpy and scipy (with
+    this package) before this function runs, so their thread pools are limited at run time
+    with ``threadpoolctl`` for the duration of the command: the BLAS pools unless
+    ``OPENBLAS_NUM_THREADS`` or ``MKL_NUM_THREADS`` is set, the OpenMP pools unless
+    ``OMP_NUM_THREADS`` is set (a value the user set is kept). ``fdcontrol replay`` (Rust,
+    no BLAS) runs as it is.
     """
     argv = sys.argv[1:]
-    missing = [name for name in BLAS_THREAD_VARIABLES if name not in os.environ]
-    if missing and argv[:1] != ["replay"] and os.name == "posix" and sys.executable:
-        env = {**os.environ, **dict.fromkeys(missing, "1")}
-        try:
-            os.execve(sys.executable, [sys.executable, "-m", "fdcontrol.cli", *argv], env)
-        except OSError:
-            pass  # not run again: the BLAS keeps the thread count it was loaded with
-    return main(argv)
+    apis = [api for api, names in BLAS_THREAD_VARIABLES.items()
+            if not any(name in os.environ for name in names)]  # fmt: skip
+    if not apis or argv[:1] == ["replay"]:
+        return main(argv)
+    from threadpoolctl import threadpool_limits
+
+    with contextlib.ExitStack() as limits:
+        for api in apis:
+            limits.enter_context(threadpool_limits(limits=1, user_api=api))
+        return main(argv)
 
 
 def _one_line(message: str) -> str:
