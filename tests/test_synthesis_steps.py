@@ -55,7 +55,9 @@ def _sweep_peak(A, B, C, D, omegas):
 
 def _plant_of(p: LmiPlant) -> Plant:
     """An LMI plant (D = 0) as a :class:`Plant`, for the closed-loop code."""
-    fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(p)}
+    assert p.Dzf is None and p.tustin is None  # eq. (2): no f -> z feedthrough
+    skip = ("Dzf", "tustin", "D_shift")
+    fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.name not in skip}
     return Plant(**fields, D=np.zeros((p.C.shape[0], p.B.shape[1])))
 
 

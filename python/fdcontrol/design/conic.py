@@ -360,7 +360,7 @@ def _lmi12_blocks(p: LmiPlant, lay: _Layout) -> tuple[_Affine, ...]:
     )
     d_blk = _bmat(
         [
-            [b_dh(p.Dz, p.Dd) + p.Dzd, b_dh(p.Dz, p.Df)],
+            [b_dh(p.Dz, p.Dd) + p.Dzd, b_dh(p.Dz, p.Df) + p.dzf],
             [Dry_t.rmul(p.Dd), Dry_t.rmul(p.Df) - np.eye(nf)],
         ],
         nv,
@@ -438,6 +438,12 @@ def _region_rows(s: _Lmi12Structure, region: PoleRegion | None) -> list[_Rows]:
             sector = _bmat([[sym_a * sn, skew_a * cs], [-skew_a * cs, sym_a * sn]], nv)
             s.rows[key] = _psd_rows(-sector, 1.0)
         out.append(s.rows[key])
+    for beta, big in region.discs:
+        key = ("general disc", float(beta), float(big))
+        if key not in s.rows:
+            blocks = discrete.general_disc_blocks(a_blk, x_blk, beta, big)
+            s.rows[key] = _psd_rows(_bmat(blocks, nv), 1.0)
+        out.append(s.rows[key])
     return out
 
 
@@ -479,7 +485,7 @@ _cache: OrderedDict[tuple, object] = OrderedDict()
 
 
 def _plant_key(kind: str, p: LmiPlant) -> tuple:
-    names = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")
+    names = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd", "dzf")
     mats = [np.ascontiguousarray(getattr(p, k), dtype=float) for k in names]
     return (kind, p.dt, *((m.shape, m.tobytes()) for m in mats))
 
@@ -506,9 +512,19 @@ def clear_cache() -> None:
 # --------------------------------------------------------------------------------------------
 
 
+#: Clarabel threads (``max_threads``) unless ``solver_options`` says otherwise. Clarabel's
+#: default, every core, makes the factorisation's rounding depend on the machine's core
+#: count, and on these ill-conditioned problems (a singular H∞ problem's γ_min is an infimum
+#: the iterates approach as ``X``, ``Y`` grow) that moved γ_min by 0.06 % (the paper plant at
+#: 200 Hz: 0.60258 with 2 threads, 0.60222 with 1) and changed which recovery step
+#: succeeded. One thread: the same γ on every machine, and no oversubscription of shared cores.
+CLARABEL_THREADS = 1
+
+
 def _settings(solver_options: dict | None) -> clarabel.DefaultSettings:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
+    settings.max_threads = CLARABEL_THREADS
     for name, value in (solver_options or {}).items():
         if not hasattr(settings, name):
             raise ParameterError(f"`solver_options`: Clarabel has no setting {name!r}")

@@ -46,6 +46,10 @@ class LmiPlant:
 
     ``dt`` (s) set: the delta form of a discrete plant
     (:func:`fdcontrol.design.discrete.lmi_view`), whose LMI is the discrete analogue of (12).
+    ``tustin`` (s) set: the Tustin form of a discrete plant (a continuous problem,
+    :func:`fdcontrol.design.discrete.tustin_view`), with its ``f → z`` feedthrough ``Dzf``
+    (``None``: zero, as in eq. (2)) and the ``u → y`` feedthrough ``D_shift`` (scaled) that the
+    loop shift left out and the reconstruction puts back.
     """
 
     A: np.ndarray
@@ -59,6 +63,14 @@ class LmiPlant:
     Dz: np.ndarray
     Dzd: np.ndarray
     dt: float | None = None
+    Dzf: np.ndarray | None = None
+    tustin: float | None = None
+    D_shift: np.ndarray | None = None
+
+    @property
+    def dzf(self) -> np.ndarray:
+        """``Dzf`` (nz x nf), zeros when not set."""
+        return np.zeros((self.Cz.shape[0], self.Bf.shape[1])) if self.Dzf is None else self.Dzf
 
 
 @dataclass(frozen=True)
@@ -92,7 +104,7 @@ class GeneralizedPlant:
 
 def generalized_plant(p: LmiPlant) -> GeneralizedPlant:
     """The integrated problem of ``p`` (``D = 0``) as a standard plant: ``B1 = [Bd Bf]``,
-    ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``C2 = C``, ``D11 = [[Dzd, 0], [0, -I]]``,
+    ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``C2 = C``, ``D11 = [[Dzd, Dzf], [0, -I]]``,
     ``D12 = [[Dz, 0], [0, I]]``, ``D21 = [Dd Df]`` (``e = r - f``)."""
     n, nu = p.B.shape
     nf, nz = p.Bf.shape[1], p.Cz.shape[0]
@@ -103,7 +115,7 @@ def generalized_plant(p: LmiPlant) -> GeneralizedPlant:
         B2=np.hstack([p.B, np.zeros((n, nf))]),
         C1=np.vstack([p.Cz, np.zeros((nf, n))]),
         C2=np.asarray(p.C, dtype=float),
-        D11=np.block([[p.Dzd, np.zeros((nz, nf))], [np.zeros((nf, nd)), -np.eye(nf)]]),
+        D11=np.block([[p.Dzd, p.dzf], [np.zeros((nf, nd)), -np.eye(nf)]]),
         D12=np.block([[p.Dz, np.zeros((nz, nf))], [np.zeros((nf, nu)), np.eye(nf)]]),
         D21=np.hstack([p.Dd, p.Df]),
     )
@@ -124,12 +136,17 @@ class PoleRegion:
     radius
         Discrete time only: ``|z| <= radius`` (in (0, 1]); with ``alpha`` the disc of radius
         ``min(radius, e^{-alpha dt})``.
+    discs
+        Continuous time: discs ``(β, R)``, ``|λ + β + R| <= R`` (radius ``R``, rightmost point
+        ``-β``): the discrete regions in the Tustin form
+        (:func:`fdcontrol.design.discrete.tustin_discs`).
     """
 
     alpha: float | None = None
     rho: float | None = None
     min_damping: float | None = None
     radius: float | None = None
+    discs: tuple[tuple[float, float], ...] = ()
 
     def is_empty_constraint(self) -> bool:
         """True when no region is requested."""
@@ -138,6 +155,7 @@ class PoleRegion:
             and self.rho is None
             and self.min_damping is None
             and self.radius is None
+            and not self.discs
         )
 
 
@@ -245,7 +263,7 @@ def lmi12_blocks(p: LmiPlant, v: Lmi12Variables) -> Lmi12Blocks:
     )
     d_blk = cp.bmat(
         [
-            [p.Dzd + p.Dz @ D_hat @ p.Dd, p.Dz @ D_hat @ p.Df],
+            [p.Dzd + p.Dz @ D_hat @ p.Dd, p.dzf + p.Dz @ D_hat @ p.Df],
             [v.Dry_t @ p.Dd, v.Dry_t @ p.Df - np.eye(nf)],
         ]
     )
@@ -313,6 +331,9 @@ def region_constraints(
             ]
         )
         out.append(_sym(sector) << -margin * np.eye(2 * size))
+    for beta, big in region.discs:
+        rows = discrete.general_disc_blocks(a_blk, x_blk, beta, big)
+        out.append(_sym(cp.bmat(rows)) >> margin * np.eye(2 * size))
     return out
 
 

@@ -109,6 +109,7 @@ class SynthesisOptions:
     backend: str = "conic"
     max_speed: float | None = None
     radius: float | None = None
+    discrete_form: str = "auto"
 
     @property
     def region(self) -> PoleRegion:
@@ -324,6 +325,7 @@ def synthesize(
     backend: str = "conic",
     max_speed: float | None = None,
     radius: float | None = None,
+    discrete_form: str = "auto",
 ) -> Design:
     """Design the generic dynamic observer (4) for ``plant`` by Lemma 3.1.
 
@@ -352,6 +354,13 @@ def synthesize(
         (-Re δ)``, a cone with apex ``z = 1`` (each the continuous region as ``dt → 0``).
     radius
         Discrete plants only: closed-loop poles ``|z| <= radius``, ``0 < radius <= 1``.
+    discrete_form
+        Discrete plants only: ``"tustin"`` solves the problem exactly as a continuous one on
+        its bilinear (Tustin) image, with the continuous γ search (eliminated form or
+        Riccati) and the regions as discs in ``s``; ``"delta"`` solves the discrete LMI in
+        delta form (:mod:`fdcontrol.design.discrete`). ``"auto"`` (default, recorded as
+        resolved) takes ``"tustin"`` unless ``min_damping``, ``strictly_proper`` or
+        ``rho dt >= 2`` asks for ``"delta"``.
     strictly_proper
         ``D̂ = 0``: no direct feedthrough from ``y`` to ``u``. (The residual keeps its
         feedthrough ``D̂ry``; without it ``T_ef(∞) = -I`` and γ could not go below 1.)
@@ -426,7 +435,7 @@ def synthesize(
     options = check(plant, **{k: v for k, v in locals().items() if k in OPTION_NAMES})
     attempts: list[Attempt] = []
     scaling = initial_scaling(plant, options.scale)
-    path, reason = choose_method(scaled_lmi_plant(plant, scaling), options)
+    path, reason = choose_method(scaled_lmi_plant(plant, scaling, options.discrete_form), options)
     delivered = None
     if path.startswith("riccati"):
         delivered = riccati_design(plant, scaling, options, attempts, path)
@@ -561,6 +570,10 @@ def check(plant, **options) -> SynthesisOptions:
     o.update(alpha=region.alpha, rho=region.rho, min_damping=region.min_damping,
              radius=region.radius)  # fmt: skip
     _check_domain(plant, o)
+    if getattr(plant, "dt", None) is not None:
+        o["discrete_form"] = discrete.resolve_form(
+            plant, o["discrete_form"], region, o["strictly_proper"]
+        )
     _check_plant(plant)
     n, nu, nf = plant.A.shape[0], plant.B.shape[1], plant.Bf.shape[1]
     if isinstance(o["b_u"], str) and o["b_u"] != "stabilizing":
@@ -585,38 +598,62 @@ def _matrix(rows: Rows | None, shape: tuple[int, int]) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(shape)
 
 
-def _request(options: SynthesisOptions, region: bool = True, **changes) -> SolveRequest:
-    """The parts of a solve of (12) common to every solve of a design, with ``changes``."""
+def _request(
+    options: SynthesisOptions, region: bool = True, lmi_plant: LmiPlant | None = None, **changes
+) -> SolveRequest:
+    """The parts of a solve of (12) common to every solve of a design, with ``changes``; the
+    pole region as ``lmi_plant`` poses it (discs in ``s`` for the Tustin form)."""
+    pole_region = options.region
+    if lmi_plant is not None and lmi_plant.tustin is not None:
+        pole_region = PoleRegion(**discrete.tustin_region(options.region, lmi_plant.tustin))
     base = SolveRequest(
-        region=options.region if region else None,
+        region=pole_region if region else None,
         strictly_proper=options.strictly_proper,
         margin=options.margin,
     )
     return replace(base, **changes)
 
 
+#: Clarabel settings of every solve of a Tustin-form problem (before the user's
+#: ``solver_options``): Ruiz equilibration off. The Tustin data have entries of order
+#: ``dt²`` beside entries of order 1 (the feedthroughs the map creates), and with
+#: equilibration Clarabel's first KKT factorisation fails (``NumericalError``) on the paper
+#: plant at every rate tried; without it the same problems solve to full accuracy.
+TUSTIN_SOLVER_OPTIONS = {"equilibrate_enable": False}
+
+
+def _solver_options(options: SynthesisOptions, lmi_plant: LmiPlant) -> dict | None:
+    """The Clarabel settings of a solve on ``lmi_plant``: :data:`TUSTIN_SOLVER_OPTIONS` for the
+    Tustin form, then ``options.solver_options``."""
+    if lmi_plant.tustin is None:
+        return options.solver_options
+    return {**TUSTIN_SOLVER_OPTIONS, **(options.solver_options or {})}
+
+
 def _solve(lmi_plant, request, options, attempts, step, recovery=RECOVERY) -> LmiSolution:
     """One solve of (12) through the recovery sequence of :mod:`fdcontrol.design.solve`."""
     return solve(
         lmi_plant, request, step=step, backend=options.backend, solver=options.solver,
-        solver_options=options.solver_options, attempts=attempts, recovery=recovery,
+        solver_options=_solver_options(options, lmi_plant), attempts=attempts,
+        recovery=recovery,
     )  # fmt: skip
 
 
 def choose_method(lmi_plant: LmiPlant, options: SynthesisOptions) -> tuple[str, str]:
     """``("riccati" | "lmi", why)`` for ``options.method`` (see :func:`synthesize`)."""
     if lmi_plant.dt is not None:
-        return "lmi", "discrete-time plant: the discrete analogue of LMI (12)"
+        return "lmi", "discrete-time plant: the discrete analogue of LMI (12) in delta form"
+    tag = "" if lmi_plant.tustin is None else "discrete-time plant in Tustin form: "
     if options.method != "auto":
-        return options.method, "asked for"
+        return options.method, tag + "asked for"
     if not options.region.is_empty_constraint():
-        return "lmi", "a pole region is asked for (only LMI (12) imposes one)"
+        return "lmi", tag + "a pole region is asked for (only LMI (12) imposes one)"
     if options.strictly_proper:
         return "lmi", "a strictly proper controller is asked for"
     regular, why = riccati.is_regular(lmi_plant)
     if regular:
-        return "riccati", "the problem is regular"
-    return "riccati-regularized", f"the problem is singular ({why})"
+        return "riccati", tag + "the problem is regular"
+    return "riccati-regularized", f"{tag}the problem is singular ({why})"
 
 
 def regularized(p: LmiPlant, eps: float) -> LmiPlant:
@@ -636,6 +673,8 @@ def regularized(p: LmiPlant, eps: float) -> LmiPlant:
         Cz=np.vstack([p.Cz, eps * np.eye(n), np.zeros((nu, n))]),
         Dz=np.vstack([p.Dz, np.zeros((n, nu)), eps * np.eye(nu)]),
         Dzd=np.block([[p.Dzd, np.zeros((nz, ny + n))], [np.zeros((n + nu, nd + ny + n))]]),
+        Dzf=np.vstack([p.dzf, np.zeros((n + nu, p.Bf.shape[1]))]), tustin=p.tustin,
+        D_shift=p.D_shift,
     )  # fmt: skip
 
 
@@ -652,7 +691,7 @@ def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
     (``backoff="auto"``) or the given ``backoff``. Each solve is recorded in ``attempts``.
     """
     ladder = RICCATI_BACKOFFS if options.backoff == "auto" else (options.backoff,)
-    lmi_plant = scaled_lmi_plant(plant, scaling)
+    lmi_plant = scaled_lmi_plant(plant, scaling, options.discrete_form)
     eps_list = (None,) if path == "riccati" else REGULARIZATIONS
     candidates = _riccati_candidates(
         plant, lmi_plant, eps_list, options, ladder[0], attempts, scaling
@@ -713,7 +752,7 @@ def _riccati_candidates(plant, lmi_plant, eps_list, options, backoff, attempts, 
         except SynthesisError as exc:
             attempts.append(Attempt(step, "γ-iteration", "failed", str(exc), _since(t0)))
             break
-        speed = _speed(loop_shift_back(_balance(unscale(sol.controller, scaling)), plant.D))
+        speed = _speed(_continuous_io(sol.controller, lmi_plant, scaling, plant.D))
         message = f"γ = {sol.gamma:.6g}, controller fastest mode {speed:.3g} rad/s"
         attempts.append(Attempt(step, "γ-iteration", "solved", message, _since(t0)))
         if options.max_speed is not None and speed > options.max_speed:
@@ -732,7 +771,8 @@ def _speed(k: IoController) -> float:
 def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered | None:
     """Unscale, map back and certify one Riccati controller; ``None`` unless certified."""
     t_rec = time.perf_counter()
-    io_shifted = _balance(unscale(sol.controller, scaling))
+    io_shifted = to_plant_time(sol.controller, scaled_lmi_plant(plant, scaling,
+                               options.discrete_form), scaling)  # fmt: skip
     controller, shifted = map_back(io_shifted, plant, options)
     t_cert = time.perf_counter()
     certificate = certify(plant, controller)
@@ -783,7 +823,9 @@ def _gamma_min(lmi_plant, options, attempts, step: str, region: bool) -> LmiSolu
         t0 = time.perf_counter()
         try:
             g, x, y, info = conic.gamma_min_eliminated(
-                lmi_plant, margin=options.margin, solver_options=options.solver_options
+                lmi_plant,
+                margin=options.margin,
+                solver_options=_solver_options(options, lmi_plant),
             )
         except SynthesisError as exc:
             attempts.append(Attempt(step, "eliminated form", "failed", str(exc), _since(t0)))
@@ -796,7 +838,7 @@ def _gamma_min(lmi_plant, options, attempts, step: str, region: bool) -> LmiSolu
                 iterations=info["iterations"], setup_seconds=info["setup_seconds"],
                 solve_seconds=info["solve_seconds"],
             )  # fmt: skip
-    return _solve(lmi_plant, _request(options, region), options, attempts, step)
+    return _solve(lmi_plant, _request(options, region, lmi_plant), options, attempts, step)
 
 
 def rebalance(plant, scaling: Scaling, options: SynthesisOptions, attempts: list | None = None):
@@ -810,7 +852,7 @@ def rebalance(plant, scaling: Scaling, options: SynthesisOptions, attempts: list
     if not options.scale:
         return [], scaling
     attempts = [] if attempts is None else attempts
-    lmi_plant = scaled_lmi_plant(plant, scaling)
+    lmi_plant = scaled_lmi_plant(plant, scaling, options.discrete_form)
     if options.gamma is None:
         first = _gamma_min(lmi_plant, options, attempts, "rebalance", region=False)
     else:
@@ -833,7 +875,8 @@ def minimise_gamma(
         return []
     attempts = [] if attempts is None else attempts
     if options.backoff == 0:
-        return [_solve(lmi_plant, _request(options), options, attempts, "minimise γ")]
+        request = _request(options, lmi_plant=lmi_plant)
+        return [_solve(lmi_plant, request, options, attempts, "minimise γ")]
     return [_gamma_min(lmi_plant, options, attempts, "minimise γ", region=True)]
 
 
@@ -864,7 +907,8 @@ def back_off(
     step = "conditioning at γ" if options.gamma is not None else f"back off δ = {delta:g}"
     xy_failed = any(a.step.endswith(XY_STEP) and a.outcome != "solved" for a in attempts)
     if options.conditioning == "xy-bound" and not xy_failed:
-        request = _request(options, gamma=target, xy_bound=True, separation=options.separation)
+        request = _request(options, True, lmi_plant, gamma=target, xy_bound=True,
+                           separation=options.separation)  # fmt: skip
         try:
             sol = _solve(lmi_plant, request, options, attempts, step + XY_STEP, RECOVERY[:1])
             return [sol], f"xy-bound (separation {options.separation:g})"
@@ -874,7 +918,7 @@ def back_off(
         chosen = "feasibility (xy-bound solve failed at a smaller back-off)"
     else:
         chosen = "feasibility"
-    request = _request(options, gamma=target)
+    request = _request(options, True, lmi_plant, gamma=target)
     return [_solve(lmi_plant, request, options, attempts, step, recovery=recovery)], chosen
 
 
@@ -887,7 +931,7 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
     the next). Otherwise the one back-off asked for (or the given γ) is delivered.
     """
     solutions, scaling = rebalance(plant, scaling, options, attempts)
-    lmi_plant = scaled_lmi_plant(plant, scaling)
+    lmi_plant = scaled_lmi_plant(plant, scaling, options.discrete_form)
     solutions += minimise_gamma(lmi_plant, options, attempts)
     gamma_min = solutions[-1].gamma if options.gamma is None else None
     ladder = _ladder(options)
@@ -1015,11 +1059,32 @@ def reconstruct_shifted(
     ``Ā = I + dt Ā_δ``, ``B̄y = dt B̄y_δ``.
     """
     io_scaled, report = reconstruct(lmi_plant, solution)
+    return to_plant_time(io_scaled, lmi_plant, scaling), report
+
+
+def _continuous_io(io_scaled: IoController, lmi_plant: LmiPlant, scaling: Scaling, D=None):
+    """A controller of ``lmi_plant``'s LMI in the plant's units, balanced, in continuous time
+    (for the Tustin form: with ``D_shift`` put back, the controller of the Tustin plant);
+    ``D`` given: loop-shifted back to it too."""
+    if lmi_plant.tustin is not None:
+        io_scaled = loop_shift_back(io_scaled, lmi_plant.D_shift)
     io = _balance(unscale(io_scaled, scaling))
+    return io if D is None else loop_shift_back(io, D)
+
+
+def to_plant_time(io_scaled: IoController, lmi_plant: LmiPlant, scaling: Scaling) -> IoController:
+    """The controller for ``y₀ = y - D u`` in the plant's units and time domain from one of
+    ``lmi_plant``'s (scaled) LMI: unscaled and balanced; in delta form then sampled
+    (``Ā = I + dt Ā_δ``, ``B̄y = dt B̄y_δ``); in Tustin form the ``u → y`` feedthrough of the
+    Tustin plant put back (loop shift) and mapped by ``K(z) = K_c(s)``
+    (:func:`fdcontrol.design.discrete.from_tustin`)."""
+    io = _continuous_io(io_scaled, lmi_plant, scaling)
+    if lmi_plant.tustin is not None:
+        return IoController(**discrete.from_tustin(io, lmi_plant.tustin))
     if lmi_plant.dt is not None:
         a, b_y = discrete.from_delta(io.a, io.b_y, lmi_plant.dt)
-        io = replace(io, a=a, b_y=b_y)
-    return io, report
+        return replace(io, a=a, b_y=b_y)
+    return io
 
 
 def map_back(
@@ -1113,6 +1178,8 @@ def _check_domain(plant, o: dict) -> None:
     if getattr(plant, "dt", None) is None:
         if o["radius"] is not None:
             raise ParameterError("`radius` (|z| <= radius) is for discrete-time plants only")
+        if o["discrete_form"] != "auto":
+            raise ParameterError("`discrete_form` is for discrete-time plants only")
         return
     unsupported = {
         "max_speed": o["max_speed"] is not None,
@@ -1214,10 +1281,15 @@ def _power_of_two(v: np.ndarray) -> np.ndarray:
     return 2.0 ** np.round(np.log2(v))
 
 
-def scaled_lmi_plant(plant, s: Scaling) -> LmiPlant:
+def scaled_lmi_plant(plant, s: Scaling, form: str = "delta") -> LmiPlant:
     """Step 2: the plant with ``D = 0`` (loop shift, ``y₀ = y - D u``) in the coordinates
-    ``x̃ = T⁻¹ x``, ``ũ = Su⁻¹ u``, ``ỹ = Sy⁻¹ y₀``: the data of LMI (12) (for a discrete
-    plant, of its delta form, with ``dt`` set)."""
+    ``x̃ = T⁻¹ x``, ``ũ = Su⁻¹ u``, ``ỹ = Sy⁻¹ y₀``: the data of LMI (12). For a discrete
+    plant, ``form`` ``"delta"``: of its delta form, with ``dt`` set; ``"tustin"``: of its
+    Tustin form (:func:`fdcontrol.design.discrete.tustin_view`, ``tustin`` set), whose own
+    ``u → y`` feedthrough is left out too (a second loop shift) and kept as ``D_shift``."""
+    dt = getattr(plant, "dt", None)
+    if form == "tustin" and dt is not None:
+        return _scaled_tustin(discrete.tustin_view(plant), s, float(dt))
     plant, dt = discrete.lmi_view(plant)
     t = np.diag(s.T)
     su, sy = np.diag(s.Su), np.diag(s.Sy)
@@ -1234,6 +1306,19 @@ def scaled_lmi_plant(plant, s: Scaling) -> LmiPlant:
         Dzd=plant.Dzd,
         dt=dt,
     )
+
+
+def _scaled_tustin(data, s: Scaling, dt: float) -> LmiPlant:
+    """:func:`scaled_lmi_plant` of the Tustin data ``data`` (continuous, ``tustin = dt``)."""
+    t = np.diag(s.T)
+    su, sy = np.diag(s.Su), np.diag(s.Sy)
+    return LmiPlant(
+        A=data.A * t[None, :] / t[:, None], B=data.B * su[None, :] / t[:, None],
+        Bd=data.Bd / t[:, None], Bf=data.Bf / t[:, None], C=data.C * t[None, :] / sy[:, None],
+        Dd=data.Dd / sy[:, None], Df=data.Df / sy[:, None], Cz=data.Cz * t[None, :],
+        Dz=data.Dz * su[None, :], Dzd=data.Dzd, Dzf=data.Dzf, tustin=dt,
+        D_shift=data.D * su[None, :] / sy[:, None],
+    )  # fmt: skip
 
 
 def unscale(k: IoController, s: Scaling) -> IoController:
