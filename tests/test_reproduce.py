@@ -245,6 +245,9 @@ def test_cli_summary_prints_files_and_total_time(run, capsys):
     _print_reproduction(run, seed=3)
     out = capsys.readouterr().out
     assert "wrote:" in out and "report.json" in out
+    running = run.sections.rate_design
+    assert (f"controller that runs: designed for {running.rate_hz:g} Hz, gamma verified "
+            f"{running.gamma_verified:.4g} per sample") in out  # fmt: skip
     total = sum(step.seconds for step in run.steps)
     assert f"time: {total:.1f} s in {len(run.steps)} steps" in out
 

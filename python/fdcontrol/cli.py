@@ -56,9 +56,11 @@ def _print_reproduction(result, seed: int) -> None:
         )
     else:
         print(f"  gamma0 (literal reading): no certified design: {literal.error}")
+    print(f"  continuous runtime design: gamma verified {design.gamma_verified:.4g}")
+    running = s.rate_design
     print(
-        f"  runtime design: gamma verified {design.gamma_verified:.4g}, sample time "
-        f"{s.simulation.dt:g} s"
+        f"  controller that runs: designed for {running.rate_hz:g} Hz, gamma verified "
+        f"{running.gamma_verified:.4g} per sample"
     )
     delays = ", ".join(
         f"{event} " + ("missed" if hit is None else f"{1e3 * hit.delay:.1f} ms")
