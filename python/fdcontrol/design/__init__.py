@@ -34,6 +34,7 @@ __all__ = [
     "correlation_time",
     "makeweight",
     "synthesize",
+    "synthesize_multimodel",
     "synthesize_weighted",
     "threshold_for_arl0",
     "weighted_plant",
@@ -48,6 +49,7 @@ _LAZY = {
     "makeweight": "fdcontrol.design.weights",
     "weighted_plant": "fdcontrol.design.weighted",
     "synthesize_weighted": "fdcontrol.design.weighted_design",
+    "synthesize_multimodel": "fdcontrol.design.multimodel",
 }
 
 
