@@ -125,8 +125,9 @@ def test_two_runs_give_the_same_gamma(form):
     assert runs[0] == runs[1]
 
 
-def test_gamma_does_not_depend_on_the_machine_core_count():
-    # Clarabel's default (one thread per core) changed γ with the core count; one thread is set.
+def test_the_conic_backend_runs_clarabel_on_one_thread():
+    # Clarabel's default (one thread per core) changed γ with the core count; the conic
+    # backend sets one thread, so its default equals an explicit max_threads=1 on any machine.
     p = _discrete_plant(2)
     default = synthesize(p, alpha=0.5, backoff=0.01, discrete_form="delta")
     one = synthesize(p, alpha=0.5, backoff=0.01, discrete_form="delta",
@@ -152,3 +153,11 @@ def test_the_half_plane_for_alpha_within_the_rho_disc_lies_in_the_alpha_disc(dt)
         assert np.all(np.abs(_to_z(s, dt) - 1) <= rho * dt * (1 + 1e-12))
     # at 200 Hz the tightening would exceed 1 %: the exact disc is kept
     assert "alpha" not in discrete.tustin_region(PoleRegion(alpha=alpha, rho=rho), 5e-3)
+
+
+def test_a_solver_other_than_clarabel_gets_no_clarabel_settings():
+    # The Tustin form's Clarabel setting (equilibration off) is not passed to another solver.
+    p = _discrete_plant(2)
+    design = synthesize(p, alpha=0.5, backend="cvxpy", solver="SCS", discrete_form="tustin")
+    assert design.options.discrete_form == "tustin"
+    assert design.certified

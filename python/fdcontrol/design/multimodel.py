@@ -142,8 +142,9 @@ class MultiModelDesign:
 
     ``vertex_certificates`` are the independent certificates of the delivered controller at
     every vertex (vertex 0 the nominal one); ``start_certificates`` those of the start (the
-    nominal design); ``nominal_gamma_opt`` the Riccati optimum of vertex 0; ``gamma_cap``
-    the nominal constraint (``inf`` without one); ``history`` every iteration.
+    best vertex or blended design; the nominal design with one vertex);
+    ``nominal_gamma_opt`` the Riccati optimum of vertex 0; ``gamma_cap`` the nominal
+    constraint (``inf`` without one); ``history`` every iteration.
     """
 
     controller: ObserverController
@@ -166,7 +167,7 @@ class MultiModelDesign:
 
     @property
     def start_worst_gamma(self) -> float:
-        """Largest certified weighted norm over the vertices of the nominal design."""
+        """Largest certified weighted norm over the vertices of the start design."""
         return max(c.gamma_verified for c in self.start_certificates)
 
 

@@ -623,9 +623,11 @@ TUSTIN_SOLVER_OPTIONS = {"equilibrate_enable": False}
 
 
 def _solver_options(options: SynthesisOptions, lmi_plant: LmiPlant) -> dict | None:
-    """The Clarabel settings of a solve on ``lmi_plant``: :data:`TUSTIN_SOLVER_OPTIONS` for the
-    Tustin form, then ``options.solver_options``."""
-    if lmi_plant.tustin is None:
+    """The solver settings of a solve on ``lmi_plant``: :data:`TUSTIN_SOLVER_OPTIONS` for the
+    Tustin form when the solver is Clarabel (the conic backend, or cvxpy with
+    ``solver="CLARABEL"``), then ``options.solver_options``."""
+    clarabel = options.backend == "conic" or str(options.solver).upper() == "CLARABEL"
+    if lmi_plant.tustin is None or not clarabel:
         return options.solver_options
     return {**TUSTIN_SOLVER_OPTIONS, **(options.solver_options or {})}
 

@@ -18,7 +18,8 @@ of first- and second-order all-pass sections (real arithmetic, every entry of th
 The phase error ``φ_N(ω) + ωτ`` (``φ_N`` the unwrapped phase of ``P_N(jω)``) is computed
 exactly from the poles: with ``p = −a + jb``, the factor's phase is
 ``−atan((ω + b)/a) − atan((ω − b)/a)``. It grows with ``ωτ`` as ``(ωτ)^{2N+1}`` at first and
-stays below 0.1 rad for ``ωτ`` up to about ``1.8 N``.
+stays below 0.1 rad for ``ωτ`` up to about ``1.1 N`` (N = 1), ``1.6 N`` (N = 8), ``1.8 N``
+(N = 32); :func:`pade_order` checks the error numerically.
 """
 
 from __future__ import annotations

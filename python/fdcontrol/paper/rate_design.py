@@ -94,7 +94,7 @@ class RateDesignSection(Section):
             f"`synthesize(plant.discretize({self.dt:g}), {_options_text(self.options)})`, the "
             f"discrete analogue of LMI (12), certified by the discrete H∞ norm.{left} It is "
             "the controller of the simulation, the figures, `controller.json`, `sensors.csv`, "
-            "the replay and the sensor-fault evaluation, and the 1 kHz row of the "
+            f"the replay and the sensor-fault evaluation, and the {self.rate_hz:g} Hz row of the "
             "sample-rate table (the same object).", "",
             "| quantity | value |", "|---|---|",
             f"| γ_min / γ (bound) / γ verified (per sample) | {_g(self.gamma_min)} / "
