@@ -1057,8 +1057,9 @@ def reconstruct_shifted(
 
     Reconstruction (13) in the scaled coordinates (``M Nᵀ = I - XY``), then the scaling undone
     (``u = Su ũ``, ``ỹ = Sy⁻¹ y₀``) and the controller state balanced; I/O unchanged. In
-    discrete time (``lmi_plant.dt``) the delta controller is then sampled:
-    ``Ā = I + dt Ā_δ``, ``B̄y = dt B̄y_δ``.
+    discrete time (:func:`to_plant_time`) the controller is then mapped to ``z``: from the
+    delta form by ``Ā = I + dt Ā_δ``, ``B̄y = dt B̄y_δ``; from the Tustin form by
+    ``K(z) = K_c(s)`` (:func:`fdcontrol.design.discrete.from_tustin`).
     """
     io_scaled, report = reconstruct(lmi_plant, solution)
     return to_plant_time(io_scaled, lmi_plant, scaling), report
