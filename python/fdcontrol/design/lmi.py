@@ -37,7 +37,7 @@ import cvxpy as cp
 import numpy as np
 
 from fdcontrol.design import discrete
-from fdcontrol.errors import InfeasibleError, SynthesisError
+from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
 
 
 @dataclass(frozen=True)
@@ -373,6 +373,8 @@ def solve_problem(
     SynthesisError
         The solver failed, or its status is neither optimal nor optimal-inaccurate, or it left
         ``X`` without a value.
+    ParameterError
+        ``solver_options`` holds a setting ``solver`` does not take.
     """
     try:
         with warnings.catch_warnings():
@@ -381,6 +383,10 @@ def solve_problem(
             problem.solve(solver=solver, **(solver_options or {}))
     except cp.error.SolverError as exc:
         raise SynthesisError(f"LMI (12): solver {solver} failed: {exc}") from exc
+    except TypeError as exc:
+        if not solver_options:
+            raise
+        raise ParameterError(f"`solver_options` for {solver}: {exc}") from exc
     stats = problem.solver_stats
     solve_seconds = float(stats.solve_time or 0.0) if stats is not None else 0.0
     iterations = int(stats.num_iters or 0) if stats is not None else 0
