@@ -12,14 +12,19 @@ import fdcontrol
 from fdcontrol import cli
 
 
+def _pools():
+    """Thread count of every loaded pool, by library file, and the user APIs loaded."""
+    info = threadpoolctl.threadpool_info()
+    return {p["filepath"]: p["num_threads"] for p in info}, {p["user_api"] for p in info}
+
+
 def _pools_during_command(monkeypatch, argv):
-    """The thread counts of the loaded pools, by user API, while ``main`` runs ``argv``."""
+    """:func:`_pools` while ``main`` runs ``argv`` through the console script."""
     seen = {}
 
     def record(args):
         seen["argv"] = args
-        for pool in threadpoolctl.threadpool_info():
-            seen.setdefault(pool["user_api"], set()).add(pool["num_threads"])
+        seen["pools"], seen["apis"] = _pools()
         return 0
 
     monkeypatch.setattr(cli, "main", record)
@@ -36,28 +41,32 @@ def _unset_all(monkeypatch):
 
 def test_blas_pools_run_single_threaded_during_the_command_and_are_restored(monkeypatch):
     _unset_all(monkeypatch)
-    before = {p["filepath"]: p["num_threads"] for p in threadpoolctl.threadpool_info()}
-    assert any(p["user_api"] == "blas" for p in threadpoolctl.threadpool_info())
+    before, apis = _pools()
+    assert "blas" in apis
     seen = _pools_during_command(monkeypatch, ["version"])
     assert seen["argv"] == ["version"]
-    assert seen["blas"] == {1}
-    after = {p["filepath"]: p["num_threads"] for p in threadpoolctl.threadpool_info()}
-    assert after == before
+    assert set(seen["pools"].values()) == {1}
+    assert _pools()[0] == before
 
 
 def test_a_thread_count_the_user_set_is_kept(monkeypatch):
     _unset_all(monkeypatch)
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
-    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    with threadpoolctl.threadpool_limits(limits=2):
+        chosen, _ = _pools()
+        assert 2 in chosen.values()  # at least one pool really has two threads
         seen = _pools_during_command(monkeypatch, ["version"])
-    assert seen["blas"] == {2}
+    assert seen["pools"] == chosen
 
 
 def test_the_replay_runs_as_it_is(monkeypatch):
     _unset_all(monkeypatch)
-    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+    with threadpoolctl.threadpool_limits(limits=2):
+        chosen, _ = _pools()
+        assert 2 in chosen.values()
         seen = _pools_during_command(monkeypatch, ["replay", "--help"])
-    assert seen["blas"] == {2}
+    assert seen["pools"] == chosen
 
 
 def test_the_console_script_runs_the_command():
