@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from affine_family import member as _member
 from fdcontrol.design.multimodel import (
     blended,
     k_matrices,
@@ -22,20 +23,11 @@ from fdcontrol.design.weighted import weighted_plant
 from fdcontrol.design.weighted_design import synthesize_weighted, weighted_loop
 from fdcontrol.design.weights import first_order, makeweight
 from fdcontrol.errors import InputError, ParameterError
-from fdcontrol.model.plant import Plant
 
 
-def member(theta: float, seed: int = 5) -> Plant:
-    """A stable random plant whose A, B, C depend affinely on θ (a 'mass' in three rows)."""
-    g = np.random.default_rng(seed).standard_normal
-    a, b, c = g((4, 4)) - 3.0 * np.eye(4), g((4, 2)), g((3, 4))
-    c[0] = c[0] + 0.5 * theta * a[0]
-    scale = 1.0 + 0.3 * theta
-    a[:2] *= scale
-    b[:2] *= scale
-    return Plant(A=a, B=b, Bd=g((4, 2)), Bf=g((4, 1)), C=c, Dd=g((3, 2)), Df=g((3, 1)),
-                 Cz=g((2, 4)), Dz=g((2, 2)), D=0.1 * theta * g((3, 2)),
-                 name=f"member {theta:g}")  # fmt: skip
+def member(theta: float, seed: int = 5):
+    """The affine family with a θ-dependent u → y feedthrough."""
+    return _member(theta, seed, feedthrough=0.1)
 
 
 def weighted(theta: float):

@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from fdcontrol import errors
 from fdcontrol.model import sensor_faults as sf
 from fdcontrol.model.plant import Plant
 from fdcontrol.runtime.observer import ObserverController
+from reference_zoh import expm_zoh
 
 DT = 0.01
 N = 60
@@ -38,14 +38,6 @@ def make_pair(seed: int = 0):
     )  # fmt: skip
     d = rng.standard_normal((N, nd))
     return plant, controller, d
-
-
-def expm_zoh(a, b, dt):
-    n, m = b.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n], aug[:n, n:] = a, b
-    e = scipy.linalg.expm(aug * dt)
-    return e[:n, :n], e[:n, n:]
 
 
 def reference(p, k, d, gains, offsets):

@@ -18,6 +18,7 @@ from fdcontrol.model.simulation import (
     time_rms,
 )
 from fdcontrol.runtime.observer import ObserverController
+from reference_zoh import expm_zoh
 
 
 def make_pair(seed: int = 0):
@@ -56,14 +57,6 @@ def inputs(plant, n_samples: int, seed: int = 1):
     f = np.zeros((n_samples, plant.nf))
     f[n_samples // 2 :] = 1.0
     return d, f
-
-
-def expm_zoh(a, b, dt):
-    n, m = b.shape
-    aug = np.zeros((n + m, n + m))
-    aug[:n, :n], aug[:n, n:] = a, b
-    e = scipy.linalg.expm(aug * dt)
-    return e[:n, :n], e[:n, n:]
 
 
 def loop_outputs(p, k, x, xh, d, f):

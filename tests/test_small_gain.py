@@ -6,24 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from affine_family import member
 from fdcontrol.design.small_gain import segment, synthesize_small_gain
 from fdcontrol.design.weighted import weighted_plant
 from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.design.weights import first_order, makeweight
 from fdcontrol.errors import InputError
-from fdcontrol.model.plant import Plant
-
-
-def member(theta: float, seed: int = 5) -> Plant:
-    """A stable random plant whose A, B, C depend affinely on θ (a 'mass' in three rows)."""
-    g = np.random.default_rng(seed).standard_normal
-    a, b, c = g((4, 4)) - 3.0 * np.eye(4), g((4, 2)), g((3, 4))
-    c[0] = c[0] + 0.5 * theta * a[0]
-    scale = 1.0 + 0.3 * theta
-    a[:2] *= scale
-    b[:2] *= scale
-    return Plant(A=a, B=b, Bd=g((4, 2)), Bf=g((4, 1)), C=c, Dd=g((3, 2)), Df=g((3, 1)),
-                 Cz=g((2, 4)), Dz=g((2, 2)), name=f"member {theta:g}")  # fmt: skip
 
 
 def weighted(theta: float):

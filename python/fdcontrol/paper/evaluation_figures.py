@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.paper.figures import _pyplot
+from fdcontrol.paper.figures import _pyplot, write_figure
 
 
 def delay_vs_size(path: Path, detections: list[dict], units: dict[str, str]) -> Path:
@@ -34,10 +34,7 @@ def delay_vs_size(path: Path, detections: list[dict], units: dict[str, str]) -> 
     ax.grid(True, which="both", alpha=0.3)
     bx.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path)
 
 
 def operating_curve(path: Path, rows: list[dict], target: float, title: str) -> Path:
@@ -55,10 +52,7 @@ def operating_curve(path: Path, rows: list[dict], target: float, title: str) -> 
     ax.set_title(title, fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path)
 
 
 def isolation_matrix(
@@ -75,7 +69,4 @@ def isolation_matrix(
     ax.set_xlabel("residual channel that alarmed first")
     ax.set_ylabel("faulty sensor")
     fig.colorbar(im, ax=ax)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path)

@@ -29,6 +29,14 @@ def _pyplot():
     return plt
 
 
+def write_figure(fig, path: Path, dpi: int = 120) -> Path:
+    """Lay ``fig`` out, write it to ``path`` at ``dpi`` and close it; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    _pyplot().close(fig)
+    return path
+
+
 def regulated_outputs(
     path: Path,
     t: np.ndarray,
@@ -55,9 +63,7 @@ def regulated_outputs(
     axes[0, 0].legend(loc="upper right", fontsize="small")
     axes[0, 0].set_title("Regulated outputs with deflection-sensor faults f3, f4 (cf. Fig. 3)")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path)
 
 
 def residuals(
@@ -86,6 +92,4 @@ def residuals(
         ax.legend(loc="center left", fontsize="small")
     axes[0, 0].set_title("Residuals and faults (cf. Fig. 4)")
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    write_figure(fig, path)

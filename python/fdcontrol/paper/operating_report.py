@@ -18,7 +18,7 @@ def _matrix(design, loads, speeds, value) -> np.ndarray:
 
 def heat_map(path: Path, section) -> Path:
     """γ and centre comfort over (load, speed) for every design: one row of two maps each."""
-    from fdcontrol.paper.figures import _pyplot
+    from fdcontrol.paper.figures import _pyplot, write_figure
 
     plt = _pyplot()
     loads, speeds = section.loads, section.speeds
@@ -41,10 +41,7 @@ def heat_map(path: Path, section) -> Path:
             ax.set_ylabel("body load")
             ax.set_title(f"{design.name}: {label}", fontsize=9)
             fig.colorbar(image, ax=ax)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path, dpi=110)
 
 
 def _designs(section) -> tuple:

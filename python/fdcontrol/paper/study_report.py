@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from fdcontrol.paper.figures import _pyplot
+from fdcontrol.paper.figures import _pyplot, write_figure
 from fdcontrol.paper.sensors import PAPER_SENSORS
 from fdcontrol.paper.study import StudyConfig, StudyRow
 
@@ -242,6 +242,4 @@ def pareto_figure(path: Path, items: Sequence[SubsetScore]) -> None:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle("Sensor subsets: Pareto fronts (ringed: the paper's four sensors)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    write_figure(fig, path, dpi=110)

@@ -56,7 +56,7 @@ class WeightedSection(Section):
 
 def time_figure(path: Path, runs: dict) -> Path:
     """Body-centre acceleration, front actuator force and front stroke against time."""
-    from fdcontrol.paper.figures import _pyplot
+    from fdcontrol.paper.figures import _pyplot, write_figure
 
     plt = _pyplot()
     rows = (("z", 0, "Z3c'' (m/s²)"), ("u", 0, "Ul (N)"), ("stroke", 0, "Z3l - Z1l (m)"))
@@ -70,10 +70,7 @@ def time_figure(path: Path, runs: dict) -> Path:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle("Track + sensor noise, no faults: passive, paper-literal, weighted")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path, dpi=110)
 
 
 def _g(value, digits: int = 4) -> str:
