@@ -6,11 +6,11 @@ The loop is the reproduction's runtime design (synthesised first, about 20 s) th
 1 kHz on ``paper_plant().discretize(1e-3)``, the rate table's 1 kHz "continuous + ZOH" row.
 In one process it times
 
-- ``baseline``: the closed-loop poles and :func:`~fdcontrol.model.discrete_norms.dhinf_peak`
+- ``baseline``: the closed-loop poles and :func:`~fdcontrol.analysis.discrete_norms.dhinf_peak`
   of each of the four blocks of ``T_inf`` alone (each call finds the spectral radius,
   ``cond(I ± A)`` and the Cayley map of the same ``A`` again), as ``certify`` did;
-- ``certify``: :func:`fdcontrol.design.certify.certify`, which maps ``A`` once for all blocks
-  (:func:`~fdcontrol.model.discrete_norms.dhinf_peaks`);
+- ``certify``: :func:`fdcontrol.analysis.certify.certify`, which maps ``A`` once for all blocks
+  (:func:`~fdcontrol.analysis.discrete_norms.dhinf_peaks`);
 
 checks that the norms agree, and prints the best of ``--repeat`` wall times and the ratio.
 Nothing is asserted.
@@ -23,10 +23,10 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.certify import BLOCKS, certify
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.discrete_norms import dhinf_peak
-from fdcontrol.paper.reproduce import design_step, plants_step
+from fdcontrol.analysis.certify import BLOCKS, certify
+from fdcontrol.analysis.discrete_norms import dhinf_peak
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol_railway.reproduce import design_step, plants_step
 
 DT = 1e-3
 

@@ -29,7 +29,7 @@ import compleib
 from bench_synthesis import random_plant
 from fdcontrol import Plant, hinf_norm, synthesize
 from fdcontrol.errors import FdcontrolError
-from fdcontrol.paper import paper_plant
+from fdcontrol_railway import paper_plant
 
 
 @dataclass

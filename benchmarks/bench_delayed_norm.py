@@ -3,10 +3,10 @@
 Run: ``python benchmarks/bench_delayed_norm.py``.
 
 For the nominal weighted design (empty vehicle, 55 m/s) at every (load, speed) point of
-:mod:`fdcontrol.paper.operating_range`: γ with independent track inputs (level set), the
-delayed-input norm by the refined sweep (:func:`fdcontrol.model.delayed_norm.
+:mod:`fdcontrol_railway.studies.operating_range`: γ with independent track inputs (level set), the
+delayed-input norm by the refined sweep (:func:`fdcontrol.analysis.delayed_norm.
 delayed_input_norm`) and the level-set norms of the loop with ``[N/N]`` Padé models of the
-delay (:func:`~fdcontrol.model.delayed_norm.pade_input_norm`), each timed. The Padé
+delay (:func:`~fdcontrol.analysis.delayed_norm.pade_input_norm`), each timed. The Padé
 columns converging to the sweep is the cross-check; nothing is asserted.
 """
 
@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import time
 
-from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted, weighted_loop
-from fdcontrol.model.delayed_norm import pade_input_norm
-from fdcontrol.paper import track
-from fdcontrol.paper.operating_range import LOADS, SPEEDS, loaded_plant
-from fdcontrol.paper.weighted_railway import delayed_weighted_norm, railway_weighted_plant
+from fdcontrol.analysis.delayed_norm import pade_input_norm
+from fdcontrol.weighted.design import certify_weighted, synthesize_weighted, weighted_loop
+from fdcontrol_railway import track
+from fdcontrol_railway.studies.operating_range import LOADS, SPEEDS, loaded_plant
+from fdcontrol_railway.weighting import delayed_weighted_norm, railway_weighted_plant
 
 #: Padé orders of the cross-check.
 ORDERS = (2, 4, 8, 16, 32)

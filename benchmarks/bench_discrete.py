@@ -19,8 +19,8 @@ from __future__ import annotations
 import argparse
 import time
 
-from fdcontrol.design.synthesis import synthesize
-from fdcontrol.paper.railway import paper_plant
+from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol_railway.vehicle import paper_plant
 
 ALPHA = 0.1
 REGION = {"alpha": ALPHA, "backoff": 0.01, "conditioning": "feasibility"}

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design import conic
-from fdcontrol.design import lmi as cvx
-from fdcontrol.design.synthesis import initial_scaling, rebalanced, scaled_lmi_plant
 from fdcontrol.errors import SynthesisError
-from fdcontrol.paper import paper_plant
+from fdcontrol.synthesis import conic
+from fdcontrol.synthesis import lmi as cvx
+from fdcontrol.synthesis.synthesize import initial_scaling, rebalanced, scaled_lmi_plant
+from fdcontrol_railway import paper_plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_synthesis import random_plant

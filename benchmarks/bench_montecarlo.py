@@ -4,10 +4,10 @@ Run: ``python benchmarks/bench_montecarlo.py [--runs 40] [--duration 10] [--work
 
 The loop is the reproduction's runtime design (synthesised first, about 20 s) on the literal
 plant, sampled at 1 kHz, fed the Section IV track (one seed per run), fault free: what one
-Monte-Carlo run of the CUSUM calibration (:mod:`fdcontrol.design.calibration`) simulates.
+Monte-Carlo run of the CUSUM calibration (:mod:`fdcontrol.detection.calibration`) simulates.
 In one process it times
 
-- the runtime (``fdcontrol.model.simulation.runtime_loop(...).run``, Rust, one thread);
+- the runtime (``fdcontrol.systems.simulation.runtime_loop(...).run``, Rust, one thread);
 - the runtime over ``--workers`` threads (``residual_runs``; the runtime releases the GIL);
 - ``scipy.signal.dlsim`` on the same closed loop written as one discrete state space
   (plant ZOH, discrete controller, algebraic loop ``(I - D d)`` eliminated by hand),
@@ -25,10 +25,10 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from fdcontrol.design.calibration import residual_runs
-from fdcontrol.model.sampled import discrete_controller
-from fdcontrol.model.simulation import runtime_loop
-from fdcontrol.paper import track
+from fdcontrol.analysis.sampled_loop import discrete_controller
+from fdcontrol.detection.calibration import residual_runs
+from fdcontrol.systems.simulation import runtime_loop
+from fdcontrol_railway import track
 
 DT = 1e-3
 
@@ -59,7 +59,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    from fdcontrol.paper.reproduce import design_step, plants_step
+    from fdcontrol_railway.reproduce import design_step, plants_step
 
     plants = plants_step()
     plant, k = plants.plant, design_step(plants, lambda _m: None).design.controller

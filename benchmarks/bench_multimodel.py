@@ -4,7 +4,7 @@ nominal design, nominal and worst-case γ in one run.
 Run: ``python benchmarks/bench_multimodel.py [--iterations 40] [--fine 41] [--small-gain]``.
 
 Vertices: the nominal point (empty, 55 m/s) and every load of the operating grid at 70 m/s
-(``fdcontrol.paper.operating_range.design_vertices``). Rows: the nominal weighted design,
+(``fdcontrol_railway.studies.operating_range.design_vertices``). Rows: the nominal weighted design,
 the multi-model design minimising the worst vertex, the one with the nominal cap
 ``(1 + β) γ_opt`` for a few β (each with its start's nominal / worst γ), and
 (``--small-gain``) the small-gain segment design. Each
@@ -20,11 +20,11 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.multimodel import synthesize_multimodel
-from fdcontrol.design.small_gain import synthesize_small_gain
-from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
-from fdcontrol.paper.operating_range import LOADS, SPEEDS, design_vertices, loaded_plant
-from fdcontrol.paper.weighted_railway import railway_weighted_plant
+from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
+from fdcontrol.weighted.multimodel import synthesize_multimodel
+from fdcontrol.weighted.small_gain import synthesize_small_gain
+from fdcontrol_railway.studies.operating_range import LOADS, SPEEDS, design_vertices, loaded_plant
+from fdcontrol_railway.weighting import railway_weighted_plant
 
 
 def fine_worst(controller, loads) -> tuple[float, float, bool]:

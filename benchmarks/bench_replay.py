@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 import fdcontrol
+from fdcontrol.analysis.sampled_loop import choose_sample_time
 from fdcontrol.controller_file import CusumSettings, design_provenance, save_controller
-from fdcontrol.model.sampled import choose_sample_time
-from fdcontrol.paper import railway
+from fdcontrol_railway import vehicle as railway
 
 ROOT = Path(__file__).resolve().parent.parent
 BINARY = ROOT / "target" / "release" / "fdcontrol-replay"

@@ -5,7 +5,7 @@ Run: ``python benchmarks/bench_riccati.py [--sizes 10 20 40 60] [--lmi-max-n 60]
 
 One row per (plant, method): seconds, γ (γ_opt for the Riccati path, SB10AD's estimate,
 the LMI's γ_min), the certified ``‖T_inf‖∞`` of the method's controller (closed loop by
-:func:`fdcontrol.design.certify.certify`, on the plant with ``D = 0``: the loop shift is exact,
+:func:`fdcontrol.analysis.certify.certify`, on the plant with ``D = 0``: the loop shift is exact,
 so the norm is the true plant's), and the ratios to the Riccati row. The plants are random
 regular plants (``nu = 2, ny = 3, nd = 4, nf = 2, nz = 3``) and the paper plant made regular
 (sensor noise 1e-3 in ``Dd``, effort weight 1e-6 per N in ``z``). The LMI controller is
@@ -24,15 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.certify import certify
-from fdcontrol.design.lmi import LmiPlant, solve_lmi12
-from fdcontrol.design.reconstruct import IoController, reconstruct
-from fdcontrol.design.riccati import generalized_plant, solve_riccati
-from fdcontrol.design.weighted import weighted_plant
+from fdcontrol.analysis.certify import certify
 from fdcontrol.errors import FdcontrolError
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper import paper_plant
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.synthesis.lmi import LmiPlant, solve_lmi12
+from fdcontrol.synthesis.reconstruct import IoController, reconstruct
+from fdcontrol.synthesis.riccati import generalized_plant, solve_riccati
+from fdcontrol.systems.plant import Plant
+from fdcontrol.weighted.plant import weighted_plant
+from fdcontrol_railway import paper_plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from slicot_peer import hinfsyn_in_child

@@ -15,7 +15,7 @@ import itertools
 import os
 import time
 
-from fdcontrol.paper.study import StudyConfig, run_study
+from fdcontrol_railway.studies.sensor_study import StudyConfig, run_study
 
 
 def subsets() -> tuple[tuple[str, ...], ...]:
@@ -39,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
     from distributed import Client
 
-    from fdcontrol.design.sweep import local_cluster
+    from fdcontrol.sweep import local_cluster
 
     config = StudyConfig(subsets=subsets(), hypotheses=("deflection",), include_paper=False)
     t0 = time.perf_counter()

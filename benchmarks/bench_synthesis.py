@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.synthesis import synthesize
 from fdcontrol.errors import SynthesisError
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper.railway import paper_plant
+from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol.systems.plant import Plant
+from fdcontrol_railway.vehicle import paper_plant
 
 BASELINE = {"method": "lmi", "backend": "cvxpy", "backoff": 0.01}
 ENGINES = {"default": {}, "LMI (conic)": {"method": "lmi"}, "baseline": BASELINE}

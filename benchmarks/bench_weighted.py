@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.design.synthesis import synthesize, with_free_gains
-from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
 from fdcontrol.errors import FdcontrolError
-from fdcontrol.paper import paper_plant
-from fdcontrol.paper.weighted_railway import railway_weighted_plant
+from fdcontrol.synthesis.synthesize import synthesize, with_free_gains
+from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
+from fdcontrol_railway import paper_plant
+from fdcontrol_railway.weighting import railway_weighted_plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from slicot_peer import hinfsyn_in_child

@@ -5,11 +5,11 @@ Run: ``python benchmarks/bench_weighted_step.py [--repeat 3]``.
 
 Rows, same process, same designs (the literal design is ``reproduce``'s runtime design):
 
-* ``former``: :func:`~fdcontrol.paper.weighted_railway.weighted_railway_design` with every
-  :func:`~fdcontrol.paper.practical.practical` making its own scenario run, then
-  :func:`~fdcontrol.paper.weighted_railway.time_responses` of passive, literal and weighted
+* ``former``: :func:`~fdcontrol_railway.weighting.weighted_railway_design` with every
+  :func:`~fdcontrol_railway.practical.practical` making its own scenario run, then
+  :func:`~fdcontrol_railway.weighting.time_responses` of passive, literal and weighted
   again for the figure (seven runs);
-* ``now``: :func:`~fdcontrol.paper.weighted_railway.weighted_step` (four runs, the figure
+* ``now``: :func:`~fdcontrol_railway.weighting.weighted_step` (four runs, the figure
   drawn from them);
 * the three runs the step no longer makes, timed alone (Rust runtime, 10 s at 1 kHz).
 
@@ -23,11 +23,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from fdcontrol.paper import weighted_railway as wr
-from fdcontrol.paper.practical import Limits, Scenario, practical
-from fdcontrol.paper.railway import paper_plant
-from fdcontrol.paper.reproduce import design_step, plants_step
-from fdcontrol.paper.weighted_report import FIGURE, time_figure
+from fdcontrol_railway import weighting as wr
+from fdcontrol_railway.practical import Limits, Scenario, practical
+from fdcontrol_railway.reproduce import design_step, plants_step
+from fdcontrol_railway.studies.weighted_report import FIGURE, time_figure
+from fdcontrol_railway.vehicle import paper_plant
 
 
 def former_step(out_dir: Path, literal) -> None:

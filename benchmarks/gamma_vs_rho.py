@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.synthesis import synthesize
+from fdcontrol.analysis.sampled_loop import spectral_radius
 from fdcontrol.errors import SynthesisError
-from fdcontrol.model.sampled import spectral_radius
-from fdcontrol.paper.railway import paper_plant
+from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol_railway.vehicle import paper_plant
 
 
 def row(plant, alpha, rho, dt_runtime) -> str:

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from fdcontrol.design.reconstruct import IoController
+from fdcontrol.synthesis.reconstruct import IoController
 
 
 def _child(g, queue) -> None:

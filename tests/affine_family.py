@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdcontrol.model.plant import Plant
+from fdcontrol.systems.plant import Plant
 
 
 def member(theta: float, seed: int = 5, feedthrough: float = 0.0) -> Plant:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fdcontrol.model.plant import Plant
+from fdcontrol.systems.plant import Plant
 
 
 def oscillator(position_weight: float = 3.0, control_weight: float = 0.3, **names) -> Plant:

@@ -1,54 +1,76 @@
-"""The package's shape: imports run one way, no circles, no long functions.
+"""The packages' shape: imports run one way, no circles, modules of a readable size.
 
-Layers, lowest first: ``_core``/``errors``/``_arrays`` < ``runtime`` < ``model`` <
-``controller_file`` < ``design`` < ``paper`` < ``cli`` and the package itself. A module may
-import its own layer or lower ones, never a higher one, and the graph of explicit imports
-(function-local imports included) has no cycle. Run this file as a script to print the graph.
+Layers, lowest first: ``_core``/``errors``/``_arrays``/``_statespace`` < ``runtime`` <
+``systems`` < ``analysis`` < ``controller_file``/``detection`` < ``synthesis`` < ``weighted``
+< ``tuning`` < ``sweep``/``plots`` < ``cli`` and the package itself < the railway application
+(``fdcontrol_railway``). A module may import its own layer or lower ones, never a higher one,
+and the graph of explicit imports (function-local imports included) has no cycle. Run this
+file as a script to print the graph.
 """
 
 from __future__ import annotations
 
 import ast
+import os
+import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import fdcontrol
+import fdcontrol_railway
 
 PACKAGE = Path(fdcontrol.__file__).resolve().parent
+RAILWAY = Path(fdcontrol_railway.__file__).resolve().parent
 
-#: Layer of each top-level part of the package (lower numbers are lower layers).
+#: Layer of each top-level part of the packages (lower numbers are lower layers).
 LAYERS = {
     "fdcontrol._core": 0,
     "fdcontrol.errors": 0,
     "fdcontrol._arrays": 0,
-    "fdcontrol._interop": 0,
+    "fdcontrol._statespace": 0,
     "fdcontrol.runtime": 1,
-    "fdcontrol.model": 2,
-    "fdcontrol.controller_file": 3,
-    "fdcontrol.design": 4,
-    "fdcontrol.paper": 5,
-    "fdcontrol.plots": 5,
-    "fdcontrol.cli": 6,
-    "fdcontrol": 6,
+    "fdcontrol.systems": 2,
+    "fdcontrol.analysis": 3,
+    "fdcontrol.controller_file": 4,
+    "fdcontrol.detection": 4,
+    "fdcontrol.synthesis": 5,
+    "fdcontrol.weighted": 6,
+    "fdcontrol.tuning": 7,
+    "fdcontrol.goals": 7,
+    "fdcontrol.sweep": 8,
+    "fdcontrol.plots": 8,
+    "fdcontrol.cli": 9,
+    "fdcontrol": 9,
+    "fdcontrol_railway": 10,
 }
 
-#: Longest function body allowed (lines of code, docstring excluded).
-MAX_FUNCTION_LINES = 60
-#: Functions allowed to be longer, each one table that reads better whole: (module, name).
-LONG_FUNCTION_EXCEPTIONS: frozenset[tuple[str, str]] = frozenset()
+#: Longest library module (lines); the railway application's modules too.
+MAX_MODULE_LINES = 800
+#: Modules allowed to be longer while they are split (issue 24: the synthesis engine).
+LONG_MODULE_EXCEPTIONS = frozenset({"fdcontrol.synthesis.synthesize", "fdcontrol.synthesis.conic"})
+#: Optional dependencies the library must import without (extras ``dask``, ``plots``).
+OPTIONAL = ("distributed", "dask", "matplotlib")
 
 
 def module_name(path: Path) -> str:
-    """``fdcontrol.model.plant`` for ``.../fdcontrol/model/plant.py``; packages by ``__init__``."""
-    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    """``fdcontrol.systems.plant`` for ``.../fdcontrol/systems/plant.py``; packages by
+    ``__init__``."""
+    parts = list(path.relative_to(path_root(path)).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
 
 
+def path_root(path: Path) -> Path:
+    """The folder that holds the package of ``path`` (fdcontrol's or the railway's)."""
+    return (RAILWAY if RAILWAY in path.parents else PACKAGE).parent
+
+
 def modules() -> dict[str, Path]:
-    """Every Python module of the installed package, by dotted name."""
-    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+    """Every Python module of the installed packages, by dotted name."""
+    files = sorted(PACKAGE.rglob("*.py")) + sorted(RAILWAY.rglob("*.py"))
+    return {module_name(p): p for p in files}
 
 
 def _resolve(name: str, known: set[str]) -> str:
@@ -75,7 +97,7 @@ def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
         else:
             continue
         for target in targets:
-            if target == "fdcontrol" or target.startswith("fdcontrol."):
+            if target.split(".")[0] in ("fdcontrol", "fdcontrol_railway"):
                 found.add(target if target == "fdcontrol._core" else _resolve(target, known))
     found.discard(name)
     return found
@@ -118,23 +140,6 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
-def function_lengths() -> list[tuple[int, str, str]]:
-    """(lines of code without the docstring, module, qualified name) of every function."""
-    rows = []
-    for name, path in modules().items():
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                continue
-            body = node.body
-            first = body[0]
-            start = first.lineno
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
-                start = body[1].lineno if len(body) > 1 else first.end_lineno
-            rows.append((node.end_lineno - start + 1, name, node.name))
-    return sorted(rows, reverse=True)
-
-
 def test_every_module_is_in_a_layer():
     for name in modules():
         assert layer(name) >= 0, name
@@ -163,17 +168,68 @@ def test_cycle_finder_finds_a_planted_cycle():
 def test_layer_check_sees_the_subpackages():
     graph = import_graph()
     assert "fdcontrol.runtime.observer" in graph["fdcontrol.runtime"]
-    assert "fdcontrol._core" in graph["fdcontrol.runtime.discrete"]
-    assert any(dst.startswith("fdcontrol.design") for dst in graph["fdcontrol.paper.reproduce"])
+    assert "fdcontrol._core" in graph["fdcontrol.runtime.discrete_controller"]
+    reproduce = graph["fdcontrol_railway.reproduce"]
+    assert any(dst.startswith("fdcontrol.synthesis") for dst in reproduce)
+    assert "fdcontrol_railway.vehicle" in reproduce
+    assert "fdcontrol_railway.vehicle" in graph["fdcontrol_railway.reproduce"]
 
 
-def test_no_long_functions():
+def test_no_long_modules():
     long = [
-        f"{module}.{name}: {lines} lines"
-        for lines, module, name in function_lengths()
-        if lines > MAX_FUNCTION_LINES and (module, name) not in LONG_FUNCTION_EXCEPTIONS
+        f"{name}: {lines} lines"
+        for name, path in modules().items()
+        if (lines := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES
+        and name not in LONG_MODULE_EXCEPTIONS
     ]
     assert long == []
+
+
+def test_library_never_imports_the_application():
+    graph = import_graph()
+    upward = [
+        f"{src} -> {dst}"
+        for src, targets in graph.items()
+        if not src.startswith("fdcontrol_railway")
+        for dst in targets
+        if dst.startswith("fdcontrol_railway")
+    ]
+    assert upward == []
+
+
+def import_blocked(names: list[str], extra_path: str | None = None):
+    """Import the modules ``names`` in a fresh interpreter with :data:`OPTIONAL` blocked
+    (``sys.modules[name] = None``, so importing one raises ImportError)."""
+    script = textwrap.dedent(
+        f"""
+        import importlib, sys
+        for blocked in {OPTIONAL!r}:
+            sys.modules[blocked] = None
+        for name in {names!r}:
+            importlib.import_module(name)
+        print("ok")
+        """
+    )
+    env = dict(os.environ)
+    if extra_path is not None:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [extra_path, env.get("PYTHONPATH")]))
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+
+
+def test_library_imports_without_the_optional_dependencies():
+    """Every library module imports with distributed and matplotlib unavailable, as after
+    ``pip install .`` without extras."""
+    names = sorted(n for n in modules() if not n.startswith("fdcontrol_railway"))
+    out = import_blocked(names)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
+def test_the_blocking_of_optional_dependencies_works(tmp_path):
+    """The check above is real: a module that imports matplotlib at the top fails under it."""
+    (tmp_path / "needs_matplotlib.py").write_text("import matplotlib\n")
+    out = import_blocked(["needs_matplotlib"], str(tmp_path))
+    assert out.returncode != 0 and "matplotlib" in out.stderr
 
 
 def test_public_names_resolve():
@@ -189,6 +245,4 @@ if __name__ == "__main__":
         targets = ", ".join(sorted(graph[src])) or "-"
         print(f"[{layer(src)}] {src} -> {targets}")
     print("cycle:", find_cycle(graph))
-    for lines, module, name in function_lengths()[:5]:
-        print(f"{lines:4d} {module}.{name}")
     sys.exit(0)

@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 
 import fdcontrol
 from fdcontrol import _core, errors
-from fdcontrol.model.plant import Plant
-from fdcontrol.model.simulation import simulate, simulate_open_loop
 from fdcontrol.runtime import Cusum, DiscreteController
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
+from fdcontrol.systems.simulation import simulate, simulate_open_loop
 
 STUB = Path(fdcontrol.__file__).parent / "_core.pyi"
 

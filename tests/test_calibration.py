@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design import calibration as cal
-from fdcontrol.model.plant import Plant
+from fdcontrol.detection import calibration as cal
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
 
 
 def test_two_sided_arl0_k05_h4_matches_published_168():
@@ -103,7 +103,7 @@ def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_p
     import subprocess
 
     from fdcontrol.controller_file import save_controller
-    from fdcontrol.model import sensor_faults as sf
+    from fdcontrol.detection import sensor_faults as sf
     from fdcontrol.runtime import Cusum
 
     plant, controller = small_loop()

@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.norms import freqresp
-from fdcontrol.model.plant import Plant
+from fdcontrol.analysis.norms import freqresp
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant import Plant
 
 
 def _random_pair(rng, n=4, nk=3, nu=2, ny=3, nd=2, nf=2, nz=2, with_d=True):

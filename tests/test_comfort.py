@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fdcontrol.errors import ParameterError
-from fdcontrol.model.comfort import (
+from fdcontrol.analysis.comfort import (
     delayed_pair_rms,
     spectral_rms,
     wk_comfort_band,
     wk_gain,
     wk_state_space,
 )
+from fdcontrol.errors import ParameterError
 
 # ISO 2631-1:1997, Table 3, weighting factors of Wk (× 1000) at the nominal one-third-octave
 # band centre frequencies 0.1 ... 400 Hz (bands -10 ... 26), as printed.

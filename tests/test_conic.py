@@ -1,4 +1,4 @@
-"""The direct conic path (fdcontrol.design.conic) against the cvxpy path, and checked alone.
+"""The direct conic path (fdcontrol.synthesis.conic) against the cvxpy path, and checked alone.
 
 Independent checks: LMI (12) and the pole-region LMIs are evaluated here with numpy from the
 returned variables, written from the paper's 6 x 6 block form (not from the code under test);
@@ -20,10 +20,10 @@ import pytest
 import scipy.linalg
 import scipy.sparse as sp
 
-from fdcontrol.design import conic
-from fdcontrol.design import lmi as cvx
-from fdcontrol.design.lmi import LmiPlant, PoleRegion
 from fdcontrol.errors import ParameterError, SynthesisError
+from fdcontrol.synthesis import conic
+from fdcontrol.synthesis import lmi as cvx
+from fdcontrol.synthesis.lmi import LmiPlant, PoleRegion
 
 # --------------------------------------------------------------------------------------------
 # Plants
@@ -81,8 +81,8 @@ ILL_POSED = [(3, True, True, 0), (6, True, True, 1), (10, True, False, 0)]
 @pytest.fixture(scope="module")
 def paper_lmi_plant() -> LmiPlant:
     """The paper plant with D = 0, scaled as synthesis scales it (step 2)."""
-    from fdcontrol.design.synthesis import initial_scaling, scaled_lmi_plant
-    from fdcontrol.paper import paper_plant
+    from fdcontrol.synthesis.synthesize import initial_scaling, scaled_lmi_plant
+    from fdcontrol_railway import paper_plant
 
     plant = paper_plant()
     plant = plant.replace(D=np.zeros_like(plant.D))

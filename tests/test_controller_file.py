@@ -9,6 +9,7 @@ import pytest
 
 import fdcontrol
 from fdcontrol import _core
+from fdcontrol.analysis.sampled_loop import discrete_controller
 from fdcontrol.controller_file import (
     ControllerFile,
     CusumSettings,
@@ -18,7 +19,6 @@ from fdcontrol.controller_file import (
     save_controller,
 )
 from fdcontrol.errors import ControllerFileError
-from fdcontrol.model.sampled import discrete_controller
 from fdcontrol.runtime.observer import ObserverController
 
 

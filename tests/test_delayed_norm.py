@@ -13,10 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.model import delayed_norm as dn
-from fdcontrol.model.delayed_norm import delayed_input_norm, pade_input_norm, with_delayed_input
-from fdcontrol.model.norms import freqresp
-from fdcontrol.model.pade import pade_delay, pade_order, pade_phase_error
+from fdcontrol.analysis import delayed_norm as dn
+from fdcontrol.analysis.delayed_norm import delayed_input_norm, pade_input_norm, with_delayed_input
+from fdcontrol.analysis.norms import freqresp
+from fdcontrol.systems.pade import pade_delay, pade_order, pade_phase_error
 
 FIRST_ORDER = (np.array([[-1.0]]), np.array([[1.0, 1.0]]), np.array([[1.0]]), np.zeros((1, 2)))
 

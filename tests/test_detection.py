@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design.detection import (
+from fdcontrol.detection.rules import (
     arl0_two_sided,
     correlation_time,
     threshold_for_arl0,

@@ -11,7 +11,7 @@ import pytest
 
 from fdcontrol import errors
 from fdcontrol.controller_file import DISCRETE_DESIGN, load_controller
-from fdcontrol.design.synthesis import synthesize
+from fdcontrol.synthesis.synthesize import synthesize
 from oscillator_case import oscillator
 
 

@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 
 from fdcontrol import errors
-from fdcontrol.model.discrete_norms import (
+from fdcontrol.analysis.discrete_norms import (
     bilinear_to_continuous,
     dfreqresp,
     dhinf_norm,
@@ -15,7 +15,7 @@ from fdcontrol.model.discrete_norms import (
     dhinf_peaks,
     is_schur_stable,
 )
-from fdcontrol.model.norms import freqresp
+from fdcontrol.analysis.norms import freqresp
 
 
 def _sweep(A, B, C, D, points: int = 20001) -> float:

@@ -11,9 +11,10 @@ import scipy.linalg
 import scipy.signal
 
 from fdcontrol import errors
-from fdcontrol.model import sampled_loop_matrix, simulate_open_loop
-from fdcontrol.model.plant import Plant
+from fdcontrol.analysis import sampled_loop_matrix
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems import simulate_open_loop
+from fdcontrol.systems.plant import Plant
 
 
 def _plant(rng, n=4, nu=2, nd=2, nf=1, ny=3, nz=2) -> Plant:

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design.synthesis import synthesize
-from fdcontrol.model.plant import Plant
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol.systems.plant import Plant
 from oscillator_case import oscillator
 
 
@@ -122,7 +122,7 @@ def test_loop_shift_for_a_measurement_feedthrough():
     assert design.certified
     assert design.loop_shift_margin < 1
     # the shifted controller is certified on the plant with D = 0
-    from fdcontrol.design.certify import certify
+    from fdcontrol.analysis.certify import certify
 
     shifted = certify(p.replace(D=np.zeros_like(p.D)), design.shifted_controller)
     assert shifted.gamma_verified == pytest.approx(design.gamma_verified, rel=1e-6)

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design import conic, discrete
-from fdcontrol.design.lmi import PoleRegion
-from fdcontrol.design.reconstruct import IoController
-from fdcontrol.design.synthesis import synthesize
+from fdcontrol.synthesis import conic
+from fdcontrol.synthesis import time_base as discrete
+from fdcontrol.synthesis.lmi import PoleRegion
+from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.synthesis.synthesize import synthesize
 from test_discrete_synthesis import _delta_poles, _discrete_plant
 
 

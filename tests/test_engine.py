@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors, synthesize
-from fdcontrol.design import solve as solve_module
-from fdcontrol.design.lmi import LmiPlant
-from fdcontrol.design.solve import RECOVERY, SolveRequest, solve
-from fdcontrol.design.synthesis import AUTO_BACKOFFS, COND_LIMIT
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper import paper_plant
+from fdcontrol.synthesis import recovery as solve_module
+from fdcontrol.synthesis.lmi import LmiPlant
+from fdcontrol.synthesis.recovery import RECOVERY, SolveRequest, solve
+from fdcontrol.synthesis.synthesize import AUTO_BACKOFFS, COND_LIMIT
+from fdcontrol.systems.plant import Plant
+from fdcontrol_railway import paper_plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import compleib
@@ -126,7 +126,7 @@ def test_explicit_backoff_is_kept():
 
 def _scaled_lmi_plant(seed: int, factor: float) -> LmiPlant:
     """An LMI plant whose states are in wildly different units (``x → diag(10^k) x``)."""
-    from fdcontrol.design.synthesis import initial_scaling, scaled_lmi_plant
+    from fdcontrol.synthesis.synthesize import initial_scaling, scaled_lmi_plant
 
     plant = _regular_plant(seed)
     base = scaled_lmi_plant(plant, initial_scaling(plant, False))

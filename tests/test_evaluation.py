@@ -8,8 +8,8 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.cli import main
 from fdcontrol.controller_file import save_controller
-from fdcontrol.paper.evaluation import FaultCase, plan
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol_railway.studies.evaluation import FaultCase, plan
 
 
 @pytest.mark.parametrize("model", ["bias", "drift", "gain", "stuck", "intermittent", "noise"])
@@ -63,9 +63,9 @@ def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
     evaluation uses), and the robust threshold is at least the calibrated one."""
     import dataclasses
 
-    from fdcontrol.design.calibration import calibrate_threshold
-    from fdcontrol.paper import evaluation as ev
-    from fdcontrol.paper.reproduce import design_step, plants_step
+    from fdcontrol.detection.calibration import calibrate_threshold
+    from fdcontrol_railway.reproduce import design_step, plants_step
+    from fdcontrol_railway.studies import evaluation as ev
 
     plants = plants_step()
     controller = design_step(plants, lambda _m: None).design.controller
@@ -88,9 +88,9 @@ def test_mismatch_points_are_the_operating_range_plants_of_the_same_load(mass_fa
     range's ``loaded_plant(m − 1)``, and both scale the pitch inertia with the mass, checked
     against the equations of motion (A[0,4] = −ks/mb, A[1,4] = l ks/Iy, B[0,0] = −1/mb,
     B[1,0] = l/Iy for the front side)."""
-    from fdcontrol.paper import evaluation as ev
-    from fdcontrol.paper.operating_range import loaded_plant
-    from fdcontrol.paper.railway import VehicleParams
+    from fdcontrol_railway.studies import evaluation as ev
+    from fdcontrol_railway.studies.operating_range import loaded_plant
+    from fdcontrol_railway.vehicle import VehicleParams
 
     point = ev.OperatingPoint(mass_factor, 55.0).plant()
     grid = loaded_plant(mass_factor - 1.0)
@@ -106,7 +106,7 @@ def test_mismatch_points_are_the_operating_range_plants_of_the_same_load(mass_fa
 
 
 def test_a_load_of_minus_one_or_nan_is_a_parameter_error():
-    from fdcontrol.paper.railway import loaded_plant
+    from fdcontrol_railway.vehicle import loaded_plant
 
     for bad in (-1.0, float("nan"), "0.4"):
         with pytest.raises(errors.ParameterError, match="`load`"):

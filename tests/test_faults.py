@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.model import faults
+from fdcontrol.systems import faults
 
 finite = st.floats(-100.0, 100.0)
 times = st.lists(st.floats(-10.0, 20.0), min_size=1, max_size=50).map(np.array)

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design.certify import certify
-from fdcontrol.design.synthesis import synthesize
-from fdcontrol.model.lifting import MAX_LIFTED, sampled_data_convergence, sampled_data_norm
+from fdcontrol.analysis.certify import certify
+from fdcontrol.analysis.sampled_data import MAX_LIFTED, sampled_data_convergence, sampled_data_norm
+from fdcontrol.synthesis.synthesize import synthesize
 from oscillator_case import oscillator
 
 

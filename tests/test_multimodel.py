@@ -11,7 +11,9 @@ import pytest
 import scipy.linalg
 
 from affine_family import member as _member
-from fdcontrol.design.multimodel import (
+from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.weighted.design import synthesize_weighted, weighted_loop
+from fdcontrol.weighted.multimodel import (
     blended,
     k_matrices,
     loop_sigma,
@@ -19,10 +21,8 @@ from fdcontrol.design.multimodel import (
     sigma_gradient,
     synthesize_multimodel,
 )
-from fdcontrol.design.weighted import weighted_plant
-from fdcontrol.design.weighted_design import synthesize_weighted, weighted_loop
-from fdcontrol.design.weights import first_order, makeweight
-from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.weighted.plant import weighted_plant
+from fdcontrol.weighted.weights import first_order, makeweight
 
 
 def member(theta: float, seed: int = 5):

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.model.norms import freqresp, hinf_norm, hinf_peak, is_stable
+from fdcontrol.analysis.norms import freqresp, hinf_norm, hinf_peak, is_stable
 from reference_hinf import sweep_peak
 
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fdcontrol.design.sweep import SweepTask, run_sweep
-from fdcontrol.design.weighted_design import synthesize_weighted
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.paper.operating_range import grid_point, loaded_plant, point_summary
-from fdcontrol.paper.weighted_railway import railway_weighted_plant
+from fdcontrol.sweep import SweepTask, run_sweep
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.weighted.design import synthesize_weighted
+from fdcontrol_railway.studies.operating_range import grid_point, loaded_plant, point_summary
+from fdcontrol_railway.weighting import railway_weighted_plant
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.model.plant import Plant
+from fdcontrol.systems.plant import Plant
 
 
 def _random_plant(rng: np.random.Generator, n=4, nu=2, nd=3, nf=1, ny=3, nz=2) -> Plant:

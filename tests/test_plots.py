@@ -79,7 +79,7 @@ def test_singular_value_peak_is_the_certified_norm():
     loop = fdcontrol.closed_loop(plant, controller)
     a, b, c, d = loop.block("z", "d")
     norm = fdcontrol.hinf_norm(a, b, c, d)
-    peak = fdcontrol.model.hinf_peak(a, b, c, d).frequency
+    peak = fdcontrol.analysis.hinf_peak(a, b, c, d).frequency
     omega = np.sort(np.append(np.geomspace(1e-2, 1e3, 50), peak))
     fig = plots.singular_values(loop, omega=omega, blocks=["T_zd"])
     ((_, sigma),) = [v for k, v in _lines(fig.axes[0]).items() if k == "σ̄(T_zd)"]

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fdcontrol.paper import paper_plant
-from fdcontrol.paper.practical import (
+from fdcontrol_railway import paper_plant
+from fdcontrol_railway.practical import (
     Limits,
     Scenario,
     output_system,
@@ -17,7 +17,7 @@ from fdcontrol.paper.practical import (
     scenario_run,
     with_sensor_noise,
 )
-from fdcontrol.paper.weighted_railway import railway_weighted_plant, sensor_noise
+from fdcontrol_railway.weighting import railway_weighted_plant, sensor_noise
 
 LONG = Scenario(noise=sensor_noise(), duration=200.0, seed=4)
 
@@ -37,7 +37,7 @@ def test_passive_stroke_and_acceleration_rms_match_a_long_simulation():
 
 
 def test_closed_loop_force_rms_matches_a_long_simulation():
-    from fdcontrol.design.weighted_design import synthesize_weighted
+    from fdcontrol.weighted.design import synthesize_weighted
 
     design = synthesize_weighted(railway_weighted_plant(paper_plant()))
     plant = with_sensor_noise(paper_plant(), LONG.noise)
@@ -70,7 +70,7 @@ def test_limits_are_checked_on_the_peaks():
 def test_weighted_railway_design_printed_and_kinematic_rows_agree():
     """Once noise and effort make the problem regular, the print's rounding of the
     acceleration rows (parts in 1e4) must no longer move γ by more than a few percent."""
-    from fdcontrol.design.weighted_design import synthesize_weighted
+    from fdcontrol.weighted.design import synthesize_weighted
 
     gammas = []
     for rows in ("printed", "kinematic"):
@@ -104,8 +104,8 @@ def test_sensor_noise_channels_have_the_density_over_the_reference_and_skip_zero
 def test_weighted_step_simulates_each_loop_once_and_draws_the_same_runs(tmp_path, monkeypatch):
     """Passive, literal and both weighted designs are simulated once each (four runs, not
     seven), and the peaks are those of a fresh simulation of the same loop."""
-    from fdcontrol.paper import practical as practical_module
-    from fdcontrol.paper import weighted_railway as wr
+    from fdcontrol_railway import practical as practical_module
+    from fdcontrol_railway import weighting as wr
 
     calls = []
     real = practical_module.scenario_run

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import fdcontrol
 from fdcontrol import cli
-from fdcontrol.paper import readings
+from fdcontrol_railway import readings
 
 PACKAGE = Path(fdcontrol.__file__).resolve().parent
 
@@ -59,16 +59,16 @@ def test_cli_shows_library_info_records_once(capsys):
     stream = io.StringIO()
     cli.configure_logging(stream)
     cli.configure_logging(stream)  # a second call replaces the handler
-    logging.getLogger("fdcontrol.paper.reproduce").info("[2] γ table ...")
-    logging.getLogger("fdcontrol.paper.reproduce").debug("not shown")
+    logging.getLogger("fdcontrol_railway.reproduce").info("[2] γ table ...")
+    logging.getLogger("fdcontrol_railway.reproduce").debug("not shown")
     assert stream.getvalue() == "[2] γ table ...\n"
     cli.configure_logging()  # back to stderr for the other tests
 
 
 def test_reproduce_progress_defaults_to_the_logger(caplog):
-    from fdcontrol.paper import reproduce
+    from fdcontrol_railway import reproduce
 
-    with caplog.at_level(logging.INFO, logger="fdcontrol.paper.reproduce"):
+    with caplog.at_level(logging.INFO, logger="fdcontrol_railway.reproduce"):
         reproduce._log_progress("    reading 1/12 literal: γ verified 0.2155 (3.0 s)")
-    assert [r.name for r in caplog.records] == ["fdcontrol.paper.reproduce"]
+    assert [r.name for r in caplog.records] == ["fdcontrol_railway.reproduce"]
     assert caplog.records[0].getMessage().startswith("    reading 1/12")

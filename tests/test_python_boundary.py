@@ -18,8 +18,8 @@ import pytest
 
 import fdcontrol
 from fdcontrol import _core, errors
-from fdcontrol.model import sampled
-from fdcontrol.model.simulation import runtime_loop
+from fdcontrol.analysis import sampled_loop as sampled
+from fdcontrol.systems.simulation import runtime_loop
 
 A = np.array([[-1.0, 0.5], [0.0, -2.0]])
 B = np.array([[0.0], [1.0]])
@@ -105,7 +105,7 @@ def test_masked_array_without_masked_entries_is_its_data():
 
 @pytest.mark.parametrize("not_a_plant", [None, "plant", 3.0, np.eye(2)])
 def test_synthesize_refuses_a_non_plant(not_a_plant):
-    from fdcontrol.design.synthesis import synthesize
+    from fdcontrol.synthesis.synthesize import synthesize
 
     with pytest.raises(errors.InputError, match=r"`plant` must be a fdcontrol.Plant; got"):
         synthesize(not_a_plant)

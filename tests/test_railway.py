@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.paper.railway import SEMI_SPACING, VehicleParams, paper_plant, vehicle_plant
+from fdcontrol_railway.vehicle import SEMI_SPACING, VehicleParams, paper_plant, vehicle_plant
 
 # A second, independent transcription of the Section IV print, as text, so that the number
 # of printed digits (and hence half a unit of the last one) is known for every entry.

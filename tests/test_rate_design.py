@@ -9,9 +9,10 @@ import scipy.signal
 
 from fdcontrol import errors
 from fdcontrol.controller_file import DISCRETE_DESIGN, load_controller
-from fdcontrol.paper import rate_design, rates
-from fdcontrol.paper.evaluation import setup_from_file
 from fdcontrol.runtime import DiscreteController
+from fdcontrol_railway import rate_design
+from fdcontrol_railway.studies import rates
+from fdcontrol_railway.studies.evaluation import setup_from_file
 from oscillator_case import oscillator
 
 DT = 0.05
@@ -117,7 +118,7 @@ def test_fdcontrol_evaluate_runs_a_discrete_design_file_at_its_own_rate(made, tm
 
 
 def test_a_file_with_a_continuous_form_still_runs_it_at_the_dt_asked(tmp_path):
-    from fdcontrol.design.synthesis import synthesize
+    from fdcontrol.synthesis.synthesize import synthesize
 
     design = synthesize(oscillator(), alpha=rate_design.ALPHA, method="lmi", backoff=0.01)
     setup = setup_from_file(design.save(tmp_path / "k.json", discrete_dt=DT), dt=2e-3)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.paper.railway import paper_plant
-from fdcontrol.paper.readings import READINGS, Reading, gamma_row, markdown_table
+from fdcontrol_railway.readings import READINGS, Reading, gamma_row, markdown_table
+from fdcontrol_railway.vehicle import paper_plant
 
 
 def test_twelve_distinct_readings_literal_first():

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fdcontrol.analysis.sampled_loop import discrete_controller
 from fdcontrol.controller_file import CusumSettings, load_controller, save_controller
-from fdcontrol.model.sampled import discrete_controller
 from fdcontrol.runtime.observer import ObserverController
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -11,7 +11,7 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.cli import main
 from fdcontrol.controller_file import load_controller
-from fdcontrol.paper.reproduce import reproduce
+from fdcontrol_railway.reproduce import reproduce
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -240,7 +240,7 @@ def test_cli_reports_bad_options_as_errors(tmp_path, capsys):
 
 
 def test_cli_summary_prints_files_and_total_time(run, capsys):
-    from fdcontrol.cli import _print_reproduction
+    from fdcontrol_railway.cli import _print_reproduction
 
     _print_reproduction(run, seed=3)
     out = capsys.readouterr().out

@@ -19,8 +19,8 @@ import pytest
 
 from fdcontrol import errors
 from fdcontrol.cli import main
-from fdcontrol.paper import reproduce as rep
-from fdcontrol.paper.report import ReportSections
+from fdcontrol_railway import reproduce as rep
+from fdcontrol_railway.report import ReportSections
 
 #: Runs the command line with ``matplotlib`` (and its submodules) made unimportable.
 WITHOUT_MATPLOTLIB = """

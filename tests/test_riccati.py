@@ -1,10 +1,10 @@
 """Riccati (γ-iteration) synthesis against independent computations.
 
 Every controller is checked on the closed loop it makes with the plant, formed by
-:func:`fdcontrol.model.closed_loop.closed_loop` (the signal equations, not the Riccati
-formulas) and measured by :func:`fdcontrol.model.norms.hinf_norm` and a frequency sweep. γ_opt
+:func:`fdcontrol.systems.closed_loop.closed_loop` (the signal equations, not the Riccati
+formulas) and measured by :func:`fdcontrol.analysis.norms.hinf_norm` and a frequency sweep. γ_opt
 is compared with SLICOT's SB10AD (python-control ``hinfsyn``), with the LMI (12)
-(:func:`fdcontrol.design.lmi.solve_lmi12`) and, for a DGKF-normalised problem, with the
+(:func:`fdcontrol.synthesis.lmi.solve_lmi12`) and, for a DGKF-normalised problem, with the
 textbook Riccati bisection of ``reference_hinf``.
 """
 
@@ -13,16 +13,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fdcontrol.design.lmi import LmiPlant, solve_lmi12
-from fdcontrol.design.reconstruct import IoController
-from fdcontrol.design.riccati import is_regular, solve_riccati
-from fdcontrol.design.weighted import weighted_plant
+from fdcontrol.analysis.norms import hinf_norm
 from fdcontrol.errors import SynthesisError
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.norms import hinf_norm
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper import paper_plant
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.synthesis.lmi import LmiPlant, solve_lmi12
+from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.synthesis.riccati import is_regular, solve_riccati
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant import Plant
+from fdcontrol.weighted.plant import weighted_plant
+from fdcontrol_railway import paper_plant
 from reference_hinf import dgkf_gamma_opt, sweep_peak
 
 FIELDS = ("A", "B", "Bd", "Bf", "C", "Dd", "Df", "Cz", "Dz", "Dzd")

@@ -86,8 +86,8 @@ def test_batch_run_equals_dlsim_on_the_same_discrete_system(n, nu, ny, nr, log_d
 
 @pytest.fixture(scope="module")
 def paper_controller() -> ObserverController:
-    from fdcontrol.design.synthesis import synthesize
-    from fdcontrol.paper.railway import paper_plant
+    from fdcontrol.synthesis.synthesize import synthesize
+    from fdcontrol_railway.vehicle import paper_plant
 
     return synthesize(paper_plant()).controller
 

@@ -7,9 +7,7 @@ import pytest
 import scipy.signal
 
 from fdcontrol import _core, errors
-from fdcontrol.model.closed_loop import LOOP_RCOND, closed_loop
-from fdcontrol.model.plant import Plant
-from fdcontrol.model.sampled import (
+from fdcontrol.analysis.sampled_loop import (
     SAMPLES_RULE,
     choose_sample_time,
     discrete_controller,
@@ -17,6 +15,8 @@ from fdcontrol.model.sampled import (
     spectral_radius,
 )
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.closed_loop import LOOP_RCOND, closed_loop
+from fdcontrol.systems.plant import Plant
 
 
 def _stable_pair(seed: int):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.model import sensor_faults as sf
-from fdcontrol.model.plant import Plant
+from fdcontrol.detection import sensor_faults as sf
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
 from reference_zoh import expm_zoh
 
 DT = 0.01

@@ -1,4 +1,4 @@
-"""Candidate sensors of the railway vehicle (fdcontrol.paper.sensors): rows derived from the
+"""Candidate sensors of the railway vehicle (fdcontrol_railway.sensors): rows derived from the
 model, checked against the paper's plant and against simulated state derivatives."""
 
 from __future__ import annotations
@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 
 from fdcontrol.errors import InputError, ParameterError
-from fdcontrol.model.simulation import simulate_open_loop
-from fdcontrol.paper import track
-from fdcontrol.paper.railway import STATE_NAMES, VehicleParams, vehicle_plant
-from fdcontrol.paper.sensors import (
+from fdcontrol.systems.simulation import simulate_open_loop
+from fdcontrol_railway import track
+from fdcontrol_railway.sensors import (
     CANDIDATES,
     PAPER_SENSORS,
     candidates,
     sensor_rows,
     subset_plant,
 )
-from fdcontrol.paper.weighted_railway import ACCELEROMETER_NOISE, DEFLECTION_NOISE
+from fdcontrol_railway.vehicle import STATE_NAMES, VehicleParams, vehicle_plant
+from fdcontrol_railway.weighting import ACCELEROMETER_NOISE, DEFLECTION_NOISE
 
 MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
 

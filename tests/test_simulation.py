@@ -9,15 +9,15 @@ import scipy.integrate
 import scipy.linalg
 
 from fdcontrol import errors
-from fdcontrol.model.plant import Plant
-from fdcontrol.model.simulation import (
+from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
+from fdcontrol.systems.simulation import (
     OpenLoopSimulation,
     Simulation,
     simulate,
     simulate_open_loop,
     time_rms,
 )
-from fdcontrol.runtime.observer import ObserverController
 from reference_zoh import expm_zoh
 
 

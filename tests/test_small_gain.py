@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from affine_family import member
-from fdcontrol.design.small_gain import segment, synthesize_small_gain
-from fdcontrol.design.weighted import weighted_plant
-from fdcontrol.design.weighted_design import certify_weighted, synthesize_weighted
-from fdcontrol.design.weights import first_order, makeweight
 from fdcontrol.errors import InputError
+from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
+from fdcontrol.weighted.plant import weighted_plant
+from fdcontrol.weighted.small_gain import segment, synthesize_small_gain
+from fdcontrol.weighted.weights import first_order, makeweight
 
 
 def weighted(theta: float):
@@ -59,8 +59,8 @@ def test_vertices_off_one_segment_are_refused():
 def test_the_loaded_railway_vehicle_is_one_segment_in_the_inverse_mass():
     """Every matrix of the weighted railway plant is affine in 1/m_b (inertia scaled alike),
     so loads between empty and +40 % lie on the segment, at θ from s = 1/(1 + load)."""
-    from fdcontrol.paper.operating_range import loaded_plant
-    from fdcontrol.paper.weighted_railway import railway_weighted_plant
+    from fdcontrol_railway.studies.operating_range import loaded_plant
+    from fdcontrol_railway.weighting import railway_weighted_plant
 
     loads = (0.0, 0.4, 0.2, 0.1)
     seg = segment([railway_weighted_plant(loaded_plant(x), 70.0) for x in loads])

@@ -1,4 +1,4 @@
-"""Structural detectability and isolability (fdcontrol.design.structure): the normal rank
+"""Structural detectability and isolability (fdcontrol.detection.structure): the normal rank
 against the Rosenbrock system matrix (a second algorithm), and hand-worked sensor sets of the
 railway vehicle."""
 
@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fdcontrol.design.structure import fault_structure, normal_rank, reaches_outputs
+from fdcontrol.detection.structure import fault_structure, normal_rank, reaches_outputs
 from fdcontrol.errors import InputError
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper.railway import vehicle_plant
+from fdcontrol.systems.plant import Plant
+from fdcontrol_railway.vehicle import vehicle_plant
 
 
 def _rosenbrock_rank(a, b, c, d, rng) -> int:

@@ -1,4 +1,5 @@
-"""The sensor study (fdcontrol.paper.study, study_report, ``fdcontrol study sensors``): the
+"""The sensor study (fdcontrol_railway.studies.sensor_study and its report, ``fdcontrol study
+sensors``): the
 plan, the paper's four sensors against a direct synthesize call, a real 2-worker Dask
 LocalCluster giving the serial table with a raising task reported, and the files."""
 
@@ -10,12 +11,24 @@ import numpy as np
 import pytest
 
 from fdcontrol.cli import main
-from fdcontrol.design.synthesis import synthesize
 from fdcontrol.errors import InputError, ParameterError
-from fdcontrol.paper.railway import vehicle_plant
-from fdcontrol.paper.sensors import PAPER_SENSORS, subset_plant
-from fdcontrol.paper.study import StudyConfig, plan, ride_comfort, run_study, subsets_of
-from fdcontrol.paper.study_report import SubsetScore, cheapest, pareto, scores, write_study
+from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol_railway.sensors import PAPER_SENSORS, subset_plant
+from fdcontrol_railway.studies.sensor_study import (
+    StudyConfig,
+    plan,
+    ride_comfort,
+    run_study,
+    subsets_of,
+)
+from fdcontrol_railway.studies.sensor_study_report import (
+    SubsetScore,
+    cheapest,
+    pareto,
+    scores,
+    write_study,
+)
+from fdcontrol_railway.vehicle import vehicle_plant
 
 #: Two cheap designs and one task that raises at once: d_ru of 1 x 2 fits the single-fault
 #: hypotheses (nf = 1) and not the deflection one (nf = 2).
@@ -82,7 +95,7 @@ def test_local_cluster_gives_the_serial_table_and_reports_the_raising_task(tmp_p
     """A real 2-worker LocalCluster, started and stopped here, no mock."""
     from distributed import Client
 
-    from fdcontrol.design.sweep import local_cluster
+    from fdcontrol.sweep import local_cluster
 
     serial = run_study(SMALL, scheduler="serial")
     assert [r.status for r in serial] == ["failed", "designed", "designed"]
@@ -142,8 +155,8 @@ def test_noise_makes_the_paper_set_a_different_problem():
 def test_ride_comfort_against_the_rk4_closed_loop():
     """The exact ZOH of the closed loop against the Rust RK4 integration of plant and
     continuous controller (the algebraic loop solved there, not through closed_loop)."""
-    from fdcontrol.model.simulation import simulate
-    from fdcontrol.paper import track
+    from fdcontrol.systems.simulation import simulate
+    from fdcontrol_railway import track
 
     plant = subset_plant(["Z3l''", "Z3r''"], faults=["Z3l''"], noise=False)
     design = synthesize(plant)

@@ -1,4 +1,4 @@
-"""The generic sweep (fdcontrol.design.sweep): content keys, the resumable store, failures
+"""The generic sweep (fdcontrol.sweep): content keys, the resumable store, failures
 reported as results, and a real 2-worker Dask LocalCluster giving the serial table."""
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ import operator
 import numpy as np
 import pytest
 
-from fdcontrol.design.sweep import (
+from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.sweep import (
     ResultStore,
     SweepTask,
     TaskResult,
@@ -19,8 +20,7 @@ from fdcontrol.design.sweep import (
     run_sweep,
     run_task,
 )
-from fdcontrol.errors import InputError, ParameterError
-from fdcontrol.paper.railway import VehicleParams, vehicle_plant
+from fdcontrol_railway.vehicle import VehicleParams, vehicle_plant
 
 
 def _division_tasks():
@@ -124,7 +124,7 @@ def test_bad_scheduler_and_workers_are_typed_errors():
 
 
 def test_unreachable_scheduler_is_a_typed_error(monkeypatch):
-    import fdcontrol.design.sweep as sweep
+    import fdcontrol.sweep as sweep
 
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(ParameterError, match="cannot reach the Dask scheduler"):

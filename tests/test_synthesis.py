@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design.synthesis import loop_shift_margin
-from fdcontrol.design.synthesis import synthesize as _synthesize
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.norms import freqresp
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper.railway import paper_plant
+from fdcontrol.analysis.norms import freqresp
+from fdcontrol.synthesis.synthesize import loop_shift_margin
+from fdcontrol.synthesis.synthesize import synthesize as _synthesize
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant import Plant
+from fdcontrol_railway.vehicle import paper_plant
 from reference_hinf import dgkf_gamma_opt
 
 

@@ -1,10 +1,10 @@
 """Each step of the synthesis pipeline alone, against an independent computation.
 
-The steps are those of :func:`fdcontrol.design.synthesis.synthesize` (check, scale, rebalance,
+The steps are those of :func:`fdcontrol.synthesis.synthesize.synthesize` (check, scale, rebalance,
 minimise γ, back off, reconstruct, map back, certify) and of
-:func:`fdcontrol.design.lmi.solve_lmi12` (variables, blocks of (12), pole regions, objective
+:func:`fdcontrol.synthesis.lmi.solve_lmi12` (variables, blocks of (12), pole regions, objective
 and solve, solution). The references are numpy formulas written out here, the closed loop of
-:mod:`fdcontrol.model.closed_loop` (signal equations, not the LMI), the Riccati γ of
+:mod:`fdcontrol.systems.closed_loop` (signal equations, not the LMI), the Riccati γ of
 ``reference_hinf`` and dense frequency sweeps.
 """
 
@@ -18,8 +18,10 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.design import synthesis as syn
-from fdcontrol.design.lmi import (
+from fdcontrol.analysis.norms import hinf_norm
+from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.synthesis import synthesize as syn
+from fdcontrol.synthesis.lmi import (
     Lmi12Blocks,
     LmiPlant,
     PoleRegion,
@@ -28,12 +30,10 @@ from fdcontrol.design.lmi import (
     region_constraints,
     solve_lmi12,
 )
-from fdcontrol.design.reconstruct import IoController, factor_i_minus_xy, reconstruct
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.norms import hinf_norm
-from fdcontrol.model.plant import Plant
-from fdcontrol.paper.railway import paper_plant
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.synthesis.reconstruct import IoController, factor_i_minus_xy, reconstruct
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant import Plant
+from fdcontrol_railway.vehicle import paper_plant
 from test_synthesis import _normalised_problem
 
 # --------------------------------------------------------------------------------------------

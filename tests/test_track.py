@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.paper import track
-from fdcontrol.paper.railway import SEMI_SPACING
+from fdcontrol_railway import track
+from fdcontrol_railway.vehicle import SEMI_SPACING
 
 
 def test_paper_density_and_delay():

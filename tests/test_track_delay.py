@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from fdcontrol.design.weighted_design import synthesize_weighted, weighted_loop
-from fdcontrol.model.delayed_norm import pade_input_norm
-from fdcontrol.model.norms import freqresp
-from fdcontrol.paper import paper_plant, track
-from fdcontrol.paper.operating_range import grid_point, loaded_plant
-from fdcontrol.paper.weighted_railway import (
+from fdcontrol.analysis.delayed_norm import pade_input_norm
+from fdcontrol.analysis.norms import freqresp
+from fdcontrol.weighted.design import synthesize_weighted, weighted_loop
+from fdcontrol_railway import paper_plant, track
+from fdcontrol_railway.studies.operating_range import grid_point, loaded_plant
+from fdcontrol_railway.weighting import (
     DELAY_PHASE_TOLERANCE,
     delayed_weighted_norm,
     railway_weighted_plant,
@@ -54,7 +54,7 @@ def test_padé_track_weight_is_the_delay_within_its_phase_tolerance_over_the_ban
 def test_track_band_is_where_the_passive_weighted_response_falls_to_a_tenth():
     """Independent: the passive vehicle's σ̄(W_z T_zd W_d) from the unweighted plant and the
     comfort weight, evaluated directly."""
-    from fdcontrol.paper.weighted_railway import comfort_weight
+    from fdcontrol_railway.weighting import comfort_weight
 
     plant = paper_plant()
     band = track_band(plant, 55.0)

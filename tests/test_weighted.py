@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 from fdcontrol.controller_file import load_controller
-from fdcontrol.design.weighted import weighted_plant
-from fdcontrol.design.weighted_design import synthesize_weighted, weighted_loop
-from fdcontrol.design.weights import Weight, first_order, makeweight, second_order
 from fdcontrol.errors import InputError, ShapeError, SynthesisError
-from fdcontrol.model.closed_loop import closed_loop
-from fdcontrol.model.plant import Plant
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant import Plant
+from fdcontrol.weighted.design import synthesize_weighted, weighted_loop
+from fdcontrol.weighted.plant import weighted_plant
+from fdcontrol.weighted.weights import Weight, first_order, makeweight, second_order
 
 OMEGA = np.geomspace(1e-2, 1e3, 25)
 

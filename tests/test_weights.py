@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from fdcontrol.design.weights import (
+from fdcontrol.errors import InputError, ParameterError, ShapeError
+from fdcontrol.weighted.weights import (
     Weight,
     as_weight,
     first_order,
@@ -16,7 +17,6 @@ from fdcontrol.design.weights import (
     second_order,
     series,
 )
-from fdcontrol.errors import InputError, ParameterError, ShapeError
 
 
 def gain(w: Weight, omega: float) -> float:

@@ -1,14 +1,15 @@
 """fdcontrol: observer-based H∞ controllers that detect their own faults.
 
-Design side (Python): plant models (:class:`Plant`, :mod:`fdcontrol.paper.railway`), the LMI
-synthesis of Li, Zolotas, Jaimoukha & Grigoriadis (Lemma 3.1, :func:`synthesize`) and its
-independent certification (:mod:`fdcontrol.design.certify`, :func:`hinf_norm`). Runtime (Rust,
-``fdcontrol._core``): discretisation and stepping of the controller and the residual evaluator.
+Design side (Python): plant models (:class:`Plant`), the synthesis of Li, Zolotas, Jaimoukha &
+Grigoriadis (Lemma 3.1, :func:`synthesize`) and its independent certification
+(:mod:`fdcontrol.analysis.certify`, :func:`hinf_norm`). Runtime (Rust, ``fdcontrol._core``):
+discretisation and stepping of the controller and the residual evaluator.
 
-Subpackages by job, imports running one way (paper → design → model → runtime → ``_core``):
-:mod:`fdcontrol.paper`, :mod:`fdcontrol.design`, :mod:`fdcontrol.model`,
-:mod:`fdcontrol.runtime`; with :mod:`fdcontrol.controller_file`, :mod:`fdcontrol.errors` and
-:mod:`fdcontrol.cli` at the top.
+Subpackages by job, imports running one way (lowest last): :mod:`fdcontrol.weighted` →
+:mod:`fdcontrol.synthesis` → :mod:`fdcontrol.detection` → :mod:`fdcontrol.controller_file` →
+:mod:`fdcontrol.analysis` → :mod:`fdcontrol.systems` → :mod:`fdcontrol.runtime` →
+``fdcontrol._core``. The railway application is the package :mod:`fdcontrol_railway` beside
+this one.
 """
 
 from __future__ import annotations
@@ -18,22 +19,22 @@ from typing import TYPE_CHECKING
 
 from fdcontrol import errors
 from fdcontrol._core import __version__, c2d_zoh
+from fdcontrol.analysis.norms import hinf_norm
 from fdcontrol.controller_file import ControllerFile, load_controller, save_controller
-from fdcontrol.model import (
+from fdcontrol.runtime import Alarm, Cusum, CusumResult, DiscreteController, ObserverController
+from fdcontrol.systems import (
     ClosedLoop,
     OpenLoopSimulation,
     Plant,
     Simulation,
     closed_loop,
-    hinf_norm,
     simulate,
     simulate_open_loop,
 )
-from fdcontrol.runtime import Alarm, Cusum, CusumResult, DiscreteController, ObserverController
 
 if TYPE_CHECKING:
-    from fdcontrol.design.lmi import PoleRegion
-    from fdcontrol.design.synthesis import Design, SynthesisOptions, synthesize
+    from fdcontrol.synthesis.lmi import PoleRegion
+    from fdcontrol.synthesis.synthesize import Design, SynthesisOptions, synthesize
 
 __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
     # modelling and analysis
@@ -68,10 +69,10 @@ __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
 
 # The synthesis pulls in cvxpy (about a second to import); load it on first use.
 _LAZY = {
-    "synthesize": "fdcontrol.design.synthesis",
-    "Design": "fdcontrol.design.synthesis",
-    "SynthesisOptions": "fdcontrol.design.synthesis",
-    "PoleRegion": "fdcontrol.design.lmi",
+    "synthesize": "fdcontrol.synthesis.synthesize",
+    "Design": "fdcontrol.synthesis.synthesize",
+    "SynthesisOptions": "fdcontrol.synthesis.synthesize",
+    "PoleRegion": "fdcontrol.synthesis.lmi",
 }
 
 

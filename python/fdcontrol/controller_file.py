@@ -29,7 +29,7 @@ import numpy as np
 
 from fdcontrol import _core
 from fdcontrol.errors import ControllerFileError, FdcontrolError
-from fdcontrol.runtime.discrete import DiscreteController
+from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
 #: Value of the top-level ``format`` key.

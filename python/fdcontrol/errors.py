@@ -36,7 +36,7 @@ class SynthesisError(FdcontrolError, RuntimeError):
     """The LMI synthesis failed or was infeasible (the message carries the solver status).
 
     Raised by :func:`fdcontrol.synthesize` after its recovery sequence, the error's
-    ``attempts`` attribute lists every solve tried (:class:`fdcontrol.design.solve.Attempt`),
+    ``attempts`` attribute lists every solve tried (:class:`fdcontrol.synthesis.recovery.Attempt`),
     and the message says what each attempt was and why it failed.
     """
 

@@ -18,8 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from fdcontrol.model.discrete_norms import dfreqresp
-from fdcontrol.model.norms import freqresp
+from fdcontrol.analysis.discrete_norms import dfreqresp
+from fdcontrol.analysis.norms import freqresp
 
 #: The blocks of ``T_inf`` (9) drawn by :func:`singular_values`: label -> (outputs, inputs).
 BLOCKS = {"T_zd": ("z", "d"), "T_zf": ("z", "f"), "T_ed": ("e", "d"), "T_ef": ("e", "f")}
@@ -99,11 +99,11 @@ def controller_magnitude(controller, *, names=None, omega=None, ax=None):
     names
         ``(inputs, outputs)`` labels; default the controller's
         ``to_control``-style names ``y1.., u1.., r1..`` (see
-        :func:`fdcontrol._interop.controller_signals`; pass a plant's names for its own).
+        :func:`fdcontrol._statespace.controller_signals`; pass a plant's names for its own).
     omega
         Frequencies (rad/s); default :func:`frequency_grid` of the controller's poles.
     """
-    from fdcontrol._interop import controller_signals
+    from fdcontrol._statespace import controller_signals
 
     ax = _axes(ax)
     a, b, c, d = controller.io_matrices()

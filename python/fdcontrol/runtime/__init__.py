@@ -6,7 +6,7 @@
 """
 
 from fdcontrol.runtime.cusum import Alarm, Cusum, CusumResult
-from fdcontrol.runtime.discrete import DiscreteController
+from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
 __all__ = ["Alarm", "Cusum", "CusumResult", "DiscreteController", "ObserverController"]

@@ -20,8 +20,8 @@ import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, matrix_dims
-from fdcontrol._interop import controller_signals, save_mat, to_control
-from fdcontrol.runtime.discrete import CONTROLLER_DIMS, DiscreteController
+from fdcontrol._statespace import controller_signals, save_mat, to_control
+from fdcontrol.runtime.discrete_controller import CONTROLLER_DIMS, DiscreteController
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 
@@ -126,7 +126,7 @@ class ObserverController:
     def save_mat(self, path: str | Path, plant: object = None) -> Path:
         """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
         (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is 0
-        (see :func:`fdcontrol._interop.save_mat`)."""
+        (see :func:`fdcontrol._statespace.save_mat`)."""
         signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
         return save_mat(path, self.io_matrices(), None, signals, "controller")
 

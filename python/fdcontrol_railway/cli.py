@@ -1,0 +1,183 @@
+"""The railway application's ``fdcontrol`` subcommands: ``reproduce``, ``evaluate``, ``study``.
+
+Registered through the ``fdcontrol.commands`` entry point (:func:`register`); the heavy
+modules are imported when a command runs, so ``fdcontrol --help`` works without the
+``railway`` extra and a command run without it says which package to install.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import fdcontrol
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    """Run the paper's Section IV example end to end (see :mod:`fdcontrol_railway.reproduce`)."""
+    from fdcontrol_railway.reproduce import reproduce
+
+    result = reproduce(
+        args.out, seed=args.seed, duration=args.duration, all_readings=not args.quick
+    )
+    _print_reproduction(result, args.seed)
+    return 0
+
+
+def _print_reproduction(result, seed: int) -> None:
+    """The summary of a finished reproduction on stdout: γ0, design, detection, files."""
+    s = result.sections
+    literal, design, detection = s.gamma.literal, s.design, s.detection
+    print(f"fdcontrol {fdcontrol.__version__}: reproduction of Section IV, seed {seed}")
+    if literal.certified:
+        print(
+            f"  gamma0 (literal reading): LMI minimum {literal.gamma_min:.4g}, certified "
+            f"{literal.gamma_verified:.4g}; paper {s.gamma.paper}"
+        )
+    else:
+        print(f"  gamma0 (literal reading): no certified design: {literal.error}")
+    print(f"  continuous runtime design: gamma verified {design.gamma_verified:.4g}")
+    running = s.rate_design
+    print(
+        f"  controller that runs: designed for {running.rate_hz:g} Hz, gamma verified "
+        f"{running.gamma_verified:.4g} per sample"
+    )
+    delays = ", ".join(
+        f"{event} " + ("missed" if hit is None else f"{1e3 * hit.delay:.1f} ms")
+        for event, hit in detection.first_alarm_after.items()
+    )
+    print(
+        f"  detection delays: {delays}; false alarms without faults: "
+        f"{detection.false_alarms_fault_free}"
+    )
+    print("  wrote:")
+    for name, path in result.files.items():
+        print(f"    {name:<20} {path}")
+    steps = result.steps
+    print(f"  time: {sum(st.seconds for st in steps):.1f} s in {len(steps)} steps")
+
+
+def _cmd_study_sensors(args: argparse.Namespace) -> int:
+    """The sensor-configuration study (see :mod:`fdcontrol_railway.studies.sensor_study`,
+    ``docs/study.md``)."""
+    from fdcontrol_railway.studies.sensor_study import StudyConfig, run_study
+    from fdcontrol_railway.studies.sensor_study_report import write_study
+
+    subsets = (
+        None
+        if args.subsets is None
+        else tuple(
+            tuple(name.strip() for name in group.split(",") if name.strip())
+            for group in args.subsets
+        )
+    )
+    config = StudyConfig(max_size=args.max_size, subsets=subsets, noise=not args.perfect_sensors)
+    rows = run_study(config, args.out, scheduler=args.scheduler, n_workers=args.workers,
+                     retry_failed=args.retry_failed, progress=_progress_bar)  # fmt: skip
+    print(file=sys.stderr)
+    paths = write_study(args.out, config, rows)
+    counts = {s: sum(r.status == s for r in rows) for s in ("designed", "failed", "cannot work")}
+    cached = sum(bool(r.result and r.result.cached) for r in rows)
+    print(
+        f"fdcontrol {fdcontrol.__version__}: sensor study, {len(rows)} rows: "
+        + ", ".join(f"{v} {k}" for k, v in counts.items())
+        + f" ({cached} from earlier runs)"
+    )
+    for name, path in paths.items():
+        print(f"  {name:<9} {path}")
+    return 0
+
+
+def _progress_bar(done: int, total: int, result) -> None:
+    """One self-overwriting line on stderr: bar, count, the last task and its outcome."""
+    width = 30
+    filled = int(width * done / total) if total else width
+    what = ",".join(result.label.get("sensors", [])) + " " + str(result.label.get("hypothesis", ""))
+    state = "cached" if result.cached else ("ok" if result.ok else "FAILED")
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} "
+                     f"{what[:40]:<40} {state:<6}")  # fmt: skip
+    sys.stderr.flush()
+
+
+def _add_study(sub) -> None:
+    study = sub.add_parser("study", help="design studies (sweeps on Dask)")
+    kinds = study.add_subparsers(dest="study", required=True)
+    sens = kinds.add_parser("sensors", help="which sensors? subsets x fault hypotheses")
+    sens.add_argument("--max-size", type=int, default=3,
+                      help="all subsets of up to K candidate sensors (default 3; the paper's "
+                      "four are always included)")  # fmt: skip
+    sens.add_argument(
+        "--subsets",
+        nargs="+",
+        metavar="S1,S2,...",
+        help="study these subsets instead (comma-separated sensor names)",
+    )
+    sens.add_argument(
+        "--perfect-sensors", action="store_true", help="no sensor noise (the paper's assumption)"
+    )
+    sens.add_argument("--out", default="study", help="output folder (default: study/)")
+    sens.add_argument("--scheduler", default="local",
+                      help="'local' (embedded LocalCluster, default), 'serial', or the "
+                      "address tcp://host:port of a running Dask scheduler")  # fmt: skip
+    sens.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="workers of the embedded LocalCluster (default: one per core)",
+    )
+    sens.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="run again the designs that failed in an earlier run",
+    )
+    sens.set_defaults(func=_cmd_study_sensors)
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    """Detection performance on sensor faults (see :mod:`fdcontrol_railway.studies.evaluation`)."""
+    from fdcontrol_railway.studies import evaluation
+
+    if args.controller is not None:
+        setup = evaluation.setup_from_file(args.controller, dt=args.dt)
+    else:
+        from fdcontrol_railway.rate_design import design_for_rate
+        from fdcontrol_railway.vehicle import paper_plant
+
+        print(f"synthesising the runtime design for dt = {args.dt:g} s (as fdcontrol reproduce "
+              "does for 1 ms)", file=sys.stderr)  # fmt: skip
+        plant = paper_plant()
+        setup = evaluation.Setup(plant, design_for_rate(plant, args.dt).controller, dt=args.dt)
+    result = evaluation.evaluate(
+        setup, args.out, false_alarm_rate=args.false_alarm_rate, min_fault=args.min_fault,
+        short=args.short, seed=args.seed,
+    )  # fmt: skip
+    print(f"fdcontrol {fdcontrol.__version__}: evaluation in {result['seconds']:.1f} s; wrote")
+    for name, path in result["files"].items():
+        print(f"    {name:<20} {path}")
+    return 0
+
+
+def _add_evaluate(sub) -> None:
+    ev = sub.add_parser("evaluate", help="detection delay and false alarms on sensor faults")
+    ev.add_argument("--out", default="results", help="output folder (default: results/)")
+    ev.add_argument("--controller", help="controller file (default: synthesise the design)")
+    ev.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
+    ev.add_argument("--false-alarm-rate", type=float, default=10.0,
+                    help="target alarms per hour per channel (default 10)")  # fmt: skip
+    ev.add_argument("--min-fault", type=float, default=0.001,
+                    help="bias the drift k is tuned to, in m (default 0.001)")  # fmt: skip
+    ev.add_argument("--short", action="store_true", help="bias faults of 1, 3, 10 mm only")
+    ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
+    ev.set_defaults(func=_cmd_evaluate)
+
+
+def register(sub) -> None:
+    """Add ``reproduce``, ``study`` and ``evaluate`` to the ``fdcontrol`` subparsers ``sub``."""
+    rep = sub.add_parser("reproduce", help="reproduce the paper's Section IV example (railway)")
+    rep.add_argument("--out", default="results", help="output folder (default: results/)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of the track input (default 0)")
+    rep.add_argument("--duration", type=float, default=10.0, help="simulated seconds (>= 7)")
+    rep.add_argument("--quick", action="store_true", help="γ of the literal reading only")
+    rep.set_defaults(func=_cmd_reproduce)
+    _add_study(sub)
+    _add_evaluate(sub)
