@@ -99,9 +99,12 @@ def run_dkpy(name: str) -> Outcome:
     m = compleib.matrices(name)
     ny, nu = m["C"].shape[0], m["B"].shape[1]
     synth = dkpy.HinfSynLmiBisection(
-        bisection_atol=1e-5, bisection_rtol=1e-5, max_iterations=100,
-        lmi_strictness=1e-7, solver_params={"solver": "CLARABEL"},
-    )  # fmt: skip
+        bisection_atol=1e-5,
+        bisection_rtol=1e-5,
+        max_iterations=100,
+        lmi_strictness=1e-7,
+        solver_params={"solver": "CLARABEL"},
+    )
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():

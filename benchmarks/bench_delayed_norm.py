@@ -39,19 +39,26 @@ def row(controller, load: float, speed: float) -> tuple[str, float]:
     tau = track.front_rear_delay(speed)
     pades, t_pade = [], 0.0
     for n in ORDERS:
-        value, t_pade = timed(pade_input_norm, loop.A, loop.B, loop.C, loop.D, lead=0, lag=1,
-                              delay=tau, order=n)  # fmt: skip
+        value, t_pade = timed(
+            pade_input_norm, loop.A, loop.B, loop.C, loop.D, lead=0, lag=1, delay=tau, order=n
+        )
         pades.append(value)
-    text = (f"| +{100 * load:.0f} % | {speed:g} | {gamma:.5g} | {sweep.norm:.7g} | "
-            f"{sweep.norm / gamma:.3f} | " + " | ".join(f"{v:.7g}" for v in pades)
-            + f" | {t_sweep:.3f} | {t_pade:.3f} |")  # fmt: skip
+    text = (
+        f"| +{100 * load:.0f} % | {speed:g} | {gamma:.5g} | {sweep.norm:.7g} | "
+        f"{sweep.norm / gamma:.3f} | "
+        + " | ".join(f"{v:.7g}" for v in pades)
+        + f" | {t_sweep:.3f} | {t_pade:.3f} |"
+    )
     return text, abs(pades[-1] / sweep.norm - 1)
 
 
 def main() -> None:
     controller = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0))).controller
-    print("| load | speed | γ independent | delayed (sweep) | ratio | "
-          + " | ".join(f"Padé N={n}" for n in ORDERS) + " | sweep s | Padé N=32 s |")  # fmt: skip
+    print(
+        "| load | speed | γ independent | delayed (sweep) | ratio | "
+        + " | ".join(f"Padé N={n}" for n in ORDERS)
+        + " | sweep s | Padé N=32 s |"
+    )
     print("|---" * (7 + len(ORDERS)) + "|")
     worst = 0.0
     for load in LOADS:

@@ -56,8 +56,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     plant = paper_plant()
-    print(f"{'design':<30} {'seconds':>8} {'γ_min':>9} {'certified':>9} {'method':>20} "
-          f"{'vs cont.':>9} {'vs delta':>9}")  # fmt: skip
+    print(
+        f"{'design':<30} {'seconds':>8} {'γ_min':>9} {'certified':>9} {'method':>20} "
+        f"{'vs cont.':>9} {'vs delta':>9}"
+    )
     for title, options, cont_options in OPTION_SETS:
         print(f"-- {title}")
         base, cont = timed(plant, cont_options, args.repeat)

@@ -80,11 +80,15 @@ def run_cached(p, options) -> dict:
     t0 = time.perf_counter()
     try:
         s = conic.solve_lmi12(p, solver_options=options)
-        out = {"setup": s.setup_seconds, "solve": s.solve_seconds, "iters": s.iterations,
-               "gamma": s.gamma, "error": ""}  # fmt: skip
+        out = {
+            "setup": s.setup_seconds,
+            "solve": s.solve_seconds,
+            "iters": s.iterations,
+            "gamma": s.gamma,
+            "error": "",
+        }
     except SynthesisError as exc:
-        out = {"setup": 0.0, "solve": 0.0, "iters": 0, "gamma": float("nan"),
-               "error": _error(exc)}  # fmt: skip
+        out = {"setup": 0.0, "solve": 0.0, "iters": 0, "gamma": float("nan"), "error": _error(exc)}
     out["wall"] = time.perf_counter() - t0
     return out
 
@@ -93,11 +97,15 @@ def run_eliminated(p, options) -> dict:
     t0 = time.perf_counter()
     try:
         gamma, _, _, info = conic.gamma_min_eliminated(p, solver_options=options)
-        out = {"setup": info["setup_seconds"], "solve": info["solve_seconds"],
-               "iters": info["iterations"], "gamma": gamma, "error": ""}  # fmt: skip
+        out = {
+            "setup": info["setup_seconds"],
+            "solve": info["solve_seconds"],
+            "iters": info["iterations"],
+            "gamma": gamma,
+            "error": "",
+        }
     except SynthesisError as exc:
-        out = {"setup": 0.0, "solve": 0.0, "iters": 0, "gamma": float("nan"),
-               "error": _error(exc)}  # fmt: skip
+        out = {"setup": 0.0, "solve": 0.0, "iters": 0, "gamma": float("nan"), "error": _error(exc)}
     out["wall"] = time.perf_counter() - t0
     return out
 
@@ -146,8 +154,10 @@ def main() -> None:
         print(row(name, "eliminated: γ-min", elim), flush=True)
         ratios.append((name, ref, fast, elim))
     print()
-    print("| plant | cvxpy/direct setup | cvxpy/direct wall | direct γ-min wall / eliminated wall "
-          "| γ rel. diff direct vs cvxpy | γ rel. diff eliminated vs direct |")  # fmt: skip
+    print(
+        "| plant | cvxpy/direct setup | cvxpy/direct wall | direct γ-min wall / eliminated wall "
+        "| γ rel. diff direct vs cvxpy | γ rel. diff eliminated vs direct |"
+    )
     print("|---|---|---|---|---|---|")
     for name, ref, fast, elim in ratios:
         ok_ref = ref is not None and np.isfinite(ref["gamma"]) and np.isfinite(fast["gamma"])

@@ -45,8 +45,7 @@ def closed_loop_ss(plant, k, dt):
     # y = Yx x + Yh xh + Yd d, u = c xh + d y.
     yx, yh, yd = m @ plant.C, m @ plant.D @ k.c, m @ plant.Dd
     ux, uh, ud = k.d @ yx, k.c + k.d @ yh, k.d @ yd
-    a = np.block([[phi + gam_u @ ux, gam_u @ uh],
-                  [bud @ ux + byd @ yx, ad + bud @ uh + byd @ yh]])  # fmt: skip
+    a = np.block([[phi + gam_u @ ux, gam_u @ uh], [bud @ ux + byd @ yx, ad + bud @ uh + byd @ yh]])
     b = np.vstack([gam_d + gam_u @ ud, bud @ ud + byd @ yd])
     c = np.hstack([k.d_ru @ ux + k.d_ry @ yx, k.c_r + k.d_ru @ uh + k.d_ry @ yh])
     d = k.d_ru @ ud + k.d_ry @ yd
@@ -91,9 +90,11 @@ def main() -> None:
     print(f"closed loop: railway runtime design, dt = {DT} s, {args.runs} runs x {n} samples")
     print(f"(track, fault free); max |r_runtime - r_dlsim| / max |r| = {diff:.2e}")
     print(f"{'implementation':<34} {'seconds':>9} {'samples/s/core':>16}")
-    rows = [("scipy.signal.dlsim (1 thread)", t_dlsim, 1),
-            ("runtime, 1 thread", t_rust, 1),
-            (f"runtime, {args.workers} threads", t_threads, args.workers)]  # fmt: skip
+    rows = [
+        ("scipy.signal.dlsim (1 thread)", t_dlsim, 1),
+        ("runtime, 1 thread", t_rust, 1),
+        (f"runtime, {args.workers} threads", t_threads, args.workers),
+    ]
     for name, seconds, cores in rows:
         print(f"{name:<34} {seconds:>9.3f} {samples / seconds / cores:>16.3g}")
     print(

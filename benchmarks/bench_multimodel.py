@@ -29,8 +29,10 @@ from fdcontrol_railway.weighting import railway_weighted_plant
 
 def fine_worst(controller, loads) -> tuple[float, float, bool]:
     """Worst certified γ over ``loads`` at the highest speed, its load, all stable."""
-    certs = [certify_weighted(railway_weighted_plant(loaded_plant(x), max(SPEEDS)).augmented,
-                              controller) for x in loads]  # fmt: skip
+    certs = [
+        certify_weighted(railway_weighted_plant(loaded_plant(x), max(SPEEDS)).augmented, controller)
+        for x in loads
+    ]
     k = int(np.argmax([c.gamma_verified for c in certs]))
     return certs[k].gamma_verified, float(loads[k]), all(c.stable for c in certs)
 
@@ -39,8 +41,10 @@ def row(name: str, seconds: float, controller, vertices, loads) -> str:
     certs = [certify_weighted(v.augmented, controller) for v in vertices]
     worst = max(c.gamma_verified for c in certs)
     fine, at, stable = fine_worst(controller, loads)
-    return (f"| {name} | {seconds:.2f} | {certs[0].gamma_verified:.4f} | {worst:.4f} | "
-            f"{fine:.4f} (+{100 * at:.0f} %) | {'yes' if stable else 'NO'} |")  # fmt: skip
+    return (
+        f"| {name} | {seconds:.2f} | {certs[0].gamma_verified:.4f} | {worst:.4f} | "
+        f"{fine:.4f} (+{100 * at:.0f} %) | {'yes' if stable else 'NO'} |"
+    )
 
 
 def main() -> None:
@@ -52,10 +56,14 @@ def main() -> None:
     vertices = design_vertices()
     loads = np.linspace(LOADS[0], LOADS[-1], args.fine)
     states = vertices[0].augmented.A.shape[0]
-    print(f"vertices: {len(vertices)} (nominal point + {len(LOADS)} loads at {max(SPEEDS):g} "
-          f"m/s), {states} states each; fine grid {args.fine} loads")  # fmt: skip
-    print("| design | seconds | γ nominal (empty, 55 m/s) | γ worst vertex | γ worst fine grid "
-          "(70 m/s) | stable on fine grid |")  # fmt: skip
+    print(
+        f"vertices: {len(vertices)} (nominal point + {len(LOADS)} loads at {max(SPEEDS):g} "
+        f"m/s), {states} states each; fine grid {args.fine} loads"
+    )
+    print(
+        "| design | seconds | γ nominal (empty, 55 m/s) | γ worst vertex | γ worst fine grid "
+        "(70 m/s) | stable on fine grid |"
+    )
     print("|---|---|---|---|---|---|")
     t0 = time.perf_counter()
     nominal = synthesize_weighted(vertices[0])
@@ -72,16 +80,26 @@ def main() -> None:
         )
         print(row(name, secs, d.controller, vertices, loads), flush=True)
         if beta is None:
-            path = [(round(h.worst_gamma, 4), round(h.nominal_gamma, 4))
-                    for h in d.history if h.accepted]  # fmt: skip
+            path = [
+                (round(h.worst_gamma, 4), round(h.nominal_gamma, 4))
+                for h in d.history
+                if h.accepted
+            ]
             print(f"  worst/nominal of accepted iterates: {path}")
             print(f"  time / nominal design {secs / base:.3g}")
     if args.small_gain:
         t0 = time.perf_counter()
         seg = [railway_weighted_plant(loaded_plant(x), max(SPEEDS)) for x in (LOADS[0], LOADS[-1])]
         sg = synthesize_small_gain(seg)
-        print(row(f"small-gain segment (bound {sg.gamma:.4f})", time.perf_counter() - t0,
-                  sg.controller, vertices, loads))  # fmt: skip
+        print(
+            row(
+                f"small-gain segment (bound {sg.gamma:.4f})",
+                time.perf_counter() - t0,
+                sg.controller,
+                vertices,
+                loads,
+            )
+        )
 
 
 if __name__ == "__main__":

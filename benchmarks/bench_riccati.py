@@ -73,8 +73,16 @@ def lmi_plant(plant: Plant) -> LmiPlant:
 
 def certified_norm(plant: Plant, k: IoController) -> str:
     nu, nf, n = k.d.shape[0], k.d_ry.shape[0], k.a.shape[0]
-    oc = ObserverController(a=k.a, b_u=np.zeros((n, nu)), b_y=k.b_y, c=k.c, d=k.d, c_r=k.c_r,
-                            d_ru=np.zeros((nf, nu)), d_ry=k.d_ry)  # fmt: skip
+    oc = ObserverController(
+        a=k.a,
+        b_u=np.zeros((n, nu)),
+        b_y=k.b_y,
+        c=k.c,
+        d=k.d,
+        c_r=k.c_r,
+        d_ru=np.zeros((nf, nu)),
+        d_ry=k.d_ry,
+    )
     try:
         cert = certify(plant, oc)
     except FdcontrolError as exc:

@@ -71,17 +71,23 @@ def main() -> None:
     ours, design = best_of(args.repeat, lambda: synthesize_weighted(wp))
     cert_s, _ = best_of(args.repeat, lambda: certify_weighted(wp.augmented, design.controller))
     aug = wp.augmented
-    print(f"weighted railway plant: {aug.A.shape[0]} states, {aug.B1.shape[1]} exogenous "
-          f"inputs, {aug.C1.shape[0]} regulated outputs")  # fmt: skip
+    print(
+        f"weighted railway plant: {aug.A.shape[0]} states, {aug.B1.shape[1]} exogenous "
+        f"inputs, {aug.C1.shape[0]} regulated outputs"
+    )
     print("| method | seconds | γ | certified ‖loop‖∞ | time / synthesize_weighted |")
     print("|---|---|---|---|---|")
-    print(f"| synthesize_weighted (design + certificate) | {ours:.3f} | {design.gamma:.6g} | "
-          f"{design.gamma_verified:.6g} | 1 |")  # fmt: skip
+    print(
+        f"| synthesize_weighted (design + certificate) | {ours:.3f} | {design.gamma:.6g} | "
+        f"{design.gamma_verified:.6g} | 1 |"
+    )
     print(f"| certify_weighted alone | {cert_s:.3f} | | | {cert_s / ours:.3g} |")
     print(slicot_row(wp, args.slicot_timeout, ours), flush=True)
     base_s, base = best_of(1, lambda: synthesize(paper_plant()))
-    print(f"| synthesize (literal paper plant, 10 states) | {base_s:.3f} | {base.gamma:.6g} | "
-          f"{base.gamma_verified:.6g} (T_inf, unweighted) | {base_s / ours:.3g} |")  # fmt: skip
+    print(
+        f"| synthesize (literal paper plant, 10 states) | {base_s:.3f} | {base.gamma:.6g} | "
+        f"{base.gamma_verified:.6g} (T_inf, unweighted) | {base_s / ours:.3g} |"
+    )
     print(f"timings of the weighted design: {design.timings}")
 
 

@@ -43,8 +43,7 @@ def former_step(out_dir: Path, literal) -> None:
         designs.append(design)
     practical(printed, literal, scenario, limits)
     practical(printed, None, scenario, limits)
-    controllers = {"passive": None, "paper-literal": literal,
-                   "weighted": designs[0].controller}  # fmt: skip
+    controllers = {"passive": None, "paper-literal": literal, "weighted": designs[0].controller}
     time_figure(out_dir / FIGURE, wr.time_responses(printed, controllers, scenario))
 
 

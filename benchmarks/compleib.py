@@ -40,10 +40,19 @@ def load_plant(name: str) -> Plant:
     m = matrices(name)
     n, ny = m["A"].shape[0], m["C"].shape[0]
     return Plant(
-        A=m["A"], B=m["B"], Bd=m["B1"], Bf=np.zeros((n, 0)), C=m["C"],
-        D=np.zeros((ny, m["B"].shape[1])), Dd=m["D21"], Df=np.zeros((ny, 0)),
-        Cz=m["C1"], Dz=m["D12"], Dzd=m["D11"], name=name,
-    )  # fmt: skip
+        A=m["A"],
+        B=m["B"],
+        Bd=m["B1"],
+        Bf=np.zeros((n, 0)),
+        C=m["C"],
+        D=np.zeros((ny, m["B"].shape[1])),
+        Dd=m["D21"],
+        Df=np.zeros((ny, 0)),
+        Cz=m["C1"],
+        Dz=m["D12"],
+        Dzd=m["D11"],
+        name=name,
+    )
 
 
 def generalized_plant(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -16,8 +16,17 @@ def member(theta: float, seed: int = 5, feedthrough: float = 0.0) -> Plant:
     scale = 1.0 + 0.3 * theta
     a[:2] *= scale
     b[:2] *= scale
-    matrices = dict(A=a, B=b, Bd=g((4, 2)), Bf=g((4, 1)), C=c, Dd=g((3, 2)), Df=g((3, 1)),
-                    Cz=g((2, 4)), Dz=g((2, 2)))  # fmt: skip
+    matrices = dict(
+        A=a,
+        B=b,
+        Bd=g((4, 2)),
+        Bf=g((4, 1)),
+        C=c,
+        Dd=g((3, 2)),
+        Df=g((3, 1)),
+        Cz=g((2, 4)),
+        Dz=g((2, 2)),
+    )
     if feedthrough:
         matrices["D"] = feedthrough * theta * g((3, 2))
     return Plant(**matrices, name=f"member {theta:g}")

@@ -163,10 +163,18 @@ def test_batch_calls_release_the_gil(entry):
             cusum.run(r)
     else:
         plant = _core.Plant(
-            a=-np.eye(3), b=np.ones((3, 2)), bd=np.ones((3, 1)), bf=np.zeros((3, 0)),
-            c=np.ones((4, 3)), d=np.zeros((4, 2)), dd=np.zeros((4, 1)), df=np.zeros((4, 0)),
-            cz=np.eye(3), dz=np.zeros((3, 2)), dzd=np.zeros((3, 1)),
-        )  # fmt: skip
+            a=-np.eye(3),
+            b=np.ones((3, 2)),
+            bd=np.ones((3, 1)),
+            bf=np.zeros((3, 0)),
+            c=np.ones((4, 3)),
+            d=np.zeros((4, 2)),
+            dd=np.zeros((4, 1)),
+            df=np.zeros((4, 0)),
+            cz=np.eye(3),
+            dz=np.zeros((3, 2)),
+            dzd=np.zeros((3, 1)),
+        )
         loop = _core.ClosedLoop.sampled(plant, k)
         d = np.random.default_rng(1).standard_normal((n_samples // 3, 1))
         f = np.zeros((n_samples // 3, 0))
@@ -186,9 +194,15 @@ def test_batch_calls_release_the_gil(entry):
 def _controller_matrices(n=3, nu=1, ny=2, nr=1):
     rng = np.random.default_rng(4)
     shapes = {
-        "a": (n, n), "b_u": (n, nu), "b_y": (n, ny), "c": (nu, n), "d": (nu, ny),
-        "c_r": (nr, n), "d_ru": (nr, nu), "d_ry": (nr, ny),
-    }  # fmt: skip
+        "a": (n, n),
+        "b_u": (n, nu),
+        "b_y": (n, ny),
+        "c": (nu, n),
+        "d": (nu, ny),
+        "c_r": (nr, n),
+        "d_ru": (nr, nu),
+        "d_ry": (nr, ny),
+    }
     return {name: 0.1 * rng.standard_normal(shape) for name, shape in shapes.items()}
 
 
@@ -262,61 +276,110 @@ def _entry_points():
     """(name, callable, valid arguments) for every public entry point, Rust and Python."""
     m = _controller_matrices()
     plant = Plant(
-        A=-np.eye(3), B=np.ones((3, 1)), Bd=np.ones((3, 1)), Bf=np.ones((3, 1)),
-        C=np.ones((2, 3)), D=np.zeros((2, 1)), Dd=np.zeros((2, 1)), Df=np.ones((2, 1)),
-        Cz=np.eye(3), Dz=np.zeros((3, 1)), Dzd=np.zeros((3, 1)),
-    )  # fmt: skip
+        A=-np.eye(3),
+        B=np.ones((3, 1)),
+        Bd=np.ones((3, 1)),
+        Bf=np.ones((3, 1)),
+        C=np.ones((2, 3)),
+        D=np.zeros((2, 1)),
+        Dd=np.zeros((2, 1)),
+        Df=np.ones((2, 1)),
+        Cz=np.eye(3),
+        Dz=np.zeros((3, 1)),
+        Dzd=np.zeros((3, 1)),
+    )
     core_plant = _core.Plant(
-        **{key: getattr(plant, attr) for key, attr in zip(
-            ("a", "b", "bd", "bf", "c", "d", "dd", "df", "cz", "dz", "dzd"),
-            ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd"), strict=True)}
-    )  # fmt: skip
+        **{
+            key: getattr(plant, attr)
+            for key, attr in zip(
+                ("a", "b", "bd", "bf", "c", "d", "dd", "df", "cz", "dz", "dzd"),
+                ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd"),
+                strict=True,
+            )
+        }
+    )
     k = ObserverController(**m)
     core_k = _core.ObserverController(**m)
     y, r, d = np.zeros((5, 2)), np.zeros((5, 1)), np.zeros((5, 1))
     cusum_args = (np.full(1, 0.5), np.full(1, 3.0), np.zeros(1), np.ones(1), np.zeros(1), True)
-    signals = {key: [{"name": f"{key}{i}", "unit": ""} for i in range(width)]
-               for key, width in (("y", 2), ("u", 1), ("r", 1))}  # fmt: skip
+    signals = {
+        key: [{"name": f"{key}{i}", "unit": ""} for i in range(width)]
+        for key, width in (("y", 2), ("u", 1), ("r", 1))
+    }
     return [
         ("c2d_zoh", _core.c2d_zoh, (m["a"], m["b_u"], 0.1)),
         ("_core.discretize", _core.discretize, (m["a"], m["b_u"], 0.1, "rk4")),
-        ("write_controller_file", lambda a, dt, method: _core.write_controller_file({
-            "continuous": {**m, "a": a}, "discrete": {"dt": dt, "method": method, "matrices": m},
-            "signals": signals}), (m["a"], 0.1, "zoh")),
-        ("ObserverController", lambda *a: _core.ObserverController(**dict(zip(m, a, strict=True))),
-         tuple(m.values())),
+        (
+            "write_controller_file",
+            lambda a, dt, method: _core.write_controller_file(
+                {
+                    "continuous": {**m, "a": a},
+                    "discrete": {"dt": dt, "method": method, "matrices": m},
+                    "signals": signals,
+                }
+            ),
+            (m["a"], 0.1, "zoh"),
+        ),
+        (
+            "ObserverController",
+            lambda *a: _core.ObserverController(**dict(zip(m, a, strict=True))),
+            tuple(m.values()),
+        ),
         ("discretize", core_k.discretize, (0.1, "zoh")),
-        ("DiscreteController", lambda *a: _core.DiscreteController(
-            **dict(zip([*m, "dt"], a, strict=True))), (*m.values(), 0.1)),
+        (
+            "DiscreteController",
+            lambda *a: _core.DiscreteController(**dict(zip([*m, "dt"], a, strict=True))),
+            (*m.values(), 0.1),
+        ),
         ("step", lambda v: core_k.discretize(0.1, "zoh").step(v), (y[0],)),
         ("run", lambda v: core_k.discretize(0.1, "zoh").run(v), (y,)),
         ("set_state", lambda v: core_k.discretize(0.1, "zoh").set_state(v), (np.zeros(3),)),
         ("PlantSimulator", lambda *a: _core.PlantSimulator(core_plant, *a), (0.1, "rk4")),
-        ("PlantSimulator.run", lambda *a: _core.PlantSimulator(core_plant, 0.1, "zoh").run(*a),
-         (d, d, d)),
-        ("ClosedLoop.continuous", lambda dt: _core.ClosedLoop.continuous(core_plant, core_k, dt),
-         (0.1,)),
-        ("ClosedLoop.run", lambda *a: _core.ClosedLoop.continuous(core_plant, core_k, 0.1).run(*a),
-         (d, d)),
-        ("set_controller_state", lambda v: _core.ClosedLoop.sampled(
-            core_plant, core_k.discretize(0.1, "zoh")).set_controller_state(v), (np.zeros(3),)),
+        (
+            "PlantSimulator.run",
+            lambda *a: _core.PlantSimulator(core_plant, 0.1, "zoh").run(*a),
+            (d, d, d),
+        ),
+        (
+            "ClosedLoop.continuous",
+            lambda dt: _core.ClosedLoop.continuous(core_plant, core_k, dt),
+            (0.1,),
+        ),
+        (
+            "ClosedLoop.run",
+            lambda *a: _core.ClosedLoop.continuous(core_plant, core_k, 0.1).run(*a),
+            (d, d),
+        ),
+        (
+            "set_controller_state",
+            lambda v: _core.ClosedLoop.sampled(
+                core_plant, core_k.discretize(0.1, "zoh")
+            ).set_controller_state(v),
+            (np.zeros(3),),
+        ),
         ("Cusum", _core.Cusum, cusum_args),
         ("Cusum.update", lambda v: _core.Cusum(*cusum_args).update(v), (r[0],)),
         ("Cusum.run", lambda v: _core.Cusum(*cusum_args).run(v), (r,)),
         ("calibrate", _core.calibrate, (np.arange(6.0).reshape(3, 2),)),
         ("ObserverController.discretize", k.discretize, (0.1, "rk4")),
-        ("runtime.DiscreteController", lambda *a: DiscreteController(
-            **dict(zip([*m, "dt"], a, strict=True))), (*m.values(), 0.1)),
+        (
+            "runtime.DiscreteController",
+            lambda *a: DiscreteController(**dict(zip([*m, "dt"], a, strict=True))),
+            (*m.values(), 0.1),
+        ),
         ("runtime.run", lambda v: k.discretize(0.1).run(v), (y,)),
         ("runtime.step", lambda v: k.discretize(0.1).step(v), (y[0],)),
         ("runtime.Cusum", lambda *a: Cusum(*a), (0.5, 3.0, 0.0, 1.0, True, 0.0)),
         ("runtime.Cusum.run", lambda v: Cusum(0.5, 3.0).run(v), (r,)),
         ("runtime.Cusum.update", lambda v: Cusum(0.5, 3.0).update(v), (r[0],)),
-        ("Cusum.calibrated", lambda *a: Cusum.calibrated(*a), (np.arange(6.0).reshape(3, 2), 0.5,
-                                                                3.0)),
+        (
+            "Cusum.calibrated",
+            lambda *a: Cusum.calibrated(*a),
+            (np.arange(6.0).reshape(3, 2), 0.5, 3.0),
+        ),
         ("simulate", lambda *a: simulate(plant, k, *a[:3], method=a[3]), (d, d, 0.1, "rk4")),
         ("simulate_open_loop", lambda *a: simulate_open_loop(plant, *a), (d, d, d, 0.1)),
-    ]  # fmt: skip
+    ]
 
 
 ENTRY_POINTS = _entry_points()
@@ -355,9 +418,15 @@ def test_zero_sized_dimensions_run_or_raise_shape_errors():
     for n, nu, ny, nr in np.ndindex(2, 2, 2, 2):
         try:
             k = _core.ObserverController(
-                a=z(n, n), b_u=z(n, nu), b_y=z(n, ny), c=z(nu, n), d=z(nu, ny),
-                c_r=z(nr, n), d_ru=z(nr, nu), d_ry=z(nr, ny),
-            )  # fmt: skip
+                a=z(n, n),
+                b_u=z(n, nu),
+                b_y=z(n, ny),
+                c=z(nu, n),
+                d=z(nu, ny),
+                c_r=z(nr, n),
+                d_ru=z(nr, nu),
+                d_ry=z(nr, ny),
+            )
         except errors.ShapeError as exc:
             assert ny == 0 and "ny >= 1" in str(exc)
             outcomes.add("rejected")
@@ -366,9 +435,18 @@ def test_zero_sized_dimensions_run_or_raise_shape_errors():
             u, r = k.discretize(0.1, method).run(z(3, ny))
             assert u.shape == (3, nu) and r.shape == (3, nr)
         plant = _core.Plant(
-            a=z(1, 1), b=z(1, nu), bd=z(1, 0), bf=z(1, 1), c=z(ny, 1), d=z(ny, nu),
-            dd=z(ny, 0), df=z(ny, 1), cz=z(0, 1), dz=z(0, nu), dzd=z(0, 0),
-        )  # fmt: skip
+            a=z(1, 1),
+            b=z(1, nu),
+            bd=z(1, 0),
+            bf=z(1, 1),
+            c=z(ny, 1),
+            d=z(ny, nu),
+            dd=z(ny, 0),
+            df=z(ny, 1),
+            cz=z(0, 1),
+            dz=z(0, nu),
+            dzd=z(0, 0),
+        )
         series = _core.ClosedLoop.continuous(plant, k, 0.1).run(z(4, 0), z(4, 1))
         assert [s.shape for s in series] == [(4, 1), (4, n), (4, 0), (4, ny), (4, nu), (4, nr)]
         outcomes.add("ran")

@@ -39,16 +39,28 @@ def test_poisson_interval_matches_closed_form_for_zero_count():
 def small_loop():
     """A stable sampled loop with a correlated residual (the filter's slow mode)."""
     plant = Plant(
-        A=np.array([[-2.0, 1.0], [0.0, -5.0]]), B=np.array([[0.0], [1.0]]),
-        Bd=np.array([[1.0], [0.5]]), Bf=np.zeros((2, 1)), C=np.eye(2), D=np.zeros((2, 1)),
-        Dd=np.zeros((2, 1)), Df=np.array([[1.0], [0.0]]), Cz=np.eye(2), Dz=np.zeros((2, 1)),
+        A=np.array([[-2.0, 1.0], [0.0, -5.0]]),
+        B=np.array([[0.0], [1.0]]),
+        Bd=np.array([[1.0], [0.5]]),
+        Bf=np.zeros((2, 1)),
+        C=np.eye(2),
+        D=np.zeros((2, 1)),
+        Dd=np.zeros((2, 1)),
+        Df=np.array([[1.0], [0.0]]),
+        Cz=np.eye(2),
+        Dz=np.zeros((2, 1)),
         Dzd=np.zeros((2, 1)),
-    )  # fmt: skip
+    )
     controller = ObserverController(
-        a=np.array([[-3.0]]), b_u=np.zeros((1, 1)), b_y=np.array([[1.0, 0.0]]),
-        c=np.array([[-0.5]]), d=np.zeros((1, 2)), c_r=np.array([[1.0]]),
-        d_ru=np.zeros((1, 1)), d_ry=np.array([[0.0, 1.0]]),
-    )  # fmt: skip
+        a=np.array([[-3.0]]),
+        b_u=np.zeros((1, 1)),
+        b_y=np.array([[1.0, 0.0]]),
+        c=np.array([[-0.5]]),
+        d=np.zeros((1, 2)),
+        c_r=np.array([[1.0]]),
+        d_ru=np.zeros((1, 1)),
+        d_ry=np.array([[0.0, 1.0]]),
+    )
     return plant, controller
 
 
@@ -62,10 +74,20 @@ def white(seed: int) -> np.ndarray:
 def test_validated_false_alarm_rate_is_within_the_target_interval():
     plant, controller = small_loop()
     result = cal.calibrate_threshold(
-        plant, controller, DT, white, false_alarm_rate=36.0, k=0.5, duration=10.0,
-        warmup=1.0, calibration_runs=6000, validation_runs=2000, seed=5, workers=2,
+        plant,
+        controller,
+        DT,
+        white,
+        false_alarm_rate=36.0,
+        k=0.5,
+        duration=10.0,
+        warmup=1.0,
+        calibration_runs=6000,
+        validation_runs=2000,
+        seed=5,
+        workers=2,
         progress=None,
-    )  # fmt: skip
+    )
     assert result.runs == {"standardisation": 20, "calibration": 6000, "validation": 2000}
     assert result.within_target() == [True], result.validated
     assert result.validated[0].count > 20
@@ -77,8 +99,14 @@ def test_validated_false_alarm_rate_is_within_the_target_interval():
 
 def test_same_seed_same_thresholds():
     plant, controller = small_loop()
-    kwargs = dict(false_alarm_rate=360.0, k=0.5, calibration_runs=30, validation_runs=5,
-                  standardisation_runs=3, progress=None)  # fmt: skip
+    kwargs = dict(
+        false_alarm_rate=360.0,
+        k=0.5,
+        calibration_runs=30,
+        validation_runs=5,
+        standardisation_runs=3,
+        progress=None,
+    )
     a = cal.calibrate_threshold(plant, controller, DT, white, seed=9, workers=2, **kwargs)
     b = cal.calibrate_threshold(plant, controller, DT, white, seed=9, workers=1, **kwargs)
     np.testing.assert_array_equal(a.h, b.h)
@@ -92,11 +120,13 @@ def test_unreachable_target_is_refused_before_simulating():
         raise AssertionError("simulated although the target is unreachable")
 
     with pytest.raises(errors.ParameterError, match=r"false_alarm_rate.*unreachable"):
-        cal.calibrate_threshold(plant, controller, DT, never, false_alarm_rate=1e-3, k=0.5,
-                                max_runs=5000, progress=None)  # fmt: skip
+        cal.calibrate_threshold(
+            plant, controller, DT, never, false_alarm_rate=1e-3, k=0.5, max_runs=5000, progress=None
+        )
     with pytest.raises(errors.ParameterError, match="false_alarm_rate"):
-        cal.calibrate_threshold(plant, controller, DT, never, false_alarm_rate=float("nan"),
-                                k=0.5, progress=None)  # fmt: skip
+        cal.calibrate_threshold(
+            plant, controller, DT, never, false_alarm_rate=float("nan"), k=0.5, progress=None
+        )
 
 
 def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_path, replay_binary):
@@ -108,15 +138,31 @@ def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_p
 
     plant, controller = small_loop()
     result = cal.calibrate_threshold(
-        plant, controller, DT, white, false_alarm_rate=360.0, k=0.5, calibration_runs=40,
-        validation_runs=5, standardisation_runs=3, seed=1, progress=None,
-    )  # fmt: skip
+        plant,
+        controller,
+        DT,
+        white,
+        false_alarm_rate=360.0,
+        k=0.5,
+        calibration_runs=40,
+        validation_runs=5,
+        standardisation_runs=3,
+        seed=1,
+        progress=None,
+    )
     run = sf.simulate_sensor_faults(plant, controller, white(99), DT, [sf.bias(0, 0.3, 5.0)])
     settings = result.cusum_settings()
-    inprocess = Cusum(
-        k=[s["k"] for s in settings], h=[s["h"] for s in settings],
-        mu0=[s["mu0"] for s in settings], sigma=[s["sigma"] for s in settings], reset=True,
-    ).run(run.sim.r).alarms  # fmt: skip
+    inprocess = (
+        Cusum(
+            k=[s["k"] for s in settings],
+            h=[s["h"] for s in settings],
+            mu0=[s["mu0"] for s in settings],
+            sigma=[s["sigma"] for s in settings],
+            reset=True,
+        )
+        .run(run.sim.r)
+        .alarms
+    )
     assert inprocess, "the bias fault must raise alarms for the comparison to mean anything"
     path = save_controller(tmp_path / "c.json", controller, discrete_dt=DT, cusum=settings)
     lines = ["t,y1,y2"] + [
@@ -124,8 +170,11 @@ def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_p
     ]
     out = subprocess.run(
         [replay_binary, "--controller", path, "--input", "-", "--quiet"],
-        input="\n".join(lines) + "\n", capture_output=True, text=True, check=False,
-    )  # fmt: skip
+        input="\n".join(lines) + "\n",
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr
     header = out.stdout.splitlines()[0].split(",")
     table = np.loadtxt(out.stdout.splitlines(), delimiter=",", skiprows=1, ndmin=2)

@@ -70,13 +70,17 @@ def test_the_replay_runs_as_it_is(monkeypatch):
 
 
 def test_the_console_script_runs_the_command():
-    env = {k: v for k, v in os.environ.items()
-           if not any(k in names for names in cli.BLAS_THREAD_VARIABLES.values())}  # fmt: skip
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if not any(k in names for names in cli.BLAS_THREAD_VARIABLES.values())
+    }
     code = (
         "import sys; from fdcontrol.cli import console_main; "
         "sys.argv = ['fdcontrol', 'version']; sys.exit(console_main())"
     )
-    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=False)  # fmt: skip
+    run = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+    )
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == f"fdcontrol {fdcontrol.__version__}"

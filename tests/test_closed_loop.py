@@ -17,14 +17,28 @@ from fdcontrol.systems.plant import Plant
 def _random_pair(rng, n=4, nk=3, nu=2, ny=3, nd=2, nf=2, nz=2, with_d=True):
     r = rng.standard_normal
     plant = Plant(
-        A=r((n, n)), B=r((n, nu)), Bd=r((n, nd)), Bf=r((n, nf)), C=r((ny, n)),
-        D=0.3 * r((ny, nu)) if with_d else np.zeros((ny, nu)), Dd=r((ny, nd)), Df=r((ny, nf)),
-        Cz=r((nz, n)), Dz=r((nz, nu)), Dzd=r((nz, nd)),
-    )  # fmt: skip
+        A=r((n, n)),
+        B=r((n, nu)),
+        Bd=r((n, nd)),
+        Bf=r((n, nf)),
+        C=r((ny, n)),
+        D=0.3 * r((ny, nu)) if with_d else np.zeros((ny, nu)),
+        Dd=r((ny, nd)),
+        Df=r((ny, nf)),
+        Cz=r((nz, n)),
+        Dz=r((nz, nu)),
+        Dzd=r((nz, nd)),
+    )
     controller = ObserverController(
-        a=r((nk, nk)), b_u=r((nk, nu)), b_y=r((nk, ny)), c=r((nu, nk)), d=0.3 * r((nu, ny)),
-        c_r=r((nf, nk)), d_ru=r((nf, nu)), d_ry=r((nf, ny)),
-    )  # fmt: skip
+        a=r((nk, nk)),
+        b_u=r((nk, nu)),
+        b_y=r((nk, ny)),
+        c=r((nu, nk)),
+        d=0.3 * r((nu, ny)),
+        c_r=r((nf, nk)),
+        d_ru=r((nf, nu)),
+        d_ry=r((nf, ny)),
+    )
     return plant, controller
 
 
@@ -117,7 +131,8 @@ def test_singular_algebraic_loop_is_an_error():
 
 def test_dimension_mismatch_names_the_dimension():
     p, k = _random_pair(np.random.default_rng(3))
-    wrong = k.replace(b_y=np.zeros((k.n, p.ny + 1)), d=np.zeros((p.nu, p.ny + 1)),
-                      d_ry=np.zeros((k.nr, p.ny + 1)))  # fmt: skip
+    wrong = k.replace(
+        b_y=np.zeros((k.n, p.ny + 1)), d=np.zeros((p.nu, p.ny + 1)), d_ry=np.zeros((k.nr, p.ny + 1))
+    )
     with pytest.raises(errors.ShapeError, match="ny"):
         closed_loop(p, wrong)

@@ -61,8 +61,9 @@ def random_lmi_plant(n: int, seed: int, unstable: bool, rank_deficient: bool) ->
 
 
 def _case(n, unstable, rank_deficient, seed):
-    return random_lmi_plant(n, 1000 * n + 100 * unstable + 10 * rank_deficient + seed,
-                            unstable, rank_deficient)  # fmt: skip
+    return random_lmi_plant(
+        n, 1000 * n + 100 * unstable + 10 * rank_deficient + seed, unstable, rank_deficient
+    )
 
 
 #: (n, unstable A, rank-deficient Dz/Dd, seed) with a well-posed γ optimum.
@@ -106,10 +107,15 @@ def lmi12_matrix(p: LmiPlant, s, gamma: float) -> np.ndarray:
         [s.A_t + (p.A + p.B @ Dh @ p.C).T, r2 + r2.T],
         [(p.Bd + p.B @ Dh @ p.Dd).T, (Y @ p.Bd + s.By_t @ p.Dd).T, -ga[0]],
         [(p.Bf + p.B @ Dh @ p.Df).T, (Y @ p.Bf + s.By_t @ p.Df).T, np.zeros((nf, nd)), -ga[1]],
-        [p.Cz @ X + p.Dz @ s.C_t, p.Cz + p.Dz @ Dh @ p.C, p.Dzd + p.Dz @ Dh @ p.Dd,
-         p.Dz @ Dh @ p.Df, -ga[2]],
+        [
+            p.Cz @ X + p.Dz @ s.C_t,
+            p.Cz + p.Dz @ Dh @ p.C,
+            p.Dzd + p.Dz @ Dh @ p.Dd,
+            p.Dz @ Dh @ p.Df,
+            -ga[2],
+        ],
         [s.Cr_t, Dry @ p.C, Dry @ p.Dd, Dry @ p.Df - np.eye(nf), np.zeros((nf, nz)), -ga[3]],
-    ]  # fmt: skip
+    ]
     sizes = [blk.shape[0] for blk in (r1, r2, ga[0], ga[1], ga[2], ga[3])]
     full = np.zeros((sum(sizes), sum(sizes)))
     off = np.cumsum([0, *sizes])
@@ -198,9 +204,13 @@ def test_svec_is_clarabels_psd_triangle():
     def solve(b):
         a = -sp.csc_matrix(conic.svec(np.eye(3))[:, None])
         sol = clarabel.DefaultSolver(
-            sp.csc_matrix((1, 1)), np.array([1.0]), a, b, [clarabel.PSDTriangleConeT(3)],
+            sp.csc_matrix((1, 1)),
+            np.array([1.0]),
+            a,
+            b,
+            [clarabel.PSDTriangleConeT(3)],
             settings,
-        ).solve()  # fmt: skip
+        ).solve()
         assert str(sol.status) == "Solved"
         return sol.x[0]
 

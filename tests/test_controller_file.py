@@ -170,8 +170,9 @@ def test_bad_files_are_named_by_their_field(good_doc):
     expect_error(doc, "`continuous.b_y.data`: has 3 entries, expected rows x cols = 2 x 2")
     doc = json.loads(json.dumps(good_doc))
     doc["continuous"]["c"]["data"][0] = "1"
-    expect_error(doc, "`continuous.c.data[0]` at line 1, column ", 'invalid type: string "1", '
-                 "expected f64")  # fmt: skip
+    expect_error(
+        doc, "`continuous.c.data[0]` at line 1, column ", 'invalid type: string "1", expected f64'
+    )
     doc = json.loads(json.dumps(good_doc))
     doc["discrete"]["c_r"] = {"shape": [1, 3], "data": [1.0, 2.0, 3.0]}
     expect_error(doc, "`discrete.c_r`: `c_r` has shape 1x3, expected 1x2")
@@ -181,9 +182,10 @@ def test_bad_files_are_named_by_their_field(good_doc):
     doc = json.loads(json.dumps(good_doc))
     doc["discrete"]["method"] = "tustin"
     expect_error(
-        doc, "`discrete.method` at line 1, column ", "unknown variant `tustin`, expected one of "
-        "`zoh`, `rk4`, `discrete-design`"
-    )  # fmt: skip
+        doc,
+        "`discrete.method` at line 1, column ",
+        "unknown variant `tustin`, expected one of `zoh`, `rk4`, `discrete-design`",
+    )
     doc = json.loads(json.dumps(good_doc))
     doc["signals"]["y"] = doc["signals"]["y"][:1]
     expect_error(doc, "`signals.y`: has 1 entries, expected ny = 2")
@@ -229,8 +231,9 @@ def test_a_discrete_form_whose_step_matrix_overflows_is_refused(tmp_path):
     c[0, 0] = np.finfo(float).max
     k = k.replace(c=c)
     path = tmp_path / "c.json"
-    with pytest.raises(ControllerFileError, match="`discrete`: `the fused step matrix` has a "
-                       "non-finite entry"):  # fmt: skip
+    with pytest.raises(
+        ControllerFileError, match="`discrete`: `the fused step matrix` has a non-finite entry"
+    ):
         save_controller(path, k, discrete_dt=1e-3)
     assert not path.exists()
     # The continuous form alone is valid and round-trips the largest double.
@@ -241,9 +244,11 @@ def test_a_discrete_form_whose_step_matrix_overflows_is_refused(tmp_path):
     doc["discrete"] = {
         "dt": 1e-3,
         "method": "zoh",
-        **{name: {"shape": list(m.shape), "data": m.ravel().tolist()} for name, m in
-           discrete.items()},
-    }  # fmt: skip
+        **{
+            name: {"shape": list(m.shape), "data": m.ravel().tolist()}
+            for name, m in discrete.items()
+        },
+    }
     expect_error(doc, "`discrete`: `the fused step matrix` has a non-finite entry")
 
 

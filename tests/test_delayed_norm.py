@@ -26,8 +26,9 @@ def closed_form_peak(f) -> float:
     w = np.linspace(0.0, 60.0, 6_000_001)
     i = int(np.argmax(f(w)))
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    res = scipy.optimize.minimize_scalar(lambda x: -f(x), bounds=(lo, hi), method="bounded",
-                                         options={"xatol": 1e-13})  # fmt: skip
+    res = scipy.optimize.minimize_scalar(
+        lambda x: -f(x), bounds=(lo, hi), method="bounded", options={"xatol": 1e-13}
+    )
     return max(float(f(w[i])), -float(res.fun))
 
 
@@ -59,8 +60,9 @@ def test_a_third_input_and_a_second_output_against_a_dense_sweep():
     result = delayed_input_norm(a, b, c, d, lead=1, lag=0, delay=tau)
     w = np.linspace(0.0, 40.0, 400_001)
     g = freqresp(a, b, c, d, w)
-    combined = np.stack([g[:, :, 1] + g[:, :, 0] * np.exp(-1j * w * tau)[:, None],
-                         g[:, :, 2]], axis=2)  # fmt: skip
+    combined = np.stack(
+        [g[:, :, 1] + g[:, :, 0] * np.exp(-1j * w * tau)[:, None], g[:, :, 2]], axis=2
+    )
     swept = np.max(np.linalg.norm(combined, 2, axis=(1, 2)))
     assert result.norm >= swept * (1 - 1e-12)
     assert result.norm == pytest.approx(swept, rel=1e-6)
@@ -97,8 +99,10 @@ def test_padé_level_set_norm_converges_to_the_sweep_as_the_order_grows():
     a = np.array([[-0.2, 3.0], [-3.0, -0.2]])
     b, c, d = np.array([[0.0, 0.0], [1.0, 0.7]]), np.array([[1.0, 0.0]]), np.zeros((1, 2))
     exact = delayed_input_norm(a, b, c, d, lead=0, lag=1, delay=2.0).norm
-    errors_by_order = [abs(pade_input_norm(a, b, c, d, lead=0, lag=1, delay=2.0, order=n)
-                           - exact) / exact for n in (2, 4, 8, 16, 24)]  # fmt: skip
+    errors_by_order = [
+        abs(pade_input_norm(a, b, c, d, lead=0, lag=1, delay=2.0, order=n) - exact) / exact
+        for n in (2, 4, 8, 16, 24)
+    ]
     assert errors_by_order[0] > 1e-3 and max(errors_by_order[3:]) < 1e-8
     assert errors_by_order[2] < errors_by_order[0]
 
@@ -106,8 +110,9 @@ def test_padé_level_set_norm_converges_to_the_sweep_as_the_order_grows():
 @pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
 def test_padé_model_equals_scipy_padé_coefficients(order):
     tau = 0.345
-    p, q = scipy.interpolate.pade([(-tau) ** k / math.factorial(k) for k in range(2 * order + 1)],
-                                  order)  # fmt: skip
+    p, q = scipy.interpolate.pade(
+        [(-tau) ** k / math.factorial(k) for k in range(2 * order + 1)], order
+    )
     w = np.linspace(0.0, 40.0, 401)
     a, b, c, d = pade_delay(tau, order)
     ours = freqresp(a, b, c, d, w)[:, 0, 0]
@@ -125,8 +130,9 @@ def test_padé_model_is_all_pass_and_its_phase_error_is_the_unwrapped_one(order)
     np.testing.assert_allclose(pade_phase_error(tau, order, w), unwrapped, atol=1e-9)
 
 
-@pytest.mark.parametrize(("tau", "band", "tolerance"), [(0.345, 86.1, 0.1), (0.271, 50.0, 0.01),
-                                                        (0.633, 86.1, 0.1)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("tau", "band", "tolerance"), [(0.345, 86.1, 0.1), (0.271, 50.0, 0.01), (0.633, 86.1, 0.1)]
+)
 def test_padé_order_is_the_smallest_within_the_phase_tolerance(tau, band, tolerance):
     n = pade_order(tau, band, tolerance)
     w = np.linspace(0.0, band, 20_001)
@@ -161,12 +167,14 @@ def test_unstable_system_has_an_infinite_norm():
 
 @pytest.mark.parametrize(
     ("kwargs", "name"),
-    [({"lead": 0, "lag": 0, "delay": 1.0}, "`lead` and `lag`"),
-     ({"lead": 0, "lag": 2, "delay": 1.0}, "`lag`"),
-     ({"lead": 0.0, "lag": 1, "delay": 1.0}, "`lead`"),
-     ({"lead": 0, "lag": 1, "delay": -1.0}, "`delay`"),
-     ({"lead": 0, "lag": 1, "delay": float("nan")}, "`delay`")],
-)  # fmt: skip
+    [
+        ({"lead": 0, "lag": 0, "delay": 1.0}, "`lead` and `lag`"),
+        ({"lead": 0, "lag": 2, "delay": 1.0}, "`lag`"),
+        ({"lead": 0.0, "lag": 1, "delay": 1.0}, "`lead`"),
+        ({"lead": 0, "lag": 1, "delay": -1.0}, "`delay`"),
+        ({"lead": 0, "lag": 1, "delay": float("nan")}, "`delay`"),
+    ],
+)
 def test_bad_arguments_are_parameter_errors_naming_them(kwargs, name):
     with pytest.raises(errors.ParameterError, match=name):
         delayed_input_norm(*FIRST_ORDER, **kwargs)
@@ -180,5 +188,6 @@ def test_bad_padé_arguments_are_parameter_errors():
     with pytest.raises(errors.ParameterError, match="no Padé order"):
         pade_order(1.0, 500.0, 1e-3)
     with pytest.raises(errors.ShapeError):
-        delayed_input_norm(np.eye(2), np.ones((3, 2)), np.ones((1, 2)), np.zeros((1, 2)),
-                           lead=0, lag=1, delay=1.0)  # fmt: skip
+        delayed_input_norm(
+            np.eye(2), np.ones((3, 2)), np.ones((1, 2)), np.zeros((1, 2)), lead=0, lag=1, delay=1.0
+        )

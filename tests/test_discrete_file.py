@@ -53,14 +53,22 @@ def test_a_discrete_design_with_a_continuous_form_is_refused(tmp_path, design):
 def test_replay_runs_it_at_its_dt_and_refuses_another_rate(tmp_path, design, replay_binary):
     path = design.save(tmp_path / "d.json")
     y = np.random.default_rng(0).normal(size=(300, 2))
-    out = subprocess.run([replay_binary, "--controller", path, "--input", "-", "--quiet"],
-                         input=_csv(0.01, y), capture_output=True, text=True)  # fmt: skip
+    out = subprocess.run(
+        [replay_binary, "--controller", path, "--input", "-", "--quiet"],
+        input=_csv(0.01, y),
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 0, out.stderr
     table = np.loadtxt(out.stdout.splitlines(), delimiter=",", skiprows=1, ndmin=2)
     u_ref, r_ref = design.controller.run(y)
     np.testing.assert_allclose(table[:, 1:2], u_ref, rtol=0, atol=1e-12 * np.abs(u_ref).max())
     np.testing.assert_allclose(table[:, 2:3], r_ref, rtol=0, atol=1e-12 * np.abs(r_ref).max())
-    wrong = subprocess.run([replay_binary, "--controller", path, "--input", "-", "--quiet"],
-                           input=_csv(0.001, y), capture_output=True, text=True)  # fmt: skip
+    wrong = subprocess.run(
+        [replay_binary, "--controller", path, "--input", "-", "--quiet"],
+        input=_csv(0.001, y),
+        capture_output=True,
+        text=True,
+    )
     assert wrong.returncode != 0
     assert "0.01" in wrong.stderr and "0.001" in wrong.stderr

@@ -111,8 +111,9 @@ def test_cayley_map_preserves_the_frequency_response():
     ac, bc, cc, dc = bilinear_to_continuous(A, B, C, D)
     nu = np.array([0.0, 0.3, 2.0, 40.0])
     theta = 2 * np.arctan(nu)
-    np.testing.assert_allclose(freqresp(ac, bc, cc, dc, nu), dfreqresp(A, B, C, D, theta),
-                               rtol=1e-9, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        freqresp(ac, bc, cc, dc, nu), dfreqresp(A, B, C, D, theta), rtol=1e-9, atol=1e-12
+    )
     assert np.max(np.linalg.eigvals(ac).real) < 0
 
 
@@ -150,7 +151,8 @@ def test_blocks_on_one_a_against_the_sweep_and_one_at_a_time(seed):
 
 
 def test_bilinear_map_of_an_empty_system_keeps_d():
-    a_c, b_c, c_c, d_c = bilinear_to_continuous(np.zeros((0, 0)), np.zeros((0, 2)),
-                                                np.zeros((1, 0)), np.ones((1, 2)))  # fmt: skip
+    a_c, b_c, c_c, d_c = bilinear_to_continuous(
+        np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.ones((1, 2))
+    )
     assert a_c.shape == (0, 0) and b_c.shape == (0, 2) and c_c.shape == (1, 0)
     np.testing.assert_array_equal(d_c, np.ones((1, 2)))

@@ -20,10 +20,19 @@ from fdcontrol.systems.plant import Plant
 def _plant(rng, n=4, nu=2, nd=2, nf=1, ny=3, nz=2) -> Plant:
     r = rng.standard_normal
     return Plant(
-        r((n, n)) - 2 * np.eye(n), r((n, nu)), r((n, nd)), r((n, nf)),
-        r((ny, n)), r((ny, nu)), r((ny, nd)), r((ny, nf)),
-        r((nz, n)), r((nz, nu)), r((nz, nd)), name="p",
-    )  # fmt: skip
+        r((n, n)) - 2 * np.eye(n),
+        r((n, nu)),
+        r((n, nd)),
+        r((n, nf)),
+        r((ny, n)),
+        r((ny, nu)),
+        r((ny, nd)),
+        r((ny, nf)),
+        r((nz, n)),
+        r((nz, nu)),
+        r((nz, nd)),
+        name="p",
+    )
 
 
 def test_discretize_is_the_zoh_of_every_input_against_scipy():
@@ -48,8 +57,9 @@ def test_discrete_plant_is_the_exact_per_sample_map_for_held_inputs():
     q = p.discretize(dt)
     x0, u, d, f = np.ones(4), np.array([1.0, -2.0]), np.array([0.5, 0.1]), np.array([3.0])
     w = p.B @ u + p.Bd @ d + p.Bf @ f
-    exact = scipy.linalg.expm(p.A * dt) @ x0 + np.linalg.solve(p.A, (scipy.linalg.expm(p.A * dt)
-                                                                    - np.eye(4)) @ w)  # fmt: skip
+    exact = scipy.linalg.expm(p.A * dt) @ x0 + np.linalg.solve(
+        p.A, (scipy.linalg.expm(p.A * dt) - np.eye(4)) @ w
+    )
     np.testing.assert_allclose(q.A @ x0 + q.B @ u + q.Bd @ d + q.Bf @ f, exact, rtol=1e-10)
 
 
@@ -97,9 +107,15 @@ def test_continuous_time_consumers_refuse_a_discrete_plant():
     p = _plant(np.random.default_rng(5))
     q = p.discretize(0.01)
     k = ObserverController(
-        a=-np.eye(2), b_u=np.zeros((2, 2)), b_y=np.zeros((2, 3)), c=np.zeros((2, 2)),
-        d=np.zeros((2, 3)), c_r=np.zeros((1, 2)), d_ru=np.zeros((1, 2)), d_ry=np.zeros((1, 3)),
-    )  # fmt: skip
+        a=-np.eye(2),
+        b_u=np.zeros((2, 2)),
+        b_y=np.zeros((2, 3)),
+        c=np.zeros((2, 2)),
+        d=np.zeros((2, 3)),
+        c_r=np.zeros((1, 2)),
+        d_ru=np.zeros((1, 2)),
+        d_ry=np.zeros((1, 3)),
+    )
     with pytest.raises(errors.TimebaseError, match="discrete"):
         simulate_open_loop(q, np.zeros((5, 2)), None, None, 0.01)
     with pytest.raises(errors.TimebaseError, match="discrete"):

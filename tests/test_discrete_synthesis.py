@@ -21,10 +21,20 @@ def _discrete_plant(seed: int, dt: float = 0.1, D: bool = False, sensor_fault=Fa
     q, _ = np.linalg.qr(r((3, 3)))
     A = q @ np.diag([1.2, 0.5, -0.3]) @ q.T
     return Plant(
-        A, r((3, 1)), r((3, 1)), 0 * r((3, 1)) if sensor_fault else r((3, 1)),
-        r((2, 3)), 0.3 * r((2, 1)) if D else np.zeros((2, 1)), 0.2 * r((2, 1)), r((2, 1)),
-        r((2, 3)), np.array([[0.0], [1.0]]), np.zeros((2, 1)), name=f"d{seed}", dt=dt,
-    )  # fmt: skip
+        A,
+        r((3, 1)),
+        r((3, 1)),
+        0 * r((3, 1)) if sensor_fault else r((3, 1)),
+        r((2, 3)),
+        0.3 * r((2, 1)) if D else np.zeros((2, 1)),
+        0.2 * r((2, 1)),
+        r((2, 1)),
+        r((2, 3)),
+        np.array([[0.0], [1.0]]),
+        np.zeros((2, 1)),
+        name=f"d{seed}",
+        dt=dt,
+    )
 
 
 def _cayley_plant(p: Plant) -> Plant:
@@ -45,10 +55,19 @@ def _cayley_plant(p: Plant) -> Plant:
     nu, nd, ny = p.nu, p.nd, p.ny
     cols = (slice(0, nu), slice(nu, nu + nd), slice(nu + nd, None))
     return Plant(
-        ac, bc[:, cols[0]], bc[:, cols[1]], bc[:, cols[2]],
-        cc[:ny], dc[:ny, cols[0]], dc[:ny, cols[1]], dc[:ny, cols[2]],
-        cc[ny:], dc[ny:, cols[0]], dc[ny:, cols[1]], name="cayley",
-    )  # fmt: skip
+        ac,
+        bc[:, cols[0]],
+        bc[:, cols[1]],
+        bc[:, cols[2]],
+        cc[:ny],
+        dc[:ny, cols[0]],
+        dc[:ny, cols[1]],
+        dc[:ny, cols[2]],
+        cc[ny:],
+        dc[ny:, cols[0]],
+        dc[ny:, cols[1]],
+        name="cayley",
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -71,11 +90,14 @@ def _closed_loop_sweep(p: Plant, k: DiscreteController) -> tuple[float, float]:
     explicit block formulas (D = 0, so u = Ĉ x̂ + D̂ C x + D̂ (Dd d + Df f))."""
     m = k.matrices()
     dh, c = m["d"], m["c"]
-    a_cl = np.block([[p.A + p.B @ dh @ p.C, p.B @ c],
-                     [m["b_u"] @ dh @ p.C + m["b_y"] @ p.C, m["a"] + m["b_u"] @ c]])  # fmt: skip
+    a_cl = np.block(
+        [
+            [p.A + p.B @ dh @ p.C, p.B @ c],
+            [m["b_u"] @ dh @ p.C + m["b_y"] @ p.C, m["a"] + m["b_u"] @ c],
+        ]
+    )
     w_y = np.hstack([p.Dd, p.Df])
-    b_cl = np.vstack([np.hstack([p.Bd, p.Bf]) + p.B @ dh @ w_y,
-                      (m["b_u"] @ dh + m["b_y"]) @ w_y])  # fmt: skip
+    b_cl = np.vstack([np.hstack([p.Bd, p.Bf]) + p.B @ dh @ w_y, (m["b_u"] @ dh + m["b_y"]) @ w_y])
     r_x = np.hstack([(m["d_ry"] + m["d_ru"] @ dh) @ p.C, m["c_r"] + m["d_ru"] @ c])
     c_cl = np.vstack([np.hstack([p.Cz + p.Dz @ dh @ p.C, p.Dz @ c]), r_x])
     e_w = (m["d_ry"] + m["d_ru"] @ dh) @ w_y - np.hstack([np.zeros((p.nf, p.nd)), np.eye(p.nf)])
@@ -128,8 +150,9 @@ def test_loop_shift_for_a_measurement_feedthrough():
     assert shifted.gamma_verified == pytest.approx(design.gamma_verified, rel=1e-6)
 
 
-@pytest.mark.parametrize(("kwargs", "bound"), [({"radius": 0.45}, 0.45),
-                                               ({"alpha": 8.0}, np.exp(-0.8))])  # fmt: skip
+@pytest.mark.parametrize(
+    ("kwargs", "bound"), [({"radius": 0.45}, 0.45), ({"alpha": 8.0}, np.exp(-0.8))]
+)
 def test_disc_pole_regions_are_respected(kwargs, bound):
     p = _discrete_plant(5)
     free = synthesize(p)
@@ -154,8 +177,12 @@ def _delta_poles(p: Plant, k: DiscreteController) -> np.ndarray:
     formulas (:func:`_closed_loop_sweep`'s), not by the certificate."""
     m = k.matrices()
     dh, c = m["d"], m["c"]
-    a_cl = np.block([[p.A + p.B @ dh @ p.C, p.B @ c],
-                     [m["b_u"] @ dh @ p.C + m["b_y"] @ p.C, m["a"] + m["b_u"] @ c]])  # fmt: skip
+    a_cl = np.block(
+        [
+            [p.A + p.B @ dh @ p.C, p.B @ c],
+            [m["b_u"] @ dh @ p.C + m["b_y"] @ p.C, m["a"] + m["b_u"] @ c],
+        ]
+    )
     return (np.linalg.eigvals(a_cl) - 1.0) / p.dt
 
 
@@ -191,8 +218,10 @@ def test_gamma_with_alpha_and_rho_tends_to_the_continuous_gamma():
     region = {"alpha": 0.5, "rho": 3.0}
     gamma_c = synthesize(cont, **region).gamma_min
     assert gamma_c > 1.1
-    gaps = [abs(synthesize(cont.discretize(dt), **region).gamma_min - gamma_c)
-            for dt in (0.1, 0.01, 1e-3)]  # fmt: skip
+    gaps = [
+        abs(synthesize(cont.discretize(dt), **region).gamma_min - gamma_c)
+        for dt in (0.1, 0.01, 1e-3)
+    ]
     assert gaps[2] < gaps[0]
     assert gaps[2] <= 0.01 * gamma_c
 

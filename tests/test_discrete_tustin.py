@@ -47,8 +47,14 @@ def test_from_tustin_maps_a_controller_to_the_same_response_on_the_unit_circle()
     rng = np.random.default_rng(4)
     n, ny, nu, nf, dt = 4, 3, 2, 2, 0.01
     r = rng.standard_normal
-    k = IoController(a=r((n, n)) * 20, b_y=r((n, ny)), c=r((nu, n)), d=r((nu, ny)),
-                     c_r=r((nf, n)), d_ry=r((nf, ny)))  # fmt: skip
+    k = IoController(
+        a=r((n, n)) * 20,
+        b_y=r((n, ny)),
+        c=r((nu, n)),
+        d=r((nu, ny)),
+        c_r=r((nf, n)),
+        d_ry=r((nf, ny)),
+    )
     kd = discrete.from_tustin(k, dt)
     for theta in (0.01, 1.0, 2.9):
         s = 1j * (2 / dt) * np.tan(theta / 2)
@@ -58,8 +64,9 @@ def test_from_tustin_maps_a_controller_to_the_same_response_on_the_unit_circle()
             g_d = _response(kd["a"], kd["b_y"], cd, dd, z)
             np.testing.assert_allclose(g_d, g_c, rtol=1e-9, atol=1e-9)
     one, zero = np.ones((1, 1)), np.zeros((1, 1))
-    at_two_over_dt = IoController(a=np.array([[2 / dt]]), b_y=one, c=one, d=zero, c_r=one,
-                                  d_ry=zero)  # fmt: skip
+    at_two_over_dt = IoController(
+        a=np.array([[2 / dt]]), b_y=one, c=one, d=zero, c_r=one, d_ry=zero
+    )
     with pytest.raises(errors.SynthesisError, match="2/dt"):
         discrete.from_tustin(at_two_over_dt, dt)
 
@@ -131,8 +138,9 @@ def test_the_conic_backend_runs_clarabel_on_one_thread():
     # backend sets one thread, so its default equals an explicit max_threads=1 on any machine.
     p = _discrete_plant(2)
     default = synthesize(p, alpha=0.5, backoff=0.01, discrete_form="delta")
-    one = synthesize(p, alpha=0.5, backoff=0.01, discrete_form="delta",
-                     solver_options={"max_threads": 1})  # fmt: skip
+    one = synthesize(
+        p, alpha=0.5, backoff=0.01, discrete_form="delta", solver_options={"max_threads": 1}
+    )
     assert default.gamma_min == one.gamma_min
 
 

@@ -133,18 +133,29 @@ def _scaled_lmi_plant(seed: int, factor: float) -> LmiPlant:
     t = np.diag(factor ** np.linspace(-1, 1, base.A.shape[0]))
     ti = np.linalg.inv(t)
     return LmiPlant(
-        A=ti @ base.A @ t, B=ti @ base.B, Bd=ti @ base.Bd, Bf=ti @ base.Bf, C=base.C @ t,
-        Dd=base.Dd, Df=base.Df, Cz=base.Cz @ t, Dz=base.Dz, Dzd=base.Dzd,
-    )  # fmt: skip
+        A=ti @ base.A @ t,
+        B=ti @ base.B,
+        Bd=ti @ base.Bd,
+        Bf=ti @ base.Bf,
+        C=base.C @ t,
+        Dd=base.Dd,
+        Df=base.Df,
+        Cz=base.Cz @ t,
+        Dz=base.Dz,
+        Dzd=base.Dzd,
+    )
 
 
 def test_a_failed_first_solve_is_recovered_and_recorded():
     p = _scaled_lmi_plant(7, 1.0)
     attempts = []
     sol = solve(
-        p, SolveRequest(), step="minimise γ", solver_options={"max_iter": 3},
+        p,
+        SolveRequest(),
+        step="minimise γ",
+        solver_options={"max_iter": 3},
         attempts=attempts,
-    )  # fmt: skip
+    )
     assert attempts[0].outcome == "failed" and "MaxIterations" in attempts[0].message
     assert attempts[-1].outcome == "solved"
     assert attempts[-1].method.startswith(RECOVERY[1])
@@ -158,9 +169,18 @@ def test_extreme_scaling_ends_certified_or_lists_every_attempt():
     t = np.diag(1e4 ** np.linspace(-1, 1, n))
     ti = np.linalg.inv(t)
     bad = Plant(
-        A=ti @ plant.A @ t, B=ti @ plant.B, Bd=ti @ plant.Bd, Bf=ti @ plant.Bf, C=plant.C @ t,
-        D=plant.D, Dd=plant.Dd, Df=plant.Df, Cz=plant.Cz @ t, Dz=plant.Dz, Dzd=plant.Dzd,
-    )  # fmt: skip
+        A=ti @ plant.A @ t,
+        B=ti @ plant.B,
+        Bd=ti @ plant.Bd,
+        Bf=ti @ plant.Bf,
+        C=plant.C @ t,
+        D=plant.D,
+        Dd=plant.Dd,
+        Df=plant.Df,
+        Cz=plant.Cz @ t,
+        Dz=plant.Dz,
+        Dzd=plant.Dzd,
+    )
     try:
         d = synthesize(bad, method="lmi", scale=False)
     except errors.SynthesisError as exc:

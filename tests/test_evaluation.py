@@ -35,17 +35,29 @@ def _controller_file(tmp_path):
     rng = np.random.default_rng(0)
     n, nu, ny, nr = 3, 2, 4, 2
     k = ObserverController(
-        a=-np.eye(n), b_u=rng.standard_normal((n, nu)), b_y=rng.standard_normal((n, ny)),
-        c=rng.standard_normal((nu, n)), d=np.zeros((nu, ny)), c_r=rng.standard_normal((nr, n)),
-        d_ru=np.zeros((nr, nu)), d_ry=np.zeros((nr, ny)),
-    )  # fmt: skip
+        a=-np.eye(n),
+        b_u=rng.standard_normal((n, nu)),
+        b_y=rng.standard_normal((n, ny)),
+        c=rng.standard_normal((nu, n)),
+        d=np.zeros((nu, ny)),
+        c_r=rng.standard_normal((nr, n)),
+        d_ru=np.zeros((nr, nu)),
+        d_ry=np.zeros((nr, ny)),
+    )
     return save_controller(tmp_path / "k.json", k)
 
 
 def test_cli_refuses_an_unreachable_target_before_simulating(tmp_path, capsys):
     path = _controller_file(tmp_path)
-    argv = ["evaluate", "--controller", str(path), "--false-alarm-rate", "1e-4",
-            "--out", str(tmp_path / "out")]  # fmt: skip
+    argv = [
+        "evaluate",
+        "--controller",
+        str(path),
+        "--false-alarm-rate",
+        "1e-4",
+        "--out",
+        str(tmp_path / "out"),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and "false_alarm_rate" in err and "unreachable" in err
@@ -73,10 +85,18 @@ def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
     p = dataclasses.replace(ev.plan(True), mismatch_runs=8, validation_runs=8, curve_runs=8)
     study = ev.mismatch_study(setup, p, 360.0, 0.001, seed=7)
     direct = calibrate_threshold(
-        ev.OperatingPoint(1.0, setup.speed).plant(), controller, setup.dt, setup.disturbance(),
-        false_alarm_rate=360.0, k=lambda sigma: 0.001 / (2 * sigma), duration=2.0, warmup=0.5,
-        validation_runs=8, seed=7, workers=setup.workers,
-    )  # fmt: skip
+        ev.OperatingPoint(1.0, setup.speed).plant(),
+        controller,
+        setup.dt,
+        setup.disturbance(),
+        false_alarm_rate=360.0,
+        k=lambda sigma: 0.001 / (2 * sigma),
+        duration=2.0,
+        warmup=0.5,
+        validation_runs=8,
+        seed=7,
+        workers=setup.workers,
+    )
     np.testing.assert_array_equal(study["calibration"]["h"], direct.h)
     assert np.all(np.array(study["h_robust"]) >= direct.h)
     assert len(study["points"]) == len(ev.MISMATCH_POINTS)
@@ -101,8 +121,9 @@ def test_mismatch_points_are_the_operating_range_plants_of_the_same_load(mass_fa
     ks, ls = p.secondary_stiffness, p.semi_spacing
     np.testing.assert_allclose(
         [point.A[0, 4], point.A[1, 4], point.B[0, 0], point.B[1, 0]],
-        [-ks / mb, ls * ks / iy, -1.0 / mb, ls / iy], rtol=1e-12,
-    )  # fmt: skip
+        [-ks / mb, ls * ks / iy, -1.0 / mb, ls / iy],
+        rtol=1e-12,
+    )
 
 
 def test_a_load_of_minus_one_or_nan_is_a_parameter_error():

@@ -51,7 +51,10 @@ def test_control_round_trip_keeps_matrices_and_names():
     plant = _plant()
     assert plant.name == "veh"
     assert (plant.input_names, plant.disturbance_names, plant.fault_names) == (
-        ("F",), ("w",), ("f_acc", "f_defl"))  # fmt: skip
+        ("F",),
+        ("w",),
+        ("f_acc", "f_defl"),
+    )
     assert (plant.output_names, plant.regulated_names) == (("acc", "defl"), ("ride",))
     back = plant.to_control()
     for key in "ABCD":
@@ -72,9 +75,11 @@ def test_plant_blocks_are_the_named_signals():
 def test_inputs_in_another_order_and_an_output_in_y_and_z():
     original = _system(2)
     plant = Plant.from_statespace(
-        original, inputs={"f": ["f_defl", "f_acc"], "u": ["F"], "d": "w"},
-        outputs={"y": ["ride", "defl"], "z": ["ride"]}, name="reordered",
-    )  # fmt: skip
+        original,
+        inputs={"f": ["f_defl", "f_acc"], "u": ["F"], "d": "w"},
+        outputs={"y": ["ride", "defl"], "z": ["ride"]},
+        name="reordered",
+    )
     np.testing.assert_array_equal(plant.Bf, original.B[:, [3, 2]])
     np.testing.assert_array_equal(plant.C, original.C[[2, 1]])
     np.testing.assert_array_equal(plant.Cz, original.C[[2]])
@@ -86,8 +91,9 @@ def test_scipy_statespace_by_index():
     original = _system(3)
     plant = Plant.from_statespace(
         scipy.signal.StateSpace(original.A, original.B, original.C, original.D),
-        inputs={"u": 0, "d": [1], "f": [2, 3]}, outputs={"y": [0, 1], "z": [2]},
-    )  # fmt: skip
+        inputs={"u": 0, "d": [1], "f": [2, 3]},
+        outputs={"y": [0, 1], "z": [2]},
+    )
     np.testing.assert_array_equal(plant.to_scipy().B, original.B)
     assert plant.input_names == ("u1",)  # scipy has no names: the plant's defaults
 
@@ -164,11 +170,15 @@ def _controller(plant: Plant, seed: int = 4) -> fdcontrol.ObserverController:
     rng = np.random.default_rng(seed)
     n, nu, ny, nr = 2, plant.nu, plant.ny, plant.nf
     return fdcontrol.ObserverController(
-        a=rng.normal(size=(n, n)) - 2 * np.eye(n), b_u=rng.normal(size=(n, nu)),
-        b_y=rng.normal(size=(n, ny)), c=0.1 * rng.normal(size=(nu, n)),
-        d=0.1 * rng.normal(size=(nu, ny)), c_r=rng.normal(size=(nr, n)),
-        d_ru=rng.normal(size=(nr, nu)), d_ry=rng.normal(size=(nr, ny)),
-    )  # fmt: skip
+        a=rng.normal(size=(n, n)) - 2 * np.eye(n),
+        b_u=rng.normal(size=(n, nu)),
+        b_y=rng.normal(size=(n, ny)),
+        c=0.1 * rng.normal(size=(nu, n)),
+        d=0.1 * rng.normal(size=(nu, ny)),
+        c_r=rng.normal(size=(nr, n)),
+        d_ru=rng.normal(size=(nr, nu)),
+        d_ry=rng.normal(size=(nr, ny)),
+    )
 
 
 def _eq4_response(k, s: complex) -> np.ndarray:
@@ -228,8 +238,9 @@ def test_closed_loop_export_equals_python_controls_interconnection():
     # python-control connects the exported plant and controller by signal name
     wired = control.interconnect(
         [plant.to_control(), k.to_control(plant)],
-        inplist=["w", "f_acc", "f_defl"], outlist=["ride", "r_f_acc", "r_f_defl"],
-    )  # fmt: skip
+        inplist=["w", "f_acc", "f_defl"],
+        outlist=["ride", "r_f_acc", "r_f_defl"],
+    )
     expected = _response(wired)
     expected[:, 1:, 1:] -= np.eye(2)  # e = r - f
     np.testing.assert_allclose(_response(exported), expected, rtol=1e-9, atol=1e-12)
@@ -277,8 +288,9 @@ def test_repeated_names_are_refused_on_export():
 
 def test_controller_names_from_a_plant_that_does_not_fit():
     plant = _plant()
-    k = _controller(plant).replace(c_r=np.zeros((1, 2)), d_ru=np.zeros((1, 1)),
-                                   d_ry=np.zeros((1, 2)))  # fmt: skip
+    k = _controller(plant).replace(
+        c_r=np.zeros((1, 2)), d_ru=np.zeros((1, 1)), d_ry=np.zeros((1, 2))
+    )
     with pytest.raises(
         errors.InputError,
         match=r"`plant` has ny, nu, nf = 2, 1, 2, but the controller has ny, nu, nr = 2, 1, 1",
@@ -289,5 +301,11 @@ def test_controller_names_from_a_plant_that_does_not_fit():
 def test_missing_python_control_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "control", None)  # import control -> ImportError
     with pytest.raises(errors.MissingDependencyError, match=r"pip install 'fdcontrol\[control\]'"):
-        Plant(-np.eye(1), np.ones((1, 1)), np.zeros((1, 0)), np.zeros((1, 0)), np.ones((1, 1)),
-              Cz=np.ones((1, 1))).to_control()  # fmt: skip
+        Plant(
+            -np.eye(1),
+            np.ones((1, 1)),
+            np.zeros((1, 0)),
+            np.zeros((1, 0)),
+            np.ones((1, 1)),
+            Cz=np.ones((1, 1)),
+        ).to_control()

@@ -36,8 +36,9 @@ def test_one_sub_interval_is_the_per_sample_discrete_problem(loop):
 
 def test_the_approximation_settles_as_the_oversampling_grows(loop):
     plant, design = loop
-    values = [r.norm for r in sampled_data_convergence(plant, design.controller, 0.2,
-                                                       (2, 4, 8, 16, 32))]  # fmt: skip
+    values = [
+        r.norm for r in sampled_data_convergence(plant, design.controller, 0.2, (2, 4, 8, 16, 32))
+    ]
     steps = np.abs(np.diff(values))
     assert steps[-1] < steps[0] / 4
     assert values[-1] == pytest.approx(values[-2], rel=1e-3)
@@ -48,10 +49,12 @@ def test_the_approximation_settles_as_the_oversampling_grows(loop):
 def test_the_sampled_data_norm_tends_to_the_continuous_gamma(loop):
     plant, design = loop
     gaps = [
-        abs(sampled_data_norm(plant, design.controller, dt, oversampling=8).norm
-            - design.gamma_verified)
+        abs(
+            sampled_data_norm(plant, design.controller, dt, oversampling=8).norm
+            - design.gamma_verified
+        )
         for dt in (0.05, 0.01, 0.002)
-    ]  # fmt: skip
+    ]
     assert gaps[0] > gaps[1] > gaps[2]
     assert gaps[2] <= 1e-3 * design.gamma_verified
     stable = sampled_data_norm(plant, design.controller, 0.01)

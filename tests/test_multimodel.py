@@ -31,8 +31,9 @@ def member(theta: float, seed: int = 5):
 
 
 def weighted(theta: float):
-    return weighted_plant(member(theta), u=0.3, e=makeweight(10.0, 1.0, 0.1),
-                          z=first_order(2.0, 3.0, 0.2), noise=0.05)  # fmt: skip
+    return weighted_plant(
+        member(theta), u=0.3, e=makeweight(10.0, 1.0, 0.1), z=first_order(2.0, 3.0, 0.2), noise=0.05
+    )
 
 
 VERTICES = (0.0, -1.0, 1.0)

@@ -111,8 +111,11 @@ def test_batched_freqresp_equals_per_frequency_solves_and_scipy(n, m, p, seed):
     omega = np.concatenate([[0.0, np.inf], np.geomspace(1e-2, 1e3, 300), [np.inf]])
     got = freqresp(A, B, C, D, omega)
     for k in (0, 1, 7, 150, 301, 302):
-        want = D if not np.isfinite(omega[k]) or n == 0 else (
-            C @ scipy.linalg.solve(1j * omega[k] * np.eye(n) - A, B) + D)  # fmt: skip
+        want = (
+            D
+            if not np.isfinite(omega[k]) or n == 0
+            else (C @ scipy.linalg.solve(1j * omega[k] * np.eye(n) - A, B) + D)
+        )
         np.testing.assert_allclose(got[k], want, rtol=1e-12, atol=1e-12)
     finite = np.isfinite(omega)
     for i in range(p):
@@ -135,9 +138,14 @@ def test_bad_input_names_the_matrix():
 
 @pytest.mark.parametrize(
     ("seed", "n", "m", "p", "floor"),
-    [(9738, 5, 1, 1, 0.1), (9738, 5, 1, 2, 1e-3), (2274771062, 4, 2, 2, 0.1),
-     (1506947574, 8, 1, 2, 0.1), (3277428663, 2, 2, 2, 1e-3)],
-)  # fmt: skip
+    [
+        (9738, 5, 1, 1, 0.1),
+        (9738, 5, 1, 2, 1e-3),
+        (2274771062, 4, 2, 2, 0.1),
+        (1506947574, 8, 1, 2, 0.1),
+        (3277428663, 2, 2, 2, 1e-3),
+    ],
+)
 def test_regressions_near_sigma_d_and_at_sharp_peaks(seed, n, m, p, floor):
     # Cases hypothesis found: a level near σ̄(D) (ill-conditioned Hamiltonian), an odd
     # number of crossings, and a sharp peak between nearly coalescing crossings.

@@ -17,15 +17,23 @@ from fdcontrol.systems.plant import Plant
 def _random_plant(rng: np.random.Generator, n=4, nu=2, nd=3, nf=1, ny=3, nz=2) -> Plant:
     r = rng.standard_normal
     return Plant(
-        r((n, n)), r((n, nu)), r((n, nd)), r((n, nf)),
-        r((ny, n)), r((ny, nu)), r((ny, nd)), r((ny, nf)),
-        r((nz, n)), r((nz, nu)), r((nz, nd)),
+        r((n, n)),
+        r((n, nu)),
+        r((n, nd)),
+        r((n, nf)),
+        r((ny, n)),
+        r((ny, nu)),
+        r((ny, nd)),
+        r((ny, nf)),
+        r((nz, n)),
+        r((nz, nu)),
+        r((nz, nd)),
         name="random",
         output_names=[f"s{i}" for i in range(ny)],
         output_units=[f"unit{i}" for i in range(ny)],
         input_names=[f"act{j}" for j in range(nu)],
         input_units=["N"] * nu,
-    )  # fmt: skip
+    )
 
 
 # ---------------------------------------------------------------- construction

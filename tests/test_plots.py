@@ -21,17 +21,27 @@ def _plant_and_controller(seed: int = 0):
     rng = np.random.default_rng(seed)
     n, nu, nd, nf, ny, nz, nk = 3, 1, 2, 2, 2, 1, 2
     plant = fdcontrol.Plant(
-        A=rng.normal(size=(n, n)) - 3 * np.eye(n), B=rng.normal(size=(n, nu)),
-        Bd=rng.normal(size=(n, nd)), Bf=rng.normal(size=(n, nf)), C=rng.normal(size=(ny, n)),
-        Df=rng.normal(size=(ny, nf)), Cz=rng.normal(size=(nz, n)),
-        Dzd=rng.normal(size=(nz, nd)), output_names=("acc", "defl"), input_names=("F",),
-    )  # fmt: skip
+        A=rng.normal(size=(n, n)) - 3 * np.eye(n),
+        B=rng.normal(size=(n, nu)),
+        Bd=rng.normal(size=(n, nd)),
+        Bf=rng.normal(size=(n, nf)),
+        C=rng.normal(size=(ny, n)),
+        Df=rng.normal(size=(ny, nf)),
+        Cz=rng.normal(size=(nz, n)),
+        Dzd=rng.normal(size=(nz, nd)),
+        output_names=("acc", "defl"),
+        input_names=("F",),
+    )
     controller = fdcontrol.ObserverController(
-        a=rng.normal(size=(nk, nk)) - 4 * np.eye(nk), b_u=rng.normal(size=(nk, nu)),
-        b_y=rng.normal(size=(nk, ny)), c=0.05 * rng.normal(size=(nu, nk)),
-        d=0.05 * rng.normal(size=(nu, ny)), c_r=rng.normal(size=(nf, nk)),
-        d_ru=rng.normal(size=(nf, nu)), d_ry=rng.normal(size=(nf, ny)),
-    )  # fmt: skip
+        a=rng.normal(size=(nk, nk)) - 4 * np.eye(nk),
+        b_u=rng.normal(size=(nk, nu)),
+        b_y=rng.normal(size=(nk, ny)),
+        c=0.05 * rng.normal(size=(nu, nk)),
+        d=0.05 * rng.normal(size=(nu, ny)),
+        c_r=rng.normal(size=(nf, nk)),
+        d_ru=rng.normal(size=(nf, nu)),
+        d_ry=rng.normal(size=(nf, ny)),
+    )
     return plant, controller
 
 
@@ -68,8 +78,9 @@ def test_singular_value_lines_equal_scipy_and_gamma_is_drawn():
     assert set(lines) == {"σ̄(T_zd)", "σ̄(T_zf)", "σ̄(T_ed)", "σ̄(T_ef)", "γ = 2.5"}
     for label, (outputs, inputs) in plots.BLOCKS.items():
         omega, sigma = lines[f"σ̄({label})"]
-        np.testing.assert_allclose(sigma, _control_sigma(*loop.block(outputs, inputs), omega),
-                                   rtol=1e-9)  # fmt: skip
+        np.testing.assert_allclose(
+            sigma, _control_sigma(*loop.block(outputs, inputs), omega), rtol=1e-9
+        )
     np.testing.assert_array_equal(lines["γ = 2.5"][1], [2.5, 2.5])
     plt.close(fig)
 

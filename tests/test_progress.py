@@ -29,10 +29,13 @@ def test_gamma_table_reports_each_row_before_computing_the_next(monkeypatch):
     )
     assert rows == ["row of a", "row of b", "row of c"]
     assert events == [
-        ("computed", "a"), ("reported", 1, 3, "row of a"),
-        ("computed", "b"), ("reported", 2, 3, "row of b"),
-        ("computed", "c"), ("reported", 3, 3, "row of c"),
-    ]  # fmt: skip
+        ("computed", "a"),
+        ("reported", 1, 3, "row of a"),
+        ("computed", "b"),
+        ("reported", 2, 3, "row of b"),
+        ("computed", "c"),
+        ("reported", 3, 3, "row of c"),
+    ]
 
 
 def _print_calls(path: Path) -> list[int]:

@@ -91,9 +91,14 @@ def _printed(key: str) -> tuple[np.ndarray, np.ndarray]:
     rows = [line.split() for line in text.strip().splitlines()]
     value = np.array([[float(Decimal(e) * Decimal(scale)) for e in r] for r in rows])
     half = np.array(
-        [[float(Decimal(5).scaleb(Decimal(e).as_tuple().exponent - 1) * Decimal(scale)) for e in r]
-         for r in rows]
-    )  # fmt: skip
+        [
+            [
+                float(Decimal(5).scaleb(Decimal(e).as_tuple().exponent - 1) * Decimal(scale))
+                for e in r
+            ]
+            for r in rows
+        ]
+    )
     return value, half
 
 
@@ -240,8 +245,11 @@ def test_energy_balance(params, seed):
     p = params
     x = np.random.default_rng(seed).standard_normal(10)
     weights = [
-        p.body_mass, p.body_pitch_inertia, p.bogie_mass, p.bogie_mass,
-    ]  # fmt: skip
+        p.body_mass,
+        p.body_pitch_inertia,
+        p.bogie_mass,
+        p.bogie_mass,
+    ]
     # E = ½ Σ m v² + ½ ks Σ (Z3i − Z2i)² + ½ kr Σ (Z2i − Z1i)² + ½ kp Σ (Z1i − Z0i)²
     energy = np.zeros((10, 10))
     energy[range(4), range(4)] = weights
@@ -340,16 +348,26 @@ def test_common_mode_actuation_cannot_move_pitch_modes():
     w, v = np.linalg.eigh(m)
     anti = v[:, w < 0]  # orthonormal basis of the antisymmetric subspace
     pitch_modes = list(np.linalg.eigvals(anti.T @ p.A @ anti).astype(complex))
-    common = p.replace(B=p.B @ [[1.0], [1.0]], D=p.D @ [[1.0], [1.0]], Dz=p.Dz @ [[1.0], [1.0]],
-                       input_names=["U"], input_units=["N"])  # fmt: skip
+    common = p.replace(
+        B=p.B @ [[1.0], [1.0]],
+        D=p.D @ [[1.0], [1.0]],
+        Dz=p.Dz @ [[1.0], [1.0]],
+        input_names=["U"],
+        input_units=["N"],
+    )
     found = common.uncontrollable_modes()
     assert len(found) == 5
     for lam in pitch_modes:
         assert min(abs(f - lam) for f in found) < 1e-6 * abs(lam)
     assert common.is_stabilizable()  # those modes are stable (A is Hurwitz)
-    summed = p.replace(C=[[1.0, 1.0, 0.0, 0.0]] @ p.C, D=[[1.0, 1.0, 0.0, 0.0]] @ p.D,
-                       Dd=np.zeros((1, 2)), Df=np.zeros((1, 2)),
-                       output_names=["sum"], output_units=["m/s^2"])  # fmt: skip
+    summed = p.replace(
+        C=[[1.0, 1.0, 0.0, 0.0]] @ p.C,
+        D=[[1.0, 1.0, 0.0, 0.0]] @ p.D,
+        Dd=np.zeros((1, 2)),
+        Df=np.zeros((1, 2)),
+        output_names=["sum"],
+        output_units=["m/s^2"],
+    )
     assert len(summed.unobservable_modes()) == 5 and summed.is_detectable()
 
 

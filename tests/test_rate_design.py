@@ -137,8 +137,12 @@ def test_replay_applies_no_sample_time_rule_to_a_discrete_design(made, tmp_path,
     csv = "\n".join(rows) + "\n"
 
     def warnings(path) -> list[str]:
-        out = subprocess.run([replay_binary, "--controller", path, "--input", "-"],
-                             input=csv, capture_output=True, text=True)  # fmt: skip
+        out = subprocess.run(
+            [replay_binary, "--controller", path, "--input", "-"],
+            input=csv,
+            capture_output=True,
+            text=True,
+        )
         assert out.returncode == 0, out.stderr
         return [line for line in out.stderr.splitlines() if "too slow" in line]
 

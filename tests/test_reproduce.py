@@ -26,8 +26,9 @@ def run(tmp_path_factory, replay_binary):
     mp = pytest.MonkeyPatch()
     mp.setenv("FDCONTROL_REPLAY", str(replay_binary))
     try:
-        yield reproduce(out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append,
-                        rates=(1000.0,))  # fmt: skip
+        yield reproduce(
+            out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append, rates=(1000.0,)
+        )
     finally:
         mp.undo()
 
@@ -96,14 +97,31 @@ def test_outputs_are_consistent(run):
 def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     report = json.loads(run.files["report.json"].read_text())
     assert list(report) == [
-        "fdcontrol_version", "seed", "plant", "gamma_table", "gamma_paper", "vehicle_plant",
-        "design", "rate_design", "simulation", "ride", "detection", "residual_tracking", "files",
-        "replay", "weighted", "track_delay", "operating_range", "design_plots", "sensor_faults",
-        "sample_rates", "steps", "status",
-    ]  # fmt: skip
+        "fdcontrol_version",
+        "seed",
+        "plant",
+        "gamma_table",
+        "gamma_paper",
+        "vehicle_plant",
+        "design",
+        "rate_design",
+        "simulation",
+        "ride",
+        "detection",
+        "residual_tracking",
+        "files",
+        "replay",
+        "weighted",
+        "track_delay",
+        "operating_range",
+        "design_plots",
+        "sensor_faults",
+        "sample_rates",
+        "steps",
+        "status",
+    ]
     assert report == json.loads(json.dumps(run.report))
-    assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors",
-                                     "residuals_inprocess"]  # fmt: skip
+    assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors", "residuals_inprocess"]
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
@@ -246,8 +264,10 @@ def test_cli_summary_prints_files_and_total_time(run, capsys):
     out = capsys.readouterr().out
     assert "wrote:" in out and "report.json" in out
     running = run.sections.rate_design
-    assert (f"controller that runs: designed for {running.rate_hz:g} Hz, gamma verified "
-            f"{running.gamma_verified:.4g} per sample") in out  # fmt: skip
+    assert (
+        f"controller that runs: designed for {running.rate_hz:g} Hz, gamma verified "
+        f"{running.gamma_verified:.4g} per sample"
+    ) in out
     total = sum(step.seconds for step in run.steps)
     assert f"time: {total:.1f} s in {len(run.steps)} steps" in out
 
@@ -259,8 +279,9 @@ def test_sensor_fault_evaluation_calibrates_and_detects_bias_faults(run):
     cal = ev["calibration"]
     assert cal["runs"]["calibration"] >= 10 / (1 - np.exp(-cal["false_alarm_rate"] * 9 / 3600))
     for sensor in (2, 3):
-        rows = sorted((d for d in ev["detections"] if d["sensor"] == sensor),
-                      key=lambda d: d["size"])  # fmt: skip
+        rows = sorted(
+            (d for d in ev["detections"] if d["sensor"] == sensor), key=lambda d: d["size"]
+        )
         assert [d["size"] for d in rows] == [0.001, 0.003, 0.01]
         delays = [d["median_delay"] for d in rows]
         assert delays == sorted(delays, reverse=True)  # larger faults are found sooner

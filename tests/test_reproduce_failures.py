@@ -54,8 +54,13 @@ def test_without_matplotlib_the_command_stops_before_the_first_step(tmp_path, re
     env = {**os.environ, "FDCONTROL_REPLAY": str(replay_binary)}
     done = subprocess.run(
         [sys.executable, "-c", WITHOUT_MATPLOTLIB, "reproduce", "--quick", "--out", str(out)],
-        capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300, check=False,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+    )
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines() == error_lines(done.stderr)  # nothing else

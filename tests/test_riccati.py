@@ -229,8 +229,9 @@ def test_regular_paper_not_worse_than_slicot():
     A, B, C, D, nmeas, ncon = generalized_ss(p)
     out = slycot.sb10ad(A.shape[0], B.shape[1], C.shape[0], ncon, nmeas, 10.0, A, B, C, D, job=3)
     nu = p.B.shape[1]
-    k = IoController(a=out[1], b_y=out[2], c=out[3][:nu], d=out[4][:nu], c_r=out[3][nu:],
-                     d_ry=out[4][nu:])  # fmt: skip
+    k = IoController(
+        a=out[1], b_y=out[2], c=out[3][:nu], d=out[4][:nu], c_r=out[3][nu:], d_ry=out[4][nu:]
+    )
     max_re, slicot_norm, _ = loop_norm(plant, k)
     assert max_re < 0
     assert sol.gamma_opt <= out[0] * (1 + 1e-6)

@@ -301,9 +301,15 @@ def test_discrete_poles_are_those_of_the_runtime_state_recursion():
 
 def test_a_static_discrete_controller_has_no_poles_and_fastest_mode_zero():
     k = DiscreteController(
-        a=np.zeros((0, 0)), b_u=np.zeros((0, 1)), b_y=np.zeros((0, 2)), c=np.zeros((1, 0)),
-        d=np.ones((1, 2)), c_r=np.zeros((1, 0)), d_ru=np.zeros((1, 1)), d_ry=np.zeros((1, 2)),
+        a=np.zeros((0, 0)),
+        b_u=np.zeros((0, 1)),
+        b_y=np.zeros((0, 2)),
+        c=np.zeros((1, 0)),
+        d=np.ones((1, 2)),
+        c_r=np.zeros((1, 0)),
+        d_ru=np.zeros((1, 1)),
+        d_ry=np.zeros((1, 2)),
         dt=0.01,
-    )  # fmt: skip
+    )
     assert k.poles().size == 0
     assert k.fastest_mode() == 0.0

@@ -23,19 +23,28 @@ def make_pair(seed: int = 0):
     rng = np.random.default_rng(seed)
     n, nu, nd, nf, ny, nz, nk, nr = 3, 1, 2, 1, 3, 2, 2, 2
     plant = Plant(
-        A=rng.standard_normal((n, n)) - 3 * np.eye(n), B=rng.standard_normal((n, nu)),
-        Bd=rng.standard_normal((n, nd)), Bf=rng.standard_normal((n, nf)),
-        C=rng.standard_normal((ny, n)), D=0.4 * rng.standard_normal((ny, nu)),
-        Dd=0.1 * rng.standard_normal((ny, nd)), Df=rng.standard_normal((ny, nf)),
-        Cz=rng.standard_normal((nz, n)), Dz=rng.standard_normal((nz, nu)),
+        A=rng.standard_normal((n, n)) - 3 * np.eye(n),
+        B=rng.standard_normal((n, nu)),
+        Bd=rng.standard_normal((n, nd)),
+        Bf=rng.standard_normal((n, nf)),
+        C=rng.standard_normal((ny, n)),
+        D=0.4 * rng.standard_normal((ny, nu)),
+        Dd=0.1 * rng.standard_normal((ny, nd)),
+        Df=rng.standard_normal((ny, nf)),
+        Cz=rng.standard_normal((nz, n)),
+        Dz=rng.standard_normal((nz, nu)),
         Dzd=rng.standard_normal((nz, nd)),
-    )  # fmt: skip
+    )
     controller = ObserverController(
-        a=rng.standard_normal((nk, nk)) - 2 * np.eye(nk), b_u=rng.standard_normal((nk, nu)),
-        b_y=0.3 * rng.standard_normal((nk, ny)), c=0.3 * rng.standard_normal((nu, nk)),
-        d=0.5 * rng.standard_normal((nu, ny)), c_r=rng.standard_normal((nr, nk)),
-        d_ru=rng.standard_normal((nr, nu)), d_ry=rng.standard_normal((nr, ny)),
-    )  # fmt: skip
+        a=rng.standard_normal((nk, nk)) - 2 * np.eye(nk),
+        b_u=rng.standard_normal((nk, nu)),
+        b_y=0.3 * rng.standard_normal((nk, ny)),
+        c=0.3 * rng.standard_normal((nu, nk)),
+        d=0.5 * rng.standard_normal((nu, ny)),
+        c_r=rng.standard_normal((nr, nk)),
+        d_ru=rng.standard_normal((nr, nu)),
+        d_ry=rng.standard_normal((nr, ny)),
+    )
     d = rng.standard_normal((N, nd))
     return plant, controller, d
 
@@ -67,11 +76,13 @@ def run(faults, seed=0):
 
 
 def test_additive_models_by_hand():
-    out = run([
-        sf.bias(0, 0.3, 0.1, until=0.2),
-        sf.drift(1, 2.0, 0.15, direction=-1),
-        sf.intermittent(2, 0.5, 0.05, period=0.04, width=0.02, until=0.3),
-    ])  # fmt: skip
+    out = run(
+        [
+            sf.bias(0, 0.3, 0.1, until=0.2),
+            sf.drift(1, 2.0, 0.15, direction=-1),
+            sf.intermittent(2, 0.5, 0.05, period=0.04, width=0.02, until=0.3),
+        ]
+    )
     t = np.arange(N) * DT
     fault = out.sensor_fault
     np.testing.assert_allclose(

@@ -39,8 +39,7 @@ def test_candidates_are_what_they_say_in_a_free_response():
     plant = subset_plant([s.name for s in CANDIDATES], faults=(), noise=False)
     x0 = np.random.default_rng(1).normal(size=plant.n) * 1e-2
     dt = 1e-4
-    sim = simulate_open_loop(plant, np.zeros((400, plant.nd)), None, None, dt, method="rk4",
-                             x0=x0)  # fmt: skip
+    sim = simulate_open_loop(plant, np.zeros((400, plant.nd)), None, None, dt, method="rk4", x0=x0)
     x, y = sim.x, sim.y
     col = {name: i for i, name in enumerate(plant.output_names)}
     st = {name: x[:, i] for i, name in enumerate(STATE_NAMES)}
@@ -58,8 +57,9 @@ def test_candidates_are_what_they_say_in_a_free_response():
         scale = np.max(np.abs(central))
         assert np.max(np.abs(y[1:-1, col[name]] - central)) <= 1e-4 * scale, name
     # kinematics of the state definition: (Z3l - Z1l)' = Z3c' - l θ' - Z1l'
-    np.testing.assert_allclose(y[:, col["Zl'"]], st["Z3c'"] - l_arm * st["theta'"] - st["Z1l'"],
-                               rtol=1e-12, atol=1e-15)  # fmt: skip
+    np.testing.assert_allclose(
+        y[:, col["Zl'"]], st["Z3c'"] - l_arm * st["theta'"] - st["Z1l'"], rtol=1e-12, atol=1e-15
+    )
     np.testing.assert_array_equal(y[:, col["theta'"]], st["theta'"])
     np.testing.assert_array_equal(y[:, col["Zl"]], st["Z3l-Z1l"])
 
@@ -81,8 +81,7 @@ def test_noise_channels_carry_the_density_over_the_track_density():
         plant.Dd[:, 2:], np.diag([ACCELEROMETER_NOISE / root, DEFLECTION_NOISE / root])
     )
     assert not np.any(plant.Bd[:, 2:]) and not np.any(plant.Dzd[:, 2:])
-    quiet = subset_plant(["Z3c''", "Zl"], faults=["Zl"],
-                         catalogue=candidates(noise={"Z3c''": 0.0}))  # fmt: skip
+    quiet = subset_plant(["Z3c''", "Zl"], faults=["Zl"], catalogue=candidates(noise={"Z3c''": 0.0}))
     assert quiet.disturbance_names == ("Z0l'", "Z0r'", "n_Zl")
 
 

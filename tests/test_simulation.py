@@ -146,9 +146,15 @@ def test_rk4_loop_matches_solve_ivp_with_fourth_order_error():
     want = ivp_reference(plant, k, d, f, dt, x0, xh0)
     coarse = simulate(plant, k, d, f, dt, method="rk4", x0=x0, xhat0=xh0)
     fine = simulate(
-        plant, k, np.repeat(d, 2, axis=0), np.repeat(f, 2, axis=0), dt / 2,
-        method="rk4", x0=x0, xhat0=xh0,
-    )  # fmt: skip
+        plant,
+        k,
+        np.repeat(d, 2, axis=0),
+        np.repeat(f, 2, axis=0),
+        dt / 2,
+        method="rk4",
+        x0=x0,
+        xhat0=xh0,
+    )
     check_fourth_order(np.hstack([coarse.x, coarse.xhat]), np.hstack([fine.x, fine.xhat]), want)
     # Outputs at t_k follow from the states at t_k exactly as in eqs. (2)-(4).
     for i in (0, 37, 99):
@@ -210,9 +216,13 @@ def test_open_loop_rk4_matches_solve_ivp_and_passive_plant_takes_no_u():
     for dk in d:
         xs.append(x)
         sol = scipy.integrate.solve_ivp(
-            lambda _t, s, dk=dk: plant.A @ s + plant.Bd @ dk, (0, dt), x,
-            method="DOP853", rtol=1e-12, atol=1e-12,
-        )  # fmt: skip
+            lambda _t, s, dk=dk: plant.A @ s + plant.Bd @ dk,
+            (0, dt),
+            x,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-12,
+        )
         x = sol.y[:, -1]
     fine = simulate_open_loop(
         plant, np.repeat(d, 2, axis=0), None, None, dt / 2, method="rk4", x0=x0
@@ -248,20 +258,34 @@ def test_bad_inputs_name_the_argument():
             "DiscreteController",
         ),
         (
-            lambda: simulate(plant, k.replace(b_y=np.ones((2, 3)), d=np.ones((1, 3)),
-                                              d_ry=np.ones((2, 3))), d, f, 0.01),
+            lambda: simulate(
+                plant,
+                k.replace(b_y=np.ones((2, 3)), d=np.ones((1, 3)), d_ry=np.ones((2, 3))),
+                d,
+                f,
+                0.01,
+            ),
             errors.ShapeError,
             "ny of the plant",
         ),
-        (lambda: simulate_open_loop(plant, d, None, f, 0.01, method="x"), errors.ParameterError,
-         "method"),
+        (
+            lambda: simulate_open_loop(plant, d, None, f, 0.01, method="x"),
+            errors.ParameterError,
+            "method",
+        ),
         (lambda: simulate_open_loop(plant, None, None, None, 0.01), errors.InputError, "`d`"),
-        (lambda: simulate_open_loop(plant, d, np.ones((19, 1)), f, 0.01), errors.ShapeError,
-         r"`u`.*\(20, 1\)"),
+        (
+            lambda: simulate_open_loop(plant, d, np.ones((19, 1)), f, 0.01),
+            errors.ShapeError,
+            r"`u`.*\(20, 1\)",
+        ),
         (lambda: simulate_open_loop(plant, d, None, f, np.inf), errors.ParameterError, "`dt`"),
-        (lambda: simulate_open_loop(plant, d, None, f, 0.01, x0=np.ones(2)), errors.ShapeError,
-         "`x0`"),
-    ]  # fmt: skip
+        (
+            lambda: simulate_open_loop(plant, d, None, f, 0.01, x0=np.ones(2)),
+            errors.ShapeError,
+            "`x0`",
+        ),
+    ]
     for call, cls, match in cases:
         with pytest.raises(cls, match=match):
             call()

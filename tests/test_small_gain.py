@@ -15,8 +15,9 @@ from fdcontrol.weighted.weights import first_order, makeweight
 
 
 def weighted(theta: float):
-    return weighted_plant(member(theta), u=0.3, e=makeweight(10.0, 1.0, 0.1),
-                          z=first_order(2.0, 3.0, 0.2), noise=0.05)  # fmt: skip
+    return weighted_plant(
+        member(theta), u=0.3, e=makeweight(10.0, 1.0, 0.1), z=first_order(2.0, 3.0, 0.2), noise=0.05
+    )
 
 
 def test_certificate_holds_at_every_vertex_and_between():
@@ -47,8 +48,13 @@ def test_one_vertex_is_the_nominal_design():
 
 
 def test_vertices_off_one_segment_are_refused():
-    other = weighted_plant(member(0.0, seed=6), u=0.3, e=makeweight(10.0, 1.0, 0.1),
-                           z=first_order(2.0, 3.0, 0.2), noise=0.05)  # fmt: skip
+    other = weighted_plant(
+        member(0.0, seed=6),
+        u=0.3,
+        e=makeweight(10.0, 1.0, 0.1),
+        z=first_order(2.0, 3.0, 0.2),
+        noise=0.05,
+    )
     with pytest.raises(InputError, match="not on the segment"):
         segment([weighted(-1.0), weighted(1.0), other])
     assert segment([weighted(-1.0), weighted(1.0), weighted(0.5)]).thetas == pytest.approx(

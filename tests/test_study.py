@@ -32,8 +32,9 @@ from fdcontrol_railway.vehicle import vehicle_plant
 
 #: Two cheap designs and one task that raises at once: d_ru of 1 x 2 fits the single-fault
 #: hypotheses (nf = 1) and not the deflection one (nf = 2).
-SMALL = StudyConfig(subsets=(("Zl", "Zr"),), include_paper=False, duration=1.0,
-                    synthesis={"d_ru": ((0.0, 0.0),)})  # fmt: skip
+SMALL = StudyConfig(
+    subsets=(("Zl", "Zr"),), include_paper=False, duration=1.0, synthesis={"d_ru": ((0.0, 0.0),)}
+)
 TIMING = {"design_seconds", "seconds"}
 
 
@@ -45,8 +46,9 @@ def _comparable(rows) -> list:
         rec.pop("seconds"), rec.pop("cached")
         if rec["design"]:
             rec["design"] = {k: v for k, v in rec["design"].items() if k not in TIMING}
-            rec["design"]["ride"] = {k: v for k, v in rec["design"]["ride"].items()
-                                     if k not in TIMING}  # fmt: skip
+            rec["design"]["ride"] = {
+                k: v for k, v in rec["design"]["ride"].items() if k not in TIMING
+            }
         out.append(rec)
     return out
 
@@ -74,8 +76,9 @@ def test_plan_says_why_a_row_cannot_work():
 
 
 def test_paper_sensors_equal_a_direct_synthesize_call():
-    config = StudyConfig(subsets=(PAPER_SENSORS,), hypotheses=("deflection",), noise=False,
-                         duration=1.0)  # fmt: skip
+    config = StudyConfig(
+        subsets=(PAPER_SENSORS,), hypotheses=("deflection",), noise=False, duration=1.0
+    )
     (row,) = run_study(config, scheduler="serial")
     direct = synthesize(vehicle_plant())
     v = row.result.value
@@ -87,8 +90,10 @@ def test_paper_sensors_equal_a_direct_synthesize_call():
         (c.hinf_zd, c.hinf_zf, c.hinf_e), rel=1e-9
     )
     assert v["method"] == direct.method
-    assert v["ride"] == {**ride_comfort(vehicle_plant(), direct, 1.0, 0),
-                         "seconds": v["ride"]["seconds"]}  # fmt: skip
+    assert v["ride"] == {
+        **ride_comfort(vehicle_plant(), direct, 1.0, 0),
+        "seconds": v["ride"]["seconds"],
+    }
 
 
 def test_local_cluster_gives_the_serial_table_and_reports_the_raising_task(tmp_path):

@@ -95,8 +95,7 @@ def test_resume_never_recomputes_a_finished_task(tmp_path):
     assert len(store.load()) == 4 and store.skipped_lines == 1
     again = run_sweep(operator.truediv, tasks, store=path, scheduler="serial")
     assert all(r.cached for r in again)
-    retried = run_sweep(operator.truediv, tasks, store=path, scheduler="serial",
-                        retry_failed=True)  # fmt: skip
+    retried = run_sweep(operator.truediv, tasks, store=path, scheduler="serial", retry_failed=True)
     assert [r.cached for r in retried] == [True, False, True, True]
 
 
@@ -139,8 +138,7 @@ def test_local_cluster_gives_the_serial_table(tmp_path):
     serial = run_sweep(operator.truediv, tasks, scheduler="serial")
     with local_cluster(2) as cluster, Client(cluster) as client:
         assert len(client.scheduler_info()["workers"]) == 2
-        parallel = run_sweep(operator.truediv, tasks, store=tmp_path / "r.jsonl",
-                             scheduler=client)  # fmt: skip
+        parallel = run_sweep(operator.truediv, tasks, store=tmp_path / "r.jsonl", scheduler=client)
     assert [(r.key, r.ok, r.value, r.error) for r in parallel] == [
         (r.key, r.ok, r.value, r.error) for r in serial
     ]

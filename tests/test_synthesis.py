@@ -218,5 +218,10 @@ def test_loop_shift_margin_is_the_smallest_singular_value():
 @pytest.mark.parametrize("solver", ["CLARABEL", "SCS"])
 def test_a_setting_the_cvxpy_solver_does_not_take_is_a_parameter_error(solver):
     with pytest.raises(errors.ParameterError, match=f"solver_options.*{solver}.*bogus_setting"):
-        _synthesize(paper_plant(), method="lmi", backend="cvxpy", solver=solver,
-                    solver_options={"bogus_setting": 1})  # fmt: skip
+        _synthesize(
+            paper_plant(),
+            method="lmi",
+            backend="cvxpy",
+            solver=solver,
+            solver_options={"bogus_setting": 1},
+        )

@@ -383,9 +383,12 @@ def test_each_region_lmi_is_exact_for_a_normal_matrix(region, inside):
     rad/s, damping 1/√5), each region LMI holds exactly when the poles lie in the region."""
     a = np.array([[-1.0, 2.0], [-2.0, -1.0]])
     blocks = Lmi12Blocks(
-        a=cp.Constant(a), b=cp.Constant(0.0), c=cp.Constant(0.0), d=cp.Constant(0.0),
+        a=cp.Constant(a),
+        b=cp.Constant(0.0),
+        c=cp.Constant(0.0),
+        d=cp.Constant(0.0),
         x=cp.Constant(np.eye(2)),
-    )  # fmt: skip
+    )
     (con,) = region_constraints(region, blocks, 0.0)
     assert (float(np.max(con.residual)) <= 1e-12) == inside
 
@@ -457,9 +460,13 @@ def test_map_back_with_d_zero_is_the_identity_and_stabilizing_bu_is_hurwitz(prob
 
 def test_loop_shift_back_refuses_an_ill_posed_loop():
     k = IoController(
-        a=-np.eye(1), b_y=np.ones((1, 1)), c=np.ones((1, 1)), d=-np.ones((1, 1)),
-        c_r=np.zeros((0, 1)), d_ry=np.zeros((0, 1)),
-    )  # fmt: skip
+        a=-np.eye(1),
+        b_y=np.ones((1, 1)),
+        c=np.ones((1, 1)),
+        d=-np.ones((1, 1)),
+        c_r=np.zeros((0, 1)),
+        d_ry=np.zeros((0, 1)),
+    )
     with pytest.raises(errors.SynthesisError, match="singular"):
         syn.loop_shift_back(k, np.ones((1, 1)))  # I + D̂₀ D = 0
 
@@ -479,9 +486,11 @@ def test_certify_agrees_with_a_dense_frequency_sweep():
     omegas = np.unique(np.concatenate(grid))
     omegas = omegas[np.isfinite(omegas)]
     for (out, inp), norm in {
-        ("ze", "df"): c.gamma_verified, ("z", "d"): c.hinf_zd,
-        ("z", "f"): c.hinf_zf, ("e", "df"): c.hinf_e,
-    }.items():  # fmt: skip
+        ("ze", "df"): c.gamma_verified,
+        ("z", "d"): c.hinf_zd,
+        ("z", "f"): c.hinf_zf,
+        ("e", "df"): c.hinf_e,
+    }.items():
         peak, _ = _sweep_peak(*loop.block(out, inp), omegas)
         assert peak <= norm * (1 + 1e-8), (out, inp)
         assert peak >= norm * (1 - 1e-3), (out, inp)

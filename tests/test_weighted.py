@@ -39,10 +39,19 @@ def small_plant(seed: int = 3) -> Plant:
     """A stable random plant with ``D != 0`` (n = 4, nu = 2, nd = 2, nf = 1, ny = 3, nz = 2)."""
     g = np.random.default_rng(seed).standard_normal
     return Plant(
-        A=g((4, 4)) - 3.0 * np.eye(4), B=g((4, 2)), Bd=g((4, 2)), Bf=g((4, 1)), C=g((3, 4)),
-        D=0.3 * g((3, 2)), Dd=g((3, 2)), Df=g((3, 1)), Cz=g((2, 4)), Dz=g((2, 2)),
-        Dzd=g((2, 2)), name="small",
-    )  # fmt: skip
+        A=g((4, 4)) - 3.0 * np.eye(4),
+        B=g((4, 2)),
+        Bd=g((4, 2)),
+        Bf=g((4, 1)),
+        C=g((3, 4)),
+        D=0.3 * g((3, 2)),
+        Dd=g((3, 2)),
+        Df=g((3, 1)),
+        Cz=g((2, 4)),
+        Dz=g((2, 2)),
+        Dzd=g((2, 2)),
+        name="small",
+    )
 
 
 def weights():
@@ -59,9 +68,13 @@ def weights():
 def plant_blocks(p: Plant, om: float) -> dict[str, np.ndarray]:
     r = lambda b, c, d: response(p.A, b, c, d, om)  # noqa: E731
     return {
-        "zd": r(p.Bd, p.Cz, p.Dzd), "zu": r(p.B, p.Cz, p.Dz), "zf": r(p.Bf, p.Cz, 0 * p.Cz @ p.Bf),
-        "yd": r(p.Bd, p.C, p.Dd), "yu": r(p.B, p.C, p.D), "yf": r(p.Bf, p.C, p.Df),
-    }  # fmt: skip
+        "zd": r(p.Bd, p.Cz, p.Dzd),
+        "zu": r(p.B, p.Cz, p.Dz),
+        "zf": r(p.Bf, p.Cz, 0 * p.Cz @ p.Bf),
+        "yd": r(p.Bd, p.C, p.Dd),
+        "yu": r(p.B, p.C, p.D),
+        "yf": r(p.Bf, p.C, p.Df),
+    }
 
 
 def test_augmented_response_is_the_product_of_its_parts():
@@ -73,20 +86,37 @@ def test_augmented_response_is_the_product_of_its_parts():
         g = plant_blocks(p, om)
         wz, wu, we = (wresp(w[k], om) for k in ("W_z", "W_u", "W_e"))
         wd, wf, wn = (wresp(w[k], om) for k in ("W_d", "W_f", "W_n"))
-        full = response(aug.A, np.hstack([aug.B1, aug.B2]), np.vstack([aug.C1, aug.C2]),
-                        np.block([[aug.D11, aug.D12], [aug.D21, aug.D22]]), om)  # fmt: skip
+        full = response(
+            aug.A,
+            np.hstack([aug.B1, aug.B2]),
+            np.vstack([aug.C1, aug.C2]),
+            np.block([[aug.D11, aug.D12], [aug.D21, aug.D22]]),
+            om,
+        )
         nz, nuw, ne, nd0, nv = aug.nz, aug.nu, aug.ne, aug.nd, aug.nv
-        rows = {"z": slice(0, nz), "u": slice(nz, nz + nuw), "e": slice(nz + nuw, nz + nuw + ne),
-                "y": slice(nz + nuw + ne, None)}  # fmt: skip
-        cols = {"d": slice(0, nd0), "v": slice(nd0, nd0 + nv),
-                "f": slice(nd0 + nv, nd0 + nv + p.nf)}  # fmt: skip
+        rows = {
+            "z": slice(0, nz),
+            "u": slice(nz, nz + nuw),
+            "e": slice(nz + nuw, nz + nuw + ne),
+            "y": slice(nz + nuw + ne, None),
+        }
+        cols = {
+            "d": slice(0, nd0),
+            "v": slice(nd0, nd0 + nv),
+            "f": slice(nd0 + nv, nd0 + nv + p.nf),
+        }
         ctrl = full[:, nd0 + nv + p.nf :]
         expected = {
-            ("z", "d"): wz @ g["zd"] @ wd, ("z", "v"): 0 * wz @ np.zeros((p.nz, nv)),
-            ("z", "f"): wz @ g["zf"] @ wf, ("u", "d"): np.zeros((nuw, nd0)),
-            ("e", "d"): np.zeros((ne, nd0)), ("e", "f"): -we @ wf,
-            ("y", "d"): g["yd"] @ wd, ("y", "v"): wn, ("y", "f"): g["yf"] @ wf,
-        }  # fmt: skip
+            ("z", "d"): wz @ g["zd"] @ wd,
+            ("z", "v"): 0 * wz @ np.zeros((p.nz, nv)),
+            ("z", "f"): wz @ g["zf"] @ wf,
+            ("u", "d"): np.zeros((nuw, nd0)),
+            ("e", "d"): np.zeros((ne, nd0)),
+            ("e", "f"): -we @ wf,
+            ("y", "d"): g["yd"] @ wd,
+            ("y", "v"): wn,
+            ("y", "f"): g["yf"] @ wf,
+        }
         for (r, c), want in expected.items():
             np.testing.assert_allclose(full[rows[r], cols[c]], want, rtol=1e-9, atol=1e-11)
         np.testing.assert_allclose(ctrl[rows["z"], :nu], wz @ g["zu"], rtol=1e-9, atol=1e-11)
@@ -149,8 +179,10 @@ def test_the_delivered_controller_makes_the_designed_loop_in_the_original_signal
 def test_the_certificate_bounds_a_frequency_sweep():
     design = synthesize_weighted(weighted_plant(small_plant(), **weights()))
     loop = weighted_loop(design.weighted.augmented, design.controller)
-    sweep = max(np.linalg.norm(response(loop.A, loop.B, loop.C, loop.D, om), 2)
-                for om in np.geomspace(1e-3, 1e4, 400))  # fmt: skip
+    sweep = max(
+        np.linalg.norm(response(loop.A, loop.B, loop.C, loop.D, om), 2)
+        for om in np.geomspace(1e-3, 1e4, 400)
+    )
     assert sweep <= design.gamma_verified * (1 + 1e-9)
     assert sweep >= 0.98 * design.gamma_verified
     assert design.gamma_verified <= design.gamma * (1 + 1e-3)

@@ -178,12 +178,16 @@ def to_control(matrices, dt: float | None, signals: Signals, name: str):
     control = require_control()
     a, b, c, d = (np.array(m, dtype=np.float64) for m in matrices)
     return control.ss(
-        a, b, c, d, 0 if dt is None else dt,
+        a,
+        b,
+        c,
+        d,
+        0 if dt is None else dt,
         inputs=_unique("input", signals.inputs),
         outputs=_unique("output", signals.outputs),
         states=_unique("state", signals.states),
         name=name,
-    )  # fmt: skip
+    )
 
 
 def _cell(names: Sequence[str]) -> np.ndarray:
@@ -229,9 +233,15 @@ def save_mat(path: str | Path, matrices, dt: float | None, signals: Signals, nam
     }
     a, b, c, d = (np.array(m, dtype=np.float64) for m in matrices)
     content = {
-        "A": a, "B": b, "C": c, "D": d, "Ts": 0.0 if dt is None else float(dt),
-        "Name": name, "names": names, "load_command": MATLAB_LOAD.format(file=path.name),
-    }  # fmt: skip
+        "A": a,
+        "B": b,
+        "C": c,
+        "D": d,
+        "Ts": 0.0 if dt is None else float(dt),
+        "Name": name,
+        "names": names,
+        "load_command": MATLAB_LOAD.format(file=path.name),
+    }
     scipy.io.savemat(path, content, appendmat=False, oned_as="column")
     return path
 

@@ -118,8 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as exc:
         top = (exc.name or "").split(".")[0]
         hint = f": pip install {top}" if top else ""
-        print(f"error: cannot import {top or 'a module'} ({_one_line(str(exc))}){hint}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"error: cannot import {top or 'a module'} ({_one_line(str(exc))}){hint}",
+            file=sys.stderr,
+        )
     except OSError as exc:
         where = f": {exc.filename}" if exc.filename else ""
         print(f"error: {_one_line(exc.strerror or str(exc))}{where}", file=sys.stderr)
@@ -148,8 +150,11 @@ def console_main() -> int:
     no BLAS) runs as it is.
     """
     argv = sys.argv[1:]
-    apis = [api for api, names in BLAS_THREAD_VARIABLES.items()
-            if not any(name in os.environ for name in names)]  # fmt: skip
+    apis = [
+        api
+        for api, names in BLAS_THREAD_VARIABLES.items()
+        if not any(name in os.environ for name in names)
+    ]
     if not apis or argv[:1] == ["replay"]:
         return main(argv)
     from threadpoolctl import threadpool_limits

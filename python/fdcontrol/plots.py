@@ -56,8 +56,9 @@ def sigma_max(a, b, c, d, omega: np.ndarray) -> np.ndarray:
     return np.linalg.svd(response, compute_uv=False)[:, 0]
 
 
-def singular_values(loop, *, gamma: float | None = None, omega=None, ax=None,
-                    blocks: Sequence[str] = tuple(BLOCKS)):  # fmt: skip
+def singular_values(
+    loop, *, gamma: float | None = None, omega=None, ax=None, blocks: Sequence[str] = tuple(BLOCKS)
+):
     """σ̄ of the blocks of ``T_inf`` (9) over frequency, with the level ``gamma``.
 
     Parameters
@@ -120,8 +121,9 @@ def controller_magnitude(controller, *, names=None, omega=None, ax=None):
     for i, out in enumerate(names[1]):  # one line style per output, one colour per input
         for j, inp in enumerate(names[0]):
             decibels = 20.0 * np.log10(np.maximum(np.abs(response[:, i, j]), 1e-300))
-            ax.semilogx(omega, decibels, color=f"C{j % 10}", ls=LINE_STYLES[i % 4],
-                        label=f"{inp} → {out}")  # fmt: skip
+            ax.semilogx(
+                omega, decibels, color=f"C{j % 10}", ls=LINE_STYLES[i % 4], label=f"{inp} → {out}"
+            )
     ax.set_xlabel("frequency ω (rad/s)")
     ax.set_ylabel("magnitude (dB)")
     ax.set_title("controller, y to [u; r]" + ("" if dt is None else f" (dt = {dt:g} s)"))
@@ -138,8 +140,15 @@ def channel_response(a, b, c, d, omega: np.ndarray, dt: float | None = None) -> 
     return dfreqresp(a, b, c, d, np.asarray(omega) * dt)
 
 
-def pole_map(poles, *, alpha: float | None = None, rho: float | None = None,
-             min_damping: float | None = None, region=None, ax=None):  # fmt: skip
+def pole_map(
+    poles,
+    *,
+    alpha: float | None = None,
+    rho: float | None = None,
+    min_damping: float | None = None,
+    region=None,
+    ax=None,
+):
     """The closed-loop poles in the complex plane, with the pole region's boundaries.
 
     Parameters
@@ -181,8 +190,14 @@ def _draw_region(ax, alpha, rho, min_damping, extent: float) -> None:
         ax.axvline(-alpha, color="C0", ls="--", lw=1.0, label=f"Re λ = -α = {-alpha:g}")
     if rho is not None:
         theta = np.linspace(np.pi / 2, 3 * np.pi / 2, 200)
-        ax.plot(rho * np.cos(theta), rho * np.sin(theta), color="C1", ls="--", lw=1.0,
-                label=f"|λ| = ρ = {rho:g}")  # fmt: skip
+        ax.plot(
+            rho * np.cos(theta),
+            rho * np.sin(theta),
+            color="C1",
+            ls="--",
+            lw=1.0,
+            label=f"|λ| = ρ = {rho:g}",
+        )
     if min_damping is not None:
         slope = np.tan(np.arccos(min_damping))
         x = np.array([0.0, -extent])

@@ -391,8 +391,9 @@ def _on_dask(client, fn, todo):
 
     futures = {}
     for key, task in todo:
-        fut = client.submit(run_task, fn, task.args, dict(task.kwargs), key=f"sweep-{key}",
-                            pure=False)  # fmt: skip
+        fut = client.submit(
+            run_task, fn, task.args, dict(task.kwargs), key=f"sweep-{key}", pure=False
+        )
         futures[fut] = (key, task)
     for fut in as_completed(list(futures)):
         key, task = futures.pop(fut)

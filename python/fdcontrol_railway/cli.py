@@ -72,8 +72,14 @@ def _cmd_study_sensors(args: argparse.Namespace) -> int:
         )
     )
     config = StudyConfig(max_size=args.max_size, subsets=subsets, noise=not args.perfect_sensors)
-    rows = run_study(config, args.out, scheduler=args.scheduler, n_workers=args.workers,
-                     retry_failed=args.retry_failed, progress=_progress_bar)  # fmt: skip
+    rows = run_study(
+        config,
+        args.out,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        retry_failed=args.retry_failed,
+        progress=_progress_bar,
+    )
     print(file=sys.stderr)
     paths = write_study(args.out, config, rows)
     counts = {s: sum(r.status == s for r in rows) for s in ("designed", "failed", "cannot work")}
@@ -94,8 +100,9 @@ def _progress_bar(done: int, total: int, result) -> None:
     filled = int(width * done / total) if total else width
     what = ",".join(result.label.get("sensors", [])) + " " + str(result.label.get("hypothesis", ""))
     state = "cached" if result.cached else ("ok" if result.ok else "FAILED")
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} "
-                     f"{what[:40]:<40} {state:<6}")  # fmt: skip
+    sys.stderr.write(
+        f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {what[:40]:<40} {state:<6}"
+    )
     sys.stderr.flush()
 
 
@@ -103,9 +110,13 @@ def _add_study(sub) -> None:
     study = sub.add_parser("study", help="design studies (sweeps on Dask)")
     kinds = study.add_subparsers(dest="study", required=True)
     sens = kinds.add_parser("sensors", help="which sensors? subsets x fault hypotheses")
-    sens.add_argument("--max-size", type=int, default=3,
-                      help="all subsets of up to K candidate sensors (default 3; the paper's "
-                      "four are always included)")  # fmt: skip
+    sens.add_argument(
+        "--max-size",
+        type=int,
+        default=3,
+        help="all subsets of up to K candidate sensors (default 3; the paper's "
+        "four are always included)",
+    )
     sens.add_argument(
         "--subsets",
         nargs="+",
@@ -116,9 +127,12 @@ def _add_study(sub) -> None:
         "--perfect-sensors", action="store_true", help="no sensor noise (the paper's assumption)"
     )
     sens.add_argument("--out", default="study", help="output folder (default: study/)")
-    sens.add_argument("--scheduler", default="local",
-                      help="'local' (embedded LocalCluster, default), 'serial', or the "
-                      "address tcp://host:port of a running Dask scheduler")  # fmt: skip
+    sens.add_argument(
+        "--scheduler",
+        default="local",
+        help="'local' (embedded LocalCluster, default), 'serial', or the "
+        "address tcp://host:port of a running Dask scheduler",
+    )
     sens.add_argument(
         "--workers",
         type=int,
@@ -143,14 +157,21 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         from fdcontrol_railway.rate_design import design_for_rate
         from fdcontrol_railway.vehicle import paper_plant
 
-        print(f"synthesising the runtime design for dt = {args.dt:g} s (as fdcontrol reproduce "
-              "does for 1 ms)", file=sys.stderr)  # fmt: skip
+        print(
+            f"synthesising the runtime design for dt = {args.dt:g} s (as fdcontrol reproduce "
+            "does for 1 ms)",
+            file=sys.stderr,
+        )
         plant = paper_plant()
         setup = evaluation.Setup(plant, design_for_rate(plant, args.dt).controller, dt=args.dt)
     result = evaluation.evaluate(
-        setup, args.out, false_alarm_rate=args.false_alarm_rate, min_fault=args.min_fault,
-        short=args.short, seed=args.seed,
-    )  # fmt: skip
+        setup,
+        args.out,
+        false_alarm_rate=args.false_alarm_rate,
+        min_fault=args.min_fault,
+        short=args.short,
+        seed=args.seed,
+    )
     print(f"fdcontrol {fdcontrol.__version__}: evaluation in {result['seconds']:.1f} s; wrote")
     for name, path in result["files"].items():
         print(f"    {name:<20} {path}")
@@ -162,10 +183,18 @@ def _add_evaluate(sub) -> None:
     ev.add_argument("--out", default="results", help="output folder (default: results/)")
     ev.add_argument("--controller", help="controller file (default: synthesise the design)")
     ev.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
-    ev.add_argument("--false-alarm-rate", type=float, default=10.0,
-                    help="target alarms per hour per channel (default 10)")  # fmt: skip
-    ev.add_argument("--min-fault", type=float, default=0.001,
-                    help="bias the drift k is tuned to, in m (default 0.001)")  # fmt: skip
+    ev.add_argument(
+        "--false-alarm-rate",
+        type=float,
+        default=10.0,
+        help="target alarms per hour per channel (default 10)",
+    )
+    ev.add_argument(
+        "--min-fault",
+        type=float,
+        default=0.001,
+        help="bias the drift k is tuned to, in m (default 0.001)",
+    )
     ev.add_argument("--short", action="store_true", help="bias faults of 1, 3, 10 mm only")
     ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
     ev.set_defaults(func=_cmd_evaluate)

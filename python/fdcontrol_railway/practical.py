@@ -80,8 +80,9 @@ class Scenario:
     seed: int = 0
 
 
-def with_sensor_noise(plant: Plant, densities: Sequence[float], *,
-                      reference_density: float = 1.0, unit: str = "1") -> Plant:  # fmt: skip
+def with_sensor_noise(
+    plant: Plant, densities: Sequence[float], *, reference_density: float = 1.0, unit: str = "1"
+) -> Plant:
     """``plant`` with a noise channel ``n_<sensor>`` appended to ``d`` for each sensor whose
     noise density (one-sided, sensor unit/√Hz) is positive, of weight
     ``density / sqrt(reference_density)`` on that sensor: driven by white noise of density
@@ -115,8 +116,9 @@ def output_system(plant: Plant, controller: ObserverController | None):
     if controller is None:
         w = np.hstack([plant.Bd, plant.Bf])
         c = np.vstack([plant.Cz, np.zeros((nu, n)), stroke])
-        d = np.vstack([np.hstack([plant.Dzd, np.zeros((nz, plant.nf))]),
-                       np.zeros((nu + 2, w.shape[1]))])  # fmt: skip
+        d = np.vstack(
+            [np.hstack([plant.Dzd, np.zeros((nz, plant.nf))]), np.zeros((nu + 2, w.shape[1]))]
+        )
         return plant.A, w, c, d
     loop = closed_loop(plant, controller)
     sig = loop_signals(plant, controller)
@@ -136,8 +138,9 @@ def frequency_grid(dt: float) -> np.ndarray:
     return np.concatenate([[0.0], grid])
 
 
-def rms_values(plant: Plant, system, scenario: Scenario, rows: slice,
-               comfort: bool = False) -> np.ndarray:  # fmt: skip
+def rms_values(
+    plant: Plant, system, scenario: Scenario, rows: slice, comfort: bool = False
+) -> np.ndarray:
     """RMS of the outputs ``rows`` of ``system``, the track (a delayed pair, columns 0-1)
     and the unit-density sensor noise (columns ``2 .. nd-1``) independent; ``comfort``
     multiplies the integrand by ``|Wk(f)|²``."""
@@ -164,8 +167,9 @@ def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.n
     if controller is not None and not spectral_radius(plant, controller, scenario.dt) < 1:
         return None
     rng = np.random.default_rng(scenario.seed + 7)
-    d = track.track_velocity(n, scenario.dt, speed=scenario.speed,
-                             roughness=scenario.roughness, seed=scenario.seed)  # fmt: skip
+    d = track.track_velocity(
+        n, scenario.dt, speed=scenario.speed, roughness=scenario.roughness, seed=scenario.seed
+    )
     sigma = math.sqrt(track.sample_variance(1.0, scenario.dt))
     d = np.hstack([d, sigma * rng.standard_normal((n, plant.nd - 2))])
     f = np.zeros((n, plant.nf))
@@ -182,8 +186,13 @@ def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.n
 SIMULATE = object()
 
 
-def practical(plant: Plant, controller: ObserverController | None, scenario: Scenario,
-              limits: Limits | None = None, run=SIMULATE) -> PracticalQuantities:  # fmt: skip
+def practical(
+    plant: Plant,
+    controller: ObserverController | None,
+    scenario: Scenario,
+    limits: Limits | None = None,
+    run=SIMULATE,
+) -> PracticalQuantities:
     """The practical quantities of ``controller`` (``None``: passive) on the railway
     ``plant`` (:func:`~fdcontrol_railway.vehicle.paper_plant` or ``vehicle_plant``) with the
     sensor noise of ``scenario``; see the module docstring. ``run``: the peaks' simulation

@@ -33,8 +33,13 @@ RUNTIME_RATE_HZ = 1000.0
 #: Options of the runtime designs: the paper's LMI (12) through cvxpy/Clarabel with 1 %
 #: back-off (:data:`~fdcontrol_railway.readings.LMI_OPTIONS`), the pole region ``ALPHA``,
 #: ``RHO``, a stable observer on measured data (Lemma 3.2) and the feasibility solve.
-RUNTIME_OPTIONS = {"alpha": ALPHA, "rho": RHO, "b_u": "stabilizing",
-                   "conditioning": "feasibility", **LMI_OPTIONS}  # fmt: skip
+RUNTIME_OPTIONS = {
+    "alpha": ALPHA,
+    "rho": RHO,
+    "b_u": "stabilizing",
+    "conditioning": "feasibility",
+    **LMI_OPTIONS,
+}
 #: Options of :data:`RUNTIME_OPTIONS` the discrete synthesis does not take yet (``synthesize``
 #: refuses them for a discrete plant); the designs for a rate leave them out.
 NOT_IN_DISCRETE: tuple[str, ...] = ()
@@ -82,21 +87,29 @@ class RateDesignSection(Section):
 
     def markdown(self) -> list[str]:
         """The section of ``REPORT.md``."""
-        left = (f" Left out (the discrete synthesis does not take them yet): "
-                f"{', '.join(self.left_out)}." if self.left_out else "")  # fmt: skip
+        left = (
+            f" Left out (the discrete synthesis does not take them yet): "
+            f"{', '.join(self.left_out)}."
+            if self.left_out
+            else ""
+        )
         observer = (
-            "stable" if self.observer_spectral_radius < 1 else
-            "**unstable**: stable inside this loop, but run on recorded (u, y) alone it "
+            "stable"
+            if self.observer_spectral_radius < 1
+            else "**unstable**: stable inside this loop, but run on recorded (u, y) alone it "
             "diverges"
-        )  # fmt: skip
+        )
         return [
-            f"## The controller that runs: designed for {self.rate_hz:g} Hz", "",
+            f"## The controller that runs: designed for {self.rate_hz:g} Hz",
+            "",
             f"`synthesize(plant.discretize({self.dt:g}), {_options_text(self.options)})`, the "
             f"discrete analogue of LMI (12), certified by the discrete H∞ norm.{left} It is "
             "the controller of the simulation, the figures, `controller.json`, `sensors.csv`, "
             f"the replay and the sensor-fault evaluation, and the {self.rate_hz:g} Hz row of the "
-            "sample-rate table (the same object).", "",
-            "| quantity | value |", "|---|---|",
+            "sample-rate table (the same object).",
+            "",
+            "| quantity | value |",
+            "|---|---|",
             f"| γ_min / γ (bound) / γ verified (per sample) | {_g(self.gamma_min)} / "
             f"{_g(self.gamma)} / {_g(self.gamma_verified)} |",
             f"| ‖T_zd‖∞, ‖T_zf‖∞, ‖[T_ed T_ef]‖∞ | {_g(self.hinf_zd)}, {_g(self.hinf_zf)}, "
@@ -109,8 +122,9 @@ class RateDesignSection(Section):
             f"| observer Â: spectral radius | {self.observer_spectral_radius:.6g} ({observer}) |",
             f"| max abs(B̂u), cond(I − XY) | {_g(self.b_u_max_abs)}, "
             f"{_g(self.cond_i_minus_xy, 3)} |",
-            f"| synthesis time | {self.seconds:.1f} s |", "",
-        ]  # fmt: skip
+            f"| synthesis time | {self.seconds:.1f} s |",
+            "",
+        ]
 
 
 def _compensator(radius: float) -> str:
@@ -135,17 +149,27 @@ def rate_design_section(design: Design, seconds: float) -> RateDesignSection:
     cert, controller, dt = design.certificate, design.controller, design.dt
     radius = float(np.max(np.abs(cert.poles)))
     return RateDesignSection(
-        rate_hz=1.0 / dt, dt=dt, options=rate_options(), left_out=list(NOT_IN_DISCRETE),
-        gamma_min=design.gamma_min, gamma=design.gamma, gamma_verified=design.gamma_verified,
-        certified=design.certified, hinf_zd=cert.hinf_zd, hinf_zf=cert.hinf_zf,
-        hinf_e=cert.hinf_e, closed_loop_spectral_radius=radius,
+        rate_hz=1.0 / dt,
+        dt=dt,
+        options=rate_options(),
+        left_out=list(NOT_IN_DISCRETE),
+        gamma_min=design.gamma_min,
+        gamma=design.gamma,
+        gamma_verified=design.gamma_verified,
+        certified=design.certified,
+        hinf_zd=cert.hinf_zd,
+        hinf_zf=cert.hinf_zf,
+        hinf_e=cert.hinf_e,
+        closed_loop_spectral_radius=radius,
         closed_loop_decay_rate=float(-np.log(radius) / dt),
         controller_fastest_mode=design.fastest_mode,
         controller_spectral_radius=float(np.max(np.abs(design.controller_poles))),
         observer_spectral_radius=float(np.max(np.abs(np.linalg.eigvals(controller.a)))),
         b_u_max_abs=float(np.max(np.abs(controller.b_u))),
-        cond_i_minus_xy=design.reconstruction.cond_i_minus_xy, seconds=seconds, design=design,
-    )  # fmt: skip
+        cond_i_minus_xy=design.reconstruction.cond_i_minus_xy,
+        seconds=seconds,
+        design=design,
+    )
 
 
 def rate_design_step(

@@ -112,11 +112,30 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
 
     t0 = time.perf_counter()
     try:
-        d = synthesize(reading.plant(), strictly_proper=reading.strictly_proper, solver=solver,
-                       **{**LMI_OPTIONS, **options})  # fmt: skip
+        d = synthesize(
+            reading.plant(),
+            strictly_proper=reading.strictly_proper,
+            solver=solver,
+            **{**LMI_OPTIONS, **options},
+        )
     except SynthesisError as exc:
-        return GammaRow(reading.label, None, None, None, False, None, None, None, None, None,
-                        None, None, solver, time.perf_counter() - t0, str(exc))  # fmt: skip
+        return GammaRow(
+            reading.label,
+            None,
+            None,
+            None,
+            False,
+            None,
+            None,
+            None,
+            None,
+            None,
+            None,
+            None,
+            solver,
+            time.perf_counter() - t0,
+            str(exc),
+        )
     c = d.certificate
     return GammaRow(
         reading=reading.label,

@@ -257,8 +257,12 @@ class TrackingInterval(Section):
 
     def as_dict(self) -> dict:
         """``from``, ``to``, ``max_abs_error``, ``rms_error``."""
-        return {"from": self.start, "to": self.stop, "max_abs_error": self.max_abs_error,
-                "rms_error": self.rms_error}  # fmt: skip
+        return {
+            "from": self.start,
+            "to": self.stop,
+            "max_abs_error": self.max_abs_error,
+            "rms_error": self.rms_error,
+        }
 
 
 @dataclass
@@ -322,14 +326,24 @@ class RunStatus(Section):
 
 #: Attribute of :class:`ReportSections` and the ``report.json`` key it goes to (``None``:
 #: the section gives several keys).
-_KEYS = (("plants", "plant"), ("gamma", None), ("design", "design"),
-         ("rate_design", "rate_design"), ("simulation", "simulation"), ("ride", "ride"),
-         ("detection", "detection"),
-         ("tracking", "residual_tracking"), ("outputs", "files"), ("replay", "replay"),
-         ("weighted", "weighted"), ("track_delay", "track_delay"),
-         ("operating_range", "operating_range"),
-         ("plots", "design_plots"),
-         ("evaluation", "sensor_faults"), ("rates", "sample_rates"))  # fmt: skip
+_KEYS = (
+    ("plants", "plant"),
+    ("gamma", None),
+    ("design", "design"),
+    ("rate_design", "rate_design"),
+    ("simulation", "simulation"),
+    ("ride", "ride"),
+    ("detection", "detection"),
+    ("tracking", "residual_tracking"),
+    ("outputs", "files"),
+    ("replay", "replay"),
+    ("weighted", "weighted"),
+    ("track_delay", "track_delay"),
+    ("operating_range", "operating_range"),
+    ("plots", "design_plots"),
+    ("evaluation", "sensor_faults"),
+    ("rates", "sample_rates"),
+)
 
 
 @dataclass

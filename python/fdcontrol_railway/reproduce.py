@@ -319,8 +319,9 @@ def reproduce(
     """
     checked = preflight(out_dir, duration)
     if checked.replay_binary is None:
-        progress(f"warning: fdcontrol-replay not found, the replay check will be skipped "
-                 f"({REPLAY_HINT})")  # fmt: skip
+        progress(
+            f"warning: fdcontrol-replay not found, the replay check will be skipped ({REPLAY_HINT})"
+        )
     run = _Run(checked.out_dir, ReportSections(__version__, seed), progress)
     s = run.sections
     with run.step("plants: paper_plant() and vehicle_plant()"):
@@ -359,11 +360,11 @@ def reproduce(
 
         s.plots = plots_step(run.out, s.plants, s.design)
     with run.step("sensor faults: Monte-Carlo CUSUM threshold, detection delays (1 kHz)"):
-        s.evaluation = evaluation_step(run.out, s.plants.plant,
-                                       s.rate_design.design.controller, progress)  # fmt: skip
+        s.evaluation = evaluation_step(
+            run.out, s.plants.plant, s.rate_design.design.controller, progress
+        )
     with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
-        s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress,
-                                rates)  # fmt: skip
+        s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress, rates)
     files = dict(s.outputs.files)
     if s.replay.output is not None:
         files["replay"] = s.replay.output
@@ -394,14 +395,19 @@ def plants_step() -> PlantsSection:
     plant = paper_plant()
     return PlantsSection(
         name=plant.name,
-        n=plant.n, nu=plant.nu, nd=plant.nd, nf=plant.nf, ny=plant.ny, nz=plant.nz,
+        n=plant.n,
+        nu=plant.nu,
+        nd=plant.nd,
+        nf=plant.nf,
+        ny=plant.ny,
+        nz=plant.nz,
         stabilizable=plant.is_stabilizable(),
         detectable=plant.is_detectable(),
         rank_d21=int(np.linalg.matrix_rank(np.hstack([plant.Dd, plant.Df]))),
         regulated_names=list(plant.regulated_names),
         plant=plant,
         vehicle=vehicle_plant(),
-    )  # fmt: skip
+    )
 
 
 def gamma_step(
@@ -411,8 +417,7 @@ def gamma_step(
     from fdcontrol.synthesis.synthesize import synthesize
 
     def row_done(index: int, count: int, row) -> None:
-        verdict = (f"γ verified {row.gamma_verified:.4g}" if row.certified
-                   else "no certified design")  # fmt: skip
+        verdict = f"γ verified {row.gamma_verified:.4g}" if row.certified else "no certified design"
         progress(f"    reading {index}/{count} {row.reading}: {verdict} ({row.seconds:.1f} s)")
 
     rows = gamma_table(READINGS if all_readings else READINGS[:1], on_row=row_done)
@@ -666,8 +671,14 @@ def detection_step(sim: SimulationSection) -> DetectionSection:
 
 
 def _save_csv(path: Path, columns: list[np.ndarray], header: list[str]) -> Path:
-    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(header),
-               comments="", fmt="%.17g")  # fmt: skip
+    np.savetxt(
+        path,
+        np.column_stack(columns),
+        delimiter=",",
+        header=",".join(header),
+        comments="",
+        fmt="%.17g",
+    )
     return path
 
 
@@ -683,27 +694,47 @@ def outputs_step(
     plant, faulty, t = plants.plant, sim.faulty, sim.t
     d = detection
     cusum = [
-        {"mu0": d.mu0[i], "sigma": d.sigma[i], "k": d.k[i], "h": d.h[i], "reset": False,
-         "head_start": 0.0}
+        {
+            "mu0": d.mu0[i],
+            "sigma": d.sigma[i],
+            "k": d.k[i],
+            "h": d.h[i],
+            "reset": False,
+            "head_start": 0.0,
+        }
         for i in range(plant.nf)
-    ]  # fmt: skip
+    ]
     controller = out / "controller.json"
     design.design.save(controller, cusum=cusum)
-    sensors = _save_csv(out / "sensors.csv", [t, faulty.y, faulty.u],
-                        ["t", *plant.output_names, *plant.input_names])  # fmt: skip
+    sensors = _save_csv(
+        out / "sensors.csv", [t, faulty.y, faulty.u], ["t", *plant.output_names, *plant.input_names]
+    )
     inprocess = _save_csv(
-        out / "residuals_inprocess.csv", [t, faulty.u, faulty.r],
+        out / "residuals_inprocess.csv",
+        [t, faulty.u, faulty.r],
         ["t", *plant.input_names, *(f"r_{n}" for n in plant.fault_names)],
-    )  # fmt: skip
+    )
     fig3, fig4 = out / "fig3_regulated_outputs.png", out / "fig4_residuals.png"
     figures.regulated_outputs(
-        fig3, t, faulty.z, sim.passive.z, plant.regulated_names, plant.regulated_units,
+        fig3,
+        t,
+        faulty.z,
+        sim.passive.z,
+        plant.regulated_names,
+        plant.regulated_units,
         fault_times=(faults.PAPER_F3_TIME, faults.PAPER_F4_TIME),
-    )  # fmt: skip
+    )
     alarm_times = [[a.time for a in d.alarms if a.channel == i] for i in range(plant.nf)]
     figures.residuals(fig4, t, faulty.r, sim.f, plant.fault_names, plant.fault_units, alarm_times)
-    return OutputsSection(files={"fig3": fig3, "fig4": fig4, "controller": controller,
-                                 "sensors": sensors, "residuals_inprocess": inprocess})  # fmt: skip
+    return OutputsSection(
+        files={
+            "fig3": fig3,
+            "fig4": fig4,
+            "controller": controller,
+            "sensors": sensors,
+            "residuals_inprocess": inprocess,
+        }
+    )
 
 
 def find_replay_binary() -> Path | None:
@@ -731,8 +762,16 @@ def replay_step(
         )
     files, faulty = outputs.files, sim.faulty
     output = files["controller"].parent / "replay.csv"
-    command = [str(binary), "--controller", str(files["controller"]), "--input",
-               str(files["sensors"]), "--output", str(output), "--quiet"]  # fmt: skip
+    command = [
+        str(binary),
+        "--controller",
+        str(files["controller"]),
+        "--input",
+        str(files["sensors"]),
+        "--output",
+        str(output),
+        "--quiet",
+    ]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         message = f"Replay failed (exit {done.returncode}): {done.stderr.strip()}"

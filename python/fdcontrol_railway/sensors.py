@@ -88,8 +88,11 @@ class CandidateSensor:
 
 
 _ACC, _GYRO, _LVDT, _VEL = (
-    "accelerometer", "pitch-rate gyro", "deflection sensor", "relative-velocity sensor",
-)  # fmt: skip
+    "accelerometer",
+    "pitch-rate gyro",
+    "deflection sensor",
+    "relative-velocity sensor",
+)
 
 #: Bogie-frame accelerometers: a ±50 g class for the primary-suspension shocks, about four
 #: times noisier than the body's ±2 g class (indicative).
@@ -101,29 +104,93 @@ RELATIVE_VELOCITY_NOISE = 1e-4
 
 #: The candidates: the paper's four and six more, with noise (unit/√Hz) and indicative cost.
 CANDIDATES: tuple[CandidateSensor, ...] = (
-    CandidateSensor("Z3l''", "m/s^2", _ACC, "body, above the front bogie",
-                    derivative=(("Z3c'", 1.0),), arm=("theta'", -1.0),
-                    noise=ACCELEROMETER_NOISE, cost=1.0),
-    CandidateSensor("Z3r''", "m/s^2", _ACC, "body, above the rear bogie",
-                    derivative=(("Z3c'", 1.0),), arm=("theta'", 1.0),
-                    noise=ACCELEROMETER_NOISE, cost=1.0),
-    CandidateSensor("Zl", "m", _LVDT, "front secondary suspension",
-                    state=(("Z3l-Z1l", 1.0),), noise=DEFLECTION_NOISE, cost=0.8),
-    CandidateSensor("Zr", "m", _LVDT, "rear secondary suspension",
-                    state=(("Z3r-Z1r", 1.0),), noise=DEFLECTION_NOISE, cost=0.8),
-    CandidateSensor("Z3c''", "m/s^2", _ACC, "body centre",
-                    derivative=(("Z3c'", 1.0),), noise=ACCELEROMETER_NOISE, cost=1.0),
-    CandidateSensor("theta'", "rad/s", _GYRO, "body",
-                    state=(("theta'", 1.0),), noise=GYRO_NOISE, cost=2.5),
-    CandidateSensor("Z1l''", "m/s^2", _ACC, "front bogie frame",
-                    derivative=(("Z1l'", 1.0),), noise=BOGIE_ACCELEROMETER_NOISE, cost=1.2),
-    CandidateSensor("Z1r''", "m/s^2", _ACC, "rear bogie frame",
-                    derivative=(("Z1r'", 1.0),), noise=BOGIE_ACCELEROMETER_NOISE, cost=1.2),
-    CandidateSensor("Zl'", "m/s", _VEL, "front secondary suspension",
-                    derivative=(("Z3l-Z1l", 1.0),), noise=RELATIVE_VELOCITY_NOISE, cost=1.5),
-    CandidateSensor("Zr'", "m/s", _VEL, "rear secondary suspension",
-                    derivative=(("Z3r-Z1r", 1.0),), noise=RELATIVE_VELOCITY_NOISE, cost=1.5),
-)  # fmt: skip
+    CandidateSensor(
+        "Z3l''",
+        "m/s^2",
+        _ACC,
+        "body, above the front bogie",
+        derivative=(("Z3c'", 1.0),),
+        arm=("theta'", -1.0),
+        noise=ACCELEROMETER_NOISE,
+        cost=1.0,
+    ),
+    CandidateSensor(
+        "Z3r''",
+        "m/s^2",
+        _ACC,
+        "body, above the rear bogie",
+        derivative=(("Z3c'", 1.0),),
+        arm=("theta'", 1.0),
+        noise=ACCELEROMETER_NOISE,
+        cost=1.0,
+    ),
+    CandidateSensor(
+        "Zl",
+        "m",
+        _LVDT,
+        "front secondary suspension",
+        state=(("Z3l-Z1l", 1.0),),
+        noise=DEFLECTION_NOISE,
+        cost=0.8,
+    ),
+    CandidateSensor(
+        "Zr",
+        "m",
+        _LVDT,
+        "rear secondary suspension",
+        state=(("Z3r-Z1r", 1.0),),
+        noise=DEFLECTION_NOISE,
+        cost=0.8,
+    ),
+    CandidateSensor(
+        "Z3c''",
+        "m/s^2",
+        _ACC,
+        "body centre",
+        derivative=(("Z3c'", 1.0),),
+        noise=ACCELEROMETER_NOISE,
+        cost=1.0,
+    ),
+    CandidateSensor(
+        "theta'", "rad/s", _GYRO, "body", state=(("theta'", 1.0),), noise=GYRO_NOISE, cost=2.5
+    ),
+    CandidateSensor(
+        "Z1l''",
+        "m/s^2",
+        _ACC,
+        "front bogie frame",
+        derivative=(("Z1l'", 1.0),),
+        noise=BOGIE_ACCELEROMETER_NOISE,
+        cost=1.2,
+    ),
+    CandidateSensor(
+        "Z1r''",
+        "m/s^2",
+        _ACC,
+        "rear bogie frame",
+        derivative=(("Z1r'", 1.0),),
+        noise=BOGIE_ACCELEROMETER_NOISE,
+        cost=1.2,
+    ),
+    CandidateSensor(
+        "Zl'",
+        "m/s",
+        _VEL,
+        "front secondary suspension",
+        derivative=(("Z3l-Z1l", 1.0),),
+        noise=RELATIVE_VELOCITY_NOISE,
+        cost=1.5,
+    ),
+    CandidateSensor(
+        "Zr'",
+        "m/s",
+        _VEL,
+        "rear secondary suspension",
+        derivative=(("Z3r-Z1r", 1.0),),
+        noise=RELATIVE_VELOCITY_NOISE,
+        cost=1.5,
+    ),
+)
 
 
 def candidates(
@@ -215,8 +282,13 @@ def _catalogue_plant(catalogue: Sequence[CandidateSensor], params) -> Plant:
     c, d, dd = sensor_rows(catalogue, params)
     base = vehicle_plant(params)
     return base.replace(
-        C=c, D=d, Dd=dd, Df=np.zeros((len(catalogue), 0)), Bf=np.zeros((base.n, 0)),
-        fault_names=(), fault_units=(),
+        C=c,
+        D=d,
+        Dd=dd,
+        Df=np.zeros((len(catalogue), 0)),
+        Bf=np.zeros((base.n, 0)),
+        fault_names=(),
+        fault_units=(),
         output_names=tuple(s.name for s in catalogue),
         output_units=tuple(s.unit for s in catalogue),
-    )  # fmt: skip
+    )

@@ -34,9 +34,17 @@ from fdcontrol.systems.plant import Plant
 SEMI_SPACING = 9.5
 
 STATE_NAMES = (
-    "Z3c'", "theta'", "Z1l'", "Z1r'", "Z3l-Z1l", "Z3r-Z1r", "Z2l-Z1l", "Z2r-Z1r", "Z1l-Z0l",
+    "Z3c'",
+    "theta'",
+    "Z1l'",
+    "Z1r'",
+    "Z3l-Z1l",
+    "Z3r-Z1r",
+    "Z2l-Z1l",
+    "Z2r-Z1r",
+    "Z1l-Z0l",
     "Z1r-Z0r",
-)  # fmt: skip
+)
 STATE_UNITS = ("m/s", "rad/s", "m/s", "m/s", "m", "m", "m", "m", "m", "m")
 INPUT_NAMES = ("Ul", "Ur")
 INPUT_UNITS = ("N", "N")
@@ -64,13 +72,29 @@ _A_PRINTED = (
 )
 _B_SCALE = 0.001
 _B_PRINTED = (
-    (-0.0263, -0.0263), (0.0041, -0.0041), (0.4000, 0), (0, 0.4000),
-    (0, 0), (0, 0), (0, 0), (0, 0), (0, 0), (0, 0),
-)  # fmt: skip
+    (-0.0263, -0.0263),
+    (0.0041, -0.0041),
+    (0.4000, 0),
+    (0, 0.4000),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+)
 _BD_PRINTED = (
-    (0, 0), (0, 0), (40.5920, 0), (0, 40.5920),
-    (0, 0), (0, 0), (0, 0), (0, 0), (-1.0000, 0), (0, -1.0000),
-)  # fmt: skip
+    (0, 0),
+    (0, 0),
+    (40.5920, 0),
+    (0, 40.5920),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+    (0, 0),
+    (-1.0000, 0),
+    (0, -1.0000),
+)
 _C_PRINTED = (
     (0, 0, 0, 0, -66.43, 12.96, 66.43, -12.96, 0, 0),
     (0, 0, 0, 0, 12.96, -66.43, -12.96, 66.43, 0, 0),
@@ -288,8 +312,9 @@ def loaded_plant(load: float) -> Plant:
         raise ParameterError(f"`load` must be finite and > -1 (a fraction of tare), got {load!r}")
     p = VehicleParams()
     scale = 1.0 + float(load)
-    return vehicle_plant(replace(p, body_mass=p.body_mass * scale,
-                                 body_pitch_inertia=p.body_pitch_inertia * scale))  # fmt: skip
+    return vehicle_plant(
+        replace(p, body_mass=p.body_mass * scale, body_pitch_inertia=p.body_pitch_inertia * scale)
+    )
 
 
 def _kinematic_rows(rows: np.ndarray, arm: float) -> np.ndarray:

@@ -69,8 +69,14 @@ E_REF, E_BAND, E_HF = 1e-3, 0.5, 0.1
 #: Fault size scale (m).
 F_SIZE = 5e-3
 #: The weight parameters above, as reported.
-WEIGHT_PARAMETERS = {"A_REF": A_REF, "F_REF": F_REF, "E_REF": E_REF, "E_BAND_HZ": E_BAND,
-                     "E_HF": E_HF, "F_SIZE": F_SIZE}  # fmt: skip
+WEIGHT_PARAMETERS = {
+    "A_REF": A_REF,
+    "F_REF": F_REF,
+    "E_REF": E_REF,
+    "E_BAND_HZ": E_BAND,
+    "E_HF": E_HF,
+    "F_SIZE": F_SIZE,
+}
 
 
 def sensor_noise() -> tuple[float, ...]:
@@ -86,8 +92,9 @@ def comfort_weight() -> Weight:
 
 def error_weight() -> Weight:
     """``W_e``: ``1/E_REF`` below ``E_BAND`` Hz, ``1/E_HF`` above, ``1/(5 E_REF)`` at the band."""
-    return makeweight(1 / E_REF, 2 * math.pi * E_BAND, 1 / E_HF, magnitude=1 / (5 * E_REF),
-                      name="W_e")  # fmt: skip
+    return makeweight(
+        1 / E_REF, 2 * math.pi * E_BAND, 1 / E_HF, magnitude=1 / (5 * E_REF), name="W_e"
+    )
 
 
 #: Phase-error tolerance (rad) of the Padé delay model over :func:`track_band`: at the band
@@ -135,13 +142,13 @@ def track_band(plant: Plant, speed: float = track.TRAIN_SPEED) -> float:
     g = railway_weighted_plant(plant, speed).augmented
     cols = g.columns("d")
     omega = np.geomspace(1e-2, 1e5, 1401)
-    gain = np.linalg.norm(freqresp(g.A, g.B1[:, cols], g.C1, g.D11[:, cols], omega), 2,
-                          axis=(1, 2))  # fmt: skip
+    gain = np.linalg.norm(freqresp(g.A, g.B1[:, cols], g.C1, g.D11[:, cols], omega), 2, axis=(1, 2))
     return float(omega[gain >= TRACK_BAND_FRACTION * np.max(gain)][-1])
 
 
-def track_delay_weight(plant: Plant, speed: float = track.TRAIN_SPEED,
-                       order: int | None = None) -> Weight:  # fmt: skip
+def track_delay_weight(
+    plant: Plant, speed: float = track.TRAIN_SPEED, order: int | None = None
+) -> Weight:
     """``W_d = √S₁ [1; P_N(s)]`` (one input, the front track velocity; outputs front and
     rear), ``P_N`` the ``[N/N]`` Padé model of ``e^{−s·2l/v}``
     (:func:`fdcontrol.systems.pade.pade_delay`); ``N`` = ``order`` or the smallest order whose
@@ -155,16 +162,18 @@ def track_delay_weight(plant: Plant, speed: float = track.TRAIN_SPEED,
     return Weight(a, b, c_out, root * np.vstack([[1.0], d]), "W_d")
 
 
-def delayed_weighted_norm(aug: AugmentedPlant, controller: ObserverController,
-                          speed: float) -> DelayedNorm:  # fmt: skip
+def delayed_weighted_norm(
+    aug: AugmentedPlant, controller: ObserverController, speed: float
+) -> DelayedNorm:
     """The H∞ norm of the weighted loop of ``controller`` on ``aug`` (a
     :func:`railway_weighted_plant` with independent track inputs at ``speed``) with the rear
     track input the front one delayed by exactly ``2 l / v``
     (:func:`fdcontrol.analysis.delayed_norm.delayed_input_norm`)."""
     loop = weighted_loop(aug, controller)
     front, rear = range(aug.columns("d").start, aug.columns("d").stop)
-    return delayed_input_norm(loop.A, loop.B, loop.C, loop.D, lead=front, lag=rear,
-                              delay=track.front_rear_delay(speed))  # fmt: skip
+    return delayed_input_norm(
+        loop.A, loop.B, loop.C, loop.D, lead=front, lag=rear, delay=track.front_rear_delay(speed)
+    )
 
 
 def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) -> WeightedRow:
@@ -175,15 +184,20 @@ def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) 
     norms = {f"{r}<-{c}": v for (r, c), v in design.channel_norms().items()}
     run = time_responses(plant, {"weighted": design.controller}, scenario)["weighted"]
     return WeightedRow(
-        c_rows=c_rows, states=wp.augmented.A.shape[0], gamma=design.gamma,
-        gamma_opt=design.gamma_opt, gamma_verified=design.gamma_verified,
-        certified=design.certified, channel_norms=norms,
+        c_rows=c_rows,
+        states=wp.augmented.A.shape[0],
+        gamma=design.gamma,
+        gamma_opt=design.gamma_opt,
+        gamma_verified=design.gamma_verified,
+        certified=design.certified,
+        channel_norms=norms,
         controller_states=design.controller.n,
         controller_fastest_mode=design.controller.fastest_mode(),
         seconds=design.timings["total"],
-        practical=practical(plant, design.controller, scenario, limits, run), design=design,
+        practical=practical(plant, design.controller, scenario, limits, run),
+        design=design,
         run=run,
-    )  # fmt: skip
+    )
 
 
 def weighted_railway_design(
@@ -209,16 +223,18 @@ def weighted_railway_design(
         weights=dict(WEIGHT_PARAMETERS),
         limits={"force_N": limits.force, "stroke_m": limits.stroke},
         designs=rows,
-        literal=None if literal is None else practical(printed, literal, scenario, limits,
-                                                       runs["paper-literal"]),
+        literal=None
+        if literal is None
+        else practical(printed, literal, scenario, limits, runs["paper-literal"]),
         passive=practical(printed, None, scenario, limits, runs["passive"]),
         printed_vs_kinematic_gamma=rows[1].gamma_verified / rows[0].gamma_verified - 1.0,
         runs=runs,
-    )  # fmt: skip
+    )
 
 
-def time_responses(plant: Plant, controllers: dict[str, ObserverController | None],
-                   scenario: Scenario) -> dict[str, dict[str, np.ndarray] | None]:  # fmt: skip
+def time_responses(
+    plant: Plant, controllers: dict[str, ObserverController | None], scenario: Scenario
+) -> dict[str, dict[str, np.ndarray] | None]:
     """:func:`~fdcontrol_railway.practical.scenario_run` of each controller (``None``: passive)
     on ``plant`` with the scenario's sensor noise: same track, same noise samples."""
     p = with_sensor_noise(plant, scenario.noise) if scenario.noise else plant

@@ -130,8 +130,9 @@ class _Response:
         for start in range(0, omega.size, 4096):
             w = omega[start : start + 4096]
             resolvent = 1.0 / (1j * w[:, None] - self.lam[None, :])
-            out[start : start + w.size] = np.einsum("pk,wk,km->wpm", self.cv, resolvent,
-                                                    self.vb) + self.D  # fmt: skip
+            out[start : start + w.size] = (
+                np.einsum("pk,wk,km->wpm", self.cv, resolvent, self.vb) + self.D
+            )
         return out
 
 
@@ -197,13 +198,20 @@ def _refine(A, B, C, D, delay, omega, sigma) -> tuple[float, float]:
 
     i = int(np.argmax(sigma))
     best, where = float(sigma[i]), float(omega[i])
-    peaks = [k for k in range(1, omega.size - 1)
-             if sigma[k] >= sigma[k - 1] and sigma[k] >= sigma[k + 1]
-             and sigma[k] >= (1 - REFINE_WITHIN) * best]  # fmt: skip
+    peaks = [
+        k
+        for k in range(1, omega.size - 1)
+        if sigma[k] >= sigma[k - 1]
+        and sigma[k] >= sigma[k + 1]
+        and sigma[k] >= (1 - REFINE_WITHIN) * best
+    ]
     for k in peaks:
-        res = scipy.optimize.minimize_scalar(lambda w: -value(w), method="bounded",
-                                             bounds=(omega[k - 1], omega[k + 1]),
-                                             options={"xatol": 1e-10 * omega[k + 1]})  # fmt: skip
+        res = scipy.optimize.minimize_scalar(
+            lambda w: -value(w),
+            method="bounded",
+            bounds=(omega[k - 1], omega[k + 1]),
+            options={"xatol": 1e-10 * omega[k + 1]},
+        )
         if -res.fun > best:
             best, where = float(-res.fun), float(res.x)
     return best, where
@@ -263,9 +271,15 @@ def delayed_input_norm(A, B, C, D, *, lead: int, lag: int, delay: float) -> Dela
     if limit > best:
         best, where = limit, np.inf
     tail = limit + (gain / (top - norm_a) if gain > 0 else 0.0)
-    return DelayedNorm(norm=best, frequency=where, independent=independent.norm,
-                       bound=math.sqrt(2.0) * independent.norm, tail_bound=tail, top=top,
-                       evaluations=sweep.response.count)  # fmt: skip
+    return DelayedNorm(
+        norm=best,
+        frequency=where,
+        independent=independent.norm,
+        bound=math.sqrt(2.0) * independent.norm,
+        tail_bound=tail,
+        top=top,
+        evaluations=sweep.response.count,
+    )
 
 
 class _Sweep:

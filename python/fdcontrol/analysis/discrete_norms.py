@@ -126,8 +126,9 @@ def dhinf_peak(A, B, C, D, *, dt: float | None = None, rtol: float = 1e-9) -> Hi
     return dhinf_peaks(A, [(B, C, D)], dt=dt, rtol=rtol)[0]
 
 
-def dhinf_peaks(A, blocks: Sequence[tuple], *, dt: float | None = None,
-                rtol: float = 1e-9) -> list[HinfResult]:  # fmt: skip
+def dhinf_peaks(
+    A, blocks: Sequence[tuple], *, dt: float | None = None, rtol: float = 1e-9
+) -> list[HinfResult]:
     """:func:`dhinf_peak` of each system ``(A, B, C, D)`` for ``(B, C, D)`` in ``blocks``,
     with the spectral radius of ``A`` and its Cayley map computed once for all of them."""
     checked = [_check_system(A, B, C, D) for B, C, D in blocks]

@@ -143,8 +143,9 @@ def lifted_system(plant, controller, dt: float, oversampling: int) -> tuple[np.n
     r_x = r_x + controller.d_ry @ s.y_x
     r_w = (controller.d_ru @ s.u_w + controller.d_ry @ s.y_w) @ maps[0]
     u_w = s.u_w @ maps[0]
-    phi, gam = _core.discretize(plant.A, np.hstack([plant.B, plant.Bd, plant.Bf]),
-                                dt / big_n, "zoh")  # fmt: skip
+    phi, gam = _core.discretize(
+        plant.A, np.hstack([plant.B, plant.Bd, plant.Bf]), dt / big_n, "zoh"
+    )
     g_u, g_w = gam[:, : plant.nu], gam[:, plant.nu :]
     z_direct = np.hstack([plant.Dzd, np.zeros((plant.nz, plant.nf))])
     e_direct = -np.hstack([np.zeros((plant.nf, plant.nd)), np.eye(plant.nf)])
@@ -153,8 +154,9 @@ def lifted_system(plant, controller, dt: float, oversampling: int) -> tuple[np.n
     c_rows, d_rows = [], []
     for own in maps:
         c_rows.append(np.vstack([plant.Cz @ x_xi + plant.Dz @ s.u_x, r_x]))
-        d_rows.append(np.vstack([plant.Cz @ x_w + plant.Dz @ u_w + z_direct @ own,
-                                 r_w + e_direct @ own]))  # fmt: skip
+        d_rows.append(
+            np.vstack([plant.Cz @ x_w + plant.Dz @ u_w + z_direct @ own, r_w + e_direct @ own])
+        )
         x_xi = phi @ x_xi + g_u @ s.u_x
         x_w = phi @ x_w + g_u @ u_w + g_w @ own
     ctl_xi = np.hstack([np.zeros((nk, n)), ad]) + bud @ s.u_x + byd @ s.y_x

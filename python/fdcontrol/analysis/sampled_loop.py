@@ -66,8 +66,11 @@ def choose_sample_time(fastest_mode: float, *, rule: float = SAMPLES_RULE, dt_ma
     ``fastest_mode · dt <= rule`` (default 0.05: about 125 samples per period of the fastest
     mode), and never above ``dt_max`` (1 ms, i.e. at least 1 kHz).
     """
-    for name, value, low in (("fastest_mode", fastest_mode, None), ("rule", rule, 0.0),
-                             ("dt_max", dt_max, 0.0)):  # fmt: skip
+    for name, value, low in (
+        ("fastest_mode", fastest_mode, None),
+        ("rule", rule, 0.0),
+        ("dt_max", dt_max, 0.0),
+    ):
         number = isinstance(value, int | float | np.integer | np.floating)
         if not (number and np.isfinite(value) and (value >= 0 if low is None else value > low)):
             relation = ">= 0" if low is None else "> 0"

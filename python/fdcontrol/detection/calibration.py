@@ -111,9 +111,13 @@ def poisson_rate(count: int, exposure_hours: float, confidence: float = 0.95) ->
     low = 0.0 if count == 0 else scipy.stats.chi2.ppf(alpha / 2, 2 * count) / 2
     high = scipy.stats.chi2.ppf(1 - alpha / 2, 2 * count + 2) / 2
     return RateEstimate(
-        count, exposure_hours, count / exposure_hours, low / exposure_hours,
-        high / exposure_hours, confidence,
-    )  # fmt: skip
+        count,
+        exposure_hours,
+        count / exposure_hours,
+        low / exposure_hours,
+        high / exposure_hours,
+        confidence,
+    )
 
 
 def run_rate(counts: np.ndarray, run_hours: float, confidence: float = 0.95) -> RateEstimate:
@@ -146,9 +150,15 @@ class ArlEstimate:
 
 
 def arl_iid(
-    k: float, h: float, n_samples: int, *, one_sided: bool = False, seed: int = 0,
-    batches: int = 50, confidence: float = 0.95,
-) -> ArlEstimate:  # fmt: skip
+    k: float,
+    h: float,
+    n_samples: int,
+    *,
+    one_sided: bool = False,
+    seed: int = 0,
+    batches: int = 50,
+    confidence: float = 0.95,
+) -> ArlEstimate:
     """In-control ARL of the runtime's CUSUM (with reset) on i.i.d. unit Gaussian samples.
 
     Each statistic restarts after its own alarm, so the alarms of one side form a renewal
@@ -166,10 +176,12 @@ def arl_iid(
     mean, se = rates.mean(), rates.std(ddof=1) / math.sqrt(batches)
     t = scipy.stats.t.ppf(0.5 + confidence / 2, batches - 1)
     return ArlEstimate(
-        arl=float(n_samples / max(hits.size, 1)), low=float(1 / (mean + t * se)),
-        high=float(1 / max(mean - t * se, 1e-300)), alarms=int(hits.size),
+        arl=float(n_samples / max(hits.size, 1)),
+        low=float(1 / (mean + t * se)),
+        high=float(1 / max(mean - t * se, 1e-300)),
+        alarms=int(hits.size),
         samples=int(n_samples),
-    )  # fmt: skip
+    )
 
 
 def runs_needed(false_alarm_rate: float, monitored_seconds: float) -> int:
@@ -187,10 +199,17 @@ def _log_progress(done: int, total: int, label: str) -> None:
 
 
 def residual_runs(
-    plant, controller, dt: float, disturbance: Callable[[int], np.ndarray],
-    seeds: Sequence[int], *, warmup_samples: int = 0, workers: int | None = None,
-    progress: Progress | None = None, label: str = "runs",
-) -> Iterator[np.ndarray]:  # fmt: skip
+    plant,
+    controller,
+    dt: float,
+    disturbance: Callable[[int], np.ndarray],
+    seeds: Sequence[int],
+    *,
+    warmup_samples: int = 0,
+    workers: int | None = None,
+    progress: Progress | None = None,
+    label: str = "runs",
+) -> Iterator[np.ndarray]:
     """Fault-free residuals ``r[warmup_samples:]`` of one run per seed, in seed order.
 
     ``disturbance(seed)`` gives the run's ``(N, nd)`` disturbance. The runs go through the
@@ -252,10 +271,16 @@ class ThresholdCalibration:
     def cusum_settings(self) -> list[dict]:
         """The controller file's ``cusum`` entries (reset after each alarm, no head start)."""
         return [
-            {"mu0": float(m), "sigma": float(s), "k": float(k), "h": float(h), "reset": True,
-             "head_start": 0.0}
+            {
+                "mu0": float(m),
+                "sigma": float(s),
+                "k": float(k),
+                "h": float(h),
+                "reset": True,
+                "head_start": 0.0,
+            }
             for m, s, k, h in zip(self.mu0, self.sigma, self.k, self.h, strict=True)
-        ]  # fmt: skip
+        ]
 
     def within_target(self) -> list[bool]:
         """Per channel: the target lies in the validated rate's confidence interval."""
@@ -278,23 +303,34 @@ class MonteCarloPlan:
 
 
 def plan_runs(
-    false_alarm_rate: float, dt: float, duration: float, warmup: float, *,
-    calibration_runs: int | None, validation_runs: int, standardisation_runs: int,
-    max_runs: int, seed: int,
-) -> MonteCarloPlan:  # fmt: skip
+    false_alarm_rate: float,
+    dt: float,
+    duration: float,
+    warmup: float,
+    *,
+    calibration_runs: int | None,
+    validation_runs: int,
+    standardisation_runs: int,
+    max_runs: int,
+    seed: int,
+) -> MonteCarloPlan:
     """Check every argument and the run budget before any simulation."""
     _positive("false_alarm_rate", false_alarm_rate)
     _positive("dt", dt)
     _positive("duration", duration)
     _positive("warmup", warmup, allow_zero=True)
-    for name, value in (("validation_runs", validation_runs), ("max_runs", max_runs),
-                        ("standardisation_runs", standardisation_runs)):  # fmt: skip
+    for name, value in (
+        ("validation_runs", validation_runs),
+        ("max_runs", max_runs),
+        ("standardisation_runs", standardisation_runs),
+    ):
         _positive(name, value, integer=True)
     _positive("seed", seed, integer=True, allow_zero=True)
     samples, skip = round(duration / dt), round(warmup / dt)
     if samples - skip < 2:
-        raise ParameterError(f"`warmup` = {warmup!r} s leaves no monitored samples of a "
-                             f"{duration!r} s run")  # fmt: skip
+        raise ParameterError(
+            f"`warmup` = {warmup!r} s leaves no monitored samples of a {duration!r} s run"
+        )
     needed = runs_needed(false_alarm_rate, (samples - skip) * dt)
     if calibration_runs is None:
         calibration_runs = needed
@@ -373,13 +409,24 @@ def _validate(runs, k, hs, mu0, sigma, run_hours: float, confidence: float):
 
 
 def calibrate_threshold(
-    plant, controller, dt: float, disturbance: Callable[[int], np.ndarray], *,
-    false_alarm_rate: float, k, duration: float = 10.0, warmup: float = 1.0,
-    calibration_runs: int | None = None, validation_runs: int = 200,
-    standardisation_runs: int = 20, max_runs: int = 20_000, seed: int = 0,
-    confidence: float = 0.95, workers: int | None = None,
+    plant,
+    controller,
+    dt: float,
+    disturbance: Callable[[int], np.ndarray],
+    *,
+    false_alarm_rate: float,
+    k,
+    duration: float = 10.0,
+    warmup: float = 1.0,
+    calibration_runs: int | None = None,
+    validation_runs: int = 200,
+    standardisation_runs: int = 20,
+    max_runs: int = 20_000,
+    seed: int = 0,
+    confidence: float = 0.95,
+    workers: int | None = None,
     progress: Progress | None = _log_progress,
-) -> ThresholdCalibration:  # fmt: skip
+) -> ThresholdCalibration:
     """Choose ``h`` per residual channel for ``false_alarm_rate`` (alarms/hour/channel) at
     drift ``k`` (units of ``sigma``: scalar, per channel, or a function of the
     standardisation's ``sigma`` array, e.g. ``lambda s: 0.001 / (2 * s)`` for a 1 mm shift),
@@ -392,15 +439,28 @@ def calibrate_threshold(
     ``calibration_runs`` defaults to :func:`runs_needed`. See the module documentation.
     """
     plan = plan_runs(
-        false_alarm_rate, dt, duration, warmup, calibration_runs=calibration_runs,
-        validation_runs=validation_runs, standardisation_runs=standardisation_runs,
-        max_runs=max_runs, seed=seed,
-    )  # fmt: skip
+        false_alarm_rate,
+        dt,
+        duration,
+        warmup,
+        calibration_runs=calibration_runs,
+        validation_runs=validation_runs,
+        standardisation_runs=standardisation_runs,
+        max_runs=max_runs,
+        seed=seed,
+    )
     started = time.perf_counter()
     go = lambda seeds, label: residual_runs(  # noqa: E731
-        plant, controller, dt, disturbance, seeds, warmup_samples=plan.warmup, workers=workers,
-        progress=progress, label=label,
-    )  # fmt: skip
+        plant,
+        controller,
+        dt,
+        disturbance,
+        seeds,
+        warmup_samples=plan.warmup,
+        workers=workers,
+        progress=progress,
+        label=label,
+    )
     mu0, sigma = _standardise(go(plan.standardisation, "standardise"))
     k = np.broadcast_to(np.asarray(k(sigma) if callable(k) else k, dtype=float), mu0.shape)
     k = k.copy()
@@ -414,15 +474,32 @@ def calibrate_threshold(
     arl0 = HOUR / (false_alarm_rate * dt)
     h_siegmund = np.array([threshold_for_arl0(ki, arl0) for ki in k])
     validated, siegmund = _validate(
-        go(plan.validation, "validate"), k, [h, h_siegmund], mu0, sigma, monitored / HOUR,
+        go(plan.validation, "validate"),
+        k,
+        [h, h_siegmund],
+        mu0,
+        sigma,
+        monitored / HOUR,
         confidence,
-    )  # fmt: skip
+    )
     seconds = time.perf_counter() - started
-    runs = {"standardisation": len(plan.standardisation), "calibration": len(plan.calibration),
-            "validation": len(plan.validation)}  # fmt: skip
+    runs = {
+        "standardisation": len(plan.standardisation),
+        "calibration": len(plan.calibration),
+        "validation": len(plan.validation),
+    }
     return ThresholdCalibration(
-        false_alarm_rate=false_alarm_rate, dt=dt, k=k, h=h, mu0=mu0, sigma=sigma,
-        validated=validated, siegmund_h=h_siegmund, siegmund_validated=siegmund, runs=runs,
-        monitored_seconds=monitored, seconds=seconds,
+        false_alarm_rate=false_alarm_rate,
+        dt=dt,
+        k=k,
+        h=h,
+        mu0=mu0,
+        sigma=sigma,
+        validated=validated,
+        siegmund_h=h_siegmund,
+        siegmund_validated=siegmund,
+        runs=runs,
+        monitored_seconds=monitored,
+        seconds=seconds,
         samples_per_second=plan.total * plan.samples / seconds,
-    )  # fmt: skip
+    )

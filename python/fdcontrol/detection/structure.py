@@ -184,18 +184,22 @@ def _one_fault(plant, j: int, bd, dd, rank_yd: int) -> FaultStructure:
     bf, df = plant.Bf[:, j : j + 1], plant.Df[:, j : j + 1]
     if not reaches_outputs(plant.A, bf[:, 0], plant.C, df[:, 0]):
         return FaultStructure(
-            name, False, False,
+            name,
+            False,
+            False,
             f"fault {name} acts on none of the sensors {list(plant.output_names)}: no "
             "residual responds to it, so ||T_ef|| >= 1",
-        )  # fmt: skip
+        )
     rank = normal_rank(plant.A, np.hstack([bd, bf]), plant.C, np.hstack([dd, df]))
     if rank > rank_yd:
         return FaultStructure(name, True, True, f"fault {name} is detectable")
     return FaultStructure(
-        name, True, False,
+        name,
+        True,
+        False,
         f"fault {name} is not decoupled from the disturbances: rank [G_yd G_yf] = rank G_yd "
         f"= {rank_yd} with sensors {list(plant.output_names)}, so a disturbance can mimic it",
-    )  # fmt: skip
+    )
 
 
 def _pbh_reasons(plant) -> list[str]:

@@ -33,9 +33,15 @@ _METHODS = _core.METHODS
 #: (row, column) dimensions of each matrix of eq. (4): ``n`` states, ``nu`` controls, ``ny``
 #: measurements, ``nr`` residuals.
 CONTROLLER_DIMS = {
-    "a": ("n", "n"), "b_u": ("n", "nu"), "b_y": ("n", "ny"), "c": ("nu", "n"),
-    "d": ("nu", "ny"), "c_r": ("nr", "n"), "d_ru": ("nr", "nu"), "d_ry": ("nr", "ny"),
-}  # fmt: skip
+    "a": ("n", "n"),
+    "b_u": ("n", "nu"),
+    "b_y": ("n", "ny"),
+    "c": ("nu", "n"),
+    "d": ("nu", "ny"),
+    "c_r": ("nr", "n"),
+    "d_ru": ("nr", "nu"),
+    "d_ry": ("nr", "ny"),
+}
 
 
 def _matrix_property(name: str, doc: str) -> property:

@@ -87,9 +87,13 @@ class SolveRequest:
     def keywords(self) -> dict:
         """The request as keywords of :func:`fdcontrol.synthesis.lmi.solve_lmi12`."""
         return dict(
-            gamma=self.gamma, region=self.region, strictly_proper=self.strictly_proper,
-            margin=self.margin, xy_bound=self.xy_bound, separation=self.separation,
-        )  # fmt: skip
+            gamma=self.gamma,
+            region=self.region,
+            strictly_proper=self.strictly_proper,
+            margin=self.margin,
+            xy_bound=self.xy_bound,
+            separation=self.separation,
+        )
 
 
 def _formulation(backend: str, solver: str, solver_options: dict | None):

@@ -326,8 +326,7 @@ def normalize(g: GeneralizedPlant, balance: bool = True) -> Normalized:
         D12=np.vstack([np.zeros((p1 - m2, m2)), np.eye(m2)]),
         D21=np.hstack([np.zeros((p2, m1 - p2)), np.eye(p2)]),
     )
-    return Normalized(plant=plant, t=t, theta_w=theta_w, theta_z=theta_z, r_v=r_v,
-                      r_y_inv=r_y_inv)  # fmt: skip
+    return Normalized(plant=plant, t=t, theta_w=theta_w, theta_z=theta_z, r_v=r_v, r_y_inv=r_y_inv)
 
 
 # ------------------------------------------------------------------ step 3: level test

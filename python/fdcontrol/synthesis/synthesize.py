@@ -236,8 +236,9 @@ class Design:
         """Largest controller pole magnitude (rad/s; in discrete time ``max |log z| / dt``)."""
         return self.controller.fastest_mode()
 
-    def save(self, path, *, discrete_dt: float | None = None, method: str = "zoh",
-             cusum=None) -> Path:  # fmt: skip
+    def save(
+        self, path, *, discrete_dt: float | None = None, method: str = "zoh", cusum=None
+    ) -> Path:
         """Write the controller file of this design (``docs/controller-format.md``).
 
         The signals' names and units come from the plant, and the provenance records γ,
@@ -568,8 +569,9 @@ def check(plant, **options) -> SynthesisOptions:
     if o["gamma"] is not None:
         o["gamma"] = _scalar("gamma", o["gamma"], lambda v: v > 0, "need a finite number > 0")
     region = _pole_region(o["alpha"], o["rho"], o["min_damping"], o["radius"])
-    o.update(alpha=region.alpha, rho=region.rho, min_damping=region.min_damping,
-             radius=region.radius)  # fmt: skip
+    o.update(
+        alpha=region.alpha, rho=region.rho, min_damping=region.min_damping, radius=region.radius
+    )
     _check_domain(plant, o)
     if getattr(plant, "dt", None) is not None:
         o["discrete_form"] = discrete.resolve_form(
@@ -636,10 +638,15 @@ def _solver_options(options: SynthesisOptions, lmi_plant: LmiPlant) -> dict | No
 def _solve(lmi_plant, request, options, attempts, step, recovery=RECOVERY) -> LmiSolution:
     """One solve of (12) through the recovery sequence of :mod:`fdcontrol.synthesis.recovery`."""
     return solve(
-        lmi_plant, request, step=step, backend=options.backend, solver=options.solver,
-        solver_options=_solver_options(options, lmi_plant), attempts=attempts,
+        lmi_plant,
+        request,
+        step=step,
+        backend=options.backend,
+        solver=options.solver,
+        solver_options=_solver_options(options, lmi_plant),
+        attempts=attempts,
         recovery=recovery,
-    )  # fmt: skip
+    )
 
 
 def choose_method(lmi_plant: LmiPlant, options: SynthesisOptions) -> tuple[str, str]:
@@ -670,15 +677,20 @@ def regularized(p: LmiPlant, eps: float) -> LmiPlant:
     n, nu = p.B.shape
     ny, nz, nd = p.C.shape[0], p.Cz.shape[0], p.Bd.shape[1]
     return LmiPlant(
-        A=p.A, B=p.B, Bf=p.Bf, C=p.C, Df=p.Df,
+        A=p.A,
+        B=p.B,
+        Bf=p.Bf,
+        C=p.C,
+        Df=p.Df,
         Bd=np.hstack([p.Bd, np.zeros((n, ny)), eps * np.eye(n)]),
         Dd=np.hstack([p.Dd, eps * np.eye(ny), np.zeros((ny, n))]),
         Cz=np.vstack([p.Cz, eps * np.eye(n), np.zeros((nu, n))]),
         Dz=np.vstack([p.Dz, np.zeros((n, nu)), eps * np.eye(nu)]),
         Dzd=np.block([[p.Dzd, np.zeros((nz, ny + n))], [np.zeros((n + nu, nd + ny + n))]]),
-        Dzf=np.vstack([p.dzf, np.zeros((n + nu, p.Bf.shape[1]))]), tustin=p.tustin,
+        Dzf=np.vstack([p.dzf, np.zeros((n + nu, p.Bf.shape[1]))]),
+        tustin=p.tustin,
         D_shift=p.D_shift,
-    )  # fmt: skip
+    )
 
 
 def riccati_design(plant, scaling: Scaling, options, attempts, path="riccati"):
@@ -738,8 +750,9 @@ def _reformed(c: _Candidate, backoff: float, attempts) -> riccati.RiccatiSolutio
     except SynthesisError as exc:
         attempts.append(Attempt(c.step, f"back-off {backoff:g}", "failed", str(exc), _since(t0)))
         return None
-    attempts.append(Attempt(c.step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}",
-                            _since(t0)))  # fmt: skip
+    attempts.append(
+        Attempt(c.step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}", _since(t0))
+    )
     return replace(again, gamma_opt=c.solution.gamma_opt)
 
 
@@ -774,8 +787,9 @@ def _speed(k: IoController) -> float:
 def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered | None:
     """Unscale, map back and certify one Riccati controller; ``None`` unless certified."""
     t_rec = time.perf_counter()
-    io_shifted = to_plant_time(sol.controller, scaled_lmi_plant(plant, scaling,
-                               options.discrete_form), scaling)  # fmt: skip
+    io_shifted = to_plant_time(
+        sol.controller, scaled_lmi_plant(plant, scaling, options.discrete_form), scaling
+    )
     controller, shifted = map_back(io_shifted, plant, options)
     t_cert = time.perf_counter()
     certificate = certify(plant, controller)
@@ -795,13 +809,20 @@ def _riccati_delivered(plant, scaling, options, sol, attempts, eps) -> Delivered
     if eps is not None:
         reason += f"; regularisation ε = {eps:g}"
     return Delivered(
-        controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
-        certificate=certificate, report=ReconstructionReport(nan, nan, nan, nan, nan),
-        gamma=sol.gamma, gamma_min=sol.gamma_opt, solutions=[],
-        conditioning="none (Riccati central controller)", backoff_used=None,
-        backoff_reason=reason, reconstruct_seconds=t_cert - t_rec,
+        controller=controller,
+        shifted_controller=shifted,
+        io_shifted=io_shifted,
+        certificate=certificate,
+        report=ReconstructionReport(nan, nan, nan, nan, nan),
+        gamma=sol.gamma,
+        gamma_min=sol.gamma_opt,
+        solutions=[],
+        conditioning="none (Riccati central controller)",
+        backoff_used=None,
+        backoff_reason=reason,
+        reconstruct_seconds=t_cert - t_rec,
         certify_seconds=time.perf_counter() - t_cert,
-    )  # fmt: skip
+    )
 
 
 def _since(t0: float) -> float:
@@ -836,11 +857,20 @@ def _gamma_min(lmi_plant, options, attempts, step: str, region: bool) -> LmiSolu
             attempts.append(Attempt(step, "eliminated form", "solved", info["status"], _since(t0)))
             empty = np.empty((0, 0))
             return LmiSolution(
-                X=x, Y=y, A_t=empty, By_t=empty, C_t=empty, Cr_t=empty, D_hat=empty,
-                Dry_t=empty, gamma=g, status=f"{info['status']} (eliminated)",
-                iterations=info["iterations"], setup_seconds=info["setup_seconds"],
+                X=x,
+                Y=y,
+                A_t=empty,
+                By_t=empty,
+                C_t=empty,
+                Cr_t=empty,
+                D_hat=empty,
+                Dry_t=empty,
+                gamma=g,
+                status=f"{info['status']} (eliminated)",
+                iterations=info["iterations"],
+                setup_seconds=info["setup_seconds"],
                 solve_seconds=info["solve_seconds"],
-            )  # fmt: skip
+            )
     return _solve(lmi_plant, _request(options, region, lmi_plant), options, attempts, step)
 
 
@@ -910,8 +940,9 @@ def back_off(
     step = "conditioning at γ" if options.gamma is not None else f"back off δ = {delta:g}"
     xy_failed = any(a.step.endswith(XY_STEP) and a.outcome != "solved" for a in attempts)
     if options.conditioning == "xy-bound" and not xy_failed:
-        request = _request(options, True, lmi_plant, gamma=target, xy_bound=True,
-                           separation=options.separation)  # fmt: skip
+        request = _request(
+            options, True, lmi_plant, gamma=target, xy_bound=True, separation=options.separation
+        )
         try:
             sol = _solve(lmi_plant, request, options, attempts, step + XY_STEP, RECOVERY[:1])
             return [sol], f"xy-bound (separation {options.separation:g})"
@@ -941,8 +972,17 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
     rejected: list[str] = []
     for backoff in ladder[:-1]:
         try:
-            d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, backoff,
-                        RECOVERY[:2], require_certified=False)  # fmt: skip
+            d = deliver(
+                plant,
+                lmi_plant,
+                scaling,
+                gamma_min,
+                options,
+                attempts,
+                backoff,
+                RECOVERY[:2],
+                require_certified=False,
+            )
         except SynthesisError as exc:
             rejected.append(f"{_delta(backoff)}: {str(exc).splitlines()[0]}")
             continue
@@ -954,8 +994,18 @@ def lmi_design(plant, scaling: Scaling, options: SynthesisOptions, attempts) -> 
     last = ladder[-1]
     minimum = solutions[-1] if options.gamma is None and solutions else None
     try:
-        d = deliver(plant, lmi_plant, scaling, gamma_min, options, attempts, last, RECOVERY,
-                    require_certified=options.require_certified, minimum=minimum)  # fmt: skip
+        d = deliver(
+            plant,
+            lmi_plant,
+            scaling,
+            gamma_min,
+            options,
+            attempts,
+            last,
+            RECOVERY,
+            require_certified=options.require_certified,
+            minimum=minimum,
+        )
     except SynthesisError as exc:
         rejected.append(f"{_delta(last)}: {str(exc).splitlines()[0]}")
         raise _attempts_error(_ladder_failure(rejected), attempts, type(exc)) from exc
@@ -1043,12 +1093,20 @@ def deliver(
     gamma = final[-1].gamma
     certificate = certify_design(plant, controller, gamma, report, require_certified)
     return Delivered(
-        controller=controller, shifted_controller=shifted, io_shifted=io_shifted,
-        certificate=certificate, report=report, gamma=gamma, gamma_min=gamma_min,
-        solutions=[] if final[-1] is minimum else final, conditioning=chosen,
-        backoff_used=backoff, backoff_reason="",
-        reconstruct_seconds=t_cert - t_rec, certify_seconds=time.perf_counter() - t_cert,
-    )  # fmt: skip
+        controller=controller,
+        shifted_controller=shifted,
+        io_shifted=io_shifted,
+        certificate=certificate,
+        report=report,
+        gamma=gamma,
+        gamma_min=gamma_min,
+        solutions=[] if final[-1] is minimum else final,
+        conditioning=chosen,
+        backoff_used=backoff,
+        backoff_reason="",
+        reconstruct_seconds=t_cert - t_rec,
+        certify_seconds=time.perf_counter() - t_cert,
+    )
 
 
 def reconstruct_shifted(
@@ -1212,9 +1270,20 @@ def _pole_region(alpha, rho, min_damping, radius=None) -> PoleRegion:
 
 #: What :func:`synthesize` reads from its ``plant``: the matrices of eqs. (1)-(3) and the PBH tests.
 PLANT_ATTRIBUTES = (
-    "A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd",
-    "unstabilizable_modes", "undetectable_modes",
-)  # fmt: skip
+    "A",
+    "B",
+    "Bd",
+    "Bf",
+    "C",
+    "D",
+    "Dd",
+    "Df",
+    "Cz",
+    "Dz",
+    "Dzd",
+    "unstabilizable_modes",
+    "undetectable_modes",
+)
 
 
 def _check_plant(plant) -> None:
@@ -1317,12 +1386,20 @@ def _scaled_tustin(data, s: Scaling, dt: float) -> LmiPlant:
     t = np.diag(s.T)
     su, sy = np.diag(s.Su), np.diag(s.Sy)
     return LmiPlant(
-        A=data.A * t[None, :] / t[:, None], B=data.B * su[None, :] / t[:, None],
-        Bd=data.Bd / t[:, None], Bf=data.Bf / t[:, None], C=data.C * t[None, :] / sy[:, None],
-        Dd=data.Dd / sy[:, None], Df=data.Df / sy[:, None], Cz=data.Cz * t[None, :],
-        Dz=data.Dz * su[None, :], Dzd=data.Dzd, Dzf=data.Dzf, tustin=dt,
+        A=data.A * t[None, :] / t[:, None],
+        B=data.B * su[None, :] / t[:, None],
+        Bd=data.Bd / t[:, None],
+        Bf=data.Bf / t[:, None],
+        C=data.C * t[None, :] / sy[:, None],
+        Dd=data.Dd / sy[:, None],
+        Df=data.Df / sy[:, None],
+        Cz=data.Cz * t[None, :],
+        Dz=data.Dz * su[None, :],
+        Dzd=data.Dzd,
+        Dzf=data.Dzf,
+        tustin=dt,
         D_shift=data.D * su[None, :] / sy[:, None],
-    )  # fmt: skip
+    )
 
 
 def unscale(k: IoController, s: Scaling) -> IoController:

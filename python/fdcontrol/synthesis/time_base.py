@@ -182,11 +182,19 @@ def tustin_view(plant) -> TustinData:
     c_m, cz_m = (np.linalg.solve(plus.T, v.T).T for v in (delta.C, delta.Cz))
     half = 0.5 * dt
     return TustinData(
-        A=m_a, B=m_b, Bd=m_bd, Bf=m_bf, C=c_m, D=-half * delta.C @ m_b,
-        Dd=delta.Dd - half * delta.C @ m_bd, Df=delta.Df - half * delta.C @ m_bf, Cz=cz_m,
-        Dz=delta.Dz - half * delta.Cz @ m_b, Dzd=delta.Dzd - half * delta.Cz @ m_bd,
+        A=m_a,
+        B=m_b,
+        Bd=m_bd,
+        Bf=m_bf,
+        C=c_m,
+        D=-half * delta.C @ m_b,
+        Dd=delta.Dd - half * delta.C @ m_bd,
+        Df=delta.Df - half * delta.C @ m_bf,
+        Cz=cz_m,
+        Dz=delta.Dz - half * delta.Cz @ m_b,
+        Dzd=delta.Dzd - half * delta.Cz @ m_bd,
         Dzf=-half * delta.Cz @ m_bf,
-    )  # fmt: skip
+    )
 
 
 def from_tustin(k, dt: float) -> dict[str, np.ndarray]:
@@ -213,9 +221,12 @@ def from_tustin(k, dt: float) -> dict[str, np.ndarray]:
     cr_n = np.linalg.solve(minus.T, k.c_r.T).T
     return {
         "a": np.linalg.solve(minus.T, (np.eye(n) + 0.5 * dt * k.a).T).T,
-        "b_y": dt * n_b, "c": c_n, "d": k.d + 0.5 * dt * k.c @ n_b,
-        "c_r": cr_n, "d_ry": k.d_ry + 0.5 * dt * k.c_r @ n_b,
-    }  # fmt: skip
+        "b_y": dt * n_b,
+        "c": c_n,
+        "d": k.d + 0.5 * dt * k.c @ n_b,
+        "c_r": cr_n,
+        "d_ry": k.d_ry + 0.5 * dt * k.c_r @ n_b,
+    }
 
 
 def tustin_discs(region, dt: float) -> tuple[tuple[float, float], ...]:

@@ -130,11 +130,17 @@ def _matrices(data: StateSpaceData, cols, rows) -> dict[str, np.ndarray]:
     u, d, f, y, z = cols["u"], cols["d"], cols["f"], rows["y"], rows["z"]
     return {
         "A": data.A,
-        "B": data.B[:, u], "Bd": data.B[:, d], "Bf": data.B[:, f],
-        "C": data.C[y], "D": data.D[np.ix_(y, u)], "Dd": data.D[np.ix_(y, d)],
+        "B": data.B[:, u],
+        "Bd": data.B[:, d],
+        "Bf": data.B[:, f],
+        "C": data.C[y],
+        "D": data.D[np.ix_(y, u)],
+        "Dd": data.D[np.ix_(y, d)],
         "Df": data.D[np.ix_(y, f)],
-        "Cz": data.C[z], "Dz": data.D[np.ix_(z, u)], "Dzd": data.D[np.ix_(z, d)],
-    }  # fmt: skip
+        "Cz": data.C[z],
+        "Dz": data.D[np.ix_(z, u)],
+        "Dzd": data.D[np.ix_(z, d)],
+    }
 
 
 def _names(data: StateSpaceData, cols, rows) -> dict[str, object]:

@@ -196,9 +196,18 @@ class Plant:
         if not isinstance(name, str):
             raise InputError(f"`name` must be a string, got {type(name).__name__}")
         given = {
-            "A": A, "B": B, "Bd": Bd, "Bf": Bf, "C": C, "D": D, "Dd": Dd, "Df": Df,
-            "Cz": Cz, "Dz": Dz, "Dzd": Dzd,
-        }  # fmt: skip
+            "A": A,
+            "B": B,
+            "Bd": Bd,
+            "Bf": Bf,
+            "C": C,
+            "D": D,
+            "Dd": Dd,
+            "Df": Df,
+            "Cz": Cz,
+            "Dz": Dz,
+            "Dzd": Dzd,
+        }
         if A is None:
             raise InputError("`A` is required")
         raw = {key: as_matrix(key, value) for key, value in given.items() if value is not None}

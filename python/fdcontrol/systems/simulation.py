@@ -29,9 +29,18 @@ from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
 _PLANT_MATRICES = {
-    "a": "A", "b": "B", "bd": "Bd", "bf": "Bf", "c": "C", "d": "D", "dd": "Dd", "df": "Df",
-    "cz": "Cz", "dz": "Dz", "dzd": "Dzd",
-}  # fmt: skip
+    "a": "A",
+    "b": "B",
+    "bd": "Bd",
+    "bf": "Bf",
+    "c": "C",
+    "d": "D",
+    "dd": "Dd",
+    "df": "Df",
+    "cz": "Cz",
+    "dz": "Dz",
+    "dzd": "Dzd",
+}
 _METHODS = _core.METHODS
 
 

@@ -116,17 +116,24 @@ class WeightedDesign:
             "r": [(f"r_{n}", u) for n, u in zip(p.fault_names, p.fault_units, strict=True)],
         }
 
-    def save(self, path, *, discrete_dt: float | None = None, method: str = "zoh",
-             cusum=None) -> Path:  # fmt: skip
+    def save(
+        self, path, *, discrete_dt: float | None = None, method: str = "zoh", cusum=None
+    ) -> Path:
         """Write the controller file (``docs/controller-format.md``); provenance records γ,
         γ verified, the certificate, the plant and the weights' state counts."""
         from fdcontrol.controller_file import design_provenance, save_controller
 
         provenance = design_provenance(self)
         provenance["weights"] = {k: int(w.n) for k, w in self.weighted.weights.items()}
-        return save_controller(path, self.controller, discrete_dt=discrete_dt, method=method,
-                               signals=self.signals, cusum=cusum,
-                               provenance=provenance)  # fmt: skip
+        return save_controller(
+            path,
+            self.controller,
+            discrete_dt=discrete_dt,
+            method=method,
+            signals=self.signals,
+            cusum=cusum,
+            provenance=provenance,
+        )
 
     def channel_norms(self) -> dict[tuple[str, str], float]:
         """The per-block norms of the weighted loop (:func:`channel_norms`)."""
@@ -185,8 +192,7 @@ def synthesize_weighted(
             continue
         io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
         shifted = loop_shift_back(io, aug.D22[:, :nu])
-        controller = with_free_gains(shifted, np.zeros((io.a.shape[0], nu)),
-                                     np.zeros((aug.nf, nu)))  # fmt: skip
+        controller = with_free_gains(shifted, np.zeros((io.a.shape[0], nu)), np.zeros((aug.nf, nu)))
         t2 = time.perf_counter()
         t_solve += t2 - t1
         certificate = certify_weighted(aug, controller)
@@ -204,8 +210,17 @@ def synthesize_weighted(
             f"against γ = {gamma:.6g} (stable: {certificate.stable})"
         )
     timings = {"solve": t_solve, "certify": t_cert, "total": time.perf_counter() - t0}
-    return WeightedDesign(weighted, controller, gamma, gamma_opt, certificate.gamma_verified,
-                          certified, certificate, delta, timings)  # fmt: skip
+    return WeightedDesign(
+        weighted,
+        controller,
+        gamma,
+        gamma_opt,
+        certificate.gamma_verified,
+        certified,
+        certificate,
+        delta,
+        timings,
+    )
 
 
 def _ladder(backoff) -> tuple[float, ...]:
@@ -222,10 +237,16 @@ def _checked_generalized(aug: AugmentedPlant):
     """The loop-shifted plant, after the rank conditions of a regular problem."""
     g = aug.generalized()
     for what, m, axis, need, hint in (
-        ("D12", g.D12, 0, g.D12.shape[1], "add an effort weight W_u with a feedthrough and "
-         "make W_e biproper (makeweight with hf > 0)"),
+        (
+            "D12",
+            g.D12,
+            0,
+            g.D12.shape[1],
+            "add an effort weight W_u with a feedthrough and "
+            "make W_e biproper (makeweight with hf > 0)",
+        ),
         ("D21", g.D21, 1, g.D21.shape[0], "add sensor noise on every measurement"),
-    ):  # fmt: skip
+    ):
         rank, _ = riccati._scaled_rank(m, axis)
         if rank < need:
             raise SynthesisError(
@@ -274,9 +295,13 @@ def certify_weighted(aug: AugmentedPlant, k: ObserverController) -> WeightedCert
     poles = np.linalg.eigvals(loop.A)
     max_real = float(np.max(poles.real)) if poles.size else -np.inf
     total = hinf_peak(loop.A, loop.B, loop.C, loop.D)
-    return WeightedCertificate(stable=bool(max_real < 0), max_real_part=max_real,
-                               gamma_verified=total.norm, peak_frequency=total.frequency,
-                               converged=total.converged)  # fmt: skip
+    return WeightedCertificate(
+        stable=bool(max_real < 0),
+        max_real_part=max_real,
+        gamma_verified=total.norm,
+        peak_frequency=total.frequency,
+        converged=total.converged,
+    )
 
 
 def channel_norms(aug: AugmentedPlant, k: ObserverController) -> dict[tuple[str, str], float]:

@@ -117,8 +117,7 @@ def k_matrices(k: ObserverController) -> KMatrices:
 
 def observer_controller(km: KMatrices, nu: int) -> ObserverController:
     """:class:`KMatrices` as eq. (4) with zero free gains (the first ``nu`` outputs are u)."""
-    io = IoController(a=km.A, b_y=km.B, c=km.C[:nu], d=km.D[:nu], c_r=km.C[nu:],
-                      d_ry=km.D[nu:])  # fmt: skip
+    io = IoController(a=km.A, b_y=km.B, c=km.C[:nu], d=km.D[:nu], c_r=km.C[nu:], d_ry=km.D[nu:])
     nk, nf = km.A.shape[0], km.C.shape[0] - nu
     return with_free_gains(io, np.zeros((nk, nu)), np.zeros((nf, nu)))
 
@@ -258,8 +257,9 @@ def vertex_cuts(
     return cuts
 
 
-def proximal_step(objective: Sequence[Cut], capped: Sequence[Cut], cap: float,
-                  rho: float) -> tuple[np.ndarray, float]:  # fmt: skip
+def proximal_step(
+    objective: Sequence[Cut], capped: Sequence[Cut], cap: float, rho: float
+) -> tuple[np.ndarray, float]:
     """The convex step: ``min t + ‖Δ‖²/(2ρ)`` with ``σ + gᵀΔ <= t`` for the ``objective``
     cuts and ``σ + gᵀΔ <= cap`` for the ``capped`` ones (cvxpy + Clarabel). Returns ``Δ``
     and the model's value ``max(σ + gᵀΔ)`` over the objective cuts."""
@@ -301,16 +301,27 @@ def _worst(certs: Sequence[WeightedCertificate]) -> float:
 def _checked(vertices: Sequence[WeightedPlant], nominal_slack, max_iterations) -> None:
     if not vertices:
         raise InputError("`vertices`: give at least one weighted plant")
-    sizes = {(v.augmented.A.shape, v.augmented.B1.shape, v.augmented.C1.shape,
-              v.augmented.nu, v.augmented.nf, v.plant.ny) for v in vertices}  # fmt: skip
+    sizes = {
+        (
+            v.augmented.A.shape,
+            v.augmented.B1.shape,
+            v.augmented.C1.shape,
+            v.augmented.nu,
+            v.augmented.nf,
+            v.plant.ny,
+        )
+        for v in vertices
+    }
     if len(sizes) != 1:
         raise InputError("`vertices` must share their structure (states and signal sizes)")
     number = isinstance(nominal_slack, (int, float)) and not isinstance(nominal_slack, bool)
-    if nominal_slack is not None and not (number and np.isfinite(nominal_slack)
-                                          and nominal_slack >= 0):  # fmt: skip
+    if nominal_slack is not None and not (
+        number and np.isfinite(nominal_slack) and nominal_slack >= 0
+    ):
         raise ParameterError(f"`nominal_slack` must be None or >= 0, got {nominal_slack!r}")
-    if isinstance(max_iterations, bool) or not (isinstance(max_iterations, int)
-                                                and max_iterations >= 0):  # fmt: skip
+    if isinstance(max_iterations, bool) or not (
+        isinstance(max_iterations, int) and max_iterations >= 0
+    ):
         raise ParameterError(f"`max_iterations` must be an int >= 0, got {max_iterations!r}")
 
 
@@ -331,16 +342,24 @@ class _Iterate:
 def _model(augs, it: _Iterate, grids, scales, cap: float) -> tuple[list[Cut], list[Cut]]:
     """Objective cuts of every vertex and the cap cuts of vertex 0."""
     level = it.worst
-    objective = [c for i, (aug, grid, cert) in enumerate(zip(augs, grids, it.certs, strict=True))
-                 for c in vertex_cuts(i, aug, it.km, grid, cert, level, scales)]  # fmt: skip
+    objective = [
+        c
+        for i, (aug, grid, cert) in enumerate(zip(augs, grids, it.certs, strict=True))
+        for c in vertex_cuts(i, aug, it.km, grid, cert, level, scales)
+    ]
     capped = []
     if np.isfinite(cap):
         capped = vertex_cuts(0, augs[0], it.km, grids[0], it.certs[0], cap, scales)
     return objective, capped
 
 
-def _trial(vertices, it: _Iterate, delta: np.ndarray, scales: np.ndarray, nu: int,
-           ) -> tuple[KMatrices, tuple[WeightedCertificate, ...] | None]:  # fmt: skip
+def _trial(
+    vertices,
+    it: _Iterate,
+    delta: np.ndarray,
+    scales: np.ndarray,
+    nu: int,
+) -> tuple[KMatrices, tuple[WeightedCertificate, ...] | None]:
     """The candidate controller and its certificates (``None`` when a loop is ill-posed)."""
     candidate = it.km.with_vector(it.km.vector() + scales * delta)
     try:
@@ -354,8 +373,7 @@ def _step(vertices, augs, it: _Iterate, grids, scales, cap: float, nu: int) -> t
     model predicts no decrease."""
     objective, capped = _model(augs, it, grids, scales, cap)
     if it.rho <= 0:
-        it.rho = it.rho_first = FIRST_STEP / max(float(np.max(np.abs(c.slope)))
-                                                 for c in objective)  # fmt: skip
+        it.rho = it.rho_first = FIRST_STEP / max(float(np.max(np.abs(c.slope))) for c in objective)
     delta, model = proximal_step(objective, capped, cap, it.rho)
     worst = it.worst
     predicted = worst - model
@@ -388,8 +406,9 @@ def vertex_designs(vertices: Sequence[WeightedPlant]) -> list[ObserverController
     return out
 
 
-def best_start(vertices: Sequence[WeightedPlant], starts: Sequence[ObserverController | None],
-               cap: float):  # fmt: skip
+def best_start(
+    vertices: Sequence[WeightedPlant], starts: Sequence[ObserverController | None], cap: float
+):
     """Of ``starts``, the one stable at every vertex with the smallest worst-vertex γ among
     those meeting the nominal ``cap`` (vertex 0), else the one nearest the cap (ties: the
     earlier): ``(index, (score, controller, certificates))``.
@@ -399,8 +418,11 @@ def best_start(vertices: Sequence[WeightedPlant], starts: Sequence[ObserverContr
     SynthesisError
         No start is stable at every vertex.
     """
-    scored = [(i, r) for i, k in enumerate(starts) if k is not None
-              and (r := _score(vertices, k, cap)) is not None]  # fmt: skip
+    scored = [
+        (i, r)
+        for i, k in enumerate(starts)
+        if k is not None and (r := _score(vertices, k, cap)) is not None
+    ]
     if not scored:
         raise SynthesisError("multi-model: no start controller is stable at every vertex")
     return min(scored, key=lambda t: t[1][0])
@@ -476,10 +498,13 @@ def blend_search(vertices: Sequence[WeightedPlant], i: int, j: int, cap: float):
     return min(best, key=lambda r: r[0]) if best else None
 
 
-def synthesize_multimodel(vertices: Sequence[WeightedPlant], *, nominal_slack: float | None = None,
-                          start: ObserverController | Sequence[ObserverController] | None = None,
-                          max_iterations: int = 40,
-                          ) -> MultiModelDesign:  # fmt: skip
+def synthesize_multimodel(
+    vertices: Sequence[WeightedPlant],
+    *,
+    nominal_slack: float | None = None,
+    start: ObserverController | Sequence[ObserverController] | None = None,
+    max_iterations: int = 40,
+) -> MultiModelDesign:
     """One controller for every weighted plant of ``vertices`` (vertex 0 the nominal one).
 
     Parameters
@@ -520,8 +545,15 @@ def synthesize_multimodel(vertices: Sequence[WeightedPlant], *, nominal_slack: f
             accepted, cuts = _step(vertices, augs, it, grids, scales, cap, nu)
         except StopIteration:
             break
-        history.append(IterationRecord(i, it.worst, it.certs[0].gamma_verified, it.rho,
-                                       accepted, cuts))  # fmt: skip
-    return MultiModelDesign(observer_controller(it.km, nu), it.certs, start_certs,
-                            gamma_opt, cap, tuple(history),
-                            time.perf_counter() - t0)  # fmt: skip
+        history.append(
+            IterationRecord(i, it.worst, it.certs[0].gamma_verified, it.rho, accepted, cuts)
+        )
+    return MultiModelDesign(
+        observer_controller(it.km, nu),
+        it.certs,
+        start_certs,
+        gamma_opt,
+        cap,
+        tuple(history),
+        time.perf_counter() - t0,
+    )

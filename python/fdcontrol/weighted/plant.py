@@ -59,8 +59,16 @@ class AugmentedPlant(GeneralizedPlant):
 
     def generalized(self) -> GeneralizedPlant:
         """The plant for the loop-shifted measurement ``y₀ = y − D u`` (``D22`` dropped)."""
-        return GeneralizedPlant(A=self.A, B1=self.B1, B2=self.B2, C1=self.C1, C2=self.C2,
-                                D11=self.D11, D12=self.D12, D21=self.D21)  # fmt: skip
+        return GeneralizedPlant(
+            A=self.A,
+            B1=self.B1,
+            B2=self.B2,
+            C1=self.C1,
+            C2=self.C2,
+            D11=self.D11,
+            D12=self.D12,
+            D21=self.D21,
+        )
 
     def columns(self, name: str) -> slice:
         """Columns of ``w`` for ``"d"`` (``d₀``), ``"v"`` (noise), ``"f"`` (``f₀``)."""
@@ -100,11 +108,14 @@ class WeightedPlant:
         e, f, r = g.rows("e"), g.columns("f"), slice(nu, None)
         nf = g.nf
         exact = (
-            np.array_equal(g.D12[e, r], np.eye(nf)) and not np.any(g.D12[e, :nu])
-            and np.array_equal(g.D11[e, f], -np.eye(nf)) and not np.any(g.D11[e, : g.nd + g.nv])
-            and not np.any(g.C1[e]) and not np.any(g.B2[:, r])
+            np.array_equal(g.D12[e, r], np.eye(nf))
+            and not np.any(g.D12[e, :nu])
+            and np.array_equal(g.D11[e, f], -np.eye(nf))
+            and not np.any(g.D11[e, : g.nd + g.nv])
+            and not np.any(g.C1[e])
+            and not np.any(g.B2[:, r])
             and g.ne == nf
-        )  # fmt: skip
+        )
         if not exact:
             raise InputError(
                 "the weighted plant is not of the form (1)-(3): its error rows are not r - f "
@@ -114,12 +125,25 @@ class WeightedPlant:
         dv = slice(0, g.nd + g.nv)
         p = self.plant
         return Plant(
-            A=g.A, B=g.B2[:, :nu], Bd=g.B1[:, dv], Bf=g.B1[:, f], C=g.C2, D=g.D22[:, :nu],
-            Dd=g.D21[:, dv], Df=g.D21[:, f], Cz=g.C1[z], Dz=g.D12[z, :nu], Dzd=g.D11[z, dv],
-            name=f"{p.name}, weighted", input_names=p.input_names, input_units=p.input_units,
-            fault_names=p.fault_names, fault_units=p.fault_units,
-            output_names=p.output_names, output_units=p.output_units,
-        )  # fmt: skip
+            A=g.A,
+            B=g.B2[:, :nu],
+            Bd=g.B1[:, dv],
+            Bf=g.B1[:, f],
+            C=g.C2,
+            D=g.D22[:, :nu],
+            Dd=g.D21[:, dv],
+            Df=g.D21[:, f],
+            Cz=g.C1[z],
+            Dz=g.D12[z, :nu],
+            Dzd=g.D11[z, dv],
+            name=f"{p.name}, weighted",
+            input_names=p.input_names,
+            input_units=p.input_units,
+            fault_names=p.fault_names,
+            fault_units=p.fault_units,
+            output_names=p.output_names,
+            output_units=p.output_units,
+        )
 
 
 def weighted_plant(
@@ -177,8 +201,7 @@ def weighted_plant(
     empty_u = Weight.static(np.zeros((0, plant.nu)), "W_u")
     empty_n = Weight.static(np.zeros((plant.ny, 0)), "W_n")
     weights["W_u"] = empty_u if u is None else as_weight(u, "W_u", plant.nu, side="inputs")
-    weights["W_n"] = empty_n if noise is None else as_weight(noise, "W_n", plant.ny,
-                                                             side="outputs")  # fmt: skip
+    weights["W_n"] = empty_n if noise is None else as_weight(noise, "W_n", plant.ny, side="outputs")
     return WeightedPlant(plant=plant, weights=weights, augmented=_augment(plant, weights))
 
 
@@ -238,8 +261,20 @@ def _augment(p: Plant, w: dict[str, Weight]) -> AugmentedPlant:
     out = np.vstack([zw, uw, ew])
     n, nw = s.n, nd0 + nv + nf
     return AugmentedPlant(
-        A=dyn[:, :n], B1=dyn[:, n : n + nw], B2=dyn[:, n + nw :],
-        C1=out[:, :n], C2=y_sig[:, :n], D11=out[:, n : n + nw], D12=out[:, n + nw :],
-        D21=y_sig[:, n : n + nw], D22=y_sig[:, n + nw :], blocks=s.blocks,
-        nd=nd0, nv=nv, nf=nf, nz=zw.shape[0], nu=uw.shape[0], ne=ew.shape[0],
-    )  # fmt: skip
+        A=dyn[:, :n],
+        B1=dyn[:, n : n + nw],
+        B2=dyn[:, n + nw :],
+        C1=out[:, :n],
+        C2=y_sig[:, :n],
+        D11=out[:, n : n + nw],
+        D12=out[:, n + nw :],
+        D21=y_sig[:, n : n + nw],
+        D22=y_sig[:, n + nw :],
+        blocks=s.blocks,
+        nd=nd0,
+        nv=nv,
+        nf=nf,
+        nz=zw.shape[0],
+        nu=uw.shape[0],
+        ne=ew.shape[0],
+    )

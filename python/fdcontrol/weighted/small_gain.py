@@ -140,9 +140,14 @@ def _with_matrix(like: AugmentedPlant, m: np.ndarray) -> AugmentedPlant:
     n, m1, m2 = like.A.shape[0], like.B1.shape[1], like.B2.shape[1]
     p1 = like.C1.shape[0]
     r, c = (0, n, n + p1, m.shape[0]), (0, n, n + m1, n + m1 + m2)
-    parts = {name: m[r[a] : r[a + 1], c[b] : c[b + 1]]
-             for name, (a, b) in zip(_BLOCKS, [(0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (1, 1),
-                                              (1, 2), (2, 1), (2, 2)], strict=True)}  # fmt: skip
+    parts = {
+        name: m[r[a] : r[a + 1], c[b] : c[b + 1]]
+        for name, (a, b) in zip(
+            _BLOCKS,
+            [(0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, 2), (2, 1), (2, 2)],
+            strict=True,
+        )
+    }
     fields = {k: getattr(like, k) for k in ("blocks", "nd", "nv", "nf", "nz", "nu", "ne")}
     return AugmentedPlant(**parts, **fields)
 
@@ -157,11 +162,15 @@ def scaled_problem(seg: Segment, gamma: float, alpha: float) -> GeneralizedPlant
     k = seg.left.shape[1]
     ga = gamma * alpha
     return GeneralizedPlant(
-        A=g.A, B1=np.hstack([lx / alpha, g.B1]), B2=g.B2,
-        C1=np.vstack([ga * rx, g.C1]), C2=g.C2,
+        A=g.A,
+        B1=np.hstack([lx / alpha, g.B1]),
+        B2=g.B2,
+        C1=np.vstack([ga * rx, g.C1]),
+        C2=g.C2,
         D11=np.block([[np.zeros((k, k)), ga * rw], [lz / alpha, g.D11]]),
-        D12=np.vstack([ga * rv, g.D12]), D21=np.hstack([ly / alpha, g.D21]),
-    )  # fmt: skip
+        D12=np.vstack([ga * rv, g.D12]),
+        D21=np.hstack([ly / alpha, g.D21]),
+    )
 
 
 def _feasible(seg: Segment, gamma: float, alpha: float) -> bool:
@@ -212,12 +221,14 @@ def best_alpha(seg: Segment, lower: float, gamma_max: float) -> tuple[float, flo
             lo, a, fa = a, b, fb
             b = lo + ratio * (hi - lo)
             fb = f(b)
-    return min((float(grid[k]), values[k]), (math.exp(a), fa), (math.exp(b), fb),
-               key=lambda t: t[1])  # fmt: skip
+    return min(
+        (float(grid[k]), values[k]), (math.exp(a), fa), (math.exp(b), fb), key=lambda t: t[1]
+    )
 
 
-def synthesize_small_gain(vertices: Sequence[WeightedPlant], *, gamma_max: float = 1e6,
-                          require_certified: bool = True) -> SmallGainDesign:  # fmt: skip
+def synthesize_small_gain(
+    vertices: Sequence[WeightedPlant], *, gamma_max: float = 1e6, require_certified: bool = True
+) -> SmallGainDesign:
     """One controller for every weighted plant of ``vertices`` and the segment between them.
 
     Raises
@@ -241,8 +252,9 @@ def synthesize_small_gain(vertices: Sequence[WeightedPlant], *, gamma_max: float
     level = riccati.level_test(norm.plant, target)
     io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
     shifted = loop_shift_back(io, seg.centre.D22[:, :nu])
-    controller = with_free_gains(shifted, np.zeros((io.a.shape[0], nu)),
-                                 np.zeros((seg.centre.nf, nu)))  # fmt: skip
+    controller = with_free_gains(
+        shifted, np.zeros((io.a.shape[0], nu)), np.zeros((seg.centre.nf, nu))
+    )
     certificates = tuple(certify_weighted(v.augmented, controller) for v in vertices)
     if require_certified and not all(c.within(target) for c in certificates):
         worst = max(c.gamma_verified for c in certificates)
@@ -250,5 +262,6 @@ def synthesize_small_gain(vertices: Sequence[WeightedPlant], *, gamma_max: float
             f"small-gain design not certified at every vertex: worst ‖loop‖∞ = {worst:.6g} "
             f"against γ = {target:.6g}"
         )
-    return SmallGainDesign(controller, target, alpha, seg.left.shape[1], certificates,
-                            time.perf_counter() - t0)  # fmt: skip
+    return SmallGainDesign(
+        controller, target, alpha, seg.left.shape[1], certificates, time.perf_counter() - t0
+    )

@@ -60,8 +60,9 @@ class Weight:
         a = as_matrix(f"{self.name}.A", a, n, n, f"square ({n} x {n})")
         b = as_matrix(f"{self.name}.B", self.B, n, None, f"{n} x m (rows as A)")
         c = as_matrix(f"{self.name}.C", self.C, None, n, f"p x {n} (columns as A)")
-        d = as_matrix(f"{self.name}.D", self.D, c.shape[0], b.shape[1],
-                      f"{c.shape[0]} x {b.shape[1]} (p x m)")  # fmt: skip
+        d = as_matrix(
+            f"{self.name}.D", self.D, c.shape[0], b.shape[1], f"{c.shape[0]} x {b.shape[1]} (p x m)"
+        )
         for key, value in zip("ABCD", (a, b, c, d), strict=True):
             value = np.array(value, dtype=np.float64, copy=True)
             value.flags.writeable = False
@@ -80,8 +81,7 @@ class Weight:
     def static(cls, gain, name: str = "W") -> Weight:
         """A constant gain matrix (no states)."""
         d = as_matrix(name, gain)
-        return cls(np.zeros((0, 0)), np.zeros((0, d.shape[1])), np.zeros((d.shape[0], 0)), d,
-                   name)  # fmt: skip
+        return cls(np.zeros((0, 0)), np.zeros((0, d.shape[1])), np.zeros((d.shape[0], 0)), d, name)
 
     @property
     def n(self) -> int:
@@ -166,8 +166,11 @@ def as_weight(value, name: str, size: int | None = None, *, side: str = "square"
     if side not in wrong:
         raise ParameterError(f"`side` must be 'square', 'inputs' or 'outputs', got {side!r}")
     if wrong[side]:
-        want = {"square": f"{size} x {size}", "inputs": f"p x {size} ({size} inputs)",
-                "outputs": f"{size} x m ({size} outputs)"}[side]  # fmt: skip
+        want = {
+            "square": f"{size} x {size}",
+            "inputs": f"p x {size} ({size} inputs)",
+            "outputs": f"{size} x m ({size} outputs)",
+        }[side]
         raise ShapeError(
             f"weight `{name}` is {w.outputs} x {w.inputs} (outputs x inputs), expected {want}"
         )
@@ -184,8 +187,12 @@ def _is_matrix(value) -> bool:
 
 
 def _is_channel_list(value) -> bool:
-    return (isinstance(value, (list, tuple)) and len(value) > 0 and not _is_tf_pair(value)
-            and not _is_matrix(value))  # fmt: skip
+    return (
+        isinstance(value, (list, tuple))
+        and len(value) > 0
+        and not _is_tf_pair(value)
+        and not _is_matrix(value)
+    )
 
 
 def _is_tf_pair(value) -> bool:
@@ -234,8 +241,10 @@ def _refuse_discrete(value, name: str) -> None:
 def _from_control_tf(value, name: str) -> Weight:
     num, den = value.num, value.den
     rows, cols = len(num), len(num[0])
-    blocks = [[_from_tf(num[i][j], den[i][j], f"{name}[{i},{j}]") for j in range(cols)]
-              for i in range(rows)]  # fmt: skip
+    blocks = [
+        [_from_tf(num[i][j], den[i][j], f"{name}[{i},{j}]") for j in range(cols)]
+        for i in range(rows)
+    ]
     if rows == cols == 1:
         return blocks[0][0].renamed(name)
     raise InputError(
@@ -270,8 +279,15 @@ def _positive(name: str, value) -> float:
     return float(value)
 
 
-def makeweight(dc: float, crossover: float, hf: float, *, magnitude: float = 1.0,
-               order: int = 1, name: str = "W") -> Weight:  # fmt: skip
+def makeweight(
+    dc: float,
+    crossover: float,
+    hf: float,
+    *,
+    magnitude: float = 1.0,
+    order: int = 1,
+    name: str = "W",
+) -> Weight:
     """MATLAB's ``makeweight``: a weight with gain ``dc`` at 0, ``hf`` at ∞ and
     ``|W(j·crossover)| = magnitude``.
 
@@ -321,8 +337,9 @@ def first_order(dc: float, corner: float, hf: float = 0.0, *, name: str = "W") -
     return Weight([[-w]], [[1.0]], [[w * (g - h)]], [[h]], name)
 
 
-def second_order(dc: float, corner: float, damping: float = 1 / math.sqrt(2), hf: float = 0.0,
-                 *, name: str = "W") -> Weight:  # fmt: skip
+def second_order(
+    dc: float, corner: float, damping: float = 1 / math.sqrt(2), hf: float = 0.0, *, name: str = "W"
+) -> Weight:
     """``W(s) = (hf s² + 2ζω√(dc·hf) s + dc ω²)/(s² + 2ζω s + ω²)``: gain ``dc`` below the
     corner ``ω`` (rad/s), ``hf`` above, a second-order roll-off (``hf = 0``: a second-order
     low-pass; ``ζ = 1/√2``: Butterworth). Raises ``ParameterError`` for a non-positive

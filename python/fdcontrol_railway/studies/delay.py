@@ -86,14 +86,21 @@ def design_row(name: str, plant, design, speed: float, scenario: Scenario) -> De
     delayed = delayed_weighted_norm(aug, design.controller, speed)
     q = practical(plant, design.controller, scenario, Limits())
     return DelayDesignRow(
-        name=name, model_states=design.weighted.augmented.A.shape[0],
-        controller_states=design.controller.n, design_gamma=design.gamma,
-        gamma_independent=independent.gamma_verified, gamma_delayed=delayed.norm,
-        delayed_frequency=delayed.frequency, sweep_evaluations=delayed.evaluations,
-        tail_bound=delayed.tail_bound, comfort_wk_rms=q.comfort_wk_rms,
-        force_rms=q.force_rms, stroke_rms=q.stroke_rms,
-        residual_error_rms=q.residual_error_rms, seconds=design.timings["total"],
-    )  # fmt: skip
+        name=name,
+        model_states=design.weighted.augmented.A.shape[0],
+        controller_states=design.controller.n,
+        design_gamma=design.gamma,
+        gamma_independent=independent.gamma_verified,
+        gamma_delayed=delayed.norm,
+        delayed_frequency=delayed.frequency,
+        sweep_evaluations=delayed.evaluations,
+        tail_bound=delayed.tail_bound,
+        comfort_wk_rms=q.comfort_wk_rms,
+        force_rms=q.force_rms,
+        stroke_rms=q.stroke_rms,
+        residual_error_rms=q.residual_error_rms,
+        seconds=design.timings["total"],
+    )
 
 
 def delay_study(speed: float = track.TRAIN_SPEED, c_rows: str = "printed") -> DelaySection:
@@ -107,18 +114,27 @@ def delay_study(speed: float = track.TRAIN_SPEED, c_rows: str = "printed") -> De
     order = delayed_model.weights["W_d"].n
     with_delay = synthesize_weighted(delayed_model)
     loop = weighted_loop(independent.weighted.augmented, independent.controller)
-    convergence = [[float(n), pade_input_norm(loop.A, loop.B, loop.C, loop.D, lead=0, lag=1,
-                                              delay=tau, order=n)]
-                   for n in PADE_ORDERS]  # fmt: skip
+    convergence = [
+        [
+            float(n),
+            pade_input_norm(loop.A, loop.B, loop.C, loop.D, lead=0, lag=1, delay=tau, order=n),
+        ]
+        for n in PADE_ORDERS
+    ]
     grid = np.linspace(0.0, band, 2001)
     return DelaySection(
-        speed=speed, delay=tau, track_band_hz=band / (2 * np.pi),
-        phase_tolerance=DELAY_PHASE_TOLERANCE, pade_order=order,
+        speed=speed,
+        delay=tau,
+        track_band_hz=band / (2 * np.pi),
+        phase_tolerance=DELAY_PHASE_TOLERANCE,
+        pade_order=order,
         pade_max_phase_error=float(np.max(pade_phase_error(tau, order, grid))),
         pade_convergence=convergence,
-        designs=[design_row("independent inputs", plant, independent, speed, scenario),
-                 design_row(f"Padé delay (N = {order})", plant, with_delay, speed, scenario)],
-    )  # fmt: skip
+        designs=[
+            design_row("independent inputs", plant, independent, speed, scenario),
+            design_row(f"Padé delay (N = {order})", plant, with_delay, speed, scenario),
+        ],
+    )
 
 
 def _g(value, digits: int = 4) -> str:

@@ -90,10 +90,16 @@ class Detection:
         return float(np.percentile(self.delays, 95)) if self.delays else None
 
     def as_dict(self) -> dict:
-        return {"model": self.case.model, "sensor": self.case.sensor, "size": self.case.size,
-                "runs": self.runs, "missed_probability": self.missed_probability,
-                "median_delay": self.median_delay, "p95_delay": self.p95_delay,
-                "first_channel": self.first_channel}  # fmt: skip
+        return {
+            "model": self.case.model,
+            "sensor": self.case.sensor,
+            "size": self.case.size,
+            "runs": self.runs,
+            "missed_probability": self.missed_probability,
+            "median_delay": self.median_delay,
+            "p95_delay": self.p95_delay,
+            "first_channel": self.first_channel,
+        }
 
 
 @dataclass
@@ -166,9 +172,11 @@ def performance(setup, cal, cases: Sequence[FaultCase], runs: int, seed: int, pr
         seeds = range(seed + i * runs, seed + (i + 1) * runs)
         out.append(detect(setup, cal, case, faulty_residuals(setup, case, seeds)))
         if progress is not None:
-            progress(f"    {case.model} {case.size:g} on sensor {case.sensor}: "
-                     f"P(miss) = {out[-1].missed_probability:.2f}, median delay "
-                     f"{out[-1].median_delay}")  # fmt: skip
+            progress(
+                f"    {case.model} {case.size:g} on sensor {case.sensor}: "
+                f"P(miss) = {out[-1].missed_probability:.2f}, median delay "
+                f"{out[-1].median_delay}"
+            )
     return out
 
 
@@ -185,13 +193,17 @@ def operating_curve(setup, cal, case: FaultCase, fault_free, faulty, factors) ->
         worst = max(rates, key=lambda e: e.rate)
         delays = [_delay(first_alarms(r, cal, h), onset_sample, setup.dt)[0] for r in faulty]
         hit = [d for d in delays if d is not None]
-        rows.append({
-            "h_factor": float(factor), "false_alarm_rate": worst.rate,
-            "false_alarm_rate_low": worst.low, "false_alarm_rate_high": worst.high,
-            "median_delay": float(np.median(hit)) if hit else None,
-            "p95_delay": float(np.percentile(hit, 95)) if hit else None,
-            "missed_probability": 1 - len(hit) / len(delays),
-        })  # fmt: skip
+        rows.append(
+            {
+                "h_factor": float(factor),
+                "false_alarm_rate": worst.rate,
+                "false_alarm_rate_low": worst.low,
+                "false_alarm_rate_high": worst.high,
+                "median_delay": float(np.median(hit)) if hit else None,
+                "p95_delay": float(np.percentile(hit, 95)) if hit else None,
+                "missed_probability": 1 - len(hit) / len(delays),
+            }
+        )
     return rows
 
 
@@ -220,39 +232,64 @@ def mismatch(setup: Setup, cal: ThresholdCalibration, points, runs: int, seed: i
     rows, needed = [], []
     for i, point in enumerate(points):
         seeds = range(seed + i * runs, seed + (i + 1) * runs)
-        residuals = list(residual_runs(
-            point.plant(), setup.controller, setup.dt, setup.disturbance(point.speed), seeds,
-            warmup_samples=skip, workers=setup.workers,
-        ))  # fmt: skip
+        residuals = list(
+            residual_runs(
+                point.plant(),
+                setup.controller,
+                setup.dt,
+                setup.disturbance(point.speed),
+                seeds,
+                warmup_samples=skip,
+                workers=setup.workers,
+            )
+        )
         counts = np.array([count_alarms(r, cal.k, cal.h, cal.mu0, cal.sigma) for r in residuals])
         rates = [run_rate(col, run_hours) for col in counts.T]
         allowed = cal.false_alarm_rate * runs * run_hours
         h_point = threshold_for_count(residuals, cal.k, cal.h, cal.mu0, cal.sigma, allowed)
         needed.append(h_point)
-        rows.append({"mass_factor": point.mass_factor, "speed": point.speed,
-                     "false_alarm_rate": [e.rate for e in rates],
-                     "false_alarm_rate_low": [e.low for e in rates],
-                     "false_alarm_rate_high": [e.high for e in rates],
-                     "h_needed": [float(v) for v in h_point]})  # fmt: skip
+        rows.append(
+            {
+                "mass_factor": point.mass_factor,
+                "speed": point.speed,
+                "false_alarm_rate": [e.rate for e in rates],
+                "false_alarm_rate_low": [e.low for e in rates],
+                "false_alarm_rate_high": [e.high for e in rates],
+                "h_needed": [float(v) for v in h_point],
+            }
+        )
     robust = np.max(np.array([*needed, cal.h]), axis=0)
-    return {"points": rows, "h_calibrated": [float(v) for v in cal.h],
-            "h_robust": [float(v) for v in robust], "runs_per_point": runs}  # fmt: skip
+    return {
+        "points": rows,
+        "h_calibrated": [float(v) for v in cal.h],
+        "h_robust": [float(v) for v in robust],
+        "runs_per_point": runs,
+    }
 
 
-def calibrate_setup(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float,
-                    seed: int) -> ThresholdCalibration:  # fmt: skip
+def calibrate_setup(
+    setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float, seed: int
+) -> ThresholdCalibration:
     """The CUSUM of ``setup``'s loop calibrated to ``false_alarm_rate`` (alarms/h/channel),
     ``k`` tuned to a bias of ``min_fault`` (m), validated on ``p.validation_runs`` runs."""
     return calibrate_threshold(
-        setup.plant, setup.controller, setup.dt, setup.disturbance(),
-        false_alarm_rate=false_alarm_rate, k=lambda sigma: min_fault / (2 * sigma),
-        duration=setup.duration, warmup=setup.warmup, validation_runs=p.validation_runs,
-        seed=seed, workers=setup.workers,
-    )  # fmt: skip
+        setup.plant,
+        setup.controller,
+        setup.dt,
+        setup.disturbance(),
+        false_alarm_rate=false_alarm_rate,
+        k=lambda sigma: min_fault / (2 * sigma),
+        duration=setup.duration,
+        warmup=setup.warmup,
+        validation_runs=p.validation_runs,
+        seed=seed,
+        workers=setup.workers,
+    )
 
 
-def mismatch_study(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float,
-                   seed: int) -> dict:  # fmt: skip
+def mismatch_study(
+    setup: Setup, p: Plan, false_alarm_rate: float, min_fault: float, seed: int
+) -> dict:
     """The mismatch study on the physical vehicle: thresholds calibrated on the nominal
     ``vehicle_plant`` (mass factor 1, the setup's speed), then run at every operating point.
 
@@ -266,8 +303,9 @@ def mismatch_study(setup: Setup, p: Plan, false_alarm_rate: float, min_fault: fl
     points = [OperatingPoint(m, v) for m, v in MISMATCH_POINTS]
     study = mismatch(nominal, cal, points, p.mismatch_runs, seed + 100_000)
     robust = dataclasses.replace(cal, h=np.array(study["h_robust"]))
-    faulty = faulty_residuals(nominal, p.reference,
-                              range(seed + 200_000, seed + 200_000 + p.curve_runs))  # fmt: skip
+    faulty = faulty_residuals(
+        nominal, p.reference, range(seed + 200_000, seed + 200_000 + p.curve_runs)
+    )
     study["calibrated_on"] = "vehicle_plant (mass factor 1.0)"
     study["calibration"] = calibration_dict(cal)
     study["reference_fault_calibrated"] = detect(nominal, cal, p.reference, faulty).as_dict()
@@ -308,9 +346,14 @@ def plan(short: bool, sensors=(2, 3)) -> Plan:
     """The short form (bias faults of 1, 3, 10 mm; no mismatch study) or the full one."""
     sizes = {"bias": SHORT_BIAS_SIZES} if short else FULL_SIZES
     cases = tuple(FaultCase(m, j, s) for m, ss in sizes.items() for j in sensors for s in ss)
-    return Plan(cases, runs=20 if short else 50, curve_runs=40 if short else 200,
-                mismatch_runs=0 if short else 100, validation_runs=100 if short else 300,
-                reference=FaultCase("bias", sensors[0], 0.003))  # fmt: skip
+    return Plan(
+        cases,
+        runs=20 if short else 50,
+        curve_runs=40 if short else 200,
+        mismatch_runs=0 if short else 100,
+        validation_runs=100 if short else 300,
+        reference=FaultCase("bias", sensors[0], 0.003),
+    )
 
 
 def isolation(setup, cal, sensors, runs: int, seed: int) -> dict:
@@ -322,12 +365,24 @@ def isolation(setup, cal, sensors, runs: int, seed: int) -> dict:
     cases = [FaultCase("bias", j, float(rms[j])) for j in sensors]
     found = performance(setup, cal, cases, runs, seed + 1)
     matrix = np.array([np.array(f.first_channel) / f.runs for f in found])
-    return {"sensors": list(sensors), "bias": [c.size for c in cases], "matrix": matrix.tolist(),
-            "missed_probability": [f.missed_probability for f in found]}  # fmt: skip
+    return {
+        "sensors": list(sensors),
+        "bias": [c.size for c in cases],
+        "matrix": matrix.tolist(),
+        "missed_probability": [f.missed_probability for f in found],
+    }
 
 
-def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float, short: bool,
-             seed: int = 0, progress=None) -> dict:  # fmt: skip
+def evaluate(
+    setup: Setup,
+    out_dir,
+    *,
+    false_alarm_rate: float,
+    min_fault: float,
+    short: bool,
+    seed: int = 0,
+    progress=None,
+) -> dict:
     """Calibrate, evaluate and write ``evaluation.json``, the figures and the controller file
     with the calibrated CUSUM (``controller_evaluated.json``) into ``out_dir``."""
     import dataclasses
@@ -346,39 +401,58 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
     base = seed + 1_000_000
     found = performance(setup, cal, p.cases, p.runs, base, progress)
     ref = p.reference
-    fault_free = list(residual_runs(
-        setup.plant, setup.controller, setup.dt, setup.disturbance(),
-        range(base + 500_000, base + 500_000 + p.curve_runs),
-        warmup_samples=round(setup.warmup / setup.dt), workers=setup.workers,
-    ))  # fmt: skip
+    fault_free = list(
+        residual_runs(
+            setup.plant,
+            setup.controller,
+            setup.dt,
+            setup.disturbance(),
+            range(base + 500_000, base + 500_000 + p.curve_runs),
+            warmup_samples=round(setup.warmup / setup.dt),
+            workers=setup.workers,
+        )
+    )
     faulty = faulty_residuals(setup, ref, range(base + 600_000, base + 600_000 + p.curve_runs))
     curve = operating_curve(setup, cal, ref, fault_free, faulty, CURVE_FACTORS)
     result = {
-        "dt": setup.dt, "duration": setup.duration, "warmup": setup.warmup,
-        "onset": setup.onset, "seed": seed, "min_fault": min_fault,
+        "dt": setup.dt,
+        "duration": setup.duration,
+        "warmup": setup.warmup,
+        "onset": setup.onset,
+        "seed": seed,
+        "min_fault": min_fault,
         "calibration": calibration_dict(cal),
         "detections": [d.as_dict() for d in found],
         "operating_curve": {"fault": dataclasses.asdict(ref), "rows": curve},
         "isolation": isolation(setup, cal, (0, 1, 2, 3), p.runs, base + 700_000),
-    }  # fmt: skip
+    }
     if p.mismatch_runs:
         result["mismatch"] = mismatch_study(setup, p, false_alarm_rate, min_fault, base + 800_000)
     files = {
-        "delay_vs_size": figs.delay_vs_size(out / "eval_delay_vs_size.png",
-                                            [d for d in result["detections"] if d["size"] > 0],
-                                            {m: UNITS[m] for m in {c.model for c in p.cases}
-                                             if m in UNITS}),
-        "operating_curve": figs.operating_curve(out / "eval_operating_curve.png", curve,
-                                                false_alarm_rate, f"{ref.model} {ref.size:g} m "
-                                                f"on sensor {ref.sensor}"),
-        "isolation": figs.isolation_matrix(out / "eval_isolation.png",
-                                           np.array(result["isolation"]["matrix"]),
-                                           [f"sensor {j}" for j in (0, 1, 2, 3)],
-                                           [f"r{i + 1}" for i in range(len(cal.h))]),
-        "controller": save_controller(out / "controller_evaluated.json", setup.controller,
-                                      discrete_dt=_discrete_dt(setup),
-                                      cusum=cal.cusum_settings()),
-    }  # fmt: skip
+        "delay_vs_size": figs.delay_vs_size(
+            out / "eval_delay_vs_size.png",
+            [d for d in result["detections"] if d["size"] > 0],
+            {m: UNITS[m] for m in {c.model for c in p.cases} if m in UNITS},
+        ),
+        "operating_curve": figs.operating_curve(
+            out / "eval_operating_curve.png",
+            curve,
+            false_alarm_rate,
+            f"{ref.model} {ref.size:g} m on sensor {ref.sensor}",
+        ),
+        "isolation": figs.isolation_matrix(
+            out / "eval_isolation.png",
+            np.array(result["isolation"]["matrix"]),
+            [f"sensor {j}" for j in (0, 1, 2, 3)],
+            [f"r{i + 1}" for i in range(len(cal.h))],
+        ),
+        "controller": save_controller(
+            out / "controller_evaluated.json",
+            setup.controller,
+            discrete_dt=_discrete_dt(setup),
+            cusum=cal.cusum_settings(),
+        ),
+    }
     result["files"] = {k: str(v) for k, v in files.items()}
     result["seconds"] = time.perf_counter() - started
     (out / "evaluation.json").write_text(json.dumps(result, indent=2, default=_plain))
@@ -387,15 +461,30 @@ def evaluate(setup: Setup, out_dir, *, false_alarm_rate: float, min_fault: float
 
 def calibration_dict(cal: ThresholdCalibration) -> dict:
     """The calibration's settings and validation as plain JSON values."""
-    est = lambda e: {"count": e.count, "hours": e.exposure_hours, "rate": e.rate,  # noqa: E731
-                     "low": e.low, "high": e.high}  # fmt: skip
-    return {"false_alarm_rate": cal.false_alarm_rate, "k": cal.k.tolist(), "h": cal.h.tolist(),
-            "mu0": cal.mu0.tolist(), "sigma": cal.sigma.tolist(), "runs": cal.runs,
-            "validated": [est(e) for e in cal.validated],
-            "within_target": [bool(v) for v in cal.within_target()],
-            "siegmund_h": cal.siegmund_h.tolist(),
-            "siegmund_validated": [est(e) for e in cal.siegmund_validated],
-            "seconds": cal.seconds, "samples_per_second": cal.samples_per_second}  # fmt: skip
+
+    def est(e) -> dict:
+        return {
+            "count": e.count,
+            "hours": e.exposure_hours,
+            "rate": e.rate,
+            "low": e.low,
+            "high": e.high,
+        }
+
+    return {
+        "false_alarm_rate": cal.false_alarm_rate,
+        "k": cal.k.tolist(),
+        "h": cal.h.tolist(),
+        "mu0": cal.mu0.tolist(),
+        "sigma": cal.sigma.tolist(),
+        "runs": cal.runs,
+        "validated": [est(e) for e in cal.validated],
+        "within_target": [bool(v) for v in cal.within_target()],
+        "siegmund_h": cal.siegmund_h.tolist(),
+        "siegmund_validated": [est(e) for e in cal.siegmund_validated],
+        "seconds": cal.seconds,
+        "samples_per_second": cal.samples_per_second,
+    }
 
 
 def _calibration_line(cal: ThresholdCalibration) -> str:
@@ -461,23 +550,28 @@ class EvaluationSection:
         )
         sieg = "; ".join(f"{e['rate']:.3g}" for e in c["siegmund_validated"])
         lines = [
-            "## Sensor faults: Monte-Carlo threshold and detection delay", "",
+            "## Sensor faults: Monte-Carlo threshold and detection delay",
+            "",
             f"Sampled-data loop at dt = {r['dt']:g} s, runs of {r['duration']:g} s (first "
             f"{r['warmup']:g} s not monitored), one track seed per run, faults from "
-            f"{r['onset']:g} s (`fdcontrol evaluate`; docs/evaluation.md).", "",
+            f"{r['onset']:g} s (`fdcontrol evaluate`; docs/evaluation.md).",
+            "",
             f"- CUSUM: k = {_fmt(c['k'])} σ (a {1e3 * r['min_fault']:g} mm shift), h = "
             f"{_fmt(c['h'])} σ for {c['false_alarm_rate']:g} alarms/h/channel from "
             f"{c['runs']['calibration']} fault-free runs; validated on "
             f"{c['runs']['validation']} other runs: {val} alarms/h (95 % interval).",
             f"- Siegmund's h for the same target ({_fmt(c['siegmund_h'])} σ, independent "
             f"samples assumed) gives {sieg} alarms/h on the same validation runs.",
-            "", "| fault | sensor | size | P(miss) | median delay (s) | 95th pct (s) |",
+            "",
+            "| fault | sensor | size | P(miss) | median delay (s) | 95th pct (s) |",
             "|---|---|---|---|---|---|",
-        ]  # fmt: skip
+        ]
         for d in r["detections"]:
-            lines.append(f"| {d['model']} | {d['sensor']} | {d['size']:g} | "
-                         f"{d['missed_probability']:.2f} | {_g(d['median_delay'])} | "
-                         f"{_g(d['p95_delay'])} |")  # fmt: skip
+            lines.append(
+                f"| {d['model']} | {d['sensor']} | {d['size']:g} | "
+                f"{d['missed_probability']:.2f} | {_g(d['median_delay'])} | "
+                f"{_g(d['p95_delay'])} |"
+            )
         return [*lines, ""]
 
 
@@ -493,6 +587,7 @@ def evaluation_step(out_dir, plant, controller, progress) -> EvaluationSection:
     """``fdcontrol reproduce``'s step: the short evaluation at 1 kHz (bias faults of 1, 3 and
     10 mm on both deflection sensors, 10 false alarms/h/channel)."""
     setup = Setup(plant, controller)
-    result = evaluate(setup, out_dir, false_alarm_rate=10.0, min_fault=0.001, short=True,
-                      progress=progress)  # fmt: skip
+    result = evaluate(
+        setup, out_dir, false_alarm_rate=10.0, min_fault=0.001, short=True, progress=progress
+    )
     return EvaluationSection(result)

@@ -18,8 +18,10 @@ def delay_vs_size(path: Path, detections: list[dict], units: dict[str, str]) -> 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.2))
     groups = sorted({(d["model"], d["sensor"]) for d in detections})
     for model, sensor in groups:
-        rows = sorted((d for d in detections if (d["model"], d["sensor"]) == (model, sensor)),
-                      key=lambda d: d["size"])  # fmt: skip
+        rows = sorted(
+            (d for d in detections if (d["model"], d["sensor"]) == (model, sensor)),
+            key=lambda d: d["size"],
+        )
         size = np.array([d["size"] for d in rows])
         med = np.array([np.nan if d["median_delay"] is None else d["median_delay"] for d in rows])
         p95 = np.array([np.nan if d["p95_delay"] is None else d["p95_delay"] for d in rows])

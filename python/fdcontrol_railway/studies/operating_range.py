@@ -90,11 +90,15 @@ def grid_point(controller: ObserverController, load: float, speed: float) -> Gri
     a, b, c, d = system
     t_rf = c[first_r:] @ np.linalg.solve(-a, b[:, p.nd :]) + d[first_r:, p.nd :]
     return GridPoint(
-        load=load, speed=speed, stable=cert.stable, gamma=cert.gamma_verified,
-        comfort_wk_rms=comfort.tolist(), residual_error_rms=residual.tolist(),
+        load=load,
+        speed=speed,
+        stable=cert.stable,
+        gamma=cert.gamma_verified,
+        comfort_wk_rms=comfort.tolist(),
+        residual_error_rms=residual.tolist(),
         static_tracking_error=float(np.max(np.abs(t_rf - np.eye(p.nf)))),
         gamma_delayed=delayed.norm,
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -152,8 +156,11 @@ def evaluate_grid(controller: ObserverController, scheduler: object = "serial") 
     SynthesisError
         A grid point failed (its error is in the message).
     """
-    tasks = [SweepTask(args=(controller, load, speed), label={"load": load, "speed": speed})
-             for load in LOADS for speed in SPEEDS]  # fmt: skip
+    tasks = [
+        SweepTask(args=(controller, load, speed), label={"load": load, "speed": speed})
+        for load in LOADS
+        for speed in SPEEDS
+    ]
     results = run_sweep(point_summary, tasks, scheduler=scheduler)
     failed = [r for r in results if not r.ok]
     if failed:
@@ -161,23 +168,29 @@ def evaluate_grid(controller: ObserverController, scheduler: object = "serial") 
     return [GridPoint(**r.value) for r in results]
 
 
-def design_range(name: str, controller, design_gamma: float, seconds: float,
-                 scheduler: object = "serial") -> DesignRange:  # fmt: skip
+def design_range(
+    name: str, controller, design_gamma: float, seconds: float, scheduler: object = "serial"
+) -> DesignRange:
     """Evaluate ``controller`` on the whole grid; nominal point: empty body at 55 m/s."""
     points = evaluate_grid(controller, scheduler)
     nominal = next(p for p in points if p.load == 0.0 and p.speed == track.TRAIN_SPEED)
     worst = max(points, key=lambda p: p.gamma)
     worst_delayed = max(points, key=lambda p: p.gamma_delayed)
     return DesignRange(
-        name=name, design_gamma=design_gamma, nominal_gamma=nominal.gamma,
-        worst_gamma=worst.gamma, worst_point=[worst.load, worst.speed],
+        name=name,
+        design_gamma=design_gamma,
+        nominal_gamma=nominal.gamma,
+        worst_gamma=worst.gamma,
+        worst_point=[worst.load, worst.speed],
         nominal_comfort=nominal.comfort_wk_rms[0],
         worst_comfort=max(p.comfort_wk_rms[0] for p in points),
-        all_stable=all(p.stable for p in points), seconds=seconds, points=points,
+        all_stable=all(p.stable for p in points),
+        seconds=seconds,
+        points=points,
         nominal_gamma_delayed=nominal.gamma_delayed,
         worst_gamma_delayed=worst_delayed.gamma_delayed,
         worst_point_delayed=[worst_delayed.load, worst_delayed.speed],
-    )  # fmt: skip
+    )
 
 
 def design_vertices() -> list:
@@ -200,20 +213,31 @@ def operating_range(
     nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0)))
     vertices = design_vertices()
     robust = synthesize_multimodel(vertices, max_iterations=MULTIMODEL_ITERATIONS)
-    traded = synthesize_multimodel(vertices, nominal_slack=TRADEOFF_SLACK,
-                                   max_iterations=MULTIMODEL_ITERATIONS)  # fmt: skip
+    traded = synthesize_multimodel(
+        vertices, nominal_slack=TRADEOFF_SLACK, max_iterations=MULTIMODEL_ITERATIONS
+    )
     section = OperatingRangeSection(
-        loads=list(LOADS), speeds=list(SPEEDS),
-        nominal=design_range("nominal (empty, 55 m/s)", nominal.controller, nominal.gamma,
-                             nominal.timings["total"], scheduler),
+        loads=list(LOADS),
+        speeds=list(SPEEDS),
+        nominal=design_range(
+            "nominal (empty, 55 m/s)",
+            nominal.controller,
+            nominal.gamma,
+            nominal.timings["total"],
+            scheduler,
+        ),
         multimodel=multimodel_range("multi-model (worst vertex)", robust, scheduler),
-        tradeoff=multimodel_range(f"multi-model (nominal <= {1 + TRADEOFF_SLACK:g} γ_opt)",
-                                  traded, scheduler),
+        tradeoff=multimodel_range(
+            f"multi-model (nominal <= {1 + TRADEOFF_SLACK:g} γ_opt)", traded, scheduler
+        ),
         tradeoff_slack=TRADEOFF_SLACK,
         multimodel_history=[[h.worst_gamma, h.nominal_gamma] for h in robust.history if h.accepted],
-        controllers={"nominal": nominal.controller, "multimodel": robust.controller,
-                     "tradeoff": traded.controller},
-    )  # fmt: skip
+        controllers={
+            "nominal": nominal.controller,
+            "multimodel": robust.controller,
+            "tradeoff": traded.controller,
+        },
+    )
     if out_dir is not None:
         from fdcontrol_railway.studies.operating_report import heat_map
 

@@ -23,16 +23,19 @@ def heat_map(path: Path, section) -> Path:
     plt = _pyplot()
     loads, speeds = section.loads, section.speeds
     designs = _designs(section)
-    quantities = (("certified γ (weighted loop)", lambda p: p.gamma),
-                  ("comfort a_w, body centre (m/s²)", lambda p: p.comfort_wk_rms[0]))  # fmt: skip
+    quantities = (
+        ("certified γ (weighted loop)", lambda p: p.gamma),
+        ("comfort a_w, body centre (m/s²)", lambda p: p.comfort_wk_rms[0]),
+    )
     fig, axes = plt.subplots(len(designs), 2, figsize=(10, 3.4 * len(designs)), squeeze=False)
     for col, (label, value) in enumerate(quantities):
         grids = [_matrix(d, loads, speeds, value) for d in designs]
         low, high = min(np.nanmin(g) for g in grids), max(np.nanmax(g) for g in grids)
         for row, (design, grid) in enumerate(zip(designs, grids, strict=True)):
             ax = axes[row, col]
-            image = ax.imshow(grid, origin="lower", aspect="auto", vmin=low, vmax=high,
-                              cmap="viridis")  # fmt: skip
+            image = ax.imshow(
+                grid, origin="lower", aspect="auto", vmin=low, vmax=high, cmap="viridis"
+            )
             for (i, j), v in np.ndenumerate(grid):
                 ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="w", fontsize=8)
             ax.set_xticks(range(len(speeds)), [f"{s:g}" for s in speeds])

@@ -79,8 +79,10 @@ class RatesSection(Section):
 
     def markdown(self) -> list[str]:
         """The section of ``REPORT.md``."""
-        head = ("| rate | controller | discrete γ | sampled-data norm | spectral radius | "
-                "RMS body accel. (m/s²) | RMS r − f (m) | fastest mode (rad/s) |")  # fmt: skip
+        head = (
+            "| rate | controller | discrete γ | sampled-data norm | spectral radius | "
+            "RMS body accel. (m/s²) | RMS r − f (m) | fastest mode (rad/s) |"
+        )
         rows = [_markdown_row(r) for r in self.rows]
         return [
             "## Sample rates: continuous design + ZOH against a design for the rate",
@@ -137,10 +139,15 @@ def evaluate(
     t, d, f = scenario
     sd = sampled_data_norm(plant, controller, dt, oversampling=OVERSAMPLING)
     row = RateRow(
-        rate_hz=1.0 / dt, dt=dt, controller=label, gamma_discrete=gamma_discrete,
-        sampled_data_norm=sd.norm, spectral_radius=sd.spectral_radius,
-        stable=bool(sd.spectral_radius < 1.0), controller_fastest_mode=fastest,
-    )  # fmt: skip
+        rate_hz=1.0 / dt,
+        dt=dt,
+        controller=label,
+        gamma_discrete=gamma_discrete,
+        sampled_data_norm=sd.norm,
+        spectral_radius=sd.spectral_radius,
+        stable=bool(sd.spectral_radius < 1.0),
+        controller_fastest_mode=fastest,
+    )
     if not row.stable:
         return row
     sim = simulate(plant, controller, d, f, dt)
@@ -154,8 +161,9 @@ def zoh_row(plant, runtime_design: Design, dt: float, scenario) -> RateRow:
     """The continuous ``runtime_design`` through ZOH at ``dt``, certified per sample."""
     zoh = runtime_design.controller.discretize(dt)
     gamma = certify(plant.discretize(dt), zoh).gamma_verified
-    return evaluate(plant, zoh, "continuous + ZOH", dt, scenario, runtime_design.fastest_mode,
-                    gamma)  # fmt: skip
+    return evaluate(
+        plant, zoh, "continuous + ZOH", dt, scenario, runtime_design.fastest_mode, gamma
+    )
 
 
 def discrete_row(plant, dt: float, scenario, design: Design | None = None):
@@ -166,10 +174,18 @@ def discrete_row(plant, dt: float, scenario, design: Design | None = None):
             design = design_for_rate(plant, dt)
         except FdcontrolError as exc:
             message = str(exc).splitlines()[0]
-            return RateRow(rate_hz=1.0 / dt, dt=dt, controller="discrete design",
-                           error=message), None  # fmt: skip
-    row = evaluate(plant, design.controller, "discrete design", dt, scenario,
-                   design.fastest_mode, design.gamma_verified)  # fmt: skip
+            return RateRow(
+                rate_hz=1.0 / dt, dt=dt, controller="discrete design", error=message
+            ), None
+    row = evaluate(
+        plant,
+        design.controller,
+        "discrete design",
+        dt,
+        scenario,
+        design.fastest_mode,
+        design.gamma_verified,
+    )
     row.design_seconds = design.timings["total"]
     return row, design
 
@@ -201,7 +217,12 @@ def rates_step(
             f" vs {_g(row.sampled_data_norm)}"
         )
     return RatesSection(
-        alpha=rate_options()["alpha"], options=rate_options(), left_out=list(NOT_IN_DISCRETE),
-        oversampling=OVERSAMPLING, regulated_names=list(plant.regulated_names), rows=rows,
-        seconds=time.perf_counter() - t0, designs=made,
-    )  # fmt: skip
+        alpha=rate_options()["alpha"],
+        options=rate_options(),
+        left_out=list(NOT_IN_DISCRETE),
+        oversampling=OVERSAMPLING,
+        regulated_names=list(plant.regulated_names),
+        rows=rows,
+        seconds=time.perf_counter() - t0,
+        designs=made,
+    )

@@ -173,12 +173,14 @@ def plan(config: StudyConfig) -> list[PlannedRow]:
     rows = []
     for subset in subsets_of(config):
         for hypothesis, faults in _hypotheses(subset, config):
-            plant = subset_plant(subset, faults, catalogue=config.catalogue,
-                                 params=config.params, noise=config.noise)  # fmt: skip
+            plant = subset_plant(
+                subset, faults, catalogue=config.catalogue, params=config.params, noise=config.noise
+            )
             structure = fault_structure(plant, disturbances=range(TRACK_CHANNELS))
             cost = float(sum(costs[s] for s in subset))
-            rows.append(PlannedRow(tuple(subset), hypothesis, tuple(faults), cost, plant,
-                                   structure))  # fmt: skip
+            rows.append(
+                PlannedRow(tuple(subset), hypothesis, tuple(faults), cost, plant, structure)
+            )
     return rows
 
 
@@ -230,8 +232,15 @@ def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT)
     t0 = time.perf_counter()
     a, b, c, dmat = output_system(plant, design.controller)  # [d; f] -> [z; u; ...]
     nd, ncl, rows = plant.nd, a.shape[0], plant.nz + plant.nu
-    outputs = Plant(A=a, B=np.zeros((ncl, 0)), Bd=b[:, :nd], Bf=np.zeros((ncl, 0)),
-                    C=np.zeros((0, ncl)), Cz=c[:rows], Dzd=dmat[:rows, :nd])  # fmt: skip
+    outputs = Plant(
+        A=a,
+        B=np.zeros((ncl, 0)),
+        Bd=b[:, :nd],
+        Bf=np.zeros((ncl, 0)),
+        C=np.zeros((0, ncl)),
+        Cz=c[:rows],
+        Dzd=dmat[:rows, :nd],
+    )
     n = round(duration / dt)
     d = track.track_velocity(n, dt, seed=seed)
     if nd > d.shape[1]:
@@ -302,8 +311,13 @@ def run_study(
     tasks = [SweepTask(args=(r.plant, options, duration, seed), label=r.label) for r in runnable]
     store = None if out_dir is None else ResultStore(Path(out_dir) / "results.jsonl")
     results = run_sweep(
-        design_task, tasks, store=store, scheduler=scheduler, n_workers=n_workers,
-        retry_failed=retry_failed, progress=progress,
-    )  # fmt: skip
+        design_task,
+        tasks,
+        store=store,
+        scheduler=scheduler,
+        n_workers=n_workers,
+        retry_failed=retry_failed,
+        progress=progress,
+    )
     by_row = {id(r): res for r, res in zip(runnable, results, strict=True)}
     return [StudyRow(r, by_row.get(id(r))) for r in rows]

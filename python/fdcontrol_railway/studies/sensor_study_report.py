@@ -60,14 +60,18 @@ def scores(rows: Sequence[StudyRow]) -> list[SubsetScore]:
         if any(r.status != "designed" for r in members):
             continue
         d = [r.result.value for r in members]
-        out.append(SubsetScore(
-            sensors, family, members[0].planned.cost,
-            gamma=max(v["gamma_verified"] for v in d),
-            hinf_zd=max(v["hinf_zd"] for v in d),
-            hinf_e=max(v["hinf_e"] for v in d),
-            rms_z=max(max(v["ride"]["rms_z"]) for v in d),
-            rms_u=max(max(v["ride"]["rms_u"]) for v in d),
-        ))  # fmt: skip
+        out.append(
+            SubsetScore(
+                sensors,
+                family,
+                members[0].planned.cost,
+                gamma=max(v["gamma_verified"] for v in d),
+                hinf_zd=max(v["hinf_zd"] for v in d),
+                hinf_e=max(v["hinf_e"] for v in d),
+                rms_z=max(max(v["ride"]["rms_z"]) for v in d),
+                rms_u=max(max(v["ride"]["rms_u"]) for v in d),
+            )
+        )
     return out
 
 
@@ -103,11 +107,16 @@ def answer(rows: Sequence[StudyRow]) -> list[dict]:
         for fc, fd in LEVEL_FACTORS:
             control, diagnosis = fc * ref.hinf_zd, fd * ref.hinf_e
             best = cheapest(items, control, diagnosis)
-            found.append({
-                "family": family, "control_level": control, "diagnosis_level": diagnosis,
-                "factors": [fc, fd], "reference_cost": ref.cost,
-                "cheapest": [asdict(s) for s in best],
-            })  # fmt: skip
+            found.append(
+                {
+                    "family": family,
+                    "control_level": control,
+                    "diagnosis_level": diagnosis,
+                    "factors": [fc, fd],
+                    "reference_cost": ref.cost,
+                    "cheapest": [asdict(s) for s in best],
+                }
+            )
     return found
 
 
@@ -123,12 +132,14 @@ def write_study(out_dir: str | Path, config: StudyConfig, rows: Sequence[StudyRo
         "config": _config_record(config),
         "rows": [r.record() for r in rows],
         "pareto": {
-            f: {m: [asdict(s) for s in pareto([s for s in items if s.family == f], m)]
-                for m in ("gamma", "hinf_e")}
+            f: {
+                m: [asdict(s) for s in pareto([s for s in items if s.family == f], m)]
+                for m in ("gamma", "hinf_e")
+            }
             for f in FAMILIES
         },
         "answer": answer(rows),
-    }  # fmt: skip
+    }
     paths = {"json": out / "study.json", "markdown": out / "study.md", "figure": out / "pareto.png"}
     paths["json"].write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n", encoding="utf-8")
     paths["markdown"].write_text(markdown(doc), encoding="utf-8")
@@ -173,7 +184,7 @@ def _table(doc: dict) -> list[str]:
             f"| {', '.join(r['sensors'])} | {r['hypothesis']} | {r['cost']:g} | {r['status']} | "
             + " | ".join(_num(v) for v in vals + ride)
             + f" | {r['seconds']:.2f} | {note} |"
-        )  # fmt: skip
+        )
     return lines
 
 
@@ -183,14 +194,18 @@ def _answer_lines(doc: dict) -> list[str]:
         if "reason" in a:
             lines.append(f"- {a['family']}: no answer ({a['reason']}).")
             continue
-        head = (f"- {a['family']}, ‖T_zd‖ <= {a['control_level']:.4g} and ‖[T_ed T_ef]‖ <= "
-                f"{a['diagnosis_level']:.4g} ({a['factors'][0]:g}x / {a['factors'][1]:g}x the "
-                f"paper's set, cost {a['reference_cost']:g}): ")  # fmt: skip
+        head = (
+            f"- {a['family']}, ‖T_zd‖ <= {a['control_level']:.4g} and ‖[T_ed T_ef]‖ <= "
+            f"{a['diagnosis_level']:.4g} ({a['factors'][0]:g}x / {a['factors'][1]:g}x the "
+            f"paper's set, cost {a['reference_cost']:g}): "
+        )
         if not a["cheapest"]:
             lines.append(head + "no studied set reaches it.")
             continue
-        sets = "; ".join(f"{{{', '.join(s['sensors'])}}} (‖T_zd‖ {s['hinf_zd']:.4g}, "
-                         f"‖e‖ {s['hinf_e']:.4g})" for s in a["cheapest"])  # fmt: skip
+        sets = "; ".join(
+            f"{{{', '.join(s['sensors'])}}} (‖T_zd‖ {s['hinf_zd']:.4g}, ‖e‖ {s['hinf_e']:.4g})"
+            for s in a["cheapest"]
+        )
         lines.append(head + f"cost {a['cheapest'][0]['cost']:g}: {sets}.")
     return lines
 
@@ -202,18 +217,25 @@ def markdown(doc: dict) -> str:
     for r in doc["rows"]:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     lines = [
-        "# Which sensors? The sensor-configuration study", "",
+        "# Which sensors? The sensor-configuration study",
+        "",
         f"{len(doc['rows'])} rows ({', '.join(f'{v} {k}' for k, v in sorted(counts.items()))}); "
         f"sensor noise {'modelled' if c['noise'] else 'off'}; synthesis options "
         f"{c['synthesis'] or 'defaults'}; ride comfort over {c['duration']:g} s, seed "
-        f"{c['seed']}.", "",
-        "## The cheapest sets that reach given levels", "", *_answer_lines(doc), "",
-        "## Pareto fronts (cost against γ and against the fault-estimation error)", "",
-    ]  # fmt: skip
+        f"{c['seed']}.",
+        "",
+        "## The cheapest sets that reach given levels",
+        "",
+        *_answer_lines(doc),
+        "",
+        "## Pareto fronts (cost against γ and against the fault-estimation error)",
+        "",
+    ]
     for family, fronts in doc["pareto"].items():
         for metric, front in fronts.items():
-            pts = ", ".join(f"{{{', '.join(s['sensors'])}}} {s['cost']:g} → {s[metric]:.4g}"
-                            for s in front)  # fmt: skip
+            pts = ", ".join(
+                f"{{{', '.join(s['sensors'])}}} {s['cost']:g} → {s[metric]:.4g}" for s in front
+            )
             lines.append(f"- {family}, {metric}: {pts or 'none'}")
     lines += ["", "![Pareto fronts](pareto.png)", "", "## All rows", "", *_table(doc), ""]
     return "\n".join(lines)
@@ -229,15 +251,26 @@ def pareto_figure(path: Path, items: Sequence[SubsetScore]) -> None:
             pts = [s for s in items if s.family == family]
             if not pts:
                 continue
-            dots = ax.scatter([s.cost for s in pts], [getattr(s, metric) for s in pts],
-                              marker=marker, s=14, alpha=0.5, label=family)  # fmt: skip
+            dots = ax.scatter(
+                [s.cost for s in pts],
+                [getattr(s, metric) for s in pts],
+                marker=marker,
+                s=14,
+                alpha=0.5,
+                label=family,
+            )
             front = pareto(pts, metric)
-            ax.step([s.cost for s in front], [getattr(s, metric) for s in front], where="post",
-                    color=dots.get_facecolor()[0][:3])  # fmt: skip
+            ax.step(
+                [s.cost for s in front],
+                [getattr(s, metric) for s in front],
+                where="post",
+                color=dots.get_facecolor()[0][:3],
+            )
             for s in pts:
                 if s.is_paper:
-                    ax.scatter([s.cost], [getattr(s, metric)], s=90, facecolors="none",
-                               edgecolors="k")  # fmt: skip
+                    ax.scatter(
+                        [s.cost], [getattr(s, metric)], s=90, facecolors="none", edgecolors="k"
+                    )
         ax.set(xlabel="indicative cost (body accelerometer = 1)", ylabel=title, yscale="log")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
