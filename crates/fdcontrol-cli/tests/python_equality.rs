@@ -1,53 +1,29 @@
 //! The replay equals the Python batch run of the same controller on the same data to 1e-12.
 //!
-//! `tests/support/reference.py` writes the controller file with fdcontrol's
-//! `save_controller`, the sensor CSV, and the expected output from an independent numpy
-//! recursion of the documented equations (controller and CUSUM). Needs `python3` with
-//! fdcontrol installed (`pip install '.[test]'`, as CI does before `cargo test`).
+//! The golden files in `tests/golden/` (committed; no Python needed here) were written by
+//! `tests/support/reference.py`: the controller files with fdcontrol's `save_controller`, the
+//! sensor CSV, and the expected outputs from an independent numpy recursion of the documented
+//! equations (controller and CUSUM; ZOH by scipy's matrix exponential, RK4 by its closed
+//! form). `tests/test_replay_golden.py` (pytest) checks that the script still writes them.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
-
-use std::path::Path;
-use std::process::Command;
 
 use common::{Table, run};
 
 /// Largest accepted difference, relative to the largest magnitude of the column (or 1).
 const TOLERANCE: f64 = 1e-12;
 
-fn python() -> String {
-    std::env::var("PYTHON").unwrap_or_else(|_| "python3".to_owned())
+/// The golden file `name`.
+fn golden(name: &str) -> String {
+    format!("{}/tests/golden/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Runs the reference script for `case` into `dir`; fails clearly without Python/fdcontrol.
-fn reference(dir: &Path, case: &str) {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/support/reference.py");
-    let out = Command::new(python())
-        .arg(script)
-        .arg(dir)
-        .arg(case)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!(
-                "cannot run `{}` ({e}): this test needs Python 3 with fdcontrol installed \
-                 (pip install '.[test]'); set PYTHON to choose the interpreter",
-                python()
-            )
-        });
-    assert!(
-        out.status.success(),
-        "the Python reference failed; this test needs Python 3 with fdcontrol installed \
-         (pip install '.[test]'):\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn compare(case: &str, extra: &[&str]) {
-    let dir = tempfile::tempdir().unwrap();
-    reference(dir.path(), case);
-    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
-    let (controller, input) = (path("controller.json"), path("input.csv"));
+/// Replays the golden input through the golden controller `controller` with `extra`
+/// arguments and compares with the golden output `expected`.
+fn compare(controller: &str, expected: &str, extra: &[&str]) {
+    let (controller, input) = (golden(controller), golden("input.csv"));
+    let case = expected;
     let mut args = vec!["--controller", &controller, "--input", &input, "--quiet"];
     args.extend_from_slice(extra);
     let got = run(&args, b"");
@@ -58,9 +34,10 @@ fn compare(case: &str, extra: &[&str]) {
         got.stderr
     );
     let got = Table::parse(&got.stdout);
-    let want = Table::parse(&std::fs::read_to_string(path("expected.csv")).unwrap());
+    let want = Table::parse(&std::fs::read_to_string(golden(expected)).unwrap());
     assert_eq!(got.header, want.header);
     assert_eq!(got.rows.len(), want.rows.len());
+    assert!(got.rows.len() >= 1000, "the golden input has 1000 rows");
     for name in &want.header {
         let (g, w) = (got.column(name), want.column(name));
         let scale = w.iter().fold(1.0f64, |m, v| m.max(v.abs()));
@@ -79,15 +56,19 @@ fn compare(case: &str, extra: &[&str]) {
 
 #[test]
 fn replay_of_the_discrete_form_equals_the_python_batch_run() {
-    compare("discrete", &[]);
+    compare("controller_discrete.json", "expected_zoh.csv", &[]);
 }
 
 #[test]
 fn replay_discretising_the_continuous_form_by_zoh_equals_the_python_batch_run() {
-    compare("continuous", &[]);
+    compare("controller_continuous.json", "expected_zoh.csv", &[]);
 }
 
 #[test]
 fn replay_discretising_by_rk4_equals_the_python_batch_run() {
-    compare("rk4", &["--method", "rk4"]);
+    compare(
+        "controller_continuous.json",
+        "expected_rk4.csv",
+        &["--method", "rk4"],
+    );
 }

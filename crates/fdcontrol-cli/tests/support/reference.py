@@ -1,19 +1,22 @@
-"""Reference data for the fdcontrol-replay integration tests (run by `cargo test`).
+"""The golden files of the replay's Python-equality test (``tests/python_equality.rs``).
 
-``python3 reference.py OUTDIR CASE`` writes into OUTDIR:
+``python reference.py OUTDIR`` writes into OUTDIR what ``crates/fdcontrol-cli/tests/golden/``
+holds, so that ``cargo test`` needs no Python:
 
-* ``controller.json`` with :func:`fdcontrol.controller_file.save_controller`: a random stable
-  paper-sized controller (10 states, 4 measurements, 2 controls, 2 residuals) with CUSUM
-  settings;
+* ``controller_discrete.json`` (continuous and discrete forms, the latter at the data's dt) and
+  ``controller_continuous.json`` (the continuous form only), written with fdcontrol's
+  ``save_controller``: a random stable paper-sized controller (10 states, 4 measurements,
+  2 controls, 2 residuals) with CUSUM settings;
 * ``input.csv``: sensor data ``t, acc_1..acc_4`` (plus an unused column), with a step fault
   halfway so that alarms occur;
-* ``expected.csv``: the batch run of the same controller on the same data by an independent
-  numpy recursion of the documented equations (controller and CUSUM), same columns as the
-  replay output.
+* ``expected_zoh.csv`` and ``expected_rk4.csv``: the batch run of the controller on the data,
+  discretised by ZOH (``scipy.linalg.expm``) and by one RK4 step (its closed form), by an
+  independent numpy recursion of the documented equations (controller and CUSUM), same
+  columns as the replay output.
 
-CASE is ``discrete`` (the file has the discrete form at the data's dt), ``continuous`` (only
-the continuous form: the replay discretises by ZOH) or ``rk4`` (only the continuous form,
-replayed with ``--method rk4``).
+Regenerate the goldens with ``python crates/fdcontrol-cli/tests/support/reference.py
+crates/fdcontrol-cli/tests/golden``; ``tests/test_replay_golden.py`` (pytest) checks that the
+committed files are still what this script writes.
 """
 
 from __future__ import annotations
@@ -22,13 +25,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 
-from fdcontrol._core import discretize
-from fdcontrol.model.sampled import discrete_controller
-from fdcontrol.runtime import ObserverController
+from fdcontrol import ObserverController
 from fdcontrol.controller_file import CusumSettings, save_controller
 
-N_SAMPLES = 3000
+N_SAMPLES = 1000
 DT = 1e-3
 N, NU, NY, NR = 10, 2, 4, 2
 
@@ -87,7 +89,42 @@ def run_cusum(r: np.ndarray, settings: list[CusumSettings]):
     return g, alarm
 
 
-def main(outdir: Path, case: str) -> None:
+def zoh(k: ObserverController) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad, [Bud Byd])``: the exact zero-order hold, from scipy's matrix exponential."""
+    n, m = k.n, k.nu + k.ny
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = k.a
+    block[:n, n:] = np.hstack([k.b_u, k.b_y])
+    e = scipy.linalg.expm(block * DT)
+    return e[:n, :n], e[:n, n:]
+
+
+def rk4(k: ObserverController) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad, [Bud Byd])`` of one classical RK4 step of ``x' = A x + B w``, ``w`` held:
+    ``Ad = sum_{j<=4} (hA)^j / j!``, ``Bd = h sum_{j<=3} (hA)^j / (j+1)! B``."""
+    ha = DT * k.a
+    eye = np.eye(k.n)
+    ha2 = ha @ ha
+    ha3 = ha2 @ ha
+    ad = eye + ha + ha2 / 2 + ha3 / 6 + ha3 @ ha / 24
+    bd = DT * (eye + ha / 2 + ha2 / 6 + ha3 / 24) @ np.hstack([k.b_u, k.b_y])
+    return ad, bd
+
+
+def write_expected(path: Path, t, k, ad, bd, y, settings) -> None:
+    """The batch run of the discretised ``(ad, bd)`` on ``y``, as the replay writes it."""
+    u, r = run_controller(ad, bd[:, :NU], bd[:, NU:], k, y)
+    g, alarm = run_cusum(r, settings)
+    names = ["t", "force_front", "force_rear", "res_a", "res_b"]
+    names += ["gpos_res_a", "gneg_res_a", "gpos_res_b", "gneg_res_b", "alarm"]
+    with open(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for i in range(len(t)):
+            values = [t[i], *u[i], *r[i], *g[i], alarm[i]]
+            f.write(",".join(repr(float(v)) for v in values) + "\n")
+
+
+def main(outdir: Path) -> None:
     rng = np.random.default_rng(20261212)
     k = random_controller(rng)
     t = np.arange(N_SAMPLES) * DT
@@ -102,34 +139,24 @@ def main(outdir: Path, case: str) -> None:
         "u": [("force_front", "N"), ("force_rear", "N")],
         "r": [("res_a", "m/s^2"), ("res_b", "m/s^2")],
     }
-    if case == "rk4":
-        ad, bd = discretize(k.a, np.hstack([k.b_u, k.b_y]), DT, "rk4")
-        bud, byd = bd[:, :NU], bd[:, NU:]
-    else:
-        ad, bud, byd = discrete_controller(k, DT)
-    save_controller(
-        outdir / "controller.json",
-        k,
-        discrete_dt=DT if case == "discrete" else None,
-        signals=signals,
-        cusum=settings,
-        provenance={"plant": "random test controller"},
-    )
+    outdir.mkdir(parents=True, exist_ok=True)
+    for case, discrete_dt in (("discrete", DT), ("continuous", None)):
+        save_controller(
+            outdir / f"controller_{case}.json",
+            k,
+            discrete_dt=discrete_dt,
+            signals=signals,
+            cusum=settings,
+            provenance={"plant": "random test controller"},
+        )
     with open(outdir / "input.csv", "w") as f:
         f.write("t,acc_1,acc_2,unused,acc_3,acc_4\n")
         for i in range(N_SAMPLES):
             row = [t[i], y[i, 0], y[i, 1], 7.0, y[i, 2], y[i, 3]]
             f.write(",".join(repr(float(v)) for v in row) + "\n")
-    u, r = run_controller(ad, bud, byd, k, y)
-    g, alarm = run_cusum(r, settings)
-    names = ["t", "force_front", "force_rear", "res_a", "res_b"]
-    names += ["gpos_res_a", "gneg_res_a", "gpos_res_b", "gneg_res_b", "alarm"]
-    with open(outdir / "expected.csv", "w") as f:
-        f.write(",".join(names) + "\n")
-        for i in range(N_SAMPLES):
-            values = [t[i], *u[i], *r[i], *g[i], alarm[i]]
-            f.write(",".join(repr(float(v)) for v in values) + "\n")
+    write_expected(outdir / "expected_zoh.csv", t, k, *zoh(k), y, settings)
+    write_expected(outdir / "expected_rk4.csv", t, k, *rk4(k), y, settings)
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]), sys.argv[2])
+    main(Path(sys.argv[1]))
