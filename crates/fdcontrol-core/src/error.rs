@@ -6,6 +6,7 @@ use thiserror::Error;
 ///
 /// Matrix positions are zero-based `[row, column]`, as numpy prints them.
 #[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
 pub enum CoreError {
     /// A matrix or vector has the wrong shape.
     #[error("`{name}` has shape {rows}x{cols}, expected {expected}")]
@@ -60,6 +61,18 @@ pub enum CoreError {
 }
 
 impl CoreError {
+    /// The name of the offending argument, when the error names one (`Singular` names a
+    /// matrix expression instead).
+    pub fn argument(&self) -> Option<&str> {
+        match self {
+            CoreError::Shape { name, .. }
+            | CoreError::NonFinite { name, .. }
+            | CoreError::Parameter { name, .. }
+            | CoreError::Length { name, .. } => Some(name),
+            CoreError::Singular { .. } => None,
+        }
+    }
+
     /// Shape error for `name`, with the expected shape described in words.
     pub fn shape(name: &str, rows: usize, cols: usize, expected: impl Into<String>) -> Self {
         CoreError::Shape {

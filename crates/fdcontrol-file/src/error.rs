@@ -9,6 +9,7 @@ use crate::{DT_MATCH_RTOL, FORMAT};
 /// such as `discrete.b_y.data[3]`, and serde_json's line and column (1-based) when the
 /// problem was found while reading the text.
 #[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
 pub enum FileError {
     /// The file is larger than [`crate::MAX_FILE_BYTES`].
     #[error("the file is larger than {limit} bytes, the budget of a controller file")]
@@ -92,14 +93,7 @@ impl FileError {
     /// A [`CoreError`] raised while building the part of the file at `prefix`, with the
     /// argument it names appended to the path (`continuous` + `b_y` -> `continuous.b_y`).
     pub fn from_core(prefix: &str, e: CoreError) -> Self {
-        let name = match &e {
-            CoreError::Shape { name, .. }
-            | CoreError::NonFinite { name, .. }
-            | CoreError::Parameter { name, .. }
-            | CoreError::Length { name, .. } => Some(name.as_str()),
-            CoreError::Singular { .. } => None,
-        };
-        let path = match name {
+        let path = match e.argument() {
             Some(n) if n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') => {
                 format!("{prefix}.{n}")
             }

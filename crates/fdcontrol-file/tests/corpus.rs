@@ -53,6 +53,7 @@ fn every_refused_file_is_an_error_naming_where() {
             | FileError::Format { .. }
             | FileError::Version { .. } => true,
             FileError::SampleTime { .. } => false,
+            other => panic!("{name}: a kind of error this test does not know: {other:?}"),
         };
         assert!(names_where, "{name}: {message}");
         assert!(!message.contains('\n'), "{name}: {message}");

@@ -12,6 +12,8 @@ fn class_name(err: &CoreError) -> &'static str {
         CoreError::NonFinite { .. } => "NonFiniteError",
         CoreError::Parameter { .. } => "ParameterError",
         CoreError::Singular { .. } => "SingularMatrixError",
+        // A kind added to the core later: still an input error of fdcontrol's.
+        _ => "InputError",
     }
 }
 
