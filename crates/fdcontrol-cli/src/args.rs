@@ -1,20 +1,21 @@
 //! Command-line arguments of `fdcontrol-replay`.
 
+use clap::builder::PossibleValue;
 use clap::{Parser, ValueEnum};
 use fdcontrol_core::SAMPLES_RULE;
 use fdcontrol_file::DT_MATCH_RTOL;
 
-use crate::replay::PRIMING_MAX;
+use crate::settings::{BadRow, Irregular, Method, PRIMING_MAX, Settings};
 
 /// Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
 /// evaluator, writing the controls, residuals, CUSUM statistics and alarms per row.
 #[derive(Debug, Clone, Parser)]
 #[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = after_help())]
-pub struct Args {
+pub(crate) struct Args {
     /// Controller file (JSON, format version 1, docs/controller-format.md); `-` reads
     /// stdin.
     #[arg(long, short, value_name = "FILE|-")]
-    pub controller: String,
+    pub(crate) controller: String,
 
     /// Sensor CSV: a header line, then one row per sample with a time column (seconds) and
     /// one column per controller measurement, matched by header name. `-` reads stdin.
@@ -24,29 +25,29 @@ pub struct Args {
         value_name = "CSV|-",
         required_unless_present = "dump_controller"
     )]
-    pub input: Option<String>,
+    pub(crate) input: Option<String>,
 
     /// Where to write the replay CSV; `-` is stdout.
     #[arg(long, short, value_name = "CSV|-", default_value = "-")]
-    pub output: String,
+    pub(crate) output: String,
 
     /// Read the controller measurement Y from the CSV column COLUMN instead of the column
     /// named Y (repeatable, once per Y).
     #[arg(long = "map", value_name = "Y=COLUMN", value_parser = parse_map)]
-    pub map: Vec<(String, String)>,
+    pub(crate) map: Vec<(String, String)>,
 
     /// Name of the time column (seconds) [default: `t`, else `time`].
     #[arg(long, value_name = "NAME")]
-    pub time_column: Option<String>,
+    pub(crate) time_column: Option<String>,
 
     /// Nominal sample time in seconds, instead of the step between the first two rows.
     #[arg(long, value_name = "SECONDS", value_parser = parse_positive, allow_negative_numbers = true)]
-    pub dt: Option<f64>,
+    pub(crate) dt: Option<f64>,
 
     /// How to discretise the continuous controller when the file has no discrete form at
     /// the data's sample time.
     #[arg(long, value_enum, default_value_t = Method::Zoh)]
-    pub method: Method,
+    pub(crate) method: Method,
 
     /// Largest accepted deviation of a time step from the nominal sample time, relative
     /// to it.
@@ -57,13 +58,13 @@ pub struct Args {
         value_parser = parse_tolerance,
         allow_negative_numbers = true
     )]
-    pub time_tolerance: f64,
+    pub(crate) time_tolerance: f64,
 
     /// What to do with a time step that deviates from the nominal sample time by more than
     /// the tolerance: `error` stops, `nominal` replays at the nominal sample time and counts
     /// the deviations. A time that does not increase is always an error.
     #[arg(long, value_enum, default_value_t = Irregular::Error)]
-    pub irregular: Irregular,
+    pub(crate) irregular: Irregular,
 
     /// What to do with a row that has an empty, non-numeric, NaN or infinite cell in the
     /// time or a measurement column, or the wrong number of fields: `error` stops; `skip`
@@ -71,25 +72,25 @@ pub struct Args {
     /// measurement by the last good value of its column and a bad time by the nominal next
     /// sample time (a row with nothing to hold yet is skipped). Counts go to the summary.
     #[arg(long, value_enum, default_value_t = BadRow::Error)]
-    pub on_bad_row: BadRow,
+    pub(crate) on_bad_row: BadRow,
 
     /// Refuse a last line without a line terminator, even one that reads as a complete row
     /// (by default such a line is replayed, with a warning; an incomplete one is an error).
     #[arg(long)]
-    pub strict_eof: bool,
+    pub(crate) strict_eof: bool,
 
     /// No progress bar and no summary (warnings and errors are still printed).
     #[arg(long, short)]
-    pub quiet: bool,
+    pub(crate) quiet: bool,
 
     /// Benchmark aid: parse and format only. Writes the same columns with the controller
     /// and the CUSUM replaced by copies of the measurements (alarm 0).
     #[arg(long)]
-    pub passthrough: bool,
+    pub(crate) passthrough: bool,
 
     /// Write the parsed controller file as normalised JSON to FILE (`-`: stdout) and exit.
     #[arg(long, value_name = "FILE|-")]
-    pub dump_controller: Option<String>,
+    pub(crate) dump_controller: Option<String>,
 }
 
 const LONG_ABOUT: &str = "\
@@ -141,39 +142,81 @@ have reached the output)."
     )
 }
 
-/// Discretisation method of the continuous controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Method {
-    /// Exact zero-order hold.
-    Zoh,
-    /// One classical Runge-Kutta step of the held-input ODE.
-    Rk4,
+impl From<Args> for Settings {
+    fn from(a: Args) -> Self {
+        Settings {
+            controller: a.controller,
+            input: a.input.unwrap_or_else(|| "-".to_owned()),
+            output: a.output,
+            map: a.map,
+            time_column: a.time_column,
+            dt: a.dt,
+            method: a.method,
+            time_tolerance: a.time_tolerance,
+            irregular: a.irregular,
+            on_bad_row: a.on_bad_row,
+            strict_eof: a.strict_eof,
+            quiet: a.quiet,
+            passthrough: a.passthrough,
+            dump_controller: a.dump_controller,
+        }
+    }
 }
 
-/// Handling of time steps that deviate from the nominal sample time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Irregular {
-    /// Stop with an error at the first deviating step.
-    Error,
-    /// Replay at the nominal sample time and count the deviating steps.
-    Nominal,
+// The policies are the replay's types (`crate::settings`, which knows nothing of clap); their
+// command-line names and help are given here.
+
+impl ValueEnum for Method {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Method::Zoh, Method::Rk4]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(match self {
+            Method::Zoh => PossibleValue::new("zoh").help("Exact zero-order hold"),
+            Method::Rk4 => PossibleValue::new("rk4")
+                .help("One classical Runge-Kutta step of the held-input ODE"),
+        })
+    }
 }
 
-/// Handling of rows with bad cells.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum BadRow {
-    /// Stop with an error naming the line and column.
-    Error,
-    /// Drop the row.
-    Skip,
-    /// Hold the last good value of each bad cell's column.
-    Hold,
+impl ValueEnum for Irregular {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Irregular::Error, Irregular::Nominal]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(match self {
+            Irregular::Error => {
+                PossibleValue::new("error").help("Stop with an error at the first deviating step")
+            }
+            Irregular::Nominal => PossibleValue::new("nominal")
+                .help("Replay at the nominal sample time and count the deviating steps"),
+        })
+    }
+}
+
+impl ValueEnum for BadRow {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[BadRow::Error, BadRow::Skip, BadRow::Hold]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(match self {
+            BadRow::Error => {
+                PossibleValue::new("error").help("Stop with an error naming the line and column")
+            }
+            BadRow::Skip => PossibleValue::new("skip").help("Drop the row"),
+            BadRow::Hold => PossibleValue::new("hold")
+                .help("Hold the last good value of each bad cell's column"),
+        })
+    }
 }
 
 /// A command-line error of clap as one line, without the `error: ` prefix: the headline,
 /// then its details (`tip: ...`, the missing arguments, the possible values), then a pointer
 /// to `--help`; the usage lines clap adds are left out.
-pub fn one_line_error(e: &clap::Error) -> String {
+pub(crate) fn one_line_error(e: &clap::Error) -> String {
     let rendered = e.to_string();
     let mut lines = rendered
         .lines()
@@ -245,7 +288,7 @@ mod tests {
 
     #[test]
     fn the_help_states_the_priming_limit() {
-        let limit = format!("first {} rows", crate::replay::PRIMING_MAX);
+        let limit = format!("first {PRIMING_MAX} rows");
         assert!(after_help().contains(&limit), "{limit}");
     }
 

@@ -28,7 +28,7 @@ fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
 /// Fastest mode `w_fast` of the controller in rad/s, with the form it was computed from:
 /// `max |λ|` of the continuous `a + b_u c`, or else `max |ln z| / dt` of the file's discrete
 /// `Ad + Bud c`. `None` when no eigenvalues could be computed.
-pub fn fastest_mode(file: &ControllerFile) -> Option<(f64, &'static str)> {
+pub(crate) fn fastest_mode(file: &ControllerFile) -> Option<(f64, &'static str)> {
     if let Some(c) = file.continuous() {
         let poles = eigenvalues(&(c.a() + c.b_u() * c.c()))?;
         let w = poles
@@ -47,7 +47,7 @@ pub fn fastest_mode(file: &ControllerFile) -> Option<(f64, &'static str)> {
 }
 
 /// Spectral radius of the running controller, `max |z|` of `Ad + Bud c`.
-pub fn spectral_radius(runtime: &DiscreteController) -> Option<f64> {
+pub(crate) fn spectral_radius(runtime: &DiscreteController) -> Option<f64> {
     let z = eigenvalues(&(runtime.a() + runtime.b_u() * runtime.c()))?;
     Some(z.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
 }
@@ -64,7 +64,11 @@ fn designed_in_discrete_time(file: &ControllerFile) -> bool {
 
 /// The warnings (one line each, without the `warning: ` prefix) for replaying `file` with
 /// `runtime` at `dt` seconds.
-pub fn warnings(file: &ControllerFile, runtime: &DiscreteController, dt: f64) -> Vec<String> {
+pub(crate) fn warnings(
+    file: &ControllerFile,
+    runtime: &DiscreteController,
+    dt: f64,
+) -> Vec<String> {
     let mut out = Vec::new();
     let rule = if designed_in_discrete_time(file) {
         None

@@ -11,6 +11,7 @@ use crate::args::{Args, one_line_error};
 use crate::error::Failure;
 use crate::interrupt::Interrupt;
 use crate::replay::{Session, run};
+use crate::settings::Settings;
 use crate::streams::StdStreams;
 use crate::text::one_line;
 
@@ -40,7 +41,7 @@ where
         interrupt: Interrupt::register(),
         streams,
     };
-    match run(&args, &session) {
+    match run(&Settings::from(args), &session) {
         Ok(()) | Err(Failure::ClosedPipe) => 0,
         Err(failure) => {
             eprintln!("error: {}", one_line(&failure.to_string()));

@@ -10,115 +10,39 @@
 //! shortened ([`crate::text::name`]).
 
 use std::collections::HashMap;
-use std::fmt;
 use std::io::{BufReader, Read};
 
-use crate::error::Failure;
-use crate::records::{Malformed, Next, ReadError, Records};
-use crate::text::{self, num};
+use crate::cells::{RowProblem, malformed, parse_cell};
+use crate::error::{BadInput, Failure, Written};
+use crate::records::{Next, ReadError, Records};
+use crate::text;
 
 /// Input buffer size, bytes.
-pub const CAPACITY: usize = 1 << 16;
+pub(crate) const CAPACITY: usize = 1 << 16;
 
 /// Most header names listed in a message.
 const HEADER_LIST_MAX: usize = 24;
 
-/// What is wrong with one cell.
-#[derive(Debug, Clone, PartialEq)]
-pub enum CellProblem {
-    /// The cell is empty (or only whitespace).
-    Empty,
-    /// The cell is not a number; the text, shortened and escaped.
-    NonNumeric(String),
-    /// The cell is NaN or an infinity (spelled so).
-    NonFinite(f64),
-    /// The cell is a number beyond the range of a double (e.g. `1e400`); the text, shortened
-    /// and escaped.
-    Overflow(String),
-}
-
-impl fmt::Display for CellProblem {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CellProblem::Empty => f.write_str("empty cell"),
-            CellProblem::NonNumeric(text) => write!(f, "non-numeric value \"{text}\""),
-            CellProblem::NonFinite(v) => write!(f, "non-finite value {}", num(*v)),
-            CellProblem::Overflow(text) => write!(f, "the value \"{text}\" overflows a double"),
-        }
-    }
-}
-
-/// Parses one cell as a finite number, after trimming ASCII whitespace.
-pub fn parse_cell(bytes: &[u8]) -> Result<f64, CellProblem> {
-    let bytes = bytes.trim_ascii();
-    if bytes.is_empty() {
-        return Err(CellProblem::Empty);
-    }
-    let Some((text, v)) = std::str::from_utf8(bytes)
-        .ok()
-        .and_then(|s| Some((s, s.parse::<f64>().ok()?)))
-    else {
-        return Err(CellProblem::NonNumeric(text::name(
-            &String::from_utf8_lossy(bytes),
-        )));
-    };
-    if v.is_finite() {
-        Ok(v)
-    } else if v.is_nan() || spells_infinity(text) {
-        Err(CellProblem::NonFinite(v))
-    } else {
-        Err(CellProblem::Overflow(text::name(text)))
-    }
-}
-
-/// Whether `text` (a number that parses to an infinity) spells one, as `-inf` or `Infinity`,
-/// rather than overflowing, as `1e400`.
-fn spells_infinity(text: &str) -> bool {
-    let unsigned = text.strip_prefix(['+', '-']).unwrap_or(text);
-    unsigned.eq_ignore_ascii_case("inf") || unsigned.eq_ignore_ascii_case("infinity")
-}
-
-/// The first bad cell of a row.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RowProblem {
-    /// Cell `column` (0-based index into the header) is bad.
-    Cell {
-        /// Column index, 0-based.
-        column: usize,
-        /// What is wrong.
-        problem: CellProblem,
-    },
-    /// The row has `found` fields, the header `expected`.
-    FieldCount {
-        /// Fields in the row.
-        found: usize,
-        /// Fields in the header.
-        expected: usize,
-    },
-    /// The record is not valid CSV.
-    Malformed(Malformed),
-}
-
 /// One parsed data row; reused from row to row.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct Row {
+pub(crate) struct Row {
     /// Line of the row in the file, 1-based (the header is line 1 when it is the first line).
-    pub line: u64,
+    pub(crate) line: u64,
     /// Bytes of the input consumed up to the end of this row.
-    pub byte_end: u64,
+    pub(crate) byte_end: u64,
     /// Time in seconds, NaN when its cell is bad.
-    pub t: f64,
+    pub(crate) t: f64,
     /// Measurements in the controller's order, NaN where a cell is bad.
-    pub y: Vec<f64>,
+    pub(crate) y: Vec<f64>,
     /// The first bad cell, if any.
-    pub problem: Option<RowProblem>,
+    pub(crate) problem: Option<RowProblem>,
     /// The row is the last line of the input and has no line terminator (it reads as a
     /// complete row: an incomplete one is an error of [`SensorReader::read`]).
-    pub unterminated: bool,
+    pub(crate) unterminated: bool,
 }
 
 /// Reads the sensor CSV row by row in constant memory.
-pub struct SensorReader<R: Read> {
+pub(crate) struct SensorReader<R: Read> {
     records: Records<BufReader<R>>,
     /// File name for messages (`<stdin>` for standard input).
     name: String,
@@ -195,14 +119,14 @@ fn find_column(
     let (file, line) = (header.file, header.line);
     match header.columns.get(name).copied() {
         Some((i, None)) => Ok(i),
-        Some((i, Some(j))) => Err(Failure::bad(format!(
+        Some((i, Some(j))) => Err(Failure::csv(format!(
             "{file} line {line}: column `{}` ({what}) appears more than once in the header \
              (columns {} and {})",
             text::name(name),
             i + 1,
             j + 1
         ))),
-        None => Err(Failure::bad(format!(
+        None => Err(Failure::csv(format!(
             "{file} line {line}: no column `{}` ({what}) in the header {}{}",
             text::name(name),
             header_list(header.names),
@@ -218,12 +142,12 @@ fn read_header<R: Read>(
     y_names: &[&str],
 ) -> Result<(Vec<String>, u64), Failure> {
     match records.next_record().map_err(|e| read_failure(name, e))? {
-        Next::End => Err(Failure::bad(format!(
+        Next::End => Err(Failure::csv(format!(
             "{name}: the input is empty (expected a header line with a time \
                  column and the measurements {})",
             name_list(y_names)
         ))),
-        Next::Malformed { line, why } => Err(Failure::bad(format!(
+        Next::Malformed { line, why } => Err(Failure::csv(format!(
             "{name} line {line}: malformed header: {}",
             malformed(&why)
         ))),
@@ -274,7 +198,7 @@ fn measurement_column(
     };
     let col = find_column(at, column, &what, &hint)?;
     if col == time_col {
-        return Err(Failure::bad(format!(
+        return Err(Failure::csv(format!(
             "{} line {}: the measurement `{y}` and the time would \
              both be read from column `{}` ({}); read the measurement from another \
              column with --map {y}=COLUMN, or the time with --time-column",
@@ -292,7 +216,7 @@ impl<R: Read> SensorReader<R> {
     /// (`time_column`, or `t`, else `time`) and the measurement columns: `y_names` in the
     /// controller's order, each read from the column `map` gives it or else from the column
     /// of its own name.
-    pub fn new(
+    pub(crate) fn new(
         input: R,
         name: &str,
         time_column: Option<&str>,
@@ -319,12 +243,12 @@ impl<R: Read> SensorReader<R> {
 
     /// Makes a last line without a line terminator an error even when it reads as a
     /// complete row (`--strict-eof`).
-    pub fn strict_eof(&mut self, strict: bool) {
+    pub(crate) fn strict_eof(&mut self, strict: bool) {
         self.strict_eof = strict;
     }
 
     /// File name used in messages.
-    pub fn name(&self) -> &str {
+    pub(crate) fn name(&self) -> &str {
         &self.name
     }
 
@@ -333,24 +257,31 @@ impl<R: Read> SensorReader<R> {
     /// than [`crate::records::MAX_RECORD`], and a last line without a line terminator that
     /// has a problem (the input looks cut off) or any such line under [`Self::strict_eof`];
     /// other bad cells and malformed records are not errors but [`Row::problem`].
-    pub fn read(&mut self, row: &mut Row) -> Result<bool, Failure> {
+    pub(crate) fn read(&mut self, row: &mut Row) -> Result<bool, Failure> {
         let more = self.read_row(row)?;
         row.unterminated = more && self.records.unterminated();
         if !row.unterminated {
             return Ok(more);
         }
-        let cut = "the last line has no line terminator";
         match &row.problem {
-            Some(p) => Err(Failure::bad(format!(
-                "{} ({cut}: the input looks cut off)",
-                self.describe(row.line, p)
-            ))),
-            None if self.strict_eof => Err(Failure::bad(format!(
-                "{} line {}: {cut} (--strict-eof)",
+            Some(p) => Err(self.failure(row.line, p, true)),
+            None if self.strict_eof => Err(Failure::csv(format!(
+                "{} line {}: the last line has no line terminator (--strict-eof)",
                 self.name, row.line
             ))),
             None => Ok(true),
         }
+    }
+
+    /// The failure of the row at `line` with `problem` (`cut_off`: the row is a last line
+    /// without a terminator).
+    pub(crate) fn failure(&self, line: u64, problem: &RowProblem, cut_off: bool) -> Failure {
+        let row = BadInput::Row {
+            place: self.place(line, problem),
+            problem: problem.clone(),
+            cut_off,
+        };
+        Failure::BadInput(row, Written::Unsaid)
     }
 
     fn read_row(&mut self, row: &mut Row) -> Result<bool, Failure> {
@@ -401,27 +332,20 @@ impl<R: Read> SensorReader<R> {
         Ok(true)
     }
 
-    /// One-line description of a row's problem: `data.csv line 7, column `y2` (3): ...`.
-    pub fn describe(&self, line: u64, problem: &RowProblem) -> String {
+    /// Where a row's problem is: `data.csv line 7, column `y2` (3)`, or `data.csv line 7`
+    /// for a problem of the whole row.
+    fn place(&self, line: u64, problem: &RowProblem) -> String {
         match problem {
-            RowProblem::Cell { column, problem } => format!(
-                "{} line {line}, column `{}` ({}): {problem}",
+            RowProblem::Cell { column, .. } => format!(
+                "{} line {line}, column `{}` ({})",
                 self.name,
                 self.header
                     .get(*column)
                     .map_or(String::new(), |h| text::name(h)),
                 column + 1
             ),
-            RowProblem::FieldCount { found, expected } => format!(
-                "{} line {line}: the row has {found} fields, the header {expected}",
-                self.name
-            ),
-            RowProblem::Malformed(why) => {
-                format!(
-                    "{} line {line}: malformed CSV: {}",
-                    self.name,
-                    malformed(why)
-                )
+            RowProblem::FieldCount { .. } | RowProblem::Malformed(_) => {
+                format!("{} line {line}", self.name)
             }
         }
     }
@@ -431,7 +355,7 @@ impl<R: Read> SensorReader<R> {
 fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> {
     for (i, (y, column)) in map.iter().enumerate() {
         if !y_names.contains(&y.as_str()) {
-            return Err(Failure::bad(format!(
+            return Err(Failure::arguments(format!(
                 "--map {}={}: `{}` is not a measurement of the controller (its measurements \
                  are {})",
                 text::name(y),
@@ -441,7 +365,7 @@ fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> 
             )));
         }
         if let Some((_, first)) = map[..i].iter().find(|(other, _)| other == y) {
-            return Err(Failure::bad(format!(
+            return Err(Failure::arguments(format!(
                 "--map is given twice for the measurement `{}` ({}={} and {}={}); give it once",
                 text::name(y),
                 text::name(y),
@@ -454,20 +378,11 @@ fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> 
     Ok(())
 }
 
-fn malformed(why: &Malformed) -> String {
-    match why {
-        Malformed::AfterQuote { field } => {
-            format!("text after the closing quote of field {}", field + 1)
-        }
-        Malformed::OpenQuote => "the input ends inside a quoted field".to_owned(),
-    }
-}
-
 /// A read failure naming the file (and the line of a record that is too long).
 fn read_failure(name: &str, e: ReadError) -> Failure {
     match e {
-        ReadError::Io(e) => Failure::io(&format!("reading {name}"), &e),
-        ReadError::TooLong { line } => Failure::bad(format!(
+        ReadError::Io(e) => Failure::io(format!("reading {name}"), e),
+        ReadError::TooLong { line } => Failure::csv(format!(
             "{name} line {line}: the record is longer than {} bytes",
             crate::records::MAX_RECORD
         )),
@@ -475,51 +390,11 @@ fn read_failure(name: &str, e: ReadError) -> Failure {
 }
 
 #[cfg(test)]
+mod props;
+
+#[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn cells_parse_trimmed_and_finite_only() {
-        assert_eq!(parse_cell(b" 1.5 "), Ok(1.5));
-        assert_eq!(parse_cell(b"-2e-3"), Ok(-2e-3));
-        assert_eq!(parse_cell(b"\t"), Err(CellProblem::Empty));
-        assert_eq!(parse_cell(b""), Err(CellProblem::Empty));
-        assert_eq!(
-            parse_cell(b"abc"),
-            Err(CellProblem::NonNumeric("abc".into()))
-        );
-        assert!(matches!(parse_cell(b"NaN"), Err(CellProblem::NonFinite(v)) if v.is_nan()));
-        assert_eq!(
-            parse_cell(b"-inf"),
-            Err(CellProblem::NonFinite(f64::NEG_INFINITY))
-        );
-        assert_eq!(
-            parse_cell(b"+Infinity"),
-            Err(CellProblem::NonFinite(f64::INFINITY))
-        );
-        assert_eq!(
-            parse_cell(b"1e999"),
-            Err(CellProblem::Overflow("1e999".into()))
-        );
-        assert_eq!(
-            parse_cell(b"-1e400").unwrap_err().to_string(),
-            "the value \"-1e400\" overflows a double"
-        );
-        let long = format!("1{}", "0".repeat(400));
-        match parse_cell(long.as_bytes()) {
-            Err(CellProblem::Overflow(s)) => assert_eq!(s.len(), text::QUOTE_MAX + 3),
-            other => panic!("{other:?}"),
-        }
-        assert!(matches!(
-            parse_cell(&[0xff, b'1']),
-            Err(CellProblem::NonNumeric(_))
-        ));
-        let long = "x".repeat(100);
-        match parse_cell(long.as_bytes()) {
-            Err(CellProblem::NonNumeric(s)) => assert_eq!(s.len(), text::QUOTE_MAX + 3),
-            other => panic!("{other:?}"),
-        }
-    }
 
     fn reader<'a>(text: &'a str, y: &[&str]) -> Result<SensorReader<&'a [u8]>, Failure> {
         SensorReader::new(text.as_bytes(), "in.csv", None, y, &[])
@@ -604,12 +479,15 @@ mod tests {
         let mut row = Row::default();
         assert!(r.read(&mut row).unwrap());
         assert_eq!(
-            r.describe(row.line, &row.problem.clone().unwrap()),
+            r.failure(row.line, &row.problem.clone().unwrap(), false)
+                .to_string(),
             "in.csv line 3, column `a` (3): non-numeric value \"x\""
         );
         let mut r = reader("t,\"y\ny\",a\n0,x,1\n", &["y\ny"]).unwrap();
         assert!(r.read(&mut row).unwrap());
-        let text = r.describe(row.line, &row.problem.clone().unwrap());
+        let text = r
+            .failure(row.line, &row.problem.clone().unwrap(), false)
+            .to_string();
         assert_eq!(
             text,
             r#"in.csv line 3, column `y\ny` (2): non-numeric value "x""#
@@ -668,7 +546,7 @@ mod tests {
         assert!(row.y.iter().all(|v| v.is_nan()));
         let problem = row.problem.clone().unwrap();
         assert_eq!(
-            r.describe(row.line, &problem),
+            r.failure(row.line, &problem, false).to_string(),
             "in.csv line 4, column `b` (3): empty cell"
         );
         assert!(r.read(&mut row).unwrap());
@@ -682,7 +560,7 @@ mod tests {
         assert!(r.read(&mut row).unwrap());
         let problem = row.problem.clone().unwrap();
         assert_eq!(
-            r.describe(row.line, &problem),
+            r.failure(row.line, &problem, false).to_string(),
             "in.csv line 6: malformed CSV: text after the closing quote of field 1"
         );
         assert!(!r.read(&mut row).unwrap());

@@ -41,21 +41,16 @@ impl Signal {
 /// The interruption flag, set by SIGINT and SIGTERM while the handlers are registered
 /// ([`Interrupt::register`]) and unregistered when dropped.
 #[derive(Debug, Default)]
-pub struct Interrupt {
+pub(crate) struct Interrupt {
     /// The number of the last signal received, 0 for none.
     flag: Arc<AtomicUsize>,
     ids: Vec<SigId>,
 }
 
 impl Interrupt {
-    /// A flag that no signal sets (for callers that stop the replay otherwise).
-    pub fn none() -> Self {
-        Interrupt::default()
-    }
-
     /// A flag set by SIGINT and SIGTERM from now until it is dropped. Should a handler not
     /// be installable, that signal keeps its previous disposition.
-    pub fn register() -> Self {
+    pub(crate) fn register() -> Self {
         let flag = Arc::new(AtomicUsize::new(0));
         let ids = [SIGINT, SIGTERM]
             .into_iter()
@@ -68,7 +63,7 @@ impl Interrupt {
 
     /// The signal received, if any.
     #[inline]
-    pub fn signal(&self) -> Option<Signal> {
+    pub(crate) fn signal(&self) -> Option<Signal> {
         match self.flag.load(Ordering::Relaxed) {
             INT => Some(Signal::Int),
             TERM => Some(Signal::Term),
@@ -105,7 +100,7 @@ mod tests {
     fn the_statuses_are_the_conventional_ones() {
         assert_eq!(Signal::Int.exit_code(), 130);
         assert_eq!(Signal::Term.exit_code(), 143);
-        assert_eq!(Interrupt::none().signal(), None);
+        assert_eq!(Interrupt::default().signal(), None);
     }
 
     #[test]

@@ -1,36 +1,45 @@
 //! `fdcontrol-replay`: replays CSV sensor streams through a saved fdcontrol controller.
 //!
-//! One job per module (all private, their public items listed below): `args` (command
-//! line), `records` (CSV records), `input` (sensor columns and cells), `sampling`
-//! (sample-time rules), `checks` (warnings about the controller), `replay` (the loop),
-//! `output` (replay CSV), `summary` (stderr summary), `progress` (progress bar), `error`
-//! (failures and exit statuses), `text` (names and numbers in messages), `interrupt`
-//! (SIGINT and SIGTERM), `streams` (closed standard descriptors), `entry` (the whole
-//! command: [`main_with`], shared by the binary and the Python extension).
+//! One job per module, all private; the public items are the entry [`main_with`] (shared by
+//! the binary and the Python extension), the standard streams as given ([`StdStreams`]), the
+//! stopping [`Signal`]s, [`survive_closed_pipes`], and the budgets [`MAX_RECORD`] and
+//! [`PRIMING_MAX`]. The modules, each depending only on those listed before it:
+//!
+//! - `settings`: what a replay is asked to do (the policy types; no clap),
+//! - `text`: names and numbers in messages; `interrupt`: SIGINT and SIGTERM; `streams`:
+//!   closed standard descriptors; `records`: CSV records; `output`: the replay CSV;
+//!   `progress`: the progress bar; `summary`: the summary on stderr,
+//! - `cells` (what can be wrong with a row), `error` (typed failures and exit statuses),
+//!   `input` (sensor columns and rows),
+//!   `sampling` (sample-time rules), `checks` (warnings about the controller),
+//! - `files` (opening the files; output safety), `priming` (the sample time and the
+//!   runtime), `row_loop` (the rows), `replay` (the whole replay and how it ends),
+//! - `args` (the command line, into `settings`), `entry` (the whole command).
 #![forbid(unsafe_code)]
-#![deny(missing_docs)]
+#![deny(missing_docs, unreachable_pub)]
 
 mod args;
+mod cells;
 mod checks;
 mod entry;
 mod error;
+mod files;
 mod input;
 mod interrupt;
 mod output;
+mod priming;
 mod progress;
 mod records;
 mod replay;
+mod row_loop;
 mod sampling;
+mod settings;
 mod streams;
 mod summary;
 mod text;
 
-pub use args::{Args, BadRow, Irregular, Method, one_line_error};
 pub use entry::main_with;
-pub use error::Failure;
-pub use input::{Row, SensorReader};
-pub use interrupt::{Interrupt, Signal, survive_closed_pipes};
-pub use records::{MAX_RECORD, Next, Records};
-pub use replay::{PRIMING_MAX, Session, run};
+pub use interrupt::{Signal, survive_closed_pipes};
+pub use records::MAX_RECORD;
+pub use settings::PRIMING_MAX;
 pub use streams::StdStreams;
-pub use text::one_line;

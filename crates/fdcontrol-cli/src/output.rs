@@ -6,18 +6,18 @@
 use std::io::{self, Write};
 
 /// Writes the replay CSV to `W` through a buffer of [`CAPACITY`] bytes.
-pub struct RowWriter<W: Write> {
+pub(crate) struct RowWriter<W: Write> {
     out: io::BufWriter<W>,
     line: Vec<u8>,
     number: ryu::Buffer,
 }
 
 /// Output buffer size, bytes.
-pub const CAPACITY: usize = 1 << 18;
+pub(crate) const CAPACITY: usize = 1 << 18;
 
 impl<W: Write> RowWriter<W> {
     /// Writer onto `out`.
-    pub fn new(out: W) -> Self {
+    pub(crate) fn new(out: W) -> Self {
         RowWriter {
             out: io::BufWriter::with_capacity(CAPACITY, out),
             line: Vec::with_capacity(256),
@@ -26,7 +26,7 @@ impl<W: Write> RowWriter<W> {
     }
 
     /// Writes the header line of `names` (validated signal names: no commas or quotes).
-    pub fn header<S: AsRef<str>>(&mut self, names: &[S]) -> io::Result<()> {
+    pub(crate) fn header<S: AsRef<str>>(&mut self, names: &[S]) -> io::Result<()> {
         self.line.clear();
         for (i, name) in names.iter().enumerate() {
             if i > 0 {
@@ -40,13 +40,13 @@ impl<W: Write> RowWriter<W> {
 
     /// Starts a row.
     #[inline]
-    pub fn begin(&mut self) {
+    pub(crate) fn begin(&mut self) {
         self.line.clear();
     }
 
     /// Appends the numbers `values` to the row.
     #[inline]
-    pub fn numbers(&mut self, values: &[f64]) {
+    pub(crate) fn numbers(&mut self, values: &[f64]) {
         for &v in values {
             if !self.line.is_empty() {
                 self.line.push(b',');
@@ -58,7 +58,7 @@ impl<W: Write> RowWriter<W> {
 
     /// Appends the flag `on` as `1` or `0`.
     #[inline]
-    pub fn flag(&mut self, on: bool) {
+    pub(crate) fn flag(&mut self, on: bool) {
         if !self.line.is_empty() {
             self.line.push(b',');
         }
@@ -67,13 +67,13 @@ impl<W: Write> RowWriter<W> {
 
     /// Ends the row and hands it, whole, to the buffer.
     #[inline]
-    pub fn end(&mut self) -> io::Result<()> {
+    pub(crate) fn end(&mut self) -> io::Result<()> {
         self.line.push(b'\n');
         self.out.write_all(&self.line)
     }
 
     /// Writes out everything buffered.
-    pub fn flush(&mut self) -> io::Result<()> {
+    pub(crate) fn flush(&mut self) -> io::Result<()> {
         self.out.flush()
     }
 }

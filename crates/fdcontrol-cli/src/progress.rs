@@ -4,7 +4,7 @@
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Most redraws per second.
-pub const REDRAW_HZ: u8 = 5;
+pub(crate) const REDRAW_HZ: u8 = 5;
 /// Rows between two updates of the bar.
 const ROWS_PER_LOOK: u64 = 1 << 14;
 /// The bar's line: the bar takes the width the rest leaves.
@@ -12,13 +12,13 @@ const TEMPLATE: &str =
     "[{wide_bar}] {percent:>3}%  {binary_bytes}/{binary_total_bytes}  {msg}  {elapsed}";
 
 /// Progress of a replay of `total` input bytes; does nothing when disabled.
-pub struct Progress {
+pub(crate) struct Progress {
     bar: Option<ProgressBar>,
 }
 
 impl Progress {
     /// A bar over `total` bytes, shown only when `enabled`.
-    pub fn new(total: u64, enabled: bool) -> Self {
+    pub(crate) fn new(total: u64, enabled: bool) -> Self {
         let bar = enabled.then(|| {
             let target = ProgressDrawTarget::stderr_with_hz(REDRAW_HZ);
             let bar = ProgressBar::with_draw_target(Some(total.max(1)), target);
@@ -32,7 +32,7 @@ impl Progress {
 
     /// Notes that `rows` rows and `bytes` bytes have been read.
     #[inline]
-    pub fn tick(&mut self, rows: u64, bytes: u64) {
+    pub(crate) fn tick(&mut self, rows: u64, bytes: u64) {
         if let Some(bar) = &self.bar
             && rows.is_multiple_of(ROWS_PER_LOOK)
         {
@@ -42,7 +42,7 @@ impl Progress {
     }
 
     /// Erases the bar.
-    pub fn finish(&mut self) {
+    pub(crate) fn finish(&mut self) {
         if let Some(bar) = self.bar.take() {
             bar.finish_and_clear();
         }

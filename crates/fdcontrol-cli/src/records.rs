@@ -24,7 +24,7 @@ const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Why a record is malformed.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Malformed {
+pub(crate) enum Malformed {
     /// Field `field` (0-based) has text after its closing quote.
     AfterQuote {
         /// The field, 0-based.
@@ -36,7 +36,7 @@ pub enum Malformed {
 
 /// What [`Records::next_record`] found.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Next {
+pub(crate) enum Next {
     /// A record starting on `line` (1-based).
     Record {
         /// First line of the record, 1-based.
@@ -55,7 +55,7 @@ pub enum Next {
 
 /// A failure to read a record.
 #[derive(Debug)]
-pub enum ReadError {
+pub(crate) enum ReadError {
     /// The underlying reader failed.
     Io(io::Error),
     /// The record starting on `line` is longer than [`MAX_RECORD`].
@@ -66,7 +66,7 @@ pub enum ReadError {
 }
 
 /// Splits a byte stream into records of fields, reusing its buffers.
-pub struct Records<R: BufRead> {
+pub(crate) struct Records<R: BufRead> {
     inner: R,
     /// Lines consumed so far.
     lines: u64,
@@ -85,7 +85,7 @@ pub struct Records<R: BufRead> {
 
 impl<R: BufRead> Records<R> {
     /// Records of `inner`.
-    pub fn new(inner: R) -> Self {
+    pub(crate) fn new(inner: R) -> Self {
         Records {
             inner,
             lines: 0,
@@ -99,7 +99,7 @@ impl<R: BufRead> Records<R> {
     }
 
     /// Bytes of the input consumed so far.
-    pub fn bytes(&self) -> u64 {
+    pub(crate) fn bytes(&self) -> u64 {
         self.bytes
     }
 
@@ -122,12 +122,12 @@ impl<R: BufRead> Records<R> {
 
     /// Whether the last record read ended at the end of the input without a line break (a
     /// last line without a terminator: the input may have been cut off inside it).
-    pub fn unterminated(&self) -> bool {
+    pub(crate) fn unterminated(&self) -> bool {
         self.unterminated
     }
 
     /// Reads the next non-blank record.
-    pub fn next_record(&mut self) -> Result<Next, ReadError> {
+    pub(crate) fn next_record(&mut self) -> Result<Next, ReadError> {
         let next = self.next_record_inner()?;
         // A line is only ever cut short by the end of the input (a longer one is an error).
         self.unterminated = next != Next::End && self.raw.last() != Some(&b'\n');
@@ -211,12 +211,12 @@ impl<R: BufRead> Records<R> {
     }
 
     /// Number of fields of the last record (at least 1 after [`Next::Record`]).
-    pub fn field_count(&self) -> usize {
+    pub(crate) fn field_count(&self) -> usize {
         self.fields.len()
     }
 
     /// Field `i` of the last record (empty when out of range).
-    pub fn field(&self, i: usize) -> &[u8] {
+    pub(crate) fn field(&self, i: usize) -> &[u8] {
         let buf = if self.quoted {
             &self.unquoted
         } else {

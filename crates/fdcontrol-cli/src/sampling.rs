@@ -9,24 +9,24 @@
 //! error of its own. A row whose time is unknown is placed at the nominal time
 //! `t_last + m * dt`, which must be finite.
 
-use crate::args::Irregular;
 use crate::error::Failure;
+use crate::settings::Irregular;
 use crate::text::num;
 
 /// The first irregular step seen.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Deviation {
+pub(crate) struct Deviation {
     /// Line of the row that ended the step.
-    pub line: u64,
+    pub(crate) line: u64,
     /// The step found, seconds.
-    pub step: f64,
+    pub(crate) step: f64,
     /// The step expected, `m * dt` seconds.
-    pub expected: f64,
+    pub(crate) expected: f64,
 }
 
 /// Checks the time column row by row.
 #[derive(Debug, Clone)]
-pub struct Clock {
+pub(crate) struct Clock {
     dt: f64,
     tolerance: f64,
     irregular: Irregular,
@@ -40,7 +40,7 @@ pub struct Clock {
 
 impl Clock {
     /// Clock of nominal sample time `dt` seconds with the relative `tolerance`.
-    pub fn new(dt: f64, tolerance: f64, irregular: Irregular) -> Self {
+    pub(crate) fn new(dt: f64, tolerance: f64, irregular: Irregular) -> Self {
         Clock {
             dt,
             tolerance,
@@ -55,7 +55,7 @@ impl Clock {
     /// Takes the time `t` of the row at `line` (NaN: unknown) and returns the time to use
     /// for it: `t` itself, or the nominal time when `t` is unknown (NaN before any time is
     /// known). `file` names the input in messages.
-    pub fn observe(&mut self, file: &str, line: u64, t: f64) -> Result<f64, Failure> {
+    pub(crate) fn observe(&mut self, file: &str, line: u64, t: f64) -> Result<f64, Failure> {
         let m = self.since + 1;
         if t.is_nan() {
             self.since = m;
@@ -64,7 +64,7 @@ impl Clock {
             };
             let nominal = t0 + m as f64 * self.dt;
             if !nominal.is_finite() {
-                return Err(Failure::bad(format!(
+                return Err(Failure::csv(format!(
                     "{file} line {line}: the nominal time of the row, t = {} s + {m} * {} s \
                      from line {line0}, overflows a double",
                     num(t0),
@@ -76,7 +76,7 @@ impl Clock {
         if let Some((t0, line0)) = self.last {
             let step = t - t0;
             if step <= 0.0 {
-                return Err(Failure::bad(format!(
+                return Err(Failure::csv(format!(
                     "{file} line {line}: the time does not increase: t = {} s after t = {} s \
                      at line {line0}",
                     num(t),
@@ -84,7 +84,7 @@ impl Clock {
                 )));
             }
             if !step.is_finite() {
-                return Err(Failure::bad(format!(
+                return Err(Failure::csv(format!(
                     "{file} line {line}: the time step overflows a double: t = {} s after \
                      t = {} s at line {line0}",
                     num(t),
@@ -110,7 +110,7 @@ impl Clock {
         line0: u64,
     ) -> Result<(), Failure> {
         if self.irregular == Irregular::Error {
-            return Err(Failure::bad(format!(
+            return Err(Failure::csv(format!(
                 "{file} line {line}: irregular sampling: the time step from line {line0} is \
                  {} s, expected {} s within a relative {} (--time-tolerance); --irregular \
                  nominal replays at the nominal sample time",
@@ -129,12 +129,12 @@ impl Clock {
     }
 
     /// Number of irregular steps passed under [`Irregular::Nominal`].
-    pub fn deviations(&self) -> u64 {
+    pub(crate) fn deviations(&self) -> u64 {
         self.deviations
     }
 
     /// The first of them.
-    pub fn first_deviation(&self) -> Option<Deviation> {
+    pub(crate) fn first_deviation(&self) -> Option<Deviation> {
         self.first_deviation
     }
 }

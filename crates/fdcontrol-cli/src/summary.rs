@@ -33,19 +33,19 @@ impl StatisticLog {
 
 /// The first alarm of a channel.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FirstAlarm {
+pub(crate) struct FirstAlarm {
     /// Time of the row, seconds.
-    pub t: f64,
+    pub(crate) t: f64,
     /// Line of the row in the input.
-    pub line: u64,
+    pub(crate) line: u64,
     /// Sample number (0-based count of replayed rows).
-    pub sample: usize,
+    pub(crate) sample: usize,
     /// Which statistic.
-    pub direction: Direction,
+    pub(crate) direction: Direction,
     /// Its value.
-    pub statistic: f64,
+    pub(crate) statistic: f64,
     /// Page's onset estimate: sample and, when known, time.
-    pub onset: Option<(usize, Option<f64>)>,
+    pub(crate) onset: Option<(usize, Option<f64>)>,
 }
 
 /// Alarms of one residual channel.
@@ -58,30 +58,30 @@ struct ChannelLog {
 
 /// Everything the summary reports.
 #[derive(Debug, Clone, Default)]
-pub struct Summary {
+pub(crate) struct Summary {
     /// Rows replayed (one output row each).
-    pub rows: u64,
+    pub(crate) rows: u64,
     /// Rows dropped under `--on-bad-row skip`, or under `hold` with nothing to hold yet.
-    pub skipped: u64,
+    pub(crate) skipped: u64,
     /// Rows replayed with held values.
-    pub held: u64,
+    pub(crate) held: u64,
     /// Irregular steps passed under `--irregular nominal`, and the first (line, step, expected).
-    pub irregular: u64,
+    pub(crate) irregular: u64,
     /// First irregular step: line, step and expected step in seconds.
-    pub first_irregular: Option<(u64, f64, f64)>,
+    pub(crate) first_irregular: Option<(u64, f64, f64)>,
     /// Time of the first and of the last replayed row, seconds.
-    pub span: Option<(f64, f64)>,
+    pub(crate) span: Option<(f64, f64)>,
     /// Nominal sample time, seconds.
-    pub dt: Option<f64>,
+    pub(crate) dt: Option<f64>,
     /// Which controller ran.
-    pub controller: String,
+    pub(crate) controller: String,
     channels: Vec<ChannelLog>,
     names: Vec<String>,
 }
 
 impl Summary {
     /// Summary for the residual channels `names`.
-    pub fn new(names: Vec<String>) -> Self {
+    pub(crate) fn new(names: Vec<String>) -> Self {
         Summary {
             channels: vec![ChannelLog::default(); names.len()],
             names,
@@ -90,7 +90,7 @@ impl Summary {
     }
 
     /// Records `alarm` of channel `channel`, raised at time `t` on `line`.
-    pub fn alarm(&mut self, channel: usize, alarm: &Alarm, t: f64, line: u64) {
+    pub(crate) fn alarm(&mut self, channel: usize, alarm: &Alarm, t: f64, line: u64) {
         let Some(log) = self.channels.get_mut(channel) else {
             return;
         };
@@ -114,7 +114,14 @@ impl Summary {
     /// Notes the statistics of `channel` after the update of `sample` at time `t` (call
     /// after [`Summary::alarm`] for that sample).
     #[inline]
-    pub fn statistics(&mut self, channel: usize, sample: usize, t: f64, g_pos: f64, g_neg: f64) {
+    pub(crate) fn statistics(
+        &mut self,
+        channel: usize,
+        sample: usize,
+        t: f64,
+        g_pos: f64,
+        g_neg: f64,
+    ) {
         if let Some(log) = self.channels.get_mut(channel) {
             if g_pos == 0.0 {
                 log.up.last_zero = Some((sample, t));
@@ -126,7 +133,7 @@ impl Summary {
     }
 
     /// Total alarms of every channel.
-    pub fn alarms(&self) -> u64 {
+    pub(crate) fn alarms(&self) -> u64 {
         self.channels
             .iter()
             .map(|c| c.up.count + c.down.count)
@@ -134,7 +141,7 @@ impl Summary {
     }
 
     /// The summary as lines of text for stderr; `input` names the input file.
-    pub fn render(&self, input: &str, monitored: bool) -> String {
+    pub(crate) fn render(&self, input: &str, monitored: bool) -> String {
         let mut s = String::new();
         self.render_rows(&mut s, input);
         if monitored {

@@ -7,11 +7,11 @@
 use std::fmt::{self, Write as _};
 
 /// Most characters of a cell or name quoted in a message.
-pub const QUOTE_MAX: usize = 40;
+pub(crate) const QUOTE_MAX: usize = 40;
 
 /// `text` on one line: control characters and `\` escaped as Rust does (`\n`, `\u{1b}`),
 /// everything else as it is.
-pub fn escape(text: &str) -> String {
+pub(crate) fn escape(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
         if c.is_control() || c == '\\' {
@@ -25,7 +25,7 @@ pub fn escape(text: &str) -> String {
 
 /// `text` with its control characters escaped (`\n`, `\u{1b}`): the last guard of the
 /// one-line rule of messages, for text already escaped where it came from.
-pub fn one_line(text: &str) -> String {
+pub(crate) fn one_line(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     for c in text.chars() {
         if c.is_control() {
@@ -38,7 +38,7 @@ pub fn one_line(text: &str) -> String {
 }
 
 /// `text` cut to [`QUOTE_MAX`] characters (with `...` when cut), then escaped onto one line.
-pub fn name(text: &str) -> String {
+pub(crate) fn name(text: &str) -> String {
     if text.chars().count() <= QUOTE_MAX {
         escape(text)
     } else {
@@ -50,7 +50,7 @@ pub fn name(text: &str) -> String {
 /// A number in the shortest form that reads back to the same double, without a trailing
 /// `.0`, and in exponent form when large or small: `0.01`, `3`, `1e308`, `-2.5e-7`, `inf`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Num(pub f64);
+pub(crate) struct Num(pub f64);
 
 impl fmt::Display for Num {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -68,13 +68,13 @@ impl fmt::Display for Num {
 }
 
 /// [`Num`] of `v`.
-pub fn num(v: f64) -> Num {
+pub(crate) fn num(v: f64) -> Num {
     Num(v)
 }
 
 /// `v` rounded to `decimals` decimals (`{:.N}`) when `1e-3 <= |v| < 1e9` or `v` is zero,
 /// else in exponent form with as many decimals (`{:.Ne}`); `inf`/`NaN` as such.
-pub fn approx(v: f64, decimals: usize) -> String {
+pub(crate) fn approx(v: f64, decimals: usize) -> String {
     let mut s = String::new();
     let a = v.abs();
     if !v.is_finite() {
