@@ -37,6 +37,8 @@ def files(tmp_path):
     (tmp_path / "in.csv").write_text("t,y1,y2\n" + _rows(500))
     (tmp_path / "bad_row.csv").write_text("t,y1,y2\n" + _rows(20) + "0.2,x,1\n" + _rows(5, 21))
     (tmp_path / "cut.csv").write_text("t,y1,y2\n" + _rows(20) + "0.2,0.5,")
+    noted = "".join(line + ",1\n" for line in _rows(20).splitlines())
+    (tmp_path / "cut_unread.csv").write_text("t,y1,y2,note\n" + noted + "0.2,0.5,1,")
     (tmp_path / "no_newline.csv").write_text("t,y1,y2\n" + _rows(20).rstrip("\n"))
     (tmp_path / "no_column.csv").write_text("t,y1,acc\n" + _rows(3))
     doc = json.loads(ctl.read_text())
@@ -53,6 +55,7 @@ CASES = {
     "dump": ["-c", "ctl.json", "--dump-controller", "-"],
     "bad row": ["-c", "ctl.json", "-i", "bad_row.csv", "-o", "out.csv"],
     "cut last line": ["-c", "ctl.json", "-i", "cut.csv", "--on-bad-row", "hold"],
+    "cut in an unread column": ["-c", "ctl.json", "-i", "cut_unread.csv", "-o", "out.csv"],
     "last line without newline": ["-c", "ctl.json", "-i", "no_newline.csv"],
     "strict eof": ["-c", "ctl.json", "-i", "no_newline.csv", "--strict-eof"],
     "missing column": ["-c", "ctl.json", "-i", "no_column.csv", "-o", "out.csv"],
@@ -86,6 +89,9 @@ def test_fdcontrol_replay_is_byte_identical_to_the_binary(case, files, replay_bi
     assert binary[0] in (0, 1, 2)
     if case in ("replay to stdout", "csv from stdin", "dump", "help", "version"):
         assert binary[0] == 0 and binary[1]
+    if case == "cut in an unread column":  # the empty field is in `note`, which no one reads
+        assert binary[0] == 2 and b"column `note` (4): empty cell" in binary[2], binary[2]
+        assert b"the input looks cut off" in binary[2]
 
 
 def _in_shell(shell: str, script: str, command: list[str], cwd) -> subprocess.CompletedProcess:

@@ -255,13 +255,17 @@ impl<R: Read> SensorReader<R> {
     /// Reads the next data row into `row` (its `y` is resized to the number of measurements).
     /// Returns `false` at the end of the input. Errors are read failures, records longer
     /// than [`crate::records::MAX_RECORD`], and a last line without a line terminator that
-    /// has a problem (the input looks cut off) or any such line under [`Self::strict_eof`];
-    /// other bad cells and malformed records are not errors but [`Row::problem`].
+    /// has a problem in any field, read or not (the input looks cut off), or any such line
+    /// under [`Self::strict_eof`]; other bad cells and malformed records are not errors but
+    /// [`Row::problem`].
     pub(crate) fn read(&mut self, row: &mut Row) -> Result<bool, Failure> {
         let more = self.read_row(row)?;
         row.unterminated = more && self.records.unterminated();
         if !row.unterminated {
             return Ok(more);
+        }
+        if row.problem.is_none() {
+            row.problem = self.unread_problem();
         }
         match &row.problem {
             Some(p) => Err(self.failure(row.line, p, true)),
@@ -271,6 +275,17 @@ impl<R: Read> SensorReader<R> {
             ))),
             None => Ok(true),
         }
+    }
+
+    /// The first bad field among those the replay does not read (a complete last line has
+    /// every field present and a finite number: a cut shows as an empty or partial field).
+    fn unread_problem(&self) -> Option<RowProblem> {
+        (0..self.records.field_count())
+            .filter(|&c| c != self.time_col && !self.y_cols.contains(&c))
+            .find_map(|column| {
+                let problem = parse_cell(self.records.field(column)).err()?;
+                Some(RowProblem::Cell { column, problem })
+            })
     }
 
     /// The failure of the row at `line` with `problem` (`cut_off`: the row is a last line
