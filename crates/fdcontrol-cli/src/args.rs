@@ -127,14 +127,14 @@ and an existing file untouched; an input without data rows gives the header alon
 --output that is the input or the controller file (by path or hard link) is an error.
 
 Last line: a last line without a line terminator (a file cut off, or written without a \
-final newline) is replayed only when it reads as a complete row (every field present and \
+final newline) is replayed only when it reads as a complete row (every field, read or not, present and \
 numeric), with a warning, as a cut cannot be seen inside a number; any problem in it is an \
 error whatever --on-bad-row says. --strict-eof makes every such line an error.
 
 Exit status: 0 success, 1 I/O failure (a missing file, a failing write, a closed standard \
 output), 2 bad input (CSV, controller file or arguments), 130 and 143 when SIGINT and \
-SIGTERM stop the replay: it stops between two rows, flushes every replayed row and says \
-how many on stderr. A reader of the output that goes away (`fdcontrol-replay ... | head`, \
+SIGTERM stop the replay, also while it waits for input or for a full output: it stops \
+between two rows, flushes every replayed row and says how many on stderr. A reader of the output that goes away (`fdcontrol-replay ... | head`, \
 a closed pipe) ends the replay quietly with status 0, as grep does; a closed or failing \
 standard output or file is an error. On an error every row written before it is complete \
 and flushed; a failing write is reported as such (the rows replayed before it may not all \

@@ -1,5 +1,10 @@
 //! Warnings about the controller at the data's sample time: too slow a sample time for its
 //! fastest mode, and an unstable discrete controller.
+//!
+//! Both need the controller's poles, a Schur decomposition of `O(n³)`: it is computed up to
+//! the order [`MAX_POLE_ORDER`] (about a second there). Above it, cheap bounds stand in
+//! (`max |λ| <= min(‖M‖₁, ‖M‖∞)`): a bound that clears the check clears it, else the
+//! warning says that the check was not made and why.
 
 use fdcontrol_core::{DiscreteController, SAMPLES_RULE};
 use fdcontrol_file::{ControllerFile, DiscreteOrigin};
@@ -9,6 +14,37 @@ use crate::text::{approx, num};
 
 /// Iterations allowed to the Schur decomposition.
 const SCHUR_ITERATIONS: usize = 10_000;
+
+/// Largest controller order whose poles are computed for the warnings (a Schur
+/// decomposition; `n = 2000` took 48 s).
+pub const MAX_POLE_ORDER: usize = 512;
+
+/// Why a check was not made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Unchecked {
+    /// The eigenvalue iteration did not converge.
+    NoConvergence,
+    /// The order is above [`MAX_POLE_ORDER`] and the norm bound does not clear the check.
+    TooLarge {
+        /// The controller's order.
+        n: usize,
+        /// The norm bound on `max |λ|`.
+        bound: f64,
+    },
+}
+
+/// `min(‖m‖₁, ‖m‖∞)`, a bound on the spectral radius of `m`.
+fn norm_bound(m: &DMatrix<f64>) -> f64 {
+    let one = m
+        .column_iter()
+        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let inf = m
+        .row_iter()
+        .map(|r| r.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    one.min(inf)
+}
 
 /// Eigenvalues `(re, im)` of `m`, `None` when the iteration does not converge.
 fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
@@ -27,29 +63,82 @@ fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
 
 /// Fastest mode `w_fast` of the controller in rad/s, with the form it was computed from:
 /// `max |λ|` of the continuous `a + b_u c`, or else `max |ln z| / dt` of the file's discrete
-/// `Ad + Bud c`. `None` when no eigenvalues could be computed.
-pub(crate) fn fastest_mode(file: &ControllerFile) -> Option<(f64, &'static str)> {
+/// `Ad + Bud c`. Above [`MAX_POLE_ORDER`], the continuous form's norm bound (an upper bound on
+/// `w_fast`); nothing for a discrete form (`|ln z|` has no such bound). `Err` when no
+/// eigenvalues could be computed, or the order is too large for them.
+pub(crate) fn fastest_mode(file: &ControllerFile) -> Result<(f64, &'static str), Unchecked> {
     if let Some(c) = file.continuous() {
-        let poles = eigenvalues(&(c.a() + c.b_u() * c.c()))?;
+        let m = c.a() + c.b_u() * c.c();
+        if m.nrows() > MAX_POLE_ORDER {
+            return Ok((norm_bound(&m), "continuous form, norm bound"));
+        }
+        let poles = eigenvalues(&m).ok_or(Unchecked::NoConvergence)?;
         let w = poles
             .iter()
             .map(|&(re, im)| re.hypot(im))
             .fold(0.0, f64::max);
-        return Some((w, "continuous form"));
+        return Ok((w, "continuous form"));
     }
-    let d = file.discrete()?.controller();
-    let z = eigenvalues(&(d.a() + d.b_u() * d.c()))?;
+    let Some(d) = file.discrete().map(|d| d.controller()) else {
+        return Err(Unchecked::NoConvergence);
+    };
+    let m = d.a() + d.b_u() * d.c();
+    if m.nrows() > MAX_POLE_ORDER {
+        let bound = f64::INFINITY;
+        return Err(Unchecked::TooLarge {
+            n: m.nrows(),
+            bound,
+        });
+    }
+    let z = eigenvalues(&m).ok_or(Unchecked::NoConvergence)?;
     let w = z
         .iter()
         .map(|&(re, im)| re.hypot(im).ln().hypot(im.atan2(re)))
         .fold(0.0, f64::max);
-    Some((w / d.dt(), "discrete form, |ln z|/dt"))
+    Ok((w / d.dt(), "discrete form, |ln z|/dt"))
 }
 
-/// Spectral radius of the running controller, `max |z|` of `Ad + Bud c`.
-pub(crate) fn spectral_radius(runtime: &DiscreteController) -> Option<f64> {
-    let z = eigenvalues(&(runtime.a() + runtime.b_u() * runtime.c()))?;
-    Some(z.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
+/// Spectral radius of the running controller, `max |z|` of `Ad + Bud c`; above
+/// [`MAX_POLE_ORDER`] its norm bound when that is below 1 (stable), else `Err`.
+pub(crate) fn spectral_radius(runtime: &DiscreteController) -> Result<f64, Unchecked> {
+    let m = runtime.a() + runtime.b_u() * runtime.c();
+    if m.nrows() > MAX_POLE_ORDER {
+        let bound = norm_bound(&m);
+        return if bound < 1.0 {
+            Ok(bound)
+        } else {
+            Err(Unchecked::TooLarge {
+                n: m.nrows(),
+                bound,
+            })
+        };
+    }
+    let z = eigenvalues(&m).ok_or(Unchecked::NoConvergence)?;
+    Ok(z.iter().map(|&(re, im)| re.hypot(im)).fold(0.0, f64::max))
+}
+
+/// Why a check was not made, for a warning: `what` is the check.
+fn not_checked(what: &str, why: Unchecked) -> String {
+    match why {
+        Unchecked::NoConvergence => {
+            format!("the controller's poles could not be computed, so {what} is not checked")
+        }
+        Unchecked::TooLarge { n, bound } => {
+            let bound = if bound.is_finite() {
+                format!(
+                    " and the norm bound {} on its poles does not clear it",
+                    approx(bound, 4)
+                )
+            } else {
+                String::new()
+            };
+            format!(
+                "the controller has {n} states, more than the {MAX_POLE_ORDER} whose poles are \
+                 computed before a replay (fdcontrol_cli::MAX_POLE_ORDER){bound}, so {what} is \
+                 not checked"
+            )
+        }
+    }
 }
 
 /// Whether the file's controller was designed in discrete time (no continuous form, discrete
@@ -77,7 +166,16 @@ pub(crate) fn warnings(
     };
     match rule {
         None => {}
-        Some(Some((w, from))) if w * dt > SAMPLES_RULE => out.push(format!(
+        Some(Ok((w, from))) if w * dt > SAMPLES_RULE && from.ends_with("norm bound") => {
+            out.push(not_checked(
+                "the sample time",
+                Unchecked::TooLarge {
+                    n: file.n(),
+                    bound: w,
+                },
+            ));
+        }
+        Some(Ok((w, from))) if w * dt > SAMPLES_RULE => out.push(format!(
             "the sample time {} s is too slow for the controller's fastest mode {} rad/s \
              ({from}): w_fast*dt = {} > {SAMPLES_RULE} (fdcontrol's sample-time rule, about \
              125 samples per period of the fastest mode)",
@@ -85,25 +183,23 @@ pub(crate) fn warnings(
             approx(w, 4),
             approx(w * dt, 3)
         )),
-        Some(Some(_)) => {}
-        Some(None) => out.push(
-            "the controller's poles could not be computed, so the sample time is not checked"
-                .to_owned(),
-        ),
+        Some(Ok(_)) => {}
+        Some(Err(why)) => out.push(not_checked("the sample time", why)),
     }
     match spectral_radius(runtime) {
-        Some(rho) if rho > 1.0 => out.push(format!(
+        Ok(rho) if rho > 1.0 => out.push(format!(
             "the discrete controller is unstable (spectral radius {} > 1 at dt = {} s): a \
              replay of recorded data through it diverges",
             approx(rho, 6),
             num(dt)
         )),
-        Some(_) => {}
-        None => out.push(
+        Ok(_) => {}
+        Err(Unchecked::NoConvergence) => out.push(
             "the discrete controller's poles could not be computed, so its stability is not \
              checked"
                 .to_owned(),
         ),
+        Err(why) => out.push(not_checked("the stability of the discrete controller", why)),
     }
     out
 }

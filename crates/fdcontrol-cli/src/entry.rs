@@ -13,7 +13,7 @@ use crate::interrupt::Interrupt;
 use crate::replay::{Session, run};
 use crate::settings::Settings;
 use crate::streams::StdStreams;
-use crate::text::one_line;
+use crate::text::{one_line, to_stderr};
 
 /// Runs `fdcontrol-replay` with the command line `argv` (the program name first), the
 /// standard streams as `streams` describes them, and SIGINT and SIGTERM stopping the replay
@@ -33,7 +33,7 @@ where
             return u8::try_from(e.exit_code()).unwrap_or(0);
         }
         Err(e) => {
-            eprintln!("error: {}", one_line(&one_line_error(&e)));
+            to_stderr(&format!("error: {}\n", one_line(&one_line_error(&e))));
             return 2;
         }
     };
@@ -44,7 +44,7 @@ where
     match run(&Settings::from(args), &session) {
         Ok(()) | Err(Failure::ClosedPipe) => 0,
         Err(failure) => {
-            eprintln!("error: {}", one_line(&failure.to_string()));
+            to_stderr(&format!("error: {}\n", one_line(&failure.to_string())));
             failure.exit_code()
         }
     }

@@ -8,13 +8,16 @@
 
 use std::fs::{File, Metadata};
 use std::io::{self, Read, Write};
+use std::os::fd::AsFd;
 
 use fdcontrol_file::{ControllerFile, MAX_FILE_BYTES};
 
 use crate::error::Failure;
+use crate::interrupt::Watch;
 use crate::settings::Settings;
 use crate::streams::StdStreams;
 use crate::text;
+use crate::watch::{Watched, poll_fd};
 
 /// Name of standard input and output in messages.
 pub(crate) const STDIN: &str = "<stdin>";
@@ -65,14 +68,14 @@ pub(crate) fn name_of(path: &str) -> String {
 
 /// Reads and parses the controller file at `path` (`-`: stdin), reading at most one byte
 /// more than [`MAX_FILE_BYTES`].
-pub(crate) fn load_controller(path: &str) -> Result<ControllerFile, Failure> {
+pub(crate) fn load_controller(path: &str, watch: &Watch) -> Result<ControllerFile, Failure> {
     let name = name_of(path);
     let limit = u64::try_from(MAX_FILE_BYTES)
         .unwrap_or(u64::MAX)
         .saturating_add(1);
     let mut bytes = Vec::new();
     let read = if path == "-" {
-        io::stdin().lock().take(limit).read_to_end(&mut bytes)
+        stdin(watch).take(limit).read_to_end(&mut bytes)
     } else {
         File::open(path).and_then(|f| f.take(limit).read_to_end(&mut bytes))
     };
@@ -81,8 +84,12 @@ pub(crate) fn load_controller(path: &str) -> Result<ControllerFile, Failure> {
 }
 
 /// Writes the controller file as normalised JSON to `dest` (`-`: stdout).
-pub(crate) fn dump_controller(file: &ControllerFile, dest: &str) -> Result<(), Failure> {
-    let (mut out, name) = open_output(dest)?;
+pub(crate) fn dump_controller(
+    file: &ControllerFile,
+    dest: &str,
+    watch: &Watch,
+) -> Result<(), Failure> {
+    let (mut out, name) = open_output(dest, watch)?;
     let text = file.to_text();
     out.write_all(text.as_bytes())
         .and_then(|()| out.flush())
@@ -92,16 +99,38 @@ pub(crate) fn dump_controller(file: &ControllerFile, dest: &str) -> Result<(), F
 /// An opened input, its metadata when it is a file, and its name for messages.
 pub(crate) type Input = (Box<dyn Read>, Option<Metadata>, String);
 
-/// Opens the input (`-`: stdin).
-pub(crate) fn open_input(path: &str) -> Result<Input, Failure> {
+/// Opens the input (`-`: stdin); a read of it that waits ends on a signal (`watch`).
+pub(crate) fn open_input(path: &str, watch: &Watch) -> Result<Input, Failure> {
     if path == "-" {
         let metadata = std_metadata(StdStream::In);
-        return Ok((Box::new(io::stdin().lock()), metadata, STDIN.to_owned()));
+        return Ok((Box::new(stdin(watch)), metadata, STDIN.to_owned()));
     }
     let name = text::escape(path);
     let f = File::open(path).map_err(|e| Failure::io(format!("cannot open {name}"), e))?;
     let metadata = f.metadata().ok();
-    Ok((Box::new(f), metadata, name))
+    Ok((Box::new(watched(f, watch)), metadata, name))
+}
+
+/// Standard input, its waits ended by a signal.
+fn stdin(watch: &Watch) -> Watched<io::StdinLock<'static>> {
+    let stdin = io::stdin();
+    let fd = waits(&stdin).then(|| poll_fd(&stdin)).flatten();
+    Watched::new(stdin.lock(), fd, watch.clone())
+}
+
+/// `f`, its waits ended by a signal (none for a regular file, which never waits).
+fn watched(f: File, watch: &Watch) -> Watched<File> {
+    let fd = waits(&f).then(|| poll_fd(&f)).flatten();
+    Watched::new(f, fd, watch.clone())
+}
+
+/// Whether reads or writes of `f` may wait (a pipe, a terminal, a socket): it is not a
+/// regular file.
+fn waits(f: &impl AsFd) -> bool {
+    let Ok(fd) = f.as_fd().try_clone_to_owned() else {
+        return false;
+    };
+    File::from(fd).metadata().map_or(true, |m| !m.is_file())
 }
 
 /// Refuses an output (a file, or stdout redirected to one) that is the input (its
@@ -193,29 +222,23 @@ fn same_inode(_: &Metadata, _: &Metadata) -> bool {
     false
 }
 
-/// Creates the output (`-`: stdout); returns it with its name for messages.
-pub(crate) fn open_output(path: &str) -> Result<(Box<dyn Write>, String), Failure> {
+/// Creates the output (`-`: stdout); returns it with its name for messages. A write of it
+/// that waits ends on a signal (`watch`), after a grace.
+pub(crate) fn open_output(path: &str, watch: &Watch) -> Result<(Box<dyn Write>, String), Failure> {
     if path == "-" {
-        return Ok((stdout_file()?, STDOUT.to_owned()));
+        return Ok((Box::new(watched(stdout_file()?, watch)), STDOUT.to_owned()));
     }
     let name = text::escape(path);
     let f = File::create(path).map_err(|e| Failure::io(format!("cannot create {name}"), e))?;
-    Ok((Box::new(f), name))
+    Ok((Box::new(watched(f, watch)), name))
 }
 
 /// Standard output as a file of its own (a duplicate of descriptor 1): its write errors
 /// reach the replay, where `std::io::Stdout` would swallow a closed descriptor's.
-#[cfg(unix)]
-fn stdout_file() -> Result<Box<dyn Write>, Failure> {
-    use std::os::fd::AsFd;
+fn stdout_file() -> Result<File, Failure> {
     let fd = io::stdout()
         .as_fd()
         .try_clone_to_owned()
         .map_err(|e| Failure::io(format!("writing {STDOUT}"), e))?;
-    Ok(Box::new(File::from(fd)))
-}
-
-#[cfg(not(unix))]
-fn stdout_file() -> Result<Box<dyn Write>, Failure> {
-    Ok(Box::new(io::stdout()))
+    Ok(File::from(fd))
 }

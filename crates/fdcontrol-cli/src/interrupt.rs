@@ -1,7 +1,8 @@
 //! Stopping a replay on SIGINT or SIGTERM: while an [`Interrupt`] is alive, either signal
-//! sets its flag (any handler installed before, such as Python's, still runs after), and the
-//! replay looks at the flag before each row, so it stops between two rows with every row it
-//! replayed written and flushed.
+//! sets its flag (any handler installed before, such as Python's, still runs after). The
+//! replay looks at the flag before each row and once more at the end, so it stops between two
+//! rows with every row it replayed written and flushed; reads and writes that wait look at it
+//! too ([`crate::watch`]), as the handlers restart an interrupted call.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -64,11 +65,46 @@ impl Interrupt {
     /// The signal received, if any.
     #[inline]
     pub(crate) fn signal(&self) -> Option<Signal> {
-        match self.flag.load(Ordering::Relaxed) {
-            INT => Some(Signal::Int),
-            TERM => Some(Signal::Term),
-            _ => None,
+        signal_of(&self.flag)
+    }
+
+    /// A view of the flag for the reads and writes that wait ([`crate::watch`]).
+    pub(crate) fn watch(&self) -> Watch {
+        Watch {
+            flag: Arc::clone(&self.flag),
         }
+    }
+}
+
+/// A shared view of an [`Interrupt`]'s flag.
+#[derive(Debug, Clone)]
+pub(crate) struct Watch {
+    flag: Arc<AtomicUsize>,
+}
+
+impl Watch {
+    /// The signal received, if any.
+    #[inline]
+    pub(crate) fn signal(&self) -> Option<Signal> {
+        signal_of(&self.flag)
+    }
+
+    /// Sets the flag as `signal` would (for tests).
+    #[cfg(test)]
+    pub(crate) fn set(&self, signal: Signal) {
+        let number = match signal {
+            Signal::Int => INT,
+            Signal::Term => TERM,
+        };
+        self.flag.store(number, Ordering::Relaxed);
+    }
+}
+
+fn signal_of(flag: &AtomicUsize) -> Option<Signal> {
+    match flag.load(Ordering::Relaxed) {
+        INT => Some(Signal::Int),
+        TERM => Some(Signal::Term),
+        _ => None,
     }
 }
 

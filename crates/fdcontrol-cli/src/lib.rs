@@ -2,11 +2,13 @@
 //!
 //! One job per module, all private; the public items are the entry [`main_with`] (shared by
 //! the binary and the Python extension), the standard streams as given ([`StdStreams`]), the
-//! stopping [`Signal`]s, [`survive_closed_pipes`], and the budgets [`MAX_RECORD`] and
-//! [`PRIMING_MAX`]. The modules, each depending only on those listed before it:
+//! stopping [`Signal`]s, [`survive_closed_pipes`], and the budgets [`MAX_RECORD`],
+//! [`PRIMING_MAX`] and [`MAX_POLE_ORDER`]. The modules, each depending only on those listed
+//! before it:
 //!
 //! - `settings`: what a replay is asked to do (the policy types; no clap),
-//! - `text`: names and numbers in messages; `interrupt`: SIGINT and SIGTERM; `streams`:
+//! - `text`: names and numbers in messages; `interrupt`: SIGINT and SIGTERM, and `watch`:
+//!   reads and writes a signal stops while they wait; `streams`:
 //!   closed standard descriptors; `records`: CSV records; `output`: the replay CSV;
 //!   `progress`: the progress bar; `summary`: the summary on stderr,
 //! - `cells` (what can be wrong with a row), `error` (typed failures and exit statuses),
@@ -17,6 +19,8 @@
 //! - `args` (the command line, into `settings`), `entry` (the whole command).
 #![forbid(unsafe_code)]
 #![deny(missing_docs, unreachable_pub)]
+// Messages go through `text::to_stderr` (best effort); output through the checked writers.
+#![deny(clippy::print_stderr, clippy::print_stdout)]
 
 mod args;
 mod cells;
@@ -37,7 +41,9 @@ mod settings;
 mod streams;
 mod summary;
 mod text;
+mod watch;
 
+pub use checks::MAX_POLE_ORDER;
 pub use entry::main_with;
 pub use interrupt::{Signal, survive_closed_pipes};
 pub use records::MAX_RECORD;

@@ -16,7 +16,7 @@ use crate::error::Failure;
 use crate::input::{Row, SensorReader};
 use crate::settings::{BadRow, PRIMING_MAX, Settings};
 use crate::summary::Summary;
-use crate::text::num;
+use crate::text::{num, to_stderr};
 
 /// What is known before the output is opened: the rows read so far, in order, and (when
 /// there is a data row) the sample time and the runtime.
@@ -75,7 +75,7 @@ pub(crate) fn prime<R: Read>(
         ),
     };
     for w in checks::warnings(file, &runtime, dt) {
-        eprintln!("warning: {w}");
+        to_stderr(&format!("warning: {w}\n"));
     }
     let cusums = file
         .cusums()

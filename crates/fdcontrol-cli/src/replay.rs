@@ -17,7 +17,7 @@ use crate::files::{
     refuse_overwrite,
 };
 use crate::input::SensorReader;
-use crate::interrupt::Interrupt;
+use crate::interrupt::{Interrupt, Signal};
 use crate::output::RowWriter;
 use crate::priming::prime;
 use crate::progress::Progress;
@@ -25,6 +25,7 @@ use crate::row_loop::{Output, Stop, replay};
 use crate::settings::Settings;
 use crate::streams::StdStreams;
 use crate::summary::Summary;
+use crate::text::to_stderr;
 
 /// What a replay runs in: the flag that stops it, and the standard streams as the process
 /// was given them.
@@ -40,12 +41,14 @@ pub(crate) struct Session {
 /// dump.
 pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure> {
     check_streams(settings, session.streams)?;
+    let interrupt = &session.interrupt;
+    let watch = interrupt.watch();
     let controller_name = name_of(&settings.controller);
-    let file = load_controller(&settings.controller)?;
+    let file = load_controller(&settings.controller, &watch).map_err(|f| early(f, interrupt))?;
     if let Some(dest) = &settings.dump_controller {
-        return dump_controller(&file, dest);
+        return dump_controller(&file, dest, &watch).map_err(|f| early(f, interrupt));
     }
-    let (reader, metadata, input_name) = open_input(&settings.input)?;
+    let (reader, metadata, input_name) = open_input(&settings.input, &watch)?;
     refuse_overwrite(settings, metadata.as_ref())?;
     let size = metadata.as_ref().filter(|m| m.is_file()).map(Metadata::len);
     let y_names: Vec<&str> = file.signals().y.iter().map(|s| s.name.as_str()).collect();
@@ -55,7 +58,8 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         settings.time_column.as_deref(),
         &y_names,
         &settings.map,
-    )?;
+    )
+    .map_err(|f| early(f, interrupt))?;
     let monitored = file.cusum().is_some() && file.nr() > 0;
     let columns = output_columns(&file, monitored, &controller_name)?;
     let r_names: Vec<String> = file.signals().r.iter().map(|s| s.name.clone()).collect();
@@ -68,23 +72,18 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         &mut sensors,
         &mut summary,
     )
-    .map_err(|f| f.written(Written::Nothing))?;
-    if let Some(signal) = session.interrupt.signal() {
-        return Err(Failure::Interrupted(Interruption {
-            signal,
-            rows: None,
-            output: String::new(),
-            write_error: None,
-        }));
+    .map_err(|f| early(f, interrupt).written(Written::Nothing))?;
+    if let Some(signal) = interrupt.signal() {
+        return Err(before_output(signal));
     }
 
-    let (out, output_name) = open_output(&settings.output)?;
+    let (out, output_name) = open_output(&settings.output, &watch)?;
     let mut progress = Progress::new(size.unwrap_or(0), show_progress(settings, size));
     let mut writer = RowWriter::new(out);
     let output = Output {
         writer: &mut writer,
         columns: &columns,
-        interrupt: &session.interrupt,
+        interrupt,
     };
     let result = replay(
         settings,
@@ -101,7 +100,36 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         input: &input_name,
         output: &output_name,
     };
+    let result = match (interrupt.signal(), result) {
+        // A signal stops the replay whatever else ended it (the end of the input, a read or a
+        // write it gave up, a reader that went away), except bad input found before it.
+        (Some(signal), Ok(Summary { rows, .. }))
+        | (Some(signal), Err(Stop::Write(_, rows) | Stop::Signal(_, rows)))
+        | (Some(signal), Err(Stop::Input(Failure::Io(..), rows))) => {
+            Err(Stop::Signal(signal, rows))
+        }
+        (_, result) => result,
+    };
     conclude(settings, names, monitored, result, flushed)
+}
+
+/// The failure to report for `failure`, met before the output was created: the
+/// interruption when a signal came (a read it gave up), else `failure` itself.
+fn early(failure: Failure, interrupt: &Interrupt) -> Failure {
+    match (interrupt.signal(), &failure) {
+        (Some(signal), Failure::Io(..)) => before_output(signal),
+        _ => failure,
+    }
+}
+
+/// The interruption by `signal` before the output was created.
+fn before_output(signal: Signal) -> Failure {
+    Failure::Interrupted(Interruption {
+        signal,
+        rows: None,
+        output: String::new(),
+        write_error: None,
+    })
 }
 
 /// Whether to draw progress: not quiet, a sized input file, on a terminal not the output.
@@ -128,7 +156,10 @@ fn conclude(
     flushed: io::Result<()>,
 ) -> Result<(), Failure> {
     let broken = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
-    if matches!(&result, Err(Stop::Write(e, _)) if broken(e)) || flushed.as_ref().is_err_and(broken)
+    let signalled = matches!(result, Err(Stop::Signal(..)));
+    if !signalled
+        && (matches!(&result, Err(Stop::Write(e, _)) if broken(e))
+            || flushed.as_ref().is_err_and(broken))
     {
         return Err(Failure::ClosedPipe);
     }
@@ -136,7 +167,7 @@ fn conclude(
     match (result, flushed) {
         (Ok(summary), Ok(())) => {
             if !settings.quiet {
-                eprint!("{}", summary.render(names.input, monitored));
+                to_stderr(&summary.render(names.input, monitored));
             }
             Ok(())
         }

@@ -18,7 +18,7 @@ use crate::progress::Progress;
 use crate::sampling::Clock;
 use crate::settings::{BadRow, Settings};
 use crate::summary::Summary;
-use crate::text::num;
+use crate::text::{num, to_stderr};
 
 /// The state of one replay.
 struct Replayer {
@@ -166,12 +166,12 @@ impl Replayer {
             return Err(sensors.failure(row.line, p, false).into());
         }
         if row.unterminated {
-            eprintln!(
+            to_stderr(&format!(
                 "warning: {} line {}: the last line has no line terminator; it reads as a \
-                 complete row and is replayed (--strict-eof refuses it)",
+                 complete row and is replayed (--strict-eof refuses it)\n",
                 sensors.name(),
                 row.line
-            );
+            ));
         }
         let t = self.clock.observe(sensors.name(), row.line, row.t)?;
         if row.problem.is_some() && !self.repair(row, t) {

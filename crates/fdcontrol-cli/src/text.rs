@@ -5,6 +5,14 @@
 //! the input holds.
 
 use std::fmt::{self, Write as _};
+use std::io::Write as _;
+
+/// Writes `text` to stderr, best effort: a message that cannot be written (stderr closed,
+/// full, or a pipe whose reader went away) is dropped, never a panic or a failure: the data
+/// path alone decides the exit status. Every message of the replay goes through here.
+pub(crate) fn to_stderr(text: &str) {
+    let _ = std::io::stderr().lock().write_all(text.as_bytes());
+}
 
 /// Most characters of a cell or name quoted in a message.
 pub(crate) const QUOTE_MAX: usize = 40;

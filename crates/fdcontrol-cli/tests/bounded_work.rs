@@ -106,3 +106,82 @@ fn an_exponential_over_the_budget_is_refused_with_a_message() {
         )
     );
 }
+
+/// A discrete-only controller file (`dt = 0.01`) of `n` states, one control, one measurement
+/// `y1` and one residual: `a = diag * I` plus a small coupling, the rest small.
+fn discrete_controller(n: usize, diag: f64) -> String {
+    let small = |i: usize, j: usize| ((i * 31 + j * 17) % 13) as f64 / 13e4 - 5e-5;
+    format!(
+        r#"{{"format": "fdcontrol-controller", "version": 1, "discrete": {{"dt": 0.01,
+  "method": "zoh", "a": {}, "b_u": {}, "b_y": {}, "c": {}, "d": {}, "c_r": {}, "d_ru": {},
+  "d_ry": {}}},
+  "signals": {{"y": [{{"name": "y1", "unit": ""}}], "u": [{{"name": "u1", "unit": ""}}],
+  "r": [{{"name": "r1", "unit": ""}}]}}}}"#,
+        matrix(n, n, |i, j| if i == j {
+            diag
+        } else {
+            small(i, j) / n as f64
+        }),
+        matrix(n, 1, small),
+        matrix(n, 1, small),
+        matrix(1, n, small),
+        matrix(1, 1, small),
+        matrix(1, n, small),
+        matrix(1, 1, small),
+        matrix(1, 1, small),
+    )
+}
+
+/// The warnings of replaying a discrete controller of `n` states with diagonal `diag`.
+fn warnings_at(n: usize, diag: f64) -> Vec<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let ctl = write(dir.path(), "ctl.json", &discrete_controller(n, diag));
+    let r = run(
+        &["-c", &ctl, "-i", "-", "-q"],
+        b"t,y1\n0,1\n0.01,2\n0.02,3\n",
+    );
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(Table::parse(&r.stdout).rows.len(), 3);
+    r.stderr.lines().map(str::to_owned).collect()
+}
+
+#[test]
+fn the_poles_of_a_controller_above_the_budget_are_not_computed_and_the_warning_says_so() {
+    // 513 > MAX_POLE_ORDER = 512 states: no Schur decomposition (n = 2000 took 48 s before the
+    // first row). A norm bound below 1 shows the controller stable: no stability warning.
+    let stable = warnings_at(513, 0.5);
+    assert_eq!(
+        stable,
+        [
+            "warning: the controller has 513 states, more than the 512 whose poles are computed \
+          before a replay (fdcontrol_cli::MAX_POLE_ORDER), so the sample time is not checked"
+        ]
+    );
+    // A norm bound above 1 proves nothing: the check is said not to be made.
+    let unclear = warnings_at(513, 1.5);
+    assert_eq!(unclear.len(), 2, "{unclear:?}");
+    assert!(
+        unclear[1].starts_with(
+            "warning: the controller has 513 states, more than the 512 whose poles are computed \
+             before a replay (fdcontrol_cli::MAX_POLE_ORDER) and the norm bound 1.5"
+        ),
+        "{unclear:?}"
+    );
+    assert!(
+        unclear[1].ends_with("so the stability of the discrete controller is not checked"),
+        "{unclear:?}"
+    );
+}
+
+#[test]
+fn the_poles_of_a_controller_within_the_budget_are_computed() {
+    // 40 states, |z| = 1.5: unstable, found by the eigenvalues.
+    let warnings = warnings_at(40, 1.5);
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w
+                .starts_with("warning: the discrete controller is unstable (spectral radius 1.5")),
+        "{warnings:?}"
+    );
+}

@@ -1,6 +1,8 @@
 //! `fdcontrol replay`: the replay of `fdcontrol-replay` (the `fdcontrol-cli` library) run
 //! inside Python, with the same options, messages, output and exit statuses.
 
+use std::ffi::OsString;
+
 use fdcontrol_cli::StdStreams;
 use pyo3::prelude::*;
 
@@ -9,20 +11,21 @@ use pyo3::prelude::*;
 /// 0, 1 and 2 (flush Python's buffers first). The GIL is released while the replay runs;
 /// SIGINT and SIGTERM stop it between two rows (status 130, 143), every replayed row
 /// flushed. `closed` says which of the three streams Python found closed at start-up
-/// (`sys.__stdin__ is None`, ...), which the descriptors alone may no longer show.
+/// (`sys.__stdin__ is None`, ...), which the descriptors alone may no longer show. The
+/// arguments are `str`; a name that is not UTF-8 arrives surrogate-escaped, as `sys.argv`
+/// has it, and goes back to its bytes (the replay then refuses it as the binary does).
 #[pyfunction]
 #[pyo3(signature = (argv, closed = (false, false, false)))]
-pub fn replay_main(py: Python<'_>, argv: Vec<String>, closed: (bool, bool, bool)) -> u8 {
+pub fn replay_main(py: Python<'_>, argv: Vec<OsString>, closed: (bool, bool, bool)) -> u8 {
     let hint = StdStreams {
         stdin_closed: closed.0,
         stdout_closed: closed.1,
         stderr_closed: closed.2,
     };
     let code = py.detach(|| fdcontrol_cli::main_with(argv, StdStreams::probe().or(hint)));
-    if code == fdcontrol_cli::Signal::Int.exit_code() {
-        // Python's own SIGINT handler ran too (after the replay's) and left a
-        // KeyboardInterrupt pending; the status already reports the interruption.
-        let _ = py.check_signals();
-    }
+    // A SIGINT during the replay also ran Python's own handler (after the replay's), which
+    // left a KeyboardInterrupt pending: the status already reports the interruption (or the
+    // failure that came first), so it is consumed here rather than raised as a traceback.
+    let _ = py.check_signals();
     code
 }
