@@ -53,6 +53,21 @@ def _wait(child: subprocess.Popen, what: str) -> int:
         pytest.fail(f"the replay ignored the signal while {what} ({EXIT_WITHIN} s later)")
 
 
+def _wait_for_handler(child: subprocess.Popen, sig: signal.Signals) -> None:
+    """Waits until ``child`` catches ``sig`` (its bit in ``SigCgt`` of /proc/PID/status): the
+    replay has installed its handlers (Python's start-up can take seconds on a loaded machine,
+    and a signal before that would kill it by default, not test the replay)."""
+    deadline = time.monotonic() + 60
+    while True:
+        assert child.poll() is None, child.stderr.read()
+        assert time.monotonic() < deadline, "the replay's handler not installed after 60 s"
+        with open(f"/proc/{child.pid}/status") as status:
+            fields = dict(line.split(":", 1) for line in status if ":" in line)
+        if int(fields["SigCgt"].strip(), 16) >> (sig - 1) & 1:
+            return
+        time.sleep(0.02)
+
+
 def _wait_for(path, child: subprocess.Popen) -> None:
     deadline = time.monotonic() + 60
     while not path.exists():
@@ -105,7 +120,8 @@ def test_a_signal_as_the_input_ends_is_an_interruption(files, replay):
 def test_a_signal_stops_a_replay_waiting_for_its_controller_file(files, replay):
     cmd = [*replay, "-c", "-", "-i", "in.csv", "-o", "out.csv"]
     child = subprocess.Popen(cmd, cwd=files, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(1.5 if replay == PYTHON_REPLAY else 0.5)
+    _wait_for_handler(child, signal.SIGTERM)
+    time.sleep(0.3)
     child.send_signal(signal.SIGTERM)
     code = _wait(child, "waiting for the controller file")
     child.stdin.close()
@@ -123,7 +139,8 @@ def test_a_signal_stops_a_replay_blocked_on_a_full_output_pipe(files, replay):
     cmd = [*replay, "-c", "ctl.json", "-i", "long.csv", "-q"]
     child = subprocess.Popen(cmd, cwd=files, stdout=write_end, stderr=subprocess.PIPE)
     os.close(write_end)
-    time.sleep(3.0 if replay == PYTHON_REPLAY else 1.5)
+    _wait_for_handler(child, signal.SIGTERM)
+    time.sleep(1.5)
     assert child.poll() is None, "the replay ended although nobody read its output"
     child.send_signal(signal.SIGTERM)
     code = _wait(child, "writing to a full pipe")
