@@ -14,13 +14,18 @@ dlsim agree. Unless ``--no-rust``, it then runs
 ``cargo bench -p fdcontrol-py --bench controller_run`` for the pure-Rust cost of the same batch
 loop at the same size. Prints one table; nothing is asserted (targets: run at least
 100x faster than dlsim, and within 2x of pure Rust).
+
+``--baseline PYTHON`` also runs the same measurements, in the same run, in another interpreter
+(e.g. a venv with the current main's wheel) and prints the ratios old/new per variant.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -79,8 +84,15 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=1_000_000)
     parser.add_argument("--repeats", type=int, default=7, help="best of this many (fast paths)")
     parser.add_argument("--no-rust", action="store_true", help="skip the cargo benchmark")
+    parser.add_argument("--baseline", help="another Python to measure the same way, for ratios")
+    parser.add_argument("--json", action="store_true", help="print the ns/sample as JSON only")
     args = parser.parse_args()
     n_samples = args.samples
+    baseline = None
+    if args.baseline:
+        cmd = [args.baseline, __file__, "--json", "--samples", str(n_samples)]
+        cmd += ["--repeats", str(args.repeats)]
+        baseline = json.loads(subprocess.run(cmd, capture_output=True, check=True).stdout)
 
     k = random_controller().discretize(DT)
     y = np.random.default_rng(1).standard_normal((n_samples, k.ny))
@@ -120,7 +132,12 @@ def main() -> None:
         for got, want in zip((u, r), ref, strict=True)
     )
 
-    rust = None if args.no_rust else rust_ns_per_sample()
+    measured = {"dlsim": dlsim_ns, "run": run_ns, "run+cusum": run_ns + cusum_ns}
+    measured |= {"cusum": cusum_ns, "step": step_ns}
+    if args.json:
+        print(json.dumps(measured))
+        return
+    rust = None if args.no_rust or baseline else rust_ns_per_sample()
 
     print(
         f"fdcontrol runtime from Python: random stable controller, white-noise y, n = {k.n}, "
@@ -148,6 +165,15 @@ def main() -> None:
     for name, ns in rows:
         vs_rust = f"{ns / reference:.2f}x" if reference else "-"
         print(f"| {name} | {ns:.1f} | {dlsim_ns / ns:.1f}x | {vs_rust} |")
+    if baseline:
+        print()
+        print(f"against {args.baseline} ({sys.executable} is this build), same run:")
+        print()
+        print("| variant | before ns/sample | after ns/sample | before / after | dlsim / after |")
+        print("|---|---:|---:|---:|---:|")
+        for key, ns in measured.items():
+            old = baseline[key]
+            print(f"| {key} | {old:.1f} | {ns:.1f} | {old / ns:.2f}x | {dlsim_ns / ns:.1f}x |")
 
 
 if __name__ == "__main__":

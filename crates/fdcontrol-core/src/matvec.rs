@@ -57,31 +57,49 @@ impl Packed {
             }
             return;
         }
-        let mut panels = self.data.chunks_exact(P * self.cols);
-        let mut outs = out.chunks_exact_mut(P);
-        for (o, panel) in (&mut outs).zip(&mut panels) {
-            for (oi, v) in o.iter_mut().zip(panel_product(panel, x)) {
-                store(oi, v);
+        // Panels in groups of `G`: the `4 G` row sums of a group advance together, column by
+        // column, so `4 G` independent additions are in flight instead of 4 (the latency of an
+        // addition, not its throughput, bounded the one-panel loop).
+        let panel_len = P * self.cols;
+        let mut groups = self.data.chunks_exact(G * panel_len);
+        // The last group or panel may be padded: `out` is cut to the rows there are.
+        let mut outs = out.chunks_mut(G * P);
+        // `groups` first: `zip` takes from it first, so no chunk of `out` is lost at its end.
+        for (group, o) in (&mut groups).zip(&mut outs) {
+            let sums = group_product::<G>(group, x);
+            for (oi, v) in o.iter_mut().zip(sums.iter().flatten()) {
+                store(oi, *v);
             }
         }
-        let rest = outs.into_remainder();
-        if let Some(panel) = panels.next() {
-            for (oi, v) in rest.iter_mut().zip(panel_product(panel, x)) {
-                store(oi, v);
-            }
+        let rest = outs.flat_map(|o| o.iter_mut());
+        let panels = groups.remainder().chunks_exact(panel_len);
+        let sums = panels.flat_map(|panel| {
+            let [sums] = group_product::<1>(panel, x);
+            sums
+        });
+        for (oi, v) in rest.zip(sums) {
+            store(oi, v);
         }
     }
 }
 
-/// The four row sums of one panel times `x`.
+/// Panels per group of the product.
+const G: usize = 4;
+
+/// The row sums of `N` consecutive panels (`group`, `N * 4 * x.len()` entries) times `x`,
+/// each row summed in column order (`acc += a[i][j] * x[j]`, `j = 0, 1, ...`).
 #[inline(always)]
-fn panel_product(panel: &[f64], x: &[f64]) -> [f64; P] {
-    let mut acc = [0.0; P];
-    for (&xj, col) in x.iter().zip(panel.chunks_exact(P)) {
-        acc[0] += col[0] * xj;
-        acc[1] += col[1] * xj;
-        acc[2] += col[2] * xj;
-        acc[3] += col[3] * xj;
+fn group_product<const N: usize>(group: &[f64], x: &[f64]) -> [[f64; P]; N] {
+    let panel_len = P * x.len();
+    let mut acc = [[0.0; P]; N];
+    for (j, &xj) in x.iter().enumerate() {
+        for (b, a) in acc.iter_mut().enumerate() {
+            let col = &group[b * panel_len + j * P..b * panel_len + j * P + P];
+            a[0] += col[0] * xj;
+            a[1] += col[1] * xj;
+            a[2] += col[2] * xj;
+            a[3] += col[3] * xj;
+        }
     }
     acc
 }
@@ -101,6 +119,9 @@ mod tests {
             (14, 14),
             (2, 9),
             (8, 3),
+            (16, 5),
+            (17, 14),
+            (33, 9),
         ] {
             let m = DMatrix::from_fn(rows, cols, |i, j| (i as f64 + 1.0) * 0.3 - j as f64 * 0.7);
             let x: Vec<f64> = (0..cols).map(|j| (j as f64).sin()).collect();
