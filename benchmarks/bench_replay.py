@@ -9,16 +9,23 @@ directory, builds the release binary, and in the same run times
   no controller), and
 * the full replay (controller + CUSUM),
 
-both writing to /dev/null, best of ``--repeat`` runs each. Prints rows/s and the controller's
-cost relative to the parse-and-format pass. Targets: >= 1e6 rows/s end to end, controller
-< 20 % of the passthrough time.
+* ``--parse-only`` (a hidden benchmark aid): reading and checking every row alone, the floor
+  of any replay,
 
-    python benchmarks/bench_replay.py [--rows 10000000] [--repeat 3] [--keep]
+all writing to /dev/null, best of ``--repeat`` runs each, wall time and CPU time (user +
+system, which a loaded machine inflates less). With ``--baseline BINARY`` (e.g. the current
+main's build) the full and passthrough passes of that binary are timed in the same run,
+interleaved with this build's, and the ratios printed. Prints rows/s and the controller's cost
+relative to the parse-and-format pass. Targets: >= 2.5e6 rows/s end to end, bit-exact.
+
+    python benchmarks/bench_replay.py [--rows 10000000] [--repeat 3] [--baseline BIN] [--keep]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -53,15 +60,35 @@ def write_csv(path: Path, rows: int, dt: float, names: list[str]) -> None:
             )
 
 
-def best_time(args: list[str], repeat: int) -> float:
-    best = float("inf")
+def timed(args: list) -> tuple[float, float]:
+    """``(wall, cpu)`` seconds of one run of ``args`` (cpu: the child's user + system time)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    out = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode != 0:
+        raise SystemExit(f"{' '.join(map(str, args))} failed:\n{out.stderr}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def digest(args: list) -> str:
+    """SHA-256 of what ``args`` writes to stdout, read as it streams."""
+    sha = hashlib.sha256()
+    with subprocess.Popen(args, stdout=subprocess.PIPE) as child:
+        while chunk := child.stdout.read(1 << 20):
+            sha.update(chunk)
+    return sha.hexdigest()
+
+
+def best_times(passes: dict[str, list], repeat: int) -> dict[str, tuple[float, float]]:
+    """Best wall and best CPU time of each pass, the passes interleaved in every round."""
+    best = {name: (float("inf"), float("inf")) for name in passes}
     for _ in range(repeat):
-        start = time.perf_counter()
-        out = subprocess.run(args, capture_output=True, text=True)
-        elapsed = time.perf_counter() - start
-        if out.returncode != 0:
-            raise SystemExit(f"{' '.join(map(str, args))} failed:\n{out.stderr}")
-        best = min(best, elapsed)
+        for name, args in passes.items():
+            wall, cpu = timed(args)
+            best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
     return best
 
 
@@ -70,6 +97,7 @@ def main() -> None:
     parser.add_argument("--rows", type=int, default=10_000_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--keep", action="store_true", help="keep the temporary directory")
+    parser.add_argument("--baseline", help="another fdcontrol-replay binary to time alike")
     opts = parser.parse_args()
 
     subprocess.run(
@@ -100,24 +128,41 @@ def main() -> None:
             f"controller n={k.n} ny={k.ny} nu={k.nu} nr={k.nr}, dt = {dt:g} s; "
             f"{opts.rows} rows, {size / 1e6:.0f} MB written in {time.perf_counter() - start:.1f} s"
         )
-        base = [BINARY, "--controller", controller, "--input", data, "--output", "/dev/null", "-q"]
-        passthrough = best_time([*base, "--passthrough"], opts.repeat)
-        full = best_time(base, opts.repeat)
-        cost = (full - passthrough) / passthrough
+        tail = ["--controller", controller, "--input", data, "--output", "/dev/null", "-q"]
+        passes = {
+            "parse only (--parse-only): the floor": [BINARY, *tail, "--parse-only"],
+            "parse + format only (--passthrough)": [BINARY, *tail, "--passthrough"],
+            "full replay": [BINARY, *tail],
+        }
+        if opts.baseline:
+            passes["baseline: parse + format only"] = [opts.baseline, *tail, "--passthrough"]
+            passes["baseline: full replay"] = [opts.baseline, *tail]
+            to_stdout = [*tail[:-3], "-o", "-", "-q"]
+            same = digest([BINARY, *to_stdout]) == digest([opts.baseline, *to_stdout])
+            print(f"output byte-identical to the baseline's: {same}")
+        best = best_times(passes, opts.repeat)
         print()
-        print("| pass | seconds | rows/s | MB/s |")
-        print("|---|---:|---:|---:|")
-        for name, seconds in (
-            ("parse + format only (--passthrough)", passthrough),
-            ("full replay", full),
-        ):
-            rate, mb = opts.rows / seconds, size / seconds / 1e6
-            print(f"| {name} | {seconds:.3f} | {rate:,.0f} | {mb:,.0f} |")
+        print("| pass | wall s | rows/s (wall) | CPU s | rows/s (CPU) | MB/s (wall) |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for name, (wall, cpu) in best.items():
+            rate, cpu_rate, mb = opts.rows / wall, opts.rows / cpu, size / wall / 1e6
+            print(
+                f"| {name} | {wall:.3f} | {rate:,.0f} | {cpu:.3f} | {cpu_rate:,.0f} | {mb:,.0f} |"
+            )
+        full, passthrough = best["full replay"][0], best["parse + format only (--passthrough)"][0]
+        cost = (full - passthrough) / passthrough
+        floor = best["parse only (--parse-only): the floor"][0]
         print()
         print(
-            f"controller + CUSUM cost: {100 * cost:.1f} % of the parse-and-format pass "
-            f"(target < 20 %); end to end {opts.rows / full / 1e6:.2f} M rows/s (target >= 1)"
+            f"controller + CUSUM cost: {100 * cost:.1f} % of the parse-and-format pass; "
+            f"end to end {opts.rows / full / 1e6:.2f} M rows/s (target >= 2.5); the floor "
+            f"(parse only) {opts.rows / floor / 1e6:.2f} M rows/s"
         )
+        if opts.baseline:
+            for name in ("full replay", "parse + format only (--passthrough)"):
+                old_name = "baseline: " + name.split(" (")[0]
+                wall, cpu = (best[old_name][i] / best[name][i] for i in (0, 1))
+                print(f"{name}: baseline / this build = {wall:.2f}x (wall), {cpu:.2f}x (CPU)")
     finally:
         if opts.keep:
             print(f"kept {tmp}")

@@ -88,6 +88,12 @@ pub(crate) struct Args {
     #[arg(long)]
     pub(crate) passthrough: bool,
 
+    /// Benchmark aid (not in --help): read and parse every row, replay none (the
+    /// --on-bad-row policy is not applied; a read failure or a cut last line still stops
+    /// it); writes the header only. The cost of reading alone, the floor of a replay.
+    #[arg(long, hide = true)]
+    pub(crate) parse_only: bool,
+
     /// Write the parsed controller file as normalised JSON to FILE (`-`: stdout) and exit.
     #[arg(long, value_name = "FILE|-")]
     pub(crate) dump_controller: Option<String>,
@@ -158,6 +164,7 @@ impl From<Args> for Settings {
             strict_eof: a.strict_eof,
             quiet: a.quiet,
             passthrough: a.passthrough,
+            parse_only: a.parse_only,
             dump_controller: a.dump_controller,
         }
     }

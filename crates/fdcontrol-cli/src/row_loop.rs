@@ -91,6 +91,15 @@ pub(crate) fn replay<R: Read, W: Write>(
             Step::Write(e) => Stop::Write(e, rows),
         })
     };
+    if settings.parse_only {
+        let mut row = Row::default();
+        let mut read = pending.len() as u64;
+        while sensors.read(&mut row).map_err(|f| Stop::Input(f, 0))? {
+            read += 1;
+        }
+        state.summary.controller = format!("none (--parse-only: {read} rows read)");
+        return Ok(state.summary);
+    }
     for row in &mut pending {
         unless_interrupted(state.summary.rows)?;
         step(&mut state, row, sensors)?;

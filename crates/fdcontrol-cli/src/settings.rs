@@ -78,6 +78,8 @@ pub(crate) struct Settings {
     pub(crate) quiet: bool,
     /// Parse and format only: no controller, no CUSUM.
     pub(crate) passthrough: bool,
+    /// Read and parse every row, replay none (a benchmark of reading alone).
+    pub(crate) parse_only: bool,
     /// Write the parsed controller file here and stop (no replay).
     pub(crate) dump_controller: Option<String>,
 }

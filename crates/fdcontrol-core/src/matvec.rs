@@ -6,14 +6,15 @@
 use nalgebra::DMatrix;
 
 /// Rows per panel.
-const P: usize = 4;
+const P: usize = 16;
 
-/// A dense `rows x cols` matrix packed in panels of four rows: panel `b` holds rows
-/// `4b .. 4b + 4` column by column (`a[4b][j], a[4b+1][j], a[4b+2][j], a[4b+3][j]` for
-/// `j = 0, 1, ...`), the last panel padded with zero rows.
+/// A dense `rows x cols` matrix packed in panels of sixteen rows: panel `b` holds rows
+/// `16b .. 16b + 16` column by column (`a[16b][j], ..., a[16b+15][j]` for `j = 0, 1, ...`),
+/// the last panel padded with zero rows.
 ///
-/// A product then walks `x` once per panel with four independent accumulators that the
-/// compiler keeps in vector registers. Every row is still summed in column order, so the
+/// A product then walks `x` once per panel with sixteen independent accumulators that the
+/// compiler keeps in vector registers: sixteen additions in flight, where four left the
+/// loop bound by the latency of one. Every row is still summed in column order, so the
 /// result equals the plain `sum_j a[i][j] x[j]` bit for bit.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Packed {
@@ -57,48 +58,30 @@ impl Packed {
             }
             return;
         }
-        // Panels in groups of `G`: the `4 G` row sums of a group advance together, column by
-        // column, so `4 G` independent additions are in flight instead of 4 (the latency of an
-        // addition, not its throughput, bounded the one-panel loop).
-        let panel_len = P * self.cols;
-        let mut groups = self.data.chunks_exact(G * panel_len);
-        // The last group or panel may be padded: `out` is cut to the rows there are.
-        let mut outs = out.chunks_mut(G * P);
-        // `groups` first: `zip` takes from it first, so no chunk of `out` is lost at its end.
-        for (group, o) in (&mut groups).zip(&mut outs) {
-            let sums = group_product::<G>(group, x);
-            for (oi, v) in o.iter_mut().zip(sums.iter().flatten()) {
-                store(oi, *v);
+        let mut panels = self.data.chunks_exact(P * self.cols);
+        let mut outs = out.chunks_exact_mut(P);
+        for (o, panel) in (&mut outs).zip(&mut panels) {
+            for (oi, v) in o.iter_mut().zip(panel_product(panel, x)) {
+                store(oi, v);
             }
         }
-        let rest = outs.flat_map(|o| o.iter_mut());
-        let panels = groups.remainder().chunks_exact(panel_len);
-        let sums = panels.flat_map(|panel| {
-            let [sums] = group_product::<1>(panel, x);
-            sums
-        });
-        for (oi, v) in rest.zip(sums) {
-            store(oi, v);
+        let rest = outs.into_remainder();
+        if let Some(panel) = panels.next() {
+            for (oi, v) in rest.iter_mut().zip(panel_product(panel, x)) {
+                store(oi, v);
+            }
         }
     }
 }
 
-/// Panels per group of the product.
-const G: usize = 4;
-
-/// The row sums of `N` consecutive panels (`group`, `N * 4 * x.len()` entries) times `x`,
-/// each row summed in column order (`acc += a[i][j] * x[j]`, `j = 0, 1, ...`).
+/// The sixteen row sums of one panel times `x`.
 #[inline(always)]
-fn group_product<const N: usize>(group: &[f64], x: &[f64]) -> [[f64; P]; N] {
-    let panel_len = P * x.len();
-    let mut acc = [[0.0; P]; N];
-    for (j, &xj) in x.iter().enumerate() {
-        for (b, a) in acc.iter_mut().enumerate() {
-            let col = &group[b * panel_len + j * P..b * panel_len + j * P + P];
-            a[0] += col[0] * xj;
-            a[1] += col[1] * xj;
-            a[2] += col[2] * xj;
-            a[3] += col[3] * xj;
+fn panel_product(panel: &[f64], x: &[f64]) -> [f64; P] {
+    let mut acc = [0.0; P];
+    let (columns, _) = panel.as_chunks::<P>();
+    for (&xj, col) in x.iter().zip(columns) {
+        for (a, &c) in acc.iter_mut().zip(col) {
+            *a += c * xj;
         }
     }
     acc
@@ -129,7 +112,7 @@ mod tests {
                 .map(|i| (0..cols).fold(0.0, |acc, j| acc + m[(i, j)] * x[j]))
                 .collect();
             let p = Packed::from_dmatrix(&m);
-            assert_eq!(p.data.len(), rows.div_ceil(4) * 4 * cols);
+            assert_eq!(p.data.len(), rows.div_ceil(P) * P * cols);
             assert_eq!((p.rows, p.cols), (rows, cols));
             let mut out = vec![1.0; rows];
             p.mul_to(&x, &mut out);
