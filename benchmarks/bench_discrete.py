@@ -46,7 +46,7 @@ def line(label: str, seconds: float, design, baselines: tuple[float | None, ...]
     ratios = "".join("" if b is None else f" {seconds / b:9.2f}" for b in baselines)
     return (
         f"{label:<30} {seconds:8.2f} {design.gamma_min:9.5f} {design.gamma_verified:9.5f} "
-        f"{design.method:>20}{ratios}"
+        f"{design.diagnostics.method:>20}{ratios}"
     )
 
 

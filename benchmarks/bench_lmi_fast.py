@@ -3,19 +3,17 @@
 Run: ``python benchmarks/bench_lmi_fast.py [--sizes 10 20 30 40] [--cvxpy-max 20]
 [--time-limit 300]``.
 
-For the paper plant (D set to 0) and the random plants of ``bench_synthesis.py`` (D = 0),
-each path does
-what synthesis does (no pole region): minimise γ in the scaled coordinates, rebalance
-(``rebalanced``), minimise γ again, then the back-off solve at ``γ = 1.01 γ_min`` minimising
-``t`` with ``X, Y <= tI`` and separation 1.1. The direct path then repeats the γ minimisation
-on the cached assembly of the rebalanced plant ("direct, cached"), and the eliminated form
-(``gamma_min_eliminated``) minimises γ alone on that plant. Should the back-off solve fail,
-a feasibility solve at the same γ follows, as in synthesis (marked in the table). Prints
-setup (everything but Clarabel's solve time), solve seconds, iterations and γ_min per row,
-and the ratios cvxpy / direct of the totals. Both paths use Clarabel with its default
-settings (plus the time limit). Nothing is asserted; the machine may be shared, so read
-ratios of one run, not absolute seconds.
-"""
+For the paper plant (D set to 0) and the random plants of ``bench_synthesis.py`` (D = 0), each
+path does what synthesis does (no pole region): minimise γ in the scaled coordinates, rebalance
+(``StateScale.balancing``), minimise γ again, then the back-off solve at ``γ = 1.01 γ_min``
+minimising ``t`` with ``X, Y <= tI`` and separation 1.1. The direct path then repeats the γ
+minimisation on the cached assembly of the rebalanced plant ("direct, cached"), and the
+eliminated form (``gamma_min_eliminated``) minimises γ alone on that plant. Should the back-off
+solve fail, a feasibility solve at the same γ follows, as in synthesis (marked in the table).
+Prints setup (everything but Clarabel's solve time), solve seconds, iterations and γ_min per
+row, and the ratios cvxpy / direct of the totals. Both paths use Clarabel with its default
+settings (plus the time limit). Nothing is asserted; the machine may be shared, so read ratios
+of one run, not absolute seconds."""
 
 from __future__ import annotations
 
@@ -29,7 +27,10 @@ import numpy as np
 from fdcontrol.errors import SynthesisError
 from fdcontrol.synthesis import conic
 from fdcontrol.synthesis import lmi as cvx
-from fdcontrol.synthesis.synthesize import initial_scaling, rebalanced, scaled_lmi_plant
+from fdcontrol.synthesis.options import check
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.synthesize import base_chain
+from fdcontrol.synthesis.transforms import StateScale
 from fdcontrol_railway import paper_plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -39,6 +40,12 @@ from bench_synthesis import random_plant
 def shifted(plant):
     """The plant with D = 0 (what synthesis designs for after the loop shift)."""
     return plant.replace(D=np.zeros_like(plant.D))
+
+
+def scaled_problem(plant) -> Problem:
+    """The problem synthesis hands its LMI solver, before the rebalancing."""
+    problem = Problem.from_plant(plant)
+    return base_chain(problem, check(plant)).forward(problem)
 
 
 def _error(exc: Exception) -> str:
@@ -52,9 +59,10 @@ def run_path(solve, plant, options) -> dict:
     out = {"setup": 0.0, "solve": 0.0, "iters": 0, "gamma": float("nan"), "error": ""}
     solutions = []
     try:
-        s0 = initial_scaling(plant)
-        solutions.append(solve(scaled_lmi_plant(plant, s0), solver_options=options))
-        out["plant"] = p1 = scaled_lmi_plant(plant, rebalanced(s0, solutions[0]))
+        p0 = scaled_problem(plant)
+        solutions.append(solve(p0, solver_options=options))
+        p1 = StateScale.balancing(solutions[0].X, solutions[0].Y).forward(p0)
+        out["plant"] = p1
         t1 = time.perf_counter()
         solutions.append(solve(p1, solver_options=options))
         out["gmin_wall"] = time.perf_counter() - t1
@@ -144,7 +152,7 @@ def main() -> None:
         n = plant.A.shape[0]
         ref = run_path(cvx.solve_lmi12, plant, options) if n <= args.cvxpy_max else None
         fast = run_path(conic.solve_lmi12, plant, options)
-        p1 = fast.get("plant", scaled_lmi_plant(plant, initial_scaling(plant)))
+        p1 = fast.get("plant", scaled_problem(plant))
         cached = run_cached(p1, options) if "plant" in fast else None
         elim = run_eliminated(p1, options)
         note = f" (n > {args.cvxpy_max}: too slow)"

@@ -26,10 +26,12 @@ import numpy as np
 
 from fdcontrol.analysis.certify import certify
 from fdcontrol.errors import FdcontrolError
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.observer import ObserverController
-from fdcontrol.synthesis.lmi import LmiPlant, solve_lmi12
-from fdcontrol.synthesis.reconstruct import IoController, reconstruct
-from fdcontrol.synthesis.riccati import generalized_plant, solve_riccati
+from fdcontrol.synthesis.lmi import solve_lmi12
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.reconstruct import reconstruct
+from fdcontrol.synthesis.riccati import solve_riccati
 from fdcontrol.systems.plant import Plant
 from fdcontrol.weighted.plant import weighted_plant
 from fdcontrol_railway import paper_plant
@@ -67,11 +69,11 @@ def regular_paper_plant(noise: float = 1e-3, effort: float = 1e-6) -> Plant:
     return plant.replace(D=np.zeros_like(plant.D), name="paper + noise 1e-3")
 
 
-def lmi_plant(plant: Plant) -> LmiPlant:
-    return LmiPlant(**{k: np.asarray(getattr(plant, k)) for k in FIELDS})
+def lmi_plant(plant: Plant) -> Problem:
+    return Problem.from_plant(plant.replace(D=np.zeros_like(plant.D)))
 
 
-def certified_norm(plant: Plant, k: IoController) -> str:
+def certified_norm(plant: Plant, k: Controller) -> str:
     nu, nf, n = k.d.shape[0], k.d_ry.shape[0], k.a.shape[0]
     oc = ObserverController(
         a=k.a,
@@ -102,7 +104,7 @@ def rows_for(plant: Plant, lmi_max_n: int, slicot_timeout: float) -> list[str]:
         f"| {plant.name} | Riccati | {t_ric:.3f} | {g_ric:.6g} | {norm} | 1 | 1 |"
         f" {sol.diagnostics.iterations} level tests; limit {sol.diagnostics.lower_reason[:4]} |"
     )
-    res = hinfsyn_in_child(generalized_plant(p), p.B.shape[1], slicot_timeout)
+    res = hinfsyn_in_child(p, p.nu, slicot_timeout)
     if isinstance(res, str):
         out.append(f"| {plant.name} | hinfsyn (SB10AD) | | | | | | {res} |")
     else:

@@ -62,7 +62,7 @@ def run(plant: Plant, options: dict) -> tuple[float, str]:
         return time.perf_counter() - t0, f"failed: {str(exc).splitlines()[0][:50]}"
     seconds = time.perf_counter() - t0
     verdict = f"{d.gamma_verified:.5g}" if d.certified else f"NOT certified {d.gamma_verified:.3g}"
-    return seconds, f"{seconds:.2f} s, γ {verdict}, {d.method}"
+    return seconds, f"{seconds:.2f} s, γ {verdict}, {d.diagnostics.method}"
 
 
 def main() -> None:

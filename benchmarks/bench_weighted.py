@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from fdcontrol.errors import FdcontrolError
-from fdcontrol.synthesis.synthesize import synthesize, with_free_gains
+from fdcontrol.synthesis.delivery import with_free_gains
+from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
 from fdcontrol_railway import paper_plant
 from fdcontrol_railway.weighting import railway_weighted_plant
@@ -52,7 +53,7 @@ def slicot_row(wp, timeout: float, ours: float) -> str:
     if isinstance(res, str):
         return f"| hinfsyn (SB10AD), same plant | | | | {res} |"
     secs, gam, k = res
-    controller = with_free_gains(k, np.zeros((k.a.shape[0], nu)), np.zeros((aug.nf, nu)))
+    controller = with_free_gains(k, np.zeros((k.n, nu)), np.zeros((aug.nf, nu)))
     shifted = type(aug)(**{**aug.__dict__, "D22": np.zeros_like(aug.D22)})
     try:
         cert = certify_weighted(shifted, controller)

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.runtime.controller import io_controller
 
 
 def _child(g, queue) -> None:
@@ -23,7 +23,7 @@ def _child(g, queue) -> None:
 
 
 def hinfsyn_in_child(g, nu: int, timeout: float):
-    """``(seconds, γ, IoController)`` of ``hinfsyn`` on the standard plant ``g`` (fields A, B1,
+    """``(seconds, γ, controller)`` of ``hinfsyn`` on the standard plant ``g`` (fields A, B1,
     B2, C1, C2, D11, D12, D21; the controller's first ``nu`` outputs are ``u``, the rest ``r``),
     or a reason string when it times out (``timeout`` s) or dies."""
     ctx = mp.get_context("spawn")
@@ -38,4 +38,4 @@ def hinfsyn_in_child(g, nu: int, timeout: float):
     if queue.empty():
         return f"failed (exit code {proc.exitcode})"
     secs, gam, a, b, c, d = queue.get()
-    return secs, gam, IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
+    return secs, gam, io_controller(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])

@@ -47,8 +47,6 @@ LAYERS = {
 
 #: Longest library module (lines); the railway application's modules too.
 MAX_MODULE_LINES = 800
-#: Modules allowed to be longer while they are split (issue 24: the synthesis engine).
-LONG_MODULE_EXCEPTIONS = frozenset({"fdcontrol.synthesis.synthesize", "fdcontrol.synthesis.conic"})
 #: Optional dependencies the library must import without (extras ``dask``, ``plots``).
 OPTIONAL = ("distributed", "dask", "matplotlib")
 
@@ -180,7 +178,6 @@ def test_no_long_modules():
         f"{name}: {lines} lines"
         for name, path in modules().items()
         if (lines := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES
-        and name not in LONG_MODULE_EXCEPTIONS
     ]
     assert long == []
 
@@ -246,3 +243,20 @@ if __name__ == "__main__":
         print(f"[{layer(src)}] {src} -> {targets}")
     print("cycle:", find_cycle(graph))
     sys.exit(0)
+
+
+def test_a_riccati_design_does_not_import_cvxpy():
+    """The problem type lives outside the cvxpy module: the Riccati path never loads cvxpy
+    (about a second to import)."""
+    script = textwrap.dedent(
+        """
+        import sys
+        import fdcontrol
+        from fdcontrol.systems.examples import mass_spring
+        design = fdcontrol.synthesize(mass_spring())
+        print(design.diagnostics.method, "cvxpy" in sys.modules)
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["riccati-regularized", "False"]

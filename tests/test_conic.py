@@ -20,17 +20,19 @@ import pytest
 import scipy.linalg
 import scipy.sparse as sp
 
+from engine_helpers import problem_of, solver_problem
 from fdcontrol.errors import ParameterError, SynthesisError
 from fdcontrol.synthesis import conic
 from fdcontrol.synthesis import lmi as cvx
-from fdcontrol.synthesis.lmi import LmiPlant, PoleRegion
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.regions import PoleRegion
 
 # --------------------------------------------------------------------------------------------
 # Plants
 # --------------------------------------------------------------------------------------------
 
 
-def random_lmi_plant(n: int, seed: int, unstable: bool, rank_deficient: bool) -> LmiPlant:
+def random_lmi_plant(n: int, seed: int, unstable: bool, rank_deficient: bool) -> Problem:
     """Random plant with D = 0: nu = 2, ny = 3, nd = 2, nf = 2, nz = 3.
 
     ``rank_deficient``: ``Dz`` of rank 1 and ``Dd = 0`` with a zero row in ``Df``.
@@ -46,7 +48,7 @@ def random_lmi_plant(n: int, seed: int, unstable: bool, rank_deficient: bool) ->
         dz[2:] = 0.0
         dd[:] = 0.0
         df[2:] = 0.0
-    return LmiPlant(
+    return problem_of(
         A=a,
         B=rng.standard_normal((n, nu)),
         Bd=rng.standard_normal((n, nd)),
@@ -80,14 +82,12 @@ ILL_POSED = [(3, True, True, 0), (6, True, True, 1), (10, True, False, 0)]
 
 
 @pytest.fixture(scope="module")
-def paper_lmi_plant() -> LmiPlant:
-    """The paper plant with D = 0, scaled as synthesis scales it (step 2)."""
-    from fdcontrol.synthesis.synthesize import initial_scaling, scaled_lmi_plant
+def paper_lmi_plant() -> Problem:
+    """The paper plant with D = 0, scaled as synthesis scales it (its base chain)."""
     from fdcontrol_railway import paper_plant
 
     plant = paper_plant()
-    plant = plant.replace(D=np.zeros_like(plant.D))
-    return scaled_lmi_plant(plant, initial_scaling(plant))
+    return solver_problem(plant.replace(D=np.zeros_like(plant.D)))[1]
 
 
 # --------------------------------------------------------------------------------------------
@@ -95,7 +95,7 @@ def paper_lmi_plant() -> LmiPlant:
 # --------------------------------------------------------------------------------------------
 
 
-def lmi12_matrix(p: LmiPlant, s, gamma: float) -> np.ndarray:
+def lmi12_matrix(p: Problem, s, gamma: float) -> np.ndarray:
     """The left side of (12), the paper's 6 x 6 block form, from the solution ``s``."""
     X, Y, Dh, Dry = s.X, s.Y, s.D_hat, s.Dry_t
     nd, nf, nz = p.Bd.shape[1], p.Bf.shape[1], p.Cz.shape[0]
@@ -125,7 +125,7 @@ def lmi12_matrix(p: LmiPlant, s, gamma: float) -> np.ndarray:
     return np.tril(full) + np.tril(full, -1).T
 
 
-def script_a(p: LmiPlant, s) -> np.ndarray:
+def script_a(p: Problem, s) -> np.ndarray:
     """``𝒜 = [[A X + B C̃, A + B D̂ C], [Ã, Y A + B̃y C]]``."""
     return np.block(
         [
@@ -140,7 +140,7 @@ def script_x(s) -> np.ndarray:
     return np.block([[s.X, np.eye(n)], [np.eye(n), s.Y]])
 
 
-def region_matrices(p: LmiPlant, s, region: PoleRegion) -> list[np.ndarray]:
+def region_matrices(p: Problem, s, region: PoleRegion) -> list[np.ndarray]:
     """Chilali-Gahinet LMIs (each must be negative definite)."""
     a, x = script_a(p, s), script_x(s)
     out = []
@@ -161,7 +161,7 @@ def assert_negative(m: np.ndarray, rel: float = 1e-6) -> None:
     assert top <= rel * max(1.0, np.abs(m).max()), f"largest eigenvalue {top:.3g} > 0"
 
 
-def assert_solution_feasible(p: LmiPlant, s, region: PoleRegion | None = None) -> None:
+def assert_solution_feasible(p: Problem, s, region: PoleRegion | None = None) -> None:
     """LMI (12) < 0, 𝒳 > 0, and the region LMIs, from the returned variables."""
     assert_negative(lmi12_matrix(p, s, s.gamma))
     assert_negative(-script_x(s))
@@ -340,7 +340,7 @@ def test_cache_reused_and_not_stale():
     assert conic._cache[key] is structure
     assert ("xy",) in structure.rows
     # a changed plant is a different entry, with its own answer
-    q = LmiPlant(**{**p.__dict__, "A": p.A - 0.5 * np.eye(p.A.shape[0])})
+    q = p.with_matrices(A=p.A - 0.5 * np.eye(p.A.shape[0]))
     changed = conic.solve_lmi12(q)
     assert rel(changed.gamma, cvx.solve_lmi12(q).gamma) < 1e-5
     assert rel(conic.solve_lmi12(p).gamma, first.gamma) < 1e-12
@@ -371,7 +371,7 @@ def test_bad_solver_and_option():
 # --------------------------------------------------------------------------------------------
 
 
-def eliminated_matrices(p: LmiPlant, X, Y, gamma):
+def eliminated_matrices(p: Problem, X, Y, gamma):
     """The two projected LMIs (must be < 0) and the coupling matrix (must be >= 0), built
     here from the standard-plant data written out again."""
     n, nu = p.B.shape

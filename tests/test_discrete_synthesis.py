@@ -8,6 +8,7 @@ import pytest
 
 from fdcontrol import errors
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.synthesis.options import SynthesisOptions
 from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol.systems.plant import Plant
 from oscillator_case import oscillator
@@ -142,11 +143,11 @@ def test_loop_shift_for_a_measurement_feedthrough():
     p = _discrete_plant(4, D=True)
     design = synthesize(p)
     assert design.certified
-    assert design.loop_shift_margin < 1
+    assert design.diagnostics.loop_shift_margin < 1
     # the shifted controller is certified on the plant with D = 0
     from fdcontrol.analysis.certify import certify
 
-    shifted = certify(p.replace(D=np.zeros_like(p.D)), design.shifted_controller)
+    shifted = certify(p.replace(D=np.zeros_like(p.D)), design.diagnostics.shifted_controller)
     assert shifted.gamma_verified == pytest.approx(design.gamma_verified, rel=1e-6)
 
 
@@ -237,9 +238,10 @@ def test_stabilizing_b_u_makes_the_observer_schur():
 
 def test_options_of_one_time_domain_are_refused_in_the_other():
     p = _discrete_plant(6)
-    for kwargs in ({"method": "riccati"}, {"max_speed": 100.0}):
-        with pytest.raises(errors.ParameterError, match="discrete"):
-            synthesize(p, **kwargs)
+    with pytest.raises(errors.ParameterError, match="discrete"):
+        synthesize(p, method="riccati")
+    with pytest.raises(errors.ParameterError, match="discrete"):
+        synthesize(p, options=SynthesisOptions(max_speed=100.0))
     with pytest.raises(errors.ParameterError, match="radius"):
         synthesize(p.replace(dt=None), radius=0.5)
     with pytest.raises(errors.ParameterError, match="radius"):

@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 from fdcontrol import errors
-from fdcontrol.synthesis import conic
+from fdcontrol.runtime.controller import io_controller
+from fdcontrol.synthesis import conic, regions
 from fdcontrol.synthesis import time_base as discrete
-from fdcontrol.synthesis.lmi import PoleRegion
-from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.synthesis.options import SynthesisOptions
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.regions import PoleRegion
 from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol.synthesis.transforms import LoopShift
 from test_discrete_synthesis import _delta_poles, _discrete_plant
 
 
@@ -25,17 +28,19 @@ def _response(a, b, c, d, point: complex) -> np.ndarray:
     return c @ np.linalg.solve(point * np.eye(a.shape[0]) - a, b) + d
 
 
-def test_tustin_view_has_the_frequency_response_of_the_discrete_plant_on_every_channel():
+def test_tustin_problem_has_the_frequency_response_of_the_discrete_plant_on_every_channel():
     p = _discrete_plant(3, dt=0.05)
-    t = discrete.tustin_view(p)
+    problem = Problem.from_plant(p)
+    t = discrete.tustin_problem(LoopShift.of(problem).forward(problem))
+    assert t.form == "tustin" and t.dt == p.dt
     b_d = np.hstack([p.B, p.Bd, p.Bf])
     c_d = np.vstack([p.C, p.Cz])
     zero = np.zeros((p.nz, p.nf))
     d_d = np.block([[np.zeros_like(p.D), p.Dd, p.Df], [p.Dz, p.Dzd, zero]])  # D left out
     b_c = np.hstack([t.B, t.Bd, t.Bf])
     c_c = np.vstack([t.C, t.Cz])
-    d_c = np.block([[t.D, t.Dd, t.Df], [t.Dz, t.Dzd, t.Dzf]])
-    assert np.abs(t.Dzf).max() > 1e-3  # the map creates an f -> z feedthrough
+    d_c = np.block([[t.D, t.Dd, t.Df], [t.Dz, t.Dzd, t.dzf]])
+    assert np.abs(t.dzf).max() > 1e-3  # the map creates an f -> z feedthrough
     for theta in (1e-3, 0.3, 1.7, 3.0):
         nu = (2 / p.dt) * np.tan(theta / 2)
         g_d = _response(p.A, b_d, c_d, d_d, np.exp(1j * theta))
@@ -47,7 +52,7 @@ def test_from_tustin_maps_a_controller_to_the_same_response_on_the_unit_circle()
     rng = np.random.default_rng(4)
     n, ny, nu, nf, dt = 4, 3, 2, 2, 0.01
     r = rng.standard_normal
-    k = IoController(
+    k = io_controller(
         a=r((n, n)) * 20,
         b_y=r((n, ny)),
         c=r((nu, n)),
@@ -59,12 +64,13 @@ def test_from_tustin_maps_a_controller_to_the_same_response_on_the_unit_circle()
     for theta in (0.01, 1.0, 2.9):
         s = 1j * (2 / dt) * np.tan(theta / 2)
         z = np.exp(1j * theta)
-        for c, d, cd, dd in ((k.c, k.d, kd["c"], kd["d"]), (k.c_r, k.d_ry, kd["c_r"], kd["d_ry"])):
+        for c, d, cd, dd in ((k.c, k.d, kd.c, kd.d), (k.c_r, k.d_ry, kd.c_r, kd.d_ry)):
             g_c = _response(k.a, k.b_y, c, d, s)
-            g_d = _response(kd["a"], kd["b_y"], cd, dd, z)
+            g_d = _response(kd.a, kd.b_y, cd, dd, z)
             np.testing.assert_allclose(g_d, g_c, rtol=1e-9, atol=1e-9)
+    assert kd.dt == dt
     one, zero = np.ones((1, 1)), np.zeros((1, 1))
-    at_two_over_dt = IoController(
+    at_two_over_dt = io_controller(
         a=np.array([[2 / dt]]), b_y=one, c=one, d=zero, c_r=one, d_ry=zero
     )
     with pytest.raises(errors.SynthesisError, match="2/dt"):
@@ -74,13 +80,13 @@ def test_from_tustin_maps_a_controller_to_the_same_response_on_the_unit_circle()
 @pytest.mark.parametrize("dt", [1e-3, 5e-3, 0.05])
 def test_tustin_discs_are_the_images_of_the_discrete_regions(dt):
     alpha, rho = 0.1, 100.0
-    (b1, r1), (b2, r2) = discrete.tustin_discs(PoleRegion(alpha=alpha, rho=rho), dt)
+    (b1, r1), (b2, r2) = regions.tustin_discs(PoleRegion(alpha=alpha, rho=rho), dt)
     phi = np.linspace(0, 2 * np.pi, 13)
     z_alpha = _to_z(-(b1 + r1) + r1 * np.exp(1j * phi), dt)
     z_rho = _to_z(-(b2 + r2) + r2 * np.exp(1j * phi), dt)
     np.testing.assert_allclose(np.abs(z_alpha), np.exp(-alpha * dt), rtol=1e-9)
     np.testing.assert_allclose(np.abs(z_rho - 1), rho * dt, rtol=1e-9)
-    assert discrete.tustin_discs(PoleRegion(), dt) == ()
+    assert regions.tustin_discs(PoleRegion(), dt) == ()
 
 
 def test_the_general_disc_lmi_of_a_scalar_is_the_disc_on_the_real_axis():
@@ -95,9 +101,9 @@ def test_the_general_disc_lmi_of_a_scalar_is_the_disc_on_the_real_axis():
 @pytest.mark.parametrize("region", [{}, {"alpha": 0.5, "rho": 4.0}, {"radius": 0.45}])
 def test_tustin_and_delta_forms_agree_and_respect_the_region(region):
     p = _discrete_plant(5)
-    tustin = synthesize(p, discrete_form="tustin", **region)
-    delta = synthesize(p, discrete_form="delta", **region)
-    assert tustin.options.discrete_form == "tustin" and "Tustin" in tustin.method_reason
+    tustin = synthesize(p, **region, options=SynthesisOptions(discrete_form="tustin"))
+    delta = synthesize(p, **region, options=SynthesisOptions(discrete_form="delta"))
+    assert tustin.options.discrete_form == "tustin" and "Tustin" in tustin.diagnostics.method_reason
     assert tustin.gamma_min == pytest.approx(delta.gamma_min, rel=2e-3)
     assert tustin.certified and delta.certified
     z = 1.0 + p.dt * _delta_poles(p, tustin.controller)
@@ -115,11 +121,11 @@ def test_the_form_is_resolved_and_recorded():
     assert design.options.discrete_form == "delta"
     for kwargs in ({"min_damping": 0.9}, {"strictly_proper": True}, {"rho": 30.0}):
         with pytest.raises(errors.ParameterError, match="tustin"):
-            synthesize(p, discrete_form="tustin", **kwargs)
+            synthesize(p, **kwargs, options=SynthesisOptions(discrete_form="tustin"))
     with pytest.raises(errors.ParameterError, match="discrete_form"):
-        synthesize(p, discrete_form="bilinear")
+        synthesize(p, options=SynthesisOptions(discrete_form="bilinear"))
     with pytest.raises(errors.ParameterError, match="discrete-time plants only"):
-        synthesize(p.replace(dt=None), discrete_form="tustin")
+        synthesize(p.replace(dt=None), options=SynthesisOptions(discrete_form="tustin"))
 
 
 @pytest.mark.parametrize("form", ["tustin", "delta"])
@@ -128,7 +134,12 @@ def test_two_runs_give_the_same_gamma(form):
     runs = []
     for _ in range(2):
         conic.clear_cache()
-        d = synthesize(p, alpha=0.5, backoff=0.01, conditioning="feasibility", discrete_form=form)
+        d = synthesize(
+            p,
+            alpha=0.5,
+            backoff=0.01,
+            options=SynthesisOptions(conditioning="feasibility", discrete_form=form),
+        )
         runs.append((d.gamma_min, d.gamma_verified))
     assert runs[0] == runs[1]
 
@@ -137,9 +148,14 @@ def test_the_conic_backend_runs_clarabel_on_one_thread():
     # Clarabel's default (one thread per core) changed γ with the core count; the conic
     # backend sets one thread, so its default equals an explicit max_threads=1 on any machine.
     p = _discrete_plant(2)
-    default = synthesize(p, alpha=0.5, backoff=0.01, discrete_form="delta")
+    default = synthesize(
+        p, alpha=0.5, backoff=0.01, options=SynthesisOptions(discrete_form="delta")
+    )
     one = synthesize(
-        p, alpha=0.5, backoff=0.01, discrete_form="delta", solver_options={"max_threads": 1}
+        p,
+        alpha=0.5,
+        backoff=0.01,
+        options=SynthesisOptions(discrete_form="delta", solver_options={"max_threads": 1}),
     )
     assert default.gamma_min == one.gamma_min
 
@@ -147,7 +163,7 @@ def test_the_conic_backend_runs_clarabel_on_one_thread():
 @pytest.mark.parametrize("dt", [2e-4, 1e-3])
 def test_the_half_plane_for_alpha_within_the_rho_disc_lies_in_the_alpha_disc(dt):
     alpha, rho = 0.1, 100.0
-    kw = discrete.tustin_region(PoleRegion(alpha=alpha, rho=rho), dt)
+    kw = regions.tustin_region(PoleRegion(alpha=alpha, rho=rho), dt)
     ((beta_r, big_r),) = kw["discs"]
     assert alpha < kw["alpha"] <= alpha * 1.01  # tightened by at most 1 %
     # the boundary of {Re s <= -β''} ∩ rho disc: its chord and its left arc
@@ -161,12 +177,16 @@ def test_the_half_plane_for_alpha_within_the_rho_disc_lies_in_the_alpha_disc(dt)
         assert np.all(np.abs(_to_z(s, dt)) <= np.exp(-alpha * dt) * (1 + 1e-12))
         assert np.all(np.abs(_to_z(s, dt) - 1) <= rho * dt * (1 + 1e-12))
     # at 200 Hz the tightening would exceed 1 %: the exact disc is kept
-    assert "alpha" not in discrete.tustin_region(PoleRegion(alpha=alpha, rho=rho), 5e-3)
+    assert "alpha" not in regions.tustin_region(PoleRegion(alpha=alpha, rho=rho), 5e-3)
 
 
 def test_a_solver_other_than_clarabel_gets_no_clarabel_settings():
     # The Tustin form's Clarabel setting (equilibration off) is not passed to another solver.
     p = _discrete_plant(2)
-    design = synthesize(p, alpha=0.5, backend="cvxpy", solver="SCS", discrete_form="tustin")
+    design = synthesize(
+        p,
+        alpha=0.5,
+        options=SynthesisOptions(backend="cvxpy", solver="SCS", discrete_form="tustin"),
+    )
     assert design.options.discrete_form == "tustin"
     assert design.certified

@@ -10,11 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from engine_helpers import problem_of, solver_problem
 from fdcontrol import errors, synthesize
 from fdcontrol.synthesis import recovery as solve_module
-from fdcontrol.synthesis.lmi import LmiPlant
+from fdcontrol.synthesis.lmi_path import AUTO_BACKOFFS, COND_LIMIT
+from fdcontrol.synthesis.options import SynthesisOptions
+from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.recovery import RECOVERY, SolveRequest, solve
-from fdcontrol.synthesis.synthesize import AUTO_BACKOFFS, COND_LIMIT
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway import paper_plant
 
@@ -40,11 +42,13 @@ def _regular_plant(seed: int, n: int = 4) -> Plant:
 
 def test_auto_uses_riccati_on_regular_and_regularized_riccati_on_singular_problems():
     regular = synthesize(_regular_plant(0))
-    assert regular.method == "riccati" and regular.certified
-    assert regular.method_reason == "the problem is regular"
+    assert regular.diagnostics.method == "riccati" and regular.certified
+    assert regular.diagnostics.method_reason == "the problem is regular"
     paper = synthesize(paper_plant())
-    assert paper.method == "riccati-regularized" and paper.certified
-    assert "singular" in paper.method_reason and "D21" in paper.method_reason
+    assert paper.diagnostics.method == "riccati-regularized" and paper.certified
+    assert (
+        "singular" in paper.diagnostics.method_reason and "D21" in paper.diagnostics.method_reason
+    )
     lmi = synthesize(paper_plant(), method="lmi")
     # Certified on the true plant, and no worse than the LMI's certified γ.
     assert paper.gamma_verified <= lmi.gamma_verified * (1 + 1e-3)
@@ -52,19 +56,19 @@ def test_auto_uses_riccati_on_regular_and_regularized_riccati_on_singular_proble
 
 def test_regularization_trades_gamma_for_controller_speed():
     d = synthesize(paper_plant(), method="riccati-regularized")
-    eps = [row[0] for row in d.tradeoff]
-    gammas = [row[1] for row in d.tradeoff]
-    speeds = [row[2] for row in d.tradeoff]
-    assert len(d.tradeoff) >= 3 and eps == sorted(eps, reverse=True)
+    eps = [row[0] for row in d.diagnostics.tradeoff]
+    gammas = [row[1] for row in d.diagnostics.tradeoff]
+    speeds = [row[2] for row in d.diagnostics.tradeoff]
+    assert len(d.diagnostics.tradeoff) >= 3 and eps == sorted(eps, reverse=True)
     assert all(b < a for a, b in itertools.pairwise(gammas))
     assert speeds[-1] > speeds[0]
-    assert "ε" in d.backoff_reason
+    assert "ε" in d.diagnostics.backoff_reason
 
 
 def test_max_speed_bounds_the_controller():
     free = synthesize(paper_plant())
     bound = free.fastest_mode / 100
-    bounded = synthesize(paper_plant(), max_speed=bound)
+    bounded = synthesize(paper_plant(), options=SynthesisOptions(max_speed=bound))
     assert bounded.certified
     assert bounded.fastest_mode <= bound
     assert bounded.gamma_verified > free.gamma_verified
@@ -90,8 +94,8 @@ def test_riccati_forced_on_a_singular_problem_names_the_rank():
 @pytest.mark.parametrize("seed", [3, 4])
 def test_conic_path_equals_the_cvxpy_reference(seed):
     plant = _regular_plant(seed)
-    fast = synthesize(plant, method="lmi", backend="conic", backoff=0.01)
-    ref = synthesize(plant, method="lmi", backend="cvxpy", backoff=0.01)
+    fast = synthesize(plant, method="lmi", backoff=0.01, options=SynthesisOptions(backend="conic"))
+    ref = synthesize(plant, method="lmi", backoff=0.01, options=SynthesisOptions(backend="cvxpy"))
     assert fast.certified and ref.certified
     assert fast.gamma_min == pytest.approx(ref.gamma_min, rel=2e-3)
     assert fast.gamma_verified == pytest.approx(ref.gamma_verified, rel=5e-3)
@@ -100,8 +104,8 @@ def test_conic_path_equals_the_cvxpy_reference(seed):
 @pytest.mark.parametrize("name", ["AC4", "DIS2", "HE2", "REA2"])
 def test_conic_path_equals_the_cvxpy_reference_on_compleib(name):
     plant = compleib.load_plant(name)
-    fast = synthesize(plant, method="lmi", backend="conic", backoff=0.01)
-    ref = synthesize(plant, method="lmi", backend="cvxpy", backoff=0.01)
+    fast = synthesize(plant, method="lmi", backoff=0.01, options=SynthesisOptions(backend="conic"))
+    ref = synthesize(plant, method="lmi", backoff=0.01, options=SynthesisOptions(backend="cvxpy"))
     assert fast.certified and ref.certified
     assert fast.gamma_min == pytest.approx(ref.gamma_min, rel=5e-3)
 
@@ -110,29 +114,27 @@ def test_auto_backoff_is_near_optimal_and_says_why():
     plant = _regular_plant(5)
     d = synthesize(plant, method="lmi")
     assert d.certified
-    assert d.backoff_used in AUTO_BACKOFFS
-    assert d.gamma == pytest.approx((1 + d.backoff_used) * d.gamma_min, rel=1e-12)
-    assert d.reconstruction.cond_i_minus_xy <= COND_LIMIT
-    assert "smallest of" in d.backoff_reason
-    if d.backoff_used == AUTO_BACKOFFS[0]:
+    assert d.diagnostics.backoff_used in AUTO_BACKOFFS
+    assert d.gamma == pytest.approx((1 + d.diagnostics.backoff_used) * d.gamma_min, rel=1e-12)
+    assert d.diagnostics.reconstruction.cond_i_minus_xy <= COND_LIMIT
+    assert "smallest of" in d.diagnostics.backoff_reason
+    if d.diagnostics.backoff_used == AUTO_BACKOFFS[0]:
         assert d.gamma_verified <= d.gamma_min * 1.002
 
 
 def test_explicit_backoff_is_kept():
     d = synthesize(_regular_plant(6), method="lmi", backoff=0.02)
-    assert d.backoff_used == 0.02 and d.backoff_reason == "asked for"
+    assert d.diagnostics.backoff_used == 0.02 and d.diagnostics.backoff_reason == "asked for"
     assert d.gamma == pytest.approx(1.02 * d.gamma_min, rel=1e-12)
 
 
-def _scaled_lmi_plant(seed: int, factor: float) -> LmiPlant:
-    """An LMI plant whose states are in wildly different units (``x → diag(10^k) x``)."""
-    from fdcontrol.synthesis.synthesize import initial_scaling, scaled_lmi_plant
-
+def _scaled_lmi_plant(seed: int, factor: float) -> Problem:
+    """A problem whose states are in wildly different units (``x → diag(10^k) x``)."""
     plant = _regular_plant(seed)
-    base = scaled_lmi_plant(plant, initial_scaling(plant, False))
+    base = solver_problem(plant, scale=False)[1]
     t = np.diag(factor ** np.linspace(-1, 1, base.A.shape[0]))
     ti = np.linalg.inv(t)
-    return LmiPlant(
+    return problem_of(
         A=ti @ base.A @ t,
         B=ti @ base.B,
         Bd=ti @ base.Bd,
@@ -182,7 +184,7 @@ def test_extreme_scaling_ends_certified_or_lists_every_attempt():
         Dzd=plant.Dzd,
     )
     try:
-        d = synthesize(bad, method="lmi", scale=False)
+        d = synthesize(bad, method="lmi", options=SynthesisOptions(scale=False))
     except errors.SynthesisError as exc:
         assert exc.attempts, "a SynthesisError must list the attempts"
         for attempt in exc.attempts:
@@ -190,7 +192,7 @@ def test_extreme_scaling_ends_certified_or_lists_every_attempt():
         assert any(a.outcome != "solved" for a in exc.attempts)
     else:
         assert d.certified
-        assert len(d.attempts) >= 2
+        assert len(d.diagnostics.attempts) >= 2
 
 
 def test_infeasible_only_when_two_formulations_agree():
@@ -217,7 +219,7 @@ def test_riccati_path_with_d_nonzero_is_certified_on_the_true_plant():
     rng = np.random.default_rng(11)
     plant = plant0.replace(D=0.3 * rng.standard_normal(plant0.D.shape))
     d = synthesize(plant)
-    assert d.method == "riccati" and d.certified
+    assert d.diagnostics.method == "riccati" and d.certified
     lmi = synthesize(plant, method="lmi")
     assert d.gamma_verified <= lmi.gamma_verified * (1 + 2e-3)
 
@@ -225,8 +227,8 @@ def test_riccati_path_with_d_nonzero_is_certified_on_the_true_plant():
 def test_backoff_zero_reconstructs_the_gamma_optimal_point():
     plant = _regular_plant(12)
     d = synthesize(plant, method="lmi", backoff=0, require_certified=False)
-    assert d.backoff_used == 0 and d.gamma == d.gamma_min
-    assert d.conditioning == "none"
+    assert d.diagnostics.backoff_used == 0 and d.gamma == d.gamma_min
+    assert d.diagnostics.conditioning == "none"
 
 
 def test_gamma_below_the_optimum_is_an_infeasible_error_with_every_attempt():
@@ -241,7 +243,12 @@ def test_max_speed_is_honoured_with_a_fixed_backoff():
     plant = paper_plant()
     free = synthesize(plant, method="lmi", backoff=0.01)
     with pytest.raises(errors.SynthesisError, match="max_speed"):
-        synthesize(plant, method="lmi", backoff=0.01, max_speed=free.fastest_mode / 1e3)
+        synthesize(
+            plant,
+            method="lmi",
+            backoff=0.01,
+            options=SynthesisOptions(max_speed=free.fastest_mode / 1e3),
+        )
 
 
 def test_riccati_methods_refuse_pole_regions_and_strictly_proper():
@@ -255,6 +262,6 @@ def test_bad_method_and_backend_are_named():
     with pytest.raises(errors.ParameterError, match="method"):
         synthesize(_regular_plant(0), method="magic")
     with pytest.raises(errors.ParameterError, match="backend"):
-        synthesize(_regular_plant(0), backend="mosek")
+        synthesize(_regular_plant(0), options=SynthesisOptions(backend="mosek"))
     with pytest.raises(errors.ParameterError, match="backoff"):
         synthesize(_regular_plant(0), backoff="smallest")

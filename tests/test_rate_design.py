@@ -87,7 +87,7 @@ def test_a_rate_row_uses_the_design_it_is_given(made, monkeypatch):
     row, design = rates.discrete_row(oscillator(), DT, _scenario(DT), made.design)
     assert design is made.design and row.error is None
     assert row.gamma_discrete == made.gamma_verified
-    assert row.design_seconds == made.design.timings["total"]
+    assert row.design_seconds == made.design.diagnostics.timings["total"]
     assert row.stable and row.spectral_radius == pytest.approx(made.closed_loop_spectral_radius)
     # the sampled-data norm includes the inter-sample response: not below the per-sample γ
     assert row.sampled_data_norm >= row.gamma_discrete * (1 - 1e-6)

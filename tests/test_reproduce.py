@@ -231,7 +231,7 @@ def test_the_rate_table_reuses_the_shipped_design_at_1_khz(run):
     assert rates.designs[1000.0] is shipped.design  # designed once
     designed = next(r for r in rates.rows if r.controller == "discrete design")
     assert designed.gamma_discrete == shipped.gamma_verified
-    assert designed.design_seconds == shipped.design.timings["total"]
+    assert designed.design_seconds == shipped.design.diagnostics.timings["total"]
 
 
 def test_the_continuous_design_keeps_its_continuous_certificate(run):

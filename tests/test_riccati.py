@@ -13,11 +13,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from engine_helpers import problem_of
 from fdcontrol.analysis.norms import hinf_norm
 from fdcontrol.errors import SynthesisError
+from fdcontrol.runtime.controller import Controller, io_controller
 from fdcontrol.runtime.observer import ObserverController
-from fdcontrol.synthesis.lmi import LmiPlant, solve_lmi12
-from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.synthesis.lmi import solve_lmi12
+from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.riccati import is_regular, solve_riccati
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol.systems.plant import Plant
@@ -54,12 +56,12 @@ def regular_paper_plant(noise: float = 1e-3, effort: float = 1e-6) -> Plant:
     return weighted_plant(paper_plant(), noise=noise, u=effort).as_plant()
 
 
-def shifted(plant: Plant) -> LmiPlant:
+def shifted(plant: Plant) -> Problem:
     """The plant for ``y₀ = y - D u`` (``D`` dropped), the input of both design paths."""
-    return LmiPlant(**{k: np.asarray(getattr(plant, k)) for k in FIELDS})
+    return problem_of(**{k: np.asarray(getattr(plant, k)) for k in FIELDS})
 
 
-def shift_back(k: IoController, D: np.ndarray) -> ObserverController:
+def shift_back(k: Controller, D: np.ndarray) -> ObserverController:
     """Controller (4) for the true plant from one designed for ``y₀ = y - D u``, written
     out here from the signal equations: ``u = Ĉ x̂ + D̂ (y - D u)`` gives
     ``u = M (Ĉ x̂ + D̂ y)`` with ``M = (I + D̂ D)⁻¹``, and ``x̂``, ``r`` see ``y - D u``."""
@@ -78,7 +80,7 @@ def shift_back(k: IoController, D: np.ndarray) -> ObserverController:
     )
 
 
-def loop_norm(plant: Plant, k: IoController) -> tuple[float, float, float]:
+def loop_norm(plant: Plant, k: Controller) -> tuple[float, float, float]:
     """(max Re pole, ‖T_inf‖∞ by the Hamiltonian method, sweep peak) of the true closed loop."""
     loop = closed_loop(plant, shift_back(k, np.asarray(plant.D)))
     poles = np.linalg.eigvals(loop.A)
@@ -102,7 +104,7 @@ def assert_certified(plant: Plant, sol) -> float:
     return norm
 
 
-def generalized_ss(p: LmiPlant):
+def generalized_ss(p: Problem):
     """The generalized plant of the integrated problem, built here from the brief's formulas."""
     n, nu = p.B.shape
     nf, nz, nd, ny = p.Bf.shape[1], p.Cz.shape[0], p.Bd.shape[1], p.C.shape[0]
@@ -208,7 +210,7 @@ def test_gamma_matches_slicot(seed, n):
     # and the gains can be garbage (seed 3: entries 1.5e13, an unstable loop). When its loop
     # is stable, it cannot beat our γ_opt either.
     nu = p.B.shape[1]
-    ks = IoController(a=k.A, b_y=k.B, c=k.C[:nu], d=k.D[:nu], c_r=k.C[nu:], d_ry=k.D[nu:])
+    ks = io_controller(a=k.A, b_y=k.B, c=k.C[:nu], d=k.D[:nu], c_r=k.C[nu:], d_ry=k.D[nu:])
     max_re, slicot_norm, _ = loop_norm(plant, ks)
     if max_re < 0:
         assert slicot_norm >= sol.gamma_opt * (1 - 1e-5), "SLICOT's loop beats our γ_opt"
@@ -229,7 +231,7 @@ def test_regular_paper_not_worse_than_slicot():
     A, B, C, D, nmeas, ncon = generalized_ss(p)
     out = slycot.sb10ad(A.shape[0], B.shape[1], C.shape[0], ncon, nmeas, 10.0, A, B, C, D, job=3)
     nu = p.B.shape[1]
-    k = IoController(
+    k = io_controller(
         a=out[1], b_y=out[2], c=out[3][:nu], d=out[4][:nu], c_r=out[3][nu:], d_ry=out[4][nu:]
     )
     max_re, slicot_norm, _ = loop_norm(plant, k)

@@ -89,7 +89,7 @@ def test_paper_sensors_equal_a_direct_synthesize_call():
     assert (v["hinf_zd"], v["hinf_zf"], v["hinf_e"]) == pytest.approx(
         (c.hinf_zd, c.hinf_zf, c.hinf_e), rel=1e-9
     )
-    assert v["method"] == direct.method
+    assert v["method"] == direct.diagnostics.method
     assert v["ride"] == {
         **ride_comfort(vehicle_plant(), direct, 1.0, 0),
         "seconds": v["ride"]["seconds"],

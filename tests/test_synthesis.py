@@ -7,18 +7,23 @@ import pytest
 
 from fdcontrol import errors
 from fdcontrol.analysis.norms import freqresp
-from fdcontrol.synthesis.synthesize import loop_shift_margin
+from fdcontrol.synthesis.options import COMMON_NAMES, SynthesisOptions
 from fdcontrol.synthesis.synthesize import synthesize as _synthesize
+from fdcontrol.synthesis.transforms import LoopShift
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway.vehicle import paper_plant
 from reference_hinf import dgkf_gamma_opt
 
 
-def synthesize(plant, **options):
+def synthesize(plant, options: SynthesisOptions | None = None, **settings):
     """The LMI path of :func:`fdcontrol.synthesize` (this file tests Lemma 3.1), with the 1 %
-    back-off these tests were written for unless another is given."""
-    return _synthesize(plant, **{"method": "lmi", "backoff": 0.01, **options})
+    back-off these tests were written for unless another is given; a rare setting among
+    ``settings`` goes into ``options``."""
+    common = {k: v for k, v in settings.items() if k in COMMON_NAMES}
+    rare = {k: v for k, v in settings.items() if k not in COMMON_NAMES}
+    base = SynthesisOptions(**rare) if options is None else options.with_(**rare)
+    return _synthesize(plant, **{"method": "lmi", "backoff": 0.01, **common}, options=base)
 
 
 def _normalised_problem(seed: int, n: int = 3, with_fault_sensor: bool = True):
@@ -119,9 +124,9 @@ def test_loop_shift_gives_the_designed_closed_loop_on_the_true_plant():
     # shifted plant (D = 0) with the controller the LMI designed for it.
     _freq_close(
         closed_loop(plant, design.controller),
-        closed_loop(plant.replace(D=np.zeros_like(plant.D)), design.shifted_controller),
+        closed_loop(plant.replace(D=np.zeros_like(plant.D)), design.diagnostics.shifted_controller),
     )
-    assert not np.allclose(design.controller.d, design.shifted_controller.d)
+    assert not np.allclose(design.controller.d, design.diagnostics.shifted_controller.d)
 
 
 def test_pole_region_is_respected():
@@ -200,19 +205,20 @@ def test_stabilizing_bu_makes_the_observer_hurwitz_and_keeps_the_loop():
 
 def test_feasibility_conditioning_and_bad_choice():
     plant, _ = _normalised_problem(2)
-    design = synthesize(plant, conditioning="feasibility", backoff=0.05)
-    assert design.conditioning == "feasibility" and design.certified
+    design = synthesize(plant, backoff=0.05, options=SynthesisOptions(conditioning="feasibility"))
+    assert design.diagnostics.conditioning == "feasibility" and design.certified
     with pytest.raises(errors.ParameterError, match="conditioning"):
-        synthesize(plant, conditioning="tight")
+        synthesize(plant, options=SynthesisOptions(conditioning="tight"))
 
 
 def test_loop_shift_margin_is_the_smallest_singular_value():
     plant = paper_plant()
     design = synthesize(plant)
-    want = np.linalg.svd(np.eye(2) + design.shifted_controller.d @ plant.D, compute_uv=False)[-1]
-    assert design.loop_shift_margin == pytest.approx(want, rel=1e-12)
-    assert 0 < design.loop_shift_margin < 1
-    assert loop_shift_margin(np.zeros((2, 4)), plant.D) == 1.0
+    shifted = design.diagnostics.shifted_controller
+    want = np.linalg.svd(np.eye(2) + shifted.d @ plant.D, compute_uv=False)[-1]
+    assert design.diagnostics.loop_shift_margin == pytest.approx(want, rel=1e-12)
+    assert 0 < design.diagnostics.loop_shift_margin < 1
+    assert LoopShift(D=plant.D).margin(np.zeros((2, 4))) == 1.0
 
 
 @pytest.mark.parametrize("solver", ["CLARABEL", "SCS"])
@@ -221,7 +227,7 @@ def test_a_setting_the_cvxpy_solver_does_not_take_is_a_parameter_error(solver):
         _synthesize(
             paper_plant(),
             method="lmi",
-            backend="cvxpy",
-            solver=solver,
-            solver_options={"bogus_setting": 1},
+            options=SynthesisOptions(
+                backend="cvxpy", solver=solver, solver_options={"bogus_setting": 1}
+            ),
         )

@@ -1,7 +1,8 @@
 """Each step of the synthesis pipeline alone, against an independent computation.
 
-The steps are those of :func:`fdcontrol.synthesis.synthesize.synthesize` (check, scale, rebalance,
-minimise γ, back off, reconstruct, map back, certify) and of
+The steps are those of :func:`fdcontrol.synthesis.synthesize.synthesize` (check, the transforms
+of the problem, rebalance, minimise γ, back off, reconstruct, deliver: the transforms undone and
+the free gains, certify) and of
 :func:`fdcontrol.synthesis.lmi.solve_lmi12` (variables, blocks of (12), pole regions, objective
 and solve, solution). The references are numpy formulas written out here, the closed loop of
 :mod:`fdcontrol.systems.closed_loop` (signal equations, not the LMI), the Riccati γ of
@@ -17,20 +18,27 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
+from engine_helpers import plant_of, solver_problem
 from fdcontrol import errors
 from fdcontrol.analysis.norms import hinf_norm
+from fdcontrol.runtime.controller import Controller, io_controller
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.synthesis import lmi_path
+from fdcontrol.synthesis import options as opt
 from fdcontrol.synthesis import synthesize as syn
+from fdcontrol.synthesis.delivery import Delivery, with_free_gains
 from fdcontrol.synthesis.lmi import (
     Lmi12Blocks,
-    LmiPlant,
-    PoleRegion,
     lmi12_blocks,
     lmi12_variables,
     region_constraints,
     solve_lmi12,
 )
-from fdcontrol.synthesis.reconstruct import IoController, factor_i_minus_xy, reconstruct
+from fdcontrol.synthesis.options import SynthesisOptions
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.reconstruct import factor_i_minus_xy, reconstruct
+from fdcontrol.synthesis.regions import PoleRegion
+from fdcontrol.synthesis.transforms import Chain, LoopShift, Scale, StateScale
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway.vehicle import paper_plant
@@ -53,22 +61,17 @@ def _sweep_peak(A, B, C, D, omegas):
     return sig[i], omegas[i]
 
 
-def _plant_of(p: LmiPlant) -> Plant:
-    """An LMI plant (D = 0) as a :class:`Plant`, for the closed-loop code."""
-    assert p.Dzf is None and p.tustin is None  # eq. (2): no f -> z feedthrough
-    skip = ("Dzf", "tustin", "D_shift")
-    fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.name not in skip}
-    return Plant(**fields, D=np.zeros((p.C.shape[0], p.B.shape[1])))
+_plant_of = plant_of
 
 
 def _shifted(plant: Plant) -> Plant:
     return plant.replace(D=np.zeros_like(plant.D))
 
 
-def _controller(k: IoController, b_u=None, d_ru=None) -> ObserverController:
-    b_u = np.zeros((k.a.shape[0], k.c.shape[0])) if b_u is None else b_u
-    d_ru = np.zeros((k.c_r.shape[0], k.c.shape[0])) if d_ru is None else d_ru
-    return syn.with_free_gains(k, b_u, d_ru)
+def _controller(k: Controller, b_u=None, d_ru=None) -> ObserverController:
+    b_u = np.zeros((k.n, k.nu)) if b_u is None else b_u
+    d_ru = np.zeros((k.nr, k.nu)) if d_ru is None else d_ru
+    return with_free_gains(k, b_u, d_ru)
 
 
 def _t_inf_norm(plant, controller) -> float:
@@ -86,19 +89,20 @@ def _assert_same_loop(loop_a, loop_b):
 
 @pytest.fixture(scope="module")
 def problem():
-    """A small random problem (n = 3) with a D != 0 copy, its Riccati γ, and its steps."""
+    """A small random problem (n = 3), its Riccati γ, and its steps."""
     plant, gamma_opt = _normalised_problem(1)
-    options = syn.check(plant, backoff=0.01)
-    scaling = syn.initial_scaling(plant)
-    first, balanced = syn.rebalance(plant, scaling, options)
-    lmi_plant = syn.scaled_lmi_plant(plant, balanced)
-    lowest = syn.minimise_gamma(lmi_plant, options)
-    final, chosen = syn.back_off(lmi_plant, lowest[0].gamma, options)
+    options = opt.check(plant, backoff=0.01)
+    chain, scaled = solver_problem(plant, backoff=0.01)
+    delivery = Delivery(plant, chain, options)
+    first, lmi_plant, balanced = lmi_path.rebalance(scaled, delivery, options, [])
+    lowest = lmi_path.minimise_gamma(lmi_plant, options, [])
+    final, chosen = lmi_path.back_off(lmi_plant, lowest[0].gamma, options, [])
     return dict(
         plant=plant,
         gamma_opt=gamma_opt,
         options=options,
-        scaling=scaling,
+        chain=chain,
+        scaled=scaled,
         first=first,
         balanced=balanced,
         lmi_plant=lmi_plant,
@@ -112,12 +116,21 @@ def problem():
 # Options: every keyword is recorded, and the record repeats the design
 
 
-def test_every_keyword_of_synthesize_is_an_option_field():
+def test_every_keyword_of_synthesize_is_a_common_option_field():
     params = inspect.signature(syn.synthesize).parameters
     keywords = [name for name, p in params.items() if p.kind is p.KEYWORD_ONLY]
-    assert tuple(keywords) == syn.OPTION_NAMES
-    defaults = {f.name: f.default for f in dataclasses.fields(syn.SynthesisOptions)}
-    assert {name: params[name].default for name in keywords} == defaults
+    assert set(keywords) == {*opt.COMMON_NAMES, "options"}
+    assert set(opt.COMMON_NAMES) < set(opt.OPTION_NAMES)
+    # None means "as in options": a keyword left out never overrides the record.
+    assert all(params[name].default is None for name in keywords)
+
+
+def test_a_keyword_overrides_its_field_and_the_rest_come_from_options():
+    plant, _ = _normalised_problem(0)
+    base = SynthesisOptions(backoff=0.05, conditioning="feasibility", method="lmi")
+    d = syn.synthesize(plant, options=base, backoff=0.02)
+    assert d.options.backoff == 0.02 and d.options.conditioning == "feasibility"
+    assert d.options.method == "lmi" and d.diagnostics.backoff_used == 0.02
 
 
 def _assert_same_design(a, b):
@@ -128,8 +141,12 @@ def _assert_same_design(a, b):
     else:
         assert b.gamma_min == pytest.approx(a.gamma_min, rel=1e-9)
     assert b.gamma_verified == pytest.approx(a.gamma_verified, rel=1e-9)
-    assert b.conditioning == a.conditioning
-    for ka, kb in ((a.controller, b.controller), (a.shifted_controller, b.shifted_controller)):
+    assert b.diagnostics.conditioning == a.diagnostics.conditioning
+    pairs = (
+        (a.controller, b.controller),
+        (a.diagnostics.shifted_controller, b.diagnostics.shifted_controller),
+    )
+    for ka, kb in pairs:
         for name, m in ka.matrices().items():
             np.testing.assert_allclose(kb.matrices()[name], m, rtol=1e-9, atol=1e-12, err_msg=name)
 
@@ -141,7 +158,12 @@ def test_options_repeat_a_design_of_a_random_plant():
     b_u = rng.standard_normal((plant.n, plant.nu))
     d_ru = rng.standard_normal((plant.nf, plant.nu))
     design = syn.synthesize(
-        plant, backoff=0.05, alpha=0.2, b_u=b_u, d_ru=d_ru, conditioning="feasibility"
+        plant,
+        backoff=0.05,
+        alpha=0.2,
+        b_u=b_u,
+        d_ru=d_ru,
+        options=SynthesisOptions(conditioning="feasibility"),
     )
     o = design.options
     assert (o.backoff, o.alpha, o.rho, o.conditioning) == (0.05, 0.2, None, "feasibility")
@@ -149,36 +171,40 @@ def test_options_repeat_a_design_of_a_random_plant():
     np.testing.assert_array_equal(np.array(o.b_u), b_u)
     np.testing.assert_array_equal(np.array(o.d_ru), d_ru)
     hash(o)  # a record: immutable and hashable
-    again = syn.synthesize(plant, **dataclasses.asdict(o))
+    again = syn.synthesize(plant, options=o)
     _assert_same_design(design, again)
     np.testing.assert_array_equal(again.controller.b_u, b_u)
     # The record distinguishes designs: another back-off is another design.
-    other = syn.synthesize(plant, **{**dataclasses.asdict(o), "backoff": 0.2})
+    other = syn.synthesize(plant, options=dataclasses.replace(o, backoff=0.2))
     assert other.options != o and other.gamma > design.gamma * 1.1
 
 
 def test_options_repeat_the_paper_runtime_design():
     plant = paper_plant()
     design = syn.synthesize(
-        plant, alpha=0.1, rho=100, b_u="stabilizing", conditioning="feasibility"
+        plant,
+        alpha=0.1,
+        rho=100,
+        b_u="stabilizing",
+        options=SynthesisOptions(conditioning="feasibility"),
     )
     o = design.options
     assert (o.alpha, o.rho, o.b_u, o.conditioning) == (0.1, 100.0, "stabilizing", "feasibility")
     assert isinstance(o.rho, float)
-    again = syn.synthesize(plant, **dataclasses.asdict(o))
+    again = syn.synthesize(plant, options=o)
     _assert_same_design(design, again)
 
 
 def test_check_records_defaults_and_rejects_what_synthesize_rejects():
     plant, _ = _normalised_problem(0)
-    assert syn.check(plant) == syn.SynthesisOptions()
-    o = syn.check(plant, gamma=3, separation=2, solver_options={"max_iter": 50})
+    assert opt.check(plant) == SynthesisOptions()
+    o = opt.check(plant, gamma=3, separation=2, solver_options={"max_iter": 50})
     assert o.gamma == 3.0 and isinstance(o.gamma, float) and o.separation == 2.0
     assert o.solver_options == {"max_iter": 50}
     with pytest.raises(errors.ParameterError, match="separation"):
-        syn.check(plant, separation=0.9)
+        opt.check(plant, separation=0.9)
     with pytest.raises(errors.ShapeError, match="d_ru"):
-        syn.check(plant, d_ru=np.zeros((2, 2)))
+        opt.check(plant, d_ru=np.zeros((2, 2)))
     undetectable = Plant(
         A=np.diag([1.0, -1.0]),
         B=np.ones((2, 1)),
@@ -188,17 +214,24 @@ def test_check_records_defaults_and_rejects_what_synthesize_rejects():
         Cz=np.eye(2),
     )
     with pytest.raises(errors.SynthesisError, match=r"detectable.*1\+0j"):
-        syn.check(undetectable)
+        opt.check(undetectable)
 
 
 # --------------------------------------------------------------------------------------------
 # Scale and rebalance
 
 
+def _scale(problem) -> Scale:
+    scale = problem["chain"].steps[1]
+    assert isinstance(scale, Scale)
+    return scale
+
+
 def test_scaled_plant_has_the_scaled_transfer_functions(problem):
-    plant, s = problem["plant"], problem["balanced"]
-    p = syn.scaled_lmi_plant(plant, s)
-    su, sy = np.diag(s.Su), np.diag(s.Sy)
+    plant, s = problem["plant"], _scale(problem)
+    e = problem["balanced"].chain.steps[-1].e
+    p = problem["lmi_plant"]
+    su, sy = s.su, s.sy
     omegas = np.array([0.0, 0.7, 5.0, 60.0])
     # ũ = Su⁻¹ u, ỹ = Sy⁻¹ y₀; the state change is invisible from outside.
     inputs = {"u": (plant.B, p.B, su), "d": (plant.Bd, p.Bd, None), "f": (plant.Bf, p.Bf, None)}
@@ -210,45 +243,54 @@ def test_scaled_plant_has_the_scaled_transfer_functions(problem):
     gz = _response(plant.A, plant.B, plant.Cz, plant.Dz, omegas)
     gzt = _response(p.A, p.B, p.Cz, p.Dz, omegas)
     np.testing.assert_allclose(gzt, gz * su[None, None, :], rtol=1e-12, atol=1e-14)
-    for d in (s.T, s.Su, s.Sy):  # powers of two: the scaling is exact
-        np.testing.assert_array_equal(np.diag(d), 2.0 ** np.round(np.log2(np.diag(d))))
+    for d in (s.t, s.su, s.sy, e):  # powers of two: the scaling is exact
+        np.testing.assert_array_equal(d, 2.0 ** np.round(np.log2(d)))
 
 
 def test_scaling_leaves_the_norm_of_t_inf_unchanged(problem):
-    """A controller for the scaled plant, unscaled, gives the same ‖T_inf‖∞ on the plant."""
-    plant, s, lmi_plant = problem["plant"], problem["balanced"], problem["lmi_plant"]
+    """A controller for the scaled plant, mapped back, gives the same ‖T_inf‖∞ on the plant."""
+    plant, lmi_plant = problem["plant"], problem["lmi_plant"]
     io_scaled, _ = reconstruct(lmi_plant, problem["final"][-1])
     scaled_norm = _t_inf_norm(_plant_of(lmi_plant), _controller(io_scaled))
-    plain_norm = _t_inf_norm(_shifted(plant), _controller(syn.unscale(io_scaled, s)))
+    unscaled = problem["balanced"].shifted(io_scaled)
+    plain_norm = _t_inf_norm(_shifted(plant), _controller(unscaled))
     assert plain_norm == pytest.approx(scaled_norm, rel=1e-7)
-    A = closed_loop(_shifted(plant), _controller(syn.unscale(io_scaled, s)))
+    A = closed_loop(_shifted(plant), _controller(unscaled))
     peak, _ = _sweep_peak(A.A, A.B, A.C, A.D, np.logspace(-3, 4, 3000))
     assert peak <= plain_norm * (1 + 1e-9) and peak >= plain_norm * (1 - 1e-2)
 
 
 def test_without_scaling_the_steps_are_identities(problem):
     plant = problem["plant"]
-    s = syn.initial_scaling(plant, scale=False)
-    for d, size in ((s.T, plant.n), (s.Su, plant.nu), (s.Sy, plant.ny)):
-        np.testing.assert_array_equal(d, np.eye(size))
-    options = syn.check(plant, scale=False)
-    assert syn.rebalance(plant, s, options) == ([], s)
-    p = syn.scaled_lmi_plant(plant, s)
+    chain, p = solver_problem(plant, scale=False)
+    s = chain.steps[1]
+    for d in (s.t, s.su, s.sy):
+        np.testing.assert_array_equal(d, np.ones_like(d))
+    options = opt.check(plant, scale=False)
+    delivery = Delivery(plant, chain, options)
+    assert lmi_path.rebalance(p, delivery, options, []) == ([], p, delivery)
     np.testing.assert_array_equal(p.A, plant.A)
     np.testing.assert_array_equal(p.C, plant.C)
 
 
 def test_rebalance_makes_x_and_y_comparable(problem):
     (first,) = problem["first"]
-    before, after = problem["scaling"], problem["balanced"]
-    # x̃ = D x̄: the first solution's X and Y in the new coordinates.
-    d = np.diag(after.T) / np.diag(before.T)
-    x_bar = first.X / np.outer(d, d)
-    y_bar = first.Y * np.outer(d, d)
+    step = problem["balanced"].chain.steps[-1]
+    assert isinstance(step, StateScale)
+    # x̃ = E x̄: the first solution's X and Y in the new coordinates.
+    x_bar = first.X / np.outer(step.e, step.e)
+    y_bar = first.Y * np.outer(step.e, step.e)
     ratio = np.diag(x_bar) / np.diag(y_bar)
-    assert np.all((ratio >= 0.25 - 1e-12) & (ratio <= 4 + 1e-12))  # D rounded to 2^k
-    np.testing.assert_array_equal(after.Su, before.Su)
-    np.testing.assert_array_equal(after.Sy, before.Sy)
+    assert np.all((ratio >= 0.25 - 1e-12) & (ratio <= 4 + 1e-12))  # E rounded to 2^k
+    k = io_controller(
+        a=-np.eye(1),
+        b_y=np.ones((1, 1)),
+        c=np.ones((1, 1)),
+        d=np.zeros((1, 1)),
+        c_r=np.zeros((0, 1)),
+        d_ry=np.zeros((0, 1)),
+    )
+    assert step.back(k) is k  # a plant state change leaves the controller as it is
     assert first.gamma == pytest.approx(problem["gamma_opt"], rel=2e-3)  # no region here
 
 
@@ -260,11 +302,11 @@ def test_minimise_gamma_reaches_the_riccati_optimum(problem):
     (lowest,) = problem["lowest"]
     gamma_opt = problem["gamma_opt"]
     assert gamma_opt * (1 - 1e-6) <= lowest.gamma <= gamma_opt * (1 + 2e-3)
-    given = syn.check(problem["plant"], gamma=2 * gamma_opt)
-    assert syn.minimise_gamma(problem["lmi_plant"], given) == []
+    given = opt.check(problem["plant"], gamma=2 * gamma_opt)
+    assert lmi_path.minimise_gamma(problem["lmi_plant"], given, []) == []
 
 
-def _lmi12_matrix(p: LmiPlant, sol) -> tuple[np.ndarray, np.ndarray]:
+def _lmi12_matrix(p: Problem, sol) -> tuple[np.ndarray, np.ndarray]:
     """LMI (12) and ``[[X, I], [I, Y]]`` written out in numpy from the paper."""
     X, Y, Dh, Dry = sol.X, sol.Y, sol.D_hat, sol.Dry_t
     n, nf, g = X.shape[0], p.Bf.shape[1], sol.gamma
@@ -303,12 +345,12 @@ def test_back_off_solution_satisfies_lmi12_at_the_backed_off_gamma(problem):
 def test_back_off_choices(problem):
     lmi_plant, (lowest,) = problem["lmi_plant"], problem["lowest"]
     plant = problem["plant"]
-    assert syn.back_off(lmi_plant, lowest.gamma, syn.check(plant, backoff=0)) == ([], "none")
-    (sol,), chosen = syn.back_off(
-        lmi_plant, lowest.gamma, syn.check(plant, backoff=0.1, conditioning="feasibility")
-    )
+    zero = opt.check(plant, backoff=0)
+    assert lmi_path.back_off(lmi_plant, lowest.gamma, zero, []) == ([], "none")
+    feasibility = opt.check(plant, backoff=0.1, conditioning="feasibility")
+    (sol,), chosen = lmi_path.back_off(lmi_plant, lowest.gamma, feasibility, [])
     assert chosen == "feasibility" and sol.gamma == pytest.approx(1.1 * lowest.gamma, rel=1e-15)
-    (given,), _ = syn.back_off(lmi_plant, None, syn.check(plant, gamma=3 * lowest.gamma))
+    (given,), _ = lmi_path.back_off(lmi_plant, None, opt.check(plant, gamma=3 * lowest.gamma), [])
     assert given.gamma == 3 * lowest.gamma
 
 
@@ -415,51 +457,67 @@ def test_factors_multiply_to_i_minus_xy_with_the_least_condition(problem):
         factor_i_minus_xy(X, np.linalg.inv(X))
 
 
-def test_reconstruct_shifted_achieves_the_lmi_bound_on_the_shifted_plant(problem):
+def test_reconstruct_and_map_back_achieve_the_lmi_bound_on_the_shifted_plant(problem):
     plant, (sol,) = problem["plant"], problem["final"]
-    io, report = syn.reconstruct_shifted(problem["lmi_plant"], sol, problem["balanced"])
+    io_scaled, report = reconstruct(problem["lmi_plant"], sol)
+    io = problem["balanced"].shifted(io_scaled)
     norm = _t_inf_norm(_shifted(plant), _controller(io))
     assert problem["gamma_opt"] * (1 - 1e-6) <= norm <= sol.gamma * (1 + 1e-6)
     assert report.cond_i_minus_xy >= 1
 
 
 # --------------------------------------------------------------------------------------------
-# Map back: loop shift and free gains
+# Deliver: loop shift and free gains
 
 
-def test_map_back_gives_the_shifted_closed_loop_on_the_true_plant(problem):
-    plant0, (sol,) = problem["plant"], problem["final"]
+def _delivered_io(problem):
+    """The shifted controller of the fixture's back-off solution (free gains zero)."""
+    io_scaled, _ = reconstruct(problem["lmi_plant"], problem["final"][0])
+    return problem["balanced"].shifted(io_scaled)
+
+
+def _shift_only(plant) -> Chain:
+    """The chain of a problem that only needs the loop shift of the plant's ``D``."""
+    return Chain((LoopShift.of(Problem.from_plant(plant)),))
+
+
+def _free_gains(plant, io, **settings):
+    delivery = Delivery(plant, _shift_only(plant), opt.check(plant, **settings))
+    return delivery.free_gains(io)
+
+
+def test_delivery_gives_the_shifted_closed_loop_on_the_true_plant(problem):
+    plant0 = problem["plant"]
     rng = np.random.default_rng(5)
     plant = plant0.replace(D=0.4 * rng.standard_normal(plant0.D.shape))
-    io, _ = syn.reconstruct_shifted(problem["lmi_plant"], sol, problem["balanced"])
+    io = _delivered_io(problem)
     b_u = rng.standard_normal((plant.n, plant.nu))
     d_ru = rng.standard_normal((plant.nf, plant.nu))
-    options = syn.check(plant, b_u=b_u, d_ru=d_ru)
-    controller, shifted = syn.map_back(io, plant, options)
+    controller, shifted = _free_gains(plant, io, b_u=b_u, d_ru=d_ru)
     np.testing.assert_array_equal(controller.b_u, b_u)
     np.testing.assert_array_equal(controller.d_ru, d_ru)
     assert not np.allclose(controller.d, shifted.d)
     _assert_same_loop(closed_loop(plant, controller), closed_loop(_shifted(plant), shifted))
     # The free gains of Lemma 3.2 change the controller, not the loop.
-    bare, _ = syn.map_back(io, plant, syn.check(plant))
+    bare, _ = _free_gains(plant, io)
     assert not np.allclose(controller.a, bare.a)
     _assert_same_loop(closed_loop(plant, controller), closed_loop(plant, bare))
 
 
-def test_map_back_with_d_zero_is_the_identity_and_stabilizing_bu_is_hurwitz(problem):
-    plant, (sol,) = problem["plant"], problem["final"]
-    io, _ = syn.reconstruct_shifted(problem["lmi_plant"], sol, problem["balanced"])
-    controller, shifted = syn.map_back(io, plant, syn.check(plant))
+def test_delivery_with_d_zero_is_the_identity_and_stabilizing_bu_is_hurwitz(problem):
+    plant = problem["plant"]
+    io = _delivered_io(problem)
+    controller, shifted = _free_gains(plant, io)
     for name, m in controller.matrices().items():
         np.testing.assert_array_equal(shifted.matrices()[name], m)
-    assert syn.loop_shift_back(io, np.zeros_like(plant.D)) is io
-    stab, _ = syn.map_back(io, plant, syn.check(plant, b_u="stabilizing"))
+    assert LoopShift(D=np.zeros_like(plant.D)).back(io) is io
+    stab, _ = _free_gains(plant, io, b_u="stabilizing")
     assert np.max(np.linalg.eigvals(stab.a).real) < 0
     _assert_same_loop(closed_loop(plant, stab), closed_loop(plant, controller))
 
 
 def test_loop_shift_back_refuses_an_ill_posed_loop():
-    k = IoController(
+    k = io_controller(
         a=-np.eye(1),
         b_y=np.ones((1, 1)),
         c=np.ones((1, 1)),
@@ -468,7 +526,7 @@ def test_loop_shift_back_refuses_an_ill_posed_loop():
         d_ry=np.zeros((0, 1)),
     )
     with pytest.raises(errors.SynthesisError, match="singular"):
-        syn.loop_shift_back(k, np.ones((1, 1)))  # I + D̂₀ D = 0
+        LoopShift(D=np.ones((1, 1))).back(k)  # I + D̂₀ D = 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -478,7 +536,7 @@ def test_loop_shift_back_refuses_an_ill_posed_loop():
 def test_certify_agrees_with_a_dense_frequency_sweep():
     plant = paper_plant()
     design = syn.synthesize(plant, method="lmi", backoff=0.01)
-    c = syn.certify_design(plant, design.controller, design.gamma, design.reconstruction)
+    c = design.certificate
     loop = closed_loop(plant, design.controller)
     assert c.stable == bool(np.max(np.linalg.eigvals(loop.A).real) < 0)
     # ω = 0 matters: T_zf peaks at DC and has dropped threefold by 1e-3 rad/s.
@@ -499,14 +557,16 @@ def test_certify_agrees_with_a_dense_frequency_sweep():
     assert peak == pytest.approx(c.gamma_verified, rel=1e-6)
 
 
-def test_certify_design_raises_only_when_required():
+def test_delivery_raises_only_when_certification_is_required():
     plant, _ = _normalised_problem(0)
     design = syn.synthesize(plant)
     low = 0.5 * design.gamma_verified
+    io = design.diagnostics.shifted_controller
+    delivery = Delivery(plant, _shift_only(plant), design.options)
     with pytest.raises(errors.SynthesisError, match="certification"):
-        syn.certify_design(plant, design.controller, low, design.reconstruction)
-    c = syn.certify_design(plant, design.controller, low, design.reconstruction, False)
-    assert not c.within(low) and c.within(design.gamma)
+        delivery.deliver(io, low)
+    d = delivery.deliver(io, low, require_certified=False)
+    assert not d.certified and d.certificate.within(design.gamma)
 
 
 def test_certify_of_the_default_design_agrees_with_a_dense_frequency_sweep():

@@ -18,10 +18,11 @@ import importlib
 from typing import TYPE_CHECKING
 
 from fdcontrol import errors
-from fdcontrol._core import __version__, c2d_zoh
+from fdcontrol._core import __version__
 from fdcontrol.analysis.norms import hinf_norm
 from fdcontrol.controller_file import ControllerFile, load_controller, save_controller
 from fdcontrol.runtime import Alarm, Cusum, CusumResult, DiscreteController, ObserverController
+from fdcontrol.runtime.zoh import c2d_zoh
 from fdcontrol.systems import (
     ClosedLoop,
     OpenLoopSimulation,
@@ -33,8 +34,10 @@ from fdcontrol.systems import (
 )
 
 if TYPE_CHECKING:
-    from fdcontrol.synthesis.lmi import PoleRegion
-    from fdcontrol.synthesis.synthesize import Design, SynthesisOptions, synthesize
+    from fdcontrol.synthesis.design import Design
+    from fdcontrol.synthesis.options import SynthesisOptions
+    from fdcontrol.synthesis.regions import PoleRegion
+    from fdcontrol.synthesis.synthesize import synthesize
 
 __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
     # modelling and analysis
@@ -70,9 +73,9 @@ __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
 # The synthesis pulls in cvxpy (about a second to import); load it on first use.
 _LAZY = {
     "synthesize": "fdcontrol.synthesis.synthesize",
-    "Design": "fdcontrol.synthesis.synthesize",
-    "SynthesisOptions": "fdcontrol.synthesis.synthesize",
-    "PoleRegion": "fdcontrol.synthesis.lmi",
+    "Design": "fdcontrol.synthesis.design",
+    "SynthesisOptions": "fdcontrol.synthesis.options",
+    "PoleRegion": "fdcontrol.synthesis.regions",
 }
 
 

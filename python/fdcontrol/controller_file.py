@@ -217,6 +217,18 @@ def save_controller(
     ControllerFileError
         An argument does not make a valid file (the message names the field, as the reader
         would); nothing is written then.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import fdcontrol
+    >>> from fdcontrol.systems.examples import mass_spring
+    >>> design = fdcontrol.synthesize(mass_spring())
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "controller.json"
+    >>> fdcontrol.save_controller(path, design.controller, discrete_dt=1e-3) == path
+    True
+    >>> fdcontrol.load_controller(path).discrete.dt
+    0.001
     """
     if isinstance(controller, ControllerFile):
         if (discrete_dt, method, signals, cusum, provenance) != (None, "zoh", None, None, None):
@@ -356,6 +368,17 @@ def load_controller(path: str | os.PathLike[str]) -> ControllerFile:
         reading the text), in the words of ``fdcontrol-replay``.
     OSError
         The file cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import fdcontrol
+    >>> from fdcontrol.systems.examples import mass_spring
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "k.json"
+    >>> _ = fdcontrol.synthesize(mass_spring()).save(path)
+    >>> loaded = fdcontrol.load_controller(path)
+    >>> [s.name for s in loaded.signals.r]
+    ['r_f_position']
     """
     with Path(path).open("rb") as f:
         # As fdcontrol-replay reads it: at most one byte over the budget, judged in Rust.

@@ -20,7 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fdcontrol.synthesis.synthesize import Design, synthesize
+from fdcontrol.synthesis.design import Design
+from fdcontrol.synthesis.options import SynthesisOptions
+from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol_railway.readings import LMI_OPTIONS
 from fdcontrol_railway.report import INTERNAL, Section
 
@@ -51,9 +53,9 @@ def rate_options() -> dict:
 
 
 def design_for_rate(plant, dt: float) -> Design:
-    """``synthesize(plant.discretize(dt), **rate_options())``: the runtime design for a
-    controller sampled every ``dt`` seconds (continuous ``plant``)."""
-    return synthesize(plant.discretize(dt), **rate_options())
+    """``synthesize(plant.discretize(dt), options=SynthesisOptions(**rate_options()))``: the
+    runtime design for a controller sampled every ``dt`` seconds (continuous ``plant``)."""
+    return synthesize(plant.discretize(dt), options=SynthesisOptions(**rate_options()))
 
 
 @dataclass
@@ -166,7 +168,7 @@ def rate_design_section(design: Design, seconds: float) -> RateDesignSection:
         controller_spectral_radius=float(np.max(np.abs(design.controller_poles))),
         observer_spectral_radius=float(np.max(np.abs(np.linalg.eigvals(controller.a)))),
         b_u_max_abs=float(np.max(np.abs(controller.b_u))),
-        cond_i_minus_xy=design.reconstruction.cond_i_minus_xy,
+        cond_i_minus_xy=design.diagnostics.reconstruction.cond_i_minus_xy,
         seconds=seconds,
         design=design,
     )

@@ -108,16 +108,13 @@ LMI_OPTIONS = {"method": "lmi", "backend": "cvxpy", "backoff": 0.01}
 def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> GammaRow:
     """Synthesise and certify one reading by :data:`LMI_OPTIONS` (overridden by ``options``);
     a failed synthesis becomes a row with ``error``."""
+    from fdcontrol.synthesis.options import SynthesisOptions
     from fdcontrol.synthesis.synthesize import synthesize
 
     t0 = time.perf_counter()
+    settings = {**LMI_OPTIONS, "strictly_proper": reading.strictly_proper, "solver": solver}
     try:
-        d = synthesize(
-            reading.plant(),
-            strictly_proper=reading.strictly_proper,
-            solver=solver,
-            **{**LMI_OPTIONS, **options},
-        )
+        d = synthesize(reading.plant(), options=SynthesisOptions(**{**settings, **options}))
     except SynthesisError as exc:
         return GammaRow(
             reading.label,
@@ -148,8 +145,8 @@ def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> Gamma
         hinf_e=c.hinf_e,
         controller_fastest_mode=d.fastest_mode,
         closed_loop_max_real_pole=c.max_real_part,
-        shifted_fastest_mode=d.shifted_controller.fastest_mode(),
-        loop_shift_margin=d.loop_shift_margin,
+        shifted_fastest_mode=d.diagnostics.shifted_controller.fastest_mode(),
+        loop_shift_margin=d.diagnostics.loop_shift_margin,
         solver=solver,
         seconds=time.perf_counter() - t0,
     )

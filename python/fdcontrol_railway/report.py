@@ -22,7 +22,7 @@ from fdcontrol_railway.readings import GammaRow, markdown_table
 if TYPE_CHECKING:
     import numpy as np
 
-    from fdcontrol.synthesis.synthesize import Design
+    from fdcontrol.synthesis.design import Design
     from fdcontrol.systems.plant import Plant
     from fdcontrol.systems.simulation import OpenLoopSimulation, Simulation
 

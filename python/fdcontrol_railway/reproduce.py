@@ -59,11 +59,11 @@ import numpy as np
 
 from fdcontrol._core import __version__
 from fdcontrol.analysis.sampled_loop import SAMPLES_RULE, choose_sample_time
-from fdcontrol.detection.rules import arl0_two_sided, correlation_time, threshold_for_arl0
 from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.systems import faults
 from fdcontrol.systems.simulation import time_rms
 from fdcontrol_railway import figures, track
+from fdcontrol_railway.paper_detection import detection_step
 from fdcontrol_railway.rate_design import (
     ALPHA,
     RHO,
@@ -74,11 +74,9 @@ from fdcontrol_railway.rate_design import (
 )
 from fdcontrol_railway.readings import LMI_OPTIONS, PAPER_GAMMA0, READINGS, gamma_table
 from fdcontrol_railway.report import (
-    Alarm,
     DesignSection,
     DetectionSection,
     FaultStep,
-    FirstAlarm,
     GammaSection,
     OutputsSection,
     PlantsSection,
@@ -107,16 +105,6 @@ __all__ = [
     "reproduce",
 ]
 
-#: Smallest deflection-sensor fault the CUSUM is tuned to detect (m): 1 cm, about the RMS
-#: suspension deflection of the passive vehicle, 1 % of the paper's unit faults.
-MIN_FAULT = 0.01
-#: False-alarm target: mean time between false alarms of each residual channel (s).
-FALSE_ALARM_SECONDS = 3600.0
-#: Smallest threshold used (units of sigma): where Siegmund's ARL at h = H_FLOOR already
-#: exceeds the target, h = H_FLOOR.
-H_FLOOR = 1.0
-#: The textbook drift (units of sigma), run for comparison on the fault-free residual.
-TEXTBOOK_K = 0.5
 #: Residual tracking is judged from this long after each fault event (s).
 SETTLING = 0.1
 #: How to get the replay binary, for the warning and the report.
@@ -414,6 +402,7 @@ def gamma_step(
     plants: PlantsSection, all_readings: bool, progress: Callable[[str], None]
 ) -> GammaSection:
     """Step 2: γ of each reading of the print (or the literal one only) and of the vehicle."""
+    from fdcontrol.synthesis.options import SynthesisOptions
     from fdcontrol.synthesis.synthesize import synthesize
 
     def row_done(index: int, count: int, row) -> None:
@@ -421,7 +410,7 @@ def gamma_step(
         progress(f"    reading {index}/{count} {row.reading}: {verdict} ({row.seconds:.1f} s)")
 
     rows = gamma_table(READINGS if all_readings else READINGS[:1], on_row=row_done)
-    vehicle = synthesize(plants.vehicle, **LMI_OPTIONS)
+    vehicle = synthesize(plants.vehicle, options=SynthesisOptions(**LMI_OPTIONS))
     literal = rows[0]
     progress(
         f"    literal reading: γ_min = {literal.gamma_min:.4g}, certified γ = "
@@ -438,9 +427,10 @@ def gamma_step(
 
 def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> DesignSection:
     """Step 3: the runtime design, poles in ``Re λ <= -ALPHA``, ``|λ| <= RHO``."""
+    from fdcontrol.synthesis.options import SynthesisOptions
     from fdcontrol.synthesis.synthesize import synthesize
 
-    design = synthesize(plants.plant, **RUNTIME_OPTIONS)
+    design = synthesize(plants.plant, options=SynthesisOptions(**RUNTIME_OPTIONS))
     controller, cert = design.controller, design.certificate
     progress("    " + design.summary().replace("\n", "\n    "))
     return DesignSection(
@@ -459,12 +449,12 @@ def design_step(plants: PlantsSection, progress: Callable[[str], None]) -> Desig
         controller_max_real_pole=float(np.max(controller.poles().real)),
         observer_max_real_pole=float(np.max(np.linalg.eigvals(controller.a).real)),
         b_u_max_abs=float(np.max(np.abs(controller.b_u))),
-        shifted_fastest_mode=design.shifted_controller.fastest_mode(),
-        loop_shift_margin=design.loop_shift_margin,
-        cond_i_minus_xy=design.reconstruction.cond_i_minus_xy,
+        shifted_fastest_mode=design.diagnostics.shifted_controller.fastest_mode(),
+        loop_shift_margin=design.diagnostics.loop_shift_margin,
+        cond_i_minus_xy=design.diagnostics.reconstruction.cond_i_minus_xy,
         solver=design.options.solver,
-        status=design.status,
-        seconds=design.timings["total"],
+        status=design.diagnostics.status,
+        seconds=design.diagnostics.timings["total"],
         design=design,
     )
 
@@ -568,108 +558,7 @@ def tracking_section(sim: SimulationSection) -> TrackingSection:
     return TrackingSection(settling=SETTLING, intervals=intervals)
 
 
-def _threshold(k: float, arl0: float) -> float:
-    """``h`` for the false-alarm target, or :data:`H_FLOOR` when ``h = H_FLOOR`` meets it."""
-    if arl0_two_sided(k, H_FLOOR) >= arl0:
-        return H_FLOOR
-    return threshold_for_arl0(k, arl0)
-
-
-def _alarms(r: np.ndarray, dt: float, mu0, sigma, k, h) -> list[Alarm]:
-    """The runtime's CUSUM on residual ``r`` without reset: one alarm per upward crossing."""
-    from fdcontrol.runtime import Cusum
-
-    cusum = Cusum(k=list(k), h=list(h), mu0=list(mu0), sigma=list(sigma), reset=False)
-    return [
-        Alarm(
-            channel=a.channel,
-            direction=a.direction,
-            sample=a.sample,
-            time=a.sample * dt,
-            onset_time=None if a.onset is None else a.onset * dt,
-        )
-        for a in cusum.run(r).alarms
-    ]
-
-
-def _first_alarms(alarms: list[Alarm]) -> dict[str, FirstAlarm | None]:
-    """The first alarm on each fault's channel at or after its onset."""
-    first: dict[str, FirstAlarm | None] = {}
-    for event, channel, time_s, magnitude in (
-        ("f3", 0, faults.PAPER_F3_TIME, faults.PAPER_F3_MAGNITUDE),
-        ("f4", 1, faults.PAPER_F4_TIME, faults.PAPER_F4_MAGNITUDE),
-    ):
-        hits = [a for a in alarms if a.channel == channel and a.time >= time_s]
-        first[event] = (
-            FirstAlarm(
-                channel=channel,
-                direction=hits[0].direction,
-                expected_direction="up" if magnitude > 0 else "down",
-                alarm_time=hits[0].time,
-                delay=hits[0].time - time_s,
-            )
-            if hits
-            else None
-        )
-    return first
-
-
-def detection_step(sim: SimulationSection) -> DetectionSection:
-    """Step 5: per-sample CUSUM on each residual (the runtime's, so a replay gives the same
-    alarms).
-
-    ``mu0``, ``sigma`` per channel from the independent calibration run; drift
-    ``k = MIN_FAULT / (2 sigma)`` (the classical choice for detecting a mean shift of
-    ``MIN_FAULT``); ``h`` from the false-alarm target by Siegmund's approximation, floored
-    at :data:`H_FLOOR` (used where that threshold already meets the target).
-    """
-    from fdcontrol.runtime import Cusum
-
-    r_cal, dt = sim.calib.r, sim.dt
-    mu0 = r_cal.mean(axis=0)
-    sigma = r_cal.std(axis=0, ddof=1)
-    k = MIN_FAULT / (2.0 * sigma)
-    arl0 = FALSE_ALARM_SECONDS / dt
-    h = np.array([_threshold(ki, arl0) for ki in k])
-    clean_alarms = _alarms(sim.clean.r, dt, mu0, sigma, k, h)
-    faulty_alarms = _alarms(sim.faulty.r, dt, mu0, sigma, k, h)
-    # The textbook tuning (k = 0.5, h from the same target assuming independent samples) on
-    # the same fault-free run, to show what the residual's correlation does to it.
-    h_textbook = threshold_for_arl0(TEXTBOOK_K, arl0)
-    textbook = Cusum(k=TEXTBOOK_K, h=h_textbook, mu0=list(mu0), sigma=list(sigma), reset=True)
-    wrong_channel = [
-        a
-        for a in faulty_alarms
-        if (a.channel == 0 and a.time < faults.PAPER_F3_TIME)
-        or (a.channel == 1 and a.time < faults.PAPER_F4_TIME)
-    ]
-    return DetectionSection(
-        min_fault=MIN_FAULT,
-        false_alarm_target_seconds=FALSE_ALARM_SECONDS,
-        arl0_samples=arl0,
-        h_floor=H_FLOOR,
-        mu0=[float(v) for v in mu0],
-        sigma=[float(v) for v in sigma],
-        k=[float(v) for v in k],
-        h=[float(v) for v in h],
-        correlation_time_seconds=correlation_time(r_cal) * dt,
-        dt=dt,
-        textbook_k=TEXTBOOK_K,
-        textbook_h=h_textbook,
-        textbook_false_alarms_fault_free=len(textbook.run(sim.clean.r).alarms),
-        false_alarms_fault_free=len(clean_alarms),
-        alarms_before_first_fault=sum(a.time < faults.PAPER_F3_TIME for a in faulty_alarms),
-        alarms_before_own_fault=len(wrong_channel),
-        first_alarm_after=_first_alarms(faulty_alarms),
-        alarm_count_faulty=len(faulty_alarms),
-        alarms_faulty_first=faulty_alarms[:20],
-        alarms=faulty_alarms,
-    )
-
-
 # --------------------------------------------------------------------------- steps 6-7
-
-
 def _save_csv(path: Path, columns: list[np.ndarray], header: list[str]) -> Path:
     np.savetxt(
         path,

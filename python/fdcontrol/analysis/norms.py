@@ -126,6 +126,14 @@ def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
     -------
     float
         The norm, or ``inf`` when ``A`` has an eigenvalue with ``Re λ >= 0``.
+
+    Examples
+    --------
+    The first-order lag ``1/(s + 2)`` has H∞ norm ``1/2`` (at ω = 0):
+
+    >>> from fdcontrol import hinf_norm
+    >>> round(hinf_norm([[-2.0]], [[1.0]], [[1.0]], [[0.0]]), 6)
+    0.5
     """
     return hinf_peak(A, B, C, D, rtol=rtol).norm
 

@@ -17,16 +17,13 @@ Time in seconds, sample ``k`` at ``t_k = k dt``; ``u[k]`` and ``y[k]`` are held 
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import numpy.typing as npt
-import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array, as_matrix, matrix_dims
-from fdcontrol._statespace import controller_signals, save_mat, to_control
 from fdcontrol.errors import ParameterError
+from fdcontrol.runtime.controller import Controller
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 _METHODS = _core.METHODS
@@ -48,7 +45,7 @@ def _matrix_property(name: str, doc: str) -> property:
     return property(lambda self: self._matrices[name], doc=doc)
 
 
-class DiscreteController:
+class DiscreteController(Controller, domain="discrete"):
     """The observer-controller of eq. (4) sampled every ``dt`` seconds, run by the Rust core.
 
     Usually obtained from :meth:`fdcontrol.ObserverController.discretize`; this constructor
@@ -210,20 +207,6 @@ class DiscreteController:
         """The eight discrete matrices by name, in the order ``a, b_u, ..., d_ry``."""
         return dict(self._matrices)
 
-    def io_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C, D)`` of the controller as a discrete system from ``y`` to ``[u; r]``.
-
-        Eliminating ``u[k]``: ``A = Â_d + B̂u_d Ĉ``, ``B = B̂y_d + B̂u_d D̂``,
-        ``C = [Ĉ; Ĉr + D̂ru Ĉ]``, ``D = [D̂; D̂ry + D̂ru D̂]``, as
-        :meth:`fdcontrol.ObserverController.io_matrices` does in continuous time.
-        """
-        m = self._matrices
-        a = m["a"] + m["b_u"] @ m["c"]
-        b = m["b_y"] + m["b_u"] @ m["d"]
-        c = np.vstack([m["c"], m["c_r"] + m["d_ru"] @ m["c"]])
-        d = np.vstack([m["d"], m["d_ry"] + m["d_ru"] @ m["d"]])
-        return a, b, c, d
-
     def poles(self) -> np.ndarray:
         """Poles (``z``-plane, dimensionless) of the controller from ``y`` to ``[u; r]``:
         eig(Â_d + B̂u_d Ĉ), the ``A`` of :meth:`io_matrices`."""
@@ -242,28 +225,6 @@ class DiscreteController:
         :meth:`fdcontrol.ObserverController.fastest_mode`."""
         s = self.equivalent_poles()
         return float(np.max(np.abs(s))) if s.size else 0.0
-
-    def to_scipy(self) -> scipy.signal.StateSpace:
-        """The controller as a discrete ``scipy.signal.StateSpace`` (``dt`` seconds) from ``y``
-        to ``[u; r]`` (see :meth:`io_matrices`)."""
-        return scipy.signal.StateSpace(*self.io_matrices(), dt=self.dt)
-
-    def to_control(self, plant: object = None):
-        """The controller as a discrete ``control.StateSpace`` from ``y`` to ``[u; r]`` (see
-        :meth:`io_matrices`), python-control's (the ``control`` extra).
-
-        With the ``plant`` it was designed for, the signals take its names (``y``, ``u`` and
-        ``r_<fault>``); else ``y1..``, ``u1..``, ``r1..``. States are ``xhat1..``.
-        """
-        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
-        return to_control(self.io_matrices(), self.dt, signals, "discrete controller")
-
-    def save_mat(self, path: str | Path, plant: object = None) -> Path:
-        """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
-        (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is dt
-        (see :func:`fdcontrol._statespace.save_mat`)."""
-        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
-        return save_mat(path, self.io_matrices(), self.dt, signals, "discrete controller")
 
     def __repr__(self) -> str:
         method = "" if self._method is None else f", method={self._method!r}"

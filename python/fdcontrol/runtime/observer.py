@@ -13,21 +13,19 @@ Matrices are named ``a, b_u, b_y, c, d, c_r, d_ru, d_ry``; time is in seconds, a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, matrix_dims
-from fdcontrol._statespace import controller_signals, save_mat, to_control
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import CONTROLLER_DIMS, DiscreteController
 
 _MATRIX_NAMES = _core.CONTROLLER_MATRIX_NAMES
 
 
 @dataclass(frozen=True, eq=False)
-class ObserverController:
+class ObserverController(Controller, domain="continuous"):
     """Continuous-time observer-controller of eq. (4), with residual output ``r``.
 
     Parameters
@@ -86,19 +84,10 @@ class ObserverController:
         """A new controller with some matrices replaced (validated again)."""
         return ObserverController(**{**self.matrices(), **changes})
 
-    def io_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A_k, B_k, C_k, D_k)`` of the controller as a system from ``y`` to ``[u; r]``.
-
-        Eliminating the internal ``u`` from eq. (4): ``A_k = Â + B̂u Ĉ``,
-        ``B_k = B̂y + B̂u D̂``, ``C_k = [Ĉ; Ĉr + D̂ru Ĉ]``, ``D_k = [D̂; D̂ry + D̂ru D̂]``.
-        These are the ``Ā, B̄y, C̄r, D̄ry`` of Lemmas 3.1-3.2, on which alone the closed loop
-        depends.
-        """
-        a_k = self.a + self.b_u @ self.c
-        b_k = self.b_y + self.b_u @ self.d
-        c_k = np.vstack([self.c, self.c_r + self.d_ru @ self.c])
-        d_k = np.vstack([self.d, self.d_ry + self.d_ru @ self.d])
-        return a_k, b_k, c_k, d_k
+    @property
+    def dt(self) -> None:
+        """``None``: a continuous-time controller (rad/s, 1/s)."""
+        return None
 
     def poles(self) -> np.ndarray:
         """Poles (rad/s) of the controller as a system from ``y`` to ``[u; r]``: eig(Â + B̂u Ĉ)."""
@@ -108,27 +97,6 @@ class ObserverController:
         """Largest pole magnitude ``max |λ|`` of the controller, in rad/s (0 for a static gain)."""
         poles = self.poles()
         return float(np.max(np.abs(poles))) if poles.size else 0.0
-
-    def to_scipy(self) -> scipy.signal.StateSpace:
-        """The controller as a continuous ``scipy.signal.StateSpace`` from ``y`` to ``[u; r]``."""
-        return scipy.signal.StateSpace(*self.io_matrices())
-
-    def to_control(self, plant: object = None):
-        """The controller as a continuous ``control.StateSpace`` from ``y`` to ``[u; r]`` (see
-        :meth:`io_matrices`), python-control's (the ``control`` extra).
-
-        With the ``plant`` it was designed for, the signals take its names (``y``, ``u`` and
-        ``r_<fault>``); else ``y1..``, ``u1..``, ``r1..``. States are ``xhat1..``.
-        """
-        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
-        return to_control(self.io_matrices(), None, signals, "controller")
-
-    def save_mat(self, path: str | Path, plant: object = None) -> Path:
-        """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
-        (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is 0
-        (see :func:`fdcontrol._statespace.save_mat`)."""
-        signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
-        return save_mat(path, self.io_matrices(), None, signals, "controller")
 
     def discretize(self, dt: float, method: str = "zoh") -> DiscreteController:
         """The sampled runtime of this controller at sample time ``dt`` seconds.

@@ -13,13 +13,15 @@ The LMI modules import cvxpy (about a second); they load on first use.
 
 import importlib
 
-__all__ = ["Design", "PoleRegion", "SynthesisOptions", "synthesize"]
+__all__ = ["Design", "Diagnostics", "PoleRegion", "Problem", "SynthesisOptions", "synthesize"]
 
 _LAZY = {
-    "Design": "fdcontrol.synthesis.synthesize",
-    "SynthesisOptions": "fdcontrol.synthesis.synthesize",
+    "Design": "fdcontrol.synthesis.design",
+    "Diagnostics": "fdcontrol.synthesis.design",
+    "Problem": "fdcontrol.synthesis.problem",
+    "SynthesisOptions": "fdcontrol.synthesis.options",
     "synthesize": "fdcontrol.synthesis.synthesize",
-    "PoleRegion": "fdcontrol.synthesis.lmi",
+    "PoleRegion": "fdcontrol.synthesis.regions",
 }
 
 

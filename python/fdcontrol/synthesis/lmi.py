@@ -17,9 +17,10 @@ LMI ``L ⊗ 𝒳 + M ⊗ 𝒜 + Mᵀ ⊗ 𝒜ᵀ < 0`` in the same variables, wi
 
 Strict inequalities are imposed with a margin: ``F(x) <= -margin·I`` and ``𝒳 >= margin·I``.
 
-An :class:`LmiPlant` with ``dt`` set holds the delta form of a discrete plant, and (12) is then
-replaced by its discrete-time analogue and the pole region by a disc
-(:mod:`fdcontrol.synthesis.time_base`).
+The data are a :class:`~fdcontrol.synthesis.problem.Problem` of the form (9) (its properties
+``A, B, Bd, Bf, C, Dd, Df, Cz, Dz, Dzd, dzf``); for a problem in delta form
+(``form="delta"``) (12) is replaced by its discrete-time analogue and the pole region by a
+disc (:mod:`fdcontrol.synthesis.time_base`).
 
 :func:`solve_lmi12` is six steps, each a function: :func:`lmi12_variables` (the variables of
 Lemma 3.1), :func:`lmi12_blocks` (``𝒜, ℬ, 𝒞, 𝒟, 𝒳``), :func:`lmi12_constraints` (LMI (12)),
@@ -38,148 +39,9 @@ import numpy as np
 
 from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
 from fdcontrol.synthesis import time_base as discrete
-
-
-@dataclass(frozen=True)
-class LmiPlant:
-    """A plant (1)-(3) with ``D = 0``, in the (scaled) coordinates the LMI is solved in.
-
-    ``dt`` (s) set: the delta form of a discrete plant
-    (:func:`fdcontrol.synthesis.time_base.lmi_view`), whose LMI is the discrete analogue of (12).
-    ``tustin`` (s) set: the Tustin form of a discrete plant (a continuous problem,
-    :func:`fdcontrol.synthesis.time_base.tustin_view`), with its ``f → z`` feedthrough ``Dzf``
-    (``None``: zero, as in eq. (2)) and the ``u → y`` feedthrough ``D_shift`` (scaled) that the
-    loop shift left out and the reconstruction puts back.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    Bd: np.ndarray
-    Bf: np.ndarray
-    C: np.ndarray
-    Dd: np.ndarray
-    Df: np.ndarray
-    Cz: np.ndarray
-    Dz: np.ndarray
-    Dzd: np.ndarray
-    dt: float | None = None
-    Dzf: np.ndarray | None = None
-    tustin: float | None = None
-    D_shift: np.ndarray | None = None
-
-    @property
-    def dzf(self) -> np.ndarray:
-        """``Dzf`` (nz x nf), zeros when not set."""
-        return np.zeros((self.Cz.shape[0], self.Bf.shape[1])) if self.Dzf is None else self.Dzf
-
-
-@dataclass(frozen=True)
-class GeneralizedPlant:
-    """The integrated problem T_inf (9) as a standard output-feedback plant (``D22 = 0``).
-
-    Inputs ``[w; v]`` with ``w = [d; f]`` (``m1 = nd + nf``) and ``v = [u; r]``
-    (``m2 = nu + nf``); outputs ``[z; e]`` (``p1 = nz + nf``) and ``y`` (``p2 = ny``).
-    """
-
-    A: np.ndarray
-    B1: np.ndarray
-    B2: np.ndarray
-    C1: np.ndarray
-    C2: np.ndarray
-    D11: np.ndarray
-    D12: np.ndarray
-    D21: np.ndarray
-
-    @property
-    def dims(self) -> tuple[int, int, int, int, int]:
-        """``(n, m1, m2, p1, p2)``."""
-        return (
-            self.A.shape[0],
-            self.B1.shape[1],
-            self.B2.shape[1],
-            self.C1.shape[0],
-            self.C2.shape[0],
-        )
-
-
-def generalized_plant(p: LmiPlant) -> GeneralizedPlant:
-    """The integrated problem of ``p`` (``D = 0``) as a standard plant: ``B1 = [Bd Bf]``,
-    ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``C2 = C``, ``D11 = [[Dzd, Dzf], [0, -I]]``,
-    ``D12 = [[Dz, 0], [0, I]]``, ``D21 = [Dd Df]`` (``e = r - f``)."""
-    n, nu = p.B.shape
-    nf, nz = p.Bf.shape[1], p.Cz.shape[0]
-    nd = p.Bd.shape[1]
-    return GeneralizedPlant(
-        A=np.asarray(p.A, dtype=float),
-        B1=np.hstack([p.Bd, p.Bf]),
-        B2=np.hstack([p.B, np.zeros((n, nf))]),
-        C1=np.vstack([p.Cz, np.zeros((nf, n))]),
-        C2=np.asarray(p.C, dtype=float),
-        D11=np.block([[p.Dzd, p.dzf], [np.zeros((nf, nd)), -np.eye(nf)]]),
-        D12=np.block([[p.Dz, np.zeros((nz, nf))], [np.zeros((nf, nu)), np.eye(nf)]]),
-        D21=np.hstack([p.Dd, p.Df]),
-    )
-
-
-@dataclass(frozen=True)
-class PoleRegion:
-    """Closed-loop pole region, the intersection of the regions whose parameter is set.
-
-    Attributes
-    ----------
-    alpha
-        Minimum decay rate (1/s): ``Re λ <= -alpha``.
-    rho
-        Maximum pole magnitude (rad/s): ``|λ| <= rho``.
-    min_damping
-        Minimum damping ratio ``ζ`` in (0, 1]: ``|Im λ| <= tan(acos ζ) |Re λ|``, ``Re λ < 0``.
-    radius
-        Discrete time only: ``|z| <= radius`` (in (0, 1]); with ``alpha`` the disc of radius
-        ``min(radius, e^{-alpha dt})``.
-    discs
-        Continuous time: discs ``(β, R)``, ``|λ + β + R| <= R`` (radius ``R``, rightmost point
-        ``-β``): the discrete regions in the Tustin form
-        (:func:`fdcontrol.synthesis.time_base.tustin_discs`).
-    """
-
-    alpha: float | None = None
-    rho: float | None = None
-    min_damping: float | None = None
-    radius: float | None = None
-    discs: tuple[tuple[float, float], ...] = ()
-
-    def is_empty_constraint(self) -> bool:
-        """True when no region is requested."""
-        return (
-            self.alpha is None
-            and self.rho is None
-            and self.min_damping is None
-            and self.radius is None
-            and not self.discs
-        )
-
-
-@dataclass(frozen=True)
-class LmiSolution:
-    """Variables of (12) at the solution, with solver information.
-
-    ``A_t, By_t, C_t, Cr_t`` are the paper's ``Ã, B̃y, C̃, C̃r``; ``D_hat`` is ``D̂`` and
-    ``Dry_t`` is ``D̃ry`` (= ``D̂ry + D̂ru D̂``).
-    """
-
-    X: np.ndarray
-    Y: np.ndarray
-    A_t: np.ndarray
-    By_t: np.ndarray
-    C_t: np.ndarray
-    Cr_t: np.ndarray
-    D_hat: np.ndarray
-    Dry_t: np.ndarray
-    gamma: float
-    status: str
-    iterations: int
-    setup_seconds: float
-    solve_seconds: float
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.regions import PoleRegion, disc_radius
+from fdcontrol.synthesis.solution import LmiSolution
 
 
 @dataclass(frozen=True)
@@ -217,7 +79,7 @@ def _sym(m):
 
 
 def lmi12_variables(
-    p: LmiPlant, gamma: float | None = None, strictly_proper: bool = False
+    p: Problem, gamma: float | None = None, strictly_proper: bool = False
 ) -> Lmi12Variables:
     """Step 1: the variables of Lemma 3.1 for the plant ``p`` (``X, Y`` are n x n, symmetric).
 
@@ -239,7 +101,7 @@ def lmi12_variables(
     )
 
 
-def lmi12_blocks(p: LmiPlant, v: Lmi12Variables) -> Lmi12Blocks:
+def lmi12_blocks(p: Problem, v: Lmi12Variables) -> Lmi12Blocks:
     """Step 2: the blocks ``𝒜, ℬ, 𝒞, 𝒟`` of (12) (see the module docstring), affine in ``v``."""
     n, nf = p.A.shape[0], p.Bf.shape[1]
     X, Y, D_hat, ident = v.X, v.Y, v.D_hat, np.eye(n)
@@ -312,7 +174,7 @@ def region_constraints(
     a_blk, x_blk = blocks.a, blocks.x
     size = x_blk.shape[0]
     out = []
-    radius = None if dt is None else discrete.disc_radius(region.alpha, region.radius, dt)
+    radius = None if dt is None else disc_radius(region.alpha, region.radius, dt)
     if radius is not None:
         rows = discrete.disc_blocks(a_blk, x_blk, radius, dt)
         out.append(_sym(cp.bmat(rows)) >> margin * np.eye(2 * size))
@@ -424,7 +286,7 @@ def lmi12_solution(
 
 
 def solve_lmi12(
-    p: LmiPlant,
+    p: Problem,
     *,
     gamma: float | None = None,
     region: PoleRegion | None = None,
@@ -466,8 +328,8 @@ def solve_lmi12(
     t0 = time.perf_counter()
     v = lmi12_variables(p, gamma, strictly_proper)
     blocks = lmi12_blocks(p, v)
-    constraints = lmi12_constraints(blocks, v.g, margin, p.dt)
-    constraints += region_constraints(region, blocks, margin, p.dt)
+    constraints = lmi12_constraints(blocks, v.g, margin, p.delta_dt)
+    constraints += region_constraints(region, blocks, margin, p.delta_dt)
     objective, extra = lmi12_objective(v, gamma, xy_bound, separation)
     problem = cp.Problem(objective, constraints + extra)
     status, solve_seconds, iterations = solve_problem(problem, v, gamma, solver, solver_options)

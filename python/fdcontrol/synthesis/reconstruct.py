@@ -13,23 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdcontrol.errors import SynthesisError
-from fdcontrol.synthesis.lmi import LmiPlant, LmiSolution
-
-
-@dataclass(frozen=True)
-class IoController:
-    """Controller from ``y`` to ``[u; r]`` as the closed loop sees it (Lemma 3.2).
-
-    ``a = Ā = Â + B̂u Ĉ``, ``b_y = B̄y = B̂y + B̂u D̂``, ``c = Ĉ``, ``d = D̂``,
-    ``c_r = C̄r = Ĉr + D̂ru Ĉ``, ``d_ry = D̄ry = D̂ry + D̂ru D̂``.
-    """
-
-    a: np.ndarray
-    b_y: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-    c_r: np.ndarray
-    d_ry: np.ndarray
+from fdcontrol.runtime.controller import Controller, io_controller
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.solution import LmiSolution
 
 
 @dataclass(frozen=True)
@@ -64,8 +50,10 @@ def factor_i_minus_xy(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndar
     return u * root, vt.T * root, s
 
 
-def reconstruct(p: LmiPlant, sol: LmiSolution) -> tuple[IoController, ReconstructionReport]:
-    """Controller (13) for the plant ``p`` (``D = 0``) from the LMI solution ``sol``.
+def reconstruct(p: Problem, sol: LmiSolution) -> tuple[Controller, ReconstructionReport]:
+    """Controller (13) for the problem ``p`` (``D22 = 0``) from the LMI solution ``sol``, from
+    ``y`` to ``[u; r]`` with the free gains zero
+    (:func:`~fdcontrol.runtime.controller.io_controller`).
 
     ``Ĉ = (C̃ - D̂ C X) M⁻ᵀ``, ``C̄r = (C̃r - D̃ry C X) M⁻ᵀ``, ``B̄y = N⁻¹ (B̃y - Y B D̂)``,
     ``Ā = N⁻¹ (Ã - Y A X - Y B D̂ C X - N B̄y C X - Y B Ĉ Mᵀ) M⁻ᵀ``, with ``M``, ``N`` from
@@ -98,4 +86,4 @@ def reconstruct(p: LmiPlant, sol: LmiSolution) -> tuple[IoController, Reconstruc
         cond_m=float(np.linalg.cond(M)),
         cond_n=float(np.linalg.cond(N)),
     )
-    return IoController(a=a, b_y=b_y, c=c, d=D_hat, c_r=c_r, d_ry=Dry), report
+    return io_controller(a=a, b_y=b_y, c=c, d=D_hat, c_r=c_r, d_ry=Dry), report

@@ -26,8 +26,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from fdcontrol.errors import InfeasibleError, SynthesisError
-from fdcontrol.synthesis import conic, lmi
-from fdcontrol.synthesis.lmi import LmiPlant, LmiSolution
+from fdcontrol.synthesis import conic
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.regions import PoleRegion
+from fdcontrol.synthesis.solution import LmiSolution
 
 #: Clarabel settings of recovery step 2 (looser optimality and feasibility tolerances, more
 #: iterations and a stronger static regularisation of the KKT system).
@@ -78,7 +80,7 @@ class SolveRequest:
     """What one solve asks for: the keywords of ``solve_lmi12`` common to both formulations."""
 
     gamma: float | None = None
-    region: lmi.PoleRegion | None = None
+    region: PoleRegion | None = None
     strictly_proper: bool = False
     margin: float = 1e-7
     xy_bound: bool = False
@@ -102,6 +104,8 @@ def _formulation(backend: str, solver: str, solver_options: dict | None):
         return "conic Clarabel", lambda p, r: conic.solve_lmi12(
             p, **r.keywords(), solver=solver, solver_options=solver_options
         )
+    from fdcontrol.synthesis import lmi  # cvxpy: imported only when this formulation runs
+
     return f"cvxpy {solver}", lambda p, r: lmi.solve_lmi12(
         p, **r.keywords(), solver=solver, solver_options=solver_options
     )
@@ -134,7 +138,7 @@ def _try(
 
 
 def solve(
-    p: LmiPlant,
+    p: Problem,
     request: SolveRequest,
     *,
     step: str,
@@ -187,6 +191,15 @@ def _sequence(p, request, backend, solver, solver_options, attempts, step):
         yield f"{RECOVERY[4]}: cvxpy SCS", lambda: run_scs(p, request)
 
 
+def attempts_error(what: str, attempts: list[Attempt], kind=SynthesisError) -> SynthesisError:
+    """``kind`` (a :class:`SynthesisError` class) saying ``what``, listing every attempt (also
+    kept as its ``attempts`` attribute)."""
+    lines = "\n  ".join(a.line() for a in attempts)
+    err = kind(f"{what}; attempts:\n  {lines}")
+    err.attempts = tuple(attempts)
+    return err
+
+
 def _confirmed_infeasible(tried: list[Attempt]) -> bool:
     """Two different formulations reported infeasibility."""
     formulations = {a.method.split(": ", 1)[-1] for a in tried if a.outcome == "infeasible"}
@@ -207,9 +220,9 @@ def _error(kind, step: str, request: SolveRequest, tried: list[Attempt]):
 
 
 def bisect(
-    p: LmiPlant,
+    p: Problem,
     request: SolveRequest,
-    run: Callable[[LmiPlant, SolveRequest], LmiSolution],
+    run: Callable[[Problem, SolveRequest], LmiSolution],
 ) -> LmiSolution:
     """The smallest feasible γ of (12) to :data:`BISECTION_RTOL`, by fixed-γ solves.
 

@@ -7,11 +7,12 @@ standard H∞ output-feedback problem with exogenous input ``w = [d; f]``, regul
 * ``B1 = [Bd Bf]``, ``B2 = [B 0]``, ``C1 = [Cz; 0]``, ``C2 = C``,
 * ``D11 = [[Dzd, 0], [0, -I]]``, ``D12 = [[Dz, 0], [0, I]]``, ``D21 = [Dd Df]``, ``D22 = 0``.
 
-``D22 = [D 0]`` is zero because the input is an :class:`~fdcontrol.synthesis.lmi.LmiPlant`, the
-plant with ``D = 0``, exactly what the LMI path takes: for ``D != 0`` the caller designs for the
-loop-shifted measurement ``y₀ = y - D u`` and maps the controller back,
-``u = (I + D̂₀ D)⁻¹ (Ĉ₀ x̂ + D̂₀ y)`` (step 6 of :mod:`fdcontrol.synthesis.synthesize`). The loop
-shift does not change T_inf, so γ is the same.
+``D22 = [D 0]`` is zero because the input is a :class:`~fdcontrol.synthesis.problem.Problem`
+after the loop shift (:class:`~fdcontrol.synthesis.transforms.LoopShift`), exactly what the LMI
+path takes: for ``D != 0`` the caller designs for the loop-shifted measurement ``y₀ = y - D u``
+and maps the controller back. The loop shift does not change T_inf, so γ is the same. Any
+partitioned problem with ``D22 = 0`` works (a weighted plant too): the controls ``v`` are the
+problem's ``B2`` columns, the first ``nu`` of them ``u``.
 
 The problem is *regular* (:func:`is_regular`) when ``D12`` has full column rank (``Dz`` does),
 ``D21`` full row rank (``[Dd Df]`` does), neither ``[A - jωI, B2; C1, D12]`` loses column rank
@@ -21,7 +22,7 @@ has rank ``nf < ny``; it needs the LMI path (or sensor noise in ``Dd``).
 
 The steps, each a function:
 
-1. :func:`~fdcontrol.synthesis.lmi.generalized_plant`: the matrices above.
+1. :meth:`~fdcontrol.synthesis.problem.Problem.from_plant`: the matrices above.
 2. :func:`normalize`: a diagonal (power-of-two) balancing of the states, then unitary
    rotations of ``w`` and ``[z; e]`` and non-singular changes of ``[u; r]`` and ``y`` with
    ``D12 → [0; I]`` and ``D21 → [0 I]`` (SVDs). None changes the H∞ norm of the closed loop.
@@ -36,7 +37,7 @@ The steps, each a function:
    ``γ = (1 + backoff) γ_opt``, mapped back through the normalisations of step 2.
 
 :func:`solve_riccati` runs them all and returns a :class:`RiccatiSolution` whose ``controller``
-is the :class:`~fdcontrol.synthesis.reconstruct.IoController` the LMI path also produces.
+is a controller from ``y`` to ``[u; r]`` with zero free gains, as the LMI path also produces.
 
 Why the back-off: at ``γ_opt`` one of (ii)-(iv) is active. When (iv) is, ``I - γ⁻² Y∞ X∞`` is
 singular and ``Z∞ = (I - γ⁻² Y∞ X∞)⁻¹`` in the controller blows up; when (ii) or (iii) is, the
@@ -58,8 +59,8 @@ import numpy as np
 import scipy.linalg
 
 from fdcontrol.errors import ParameterError, SynthesisError
-from fdcontrol.synthesis.lmi import GeneralizedPlant, LmiPlant, generalized_plant
-from fdcontrol.synthesis.reconstruct import IoController
+from fdcontrol.runtime.controller import Controller, io_controller
+from fdcontrol.synthesis.problem import Problem
 from fdcontrol.systems.plant import Plant
 
 #: Numerical rank: ``D12`` (``D21``) has full column (row) rank when, after scaling each
@@ -101,7 +102,7 @@ class Normalized:
     change the controller's realisation). ``theta_w`` and ``theta_z`` are orthogonal.
     """
 
-    plant: GeneralizedPlant
+    plant: Problem
     t: np.ndarray
     theta_w: np.ndarray
     theta_z: np.ndarray
@@ -181,7 +182,7 @@ class RiccatiSolution:
         See :class:`RiccatiDiagnostics`.
     """
 
-    controller: IoController
+    controller: Controller
     gamma: float
     gamma_opt: float | None
     diagnostics: RiccatiDiagnostics
@@ -221,7 +222,7 @@ def _modes(modes) -> str:
     return ", ".join(f"{complex(m):.6g}" for m in modes)
 
 
-def is_regular(p: LmiPlant) -> tuple[bool, str]:
+def is_regular(p: Problem) -> tuple[bool, str]:
     """Is the integrated problem of ``p`` (``D = 0``) regular, so that :func:`solve_riccati`
     applies? Returns ``(True, "")`` or ``(False, reason)``; the first failing condition is named.
 
@@ -240,7 +241,7 @@ def is_regular(p: LmiPlant) -> tuple[bool, str]:
     5. ``[A - jωI, B1; C2, D21]`` full row rank for all ω: the dual test on
        ``(A - B1₂ C2, B1₁)``.
     """
-    g = generalized_plant(p)
+    g = p
     _, m1, m2, p1, p2 = g.dims
     rank12, sv12 = _scaled_rank(g.D12, axis=0)
     if rank12 < m2:
@@ -254,9 +255,9 @@ def is_regular(p: LmiPlant) -> tuple[bool, str]:
             f"D21 = [Dd Df] ({p2} x {m1}) has rank {rank21} < {p2} rows: not full row rank "
             f"(scaled singular values {_sv(sv21)}); add sensor noise to Dd or use the LMI path"
         )
-    plant = Plant(
-        A=p.A, B=p.B, Bd=p.Bd, Bf=p.Bf, C=p.C, Dd=p.Dd, Df=p.Df, Cz=p.Cz, Dz=p.Dz, Dzd=p.Dzd
-    )
+    n = p.A.shape[0]
+    empty_in, empty_out = np.zeros((n, 0)), np.zeros((0, n))
+    plant = Plant(A=p.A, B=p.B2[:, : p.nu], C=p.C2, Bd=empty_in, Bf=empty_in, Cz=empty_out)
     bad = plant.unstabilizable_modes()
     if bad:
         return False, f"(A, B) is not stabilisable: modes {_modes(bad)}"
@@ -285,7 +286,7 @@ def _sv(sv: np.ndarray) -> str:
 
 
 # ------------------------------------------------------------------ step 2: normalisation
-def normalize(g: GeneralizedPlant, balance: bool = True) -> Normalized:
+def normalize(g: Problem, balance: bool = True) -> Normalized:
     """Step 2: ``D12 → [0; I]``, ``D21 → [0 I]`` (SVDs), after an optional state balancing.
 
     ``D12 = U [S; 0] Vᵀ``: ``theta_z = [U₂ U₁]ᵀ`` and ``r_v = V S⁻¹`` give
@@ -316,7 +317,7 @@ def normalize(g: GeneralizedPlant, balance: bool = True) -> Normalized:
     v21 = v21t.T
     theta_w = np.hstack([v21[:, p2:], v21[:, :p2]])
     r_y_inv = u21.T / s21[:, None]
-    plant = GeneralizedPlant(
+    plant = Problem(
         A=A,
         B1=B1 @ theta_w,
         B2=B2 @ r_v,
@@ -325,12 +326,18 @@ def normalize(g: GeneralizedPlant, balance: bool = True) -> Normalized:
         D11=theta_z @ g.D11 @ theta_w,
         D12=np.vstack([np.zeros((p1 - m2, m2)), np.eye(m2)]),
         D21=np.hstack([np.zeros((p2, m1 - p2)), np.eye(p2)]),
+        D22=np.zeros((p2, m2)),
+        inputs=(("w", m1),),
+        outputs=(("z", p1),),
+        nu=g.nu,
+        form=g.form,
+        dt=g.dt,
     )
     return Normalized(plant=plant, t=t, theta_w=theta_w, theta_z=theta_z, r_v=r_v, r_y_inv=r_y_inv)
 
 
 # ------------------------------------------------------------------ step 3: level test
-def _d11_blocks(q: GeneralizedPlant):
+def _d11_blocks(q: Problem):
     """``D1111, D1112, D1121, D1122`` of the normalised ``D11`` (rows ``p1 - m2 | m2``,
     columns ``m1 - p2 | p2``)."""
     _, m1, m2, p1, p2 = q.dims
@@ -339,7 +346,7 @@ def _d11_blocks(q: GeneralizedPlant):
     return d[:q1, :r1], d[:q1, r1:], d[q1:, :r1], d[q1:, r1:]
 
 
-def gamma_d(q: GeneralizedPlant) -> float:
+def gamma_d(q: Problem) -> float:
     """``max(σ̄[D1111 D1112], σ̄[D1111ᵀ D1121ᵀ])``: condition (i) needs γ above it."""
     _, m1, m2, p1, p2 = q.dims
     q1, r1 = p1 - m2, m1 - p2
@@ -421,7 +428,7 @@ def stabilizing_riccati(h: np.ndarray) -> tuple[np.ndarray | None, str]:
     return d[:, None] * x * d[None, :], ""
 
 
-def _hamiltonians(q: GeneralizedPlant, gamma: float):
+def _hamiltonians(q: Problem, gamma: float):
     """``H∞``, ``J∞`` and the matrices ``R``, ``R̃``, ``D1•``, ``D•1`` at γ (normalised)."""
     n, m1, m2, p1, p2 = q.dims
     A, B1, C1 = q.A, q.B1, q.C1
@@ -461,7 +468,7 @@ def spectral_radius_xy(x: np.ndarray, y: np.ndarray) -> float:
     return float(max(np.max(np.linalg.eigvalsh(root.T @ y @ root)), 0.0))
 
 
-def level_test(q: GeneralizedPlant, gamma: float) -> LevelTest:
+def level_test(q: Problem, gamma: float) -> LevelTest:
     """Step 3: conditions (i)-(iv) of ZDG Theorem 17.1 at γ for the normalised plant ``q``."""
     bound = gamma_d(q)
     if not gamma > bound:
@@ -498,9 +505,7 @@ class GammaIteration:
     iterations: int
 
 
-def gamma_iteration(
-    q: GeneralizedPlant, rtol: float = 1e-6, max_iterations: int = 200
-) -> GammaIteration:
+def gamma_iteration(q: Problem, rtol: float = 1e-6, max_iterations: int = 200) -> GammaIteration:
     """Step 4: the smallest feasible γ of :func:`level_test`, to ``(upper - lower) <= rtol·upper``.
 
     Bracket: start at ``2 γ_D`` (1 if ``γ_D = 0``), multiply by 4 until feasible or divide by 4
@@ -572,7 +577,7 @@ class CentralController:
     cond_z: float
 
 
-def central_controller(q: GeneralizedPlant, level: LevelTest) -> CentralController:
+def central_controller(q: Problem, level: LevelTest) -> CentralController:
     """Step 5a: the central controller (``Q = 0``) of ZDG Theorem 17.1 at a feasible level.
 
     With ``F = -R⁻¹ (D1•ᵀ C1 + Bᵀ X∞) = [F11; F12; F2]``,
@@ -610,9 +615,10 @@ def central_controller(q: GeneralizedPlant, level: LevelTest) -> CentralControll
     )
 
 
-def to_io_controller(k: CentralController, norm: Normalized, nu: int) -> IoController:
-    """Step 5b: ``[u; r] = r_v K̃ r_y_inv y`` as an :class:`IoController` (first ``nu`` rows
-    of the output are ``u``), its state balanced (a similarity; the I/O map is unchanged)."""
+def to_io_controller(k: CentralController, norm: Normalized, nu: int) -> Controller:
+    """Step 5b: ``[u; r] = r_v K̃ r_y_inv y`` as a controller from ``y`` to ``[u; r]`` with zero
+    free gains (first ``nu`` rows of the output are ``u``), its state balanced (a similarity;
+    the I/O map is unchanged)."""
     a = k.a
     b = k.b @ norm.r_y_inv
     c = norm.r_v @ k.c
@@ -621,12 +627,12 @@ def to_io_controller(k: CentralController, norm: Normalized, nu: int) -> IoContr
         a, T = scipy.linalg.matrix_balance(a, permute=False)
         t = np.diag(T)
         b, c = b / t[:, None], c * t[None, :]
-    return IoController(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
+    return io_controller(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
 
 
 # ------------------------------------------------------------------ the whole path
 def solve_riccati(
-    p: LmiPlant,
+    p: Problem,
     *,
     gamma: float | None = None,
     rtol: float = 1e-6,
@@ -673,7 +679,7 @@ def solve_riccati(
         ok, reason = is_regular(p)
         if not ok:
             raise SynthesisError(f"the integrated problem is not regular: {reason}")
-    norm = normalize(generalized_plant(p), balance=balance)
+    norm = normalize(p, balance=balance)
     q = norm.plant
     if gamma is None:
         it = gamma_iteration(q, rtol=rtol)
@@ -691,7 +697,7 @@ def solve_riccati(
         level = level_test(q, target)
         iterations, lower, lower_reason = 0, float("nan"), ""
     k = central_controller(q, level)
-    controller = to_io_controller(k, norm, p.B.shape[1])
+    controller = to_io_controller(k, norm, p.nu)
     diagnostics = RiccatiDiagnostics(
         iterations=iterations,
         gamma_lower=lower,

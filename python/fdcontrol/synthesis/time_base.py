@@ -67,28 +67,11 @@ path's affine maps) and return nested lists for that formulation's ``bmat``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from fdcontrol.errors import ParameterError, SynthesisError
-from fdcontrol.runtime.discrete_controller import DiscreteController
-from fdcontrol.runtime.observer import ObserverController
-
-
-def lmi_view(plant) -> tuple[object, float | None]:
-    """The data LMI (12) is built from, and its sample time: ``(plant, None)`` in continuous
-    time; for a discrete plant (``plant.dt`` set) its delta form, the continuous-time
-    :class:`~fdcontrol.systems.plant.Plant` with ``A = (Φ - I)/dt``, ``B, Bd, Bf = Γ/dt`` and the
-    same outputs (units 1/s), and ``dt``."""
-    dt = getattr(plant, "dt", None)
-    if dt is None:
-        return plant, None
-    n = plant.A.shape[0]
-    delta = plant.replace(
-        A=(plant.A - np.eye(n)) / dt, B=plant.B / dt, Bd=plant.Bd / dt, Bf=plant.Bf / dt, dt=None
-    )
-    return delta, float(dt)
+from fdcontrol.runtime.controller import Controller
+from fdcontrol.synthesis.problem import Problem
 
 
 def hinf_blocks(a, b, c, d, x, g_w, g_z, dt: float) -> list[list]:
@@ -115,23 +98,20 @@ def disc_blocks(a, x, radius: float, dt: float) -> list[list]:
     return [[x * radius, off], [off.T, -(a + a.T) - x * (2.0 * c)]]
 
 
-def disc_radius(alpha: float | None, radius: float | None, dt: float) -> float | None:
-    """Radius of the closed-loop pole disc: ``|z| <= radius`` and a decay rate ``alpha``
-    (1/s), ``|z| <= e^{-alpha dt}``; the smaller, or ``None`` when neither is asked."""
-    bounds = [r for r in (radius, None if alpha is None else float(np.exp(-alpha * dt))) if r]
-    return min(bounds) if bounds else None
+def delta_problem(p: Problem) -> Problem:
+    """The delta form of the discrete problem ``p``: ``A_δ = (Φ - I)/dt``, ``B1, B2 = Γ/dt``,
+    the outputs unchanged (units 1/s); ``form="delta"``."""
+    dt = float(p.dt)
+    n = p.A.shape[0]
+    return p.with_matrices(A=(p.A - np.eye(n)) / dt, B1=p.B1 / dt, B2=p.B2 / dt, form="delta")
 
 
-def from_delta(a: np.ndarray, b_y: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(Â, B̂y) = (I + dt Â_δ, dt B̂y_δ)``: a delta-form controller state equation sampled."""
-    return np.eye(a.shape[0]) + dt * a, dt * b_y
-
-
-def as_discrete_controller(k: ObserverController, dt: float) -> DiscreteController:
-    """The matrices of ``k``, which are those of the discrete recursion (4), as the runtime's
-    :class:`DiscreteController` at ``dt`` seconds (``method`` ``None``: designed in discrete
-    time, not discretised)."""
-    return DiscreteController(**k.matrices(), dt=dt)
+def from_delta(k: Controller, dt: float) -> Controller:
+    """The discrete controller of a delta-form one: ``Â = I + dt Â_δ``, ``B̂y = dt B̂y_δ``
+    (the output equations unchanged)."""
+    n = k.matrices()["a"].shape[0]
+    m = k.matrices()
+    return k.with_matrices(a=np.eye(n) + dt * m["a"], b_y=dt * m["b_y"]).at_dt(dt)
 
 
 #: Values of ``discrete_form`` (see :func:`fdcontrol.synthesis.synthesize.synthesize`).
@@ -141,65 +121,69 @@ FORMS = ("auto", "tustin", "delta")
 TUSTIN_COND_LIMIT = 1e8
 
 
-@dataclass(frozen=True)
-class TustinData:
-    """The continuous plant ``G_c(s) = G(z)`` of a discrete plant with ``D = 0`` (module
-    docstring): the matrices of eqs. (1)-(3) plus the ``f → z`` feedthrough ``Dzf`` and the
-    ``u → y`` feedthrough ``D`` the map creates (units of the delta plant, 1/s)."""
-
-    A: np.ndarray
-    B: np.ndarray
-    Bd: np.ndarray
-    Bf: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    Dd: np.ndarray
-    Df: np.ndarray
-    Cz: np.ndarray
-    Dz: np.ndarray
-    Dzd: np.ndarray
-    Dzf: np.ndarray
-
-
-def tustin_view(plant) -> TustinData:
-    """:class:`TustinData` of the discrete ``plant`` with its ``D`` left out (the loop shift
-    of the discrete design), ``A_c = M A_δ``, ``B_c = M B_δ``, ``C_c = C M``,
-    ``D_c = D - (h/2) C M B_δ`` with ``M = (I + (h/2) A_δ)⁻¹`` (module docstring).
+def tustin_problem(p: Problem) -> Problem:
+    """The continuous problem ``G_c(s) = G(z)`` of the discrete problem ``p`` with
+    ``D22 = 0`` (module docstring): with the delta form ``(A_δ, B_δ, ...)`` and
+    ``M = (I + (h/2) A_δ)⁻¹``, ``A_c = M A_δ``, ``B_c = M B_δ`` and ``C_c = C M`` for every
+    input and output group, ``D_c = D - (h/2) C M B_δ`` for every feedthrough (so ``D11``
+    gains an ``f → z`` block and ``D22`` a ``u → y`` block); ``form="tustin"``. Each group's
+    block is mapped on its own (the same arithmetic as for the plant's own blocks).
 
     Raises
     ------
     SynthesisError
         ``I + Φ`` is singular to :data:`TUSTIN_COND_LIMIT` (a pole at ``z = -1``).
     """
-    delta, dt = lmi_view(plant)
+    delta = delta_problem(p)
+    dt = float(p.dt)
     n = delta.A.shape[0]
     plus = np.eye(n) + 0.5 * dt * delta.A
     if n and np.linalg.cond(plus) > TUSTIN_COND_LIMIT:
         raise SynthesisError("Tustin form: I + Φ is singular (a plant pole at z = -1)")
-    m_a, m_b, m_bd, m_bf = (
-        np.linalg.solve(plus, v) for v in (delta.A, delta.B, delta.Bd, delta.Bf)
-    )
-    c_m, cz_m = (np.linalg.solve(plus.T, v.T).T for v in (delta.C, delta.Cz))
     half = 0.5 * dt
-    return TustinData(
-        A=m_a,
-        B=m_b,
-        Bd=m_bd,
-        Bf=m_bf,
-        C=c_m,
-        D=-half * delta.C @ m_b,
-        Dd=delta.Dd - half * delta.C @ m_bd,
-        Df=delta.Df - half * delta.C @ m_bf,
-        Cz=cz_m,
-        Dz=delta.Dz - half * delta.Cz @ m_b,
-        Dzd=delta.Dzd - half * delta.Cz @ m_bd,
-        Dzf=-half * delta.Cz @ m_bf,
+
+    def right(b: np.ndarray, groups) -> np.ndarray:
+        return np.hstack([_solve_nonzero(plus, b[:, g]) for g in groups])
+
+    def left(c: np.ndarray, groups) -> np.ndarray:
+        return np.vstack([_solve_nonzero(plus.T, c[g].T).T for g in groups])
+
+    w_groups = [delta.columns(name) for name, _ in delta.inputs]
+    v_groups = [slice(0, delta.nu), slice(delta.nu, delta.B2.shape[1])]
+    z_groups = [delta.rows(name) for name, _ in delta.outputs]
+    y_groups = [slice(0, delta.C2.shape[0])]
+    m_b1, m_b2 = right(delta.B1, w_groups), right(delta.B2, v_groups)
+
+    def feedthrough(d: np.ndarray, c: np.ndarray, mb: np.ndarray, rows, cols) -> np.ndarray:
+        """``D - (h/2) C M B`` block by block (row and column groups)."""
+        return np.block([[d[r, k] - (half * c[r]) @ mb[:, k] for k in cols] for r in rows]).reshape(
+            d.shape
+        )
+
+    return delta.with_matrices(
+        A=_solve_nonzero(plus, delta.A),
+        B1=m_b1,
+        B2=m_b2,
+        C1=left(delta.C1, z_groups),
+        C2=left(delta.C2, y_groups),
+        D11=feedthrough(delta.D11, delta.C1, m_b1, z_groups, w_groups),
+        D12=feedthrough(delta.D12, delta.C1, m_b2, z_groups, v_groups),
+        D21=feedthrough(delta.D21, delta.C2, m_b1, y_groups, w_groups),
+        D22=feedthrough(delta.D22, delta.C2, m_b2, y_groups, v_groups),
+        form="tustin",
     )
 
 
-def from_tustin(k, dt: float) -> dict[str, np.ndarray]:
+def _solve_nonzero(lhs: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``lhs⁻¹ rhs``, exactly zero for a zero (or empty) ``rhs`` without a solve."""
+    if not np.any(rhs):
+        return np.zeros(rhs.shape)
+    return np.linalg.solve(lhs, rhs)
+
+
+def from_tustin(k: Controller, dt: float) -> Controller:
     """The discrete controller ``K(z) = K_c(s)``, ``s = (2/h)(z - 1)/(z + 1)``, of a
-    continuous controller ``k`` from ``y`` to ``[u; r]`` (fields ``a, b_y, c, d, c_r, d_ry``):
+    continuous controller ``k`` from ``y`` to ``[u; r]`` (free gains zero):
     with ``N = (I - (h/2) a)⁻¹``, ``a_d = (I + (h/2) a) N``, ``b_d = h N b_y``,
     ``c_d = c N``, ``d_d = d + (h/2) c N b_y`` (and the same for ``c_r, d_ry``).
 
@@ -209,67 +193,27 @@ def from_tustin(k, dt: float) -> dict[str, np.ndarray]:
         ``I - (h/2) a`` is singular to :data:`TUSTIN_COND_LIMIT` (a controller pole at
         ``s = 2/h`` has no discrete image).
     """
-    n = k.a.shape[0]
-    minus = np.eye(n) - 0.5 * dt * k.a
+    m = k.matrices()
+    a, b_y, c, c_r = m["a"], m["b_y"], m["c"], m["c_r"]
+    n = a.shape[0]
+    minus = np.eye(n) - 0.5 * dt * a
     if n and np.linalg.cond(minus) > TUSTIN_COND_LIMIT:
         raise SynthesisError(
             f"Tustin form: the controller has a pole at s = 2/dt = {2 / dt:.4g} rad/s, "
             "which no discrete controller has; use discrete_form='delta'"
         )
-    n_b = np.linalg.solve(minus, k.b_y)
-    c_n = np.linalg.solve(minus.T, k.c.T).T
-    cr_n = np.linalg.solve(minus.T, k.c_r.T).T
-    return {
-        "a": np.linalg.solve(minus.T, (np.eye(n) + 0.5 * dt * k.a).T).T,
-        "b_y": dt * n_b,
-        "c": c_n,
-        "d": k.d + 0.5 * dt * k.c @ n_b,
-        "c_r": cr_n,
-        "d_ry": k.d_ry + 0.5 * dt * k.c_r @ n_b,
-    }
-
-
-def tustin_discs(region, dt: float) -> tuple[tuple[float, float], ...]:
-    """The discrete ``alpha``/``radius`` and ``rho`` regions as discs ``(β, R)`` in ``s``:
-    radius ``R``, rightmost point ``-β`` (centre ``-(β + R)``); see the module docstring."""
-    discs = []
-    r = disc_radius(region.alpha, region.radius, dt)
-    if r is not None and r < 1.0:
-        c = (1.0 + r * r) / (1.0 - r * r)
-        root = np.sqrt((c - 1.0) * (c + 1.0))
-        discs.append(((2.0 / dt) / (c + root), (2.0 / dt) * root))
-    if region.rho is not None:
-        rho = float(region.rho)
-        a = 1.0 - (rho * dt) ** 2 / 4.0
-        q = rho * rho * dt / (2.0 * a)
-        big = np.sqrt(q * q + rho * rho / a)
-        discs.append((q - big, big))
-    return tuple(discs)
-
-
-#: Largest relative tightening of the decay bound accepted when the ``alpha``/``radius``
-#: disc is replaced by a half-plane (:func:`tustin_region`).
-HALF_PLANE_RTOL = 1e-2
-
-
-def tustin_region(region, dt: float) -> dict:
-    """The keywords of the continuous :class:`~fdcontrol.synthesis.lmi.PoleRegion` imposing the
-    discrete ``region`` in Tustin form: ``discs`` from :func:`tustin_discs`, except that with
-    ``rho`` the ``alpha``/``radius`` disc ``(β, R)`` (radius ``~2/(α dt²)``, a 40 x 40 LMI
-    for the paper plant, nearly block diagonal and slow to solve) becomes the half-plane
-    ``Re s <= -β''`` (20 x 20), ``β'' = β + R_ρ²/(R + √(R² - R_ρ²))``: inside the ``rho``
-    disc (radius ``R_ρ``, so ``|Im s| <= R_ρ``) that half-plane lies within the disc, so the
-    poles are still in the region asked for, which is tightened by ``β'' - β`` (1/s, 2.5e-4
-    for α = 0.1, ρ = 100 at 1 kHz). Used only when that is at most :data:`HALF_PLANE_RTOL`
-    of ``β`` and the ``rho`` disc lies within ``R`` of the line."""
-    discs = tustin_discs(region, dt)
-    if region.rho is None or len(discs) < 2:
-        return {"discs": discs}
-    (beta, big), (beta_r, big_r) = discs
-    tighter = big_r * big_r / (big + np.sqrt((big - big_r) * (big + big_r)))
-    if tighter <= HALF_PLANE_RTOL * beta and beta_r + 2 * big_r - beta <= big:
-        return {"alpha": beta + tighter, "discs": discs[1:]}
-    return {"discs": discs}
+    n_b = np.linalg.solve(minus, b_y)
+    c_n = np.linalg.solve(minus.T, c.T).T
+    cr_n = np.linalg.solve(minus.T, c_r.T).T
+    mapped = k.with_matrices(
+        a=np.linalg.solve(minus.T, (np.eye(n) + 0.5 * dt * a).T).T,
+        b_y=dt * n_b,
+        c=c_n,
+        d=m["d"] + 0.5 * dt * c @ n_b,
+        c_r=cr_n,
+        d_ry=m["d_ry"] + 0.5 * dt * c_r @ n_b,
+    )
+    return mapped.at_dt(dt)
 
 
 def tustin_refusal(plant, region, strictly_proper: bool) -> str | None:

@@ -141,6 +141,16 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
 
     Raises the errors of :func:`loop_signals`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import fdcontrol
+    >>> from fdcontrol.systems.examples import mass_spring
+    >>> plant = mass_spring()
+    >>> loop = fdcontrol.closed_loop(plant, fdcontrol.synthesize(plant).controller)
+    >>> loop.A.shape, bool(np.max(loop.poles().real) < 0)
+    ((4, 4), True)
     """
     _check_arguments(plant, controller)
     k = controller

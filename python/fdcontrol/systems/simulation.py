@@ -169,6 +169,18 @@ def simulate(
         ``I - D D̂`` is singular: the algebraic loop has no unique solution.
     InputError
         ``plant`` or ``controller`` is of the wrong type, or an input is not numeric.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import fdcontrol
+    >>> from fdcontrol.systems.examples import mass_spring
+    >>> plant = mass_spring()
+    >>> k = fdcontrol.synthesize(plant).controller.discretize(1e-3)
+    >>> d = np.ones((2000, 1))                       # a 1 N step of the disturbance
+    >>> sim = fdcontrol.simulate(plant, k, d, None, 1e-3)
+    >>> sim.y.shape, sim.u.shape, sim.r.shape
+    ((2000, 2), (2000, 1), (2000, 1))
     """
     loop, core_plant = _runtime_loop(plant, controller, dt, method)
     loop.set_controller_state(
@@ -257,6 +269,17 @@ def simulate_open_loop(
     ------
     ShapeError, NonFiniteError, ParameterError, InputError
         As for :func:`simulate`.
+
+    Examples
+    --------
+    The passive mass under a 1 N force settles at the static deflection ``1/4`` m:
+
+    >>> import numpy as np
+    >>> import fdcontrol
+    >>> from fdcontrol.systems.examples import mass_spring
+    >>> sim = fdcontrol.simulate_open_loop(mass_spring(), np.ones((60000, 1)), None, None, 1e-3)
+    >>> round(float(sim.y[-1, 0]), 4)
+    0.25
     """
     method = _check_method(method)
     core_plant = _core_plant(plant)

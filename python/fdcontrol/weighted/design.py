@@ -9,7 +9,7 @@ biproper ``W_e`` (full-column-rank ``D12``) make regular:
 2. :func:`~fdcontrol.synthesis.riccati.normalize`, :func:`~.riccati.gamma_iteration`;
 3. the central controller at ``(1 + δ) γ_opt`` for ``δ`` in :data:`BACKOFFS` until one
    certifies (:func:`~.riccati.central_controller`, :func:`~.riccati.to_io_controller`);
-4. the loop shift back (:func:`fdcontrol.synthesis.synthesize.loop_shift_back`) and eq. (4)
+4. the loop shift back (:class:`fdcontrol.synthesis.transforms.LoopShift`) and eq. (4)
    form with zero free gains;
 5. the certificate (:func:`certify_weighted`): the closed loop of the augmented plant
    *with* ``D22`` and the delivered controller, formed from the signal equations, its
@@ -33,7 +33,8 @@ from fdcontrol.analysis.norms import hinf_peak
 from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.synthesis import riccati
-from fdcontrol.synthesis.synthesize import loop_shift_back, with_free_gains
+from fdcontrol.synthesis.delivery import with_free_gains
+from fdcontrol.synthesis.transforms import LoopShift
 from fdcontrol.systems.closed_loop import LOOP_RCOND
 from fdcontrol.weighted.plant import AugmentedPlant, WeightedPlant
 
@@ -191,8 +192,8 @@ def synthesize_weighted(
         if not level.feasible:
             continue
         io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
-        shifted = loop_shift_back(io, aug.D22[:, :nu])
-        controller = with_free_gains(shifted, np.zeros((io.a.shape[0], nu)), np.zeros((aug.nf, nu)))
+        shifted = LoopShift.of(aug).back(io)
+        controller = with_free_gains(shifted, np.zeros((io.n, nu)), np.zeros((aug.nf, nu)))
         t2 = time.perf_counter()
         t_solve += t2 - t1
         certificate = certify_weighted(aug, controller)

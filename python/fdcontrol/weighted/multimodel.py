@@ -53,9 +53,9 @@ import numpy as np
 
 from fdcontrol.analysis.norms import freqresp
 from fdcontrol.errors import FdcontrolError, InputError, ParameterError, SynthesisError
+from fdcontrol.runtime.controller import io_controller
 from fdcontrol.runtime.observer import ObserverController
-from fdcontrol.synthesis.reconstruct import IoController
-from fdcontrol.synthesis.synthesize import with_free_gains
+from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.weighted.design import (
     WeightedCertificate,
     certify_weighted,
@@ -117,7 +117,7 @@ def k_matrices(k: ObserverController) -> KMatrices:
 
 def observer_controller(km: KMatrices, nu: int) -> ObserverController:
     """:class:`KMatrices` as eq. (4) with zero free gains (the first ``nu`` outputs are u)."""
-    io = IoController(a=km.A, b_y=km.B, c=km.C[:nu], d=km.D[:nu], c_r=km.C[nu:], d_ry=km.D[nu:])
+    io = io_controller(a=km.A, b_y=km.B, c=km.C[:nu], d=km.D[:nu], c_r=km.C[nu:], d_ry=km.D[nu:])
     nk, nf = km.A.shape[0], km.C.shape[0] - nu
     return with_free_gains(io, np.zeros((nk, nu)), np.zeros((nf, nu)))
 
@@ -306,7 +306,7 @@ def _checked(vertices: Sequence[WeightedPlant], nominal_slack, max_iterations) -
             v.augmented.A.shape,
             v.augmented.B1.shape,
             v.augmented.C1.shape,
-            v.augmented.nu,
+            v.augmented.n_effort,
             v.augmented.nf,
             v.plant.ny,
         )
@@ -453,8 +453,7 @@ def blended(a: WeightedPlant, b: WeightedPlant, s: float) -> WeightedPlant:
     (structure, weights and names of ``a``)."""
     ga, gb = a.augmented, b.augmented
     mats = {k: (1 - s) * getattr(ga, k) + s * getattr(gb, k) for k in _MATRICES}
-    fields = {k: getattr(ga, k) for k in ("blocks", "nd", "nv", "nf", "nz", "nu", "ne")}
-    return dataclasses.replace(a, augmented=AugmentedPlant(**mats, **fields))
+    return dataclasses.replace(a, augmented=dataclasses.replace(ga, **mats))
 
 
 def _score(vertices, k: ObserverController, cap: float):

@@ -25,12 +25,13 @@ Signals are stacked in the order ``x = [x_d; x_f; x_n; x_plant; x_z; x_u; x_e]``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from fdcontrol.errors import InputError
-from fdcontrol.synthesis.lmi import GeneralizedPlant
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.transforms import LoopShift
 from fdcontrol.systems.plant import Plant
 from fdcontrol.weighted.weights import Weight, as_weight
 
@@ -39,48 +40,55 @@ STATE_BLOCKS = ("W_d", "W_f", "W_n", "plant", "W_z", "W_u", "W_e")
 
 
 @dataclass(frozen=True)
-class AugmentedPlant(GeneralizedPlant):
-    """A standard plant ``ẋ = A x + B1 w + B2 v``, ``ζ = C1 x + D11 w + D12 v``,
-    ``y = C2 x + D21 w + D22 v`` with ``v = [u; r]``; ``D22 = [D 0]`` (the plant's ``D``).
+class AugmentedPlant(Problem):
+    """A :class:`~fdcontrol.synthesis.problem.Problem` ``ẋ = A x + B1 w + B2 v``,
+    ``ζ = C1 x + D11 w + D12 v``, ``y = C2 x + D21 w + D22 v`` with ``v = [u; r]`` and
+    ``D22 = [D 0]`` (the plant's ``D``), whose input groups are ``d`` (``d₀``), ``v`` (sensor
+    noise), ``f`` (``f₀``) and output groups ``z`` (``W_z z``), ``u`` (``W_u u``), ``e``
+    (``W_e e``).
 
-    ``blocks`` maps each state block of :data:`STATE_BLOCKS` to its slice of ``x``; ``nd``,
-    ``nv``, ``nf`` partition ``w``; ``nz``, ``nu``, ``ne`` partition ``ζ`` (``W_z z``,
-    ``W_u u``, ``W_e e``).
+    ``blocks`` maps each state block of :data:`STATE_BLOCKS` to its slice of ``x``.
     """
 
-    D22: np.ndarray
-    blocks: dict[str, slice]
-    nd: int
-    nv: int
-    nf: int
-    nz: int
-    nu: int
-    ne: int
+    blocks: dict[str, slice] = field(default_factory=dict)
 
-    def generalized(self) -> GeneralizedPlant:
-        """The plant for the loop-shifted measurement ``y₀ = y − D u`` (``D22`` dropped)."""
-        return GeneralizedPlant(
-            A=self.A,
-            B1=self.B1,
-            B2=self.B2,
-            C1=self.C1,
-            C2=self.C2,
-            D11=self.D11,
-            D12=self.D12,
-            D21=self.D21,
-        )
+    @property
+    def nd(self) -> int:
+        """Columns of ``d₀`` in ``w``."""
+        return _size(self.columns("d"))
 
-    def columns(self, name: str) -> slice:
-        """Columns of ``w`` for ``"d"`` (``d₀``), ``"v"`` (noise), ``"f"`` (``f₀``)."""
-        starts = {"d": 0, "v": self.nd, "f": self.nd + self.nv}
-        sizes = {"d": self.nd, "v": self.nv, "f": self.nf}
-        return slice(starts[name], starts[name] + sizes[name])
+    @property
+    def nv(self) -> int:
+        """Columns of the sensor noise in ``w``."""
+        return _size(self.columns("v"))
 
-    def rows(self, name: str) -> slice:
-        """Rows of ``ζ`` for ``"z"`` (``W_z z``), ``"u"`` (``W_u u``), ``"e"`` (``W_e e``)."""
-        starts = {"z": 0, "u": self.nz, "e": self.nz + self.nu}
-        sizes = {"z": self.nz, "u": self.nu, "e": self.ne}
-        return slice(starts[name], starts[name] + sizes[name])
+    @property
+    def nf(self) -> int:
+        """Columns of ``f₀`` in ``w`` (one per fault)."""
+        return _size(self.columns("f"))
+
+    @property
+    def nz(self) -> int:
+        """Rows of ``W_z z`` in ``ζ``."""
+        return _size(self.rows("z"))
+
+    @property
+    def n_effort(self) -> int:
+        """Rows of ``W_u u`` in ``ζ`` (0 without an effort weight)."""
+        return _size(self.rows("u"))
+
+    @property
+    def ne(self) -> int:
+        """Rows of ``W_e e`` in ``ζ``."""
+        return _size(self.rows("e"))
+
+    def generalized(self) -> Problem:
+        """The problem for the loop-shifted measurement ``y₀ = y − D u`` (``D22 = 0``)."""
+        return LoopShift.of(self).forward(self)
+
+
+def _size(s: slice) -> int:
+    return s.stop - s.start
 
 
 @dataclass(frozen=True)
@@ -121,7 +129,7 @@ class WeightedPlant:
                 "the weighted plant is not of the form (1)-(3): its error rows are not r - f "
                 "(W_e and W_f must both be the identity); use synthesize_weighted"
             )
-        z = slice(0, g.nz + g.nu)
+        z = slice(0, g.nz + g.n_effort)
         dv = slice(0, g.nd + g.nv)
         p = self.plant
         return Plant(
@@ -270,11 +278,8 @@ def _augment(p: Plant, w: dict[str, Weight]) -> AugmentedPlant:
         D12=out[:, n + nw :],
         D21=y_sig[:, n : n + nw],
         D22=y_sig[:, n + nw :],
+        inputs=(("d", nd0), ("v", nv), ("f", nf)),
+        outputs=(("z", zw.shape[0]), ("u", uw.shape[0]), ("e", ew.shape[0])),
+        nu=p.nu,
         blocks=s.blocks,
-        nd=nd0,
-        nv=nv,
-        nf=nf,
-        nz=zw.shape[0],
-        nu=uw.shape[0],
-        ne=ew.shape[0],
     )

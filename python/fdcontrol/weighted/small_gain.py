@@ -31,6 +31,7 @@ on the railway its bound is above the nominal design's worst case on the load gr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Sequence
@@ -41,8 +42,9 @@ import numpy as np
 from fdcontrol.errors import InputError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.synthesis import riccati
-from fdcontrol.synthesis.lmi import GeneralizedPlant
-from fdcontrol.synthesis.synthesize import loop_shift_back, with_free_gains
+from fdcontrol.synthesis.delivery import with_free_gains
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.transforms import LoopShift
 from fdcontrol.weighted.design import (
     WeightedCertificate,
     _checked_generalized,
@@ -115,7 +117,7 @@ def segment(vertices: Sequence[WeightedPlant]) -> Segment:
         raise InputError("`vertices`: give at least one weighted plant")
     augs = [v.augmented for v in vertices]
     shapes = {_stack(a).shape for a in augs}
-    if len(shapes) != 1 or len({(a.nd, a.nv, a.nf, a.nz, a.nu, a.ne) for a in augs}) != 1:
+    if len(shapes) != 1 or len({(a.nd, a.nv, a.nf, a.nz, a.n_effort, a.ne) for a in augs}) != 1:
         raise InputError("`vertices` must share their structure (sizes of every signal)")
     ms = [_stack(a) for a in augs]
     dist = [[np.linalg.norm(x - y) for y in ms] for x in ms]
@@ -148,11 +150,10 @@ def _with_matrix(like: AugmentedPlant, m: np.ndarray) -> AugmentedPlant:
             strict=True,
         )
     }
-    fields = {k: getattr(like, k) for k in ("blocks", "nd", "nv", "nf", "nz", "nu", "ne")}
-    return AugmentedPlant(**parts, **fields)
+    return dataclasses.replace(like, **parts)
 
 
-def scaled_problem(seg: Segment, gamma: float, alpha: float) -> GeneralizedPlant:
+def scaled_problem(seg: Segment, gamma: float, alpha: float) -> Problem:
     """The loop-shifted standard plant of ``[p/α; w] → [γ α q; ζ]`` (see the module)."""
     g = _checked_generalized(seg.centre)
     n, m1 = g.A.shape[0], g.B1.shape[1]
@@ -161,7 +162,7 @@ def scaled_problem(seg: Segment, gamma: float, alpha: float) -> GeneralizedPlant
     rx, rw, rv = seg.right[:, :n], seg.right[:, n : n + m1], seg.right[:, n + m1 :]
     k = seg.left.shape[1]
     ga = gamma * alpha
-    return GeneralizedPlant(
+    return Problem(
         A=g.A,
         B1=np.hstack([lx / alpha, g.B1]),
         B2=g.B2,
@@ -170,6 +171,10 @@ def scaled_problem(seg: Segment, gamma: float, alpha: float) -> GeneralizedPlant
         D11=np.block([[np.zeros((k, k)), ga * rw], [lz / alpha, g.D11]]),
         D12=np.vstack([ga * rv, g.D12]),
         D21=np.hstack([ly / alpha, g.D21]),
+        D22=g.D22,
+        inputs=(("p", k), *g.inputs),
+        outputs=(("q", k), *g.outputs),
+        nu=g.nu,
     )
 
 
@@ -251,10 +256,8 @@ def synthesize_small_gain(
     norm = riccati.normalize(scaled_problem(seg, target, alpha))
     level = riccati.level_test(norm.plant, target)
     io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
-    shifted = loop_shift_back(io, seg.centre.D22[:, :nu])
-    controller = with_free_gains(
-        shifted, np.zeros((io.a.shape[0], nu)), np.zeros((seg.centre.nf, nu))
-    )
+    shifted = LoopShift.of(seg.centre).back(io)
+    controller = with_free_gains(shifted, np.zeros((io.n, nu)), np.zeros((seg.centre.nf, nu)))
     certificates = tuple(certify_weighted(v.augmented, controller) for v in vertices)
     if require_certified and not all(c.within(target) for c in certificates):
         worst = max(c.gamma_verified for c in certificates)

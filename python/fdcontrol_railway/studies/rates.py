@@ -31,7 +31,7 @@ import numpy as np
 from fdcontrol.analysis.certify import certify
 from fdcontrol.analysis.sampled_data import sampled_data_norm
 from fdcontrol.errors import FdcontrolError
-from fdcontrol.synthesis.synthesize import Design
+from fdcontrol.synthesis.design import Design
 from fdcontrol.systems import faults
 from fdcontrol.systems.simulation import simulate, time_rms
 from fdcontrol_railway import track
@@ -186,7 +186,7 @@ def discrete_row(plant, dt: float, scenario, design: Design | None = None):
         design.fastest_mode,
         design.gamma_verified,
     )
-    row.design_seconds = design.timings["total"]
+    row.design_seconds = design.diagnostics.timings["total"]
     return row, design
 
 

@@ -190,13 +190,15 @@ def plan(config: StudyConfig) -> list[PlannedRow]:
 def design_task(plant, options: dict, duration: float, seed: int) -> dict:
     """One design of the study: pure (plant and options in, JSON summary out).
 
-    ``synthesize(plant, **options)``, its certificate, and :func:`ride_comfort` over
-    ``duration`` seconds. Raises what synthesis raises (the sweep reports it).
+    ``synthesize(plant, options=SynthesisOptions(**options))``, its certificate and
+    :func:`ride_comfort` over ``duration`` seconds. Raises what synthesis raises (the sweep
+    reports it).
     """
+    from fdcontrol.synthesis.options import SynthesisOptions
     from fdcontrol.synthesis.synthesize import synthesize
 
     t0 = time.perf_counter()
-    design = synthesize(plant, **options)
+    design = synthesize(plant, options=SynthesisOptions(**options))
     seconds = time.perf_counter() - t0
     c = design.certificate
     return {
@@ -207,7 +209,7 @@ def design_task(plant, options: dict, duration: float, seed: int) -> dict:
         "hinf_zd": c.hinf_zd,
         "hinf_zf": c.hinf_zf,
         "hinf_e": c.hinf_e,
-        "method": design.method,
+        "method": design.diagnostics.method,
         "controller_fastest_mode": design.fastest_mode,
         "design_seconds": seconds,
         "ride": ride_comfort(plant, design, duration, seed),

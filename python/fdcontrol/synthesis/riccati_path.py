@@ -1,0 +1,162 @@
+"""The Riccati path of :func:`~fdcontrol.synthesis.synthesize.synthesize`: γ-iteration and
+the central controller (:mod:`fdcontrol.synthesis.riccati`), on the problem as it is or on
+ε-regularised problems (:class:`~fdcontrol.synthesis.transforms.Regularize`), each candidate
+delivered and certified on the user's plant (:class:`~fdcontrol.synthesis.delivery.Delivery`).
+
+``path="riccati"`` solves the problem as it is (it must be regular);
+``"riccati-regularized"`` solves regularised problems for ε in :data:`REGULARIZATIONS`,
+largest first, while each ε improves γ by at least :data:`REGULARIZATION_RTOL` (and
+``max_speed`` is not exceeded), and delivers the last certified one: γ approaches the infimum
+of a singular problem only as the controller's gain grows (``Design.diagnostics.tradeoff``
+lists each ε). The central controller is formed at ``(1 + δ) γ_opt``, ``δ`` the first of
+:data:`RICCATI_BACKOFFS` whose controller certifies (``backoff="auto"``) or the given
+``backoff``. Each solve is recorded in ``attempts``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+from fdcontrol.errors import SynthesisError
+from fdcontrol.runtime.controller import Controller
+from fdcontrol.synthesis import riccati
+from fdcontrol.synthesis.delivery import Delivered, Delivery
+from fdcontrol.synthesis.options import SynthesisOptions
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.synthesis.recovery import Attempt
+from fdcontrol.synthesis.transforms import Delta, Regularize, Tustin
+
+#: Regularisations ε tried on a singular problem, largest first.
+REGULARIZATIONS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+#: The ε ladder stops once γ improves by less than this (relative) from one ε to the next.
+REGULARIZATION_RTOL = 2e-3
+#: Back-offs of the central controller from γ_opt with ``backoff="auto"``, tried from the
+#: smallest until the controller certifies (at γ_opt itself I - γ⁻²Y∞X∞ is singular).
+RICCATI_BACKOFFS = (1e-4, 1e-3, 1e-2)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One γ-iteration: ε (``None``: not regularised), the problem solved, its solution, and
+    the fastest mode (rad/s) of its controller in the problem's continuous time."""
+
+    eps: float | None
+    problem: Problem
+    solution: riccati.RiccatiSolution
+    speed: float
+
+    @property
+    def step(self) -> str:
+        """Name of the step in the design's attempts."""
+        return step_name(self.eps)
+
+
+def step_name(eps: float | None) -> str:
+    """``"Riccati"`` or ``"Riccati ε = ..."``."""
+    return "Riccati" if eps is None else f"Riccati ε = {eps:g}"
+
+
+def riccati_path(
+    problem: Problem,
+    delivery: Delivery,
+    options: SynthesisOptions,
+    attempts: list[Attempt],
+    path: str = "riccati",
+) -> Delivered | None:
+    """The Riccati path (module docstring): the first certified controller, ``None`` if none
+    certifies."""
+    ladder = RICCATI_BACKOFFS if options.backoff == "auto" else (options.backoff,)
+    eps_list = (None,) if path == "riccati" else REGULARIZATIONS
+    candidates = gamma_iterations(problem, delivery, eps_list, options, ladder[0], attempts)
+    table = tuple((c.eps, c.solution.gamma, c.speed) for c in candidates)
+    for c in reversed(candidates):
+        for backoff in ladder if options.gamma is None else ladder[:1]:
+            formed = c.solution if backoff == ladder[0] else reformed(c, backoff, attempts)
+            if formed is None:
+                continue
+            d = delivered(delivery, formed, attempts, c.eps)
+            if d is not None:
+                used = None if options.gamma is not None else backoff
+                return replace(d, backoff_used=used, tradeoff=table)
+    return None
+
+
+def gamma_iterations(problem, delivery, eps_list, options, backoff, attempts) -> list[Candidate]:
+    """A :class:`Candidate` per ε of ``eps_list``, stopping once γ stops improving."""
+    out: list[Candidate] = []
+    for eps in eps_list:
+        t0 = time.perf_counter()
+        solved = problem if eps is None else Regularize(eps).forward(problem)
+        step = step_name(eps)
+        try:
+            sol = riccati.solve_riccati(solved, gamma=options.gamma, backoff=backoff)
+        except SynthesisError as exc:
+            attempts.append(Attempt(step, "γ-iteration", "failed", str(exc), _since(t0)))
+            break
+        speed = continuous_speed(delivery, sol.controller)
+        message = f"γ = {sol.gamma:.6g}, controller fastest mode {speed:.3g} rad/s"
+        attempts.append(Attempt(step, "γ-iteration", "solved", message, _since(t0)))
+        if options.max_speed is not None and speed > options.max_speed:
+            break
+        if out and sol.gamma >= out[-1].solution.gamma * (1 - REGULARIZATION_RTOL):
+            break  # less than REGULARIZATION_RTOL better, for a faster controller: stop here
+        out.append(Candidate(eps, solved, sol, speed))
+    return out
+
+
+def continuous_speed(delivery: Delivery, k: Controller) -> float:
+    """Fastest mode (rad/s) of a solver controller in the solver problem's continuous time:
+    mapped back through the transforms after the time base (for a continuous plant, the whole
+    chain, down to the controller for the plant)."""
+    steps = delivery.chain.steps
+    time_base = [i for i, s in enumerate(steps) if isinstance(s, Tustin | Delta)]
+    mapped = delivery.chain.back(k, stop=time_base[-1] + 1 if time_base else 0)
+    return mapped.fastest_mode()
+
+
+def reformed(c: Candidate, backoff: float, attempts) -> riccati.RiccatiSolution | None:
+    """The central controller of ``c.problem`` re-formed at ``(1 + backoff) γ_opt`` (no
+    γ-iteration: one level test), or ``None`` if that fails."""
+    t0 = time.perf_counter()
+    target = (1.0 + backoff) * c.solution.gamma_opt
+    try:
+        again = riccati.solve_riccati(c.problem, gamma=target, check_regular=False)
+    except SynthesisError as exc:
+        attempts.append(Attempt(c.step, f"back-off {backoff:g}", "failed", str(exc), _since(t0)))
+        return None
+    attempts.append(
+        Attempt(c.step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}", _since(t0))
+    )
+    return replace(again, gamma_opt=c.solution.gamma_opt)
+
+
+def delivered(delivery: Delivery, sol, attempts, eps) -> Delivered | None:
+    """Deliver and certify one Riccati controller; ``None`` unless certified."""
+    d = delivery.deliver(sol.controller, sol.gamma, require_certified=False)
+    certificate = d.certificate
+    ok = certificate.within(sol.gamma)
+    message = (
+        f"certified ‖T_inf‖∞ = {certificate.gamma_verified:.6g} against γ = {sol.gamma:.6g} "
+        f"(stable: {certificate.stable})"
+    )
+    attempts.append(
+        Attempt(
+            step_name(eps), "certificate", "solved" if ok else "failed", message, d.certify_seconds
+        )
+    )
+    if not ok:
+        return None
+    reason = "central controller at (1 + δ) γ_opt: at γ_opt itself I - γ⁻²Y∞X∞ is singular"
+    if eps is not None:
+        reason += f"; regularisation ε = {eps:g}"
+    return replace(
+        d,
+        gamma_min=sol.gamma_opt,
+        conditioning="none (Riccati central controller)",
+        backoff_reason=reason,
+    )
+
+
+def _since(t0: float) -> float:
+    return time.perf_counter() - t0
