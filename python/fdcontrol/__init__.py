@@ -38,6 +38,7 @@ if TYPE_CHECKING:
     from fdcontrol.synthesis.options import SynthesisOptions
     from fdcontrol.synthesis.regions import PoleRegion
     from fdcontrol.synthesis.synthesize import synthesize
+    from fdcontrol.tuning.tuner import tune
 
 __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
     # modelling and analysis
@@ -51,6 +52,7 @@ __all__ = [  # noqa: RUF022 (grouped by job, not sorted)
     "simulate_open_loop",
     # design
     "Design",
+    "tune",
     "PoleRegion",
     "SynthesisOptions",
     "synthesize",
@@ -76,6 +78,7 @@ _LAZY = {
     "Design": "fdcontrol.synthesis.design",
     "SynthesisOptions": "fdcontrol.synthesis.options",
     "PoleRegion": "fdcontrol.synthesis.regions",
+    "tune": "fdcontrol.tuning.tuner",
 }
 
 

@@ -140,6 +140,26 @@ class Problem:
             dt=None if dt is None else float(dt),
         )
 
+    def discretize(self, dt: float) -> Problem:
+        """The zero-order-hold problem at ``dt`` seconds (inputs ``w`` and ``v`` held over each
+        sample, outputs sampled): ``(Φ, [Γ1 Γ2]) = ZOH(A, [B1 B2])`` by the runtime's one
+        discretisation (:func:`fdcontrol.runtime.zoh.c2d_zoh`), the output equations unchanged.
+
+        Raises
+        ------
+        InputError
+            The problem is not continuous.
+        """
+        from fdcontrol.runtime.zoh import c2d_zoh
+
+        if self.form != "continuous":
+            raise InputError(f"only a continuous problem is discretised, this one is {self.form}")
+        nw = self.B1.shape[1]
+        phi, gamma = c2d_zoh(self.A, np.hstack([self.B1, self.B2]), dt)
+        return replace(
+            self, A=phi, B1=gamma[:, :nw], B2=gamma[:, nw:], form="discrete", dt=float(dt)
+        )
+
     def with_matrices(self, **changes) -> Problem:
         """The same partition and time base with some matrices replaced (shapes checked)."""
         return replace(self, **changes)
