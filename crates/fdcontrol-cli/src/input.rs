@@ -6,6 +6,10 @@
 //! [`Row`] and the first bad cell of the row is described in [`Row::problem`]. A row with
 //! another number of fields than the header, or a malformed record, is bad as a whole.
 //!
+//! Besides the time and the measurements, a replay may read further columns by name
+//! ([`Extra`], e.g. the measured parameter of a scheduled controller): their cells are judged
+//! as the measurements' are, and a bad one makes the row bad.
+//!
 //! Names from the header or the command line appear in messages escaped onto one line and
 //! shortened ([`crate::text::name`]).
 
@@ -34,11 +38,24 @@ pub(crate) struct Row {
     pub(crate) t: f64,
     /// Measurements in the controller's order, NaN where a cell is bad.
     pub(crate) y: Vec<f64>,
+    /// The further columns ([`Extra`]) in the order given, NaN where a cell is bad.
+    pub(crate) extra: Vec<f64>,
     /// The first bad cell, if any.
     pub(crate) problem: Option<RowProblem>,
     /// The row is the last line of the input and has no line terminator (it reads as a
     /// complete row: an incomplete one is an error of [`SensorReader::read`]).
     pub(crate) unterminated: bool,
+}
+
+/// A column read by name besides the time and the measurements: `name` is the column's (or
+/// what `--map NAME=COLUMN` renames), `what` says what it is for in messages (`the scheduling
+/// parameter load`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Extra<'a> {
+    /// The name the column is looked up by.
+    pub(crate) name: &'a str,
+    /// What the column is for, in messages.
+    pub(crate) what: &'a str,
 }
 
 /// Reads the sensor CSV row by row in constant memory.
@@ -50,6 +67,8 @@ pub(crate) struct SensorReader<R: Read> {
     header: Vec<String>,
     time_col: usize,
     y_cols: Vec<usize>,
+    /// Columns of the [`Extra`] values, in their order.
+    extra_cols: Vec<usize>,
     /// A last line without a terminator is an error even when it reads as complete.
     strict_eof: bool,
 }
@@ -197,39 +216,78 @@ fn measurement_column(
         ),
     };
     let col = find_column(at, column, &what, &hint)?;
-    if col == time_col {
-        return Err(Failure::csv(format!(
-            "{} line {}: the measurement `{y}` and the time would \
-             both be read from column `{}` ({}); read the measurement from another \
-             column with --map {y}=COLUMN, or the time with --time-column",
-            at.file,
-            at.line,
-            text::name(&at.names[col]),
-            col + 1
-        )));
+    let subject = format!("the measurement `{y}`");
+    not_the_time(at, (col, time_col), (&subject, "the measurement"), y)
+}
+
+/// Column of the extra value `extra`: the one `map` gives it, else its own name; never the
+/// time's.
+fn extra_column(
+    at: &Header<'_>,
+    extra: &Extra<'_>,
+    map: &[(String, String)],
+    time_col: usize,
+) -> Result<usize, Failure> {
+    let name = extra.name;
+    let mapped = map.iter().find(|(from, _)| from == name);
+    let (column, what) = match mapped {
+        Some((_, column)) => (column.as_str(), format!("{}, from --map", extra.what)),
+        None => (name, extra.what.to_owned()),
+    };
+    let hint = || match mapped {
+        Some(_) => String::new(),
+        None => format!(" (read it from another column with --map {name}=COLUMN)"),
+    };
+    let col = find_column(at, column, &what, &hint)?;
+    not_the_time(at, (col, time_col), (extra.what, "it"), name)
+}
+
+/// `col`, unless it is `time_col`: then the error that `subject` (read by `name`, `noun`
+/// in the advice) and the time would share it.
+fn not_the_time(
+    at: &Header<'_>,
+    (col, time_col): (usize, usize),
+    (subject, noun): (&str, &str),
+    name: &str,
+) -> Result<usize, Failure> {
+    if col != time_col {
+        return Ok(col);
     }
-    Ok(col)
+    Err(Failure::csv(format!(
+        "{} line {}: {subject} and the time would both be read from column `{}` ({}); read \
+         {noun} from another column with --map {}=COLUMN, or the time with --time-column",
+        at.file,
+        at.line,
+        text::name(&at.names[col]),
+        col + 1,
+        text::name(name)
+    )))
 }
 
 impl<R: Read> SensorReader<R> {
     /// Reads the header from `input` (named `name` in messages) and resolves the time column
-    /// (`time_column`, or `t`, else `time`) and the measurement columns: `y_names` in the
-    /// controller's order, each read from the column `map` gives it or else from the column
-    /// of its own name.
+    /// (`time_column`, or `t`, else `time`), the measurement columns (`y_names` in the
+    /// controller's order) and the `extra` columns (in their order), each read from the
+    /// column `map` gives it or else from the column of its own name.
     pub(crate) fn new(
         input: R,
         name: &str,
         time_column: Option<&str>,
         y_names: &[&str],
+        extra: &[Extra<'_>],
         map: &[(String, String)],
     ) -> Result<Self, Failure> {
         let mut records = Records::new(BufReader::with_capacity(CAPACITY, input));
         let (header, header_line) = read_header(&mut records, name, y_names)?;
-        check_map(map, y_names)?;
+        check_map(map, y_names, extra)?;
         let at = Header::new(name, &header, header_line);
         let time_col = self::time_column(&at, time_column)?;
         let y_cols = (0..y_names.len())
             .map(|i| measurement_column(&at, i, y_names, map, time_col))
+            .collect::<Result<Vec<_>, _>>()?;
+        let extra_cols = extra
+            .iter()
+            .map(|e| extra_column(&at, e, map, time_col))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(SensorReader {
             records,
@@ -237,6 +295,7 @@ impl<R: Read> SensorReader<R> {
             header,
             time_col,
             y_cols,
+            extra_cols,
             strict_eof: false,
         })
     }
@@ -247,12 +306,18 @@ impl<R: Read> SensorReader<R> {
         self.strict_eof = strict;
     }
 
+    /// Number of extra columns read ([`Row::extra`]).
+    pub(crate) fn extra_count(&self) -> usize {
+        self.extra_cols.len()
+    }
+
     /// File name used in messages.
     pub(crate) fn name(&self) -> &str {
         &self.name
     }
 
-    /// Reads the next data row into `row` (its `y` is resized to the number of measurements).
+    /// Reads the next data row into `row` (its `y` and `extra` are resized to the number of
+    /// measurements and extra columns).
     /// Returns `false` at the end of the input. Errors are read failures, records longer
     /// than [`crate::records::MAX_RECORD`], and a last line without a line terminator that
     /// has a problem in any field, read or not (the input looks cut off), or any such line
@@ -281,7 +346,9 @@ impl<R: Read> SensorReader<R> {
     /// every field present and a finite number: a cut shows as an empty or partial field).
     fn unread_problem(&self) -> Option<RowProblem> {
         (0..self.records.field_count())
-            .filter(|&c| c != self.time_col && !self.y_cols.contains(&c))
+            .filter(|&c| {
+                c != self.time_col && !self.y_cols.contains(&c) && !self.extra_cols.contains(&c)
+            })
             .find_map(|column| {
                 let problem = parse_cell(self.records.field(column)).err()?;
                 Some(RowProblem::Cell { column, problem })
@@ -306,6 +373,7 @@ impl<R: Read> SensorReader<R> {
             .map_err(|e| read_failure(&self.name, e))?;
         row.problem = None;
         row.y.resize(self.y_cols.len(), f64::NAN);
+        row.extra.resize(self.extra_cols.len(), f64::NAN);
         row.byte_end = self.records.bytes();
         let whole_row = match next {
             Next::End => return Ok(false),
@@ -338,11 +406,15 @@ impl<R: Read> SensorReader<R> {
                 for (y, &column) in row.y.iter_mut().zip(&self.y_cols) {
                     *y = cell(column, &mut row.problem);
                 }
+                for (v, &column) in row.extra.iter_mut().zip(&self.extra_cols) {
+                    *v = cell(column, &mut row.problem);
+                }
                 return Ok(true);
             }
         };
         row.t = f64::NAN;
         row.y.fill(f64::NAN);
+        row.extra.fill(f64::NAN);
         row.problem = Some(whole_row);
         Ok(true)
     }
@@ -366,13 +438,22 @@ impl<R: Read> SensorReader<R> {
     }
 }
 
-/// Checks the `--map` pairs: each for a measurement of the controller, at most once.
-fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> {
+/// Checks the `--map` pairs: each for a measurement of the controller or an extra column,
+/// at most once.
+fn check_map(
+    map: &[(String, String)],
+    y_names: &[&str],
+    extra: &[Extra<'_>],
+) -> Result<(), Failure> {
     for (i, (y, column)) in map.iter().enumerate() {
-        if !y_names.contains(&y.as_str()) {
+        if !y_names.contains(&y.as_str()) && !extra.iter().any(|e| e.name == y) {
+            let others: String = extra
+                .iter()
+                .map(|e| format!("; {} is read from `{}`", e.what, text::name(e.name)))
+                .collect();
             return Err(Failure::arguments(format!(
                 "--map {}={}: `{}` is not a measurement of the controller (its measurements \
-                 are {})",
+                 are {}){others}",
                 text::name(y),
                 text::name(column),
                 text::name(y),
@@ -380,8 +461,13 @@ fn check_map(map: &[(String, String)], y_names: &[&str]) -> Result<(), Failure> 
             )));
         }
         if let Some((_, first)) = map[..i].iter().find(|(other, _)| other == y) {
+            let subject = if y_names.contains(&y.as_str()) {
+                "the measurement "
+            } else {
+                ""
+            };
             return Err(Failure::arguments(format!(
-                "--map is given twice for the measurement `{}` ({}={} and {}={}); give it once",
+                "--map is given twice for {subject}`{}` ({}={} and {}={}); give it once",
                 text::name(y),
                 text::name(y),
                 text::name(first),
@@ -412,7 +498,7 @@ mod tests {
     use super::*;
 
     fn reader<'a>(text: &'a str, y: &[&str]) -> Result<SensorReader<&'a [u8]>, Failure> {
-        SensorReader::new(text.as_bytes(), "in.csv", None, y, &[])
+        SensorReader::new(text.as_bytes(), "in.csv", None, y, &[], &[])
     }
 
     #[test]
@@ -443,6 +529,7 @@ mod tests {
             "in.csv",
             None,
             &["y1"],
+            &[],
             &[("y1".into(), "acc".into())],
         )
         .unwrap();
@@ -452,6 +539,7 @@ mod tests {
             "in.csv",
             None,
             &["y1"],
+            &[],
             &[("y9".into(), "acc".into())],
         ) else {
             panic!()
@@ -464,7 +552,7 @@ mod tests {
             .iter()
             .map(|(a, b)| ((*a).to_owned(), (*b).to_owned()))
             .collect();
-        match SensorReader::new(text.as_bytes(), "in.csv", None, y, &map) {
+        match SensorReader::new(text.as_bytes(), "in.csv", None, y, &[], &map) {
             Ok(_) => panic!("{text:?} is accepted"),
             Err(e) => {
                 assert_eq!(e.exit_code(), 2);
@@ -545,8 +633,126 @@ mod tests {
         assert!(e.contains("measurement `y` and the time"), "{e}");
         // Mapped elsewhere, a measurement named `t` is fine.
         let map = [("t".to_owned(), "a".to_owned())];
-        let r = SensorReader::new("t,a\n".as_bytes(), "in.csv", None, &["t"], &map).unwrap();
+        let r = SensorReader::new("t,a\n".as_bytes(), "in.csv", None, &["t"], &[], &map).unwrap();
         assert_eq!((r.time_col, r.y_cols.clone()), (0, vec![1]));
+    }
+
+    fn with_extra<'a>(
+        text: &'a str,
+        y: &[&str],
+        extra: &[Extra<'_>],
+        map: &[(&str, &str)],
+    ) -> Result<SensorReader<&'a [u8]>, Failure> {
+        let map: Vec<(String, String)> = map
+            .iter()
+            .map(|(a, b)| ((*a).to_owned(), (*b).to_owned()))
+            .collect();
+        SensorReader::new(text.as_bytes(), "in.csv", None, y, extra, &map)
+    }
+
+    const LOAD: Extra<'static> = Extra {
+        name: "load",
+        what: "the scheduling parameter load",
+    };
+
+    #[test]
+    fn extra_columns_are_read_by_name_and_judged_as_measurements() {
+        let text = "t,load,a,note\n0,0.5,1,x\n0.1,,2,y\n0.2,0.7,3,z\n0.3,nan,4,w\n";
+        let mut r = with_extra(text, &["a"], &[LOAD], &[]).unwrap();
+        assert_eq!((r.y_cols.clone(), r.extra_cols.clone()), (vec![2], vec![1]));
+        assert_eq!(r.extra_count(), 1);
+        let mut row = Row::default();
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!((row.y.clone(), row.extra.clone()), (vec![1.0], vec![0.5]));
+        assert_eq!(row.problem, None);
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!(row.y, vec![2.0]);
+        assert!(row.extra[0].is_nan());
+        assert_eq!(
+            r.failure(row.line, &row.problem.clone().unwrap(), false)
+                .to_string(),
+            "in.csv line 3, column `load` (2): empty cell"
+        );
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!((row.extra.clone(), row.problem.clone()), (vec![0.7], None));
+        assert!(r.read(&mut row).unwrap());
+        assert!(row.extra[0].is_nan() && row.problem.is_some());
+        // A whole-row problem makes the extra values NaN too.
+        let mut r = with_extra("t,load,a\n0,1\n", &["a"], &[LOAD], &[]).unwrap();
+        assert!(r.read(&mut row).unwrap());
+        assert!(row.extra[0].is_nan());
+        assert!(matches!(row.problem, Some(RowProblem::FieldCount { .. })));
+    }
+
+    #[test]
+    fn a_missing_extra_column_names_what_it_is_for() {
+        let Err(e) = with_extra("t,a\n", &["a"], &[LOAD], &[]) else {
+            panic!()
+        };
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(
+            e.to_string(),
+            "in.csv line 1: no column `load` (the scheduling parameter load) in the header \
+             [t, a] (read it from another column with --map load=COLUMN)"
+        );
+        let Err(e) = with_extra("t,a,load\n", &["a"], &[LOAD], &[("load", "m")]) else {
+            panic!()
+        };
+        assert!(
+            e.to_string()
+                .contains("no column `m` (the scheduling parameter load, from --map)"),
+            "{e}"
+        );
+        let r = with_extra("t,a,m\n", &["a"], &[LOAD], &[("load", "m")]).unwrap();
+        assert_eq!(r.extra_cols, vec![2]);
+        let Err(e) = with_extra("t,a,load\n", &["a"], &[LOAD], &[("load", "t")]) else {
+            panic!()
+        };
+        assert!(
+            e.to_string().contains(
+                "the scheduling parameter load and the time would both be read from column `t`"
+            ),
+            "{e}"
+        );
+        let Err(e) = with_extra("t,a,load,load\n", &["a"], &[LOAD], &[]) else {
+            panic!()
+        };
+        assert!(e.to_string().contains("more than once"), "{e}");
+        let Err(e) = with_extra("t,a\n", &["a"], &[LOAD], &[("x", "a")]) else {
+            panic!()
+        };
+        assert!(
+            e.to_string().contains(
+                "`x` is not a measurement of the controller (its measurements are a); the \
+                 scheduling parameter load is read from `load`"
+            ),
+            "{e}"
+        );
+        let Err(e) = with_extra("t,a\n", &["a"], &[LOAD], &[("load", "a"), ("load", "b")]) else {
+            panic!()
+        };
+        assert!(
+            e.to_string()
+                .contains("--map is given twice for `load` (load=a and load=b)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_extra_column_may_be_a_measurement_column_and_is_a_read_column() {
+        // The parameter read from a measurement's column: both take its value.
+        let mut r = with_extra("t,load\n0,2\n", &["load"], &[LOAD], &[]).unwrap();
+        let mut row = Row::default();
+        assert!(r.read(&mut row).unwrap());
+        assert_eq!((row.y.clone(), row.extra.clone()), (vec![2.0], vec![2.0]));
+        // A last line without a terminator: a bad extra cell is a read field's problem, and an
+        // unread bad field is found as before.
+        let mut r = with_extra("t,a,load,note\n0,1,,x", &["a"], &[LOAD], &[]).unwrap();
+        let e = r.read(&mut row).unwrap_err().to_string();
+        assert!(e.contains("column `load` (3): empty cell"), "{e}");
+        let mut r = with_extra("t,a,load,note\n0,1,2,", &["a"], &[LOAD], &[]).unwrap();
+        let e = r.read(&mut row).unwrap_err().to_string();
+        assert!(e.contains("column `note` (4): empty cell"), "{e}");
     }
 
     #[test]

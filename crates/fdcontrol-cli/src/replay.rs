@@ -57,6 +57,7 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         &input_name,
         settings.time_column.as_deref(),
         &y_names,
+        &[],
         &settings.map,
     )
     .map_err(|f| early(f, interrupt))?;

@@ -1,5 +1,7 @@
 //! The row loop: each row is checked, repaired under `--on-bad-row skip`/`hold`, stepped
-//! through the runtime and the CUSUM, and written as one output row.
+//! through the runtime and the CUSUM, and written as one output row. A row's values are its
+//! measurements and its extra columns ([`Row::extra`]); a bad cell in either is handled
+//! alike (held under `hold`, the row dropped under `skip`).
 //!
 //! The [`Interrupt`] is looked at before each row: on SIGINT or SIGTERM the loop stops
 //! between two rows, every replayed row in the writer.
@@ -28,7 +30,8 @@ struct Replayer {
     r_names: Vec<String>,
     clock: Clock,
     policy: BadRow,
-    /// Last good value of each measurement column (NaN: none yet).
+    /// Last good value of each measurement column, then of each extra column (NaN: none
+    /// yet).
     last_good: Vec<f64>,
     u: Vec<f64>,
     r: Vec<f64>,
@@ -77,7 +80,8 @@ pub(crate) fn replay<R: Read, W: Write>(
     let Some((dt, runtime, cusums)) = run else {
         return Ok(summary);
     };
-    let mut state = Replayer::new(settings, file, dt, (runtime, cusums), summary);
+    let extra = sensors.extra_count();
+    let mut state = Replayer::new(settings, file, dt, (runtime, cusums), (summary, extra));
     // The flag is looked at once per row, before the row is replayed (before it is read,
     // for the rows after the pending ones).
     let unless_interrupted = |rows: u64| match interrupt.signal() {
@@ -139,13 +143,13 @@ impl From<Failure> for Step {
 
 impl Replayer {
     /// The state at the first row: `runtime` and `cusums` (none under `--passthrough`) at
-    /// the sample time `dt` seconds.
+    /// the sample time `dt` seconds, rows with `extra` extra columns.
     fn new(
         settings: &Settings,
         file: &ControllerFile,
         dt: f64,
         (runtime, cusums): (Option<DiscreteController>, Vec<Cusum>),
-        summary: Summary,
+        (summary, extra): (Summary, usize),
     ) -> Self {
         let nr = file.nr();
         Replayer {
@@ -154,7 +158,7 @@ impl Replayer {
             r_names: file.signals().r.iter().map(|s| s.name.clone()).collect(),
             clock: Clock::new(dt, settings.time_tolerance, settings.irregular),
             policy: settings.on_bad_row,
-            last_good: vec![f64::NAN; file.ny()],
+            last_good: vec![f64::NAN; file.ny() + extra],
             u: vec![0.0; file.nu()],
             r: vec![0.0; nr],
             g: vec![0.0; 2 * nr],
@@ -188,7 +192,9 @@ impl Replayer {
             return Ok(());
         }
         if self.policy == BadRow::Hold {
-            self.last_good.copy_from_slice(&row.y);
+            let (y, extra) = self.last_good.split_at_mut(row.y.len());
+            y.copy_from_slice(&row.y);
+            extra.copy_from_slice(&row.extra);
         }
         self.summary.span = Some((self.summary.span.map_or(t, |(t0, _)| t0), t));
         let alarm = if let Some(runtime) = self.runtime.as_mut() {
@@ -223,7 +229,8 @@ impl Replayer {
         }
         let mut complete = !t.is_nan();
         row.t = t;
-        for (y, held) in row.y.iter_mut().zip(self.last_good.iter_mut()) {
+        let values = row.y.iter_mut().chain(row.extra.iter_mut());
+        for (y, held) in values.zip(self.last_good.iter_mut()) {
             if y.is_nan() {
                 *y = *held;
                 complete &= !held.is_nan();

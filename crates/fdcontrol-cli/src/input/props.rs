@@ -3,13 +3,22 @@
 
 use proptest::prelude::*;
 
-use crate::input::{Row, SensorReader};
+use crate::input::{Extra, Row, SensorReader};
 use crate::records::{Next, Records};
 
-/// Reads everything `bytes` holds; checks the invariants of what comes out.
+/// Reads everything `bytes` holds, with `y2` as a measurement and as an extra column;
+/// checks the invariants of what comes out.
 fn read_all(bytes: &[u8]) {
-    let y = ["y1", "y2"];
-    let Ok(mut reader) = SensorReader::new(bytes, "fuzz.csv", None, &y, &[]) else {
+    read_with(bytes, &["y1", "y2"], &[]);
+    let extra = Extra {
+        name: "y2",
+        what: "the parameter",
+    };
+    read_with(bytes, &["y1"], &[extra]);
+}
+
+fn read_with(bytes: &[u8], y: &[&str], extra: &[Extra<'_>]) {
+    let Ok(mut reader) = SensorReader::new(bytes, "fuzz.csv", None, y, extra, &[]) else {
         return;
     };
     let mut row = Row::default();
@@ -17,9 +26,10 @@ fn read_all(bytes: &[u8]) {
     while let Ok(true) = reader.read(&mut row) {
         assert!(row.line > last_line, "lines increase");
         last_line = row.line;
-        assert_eq!(row.y.len(), 2);
+        assert_eq!((row.y.len(), row.extra.len()), (y.len(), extra.len()));
         assert!(row.byte_end <= bytes.len() as u64);
-        let bad = row.t.is_nan() || row.y.iter().any(|v| v.is_nan());
+        let values = row.y.iter().chain(&row.extra);
+        let bad = row.t.is_nan() || values.into_iter().any(|v| v.is_nan());
         assert_eq!(
             bad,
             row.problem.is_some(),
