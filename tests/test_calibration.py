@@ -198,3 +198,30 @@ def test_threshold_for_count_is_the_smallest_h_meeting_the_count():
     count = lambda hh: sum(cal.count_alarms(r, k, hh, mu0, sigma) for r in runs)  # noqa: E731
     assert np.all(count(h) <= 12)
     assert np.all(count(h * (1 - 1e-6)) > 12)
+
+
+def test_threshold_for_count_without_floor_searches_below_the_start():
+    rng = np.random.default_rng(5)
+    runs = []
+    for _ in range(20):
+        e = rng.standard_normal((2000, 2))
+        r = np.zeros_like(e)
+        for t in range(1, len(e)):
+            r[t] = 0.9 * r[t - 1] + e[t]
+        runs.append(r)
+    k, mu0, sigma = np.array([0.5, 0.5]), np.zeros(2), np.full(2, 2.3)
+    count = lambda hh: sum(cal.count_alarms(r, k, hh, mu0, sigma) for r in runs)  # noqa: E731
+    start = np.array([200.0, 150.0])  # far above what 10 alarms need
+    floored = cal.threshold_for_count(runs, k, start, mu0, sigma, allowed=10)
+    np.testing.assert_array_equal(floored, start)  # the calibration's floor: h >= start
+    h = cal.threshold_for_count(runs, k, start, mu0, sigma, allowed=10, floor=False)
+    assert np.all(h < 0.6 * start)
+    assert np.all(count(h) <= 10)
+    assert np.all(count(h * (1 - 1e-6)) > 10)
+    # an unreachable count (no alarm allowed even at the smallest threshold tried) stops at
+    # H_MIN instead of searching forever; a count every threshold meets gives H_MIN too
+    quiet = [np.zeros((50, 2))]
+    np.testing.assert_array_equal(
+        cal.threshold_for_count(quiet, k, start, mu0, sigma, allowed=0, floor=False),
+        np.full(2, cal.H_MIN),
+    )

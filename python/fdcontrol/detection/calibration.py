@@ -17,9 +17,9 @@ fault-free closed-loop runs through the Rust runtime, one independent disturbanc
 3. *validation* runs, never used to choose anything, run the runtime's CUSUM with reset at
    the chosen ``(k, h)`` and count the alarms; the false-alarm rate is the count over the
    monitored time. Alarms cluster, so the counts are over-dispersed and a Poisson interval
-   would be too narrow: the confidence interval comes from the spread of the per-run counts
-   (the runs are independent; t interval, :func:`run_rate`), and from the exact Poisson
-   (Garwood) interval when no run alarmed. Siegmund's
+   would be too narrow: the confidence interval is Fay and Feuer's gamma interval on the
+   per-run counts (:func:`run_rate`), exact (Garwood) when they show no clustering and wider
+   by the clustering they show. Siegmund's
    ``h`` for the same target is validated on the same runs, to say how far off it is.
 
 The quantile is only as good as the number of calibration runs that exceed it, so a target
@@ -68,6 +68,8 @@ MIN_EXCEEDANCES = 10
 MAX_STORED_SAMPLES = 10_000_000
 #: Bisection steps on ``h`` (the bracket shrinks by 2^-30).
 BISECTION_STEPS = 30
+#: Smallest threshold :func:`threshold_for_count` tries when it searches downwards (σ).
+H_MIN = 1e-9
 #: A threshold no statistic reaches: used to record the statistics without alarms.
 _NO_ALARM = 1e300
 #: Seconds per hour.
@@ -90,7 +92,12 @@ def _positive(name: str, value, *, integer: bool = False, allow_zero: bool = Fal
 
 @dataclass(frozen=True)
 class RateEstimate:
-    """An event rate from a count over an exposure, with its exact Poisson interval."""
+    """An event rate (per hour) from a count over an exposure, with its confidence interval.
+
+    ``dispersion`` is the estimated variance of the count over its mean (1 for a Poisson
+    count; larger when the events cluster); ``largest`` the largest count of one run (1 when
+    no run had two events).
+    """
 
     count: int
     exposure_hours: float
@@ -98,16 +105,25 @@ class RateEstimate:
     low: float
     high: float
     confidence: float
+    dispersion: float = 1.0
+    largest: int = 1
 
     def contains(self, value: float) -> bool:
         """True when ``value`` lies in the confidence interval."""
         return self.low <= value <= self.high
 
 
+def _alpha(confidence) -> float:
+    ok = isinstance(confidence, int | float | np.floating) and not isinstance(confidence, bool)
+    if not (ok and 0.0 < confidence < 1.0):
+        raise ParameterError(f"`confidence` = {confidence!r} is invalid: need 0 < confidence < 1")
+    return 1.0 - float(confidence)
+
+
 def poisson_rate(count: int, exposure_hours: float, confidence: float = 0.95) -> RateEstimate:
     """Rate ``count / exposure`` (per hour) with the Garwood interval
     ``[χ²(α/2; 2c)/2, χ²(1−α/2; 2c+2)/2] / exposure``."""
-    alpha = 1.0 - confidence
+    alpha = _alpha(confidence)
     low = 0.0 if count == 0 else scipy.stats.chi2.ppf(alpha / 2, 2 * count) / 2
     high = scipy.stats.chi2.ppf(1 - alpha / 2, 2 * count + 2) / 2
     return RateEstimate(
@@ -120,18 +136,63 @@ def poisson_rate(count: int, exposure_hours: float, confidence: float = 0.95) ->
     )
 
 
-def run_rate(counts: np.ndarray, run_hours: float, confidence: float = 0.95) -> RateEstimate:
-    """Rate (per hour) of events counted in independent runs of ``run_hours`` each, with a
-    t interval from the spread of the per-run counts (Poisson interval if all are zero)."""
+def run_rate(counts, run_hours: float, confidence: float = 0.95) -> RateEstimate:
+    """Rate (per hour) of events counted in independent runs of ``run_hours`` each, with Fay
+    and Feuer's gamma interval (Stat. Med. 16:791, 1997) for a sum of clustered counts.
+
+    With ``c`` events in all, ``v = max(c, n/(n−1) Σ (c_i − c̄)²)`` the variance of ``c``
+    estimated from the spread of the ``n`` per-run counts ``c_i`` (never below the Poisson
+    variance) and ``w = max(1, max c_i)`` the largest run count, the interval for the
+    expected count is
+
+        [ v/(2c) · χ²(α/2; 2c²/v),  (v + w²)/(2(c + w)) · χ²(1−α/2; 2(c + w)²/(v + w²)) ],
+
+    divided by the exposure ``n · run_hours``. Why this one: the alarms of a correlated
+    residual come in clusters inside a run and the runs are independent, so ``c`` is a sum
+    of clusters, a weighted Poisson sum with the cluster sizes as weights, which is the case
+    the interval was made for (``v`` then estimates ``Σ size²``, ``w`` the largest size).
+    When no run has two events and the counts are not over-dispersed (``v = c``, ``w = 1``)
+    it is exactly the Garwood interval of :func:`poisson_rate`; a plain Poisson interval
+    would be too narrow by about the square root of the dispersion, and a t interval on the
+    per-run counts is far too narrow at few events (1 alarm: ``[0, 3.96]`` /h instead of
+    ``[0.03, 7.43]`` for 300 runs of 9 s). Coverage measured by simulation
+    (``tests/test_rate_intervals.py``, ``benchmarks/rate_coverage.py``): within
+    ±3 % of the confidence for Poisson counts of 7.5 or more and for compound Poisson
+    (Neyman type A, geometric clusters) and CUSUM-on-AR(1) alarms from about 10 expected
+    clusters; with fewer clusters it falls below (92–94 % at 5 expected clusters, 84–86 %
+    at 3), as any interval from the counts alone must: a run without alarms says nothing
+    about how large the clusters are.
+    """
+    alpha = _alpha(confidence)
     counts = np.asarray(counts)
-    total, n = int(counts.sum()), counts.size
+    if counts.ndim != 1 or counts.size == 0:
+        raise ParameterError(f"`counts` must be a non-empty 1-D array; got shape {counts.shape}")
+    if not (
+        np.all(np.isfinite(counts)) and np.all(counts >= 0) and np.all(counts == np.round(counts))
+    ):
+        raise ParameterError("`counts` must be non-negative whole numbers")
+    _positive("run_hours", run_hours)
+    counts = counts.astype(float)
+    total, n = float(counts.sum()), counts.size
     hours = n * run_hours
-    if total == 0 or n < 2:
-        return poisson_rate(total, hours, confidence)
-    se = counts.std(ddof=1) * math.sqrt(n) / hours
-    t = scipy.stats.t.ppf(0.5 + confidence / 2, n - 1)
-    rate = total / hours
-    return RateEstimate(total, hours, rate, max(rate - t * se, 0.0), rate + t * se, confidence)
+    spread = n / (n - 1) * float(np.sum((counts - total / n) ** 2)) if n > 1 else 0.0
+    v = max(total, spread)
+    w = max(1.0, float(counts.max()))
+    low = 0.0
+    if total > 0:
+        low = float(v / (2 * total) * scipy.stats.chi2.ppf(alpha / 2, 2 * total**2 / v))
+    shape = 2 * (total + w) ** 2 / (v + w * w)
+    high = float((v + w * w) / (2 * (total + w)) * scipy.stats.chi2.ppf(1 - alpha / 2, shape))
+    return RateEstimate(
+        int(total),
+        hours,
+        total / hours,
+        low / hours,
+        high / hours,
+        confidence,
+        dispersion=v / total if total else 1.0,
+        largest=int(w),
+    )
 
 
 @dataclass(frozen=True)
@@ -379,18 +440,33 @@ def _quantile_threshold(maxima: np.ndarray, p: float) -> np.ndarray:
     """Per channel the ``1 − p`` quantile of the run maxima (``maxima`` runs x channels),
     kept above 0 (the runtime needs ``h > 0``)."""
     h = np.quantile(maxima, 1.0 - p, axis=0)
-    return np.maximum(h, 1e-9)
+    return np.maximum(h, H_MIN)
 
 
-def threshold_for_count(residuals, k, h0, mu0, sigma, allowed: float) -> np.ndarray:
-    """Smallest ``h >= h0`` (per channel, to bisection precision) at which the runtime's
-    CUSUM with reset raises at most ``allowed`` alarms over ``residuals``."""
+def threshold_for_count(
+    residuals, k, h0, mu0, sigma, allowed: float, *, floor: bool = True
+) -> np.ndarray:
+    """Smallest ``h`` (per channel, to bisection precision) at which the runtime's CUSUM with
+    reset raises at most ``allowed`` alarms over ``residuals``.
+
+    ``floor=True`` (the calibration): the smallest ``h >= h0`` (``h0`` is there the
+    first-passage quantile, a lower limit by construction); ``floor=False``: the search also
+    goes below ``h0`` (halving, down to :data:`H_MIN`), so the answer is the threshold the
+    residuals need whatever ``h0`` was. The count is taken to fall as ``h`` grows (true of
+    every bracket the search visits; with reset it need not be strictly monotone, and the
+    answer is then the crossing bisection finds).
+    """
     count = lambda h: sum(count_alarms(r, k, h, mu0, sigma) for r in residuals)  # noqa: E731
     low = np.asarray(h0, dtype=float).copy()
     high = low.copy()
     while np.any(too_many := count(high) > allowed):
         low, high = np.where(too_many, high, low), np.where(too_many, 2 * high, high)
-    if np.all(count(low) <= allowed):
+    if not floor:
+        while np.any(need := (low == high) & (low > H_MIN)):
+            trial = np.where(need, np.maximum(low / 2, H_MIN), low)
+            ok = count(trial) <= allowed
+            low, high = np.where(need, trial, low), np.where(need & ok, trial, high)
+    elif np.all(count(low) <= allowed):
         return low
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (low + high)
