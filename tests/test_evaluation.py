@@ -69,13 +69,11 @@ def test_cli_reports_a_missing_controller_file(tmp_path, capsys):
     assert "none.json" in capsys.readouterr().err
 
 
-def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
-    """The operating points perturb ``vehicle_plant``, so the study's thresholds are those of
-    a direct calibration on the nominal vehicle plant (not the literal plant the rest of the
-    evaluation uses), and the robust threshold is at least the calibrated one."""
+@pytest.fixture(scope="module")
+def mismatch_case():
+    """A small mismatch study (8 runs of 2 s per point, target 360 /h) and its inputs."""
     import dataclasses
 
-    from fdcontrol.detection.calibration import calibrate_threshold
     from fdcontrol_railway.reproduce import design_step, plants_step
     from fdcontrol_railway.studies import evaluation as ev
 
@@ -84,6 +82,40 @@ def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
     setup = ev.Setup(plants.plant, controller, duration=2.0, warmup=0.5, onset=1.0)
     p = dataclasses.replace(ev.plan(True), mismatch_runs=8, validation_runs=8, curve_runs=8)
     study = ev.mismatch_study(setup, p, 360.0, 0.001, seed=7)
+    return setup, controller, study
+
+
+def _point_counts(setup, controller, study, row, seeds_key, h):
+    """Alarms per channel of the study's CUSUM at ``h`` on the runs of ``row[seeds_key]``,
+    simulated again here from the seeds the study reports."""
+    from fdcontrol.detection.calibration import count_alarms, residual_runs
+    from fdcontrol_railway.studies import evaluation as ev
+
+    c = study["calibration"]
+    point = ev.OperatingPoint(row["mass_factor"], row["speed"])
+    runs = residual_runs(
+        point.plant(),
+        controller,
+        setup.dt,
+        setup.disturbance(row["speed"]),
+        range(*row[seeds_key]),
+        warmup_samples=round(setup.warmup / setup.dt),
+        workers=setup.workers,
+    )
+    return sum(
+        count_alarms(r, np.array(c["k"]), np.asarray(h), np.array(c["mu0"]), np.array(c["sigma"]))
+        for r in runs
+    )
+
+
+def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant(mismatch_case):
+    """The operating points perturb ``vehicle_plant``, so the study's thresholds are those of
+    a direct calibration on the nominal vehicle plant (not the literal plant the rest of the
+    evaluation uses)."""
+    from fdcontrol.detection.calibration import calibrate_threshold
+    from fdcontrol_railway.studies import evaluation as ev
+
+    setup, controller, study = mismatch_case
     direct = calibrate_threshold(
         ev.OperatingPoint(1.0, setup.speed).plant(),
         controller,
@@ -98,8 +130,60 @@ def test_mismatch_study_calibrates_on_the_nominal_vehicle_plant():
         workers=setup.workers,
     )
     np.testing.assert_array_equal(study["calibration"]["h"], direct.h)
-    assert np.all(np.array(study["h_robust"]) >= direct.h)
     assert len(study["points"]) == len(ev.MISMATCH_POINTS)
+
+
+def test_h_needed_is_the_smallest_threshold_meeting_the_target_not_floored(mismatch_case):
+    """Recounted on the point's runs simulated again: at ``h_needed`` at most the allowed
+    alarms, just below it more; and some point needs less than the calibrated ``h`` (the
+    study used to report the calibrated ``h`` there)."""
+    setup, controller, study = mismatch_case
+    allowed, below = study["allowed_alarms"], []
+    for row in study["points"]:
+        h = np.array(row["h_needed"])
+        assert np.all(_point_counts(setup, controller, study, row, "seeds", h) <= allowed)
+        assert np.all(
+            _point_counts(setup, controller, study, row, "seeds", h * (1 - 1e-6)) > allowed
+        )
+        np.testing.assert_array_equal(
+            _point_counts(setup, controller, study, row, "seeds", study["h_calibrated"]),
+            row["false_alarm_rate_count"],
+        )
+        below.append(h < np.array(study["h_calibrated"]))
+    assert np.any(below), "no point needs less than the calibrated threshold"
+
+
+def test_robust_threshold_meets_the_target_everywhere_and_is_measured_on_held_out_runs(
+    mismatch_case,
+):
+    setup, controller, study = mismatch_case
+    robust, allowed = np.array(study["h_robust"]), study["allowed_alarms"]
+    binding = np.zeros_like(robust, dtype=bool)
+    fitted = set()
+    for row in study["points"]:
+        fitted |= set(range(*row["seeds"]))
+        assert np.all(_point_counts(setup, controller, study, row, "seeds", robust) <= allowed)
+        binding |= _point_counts(setup, controller, study, row, "seeds", robust * (1 - 1e-6)) > (
+            allowed
+        )
+    assert np.all(binding), "the robust threshold is larger than any point needs"
+    for row in study["points"]:
+        held_out = set(range(*row["held_out_seeds"]))
+        assert len(held_out) == study["runs_per_point"] and not held_out & fitted
+        assert min(held_out) >= 7 + sum(study["calibration"]["runs"].values())  # not calibration
+        np.testing.assert_array_equal(
+            _point_counts(setup, controller, study, row, "held_out_seeds", robust),
+            row["held_out_robust_count"],
+        )
+        assert all(
+            lo <= r <= hi
+            for lo, r, hi in zip(
+                row["held_out_robust_low"],
+                row["held_out_robust"],
+                row["held_out_robust_high"],
+                strict=True,
+            )
+        )
 
 
 @pytest.mark.parametrize("mass_factor", [0.8, 1.0, 1.4])

@@ -222,48 +222,89 @@ class OperatingPoint:
         return loaded_plant(self.mass_factor - 1.0)
 
 
+#: Offset of a mismatch point's held-out seeds from its fitting seeds (they never overlap
+#: while ``runs · len(points)`` stays below it).
+HELD_OUT_OFFSET = 50_000
+
+
 def mismatch(setup: Setup, cal: ThresholdCalibration, points, runs: int, seed: int) -> dict:
     """False-alarm rate of the calibrated thresholds at each operating point, the threshold
-    each point would need for the target, and the robust threshold (their maximum)."""
+    each point needs for the target, the robust threshold, and its rate on held-out runs.
+
+    Per point ``i``, ``runs`` fault-free runs on the seeds ``seed + i·runs + j`` (the
+    fitting runs) give the rate at the calibrated ``h`` (an honest estimate: ``h`` was not
+    chosen on them) and ``h_needed``, the smallest ``h`` at which they raise at most the
+    target's count, searched below the calibrated ``h`` as well as above it. The robust
+    threshold is the largest ``h_needed`` (per channel). It is fitted on the fitting runs,
+    so its rate is measured on ``runs`` other runs per point (seeds
+    ``seed + HELD_OUT_OFFSET + i·runs + j``) and reported at every point."""
     from fdcontrol.detection.calibration import threshold_for_count
 
     skip = round(setup.warmup / setup.dt)
     run_hours = (setup.samples - skip) * setup.dt / HOUR
-    rows, needed = [], []
-    for i, point in enumerate(points):
-        seeds = range(seed + i * runs, seed + (i + 1) * runs)
-        residuals = list(
+    allowed = cal.false_alarm_rate * runs * run_hours
+    if runs * len(points) > HELD_OUT_OFFSET:
+        raise ParameterError(
+            f"`runs` = {runs} x {len(points)} points would reuse held-out "
+            f"seeds (at most {HELD_OUT_OFFSET} runs in all)"
+        )
+
+    def residuals_at(point, first: int) -> list[np.ndarray]:
+        return list(
             residual_runs(
                 point.plant(),
                 setup.controller,
                 setup.dt,
                 setup.disturbance(point.speed),
-                seeds,
+                range(first, first + runs),
                 warmup_samples=skip,
                 workers=setup.workers,
             )
         )
-        counts = np.array([count_alarms(r, cal.k, cal.h, cal.mu0, cal.sigma) for r in residuals])
-        rates = [run_rate(col, run_hours) for col in counts.T]
-        allowed = cal.false_alarm_rate * runs * run_hours
-        h_point = threshold_for_count(residuals, cal.k, cal.h, cal.mu0, cal.sigma, allowed)
+
+    def rates_at(residuals, h) -> list:
+        counts = np.array([count_alarms(r, cal.k, h, cal.mu0, cal.sigma) for r in residuals])
+        return [run_rate(col, run_hours) for col in counts.T]
+
+    rows, needed = [], []
+    for i, point in enumerate(points):
+        first = seed + i * runs
+        residuals = residuals_at(point, first)
+        rates = rates_at(residuals, cal.h)
+        h_point = threshold_for_count(
+            residuals, cal.k, cal.h, cal.mu0, cal.sigma, allowed, floor=False
+        )
         needed.append(h_point)
         rows.append(
             {
                 "mass_factor": point.mass_factor,
                 "speed": point.speed,
-                "false_alarm_rate": [e.rate for e in rates],
-                "false_alarm_rate_low": [e.low for e in rates],
-                "false_alarm_rate_high": [e.high for e in rates],
+                "seeds": [first, first + runs],
+                "held_out_seeds": [first + HELD_OUT_OFFSET, first + HELD_OUT_OFFSET + runs],
+                **_rate_columns("false_alarm_rate", rates),
                 "h_needed": [float(v) for v in h_point],
             }
         )
-    robust = np.max(np.array([*needed, cal.h]), axis=0)
+    robust = np.max(np.array(needed), axis=0)
+    for point, row in zip(points, rows, strict=True):
+        held_out = residuals_at(point, row["held_out_seeds"][0])
+        row.update(_rate_columns("held_out_robust", rates_at(held_out, robust)))
     return {
         "points": rows,
         "h_calibrated": [float(v) for v in cal.h],
         "h_robust": [float(v) for v in robust],
         "runs_per_point": runs,
+        "allowed_alarms": allowed,
+    }
+
+
+def _rate_columns(name: str, rates) -> dict:
+    """``name``, ``name_low``, ``name_high`` and ``name_count``: per channel, from rates."""
+    return {
+        name: [e.rate for e in rates],
+        f"{name}_low": [e.low for e in rates],
+        f"{name}_high": [e.high for e in rates],
+        f"{name}_count": [e.count for e in rates],
     }
 
 
@@ -461,16 +502,15 @@ def evaluate(
 
 def calibration_dict(cal: ThresholdCalibration) -> dict:
     """The calibration's settings and validation as plain JSON values."""
-
-    def est(e) -> dict:
-        return {
-            "count": e.count,
-            "hours": e.exposure_hours,
-            "rate": e.rate,
-            "low": e.low,
-            "high": e.high,
-        }
-
+    est = lambda e: {  # noqa: E731
+        "count": e.count,
+        "hours": e.exposure_hours,
+        "rate": e.rate,
+        "low": e.low,
+        "high": e.high,
+        "dispersion": e.dispersion,
+        "largest_run_count": e.largest,
+    }
     return {
         "false_alarm_rate": cal.false_alarm_rate,
         "k": cal.k.tolist(),
