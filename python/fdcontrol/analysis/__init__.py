@@ -4,7 +4,8 @@ sampled loop the runtime executes, ride comfort, and the independent certificate
 - :mod:`~fdcontrol.analysis.norms`: continuous H∞ norms and frequency responses;
 - :mod:`~fdcontrol.analysis.discrete_norms`: the discrete-time H∞ norm;
 - :mod:`~fdcontrol.analysis.sampled_loop`: the sampled-data loop that the runtime executes;
-- :mod:`~fdcontrol.analysis.sampled_data`: the sampled-data norm of the loop that runs;
+- :mod:`~fdcontrol.analysis.sampled_data`: the sampled-data norm of the loop that runs
+  (certified bounds by :mod:`~fdcontrol.analysis.sampled_lifting`, and fast sampling);
 - :mod:`~fdcontrol.analysis.delayed_norm`: the norm with the front-rear track delay;
 - :mod:`~fdcontrol.analysis.comfort`: the ISO 2631-1 weighting Wk and weighted RMS values;
 - :mod:`~fdcontrol.analysis.certify`: the independent certificate of a closed loop.
@@ -20,7 +21,9 @@ from fdcontrol.analysis.discrete_norms import (
 )
 from fdcontrol.analysis.norms import HinfResult, freqresp, hinf_norm, hinf_peak, is_stable
 from fdcontrol.analysis.sampled_data import (
+    FastSamplingNorm,
     SampledDataNorm,
+    fast_sampling_norm,
     sampled_data_convergence,
     sampled_data_norm,
 )
@@ -35,6 +38,7 @@ from fdcontrol.analysis.sampled_loop import (
 __all__ = [
     "SAMPLES_RULE",
     "Certificate",
+    "FastSamplingNorm",
     "HinfResult",
     "SampledDataNorm",
     "bilinear_to_continuous",
@@ -44,6 +48,7 @@ __all__ = [
     "dhinf_norm",
     "dhinf_peak",
     "discrete_controller",
+    "fast_sampling_norm",
     "freqresp",
     "hinf_norm",
     "hinf_peak",

@@ -7,16 +7,26 @@ held like ``u[k]``) are continuous-time signals, inter-sample behaviour included
 a user deploying at ``dt`` should see is the L2-induced norm of ``[d; f] -> [z; e]`` of this
 sampled-data loop.
 
-It is approximated by **fast sampling** (Keller & Anderson, IEEE TAC 37(4), 1992; Chen &
-Francis, *Optimal Sampled-Data Control Systems*, 1995, ch. 10): each sample interval is cut
-into ``N`` sub-intervals of ``δ = dt/N`` on which ``d`` is constant, and ``z``, ``e`` are
-taken at the start of each sub-interval. The resulting ``N``-periodic system, lifted over one
-controller period, is a discrete LTI system with about ``N nd`` inputs and ``N (nz + nf)``
-outputs; since ``‖d‖²_L2 = δ Σ |d_i|²`` and ``‖z‖²_L2 ≈ δ Σ |z_i|²`` the factors ``δ`` cancel
-and its discrete H∞ norm (:func:`~fdcontrol.analysis.discrete_norms.dhinf_peak`) is the
-approximation. It converges to the sampled-data norm as ``N → ∞``
-(:func:`sampled_data_convergence` shows it); ``N = 1`` is the per-sample discrete problem of
-:meth:`~fdcontrol.systems.plant.Plant.discretize`. The controller samples ``y(t_k)``.
+:func:`sampled_data_norm` returns **certified bounds** ``[lower, upper]`` on it, by lifting
+(Bamieh & Pearson, IEEE TAC 37(4), 1992; Chen & Francis, *Optimal Sampled-Data Control
+Systems*, 1995, ch. 10 and 13; :mod:`fdcontrol.analysis.sampled_lifting`): over one period
+the loop is a discrete system with a finite state and L2 input and output, and the worst
+input of a period is eliminated exactly, leaving for each ``γ`` a finite-dimensional
+discrete system whose norm is ``< γ`` exactly when the loop's is; bisection on ``γ`` brackets
+the norm to a relative ``rtol`` (default ``1e-6``). Claims use ``upper`` (``.norm`` is
+``upper``).
+
+**Fast sampling** (Keller & Anderson, IEEE TAC 37(4), 1992; :func:`fast_sampling_norm`) is
+the approximation kept beside it: each sample interval is cut into ``N`` sub-intervals of
+``δ = dt/N`` on which ``d`` is constant, and ``z``, ``e`` are taken at the start of each
+sub-interval. The resulting ``N``-periodic system, lifted over one controller period, is a
+discrete LTI system with about ``N nd`` inputs and ``N (nz + nf)`` outputs; since
+``‖d‖²_L2 = δ Σ |d_i|²`` and ``‖z‖²_L2 ≈ δ Σ |z_i|²`` the factors ``δ`` cancel and its
+discrete H∞ norm (:func:`~fdcontrol.analysis.discrete_norms.dhinf_peak`) is the
+approximation. It converges to the sampled-data norm as ``N → ∞``, in practice from below
+with an error ``O(1/N)`` (:func:`sampled_data_convergence`); it is no bound. ``N = 1`` is
+the per-sample discrete problem of :meth:`~fdcontrol.systems.plant.Plant.discretize`. The
+controller samples ``y(t_k)``.
 
 Two inputs are **held** at the controller rate instead (:func:`held_inputs`), because over
 arbitrary L2 signals the number would be meaningless or infinite: the faults ``f``, since
@@ -35,6 +45,7 @@ import numpy as np
 
 from fdcontrol import _core
 from fdcontrol.analysis.discrete_norms import dhinf_peak, spectral_radius
+from fdcontrol.analysis.sampled_lifting import RTOL, LiftedPeriod, lifted_norm_bounds
 from fdcontrol.analysis.sampled_loop import discrete_controller
 from fdcontrol.errors import ParameterError, TimebaseError
 from fdcontrol.runtime.observer import ObserverController
@@ -48,13 +59,13 @@ MAX_LIFTED = 4096
 
 
 @dataclass(frozen=True)
-class SampledDataNorm:
-    """Fast-sampling approximation of the sampled-data ``‖[d; f] -> [z; e]‖``.
+class FastSamplingNorm:
+    """Fast-sampling approximation of the sampled-data ``‖[d; f] -> [z; e]‖`` (no bound).
 
     Attributes
     ----------
     norm
-        The lifted system's H∞ norm (``inf`` when the loop is unstable).
+        The fast-sampled system's H∞ norm (``inf`` when the loop is unstable).
     oversampling
         ``N``: sub-intervals per controller sample.
     dt
@@ -73,6 +84,49 @@ class SampledDataNorm:
     spectral_radius: float
     frequency: float
     converged: bool
+
+
+@dataclass(frozen=True)
+class SampledDataNorm:
+    """Certified bounds on the sampled-data ``‖[d; f] -> [z; e]‖``: ``lower <= ‖·‖ <= upper``.
+
+    Attributes
+    ----------
+    lower, upper
+        The bounds (``inf`` both when the loop is unstable): ``upper`` passed the lifting
+        test, ``lower`` failed it; ``lower`` is 0 only when no ``γ`` could be shown below
+        the norm (see :func:`~fdcontrol.analysis.sampled_lifting.lifted_norm_bounds`).
+    fast_sampling
+        The fast-sampling approximation at ``oversampling`` (not a bound; it seeds the
+        bisection).
+    oversampling
+        ``N`` of ``fast_sampling``.
+    dt
+        Controller sample time (s).
+    spectral_radius
+        Largest ``|z|`` of the sampled-data loop's poles (stable when ``< 1``).
+    frequency
+        A frequency (rad/s, in ``[0, π/dt]``) of the peak, from the test at ``upper``.
+    converged
+        ``upper − lower <= rtol · upper`` was reached.
+    tests
+        Lifting tests made by the bisection.
+    """
+
+    lower: float
+    upper: float
+    fast_sampling: float
+    oversampling: int
+    dt: float
+    spectral_radius: float
+    frequency: float
+    converged: bool
+    tests: int = 0
+
+    @property
+    def norm(self) -> float:
+        """``upper``, the number claims may use."""
+        return self.upper
 
 
 def _controller_state(controller, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -169,9 +223,46 @@ def lifted_system(plant, controller, dt: float, oversampling: int) -> tuple[np.n
     )
 
 
-def sampled_data_norm(
+def lifted_period(plant, controller, dt: float) -> LiftedPeriod:
+    """One controller period of the loop (:class:`~fdcontrol.analysis.sampled_lifting.
+    LiftedPeriod`): state ``ξ = [x; x̂]`` at ``t_k``, finite input ``v`` the held inputs
+    (:func:`held_inputs`, value ``v / √dt``), free input the other disturbances, continuous
+    output ``z``, finite output ``√dt e_k`` (``e = r − f`` held over the period)."""
+    plant.require_continuous("the sampled-data norm")
+    n, nk = plant.n, controller.n
+    ad, bud, byd = _controller_state(controller, dt)
+    s = loop_signals(plant, controller)
+    held = held_inputs(plant)
+    nw = held.size
+    pick = np.eye(nw)
+    hold, free = pick[:, held] / np.sqrt(dt), pick[:, ~held]
+    zeros = np.zeros((nw, n + nk))
+    v_of = np.hstack([zeros, hold])  # [d; f] held values as a map of ζ = [ξ; v]
+    u_of = np.hstack([s.u_x, s.u_w @ hold])
+    y_of = np.hstack([s.y_x, s.y_w @ hold])
+    b_w = np.hstack([plant.Bd, plant.Bf])
+    d_zw = np.hstack([plant.Dzd, np.zeros((plant.nz, plant.nf))])
+    r_of = np.hstack([np.zeros((plant.nf, n)), controller.c_r, np.zeros((plant.nf, hold.shape[1]))])
+    r_of = r_of + controller.d_ru @ u_of + controller.d_ry @ y_of
+    f_of = np.hstack([np.zeros((plant.nf, plant.nd)), np.eye(plant.nf)]) @ v_of
+    ctl = np.hstack([np.zeros((nk, n)), ad, np.zeros((nk, hold.shape[1]))])
+    return LiftedPeriod(
+        h=float(dt),
+        A=plant.A,
+        F=plant.B @ u_of + b_w @ v_of,
+        Bw=b_w @ free,
+        Cz=plant.Cz,
+        Gz=plant.Dz @ u_of + d_zw @ v_of,
+        Dzw=d_zw @ free,
+        K=ctl + bud @ u_of + byd @ y_of,
+        E=np.sqrt(dt) * (r_of - f_of),
+        nxi=n + nk,
+    )
+
+
+def fast_sampling_norm(
     plant, controller, dt: float, *, oversampling: int = DEFAULT_OVERSAMPLING
-) -> SampledDataNorm:
+) -> FastSamplingNorm:
     """The fast-sampling approximation of the sampled-data norm (module docstring).
 
     Raises
@@ -183,7 +274,7 @@ def sampled_data_norm(
     """
     A, B, C, D = lifted_system(plant, controller, dt, oversampling)
     peak = dhinf_peak(A, B, C, D, dt=dt)
-    return SampledDataNorm(
+    return FastSamplingNorm(
         norm=peak.norm,
         oversampling=int(oversampling),
         dt=float(dt),
@@ -193,9 +284,54 @@ def sampled_data_norm(
     )
 
 
+def sampled_data_norm(
+    plant,
+    controller,
+    dt: float,
+    *,
+    oversampling: int = DEFAULT_OVERSAMPLING,
+    rtol: float = RTOL,
+) -> SampledDataNorm:
+    """Certified bounds ``[lower, upper]`` on the sampled-data norm, ``upper − lower <=
+    rtol · upper`` (module docstring); the fast-sampling value at ``oversampling`` seeds the
+    bisection and is reported beside them.
+
+    Raises
+    ------
+    TimebaseError
+        ``plant`` is discrete, or a sampled ``controller`` runs at another ``dt``.
+    ParameterError
+        ``dt``, ``oversampling`` or ``rtol`` is invalid, or the fast-sampled system exceeds
+        :data:`MAX_LIFTED`.
+    NumericalError
+        The period's boundary value problem is too ill-conditioned to eliminate its worst
+        input (a period long against the plant's dynamics).
+    """
+    if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"`rtol` = {rtol!r} is invalid: need 0 < rtol < 1")
+    fast = fast_sampling_norm(plant, controller, dt, oversampling=oversampling)
+    base = dict(
+        fast_sampling=fast.norm,
+        oversampling=fast.oversampling,
+        dt=fast.dt,
+        spectral_radius=fast.spectral_radius,
+    )
+    if not fast.spectral_radius < 1.0:
+        return SampledDataNorm(lower=np.inf, upper=np.inf, frequency=np.nan, converged=True, **base)
+    bounds = lifted_norm_bounds(lifted_period(plant, controller, dt), fast.norm, rtol=rtol)
+    return SampledDataNorm(
+        lower=bounds.lower,
+        upper=bounds.upper,
+        frequency=bounds.frequency,
+        converged=bounds.upper - bounds.lower <= rtol * bounds.upper,
+        tests=bounds.steps,
+        **base,
+    )
+
+
 def sampled_data_convergence(
     plant, controller, dt: float, factors: tuple[int, ...] = (1, 2, 4, 8, 16, 32)
-) -> tuple[SampledDataNorm, ...]:
-    """:func:`sampled_data_norm` for each oversampling factor of ``factors`` (the table that
+) -> tuple[FastSamplingNorm, ...]:
+    """:func:`fast_sampling_norm` for each oversampling factor of ``factors`` (the table that
     shows the approximation settle as ``N`` grows)."""
-    return tuple(sampled_data_norm(plant, controller, dt, oversampling=f) for f in factors)
+    return tuple(fast_sampling_norm(plant, controller, dt, oversampling=f) for f in factors)

@@ -13,11 +13,11 @@ For each rate ``1/dt`` two controllers are compared on the paper plant:
 Each row gives the discrete γ (the per-sample ``‖T_inf‖∞`` of the loop with
 ``plant.discretize(dt)``, certified independently: by ``synthesize`` for a discrete design,
 by :func:`~fdcontrol.analysis.certify.certify` for the ZOH one), the sampled-data norm of the
-continuous plant with the sampled controller
-(:func:`fdcontrol.analysis.sampled_data.sampled_data_norm`, oversampling :data:`OVERSAMPLING`),
-the sampled loop's spectral radius, and, in the paper's scenario (track input, faults f3 at
-2 s and f4 at 6 s, the reproduction's seed), the RMS body accelerations (m/s²) and the RMS
-residual error ``r - f`` (m) after :data:`SETTLING` s.
+continuous plant with the sampled controller, as certified bounds by lifting
+(:func:`fdcontrol.analysis.sampled_data.sampled_data_norm`, relative width ``1e-6``; the
+table shows the upper bound), the sampled loop's spectral radius, and, in the paper's
+scenario (track input, faults f3 at 2 s and f4 at 6 s, the reproduction's seed), the RMS body
+accelerations (m/s²) and the RMS residual error ``r - f`` (m) after :data:`SETTLING` s.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from fdcontrol_railway.report import INTERNAL, Section
 
 #: The sample rates of the table (Hz).
 RATES_HZ = (200.0, 500.0, 1000.0, 2000.0, 5000.0)
-#: Oversampling factor ``N`` of the sampled-data norm in the table.
-OVERSAMPLING = 8
+#: Oversampling factor ``N`` of the fast-sampling estimate that seeds the bounds' bisection.
+OVERSAMPLING = 2
 #: Seconds after the start left out of the residual error (the observer's transient).
 SETTLING = 0.1
 
@@ -54,7 +54,8 @@ class RateRow(Section):
     dt: float
     controller: str
     gamma_discrete: float | None = None
-    sampled_data_norm: float | None = None
+    sampled_data_norm: float | None = None  # the certified upper bound
+    sampled_data_lower: float | None = None
     spectral_radius: float | None = None
     stable: bool | None = None
     rms_body_acceleration: list[float] | None = None
@@ -80,7 +81,8 @@ class RatesSection(Section):
     def markdown(self) -> list[str]:
         """The section of ``REPORT.md``."""
         head = (
-            "| rate | controller | discrete γ | sampled-data norm | spectral radius | "
+            "| rate | controller | discrete γ | sampled-data norm (upper bound) | "
+            "spectral radius | "
             "RMS body accel. (m/s²) | RMS r − f (m) | fastest mode (rad/s) |"
         )
         rows = [_markdown_row(r) for r in self.rows]
@@ -88,8 +90,9 @@ class RatesSection(Section):
             "## Sample rates: continuous design + ZOH against a design for the rate",
             "",
             f"Discrete γ: per-sample ‖T_inf‖∞ with `plant.discretize(dt)`; sampled-data norm: "
-            f"continuous plant and sampled controller, fast sampling N = {self.oversampling} "
-            f"(`fdcontrol.analysis.sampled_data`); discrete designs: `design_for_rate` "
+            f"continuous plant and sampled controller, upper end of certified bounds by "
+            f"lifting, 1e-6 wide (`fdcontrol.analysis.sampled_data`); discrete designs: "
+            f"`design_for_rate` "
             f"({', '.join(f'{k}={v!r}' for k, v in self.options.items())}; α as "
             f"|z| <= e^(-α dt), ρ as |z − 1| <= ρ dt){_left_out(self.left_out)}. Paper "
             f"scenario; body accelerations "
@@ -143,7 +146,8 @@ def evaluate(
         dt=dt,
         controller=label,
         gamma_discrete=gamma_discrete,
-        sampled_data_norm=sd.norm,
+        sampled_data_norm=sd.upper,
+        sampled_data_lower=sd.lower,
         spectral_radius=sd.spectral_radius,
         stable=bool(sd.spectral_radius < 1.0),
         controller_fastest_mode=fastest,
