@@ -13,6 +13,8 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class TableSpec:
@@ -75,12 +77,18 @@ def _g(value, digits: int = 4) -> str:
 
 
 @functools.cache
-def runtime_design():
-    """The continuous runtime design of ``fdcontrol reproduce`` (step 3) and its plants."""
+def runtime_section():
+    """``fdcontrol reproduce``'s plants (step 1) and continuous runtime design (step 3)."""
     from fdcontrol_railway.reproduce import design_step, plants_step
 
     plants = plants_step()
-    return plants, design_step(plants, lambda _m: None).design
+    return plants, design_step(plants, lambda _m: None)
+
+
+def runtime_design():
+    """The plants and the continuous runtime design of ``fdcontrol reproduce``."""
+    plants, section = runtime_section()
+    return plants, section.design
 
 
 @functools.cache
@@ -216,11 +224,213 @@ def calibration_table() -> list[list[str]]:
     return rows
 
 
+def study_calibration_table(controller_name: str) -> list[list[str]]:
+    """The mismatch study's own calibration, on the nominal vehicle plant."""
+    c = mismatch(controller_name)["calibration"]
+    rows = [["channel", "k (σ)", "h (σ)", "validated alarms/h [95 %]", "alarms", "dispersion"]]
+    for i, (k, h, v) in enumerate(zip(c["k"], c["h"], c["validated"], strict=True)):
+        rows.append(
+            [
+                f"r{i + 1}",
+                _g(k, 3),
+                _g(h, 4),
+                f"{_g(v['rate'], 3)} [{_g(v['low'], 2)}, {_g(v['high'], 3)}]",
+                str(v["count"]),
+                _g(v["dispersion"], 3),
+            ]
+        )
+    return rows
+
+
+# --- docs/reproduction.md --------------------------------------------------------------------
+
+
+def gamma_rows() -> list[list[str]]:
+    """The γ of every reading (``fdcontrol_railway.readings.gamma_table``)."""
+    from fdcontrol_railway.readings import gamma_table, markdown_table
+
+    return table_rows(markdown_table(gamma_table()).splitlines())
+
+
+#: Oversampling factors of the fast-sampling columns.
+FAST_SAMPLING = (1, 2, 4, 8, 16, 32)
+
+
+def sampled_data_rows() -> list[list[str]]:
+    """The runtime design through ZOH at 1 kHz and 200 Hz: fast sampling by ``N`` and the
+    lifting bounds."""
+    from fdcontrol.analysis.sampled_data import sampled_data_convergence, sampled_data_norm
+
+    plants, design = runtime_design()
+    rows = [["rate", *(f"N = {n}" for n in FAST_SAMPLING), "lower bound", "upper bound"]]
+    for rate in (1000.0, 200.0):
+        dt = 1.0 / rate
+        fast = sampled_data_convergence(plants.plant, design.controller, dt, FAST_SAMPLING)
+        sd = sampled_data_norm(plants.plant, design.controller, dt, oversampling=2)
+        rows.append(
+            [f"{rate:g} Hz", *(_g(f.norm) for f in fast), f"{sd.lower:.7g}", f"{sd.upper:.7g}"]
+        )
+    return rows
+
+
+def closed_form_rows() -> list[list[str]]:
+    """Lifting bounds and fast sampling against the closed form of a held first-order loop
+    (``ẋ = −a x + b u + w``, ``u[k] = −κ x[k]`` held, ``z = u``): norm
+    ``κ √h ‖B̂‖ / (1 − |â|)``, ``â = e^{−ah} − κ b (1 − e^{−ah})/a``,
+    ``‖B̂‖² = (1 − e^{−2ah}) / (2a)``."""
+    from fdcontrol.analysis.sampled_data import fast_sampling_norm, sampled_data_norm
+    from fdcontrol.runtime.observer import ObserverController
+    from fdcontrol.systems.plant import Plant
+
+    rows = [
+        [
+            "a (1/s)",
+            "b",
+            "κ",
+            "h (s)",
+            "closed form",
+            "lower bound",
+            "upper bound",
+            "fast sampling N = 8",
+            "N = 64",
+        ]
+    ]
+    for a, b, kappa, h in (
+        (1.0, 0.0, 1.0, 0.1),
+        (1.0, 0.0, 1.0, 1.0),
+        (0.5, 1.0, 0.8, 0.5),
+        (0.5, 2.0, 1.2, 0.5),
+        (3.0, 1.0, 5.0, 0.2),
+    ):
+        plant = Plant(
+            A=[[-a]],
+            B=[[b]],
+            Bd=[[1.0]],
+            Bf=np.zeros((1, 0)),
+            C=[[1.0]],
+            D=[[0.0]],
+            Dd=[[0.0]],
+            Cz=[[0.0]],
+            Dz=[[1.0]],
+            Dzd=[[0.0]],
+        )
+        static = ObserverController(
+            a=-np.eye(1),
+            b_u=np.zeros((1, 1)),
+            b_y=np.zeros((1, 1)),
+            c=np.zeros((1, 1)),
+            d=np.array([[-kappa]]),
+            c_r=np.zeros((0, 1)),
+            d_ru=np.zeros((0, 1)),
+            d_ry=np.zeros((0, 1)),
+        )
+        a_hat = np.exp(-a * h) - kappa * b * (1 - np.exp(-a * h)) / a
+        exact = kappa * np.sqrt(h * (1 - np.exp(-2 * a * h)) / (2 * a)) / (1 - abs(a_hat))
+        sd = sampled_data_norm(plant, static, h, oversampling=2)
+        fast = [fast_sampling_norm(plant, static, h, oversampling=n).norm for n in (8, 64)]
+        rows.append(
+            [
+                f"{a:g}",
+                f"{b:g}",
+                f"{kappa:g}",
+                f"{h:g}",
+                f"{exact:.7g}",
+                f"{sd.lower:.7g}",
+                f"{sd.upper:.7g}",
+                *(f"{v:.7g}" for v in fast),
+            ]
+        )
+    return rows
+
+
+def rates_rows() -> list[list[str]]:
+    """The sample-rate table of ``fdcontrol reproduce`` (seed 0, 10 s)."""
+    from fdcontrol_railway.studies.rates import rates_step
+
+    plants, design = runtime_design()
+    section = rates_step(
+        plants.plant, design, 10.0, 0, lambda _m: None, designs={1000.0: shipped_design()}
+    )
+    return table_rows(section.markdown())
+
+
+def ride_rows() -> list[list[str]]:
+    """RMS body accelerations of ``fdcontrol reproduce``'s runs (seed 0, 10 s, the shipped
+    1 kHz design): passive, active without and with the faults."""
+    from fdcontrol_railway.rate_design import rate_design_section
+    from fdcontrol_railway.reproduce import ride_section, simulation_step
+
+    plants, section = runtime_section()
+    rate = rate_design_section(shipped_design(), 0.0)
+    sim = simulation_step(plants, section, rate, 10.0, 0)
+    ride = ride_section(plants, sim)
+    rows = [["RMS (m/s²)", *plants.regulated_names]]
+    for name, values in (
+        ("passive (u = 0)", ride.rms_passive),
+        ("active, no faults", ride.rms_active_fault_free),
+        ("active, faults f3, f4", ride.rms_active_faulty),
+    ):
+        rows.append([name, *(_g(v) for v in values)])
+    return rows
+
+
+# --- docs/weighted-design.md -----------------------------------------------------------------
+
+
+def delay_rows() -> list[list[str]]:
+    """``fdcontrol reproduce``'s front-rear delay designs (printed plant, 55 m/s)."""
+    from fdcontrol_railway.studies.delay import delay_markdown, delay_study
+
+    return table_rows(delay_markdown(delay_study()), 1)
+
+
+def operating_range_rows() -> list[list[str]]:
+    """``fdcontrol reproduce``'s robustness over load and speed: the three designs."""
+    from fdcontrol_railway.studies.operating_range import operating_range
+    from fdcontrol_railway.studies.operating_report import operating_markdown
+
+    return table_rows(operating_markdown(operating_range()), 0)
+
+
+# --- docs/railway-model.md -------------------------------------------------------------------
+
+
+def _minus(text: str) -> str:
+    return "−" + text[1:] if text.startswith("-") else text
+
+
+def kinematic_rows() -> list[list[str]]:
+    """The acceleration rows of ``C``, ``D`` as printed, kinematic from the printed ``A``,
+    ``B``, and from the physical parameters."""
+    from fdcontrol_railway.vehicle import paper_plant, vehicle_plant
+
+    printed, kinematic, physical = paper_plant(), paper_plant("kinematic"), vehicle_plant()
+    rows = [
+        ["entry", "printed", "`A[0] − l A[1]` from the printed `A`, `B`", "physical parameters"]
+    ]
+    for key, i, j in (("C", 0, 4), ("C", 0, 5), ("D", 0, 0), ("D", 0, 1)):
+        values = [getattr(p, key)[i, j] for p in (printed, kinematic, physical)]
+        if key == "C":
+            cells = [f"{values[0]:.4g}", f"{values[1]:.6g}", f"{values[2]:.7g}"]
+        else:
+            cells = [
+                f"{1e4 * values[0]:.2g}e-4",
+                f"{1e4 * values[1]:.4g}e-4",
+                f"{1e4 * values[2]:.5g}e-4",
+            ]
+        rows.append([f"`{key}[{i},{j}]`", *map(_minus, cells)])
+    return rows
+
+
 #: Every measured table of ``docs/`` by the id of its marker.
 TABLES: dict[str, TableSpec] = {
+    # docs/evaluation.md
     "evaluation-rate-coverage": TableSpec("python benchmarks/rate_coverage.py", None),
     "evaluation-calibration-1khz": TableSpec(
         WRITE.format("evaluation-calibration-1khz"), calibration_table
+    ),
+    "evaluation-study-calibration-zoh": TableSpec(
+        WRITE.format("evaluation-study-calibration-zoh"), lambda: study_calibration_table("zoh")
     ),
     "evaluation-mismatch-zoh": TableSpec(
         WRITE.format("evaluation-mismatch-zoh"), lambda: mismatch_table("zoh")
@@ -228,10 +438,47 @@ TABLES: dict[str, TableSpec] = {
     "evaluation-thresholds-zoh": TableSpec(
         WRITE.format("evaluation-thresholds-zoh"), lambda: thresholds_table("zoh")
     ),
+    "evaluation-study-calibration-1khz": TableSpec(
+        WRITE.format("evaluation-study-calibration-1khz"),
+        lambda: study_calibration_table("1khz"),
+    ),
     "evaluation-mismatch-1khz": TableSpec(
         WRITE.format("evaluation-mismatch-1khz"), lambda: mismatch_table("1khz")
     ),
     "evaluation-thresholds-1khz": TableSpec(
         WRITE.format("evaluation-thresholds-1khz"), lambda: thresholds_table("1khz")
+    ),
+    # docs/reproduction.md
+    "reproduction-gamma": TableSpec(WRITE.format("reproduction-gamma"), gamma_rows),
+    "reproduction-gamma-vs-rho": TableSpec("python benchmarks/gamma_vs_rho.py", None),
+    "reproduction-gamma-vs-rho-alpha": TableSpec(
+        "python benchmarks/gamma_vs_rho.py --alpha 0.1", None
+    ),
+    "reproduction-sampled-data": TableSpec(
+        WRITE.format("reproduction-sampled-data"), sampled_data_rows
+    ),
+    "reproduction-sampled-data-closed-form": TableSpec(
+        "python -m fdcontrol_railway.docs_check --write --only "
+        "reproduction-sampled-data-closed-form",
+        closed_form_rows,
+        quick=True,
+        rtol=1e-6,
+    ),
+    "reproduction-rates": TableSpec(WRITE.format("reproduction-rates"), rates_rows),
+    "reproduction-ride": TableSpec(WRITE.format("reproduction-ride"), ride_rows),
+    # docs/weighted-design.md
+    "weighted-delay": TableSpec(WRITE.format("weighted-delay"), delay_rows),
+    "weighted-operating-range": TableSpec(
+        WRITE.format("weighted-operating-range"), operating_range_rows
+    ),
+    "weighted-bench-multimodel": TableSpec(
+        "python benchmarks/bench_multimodel.py --small-gain", None
+    ),
+    # docs/railway-model.md
+    "railway-kinematic-rows": TableSpec(
+        "python -m fdcontrol_railway.docs_check --write --only railway-kinematic-rows",
+        kinematic_rows,
+        quick=True,
+        rtol=1e-4,
     ),
 }

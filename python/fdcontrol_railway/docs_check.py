@@ -17,12 +17,13 @@ Rules. The line right above every table is a marker ``<!-- table: ID -->``:
   check and compared cell by cell: the text of a cell exactly, each number in it within the
   table's tolerance (relative ``rtol``, absolute ``atol``, both stated in the registry; the
   columns in ``ignore``, wall times, are not compared). A **slow** table is not run by the
-  check: the text next to it names the commit it was measured at (``commit `abc1234```),
-  which must exist in the repository's history.
+  check: the text next to it names the commit it was measured at (``commit `abc1234```,
+  on one line), which must exist in the repository's history.
 
-``--write`` regenerates the selected tables (quick ones, and slow ones with ``--slow``) and
-writes them into the docs; a slow table's commit becomes ``HEAD``, so the code must be
-committed (the check refuses a working tree with changes under ``python/`` or ``crates/``).
+``--write`` regenerates the selected tables (quick ones, and slow ones with ``--slow``; a
+table of a script is the table the script prints) and writes them into the docs; a slow
+table's commit becomes ``HEAD``, so the code must be committed (``--write --slow`` refuses a
+working tree with changes under ``python/``, ``benchmarks/`` or ``crates/``).
 """
 
 from __future__ import annotations
@@ -128,6 +129,20 @@ def markdown_rows(rows: Sequence[Sequence[str]]) -> list[str]:
     return out + ["| " + " | ".join(r) + " |" for r in rows[1:]]
 
 
+def run_command(root: Path, command: str) -> list[list[str]]:
+    """The rows of the table ``command`` (a script of the checkout) prints on stdout: its
+    first header and separator and every later line that is a table row."""
+    out = subprocess.run(command.split(), cwd=root, capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        raise SystemExit(f"error: `{command}` failed:\n{out.stderr[-2000:]}")
+    lines = out.stdout.splitlines()
+    for i in range(len(lines) - 1):
+        if lines[i].startswith("|") and lines[i + 1].startswith("|--"):
+            rows = [line for line in lines[i + 2 :] if line.startswith("|")]
+            return [split_row(lines[i])] + [split_row(r) for r in rows]
+    raise SystemExit(f"error: `{command}` printed no table")
+
+
 def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
 
@@ -186,20 +201,22 @@ def write(root: Path, ids: Sequence[str], *, slow: bool, tables=None) -> list[st
     tables = TABLES if tables is None else tables
     head = None
     if slow:
-        dirty = _git(root, "status", "--porcelain", "--", "python", "crates").stdout.strip()
+        dirty = _git(
+            root, "status", "--porcelain", "--", "python", "benchmarks", "crates"
+        ).stdout.strip()
         if dirty:
-            raise SystemExit(f"error: uncommitted changes under python/ or crates/:\n{dirty}")
+            raise SystemExit(
+                f"error: uncommitted changes under python/, benchmarks/ or crates/:\n{dirty}"
+            )
         head = _git(root, "rev-parse", "--short=10", "HEAD").stdout.strip()
     done = []
     for path in sorted((root / "docs").glob("*.md")):
         for t in reversed(parse_tables(path)):
             spec = tables.get(t.marker or "")
-            if t.marker not in ids or spec is None or spec.make is None:
-                continue
-            if not spec.quick and not slow:
+            if t.marker not in ids or spec is None or (not spec.quick and not slow):
                 continue
             started = time.perf_counter()
-            rows = spec.make()
+            rows = spec.make() if spec.make is not None else run_command(root, spec.command)
             lines = path.read_text(encoding="utf-8").splitlines()
             lines[t.line - 1 : t.end - 1] = markdown_rows(rows)
             if not spec.quick:
