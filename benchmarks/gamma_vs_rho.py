@@ -3,7 +3,10 @@
 Run: ``python benchmarks/gamma_vs_rho.py [--alpha 0.1] [--rho 1e4 3e3 1e3 300 100 50]``.
 For each region: the LMI minimum γ, the certified design's γ, its closed-loop pole extremes,
 the controller's fastest mode, and the spectral radius of the sampled-data loop at 1 kHz
-(plant under ZOH + the ZOH-discretised controller; stable when < 1). Prints Markdown.
+(plant under ZOH + the ZOH-discretised controller; stable when < 1). Prints Markdown. The
+designs are LMI (12) by the reproduction's reference formulation
+(``fdcontrol_railway.readings.LMI_OPTIONS``: cvxpy, Clarabel, 1 % back-off), the method of
+``docs/reproduction.md``'s tables, not ``synthesize``'s default path.
 """
 
 from __future__ import annotations
@@ -16,24 +19,26 @@ import numpy as np
 from fdcontrol.analysis.sampled_loop import spectral_radius
 from fdcontrol.errors import SynthesisError
 from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol_railway.readings import LMI_OPTIONS
 from fdcontrol_railway.vehicle import paper_plant
 
 
 def row(plant, alpha, rho, dt_runtime) -> str:
     t0 = time.perf_counter()
     try:
-        d = synthesize(plant, alpha=alpha, rho=rho)
+        d = synthesize(plant, alpha=alpha, rho=rho, **LMI_OPTIONS)
     except SynthesisError as exc:
         wall = time.perf_counter() - t0
         return f"| {alpha} | {rho} | failed: {str(exc)[:70]} | | | | | | | {wall:.1f} |"
     poles = d.closed_loop_poles
     k_poles = d.controller_poles
     sr = spectral_radius(plant, d.controller, dt_runtime)
+    radius = f"{sr:.9f}" if sr < 1e3 else f"{sr:.3g}"
     return (
         f"| {alpha if alpha is not None else '—'} | {rho if rho is not None else '∞'} "
         f"| {d.gamma_min:.4g} | {d.gamma_verified:.4g} | {np.max(np.abs(poles)):.4g} "
         f"| {-np.max(poles.real):.3g} | {d.fastest_mode:.4g} | {np.max(k_poles.real):.3g} "
-        f"| {sr:.9f}{' (unstable)' if sr >= 1 else ''} | {time.perf_counter() - t0:.1f} |"
+        f"| {radius}{' (unstable)' if sr >= 1 else ''} | {time.perf_counter() - t0:.1f} |"
     )
 
 

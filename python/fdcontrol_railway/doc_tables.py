@@ -119,9 +119,14 @@ def mismatch(controller_name: str) -> dict:
     return ev.mismatch_study(setup, ev.plan(False), 10.0, 0.001, MISMATCH_SEED)
 
 
+def _rate(value: float, digits: int = 3) -> str:
+    """An alarm rate (/h): whole numbers from 100 on, else ``digits`` significant ones."""
+    return f"{value:.0f}" if abs(value) >= 100 else _g(value, digits)
+
+
 def _rate_cell(row: dict, name: str) -> str:
     return ", ".join(
-        f"{_g(r, 3)} [{_g(lo, 2)}, {_g(hi, 3)}]"
+        f"{_rate(r)} [{_rate(lo, 2)}, {_rate(hi)}]"
         for r, lo, hi in zip(row[name], row[f"{name}_low"], row[f"{name}_high"], strict=True)
     )
 
@@ -214,11 +219,11 @@ def calibration_table() -> list[list[str]]:
                 f"r{i + 1}",
                 _g(k, 3),
                 _g(h, 4),
-                f"{_g(v.rate, 3)} [{_g(v.low, 2)}, {_g(v.high, 3)}]",
+                f"{_rate(v.rate)} [{_rate(v.low, 2)}, {_rate(v.high)}]",
                 str(v.count),
                 _g(v.dispersion, 3),
                 _g(hs, 3),
-                _g(vs.rate, 3),
+                _rate(vs.rate),
             ]
         )
     return rows
@@ -234,7 +239,7 @@ def study_calibration_table(controller_name: str) -> list[list[str]]:
                 f"r{i + 1}",
                 _g(k, 3),
                 _g(h, 4),
-                f"{_g(v['rate'], 3)} [{_g(v['low'], 2)}, {_g(v['high'], 3)}]",
+                f"{_rate(v['rate'])} [{_rate(v['low'], 2)}, {_rate(v['high'])}]",
                 str(v["count"]),
                 _g(v["dispersion"], 3),
             ]

@@ -17,8 +17,8 @@ Rules. The line right above every table is a marker ``<!-- table: ID -->``:
   check and compared cell by cell: the text of a cell exactly, each number in it within the
   table's tolerance (relative ``rtol``, absolute ``atol``, both stated in the registry; the
   columns in ``ignore``, wall times, are not compared). A **slow** table is not run by the
-  check: the text next to it names the commit it was measured at (``commit `abc1234```,
-  on one line), which must exist in the repository's history.
+  check: the text next to it names the commit it was measured at (``measured at commit
+  `abc1234``` on one line), which must exist in the repository's history.
 
 ``--write`` regenerates the selected tables (quick ones, and slow ones with ``--slow``; a
 table of a script is the table the script prints) and writes them into the docs; a slow
@@ -41,8 +41,8 @@ from fdcontrol_railway.doc_tables import TABLES, TableSpec, split_row
 
 #: The marker above every table.
 MARKER = re.compile(r"^<!-- table: ([A-Za-z0-9_.-]+) -->$")
-#: A commit named next to a slow table.
-COMMIT = re.compile(r"commit `([0-9a-f]{7,40})`")
+#: The stamp of a slow table: the commit it was measured at, named next to it.
+COMMIT = re.compile(r"([Mm]easured at commit) `([0-9a-f]{7,40})`")
 #: A number in a cell (the docs write minus signs as − or -, exponents as e±N).
 NUMBER = re.compile(r"[-−]?(?:\d+(?:\.\d*)?|\.\d+)(?:e[-−+]?\d+)?")
 #: Lines before a table (and after it) searched for its command and commit.
@@ -177,11 +177,11 @@ def check(root: Path, tables=None, *, regenerate: bool = True, only=None) -> lis
                     "named next to the table"
                 )
             if not spec.quick:
-                shas = COMMIT.findall(t.context)
+                shas = [sha for _, sha in COMMIT.findall(t.context)]
                 if not shas:
                     problems.append(
                         f"{where} ({t.marker}): slow table without the commit it "
-                        "was measured at (commit `sha`)"
+                        "was measured at (measured at commit `sha`)"
                     )
                 problems += [
                     f"{where} ({t.marker}): commit {s} is not in the history"
@@ -221,7 +221,7 @@ def write(root: Path, ids: Sequence[str], *, slow: bool, tables=None) -> list[st
             lines[t.line - 1 : t.end - 1] = markdown_rows(rows)
             if not spec.quick:
                 for i in range(t.context_start, t.line - 1):
-                    lines[i] = COMMIT.sub(f"commit `{head}`", lines[i])
+                    lines[i] = COMMIT.sub(rf"\1 `{head}`", lines[i])
             path.write_text("\n".join(lines) + "\n", encoding="utf-8")
             done.append(
                 f"{path.relative_to(root)}:{t.line} {t.marker} "
