@@ -18,6 +18,7 @@ import numpy as np
 
 from fdcontrol.analysis.sampled_loop import spectral_radius
 from fdcontrol.errors import SynthesisError
+from fdcontrol.synthesis.options import SynthesisOptions
 from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol_railway.readings import LMI_OPTIONS
 from fdcontrol_railway.vehicle import paper_plant
@@ -26,7 +27,7 @@ from fdcontrol_railway.vehicle import paper_plant
 def row(plant, alpha, rho, dt_runtime) -> str:
     t0 = time.perf_counter()
     try:
-        d = synthesize(plant, alpha=alpha, rho=rho, **LMI_OPTIONS)
+        d = synthesize(plant, options=SynthesisOptions(**LMI_OPTIONS, alpha=alpha, rho=rho))
     except SynthesisError as exc:
         wall = time.perf_counter() - t0
         return f"| {alpha} | {rho} | failed: {str(exc)[:70]} | | | | | | | {wall:.1f} |"
