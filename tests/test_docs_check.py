@@ -110,6 +110,23 @@ def test_a_slow_table_must_name_an_existing_commit(tmp_path):
     assert "without the commit" in _check(tmp_path / "b", text)[0]
 
 
+def test_a_slow_table_stamped_off_the_history_of_head_fails(tmp_path):
+    # A commit left behind by a rebase exists in this repository but not in a clean clone.
+    root, _ = _repo(tmp_path, _doc(ROWS))
+    git = ["git", "-C", str(root), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "checkout", "-q", "-b", "side"], check=True)
+    subprocess.run([*git, "commit", "-q", "--allow-empty", "-m", "side"], check=True)
+    side = subprocess.run(
+        [*git, "rev-parse", "--short=10", "HEAD"], check=True, capture_output=True, text=True
+    ).stdout.strip()
+    subprocess.run([*git, "checkout", "-q", "-"], check=True)
+    tables = {"quick": QUICK, "slow": SLOW}
+    assert dc.check(root, tables) == []
+    (root / "docs" / "a.md").write_text(_doc(ROWS, slow_commit=side), encoding="utf-8")
+    problems = dc.check(root, tables)
+    assert len(problems) == 1 and f"{side} is not in the history" in problems[0]
+
+
 def test_an_id_used_twice_fails(tmp_path):
     text = _doc(ROWS) + "\n<!-- table: slow -->\n| k | v |\n|---|---|\n"
     assert any("also used" in p for p in _check(tmp_path, text))
@@ -134,3 +151,40 @@ def test_write_of_a_slow_table_refuses_uncommitted_code(tmp_path):
     (root / "python" / "x.py").write_text("x = 1\n")
     with pytest.raises(SystemExit, match="uncommitted"):
         dc.write(root, ["slow"], slow=True, tables={"quick": QUICK, "slow": SLOW})
+
+
+def test_restamp_moves_a_rebased_stamp_only_when_the_code_is_the_same(tmp_path):
+    def git(*args: str) -> str:
+        out = subprocess.run(
+            ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t", *args],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        return out.stdout.strip()
+
+    def commit(message: str, **files: str) -> str:
+        for name, text in files.items():
+            (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / name).write_text(text)
+        git("add", "-A")
+        git("commit", "-q", "-m", message)
+        return git("rev-parse", "--short=10", "HEAD")
+
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    git("init", "-q")
+    base = commit("base", **{"README": "x"})
+    measured = commit("code", **{"python/x.py": "x = 1\n"})  # the stamp's commit
+    git("checkout", "-q", "-b", "rebased", base)
+    commit("other", **{"README": "y"})  # the branch it was rebased onto moved
+    head = commit("code again", **{"python/x.py": "x = 1\n"})  # same code, new sha
+    doc = tmp_path / "docs" / "a.md"
+    doc.parent.mkdir()
+    doc.write_text(f"Measured at commit `{measured}` by `make-slow`.\n")
+    assert dc.restamp(tmp_path) and f"commit `{head}`" in doc.read_text()
+    assert dc.restamp(tmp_path) == []  # HEAD's own stamp stays
+    changed = commit("changed code", **{"python/x.py": "x = 2\n"})
+    doc.write_text(f"Measured at commit `{measured}` by `make-slow`.\n")
+    with pytest.raises(SystemExit, match="measure again"):
+        dc.restamp(tmp_path)
+    assert changed != head

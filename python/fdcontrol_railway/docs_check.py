@@ -18,7 +18,10 @@ Rules. The line right above every table is a marker ``<!-- table: ID -->``:
   table's tolerance (relative ``rtol``, absolute ``atol``, both stated in the registry; the
   columns in ``ignore``, wall times, are not compared). A **slow** table is not run by the
   check: the text next to it names the commit it was measured at (``measured at commit
-  `abc1234``` on one line), which must exist in the repository's history.
+  `abc1234``` on one line), which must be in the history of ``HEAD``.
+
+``--restamp`` (after a rebase) moves each stamp that is not in ``HEAD``'s history to ``HEAD``
+when the two commits hold the same code (:data:`INPUTS`), and refuses otherwise.
 
 ``--write`` regenerates the selected tables (quick ones, and slow ones with ``--slow``; a
 table of a script is the table the script prints) and writes them into the docs; a slow
@@ -147,9 +150,10 @@ def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
 
 
-def commit_exists(root: Path, sha: str) -> bool:
-    """``sha`` names a commit of the repository at ``root``."""
-    return _git(root, "cat-file", "-e", f"{sha}^{{commit}}").returncode == 0
+def in_history(root: Path, sha: str) -> bool:
+    """``sha`` names a commit in the history of ``HEAD`` at ``root`` (what a clean clone
+    has: a commit left behind by a rebase exists only in the repository it was made in)."""
+    return _git(root, "merge-base", "--is-ancestor", sha, "HEAD").returncode == 0
 
 
 def check(root: Path, tables=None, *, regenerate: bool = True, only=None) -> list[str]:
@@ -186,7 +190,7 @@ def check(root: Path, tables=None, *, regenerate: bool = True, only=None) -> lis
                 problems += [
                     f"{where} ({t.marker}): commit {s} is not in the history"
                     for s in shas
-                    if not commit_exists(root, s)
+                    if not in_history(root, s)
                 ]
             elif regenerate and (only is None or t.marker in only):
                 problems += [
@@ -230,6 +234,41 @@ def write(root: Path, ids: Sequence[str], *, slow: bool, tables=None) -> list[st
     return done
 
 
+#: What a measured table depends on: a stamp may move between commits equal in these.
+INPUTS = ("python", "benchmarks", "crates", "Cargo.lock", "pyproject.toml")
+
+
+def restamp(root: Path) -> list[str]:
+    """Move every slow table's stamp that is not an ancestor of ``HEAD`` (a rebased branch)
+    to ``HEAD`` when the two commits hold the same :data:`INPUTS` (the code that produced the
+    table is byte for byte the same); returns what moved. A stamp whose inputs differ is an
+    error naming the table: it must be measured again (``--write --slow``)."""
+    head = _git(root, "rev-parse", "--short=10", "HEAD").stdout.strip()
+    moved, stale = [], []
+    for path in sorted((root / "docs").glob("*.md")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        changed = False
+        for i, line in enumerate(lines):
+            for _, sha in COMMIT.findall(line):
+                if in_history(root, sha):
+                    continue
+                same = _git(root, "diff", "--quiet", sha, "HEAD", "--", *INPUTS).returncode == 0
+                if not same:
+                    stale.append(f"{path.relative_to(root)}:{i + 1} ({sha})")
+                    continue
+                lines[i] = line = line.replace(f"commit `{sha}`", f"commit `{head}`")
+                moved.append(f"{path.relative_to(root)}:{i + 1} {sha} -> {head}")
+                changed = True
+        if changed:
+            path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    if stale:
+        raise SystemExit(
+            "error: measured at commits whose code differs from HEAD's, measure "
+            "again:\n  " + "\n  ".join(stale)
+        )
+    return moved
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m fdcontrol_railway.docs_check", description=__doc__.splitlines()[0]
@@ -239,7 +278,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--write", action="store_true", help="regenerate into docs/")
     parser.add_argument("--slow", action="store_true", help="with --write: slow tables too")
     parser.add_argument("--only", nargs="+", help="table ids (default: every quick table)")
+    parser.add_argument(
+        "--restamp",
+        action="store_true",
+        help="after a rebase: move stamps to HEAD where the code is the same",
+    )
     args = parser.parse_args(argv)
+    if args.restamp:
+        for line in restamp(args.root):
+            print("restamped", line)
+        return 0
     if args.list:
         for name, spec in TABLES.items():
             print(f"{name:32} {'quick' if spec.quick else 'slow ':5}  {spec.command}")
