@@ -156,3 +156,22 @@ def test_bilinear_map_of_an_empty_system_keeps_d():
     )
     assert a_c.shape == (0, 0) and b_c.shape == (0, 2) and c_c.shape == (1, 0)
     np.testing.assert_array_equal(d_c, np.ones((1, 2)))
+
+
+def test_badly_scaled_states_with_poles_near_both_ends_give_the_norm_of_the_sweep():
+    # poles at z = ±(1 - 1e-5) and states scaled by 2^±20: cond(I ± A) is ~1e17 on both
+    # sides of the Cayley map in these units (it was refused), not after balancing
+    a0 = np.diag([1.0 - 1e-5, -(1.0 - 1e-5), 0.5, -0.3])
+    a0[0, 2], a0[1, 3] = 0.2, 0.1
+    t = 2.0 ** np.array([20.0, -20.0, 10.0, -10.0])
+    A = a0 * t[:, None] / t[None, :]
+    B = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, -1.0]]) * t[:, None]
+    C = np.array([[1e-5, 1e-5, 1.0, 0.0]]) / t[None, :]
+    D = np.zeros((1, 2))
+    ident = np.eye(4)
+    assert min(np.linalg.cond(ident - A), np.linalg.cond(ident + A)) * np.finfo(float).eps > 1e-3
+    result = dhinf_peak(A, B, C, D)
+    reference = _sweep(a0, B / t[:, None], C * t[None, :], D, points=400001)
+    assert result.converged
+    assert reference <= result.norm * (1 + 1e-9)
+    assert result.norm <= reference * (1 + 1e-4)

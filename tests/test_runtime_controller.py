@@ -313,3 +313,24 @@ def test_a_static_discrete_controller_has_no_poles_and_fastest_mode_zero():
     )
     assert k.poles().size == 0
     assert k.fastest_mode() == 0.0
+
+
+@pytest.mark.parametrize("dt", [None, 1e-2])
+def test_a_state_scale_keeps_the_map_from_y_to_u_and_r(dt):
+    k = random_controller(5, 4, 2, 3, 1)
+    k = k if dt is None else k.discretize(dt)
+    scale = np.array([1e3, -2.0, 0.5, 7e-4])
+    scaled = k.with_state_scale(scale)
+    s_point = 0.7j if dt is None else np.exp(0.7j)
+
+    def tf(m: ObserverController | DiscreteController) -> np.ndarray:
+        a, b, c, d = m.io_matrices()
+        return c @ np.linalg.solve(s_point * np.eye(a.shape[0]) - a, b) + d
+
+    np.testing.assert_allclose(tf(scaled), tf(k), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(scaled.matrices()["b_y"], scale[:, None] * k.matrices()["b_y"])
+    assert scaled.dt == k.dt
+    with pytest.raises(ValueError, match="scale"):
+        k.with_state_scale(np.array([1.0, 0.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="scale"):
+        k.with_state_scale(np.ones(3))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fdcontrol.controller_file import load_controller
-from fdcontrol.errors import InputError, ShapeError, SynthesisError
+from fdcontrol.errors import InputError, ParameterError, ShapeError, SynthesisError
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol.systems.plant import Plant
 from fdcontrol.weighted.design import synthesize_weighted, weighted_loop
@@ -207,3 +207,56 @@ def test_a_singular_weighted_problem_is_refused_with_the_reason():
         synthesize_weighted(weighted_plant(small_plant().replace(Dd=np.zeros((3, 2))), u=0.1))
     with pytest.raises(SynthesisError, match="D12"):
         synthesize_weighted(weighted_plant(small_plant(), noise=0.1, e=first_order(1.0, 1.0)))
+
+
+def test_a_design_at_dt_is_discrete_and_certified_by_a_sweep_on_the_unit_circle():
+    wp = weighted_plant(small_plant(), **weights())
+    design = synthesize_weighted(wp, dt=0.01)
+    assert design.controller.dt == 0.01 and design.certified
+    aug = wp.augmented.discretize(0.01)
+    loop = weighted_loop(aug, design.controller)
+    assert np.max(np.abs(np.linalg.eigvals(loop.A))) < 1
+    z = np.exp(1j * np.linspace(0.0, np.pi, 20001))
+    sweep = max(np.linalg.norm(response(loop.A, loop.B, loop.C, loop.D, -1j * zk), 2) for zk in z)
+    assert sweep <= design.gamma_verified * (1 + 1e-9)
+    assert sweep >= 0.98 * design.gamma_verified
+    # the design for the rate does at least as well as the hold of the continuous design
+    held = synthesize_weighted(wp).controller.discretize(0.01)
+    held_loop = weighted_loop(aug, held)
+    held_sweep = max(
+        np.linalg.norm(response(held_loop.A, held_loop.B, held_loop.C, held_loop.D, -1j * zk), 2)
+        for zk in z[::10]
+    )
+    assert design.gamma_verified <= held_sweep * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("dt", [None, 0.01])
+def test_plant_coordinates_keep_the_map_and_follow_the_plants_state_units(dt):
+    p = small_plant()
+    balanced = synthesize_weighted(weighted_plant(p, **weights()), dt=dt)
+    plant_coords = synthesize_weighted(weighted_plant(p, **weights()), dt=dt, coordinates="plant")
+    point = 0.9j if dt is None else np.exp(0.9j)
+
+    def tf(k) -> np.ndarray:
+        a, b, c, d = k.io_matrices()
+        return c @ np.linalg.solve(point * np.eye(a.shape[0]) - a, b) + d
+
+    np.testing.assert_allclose(tf(plant_coords.controller), tf(balanced.controller), rtol=1e-7)
+    # the same plant in other state units (x' = S x): the controller's state changes alike
+    s = np.array([8.0, 0.25, 1.0, 4.0])
+    q = p.replace(
+        A=p.A * s[:, None] / s[None, :],
+        B=p.B * s[:, None],
+        Bd=p.Bd * s[:, None],
+        Bf=p.Bf * s[:, None],
+        C=p.C / s[None, :],
+        Cz=p.Cz / s[None, :],
+    )
+    scaled = synthesize_weighted(weighted_plant(q, **weights()), dt=dt, coordinates="plant")
+    full = np.ones(plant_coords.controller.n)
+    full[plant_coords.weighted.augmented.blocks["plant"]] = s
+    expected = plant_coords.controller.with_state_scale(full).matrices()
+    for name, m in scaled.controller.matrices().items():
+        np.testing.assert_allclose(m, expected[name], rtol=1e-6, atol=1e-9 * np.abs(m).max())
+    with pytest.raises(ParameterError, match="coordinates"):
+        synthesize_weighted(weighted_plant(p, **weights()), coordinates="modal")

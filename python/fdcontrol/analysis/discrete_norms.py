@@ -131,7 +131,7 @@ def dhinf_peaks(
 ) -> list[HinfResult]:
     """:func:`dhinf_peak` of each system ``(A, B, C, D)`` for ``(B, C, D)`` in ``blocks``,
     with the spectral radius of ``A`` and its Cayley map computed once for all of them."""
-    checked = [_check_system(A, B, C, D) for B, C, D in blocks]
+    checked = _balanced([_check_system(A, B, C, D) for B, C, D in blocks])
     if dt is not None and not (isinstance(dt, int | float) and np.isfinite(dt) and dt > 0):
         raise ParameterError(f"`dt` = {dt!r} is invalid: need a finite number > 0 (s)")
     scale = 1.0 if dt is None else float(dt)
@@ -146,6 +146,18 @@ def dhinf_peaks(
         else:
             results.append(_peak_through(cayley, A, B, C, D, scale, rtol))
     return results
+
+
+def _balanced(systems: list[tuple[np.ndarray, ...]]) -> list[tuple[np.ndarray, ...]]:
+    """The systems (one ``A``) with the state diagonally balanced (``scipy.linalg.
+    matrix_balance``, powers of two: exact). The norms are unchanged; the Cayley map's
+    ``cond(I ± A)`` no longer depends on the units of the states."""
+    A = systems[0][0]
+    if A.shape[0] == 0:
+        return systems
+    a, T = scipy.linalg.matrix_balance(A, permute=False)
+    t = np.diag(T)
+    return [(a, B / t[:, None], C * t[None, :], D) for _, B, C, D in systems]
 
 
 def _map_of_stable(A: np.ndarray) -> _CayleyMap | None:

@@ -66,6 +66,21 @@ class Controller:
         :meth:`fdcontrol.runtime.ObserverController.discretize`)."""
         return controller(self.matrices(), dt)
 
+    def with_state_scale(self, scale: np.ndarray) -> Controller:
+        """The same controller with state ``ξ = diag(scale) x̂`` (a diagonal similarity: the
+        map from ``y`` to ``[u; r]`` is unchanged), ``scale`` of length :attr:`n`, nonzero."""
+        s = np.asarray(scale, dtype=float)
+        if s.shape != (self.n,) or not np.all(np.isfinite(s)) or np.any(s == 0):
+            raise ValueError(f"`scale` must hold {self.n} finite nonzero numbers, got {s!r}")
+        m = self.matrices()
+        return self.with_matrices(
+            a=m["a"] * s[:, None] / s[None, :],
+            b_u=m["b_u"] * s[:, None],
+            b_y=m["b_y"] * s[:, None],
+            c=m["c"] / s[None, :],
+            c_r=m["c_r"] / s[None, :],
+        )
+
     def io_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A_k, B_k, C_k, D_k)`` of the controller as a system from ``y`` to ``[u; r]``.
 

@@ -630,6 +630,17 @@ def to_io_controller(k: CentralController, norm: Normalized, nu: int) -> Control
     return io_controller(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:])
 
 
+def plant_state_scale(k: CentralController, norm: Normalized) -> np.ndarray:
+    """``s`` with ``x̂ = diag(s) ξ``: from the balanced state ``ξ`` of
+    :func:`to_io_controller` to the central controller's estimate ``x̂`` of the plant's state
+    in the plant's own coordinates (undoing both diagonal balancings, :func:`normalize`'s and
+    the controller's), for :meth:`~fdcontrol.runtime.controller.Controller.with_state_scale`."""
+    if not k.a.size:
+        return np.ones(0)
+    _, T = scipy.linalg.matrix_balance(k.a, permute=False)
+    return norm.t * np.diag(T)
+
+
 # ------------------------------------------------------------------ the whole path
 def solve_riccati(
     p: Problem,

@@ -425,7 +425,7 @@ def _h2_norm(loop: loops.Loop, dt: float | None) -> float:
             return float("inf")
         p = scipy.linalg.solve_continuous_lyapunov(a, -b @ b.T)
         return float(np.sqrt(max(np.trace(c @ p @ c.T), 0.0)))
-    p = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
+    p = loops.solve_stein(a, b @ b.T)
     return float(np.sqrt(max(np.trace(c @ p @ c.T + d @ d.T), 0.0)))
 
 

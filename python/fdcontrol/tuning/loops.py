@@ -234,8 +234,8 @@ def h2_value_gradient(loop: Loop, dt: float | None) -> tuple[float, np.ndarray]:
         j = float(np.trace(c @ p @ c.T))
         grads = dict(g_a=2 * q @ p, g_b=2 * q @ b, g_c=2 * c @ p)
     else:
-        p = scipy.linalg.solve_discrete_lyapunov(a, b @ b.T)
-        q = scipy.linalg.solve_discrete_lyapunov(a.T, c.T @ c)
+        p = solve_stein(a, b @ b.T)
+        q = solve_stein(a.T, c.T @ c)
         j = float(np.trace(c @ p @ c.T + d @ d.T))
         grads = dict(g_a=2 * q @ a @ p, g_b=2 * q @ b, g_c=2 * c @ p, g_d=2 * d)
     value = float(np.sqrt(max(j, 0.0)))
@@ -243,6 +243,30 @@ def h2_value_gradient(loop: Loop, dt: float | None) -> tuple[float, np.ndarray]:
         return 0.0, grad_s_of(loop)
     scale = 1.0 / (2.0 * value)
     return value, grad_s_of(loop, **{k: v * scale for k, v in grads.items()})
+
+
+def solve_stein(a: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``X`` with ``X = A X Aᵀ + Q`` (the discrete Lyapunov or Stein equation, ``A`` Schur
+    stable) by the complex Schur form ``A = U T Uᴴ`` and a column-by-column back substitution
+    (Bartels & Stewart, CACM 15(9), 1972, in Barraud's discrete form): for ``j`` from the last,
+    ``(conj(t_jj) T − I) x_j = −q̃_j − T Σ_{l>j} conj(t_jl) x_l``, an upper-triangular solve.
+    O(n³), backward stable; at a high sample rate (poles near ``z = 1``, ``‖X‖`` large) it
+    keeps the digits that ``scipy.linalg.solve_discrete_lyapunov``'s bilinear route loses
+    (seen: a change of 1e-8 in an entry of ``A`` moved its result by 1e-5 relative)."""
+    n = a.shape[0]
+    if n == 0:
+        return np.zeros((0, 0))
+    t, u = scipy.linalg.schur(a, output="complex")
+    qt = u.conj().T @ q @ u
+    x = np.zeros((n, n), dtype=complex)
+    eye = np.eye(n)
+    for j in range(n - 1, -1, -1):
+        rhs = -qt[:, j]
+        if j + 1 < n:
+            rhs = rhs - t @ (x[:, j + 1 :] @ t[j, j + 1 :].conj())
+        x[:, j] = scipy.linalg.solve_triangular(t[j, j].conj() * t - eye, rhs)
+    out = (u @ x @ u.conj().T).real
+    return (out + out.T) / 2.0
 
 
 def eigenvalue_gradients(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

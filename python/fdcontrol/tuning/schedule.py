@@ -47,19 +47,21 @@ class Schedule:
     nv: int
     ny: int
     nk: int
+    discrete: bool = False
 
     @classmethod
-    def of(cls, family, k0: ControllerMatrices) -> Schedule:
+    def of(cls, family, k0: ControllerMatrices, discrete: bool = False) -> Schedule:
         """The schedule of a family (its breakpoints, default its design points) or a single
-        breakpoint without one."""
+        breakpoint without one; ``discrete``: the controllers are discrete (see
+        :meth:`scales`)."""
         nv, ny = k0.shape
         if family is None:
-            return cls(np.zeros(1), nv, ny, k0.n)
+            return cls(np.zeros(1), nv, ny, k0.n, discrete)
         points = family.breakpoints if family.breakpoints is not None else family.design
         b = np.unique(np.asarray(points, dtype=float))
         if b.size == 0 or not np.all(np.isfinite(b)):
             raise ParameterError(f"schedule breakpoints must be finite numbers, got {points!r}")
-        return cls(b, nv, ny, k0.n)
+        return cls(b, nv, ny, k0.n, discrete)
 
     @property
     def size(self) -> int:
@@ -82,8 +84,16 @@ class Schedule:
         return np.concatenate([p * slope.ravel() for p in phi])
 
     def scales(self, x: np.ndarray) -> np.ndarray:
-        """Per entry of ``x``, its magnitude: steps are relative changes (zeros stay zero)."""
-        return np.abs(x)
+        """Per entry of ``x``, the size its steps are relative to: its magnitude (zeros stay
+        zero), except the state matrix of a discrete controller, whose entries are relative to
+        ``|A − I|``: ``A = I + dt A_δ`` at a high rate, so a relative change of a diagonal entry
+        near 1 would move a pole by orders of magnitude more than its own rate (the delta
+        form's entries are what carry the dynamics)."""
+        s = np.abs(x).reshape(self.breakpoints.size, self.nv + self.nk, self.ny + self.nk)
+        if self.discrete and self.nk:
+            a = x.reshape(s.shape)[:, self.nv :, self.ny :]
+            s[:, self.nv :, self.ny :] = np.abs(a - np.eye(self.nk)[None, :, :])
+        return s.ravel()
 
     def controller(self, x: np.ndarray, nu: int, dt: float | None, family):
         """The result: a :class:`~fdcontrol.runtime.controller.Controller` without a family, a

@@ -10,14 +10,15 @@ plant gives cuts (:mod:`fdcontrol.tuning.evaluate`); the step solves the QP
 
 .. math::
 
-    \\min_{Δ, t, s} \\; t + μ\\, s + \\|Δ\\|^2 / (2ρ) \\quad\\text{s.t.}\\quad
+    \\min_{Δ, t, s} \\; t + μ\\, s + ε \\|Δ\\|^2 \\quad\\text{s.t.}\\quad \\|Δ\\|_∞ \\le r,
     (v_j + g_j^T Δ)/v_{o} \\le t \\;\\text{(objective cuts)}, \\qquad
     v_j + g_j^T Δ \\le b_j (1 + s) \\;\\text{(hard cuts)},\\qquad s \\ge 0,
 
 ``v_o`` each objective's value at the start, ``b_j`` the bound (pole goals: ``c_j + g_jᵀΔ <=
-s``), ``ρ`` a proximal weight. A step is accepted when the merit ``max objective / v_o + μ ·
+s``), ``r`` the trust radius (a relative change of every entry), ``ε`` a small proximal
+weight. A step is accepted when the merit ``max objective / v_o + μ ·
 violation`` decreases by a tenth of the model's prediction, evaluated on the goals' refined
-frequency grids; otherwise ``ρ`` shrinks. The result is then certified on every plant, goal
+frequency grids; otherwise ``r`` shrinks. The result is then certified on every plant, goal
 by goal, by independent computations (:meth:`~fdcontrol.tuning.evaluate.GoalOnPlant.certify`)
 and, for a family, also on its check points between the design points.
 """
@@ -48,10 +49,15 @@ PENALTY = 100.0
 ACCEPT_RATIO = 0.1
 #: The iteration stops when the predicted decrease is below this (relative to the merit).
 STATIONARY_RTOL = 1e-4
-#: First step: the largest change of any controller entry, relative to the entry.
+#: Trust region: the largest change of any controller entry, relative to its scale
+#: (:meth:`~fdcontrol.tuning.schedule.Schedule.scales`), at the first step, at most, and the
+#: floor below which the iteration stops.
 FIRST_STEP = 0.05
-#: Smallest proximal weight relative to the first before the iteration stops.
-MIN_PROXIMAL = 1e-6
+MAX_RADIUS = 0.5
+MIN_RADIUS = 1e-7
+#: Proximal weight of the step (relative to the trust radius²): keeps the QP strictly convex
+#: and the step the shortest among equally good ones.
+PROXIMAL = 1e-3
 
 
 class TuningError(SynthesisError):
@@ -77,10 +83,10 @@ class GoalReport:
 
 @dataclass(frozen=True)
 class Iteration:
-    """One SCP iteration: merit after it, proximal weight, accepted, cuts in the model."""
+    """One SCP iteration: merit after it, trust radius, accepted, cuts in the model."""
 
     merit: float
-    proximal: float
+    radius: float
     accepted: bool
     cuts: int
 
@@ -88,7 +94,8 @@ class Iteration:
 @dataclass(frozen=True)
 class Tuned:
     """Result of :func:`tune`: the controller (a :class:`ScheduledController` for a family),
-    every goal's certificate on every plant, the history, seconds."""
+    every goal's certificate on every plant (and at the start), the history, seconds, and
+    why the iteration stopped."""
 
     controller: Controller | ScheduledController
     goals: tuple[Goal, ...]
@@ -97,6 +104,7 @@ class Tuned:
     start_reports: tuple[GoalReport, ...]
     seconds: float
     dt: float | None
+    stop_reason: str = ""
 
     @property
     def certified(self) -> bool:
@@ -219,20 +227,21 @@ def tune(
     (merit, models), x = min(candidates, key=lambda c: c[0][0].total)
     history: list[Iteration] = []
     start_reports = _certify(setup, x, goals, design=True)
-    rho = 0.0
+    radius = FIRST_STEP
+    stop = f"the iteration budget ({max_iterations})"
     for _ in range(max_iterations):
         cuts = _cuts(setup, models, merit)
         if not cuts[0] and not cuts[1]:
+            stop = "no goal is active"
             break
         scales = setup.schedule.scales(x)
-        if rho <= 0:
-            largest = max(np.max(np.abs(c.slope_vec * scales)) for c in cuts[0] + cuts[1])
-            rho = rho_first = FIRST_STEP / max(float(largest), 1e-300)
-        delta, predicted_merit = _qp(cuts, scales, rho, setup)
+        delta, predicted_merit = _qp(cuts, scales, radius, setup)
         predicted = merit.total - predicted_merit
-        if predicted < STATIONARY_RTOL * max(abs(merit.total), 1e-12) and rho >= rho_first:
+        if predicted < STATIONARY_RTOL * max(abs(merit.total), 1e-12) and radius >= FIRST_STEP:
+            stop = "stationary: the model predicts no decrease at the first step size"
             break
-        if rho < MIN_PROXIMAL * rho_first:
+        if radius < MIN_RADIUS:
+            stop = "no progress: the trust region shrank below its floor"
             break
         trial = x + scales * delta
         try:
@@ -249,11 +258,11 @@ def tune(
         ok = ok and (merit.violation > 0 or new_merit.violation == 0)
         if ok:
             if merit.total - new_merit.total >= 0.5 * predicted:
-                rho *= 2.0
+                radius = min(2.0 * radius, MAX_RADIUS)
             x, merit, models = trial, new_merit, new_models
         else:
-            rho /= 4.0
-        history.append(Iteration(merit.total, rho, ok, len(cuts[0]) + len(cuts[1])))
+            radius /= 4.0
+        history.append(Iteration(merit.total, radius, ok, len(cuts[0]) + len(cuts[1])))
     reports = _certify(setup, x, goals, design=True)
     if family is not None and family.check:
         reports += _check_points(setup, x, goals, family, dt)
@@ -266,6 +275,7 @@ def tune(
         start_reports=tuple(start_reports),
         seconds=time.perf_counter() - t0,
         dt=dt,
+        stop_reason=stop,
     )
     failed = [r for r in reports if not r.certified]
     if failed and require_certified:
@@ -349,7 +359,7 @@ def _compile(plants: list[DesignPlant], goals, k0: ControllerMatrices, family, d
     evaluators = [
         [GoalOnPlant(g, p, nm, k0.n) for g in goals] for p, nm in zip(problems, names, strict=True)
     ]
-    schedule = Schedule.of(family, k0)
+    schedule = Schedule.of(family, k0, discrete=dt is not None)
     return _Setup(evaluators, list(thetas), schedule, nv, ny, q.nu, dt)
 
 
@@ -426,39 +436,40 @@ def _cuts(setup: _Setup, models: list[_Model], merit: _Merit):
     return objective, hard
 
 
-def _qp(cuts, scales: np.ndarray, rho: float, setup: _Setup) -> tuple[np.ndarray, float]:
-    """The convex step (module docstring), by cvxpy + Clarabel; ``(Δ, model merit)``."""
+def _qp(cuts, scales: np.ndarray, radius: float, setup: _Setup) -> tuple[np.ndarray, float]:
+    """The convex step (module docstring) in the trust region ``|Δ_i| <= radius``, by cvxpy +
+    Clarabel; ``(Δ, model merit)``."""
     import cvxpy as cp
 
     objective, hard = cuts
-    root = float(np.sqrt(rho))
     nx = scales.size
     z = cp.Variable(nx)
     s = cp.Variable(nonneg=True)
     t = cp.Variable()
-    cons = []
+    cons = [cp.abs(z) <= radius]
     if objective:
-        g = np.array([c.slope_vec * scales for c in objective]) * root
+        g = np.array([c.slope_vec * scales for c in objective])
         v = np.array([c.value for c in objective])
         sc = np.array([c.scale for c in objective])
         cons.append((v + g @ z) / sc <= t)
     else:
         cons.append(t == 0)
     if hard:
-        g = np.array([c.slope_vec * scales for c in hard]) * root
+        g = np.array([c.slope_vec * scales for c in hard])
         v = np.array([c.value for c in hard])
         b = np.array([c.bound for c in hard])
         aim = np.array([c.aim for c in hard])
         denom = np.where(b > 0, b, 1.0)
         cons.append((v + g @ z - b) / denom + aim <= s)
-    problem = cp.Problem(cp.Minimize(t + PENALTY * s + cp.sum_squares(z) / 2), cons)
+    weight = PROXIMAL / (2.0 * radius * radius * nx)
+    problem = cp.Problem(cp.Minimize(t + PENALTY * s + weight * cp.sum_squares(z)), cons)
     try:
         problem.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as exc:
         raise SynthesisError(f"tune: the convex step failed ({exc})") from exc
     if z.value is None:
         raise SynthesisError(f"tune: the convex step failed ({problem.status})")
-    delta = root * np.asarray(z.value, dtype=float)
+    delta = np.asarray(z.value, dtype=float)
     return delta, _model_merit(cuts, scales, delta)
 
 

@@ -29,12 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from fdcontrol.analysis.certify import CERTIFY_RTOL
+from fdcontrol.analysis.discrete_norms import dhinf_peak
 from fdcontrol.analysis.norms import hinf_peak
 from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.synthesis import riccati
 from fdcontrol.synthesis.delivery import with_free_gains
-from fdcontrol.synthesis.transforms import LoopShift
+from fdcontrol.synthesis.transforms import Chain, LoopShift, Tustin
 from fdcontrol.systems.closed_loop import LOOP_RCOND
 from fdcontrol.weighted.plant import AugmentedPlant, WeightedPlant
 
@@ -59,7 +60,8 @@ class WeightedLoop:
 @dataclass(frozen=True)
 class WeightedCertificate:
     """Stability and the H∞ norm of the weighted closed loop, computed independently (the
-    per-block norms are :func:`channel_norms`)."""
+    per-block norms are :func:`channel_norms`). ``max_real_part`` is the largest ``Re λ``
+    (1/s) of a continuous loop and the spectral radius ``max |z|`` of a discrete one."""
 
     stable: bool
     max_real_part: float
@@ -154,7 +156,12 @@ class WeightedDesign:
 
 
 def synthesize_weighted(
-    weighted: WeightedPlant, *, backoff: float | str = "auto", require_certified: bool = True
+    weighted: WeightedPlant,
+    *,
+    backoff: float | str = "auto",
+    require_certified: bool = True,
+    dt: float | None = None,
+    coordinates: str = "balanced",
 ) -> WeightedDesign:
     """Design the observer-controller (4) for a weighted plant by the Riccati γ-iteration.
 
@@ -169,19 +176,34 @@ def synthesize_weighted(
         :data:`BACKOFFS` whose controller certifies.
     require_certified
         Raise when no controller certifies (default); else return the last one tried.
+    dt
+        ``None``: a continuous design. A sample time (s): the weighted problem held by the
+        zero-order hold at ``dt`` (weights included) and solved exactly in its Tustin form
+        (:class:`~fdcontrol.synthesis.transforms.Tustin`: the continuous γ-iteration on the
+        bilinear image, the controller mapped back by ``K(z) = K_c(s)``), a
+        :class:`~fdcontrol.runtime.DiscreteController` certified by the discrete H∞ norm.
+    coordinates
+        ``"balanced"`` (default): the states balanced for accuracy. ``"plant"``: the
+        controller's state is the central controller's estimate of the augmented plant's
+        state in the plant's own coordinates (balanced for the solve, mapped back), so
+        that designs for neighbouring plants (a load, a speed) have states of the same
+        meaning and their matrices can be interpolated (a scheduled controller).
 
     Raises
     ------
     SynthesisError
         The problem is not regular, the γ-iteration failed, or no controller certified.
     ParameterError
-        ``backoff`` is invalid.
+        ``backoff`` or ``dt`` is invalid.
     """
     t0 = time.perf_counter()
     ladder = _ladder(backoff)
-    aug = weighted.augmented
+    aug = weighted.augmented if dt is None else _discretized(weighted.augmented, dt)
+    chain = _chain(aug)
     nu = weighted.plant.nu
-    norm = riccati.normalize(_checked_generalized(aug))
+    if coordinates not in ("balanced", "plant"):
+        raise ParameterError(f"`coordinates` must be 'balanced' or 'plant', got {coordinates!r}")
+    norm = riccati.normalize(_checked_generalized(chain.forward(aug)))
     iteration = riccati.gamma_iteration(norm.plant)
     gamma_opt = iteration.upper
     t_solve = time.perf_counter() - t0
@@ -191,8 +213,14 @@ def synthesize_weighted(
         level = riccati.level_test(norm.plant, (1.0 + delta) * gamma_opt)
         if not level.feasible:
             continue
-        io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
-        shifted = LoopShift.of(aug).back(io)
+        central = riccati.central_controller(norm.plant, level)
+        io = riccati.to_io_controller(central, norm, nu)
+        try:
+            shifted = chain.back(io)
+        except SynthesisError:
+            continue
+        if coordinates == "plant":
+            shifted = shifted.with_state_scale(riccati.plant_state_scale(central, norm))
         controller = with_free_gains(shifted, np.zeros((io.n, nu)), np.zeros((aug.nf, nu)))
         t2 = time.perf_counter()
         t_solve += t2 - t1
@@ -222,6 +250,24 @@ def synthesize_weighted(
         delta,
         timings,
     )
+
+
+def _discretized(aug: AugmentedPlant, dt: float) -> AugmentedPlant:
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not (np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"`dt` = {dt!r} is invalid: need a finite number > 0 (s)")
+    return aug.discretize(float(dt))
+
+
+def _chain(aug: AugmentedPlant) -> Chain:
+    """The transforms to the problem the γ-iteration solves: the loop shift of ``D22``; for a
+    discrete problem then its Tustin image and the loop shift of the feedthrough the map
+    creates."""
+    shift = LoopShift.of(aug)
+    if aug.form == "continuous":
+        return Chain((shift,))
+    tustin = Tustin(float(aug.dt))
+    image = tustin.forward(shift.forward(aug))
+    return Chain((shift, tustin, LoopShift.of(image, name="loop shift (Tustin u → y)")))
 
 
 def _ladder(backoff) -> tuple[float, ...]:
@@ -294,6 +340,16 @@ def certify_weighted(aug: AugmentedPlant, k: ObserverController) -> WeightedCert
     """Stability and the H∞ norm of :func:`weighted_loop` (one Hamiltonian level-set run)."""
     loop = weighted_loop(aug, k)
     poles = np.linalg.eigvals(loop.A)
+    if aug.form == "discrete":
+        radius = float(np.max(np.abs(poles))) if poles.size else 0.0
+        total = dhinf_peak(loop.A, loop.B, loop.C, loop.D, dt=aug.dt)
+        return WeightedCertificate(
+            stable=bool(radius < 1),
+            max_real_part=radius,
+            gamma_verified=total.norm,
+            peak_frequency=total.frequency,
+            converged=total.converged,
+        )
     max_real = float(np.max(poles.real)) if poles.size else -np.inf
     total = hinf_peak(loop.A, loop.B, loop.C, loop.D)
     return WeightedCertificate(
