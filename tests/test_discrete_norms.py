@@ -159,11 +159,11 @@ def test_bilinear_map_of_an_empty_system_keeps_d():
 
 
 def test_badly_scaled_states_with_poles_near_both_ends_give_the_norm_of_the_sweep():
-    # poles at z = ±(1 - 1e-5) and states scaled by 2^±20: cond(I ± A) is ~1e17 on both
-    # sides of the Cayley map in these units (it was refused), not after balancing
+    # poles at z = ±(1 - 1e-5) and states scaled by 2^±30: cond(I ± A) is above 1e16 on
+    # both sides of the Cayley map in these units (it was refused), not after balancing
     a0 = np.diag([1.0 - 1e-5, -(1.0 - 1e-5), 0.5, -0.3])
     a0[0, 2], a0[1, 3] = 0.2, 0.1
-    t = 2.0 ** np.array([20.0, -20.0, 10.0, -10.0])
+    t = 2.0 ** np.array([30.0, -30.0, 0.0, 0.0])
     A = a0 * t[:, None] / t[None, :]
     B = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [0.5, -1.0]]) * t[:, None]
     C = np.array([[1e-5, 1e-5, 1.0, 0.0]]) / t[None, :]
