@@ -5,7 +5,12 @@
 - :func:`controller_magnitude`: the Bode magnitude of every channel of the controller (4),
   from ``y`` to ``[u; r]`` (continuous, or discrete up to the Nyquist frequency);
 - :func:`pole_map`: the closed-loop poles with the pole region of the design drawn
-  (``Re λ <= -α``, ``|λ| <= ρ``, damping ``>= ζ``).
+  (``Re λ <= -α``, ``|λ| <= ρ``, damping ``>= ζ``); for a discrete loop the ``z``-plane poles
+  with the unit circle and the discrete regions (``|z| <= e^{-α dt}``, ``|z - 1| <= ρ dt``,
+  the damping sector of ``δ = (z - 1)/dt``).
+
+A discrete closed loop (``loop.dt`` set, from a discrete plant) is drawn from its discrete
+response ``G(e^{jω dt})`` up to the Nyquist frequency ``π/dt``.
 
 Each function draws into ``ax`` (a new figure when ``None``) and returns the
 :class:`matplotlib.figure.Figure`. Frequencies are in rad/s, magnitudes in absolute units (the
@@ -20,6 +25,7 @@ import numpy as np
 
 from fdcontrol.analysis.discrete_norms import dfreqresp
 from fdcontrol.analysis.norms import freqresp
+from fdcontrol.synthesis.regions import disc_radius
 
 #: The blocks of ``T_inf`` (9) drawn by :func:`singular_values`: label -> (outputs, inputs).
 BLOCKS = {"T_zd": ("z", "d"), "T_zf": ("z", "f"), "T_ed": ("e", "d"), "T_ef": ("e", "f")}
@@ -47,10 +53,22 @@ def frequency_grid(poles: np.ndarray, points: int = GRID_POINTS) -> np.ndarray:
     return np.geomspace(magnitudes.min() / 100.0, magnitudes.max() * 100.0, points)
 
 
-def sigma_max(a, b, c, d, omega: np.ndarray) -> np.ndarray:
-    """``σ̄(C (jωI − A)⁻¹ B + D)`` at each frequency ``omega`` (rad/s); zeros for an empty
-    block."""
-    response = freqresp(a, b, c, d, omega)
+def system_grid(poles: np.ndarray, dt: float | None, points: int = GRID_POINTS) -> np.ndarray:
+    """:func:`frequency_grid` of the poles (rad/s) of a continuous system (``dt = None``), or
+    of the equivalent poles ``ln(z)/dt`` of a discrete one, cut below the Nyquist frequency
+    ``π/dt``."""
+    if dt is None:
+        return frequency_grid(poles, points)
+    with np.errstate(divide="ignore"):
+        equivalent = np.log(np.asarray(poles, dtype=complex)) / dt
+    omega = frequency_grid(equivalent, points)
+    return omega[omega < np.pi / dt]
+
+
+def sigma_max(a, b, c, d, omega: np.ndarray, dt: float | None = None) -> np.ndarray:
+    """``σ̄(C (sI − A)⁻¹ B + D)`` at ``s = jω`` (``dt = None``) or at ``z = e^{jω dt}``
+    (discrete), for each frequency ``omega`` (rad/s); zeros for an empty block."""
+    response = channel_response(a, b, c, d, omega, dt)
     if response.shape[1] == 0 or response.shape[2] == 0:
         return np.zeros(omega.size)
     return np.linalg.svd(response, compute_uv=False)[:, 0]
@@ -64,26 +82,29 @@ def singular_values(
     Parameters
     ----------
     loop
-        A :class:`fdcontrol.ClosedLoop` (``fdcontrol.closed_loop(plant, controller)``).
+        A :class:`fdcontrol.ClosedLoop` (``fdcontrol.closed_loop(plant, controller)``); a
+        discrete one (``loop.dt`` set) is evaluated at ``z = e^{jω dt}``.
     gamma
         The design's γ (``design.gamma``), drawn as a horizontal line; ``None``: not drawn.
     omega
-        Frequencies (rad/s); default :func:`frequency_grid` of the closed-loop poles.
+        Frequencies (rad/s); default :func:`system_grid` of the closed-loop poles (for a
+        discrete loop, up to the Nyquist frequency ``π/dt``).
     blocks
         Which of ``"T_zd", "T_zf", "T_ed", "T_ef"`` to draw (empty blocks are skipped).
     """
     ax = _axes(ax)
-    omega = frequency_grid(loop.poles()) if omega is None else np.asarray(omega, dtype=float)
+    dt = getattr(loop, "dt", None)
+    omega = system_grid(loop.poles(), dt) if omega is None else np.asarray(omega, dtype=float)
     for label in blocks:
         outputs, inputs = BLOCKS[label]
         a, b, c, d = loop.block(outputs, inputs)
         if b.shape[1] and c.shape[0]:
-            ax.loglog(omega, sigma_max(a, b, c, d, omega), label=f"σ̄({label})")
+            ax.loglog(omega, sigma_max(a, b, c, d, omega, dt), label=f"σ̄({label})")
     if gamma is not None:
         ax.axhline(gamma, color="k", ls="--", lw=1.0, label=f"γ = {gamma:.4g}")
     ax.set_xlabel("frequency ω (rad/s)")
     ax.set_ylabel("largest singular value")
-    ax.set_title("closed-loop blocks of T_inf")
+    ax.set_title("closed-loop blocks of T_inf" + ("" if dt is None else f" (dt = {dt:g} s)"))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     return ax.figure
@@ -110,9 +131,7 @@ def controller_magnitude(controller, *, names=None, omega=None, ax=None):
     a, b, c, d = controller.io_matrices()
     dt = getattr(controller, "dt", None)
     if omega is None:
-        omega = frequency_grid(controller.equivalent_poles() if dt else controller.poles())
-        if dt:
-            omega = omega[omega < np.pi / dt]
+        omega = system_grid(controller.poles(), dt)
     omega = np.asarray(omega, dtype=float)
     response = channel_response(a, b, c, d, omega, dt)
     if names is None:
@@ -146,7 +165,9 @@ def pole_map(
     alpha: float | None = None,
     rho: float | None = None,
     min_damping: float | None = None,
+    radius: float | None = None,
     region=None,
+    dt: float | None = None,
     ax=None,
 ):
     """The closed-loop poles in the complex plane, with the pole region's boundaries.
@@ -154,21 +175,44 @@ def pole_map(
     Parameters
     ----------
     poles
-        Poles (rad/s), or anything with a ``poles()`` method (a :class:`fdcontrol.ClosedLoop`).
+        Poles, or anything with a ``poles()`` method (a :class:`fdcontrol.ClosedLoop`, whose
+        ``dt`` is then used). Continuous: ``s``-plane poles (rad/s); discrete: ``z``-plane
+        poles (dimensionless), drawn with the unit circle.
     alpha, rho, min_damping
-        The region ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping ratio
-        ``>= min_damping``; each drawn when given.
+        Continuous time: the region ``Re λ <= -alpha`` (1/s), ``|λ| <= rho`` (rad/s), damping
+        ratio ``>= min_damping``. Discrete time, as the discrete synthesis imposes them
+        (:mod:`fdcontrol.synthesis.time_base`): ``|z| <= e^{-alpha dt}``, ``|z - 1| <= rho
+        dt`` and the sector ``|Im δ| <= tan(acos ζ) (-Re δ)`` of ``δ = (z - 1)/dt`` (apex
+        ``z = 1``). Each drawn when given.
+    radius
+        Discrete time only: ``|z| <= radius`` (with ``alpha``, the smaller disc is drawn).
     region
-        An object with ``alpha``, ``rho``, ``min_damping`` attributes (``design.options`` or a
-        :class:`fdcontrol.PoleRegion`), used for those not given.
+        An object with ``alpha``, ``rho``, ``min_damping`` (and ``radius``) attributes
+        (``design.options`` or a :class:`fdcontrol.PoleRegion`), used for those not given.
+    dt
+        Sample time (s) of discrete ``poles`` given as an array; default ``poles.dt`` for a
+        closed loop, else ``None`` (continuous).
     """
     ax = _axes(ax)
+    if dt is None:
+        dt = getattr(poles, "dt", None)
     poles = np.asarray(poles.poles() if hasattr(poles, "poles") else poles, dtype=complex)
     if region is not None:
         alpha = region.alpha if alpha is None else alpha
         rho = region.rho if rho is None else rho
         min_damping = region.min_damping if min_damping is None else min_damping
+        radius = getattr(region, "radius", None) if radius is None else radius
     ax.plot(poles.real, poles.imag, "x", color="C3", ms=7, label="closed-loop poles")
+    if dt is None:
+        _draw_s_plane(ax, poles, alpha, rho, min_damping)
+    else:
+        _draw_z_plane(ax, poles, disc_radius(alpha, radius, dt), rho, min_damping, dt)
+    ax.legend(fontsize="small")
+    return ax.figure
+
+
+def _draw_s_plane(ax, poles: np.ndarray, alpha, rho, min_damping) -> None:
+    """Axes, limits and labels of the ``s``-plane, and the region of :func:`_draw_region`."""
     extent = max(float(np.max(np.abs(poles))) if poles.size else 1.0, rho or 0.0) * 1.1
     _draw_region(ax, alpha, rho, min_damping, extent)
     ax.axhline(0.0, color="0.6", lw=0.5)
@@ -179,8 +223,53 @@ def pole_map(
     ax.set_xlabel("Re λ (1/s)")
     ax.set_ylabel("Im λ (rad/s)")
     ax.set_title("closed-loop poles and pole region")
-    ax.legend(fontsize="small")
-    return ax.figure
+
+
+def _draw_z_plane(ax, poles: np.ndarray, radius, rho, min_damping, dt: float) -> None:
+    """The unit circle, the discrete region (``|z| <= radius``, ``|z - 1| <= ρ dt``, the
+    damping sector with apex ``z = 1``), equal axes and ``z``-plane labels."""
+    theta = np.linspace(0.0, 2.0 * np.pi, 400)
+    ax.plot(np.cos(theta), np.sin(theta), color="k", lw=1.0, label="|z| = 1")
+    if radius is not None:
+        ax.plot(
+            radius * np.cos(theta),
+            radius * np.sin(theta),
+            color="C0",
+            ls="--",
+            lw=1.0,
+            label=f"|z| = {radius:.6g}",
+        )
+    if rho is not None:
+        r = rho * dt
+        ax.plot(
+            1.0 + r * np.cos(theta),
+            r * np.sin(theta),
+            color="C1",
+            ls="--",
+            lw=1.0,
+            label=f"|z - 1| = ρ dt = {r:.6g}",
+        )
+    if min_damping is not None:
+        slope = np.tan(np.arccos(min_damping))
+        x = np.array([1.0, -1.0])  # from the apex z = 1 to Re z = -1
+        ax.plot(
+            x,
+            slope * (1.0 - x),
+            color="C2",
+            ls="--",
+            lw=1.0,
+            label=f"damping ζ = {min_damping:g} (of δ)",
+        )
+        ax.plot(x, -slope * (1.0 - x), color="C2", ls="--", lw=1.0)
+    extent = max(1.0, float(np.max(np.abs(poles))) if poles.size else 1.0) * 1.1
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.axvline(0.0, color="0.6", lw=0.5)
+    ax.set_xlim(-extent, extent)
+    ax.set_ylim(-extent, extent)
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re z")
+    ax.set_ylabel("Im z")
+    ax.set_title(f"closed-loop poles (z-plane, dt = {dt:g} s) and pole region")
 
 
 def _draw_region(ax, alpha, rho, min_damping, extent: float) -> None:

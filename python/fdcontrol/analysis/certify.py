@@ -16,7 +16,7 @@ import numpy as np
 
 from fdcontrol.analysis.discrete_norms import dhinf_peak, dhinf_peaks
 from fdcontrol.analysis.norms import HinfResult, hinf_peak
-from fdcontrol.errors import NumericalError, TimebaseError
+from fdcontrol.errors import NumericalError
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.systems.closed_loop import closed_loop
 
@@ -105,14 +105,8 @@ def certify(plant, controller: ObserverController) -> Certificate:
     TimebaseError
         A discrete controller for a continuous plant, or one of another sample time.
     """
-    dt = getattr(plant, "dt", None)
-    k_dt = getattr(controller, "dt", None)
-    if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
-        raise TimebaseError(
-            f"controller sampled at dt = {k_dt!r} s cannot be certified on a plant with "
-            f"dt = {dt!r} s (None: continuous time)"
-        )
-    loop = closed_loop(plant, controller)
+    loop = closed_loop(plant, controller)  # raises the TimebaseError
+    dt = loop.dt
     poles = loop.poles()
     if dt is None:
         max_real = float(np.max(poles.real)) if poles.size else -np.inf

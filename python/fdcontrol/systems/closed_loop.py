@@ -5,7 +5,9 @@ The interconnection is formed from the signal equations directly, solving the al
 ``D̂ru``, and does not use the paper's closed-loop formulas (5) (which assume ``D = 0``), so it
 can check them and the synthesis that relies on them. A discrete plant (``plant.dt`` set) with
 the matrices of a discrete controller gives the discrete closed loop by the same equations,
-which hold at each sample (its ``A`` is then a transition matrix, its poles ``z``-plane poles).
+which hold at each sample (its ``A`` is then a transition matrix, its poles ``z``-plane poles)
+and the loop keeps the plant's ``dt``: its python-control, scipy and ``.mat`` forms are
+discrete with that sample time.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._statespace import save_mat, to_control
-from fdcontrol.errors import InputError, ShapeError, SingularMatrixError
+from fdcontrol.errors import InputError, ShapeError, SingularMatrixError, TimebaseError
 from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.systems.interop import closed_loop_signals, closed_loop_system
@@ -35,7 +37,9 @@ class ClosedLoop:
     The state is ``[x; x̂]`` (plant, then controller). ``nd, nf, nz`` give the partition: the
     first ``nd`` inputs are ``d``, the next ``nf`` are ``f``; the first ``nz`` outputs are ``z``,
     the rest are ``e``. The names are the plant's (``e_<fault>`` for ``e``, ``xhat1..`` for the
-    controller's states), used by :meth:`to_control` and :meth:`save_mat`.
+    controller's states), used by :meth:`to_control` and :meth:`save_mat`. ``dt`` is ``None``
+    for a continuous loop, else the sample time (s) of the discrete loop ``x[k+1] = A x[k] +
+    B w[k]``.
     """
 
     A: np.ndarray
@@ -48,6 +52,7 @@ class ClosedLoop:
     input_names: tuple[str, ...] = ()
     output_names: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
+    dt: float | None = None
 
     def block(self, outputs: str, inputs: str) -> tuple[np.ndarray, ...]:
         """``(A, B, C, D)`` of one block: ``outputs`` in ``{"z", "e", "ze"}``, ``inputs`` in
@@ -58,24 +63,37 @@ class ClosedLoop:
         return self.A, self.B[:, cols], self.C[rows], self.D[rows, cols]
 
     def poles(self) -> np.ndarray:
-        """Closed-loop poles (rad/s)."""
+        """Closed-loop poles: ``s``-plane (rad/s) for a continuous loop, ``z``-plane
+        (dimensionless) for a discrete one (see :meth:`equivalent_poles`)."""
         return np.linalg.eigvals(self.A)
 
+    def equivalent_poles(self) -> np.ndarray:
+        """Poles in rad/s: those of :meth:`poles` for a continuous loop, ``ln(z) / dt`` for a
+        discrete one (``z = 0`` maps to ``-inf``)."""
+        poles = self.poles()
+        if self.dt is None:
+            return poles
+        with np.errstate(divide="ignore"):
+            return np.log(poles.astype(complex)) / self.dt
+
     def to_scipy(self) -> scipy.signal.StateSpace:
-        """``T_inf`` as a continuous ``scipy.signal.StateSpace`` from ``[d; f]`` to ``[z; e]``."""
+        """``T_inf`` as a ``scipy.signal.StateSpace`` from ``[d; f]`` to ``[z; e]``
+        (discrete with ``dt`` for a discrete loop)."""
+        if self.dt is not None:
+            return scipy.signal.StateSpace(self.A, self.B, self.C, self.D, dt=self.dt)
         return scipy.signal.StateSpace(self.A, self.B, self.C, self.D)
 
     def to_control(self):
-        """``T_inf`` as a ``control.StateSpace`` with the signal names (the ``control``
-        extra)."""
+        """``T_inf`` as a ``control.StateSpace`` with the signal names and ``dt`` (the
+        ``control`` extra)."""
         matrices, signals = closed_loop_system(self)
-        return to_control(matrices, None, signals, "closed loop")
+        return to_control(matrices, self.dt, signals, "closed loop")
 
     def save_mat(self, path: str | Path) -> Path:
-        """Write ``T_inf`` to a MATLAB ``.mat`` file with its names and the groups ``d, f`` /
-        ``z, e`` (see :func:`fdcontrol._statespace.save_mat`)."""
+        """Write ``T_inf`` to a MATLAB ``.mat`` file with its names, ``Ts`` and the groups
+        ``d, f`` / ``z, e`` (see :func:`fdcontrol._statespace.save_mat`)."""
         matrices, signals = closed_loop_system(self)
-        return save_mat(path, matrices, None, signals, "closed loop")
+        return save_mat(path, matrices, self.dt, signals, "closed loop")
 
 
 @dataclass(frozen=True)
@@ -135,12 +153,24 @@ def _check_arguments(plant, controller) -> None:
             "`controller` must be a fdcontrol.ObserverController or DiscreteController; got "
             f"{type(controller).__name__}"
         )
+    dt, k_dt = getattr(plant, "dt", None), getattr(controller, "dt", None)
+    if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
+        raise TimebaseError(
+            f"`controller` is sampled at dt = {k_dt!r} s but `plant` has dt = {dt!r} s "
+            "(None: continuous time); a discrete controller needs the plant discretised at its "
+            "sample time: plant.discretize(controller.dt)"
+        )
 
 
 def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
 
-    Raises the errors of :func:`loop_signals`.
+    The loop has the plant's ``dt`` (``None``: continuous). A discrete plant takes a
+    :class:`DiscreteController` of its sample time, or an :class:`ObserverController` holding
+    the matrices of the discrete recursion (4) (what discrete synthesis returns).
+
+    Raises the errors of :func:`loop_signals`, and :class:`~fdcontrol.errors.TimebaseError`
+    for a :class:`DiscreteController` on a continuous plant or on one of another ``dt``.
 
     Examples
     --------
@@ -180,4 +210,5 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
         nf=nf,
         nz=nz,
         **closed_loop_signals(plant, nk),
+        dt=getattr(plant, "dt", None),
     )
