@@ -1,16 +1,26 @@
 """Structural detectability and isolability (fdcontrol.detection.structure): the normal rank
-against the Rosenbrock system matrix (a second algorithm), and hand-worked sensor sets of the
-railway vehicle."""
+against the Rosenbrock system matrix (a second algorithm), hand-worked sensor sets of the
+railway vehicle, and the faults blind at DC or at a frequency of the band (closed forms, and
+the zeros against SLICOT's ab08nd)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg
+import scipy.signal
 
-from fdcontrol.detection.structure import fault_structure, normal_rank, reaches_outputs
+from fdcontrol.detection.structure import (
+    axis_zeros,
+    fault_structure,
+    normal_rank,
+    reaches_outputs,
+    transfer_at,
+)
 from fdcontrol.errors import InputError
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway.vehicle import vehicle_plant
+from two_mass_case import two_mass
 
 
 def _rosenbrock_rank(a, b, c, d, rng) -> int:
@@ -100,3 +110,80 @@ def test_bad_arguments():
         fault_structure(vehicle_plant().without_faults())
     with pytest.raises(InputError, match="out of range"):
         fault_structure(vehicle_plant(), disturbances=[5])
+
+
+# ---------------------------------------------------------- the frequencies that matter
+
+
+def test_a_bias_masked_by_an_offset_is_invisible_at_dc():
+    # normal ranks say detectable (rank [G_yd G_yf] = 2 > rank G_yd = 1), but at s = 0 the
+    # offset x0 = [-1, -1, 0, 0] of both masses reads exactly like a unit bias on x1
+    p = two_mass()
+    s = fault_structure(p, disturbances=[0])
+    assert (s.rank_yd, s.rank_ydf) == (1, 2)
+    (fault,) = s.faults
+    assert fault.reaches_sensors and not fault.detectable
+    assert fault.blind_frequencies == (0.0,)
+    assert "invisible at DC (s = 0)" in fault.reason and fault.reason in s.notes
+    assert s.as_dict()["detectable"] is False
+    x0 = np.array([-1.0, -1.0, 0.0, 0.0])  # closed form of the masking state
+    np.testing.assert_allclose(p.A @ x0, 0.0, atol=1e-15)
+    np.testing.assert_allclose(p.C @ x0 + p.Df[:, 0], 0.0, atol=1e-15)
+
+
+def test_a_second_position_sensor_makes_the_bias_visible_at_dc():
+    s = fault_structure(two_mass(second_position_sensor=True), disturbances=[0])
+    assert s.faults[0].detectable and s.faults[0].blind_frequencies == ()
+
+
+def test_dc_of_a_discrete_plant_is_z_equal_one():
+    s = fault_structure(two_mass().discretize(0.01), disturbances=[0])
+    assert not s.faults[0].detectable and s.faults[0].blind_frequencies == (0.0,)
+    assert "DC (z = 1)" in s.faults[0].reason
+
+
+def _notch_plant() -> Plant:
+    """One sensor seeing the fault through G_f(s) = (s² + 4)/((s+1)(s+2)(s+3)): a
+    transmission zero at 2 rad/s on the axis; no disturbance."""
+    a, b, c, d = scipy.signal.tf2ss([1.0, 0.0, 4.0], np.poly([-1.0, -2.0, -3.0]))
+    return Plant(A=a, B=b, Bd=np.zeros((3, 0)), Bf=b, C=c, Df=d, Cz=c)
+
+
+def test_a_transmission_zero_on_the_axis_is_found_within_the_band():
+    p = _notch_plant()
+    assert abs(transfer_at(p.A, p.Bf, p.C, p.Df, 2j)[0, 0]) < 1e-12  # closed form: G_f(2j) = 0
+    (fault,) = fault_structure(p).faults
+    assert not fault.detectable
+    np.testing.assert_allclose(fault.blind_frequencies, [2.0], rtol=1e-9)
+    assert "2 rad/s" in fault.reason
+    assert fault_structure(p, band=(1.0, 3.0)).faults[0].blind_frequencies == pytest.approx([2])
+    assert fault_structure(p, band=(0.1, 1.0)).faults[0].detectable  # 2 rad/s is outside
+    with pytest.raises(InputError, match="band"):
+        fault_structure(p, band=(3.0, 1.0))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_axis_zeros_agree_with_slycot_ab08nd(seed):
+    # a random square system has complex zeros; shifting A by the real part of one puts that
+    # pair on the imaginary axis (P(s) of A - σI is P(s + σ) of A)
+    slycot = pytest.importorskip("slycot")
+    rng = np.random.default_rng(seed)
+    n, m = 5, 2
+    a, b = rng.normal(size=(n, n)), rng.normal(size=(n, m))
+    c, d = rng.normal(size=(m, n)), rng.normal(size=(m, m))
+    zeros = _slycot_zeros(slycot, a, b, c, d)
+    complex_zeros = zeros[np.abs(zeros.imag) > 1e-3]
+    assert complex_zeros.size, "the seed must give a complex zero"
+    target = complex_zeros[0]
+    a = a - target.real * np.eye(n)
+    zeros = _slycot_zeros(slycot, a, b, c, d)
+    on_axis = np.abs(zeros.real) <= 1e-7 * np.maximum(1.0, np.abs(zeros))
+    expected = np.unique(np.round(np.abs(zeros[on_axis].imag), 9))
+    assert expected.size  # the shifted pair is on the axis
+    np.testing.assert_allclose(axis_zeros(a, b, c, d), expected, rtol=1e-7)
+
+
+def _slycot_zeros(slycot, a, b, c, d) -> np.ndarray:
+    n, m, p = a.shape[0], b.shape[1], c.shape[0]
+    nu, *_, af, bf = slycot.ab08nd(n, m, p, a, b, c, d)
+    return scipy.linalg.eigvals(af[:nu, :nu], bf[:nu, :nu])

@@ -19,6 +19,25 @@ is not stabilisable from ``u`` or not detectable from ``y`` (PBH), in which case
 would refuse it; the reasons say which. Normal ranks are the ranks of ``G(s)`` at a few
 fixed points of the complex plane away from the plant's poles (a rational matrix has its
 normal rank at all but finitely many ``s``), rows and columns scaled to unit norm first.
+
+**The frequencies that matter.** A normal rank misses the finitely many points where the rank
+drops, and a drop on the frequency axis decides diagnosis: a fault ``j`` is *blind at* ``s₀``
+when ``rank P_dj(s₀) = rank P_d(s₀)`` for the Rosenbrock system matrices
+
+.. math::
+
+    P_d(s) = \\begin{bmatrix} A - sI & B_d \\\\ C & D_d \\end{bmatrix}, \\quad
+    P_{dj}(s) = \\begin{bmatrix} A - sI & B_d & b_{f,j} \\\\ C & D_d & d_{f,j} \\end{bmatrix},
+
+i.e. some ``x₀, d₀`` give ``(A - s₀I) x₀ + Bd d₀ + bf = 0`` and ``C x₀ + Dd d₀ + df = 0``: the
+fault ``e^{s₀t}`` is masked exactly by the disturbance ``d₀ e^{s₀t}`` and the state ``x₀ e^{s₀t}``
+(poles of the plant at ``s₀`` included, e.g. a rigid-body mode at ``s = 0``), and every
+residual decoupled from ``d`` is blind to it there. :func:`fault_structure` tests **DC**
+(``s = 0``; ``z = 1`` for a discrete plant), where biases and drifts live, directly, and
+**every other frequency** ``ω`` through the invariant zeros of ``P_dj`` (the only points where
+its rank can drop: :func:`axis_zeros`) that lie on the imaginary axis (the unit circle), within
+``band`` when one is given. A detectable fault blind at DC or in the band is reported as not
+detectable, with the frequencies (:attr:`FaultStructure.blind_frequencies`).
 """
 
 from __future__ import annotations
@@ -27,6 +46,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from fdcontrol.errors import InputError
 
@@ -35,16 +55,25 @@ RANK_TOL = 1e-8
 #: Evaluation points of the normal rank, in units of ``max(1, ‖A‖₂)``: irrational-looking
 #: complex numbers in the right half-plane, off the real and imaginary axes.
 RANK_POINTS = (0.3141 + 0.7183j, 0.5772 + 0.2718j, 1.4142 + 0.1732j)
+#: An invariant zero ``s₀`` counts as on the frequency axis when ``|Re s₀| <= AXIS_TOL
+#: max(1, |s₀|)`` (discrete: ``||z₀| - 1| <= AXIS_TOL``).
+AXIS_TOL = 1e-7
 
 
 @dataclass(frozen=True)
 class FaultStructure:
-    """What the sensors can see of one fault: ``reaches_sensors``, ``detectable``, why."""
+    """What the sensors can see of one fault: ``reaches_sensors``, ``detectable``, why.
+
+    ``blind_frequencies`` (rad/s, ascending, ``0.0`` for DC) are the frequencies at which the
+    fault is masked exactly by the disturbances and the plant's motion (module docstring); a
+    fault with any is not ``detectable``.
+    """
 
     fault: str
     reaches_sensors: bool
     detectable: bool
     reason: str
+    blind_frequencies: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -78,7 +107,9 @@ class Structure:
     def as_dict(self) -> dict:
         """A JSON-serialisable record."""
         return {
-            "faults": [vars(f) for f in self.faults],
+            "faults": [
+                {**vars(f), "blind_frequencies": list(f.blind_frequencies)} for f in self.faults
+            ],
             "detectable": all(f.detectable for f in self.faults),
             "isolable": self.isolable,
             "rank_yd": self.rank_yd,
@@ -113,6 +144,51 @@ def _scaled_rank(g: np.ndarray, tol: float) -> int:
     return int(np.sum(sv > tol * sv[0])) if sv.size and sv[0] > 0 else 0
 
 
+def system_matrix_rank(a, b, c, d, s: complex, tol: float = RANK_TOL) -> int:
+    """Rank of the Rosenbrock matrix ``[[A - sI, B], [C, D]]`` at one ``s`` (any ``s``, poles
+    of ``A`` included), rows and columns scaled to unit norm first."""
+    n = a.shape[0]
+    pencil = np.block([[a - s * np.eye(n), b], [c, d]]).astype(complex)
+    return _scaled_rank(pencil, tol) if pencil.size else 0
+
+
+def axis_zeros(a, b, c, d, dt: float | None = None, tol: float = RANK_TOL) -> np.ndarray:
+    """Frequencies ``ω >= 0`` (rad/s, ascending) of the invariant zeros of ``[[A - sI, B],
+    [C, D]]`` on the imaginary axis (``dt`` set: on the unit circle, ``ω = arg z / dt``).
+
+    The zeros are the finite eigenvalues of the square pencil ``L (M - sE) R`` (``M`` the
+    matrix at ``s = 0``, ``E = diag(I, 0)``, ``L``, ``R`` fixed random orthonormal projections
+    onto its normal rank), which holds every zero and some spurious values; a candidate is kept
+    when the rank of the system matrix drops there (:func:`system_matrix_rank`).
+    """
+    n, m, p = a.shape[0], b.shape[1], c.shape[0]
+    scale = max(1.0, float(np.linalg.norm(a, 2))) if n else 1.0
+    rank = max(system_matrix_rank(a, b, c, d, pt * scale, tol) for pt in RANK_POINTS)
+    if n == 0 or rank == 0:
+        return np.zeros(0)
+    rng = np.random.default_rng(20240530)  # fixed: the result must not vary between calls
+    left = np.linalg.qr(rng.standard_normal((n + p, rank)))[0].T
+    right = np.linalg.qr(rng.standard_normal((n + m, rank)))[0]
+    matrix = np.block([[a, b], [c, d]])
+    shift = np.zeros((n + p, n + m))
+    shift[:n, :n] = np.eye(n)
+    with np.errstate(all="ignore"):
+        candidates = scipy.linalg.eigvals(left @ matrix @ right, left @ shift @ right)
+    candidates = candidates[np.isfinite(candidates) & (np.abs(candidates) < 1e8 * scale)]
+    found = []
+    for s0 in candidates:
+        if dt is None:
+            on_axis = abs(s0.real) <= AXIS_TOL * max(1.0, abs(s0))
+            point, omega = 1j * s0.imag, abs(s0.imag)
+        else:
+            on_axis = abs(abs(s0) - 1.0) <= AXIS_TOL
+            point = np.exp(1j * np.angle(s0))
+            omega = abs(np.angle(s0)) / dt
+        if on_axis and system_matrix_rank(a, b, c, d, point, tol) < rank:
+            found.append(float(omega))
+    return np.unique(np.round(found, 12)) if found else np.zeros(0)
+
+
 def reaches_outputs(a, bf_col, c, df_col, tol: float = 1e-12) -> bool:
     """``C (sI - A)⁻¹ bf + df ≢ 0``: ``df ≠ 0`` or a Markov parameter ``C Aᵏ bf ≠ 0``.
 
@@ -133,30 +209,45 @@ def reaches_outputs(a, bf_col, c, df_col, tol: float = 1e-12) -> bool:
     return False
 
 
-def fault_structure(plant, disturbances: Sequence[int] | None = None) -> Structure:
+def fault_structure(
+    plant,
+    disturbances: Sequence[int] | None = None,
+    band: tuple[float, float] | None = None,
+) -> Structure:
     """Detectability and isolability of ``plant``'s faults from its sensors.
+
+    A fault is detectable when it is decoupled from the disturbances generically (normal
+    rank) *and* at DC *and* at every frequency of ``band`` (module docstring, "The
+    frequencies that matter").
 
     Parameters
     ----------
     plant
-        A :class:`~fdcontrol.Plant` with ``nf >= 1`` faults.
+        A :class:`~fdcontrol.Plant` with ``nf >= 1`` faults (continuous, or discrete: DC is
+        then ``z = 1`` and the frequencies are those of the unit circle).
     disturbances
         Indices of the columns of ``d`` the faults must be told from (default: all). Sensor
         noise channels are usually left out: noise is attenuated, not decoupled.
+    band
+        ``(low, high)`` (rad/s): the frequencies besides DC at which a fault must be visible;
+        default every frequency (``(0, inf)``; up to Nyquist ``π/dt`` for a discrete plant).
+        DC is always tested.
 
     Raises
     ------
     InputError
-        No faults, or a disturbance index out of range.
+        No faults, a disturbance index out of range, or a ``band`` that is not
+        ``0 <= low <= high``.
     """
     if plant.nf == 0:
         raise InputError("fault_structure: the plant has no faults (nf = 0)")
     cols = _columns(disturbances, plant.nd)
+    band = _band(band)
     a, c = plant.A, plant.C
     bd, dd = plant.Bd[:, cols], plant.Dd[:, cols]
     rank_yd = normal_rank(a, bd, c, dd)
     both = normal_rank(a, np.hstack([bd, plant.Bf]), c, np.hstack([dd, plant.Df]))
-    faults = tuple(_one_fault(plant, j, bd, dd, rank_yd) for j in range(plant.nf))
+    faults = tuple(_one_fault(plant, j, bd, dd, rank_yd, band) for j in range(plant.nf))
     reasons = [f.reason for f in faults if not f.reaches_sensors]
     reasons += _pbh_reasons(plant)
     isolable = both == rank_yd + plant.nf
@@ -179,7 +270,41 @@ def _columns(disturbances, nd: int) -> list[int]:
     return cols
 
 
-def _one_fault(plant, j: int, bd, dd, rank_yd: int) -> FaultStructure:
+def _band(band) -> tuple[float, float]:
+    """``(low, high)`` rad/s with ``0 <= low <= high`` (``None``: every frequency)."""
+    if band is None:
+        return (0.0, np.inf)
+    try:
+        low, high = (float(v) for v in band)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"`band` must be (low, high) in rad/s; got {band!r}") from exc
+    if not (0.0 <= low <= high) or np.isnan(high):
+        raise InputError(f"`band` = {band!r} must satisfy 0 <= low <= high (rad/s)")
+    return (low, high)
+
+
+def blind_frequencies(plant, j: int, bd, dd, band=(0.0, np.inf)) -> tuple[float, ...]:
+    """Frequencies (rad/s; ``0.0`` is DC) at which fault ``j`` of ``plant`` is masked by the
+    disturbance columns ``bd, dd`` and the plant's motion: DC (``s = 0``, or ``z = 1``) always,
+    the other zeros of the system matrix on the axis (:func:`axis_zeros`) within ``band``.
+    ``bd``, ``dd`` may have no columns (no disturbance: the fault's own transmission zeros)."""
+    a, c, dt = plant.A, plant.C, plant.dt
+    bf, df = plant.Bf[:, j : j + 1], plant.Df[:, j : j + 1]
+    b_both, d_both = np.hstack([bd, bf]), np.hstack([dd, df])
+    dc = 0.0 if dt is None else 1.0
+    blind = []
+    if system_matrix_rank(a, b_both, c, d_both, dc) == system_matrix_rank(a, bd, c, dd, dc):
+        blind.append(0.0)
+    for omega in axis_zeros(a, b_both, c, d_both, dt):
+        point = 1j * omega if dt is None else np.exp(1j * omega * dt)
+        if omega > 0 and band[0] <= omega <= band[1]:
+            masked = system_matrix_rank(a, b_both, c, d_both, point)
+            if masked == system_matrix_rank(a, bd, c, dd, point):
+                blind.append(float(omega))
+    return tuple(blind)
+
+
+def _one_fault(plant, j: int, bd, dd, rank_yd: int, band) -> FaultStructure:
     name = plant.fault_names[j]
     bf, df = plant.Bf[:, j : j + 1], plant.Df[:, j : j + 1]
     if not reaches_outputs(plant.A, bf[:, 0], plant.C, df[:, 0]):
@@ -192,13 +317,35 @@ def _one_fault(plant, j: int, bd, dd, rank_yd: int) -> FaultStructure:
         )
     rank = normal_rank(plant.A, np.hstack([bd, bf]), plant.C, np.hstack([dd, df]))
     if rank > rank_yd:
-        return FaultStructure(name, True, True, f"fault {name} is detectable")
+        blind = blind_frequencies(plant, j, bd, dd, band)
+        if not blind:
+            return FaultStructure(name, True, True, f"fault {name} is detectable")
+        return FaultStructure(name, True, False, _blind_reason(plant, name, blind), blind)
     return FaultStructure(
         name,
         True,
         False,
         f"fault {name} is not decoupled from the disturbances: rank [G_yd G_yf] = rank G_yd "
         f"= {rank_yd} with sensors {list(plant.output_names)}, so a disturbance can mimic it",
+    )
+
+
+def _blind_reason(plant, name: str, blind: tuple[float, ...]) -> str:
+    """Why a generically detectable fault is not: where it is masked, and what that means."""
+    where = []
+    if blind[0] == 0.0:
+        where.append("DC (s = 0)" if plant.dt is None else "DC (z = 1)")
+    where += [f"{w:.6g} rad/s" for w in blind if w > 0.0]
+    dc = (
+        " (a constant bias or a slow drift gives readings that a constant disturbance and a "
+        "state offset give too)"
+        if blind[0] == 0.0
+        else ""
+    )
+    return (
+        f"fault {name} is invisible at {', '.join(where)} with sensors "
+        f"{list(plant.output_names)}: the disturbances and the plant's motion mask it exactly "
+        f"there{dc}, so a residual that rejects d cannot respond to it at that frequency"
     )
 
 
