@@ -10,7 +10,7 @@ import operator
 import numpy as np
 import pytest
 
-from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.errors import InputError, ParameterError, StoreWarning
 from fdcontrol.sweep import (
     ResultStore,
     SweepTask,
@@ -88,14 +88,20 @@ def test_resume_never_recomputes_a_finished_task(tmp_path):
     # an interruption in the middle of writing the third line
     with path.open("a") as fh:
         fh.write('{"format": 1, "key": "abc", "ok": tr')
-    results = run_sweep(operator.truediv, tasks, store=path, scheduler="serial")
+    with pytest.warns(StoreWarning, match=r"line 3: not JSON \(cut short"):
+        results = run_sweep(operator.truediv, tasks, store=path, scheduler="serial")
     assert [r.cached for r in results] == [True, True, False, False]
     assert [r.value for r in results] == [0.25, None, 0.25, 2.5]
     store = ResultStore(path)
-    assert len(store.load()) == 4 and store.skipped_lines == 1
-    again = run_sweep(operator.truediv, tasks, store=path, scheduler="serial")
+    with pytest.warns(StoreWarning, match="skipped 1 unusable line"):
+        assert len(store.load()) == 4 and store.skipped_lines == 1
+    with pytest.warns(StoreWarning):
+        again = run_sweep(operator.truediv, tasks, store=path, scheduler="serial")
     assert all(r.cached for r in again)
-    retried = run_sweep(operator.truediv, tasks, store=path, scheduler="serial", retry_failed=True)
+    with pytest.warns(StoreWarning):
+        retried = run_sweep(
+            operator.truediv, tasks, store=path, scheduler="serial", retry_failed=True
+        )
     assert [r.cached for r in retried] == [True, False, True, True]
 
 

@@ -66,3 +66,8 @@ class NumericalError(FdcontrolError, ArithmeticError):
 class MissingDependencyError(FdcontrolError, ImportError):
     """An optional dependency is not installed; the message gives the ``pip install`` command
     (e.g. python-control: ``pip install 'fdcontrol[control]'``)."""
+
+
+class StoreWarning(UserWarning):
+    """A line of a result store (:class:`fdcontrol.sweep.ResultStore`) is unusable: it was
+    skipped and its task runs again (the message names the file, the line and the fault)."""

@@ -17,8 +17,11 @@ Rules that make a sweep repeatable and resumable:
   (:func:`content_key`: arrays by dtype, shape and bytes; dataclasses by their fields), so the
   same design is recognised in a later run whatever its label or position.
 - Each result is appended to the store (JSON lines, flushed and fsync'ed) the moment it
-  arrives; after an interruption only the missing tasks run again. A line cut short by the
-  interruption is ignored.
+  arrives; after an interruption only the missing tasks run again. Every line is validated
+  when read (UTF-8, JSON, the type of every field, finite non-negative ``seconds``, and the
+  ``value`` by the store's ``check_value``): a line cut short by the interruption, or
+  corrupted in any other way, is skipped with a :class:`~fdcontrol.errors.StoreWarning`
+  naming the line and what is wrong, and its task runs again.
 - A task that raises is a result with ``ok = False`` and ``error = "Type: message"``; the
   others go on. A worker that dies is reported the same way.
 """
@@ -32,13 +35,14 @@ import math
 import os
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.errors import InputError, ParameterError
+from fdcontrol.errors import InputError, ParameterError, StoreWarning
 
 #: Scheduler address schemes accepted by :func:`run_sweep` (those of ``distributed.comm``).
 SCHEMES = ("tcp://", "tls://", "inproc://", "ucx://", "ws://", "wss://")
@@ -175,30 +179,65 @@ def _feed(h, obj) -> None:
 # ------------------------------------------------------------------------- the store
 
 
+#: Checks a stored ``value`` of a successful task: ``None`` when usable, else why not.
+ValueCheck = Callable[[object], "str | None"]
+#: Problems quoted in the warning of :meth:`ResultStore.load` (the rest are counted).
+QUOTED_PROBLEMS = 5
+
+
 class ResultStore:
     """Results of a sweep, one JSON line per finished task, in the file ``path``.
 
-    Reading tolerates a last line cut short by an interruption (and any other line that does
-    not parse): such lines are counted in :attr:`skipped_lines` and their tasks run again.
+    Reading validates every line (module docstring): a line that is not UTF-8 or not JSON
+    (cut short by an interruption), or whose fields have the wrong types, or whose ``value``
+    ``check_value`` refuses (e.g. a norm stored as a string, or NaN), is skipped; its task
+    runs again. The skipped lines are counted in :attr:`skipped_lines`, described in
+    :attr:`problems` (``"line 3: ..."``), and reported by one
+    :class:`~fdcontrol.errors.StoreWarning` per :meth:`load` (lines superseded by a later
+    good line for the same task are not reported again).
+
+    Parameters
+    ----------
+    path
+        The JSON-lines file.
+    check_value
+        ``check_value(value)`` returns ``None`` for a usable ``value`` of a successful task,
+        else a sentence saying what is wrong; default: any JSON value is usable.
     """
 
-    def __init__(self, path: str | os.PathLike):
+    def __init__(self, path: str | os.PathLike, check_value: ValueCheck | None = None):
         self.path = Path(path)
+        self.check_value = check_value
         self.skipped_lines = 0
+        self.problems: list[str] = []
 
     def load(self) -> dict[str, TaskResult]:
-        """Every stored result by key (a later line for the same key wins)."""
+        """Every stored result by key (a later good line for the same key wins)."""
         found: dict[str, TaskResult] = {}
-        self.skipped_lines = 0
-        if not self.path.exists():
-            return found
-        with self.path.open(encoding="utf-8") as fh:
-            for line in fh:
-                result = _parse_line(line)
-                if result is None:
-                    self.skipped_lines += bool(line.strip())
-                else:
-                    found[result.key] = result
+        bad: list[tuple[str | None, str]] = []
+        if self.path.exists():
+            with self.path.open("rb") as fh:
+                for number, raw in enumerate(fh, start=1):
+                    if not raw.strip():
+                        continue
+                    result, key, problem = _parse_line(raw, self.check_value)
+                    if result is not None:
+                        found[result.key] = result
+                    else:
+                        bad.append((key, f"line {number}: {problem}"))
+        self.skipped_lines = len(bad)
+        self.problems = [text for _, text in bad]
+        open_problems = [text for key, text in bad if key is None or key not in found]
+        if open_problems:
+            quoted = "; ".join(open_problems[:QUOTED_PROBLEMS])
+            more = len(open_problems) - QUOTED_PROBLEMS
+            warnings.warn(
+                StoreWarning(
+                    f"{self.path}: skipped {len(open_problems)} unusable line(s), whose tasks "
+                    f"run again: {quoted}" + (f"; and {more} more" if more > 0 else "")
+                ),
+                stacklevel=2,
+            )
         return found
 
     def append(self, result: TaskResult) -> None:
@@ -219,22 +258,73 @@ class ResultStore:
             return fh.read(1) != b"\n"
 
 
-def _parse_line(line: str) -> TaskResult | None:
+def _parse_line(
+    raw: bytes, check_value: ValueCheck | None
+) -> tuple[TaskResult | None, str | None, str | None]:
+    """``(result, key, None)`` for a usable line, else ``(None, key or None, problem)``."""
     try:
-        rec = json.loads(line)
-        if rec.get("format") != STORE_FORMAT:
-            return None
-        return TaskResult(
-            key=str(rec["key"]),
-            label=dict(rec["label"]),
-            ok=bool(rec["ok"]),
-            value=rec["value"],
-            error=rec["error"],
-            seconds=float(rec["seconds"]),
-            cached=True,
-        )
-    except (ValueError, KeyError, TypeError, AttributeError):
-        return None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return None, None, f"not UTF-8 (byte 0x{raw[exc.start]:02x} at column {exc.start + 1})"
+    try:
+        rec = json.loads(text)
+    except ValueError:
+        return None, None, "not JSON (cut short by an interruption?)"
+    if not isinstance(rec, dict):
+        return None, None, f"a JSON {type(rec).__name__}, not an object"
+    key = rec.get("key")
+    key = key if isinstance(key, str) and key else None
+    problem = _record_problem(rec, check_value)
+    if problem is not None:
+        return None, key, problem
+    result = TaskResult(
+        key=rec["key"],
+        label=rec["label"],
+        ok=rec["ok"],
+        value=rec["value"],
+        error=rec["error"],
+        seconds=float(rec["seconds"]),
+        cached=True,
+    )
+    return result, key, None
+
+
+def _record_problem(rec: dict, check_value: ValueCheck | None) -> str | None:
+    """What is wrong with a parsed line, or ``None``."""
+    fields = ("format", "key", "label", "ok", "value", "error", "seconds")
+    missing = [f for f in fields if f not in rec]
+    if missing:
+        return f"no field {missing[0]!r}"
+    if type(rec["format"]) is not int or rec["format"] != STORE_FORMAT:
+        return f"format {rec['format']!r} is not this store's {STORE_FORMAT} (not reused)"
+    if not isinstance(rec["key"], str) or not rec["key"]:
+        return f"'key' must be a non-empty string, got {_shown(rec['key'])}"
+    if not isinstance(rec["label"], dict):
+        return f"'label' must be an object, got {_shown(rec['label'])}"
+    ok = rec["ok"]
+    if not isinstance(ok, bool):
+        return f"'ok' must be true or false, got {_shown(ok)}"
+    seconds = rec["seconds"]
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float):
+        return f"'seconds' must be a number, got {_shown(seconds)}"
+    if not (seconds >= 0 and math.isfinite(seconds)) and not (math.isnan(seconds) and not ok):
+        return f"'seconds' must be finite and >= 0, got {seconds!r}"
+    if ok:
+        if rec["error"] is not None:
+            return f"'error' must be null for a finished task, got {_shown(rec['error'])}"
+        problem = None if check_value is None else check_value(rec["value"])
+        return None if problem is None else f"'value': {problem}"
+    if not isinstance(rec["error"], str):
+        return f"'error' of a failed task must be a string, got {_shown(rec['error'])}"
+    if rec["value"] is not None:
+        return f"'value' of a failed task must be null, got {_shown(rec['value'])}"
+    return None
+
+
+def _shown(value: object) -> str:
+    """``value`` for a message: its JSON type and a short repr."""
+    text = repr(value)
+    return f"{type(value).__name__} {text[:40] + '...' if len(text) > 40 else text}"
 
 
 # ------------------------------------------------------------------------- running

@@ -19,7 +19,8 @@ sensor of the subset may fail, each in turn):
    control and diagnosis levels.
 
 Files: :func:`run_study` writes ``results.jsonl`` (the sweep's store: an interrupted study
-resumes without recomputing a finished design), and
+resumes without recomputing a finished design; a line that is corrupted, or whose summary
+:func:`check_design_summary` refuses, is skipped with a warning and designed again), and
 :mod:`fdcontrol_railway.studies.sensor_study_report` writes ``study.json``, ``study.md`` and the
 figures.
 """
@@ -216,6 +217,61 @@ def design_task(plant, options: dict, duration: float, seed: int) -> dict:
     }
 
 
+#: Fields of :func:`design_task`'s summary that must be finite numbers ``>= 0`` (``gamma``
+#: also ``> 0``), and the norms: ``>= 0``, not NaN, finite when the design is certified.
+FINITE_FIELDS = ("gamma", "gamma_min", "controller_fastest_mode", "design_seconds")
+NORM_FIELDS = ("gamma_verified", "hinf_zd", "hinf_zf", "hinf_e")
+RIDE_FIELDS = ("dt", "closed_loop_fastest_pole", "seconds")
+
+
+def check_design_summary(value: object) -> str | None:
+    """Why ``value`` is not a summary :func:`design_task` could have returned (``None``: it
+    is one): the store's ``check_value``, so a corrupted line of ``results.jsonl`` is
+    designed again instead of being used."""
+    if not isinstance(value, dict):
+        return f"the design summary must be an object, got {type(value).__name__}"
+    if not isinstance(value.get("certified"), bool):
+        return f"'certified' must be true or false, got {value.get('certified')!r}"
+    if not isinstance(value.get("method"), str):
+        return f"'method' must be a string, got {value.get('method')!r}"
+    for key in (*FINITE_FIELDS, *NORM_FIELDS):
+        finite = key in FINITE_FIELDS or value["certified"]
+        problem = _number_problem(key, value.get(key, "missing"), finite)
+        if problem:
+            return problem
+    if not value["gamma"] > 0:
+        return f"'gamma' must be > 0, got {value['gamma']!r}"
+    ride = value.get("ride")
+    if not isinstance(ride, dict):
+        return f"'ride' must be an object, got {type(ride).__name__}"
+    for key in RIDE_FIELDS:
+        problem = _number_problem(f"ride.{key}", ride.get(key, "missing"), True)
+        if problem:
+            return problem
+    samples = ride.get("samples")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 0:
+        return f"'ride.samples' must be an integer >= 0, got {samples!r}"
+    for key in ("rms_z", "rms_u"):
+        values = ride.get(key)
+        if not isinstance(values, list) or not values:
+            return f"'ride.{key}' must be a non-empty list, got {values!r}"
+        for i, v in enumerate(values):
+            problem = _number_problem(f"ride.{key}[{i}]", v, True)
+            if problem:
+                return problem
+    return None
+
+
+def _number_problem(name: str, v: object, finite: bool) -> str | None:
+    """``None`` for a number ``>= 0`` (finite when ``finite``), else what is wrong."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return f"'{name}' must be a number, got {v!r}"
+    if math.isnan(v) or v < 0 or (finite and math.isinf(v)):
+        need = "finite and >= 0" if finite else ">= 0"
+        return f"'{name}' must be {need}, got {v!r}"
+    return None
+
+
 def ride_comfort(plant, design, duration: float, seed: int, dt: float = RIDE_DT) -> dict:
     """RMS ``z`` (m/s²) and ``u`` (N) of the fault-free closed loop on the stochastic track.
 
@@ -311,7 +367,9 @@ def run_study(
     runnable = [r for r in rows if r.structure.can_work]
     options, duration, seed = dict(config.synthesis), float(config.duration), int(config.seed)
     tasks = [SweepTask(args=(r.plant, options, duration, seed), label=r.label) for r in runnable]
-    store = None if out_dir is None else ResultStore(Path(out_dir) / "results.jsonl")
+    store = None
+    if out_dir is not None:
+        store = ResultStore(Path(out_dir) / "results.jsonl", check_value=check_design_summary)
     results = run_sweep(
         design_task,
         tasks,
