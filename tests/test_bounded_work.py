@@ -104,3 +104,79 @@ def test_a_controller_with_thousands_of_measurements_discretises_and_saves(ny, t
         _, want = _full_van_loan(k.a, b[:, j : j + 1], 0.01)
         got = np.hstack([discrete.b_u, discrete.b_y])[:, j : j + 1]
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
+# ----------------------------------------- issue 30, item 10: the Python boundary's budget
+
+ROWS = 2**40  # a zero-stride view: 8 bytes of memory, 2^40 samples claimed
+
+
+def _rows(cols: int, dtype=np.float64) -> np.ndarray:
+    return np.broadcast_to(np.zeros(cols, dtype=dtype), (ROWS, cols))
+
+
+def _square(dtype=np.float64) -> np.ndarray:
+    return np.broadcast_to(np.zeros(1, dtype=dtype), (2**20, 2**20))
+
+
+def _small_pair():
+    k = random_controller(3, (2, 1, 2, 1))
+    ones = np.ones((2, 1))
+    plant = fdcontrol.Plant(A=-np.eye(2), B=ones, Bd=ones, Bf=ones, C=np.eye(2), Cz=np.eye(2))
+    return plant, k
+
+
+CASES = {
+    "DiscreteController.run": ("y", lambda p, k: k.discretize(0.01).run(_rows(2))),
+    "Cusum.run": ("r", lambda p, k: fdcontrol.Cusum(k=[0.1], h=5.0).run(_rows(1))),
+    "Cusum.run of integers": (
+        "r",
+        lambda p, k: fdcontrol.Cusum(k=[0.1], h=5.0).run(_rows(1, np.int64)),
+    ),
+    "hinf_norm": (
+        "A",
+        lambda p, k: fdcontrol.hinf_norm(
+            _square(), np.zeros((2**20, 1)), np.zeros((1, 2**20)), np.zeros((1, 1))
+        ),
+    ),
+    "hinf_norm wide": (
+        "B",
+        lambda p, k: fdcontrol.hinf_norm(
+            -np.eye(2),
+            np.broadcast_to(0.0, (2, ROWS)),
+            np.zeros((1, 2)),
+            np.broadcast_to(0.0, (1, ROWS)),
+        ),
+    ),
+    "Plant": ("A", lambda p, k: fdcontrol.Plant(A=_square())),
+    "Plant of integers": ("A", lambda p, k: fdcontrol.Plant(A=_square(np.int64))),
+    "ObserverController": ("a", lambda p, k: k.replace(a=_square())),
+    "simulate": ("d", lambda p, k: fdcontrol.simulate(p, k, _rows(1), None, 0.01)),
+    "simulate_open_loop": (
+        "u",
+        lambda p, k: fdcontrol.simulate_open_loop(p, None, _rows(1), None, 0.01),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_zero_stride_view_of_2_40_rows_is_a_typed_error_naming_the_argument(case):
+    name, call = CASES[case]
+    plant, k = _small_pair()
+    with pytest.raises(errors.ShapeError, match=rf"`{name}` has shape .*budget of 268435456"):
+        call(plant, k)
+
+
+def test_results_larger_than_the_budget_are_refused_before_the_run_allocates_them():
+    # 2^24 samples of one measurement fit the budget; 32 controls per sample do not
+    rows = np.broadcast_to(np.zeros(1), (2**24, 1))
+    k = random_controller(4, (2, 32, 1, 1)).discretize(0.01)
+    with pytest.raises(errors.ShapeError, match=r"`u` for the 16777216 samples of `y` would"):
+        k.run(rows)
+    one, row = np.ones((40, 1)), np.ones((1, 40))
+    plant = fdcontrol.Plant(A=-np.eye(40), B=one, Bd=one, Bf=np.zeros((40, 0)), C=row, Cz=row)
+    with pytest.raises(errors.ShapeError, match=r"`x` for the 16777216 samples of `d`"):
+        fdcontrol.simulate_open_loop(plant, rows, None, None, 0.01)
+    # within the budget the same views run (a smaller piece, the state carried over)
+    u, r = k.run(np.broadcast_to(np.zeros(1), (1000, 1)))
+    assert u.shape == (1000, 32) and r.shape == (1000, 1)

@@ -3,19 +3,52 @@
 Only real numbers pass: complex arrays (whose imaginary part numpy would drop with a mere
 warning), object and string arrays, and masked arrays with masked entries (whose hidden values
 numpy would use) are refused with an :class:`~fdcontrol.errors.InputError` naming the argument.
+Every array is first checked against the size budget :data:`MAX_ENTRIES` by its shape alone,
+so a view that claims a huge shape with little memory (``np.broadcast_to``, zero strides) is
+a :class:`~fdcontrol.errors.ShapeError` before anything (a conversion, ``np.isfinite``, a
+result) is allocated.
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from fdcontrol import _core
 from fdcontrol.errors import InputError, NonFiniteError, ShapeError
 
 #: dtype kinds accepted as real numbers: boolean, signed and unsigned integer, float.
 REAL_KINDS = "biuf"
+#: Largest number of entries of one array argument or result: 2^28 (2 GiB of float64), the
+#: Rust core's ``MAX_WORK_ENTRIES``.
+MAX_ENTRIES: int = _core.MAX_WORK_ENTRIES
+
+
+def check_entries(name: str, shape: Sequence[int], result: str | None = None) -> None:
+    """:class:`~fdcontrol.errors.ShapeError` naming ``name`` when an array of ``shape`` has
+    more than :data:`MAX_ENTRIES` entries; ``result`` names an array of that shape made for
+    the samples (rows) of argument ``name`` (e.g. ``"u"`` for the controls of ``y``)."""
+    dims = tuple(int(k) for k in shape)
+    total = math.prod(dims)
+    if total <= MAX_ENTRIES:
+        return
+    budget = f"more than the budget of {MAX_ENTRIES} entries (2 GiB of float64) per array"
+    if result is None:
+        raise ShapeError(f"`{name}` has shape {dims}: {total} entries, {budget}")
+    raise ShapeError(
+        f"`{result}` for the {dims[0]} samples of `{name}` would have shape {dims}: {total} "
+        f"entries, {budget}; split the run into pieces (a runtime keeps its state between calls)"
+    )
+
+
+def check_rows(name: str, rows: int, results: Mapping[str, int]) -> None:
+    """The results of a run over ``rows`` samples of argument ``name`` (``results``: name ->
+    columns) within :data:`MAX_ENTRIES`, checked before the run allocates them."""
+    for result, cols in results.items():
+        check_entries(name, (rows, cols), result)
 
 
 def real_array(name: str, value: object) -> np.ndarray:
@@ -40,6 +73,7 @@ def real_array(name: str, value: object) -> np.ndarray:
         array = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise InputError(f"`{name}` must be an array of real numbers: {exc}") from exc
+    check_entries(name, array.shape)
     if array.dtype.kind == "c":
         raise InputError(
             f"`{name}` is complex (dtype {array.dtype}); fdcontrol works with real matrices: "
@@ -105,14 +139,16 @@ def as_float_array(name: str, value: object) -> np.ndarray:
 
     Real numeric input (Python numbers, nested lists, integer, boolean or other float arrays) is
     converted; anything else raises :class:`~fdcontrol.errors.InputError` naming ``name``
-    (see :func:`real_array`). Shapes and finiteness are left to the runtime, which names the
-    expected shape.
+    (see :func:`real_array`), and more than :data:`MAX_ENTRIES` entries a
+    :class:`~fdcontrol.errors.ShapeError`. Shapes and finiteness are left to the runtime, which
+    names the expected shape.
     """
     if (
         isinstance(value, np.ndarray)
         and not isinstance(value, np.ma.MaskedArray)
         and value.dtype == np.float64
     ):
+        check_entries(name, value.shape)
         return value
     return real_array(name, value).astype(np.float64)
 

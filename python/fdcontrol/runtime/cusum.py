@@ -213,7 +213,9 @@ class Cusum:
         Raises
         ------
         ShapeError
-            ``r`` is not of shape ``(N, nr)``.
+            ``r`` is not of shape ``(N, nr)``, or has more than
+            :data:`fdcontrol._arrays.MAX_ENTRIES` entries (checked by shape, before anything
+            is read or allocated).
         NonFiniteError
             A sample is NaN or infinite (the message gives sample and channel); nothing
             changes then.

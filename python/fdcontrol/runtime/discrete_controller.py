@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fdcontrol import _core
-from fdcontrol._arrays import as_float_array, as_matrix, matrix_dims
+from fdcontrol._arrays import as_float_array, as_matrix, check_rows, matrix_dims
 from fdcontrol.errors import ParameterError
 from fdcontrol.runtime.controller import Controller
 
@@ -174,14 +174,19 @@ class DiscreteController(Controller, domain="discrete"):
         Raises
         ------
         ShapeError
-            ``y`` is not of shape ``(N, ny)``.
+            ``y`` is not of shape ``(N, ny)``, or ``y``, ``u`` or ``r`` would have more than
+            :data:`fdcontrol._arrays.MAX_ENTRIES` entries (checked by shape, before anything
+            is read or allocated).
         NonFiniteError
             A sample is NaN or infinite (the message gives sample and channel); the state is
             then unchanged.
         InputError
             ``y`` is not numeric.
         """
-        return self._core.run(as_float_array("y", y))
+        y = as_float_array("y", y)
+        if y.ndim == 2:
+            check_rows("y", y.shape[0], {"u": self.nu, "r": self.nr})
+        return self._core.run(y)
 
     def step(self, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Advance one sample: ``y[k]`` of shape ``(ny,)`` in, ``(u[k], r[k])`` out.

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fdcontrol import _core
-from fdcontrol._arrays import as_float_array
+from fdcontrol._arrays import as_float_array, check_rows
 from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.runtime import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
@@ -96,15 +96,20 @@ def _check_method(method: object) -> str:
     return method
 
 
-def _inputs(given: dict[str, object], widths: dict[str, int]) -> dict[str, np.ndarray]:
+def _inputs(
+    given: dict[str, object], widths: dict[str, int], results: dict[str, int]
+) -> dict[str, np.ndarray]:
     """Input series by name; ``None`` becomes zeros with as many rows as the first series
-    given (shape checks are the runtime's)."""
+    given (shape checks are the runtime's). The zero series and the ``results`` (name ->
+    columns) of the run are checked against the size budget first."""
     arrays = {name: None if v is None else as_float_array(name, v) for name, v in given.items()}
-    present = [a for a in arrays.values() if a is not None]
+    present = {name: a for name, a in arrays.items() if a is not None}
     if not present:
         names = " or ".join(f"`{name}`" for name in given)
         raise InputError(f"give {names}: the number of samples N is its number of rows")
-    rows = next((a.shape[0] for a in present if a.ndim == 2), 0)
+    first, rows = next(((k, a.shape[0]) for k, a in present.items() if a.ndim == 2), ("", 0))
+    zeros = {name: widths[name] for name, a in arrays.items() if a is None}
+    check_rows(first, rows, {**zeros, **results})
     return {name: np.zeros((rows, widths[name])) if a is None else a for name, a in arrays.items()}
 
 
@@ -188,7 +193,9 @@ def simulate(
     )
     if x0 is not None:
         loop.set_plant_state(as_float_array("x0", x0))
-    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf})
+    p, nc = core_plant, loop.nc
+    outputs = {"x": p.n, "xhat": nc, "z": p.nz, "y": p.ny, "u": p.nu, "r": p.nf}
+    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf}, outputs)
     x, xhat, z, y, u, r = loop.run(series["d"], series["f"])
     return Simulation(_times(x.shape[0], loop.dt), x, xhat, z, y, u, r)
 
@@ -287,7 +294,8 @@ def simulate_open_loop(
     if x0 is not None:
         sim.set_state(as_float_array("x0", x0))
     widths = {"d": core_plant.nd, "u": core_plant.nu, "f": core_plant.nf}
-    series = _inputs({"d": d, "u": u, "f": f}, widths)
+    outputs = {"x": core_plant.n, "z": core_plant.nz, "y": core_plant.ny}
+    series = _inputs({"d": d, "u": u, "f": f}, widths, outputs)
     x, z, y = sim.run(series["d"], series["u"], series["f"])
     return OpenLoopSimulation(_times(x.shape[0], sim.dt), x, z, y)
 
