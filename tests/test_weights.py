@@ -110,3 +110,88 @@ def test_series_is_the_product_of_responses():
     both = series([a, b], "ab")
     for om in (0.1, 2.0, 7.0, 100.0):
         assert gain(both, om) == pytest.approx(gain(a, om) * gain(b, om), rel=1e-10)
+
+
+# ------------------------------------------- issue 30, item 11: typed errors and budgets
+
+
+@pytest.mark.parametrize(
+    ("build", "dc", "hf"),
+    [
+        (lambda: makeweight(1e-3, 1e190, 10.0), 1e-3, 10.0),  # pole near 1e190 rad/s
+        (lambda: second_order(1.0, 1e200), 1.0, 0.0),
+        (lambda: first_order(1e200, 1e200), 1e200, 0.0),
+        (lambda: second_order(2.0, 1e150, 0.5, hf=1e-3), 2.0, 1e-3),
+    ],
+)
+def test_extreme_but_representable_weights_are_built_without_overflow(build, dc, hf):
+    w = build()
+    assert np.all(np.isfinite(w.A)) and np.all(np.isfinite(w.C))
+    assert gain(w, 0.0) == pytest.approx(dc, rel=1e-12)  # D - C A⁻¹ B, closed form: dc
+    assert w.D[0, 0] == pytest.approx(hf, rel=1e-12)  # the gain at infinite frequency
+
+
+def test_the_makeweight_crossover_holds_at_an_extreme_frequency():
+    w = makeweight(1e-3, 1e190, 10.0)
+    assert gain(w, 1e190) == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("build", "words"),
+    [
+        (lambda: makeweight(1e200, 1.0, 1e-3), r"are 1e\+203 apart, more than 1e\+12"),
+        (lambda: makeweight(1e-3, 1.0, 1e200), "lost to rounding"),
+        (lambda: first_order(1e12, 1.0, 1e-3), "lost to rounding"),
+        (lambda: second_order(1e-9, 1.0, 0.5, 1e9), "lost to rounding"),
+        (lambda: makeweight(1e6, 1e-200, 0.1), r"pole at 9.94987e-207 rad/s.*integrator"),
+        (lambda: makeweight(2.0, 1e305, 1.0, magnitude=2.0 - 4e-15), "pole at inf rad/s"),
+        (lambda: second_order(1.0, 1e200, 1e200), r"2ζω = inf"),
+        (lambda: makeweight(10.0, 1.0, 0.1, order=10_000), r"order.*1\.\.10, got 10000"),
+        (lambda: makeweight(10.0, 1.0, 0.1, order=10**9), r"1\.\.10, got 1000000000"),
+        (lambda: makeweight(10.0, 1.0, 0.1, order=2.0), "integer"),
+        (lambda: as_weight(2.0, "W_e", size=2.5), r"`size` must be an integer >= 1, got 2\.5"),
+        (lambda: as_weight(2.0, "W_e", size=True), "`size` must be an integer"),
+        (lambda: as_weight(2.0, "W_e", size=0), r"1\.\.4096"),
+        (lambda: as_weight(2.0, "W_e", size=100_000), r"`size` = 100000 must lie in 1\.\.4096"),
+        (lambda: as_weight(([1.0], [1.0, 1.0]), "W_e", size=4000), "states, more than"),
+        (lambda: as_weight([1.0] * 5000, "W_e"), "5000 channels, more than"),
+    ],
+)
+def test_overflow_and_sizes_are_parameter_errors_not_crashes(build, words):
+    with pytest.raises(ParameterError, match=words):
+        build()
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        (np.array([1.0 + 2.0j, 1.0]), [1.0, 2.0]),
+        ([1.0, 1.0], np.array([1.0, 2.0 + 1e-3j])),
+        (np.array([1.0 + 0.0j]), [1.0, 2.0]),  # complex dtype, even with zero imaginary part
+    ],
+)
+def test_a_complex_coefficient_is_refused_not_truncated(value):
+    with pytest.raises(InputError, match=r"`W_e (numerator|denominator)` is complex"):
+        as_weight(value, "W_e")
+
+
+def test_makeweight_of_the_highest_order_passes_its_gains():
+    w = makeweight(1e4, 3.0, 1e-4, order=10)  # a pole of multiplicity 10 is still stable
+    assert w.n == 10
+    assert gain(w, 0.0) == pytest.approx(1e4, rel=1e-9)
+    assert gain(w, 3.0) == pytest.approx(1.0, rel=1e-9)
+
+
+# ---------------------------------- issue 30, item 13: a stiff stable weight is stable
+
+
+def test_a_stable_weight_with_a_tiny_leading_coefficient_is_accepted():
+    # 1/(1e-12 s² + s + 1): poles near -1 and -1e12; its A has norm 1e12, and a margin
+    # relative to ‖A‖ called the pole at -1 "Re >= 0"
+    w = as_weight(([1.0], [1e-12, 1.0, 1.0]), "W_e")
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(w.A).real), [-1e12, -1.0], rtol=1e-9)
+    for omega in (0.0, 1.0, 1e3, 1e9):
+        s = 1j * omega
+        assert gain(w, omega) == pytest.approx(abs(1 / (1e-12 * s**2 + s + 1)), rel=1e-9)
+    with pytest.raises(ParameterError, match="not stable"):  # an integrator still is not
+        as_weight(([1.0], [1e-12, 1.0, 0.0]), "W_e")

@@ -24,12 +24,27 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from fdcontrol._arrays import as_matrix
+from fdcontrol._arrays import as_matrix, real_array
 from fdcontrol.analysis.norms import freqresp
 from fdcontrol.errors import InputError, ParameterError, ShapeError
 
-#: A weight is stable when every pole has ``Re λ < −STABILITY_TOL·max(1, ‖A‖₂)`` (1/s).
+#: A weight is stable when every pole has ``Re λ < −margin``, ``margin = STABILITY_TOL·max(1,
+#: |λ|) + ROUNDING·ε·‖A‖_F`` (1/s, ``ε`` the machine epsilon): clear of the axis relative to
+#: the pole itself, and by more than the rounding of a pole of ``A``. A stiff stable weight
+#: (poles -1 and -1e12) passes; an integrator, computed within rounding of 0, does not.
 STABILITY_TOL = 1e-9
+ROUNDING = 100.0
+#: Largest ``order`` of :func:`makeweight`: its pole of multiplicity ``order`` is computed only
+#: to about ``ε^(1/order)`` relative, and a weight's states add to every synthesis.
+MAX_ORDER = 10
+#: Largest number of channels of a weight (``size`` of :func:`as_weight`) and of states: its
+#: matrices are dense, ``size²`` entries.
+MAX_CHANNELS = 4096
+MAX_STATES = 2048
+#: Largest ratio of the two shelves ``dc``, ``hf`` of :func:`makeweight`, :func:`first_order`
+#: and :func:`second_order` (both > 0): the smaller shelf is ``D + C (−A)⁻¹ B``, a sum that
+#: loses ``ε · ratio`` of it to rounding (2e-4 at 1e12).
+MAX_SHELF_RATIO = 1e12
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,15 +82,12 @@ class Weight:
             value = np.array(value, dtype=np.float64, copy=True)
             value.flags.writeable = False
             object.__setattr__(self, key, value)
+        if n > MAX_STATES:
+            raise ParameterError(
+                f"weight `{self.name}` has {n} states, more than the budget of {MAX_STATES}"
+            )
         if n:
-            poles = np.linalg.eigvals(a)
-            scale = max(1.0, float(np.linalg.norm(a, 2)))
-            worst = poles[np.argmax(poles.real)]
-            if worst.real >= -STABILITY_TOL * scale:
-                raise ParameterError(
-                    f"weight `{self.name}` is not stable: pole {complex(worst):.6g} 1/s has "
-                    f"Re >= 0 (a weight must be stable; move integrators to -ε)"
-                )
+            _check_stable(a, self.name)
 
     @classmethod
     def static(cls, gain, name: str = "W") -> Weight:
@@ -105,6 +117,27 @@ class Weight:
     def renamed(self, name: str) -> Weight:
         """The same weight under another name."""
         return Weight(self.A, self.B, self.C, self.D, name)
+
+
+def _check_stable(a: np.ndarray, name: str) -> None:
+    """:class:`ParameterError` unless every pole of ``a`` is clear of the imaginary axis by
+    the margin of :data:`STABILITY_TOL`. Computed on ``a / s`` (``s`` its largest entry), so
+    that no norm overflows and LAPACK sees unit scale."""
+    scale = float(np.max(np.abs(a)))
+    unit = a / scale if scale > 0 else a
+    poles = np.linalg.eigvals(unit)
+    rounding = ROUNDING * np.finfo(float).eps * float(np.linalg.norm(unit))
+    floor = 1.0 / scale if scale > 0 else 1.0
+    margin = STABILITY_TOL * np.maximum(floor, np.abs(poles)) + rounding
+    worst = int(np.argmax(poles.real + margin))
+    if not poles[worst].real < -margin[worst]:
+        unit_scale = scale if scale > 0 else 1.0
+        pole, bound = complex(poles[worst]) * unit_scale, float(margin[worst]) * unit_scale
+        raise ParameterError(
+            f"weight `{name}` is not stable: pole {pole:.6g} 1/s has Re >= -{bound:.3g} "
+            "(within rounding of the imaginary axis or right of it); a weight must be "
+            "stable: move integrators to -ε"
+        )
 
 
 def block_diagonal(weights: Sequence[Weight], name: str) -> Weight:
@@ -144,19 +177,32 @@ def as_weight(value, name: str, size: int | None = None, *, side: str = "square"
     Raises
     ------
     ParameterError
-        The weight is unstable, improper, discrete-time, or its denominator is zero.
+        The weight is unstable, improper, discrete-time, or its denominator is zero; ``size``
+        is not an integer in ``1..MAX_CHANNELS``, or the weight exceeds :data:`MAX_STATES`.
     ShapeError
         The weight does not fit ``size``.
     InputError
-        ``value`` is of no type above.
+        ``value`` is of no type above, or has complex coefficients.
     """
+    if size is not None:
+        size = _size(size, name)
     if _is_channel_list(value):
+        if len(value) > MAX_CHANNELS:
+            raise ParameterError(
+                f"weight `{name}` lists {len(value)} channels, more than the budget of "
+                f"{MAX_CHANNELS}"
+            )
         w = block_diagonal([_single(v, f"{name}[{i}]") for i, v in enumerate(value)], name)
     else:
         w = _single(value, name)
     if size is None:
         return w
     if w.inputs == 1 and w.outputs == 1 and size != 1:
+        if w.n * size > MAX_STATES:
+            raise ParameterError(
+                f"weight `{name}`: {size} copies of a {w.n}-state weight have {w.n * size} "
+                f"states, more than the budget of {MAX_STATES}"
+            )
         return block_diagonal([w] * size, name)
     wrong = {
         "square": (w.inputs, w.outputs) != (size, size),
@@ -175,6 +221,17 @@ def as_weight(value, name: str, size: int | None = None, *, side: str = "square"
             f"weight `{name}` is {w.outputs} x {w.inputs} (outputs x inputs), expected {want}"
         )
     return w
+
+
+def _size(size, name: str) -> int:
+    """``size`` as an int in ``1..MAX_CHANNELS`` (:class:`ParameterError` naming the weight)."""
+    if isinstance(size, bool) or not isinstance(size, int | np.integer):
+        raise ParameterError(f"weight `{name}`: `size` must be an integer >= 1, got {size!r}")
+    if not 1 <= size <= MAX_CHANNELS:
+        raise ParameterError(
+            f"weight `{name}`: `size` = {size} must lie in 1..{MAX_CHANNELS} (the channel budget)"
+        )
+    return int(size)
 
 
 def _is_matrix(value) -> bool:
@@ -253,9 +310,17 @@ def _from_control_tf(value, name: str) -> Weight:
     )
 
 
+def _coefficients(name: str, value) -> np.ndarray:
+    """Real polynomial coefficients, highest power first (complex ones are an InputError)."""
+    array = real_array(name, value)
+    if array.ndim > 1:
+        raise InputError(f"`{name}` must be a 1-D list of coefficients, got shape {array.shape}")
+    return np.trim_zeros(np.atleast_1d(array.astype(np.float64)), "f")
+
+
 def _from_tf(num, den, name: str) -> Weight:
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num = _coefficients(f"{name} numerator", num)
+    den = _coefficients(f"{name} denominator", den)
     if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
         raise ParameterError(f"weight `{name}` has a non-finite coefficient")
     if den.size == 0:
@@ -279,6 +344,17 @@ def _positive(name: str, value) -> float:
     return float(value)
 
 
+def _shelves(what: str, name: str, dc: float, hf: float) -> None:
+    """:class:`ParameterError` when both shelves are set and further apart than
+    :data:`MAX_SHELF_RATIO` (the smaller one would be lost to rounding)."""
+    if hf > 0 and max(dc, hf) / min(dc, hf) > MAX_SHELF_RATIO:
+        raise ParameterError(
+            f"{what} `{name}`: dc = {dc:g} and hf = {hf:g} are {max(dc, hf) / min(dc, hf):.3g} "
+            f"apart, more than {MAX_SHELF_RATIO:g}: the smaller gain would be lost to rounding "
+            "in any realisation"
+        )
+
+
 def makeweight(
     dc: float,
     crossover: float,
@@ -293,9 +369,10 @@ def makeweight(
 
     ``order = n`` gives ``W(s) = ((h s + a g)/(s + a))ⁿ`` with ``g = dc^{1/n}``,
     ``h = hf^{1/n}``, ``m = magnitude^{1/n}`` and ``a = ω_c √((m² − h²)/(g² − m²))`` (the
-    first-order factor that passes ``m`` at ``ω_c``). ``dc > magnitude > hf`` is a low-pass
-    shape (e.g. a weight on the fault-estimation error), ``dc < magnitude < hf`` a high-pass
-    one (e.g. an effort weight).
+    first-order factor that passes ``m`` at ``ω_c``), computed as
+    ``ω_c √((m − h)/(g − m)) √((m + h)/(g + m))`` so that no square overflows. ``dc >
+    magnitude > hf`` is a low-pass shape (e.g. a weight on the fault-estimation error),
+    ``dc < magnitude < hf`` a high-pass one (e.g. an effort weight).
 
     Parameters
     ----------
@@ -305,36 +382,51 @@ def makeweight(
         Frequency ω_c (rad/s, > 0) where the gain is ``magnitude`` (default 1, MATLAB's
         crossover).
     order
-        1 or 2 (or more): the number of identical first-order factors.
+        ``1..MAX_ORDER``: the number of identical first-order factors.
 
     Raises
     ------
     ParameterError
-        A gain or the frequency is not a positive finite number, or ``magnitude`` does not
-        lie strictly between ``dc`` and ``hf``.
+        A gain or the frequency is not a positive finite number, ``magnitude`` does not lie
+        strictly between ``dc`` and ``hf``, the two are further apart than
+        :data:`MAX_SHELF_RATIO`, ``order`` is not an integer in ``1..MAX_ORDER``,
+        or the pole ``a`` leaves float64's range (gains too far apart for the crossover) or
+        falls within rounding of ``s = 0`` (an integrator: not a stable weight).
     """
     g0, wc, h0 = _positive("dc", dc), _positive("crossover", crossover), _positive("hf", hf)
     m0 = _positive("magnitude", magnitude)
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 1:
-        raise ParameterError(f"`order` must be an integer >= 1, got {order!r}")
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)):
+        raise ParameterError(f"`order` must be an integer in 1..{MAX_ORDER}, got {order!r}")
+    if not 1 <= order <= MAX_ORDER:
+        raise ParameterError(f"`order` must be an integer in 1..{MAX_ORDER}, got {order!r}")
     if not (min(g0, h0) < m0 < max(g0, h0)):
         raise ParameterError(
             f"makeweight `{name}`: `magnitude` {m0:g} must lie strictly between dc = {g0:g} "
             f"and hf = {h0:g}"
         )
+    _shelves("makeweight", name, g0, h0)
     g, h, m = g0 ** (1 / order), h0 ** (1 / order), m0 ** (1 / order)
-    a = wc * math.sqrt((m**2 - h**2) / (g**2 - m**2))
-    factor = Weight([[-a]], [[1.0]], [[a * g - h * a]], [[h]], name)
+    a = wc * math.sqrt((m - h) / (g - m)) * math.sqrt((m + h) / (g + m))
+    if not (math.isfinite(a) and a > STABILITY_TOL):
+        raise ParameterError(
+            f"makeweight `{name}`: dc = {g0:g}, hf = {h0:g}, magnitude {m0:g} at {wc:g} rad/s "
+            f"put the pole at {a:g} rad/s, beyond float64's range or within {STABILITY_TOL:g} "
+            "rad/s of s = 0 (an integrator, not a stable weight): bring the gains closer "
+            "together or the magnitude away from a shelf"
+        )
+    factor = Weight([[-a]], [[a]], [[g - h]], [[h]], name)  # (h s + a g)/(s + a)
     return series([factor] * int(order), name)
 
 
 def first_order(dc: float, corner: float, hf: float = 0.0, *, name: str = "W") -> Weight:
     """``W(s) = (hf·s + dc·ω)/(s + ω)``: gain ``dc`` below the corner ``ω`` (rad/s), ``hf``
-    above (``hf = 0``: a first-order low-pass). Raises ``ParameterError`` for ``dc <= 0``,
-    ``corner <= 0`` or ``hf < 0``."""
+    above (``hf = 0``: a first-order low-pass), realised as ``A = −ω, B = ω, C = dc − hf,
+    D = hf`` (no product of two inputs). Raises ``ParameterError`` for ``dc <= 0``,
+    ``corner <= 0``, ``hf < 0`` or shelves further apart than :data:`MAX_SHELF_RATIO`."""
     g, w = _positive("dc", dc), _positive("corner", corner)
     h = 0.0 if hf == 0 else _positive("hf", hf)
-    return Weight([[-w]], [[1.0]], [[w * (g - h)]], [[h]], name)
+    _shelves("first_order", name, g, h)
+    return Weight([[-w]], [[w]], [[g - h]], [[h]], name)
 
 
 def second_order(
@@ -342,12 +434,25 @@ def second_order(
 ) -> Weight:
     """``W(s) = (hf s² + 2ζω√(dc·hf) s + dc ω²)/(s² + 2ζω s + ω²)``: gain ``dc`` below the
     corner ``ω`` (rad/s), ``hf`` above, a second-order roll-off (``hf = 0``: a second-order
-    low-pass; ``ζ = 1/√2``: Butterworth). Raises ``ParameterError`` for a non-positive
-    ``dc``, ``corner`` or ``damping``, or ``hf < 0``."""
+    low-pass; ``ζ = 1/√2``: Butterworth).
+
+    Realised with the states scaled by ``ω`` (``A = [[0, ω], [−ω, −2ζω]]``, ``B = [0; ω]``,
+    ``C = [dc − hf, 2ζ(√(dc·hf) − hf)]``, ``D = hf``), so no entry is a square of ``ω``.
+    Raises ``ParameterError`` for a non-positive ``dc``, ``corner`` or ``damping``, ``hf <
+    0``, shelves further apart than :data:`MAX_SHELF_RATIO`, or a realisation outside
+    float64's range (``2ζω`` overflows).
+    """
     g, w, z = _positive("dc", dc), _positive("corner", corner), _positive("damping", damping)
     h = 0.0 if hf == 0 else _positive("hf", hf)
-    num = [h, 2 * z * w * math.sqrt(g * h), g * w**2]
-    return _from_tf(num, [1.0, 2 * z * w, w**2], name)
+    _shelves("second_order", name, g, h)
+    a = [[0.0, w], [-w, -2.0 * z * w]]
+    c = [[g - h, 2.0 * z * (math.sqrt(g) * math.sqrt(h) - h)]]
+    if not all(math.isfinite(v) for v in (a[1][1], c[0][0], c[0][1])):
+        raise ParameterError(
+            f"second_order `{name}`: corner {w:g} rad/s with damping {z:g} gives 2ζω = "
+            f"{2.0 * z * w:g}, outside float64's range"
+        )
+    return Weight(a, [[0.0], [w]], c, [[h]], name)
 
 
 def series(weights: Sequence[Weight], name: str) -> Weight:
