@@ -115,14 +115,20 @@ CORRUPTIONS = [
     ("value garbage", lambda r: r.update(value="garbage"), "the design summary must be an"),
     ("ok as a string", lambda r: r.update(ok="false"), "'ok' must be true or false"),
     ("number as a string", lambda r: r["value"].update(gamma="0.3"), "'gamma' must be a number"),
-    ("NaN gamma_verified", lambda r: r["value"].update(gamma_verified=float("nan")),
-     "'gamma_verified' must be finite and >= 0, got nan"),
+    (
+        "NaN gamma_verified",
+        lambda r: r["value"].update(gamma_verified=float("nan")),
+        "'gamma_verified' must be finite and >= 0, got nan",
+    ),
     ("negative norm", lambda r: r["value"].update(hinf_e=-0.5), "'hinf_e' must be finite"),
     ("certified as a string", lambda r: r["value"].update(certified="true"), "'certified'"),
-    ("ride rms as strings", lambda r: r["value"]["ride"].update(rms_z=["0.1"]),
-     r"'ride.rms_z\[0\]' must be a number"),
+    (
+        "ride rms as strings",
+        lambda r: r["value"]["ride"].update(rms_z=["0.1"]),
+        r"'ride.rms_z\[0\]' must be a number",
+    ),
     ("ride missing", lambda r: r["value"].pop("ride"), "'ride' must be an object"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(

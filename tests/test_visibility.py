@@ -22,9 +22,15 @@ def _static_residual(gain: float, a: float = -1.0):
     )
     empty = np.zeros((0, 0))
     controller = fdcontrol.ObserverController(
-        a=empty, b_u=np.zeros((0, 1)), b_y=np.zeros((0, 1)), c=np.zeros((1, 0)), d=[[0.0]],
-        c_r=np.zeros((1, 0)), d_ru=[[0.0]], d_ry=[[gain]],
-    )  # fmt: skip
+        a=empty,
+        b_u=np.zeros((0, 1)),
+        b_y=np.zeros((0, 1)),
+        c=np.zeros((1, 0)),
+        d=[[0.0]],
+        c_r=np.zeros((1, 0)),
+        d_ru=[[0.0]],
+        d_ry=[[gain]],
+    )
     return plant, controller
 
 
@@ -41,8 +47,10 @@ def test_a_certified_design_that_cannot_see_a_bias_is_reported():
     sums = control.summing_junction(inputs=["r_bias_x1"], output="r_out")
     loop = control.interconnect(
         [plant.to_control(), design.controller.to_control(plant=plant), sums],
-        inplist=["bias_x1"], outlist=["r_out"], check_unused=False,
-    )  # fmt: skip
+        inplist=["bias_x1"],
+        outlist=["r_out"],
+        check_unused=False,
+    )
     assert abs(control.dcgain(loop)) == pytest.approx(v.dc_gain, abs=1e-9)
 
 
@@ -85,9 +93,14 @@ def test_an_unstable_loop_sees_nothing():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"floor": 0.0}, "floor"), ({"floor": float("nan")}, "floor"),
-     ({"band": (0.0, 1.0)}, "band"), ({"band": (2.0, 1.0)}, "band"), ({"band": "x"}, "band")],
-)  # fmt: skip
+    [
+        ({"floor": 0.0}, "floor"),
+        ({"floor": float("nan")}, "floor"),
+        ({"band": (0.0, 1.0)}, "band"),
+        ({"band": (2.0, 1.0)}, "band"),
+        ({"band": "x"}, "band"),
+    ],
+)
 def test_bad_arguments_are_parameter_errors(kwargs, match):
     plant, k = _static_residual(0.5)
     with pytest.raises(errors.ParameterError, match=match):
