@@ -309,3 +309,25 @@ def test_missing_python_control_names_the_extra(monkeypatch):
             np.ones((1, 1)),
             Cz=np.ones((1, 1)),
         ).to_control()
+
+
+@pytest.mark.parametrize(
+    ("path", "words"),
+    [
+        ("/nonexistent/x.mat", r"the directory '/nonexistent' does not exist"),
+        (None, r"`path` must be a file path \(str or os.PathLike\).*got NoneType"),
+        (3, "got int"),
+    ],
+)
+def test_save_mat_to_an_unusable_path_is_an_input_error_naming_it(path, words):
+    # issue 30, item 13: scipy's "Reader needs file name or open file-like object", TypeError
+    plant = _plant()
+    for save in (plant.save_mat, _controller(plant).save_mat):
+        with pytest.raises(errors.InputError, match=words):
+            save(path)
+
+
+def test_save_mat_onto_a_directory_says_why(tmp_path):
+    (tmp_path / "d.mat").mkdir()
+    with pytest.raises(errors.InputError, match=r"cannot write `path` = .*d\.mat'"):
+        _plant().save_mat(tmp_path / "d.mat")

@@ -228,3 +228,12 @@ def test_bad_setting_types_and_shapes():
         Cusum("big", 1.0)
     with pytest.raises(errors.ShapeError, match="`h` must be a scalar or one value per channel"):
         Cusum(0.5, np.ones((2, 2)))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"), [({"k": [], "h": 5.0}, "k"), ({"k": 0.1, "h": []}, "h")]
+)
+def test_an_empty_setting_is_named_not_r(kwargs, name):
+    # issue 30, item 13: Cusum(k=[], h=5) blamed `r`, an argument not yet given
+    with pytest.raises(errors.ShapeError, match=rf"^`{name}` has no entries; give a scalar"):
+        Cusum(**kwargs)

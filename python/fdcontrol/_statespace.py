@@ -10,6 +10,7 @@ imported only by :func:`require_control`.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -218,12 +219,26 @@ def save_mat(path: str | Path, matrices, dt: float | None, signals: Signals, nam
                  'InputGroup', s.names.InputGroup, 'OutputGroup', s.names.OutputGroup);
 
     (the same line is stored in the variable ``load_command``). Returns the path written.
+
+    Raises :class:`~fdcontrol.errors.InputError` naming ``path`` when it is not a path
+    (``str`` or ``os.PathLike``), does not end in ``.mat``, lies in a directory that does not
+    exist, or cannot be written (the operating system's reason).
     """
     import scipy.io
 
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(
+            f"`path` must be a file path (str or os.PathLike) ending in .mat; got "
+            f"{type(path).__name__}"
+        )
     path = Path(path)
     if path.suffix != ".mat":
         raise InputError(f"`path` must end in .mat; got {str(path)!r}")
+    if not path.parent.is_dir():
+        raise InputError(
+            f"cannot write `path` = {str(path)!r}: the directory {str(path.parent)!r} does not "
+            "exist"
+        )
     names = {
         "InputName": _cell(signals.inputs),
         "OutputName": _cell(signals.outputs),
@@ -242,7 +257,11 @@ def save_mat(path: str | Path, matrices, dt: float | None, signals: Signals, nam
         "names": names,
         "load_command": MATLAB_LOAD.format(file=path.name),
     }
-    scipy.io.savemat(path, content, appendmat=False, oned_as="column")
+    try:
+        with path.open("wb") as fh:
+            scipy.io.savemat(fh, content, oned_as="column")
+    except OSError as exc:
+        raise InputError(f"cannot write `path` = {str(path)!r}: {exc.strerror or exc}") from exc
     return path
 
 

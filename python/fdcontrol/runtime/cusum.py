@@ -141,13 +141,19 @@ class Cusum:
         self._first_call = threading.Lock()
         self._core: _core.Cusum | None = None
         if sized:
-            self._core = self._build(sized[0][1])
+            self._core = self._build(*reversed(sized[0]))
         else:
             self._build(1)
 
-    def _build(self, nr: int) -> _core.Cusum:
-        """A runtime CUSUM with the settings broadcast to ``nr`` channels."""
+    def _build(self, nr: int, source: str = "r") -> _core.Cusum:
+        """A runtime CUSUM with the settings broadcast to ``nr`` channels (their number
+        given by the argument ``source``: ``r``, ``nr`` or a per-channel setting)."""
         if nr < 1:
+            if source != "r":
+                raise ShapeError(
+                    f"`{source}` has no entries; give a scalar or one value per residual "
+                    "channel (the CUSUM needs at least one)"
+                )
             raise ShapeError("`r` has no channels; the CUSUM needs at least one residual")
         per_channel = {
             name: np.ascontiguousarray(np.broadcast_to(value, (nr,)))
