@@ -104,8 +104,7 @@ def test_scipy_statespace_by_index():
         (control.tf([1.0], [1.0, 1.0]), errors.InputError, r"control\.ss\(sys\)"),
         (scipy.signal.TransferFunction([1.0], [1.0, 1.0]), errors.InputError, r"sys\.to_ss\(\)"),
         (scipy.signal.ZerosPolesGain([], [-1.0], 1.0), errors.InputError, r"sys\.to_ss\(\)"),
-        (_system(dt=0.01), errors.TimebaseError, r"discrete-time system \(dt = 0\.01 s\)"),
-        (_system(dt=True), errors.TimebaseError, r"discrete-time system \(dt = True s\)"),
+        (_system(dt=True), errors.TimebaseError, r"unspecified sample time \(dt = True\)"),
         (None, errors.InputError, r"control\.StateSpace or a scipy\.signal\.StateSpace"),
         (np.eye(2), errors.InputError, r"got ndarray"),
     ],
@@ -113,7 +112,6 @@ def test_scipy_statespace_by_index():
         "control-tf",
         "scipy-tf",
         "scipy-zpk",
-        "discrete",
         "discrete-unspecified",
         "None",
         "array",
@@ -124,12 +122,24 @@ def test_systems_that_are_not_a_continuous_statespace_are_refused(system, error,
         Plant.from_statespace(system, inputs={"u": 0}, outputs={"y": 0})
 
 
-def test_discrete_scipy_system_is_a_timebase_error():
+def test_a_discrete_system_gives_a_discrete_plant_with_its_dt():
+    # issue 30, item 14: control.c2d(sys, 1e-3) was refused as "the plant is continuous"
+    continuous = _system()
+    sampled = control.c2d(continuous, 1e-3)  # python-control's ZOH (scipy)
+    plant = Plant.from_statespace(sampled, inputs=GROUPS_IN, outputs=GROUPS_OUT)
+    assert plant.dt == 1e-3 and plant.is_discrete and plant.to_control().dt == 1e-3
+    # the same matrices as fdcontrol's own ZOH of the continuous plant (the Rust core)
+    ours = _plant().discretize(1e-3)
+    for key in ("A", "B", "Bd", "Bf", "C", "D", "Df", "Cz"):
+        np.testing.assert_allclose(getattr(plant, key), getattr(ours, key), atol=1e-14)
+    assert plant.fault_names == ("f_acc", "f_defl")
+    design = fdcontrol.synthesize(plant)  # the discrete synthesis takes it
+    assert design.time_domain == "discrete" and design.dt == 1e-3 and design.certified
     s = _system()
-    with pytest.raises(errors.TimebaseError, match=r"dt = 0\.1"):
-        Plant.from_statespace(
-            scipy.signal.StateSpace(s.A, s.B, s.C, s.D, dt=0.1), inputs={"u": 0}, outputs={}
-        )
+    from_scipy = Plant.from_statespace(
+        scipy.signal.StateSpace(s.A, s.B, s.C, s.D, dt=0.1), inputs={"u": [0, 1, 2, 3]}, outputs={}
+    )
+    assert from_scipy.dt == 0.1
 
 
 @pytest.mark.parametrize(

@@ -34,7 +34,8 @@ def plant_fields(
     Parameters
     ----------
     system
-        A continuous ``control.StateSpace`` or ``scipy.signal.StateSpace``.
+        A ``control.StateSpace`` or ``scipy.signal.StateSpace``, continuous or discrete (a
+        discrete one gives a discrete plant with its sample time ``dt``).
     inputs
         ``{"u": ..., "d": ..., "f": ...}``: which inputs are controls, disturbances and
         faults, each a name or 0-based index or a sequence of them (names only for
@@ -49,17 +50,19 @@ def plant_fields(
     Raises
     ------
     TimebaseError
-        ``system`` is discrete-time (the plant of eqs. (1)-(3) is continuous).
+        ``system`` is discrete-time of unspecified period (python-control's ``dt = True``):
+        the plant needs its sample time.
     InputError
         Not a state-space system (a transfer function: the message gives the conversion),
         an unknown group, name or index, an input in no group or in two, or a fault that
         reaches a regulated output directly (eq. (2) has no fault term).
     """
     data = read_statespace(system, "sys")
-    if data.dt is not None:
+    if data.dt is True:
         raise TimebaseError(
-            f"`sys` is a discrete-time system (dt = {data.dt!r} s); the plant of eqs. (1)-(3) "
-            "is continuous-time: give the continuous-time model"
+            "`sys` is a discrete-time system of unspecified sample time (dt = True); the "
+            "discrete plant needs its sample time: build the system with dt in seconds, e.g. "
+            "control.ss(A, B, C, D, 0.001)"
         )
     cols = _groups("inputs", inputs, INPUT_GROUPS, data.inputs, data.B.shape[1], data.source)
     rows = _groups("outputs", outputs, OUTPUT_GROUPS, data.outputs, data.C.shape[0], data.source)
@@ -74,6 +77,7 @@ def plant_fields(
         **_matrices(data, cols, rows),
         **_names(data, cols, rows),
         "name": name if name is not None else (data.name or "plant"),
+        "dt": None if data.dt is None else float(data.dt),
     }
 
 

@@ -458,14 +458,16 @@ class Plant:
         *,
         name: str | None = None,
     ) -> Plant:
-        """The plant of a continuous ``control.StateSpace`` or ``scipy.signal.StateSpace``.
+        """The plant of a ``control.StateSpace`` or ``scipy.signal.StateSpace``.
 
         ``inputs={"u": ..., "d": ..., "f": ...}`` and ``outputs={"y": ..., "z": ...}`` say
         which signals are which (names or 0-based indices; python-control's signal names
         become the plant's). Every input must be in one group; an output may be both ``y``
-        and ``z``. See :func:`fdcontrol.systems.interop.plant_fields` for the errors: a
-        discrete system raises :class:`~fdcontrol.errors.TimebaseError`, a transfer function
-        an :class:`~fdcontrol.errors.InputError` with the command that converts it.
+        and ``z``. A discrete system (``control.c2d(sys, dt)``, ``scipy``'s ``dt``) gives a
+        discrete plant with that ``dt``. See :func:`fdcontrol.systems.interop.plant_fields`
+        for the errors: a discrete system of unspecified sample time (``dt = True``) raises
+        :class:`~fdcontrol.errors.TimebaseError`, a transfer function an
+        :class:`~fdcontrol.errors.InputError` with the command that converts it.
         """
         from fdcontrol.systems.interop import plant_fields
 
