@@ -132,3 +132,64 @@ def test_a_load_of_minus_one_or_nan_is_a_parameter_error():
     for bad in (-1.0, float("nan"), "0.4"):
         with pytest.raises(errors.ParameterError, match="`load`"):
             loaded_plant(bad)
+
+
+# ------------------------------------------- issue 30, items 15 and 16: the railway's command
+
+
+def _other_controller_file(tmp_path):
+    """A controller of some other plant: ny = 2, nu = 1, nr = 1."""
+    from random_systems import random_controller
+
+    return save_controller(tmp_path / "mine.json", random_controller(0, (2, 1, 2, 1)))
+
+
+def test_a_controller_of_another_plant_is_refused_naming_the_railway_plant(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["evaluate", "--controller", str(_other_controller_file(tmp_path)), "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "has ny = 2 measurements, nu = 1 controls and nr = 1 residuals" in err
+    assert "`fdcontrol evaluate` is the railway application's command" in err
+    assert "ny = 4 sensors Z3l'', Z3r'', Zl, Zr; nu = 2 actuators Ul, Ur" in err
+    assert not out.exists()  # refused before any simulation
+
+
+def test_setup_from_file_checks_the_controller_against_the_plant_given(tmp_path):
+    from fdcontrol_railway.studies.evaluation import setup_from_file
+    from oscillator_case import oscillator
+
+    railway = _controller_file(tmp_path)  # ny = 4, nu = 2, nr = 2: the railway's dimensions
+    with pytest.raises(errors.ShapeError, match=r"the plant 'oscillator' has \(ny = 2 sensors"):
+        setup_from_file(railway, plant=oscillator())
+    assert setup_from_file(railway).plant.output_names == ("Z3l''", "Z3r''", "Zl", "Zr")
+    mine = setup_from_file(_other_controller_file(tmp_path), plant=oscillator())
+    assert mine.plant.name == "oscillator" and mine.controller.ny == 2
+
+
+def _help(capsys, *argv) -> str:
+    with pytest.raises(SystemExit):
+        main([*argv, "--help"])
+    return " ".join(capsys.readouterr().out.split())  # argparse wraps at the width
+
+
+def test_the_help_says_the_commands_are_the_railways_with_units_and_sensors(capsys):
+    from fdcontrol_railway.cli import SENSOR_NAMES
+    from fdcontrol_railway.sensors import CANDIDATES
+
+    text = _help(capsys, "evaluate")
+    assert "Railway only" in text and "ny = 4, nu = 2, nr = 2" in text
+    assert "sample time, s" in text and "false alarms per hour per residual channel" in text
+    assert "bias (m)" in text and "Zl, Zr suspension deflections in m" in text
+    text = _help(capsys, "study", "sensors")
+    assert SENSOR_NAMES == tuple((c.name, c.unit) for c in CANDIDATES)
+    for name, unit in SENSOR_NAMES:
+        assert f"{name} ({unit})" in text
+    assert "railway" in _help(capsys, "study")
+
+
+def test_a_progress_line_gives_the_delay_in_milliseconds():
+    from fdcontrol_railway.studies.evaluation import _milliseconds
+
+    assert _milliseconds(0.014499999999999999) == "14.5 ms"  # printed raw before
+    assert _milliseconds(None) == "none (every run missed)"

@@ -109,19 +109,20 @@ def test_fdcontrol_evaluate_runs_a_discrete_design_file_at_its_own_rate(made, tm
     path = made.design.save(tmp_path / "k.json")
     saved = load_controller(path).discrete
     assert saved.method == DISCRETE_DESIGN
-    setup = setup_from_file(path, dt=DT)
+    setup = setup_from_file(path, dt=DT, plant=oscillator())
     assert isinstance(setup.controller, DiscreteController) and setup.dt == DT
     for name, matrix in made.design.controller.matrices().items():
         np.testing.assert_array_equal(setup.controller.matrices()[name], matrix, err_msg=name)
     with pytest.raises(errors.ParameterError, match="designed for dt"):
-        setup_from_file(path, dt=1e-3)
+        setup_from_file(path, dt=1e-3, plant=oscillator())
 
 
 def test_a_file_with_a_continuous_form_still_runs_it_at_the_dt_asked(tmp_path):
     from fdcontrol.synthesis.synthesize import synthesize
 
     design = synthesize(oscillator(), alpha=rate_design.ALPHA, method="lmi", backoff=0.01)
-    setup = setup_from_file(design.save(tmp_path / "k.json", discrete_dt=DT), dt=2e-3)
+    path = design.save(tmp_path / "k.json", discrete_dt=DT)
+    setup = setup_from_file(path, dt=2e-3, plant=oscillator())
     assert setup.dt == 2e-3 and not isinstance(setup.controller, DiscreteController)
     np.testing.assert_array_equal(setup.controller.a, design.controller.a)
 

@@ -106,10 +106,45 @@ def _progress_bar(done: int, total: int, result) -> None:
     sys.stderr.flush()
 
 
+#: The candidate sensors of the railway vehicle with their units, for the help of ``study
+#: sensors`` (``fdcontrol_railway.sensors.CANDIDATES``, which is not imported here: it pulls
+#: in the synthesis; a test keeps the two equal).
+SENSOR_NAMES = (
+    ("Z3l''", "m/s^2"),
+    ("Z3r''", "m/s^2"),
+    ("Zl", "m"),
+    ("Zr", "m"),
+    ("Z3c''", "m/s^2"),
+    ("theta'", "rad/s"),
+    ("Z1l''", "m/s^2"),
+    ("Z1r''", "m/s^2"),
+    ("Zl'", "m/s"),
+    ("Zr'", "m/s"),
+)
+#: The railway plant the commands use (``vehicle.paper_plant``): sensors, actuators, faults.
+RAILWAY_PLANT = (
+    "the railway vehicle of Section IV (sensors Z3l'', Z3r'' body accelerations in m/s^2 and "
+    "Zl, Zr suspension deflections in m; actuators Ul, Ur in N; faults f3, f4 on Zl, Zr)"
+)
+
+
 def _add_study(sub) -> None:
-    study = sub.add_parser("study", help="design studies (sweeps on Dask)")
+    study = sub.add_parser(
+        "study",
+        help="design studies of the railway vehicle (sweeps on Dask)",
+        description=f"Design studies of {RAILWAY_PLANT}, run as sweeps on Dask.",
+    )
     kinds = study.add_subparsers(dest="study", required=True)
-    sens = kinds.add_parser("sensors", help="which sensors? subsets x fault hypotheses")
+    sensors = ", ".join(f"{name} ({unit})" for name, unit in SENSOR_NAMES)
+    sens = kinds.add_parser(
+        "sensors",
+        help="which sensors? subsets x fault hypotheses (railway vehicle)",
+        description="Which sensors should the railway vehicle carry? For every subset of the "
+        "candidate sensors and every fault hypothesis (the paper's deflection faults, or each "
+        "sensor of the subset in turn), the structural check, an H∞ design, its certified "
+        "norms and the ride comfort (RMS body acceleration, m/s^2; RMS actuator force, N). "
+        f"Candidate sensors: {sensors}. Railway only: the plant is the railway vehicle.",
+    )
     sens.add_argument(
         "--max-size",
         type=int,
@@ -121,7 +156,8 @@ def _add_study(sub) -> None:
         "--subsets",
         nargs="+",
         metavar="S1,S2,...",
-        help="study these subsets instead (comma-separated sensor names)",
+        help="study these subsets instead: comma-separated candidate sensor names, e.g. "
+        "Zl,Zr,Z3c'' (quote the primes in a shell)",
     )
     sens.add_argument(
         "--perfect-sensors", action="store_true", help="no sensor noise (the paper's assumption)"
@@ -179,30 +215,55 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _add_evaluate(sub) -> None:
-    ev = sub.add_parser("evaluate", help="detection delay and false alarms on sensor faults")
+    ev = sub.add_parser(
+        "evaluate",
+        help="detection delay and false alarms on sensor faults (railway vehicle)",
+        description="Detection performance of a controller of the railway application: on "
+        f"{RAILWAY_PLANT}, running on the stochastic track, calibrate the CUSUM thresholds "
+        "for the false-alarm rate asked, then measure the detection delay (s) and the miss "
+        "probability of sensor faults (bias, drift, gain, stuck, intermittent, noise on Zl "
+        "and Zr). Railway only: a controller file must be one of this plant (ny = 4, nu = 2, "
+        "nr = 2); for another plant, use fdcontrol.detection.calibration from Python. "
+        "Writes evaluation.json, three figures and the controller file with its CUSUM.",
+    )
     ev.add_argument("--out", default="results", help="output folder (default: results/)")
-    ev.add_argument("--controller", help="controller file (default: synthesise the design)")
-    ev.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
+    ev.add_argument(
+        "--controller",
+        metavar="FILE",
+        help="controller file of the railway vehicle (ny = 4, nu = 2, nr = 2); default: "
+        "synthesise the runtime design for --dt",
+    )
+    ev.add_argument("--dt", type=float, default=1e-3, help="sample time, s (default 1e-3)")
     ev.add_argument(
         "--false-alarm-rate",
         type=float,
         default=10.0,
-        help="target alarms per hour per channel (default 10)",
+        metavar="PER_HOUR",
+        help="target false alarms per hour per residual channel (default 10)",
     )
     ev.add_argument(
         "--min-fault",
         type=float,
         default=0.001,
-        help="bias the drift k is tuned to, in m (default 0.001)",
+        metavar="M",
+        help="deflection-sensor bias (m) the CUSUM drift k is tuned to (default 0.001)",
     )
-    ev.add_argument("--short", action="store_true", help="bias faults of 1, 3, 10 mm only")
+    ev.add_argument(
+        "--short",
+        action="store_true",
+        help="bias faults of 1, 3, 10 mm on the deflection sensors Zl, Zr only",
+    )
     ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
     ev.set_defaults(func=_cmd_evaluate)
 
 
 def register(sub) -> None:
     """Add ``reproduce``, ``study`` and ``evaluate`` to the ``fdcontrol`` subparsers ``sub``."""
-    rep = sub.add_parser("reproduce", help="reproduce the paper's Section IV example (railway)")
+    rep = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper's Section IV example (railway)",
+        description=f"Reproduce the example of Section IV, {RAILWAY_PLANT}, end to end.",
+    )
     rep.add_argument("--out", default="results", help="output folder (default: results/)")
     rep.add_argument("--seed", type=int, default=0, help="seed of the track input (default 0)")
     rep.add_argument("--duration", type=float, default=10.0, help="simulated seconds (>= 7)")

@@ -32,7 +32,7 @@ from fdcontrol.detection.calibration import (
     residual_runs,
     run_rate,
 )
-from fdcontrol.errors import ParameterError
+from fdcontrol.errors import ParameterError, ShapeError
 from fdcontrol.runtime import Cusum, DiscreteController
 from fdcontrol_railway import track
 
@@ -173,11 +173,16 @@ def performance(setup, cal, cases: Sequence[FaultCase], runs: int, seed: int, pr
         out.append(detect(setup, cal, case, faulty_residuals(setup, case, seeds)))
         if progress is not None:
             progress(
-                f"    {case.model} {case.size:g} on sensor {case.sensor}: "
-                f"P(miss) = {out[-1].missed_probability:.2f}, median delay "
-                f"{out[-1].median_delay}"
+                f"    {case.model} {case.size:g} {UNITS.get(case.model, '')} on sensor "
+                f"{case.sensor}: P(miss) = {out[-1].missed_probability:.2f}, median delay "
+                f"{_milliseconds(out[-1].median_delay)}"
             )
     return out
+
+
+def _milliseconds(seconds: float | None) -> str:
+    """A delay for a progress line: ``"14.5 ms"``, or ``"none (every run missed)"``."""
+    return "none (every run missed)" if seconds is None else f"{1e3 * seconds:.1f} ms"
 
 
 def operating_curve(setup, cal, case: FaultCase, fault_free, faulty, factors) -> list[dict]:
@@ -453,9 +458,10 @@ def evaluate(
             cusum=cal.cusum_settings(),
         ),
     }
+    files["evaluation"] = out / "evaluation.json"
     result["files"] = {k: str(v) for k, v in files.items()}
     result["seconds"] = time.perf_counter() - started
-    (out / "evaluation.json").write_text(json.dumps(result, indent=2, default=_plain))
+    files["evaluation"].write_text(json.dumps(result, indent=2, default=_plain))
     return result
 
 
@@ -512,16 +518,29 @@ def _discrete_dt(setup: Setup) -> float | None:
     return None if isinstance(setup.controller, DiscreteController) else setup.dt
 
 
-def setup_from_file(controller_path, dt: float = 1e-3) -> Setup:
-    """The literal plant with the controller of the file ``controller_path``: its continuous
-    form, run at ``dt``; or, for a design made in discrete time (no continuous form), its
-    discrete form, which runs at its own sample time only (``dt`` must be that)."""
+def setup_from_file(controller_path, dt: float = 1e-3, plant=None) -> Setup:
+    """``plant`` (default the literal railway plant of Section IV) with the controller of the
+    file ``controller_path``: its continuous form, run at ``dt``; or, for a design made in
+    discrete time (no continuous form), its discrete form, which runs at its own sample time
+    only (``dt`` must be that).
+
+    Raises
+    ------
+    ShapeError
+        The controller does not fit ``plant`` (its ``ny``, ``nu``, ``nr`` against the plant's
+        sensors, actuators and faults; for the railway plant the message says so).
+    ParameterError
+        No form that runs at ``dt``.
+    """
     from fdcontrol.controller_file import DISCRETE_DESIGN, load_controller
     from fdcontrol_railway.vehicle import paper_plant
 
+    railway = plant is None
+    plant = paper_plant() if railway else plant
     file = load_controller(controller_path)
+    _check_fits(file, controller_path, plant, railway)
     if file.continuous is not None:
-        return Setup(paper_plant(), file.continuous, dt=dt)
+        return Setup(plant, file.continuous, dt=dt)
     form = file.discrete
     if form is None or form.method != DISCRETE_DESIGN:
         raise ParameterError(f"`controller` {controller_path} has no continuous matrices")
@@ -529,7 +548,36 @@ def setup_from_file(controller_path, dt: float = 1e-3) -> Setup:
         raise ParameterError(
             f"`dt` = {dt!r} is invalid: {controller_path} was designed for dt = {form.dt!r} s"
         )
-    return Setup(paper_plant(), DiscreteController(**form.matrices(), dt=form.dt), dt=form.dt)
+    return Setup(plant, DiscreteController(**form.matrices(), dt=form.dt), dt=form.dt)
+
+
+def _check_fits(file, path, plant, railway: bool) -> None:
+    """:class:`ShapeError` unless the file's controller has the plant's ``ny``, ``nu`` and
+    ``nr = nf`` (before any simulation, instead of a shape error deep in a run)."""
+    _, nu, ny, nr = file.dims
+    if (ny, nu, nr) == (plant.ny, plant.nu, plant.nf):
+        return
+    names = (
+        f"ny = {plant.ny} sensors {', '.join(plant.output_names)}; nu = {plant.nu} actuators "
+        f"{', '.join(plant.input_names)}; nr = {plant.nf} residuals, one per fault "
+        f"{', '.join(plant.fault_names)}"
+    )
+    whose = (
+        "`fdcontrol evaluate` is the railway application's command: it evaluates a controller "
+        "of the railway vehicle of Section IV"
+        if railway
+        else f"the plant {plant.name!r} has"
+    )
+    raise ShapeError(
+        f"`--controller` {path} has ny = {ny} measurements, nu = {nu} controls and nr = {nr} "
+        f"residuals, but {whose} ({names})"
+        + (
+            "; for another plant, calibrate and evaluate from Python "
+            "(fdcontrol.detection.calibration, fdcontrol.detection.sensor_faults)"
+            if railway
+            else ""
+        )
+    )
 
 
 @dataclass
