@@ -49,9 +49,20 @@ def _cmd_replay(argv: list[str]) -> int:
     return _core.replay_main(["fdcontrol-replay", *argv], closed)
 
 
+#: What ``fdcontrol --help`` says of the package: plain text (the package docstring is
+#: written for Sphinx, with roles and notes on the import layers).
+DESCRIPTION = (
+    "fdcontrol: observer-based H-infinity controllers that detect their own faults. Design in "
+    "Python (fdcontrol.Plant, fdcontrol.synthesize: the controller and its fault-estimating "
+    "residual, certified by an independent H-infinity norm); run in Rust: 'fdcontrol replay' "
+    "steps a controller file over a sensor CSV. The railway application adds its commands "
+    "(reproduce, study, evaluate) when installed."
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
-    parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
+    parser = argparse.ArgumentParser(prog="fdcontrol", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"fdcontrol {fdcontrol.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("version", help="print the installed version").set_defaults(func=_cmd_version)
