@@ -7,85 +7,137 @@ use fdcontrol_file::DT_MATCH_RTOL;
 
 use crate::settings::{BadRow, Irregular, Method, PRIMING_MAX, Settings};
 
+// The help is written wrapped at 80 columns (clap is built without its terminal-width
+// wrapping): option help at most 70 characters a line (clap indents it by 10), the text
+// after the options at most 80. `the_help_fits_80_columns` checks it.
+
 /// Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
 /// evaluator, writing the controls, residuals, CUSUM statistics and alarms per row.
 #[derive(Debug, Clone, Parser)]
-#[command(name = "fdcontrol-replay", version, about, long_about = LONG_ABOUT, after_help = after_help())]
+#[command(
+    name = "fdcontrol-replay",
+    version,
+    about = ABOUT,
+    long_about = None,
+    after_help = after_help(),
+    next_line_help = true
+)]
 pub(crate) struct Args {
-    /// Controller file (JSON, format version 1, docs/controller-format.md); `-` reads
-    /// stdin.
-    #[arg(long, short, value_name = "FILE|-")]
+    #[arg(
+        long,
+        short,
+        value_name = "FILE|-",
+        help = "Controller file (JSON, docs/controller-format.md); `-` reads stdin"
+    )]
     pub(crate) controller: String,
 
-    /// Sensor CSV: a header line, then one row per sample with a time column (seconds) and
-    /// one column per controller measurement, matched by header name. `-` reads stdin.
     #[arg(
         long,
         short,
         value_name = "CSV|-",
-        required_unless_present = "dump_controller"
+        required_unless_present = "dump_controller",
+        help = "Sensor CSV: a header, then one row per sample: the time (s) and one\n\
+                column per controller measurement, by header name; `-` reads stdin"
     )]
     pub(crate) input: Option<String>,
 
-    /// Where to write the replay CSV; `-` is stdout.
-    #[arg(long, short, value_name = "CSV|-", default_value = "-")]
+    #[arg(
+        long,
+        short,
+        value_name = "CSV|-",
+        default_value = "-",
+        help = "Where to write the replay CSV; `-` is stdout"
+    )]
     pub(crate) output: String,
 
-    /// Read the controller measurement Y from the CSV column COLUMN instead of the column
-    /// named Y (repeatable, once per Y).
-    #[arg(long = "map", value_name = "Y=COLUMN", value_parser = parse_map)]
+    #[arg(
+        long = "map",
+        value_name = "Y=COLUMN",
+        value_parser = parse_map,
+        help = "Read measurement Y from column COLUMN (repeatable, once per Y)"
+    )]
     pub(crate) map: Vec<(String, String)>,
 
-    /// Name of the time column (seconds) [default: `t`, else `time`].
-    #[arg(long, value_name = "NAME")]
+    #[arg(
+        long,
+        value_name = "NAME",
+        help = "Name of the time column (s) [default: `t`, else `time`]"
+    )]
     pub(crate) time_column: Option<String>,
 
-    /// Nominal sample time in seconds, instead of the step between the first two rows.
-    #[arg(long, value_name = "SECONDS", value_parser = parse_positive, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        value_parser = parse_positive,
+        allow_negative_numbers = true,
+        help = "Nominal sample time (s) [default: the step between the first two rows]"
+    )]
     pub(crate) dt: Option<f64>,
 
-    /// How to discretise the continuous controller when the file has no discrete form at
-    /// the data's sample time.
-    #[arg(long, value_enum, default_value_t = Method::Zoh)]
+    #[arg(
+        long,
+        value_enum,
+        default_value_t = Method::Zoh,
+        hide_possible_values = true,
+        help = "Discretisation of the continuous controller when the file has no\n\
+                discrete form at the data's sample time: zoh (exact zero-order\n\
+                hold) or rk4 (one Runge-Kutta step of the held-input ODE)\n\
+                [possible values: zoh, rk4]"
+    )]
     pub(crate) method: Method,
 
-    /// Largest accepted deviation of a time step from the nominal sample time, relative
-    /// to it.
     #[arg(
         long,
         value_name = "REL",
         default_value_t = 1e-6,
         value_parser = parse_tolerance,
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        help = "Largest deviation of a time step from the sample time, relative to\n\
+                it"
     )]
     pub(crate) time_tolerance: f64,
 
-    /// What to do with a time step that deviates from the nominal sample time by more than
-    /// the tolerance: `error` stops, `nominal` replays at the nominal sample time and counts
-    /// the deviations. A time that does not increase is always an error.
-    #[arg(long, value_enum, default_value_t = Irregular::Error)]
+    #[arg(
+        long,
+        value_enum,
+        default_value_t = Irregular::Error,
+        hide_possible_values = true,
+        help = "A step off by more than the tolerance: error stops; nominal replays\n\
+                at the sample time and counts it (a time that does not increase\n\
+                is always an error) [possible values: error, nominal]"
+    )]
     pub(crate) irregular: Irregular,
 
-    /// What to do with a row that has an empty, non-numeric, NaN or infinite cell in the
-    /// time or a measurement column, or the wrong number of fields: `error` stops; `skip`
-    /// drops the row (no output, the controller does not advance); `hold` replaces each bad
-    /// measurement by the last good value of its column and a bad time by the nominal next
-    /// sample time (a row with nothing to hold yet is skipped). Counts go to the summary.
-    #[arg(long, value_enum, default_value_t = BadRow::Error)]
+    #[arg(
+        long,
+        value_enum,
+        default_value_t = BadRow::Error,
+        hide_possible_values = true,
+        help = "A row with an empty, non-numeric, NaN or infinite time or\n\
+                measurement, or the wrong number of fields: error stops; skip drops\n\
+                it (the controller does not advance); hold repeats each bad\n\
+                measurement's last good value and takes the next sample time for a\n\
+                bad time [possible values: error, skip, hold]"
+    )]
     pub(crate) on_bad_row: BadRow,
 
-    /// Refuse a last line without a line terminator, even one that reads as a complete row
-    /// (by default such a line is replayed, with a warning; an incomplete one is an error).
-    #[arg(long)]
+    #[arg(
+        long,
+        help = "Refuse a last line without a line terminator even when it is complete"
+    )]
     pub(crate) strict_eof: bool,
 
-    /// No progress bar and no summary (warnings and errors are still printed).
-    #[arg(long, short)]
+    #[arg(
+        long,
+        short,
+        help = "No progress bar and no summary (warnings and errors still print)"
+    )]
     pub(crate) quiet: bool,
 
-    /// Benchmark aid: parse and format only. Writes the same columns with the controller
-    /// and the CUSUM replaced by copies of the measurements (alarm 0).
-    #[arg(long)]
+    #[arg(
+        long,
+        help = "Benchmark aid: parse and format only (measurements copied, alarm 0)"
+    )]
     pub(crate) passthrough: bool,
 
     /// Benchmark aid (not in --help): read and parse every row, replay none (the
@@ -94,57 +146,48 @@ pub(crate) struct Args {
     #[arg(long, hide = true)]
     pub(crate) parse_only: bool,
 
-    /// Write the parsed controller file as normalised JSON to FILE (`-`: stdout) and exit.
-    #[arg(long, value_name = "FILE|-")]
+    #[arg(
+        long,
+        value_name = "FILE|-",
+        help = "Write the parsed controller file as normalised JSON and exit"
+    )]
     pub(crate) dump_controller: Option<String>,
 }
 
-const LONG_ABOUT: &str = "\
-Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual evaluator, \
-writing the controls, residuals, CUSUM statistics and alarms per row. Streams in constant \
-memory.";
+const ABOUT: &str = "\
+Replays a sensor CSV through a saved fdcontrol controller and its CUSUM residual
+evaluator, writing the controls, residuals, CUSUM statistics and alarms per row,
+in constant memory. The rules in full: docs/replay.md.";
 
 /// The text after the options of `--help`, its numbers taken from the constants they
-/// describe.
+/// describe; wrapped at 80 columns.
 fn after_help() -> String {
     format!(
         "\
-Sample time: the step between the first two rows (or --dt). Under --on-bad-row error, a bad \
-row among them is the error; under skip and hold, it is the step between the first two rows \
-whose times are readable, divided by the number of rows from one to the other (they must be \
-within the first {PRIMING_MAX} rows). Every later step must be within --time-tolerance (relative) of \
-it. The controller's discrete form runs when its dt matches the sample time (relative \
-{DT_MATCH_RTOL:e}); otherwise its continuous form is discretised at the sample time (--method).
+Sample time: the step between the first two rows (or --dt); under --on-bad-row
+skip or hold, between the first two readable times (within the first {PRIMING_MAX} rows).
+Every later step is within --time-tolerance of it. The file's discrete form runs
+when its dt matches (relative {DT_MATCH_RTOL:e}); else the continuous form is
+discretised (--method).
 
-Output columns: t, the controls u, the residuals r, then per residual gpos_<r> and \
-gneg_<r> (the two-sided CUSUM statistics g+ and g-, after the update at that row) and \
-`alarm` (1 when any statistic raised an alarm at that row, else 0). The CUSUM columns and \
-`alarm` are absent when the controller file has no CUSUM settings. Numbers are written in \
-the shortest form that reads back to the same double.
+Output columns: t, the controls u, the residuals r, then per residual gpos_<r>
+and gneg_<r> (the CUSUM statistics after that row) and alarm (1 when one
+alarmed); the CUSUM columns only when the file has CUSUM settings.
 
-Warnings: the sample time is too slow when w_fast * dt > {SAMPLES_RULE} (fdcontrol's SAMPLES_RULE), \
-w_fast the largest |pole| of the controller (rad/s), except for a controller designed in \
-discrete time (it runs at its own dt only); the discrete controller is unstable when its \
-spectral radius exceeds 1.
+Output file: created once the header, sample time and controller are known, so
+an earlier error leaves no output. An --output that is the input or the
+controller file is an error.
 
-Output file: created once the header, the sample time and the controller are known, so an \
-error before that (a missing column, too few rows for the sample time) leaves no output \
-and an existing file untouched; an input without data rows gives the header alone. An \
---output that is the input or the controller file (by path or hard link) is an error.
+Warnings: a sample time too slow (w_fast * dt > {SAMPLES_RULE}, w_fast the largest
+controller |pole| in rad/s; not for a design made in discrete time) and an
+unstable discrete controller.
 
-Last line: a last line without a line terminator (a file cut off, or written without a \
-final newline) is replayed only when it reads as a complete row (every field, read or not, present and \
-numeric), with a warning, as a cut cannot be seen inside a number; any problem in it is an \
-error whatever --on-bad-row says. --strict-eof makes every such line an error.
+Last line without a terminator: replayed, with a warning, only when every field
+is present and numeric; else an error (--strict-eof: always an error).
 
-Exit status: 0 success, 1 I/O failure (a missing file, a failing write, a closed standard \
-output), 2 bad input (CSV, controller file or arguments), 130 and 143 when SIGINT and \
-SIGTERM stop the replay, also while it waits for input or for a full output: it stops \
-between two rows, flushes every replayed row and says how many on stderr. A reader of the output that goes away (`fdcontrol-replay ... | head`, \
-a closed pipe) ends the replay quietly with status 0, as grep does; a closed or failing \
-standard output or file is an error. On an error every row written before it is complete \
-and flushed; a failing write is reported as such (the rows replayed before it may not all \
-have reached the output)."
+Exit status: 0 success (also a reader that goes away, as with | head), 1 I/O
+failure, 2 bad input (CSV, controller file, arguments), 130 and 143 on SIGINT
+and SIGTERM (also while waiting for input): every replayed row is flushed first."
     )
 }
 
@@ -180,9 +223,8 @@ impl ValueEnum for Method {
 
     fn to_possible_value(&self) -> Option<PossibleValue> {
         Some(match self {
-            Method::Zoh => PossibleValue::new("zoh").help("Exact zero-order hold"),
-            Method::Rk4 => PossibleValue::new("rk4")
-                .help("One classical Runge-Kutta step of the held-input ODE"),
+            Method::Zoh => PossibleValue::new("zoh"),
+            Method::Rk4 => PossibleValue::new("rk4"),
         })
     }
 }
@@ -194,11 +236,8 @@ impl ValueEnum for Irregular {
 
     fn to_possible_value(&self) -> Option<PossibleValue> {
         Some(match self {
-            Irregular::Error => {
-                PossibleValue::new("error").help("Stop with an error at the first deviating step")
-            }
-            Irregular::Nominal => PossibleValue::new("nominal")
-                .help("Replay at the nominal sample time and count the deviating steps"),
+            Irregular::Error => PossibleValue::new("error"),
+            Irregular::Nominal => PossibleValue::new("nominal"),
         })
     }
 }
@@ -210,12 +249,9 @@ impl ValueEnum for BadRow {
 
     fn to_possible_value(&self) -> Option<PossibleValue> {
         Some(match self {
-            BadRow::Error => {
-                PossibleValue::new("error").help("Stop with an error naming the line and column")
-            }
-            BadRow::Skip => PossibleValue::new("skip").help("Drop the row"),
-            BadRow::Hold => PossibleValue::new("hold")
-                .help("Hold the last good value of each bad cell's column"),
+            BadRow::Error => PossibleValue::new("error"),
+            BadRow::Skip => PossibleValue::new("skip"),
+            BadRow::Hold => PossibleValue::new("hold"),
         })
     }
 }
@@ -297,6 +333,24 @@ mod tests {
     fn the_help_states_the_priming_limit() {
         let limit = format!("first {PRIMING_MAX} rows");
         assert!(after_help().contains(&limit), "{limit}");
+    }
+
+    #[test]
+    fn the_help_fits_80_columns() {
+        use clap::CommandFactory;
+        // What `--help` prints (clap's long form only when some help has a long form).
+        let help = Args::command()
+            .try_get_matches_from(["fdcontrol-replay", "--help"])
+            .expect_err("--help stops the parse")
+            .to_string();
+        for line in help.lines() {
+            assert!(
+                line.chars().count() <= 80,
+                "{} chars: {line}",
+                line.chars().count()
+            );
+        }
+        assert!(help.lines().count() <= 80, "{} lines", help.lines().count());
     }
 
     #[test]
