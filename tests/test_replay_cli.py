@@ -85,6 +85,11 @@ def test_fdcontrol_replay_is_byte_identical_to_the_binary(case, files, replay_bi
         stdin = (files / source).read_bytes()
     binary = _run([str(replay_binary), *args], files, stdin)
     python = _run([*PYTHON_REPLAY, *args], files, stdin)
+    if case == "help":  # the usage line names the front end (issue 30, item 16); all else equal
+        usage = b"\nUsage: fdcontrol-replay [OPTIONS]"
+        assert binary[1].count(usage) == 1
+        named = binary[1].replace(usage, b"\nUsage: fdcontrol replay [OPTIONS]")
+        binary = (binary[0], named, *binary[2:])
     assert python == binary
     assert binary[0] in (0, 1, 2)
     if case in ("replay to stdout", "csv from stdin", "dump", "help", "version"):
@@ -92,6 +97,29 @@ def test_fdcontrol_replay_is_byte_identical_to_the_binary(case, files, replay_bi
     if case == "cut in an unread column":  # the empty field is in `note`, which no one reads
         assert binary[0] == 2 and b"column `note` (4): empty cell" in binary[2], binary[2]
         assert b"the input looks cut off" in binary[2]
+
+
+def test_the_replay_help_fits_80_columns_and_names_the_front_end(replay_binary):
+    # issue 30, item 16: 87 lines, 14 over 100 characters, and `fdcontrol-replay` in the
+    # usage line of `fdcontrol replay --help`
+    env = {**os.environ, "COLUMNS": "80"}
+    for command, name in (([str(replay_binary)], b"fdcontrol-replay"), (PYTHON_REPLAY, None)):
+        out = subprocess.run([*command, "--help"], capture_output=True, env=env, check=True).stdout
+        lines = out.decode().splitlines()
+        assert max(len(line) for line in lines) <= 80 and len(lines) <= 80
+        usage = next(line for line in lines if line.startswith("Usage: "))
+        assert usage.startswith("Usage: " + (name or b"fdcontrol replay").decode() + " [OPTIONS]")
+
+
+def test_fdcontrol_help_is_plain_text(capsys):
+    from fdcontrol.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    for sphinx in (":class:", ":func:", ":mod:", "``", "imports running one way"):
+        assert sphinx not in text
+    assert "fdcontrol replay" in text and "H-infinity" in text
 
 
 def _in_shell(shell: str, script: str, command: list[str], cwd) -> subprocess.CompletedProcess:

@@ -46,7 +46,7 @@ def _cmd_replay(argv: list[str]) -> int:
         if stream is not None:
             stream.flush()
     closed = (sys.__stdin__ is None, sys.__stdout__ is None, sys.__stderr__ is None)
-    return _core.replay_main(["fdcontrol-replay", *argv], closed)
+    return _core.replay_main(["fdcontrol replay", *argv], closed)
 
 
 #: What ``fdcontrol --help`` says of the package: plain text (the package docstring is
