@@ -225,42 +225,32 @@ def _draw_s_plane(ax, poles: np.ndarray, alpha, rho, min_damping) -> None:
     ax.set_title("closed-loop poles and pole region")
 
 
+def _dashed(ax, x, y, color: str, label: str | None = None) -> None:
+    """One boundary of a pole region: a thin dashed line."""
+    ax.plot(x, y, color=color, ls="--", lw=1.0, label=label)
+
+
+def _cone(ax, x: np.ndarray, height: np.ndarray, label: str) -> None:
+    """The damping sector: the lines ``y = ±height`` over ``x``."""
+    _dashed(ax, x, height, "C2", label)
+    _dashed(ax, x, -height, "C2")
+
+
 def _draw_z_plane(ax, poles: np.ndarray, radius, rho, min_damping, dt: float) -> None:
     """The unit circle, the discrete region (``|z| <= radius``, ``|z - 1| <= ρ dt``, the
     damping sector with apex ``z = 1``), equal axes and ``z``-plane labels."""
     theta = np.linspace(0.0, 2.0 * np.pi, 400)
-    ax.plot(np.cos(theta), np.sin(theta), color="k", lw=1.0, label="|z| = 1")
+    circle = np.cos(theta), np.sin(theta)
+    ax.plot(*circle, color="k", lw=1.0, label="|z| = 1")
     if radius is not None:
-        ax.plot(
-            radius * np.cos(theta),
-            radius * np.sin(theta),
-            color="C0",
-            ls="--",
-            lw=1.0,
-            label=f"|z| = {radius:.6g}",
-        )
+        _dashed(ax, radius * circle[0], radius * circle[1], "C0", f"|z| = {radius:.6g}")
     if rho is not None:
         r = rho * dt
-        ax.plot(
-            1.0 + r * np.cos(theta),
-            r * np.sin(theta),
-            color="C1",
-            ls="--",
-            lw=1.0,
-            label=f"|z - 1| = ρ dt = {r:.6g}",
-        )
+        _dashed(ax, 1.0 + r * circle[0], r * circle[1], "C1", f"|z - 1| = ρ dt = {r:.6g}")
     if min_damping is not None:
-        slope = np.tan(np.arccos(min_damping))
         x = np.array([1.0, -1.0])  # from the apex z = 1 to Re z = -1
-        ax.plot(
-            x,
-            slope * (1.0 - x),
-            color="C2",
-            ls="--",
-            lw=1.0,
-            label=f"damping ζ = {min_damping:g} (of δ)",
-        )
-        ax.plot(x, -slope * (1.0 - x), color="C2", ls="--", lw=1.0)
+        slope = np.tan(np.arccos(min_damping))
+        _cone(ax, x, slope * (1.0 - x), f"damping ζ = {min_damping:g} (of δ)")
     extent = max(1.0, float(np.max(np.abs(poles))) if poles.size else 1.0) * 1.1
     ax.axhline(0.0, color="0.6", lw=0.5)
     ax.axvline(0.0, color="0.6", lw=0.5)
@@ -279,16 +269,7 @@ def _draw_region(ax, alpha, rho, min_damping, extent: float) -> None:
         ax.axvline(-alpha, color="C0", ls="--", lw=1.0, label=f"Re λ = -α = {-alpha:g}")
     if rho is not None:
         theta = np.linspace(np.pi / 2, 3 * np.pi / 2, 200)
-        ax.plot(
-            rho * np.cos(theta),
-            rho * np.sin(theta),
-            color="C1",
-            ls="--",
-            lw=1.0,
-            label=f"|λ| = ρ = {rho:g}",
-        )
+        _dashed(ax, rho * np.cos(theta), rho * np.sin(theta), "C1", f"|λ| = ρ = {rho:g}")
     if min_damping is not None:
-        slope = np.tan(np.arccos(min_damping))
         x = np.array([0.0, -extent])
-        ax.plot(x, slope * -x, color="C2", ls="--", lw=1.0, label=f"damping ζ = {min_damping:g}")
-        ax.plot(x, -slope * -x, color="C2", ls="--", lw=1.0)
+        _cone(ax, x, np.tan(np.arccos(min_damping)) * -x, f"damping ζ = {min_damping:g}")
