@@ -153,6 +153,13 @@ def _check_arguments(plant, controller) -> None:
             "`controller` must be a fdcontrol.ObserverController or DiscreteController; got "
             f"{type(controller).__name__}"
         )
+
+
+def _check_timebase(plant, controller) -> None:
+    """:class:`TimebaseError` for a :class:`DiscreteController` on a continuous plant or one of
+    another ``dt`` (the loop of :func:`closed_loop` is continuous or discrete throughout; the
+    sampled-data loop of a continuous plant and a discrete controller is
+    :mod:`fdcontrol.analysis.sampled_data`'s, which uses :func:`loop_signals` only)."""
     dt, k_dt = getattr(plant, "dt", None), getattr(controller, "dt", None)
     if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
         raise TimebaseError(
@@ -183,6 +190,7 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     ((4, 4), True)
     """
     _check_arguments(plant, controller)
+    _check_timebase(plant, controller)
     k = controller
     n, ny = plant.A.shape[0], plant.C.shape[0]
     nd, nf, nz = plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]
