@@ -105,3 +105,15 @@ def test_bad_arguments_are_parameter_errors(kwargs, match):
     plant, k = _static_residual(0.5)
     with pytest.raises(errors.ParameterError, match=match):
         fault_visibility(plant, k, **kwargs)
+
+
+def test_the_design_summary_warns_of_a_fault_the_residual_does_not_see():
+    plant = two_mass()
+    design = fdcontrol.synthesize(plant)
+    assert design.certified
+    (v,) = design.visibility
+    assert v == fault_visibility(plant, design.controller)[0] and not v.seen
+    assert "WARNING: fault bias_x1: NOT seen by the residual" in design.summary()
+    seen = fdcontrol.synthesize(two_mass(second_position_sensor=True))
+    assert seen.visibility[0].seen
+    assert "WARNING" not in seen.summary() and "fault bias_x1: seen" in seen.summary()

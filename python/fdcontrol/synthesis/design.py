@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fdcontrol.analysis.certify import Certificate
+from fdcontrol.detection.visibility import FaultVisibility
 from fdcontrol.errors import ParameterError
 from fdcontrol.runtime.controller import Controller
 from fdcontrol.synthesis.options import SynthesisOptions
@@ -108,6 +109,10 @@ class Design:
         :meth:`save`.
     diagnostics
         How the design was found (:class:`Diagnostics`).
+    visibility
+        Per fault, whether the residual sees it at DC (``z = 1`` in discrete time): the
+        verdicts of :func:`fdcontrol.detection.visibility.fault_visibility` at the default
+        floor; a certified design can still be blind to a fault, and :meth:`summary` says so.
     """
 
     plant_name: str
@@ -118,6 +123,7 @@ class Design:
     options: SynthesisOptions
     signals: dict[str, list[tuple[str, str]]]
     diagnostics: Diagnostics
+    visibility: tuple[FaultVisibility, ...] = ()
 
     @property
     def gamma_verified(self) -> float:
@@ -185,7 +191,8 @@ class Design:
         )
 
     def summary(self) -> str:
-        """A few lines for a terminal: γ, its certificate, the norms per block, timings."""
+        """A few lines for a terminal: γ, its certificate, the norms per block, timings, and
+        per fault whether the residual sees it (a ``WARNING`` line when it does not)."""
         c, diag = self.certificate, self.diagnostics
         verdict = "certified" if self.certified else "NOT CERTIFIED"
         domain = "" if self.dt is None else f" (discrete time, dt = {self.dt:g} s)"
@@ -204,6 +211,7 @@ class Design:
             f"  solver {self._solver_name()}: {diag.status}, {diag.iterations} iterations, "
             f"{len(diag.attempts)} solve attempts, {diag.timings['total']:.3f} s total",
         ]
+        lines += [f"  {'' if v.seen else 'WARNING: '}{v.reason}" for v in self.visibility]
         return "\n".join(lines)
 
     def _solver_name(self) -> str:

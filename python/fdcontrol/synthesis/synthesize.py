@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 
+from fdcontrol.detection.visibility import fault_visibility
 from fdcontrol.errors import SynthesisError
 from fdcontrol.synthesis import riccati
 from fdcontrol.synthesis.delivery import Delivered, Delivery, signals
@@ -307,4 +308,5 @@ def assemble(plant, d: Delivered, options, attempts, method, chain: Chain, t_sta
         options=options,
         signals=signals(plant),
         diagnostics=diagnostics,
+        visibility=fault_visibility(plant, d.controller),
     )
