@@ -165,6 +165,10 @@ def check(plant, **options) -> SynthesisOptions:
             "controller: use method='lmi' (or 'auto') with alpha, rho, min_damping or "
             "strictly_proper"
         )
+    # The size budget before any O(n^3) work (‖A‖₂ below, the PBH tests): the loosest budget
+    # of the paths these settings allow (synthesize checks the chosen path's again).
+    lmi_only = o["method"] == "lmi" or has_region or bool(o["strictly_proper"])
+    check_budget(plant.A.shape[0], "lmi" if lmi_only else "riccati", o["max_states"])
     o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
     o["separation"] = _scalar(
         "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
@@ -197,10 +201,10 @@ def check(plant, **options) -> SynthesisOptions:
     return SynthesisOptions(**o)
 
 
-def check_budget(n: int, path: str, options: SynthesisOptions) -> None:
+def check_budget(n: int, path: str, max_states: int | None) -> None:
     """Refuse a plant of more than the size budget of ``path`` (``"lmi"`` or a Riccati
     path) before any work: :data:`MAX_STATES_LMI`, :data:`MAX_STATES_RICCATI`, or
-    ``options.max_states``.
+    ``max_states`` (``SynthesisOptions.max_states``) when given.
 
     Raises
     ------
@@ -208,7 +212,7 @@ def check_budget(n: int, path: str, options: SynthesisOptions) -> None:
         ``n`` exceeds the budget (the message gives the estimated cost and how to raise it).
     """
     default = MAX_STATES_LMI if path == "lmi" else MAX_STATES_RICCATI
-    budget = default if options.max_states is None else options.max_states
+    budget = default if max_states is None else max_states
     if n <= budget:
         return
     cost = (

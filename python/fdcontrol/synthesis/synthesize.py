@@ -200,7 +200,7 @@ def synthesize(
     chain = base_chain(problem0, options)
     problem = chain.forward(problem0)
     path, reason = choose_method(problem, options)
-    check_budget(problem.n, "lmi" if path == "lmi" else path, options)
+    check_budget(problem.n, "lmi" if path == "lmi" else path, options.max_states)
     delivery = Delivery(plant, chain, options)
     delivered = None
     if path.startswith("riccati"):
