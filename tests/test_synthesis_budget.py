@@ -67,3 +67,49 @@ def test_max_states_lowers_and_raises_the_budget():
     assert fdcontrol.synthesize(plant, options=SynthesisOptions(max_states=4)).certified
     with pytest.raises(errors.ParameterError, match="max_states"):
         fdcontrol.synthesize(plant, options=SynthesisOptions(max_states=2.5))
+
+
+# ------------------------------------- issue 30, item 12: typed errors for absurd problems
+
+
+def _zeros(rows: int, cols: int) -> np.ndarray:
+    return np.zeros((rows, cols))
+
+
+def test_a_plant_without_states_or_measurements_is_an_input_error():
+    no_states = fdcontrol.Plant(
+        A=_zeros(0, 0),
+        B=_zeros(0, 1),
+        Bd=_zeros(0, 1),
+        Bf=_zeros(0, 1),
+        C=_zeros(1, 0),
+        Df=[[1.0]],
+        Cz=_zeros(1, 0),
+    )
+    for kwargs in ({}, {"alpha": 1.0}):  # was a ValueError, with alpha an IndexError
+        with pytest.raises(errors.InputError, match="has no states"):
+            fdcontrol.synthesize(no_states, **kwargs)
+    no_measurement = fdcontrol.Plant(
+        A=[[-1.0]],
+        B=[[1.0]],
+        Bd=[[1.0]],
+        Bf=[[1.0]],
+        C=_zeros(0, 1),
+        Df=_zeros(0, 1),
+        Cz=[[1.0]],
+    )
+    with pytest.raises(errors.InputError, match=r"no measurement \(ny = 0\)"):  # IndexError
+        fdcontrol.synthesize(no_measurement)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"alpha": 1e300}, r"`alpha` = 1e\+300 is invalid"),  # SCS allocation error
+        ({"backoff": 1e300}, r"`backoff` = 1e\+300 is invalid"),  # ValueError (inf/NaN)
+        ({"options": SynthesisOptions(solver="BOGUS")}, "`solver` = 'BOGUS'"),  # accepted
+    ],
+)
+def test_absurd_settings_are_parameter_errors_naming_the_setting(kwargs, match):
+    with pytest.raises(errors.ParameterError, match=match):
+        fdcontrol.synthesize(_plant(3), **kwargs)
