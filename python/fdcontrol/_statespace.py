@@ -14,6 +14,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -39,6 +40,18 @@ class Signals:
     states: tuple[str, ...]
     input_groups: Mapping[str, tuple[int, ...]]
     output_groups: Mapping[str, tuple[int, ...]]
+
+
+class SignalNames(Protocol):
+    """The names a controller's signals take from its plant (:class:`fdcontrol.Plant` has
+    them): measurements, controls and faults."""
+
+    @property
+    def output_names(self) -> tuple[str, ...]: ...
+    @property
+    def input_names(self) -> tuple[str, ...]: ...
+    @property
+    def fault_names(self) -> tuple[str, ...]: ...
 
 
 @dataclass(frozen=True)
@@ -151,7 +164,9 @@ def _read_scipy(system, name: str) -> StateSpaceData:
     )
 
 
-def _matrices(A, B, C, D, name: str) -> tuple[np.ndarray, ...]:
+def _matrices(
+    A: object, B: object, C: object, D: object, name: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four matrices, real, finite and of matching shapes (errors say ``sys.A`` etc.)."""
     given = {"A": A, "B": B, "C": C, "D": D}
     checked = {key: as_matrix(f"{name}.{key}", value) for key, value in given.items()}
@@ -278,7 +293,9 @@ def default_names(prefix: str, count: int) -> tuple[str, ...]:
     return tuple(f"{prefix}{i + 1}" for i in range(count))
 
 
-def controller_signals(n: int, nu: int, ny: int, nr: int, plant: object = None) -> Signals:
+def controller_signals(
+    n: int, nu: int, ny: int, nr: int, plant: SignalNames | None = None
+) -> Signals:
     """Names of a controller of eq. (4) as a system from ``y`` to ``[u; r]``.
 
     With a ``plant`` (a :class:`fdcontrol.Plant`), ``y`` and ``u`` take its measurement and

@@ -94,17 +94,20 @@ def _command_plugins() -> list:
     return [ep.load() for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda e: e.name)]
 
 
+class _CliHandler(logging.StreamHandler):
+    """The handler :func:`configure_logging` adds (which a second call replaces)."""
+
+
 def configure_logging(stream=None) -> logging.Handler:
     """Show the INFO records of the library and of the command plugins (the progress of
     ``fdcontrol reproduce``) on ``stream`` (default stderr), one message per line; returns the
     handler added to the loggers of :data:`LOGGERS` (a second call replaces it rather than
     doubling the lines)."""
-    handler = logging.StreamHandler(sys.stderr if stream is None else stream)
+    handler = _CliHandler(sys.stderr if stream is None else stream)
     handler.setFormatter(logging.Formatter("%(message)s"))
-    handler._fdcontrol_cli = True  # type: ignore[attr-defined]
     for name in LOGGERS:
         root = logging.getLogger(name)
-        for old in [h for h in root.handlers if getattr(h, "_fdcontrol_cli", False)]:
+        for old in [h for h in root.handlers if isinstance(h, _CliHandler)]:
             root.removeHandler(old)
         root.addHandler(handler)
         root.setLevel(logging.INFO)

@@ -29,6 +29,7 @@ import numpy as np
 
 from fdcontrol import _core
 from fdcontrol.errors import ControllerFileError, FdcontrolError
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 
@@ -180,7 +181,7 @@ class ControllerFile:
 
 def save_controller(
     path: str | os.PathLike[str],
-    controller: ObserverController | DiscreteController | ControllerFile,
+    controller: Controller | ControllerFile,
     *,
     discrete_dt: float | None = None,
     method: str = "zoh",

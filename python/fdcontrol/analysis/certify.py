@@ -17,8 +17,9 @@ import numpy as np
 from fdcontrol.analysis.discrete_norms import dhinf_peak, dhinf_peaks
 from fdcontrol.analysis.norms import HinfResult, hinf_peak
 from fdcontrol.errors import NumericalError
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant_types import PlantMatrices
 
 #: ``certified`` requires ``gamma_verified <= gamma * (1 + CERTIFY_RTOL)``.
 CERTIFY_RTOL = 1e-3
@@ -90,10 +91,10 @@ def _peaks(loop, dt: float | None) -> list[HinfResult]:
             return dhinf_peaks(loop.A, [b[1:] for b in blocks], dt=dt)
         except NumericalError:
             pass  # the failing block alone becomes an unconverged inf below
-    return [_peak(*b, dt=dt) for b in blocks]
+    return [_peak(a, b, c, d, dt=dt) for a, b, c, d in blocks]
 
 
-def certify(plant, controller: ObserverController) -> Certificate:
+def certify(plant: PlantMatrices, controller: Controller) -> Certificate:
     """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4).
 
     For a discrete plant (``plant.dt`` set) the controller's matrices are those of the

@@ -288,7 +288,7 @@ def _crossing_frequencies(A, B, C, D, gamma: float) -> np.ndarray:
     h22 = -A.T + C.T @ D @ r_inv_bt
     ham = np.block([[h11, h12], [h21, h22]])
     eig = scipy.linalg.eigvals(ham)
-    floor = 1e-12 * max(1.0, np.linalg.norm(ham, 1))
+    floor = 1e-12 * max(1.0, float(np.linalg.norm(ham, 1)))
     imaginary = eig[np.abs(eig.real) <= IMAG_TOL * np.abs(eig) + floor]
     omegas = np.unique(np.round(np.abs(imaginary.imag), 12))
     return np.sort(omegas)

@@ -371,7 +371,7 @@ def _standardise(runs: Iterator[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         count += r.shape[0]
         total = total + r.sum(axis=0)
         squares = squares + (r**2).sum(axis=0)
-    mu0 = total / count
+    mu0 = np.asarray(total / count)
     return mu0, np.sqrt((squares - count * mu0**2) / (count - 1))
 
 
@@ -401,7 +401,7 @@ def threshold_for_count(residuals, k, h0, mu0, sigma, allowed: float) -> np.ndar
 
 def _validate(runs, k, hs, mu0, sigma, run_hours: float, confidence: float):
     """Alarm rates (per channel) of each threshold set in ``hs`` on the validation runs."""
-    counts = [[] for _ in hs]
+    counts: list[list[np.ndarray]] = [[] for _ in hs]
     for r in runs:
         for c, h in zip(counts, hs, strict=True):
             c.append(count_alarms(r, k, h, mu0, sigma))

@@ -25,6 +25,7 @@ fault against the plant and the run's length, before any simulation starts.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,8 @@ import numpy.typing as npt
 from fdcontrol import _core
 from fdcontrol._arrays import as_float_array
 from fdcontrol.errors import ParameterError
+from fdcontrol.runtime.controller import Controller
+from fdcontrol.systems.plant import Plant
 from fdcontrol.systems.simulation import Simulation, runtime_loop
 
 __all__ = [
@@ -229,11 +232,11 @@ class FaultySimulation:
 
 
 def simulate_sensor_faults(
-    plant,
-    controller,
+    plant: Plant,
+    controller: Controller,
     d: npt.ArrayLike,
     dt: float,
-    faults,
+    faults: Sequence[SensorFault],
     *,
     f: npt.ArrayLike | None = None,
 ) -> FaultySimulation:
@@ -257,7 +260,7 @@ def simulate_sensor_faults(
     d = as_float_array("d", d)
     n_samples = d.shape[0] if d.ndim == 2 else 0
     f = np.zeros((n_samples, plant.Bf.shape[1])) if f is None else as_float_array("f", f)
-    names = getattr(plant, "output_names", None) or [f"y{i}" for i in range(plant.C.shape[0])]
+    names = plant.output_names
     specs = [runtime_spec(fault, i, names, n_samples, dt) for i, fault in enumerate(faults)]
     x, xhat, z, y, u, r, reading = _core.run_with_sensor_faults(loop, d, f, specs)
     t = np.arange(x.shape[0]) * float(dt)

@@ -10,14 +10,21 @@ the matrices are in. :func:`controller` builds either from matrices and ``dt``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._statespace import controller_signals, save_mat, to_control
+
+if TYPE_CHECKING:
+    import control
+
+    from fdcontrol._statespace import SignalNames
 
 MATRIX_NAMES: tuple[str, ...] = tuple(_core.CONTROLLER_MATRIX_NAMES)
 
@@ -30,14 +37,38 @@ class Controller:
     register as the class of their time domain (``class X(Controller, domain="discrete")``).
     """
 
-    n: int
-    nu: int
-    ny: int
-    nr: int
     #: The class of each time domain, ``"continuous"`` and ``"discrete"``.
-    _domains: ClassVar[dict[str, type]] = {}
+    _domains: ClassVar[dict[str, Callable[..., Controller]]] = {}
 
-    def __init_subclass__(cls, domain: str | None = None, **kwargs) -> None:
+    if TYPE_CHECKING:
+        # What every subclass provides (dataclass fields, or properties of the runtime):
+        # the sizes and the eight matrices of eq. (4).
+        @property
+        def n(self) -> int: ...
+        @property
+        def nu(self) -> int: ...
+        @property
+        def ny(self) -> int: ...
+        @property
+        def nr(self) -> int: ...
+        @property
+        def a(self) -> np.ndarray: ...
+        @property
+        def b_u(self) -> np.ndarray: ...
+        @property
+        def b_y(self) -> np.ndarray: ...
+        @property
+        def c(self) -> np.ndarray: ...
+        @property
+        def d(self) -> np.ndarray: ...
+        @property
+        def c_r(self) -> np.ndarray: ...
+        @property
+        def d_ru(self) -> np.ndarray: ...
+        @property
+        def d_ry(self) -> np.ndarray: ...
+
+    def __init_subclass__(cls, domain: str | None = None, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         if domain is not None:
             Controller._domains[domain] = cls
@@ -96,6 +127,11 @@ class Controller:
         d_k = np.vstack([m["d"], m["d_ry"] + m["d_ru"] @ m["d"]])
         return a_k, b_k, c_k, d_k
 
+    def poles(self) -> np.ndarray:
+        """Poles of the controller from ``y`` to ``[u; r]``: eig of the ``A_k`` of
+        :meth:`io_matrices` (rad/s; ``z``-plane in discrete time)."""
+        raise NotImplementedError
+
     def fastest_mode(self) -> float:
         """Largest pole magnitude as a rate, rad/s (0 for a static gain)."""
         raise NotImplementedError
@@ -107,7 +143,7 @@ class Controller:
             return scipy.signal.StateSpace(*self.io_matrices())
         return scipy.signal.StateSpace(*self.io_matrices(), dt=self.dt)
 
-    def to_control(self, plant: object = None):
+    def to_control(self, plant: SignalNames | None = None) -> control.StateSpace:
         """The controller as a ``control.StateSpace`` from ``y`` to ``[u; r]`` (see
         :meth:`io_matrices`), python-control's (the ``control`` extra), with ``dt``.
 
@@ -117,7 +153,7 @@ class Controller:
         signals = controller_signals(self.n, self.nu, self.ny, self.nr, plant)
         return to_control(self.io_matrices(), self.dt, signals, self._system_name)
 
-    def save_mat(self, path: str | Path, plant: object = None) -> Path:
+    def save_mat(self, path: str | Path, plant: SignalNames | None = None) -> Path:
         """Write the controller (``y`` to ``[u; r]``) to a MATLAB ``.mat`` file with its names
         (as :meth:`to_control`) and the groups ``y`` / ``u, r``; ``Ts`` is ``dt`` (0 in
         continuous time; see :func:`fdcontrol._statespace.save_mat`)."""
@@ -129,7 +165,7 @@ class Controller:
         return "controller" if self.dt is None else "discrete controller"
 
 
-def controller(matrices: dict[str, np.ndarray], dt: float | None = None) -> Controller:
+def controller(matrices: Mapping[str, npt.ArrayLike], dt: float | None = None) -> Controller:
     """The controller (4) with these eight matrices: an
     :class:`~fdcontrol.runtime.ObserverController` for ``dt = None``, else a
     :class:`~fdcontrol.runtime.DiscreteController` at ``dt`` seconds (designed in discrete
@@ -139,22 +175,28 @@ def controller(matrices: dict[str, np.ndarray], dt: float | None = None) -> Cont
     return Controller._domains["discrete"](**matrices, dt=dt)
 
 
-def io_controller(a, b_y, c, d, c_r, d_ry, dt: float | None = None) -> Controller:
+def io_controller(
+    a: npt.ArrayLike,
+    b_y: npt.ArrayLike,
+    c: npt.ArrayLike,
+    d: npt.ArrayLike,
+    c_r: npt.ArrayLike,
+    d_ry: npt.ArrayLike,
+    dt: float | None = None,
+) -> Controller:
     """The controller from ``y`` to ``[u; r]`` with the free gains of Lemma 3.2 zero
     (``B̂u = 0``, ``D̂ru = 0``): ``Â = Ā``, ``B̂y = B̄y``, ``Ĉr = C̄r``, ``D̂ry = D̄ry``, the form
     the synthesis works in."""
     nu, nr = np.shape(c)[0], np.shape(c_r)[0]
     n = np.shape(a)[0]
-    return controller(
-        {
-            "a": a,
-            "b_u": np.zeros((n, nu)),
-            "b_y": b_y,
-            "c": c,
-            "d": d,
-            "c_r": c_r,
-            "d_ru": np.zeros((nr, nu)),
-            "d_ry": d_ry,
-        },
-        dt,
-    )
+    matrices: dict[str, npt.ArrayLike] = {
+        "a": a,
+        "b_u": np.zeros((n, nu)),
+        "b_y": b_y,
+        "c": c,
+        "d": d,
+        "c_r": c_r,
+        "d_ru": np.zeros((nr, nu)),
+        "d_ry": d_ry,
+    }
+    return controller(matrices, dt)

@@ -18,6 +18,7 @@ import numpy as np
 
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, matrix_dims
+from fdcontrol.errors import TimebaseError
 from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import CONTROLLER_DIMS, DiscreteController
 
@@ -136,3 +137,11 @@ class ObserverController(Controller, domain="continuous"):
             f"ObserverController(n={self.n}, nu={self.nu}, ny={self.ny}, nr={self.nr}, "
             f"fastest mode {self.fastest_mode():.3g} rad/s)"
         )
+
+
+def continuous(k: Controller, what: str) -> ObserverController:
+    """``k`` as the continuous-time controller it must be for ``what``; a
+    :class:`~fdcontrol.errors.TimebaseError` for a discrete one."""
+    if not isinstance(k, ObserverController):
+        raise TimebaseError(f"{what} needs a continuous-time controller; got one with dt = {k.dt}")
+    return k

@@ -187,8 +187,8 @@ def _region_rows(s: _Lmi12Structure, region: PoleRegion | None) -> list[Rows]:
     a_blk, x_blk, nv = s.a_blk, s.x_blk, s.layout.nvar
     out = []
     radius = None if s.dt is None else disc_radius(region.alpha, region.radius, s.dt)
-    if radius is not None:
-        key = ("disc", radius)
+    if radius is not None and s.dt is not None:
+        key: tuple[str, float] | tuple[str, float, float] = ("disc", radius)
         if key not in s.rows:
             s.rows[key] = psd_rows(bmat(discrete.disc_blocks(a_blk, x_blk, radius, s.dt), nv), 1.0)
         out.append(s.rows[key])

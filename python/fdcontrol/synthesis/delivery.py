@@ -22,6 +22,7 @@ from fdcontrol.runtime.controller import Controller
 from fdcontrol.synthesis.options import SynthesisOptions, matrix
 from fdcontrol.synthesis.reconstruct import ReconstructionReport
 from fdcontrol.synthesis.transforms import Chain, LoopShift
+from fdcontrol.systems.plant import Plant
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,7 @@ class Delivery:
     rest of it).
     """
 
-    plant: object
+    plant: Plant
     chain: Chain
     options: SynthesisOptions
 
@@ -93,7 +94,7 @@ class Delivery:
         plant, options = self.plant, self.options
         n, nu, nf = io.n, plant.B.shape[1], plant.Bf.shape[1]
         io_true = self.loop_shift.back(io)
-        if options.b_u == "stabilizing":
+        if isinstance(options.b_u, str):  # "stabilizing", the one name `check` accepts
             b_u = stabilizing_b_u(
                 io_true.matrices()["a"], io_true.matrices()["c"], discrete=io.dt is not None
             )
@@ -192,17 +193,11 @@ def stabilizing_b_u(a_bar: np.ndarray, c: np.ndarray, discrete: bool = False) ->
     return b_u
 
 
-def signals(plant) -> dict[str, list[tuple[str, str]]]:
+def signals(plant: Plant) -> dict[str, list[tuple[str, str]]]:
     """Names and units of ``y``, ``u`` and ``r`` (one residual per fault) from the plant."""
-    ny, nu, nf = plant.C.shape[0], plant.B.shape[1], plant.Bf.shape[1]
-
-    def pairs(kind, count, prefix):
-        names = getattr(plant, f"{kind}_names", None) or [f"{prefix}{i + 1}" for i in range(count)]
-        units = getattr(plant, f"{kind}_units", None) or [""] * count
-        return list(zip(names, units, strict=True))
-
+    p = plant
     return {
-        "y": pairs("output", ny, "y"),
-        "u": pairs("input", nu, "u"),
-        "r": [(f"r_{name}", unit) for name, unit in pairs("fault", nf, "f")],
+        "y": list(zip(p.output_names, p.output_units, strict=True)),
+        "u": list(zip(p.input_names, p.input_units, strict=True)),
+        "r": [(f"r_{name}", unit) for name, unit in zip(p.fault_names, p.fault_units, strict=True)],
     }

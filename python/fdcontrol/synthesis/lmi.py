@@ -78,6 +78,14 @@ def _sym(m):
     return (m + m.T) / 2
 
 
+def _solved(variable: cp.Variable) -> np.ndarray:
+    """The value of ``variable`` after a solve that reported success."""
+    value = variable.value
+    if value is None:
+        raise SynthesisError(f"LMI (12): the solver left {variable.name()} without a value")
+    return value
+
+
 def lmi12_variables(
     p: Problem, gamma: float | None = None, strictly_proper: bool = False
 ) -> Lmi12Variables:
@@ -175,7 +183,7 @@ def region_constraints(
     size = x_blk.shape[0]
     out = []
     radius = None if dt is None else disc_radius(region.alpha, region.radius, dt)
-    if radius is not None:
+    if radius is not None and dt is not None:
         rows = discrete.disc_blocks(a_blk, x_blk, radius, dt)
         out.append(_sym(cp.bmat(rows)) >> margin * np.eye(2 * size))
     elif dt is None and region.alpha is not None:
@@ -269,15 +277,15 @@ def lmi12_solution(
 ) -> LmiSolution:
     """Step 6: the variables' values at the solution (``X``, ``Y`` symmetrised)."""
     return LmiSolution(
-        X=_sym(v.X.value),
-        Y=_sym(v.Y.value),
-        A_t=v.A_t.value,
-        By_t=v.By_t.value,
-        C_t=v.C_t.value,
-        Cr_t=v.Cr_t.value,
-        D_hat=v.D_hat if isinstance(v.D_hat, np.ndarray) else v.D_hat.value,
-        Dry_t=v.Dry_t.value,
-        gamma=float(v.g) if isinstance(v.g, float) else float(v.g.value),
+        X=_sym(_solved(v.X)),
+        Y=_sym(_solved(v.Y)),
+        A_t=_solved(v.A_t),
+        By_t=_solved(v.By_t),
+        C_t=_solved(v.C_t),
+        Cr_t=_solved(v.Cr_t),
+        D_hat=v.D_hat if isinstance(v.D_hat, np.ndarray) else _solved(v.D_hat),
+        Dry_t=_solved(v.Dry_t),
+        gamma=float(v.g) if isinstance(v.g, float) else float(_solved(v.g)),
         status=status,
         iterations=iterations,
         setup_seconds=max(setup_seconds - solve_seconds, 0.0),

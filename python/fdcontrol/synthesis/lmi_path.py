@@ -123,7 +123,7 @@ def request(
     pole region as ``problem`` poses it (discs in ``s`` for the Tustin form)."""
     pole_region = options.region
     if problem is not None and problem.form == "tustin":
-        pole_region = PoleRegion(**tustin_region(options.region, problem.dt))
+        pole_region = PoleRegion(**tustin_region(options.region, problem.sample_time()))
     base = SolveRequest(
         region=pole_region if region else None,
         strictly_proper=options.strictly_proper,

@@ -12,6 +12,7 @@ defaults; ``synthesize(plant, options=design.options)`` repeats a design.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from fdcontrol._arrays import as_matrix
 from fdcontrol.errors import InputError, ParameterError, SynthesisError
 from fdcontrol.synthesis import time_base
 from fdcontrol.synthesis.regions import PoleRegion
+from fdcontrol.systems.plant import Plant
 
 #: Values of ``method`` and ``backend``.
 METHODS = ("auto", "lmi", "riccati", "riccati-regularized")
@@ -109,7 +111,7 @@ COMMON_NAMES = (
 )
 
 
-def check(plant, **options) -> SynthesisOptions:
+def check(plant: Plant, **options: Any) -> SynthesisOptions:
     """Check the settings (keywords named as the fields of :class:`SynthesisOptions`) and the
     plant; return them recorded, the defaults filled in and ``discrete_form`` resolved.
 
@@ -184,7 +186,7 @@ def check(plant, **options) -> SynthesisOptions:
         alpha=region.alpha, rho=region.rho, min_damping=region.min_damping, radius=region.radius
     )
     _check_domain(plant, o)
-    if getattr(plant, "dt", None) is not None:
+    if plant.dt is not None:
         o["discrete_form"] = time_base.resolve_form(
             plant, o["discrete_form"], region, o["strictly_proper"]
         )
@@ -253,9 +255,9 @@ def _scalar(name: str, value, ok, words: str) -> float:
     return value
 
 
-def _check_domain(plant, o: dict) -> None:
+def _check_domain(plant: Plant, o: dict) -> None:
     """Settings that exist in one time domain only."""
-    if getattr(plant, "dt", None) is None:
+    if plant.dt is None:
         if o["radius"] is not None:
             raise ParameterError("`radius` (|z| <= radius) is for discrete-time plants only")
         if o["discrete_form"] != "auto":
@@ -273,9 +275,9 @@ def _check_domain(plant, o: dict) -> None:
         )
 
 
-def _pole_region(plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
+def _pole_region(plant: Plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
     scale = max(1.0, float(np.linalg.norm(plant.A, 2))) if plant.A.size else 1.0
-    dt = getattr(plant, "dt", None)
+    dt = plant.dt
     if dt is not None:
         scale = max(scale, 1.0 / float(dt))
     top = MAX_REGION_RATIO * scale
@@ -295,56 +297,32 @@ def _pole_region(plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
     return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping, radius=radius)
 
 
-#: What the synthesis reads from its ``plant``: the matrices of eqs. (1)-(3) and the PBH tests.
-PLANT_ATTRIBUTES = (
-    "A",
-    "B",
-    "Bd",
-    "Bf",
-    "C",
-    "D",
-    "Dd",
-    "Df",
-    "Cz",
-    "Dz",
-    "Dzd",
-    "unstabilizable_modes",
-    "undetectable_modes",
-)
-
-
-def _check_plant_shape(plant) -> None:
+def _check_plant_shape(plant: object) -> None:
     """A plant with at least one state and one measurement (InputError otherwise)."""
-    missing = [name for name in PLANT_ATTRIBUTES if not hasattr(plant, name)]
-    if missing:
-        raise InputError(
-            f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__}, which lacks "
-            f"{', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"
-        )
+    if not isinstance(plant, Plant):
+        raise InputError(f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__}")
     if plant.A.shape[0] == 0:
         raise InputError(
-            f"plant {getattr(plant, 'name', '')!r} has no states: there is no observer to "
-            "design (a static problem)"
+            f"plant {plant.name!r} has no states: there is no observer to design (a static problem)"
         )
     if plant.C.shape[0] == 0:
         raise InputError(
-            f"plant {getattr(plant, 'name', '')!r} has no measurement (ny = 0): an observer "
-            "needs at least one"
+            f"plant {plant.name!r} has no measurement (ny = 0): an observer needs at least one"
         )
 
 
-def _check_plant(plant) -> None:
+def _check_plant(plant: Plant) -> None:
     """Reject plants no controller can stabilise, naming the failing modes (PBH)."""
     bad_u = plant.unstabilizable_modes()
     if len(bad_u):
         raise SynthesisError(
-            f"plant {getattr(plant, 'name', '')!r} is not stabilisable from u: "
+            f"plant {plant.name!r} is not stabilisable from u: "
             f"uncontrollable modes with Re λ >= 0: {_modes(bad_u)}"
         )
     bad_y = plant.undetectable_modes()
     if len(bad_y):
         raise SynthesisError(
-            f"plant {getattr(plant, 'name', '')!r} is not detectable from y: "
+            f"plant {plant.name!r} is not detectable from y: "
             f"unobservable modes with Re λ >= 0: {_modes(bad_y)}"
         )
 

@@ -33,10 +33,16 @@ Dz, Dzd, Dzf``), available as properties when the problem has the structure of (
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
 from fdcontrol.errors import InputError
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from fdcontrol.systems.plant_types import PlantMatrices
 
 #: Values of :attr:`Problem.form`.
 FORMS = ("continuous", "discrete", "delta", "tustin")
@@ -45,6 +51,24 @@ PLANT_INPUTS = ("d", "f")
 PLANT_OUTPUTS = ("z", "e")
 
 Groups = tuple[tuple[str, int], ...]
+#: ``(side, group) -> slice``: the columns of ``w`` (side ``"w"``) or rows of ``ζ`` (``"z"``).
+Offsets = dict[tuple[str, str], slice]
+
+
+class ProblemChanges(TypedDict, total=False):
+    """What :meth:`Problem.with_matrices` may replace: the matrices and the form (the
+    partition and ``dt`` stay)."""
+
+    A: np.ndarray
+    B1: np.ndarray
+    B2: np.ndarray
+    C1: np.ndarray
+    C2: np.ndarray
+    D11: np.ndarray
+    D12: np.ndarray
+    D21: np.ndarray
+    D22: np.ndarray
+    form: str
 
 
 @dataclass(frozen=True)
@@ -78,7 +102,7 @@ class Problem:
     nu: int
     form: str = "continuous"
     dt: float | None = None
-    _offsets: dict = field(init=False, repr=False, compare=False)
+    _offsets: Offsets = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.form not in FORMS:
@@ -115,14 +139,14 @@ class Problem:
 
     # ----------------------------------------------------------------- construction
     @classmethod
-    def from_plant(cls, plant, dzf: np.ndarray | None = None) -> Problem:
+    def from_plant(cls, plant: PlantMatrices, dzf: np.ndarray | None = None) -> Problem:
         """The problem T_inf (9) of a plant (1)-(3) (``form`` from ``plant.dt``); ``dzf`` an
         optional ``f → z`` feedthrough (zero in eq. (2))."""
         n, nu = plant.B.shape
         nf, nz, nd = plant.Bf.shape[1], plant.Cz.shape[0], plant.Bd.shape[1]
         ny = plant.C.shape[0]
         dzf = np.zeros((nz, nf)) if dzf is None else dzf
-        dt = getattr(plant, "dt", None)
+        dt = plant.dt
         return cls(
             A=np.asarray(plant.A, dtype=float),
             B1=np.hstack([plant.Bd, plant.Bf]),
@@ -160,8 +184,9 @@ class Problem:
             self, A=phi, B1=gamma[:, :nw], B2=gamma[:, nw:], form="discrete", dt=float(dt)
         )
 
-    def with_matrices(self, **changes) -> Problem:
-        """The same partition and time base with some matrices replaced (shapes checked)."""
+    def with_matrices(self, **changes: Unpack[ProblemChanges]) -> Problem:
+        """The same partition and sample time with some matrices (or the form) replaced
+        (shapes checked)."""
         return replace(self, **changes)
 
     # ----------------------------------------------------------------- sizes and groups
@@ -199,6 +224,12 @@ class Problem:
         if key not in self._offsets:
             raise InputError(f"the problem has no {side} group {name!r}; it has {groups}")
         return self._offsets[key]
+
+    def sample_time(self) -> float:
+        """``dt`` in seconds of a sampled problem (every form but ``"continuous"``)."""
+        if self.dt is None:
+            raise InputError(f"a {self.form!r} problem has no sample time")
+        return float(self.dt)
 
     @property
     def is_discrete_time(self) -> bool:
@@ -307,8 +338,9 @@ class Problem:
         return self.D11[self.rows("z"), self.columns("f")]
 
 
-def _offsets(side: str, groups: Groups) -> dict:
-    out, start = {}, 0
+def _offsets(side: str, groups: Groups) -> Offsets:
+    out: Offsets = {}
+    start = 0
     for name, size in groups:
         out[(side, name)] = slice(start, start + size)
         start += size

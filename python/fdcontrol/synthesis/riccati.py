@@ -126,6 +126,12 @@ class LevelTest:
     Y: np.ndarray | None = None
     rho_ratio: float = float("nan")
 
+    def solutions(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(X, Y)`` of a feasible level; a :class:`SynthesisError` with the reason else."""
+        if not self.feasible or self.X is None or self.Y is None:
+            raise SynthesisError(f"γ = {self.gamma:.6g} is not achievable: {self.reason}")
+        return self.X, self.Y
+
 
 @dataclass(frozen=True)
 class RiccatiDiagnostics:
@@ -360,7 +366,7 @@ def gamma_d(q: Problem) -> float:
 def _quasi_triangular_eigs(t: np.ndarray) -> np.ndarray:
     """Eigenvalues of a real quasi-triangular Schur factor (1x1 and 2x2 diagonal blocks)."""
     size = t.shape[0]
-    out = []
+    out: list[complex] = []
     i = 0
     while i < size:
         if i + 1 < size and t[i + 1, i] != 0.0:
@@ -590,11 +596,10 @@ def central_controller(q: Problem, level: LevelTest) -> CentralController:
     ``B̂1 = Z∞ ((B2 + L12) D̂11 - L2)``, ``Ĉ1 = F2 - D̂11 (C2 + F12)``,
     ``Â = A + B F - B̂1 (C2 + F12)``, ``D̂ = D̂11``.
     """
-    if not level.feasible:
-        raise SynthesisError(f"γ = {level.gamma:.6g} is not achievable: {level.reason}")
+    X, Y = level.solutions()
     n, m1, m2, p1, p2 = q.dims
     q1, r1 = p1 - m2, m1 - p2
-    gamma, X, Y = level.gamma, level.X, level.Y
+    gamma = level.gamma
     _, _, R, Rt, d1_, d_1 = _hamiltonians(q, gamma)
     B = np.hstack([q.B1, q.B2])
     C = np.vstack([q.C1, q.C2])
@@ -708,6 +713,7 @@ def solve_riccati(
         level = level_test(q, target)
         iterations, lower, lower_reason = 0, float("nan"), ""
     k = central_controller(q, level)
+    X, Y = level.solutions()
     controller = to_io_controller(k, norm, p.nu)
     diagnostics = RiccatiDiagnostics(
         iterations=iterations,
@@ -716,8 +722,8 @@ def solve_riccati(
         gamma_d=gamma_d(q),
         rho_ratio=level.rho_ratio,
         cond_z=k.cond_z,
-        norm_x=float(np.linalg.norm(level.X, 2)) if level.X.size else 0.0,
-        norm_y=float(np.linalg.norm(level.Y, 2)) if level.Y.size else 0.0,
+        norm_x=float(np.linalg.norm(X, 2)) if X.size else 0.0,
+        norm_y=float(np.linalg.norm(Y, 2)) if Y.size else 0.0,
         seconds=time.perf_counter() - t0,
     )
     return RiccatiSolution(

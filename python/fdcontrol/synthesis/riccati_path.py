@@ -66,7 +66,8 @@ def riccati_path(
 ) -> Delivered | None:
     """The Riccati path (module docstring): the first certified controller, ``None`` if none
     certifies."""
-    ladder = RICCATI_BACKOFFS if options.backoff == "auto" else (options.backoff,)
+    # "auto" is the one string `check` accepts for the backoff
+    ladder = RICCATI_BACKOFFS if isinstance(options.backoff, str) else (options.backoff,)
     eps_list = (None,) if path == "riccati" else REGULARIZATIONS
     candidates = gamma_iterations(problem, delivery, eps_list, options, ladder[0], attempts)
     table = tuple((c.eps, c.solution.gamma, c.speed) for c in candidates)
@@ -119,7 +120,10 @@ def reformed(c: Candidate, backoff: float, attempts) -> riccati.RiccatiSolution 
     """The central controller of ``c.problem`` re-formed at ``(1 + backoff) γ_opt`` (no
     γ-iteration: one level test), or ``None`` if that fails."""
     t0 = time.perf_counter()
-    target = (1.0 + backoff) * c.solution.gamma_opt
+    gamma_opt = c.solution.gamma_opt
+    if gamma_opt is None:
+        raise SynthesisError("a back-off re-forms a γ-iteration's controller: γ_opt is unknown")
+    target = (1.0 + backoff) * gamma_opt
     try:
         again = riccati.solve_riccati(c.problem, gamma=target, check_regular=False)
     except SynthesisError as exc:
@@ -128,7 +132,7 @@ def reformed(c: Candidate, backoff: float, attempts) -> riccati.RiccatiSolution 
     attempts.append(
         Attempt(c.step, f"back-off {backoff:g}", "solved", f"γ = {target:.6g}", _since(t0))
     )
-    return replace(again, gamma_opt=c.solution.gamma_opt)
+    return replace(again, gamma_opt=gamma_opt)
 
 
 def delivered(delivery: Delivery, sol, attempts, eps) -> Delivered | None:

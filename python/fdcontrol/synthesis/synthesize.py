@@ -41,6 +41,7 @@ from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.recovery import Attempt, attempts_error
 from fdcontrol.synthesis.riccati_path import riccati_path
 from fdcontrol.synthesis.transforms import Chain, Delta, LoopShift, Scale, Tustin
+from fdcontrol.systems.plant import Plant
 
 #: Largest state dimension for which a failed Riccati path falls back to LMI (12) without
 #: being asked (the LMI's interior-point cost grows like n^6; at n = 40 a solve takes minutes).
@@ -48,7 +49,7 @@ LMI_FALLBACK_MAX_N = 30
 
 
 def synthesize(
-    plant,
+    plant: Plant,
     *,
     gamma: float | None = None,
     backoff: float | str | None = None,
@@ -68,8 +69,7 @@ def synthesize(
     Parameters
     ----------
     plant
-        A :class:`fdcontrol.Plant` (any object with the matrices ``A, B, Bd, Bf, C, D,
-        Dd, Df, Cz, Dz, Dzd``). The residual has one channel per fault, ``e = r - f``.
+        A :class:`fdcontrol.Plant`. The residual has one channel per fault, ``e = r - f``.
     options
         A :class:`~fdcontrol.synthesis.options.SynthesisOptions` with every setting, the rare
         ones below (``scale`` ... ``max_states``) only there; a keyword given here overrides
@@ -240,11 +240,11 @@ def base_chain(problem: Problem, options: SynthesisOptions) -> Chain:
     shifted = shift.forward(problem)
     if problem.form != "discrete":
         return Chain((shift, _scaling(shifted, options)))
-    delta = Delta(float(problem.dt))
+    delta = Delta(problem.sample_time())
     scale = _scaling(delta.forward(shifted), options)
     if options.discrete_form != "tustin":
         return Chain((shift, delta, scale))
-    tustin = Tustin(float(problem.dt))
+    tustin = Tustin(problem.sample_time())
     image = scale.forward(tustin.forward(shifted))
     return Chain((shift, tustin, scale, LoopShift.of(image, name="loop shift (Tustin u → y)")))
 
@@ -270,7 +270,9 @@ def choose_method(problem: Problem, options: SynthesisOptions) -> tuple[str, str
     return "riccati-regularized", f"{tag}the problem is singular ({why})"
 
 
-def assemble(plant, d: Delivered, options, attempts, method, chain: Chain, t_start) -> Design:
+def assemble(
+    plant: Plant, d: Delivered, options, attempts, method, chain: Chain, t_start
+) -> Design:
     """The :class:`Design` of a delivered controller, with its record of attempts."""
     total = time.perf_counter() - t_start
     solutions = d.solutions
@@ -300,7 +302,7 @@ def assemble(plant, d: Delivered, options, attempts, method, chain: Chain, t_sta
         transforms=(d.chain or chain).describe(),
     )
     return Design(
-        plant_name=str(getattr(plant, "name", "plant")),
+        plant_name=plant.name,
         controller=d.controller,
         gamma=d.gamma,
         gamma_min=d.gamma_min,

@@ -101,7 +101,7 @@ def disc_blocks(a, x, radius: float, dt: float) -> list[list]:
 def delta_problem(p: Problem) -> Problem:
     """The delta form of the discrete problem ``p``: ``A_δ = (Φ - I)/dt``, ``B1, B2 = Γ/dt``,
     the outputs unchanged (units 1/s); ``form="delta"``."""
-    dt = float(p.dt)
+    dt = p.sample_time()
     n = p.A.shape[0]
     return p.with_matrices(A=(p.A - np.eye(n)) / dt, B1=p.B1 / dt, B2=p.B2 / dt, form="delta")
 
@@ -135,7 +135,7 @@ def tustin_problem(p: Problem) -> Problem:
         ``I + Φ`` is singular to :data:`TUSTIN_COND_LIMIT` (a pole at ``z = -1``).
     """
     delta = delta_problem(p)
-    dt = float(p.dt)
+    dt = p.sample_time()
     n = delta.A.shape[0]
     plus = np.eye(n) + 0.5 * dt * delta.A
     if n and np.linalg.cond(plus) > TUSTIN_COND_LIMIT:

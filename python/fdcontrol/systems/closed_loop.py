@@ -21,9 +21,11 @@ import scipy.signal
 from fdcontrol import _core
 from fdcontrol._statespace import save_mat, to_control
 from fdcontrol.errors import InputError, ShapeError, SingularMatrixError, TimebaseError
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.systems.interop import closed_loop_signals, closed_loop_system
+from fdcontrol.systems.plant_types import PlantMatrices
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
 #: (1e-12; defined once, in the Rust core, which applies the same rule).
@@ -54,7 +56,9 @@ class ClosedLoop:
     state_names: tuple[str, ...] = ()
     dt: float | None = None
 
-    def block(self, outputs: str, inputs: str) -> tuple[np.ndarray, ...]:
+    def block(
+        self, outputs: str, inputs: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C, D)`` of one block: ``outputs`` in ``{"z", "e", "ze"}``, ``inputs`` in
         ``{"d", "f", "df"}``; e.g. ``block("z", "d")`` is ``T_zd``, ``block("e", "df")`` is
         ``[T_ed T_ef]``."""
@@ -107,7 +111,7 @@ class LoopSignals:
     y_w: np.ndarray
 
 
-def loop_signals(plant, controller: ObserverController) -> LoopSignals:
+def loop_signals(plant: PlantMatrices, controller: Controller) -> LoopSignals:
     """Solve ``(I - D̂ D) u = Ĉ x̂ + D̂ (C x + Dd d + Df f)``, then ``y`` from (3).
 
     Raises
@@ -117,7 +121,7 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     SingularMatrixError
         ``I - D̂ D`` is singular, so the algebraic loop has no unique solution.
     """
-    _check_arguments(plant, controller)
+    check_loop_arguments(plant, controller)
     k = controller
     nu, ny, nf = plant.B.shape[1], plant.C.shape[0], plant.Bf.shape[1]
     for what, got, want in (("ny", k.ny, ny), ("nu", k.nu, nu), ("nr", k.nr, nf)):
@@ -136,14 +140,16 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     return LoopSignals(u_x=u_x, u_w=u_w, y_x=y_x, y_w=y_w)
 
 
-#: The matrices of eqs. (1)-(3) that the closed loop reads from its ``plant``.
-PLANT_MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
+#: What the closed loop reads from its ``plant``: the matrices of eqs. (1)-(3) and ``dt``
+#: (:class:`~fdcontrol.systems.plant_types.PlantMatrices`).
+PLANT_ATTRIBUTES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd", "dt")
 
 
-def _check_arguments(plant, controller) -> None:
-    """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``controller`` is
-    an :class:`ObserverController` (or, for the discrete loop, a :class:`DiscreteController`)."""
-    missing = [name for name in PLANT_MATRICES if not hasattr(plant, name)]
+def check_loop_arguments(plant: object, controller: object) -> None:
+    """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``dt`` and
+    ``controller`` is an :class:`ObserverController` (or, for the discrete loop, a
+    :class:`DiscreteController`)."""
+    missing = [name for name in PLANT_ATTRIBUTES if not hasattr(plant, name)]
     if missing:
         raise InputError(
             f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__} (no {missing[0]})"
@@ -155,12 +161,12 @@ def _check_arguments(plant, controller) -> None:
         )
 
 
-def _check_timebase(plant, controller) -> None:
+def _check_timebase(plant: PlantMatrices, controller: Controller) -> None:
     """:class:`TimebaseError` for a :class:`DiscreteController` on a continuous plant or one of
     another ``dt`` (the loop of :func:`closed_loop` is continuous or discrete throughout; the
     sampled-data loop of a continuous plant and a discrete controller is
     :mod:`fdcontrol.analysis.sampled_data`'s, which uses :func:`loop_signals` only)."""
-    dt, k_dt = getattr(plant, "dt", None), getattr(controller, "dt", None)
+    dt, k_dt = plant.dt, controller.dt
     if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
         raise TimebaseError(
             f"`controller` is sampled at dt = {k_dt!r} s but `plant` has dt = {dt!r} s "
@@ -169,7 +175,7 @@ def _check_timebase(plant, controller) -> None:
         )
 
 
-def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
+def closed_loop(plant: PlantMatrices, controller: Controller) -> ClosedLoop:
     """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
 
     The loop has the plant's ``dt`` (``None``: continuous). A discrete plant takes a
@@ -189,7 +195,7 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     >>> loop.A.shape, bool(np.max(loop.poles().real) < 0)
     ((4, 4), True)
     """
-    _check_arguments(plant, controller)
+    check_loop_arguments(plant, controller)
     _check_timebase(plant, controller)
     k = controller
     n, ny = plant.A.shape[0], plant.C.shape[0]

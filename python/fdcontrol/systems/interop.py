@@ -10,12 +10,14 @@ the ``(A, B, C, D)`` and names that :mod:`fdcontrol._statespace` exports. The cl
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from fdcontrol._arrays import select
 from fdcontrol._statespace import Signals, StateSpaceData, default_names, read_statespace
 from fdcontrol.errors import InputError, TimebaseError
+from fdcontrol.systems.plant_types import NamedPlant, PlantLabels, PlantMatrices
 
 #: Input groups of the plant, eq. (1): control, disturbance, fault.
 INPUT_GROUPS = ("u", "d", "f")
@@ -28,7 +30,7 @@ def plant_fields(
     inputs: Mapping[str, object],
     outputs: Mapping[str, object],
     name: str | None = None,
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """Keyword arguments of :class:`~fdcontrol.systems.plant.Plant` for ``system``.
 
     Parameters
@@ -148,7 +150,7 @@ def _matrices(data: StateSpaceData, cols, rows) -> dict[str, np.ndarray]:
 
 
 def _names(data: StateSpaceData, cols, rows) -> dict[str, object]:
-    if data.inputs is None:
+    if data.inputs is None or data.outputs is None:
         return {}
     pick = {
         "input_names": (data.inputs, cols["u"]),
@@ -170,17 +172,19 @@ def _ranges(*sizes: int) -> list[tuple[int, ...]]:
     return [tuple(range(starts[i], starts[i + 1])) for i in range(len(sizes))]
 
 
-def plant_system(plant) -> tuple[tuple[np.ndarray, ...], Signals]:
+def plant_system(plant: NamedPlant) -> tuple[tuple[np.ndarray, ...], Signals]:
     """``(A, [B Bd Bf], [C; Cz], [[D Dd Df]; [Dz Dzd 0]])`` of a plant and its names.
 
     Inputs ``[u; d; f]``, outputs ``[y; z]``, with the groups ``u, d, f`` and ``y, z``.
     """
     p = plant
+    nu, nd, nf = p.B.shape[1], p.Bd.shape[1], p.Bf.shape[1]
+    ny, nz = p.C.shape[0], p.Cz.shape[0]
     b = np.hstack([p.B, p.Bd, p.Bf])
     c = np.vstack([p.C, p.Cz])
-    d = np.block([[p.D, p.Dd, p.Df], [p.Dz, p.Dzd, np.zeros((p.nz, p.nf))]])
-    u, dist, f = _ranges(p.nu, p.nd, p.nf)
-    y, z = _ranges(p.ny, p.nz)
+    d = np.block([[p.D, p.Dd, p.Df], [p.Dz, p.Dzd, np.zeros((nz, nf))]])
+    u, dist, f = _ranges(nu, nd, nf)
+    y, z = _ranges(ny, nz)
     signals = Signals(
         inputs=p.input_names + p.disturbance_names + p.fault_names,
         outputs=p.output_names + p.regulated_names,
@@ -191,19 +195,22 @@ def plant_system(plant) -> tuple[tuple[np.ndarray, ...], Signals]:
     return (p.A, b, c, d), signals
 
 
-def closed_loop_signals(plant, n_controller: int) -> dict[str, tuple[str, ...]]:
+def closed_loop_signals(plant: PlantMatrices, n_controller: int) -> dict[str, tuple[str, ...]]:
     """Names of the closed loop (9) of ``plant``: inputs ``[d; f]``, outputs ``[z; e]`` with
     ``e_<fault> = r - f``, states ``[x; xhat]``; defaults ``d1.., f1.., z1.., x1..`` for a
-    plant without names."""
+    plant without names (one that is not :class:`~fdcontrol.systems.plant_types.PlantLabels`,
+    such as a :class:`~fdcontrol.synthesis.problem.Problem`)."""
     nd, nf, nz, n = plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0], plant.A.shape[0]
-    faults = getattr(plant, "fault_names", default_names("f", nf))
+    if isinstance(plant, PlantLabels):
+        states, disturbances = plant.state_names, plant.disturbance_names
+        faults, regulated = plant.fault_names, plant.regulated_names
+    else:
+        states, disturbances = default_names("x", n), default_names("d", nd)
+        faults, regulated = default_names("f", nf), default_names("z", nz)
     return {
-        "input_names": tuple(getattr(plant, "disturbance_names", default_names("d", nd)))
-        + tuple(faults),
-        "output_names": tuple(getattr(plant, "regulated_names", default_names("z", nz)))
-        + tuple(f"e_{name}" for name in faults),
-        "state_names": tuple(getattr(plant, "state_names", default_names("x", n)))
-        + default_names("xhat", n_controller),
+        "input_names": tuple(disturbances) + tuple(faults),
+        "output_names": tuple(regulated) + tuple(f"e_{name}" for name in faults),
+        "state_names": tuple(states) + default_names("xhat", n_controller),
     }
 
 

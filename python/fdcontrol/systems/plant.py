@@ -17,9 +17,10 @@ from a continuous plant (zero-order hold on ``u``, ``d`` and ``f``).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +29,12 @@ import scipy.signal
 from fdcontrol import _core
 from fdcontrol._arrays import as_matrix, select
 from fdcontrol.errors import InputError, ParameterError, ShapeError, TimebaseError
+
+if TYPE_CHECKING:
+    import control
+    from typing_extensions import Unpack
+
+    from fdcontrol.systems.plant_types import PlantFields
 
 #: Default relative rank tolerance of the PBH tests (see :meth:`Plant.unstabilizable_modes`).
 PBH_RANK_TOL = 1e-9
@@ -292,14 +299,16 @@ class Plant:
             f"ny={self.ny}, nz={self.nz}{sampled})"
         )
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Callable[[dict[str, Any]], Plant], tuple[dict[str, Any]]]:
         # rebuild through the constructor, so that copies and unpickled plants are validated
         # and their matrices read-only again
         return (_from_fields, (self._fields(),))
 
     # ------------------------------------------------------------------ derivation
-    def _fields(self) -> dict[str, object]:
-        fields: dict[str, object] = {key: getattr(self, key) for key in _MATRICES}
+    def _fields(self) -> dict[str, Any]:
+        """Every constructor argument by keyword (values of any type: the constructor
+        validates them)."""
+        fields: dict[str, Any] = {key: getattr(self, key) for key in _MATRICES}
         fields["name"] = self.name
         fields["dt"] = self.dt
         for signal in _SIGNALS:
@@ -307,7 +316,7 @@ class Plant:
             fields[f"{signal}_units"] = getattr(self, f"{signal}_units")
         return fields
 
-    def replace(self, **changes: object) -> Plant:
+    def replace(self, **changes: Unpack[PlantFields]) -> Plant:
         """Return a new plant with some matrices, names or units changed, validated again.
 
         Parameters
@@ -328,7 +337,7 @@ class Plant:
         if unknown:
             raise InputError(f"Plant.replace: unknown field(s) {unknown}; known: {list(fields)}")
         fields.update(changes)
-        return Plant(**fields)  # type: ignore[arg-type]
+        return Plant(**fields)
 
     def select_sensors(self, sensors: int | str | Iterable[int | str]) -> Plant:
         """Keep only some measurements: rows of ``C``, ``D``, ``Dd``, ``Df`` and their names.
@@ -351,7 +360,7 @@ class Plant:
             fields[key] = getattr(self, key)[rows, :]
         fields["output_names"] = tuple(self.output_names[i] for i in rows)
         fields["output_units"] = tuple(self.output_units[i] for i in rows)
-        return Plant(**fields)  # type: ignore[arg-type]
+        return Plant(**fields)
 
     def with_sensor_faults(
         self,
@@ -471,9 +480,9 @@ class Plant:
         """
         from fdcontrol.systems.interop import plant_fields
 
-        return cls(**plant_fields(sys, inputs, outputs, name))  # type: ignore[arg-type]
+        return cls(**plant_fields(sys, inputs, outputs, name))
 
-    def to_control(self):
+    def to_control(self) -> control.StateSpace:
         """The plant as a ``control.StateSpace``: inputs ``[u; d; f]``, outputs ``[y; z]``,
         named as the plant's signals (python-control, the ``control`` extra)."""
         from fdcontrol._statespace import to_control
@@ -524,7 +533,7 @@ class Plant:
                 f"plant {self.name!r} is already discrete (dt = {self.dt!r} s): discretize a "
                 "continuous-time plant"
             )
-        dt = _check_dt(dt)
+        dt = _check_sample_time(dt)
         inputs = np.hstack([self.B, self.Bd, self.Bf])
         phi, gamma = _core.discretize(self.A, inputs, dt, "zoh")
         nu, nd = self.nu, self.nd
@@ -608,8 +617,8 @@ class Plant:
 
 
 # ---------------------------------------------------------------------- helpers
-def _from_fields(fields: dict[str, object]) -> Plant:
-    return Plant(**fields)  # type: ignore[arg-type]
+def _from_fields(fields: dict[str, Any]) -> Plant:
+    return Plant(**fields)
 
 
 def _infer_dims(raw: dict[str, np.ndarray]) -> tuple[dict[str, int], dict[str, str]]:
@@ -661,10 +670,16 @@ def _labels(
 
 def _check_dt(dt: object) -> float | None:
     """``None``, or ``dt`` as a float when it is a finite number > 0 (seconds)."""
-    if dt is None:
-        return None
-    number = isinstance(dt, int | float | np.integer | np.floating) and not isinstance(dt, bool)
-    if not (number and np.isfinite(dt) and dt > 0):
+    return None if dt is None else _check_sample_time(dt)
+
+
+def _check_sample_time(dt: object) -> float:
+    """``dt`` as a float when it is a finite number > 0 (seconds), else a ParameterError."""
+    if (
+        isinstance(dt, bool)
+        or not isinstance(dt, int | float | np.integer | np.floating)
+        or not (np.isfinite(dt) and dt > 0)
+    ):
         raise ParameterError(f"`dt` = {dt!r} is invalid: the sample time must be finite and > 0 s")
     return float(dt)
 

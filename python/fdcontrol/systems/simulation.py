@@ -26,21 +26,10 @@ from fdcontrol import _core
 from fdcontrol._arrays import as_float_array, check_rows
 from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
 
-_PLANT_MATRICES = {
-    "a": "A",
-    "b": "B",
-    "bd": "Bd",
-    "bf": "Bf",
-    "c": "C",
-    "d": "D",
-    "dd": "Dd",
-    "df": "Df",
-    "cz": "Cz",
-    "dz": "Dz",
-    "dzd": "Dzd",
-}
 _METHODS = _core.METHODS
 
 
@@ -78,10 +67,23 @@ class OpenLoopSimulation:
     y: np.ndarray
 
 
-def _core_plant(plant: object) -> _core.Plant:
+def _core_plant(plant: Plant) -> _core.Plant:
     try:
         plant.require_continuous("simulation (it integrates the plant between samples)")
-        matrices = {key: getattr(plant, attr) for key, attr in _PLANT_MATRICES.items()}
+        p = plant
+        matrices = {
+            "a": p.A,
+            "b": p.B,
+            "bd": p.Bd,
+            "bf": p.Bf,
+            "c": p.C,
+            "d": p.D,
+            "dd": p.Dd,
+            "df": p.Df,
+            "cz": p.Cz,
+            "dz": p.Dz,
+            "dzd": p.Dzd,
+        }
     except AttributeError as exc:
         raise InputError(
             f"`plant` must be a fdcontrol.Plant (matrices A, B, Bd, Bf, C, D, Dd, Df, Cz, "
@@ -118,8 +120,8 @@ def _times(rows: int, dt: float) -> np.ndarray:
 
 
 def simulate(
-    plant,
-    controller: ObserverController | DiscreteController,
+    plant: Plant,
+    controller: Controller,
     d: npt.ArrayLike | None,
     f: npt.ArrayLike | None,
     dt: float,
@@ -200,14 +202,18 @@ def simulate(
     return Simulation(_times(x.shape[0], loop.dt), x, xhat, z, y, u, r)
 
 
-def runtime_loop(plant, controller, dt: float, method: str = "zoh") -> _core.ClosedLoop:
+def runtime_loop(
+    plant: Plant, controller: Controller, dt: float, method: str = "zoh"
+) -> _core.ClosedLoop:
     """The runtime's closed loop of ``plant`` and ``controller`` (arguments as for
     :func:`simulate`), both states zero; errors as :func:`simulate` raises them. Calls on it
     from several threads run one after another, each whole (docs/toolbox.md, Threads)."""
     return _runtime_loop(plant, controller, dt, method)[0]
 
 
-def _runtime_loop(plant, controller, dt, method) -> tuple[_core.ClosedLoop, _core.Plant]:
+def _runtime_loop(
+    plant: Plant, controller: Controller, dt: float, method: str
+) -> tuple[_core.ClosedLoop, _core.Plant]:
     method = _check_method(method)
     core_plant = _core_plant(plant)
     if isinstance(controller, DiscreteController):
@@ -242,7 +248,7 @@ def _runtime_loop(plant, controller, dt, method) -> tuple[_core.ClosedLoop, _cor
 
 
 def simulate_open_loop(
-    plant,
+    plant: Plant,
     d: npt.ArrayLike | None,
     u: npt.ArrayLike | None,
     f: npt.ArrayLike | None,

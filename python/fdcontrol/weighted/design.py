@@ -32,7 +32,7 @@ from fdcontrol.analysis.certify import CERTIFY_RTOL
 from fdcontrol.analysis.discrete_norms import dhinf_peak
 from fdcontrol.analysis.norms import hinf_peak
 from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.observer import ObserverController, continuous
 from fdcontrol.synthesis import riccati
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.synthesis.transforms import Chain, LoopShift, Tustin

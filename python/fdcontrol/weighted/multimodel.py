@@ -54,7 +54,7 @@ import numpy as np
 from fdcontrol.analysis.norms import freqresp
 from fdcontrol.errors import FdcontrolError, InputError, ParameterError, SynthesisError
 from fdcontrol.runtime.controller import io_controller
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.observer import ObserverController, continuous
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.weighted.design import (
     WeightedCertificate,
@@ -119,7 +119,8 @@ def observer_controller(km: KMatrices, nu: int) -> ObserverController:
     """:class:`KMatrices` as eq. (4) with zero free gains (the first ``nu`` outputs are u)."""
     io = io_controller(a=km.A, b_y=km.B, c=km.C[:nu], d=km.D[:nu], c_r=km.C[nu:], d_ry=km.D[nu:])
     nk, nf = km.A.shape[0], km.C.shape[0] - nu
-    return with_free_gains(io, np.zeros((nk, nu)), np.zeros((nf, nu)))
+    gains = with_free_gains(io, np.zeros((nk, nu)), np.zeros((nf, nu)))
+    return continuous(gains, "a multi-model design")
 
 
 @dataclass(frozen=True)
@@ -383,9 +384,12 @@ def _step(vertices, augs, it: _Iterate, grids, scales, cap: float, nu: int) -> t
         raise StopIteration
     candidate, certs = _trial(vertices, it, delta, scales, nu)
     new = _worst(certs) if certs is not None else np.inf
-    ok = new <= worst - ACCEPT_RATIO * predicted
-    ok = ok and certs[0].gamma_verified <= cap * (1 + 1e-9)
-    if ok:
+    ok = (
+        certs is not None
+        and new <= worst - ACCEPT_RATIO * predicted
+        and certs[0].gamma_verified <= cap * (1 + 1e-9)
+    )
+    if ok and certs is not None:
         if worst - new >= 0.5 * predicted:
             it.rho *= 2.0
         it.km, it.certs = candidate, certs

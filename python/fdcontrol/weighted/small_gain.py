@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fdcontrol.errors import InputError, SynthesisError
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.observer import ObserverController, continuous
 from fdcontrol.synthesis import riccati
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.synthesis.problem import Problem
@@ -142,15 +142,22 @@ def _with_matrix(like: AugmentedPlant, m: np.ndarray) -> AugmentedPlant:
     n, m1, m2 = like.A.shape[0], like.B1.shape[1], like.B2.shape[1]
     p1 = like.C1.shape[0]
     r, c = (0, n, n + p1, m.shape[0]), (0, n, n + m1, n + m1 + m2)
-    parts = {
-        name: m[r[a] : r[a + 1], c[b] : c[b + 1]]
-        for name, (a, b) in zip(
-            _BLOCKS,
-            [(0, 0), (0, 1), (0, 2), (1, 0), (2, 0), (1, 1), (1, 2), (2, 1), (2, 2)],
-            strict=True,
-        )
-    }
-    return dataclasses.replace(like, **parts)
+
+    def block(i: int, j: int) -> np.ndarray:
+        return m[r[i] : r[i + 1], c[j] : c[j + 1]]
+
+    return dataclasses.replace(
+        like,
+        A=block(0, 0),
+        B1=block(0, 1),
+        B2=block(0, 2),
+        C1=block(1, 0),
+        C2=block(2, 0),
+        D11=block(1, 1),
+        D12=block(1, 2),
+        D21=block(2, 1),
+        D22=block(2, 2),
+    )
 
 
 def scaled_problem(seg: Segment, gamma: float, alpha: float) -> Problem:
@@ -257,7 +264,8 @@ def synthesize_small_gain(
     level = riccati.level_test(norm.plant, target)
     io = riccati.to_io_controller(riccati.central_controller(norm.plant, level), norm, nu)
     shifted = LoopShift.of(seg.centre).back(io)
-    controller = with_free_gains(shifted, np.zeros((io.n, nu)), np.zeros((seg.centre.nf, nu)))
+    gains = with_free_gains(shifted, np.zeros((io.n, nu)), np.zeros((seg.centre.nf, nu)))
+    controller = continuous(gains, "a small-gain design")
     certificates = tuple(certify_weighted(v.augmented, controller) for v in vertices)
     if require_certified and not all(c.within(target) for c in certificates):
         worst = max(c.gamma_verified for c in certificates)

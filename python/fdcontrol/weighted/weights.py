@@ -414,7 +414,10 @@ def makeweight(
             "rad/s of s = 0 (an integrator, not a stable weight): bring the gains closer "
             "together or the magnitude away from a shelf"
         )
-    factor = Weight([[-a]], [[a]], [[g - h]], [[h]], name)  # (h s + a g)/(s + a)
+    # (h s + a g)/(s + a)
+    factor = Weight(
+        np.array([[-a]]), np.array([[a]]), np.array([[g - h]]), np.array([[h]]), name
+    )
     return series([factor] * int(order), name)
 
 
@@ -426,7 +429,7 @@ def first_order(dc: float, corner: float, hf: float = 0.0, *, name: str = "W") -
     g, w = _positive("dc", dc), _positive("corner", corner)
     h = 0.0 if hf == 0 else _positive("hf", hf)
     _shelves("first_order", name, g, h)
-    return Weight([[-w]], [[w]], [[g - h]], [[h]], name)
+    return Weight(np.array([[-w]]), np.array([[w]]), np.array([[g - h]]), np.array([[h]]), name)
 
 
 def second_order(
