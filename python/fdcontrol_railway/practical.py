@@ -34,7 +34,12 @@ from fdcontrol.errors import ShapeError
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.systems.closed_loop import closed_loop, loop_signals
 from fdcontrol.systems.plant import Plant
-from fdcontrol.systems.simulation import simulate, simulate_open_loop
+from fdcontrol.systems.simulation import (
+    OpenLoopSimulation,
+    Simulation,
+    simulate,
+    simulate_open_loop,
+)
 from fdcontrol_railway import track
 from fdcontrol_railway.report import Section
 
@@ -88,12 +93,12 @@ def with_sensor_noise(
     ``density / sqrt(reference_density)`` on that sensor: driven by white noise of density
     ``reference_density`` (``unit``²/Hz; default 1, the unit-density channels of
     :func:`rms_values` and :func:`scenario_run`) the sensor reads noise of its density."""
-    densities = np.asarray(densities, dtype=float)
-    if densities.shape != (plant.ny,):
+    values = np.asarray(densities, dtype=float)
+    if values.shape != (plant.ny,):
         raise ShapeError(
-            f"`densities` has shape {densities.shape}: expected ({plant.ny},), one per sensor"
+            f"`densities` has shape {values.shape}: expected ({plant.ny},), one per sensor"
         )
-    weights = densities / math.sqrt(reference_density)
+    weights = values / math.sqrt(reference_density)
     rows = np.flatnonzero(weights > 0)
     if rows.size == 0:
         return plant
@@ -159,7 +164,7 @@ def rms_values(
     return np.sqrt(total)
 
 
-def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.ndarray]:
+def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.ndarray] | None:
     """One sampled-data run of the scenario on ``plant`` (with its noise columns, see
     :func:`with_sensor_noise`): ``t`` (s), ``z`` (m/s²), ``u`` (N), ``stroke`` (m); ``None``
     when the sampled-data loop at ``scenario.dt`` is unstable."""
@@ -174,11 +179,13 @@ def scenario_run(plant: Plant, controller, scenario: Scenario) -> dict[str, np.n
     d = np.hstack([d, sigma * rng.standard_normal((n, plant.nd - 2))])
     f = np.zeros((n, plant.nf))
     if controller is None:
-        run = simulate_open_loop(plant, d, np.zeros((n, plant.nu)), f, scenario.dt)
+        run: Simulation | OpenLoopSimulation = simulate_open_loop(
+            plant, d, np.zeros((n, plant.nu)), f, scenario.dt
+        )
         u = np.zeros((n, plant.nu))
     else:
-        run = simulate(plant, controller, d, f, scenario.dt)
-        u = run.u
+        closed = simulate(plant, controller, d, f, scenario.dt)
+        run, u = closed, closed.u
     return {"t": run.t, "z": run.z, "u": u, "stroke": run.x[:, list(STROKE_STATES)]}
 
 

@@ -17,9 +17,11 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from fdcontrol.errors import TimebaseError
 from fdcontrol.synthesis.design import Design
 from fdcontrol.synthesis.options import SynthesisOptions
 from fdcontrol.synthesis.synthesize import synthesize
@@ -35,7 +37,7 @@ RUNTIME_RATE_HZ = 1000.0
 #: Options of the runtime designs: the paper's LMI (12) through cvxpy/Clarabel with 1 %
 #: back-off (:data:`~fdcontrol_railway.readings.LMI_OPTIONS`), the pole region ``ALPHA``,
 #: ``RHO``, a stable observer on measured data (Lemma 3.2) and the feasibility solve.
-RUNTIME_OPTIONS = {
+RUNTIME_OPTIONS: dict[str, Any] = {
     "alpha": ALPHA,
     "rho": RHO,
     "b_u": "stabilizing",
@@ -149,6 +151,8 @@ def _options_text(options: dict) -> str:
 def rate_design_section(design: Design, seconds: float) -> RateDesignSection:
     """The section of a design for a rate (``design.dt`` set) made in ``seconds``."""
     cert, controller, dt = design.certificate, design.controller, design.dt
+    if dt is None:
+        raise TimebaseError("a design for a rate is made in discrete time (design.dt set)")
     radius = float(np.max(np.abs(cert.poles)))
     return RateDesignSection(
         rate_hz=1.0 / dt,

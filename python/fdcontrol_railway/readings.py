@@ -18,6 +18,7 @@ import itertools
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -98,11 +99,24 @@ class GammaRow:
         """JSON-ready dictionary."""
         return asdict(self)
 
+    def number(self, name: str) -> float:
+        """``gamma_min``, ``gamma`` or ``gamma_verified`` of a row that has it (a certified
+        one); ``ValueError`` naming it otherwise."""
+        values = {
+            "gamma_min": self.gamma_min,
+            "gamma": self.gamma,
+            "gamma_verified": self.gamma_verified,
+        }
+        value = values[name]
+        if value is None:
+            raise ValueError(f"reading {self.reading!r} has no {name}")
+        return value
+
 
 #: How the readings are designed: Lemma 3.1's LMI (12) (the paper's method, not the default
 #: Riccati paths), by the reference cvxpy formulation with the 1 % back-off that the numbers
 #: in ``docs/reproduction.md`` were made with.
-LMI_OPTIONS = {"method": "lmi", "backend": "cvxpy", "backoff": 0.01}
+LMI_OPTIONS: dict[str, Any] = {"method": "lmi", "backend": "cvxpy", "backoff": 0.01}
 
 
 def gamma_row(reading: Reading, *, solver: str = "CLARABEL", **options) -> GammaRow:

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from fdcontrol_railway.readings import GammaRow, markdown_table
 
@@ -63,6 +63,13 @@ class Section:
     def as_dict(self) -> dict:
         """JSON-ready dictionary of the non-internal fields, in declaration order."""
         return _fields_dict(self)
+
+
+class MarkdownSection(Protocol):
+    """A section of a study module that writes its own part of ``REPORT.md``."""
+
+    def as_dict(self) -> dict: ...
+    def markdown(self) -> list[str]: ...
 
 
 @dataclass
@@ -356,7 +363,7 @@ class ReportSections:
     gamma: GammaSection | None = None
     design: DesignSection | None = None
     #: The controller that runs (:class:`fdcontrol_railway.rate_design.RateDesignSection`).
-    rate_design: Section | None = None
+    rate_design: MarkdownSection | None = None
     simulation: SimulationSection | None = None
     ride: RideSection | None = None
     detection: DetectionSection | None = None
@@ -370,7 +377,7 @@ class ReportSections:
     plots: Any = None
     evaluation: Any = None
     #: The sample-rate table (:class:`fdcontrol_railway.studies.rates.RatesSection`).
-    rates: Section | None = None
+    rates: MarkdownSection | None = None
     steps: list[Step] = field(default_factory=list)
     status: RunStatus = field(default_factory=RunStatus)
 
@@ -399,7 +406,7 @@ def _g(value, digits: int = 4) -> str:
 
 def _literal_sentence(literal: GammaRow, paper: float) -> str:
     """Whether the literal reading reproduces the paper's γ0."""
-    if literal.certified and abs(literal.gamma_min - paper) > 0.01 * paper:
+    if literal.certified and abs(literal.number("gamma_min") - paper) > 0.01 * paper:
         return (
             f"**Not reproduced.** On the matrices exactly as printed, LMI (12) has minimum "
             f"γ ≈ {_g(literal.gamma_min)}, and the reconstructed controller's independently "
@@ -418,13 +425,14 @@ def _spread_paragraph(certified: list[GammaRow], plant: PlantsSection) -> list[s
     """How far the certified γ spreads over the readings, and why."""
     if len(certified) <= 1:
         return []
-    low = min(certified, key=lambda r: r.gamma_verified)
-    high = max(certified, key=lambda r: r.gamma_verified)
+    low = min(certified, key=lambda r: r.number("gamma_verified"))
+    high = max(certified, key=lambda r: r.number("gamma_verified"))
+    factor = high.number("gamma_verified") / low.number("gamma_verified")
     return [
         "",
         f"Across the readings below the certified γ ranges from {_g(low.gamma_verified)} "
         f"({low.reading}) to {_g(high.gamma_verified)} ({high.reading}), a factor "
-        f"{high.gamma_verified / low.gamma_verified:.3g}. The problem is singular: "
+        f"{factor:.3g}. The problem is singular: "
         f"D_21 = [D_d D_f] has rank {plant.rank_d21} for {plant.ny} sensors (no "
         f"measurement noise on the others), and z = [{', '.join(plant.regulated_names)}] "
         "has no control-effort or deflection channel, so γ0 hinges on details below the "
@@ -436,16 +444,19 @@ def _spread_paragraph(certified: list[GammaRow], plant: PlantsSection) -> list[s
 def _loop_shift_paragraph(certified: list[GammaRow]) -> list[str]:
     """The loop-shift rows against their 'D = 0 in y' twins, when they agree."""
     by_label = {r.reading: r for r in certified}
-    pairs = [
+    twins = [
         (r, by_label.get(r.reading.replace("D kept (loop shift)", "D = 0 in y")))
         for r in certified
         if "D kept" in r.reading
     ]
-    pairs = [(a, b) for a, b in pairs if b is not None]
+    pairs = [(a, b) for a, b in twins if b is not None]
     if not pairs:
         return []
     same_min = all(a.gamma_min == b.gamma_min for a, b in pairs)
-    worst = max(abs(a.gamma_verified - b.gamma_verified) / a.gamma_verified for a, b in pairs)
+    worst = max(
+        abs(a.number("gamma_verified") - b.number("gamma_verified")) / a.number("gamma_verified")
+        for a, b in pairs
+    )
     if not (same_min and worst < 1e-6):
         return []
     return [
@@ -462,7 +473,7 @@ def _below_minimum_paragraph(certified: list[GammaRow]) -> list[str]:
     below = [
         r
         for r in certified
-        if r.gamma_min is not None and r.gamma_verified < r.gamma_min * (1 - 1e-3)
+        if r.gamma_min is not None and r.number("gamma_verified") < r.gamma_min * (1 - 1e-3)
     ]
     if not below:
         return []
@@ -487,7 +498,9 @@ def _gamma_discussion(rows: list[GammaRow], paper: float, plant: PlantsSection) 
 
 
 def _backoff(rows: list[GammaRow]) -> str:
-    ratios = {round(r.gamma / r.gamma_min - 1, 6) for r in rows if r.certified and r.gamma_min}
+    ratios = {
+        round(r.number("gamma") / r.gamma_min - 1, 6) for r in rows if r.certified and r.gamma_min
+    }
     return ", ".join(f"{100 * x:g} %" for x in sorted(ratios)) or "no"
 
 
@@ -743,15 +756,31 @@ def _timings_and_files(steps: list[Step], files: dict[str, Path]) -> list[str]:
     ]
 
 
+_S = TypeVar("_S")
+
+
+def _computed(section: _S | None, name: str) -> _S:
+    """A section that a complete run has computed: ``ValueError`` naming it otherwise."""
+    if section is None:
+        raise ValueError(f"REPORT.md is written for a complete run; section {name!r} is missing")
+    return section
+
+
 def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -> Path:
     """Write ``REPORT.md`` of a complete run (every section computed) and return its path."""
+    gamma = _computed(report.gamma, "gamma")
+    simulation = _computed(report.simulation, "simulation")
     lines = [
         *_header(report),
-        *_gamma_markdown(report.gamma, report.plants),
-        *_design_markdown(report.gamma.literal, report.design),
+        *_gamma_markdown(gamma, _computed(report.plants, "plants")),
+        *_design_markdown(gamma.literal, _computed(report.design, "design")),
         *(report.rate_design.markdown() if report.rate_design is not None else []),
-        *_simulation_markdown(report.simulation, report.ride),
-        *_residuals_markdown(report.tracking, report.detection, report.simulation),
+        *_simulation_markdown(simulation, _computed(report.ride, "ride")),
+        *_residuals_markdown(
+            _computed(report.tracking, "tracking"),
+            _computed(report.detection, "detection"),
+            simulation,
+        ),
         *_replay_markdown(report.replay, files),
         *(report.weighted.markdown() if report.weighted is not None else []),
         *(report.track_delay.markdown() if report.track_delay is not None else []),

@@ -668,6 +668,9 @@ def replay_step(
     table = np.genfromtxt(output, delimiter=",", names=True, deletechars="")
     nu, nr = faulty.u.shape[1], faulty.r.shape[1]
     names = table.dtype.names
+    if names is None:
+        message = f"Replay output {output} has no header row"
+        return ReplaySection(ran=True, ok=False, command=command, summary=message)
     u = np.column_stack([table[n] for n in names[1 : 1 + nu]])
     r = np.column_stack([table[n] for n in names[1 + nu : 1 + nu + nr]])
     replay_rows = np.nonzero(table["alarm"] > 0)[0].tolist()

@@ -223,7 +223,8 @@ def sensor_rows(
     base = vehicle_plant(params)
     ls = (VehicleParams() if params is None else params).semi_spacing
     rows = [_row(base, s, ls) for s in sensors]
-    return tuple(np.array([r[k] for r in rows]).reshape(len(rows), -1) for k in range(3))
+    c, d, dd = (np.array([r[k] for r in rows]).reshape(len(rows), -1) for k in range(3))
+    return c, d, dd
 
 
 def _row(base: Plant, s: CandidateSensor, ls: float) -> tuple[np.ndarray, ...]:

@@ -119,6 +119,7 @@ def railway_weighted_plant(
     rear's delay as a Padé model (``delay_order`` states; default the order
     :func:`track_delay_weight` chooses)."""
     density = track.velocity_density(speed, track.TRACK_ROUGHNESS)
+    track_weight: Weight | float
     if delay:
         track_weight = track_delay_weight(plant, speed, delay_order)
     else:

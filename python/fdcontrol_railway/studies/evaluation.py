@@ -19,6 +19,7 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +35,8 @@ from fdcontrol.detection.calibration import (
 )
 from fdcontrol.errors import ParameterError, ShapeError
 from fdcontrol.runtime import Cusum, DiscreteController
+from fdcontrol.runtime.controller import Controller
+from fdcontrol.systems.plant import Plant
 from fdcontrol_railway import track
 
 logger = logging.getLogger(__name__)
@@ -106,8 +109,8 @@ class Detection:
 class Setup:
     """The loop evaluated and how its runs are made."""
 
-    plant: object
-    controller: object
+    plant: Plant
+    controller: Controller
     dt: float = 1e-3
     duration: float = 10.0
     warmup: float = 1.0
@@ -157,7 +160,7 @@ def detect(setup: Setup, cal: ThresholdCalibration, case: FaultCase, residuals) 
     delays, missed, first = [], 0, [0] * len(cal.h)
     for r in residuals:
         delay, channel = _delay(first_alarms(r, cal), onset_sample, setup.dt)
-        if delay is None:
+        if delay is None or channel is None:
             missed += 1
         else:
             delays.append(delay)
@@ -419,7 +422,7 @@ def evaluate(
     )
     faulty = faulty_residuals(setup, ref, range(base + 600_000, base + 600_000 + p.curve_runs))
     curve = operating_curve(setup, cal, ref, fault_free, faulty, CURVE_FACTORS)
-    result = {
+    result: dict[str, Any] = {
         "dt": setup.dt,
         "duration": setup.duration,
         "warmup": setup.warmup,

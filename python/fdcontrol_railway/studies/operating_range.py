@@ -165,7 +165,12 @@ def evaluate_grid(controller: ObserverController, scheduler: object = "serial") 
     failed = [r for r in results if not r.ok]
     if failed:
         raise SynthesisError(f"grid point {failed[0].label} failed: {failed[0].error}")
-    return [GridPoint(**r.value) for r in results]
+    points = []
+    for r in results:
+        if not isinstance(r.value, dict):
+            raise SynthesisError(f"grid point {r.label} returned no summary: {r.value!r}")
+        points.append(GridPoint(**r.value))
+    return points
 
 
 def design_range(

@@ -31,6 +31,7 @@ import numpy as np
 from fdcontrol.analysis.certify import certify
 from fdcontrol.analysis.sampled_data import sampled_data_norm
 from fdcontrol.errors import FdcontrolError
+from fdcontrol.runtime.observer import continuous
 from fdcontrol.synthesis.design import Design
 from fdcontrol.systems import faults
 from fdcontrol.systems.simulation import simulate, time_rms
@@ -115,8 +116,8 @@ def _g(value, digits: int = 4) -> str:
 def _markdown_row(r: RateRow) -> str:
     if r.error is not None:
         return f"| {r.rate_hz:g} Hz | {r.controller} | failed: {r.error} |||||||"
-    accel = ", ".join(_g(v, 3) for v in r.rms_body_acceleration)
-    resid = ", ".join(_g(v, 3) for v in r.rms_residual_error)
+    accel = ", ".join(_g(v, 3) for v in r.rms_body_acceleration or [])
+    resid = ", ".join(_g(v, 3) for v in r.rms_residual_error or [])
     return (
         f"| {r.rate_hz:g} Hz | {r.controller} | {_g(r.gamma_discrete)} | "
         f"{_g(r.sampled_data_norm)} | {_g(r.spectral_radius, 7)} | {accel} | {resid} | "
@@ -159,7 +160,7 @@ def evaluate(
 
 def zoh_row(plant, runtime_design: Design, dt: float, scenario) -> RateRow:
     """The continuous ``runtime_design`` through ZOH at ``dt``, certified per sample."""
-    zoh = runtime_design.controller.discretize(dt)
+    zoh = continuous(runtime_design.controller, "the ZOH row").discretize(dt)
     gamma = certify(plant.discretize(dt), zoh).gamma_verified
     return evaluate(
         plant, zoh, "continuous + ZOH", dt, scenario, runtime_design.fastest_mode, gamma

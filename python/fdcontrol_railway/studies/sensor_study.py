@@ -33,6 +33,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -160,7 +161,7 @@ def subsets_of(config: StudyConfig) -> list[tuple[str, ...]]:
 
 
 def _hypotheses(subset: Sequence[str], config: StudyConfig) -> list[tuple[str, tuple]]:
-    out = []
+    out: list[tuple[str, tuple]] = []
     if "deflection" in config.hypotheses:
         out.append(("deflection", PAPER_FAULTS))
     if "each" in config.hypotheses:
@@ -333,6 +334,13 @@ class StudyRow:
         if self.result is None:
             return "cannot work"
         return "designed" if self.result.ok else "failed"
+
+    def design(self) -> dict[str, Any]:
+        """The design summary (:func:`design_task`'s dict) of a ``"designed"`` row."""
+        r = self.result
+        if r is None or not r.ok or not isinstance(r.value, dict):
+            raise ValueError(f"row {self.planned.label} has no design: {self.status}")
+        return r.value
 
     def record(self) -> dict:
         """The row as JSON: label, status, structure, design summary or error."""

@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from fdcontrol_railway.figures import _pyplot, write_figure
 from fdcontrol_railway.sensors import PAPER_SENSORS
@@ -59,7 +60,7 @@ def scores(rows: Sequence[StudyRow]) -> list[SubsetScore]:
     for (sensors, family), members in groups.items():
         if any(r.status != "designed" for r in members):
             continue
-        d = [r.result.value for r in members]
+        d = [r.design() for r in members]
         out.append(
             SubsetScore(
                 sensors,
@@ -96,7 +97,7 @@ def cheapest(items: Sequence[SubsetScore], control: float, diagnosis: float) -> 
 
 def answer(rows: Sequence[StudyRow]) -> list[dict]:
     """Per family and level (:data:`LEVEL_FACTORS` times the paper set's): cheapest sets."""
-    found = []
+    found: list[dict[str, Any]] = []
     all_scores = scores(rows)
     for family in FAMILIES:
         items = [s for s in all_scores if s.family == family]
@@ -213,7 +214,7 @@ def _answer_lines(doc: dict) -> list[str]:
 def markdown(doc: dict) -> str:
     """``study.md``: the answer, the Pareto fronts and the whole table."""
     c = doc["config"]
-    counts = {}
+    counts: dict[str, int] = {}
     for r in doc["rows"]:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     lines = [
