@@ -87,7 +87,7 @@ class Controller:
         """The eight matrices of eq. (4) by name, in the order ``a, b_u, ..., d_ry``."""
         raise NotImplementedError
 
-    def with_matrices(self, **changes: np.ndarray) -> Controller:
+    def with_matrices(self, **changes: npt.ArrayLike) -> Controller:
         """A controller in the same time domain with some matrices replaced (validated)."""
         return controller({**self.matrices(), **changes}, self.dt)
 

@@ -248,10 +248,10 @@ class GoalOnPlant:
         grid peak) and the cuts within reach of ``level`` (the value that matters: the
         bound of a hard goal, the current objective of an objective)."""
         if isinstance(self.goal, ControllerPoles):
-            return self._controller_poles(k)
+            return self._controller_poles(k, self.goal)
         loop = loops.close(self.map, k)
         if isinstance(self.goal, Poles):
-            return self._poles(loop)
+            return self._poles(loop, self.goal)
         if not _stable(loop.A, self.dt):
             return float("inf"), []
         if isinstance(self.goal, Variance):
@@ -264,7 +264,7 @@ class GoalOnPlant:
         sig = np.linalg.svd(loops.response(loop, grid, self.dt), compute_uv=False)[:, 0]
         padded = np.concatenate([[-np.inf], sig, [-np.inf]])
         local = np.flatnonzero((sig >= padded[:-2]) & (sig >= padded[2:]))
-        peaks = [refine_peak(loop, grid, i, self.dt) for i in local]
+        peaks = [refine_peak(loop, grid, int(i), self.dt) for i in local]
         value = max((s for _, s in peaks), default=float(sig.max()))
         threshold = (1 - ACTIVE_FRACTION) * max(level, value) if np.isfinite(level) else value
         cuts = []
@@ -274,20 +274,20 @@ class GoalOnPlant:
                 cuts.append(Cut(sv, loops.pullback(loop, g), w))
         return value, cuts
 
-    def _pole_terms(self, lam: np.ndarray) -> tuple[list[list[float]], list[list]]:
+    def _pole_terms(self, lam: np.ndarray, goal: Poles) -> tuple[list[list[float]], list[list]]:
         """Per pole, the normalised margins of a :class:`Poles` goal and their derivatives
         (:func:`pole_margins`)."""
         values: list[list[float]] = []
         derivs: list[list] = []
         for z in lam:
-            terms = pole_margins(complex(z), self.goal, self.dt)
+            terms = pole_margins(complex(z), goal, self.dt)
             values.append([c for c, _, _ in terms])
             derivs.append([(a, b) for _, a, b in terms])
         return values, derivs
 
-    def _poles(self, loop: loops.Loop) -> tuple[float, list[Cut]]:
+    def _poles(self, loop: loops.Loop, goal: Poles) -> tuple[float, list[Cut]]:
         lam, x, y = loops.eigenvalue_gradients(loop.A)
-        values, derivs = self._pole_terms(lam)
+        values, derivs = self._pole_terms(lam, goal)
         worst = max((max(cs) for cs in values), default=-np.inf)
         cuts = []
         for i, (cs, ds) in enumerate(zip(values, derivs, strict=True)):
@@ -299,8 +299,9 @@ class GoalOnPlant:
                     cuts.append(Cut(float(c), slope, lam[i]))
         return float(worst), cuts
 
-    def _controller_poles(self, k: loops.ControllerMatrices) -> tuple[float, list[Cut]]:
-        goal = self.goal
+    def _controller_poles(
+        self, k: loops.ControllerMatrices, goal: ControllerPoles
+    ) -> tuple[float, list[Cut]]:
         if k.n == 0:
             return -np.inf, []
         lam, x, y = loops.eigenvalue_gradients(k.A)
@@ -311,7 +312,7 @@ class GoalOnPlant:
                 scale = max(abs(goal.max_real), 1.0)
                 c, a, b = (z.real - goal.max_real) / scale, 1.0 / scale, 0.0
             else:
-                c = abs(z) - goal.max_radius
+                c = abs(z) - _max_radius(goal)
                 a, b = _abs_derivative(z)
             values.append(c)
             if c >= -POLE_ACTIVE:
@@ -340,14 +341,14 @@ class GoalOnPlant:
                 value = float(np.max(lam.real)) if lam.size else -np.inf
                 return Certified(value, goal.max_real, bool(value < goal.max_real))
             value = float(np.max(np.abs(lam))) if lam.size else 0.0
-            return Certified(value, goal.max_radius, bool(value < goal.max_radius))
+            return Certified(value, goal.max_radius, bool(value < _max_radius(goal)))
         try:
             loop = loops.close(self.map, k)
         except FdcontrolError:
             return Certified(float("inf"), goal.bound, False)
         if isinstance(goal, Poles):
             lam = np.linalg.eigvals(loop.A)
-            values, _ = self._pole_terms(lam)
+            values, _ = self._pole_terms(lam, goal)
             worst = max(max(cs) for cs in values) if values else -np.inf
             return Certified(float(worst), 0.0, bool(worst <= 0))
         if not _stable(loop.A, self.dt):
@@ -363,6 +364,13 @@ class GoalOnPlant:
             value, where = float(peak.norm), float(peak.frequency)
         ok = goal.bound is None or value <= goal.bound * (1 + 1e-9)
         return Certified(value, goal.bound, bool(ok and np.isfinite(value)), where)
+
+
+def _max_radius(goal: ControllerPoles) -> float:
+    """The bound ``|z| <= max_radius`` of a goal without ``max_real`` (one of the two is set)."""
+    if goal.max_radius is None:
+        raise InputError(f"{goal.label} has neither max_real nor max_radius")
+    return goal.max_radius
 
 
 def pole_margins(z: complex, goal: Poles, dt: float | None) -> list[tuple[float, float, float]]:

@@ -91,6 +91,7 @@ def _is_plant(value) -> bool:
 
 def as_design_plant(plant, dt: float | None, theta: float | None, index: int) -> DesignPlant:
     """One plant as a :class:`DesignPlant` (module docstring)."""
+    problem: Problem
     if isinstance(plant, WeightedPlant):
         problem, names = plant.augmented, SignalNames.of_weighted(plant)
     elif isinstance(plant, Problem):
@@ -116,7 +117,7 @@ def _in_time_domain(problem: Problem, dt: float | None, index: int) -> Problem:
         raise ParameterError(f"`dt` = {dt!r} is invalid: need a finite number > 0 (s)")
     if problem.form == "continuous":
         return problem.discretize(float(dt))
-    if problem.form != "discrete" or abs(problem.dt - dt) > 1e-12 * dt:
+    if problem.form != "discrete" or abs(problem.sample_time() - dt) > 1e-12 * dt:
         raise InputError(
             f"plant {index} is {problem.form} at dt = {problem.dt} s, not at the design's {dt} s"
         )

@@ -33,8 +33,10 @@ import numpy as np
 
 from fdcontrol.errors import FdcontrolError, InputError, ParameterError, SynthesisError
 from fdcontrol.runtime.controller import Controller, io_controller
+from fdcontrol.runtime.observer import continuous
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol.systems.plant import Plant
 from fdcontrol.tuning.evaluate import Certified, Cut, GoalOnPlant
 from fdcontrol.tuning.goals import Goal, Poles, is_objective
 from fdcontrol.tuning.loops import ControllerMatrices
@@ -252,11 +254,11 @@ def tune(
             new_merit is not None
             and predicted > 0
             and new_merit.total <= merit.total - ACCEPT_RATIO * predicted
+            # once every hard goal holds, a step must keep them: no trading a small violation
+            # for a better objective (the merit's penalty is exact only in the limit)
+            and (merit.violation > 0 or new_merit.violation == 0)
         )
-        # once every hard goal holds, a step must keep them: no trading a small violation
-        # for a better objective (the merit's penalty is exact only in the limit)
-        ok = ok and (merit.violation > 0 or new_merit.violation == 0)
-        if ok:
+        if ok and new_merit is not None and new_models is not None:
             if merit.total - new_merit.total >= 0.5 * predicted:
                 radius = min(2.0 * radius, MAX_RADIUS)
             x, merit, models = trial, new_merit, new_models
@@ -306,11 +308,14 @@ def _default_starts(first: DesignPlant, dt: float | None) -> list[Controller]:
         return [k if dt is None else k.discretize(float(dt))]
     if isinstance(source, Problem):
         raise InputError("a Problem given as a plant needs a `start` controller")
-    continuous = getattr(source, "dt", None) is None
-    plant = source if dt is None or not continuous else source.discretize(float(dt))
+    if not isinstance(source, Plant):
+        raise InputError(f"a {type(source).__name__} given as a plant needs a `start` controller")
+    is_continuous = source.dt is None
+    plant = source if dt is None or not is_continuous else source.discretize(float(dt))
     starts = [synthesize(plant).controller]
-    if dt is not None and continuous:
-        starts.append(synthesize(source).controller.discretize(float(dt)))
+    if dt is not None and is_continuous:
+        held = continuous(synthesize(source).controller, "the held start").discretize(float(dt))
+        starts.append(held)
     return starts
 
 
@@ -318,8 +323,9 @@ def _starts(plants: list[DesignPlant], start, dt, order, family) -> list[Control
     """The start controllers' matrices (from ``y`` to ``[u; r]``): ``start`` (one or a
     sequence) or :func:`_default_starts`."""
     thetas = [p.theta for p in plants]
+    starts: list[Controller | ScheduledController]
     if start is None:
-        starts = _default_starts(plants[0], dt)
+        starts = list(_default_starts(plants[0], dt))
     elif isinstance(start, Controller | ScheduledController):
         starts = [start]
     else:
@@ -407,7 +413,14 @@ def _violation(goal: Goal, value: float) -> float:
         return np.inf if value > 0 else 0.0
     if isinstance(goal, Poles) or goal.bound == 0.0:
         return max(0.0, value)
-    return max(0.0, value / goal.bound - 1.0)
+    return max(0.0, value / _bound(goal) - 1.0)
+
+
+def _bound(goal: Goal) -> float:
+    """The bound of a hard goal (an objective, which has none, is never asked)."""
+    if goal.bound is None:
+        raise InputError(f"{goal.label} is an objective: it has no bound")
+    return float(goal.bound)
 
 
 @dataclass(frozen=True)
@@ -432,7 +445,7 @@ def _cuts(setup: _Setup, models: list[_Model], merit: _Merit):
                 scale = setup.objective_scale[m.goal]
                 objective.append(_QpCut(c.value, vec, scale, None))
             else:
-                hard.append(_QpCut(c.value, vec, 1.0, float(ev.goal.bound), ev.aim))
+                hard.append(_QpCut(c.value, vec, 1.0, _bound(ev.goal), ev.aim))
     return objective, hard
 
 
