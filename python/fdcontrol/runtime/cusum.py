@@ -141,7 +141,8 @@ class Cusum:
         self._first_call = threading.Lock()
         self._core: _core.Cusum | None = None
         if sized:
-            self._core = self._build(*reversed(sized[0]))
+            source, size = sized[0]
+            self._core = self._build(size, source)
         else:
             self._build(1)
 

@@ -147,10 +147,7 @@ def check(plant: Plant, **options: Any) -> SynthesisOptions:
         o["max_speed"] = _scalar(
             "max_speed", o["max_speed"], lambda v: v > 0, "need a number > 0 (rad/s)"
         )
-    if o["max_states"] is not None:
-        if isinstance(o["max_states"], bool) or not isinstance(o["max_states"], int | np.integer):
-            raise ParameterError(f"`max_states` = {o['max_states']!r} is invalid: need an int")
-        o["max_states"] = int(o["max_states"])
+    o["max_states"] = max_states = _max_states(o["max_states"])
     for name, allowed in (("method", METHODS), ("backend", BACKENDS)):
         if o[name] not in allowed:
             raise ParameterError(f"`{name}` must be one of {allowed}, got {o[name]!r}")
@@ -170,7 +167,7 @@ def check(plant: Plant, **options: Any) -> SynthesisOptions:
     # The size budget before any O(n^3) work (‖A‖₂ below, the PBH tests): the loosest budget
     # of the paths these settings allow (synthesize checks the chosen path's again).
     lmi_only = o["method"] == "lmi" or has_region or bool(o["strictly_proper"])
-    check_budget(plant.A.shape[0], "lmi" if lmi_only else "riccati", o["max_states"])
+    check_budget(plant.A.shape[0], "lmi" if lmi_only else "riccati", max_states)
     o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
     o["separation"] = _scalar(
         "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
@@ -243,6 +240,15 @@ def matrix(recorded: Rows | None, shape: tuple[int, int]) -> np.ndarray:
     if recorded is None:
         return np.zeros(shape)
     return np.array(recorded, dtype=np.float64).reshape(shape)
+
+
+def _max_states(value: object) -> int | None:
+    """``max_states`` as an int (``None`` kept), or a :class:`ParameterError`."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ParameterError(f"`max_states` = {value!r} is invalid: need an int")
+    return int(value)
 
 
 def _scalar(name: str, value, ok, words: str) -> float:

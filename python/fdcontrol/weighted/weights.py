@@ -415,9 +415,7 @@ def makeweight(
             "together or the magnitude away from a shelf"
         )
     # (h s + a g)/(s + a)
-    factor = Weight(
-        np.array([[-a]]), np.array([[a]]), np.array([[g - h]]), np.array([[h]]), name
-    )
+    factor = Weight(np.array([[-a]]), np.array([[a]]), np.array([[g - h]]), np.array([[h]]), name)
     return series([factor] * int(order), name)
 
 
@@ -455,7 +453,7 @@ def second_order(
             f"second_order `{name}`: corner {w:g} rad/s with damping {z:g} gives 2ζω = "
             f"{2.0 * z * w:g}, outside float64's range"
         )
-    return Weight(a, [[0.0], [w]], c, [[h]], name)
+    return Weight(np.array(a), np.array([[0.0], [w]]), np.array(c), np.array([[h]]), name)
 
 
 def series(weights: Sequence[Weight], name: str) -> Weight:
