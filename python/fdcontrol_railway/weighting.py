@@ -32,7 +32,7 @@ import numpy as np
 from fdcontrol.analysis.comfort import wk_comfort_band
 from fdcontrol.analysis.delayed_norm import DelayedNorm, delayed_input_norm
 from fdcontrol.analysis.norms import freqresp
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.observer import ObserverController, continuous
 from fdcontrol.systems.pade import pade_delay, pade_order
 from fdcontrol.systems.plant import Plant
 from fdcontrol.weighted.design import synthesize_weighted, weighted_loop
@@ -182,8 +182,9 @@ def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) 
     peaks' simulation) is kept in ``row.run``."""
     wp = railway_weighted_plant(plant, scenario.speed)
     design = synthesize_weighted(wp)
+    k = continuous(design.controller, "the railway's weighted design")
     norms = {f"{r}<-{c}": v for (r, c), v in design.channel_norms().items()}
-    run = time_responses(plant, {"weighted": design.controller}, scenario)["weighted"]
+    run = time_responses(plant, {"weighted": k}, scenario)["weighted"]
     return WeightedRow(
         c_rows=c_rows,
         states=wp.augmented.A.shape[0],
@@ -195,7 +196,7 @@ def weighted_row(plant: Plant, c_rows: str, scenario: Scenario, limits: Limits) 
         controller_states=design.controller.n,
         controller_fastest_mode=design.controller.fastest_mode(),
         seconds=design.timings["total"],
-        practical=practical(plant, design.controller, scenario, limits, run),
+        practical=practical(plant, k, scenario, limits, run),
         design=design,
         run=run,
     )

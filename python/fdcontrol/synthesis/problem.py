@@ -33,7 +33,7 @@ Dz, Dzd, Dzf``), available as properties when the problem has the structure of (
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, TypedDict
+from typing import TYPE_CHECKING, TypedDict, TypeVar
 
 import numpy as np
 
@@ -53,6 +53,8 @@ PLANT_OUTPUTS = ("z", "e")
 Groups = tuple[tuple[str, int], ...]
 #: ``(side, group) -> slice``: the columns of ``w`` (side ``"w"``) or rows of ``ζ`` (``"z"``).
 Offsets = dict[tuple[str, str], slice]
+#: A :class:`Problem` or a subclass (e.g. the weighted problem), kept by ``replace``.
+ProblemT = TypeVar("ProblemT", bound="Problem")
 
 
 class ProblemChanges(TypedDict, total=False):
@@ -164,10 +166,11 @@ class Problem:
             dt=None if dt is None else float(dt),
         )
 
-    def discretize(self, dt: float) -> Problem:
-        """The zero-order-hold problem at ``dt`` seconds (inputs ``w`` and ``v`` held over each
-        sample, outputs sampled): ``(Φ, [Γ1 Γ2]) = ZOH(A, [B1 B2])`` by the runtime's one
-        discretisation (:func:`fdcontrol.runtime.zoh.c2d_zoh`), the output equations unchanged.
+    def discretize(self: ProblemT, dt: float) -> ProblemT:
+        """The zero-order-hold problem at ``dt`` seconds, of the same class (inputs ``w`` and
+        ``v`` held over each sample, outputs sampled): ``(Φ, [Γ1 Γ2]) = ZOH(A, [B1 B2])`` by
+        the runtime's one discretisation (:func:`fdcontrol.runtime.zoh.c2d_zoh`), the output
+        equations unchanged.
 
         Raises
         ------

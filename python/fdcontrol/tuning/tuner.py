@@ -304,7 +304,7 @@ def _default_starts(first: DesignPlant, dt: float | None) -> list[Controller]:
     (:func:`~fdcontrol.weighted.design.synthesize_weighted`), held for a discrete design."""
     source = first.source
     if isinstance(source, WeightedPlant):
-        k = synthesize_weighted(source).controller
+        k = continuous(synthesize_weighted(source).controller, "a weighted start")
         return [k if dt is None else k.discretize(float(dt))]
     if isinstance(source, Problem):
         raise InputError("a Problem given as a plant needs a `start` controller")

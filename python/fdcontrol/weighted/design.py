@@ -32,9 +32,10 @@ from fdcontrol.analysis.certify import CERTIFY_RTOL
 from fdcontrol.analysis.discrete_norms import dhinf_peak
 from fdcontrol.analysis.norms import hinf_peak
 from fdcontrol.errors import ParameterError, SingularMatrixError, SynthesisError
-from fdcontrol.runtime.observer import ObserverController, continuous
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.synthesis import riccati
 from fdcontrol.synthesis.delivery import with_free_gains
+from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.transforms import Chain, LoopShift, Tustin
 from fdcontrol.systems.closed_loop import LOOP_RCOND
 from fdcontrol.weighted.plant import AugmentedPlant, WeightedPlant
@@ -95,7 +96,7 @@ class WeightedDesign:
     """
 
     weighted: WeightedPlant
-    controller: ObserverController
+    controller: Controller
     gamma: float
     gamma_opt: float
     gamma_verified: float
@@ -265,7 +266,7 @@ def _chain(aug: AugmentedPlant) -> Chain:
     shift = LoopShift.of(aug)
     if aug.form == "continuous":
         return Chain((shift,))
-    tustin = Tustin(float(aug.dt))
+    tustin = Tustin(aug.sample_time())
     image = tustin.forward(shift.forward(aug))
     return Chain((shift, tustin, LoopShift.of(image, name="loop shift (Tustin u → y)")))
 
@@ -280,9 +281,10 @@ def _ladder(backoff) -> tuple[float, ...]:
     return (float(backoff),)
 
 
-def _checked_generalized(aug: AugmentedPlant):
-    """The loop-shifted plant, after the rank conditions of a regular problem."""
-    g = aug.generalized()
+def _checked_generalized(p: Problem) -> Problem:
+    """The loop-shifted problem (:meth:`AugmentedPlant.generalized`), after the rank
+    conditions of a regular problem."""
+    g = LoopShift.of(p).forward(p)
     for what, m, axis, need, hint in (
         (
             "D12",
@@ -303,7 +305,7 @@ def _checked_generalized(aug: AugmentedPlant):
     return g
 
 
-def weighted_loop(aug: AugmentedPlant, k: ObserverController) -> WeightedLoop:
+def weighted_loop(aug: Problem, k: Controller) -> WeightedLoop:
     """The closed loop of the augmented plant (with ``D22``) and ``k``, from the signal
     equations: ``y = C2 x + D21 w + D22 [u; r]`` and ``[u; r]`` from eq. (4), solved
     together (the algebraic loop through ``D22`` and ``D̂``).
@@ -336,7 +338,7 @@ def weighted_loop(aug: AugmentedPlant, k: ObserverController) -> WeightedLoop:
     return WeightedLoop(A=a, B=b, C=c, D=d)
 
 
-def certify_weighted(aug: AugmentedPlant, k: ObserverController) -> WeightedCertificate:
+def certify_weighted(aug: Problem, k: Controller) -> WeightedCertificate:
     """Stability and the H∞ norm of :func:`weighted_loop` (one Hamiltonian level-set run)."""
     loop = weighted_loop(aug, k)
     poles = np.linalg.eigvals(loop.A)
@@ -361,7 +363,7 @@ def certify_weighted(aug: AugmentedPlant, k: ObserverController) -> WeightedCert
     )
 
 
-def channel_norms(aug: AugmentedPlant, k: ObserverController) -> dict[tuple[str, str], float]:
+def channel_norms(aug: AugmentedPlant, k: Controller) -> dict[tuple[str, str], float]:
     """H∞ norm of each block of :func:`weighted_loop`: keys ``(rows, cols)`` with ``rows`` in
     ``"z", "u", "e"`` (``W_z z``, ``W_u u``, ``W_e e``) and ``cols`` in ``"d", "v", "f"``
     (``d₀``, noise, ``f₀``); an empty block has norm 0. Raises ``SynthesisError`` when a

@@ -404,7 +404,7 @@ def vertex_designs(vertices: Sequence[WeightedPlant]) -> list[ObserverController
     out: list[ObserverController | None] = []
     for v in vertices:
         try:
-            out.append(synthesize_weighted(v).controller)
+            out.append(continuous(synthesize_weighted(v).controller, "a vertex design"))
         except SynthesisError:
             out.append(None)
     return out
@@ -478,7 +478,10 @@ def blend_search(vertices: Sequence[WeightedPlant], i: int, j: int, cap: float):
 
     def run(s: float):
         try:
-            k = synthesize_weighted(blended(vertices[i], vertices[j], s)).controller
+            k = continuous(
+                synthesize_weighted(blended(vertices[i], vertices[j], s)).controller,
+                "a blended design",
+            )
         except FdcontrolError:
             return None
         return _score(vertices, k, cap)
