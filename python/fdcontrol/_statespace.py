@@ -10,9 +10,11 @@ imported only by :func:`require_control`.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -38,6 +40,18 @@ class Signals:
     states: tuple[str, ...]
     input_groups: Mapping[str, tuple[int, ...]]
     output_groups: Mapping[str, tuple[int, ...]]
+
+
+class SignalNames(Protocol):
+    """The names a controller's signals take from its plant (:class:`fdcontrol.Plant` has
+    them): measurements, controls and faults."""
+
+    @property
+    def output_names(self) -> tuple[str, ...]: ...
+    @property
+    def input_names(self) -> tuple[str, ...]: ...
+    @property
+    def fault_names(self) -> tuple[str, ...]: ...
 
 
 @dataclass(frozen=True)
@@ -150,7 +164,9 @@ def _read_scipy(system, name: str) -> StateSpaceData:
     )
 
 
-def _matrices(A, B, C, D, name: str) -> tuple[np.ndarray, ...]:
+def _matrices(
+    A: object, B: object, C: object, D: object, name: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The four matrices, real, finite and of matching shapes (errors say ``sys.A`` etc.)."""
     given = {"A": A, "B": B, "C": C, "D": D}
     checked = {key: as_matrix(f"{name}.{key}", value) for key, value in given.items()}
@@ -218,12 +234,26 @@ def save_mat(path: str | Path, matrices, dt: float | None, signals: Signals, nam
                  'InputGroup', s.names.InputGroup, 'OutputGroup', s.names.OutputGroup);
 
     (the same line is stored in the variable ``load_command``). Returns the path written.
+
+    Raises :class:`~fdcontrol.errors.InputError` naming ``path`` when it is not a path
+    (``str`` or ``os.PathLike``), does not end in ``.mat``, lies in a directory that does not
+    exist, or cannot be written (the operating system's reason).
     """
     import scipy.io
 
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(
+            f"`path` must be a file path (str or os.PathLike) ending in .mat; got "
+            f"{type(path).__name__}"
+        )
     path = Path(path)
     if path.suffix != ".mat":
         raise InputError(f"`path` must end in .mat; got {str(path)!r}")
+    if not path.parent.is_dir():
+        raise InputError(
+            f"cannot write `path` = {str(path)!r}: the directory {str(path.parent)!r} does not "
+            "exist"
+        )
     names = {
         "InputName": _cell(signals.inputs),
         "OutputName": _cell(signals.outputs),
@@ -242,7 +272,11 @@ def save_mat(path: str | Path, matrices, dt: float | None, signals: Signals, nam
         "names": names,
         "load_command": MATLAB_LOAD.format(file=path.name),
     }
-    scipy.io.savemat(path, content, appendmat=False, oned_as="column")
+    try:
+        with path.open("wb") as fh:
+            scipy.io.savemat(fh, content, oned_as="column")
+    except OSError as exc:
+        raise InputError(f"cannot write `path` = {str(path)!r}: {exc.strerror or exc}") from exc
     return path
 
 
@@ -259,7 +293,9 @@ def default_names(prefix: str, count: int) -> tuple[str, ...]:
     return tuple(f"{prefix}{i + 1}" for i in range(count))
 
 
-def controller_signals(n: int, nu: int, ny: int, nr: int, plant: object = None) -> Signals:
+def controller_signals(
+    n: int, nu: int, ny: int, nr: int, plant: SignalNames | None = None
+) -> Signals:
     """Names of a controller of eq. (4) as a system from ``y`` to ``[u; r]``.
 
     With a ``plant`` (a :class:`fdcontrol.Plant`), ``y`` and ``u`` take its measurement and

@@ -46,12 +46,23 @@ def _cmd_replay(argv: list[str]) -> int:
         if stream is not None:
             stream.flush()
     closed = (sys.__stdin__ is None, sys.__stdout__ is None, sys.__stderr__ is None)
-    return _core.replay_main(["fdcontrol-replay", *argv], closed)
+    return _core.replay_main(["fdcontrol replay", *argv], closed)
+
+
+#: What ``fdcontrol --help`` says of the package: plain text (the package docstring is
+#: written for Sphinx, with roles and notes on the import layers).
+DESCRIPTION = (
+    "fdcontrol: observer-based H-infinity controllers that detect their own faults. Design in "
+    "Python (fdcontrol.Plant, fdcontrol.synthesize: the controller and its fault-estimating "
+    "residual, certified by an independent H-infinity norm); run in Rust: 'fdcontrol replay' "
+    "steps a controller file over a sensor CSV. The railway application adds its commands "
+    "(reproduce, study, evaluate) when installed."
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``fdcontrol`` with all its subcommands."""
-    parser = argparse.ArgumentParser(prog="fdcontrol", description=fdcontrol.__doc__)
+    parser = argparse.ArgumentParser(prog="fdcontrol", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"fdcontrol {fdcontrol.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("version", help="print the installed version").set_defaults(func=_cmd_version)
@@ -83,17 +94,20 @@ def _command_plugins() -> list:
     return [ep.load() for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda e: e.name)]
 
 
+class _CliHandler(logging.StreamHandler):
+    """The handler :func:`configure_logging` adds (which a second call replaces)."""
+
+
 def configure_logging(stream=None) -> logging.Handler:
     """Show the INFO records of the library and of the command plugins (the progress of
     ``fdcontrol reproduce``) on ``stream`` (default stderr), one message per line; returns the
     handler added to the loggers of :data:`LOGGERS` (a second call replaces it rather than
     doubling the lines)."""
-    handler = logging.StreamHandler(sys.stderr if stream is None else stream)
+    handler = _CliHandler(sys.stderr if stream is None else stream)
     handler.setFormatter(logging.Formatter("%(message)s"))
-    handler._fdcontrol_cli = True  # type: ignore[attr-defined]
     for name in LOGGERS:
         root = logging.getLogger(name)
-        for old in [h for h in root.handlers if getattr(h, "_fdcontrol_cli", False)]:
+        for old in [h for h in root.handlers if isinstance(h, _CliHandler)]:
             root.removeHandler(old)
         root.addHandler(handler)
         root.setLevel(logging.INFO)

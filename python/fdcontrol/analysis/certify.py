@@ -16,9 +16,10 @@ import numpy as np
 
 from fdcontrol.analysis.discrete_norms import dhinf_peak, dhinf_peaks
 from fdcontrol.analysis.norms import HinfResult, hinf_peak
-from fdcontrol.errors import NumericalError, TimebaseError
-from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.errors import NumericalError
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.plant_types import PlantMatrices
 
 #: ``certified`` requires ``gamma_verified <= gamma * (1 + CERTIFY_RTOL)``.
 CERTIFY_RTOL = 1e-3
@@ -90,10 +91,10 @@ def _peaks(loop, dt: float | None) -> list[HinfResult]:
             return dhinf_peaks(loop.A, [b[1:] for b in blocks], dt=dt)
         except NumericalError:
             pass  # the failing block alone becomes an unconverged inf below
-    return [_peak(*b, dt=dt) for b in blocks]
+    return [_peak(a, b, c, d, dt=dt) for a, b, c, d in blocks]
 
 
-def certify(plant, controller: ObserverController) -> Certificate:
+def certify(plant: PlantMatrices, controller: Controller) -> Certificate:
     """Certificate of the closed loop of ``plant`` (1)-(3) and ``controller`` (4).
 
     For a discrete plant (``plant.dt`` set) the controller's matrices are those of the
@@ -105,14 +106,8 @@ def certify(plant, controller: ObserverController) -> Certificate:
     TimebaseError
         A discrete controller for a continuous plant, or one of another sample time.
     """
-    dt = getattr(plant, "dt", None)
-    k_dt = getattr(controller, "dt", None)
-    if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
-        raise TimebaseError(
-            f"controller sampled at dt = {k_dt!r} s cannot be certified on a plant with "
-            f"dt = {dt!r} s (None: continuous time)"
-        )
-    loop = closed_loop(plant, controller)
+    loop = closed_loop(plant, controller)  # raises the TimebaseError
+    dt = loop.dt
     poles = loop.poles()
     if dt is None:
         max_real = float(np.max(poles.real)) if poles.size else -np.inf

@@ -141,13 +141,20 @@ class Cusum:
         self._first_call = threading.Lock()
         self._core: _core.Cusum | None = None
         if sized:
-            self._core = self._build(sized[0][1])
+            source, size = sized[0]
+            self._core = self._build(size, source)
         else:
             self._build(1)
 
-    def _build(self, nr: int) -> _core.Cusum:
-        """A runtime CUSUM with the settings broadcast to ``nr`` channels."""
+    def _build(self, nr: int, source: str = "r") -> _core.Cusum:
+        """A runtime CUSUM with the settings broadcast to ``nr`` channels (their number
+        given by the argument ``source``: ``r``, ``nr`` or a per-channel setting)."""
         if nr < 1:
+            if source != "r":
+                raise ShapeError(
+                    f"`{source}` has no entries; give a scalar or one value per residual "
+                    "channel (the CUSUM needs at least one)"
+                )
             raise ShapeError("`r` has no channels; the CUSUM needs at least one residual")
         per_channel = {
             name: np.ascontiguousarray(np.broadcast_to(value, (nr,)))
@@ -213,7 +220,9 @@ class Cusum:
         Raises
         ------
         ShapeError
-            ``r`` is not of shape ``(N, nr)``.
+            ``r`` is not of shape ``(N, nr)``, or has more than
+            :data:`fdcontrol._arrays.MAX_ENTRIES` entries (checked by shape, before anything
+            is read or allocated).
         NonFiniteError
             A sample is NaN or infinite (the message gives sample and channel); nothing
             changes then.

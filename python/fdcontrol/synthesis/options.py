@@ -12,6 +12,7 @@ defaults; ``synthesize(plant, options=design.options)`` repeats a design.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from fdcontrol._arrays import as_matrix
 from fdcontrol.errors import InputError, ParameterError, SynthesisError
 from fdcontrol.synthesis import time_base
 from fdcontrol.synthesis.regions import PoleRegion
+from fdcontrol.systems.plant import Plant
 
 #: Values of ``method`` and ``backend``.
 METHODS = ("auto", "lmi", "riccati", "riccati-regularized")
@@ -109,7 +111,7 @@ COMMON_NAMES = (
 )
 
 
-def check(plant, **options) -> SynthesisOptions:
+def check(plant: Plant, **options: Any) -> SynthesisOptions:
     """Check the settings (keywords named as the fields of :class:`SynthesisOptions`) and the
     plant; return them recorded, the defaults filled in and ``discrete_form`` resolved.
 
@@ -145,10 +147,7 @@ def check(plant, **options) -> SynthesisOptions:
         o["max_speed"] = _scalar(
             "max_speed", o["max_speed"], lambda v: v > 0, "need a number > 0 (rad/s)"
         )
-    if o["max_states"] is not None:
-        if isinstance(o["max_states"], bool) or not isinstance(o["max_states"], int | np.integer):
-            raise ParameterError(f"`max_states` = {o['max_states']!r} is invalid: need an int")
-        o["max_states"] = int(o["max_states"])
+    o["max_states"] = max_states = _max_states(o["max_states"])
     for name, allowed in (("method", METHODS), ("backend", BACKENDS)):
         if o[name] not in allowed:
             raise ParameterError(f"`{name}` must be one of {allowed}, got {o[name]!r}")
@@ -165,6 +164,10 @@ def check(plant, **options) -> SynthesisOptions:
             "controller: use method='lmi' (or 'auto') with alpha, rho, min_damping or "
             "strictly_proper"
         )
+    # The size budget before any O(n^3) work (‖A‖₂ below, the PBH tests): the loosest budget
+    # of the paths these settings allow (synthesize checks the chosen path's again).
+    lmi_only = o["method"] == "lmi" or has_region or bool(o["strictly_proper"])
+    check_budget(plant.A.shape[0], "lmi" if lmi_only else "riccati", max_states)
     o["margin"] = _scalar("margin", o["margin"], lambda v: v >= 0, "need a finite number >= 0")
     o["separation"] = _scalar(
         "separation", o["separation"], lambda v: v >= 1, "need a finite κ >= 1"
@@ -180,7 +183,7 @@ def check(plant, **options) -> SynthesisOptions:
         alpha=region.alpha, rho=region.rho, min_damping=region.min_damping, radius=region.radius
     )
     _check_domain(plant, o)
-    if getattr(plant, "dt", None) is not None:
+    if plant.dt is not None:
         o["discrete_form"] = time_base.resolve_form(
             plant, o["discrete_form"], region, o["strictly_proper"]
         )
@@ -197,10 +200,10 @@ def check(plant, **options) -> SynthesisOptions:
     return SynthesisOptions(**o)
 
 
-def check_budget(n: int, path: str, options: SynthesisOptions) -> None:
+def check_budget(n: int, path: str, max_states: int | None) -> None:
     """Refuse a plant of more than the size budget of ``path`` (``"lmi"`` or a Riccati
     path) before any work: :data:`MAX_STATES_LMI`, :data:`MAX_STATES_RICCATI`, or
-    ``options.max_states``.
+    ``max_states`` (``SynthesisOptions.max_states``) when given.
 
     Raises
     ------
@@ -208,7 +211,7 @@ def check_budget(n: int, path: str, options: SynthesisOptions) -> None:
         ``n`` exceeds the budget (the message gives the estimated cost and how to raise it).
     """
     default = MAX_STATES_LMI if path == "lmi" else MAX_STATES_RICCATI
-    budget = default if options.max_states is None else options.max_states
+    budget = default if max_states is None else max_states
     if n <= budget:
         return
     cost = (
@@ -239,6 +242,15 @@ def matrix(recorded: Rows | None, shape: tuple[int, int]) -> np.ndarray:
     return np.array(recorded, dtype=np.float64).reshape(shape)
 
 
+def _max_states(value: object) -> int | None:
+    """``max_states`` as an int (``None`` kept), or a :class:`ParameterError`."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ParameterError(f"`max_states` = {value!r} is invalid: need an int")
+    return int(value)
+
+
 def _scalar(name: str, value, ok, words: str) -> float:
     """``value`` as a float, or a :class:`ParameterError` naming ``name`` and ``words``."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
@@ -249,9 +261,9 @@ def _scalar(name: str, value, ok, words: str) -> float:
     return value
 
 
-def _check_domain(plant, o: dict) -> None:
+def _check_domain(plant: Plant, o: dict) -> None:
     """Settings that exist in one time domain only."""
-    if getattr(plant, "dt", None) is None:
+    if plant.dt is None:
         if o["radius"] is not None:
             raise ParameterError("`radius` (|z| <= radius) is for discrete-time plants only")
         if o["discrete_form"] != "auto":
@@ -269,9 +281,9 @@ def _check_domain(plant, o: dict) -> None:
         )
 
 
-def _pole_region(plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
+def _pole_region(plant: Plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
     scale = max(1.0, float(np.linalg.norm(plant.A, 2))) if plant.A.size else 1.0
-    dt = getattr(plant, "dt", None)
+    dt = plant.dt
     if dt is not None:
         scale = max(scale, 1.0 / float(dt))
     top = MAX_REGION_RATIO * scale
@@ -291,56 +303,32 @@ def _pole_region(plant, alpha, rho, min_damping, radius=None) -> PoleRegion:
     return PoleRegion(alpha=alpha, rho=rho, min_damping=min_damping, radius=radius)
 
 
-#: What the synthesis reads from its ``plant``: the matrices of eqs. (1)-(3) and the PBH tests.
-PLANT_ATTRIBUTES = (
-    "A",
-    "B",
-    "Bd",
-    "Bf",
-    "C",
-    "D",
-    "Dd",
-    "Df",
-    "Cz",
-    "Dz",
-    "Dzd",
-    "unstabilizable_modes",
-    "undetectable_modes",
-)
-
-
-def _check_plant_shape(plant) -> None:
+def _check_plant_shape(plant: object) -> None:
     """A plant with at least one state and one measurement (InputError otherwise)."""
-    missing = [name for name in PLANT_ATTRIBUTES if not hasattr(plant, name)]
-    if missing:
-        raise InputError(
-            f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__}, which lacks "
-            f"{', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"
-        )
+    if not isinstance(plant, Plant):
+        raise InputError(f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__}")
     if plant.A.shape[0] == 0:
         raise InputError(
-            f"plant {getattr(plant, 'name', '')!r} has no states: there is no observer to "
-            "design (a static problem)"
+            f"plant {plant.name!r} has no states: there is no observer to design (a static problem)"
         )
     if plant.C.shape[0] == 0:
         raise InputError(
-            f"plant {getattr(plant, 'name', '')!r} has no measurement (ny = 0): an observer "
-            "needs at least one"
+            f"plant {plant.name!r} has no measurement (ny = 0): an observer needs at least one"
         )
 
 
-def _check_plant(plant) -> None:
+def _check_plant(plant: Plant) -> None:
     """Reject plants no controller can stabilise, naming the failing modes (PBH)."""
     bad_u = plant.unstabilizable_modes()
     if len(bad_u):
         raise SynthesisError(
-            f"plant {getattr(plant, 'name', '')!r} is not stabilisable from u: "
+            f"plant {plant.name!r} is not stabilisable from u: "
             f"uncontrollable modes with Re λ >= 0: {_modes(bad_u)}"
         )
     bad_y = plant.undetectable_modes()
     if len(bad_y):
         raise SynthesisError(
-            f"plant {getattr(plant, 'name', '')!r} is not detectable from y: "
+            f"plant {plant.name!r} is not detectable from y: "
             f"unobservable modes with Re λ >= 0: {_modes(bad_y)}"
         )
 

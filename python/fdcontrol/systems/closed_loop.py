@@ -5,7 +5,9 @@ The interconnection is formed from the signal equations directly, solving the al
 ``D̂ru``, and does not use the paper's closed-loop formulas (5) (which assume ``D = 0``), so it
 can check them and the synthesis that relies on them. A discrete plant (``plant.dt`` set) with
 the matrices of a discrete controller gives the discrete closed loop by the same equations,
-which hold at each sample (its ``A`` is then a transition matrix, its poles ``z``-plane poles).
+which hold at each sample (its ``A`` is then a transition matrix, its poles ``z``-plane poles)
+and the loop keeps the plant's ``dt``: its python-control, scipy and ``.mat`` forms are
+discrete with that sample time.
 """
 
 from __future__ import annotations
@@ -18,10 +20,12 @@ import scipy.signal
 
 from fdcontrol import _core
 from fdcontrol._statespace import save_mat, to_control
-from fdcontrol.errors import InputError, ShapeError, SingularMatrixError
+from fdcontrol.errors import InputError, ShapeError, SingularMatrixError, TimebaseError
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.systems.interop import closed_loop_signals, closed_loop_system
+from fdcontrol.systems.plant_types import PlantMatrices
 
 #: Reciprocal condition number of ``I - D̂ D`` below which the algebraic loop is called singular
 #: (1e-12; defined once, in the Rust core, which applies the same rule).
@@ -35,7 +39,9 @@ class ClosedLoop:
     The state is ``[x; x̂]`` (plant, then controller). ``nd, nf, nz`` give the partition: the
     first ``nd`` inputs are ``d``, the next ``nf`` are ``f``; the first ``nz`` outputs are ``z``,
     the rest are ``e``. The names are the plant's (``e_<fault>`` for ``e``, ``xhat1..`` for the
-    controller's states), used by :meth:`to_control` and :meth:`save_mat`.
+    controller's states), used by :meth:`to_control` and :meth:`save_mat`. ``dt`` is ``None``
+    for a continuous loop, else the sample time (s) of the discrete loop ``x[k+1] = A x[k] +
+    B w[k]``.
     """
 
     A: np.ndarray
@@ -48,8 +54,11 @@ class ClosedLoop:
     input_names: tuple[str, ...] = ()
     output_names: tuple[str, ...] = ()
     state_names: tuple[str, ...] = ()
+    dt: float | None = None
 
-    def block(self, outputs: str, inputs: str) -> tuple[np.ndarray, ...]:
+    def block(
+        self, outputs: str, inputs: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C, D)`` of one block: ``outputs`` in ``{"z", "e", "ze"}``, ``inputs`` in
         ``{"d", "f", "df"}``; e.g. ``block("z", "d")`` is ``T_zd``, ``block("e", "df")`` is
         ``[T_ed T_ef]``."""
@@ -58,24 +67,37 @@ class ClosedLoop:
         return self.A, self.B[:, cols], self.C[rows], self.D[rows, cols]
 
     def poles(self) -> np.ndarray:
-        """Closed-loop poles (rad/s)."""
+        """Closed-loop poles: ``s``-plane (rad/s) for a continuous loop, ``z``-plane
+        (dimensionless) for a discrete one (see :meth:`equivalent_poles`)."""
         return np.linalg.eigvals(self.A)
 
+    def equivalent_poles(self) -> np.ndarray:
+        """Poles in rad/s: those of :meth:`poles` for a continuous loop, ``ln(z) / dt`` for a
+        discrete one (``z = 0`` maps to ``-inf``)."""
+        poles = self.poles()
+        if self.dt is None:
+            return poles
+        with np.errstate(divide="ignore"):
+            return np.log(poles.astype(complex)) / self.dt
+
     def to_scipy(self) -> scipy.signal.StateSpace:
-        """``T_inf`` as a continuous ``scipy.signal.StateSpace`` from ``[d; f]`` to ``[z; e]``."""
+        """``T_inf`` as a ``scipy.signal.StateSpace`` from ``[d; f]`` to ``[z; e]``
+        (discrete with ``dt`` for a discrete loop)."""
+        if self.dt is not None:
+            return scipy.signal.StateSpace(self.A, self.B, self.C, self.D, dt=self.dt)
         return scipy.signal.StateSpace(self.A, self.B, self.C, self.D)
 
     def to_control(self):
-        """``T_inf`` as a ``control.StateSpace`` with the signal names (the ``control``
-        extra)."""
+        """``T_inf`` as a ``control.StateSpace`` with the signal names and ``dt`` (the
+        ``control`` extra)."""
         matrices, signals = closed_loop_system(self)
-        return to_control(matrices, None, signals, "closed loop")
+        return to_control(matrices, self.dt, signals, "closed loop")
 
     def save_mat(self, path: str | Path) -> Path:
-        """Write ``T_inf`` to a MATLAB ``.mat`` file with its names and the groups ``d, f`` /
-        ``z, e`` (see :func:`fdcontrol._statespace.save_mat`)."""
+        """Write ``T_inf`` to a MATLAB ``.mat`` file with its names, ``Ts`` and the groups
+        ``d, f`` / ``z, e`` (see :func:`fdcontrol._statespace.save_mat`)."""
         matrices, signals = closed_loop_system(self)
-        return save_mat(path, matrices, None, signals, "closed loop")
+        return save_mat(path, matrices, self.dt, signals, "closed loop")
 
 
 @dataclass(frozen=True)
@@ -89,7 +111,7 @@ class LoopSignals:
     y_w: np.ndarray
 
 
-def loop_signals(plant, controller: ObserverController) -> LoopSignals:
+def loop_signals(plant: PlantMatrices, controller: Controller) -> LoopSignals:
     """Solve ``(I - D̂ D) u = Ĉ x̂ + D̂ (C x + Dd d + Df f)``, then ``y`` from (3).
 
     Raises
@@ -99,7 +121,7 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     SingularMatrixError
         ``I - D̂ D`` is singular, so the algebraic loop has no unique solution.
     """
-    _check_arguments(plant, controller)
+    check_loop_arguments(plant, controller)
     k = controller
     nu, ny, nf = plant.B.shape[1], plant.C.shape[0], plant.Bf.shape[1]
     for what, got, want in (("ny", k.ny, ny), ("nu", k.nu, nu), ("nr", k.nr, nf)):
@@ -118,14 +140,16 @@ def loop_signals(plant, controller: ObserverController) -> LoopSignals:
     return LoopSignals(u_x=u_x, u_w=u_w, y_x=y_x, y_w=y_w)
 
 
-#: The matrices of eqs. (1)-(3) that the closed loop reads from its ``plant``.
-PLANT_MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
+#: What the closed loop reads from its ``plant``: the matrices of eqs. (1)-(3) and ``dt``
+#: (:class:`~fdcontrol.systems.plant_types.PlantMatrices`).
+PLANT_ATTRIBUTES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd", "dt")
 
 
-def _check_arguments(plant, controller) -> None:
-    """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``controller`` is
-    an :class:`ObserverController` (or, for the discrete loop, a :class:`DiscreteController`)."""
-    missing = [name for name in PLANT_MATRICES if not hasattr(plant, name)]
+def check_loop_arguments(plant: object, controller: object) -> None:
+    """:class:`InputError` unless ``plant`` has the matrices of (1)-(3) and ``dt`` and
+    ``controller`` is an :class:`ObserverController` (or, for the discrete loop, a
+    :class:`DiscreteController`)."""
+    missing = [name for name in PLANT_ATTRIBUTES if not hasattr(plant, name)]
     if missing:
         raise InputError(
             f"`plant` must be a fdcontrol.Plant; got {type(plant).__name__} (no {missing[0]})"
@@ -137,10 +161,29 @@ def _check_arguments(plant, controller) -> None:
         )
 
 
-def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
+def _check_timebase(plant: PlantMatrices, controller: Controller) -> None:
+    """:class:`TimebaseError` for a :class:`DiscreteController` on a continuous plant or one of
+    another ``dt`` (the loop of :func:`closed_loop` is continuous or discrete throughout; the
+    sampled-data loop of a continuous plant and a discrete controller is
+    :mod:`fdcontrol.analysis.sampled_data`'s, which uses :func:`loop_signals` only)."""
+    dt, k_dt = plant.dt, controller.dt
+    if k_dt is not None and (dt is None or abs(k_dt - dt) > 1e-9 * dt):
+        raise TimebaseError(
+            f"`controller` is sampled at dt = {k_dt!r} s but `plant` has dt = {dt!r} s "
+            "(None: continuous time); a discrete controller needs the plant discretised at its "
+            "sample time: plant.discretize(controller.dt)"
+        )
+
+
+def closed_loop(plant: PlantMatrices, controller: Controller) -> ClosedLoop:
     """Connect ``plant`` (matrices ``A, B, Bd, Bf, C, D, Dd, Df, Cz, Dz, Dzd``) and ``controller``.
 
-    Raises the errors of :func:`loop_signals`.
+    The loop has the plant's ``dt`` (``None``: continuous). A discrete plant takes a
+    :class:`DiscreteController` of its sample time, or an :class:`ObserverController` holding
+    the matrices of the discrete recursion (4) (what discrete synthesis returns).
+
+    Raises the errors of :func:`loop_signals`, and :class:`~fdcontrol.errors.TimebaseError`
+    for a :class:`DiscreteController` on a continuous plant or on one of another ``dt``.
 
     Examples
     --------
@@ -152,7 +195,8 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
     >>> loop.A.shape, bool(np.max(loop.poles().real) < 0)
     ((4, 4), True)
     """
-    _check_arguments(plant, controller)
+    check_loop_arguments(plant, controller)
+    _check_timebase(plant, controller)
     k = controller
     n, ny = plant.A.shape[0], plant.C.shape[0]
     nd, nf, nz = plant.Bd.shape[1], plant.Bf.shape[1], plant.Cz.shape[0]
@@ -180,4 +224,5 @@ def closed_loop(plant, controller: ObserverController) -> ClosedLoop:
         nf=nf,
         nz=nz,
         **closed_loop_signals(plant, nk),
+        dt=getattr(plant, "dt", None),
     )

@@ -23,24 +23,13 @@ import numpy as np
 import numpy.typing as npt
 
 from fdcontrol import _core
-from fdcontrol._arrays import as_float_array
+from fdcontrol._arrays import as_float_array, check_rows
 from fdcontrol.errors import InputError, ParameterError
 from fdcontrol.runtime import DiscreteController
+from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.systems.plant import Plant
 
-_PLANT_MATRICES = {
-    "a": "A",
-    "b": "B",
-    "bd": "Bd",
-    "bf": "Bf",
-    "c": "C",
-    "d": "D",
-    "dd": "Dd",
-    "df": "Df",
-    "cz": "Cz",
-    "dz": "Dz",
-    "dzd": "Dzd",
-}
 _METHODS = _core.METHODS
 
 
@@ -78,10 +67,23 @@ class OpenLoopSimulation:
     y: np.ndarray
 
 
-def _core_plant(plant: object) -> _core.Plant:
+def _core_plant(plant: Plant) -> _core.Plant:
     try:
         plant.require_continuous("simulation (it integrates the plant between samples)")
-        matrices = {key: getattr(plant, attr) for key, attr in _PLANT_MATRICES.items()}
+        p = plant
+        matrices = {
+            "a": p.A,
+            "b": p.B,
+            "bd": p.Bd,
+            "bf": p.Bf,
+            "c": p.C,
+            "d": p.D,
+            "dd": p.Dd,
+            "df": p.Df,
+            "cz": p.Cz,
+            "dz": p.Dz,
+            "dzd": p.Dzd,
+        }
     except AttributeError as exc:
         raise InputError(
             f"`plant` must be a fdcontrol.Plant (matrices A, B, Bd, Bf, C, D, Dd, Df, Cz, "
@@ -96,15 +98,20 @@ def _check_method(method: object) -> str:
     return method
 
 
-def _inputs(given: dict[str, object], widths: dict[str, int]) -> dict[str, np.ndarray]:
+def _inputs(
+    given: dict[str, object], widths: dict[str, int], results: dict[str, int]
+) -> dict[str, np.ndarray]:
     """Input series by name; ``None`` becomes zeros with as many rows as the first series
-    given (shape checks are the runtime's)."""
+    given (shape checks are the runtime's). The zero series and the ``results`` (name ->
+    columns) of the run are checked against the size budget first."""
     arrays = {name: None if v is None else as_float_array(name, v) for name, v in given.items()}
-    present = [a for a in arrays.values() if a is not None]
+    present = {name: a for name, a in arrays.items() if a is not None}
     if not present:
         names = " or ".join(f"`{name}`" for name in given)
         raise InputError(f"give {names}: the number of samples N is its number of rows")
-    rows = next((a.shape[0] for a in present if a.ndim == 2), 0)
+    first, rows = next(((k, a.shape[0]) for k, a in present.items() if a.ndim == 2), ("", 0))
+    zeros = {name: widths[name] for name, a in arrays.items() if a is None}
+    check_rows(first, rows, {**zeros, **results})
     return {name: np.zeros((rows, widths[name])) if a is None else a for name, a in arrays.items()}
 
 
@@ -113,8 +120,8 @@ def _times(rows: int, dt: float) -> np.ndarray:
 
 
 def simulate(
-    plant,
-    controller: ObserverController | DiscreteController,
+    plant: Plant,
+    controller: Controller,
     d: npt.ArrayLike | None,
     f: npt.ArrayLike | None,
     dt: float,
@@ -188,19 +195,25 @@ def simulate(
     )
     if x0 is not None:
         loop.set_plant_state(as_float_array("x0", x0))
-    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf})
+    p, nc = core_plant, loop.nc
+    outputs = {"x": p.n, "xhat": nc, "z": p.nz, "y": p.ny, "u": p.nu, "r": p.nf}
+    series = _inputs({"d": d, "f": f}, {"d": core_plant.nd, "f": core_plant.nf}, outputs)
     x, xhat, z, y, u, r = loop.run(series["d"], series["f"])
     return Simulation(_times(x.shape[0], loop.dt), x, xhat, z, y, u, r)
 
 
-def runtime_loop(plant, controller, dt: float, method: str = "zoh") -> _core.ClosedLoop:
+def runtime_loop(
+    plant: Plant, controller: Controller, dt: float, method: str = "zoh"
+) -> _core.ClosedLoop:
     """The runtime's closed loop of ``plant`` and ``controller`` (arguments as for
     :func:`simulate`), both states zero; errors as :func:`simulate` raises them. Calls on it
     from several threads run one after another, each whole (docs/toolbox.md, Threads)."""
     return _runtime_loop(plant, controller, dt, method)[0]
 
 
-def _runtime_loop(plant, controller, dt, method) -> tuple[_core.ClosedLoop, _core.Plant]:
+def _runtime_loop(
+    plant: Plant, controller: Controller, dt: float, method: str
+) -> tuple[_core.ClosedLoop, _core.Plant]:
     method = _check_method(method)
     core_plant = _core_plant(plant)
     if isinstance(controller, DiscreteController):
@@ -235,7 +248,7 @@ def _runtime_loop(plant, controller, dt, method) -> tuple[_core.ClosedLoop, _cor
 
 
 def simulate_open_loop(
-    plant,
+    plant: Plant,
     d: npt.ArrayLike | None,
     u: npt.ArrayLike | None,
     f: npt.ArrayLike | None,
@@ -287,7 +300,8 @@ def simulate_open_loop(
     if x0 is not None:
         sim.set_state(as_float_array("x0", x0))
     widths = {"d": core_plant.nd, "u": core_plant.nu, "f": core_plant.nf}
-    series = _inputs({"d": d, "u": u, "f": f}, widths)
+    outputs = {"x": core_plant.n, "z": core_plant.nz, "y": core_plant.ny}
+    series = _inputs({"d": d, "u": u, "f": f}, widths, outputs)
     x, z, y = sim.run(series["d"], series["u"], series["f"])
     return OpenLoopSimulation(_times(x.shape[0], sim.dt), x, z, y)
 
