@@ -159,7 +159,8 @@ def in_history(root: Path, sha: str) -> bool:
 def check(root: Path, tables=None, *, regenerate: bool = True, only=None) -> list[str]:
     """Problems of the docs under ``root/docs`` (empty list: the check passes)."""
     tables = TABLES if tables is None else tables
-    problems, seen = [], {}
+    problems: list[str] = []
+    seen: dict[str, str] = {}
     for path in sorted((root / "docs").glob("*.md")):
         for t in parse_tables(path):
             where = f"{path.relative_to(root)}:{t.line}"

@@ -310,22 +310,28 @@ def sampled_data_norm(
     if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
         raise ParameterError(f"`rtol` = {rtol!r} is invalid: need 0 < rtol < 1")
     fast = fast_sampling_norm(plant, controller, dt, oversampling=oversampling)
-    base = dict(
-        fast_sampling=fast.norm,
-        oversampling=fast.oversampling,
-        dt=fast.dt,
-        spectral_radius=fast.spectral_radius,
-    )
     if not fast.spectral_radius < 1.0:
-        return SampledDataNorm(lower=np.inf, upper=np.inf, frequency=np.nan, converged=True, **base)
+        return SampledDataNorm(
+            lower=np.inf,
+            upper=np.inf,
+            fast_sampling=fast.norm,
+            oversampling=fast.oversampling,
+            dt=fast.dt,
+            spectral_radius=fast.spectral_radius,
+            frequency=np.nan,
+            converged=True,
+        )
     bounds = lifted_norm_bounds(lifted_period(plant, controller, dt), fast.norm, rtol=rtol)
     return SampledDataNorm(
         lower=bounds.lower,
         upper=bounds.upper,
+        fast_sampling=fast.norm,
+        oversampling=fast.oversampling,
+        dt=fast.dt,
+        spectral_radius=fast.spectral_radius,
         frequency=bounds.frequency,
         converged=bounds.upper - bounds.lower <= rtol * bounds.upper,
         tests=bounds.steps,
-        **base,
     )
 
 
