@@ -128,6 +128,58 @@ RAILWAY_PLANT = (
 )
 
 
+def _cmd_study_isolation(args: argparse.Namespace) -> int:
+    """The isolation study (see :mod:`fdcontrol_railway.studies.isolation`,
+    ``docs/isolation.md``)."""
+    from fdcontrol_railway.studies import isolation, isolation_report
+
+    controller = _study_controller(args.controller, args.dt)
+    runs = isolation.Runs(
+        runs_per_fault=args.runs,
+        validation_runs=args.validation_runs,
+        seed=args.seed,
+        workers=args.workers or isolation.workers_default(),
+    )
+    loads, speeds = (
+        ((isolation.NOMINAL[0],), (isolation.NOMINAL[1],))
+        if args.nominal_only
+        else (isolation.LOADS, isolation.SPEEDS)
+    )
+    result = isolation_report.run(
+        controller,
+        args.out,
+        runs,
+        loads=loads,
+        speeds=speeds,
+        progress=lambda line: print(line, file=sys.stderr),
+    )
+    print(f"fdcontrol {fdcontrol.__version__}: isolation study in {result['seconds']:.0f} s")
+    for line in isolation_report.markdown(result):
+        print(line)
+    return 0
+
+
+def _study_controller(path, dt: float):
+    """The sampled controller of a controller file, or the design ``fdcontrol reproduce``
+    ships (``design_for_rate`` at ``dt``) when no file is given."""
+    from fdcontrol.controller_file import load_controller
+    from fdcontrol.errors import ParameterError
+    from fdcontrol.runtime import DiscreteController
+
+    if path is None:
+        from fdcontrol_railway.rate_design import design_for_rate
+        from fdcontrol_railway.vehicle import paper_plant
+
+        print(f"synthesising the runtime design for dt = {dt:g} s", file=sys.stderr)
+        return design_for_rate(paper_plant(), dt).controller
+    file = load_controller(path)
+    if file.discrete is not None and abs(file.discrete.dt - dt) <= 1e-9 * dt:
+        return DiscreteController(**file.discrete.matrices(), dt=file.discrete.dt)
+    if file.continuous is None:
+        raise ParameterError(f"`--dt` = {dt!r}: {path} runs at dt = {file.discrete.dt!r} s only")
+    return file.continuous.discretize(dt)
+
+
 def _add_study(sub) -> None:
     study = sub.add_parser(
         "study",
@@ -181,6 +233,18 @@ def _add_study(sub) -> None:
         help="run again the designs that failed in an earlier run",
     )
     sens.set_defaults(func=_cmd_study_sensors)
+    iso = kinds.add_parser("isolation", help="isolation of single sensor and actuator faults")
+    iso.add_argument("--controller", help="controller file (default: synthesise the design)")
+    iso.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
+    iso.add_argument("--out", default="isolation", help="output folder (default: isolation/)")
+    iso.add_argument("--runs", type=int, default=100, help="runs per fault and point (100)")
+    iso.add_argument(
+        "--validation-runs", type=int, default=200, help="fault-free held-out runs per point"
+    )
+    iso.add_argument("--nominal-only", action="store_true", help="the nominal point only")
+    iso.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    iso.add_argument("--workers", type=int, default=None, help="threads (default: CPU count)")
+    iso.set_defaults(func=_cmd_study_isolation)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:

@@ -34,7 +34,7 @@ from fdcontrol.detection.calibration import (
     count_alarms,
     run_rate,
 )
-from fdcontrol.detection.isolation import StructureMatrix, plant_signals, structure_matrix
+from fdcontrol.detection.isolation import StructureMatrix, structure_matrix
 from fdcontrol.detection.residual_bank import ResidualBank, append_bank, design_bank
 from fdcontrol.detection.signatures import alarm_signature, attribute, groups_of
 from fdcontrol.detection.structure import transfer_at
@@ -162,7 +162,6 @@ class Monitor:
     sensors: tuple[str, ...]
     load: float
     channels: tuple[int, ...]
-    sizes: np.ndarray | None = None
 
     @property
     def fault_names(self) -> tuple[str, ...]:
@@ -174,21 +173,16 @@ def monitor(
     sensors: Sequence[str] = PAPER_SENSORS,
     load: float = 0.0,
     *,
-    speed: float = track.TRAIN_SPEED,
-    runs: Runs | None = None,
+    bank_sizes: np.ndarray,
     bank_load: float | None = None,
-    sizes: np.ndarray | None = None,
 ) -> Monitor:
     """The loop of ``controller`` (on the paper's four sensors, sampled) on the vehicle at
     ``load`` with ``sensors``, and the bank designed for the vehicle at ``bank_load`` (default
-    ``load``: scheduled on the measured load) with the fault scales ``sizes`` (default
-    :func:`fault_sizes` at ``speed``), Tustin-sampled at the controller's ``dt``."""
+    ``load``: scheduled on the measured load) with the fault scales ``bank_sizes`` (one per
+    fault: fixed over the range, so the bank's scaling and the CUSUM's ``sigma`` stay),
+    Tustin-sampled at the controller's ``dt``."""
     sensors = tuple(sensors)
-    runs = Runs() if runs is None else runs
     plant = with_sensor_noise(fault_plant(sensors, load), noise_densities(sensors))
-    plain = append_bank(controller, _empty_bank(controller, len(sensors)))
-    probe = Monitor(plant, plain, None, sensors, float(load), ())
-    sizes = fault_sizes(probe, speed, runs) if sizes is None else np.asarray(sizes, dtype=float)
     design_load = load if bank_load is None else bank_load
     bank = design_bank(
         fault_plant(sensors, design_load),
@@ -196,11 +190,19 @@ def monitor(
         rate=RATE,
         band=BAND,
         noise=noise_densities(sensors),
-        fault_scale=sizes,
+        fault_scale=bank_sizes,
     ).discretize(controller.dt, "tustin")
     full = append_bank(controller, bank)
     channels = tuple(range(controller.nr, controller.nr + bank.nr))
-    return Monitor(plant, full, bank, sensors, float(load), channels, sizes)
+    return Monitor(plant, full, bank, sensors, float(load), channels)
+
+
+def plain_loop(controller, sensors: Sequence[str] = PAPER_SENSORS, load: float = 0.0) -> Monitor:
+    """The loop without a bank (the controller given zero gains on the extra sensors)."""
+    sensors = tuple(sensors)
+    plant = with_sensor_noise(fault_plant(sensors, load), noise_densities(sensors))
+    plain = append_bank(controller, _empty_bank(controller, len(sensors)))
+    return Monitor(plant, plain, None, sensors, float(load), ())
 
 
 def _empty_bank(controller, ny: int) -> ResidualBank:
@@ -362,3 +364,79 @@ def attribution_rates(
 def workers_default() -> int:
     """Threads of the Monte Carlo: the CPU count (the runtime releases the GIL)."""
     return os.cpu_count() or 1
+
+
+#: The sensor sets of the Monte Carlo: the paper's four, and with the cheapest extra pair
+#: that makes every fault isolable (:func:`structures`: the bogie accelerometers).
+CONFIGURATIONS = {"paper": PAPER_SENSORS, "Z1l''+Z1r''": (*PAPER_SENSORS, "Z1l''", "Z1r''")}
+
+
+def point_study(controller, sensors, load, speed, cal, bank_sizes, runs: Runs, seed: int) -> dict:
+    """At one operating point: the bank scheduled on ``load``, the 5σ sizes there, the
+    false-alarm rate per bank channel with the thresholds ``cal`` on held-out runs, and the
+    attribution rates."""
+    sizes = fault_sizes(plain_loop(controller, sensors, load), speed, runs)
+    m = monitor(controller, sensors, load, bank_sizes=bank_sizes)
+    rates = validate(m, cal, speed, runs, seed)
+    return {
+        "load": load,
+        "speed": speed,
+        "false_alarms": [_rate(r) for r in rates],
+        "attribution": attribution_rates(m, cal, speed, sizes, runs, seed + 100_000),
+    }
+
+
+def _rate(r) -> dict:
+    return {
+        "rate": r.rate,
+        "low": r.low,
+        "high": r.high,
+        "count": r.count,
+        "hours": r.exposure_hours,
+    }
+
+
+def configuration_study(
+    controller, name: str, runs: Runs, loads=LOADS, speeds=SPEEDS, progress=print
+) -> dict:
+    """Calibrate at the nominal point, then every point of ``loads x speeds``."""
+    sensors = CONFIGURATIONS[name]
+    load0, speed0 = NOMINAL
+    bank_sizes = fault_sizes(plain_loop(controller, sensors, load0), speed0, runs)
+    m = monitor(controller, sensors, load0, bank_sizes=bank_sizes)
+    cal = calibrate(m, speed0, bank_sizes, runs)
+    progress(f"  {name}: calibrated in {cal.seconds:.0f} s")
+    out = {
+        "sensors": list(sensors),
+        "bank": {
+            "labels": list(m.bank.labels),
+            "states": m.bank.n,
+            "structure": m.bank.structure.tolist(),
+            "structure_dc": m.bank.structure_dc.tolist(),
+            "faults": list(m.fault_names),
+        },
+        "sizes_nominal": bank_sizes.tolist(),
+        "calibration": {
+            "k": [float(cal.k[c]) for c in m.channels],
+            "h": [float(cal.h[c]) for c in m.channels],
+            "runs": cal.runs,
+            "validated": [_rate(cal.validated[c]) for c in m.channels],
+        },
+        "points": [],
+    }
+    for i, load in enumerate(loads):
+        for j, speed in enumerate(speeds):
+            seed = 20_000_000 + 1_000_000 * (3 * i + j)
+            point = point_study(controller, sensors, load, speed, cal, bank_sizes, runs, seed)
+            out["points"].append(point)
+            worst = min(a["right_group"] for a in point["attribution"])
+            progress(f"  {name}: load {load:g}, {speed:g} m/s: worst attribution {worst:.3f}")
+    unscheduled = monitor(controller, sensors, max(loads), bank_sizes=bank_sizes, bank_load=load0)
+    out["unscheduled_false_alarms"] = {
+        "load": max(loads),
+        "speed": max(speeds),
+        "rates": [_rate(r) for r in validate(unscheduled, cal, max(speeds), runs, 90_000_000)],
+    }
+    out["controller_with_bank"] = m
+    out["cal"] = cal
+    return out
