@@ -100,7 +100,30 @@ def structures(load: float = 0.0) -> dict[str, StructureMatrix]:
     for extra in extras:
         plant = fault_plant((*PAPER_SENSORS, *extra), load)
         out["+".join(extra)] = structure_matrix(plant, [0, 1], band=BAND)
+    out["Fl+Fr (airspring force, not a candidate)"] = structure_matrix(
+        airspring_plant(load), [0, 1], band=BAND
+    )
     return out
+
+
+def airspring_plant(load: float = 0.0) -> Plant:
+    """:func:`fault_plant` with the airspring forces ``F = ks (Z − (Z2 − Z1))`` of both ends
+    measured as well (the air-spring pressure, fitted for load weighing; not a candidate of the
+    sensor study, and its own faults not modelled): the sensor with DC content on the force
+    path."""
+    p = fault_plant(PAPER_SENSORS, load)
+    ks = loaded_params(load).secondary_stiffness
+    rows = np.zeros((2, p.n))
+    rows[0, 4], rows[0, 6], rows[1, 5], rows[1, 7] = ks, -ks, ks, -ks
+    return p.replace(
+        C=np.vstack([p.C, rows]),
+        D=np.vstack([p.D, np.zeros((2, p.nu))]),
+        Dd=np.vstack([p.Dd, np.zeros((2, p.nd))]),
+        Df=np.vstack([p.Df, np.zeros((2, p.nf))]),
+        output_names=(*p.output_names, "Fl", "Fr"),
+        output_units=(*p.output_units, "N", "N"),
+        name="railway vehicle with airspring force sensors",
+    )
 
 
 def delayed_track_separation(
