@@ -56,8 +56,7 @@ def replay_check(m: iso.Monitor, cal, out: Path, runs: iso.Runs, fault: int, siz
         ],
         (False, False, False),
     )
-    table = np.loadtxt(replayed, delimiter=",", skiprows=1)
-    r_replay = table[:, 1 + m.controller.nu :]
+    r_replay = _columns(replayed, names)
 
     def decide(r: np.ndarray):
         alarms = Cusum(k=cal.k, h=cal.h, mu0=cal.mu0, sigma=cal.sigma, reset=True).run(r).alarms
@@ -78,6 +77,18 @@ def replay_check(m: iso.Monitor, cal, out: Path, runs: iso.Runs, fault: int, siz
         "attributed_in_process": [m.fault_names[j] for j in decide(sim.r)],
         "attributed_replayed": [m.fault_names[j] for j in decide(r_replay)],
     }
+
+
+def _columns(path: Path, names: list[str]) -> np.ndarray:
+    """The columns ``names`` of the replay's CSV output (it also writes the CUSUM statistics
+    and an alarm column)."""
+    import csv
+
+    with open(path, newline="") as handle:
+        rows = csv.reader(handle)
+        header = next(rows)
+        index = [header.index(name) for name in names]
+        return np.array([[float(row[i]) for i in index] for row in rows])
 
 
 def run(
