@@ -1,0 +1,289 @@
+"""Detection over the operating range (loads 0–40 %, speeds 30–70 m/s, sensor noise): the
+per-sample CUSUM on the fault estimates, the CUSUM on the whitened residual and the windowed
+GLR on the whitened residual, each with one threshold set calibrated over a grid of points
+to the same false-alarm rate and validated on held-out runs at the grid and off it.
+
+Everything is a function of the controller and of a plant builder ``plant_at(load, speed)``
+whose disturbance inputs are unit-density white noise (columns 0, 1 the front and rear
+track velocities, the rear the front delayed by ``2 l / v``; the others sensor noises):
+:func:`operating_plant` for today's plant, or the deployable design's builder.
+
+The whitening filter is the exact innovations filter of the loop's residual
+(:mod:`fdcontrol.detection.whitening`) at one design point (:data:`WHITENING_POINT`, the
+middle of the range); the detection controller (:func:`detection_controller`) is the
+controller with it folded in: residuals ``[f̂3, f̂4, ε3, ε4]`` (fault estimates in m, then
+their normalised innovations, dimensionless).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from fdcontrol.detection.calibration import runs_needed
+from fdcontrol.detection.glr import GlrChannel
+from fdcontrol.detection.range_calibration import (
+    CusumDetector,
+    GlrDetector,
+    calibrate_over_points,
+    delays,
+    run_hours_of,
+    validate,
+)
+from fdcontrol.detection.whitening import (
+    innovations_filter,
+    residual_loop,
+    unit_density_variance,
+    whitened_controller,
+)
+from fdcontrol.systems.simulation import runtime_loop
+from fdcontrol_railway import track
+from fdcontrol_railway.practical import with_sensor_noise
+from fdcontrol_railway.vehicle import loaded_plant
+from fdcontrol_railway.weighting import sensor_noise
+
+
+@dataclass(frozen=True, order=True)
+class Point:
+    """An operating point: ``load`` (fraction of the tare body mass) and ``speed`` (m/s)."""
+
+    load: float
+    speed: float
+
+    def __str__(self) -> str:
+        return f"{100 * self.load:+.0f} % / {self.speed:g} m/s"
+
+
+#: The calibration grid: the corners of the range and its centre.
+GRID = (Point(0.0, 30.0), Point(0.0, 70.0), Point(0.4, 30.0), Point(0.4, 70.0), Point(0.2, 50.0))
+#: Points not on the grid (validation only).
+OFF_GRID = (Point(0.1, 40.0), Point(0.3, 65.0), Point(0.4, 55.0))
+#: Where the whitening filter is designed: the centre of the range.
+WHITENING_POINT = Point(0.2, 50.0)
+#: Bias sizes of the delay tables (m; 0.3 mm is below the targets, to tell the tests apart)
+#: and the deflection sensors (indices of ``y``) / the
+#: faults they are (``f3``, ``f4``: the plant's fault inputs are those sensors' biases).
+BIAS_SIZES = (0.0003, 0.001, 0.003, 0.01)
+DEFLECTION_SENSORS = (2, 3)
+#: The smallest bias the tests are tuned to (m).
+MIN_FAULT = 0.001
+#: GLR window (samples).
+GLR_WINDOW = 20
+
+
+def operating_plant(load: float, speed: float):
+    """Today's vehicle (:func:`~fdcontrol_railway.vehicle.loaded_plant`) at ``load`` with the
+    track at ``speed`` and the sensor noise of :func:`~fdcontrol_railway.weighting.sensor_noise`,
+    every disturbance input of unit one-sided density (the track scaled by ``√S₁(v)``)."""
+    base = loaded_plant(load)
+    scale = math.sqrt(track.velocity_density(speed))
+    base = base.replace(Bd=base.Bd * scale, Dd=base.Dd * scale, Dzd=base.Dzd * scale)
+    return with_sensor_noise(base, sensor_noise())
+
+
+def disturbance(point: Point, n: int, dt: float, nd: int, seed: int) -> np.ndarray:
+    """``(n, nd)`` unit-density white inputs at ``dt``: column 1 (rear track) is column 0
+    (front) delayed by ``2 l / v`` to the sample (:func:`fdcontrol_railway.track.delay_samples`),
+    the others independent."""
+    rng = np.random.default_rng(seed)
+    std = math.sqrt(unit_density_variance(dt))
+    lag = track.delay_samples(dt, speed=point.speed)
+    front = rng.standard_normal(n + lag) * std
+    return np.column_stack([front[lag:], front[:n], rng.standard_normal((n, nd - 2)) * std])
+
+
+@dataclass(frozen=True)
+class Runs:
+    """How runs are made: ``samples`` per run at ``dt``, the first ``warmup`` not monitored,
+    faults from sample ``onset`` (counted from the run's start)."""
+
+    dt: float = 1e-3
+    samples: int = 10_000
+    warmup: int = 1_000
+    onset: int = 3_000
+    workers: int = os.cpu_count() or 1
+
+    @property
+    def hours(self) -> float:
+        return run_hours_of(self.samples, self.warmup, self.dt)
+
+
+def simulate_runs(
+    plant, controller, point: Point, runs: Runs, seeds: Sequence[int], fault=None
+) -> list[np.ndarray]:
+    """Residuals after the warm-up of one run per seed; ``fault = (index, size)`` a bias of
+    fault input ``index`` (m) from ``runs.onset`` on."""
+    runtime_loop(plant, controller, runs.dt)  # errors surface before the threads start
+
+    def one(seed: int) -> np.ndarray:
+        loop = runtime_loop(plant, controller, runs.dt)
+        d = disturbance(point, runs.samples, runs.dt, plant.nd, int(seed))
+        f = np.zeros((runs.samples, plant.nf))
+        if fault is not None:
+            f[runs.onset :, fault[0]] = fault[1]
+        return loop.run(d, f)[5][runs.warmup :]
+
+    with ThreadPoolExecutor(max_workers=runs.workers) as pool:
+        return list(pool.map(one, seeds))
+
+
+def detection_controller(controller, plant_at: Callable, point: Point = WHITENING_POINT):
+    """``(controller with the whitening filter folded in, the filter)``: residuals
+    ``[r; ε]``, the filter designed at ``point`` (module docstring)."""
+    filt = innovations_filter(residual_loop(plant_at(point.load, point.speed), controller))
+    return whitened_controller(controller, filt, keep_estimates=True), filt
+
+
+def signatures(plant, controller, nr: int, window: int) -> list[np.ndarray]:
+    """Noise-free response of residual channel ``nr + i`` (the whitened ones) to a unit step
+    of fault ``i``, ``window`` samples from the onset (the GLR's signatures)."""
+    loop = residual_loop(plant, controller)
+    out = []
+    for i in range(nr):
+        x, rho = np.zeros(loop.n), np.empty(window)
+        for k in range(window):
+            rho[k] = loop.c[nr + i] @ x + loop.d_f[nr + i, i]
+            x = loop.a @ x + loop.b_f[:, i]
+        out.append(rho)
+    return out
+
+
+def standardisation(residuals: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Pooled mean and standard deviation per channel."""
+    stacked = np.vstack(residuals)
+    return stacked.mean(axis=0), stacked.std(axis=0, ddof=1)
+
+
+def detectors(plant, controller, nr: int, fault_free: Sequence[np.ndarray]) -> dict:
+    """The three tests of the comparison, standardised on ``fault_free`` (pooled over the
+    grid): raw CUSUM (channels ``0..nr−1``, ``k`` = half :data:`MIN_FAULT` in σ), whitened
+    CUSUM (channels ``nr..``, ``k`` half the first-sample jump of a :data:`MIN_FAULT` bias),
+    windowed GLR on the whitened channels."""
+    mu0, sigma = standardisation(fault_free)
+    raw, white = tuple(range(nr)), tuple(range(nr, 2 * nr))
+    rho = signatures(plant, controller, nr, GLR_WINDOW)
+    jump = np.array([abs(r[0]) for r in rho]) * MIN_FAULT / sigma[nr:]
+    return {
+        "raw CUSUM": CusumDetector(raw, MIN_FAULT / (2 * sigma[:nr]), mu0[:nr], sigma[:nr]),
+        "whitened CUSUM": CusumDetector(white, jump / 2, mu0[nr:], sigma[nr:]),
+        "whitened GLR": GlrDetector(
+            white, tuple(GlrChannel(r) for r in rho), mu0[nr:], sigma[nr:], name="GLR"
+        ),
+    }
+
+
+def study(
+    controller,
+    plant_at: Callable = operating_plant,
+    *,
+    grid: Sequence[Point] = GRID,
+    off_grid: Sequence[Point] = OFF_GRID,
+    runs: Runs | None = None,
+    false_alarm_rate: float = 10.0,
+    calibration_runs: int | None = None,
+    validation_runs: int = 200,
+    fault_runs: int = 40,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
+    """The comparison over the range (module docstring): per test the thresholds, the
+    held-out false-alarm rates at every point and the delays (samples) of each bias at every
+    point. Seeds: calibration ``seed + 10⁶ i + j``, validation ``+ 5·10⁵``, faults ``+ 7·10⁵
+    + 10⁴ case``, ``i`` the point (disjoint for fewer than 10⁴ runs a set)."""
+    runs = runs or Runs()
+    say = progress or (lambda _: None)
+    det_k, filt = detection_controller(controller, plant_at)
+    nr = controller.nr
+    n_cal = calibration_runs or runs_needed(false_alarm_rate, runs.hours * 3600)
+    centre = plant_at(WHITENING_POINT.load, WHITENING_POINT.speed)
+    cal = {}
+    for i, p in enumerate(grid):
+        seeds = range(seed + 10**6 * i, seed + 10**6 * i + n_cal)
+        cal[p] = simulate_runs(plant_at(p.load, p.speed), det_k, p, runs, seeds)
+        say(f"  calibration runs at {p}: {n_cal}")
+    tests = detectors(centre, det_k, nr, [r for rs in cal.values() for r in rs[:20]])
+    thresholds = {}
+    for name, det in tests.items():
+        thresholds[name] = calibrate_over_points(det, cal, false_alarm_rate, runs.hours)
+        say(f"  {name}: h = {np.round(thresholds[name].h, 4).tolist()}")
+    del cal
+    points = list(grid) + list(off_grid)
+    held_out, delay = {name: [] for name in tests}, {name: {} for name in tests}
+    for i, p in enumerate(points):
+        plant = plant_at(p.load, p.speed)
+        base = seed + 10**6 * i + 500_000
+        free = simulate_runs(plant, det_k, p, runs, range(base, base + validation_runs))
+        for name, det in tests.items():
+            held_out[name] += validate(det, thresholds[name].h, {p: free}, runs.hours)
+        del free
+        for c, (j, size) in enumerate(
+            (j, s) for j in range(len(DEFLECTION_SENSORS)) for s in BIAS_SIZES
+        ):
+            fb = seed + 10**6 * i + 700_000 + 10_000 * c
+            faulty = simulate_runs(
+                plant, det_k, p, runs, range(fb, fb + fault_runs), fault=(j, size)
+            )
+            for name, det in tests.items():
+                found, missed = delays(det, thresholds[name].h, faulty, runs.onset - runs.warmup)
+                delay[name][(p, DEFLECTION_SENSORS[j], size)] = (found, missed)
+        say(f"  validated at {p}")
+    return {
+        "filter": filt,
+        "controller": det_k,
+        "tests": tests,
+        "thresholds": thresholds,
+        "held_out": held_out,
+        "delays": delay,
+        "grid": list(grid),
+        "off_grid": list(off_grid),
+        "runs": runs,
+        "calibration_runs": n_cal,
+        "validation_runs": validation_runs,
+        "fault_runs": fault_runs,
+        "false_alarm_rate": false_alarm_rate,
+    }
+
+
+def cusum_settings(result: dict) -> list[dict]:
+    """The controller file's ``cusum`` entries of the detection controller: the raw CUSUM's
+    settings on the fault estimates, then the whitened CUSUM's on their innovations, each
+    with the thresholds calibrated over the grid (one set for the whole range)."""
+    tests, h = result["tests"], result["thresholds"]
+    raw, white = tests["raw CUSUM"], tests["whitened CUSUM"]
+    return raw.settings(h["raw CUSUM"].h) + white.settings(h["whitened CUSUM"].h)
+
+
+def save_detection_controller(path, result: dict, plant) -> object:
+    """Write the detection controller of :func:`study` with its calibrated CUSUM to ``path``
+    (a controller file in discrete form; ``plant`` names the signals)."""
+    from fdcontrol.controller_file import save_controller
+
+    nr = result["controller"].nr // 2
+    faults = list(plant.fault_names)[:nr]
+    units = list(plant.fault_units)[:nr]
+    signals = {
+        "y": [(n, u) for n, u in zip(plant.output_names, plant.output_units, strict=True)],
+        "u": [(n, u) for n, u in zip(plant.input_names, plant.input_units, strict=True)],
+        "r": [(f"r_{f}", u) for f, u in zip(faults, units, strict=True)]
+        + [(f"w_{f}", "1") for f in faults],
+    }
+    grid = [[p.load, p.speed] for p in result["grid"]]
+    return save_controller(
+        path,
+        result["controller"],
+        signals=signals,
+        cusum=cusum_settings(result),
+        provenance={
+            "detector": "CUSUM on the fault estimates r_* and on their whitened innovations "
+            "w_* (exact innovations filter of the loop at load "
+            f"{WHITENING_POINT.load:g}, {WHITENING_POINT.speed:g} m/s, folded into the "
+            "controller)",
+            "thresholds_calibrated_on": grid,
+            "false_alarm_rate_per_hour_per_channel": result["false_alarm_rate"],
+        },
+    )
