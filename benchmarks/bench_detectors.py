@@ -13,6 +13,7 @@ the calibrated CUSUM, and ``detection_study.json``. Develops against the control
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -21,47 +22,6 @@ import numpy as np
 from fdcontrol_railway import detection_range as dr
 from fdcontrol_railway.rate_design import design_for_rate
 from fdcontrol_railway.vehicle import paper_plant
-
-
-def _ms(samples, dt) -> str:
-    return "-" if samples is None else f"{1e3 * samples * dt:.0f}"
-
-
-def tables(result: dict) -> list[str]:
-    """The markdown tables of a study."""
-    dt, lines = result["runs"].dt, []
-    lines += ["| test | channels | k (σ) | h (σ, or GLR log-likelihood) |", "|---|---|---|---|"]
-    for name, det in result["tests"].items():
-        k = getattr(det, "k", None)
-        ks = "-" if k is None else ", ".join(f"{v:.3g}" for v in k)
-        hs = ", ".join(f"{v:.4g}" for v in result["thresholds"][name].h)
-        lines.append(f"| {name} | {list(det.channels)} | {ks} | {hs} |")
-    lines += ["", "Held-out false alarms/h per channel (95 % interval), worst channel:", ""]
-    names = list(result["tests"])
-    lines += ["| point | on grid | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
-    for i, point in enumerate(result["grid"] + result["off_grid"]):
-        cells = []
-        for name in names:
-            v = result["held_out"][name][i]
-            w = v.worst
-            cells.append(f"{w.rate:.3g} [{w.low:.3g}, {w.high:.3g}]")
-        on = "yes" if point in result["grid"] else "no"
-        lines.append(f"| {point} | {on} | " + " | ".join(cells) + " |")
-    lines += ["", "Delay (ms) median / 95th percentile, P(miss), per bias and sensor:", ""]
-    head = "| point | sensor | bias (mm) | " + " | ".join(names) + " |"
-    lines += [head, "|---|---|---|" + "---|" * len(names)]
-    keys = list(result["delays"][names[0]])
-    for key in keys:
-        point, sensor, size = key
-        cells = []
-        for name in names:
-            found, missed = result["delays"][name][key]
-            med = float(np.median(found)) if found else None
-            p95 = float(np.percentile(found, 95)) if found else None
-            n = len(found) + missed
-            cells.append(f"{_ms(med, dt)} / {_ms(p95, dt)}, {missed / n:.2f}")
-        lines.append(f"| {point} | {sensor} | {1e3 * size:g} | " + " | ".join(cells) + " |")
-    return lines
 
 
 def main() -> None:
@@ -83,7 +43,7 @@ def main() -> None:
         f"faulty {result['fault_runs']} per case; runs of {result['runs'].samples} samples, "
         f"first {result['runs'].warmup} not monitored, fault at sample {result['runs'].onset}"
     )
-    text = "\n".join(tables(result))
+    text = "\n".join(dr.tables(result))
     print(text)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -91,6 +51,18 @@ def main() -> None:
             args.out / "controller_detection.json", result, dr.operating_plant(0.0, 55.0)
         )
         (args.out / "detection_study.md").write_text(text + "\n")
+        summary = {
+            "held_out": {
+                name: [[(e.count, e.rate, e.low, e.high) for e in v.rates] for v in rows]
+                for name, rows in result["held_out"].items()
+            },
+            "h": {name: t.h.tolist() for name, t in result["thresholds"].items()},
+            "delays": {
+                name: [[str(k[0]), k[1], k[2], f, m] for k, (f, m) in d.items()]
+                for name, d in result["delays"].items()
+            },
+        }
+        (args.out / "detection_study.json").write_text(json.dumps(summary))
         print(f"wrote {path}")
     print(f"total {time.perf_counter() - started:.0f} s")
 

@@ -205,3 +205,37 @@ def test_detection_file_replays_the_in_process_alarms_in_both_front_ends(
     rows = np.nonzero(table[:, header.index("alarm")] > 0)[0].tolist()
     assert rows == sorted({a.sample for a in alarms})
     np.testing.assert_array_equal(table[:, header.index("w_f3")], r[:, 2])
+
+
+def test_evaluate_range_writes_the_tables_and_the_detection_file(tmp_path, monkeypatch):
+    from fdcontrol.cli import main
+    from fdcontrol.controller_file import save_controller
+
+    controller = observer_controller(dr.operating_plant(0.0, 30.0), 1e-3)
+    path = save_controller(tmp_path / "observer.json", controller)
+    real = dr.study
+
+    def small(k, **kwargs):  # the command's study at test size
+        assert kwargs.pop("false_alarm_rate") == 3000.0
+        return real(
+            k,
+            grid=(dr.Point(0.0, 30.0),),
+            off_grid=(dr.Point(0.4, 70.0),),
+            runs=dr.Runs(samples=2000, warmup=500, onset=1000, workers=2),
+            false_alarm_rate=3000.0,
+            calibration_runs=8,
+            validation_runs=4,
+            fault_runs=3,
+            seed=kwargs["seed"],
+            progress=kwargs["progress"],
+        )
+
+    monkeypatch.setattr(dr, "study", small)
+    out = tmp_path / "out"
+    args = ["evaluate", "--range", "--controller", str(path), "--out", str(out)]
+    code = main([*args, "--false-alarm-rate", "3000"])
+    assert code == 0
+    text = (out / "detection_range.md").read_text()
+    assert "| +40 % / 70 m/s | no |" in text and "whitened CUSUM" in text
+    file = load_controller(out / "controller_detection.json")
+    assert file.discrete.a.shape[0] > controller.n and len(file.cusum) == 4

@@ -251,6 +251,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     """Detection performance on sensor faults (see :mod:`fdcontrol_railway.studies.evaluation`)."""
     from fdcontrol_railway.studies import evaluation
 
+    if args.range:
+        return _evaluate_range(args)
+
     if args.controller is not None:
         setup = evaluation.setup_from_file(args.controller, dt=args.dt)
     else:
@@ -275,6 +278,54 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"fdcontrol {fdcontrol.__version__}: evaluation in {result['seconds']:.1f} s; wrote")
     for name, path in result["files"].items():
         print(f"    {name:<20} {path}")
+    return 0
+
+
+def _evaluate_range(args: argparse.Namespace) -> int:
+    """``fdcontrol evaluate --range``: :func:`fdcontrol_railway.detection_range.study` and the
+    detection controller file."""
+    import time
+    from pathlib import Path
+
+    from fdcontrol_railway import detection_range as dr
+
+    started = time.perf_counter()
+    if args.controller is not None:
+        from fdcontrol.controller_file import load_controller
+        from fdcontrol.errors import ParameterError
+        from fdcontrol.runtime import DiscreteController
+
+        form = load_controller(args.controller).discrete
+        if form is None:
+            raise ParameterError(f"`controller` {args.controller} has no discrete form")
+        controller = DiscreteController(**form.matrices(), dt=form.dt)
+    else:
+        from fdcontrol_railway.rate_design import design_for_rate
+        from fdcontrol_railway.vehicle import paper_plant
+
+        print(f"synthesising the runtime design for dt = {args.dt:g} s", file=sys.stderr)
+        controller = design_for_rate(paper_plant(), args.dt).controller
+    sizes = {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
+    result = dr.study(
+        controller,
+        runs=dr.Runs(dt=controller.dt),
+        false_alarm_rate=args.false_alarm_rate,
+        seed=args.seed,
+        progress=lambda line: print(line, file=sys.stderr),
+        **sizes,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = "\n".join(dr.tables(result)) + "\n"
+    (out / "detection_range.md").write_text(text)
+    path = dr.save_detection_controller(
+        out / "controller_detection.json", result, dr.operating_plant(0.0, 55.0)
+    )
+    print(text)
+    print(
+        f"fdcontrol {fdcontrol.__version__}: range evaluation in "
+        f"{time.perf_counter() - started:.1f} s; wrote {out / 'detection_range.md'}, {path}"
+    )
     return 0
 
 
@@ -316,6 +367,12 @@ def _add_evaluate(sub) -> None:
         "--short",
         action="store_true",
         help="bias faults of 1, 3, 10 mm on the deflection sensors Zl, Zr only",
+    )
+    ev.add_argument(
+        "--range",
+        action="store_true",
+        help="detection over loads 0-40 %% and speeds 30-70 m/s: raw CUSUM, whitened CUSUM "
+        "and GLR, one threshold set; writes controller_detection.json (--short: small runs)",
     )
     ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
     ev.set_defaults(func=_cmd_evaluate)

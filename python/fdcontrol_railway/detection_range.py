@@ -41,6 +41,7 @@ from fdcontrol.detection.whitening import (
     unit_density_variance,
     whitened_controller,
 )
+from fdcontrol.errors import ParameterError
 from fdcontrol.systems.simulation import runtime_loop
 from fdcontrol_railway import track
 from fdcontrol_railway.practical import with_sensor_noise
@@ -185,21 +186,28 @@ def study(
     off_grid: Sequence[Point] = OFF_GRID,
     runs: Runs | None = None,
     false_alarm_rate: float = 10.0,
+    margin: float = 2.0,
     calibration_runs: int | None = None,
-    validation_runs: int = 200,
+    validation_runs: int = 400,
     fault_runs: int = 40,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
     """The comparison over the range (module docstring): per test the thresholds, the
     held-out false-alarm rates at every point and the delays (samples) of each bias at every
-    point. Seeds: calibration ``seed + 10⁶ i + j``, validation ``+ 5·10⁵``, faults ``+ 7·10⁵
-    + 10⁴ case``, ``i`` the point (disjoint for fewer than 10⁴ runs a set)."""
+    point. Thresholds are calibrated for ``false_alarm_rate / margin`` alarms/h/channel, so
+    that the requirement ``false_alarm_rate`` holds on held-out runs with room for the
+    spread between run sets. Seeds: calibration ``seed + 10⁶ i + j``, validation
+    ``+ 5·10⁵``, faults ``+ 7·10⁵ + 10⁴ case``, ``i`` the point (disjoint for fewer than 10⁴
+    runs a set)."""
     runs = runs or Runs()
     say = progress or (lambda _: None)
     det_k, filt = detection_controller(controller, plant_at)
     nr = controller.nr
-    n_cal = calibration_runs or runs_needed(false_alarm_rate, runs.hours * 3600)
+    if not (np.isfinite(margin) and margin >= 1.0):
+        raise ParameterError(f"`margin` = {margin!r} is invalid: need finite >= 1")
+    target = false_alarm_rate / margin
+    n_cal = calibration_runs or runs_needed(target, runs.hours * 3600)
     centre = plant_at(WHITENING_POINT.load, WHITENING_POINT.speed)
     cal = {}
     for i, p in enumerate(grid):
@@ -209,7 +217,7 @@ def study(
     tests = detectors(centre, det_k, nr, [r for rs in cal.values() for r in rs[:20]])
     thresholds = {}
     for name, det in tests.items():
-        thresholds[name] = calibrate_over_points(det, cal, false_alarm_rate, runs.hours)
+        thresholds[name] = calibrate_over_points(det, cal, target, runs.hours)
         say(f"  {name}: h = {np.round(thresholds[name].h, 4).tolist()}")
     del cal
     points = list(grid) + list(off_grid)
@@ -246,6 +254,7 @@ def study(
         "validation_runs": validation_runs,
         "fault_runs": fault_runs,
         "false_alarm_rate": false_alarm_rate,
+        "calibrated_rate": target,
     }
 
 
@@ -285,5 +294,63 @@ def save_detection_controller(path, result: dict, plant) -> object:
             "controller)",
             "thresholds_calibrated_on": grid,
             "false_alarm_rate_per_hour_per_channel": result["false_alarm_rate"],
+            "thresholds_calibrated_for_per_hour_per_channel": result["calibrated_rate"],
         },
     )
+
+
+def _ms(samples, dt) -> str:
+    return "-" if samples is None else f"{1e3 * samples * dt:.0f}"
+
+
+def tables(result: dict) -> list[str]:
+    """The markdown tables of a study."""
+    dt = result["runs"].dt
+    lines = [
+        f"Thresholds calibrated for {result['calibrated_rate']:g} alarms/h/channel on "
+        f"{result['calibration_runs']} fault-free runs per grid point (requirement "
+        f"{result['false_alarm_rate']:g}/h/channel), validated on {result['validation_runs']} "
+        f"other runs per point; {result['fault_runs']} faulty runs per case.",
+        "",
+    ]
+    lines += ["| test | channels | k (σ) | h (σ, or GLR log-likelihood) |", "|---|---|---|---|"]
+    for name, det in result["tests"].items():
+        k = getattr(det, "k", None)
+        ks = "-" if k is None else ", ".join(f"{v:.3g}" for v in k)
+        hs = ", ".join(f"{v:.4g}" for v in result["thresholds"][name].h)
+        lines.append(f"| {name} | {list(det.channels)} | {ks} | {hs} |")
+    lines += ["", "Threshold each grid point needs alone (the set is their maximum):", ""]
+    lines += ["| point | " + " | ".join(result["tests"]) + " |"]
+    lines += ["|---|" + "---|" * len(result["tests"])]
+    for point in result["grid"]:
+        cells = [
+            ", ".join(f"{v:.4g}" for v in result["thresholds"][name].per_point[point])
+            for name in result["tests"]
+        ]
+        lines.append(f"| {point} | " + " | ".join(cells) + " |")
+    lines += ["", "Held-out false alarms/h per channel (95 % interval), worst channel:", ""]
+    names = list(result["tests"])
+    lines += ["| point | on grid | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for i, point in enumerate(result["grid"] + result["off_grid"]):
+        cells = []
+        for name in names:
+            v = result["held_out"][name][i]
+            w = v.worst
+            cells.append(f"{w.rate:.3g} [{w.low:.3g}, {w.high:.3g}]")
+        on = "yes" if point in result["grid"] else "no"
+        lines.append(f"| {point} | {on} | " + " | ".join(cells) + " |")
+    lines += ["", "Delay (ms) median / 95th percentile, P(miss), per bias and sensor:", ""]
+    head = "| point | sensor | bias (mm) | " + " | ".join(names) + " |"
+    lines += [head, "|---|---|---|" + "---|" * len(names)]
+    keys = list(result["delays"][names[0]])
+    for key in keys:
+        point, sensor, size = key
+        cells = []
+        for name in names:
+            found, missed = result["delays"][name][key]
+            med = float(np.median(found)) if found else None
+            p95 = float(np.percentile(found, 95)) if found else None
+            n = len(found) + missed
+            cells.append(f"{_ms(med, dt)} / {_ms(p95, dt)}, {missed / n:.2f}")
+        lines.append(f"| {point} | {sensor} | {1e3 * size:g} | " + " | ".join(cells) + " |")
+    return lines
