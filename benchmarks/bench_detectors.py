@@ -29,10 +29,26 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small Monte Carlo (minutes)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--spread", action="store_true", help="only the residual spread over the points (model)"
+    )
     args = parser.parse_args()
     started = time.perf_counter()
     controller = design_for_rate(paper_plant(), 1e-3).controller
     print(f"controller designed in {time.perf_counter() - started:.1f} s")
+    det_k, _ = dr.detection_controller(controller, dr.operating_plant)
+    points = list(dr.GRID) + list(dr.OFF_GRID)
+    print("\n| point | σ(r_f3), σ(r_f4) (mm) | σ(w_f3), σ(w_f4) | own filter's innovation (mm) |")
+    print("|---|---|---|---|")
+    for row in dr.residual_spread(det_k, dr.operating_plant, points):
+        s, own = row["std"], row["own_innovation_std"]
+        print(
+            f"| {row['point']} | {1e3 * s[0]:.3f}, {1e3 * s[1]:.3f} | {s[2]:.3f}, {s[3]:.3f} | "
+            f"{1e3 * own[0]:.4f}, {1e3 * own[1]:.4f} |"
+        )
+    print()
+    if args.spread:
+        return
     sizes = {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.quick else {}
     result = dr.study(controller, seed=args.seed, progress=print, **sizes)
     filt = result["filter"]

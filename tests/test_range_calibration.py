@@ -239,3 +239,85 @@ def test_evaluate_range_writes_the_tables_and_the_detection_file(tmp_path, monke
     assert "| +40 % / 70 m/s | no |" in text and "whitened CUSUM" in text
     file = load_controller(out / "controller_detection.json")
     assert file.discrete.a.shape[0] > controller.n and len(file.cusum) == 4
+
+
+def _two_loads():
+    k0 = observer_controller(dr.operating_plant(0.0, 50.0), 1e-3)
+    k1 = observer_controller(dr.operating_plant(0.4, 50.0), 1e-3)
+    return k0, k1
+
+
+def test_a_scheduled_controller_is_whitened_at_every_load():
+    from fdcontrol.detection.whitening import (
+        innovations_filter,
+        residual_loop,
+        whitened_controller,
+    )
+    from fdcontrol.tuning.schedule import ScheduledController
+
+    k0, k1 = _two_loads()
+    sched = ScheduledController((0.0, 0.4), (k0, k1), parameter="load", signal="load")
+    det, filt = dr.detection_controller(sched, dr.operating_plant)
+    assert isinstance(det, ScheduledController) and det.breakpoints == sched.breakpoints
+    # the filter is designed on the controller running at the whitening point
+    centre = dr.operating_plant(dr.WHITENING_POINT.load, dr.WHITENING_POINT.speed)
+    direct = innovations_filter(residual_loop(centre, sched.at(dr.WHITENING_POINT.load)))
+    np.testing.assert_allclose(filt.innovation_std, direct.innovation_std, rtol=1e-9)
+    # interpolating the whitened nodes = whitening the interpolated controller
+    for load in (0.0, 0.1, 0.33, 0.4, 0.7):
+        got = dr.controller_at(det, dr.Point(load, 40.0)).matrices()
+        want = whitened_controller(sched.at(load), filt, keep_estimates=True).matrices()
+        for name in want:
+            np.testing.assert_allclose(got[name], want[name], rtol=1e-12, atol=1e-12)
+
+
+def test_controller_at_takes_a_callable_and_refuses_anything_else(tmp_path):
+    from fdcontrol.controller_file import save_controller
+
+    k0, k1 = _two_loads()
+
+    def per_point(load, speed):
+        return k1 if load > 0.2 else k0
+
+    assert dr.controller_at(per_point, dr.Point(0.3, 60.0)) is k1
+    assert dr.controller_at(per_point, dr.Point(0.1, 60.0)) is k0
+    det, _ = dr.detection_controller(per_point, dr.operating_plant)
+    assert dr.controller_at(det, dr.Point(0.3, 60.0)).nr == 2 * k1.nr
+    with pytest.raises(ParameterError, match="DiscreteController, a ScheduledController"):
+        dr.controller_at(3.0, dr.Point(0.0, 30.0))
+    with pytest.raises(ParameterError, match="at \\+10 % / 40 m/s is a str"):
+        dr.controller_at(lambda load, speed: "k", dr.Point(0.1, 40.0))
+    path = save_controller(tmp_path / "k0.json", k0)
+    read = dr.as_controller(path)
+    np.testing.assert_allclose(read.a, k0.a, rtol=1e-15, atol=0)
+    assert read.dt == k0.dt
+
+
+def test_a_schedule_of_one_design_gives_the_fixed_design_study(small_study):
+    from fdcontrol.tuning.schedule import ScheduledController
+
+    controller, fixed = small_study
+    sched = ScheduledController((0.0, 0.4), (controller, controller), parameter="load")
+    result = dr.study(
+        sched,
+        grid=(dr.Point(0.0, 30.0), dr.Point(0.4, 70.0)),
+        off_grid=(dr.Point(0.2, 50.0),),
+        runs=dr.Runs(samples=2500, warmup=500, onset=1500, workers=2),
+        false_alarm_rate=2000.0,
+        calibration_runs=12,
+        validation_runs=6,
+        fault_runs=4,
+    )
+    for name in fixed["thresholds"]:
+        np.testing.assert_array_equal(result["thresholds"][name].h, fixed["thresholds"][name].h)
+        got = [[e.count for e in v.rates] for v in result["held_out"][name]]
+        assert got == [[e.count for e in v.rates] for v in fixed["held_out"][name]]
+    assert result["delays"] == fixed["delays"]
+    with pytest.raises(ParameterError, match="holds one discrete controller"):
+        dr.save_detection_controller("unused.json", result, dr.operating_plant(0.0, 55.0))
+
+
+def test_runs_at_another_rate_than_the_controller_is_a_parameter_error():
+    k0, _ = _two_loads()
+    with pytest.raises(ParameterError, match="not the controller's dt"):
+        dr.study(k0, runs=dr.Runs(dt=2e-3), calibration_runs=1, validation_runs=1, fault_runs=1)

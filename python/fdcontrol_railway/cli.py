@@ -291,14 +291,7 @@ def _evaluate_range(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     if args.controller is not None:
-        from fdcontrol.controller_file import load_controller
-        from fdcontrol.errors import ParameterError
-        from fdcontrol.runtime import DiscreteController
-
-        form = load_controller(args.controller).discrete
-        if form is None:
-            raise ParameterError(f"`controller` {args.controller} has no discrete form")
-        controller = DiscreteController(**form.matrices(), dt=form.dt)
+        controller = dr.as_controller(args.controller)
     else:
         from fdcontrol_railway.rate_design import design_for_rate
         from fdcontrol_railway.vehicle import paper_plant
@@ -308,7 +301,6 @@ def _evaluate_range(args: argparse.Namespace) -> int:
     sizes = {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
     result = dr.study(
         controller,
-        runs=dr.Runs(dt=controller.dt),
         false_alarm_rate=args.false_alarm_rate,
         seed=args.seed,
         progress=lambda line: print(line, file=sys.stderr),

@@ -6,7 +6,11 @@ to the same false-alarm rate and validated on held-out runs at the grid and off 
 Everything is a function of the controller and of a plant builder ``plant_at(load, speed)``
 whose disturbance inputs are unit-density white noise (columns 0, 1 the front and rear
 track velocities, the rear the front delayed by ``2 l / v``; the others sensor noises):
-:func:`operating_plant` for today's plant, or the deployable design's builder.
+:func:`operating_plant` for today's plant, or the deployable design's builder
+(``fdcontrol_railway.ecu.ecu_plant``). The controller is any discrete controller, a
+controller file's path, a :class:`~fdcontrol.tuning.schedule.ScheduledController`
+scheduled on the load (frozen at each point's load, :func:`controller_at`), or a callable
+``(load, speed) -> controller``.
 
 The whitening filter is the exact innovations filter of the loop's residual
 (:mod:`fdcontrol.detection.whitening`) at one design point (:data:`WHITENING_POINT`, the
@@ -21,7 +25,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,7 +46,9 @@ from fdcontrol.detection.whitening import (
     whitened_controller,
 )
 from fdcontrol.errors import ParameterError
+from fdcontrol.runtime import DiscreteController
 from fdcontrol.systems.simulation import runtime_loop
+from fdcontrol.tuning.schedule import ScheduledController
 from fdcontrol_railway import track
 from fdcontrol_railway.practical import with_sensor_noise
 from fdcontrol_railway.vehicle import loaded_plant
@@ -133,11 +139,74 @@ def simulate_runs(
         return list(pool.map(one, seeds))
 
 
+def as_controller(controller):
+    """``controller`` as the study takes it: a path (``str`` or ``os.PathLike``) is read as a
+    controller file and its discrete form returned; anything else is returned as is.
+
+    Raises
+    ------
+    ParameterError
+        The file has no discrete form (the study runs the loop at the controller's ``dt``).
+    """
+    if not isinstance(controller, (str, os.PathLike)):
+        return controller
+    from fdcontrol.controller_file import load_controller
+
+    form = load_controller(controller).discrete
+    if form is None:
+        raise ParameterError(f"`controller` {os.fspath(controller)} has no discrete form")
+    return DiscreteController(**form.matrices(), dt=form.dt)
+
+
+def controller_at(controller, point: Point) -> DiscreteController:
+    """The discrete controller running at ``point``: ``controller`` itself (one design for the
+    range), ``controller.at(point.load)`` for a :class:`ScheduledController` (scheduled on
+    the measured load), or ``controller(point.load, point.speed)`` for a callable.
+
+    Raises
+    ------
+    ParameterError
+        Anything else, or a result that is not a :class:`DiscreteController`.
+    """
+    if isinstance(controller, DiscreteController):
+        k = controller
+    elif isinstance(controller, ScheduledController):
+        k = controller.at(point.load)
+    elif callable(controller):
+        k = controller(point.load, point.speed)
+    else:
+        raise ParameterError(
+            "`controller` must be a DiscreteController, a ScheduledController, a controller "
+            "file's path or a callable (load, speed) -> controller; got "
+            f"{type(controller).__name__}"
+        )
+    if not isinstance(k, DiscreteController):
+        raise ParameterError(
+            f"`controller` at {point} is a {type(k).__name__}, not a DiscreteController (the "
+            "study samples the loop at the controller's dt)"
+        )
+    return k
+
+
 def detection_controller(controller, plant_at: Callable, point: Point = WHITENING_POINT):
     """``(controller with the whitening filter folded in, the filter)``: residuals
-    ``[r; ε]``, the filter designed at ``point`` (module docstring)."""
-    filt = innovations_filter(residual_loop(plant_at(point.load, point.speed), controller))
-    return whitened_controller(controller, filt, keep_estimates=True), filt
+    ``[r; ε]``, the filter designed at ``point`` on the controller running there (module
+    docstring). A scheduled controller gives the schedule of its whitened breakpoints (the
+    folding is linear in the controller's matrices, so interpolating the whitened nodes is
+    whitening the interpolated controller); a callable gives a callable."""
+    controller = as_controller(controller)
+    k0 = controller_at(controller, point)
+    filt = innovations_filter(residual_loop(plant_at(point.load, point.speed), k0))
+
+    def fold(k: DiscreteController) -> DiscreteController:
+        return whitened_controller(k, filt, keep_estimates=True)
+
+    if isinstance(controller, DiscreteController):
+        return fold(controller), filt
+    if isinstance(controller, ScheduledController):
+        nodes = tuple(fold(k) for k in controller.controllers)
+        return replace(controller, controllers=nodes), filt
+    return (lambda load, speed: fold(controller_at(controller, Point(load, speed)))), filt
 
 
 def signatures(plant, controller, nr: int, window: int) -> list[np.ndarray]:
@@ -152,6 +221,29 @@ def signatures(plant, controller, nr: int, window: int) -> list[np.ndarray]:
             x = loop.a @ x + loop.b_f[:, i]
         out.append(rho)
     return out
+
+
+def residual_spread(controller, plant_at: Callable, points: Sequence[Point]) -> list[dict]:
+    """Per point the stationary standard deviation of every residual channel of the
+    detection controller ``controller`` (``[r; ε]``) from the loop model (track inputs
+    independent, :mod:`fdcontrol.detection.whitening`), and of the innovations that point's
+    own filter would leave (what a filter scheduled on the load could reach)."""
+    out = []
+    for p in points:
+        loop = residual_loop(plant_at(p.load, p.speed), controller)
+        std = np.sqrt(np.diag(loop.covariance(unit_density_variance(controller.dt))))
+        nr = controller.nr // 2
+        base = residual_loop(plant_at(p.load, p.speed), _estimates_only(controller, nr))
+        own = innovations_filter(base).innovation_std
+        out.append({"point": p, "std": std, "own_innovation_std": own})
+    return out
+
+
+def _estimates_only(controller, nr: int):
+    """The detection controller with the first ``nr`` residuals only (the fault estimates)."""
+    m = controller.matrices()
+    m.update(c_r=m["c_r"][:nr], d_ru=m["d_ru"][:nr], d_ry=m["d_ry"][:nr])
+    return type(controller)(**m, dt=controller.dt)
 
 
 def standardisation(residuals: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -199,22 +291,42 @@ def study(
     that the requirement ``false_alarm_rate`` holds on held-out runs with room for the
     spread between run sets. Seeds: calibration ``seed + 10⁶ i + j``, validation
     ``+ 5·10⁵``, faults ``+ 7·10⁵ + 10⁴ case``, ``i`` the point (disjoint for fewer than 10⁴
-    runs a set)."""
-    runs = runs or Runs()
-    say = progress or (lambda _: None)
-    det_k, filt = detection_controller(controller, plant_at)
-    nr = controller.nr
+    runs a set).
+
+    ``controller``: a discrete controller, a controller file's path, a
+    :class:`ScheduledController` on the load, or a callable ``(load, speed) -> controller``
+    (:func:`controller_at`); ``plant_at(load, speed)``: the plant at a point, disturbance
+    inputs of unit density (module docstring); ``runs`` default: :class:`Runs` at the
+    controller's ``dt``.
+
+    Raises
+    ------
+    ParameterError
+        ``margin`` below 1, ``runs.dt`` not the controller's, an unusable controller
+        (:func:`controller_at`), or an unstable loop at the whitening point.
+    """
     if not (np.isfinite(margin) and margin >= 1.0):
         raise ParameterError(f"`margin` = {margin!r} is invalid: need finite >= 1")
+    say = progress or (lambda _: None)
+    monitored, filt = detection_controller(controller, plant_at)
+    det_centre = controller_at(monitored, WHITENING_POINT)
+    runs = runs or Runs(dt=det_centre.dt)
+    if abs(det_centre.dt - runs.dt) > 1e-9 * runs.dt:
+        raise ParameterError(
+            f"`runs.dt` = {runs.dt!r} s is not the controller's dt = {det_centre.dt!r} s"
+        )
+    nr = det_centre.nr // 2
     target = false_alarm_rate / margin
     n_cal = calibration_runs or runs_needed(target, runs.hours * 3600)
     centre = plant_at(WHITENING_POINT.load, WHITENING_POINT.speed)
     cal = {}
     for i, p in enumerate(grid):
         seeds = range(seed + 10**6 * i, seed + 10**6 * i + n_cal)
-        cal[p] = simulate_runs(plant_at(p.load, p.speed), det_k, p, runs, seeds)
+        cal[p] = simulate_runs(
+            plant_at(p.load, p.speed), controller_at(monitored, p), p, runs, seeds
+        )
         say(f"  calibration runs at {p}: {n_cal}")
-    tests = detectors(centre, det_k, nr, [r for rs in cal.values() for r in rs[:20]])
+    tests = detectors(centre, det_centre, nr, [r for rs in cal.values() for r in rs[:20]])
     thresholds = {}
     for name, det in tests.items():
         thresholds[name] = calibrate_over_points(det, cal, target, runs.hours)
@@ -223,7 +335,7 @@ def study(
     points = list(grid) + list(off_grid)
     held_out, delay = {name: [] for name in tests}, {name: {} for name in tests}
     for i, p in enumerate(points):
-        plant = plant_at(p.load, p.speed)
+        plant, det_k = plant_at(p.load, p.speed), controller_at(monitored, p)
         base = seed + 10**6 * i + 500_000
         free = simulate_runs(plant, det_k, p, runs, range(base, base + validation_runs))
         for name, det in tests.items():
@@ -242,7 +354,7 @@ def study(
         say(f"  validated at {p}")
     return {
         "filter": filt,
-        "controller": det_k,
+        "controller": monitored,
         "tests": tests,
         "thresholds": thresholds,
         "held_out": held_out,
@@ -272,6 +384,12 @@ def save_detection_controller(path, result: dict, plant) -> object:
     (a controller file in discrete form; ``plant`` names the signals)."""
     from fdcontrol.controller_file import save_controller
 
+    if not isinstance(result["controller"], DiscreteController):
+        raise ParameterError(
+            "a controller file holds one discrete controller: the study's detection controller "
+            f"is a {type(result['controller']).__name__} (scheduled or per point); write the "
+            "scheduled form, or the controller at one load (`controller_at`)"
+        )
     nr = result["controller"].nr // 2
     faults = list(plant.fault_names)[:nr]
     units = list(plant.fault_units)[:nr]
