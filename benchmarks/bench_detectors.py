@@ -3,10 +3,10 @@ the operating range"): per-sample CUSUM on the fault estimates, CUSUM on the whi
 residual, windowed GLR on the whitened residual; one threshold set each, calibrated over
 the grid to the same false-alarm rate, validated on held-out runs at the grid and off it.
 
-    python benchmarks/bench_detectors.py [--quick] [--out DIR]
+    python benchmarks/bench_detectors.py [--quick] [--out DIR] [--controller FILE]
 
 ``--out`` also writes the detection controller file (``controller_detection.json``) with
-the calibrated CUSUM, and ``detection_study.json``. Develops against the controller
+the calibrated CUSUM, and ``detection_study.json``. Without ``--controller``, the controller
 ``fdcontrol reproduce`` ships (``design_for_rate(paper_plant(), 1e-3)``).
 """
 
@@ -29,13 +29,23 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small Monte Carlo (minutes)")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--controller", type=Path, default=None, help="controller file")
+    for name, what in (
+        ("calibration", "fault-free calibration runs per grid point (default: enough)"),
+        ("validation", "held-out fault-free runs per point (default 400)"),
+        ("fault", "faulty runs per point, sensor and bias (default 40)"),
+    ):
+        parser.add_argument(f"--{name}-runs", type=int, default=None, help=what)
     parser.add_argument(
         "--spread", action="store_true", help="only the residual spread over the points (model)"
     )
     args = parser.parse_args()
     started = time.perf_counter()
-    controller = design_for_rate(paper_plant(), 1e-3).controller
-    print(f"controller designed in {time.perf_counter() - started:.1f} s")
+    if args.controller is not None:
+        controller = dr.as_controller(args.controller)
+    else:
+        controller = design_for_rate(paper_plant(), 1e-3).controller
+        print(f"controller designed in {time.perf_counter() - started:.1f} s")
     det_k, _ = dr.detection_controller(controller, dr.operating_plant)
     points = list(dr.GRID) + list(dr.OFF_GRID)
     print("\n| point | σ(r_f3), σ(r_f4) (mm) | σ(w_f3), σ(w_f4) | own filter's innovation (mm) |")
@@ -50,6 +60,9 @@ def main() -> None:
     if args.spread:
         return
     sizes = {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.quick else {}
+    for name in ("calibration_runs", "validation_runs", "fault_runs"):
+        if getattr(args, name) is not None:
+            sizes[name] = getattr(args, name)
     result = dr.study(controller, seed=args.seed, progress=print, **sizes)
     filt = result["filter"]
     print(
