@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 import fdcontrol
 
@@ -176,7 +177,8 @@ def _study_controller(path, dt: float):
     if file.discrete is not None and abs(file.discrete.dt - dt) <= 1e-9 * dt:
         return DiscreteController(**file.discrete.matrices(), dt=file.discrete.dt)
     if file.continuous is None:
-        raise ParameterError(f"`--dt` = {dt!r}: {path} runs at dt = {file.discrete.dt!r} s only")
+        runs_at = None if file.discrete is None else file.discrete.dt
+        raise ParameterError(f"`--dt` = {dt!r}: {path} runs at dt = {runs_at!r} s only")
     return file.continuous.discretize(dt)
 
 
@@ -298,7 +300,9 @@ def _evaluate_range(args: argparse.Namespace) -> int:
 
         print(f"synthesising the runtime design for dt = {args.dt:g} s", file=sys.stderr)
         controller = design_for_rate(paper_plant(), args.dt).controller
-    sizes = {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
+    sizes: dict[str, Any] = (
+        {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
+    )
     result = dr.study(
         controller,
         false_alarm_rate=args.false_alarm_rate,

@@ -168,6 +168,7 @@ def controller_at(controller, point: Point) -> DiscreteController:
     ParameterError
         Anything else, or a result that is not a :class:`DiscreteController`.
     """
+    k: object
     if isinstance(controller, DiscreteController):
         k = controller
     elif isinstance(controller, ScheduledController):
@@ -204,7 +205,7 @@ def detection_controller(controller, plant_at: Callable, point: Point = WHITENIN
     if isinstance(controller, DiscreteController):
         return fold(controller), filt
     if isinstance(controller, ScheduledController):
-        nodes = tuple(fold(k) for k in controller.controllers)
+        nodes = tuple(fold(controller_at(k, point)) for k in controller.controllers)
         return replace(controller, controllers=nodes), filt
     return (lambda load, speed: fold(controller_at(controller, Point(load, speed)))), filt
 
@@ -319,7 +320,7 @@ def study(
     target = false_alarm_rate / margin
     n_cal = calibration_runs or runs_needed(target, runs.hours * 3600)
     centre = plant_at(WHITENING_POINT.load, WHITENING_POINT.speed)
-    cal = {}
+    cal: dict[object, Sequence[np.ndarray]] = {}
     for i, p in enumerate(grid):
         seeds = range(seed + 10**6 * i, seed + 10**6 * i + n_cal)
         cal[p] = simulate_runs(
@@ -333,7 +334,8 @@ def study(
         say(f"  {name}: h = {np.round(thresholds[name].h, 4).tolist()}")
     del cal
     points = list(grid) + list(off_grid)
-    held_out, delay = {name: [] for name in tests}, {name: {} for name in tests}
+    held_out: dict[str, list] = {name: [] for name in tests}
+    delay: dict[str, dict] = {name: {} for name in tests}
     for i, p in enumerate(points):
         plant, det_k = plant_at(p.load, p.speed), controller_at(monitored, p)
         base = seed + 10**6 * i + 500_000

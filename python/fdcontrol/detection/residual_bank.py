@@ -78,9 +78,9 @@ class Generator:
 
     def at(self, s: complex) -> np.ndarray:
         """``N(s) / p(s)`` on ``[y; u]``, shape ``(ny + nu,)``."""
-        num = sum(c * s**k for k, c in enumerate(self.numerator))
-        den = sum(c * s**k for k, c in enumerate(self.denominator()))
-        return num / den
+        num = np.sum([c * s**k for k, c in enumerate(self.numerator)], axis=0)
+        den = np.sum([c * s**k for k, c in enumerate(self.denominator())], axis=0)
+        return np.asarray(num / den)
 
     def realization(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C, D)`` from ``[y; u]`` to ``r`` (observer canonical form, balanced)."""
@@ -239,7 +239,7 @@ def _sees(numerator, signals: Signals, j: int, points) -> bool:
     """The row ``numerator`` responds to fault ``j`` at some point (relative to its size)."""
     ny, sy = signals.ny, signals.output_scale()
     for s in points:
-        n_s = sum(c * s**k for k, c in enumerate(numerator))
+        n_s = np.sum([c * s**k for k, c in enumerate(numerator)], axis=0)
         g = fault_columns(signals, s)[:, j]
         size = np.linalg.norm(n_s[:ny] / sy) * np.linalg.norm(sy * g[:ny])
         if size > 0 and abs(n_s @ g) > SEEN_TOL * size:
@@ -463,7 +463,7 @@ def append_bank(base: Controller, bank: ResidualBank) -> Controller:
         Time domains or sample times differ, ``nu`` differs, or the bank reads fewer sensors.
     """
     if (base.dt is None) != (bank.dt is None) or (
-        base.dt is not None and abs(base.dt - bank.dt) > 1e-9 * base.dt
+        base.dt is not None and bank.dt is not None and abs(base.dt - bank.dt) > 1e-9 * base.dt
     ):
         raise InputError(
             f"controller (dt = {base.dt!r}) and bank (dt = {bank.dt!r}) must share the time "

@@ -38,7 +38,8 @@ from fdcontrol.detection.isolation import StructureMatrix, structure_matrix
 from fdcontrol.detection.residual_bank import ResidualBank, append_bank, design_bank
 from fdcontrol.detection.signatures import alarm_signature, attribute, groups_of
 from fdcontrol.detection.structure import transfer_at
-from fdcontrol.runtime import Cusum
+from fdcontrol.errors import TimebaseError
+from fdcontrol.runtime import Cusum, DiscreteController
 from fdcontrol.systems.plant import Plant
 from fdcontrol.systems.simulation import runtime_loop
 from fdcontrol_railway import track
@@ -136,7 +137,7 @@ def delayed_track_separation(
     plant = fault_plant(PAPER_SENSORS, load)
     tau = track.front_rear_delay(speed)
     omega = np.geomspace(BAND[0], BAND[1], points)
-    rows = {"delayed": [], "independent": []}
+    rows: dict[str, list[list[float]]] = {"delayed": [], "independent": []}
     for w in omega:
         gd = transfer_at(plant.A, plant.Bd, plant.C, plant.Dd, 1j * w)
         gf = transfer_at(plant.A, plant.Bf, plant.C, plant.Df, 1j * w)
@@ -180,7 +181,7 @@ class Monitor:
     track), the controller with the bank appended, the bank, and what the bank's rows see."""
 
     plant: Plant
-    controller: object
+    controller: DiscreteController
     bank: ResidualBank
     sensors: tuple[str, ...]
     load: float
@@ -213,9 +214,9 @@ def monitor(
         rate=RATE,
         band=BAND,
         noise=noise_densities(sensors),
-        fault_scale=bank_sizes,
+        fault_scale=[float(v) for v in bank_sizes],
     ).discretize(controller.dt, "tustin")
-    full = append_bank(controller, bank)
+    full = _sampled(append_bank(controller, bank))
     channels = tuple(range(controller.nr, controller.nr + bank.nr))
     return Monitor(plant, full, bank, sensors, float(load), channels)
 
@@ -224,8 +225,18 @@ def plain_loop(controller, sensors: Sequence[str] = PAPER_SENSORS, load: float =
     """The loop without a bank (the controller given zero gains on the extra sensors)."""
     sensors = tuple(sensors)
     plant = with_sensor_noise(fault_plant(sensors, load), noise_densities(sensors))
-    plain = append_bank(controller, _empty_bank(controller, len(sensors)))
-    return Monitor(plant, plain, None, sensors, float(load), ())
+    empty = _empty_bank(controller, len(sensors))
+    plain = _sampled(append_bank(controller, empty))
+    return Monitor(plant, plain, empty, sensors, float(load), ())
+
+
+def _sampled(controller) -> DiscreteController:
+    """``controller`` if it is sampled; the study runs the loop at its ``dt``."""
+    if not isinstance(controller, DiscreteController):
+        raise TimebaseError(
+            f"the isolation study runs a sampled controller; got a {type(controller).__name__}"
+        )
+    return controller
 
 
 def _empty_bank(controller, ny: int) -> ResidualBank:
