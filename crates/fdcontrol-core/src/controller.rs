@@ -325,6 +325,12 @@ impl DiscreteController {
         r_out.copy_from_slice(r);
     }
 
+    /// The packed fused step matrix (the scheduled controller steps with it at a
+    /// breakpoint).
+    pub(crate) fn fused(&self) -> &Packed {
+        &self.fused
+    }
+
     /// Current state `x̂[k]` (length `n`).
     pub fn state(&self) -> &[f64] {
         &self.z[..self.dims.n]

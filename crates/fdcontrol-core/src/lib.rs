@@ -7,7 +7,8 @@
 //!
 //! One job per module (all private, their public items listed below): `discretize` (ZOH or
 //! one RK4 step of a held-input ODE), `rk4` (the stage-by-stage integrator), `controller`
-//! (eq. (4), continuous and sampled), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
+//! (eq. (4), continuous and sampled), `scheduled` (the sampled controller interpolated in a
+//! measured parameter), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
 //! the algebraic loop solved), `sensor_faults` (what faulty sensors report in
 //! the loop), `cusum` (residual evaluation), `error` (the error type),
 //! `linalg`, `matvec` and `series` (checks and kernels shared by the others).
@@ -26,6 +27,7 @@ mod linalg;
 mod matvec;
 mod plant;
 mod rk4;
+mod scheduled;
 mod sensor_faults;
 mod series;
 
@@ -39,4 +41,5 @@ pub use error::{Compact, CoreError, Result};
 pub use linalg::{MAX_EXPM_ORDER, MAX_WORK_ENTRIES, norm1};
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::Rk4;
+pub use scheduled::{Clamp, ClampCounts, ScheduledController};
 pub use sensor_faults::{NormalStream, SensorFault, SensorFaultKind, SensorFaults};

@@ -39,6 +39,15 @@ impl Packed {
         Packed { rows, cols, data }
     }
 
+    /// `self = base + t * diff`, entry by entry (one multiply-add each, padding included);
+    /// the three are of one shape (callers guarantee it).
+    pub(crate) fn set_interpolated(&mut self, base: &Packed, diff: &Packed, t: f64) {
+        debug_assert!(self.data.len() == base.data.len() && base.data.len() == diff.data.len());
+        for ((o, &b), &d) in self.data.iter_mut().zip(&base.data).zip(&diff.data) {
+            *o = b + t * d;
+        }
+    }
+
     /// `out = self * x`. Callers guarantee `x.len() == cols` and `out.len() == rows`.
     pub(crate) fn mul_to(&self, x: &[f64], out: &mut [f64]) {
         self.apply(x, out, |o, v| *o = v);
@@ -121,6 +130,13 @@ mod tests {
             for i in 0..rows {
                 assert_eq!(out[i], want[i] + want[i]);
             }
+            let d = m.map(|v| v * 0.25 - 1.0);
+            let mut q = p.clone();
+            q.set_interpolated(&p, &Packed::from_dmatrix(&d), 0.375);
+            assert_eq!(
+                q,
+                Packed::from_dmatrix(&m.zip_map(&d, |a, b| a + 0.375 * b))
+            );
         }
     }
 }

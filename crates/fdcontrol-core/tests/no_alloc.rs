@@ -14,6 +14,7 @@ use common::Rng;
 use fdcontrol_core::{
     AfterAlarm, ClosedLoop, Controller, ControllerMatrices, Cusum, CusumChannel,
     DiscreteController, Discretization, Plant, PlantMatrices, PlantSeries, PlantSimulator, Rk4,
+    ScheduledController,
 };
 use nalgebra::DMatrix;
 
@@ -67,7 +68,41 @@ fn step_loops_allocate_nothing() {
     let cont = controller(&mut rng);
     let mut disc = cont.discretize(0.01, Discretization::Zoh).unwrap();
     let u = controller_and_cusum_allocate_nothing(&mut rng, &mut disc);
+    scheduled_steps_allocate_nothing(&mut rng, &disc);
     loops_and_simulators_allocate_nothing(&mut rng, cont, disc, &u);
+}
+
+/// Steps and runs a schedule of `disc` and two variants of it over a parameter sweeping the
+/// breakpoints and beyond.
+fn scheduled_steps_allocate_nothing(rng: &mut Rng, disc: &DiscreteController) {
+    let (_, nu, ny, nr) = DIMS;
+    let samples = SAMPLES;
+    let variant = |scale: f64| {
+        let m = disc.matrices();
+        DiscreteController::new(
+            ControllerMatrices {
+                a: &m.a * scale,
+                b_y: &m.b_y * scale,
+                ..m.clone()
+            },
+            disc.dt(),
+        )
+        .unwrap()
+    };
+    let controllers = vec![disc.clone(), variant(0.9), variant(0.8)];
+    let mut k = ScheduledController::new(vec![0.0, 0.5, 1.0], controllers).unwrap();
+    let y: Vec<f64> = (0..samples * ny).map(|_| rng.gaussian()).collect();
+    let theta: Vec<f64> = (0..samples).map(|_| rng.range(-0.2, 1.2)).collect();
+    let (mut u, mut r) = (vec![0.0; samples * nu], vec![0.0; samples * nr]);
+    let (mut uk, mut rk) = (vec![0.0; nu], vec![0.0; nr]);
+    let count = allocations(|| {
+        for j in 0..samples {
+            k.step(theta[j], &y[j * ny..(j + 1) * ny], &mut uk, &mut rk)
+                .unwrap();
+        }
+        k.run(&theta, &y, &mut u, &mut r).unwrap();
+    });
+    assert_eq!(count, 0);
 }
 
 /// A random stable continuous controller of dimensions [`DIMS`].
