@@ -156,7 +156,7 @@ def test_bad_files_are_named_by_their_field(good_doc):
     expect_error(repeated, "`provenance.x[0]` at line 1, column ", "duplicate key `y`")
     expect_error([1], "`.` at line 1, column 0: invalid type: sequence, expected a map")
     expect_error({**good_doc, "format": "other"}, '`format` is "other"')
-    expect_error({**good_doc, "version": 2, "new": 1}, "unsupported format version 2")
+    expect_error({**good_doc, "version": 3, "new": 1}, "unsupported format version 3")
     expect_error({**good_doc, "version": True}, "unsupported format version true")
     expect_error(
         {**good_doc, "colour": 1},

@@ -75,7 +75,7 @@ MALFORMED = {
     "not utf-8": lambda good: json.dumps(good).encode().replace(b"test", b"t\xffst"),
     "top level array": lambda good: b"[1, 2]",
     "other format": _edit(_set("format", "other")),
-    "other version": _edit(_set("version", 2)),
+    "other version": _edit(_set("version", 3)),
     "unknown key": _edit(_set("colour", "red")),
     "missing signals": _edit(_set("signals", _DELETE)),
     "repeated key": _text(lambda t: t.replace('"version": 1', '"version": 1, "version": 1')),

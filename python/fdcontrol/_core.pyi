@@ -20,8 +20,12 @@ __version__: str
 SAMPLES_RULE: float
 #: Value of the controller file's top-level ``format`` key, ``"fdcontrol-controller"``.
 FILE_FORMAT: str
-#: The controller-file format version written and read, ``1``.
+#: The controller-file format version of a file without a schedule, ``1``.
 FILE_VERSION: int
+#: The controller-file format version of a file with a ``schedule``, ``2``.
+FILE_SCHEDULE_VERSION: int
+#: The controller-file format versions read, ``(1, 2)``.
+FILE_VERSIONS: tuple[int, ...]
 #: Relative tolerance within which a sample time matches a file's discrete ``dt`` (1e-9).
 DT_MATCH_RTOL: float
 #: Smallest accepted reciprocal condition number of the algebraic-loop matrix ``I - D d``
@@ -98,6 +102,19 @@ class _DiscreteDict(TypedDict):
     method: Literal["zoh", "rk4", "discrete-design"]
     matrices: dict[str, _Array]
 
+class _ScheduleDict(TypedDict):
+    """The schedule of a file (version 2): the parameter, its input column and unit, the
+    breakpoints, the sample time and method of every form, one dict of the eight discrete
+    matrices per breakpoint."""
+
+    parameter: str
+    signal: str
+    unit: str
+    breakpoints: list[float]
+    dt: float
+    method: Literal["zoh", "rk4", "discrete-design"]
+    discrete: list[dict[str, _Array]]
+
 class _ControllerFileDict(TypedDict):
     """A controller file as plain data (``parse_controller_file``, ``write_controller_file``).
 
@@ -109,6 +126,7 @@ class _ControllerFileDict(TypedDict):
     version: int
     continuous: dict[str, _Array] | None
     discrete: _DiscreteDict | None
+    schedule: _ScheduleDict | None
     signals: _SignalsDict
     cusum: list[_CusumDict] | None
     provenance: dict[str, Any]
@@ -131,8 +149,9 @@ def write_controller_file(doc: _ControllerFileDict | dict[str, Any]) -> str:
     """The text of the controller file ``doc``, as the Rust writer writes it (with a final newline).
 
     ``doc`` as returned by ``parse_controller_file``; ``format`` and ``version`` may be left
-    out, ``continuous``, ``discrete``, ``cusum`` and ``provenance`` left out or None. Matrices
-    must be 2-D float64 numpy arrays. Validated as the reader validates a file; raises
+    out, ``continuous``, ``discrete``, ``schedule``, ``cusum`` and ``provenance`` left out or
+    None (the version written is the lowest that holds the file: 2 with a schedule, else 1).
+    Matrices must be 2-D float64 numpy arrays. Validated as the reader validates a file; raises
     ``fdcontrol.errors.ControllerFileError`` naming the field. The text is byte for byte what
     ``fdcontrol.controller_file.save_controller`` writes today (two-space indentation, arrays
     of scalars on one line, floats as ``repr``), so ``parse_controller_file`` of it round-trips.
@@ -224,6 +243,36 @@ class DiscreteController:
     def d_ru(self) -> _Array: ...
     @property
     def d_ry(self) -> _Array: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def nu(self) -> int: ...
+    @property
+    def ny(self) -> int: ...
+    @property
+    def nr(self) -> int: ...
+
+@final
+class ScheduledController:
+    """A discrete controller scheduled on a measured parameter: at each sample's ``theta``
+    every matrix is interpolated between the two breakpoints around it (clamped to the
+    breakpoints); the state starts at zero."""
+
+    def __new__(
+        cls, breakpoints: _Array, controllers: list[DiscreteController]
+    ) -> ScheduledController: ...
+    def step(self, theta: float, y: _Array) -> tuple[_Array, _Array, int]:
+        """``theta`` and ``y`` ``(ny,)`` in, ``(u, r, clamp)`` out, ``clamp`` -1, 0 or 1."""
+    def run(self, y: _Array, theta: _Array) -> tuple[_Array, _Array, int, int]:
+        """``y`` ``(N, ny)`` and ``theta`` ``(N,)`` in; ``(u, r, below, above)`` out."""
+    @property
+    def state(self) -> _Array: ...
+    def set_state(self, x0: _Array) -> None: ...
+    def reset(self) -> None: ...
+    @property
+    def breakpoints(self) -> _Array: ...
+    @property
+    def dt(self) -> float: ...
     @property
     def n(self) -> int: ...
     @property

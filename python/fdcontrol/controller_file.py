@@ -1,11 +1,13 @@
-"""The controller file (JSON, format version 1, ``docs/controller-format.md``).
+"""The controller file (JSON, format versions 1 and 2, ``docs/controller-format.md``).
 
 It carries one observer-controller of eq. (4) to a runtime (the Rust core,
 ``fdcontrol-replay``): the continuous matrices and, optionally, a discretised form with its
 sample time, or a controller designed in discrete time by its discrete form only
-(``method`` :data:`DISCRETE_DESIGN`); the names and units of ``y``, ``u`` and ``r``; CUSUM
-settings per residual; and provenance. Floats are written in the shortest form that reads
-back to the same double, so Python → file → Rust → file → Python is bit-exact.
+(``method`` :data:`DISCRETE_DESIGN`), or (version 2) a discrete controller scheduled on a
+measured parameter, one discrete form per breakpoint (:class:`ScheduleForm`); the names and
+units of ``y``, ``u`` and ``r``; CUSUM settings per residual; and provenance. Floats are
+written in the shortest form that reads back to the same double, so Python → file → Rust →
+file → Python is bit-exact.
 
 There is one reader and one writer, in Rust (``crates/fdcontrol-file``), shared with
 ``fdcontrol-replay`` through ``fdcontrol._core``: :func:`load_controller` reads and validates
@@ -32,11 +34,16 @@ from fdcontrol.errors import ControllerFileError, FdcontrolError
 from fdcontrol.runtime.controller import Controller
 from fdcontrol.runtime.discrete_controller import DiscreteController
 from fdcontrol.runtime.observer import ObserverController
+from fdcontrol.runtime.scheduled import ScheduledDiscreteController
 
 #: Value of the top-level ``format`` key.
 FORMAT: str = _core.FILE_FORMAT
-#: The format version written; the only one read.
+#: The format version of a file without a schedule (every such file is written as version 1).
 VERSION: int = _core.FILE_VERSION
+#: The format version of a file with a ``schedule``.
+SCHEDULE_VERSION: int = _core.FILE_SCHEDULE_VERSION
+#: The format versions read.
+VERSIONS: tuple[int, ...] = tuple(_core.FILE_VERSIONS)
 #: The discretisation methods of the ``discrete`` form.
 METHODS: tuple[str, ...] = _core.METHODS
 #: ``discrete.method`` of a controller designed in discrete time (``"discrete-design"``): the
@@ -137,8 +144,68 @@ class DiscreteForm:
 
 
 @dataclass(frozen=True, eq=False)
+class ScheduleForm:
+    """The ``schedule`` of a file: the discrete controller at each breakpoint of a measured
+    parameter (``parameter``, read from the input column ``signal``, in ``unit``), every form
+    at ``dt`` seconds by ``method``; :meth:`runtime` interpolates them at each sample's
+    parameter (``docs/controller-format.md``)."""
+
+    parameter: str
+    signal: str
+    unit: str
+    breakpoints: tuple[float, ...]
+    dt: float
+    method: str
+    discrete: tuple[DiscreteForm, ...]
+
+    def runtime(self) -> ScheduledDiscreteController:
+        """The runtime of the schedule, state zero."""
+        method = None if self.method == DISCRETE_DESIGN else self.method
+        controllers = [
+            DiscreteController(**form.matrices(), dt=self.dt, method=method)
+            for form in self.discrete
+        ]
+        return ScheduledDiscreteController(
+            self.breakpoints,
+            controllers,
+            parameter=self.parameter,
+            signal=self.signal,
+            unit=self.unit,
+        )
+
+    @classmethod
+    def _from_doc(cls, doc: Mapping[str, Any]) -> ScheduleForm:
+        dt, method = doc["dt"], doc["method"]
+        forms = tuple(
+            DiscreteForm(**{name: _read_only(m) for name, m in f.items()}, dt=dt, method=method)
+            for f in doc["discrete"]
+        )
+        return cls(
+            parameter=doc["parameter"],
+            signal=doc["signal"],
+            unit=doc["unit"],
+            breakpoints=tuple(float(b) for b in doc["breakpoints"]),
+            dt=dt,
+            method=method,
+            discrete=forms,
+        )
+
+    def _doc(self) -> dict[str, Any]:
+        return {
+            "parameter": self.parameter,
+            "signal": self.signal,
+            "unit": self.unit,
+            "breakpoints": [float(b) for b in self.breakpoints],
+            "dt": self.dt,
+            "method": self.method,
+            "discrete": [form.matrices() for form in self.discrete],
+        }
+
+
+@dataclass(frozen=True, eq=False)
 class ControllerFile:
-    """A validated controller file."""
+    """A validated controller file (``schedule`` set for a scheduled controller, which then
+    has no ``continuous`` or ``discrete`` form; ``version`` 2 then, else 1)."""
 
     continuous: ObserverController | None
     discrete: DiscreteForm | None
@@ -146,11 +213,14 @@ class ControllerFile:
     cusum: tuple[CusumSettings, ...] | None
     provenance: dict[str, Any] = field(default_factory=dict)
     version: int = VERSION
+    schedule: ScheduleForm | None = None
 
     @property
     def dims(self) -> tuple[int, int, int, int]:
         """``(n, nu, ny, nr)``."""
         form = self.continuous if self.continuous is not None else self.discrete
+        if form is None and self.schedule is not None:
+            form = self.schedule.discrete[0]
         if form is None:
             raise ControllerFileError("the controller file has no form")
         return form.a.shape[0], form.c.shape[0], form.b_y.shape[1], form.c_r.shape[0]
@@ -159,6 +229,7 @@ class ControllerFile:
     def _from_doc(cls, doc: Mapping[str, Any]) -> ControllerFile:
         """The file of a document as ``_core.parse_controller_file`` returns it."""
         continuous = doc["continuous"]
+        schedule = doc["schedule"]
         return cls(
             continuous=None if continuous is None else ObserverController(**continuous),
             discrete=None if doc["discrete"] is None else DiscreteForm._from_doc(doc["discrete"]),
@@ -166,6 +237,7 @@ class ControllerFile:
             cusum=None if doc["cusum"] is None else tuple(CusumSettings(**c) for c in doc["cusum"]),
             provenance=doc["provenance"],
             version=doc["version"],
+            schedule=None if schedule is None else ScheduleForm._from_doc(schedule),
         )
 
     def _doc(self) -> dict[str, Any]:
@@ -173,6 +245,7 @@ class ControllerFile:
         return {
             "continuous": None if self.continuous is None else self.continuous.matrices(),
             "discrete": None if self.discrete is None else self.discrete._doc(),
+            "schedule": None if self.schedule is None else self.schedule._doc(),
             "signals": self.signals._doc(),
             "cusum": None if self.cusum is None else [dataclasses.asdict(c) for c in self.cusum],
             "provenance": dict(self.provenance),
@@ -181,7 +254,7 @@ class ControllerFile:
 
 def save_controller(
     path: str | os.PathLike[str],
-    controller: Controller | ControllerFile,
+    controller: Controller | ControllerFile | ScheduledDiscreteController | Any,
     *,
     discrete_dt: float | None = None,
     method: str = "zoh",
@@ -199,7 +272,14 @@ def save_controller(
         (its ``method``, or :data:`DISCRETE_DESIGN` when it has none: a controller designed
         in discrete time; ``discrete_dt`` and ``method`` must be left unset); or a
         :class:`ControllerFile`, written as it is (the other arguments must then be left at
-        their defaults).
+        their defaults); or a scheduled controller (a
+        :class:`~fdcontrol.runtime.ScheduledDiscreteController`, or anything with
+        ``breakpoints``, ``controllers``, ``parameter``, ``signal`` and ``unit`` such as
+        ``fdcontrol.tuning.schedule.ScheduledController``), written as a ``schedule``
+        (format version 2): discrete controllers at their ``dt`` (``method`` the
+        controllers' common one, else :data:`DISCRETE_DESIGN`), continuous ones each
+        discretised at ``discrete_dt`` by ``method`` (the file then holds the interpolation of
+        the discretised breakpoints, not the discretisation of the interpolated controller).
     discrete_dt
         Also write the discrete form at this sample time (seconds), computed by ``method``
         (``"zoh"`` or ``"rk4"``) with :func:`fdcontrol._core.discretize`, the runtime's one
@@ -238,10 +318,18 @@ def save_controller(
                 "cusum and provenance unset"
             )
         document = controller._doc()
-    elif isinstance(controller, ObserverController | DiscreteController):
+    elif isinstance(controller, ObserverController | DiscreteController) or _is_schedule(
+        controller
+    ):
+        forms = (
+            {"schedule": _schedule(controller, discrete_dt, method)}
+            if _is_schedule(controller)
+            else _forms(controller, discrete_dt, method)
+        )
+        ny, nu, nr = _sizes(controller)
         document = {
-            **_forms(controller, discrete_dt, method),
-            "signals": _signals_arg(signals, controller.ny, controller.nu, controller.nr),
+            **forms,
+            "signals": _signals_arg(signals, ny, nu, nr),
             "cusum": None if cusum is None else [_cusum_arg(c) for c in cusum],
             "provenance": {
                 "fdcontrol_version": _core.__version__,
@@ -251,8 +339,8 @@ def save_controller(
         }
     else:
         raise ControllerFileError(
-            "`controller` must be an ObserverController, a DiscreteController or a "
-            f"ControllerFile, got {type(controller).__name__}"
+            "`controller` must be an ObserverController, a DiscreteController, a scheduled "
+            f"controller or a ControllerFile, got {type(controller).__name__}"
         )
     # The writer validates exactly as the reader does before anything is written.
     text = _core.write_controller_file(document)
@@ -276,6 +364,58 @@ def _forms(controller, discrete_dt: Any, method: Any) -> dict[str, Any]:
     return {"continuous": None, "discrete": form}
 
 
+def _is_schedule(controller: Any) -> bool:
+    """Whether ``controller`` is a scheduled controller (breakpoints and controllers)."""
+    return hasattr(controller, "breakpoints") and hasattr(controller, "controllers")
+
+
+def _sizes(controller: Any) -> tuple[int, int, int]:
+    """``(ny, nu, nr)`` of a controller or of a schedule's first controller (0s for none, the
+    writer then names what is missing)."""
+    if _is_schedule(controller):
+        first = next(iter(controller.controllers), None)
+        return (0, 0, 0) if first is None else (first.ny, first.nu, first.nr)
+    return controller.ny, controller.nu, controller.nr
+
+
+def _schedule(scheduled: Any, discrete_dt: Any, method: Any) -> dict[str, Any]:
+    """The ``schedule`` entry of the document for a scheduled controller."""
+    controllers = tuple(scheduled.controllers)
+    continuous = [isinstance(k, ObserverController) for k in controllers]
+    if any(continuous):
+        if not all(continuous):
+            raise ControllerFileError(
+                "`schedule.discrete`: a schedule's controllers are all continuous or all discrete"
+            )
+        if discrete_dt is None:
+            raise ControllerFileError(
+                "`schedule.dt`: the schedule's controllers are continuous; give discrete_dt to "
+                "discretise each breakpoint's controller"
+            )
+        forms = [_discrete(k, discrete_dt, method, where="schedule") for k in controllers]
+        dt, origin = float(discrete_dt), method
+    else:
+        if (discrete_dt, method) != (None, "zoh"):
+            raise ControllerFileError(
+                "a schedule of DiscreteControllers is saved at its own dt and method: leave "
+                "discrete_dt and method unset"
+            )
+        methods = {getattr(k, "method", None) for k in controllers}
+        origin = methods.pop() if len(methods) == 1 else None
+        origin = DISCRETE_DESIGN if origin is None else origin
+        forms = [{"matrices": k.matrices()} for k in controllers]
+        dt = controllers[0].dt if controllers else 0.0
+    return {
+        "parameter": str(scheduled.parameter),
+        "signal": str(scheduled.signal),
+        "unit": str(scheduled.unit),
+        "breakpoints": np.atleast_1d(np.asarray(scheduled.breakpoints)).tolist(),
+        "dt": dt,
+        "method": origin,
+        "discrete": [form["matrices"] for form in forms],
+    }
+
+
 def design_provenance(design: Any) -> dict[str, Any]:
     """Provenance of a :class:`fdcontrol.Design`: γ, γ verified, certified, plant (and, for a
     design made in discrete time, ``time_domain`` and ``dt``)."""
@@ -290,11 +430,13 @@ def design_provenance(design: Any) -> dict[str, Any]:
     return out
 
 
-def _discrete(controller: ObserverController, dt: Any, method: Any) -> dict[str, Any]:
+def _discrete(
+    controller: ObserverController, dt: Any, method: Any, where: str = "discrete"
+) -> dict[str, Any]:
     """The ``discrete`` form of ``controller`` at ``dt`` seconds by ``method``.
 
     An error of the discretisation is reported at the file's field it concerns,
-    ``discrete.dt`` or ``discrete.method`` (``discrete`` for anything else).
+    ``{where}.dt`` or ``{where}.method`` (``where`` for anything else).
     """
     b = np.hstack([controller.b_u, controller.b_y])
     try:
@@ -305,8 +447,8 @@ def _discrete(controller: ObserverController, dt: Any, method: Any) -> dict[str,
             (name for name in ("dt", "method") if message.startswith(f"`{name}`")),
             "dt" if isinstance(exc, TypeError) else None,
         )
-        where = "discrete" if field is None else f"discrete.{field}"
-        raise ControllerFileError(f"`{where}`: {message}") from exc
+        path = where if field is None else f"{where}.{field}"
+        raise ControllerFileError(f"`{path}`: {message}") from exc
     nu = controller.nu
     matrices = {**controller.matrices(), "a": ad, "b_u": bd[:, :nu], "b_y": bd[:, nu:]}
     return {"dt": float(dt), "method": method, "matrices": matrices}

@@ -228,8 +228,8 @@ fn malformed_and_wrong_version_controller_files_are_one_line_errors() {
             vec!["invalid JSON at line 1, column"],
         ),
         (
-            good.replacen("\"version\": 1", "\"version\": 2", 1),
-            vec!["unsupported format version 2", "supports version 1"],
+            good.replacen("\"version\": 1", "\"version\": 3", 1),
+            vec!["unsupported format version 3", "supports versions 1 and 2"],
         ),
         (
             good.replacen(

@@ -60,11 +60,11 @@ pub enum FileError {
         found: String,
     },
     /// The `version` key names a version this reader does not support.
-    #[error("unsupported format version {found}; this reader supports version {supported}")]
+    #[error("unsupported format version {found}; this reader supports versions {supported}")]
     Version {
         /// The value found, as JSON.
         found: String,
-        /// The supported versions, e.g. `"1"`.
+        /// The supported versions, e.g. `"1 and 2"`.
         supported: String,
     },
     /// No form of the controller can run at the requested sample time.

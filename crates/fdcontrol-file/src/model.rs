@@ -9,7 +9,8 @@ use fdcontrol_core::{
 };
 use serde_json::{Map, Value};
 
-use crate::{DT_MATCH_RTOL, FileError};
+use crate::schedule::Schedule;
+use crate::{DT_MATCH_RTOL, FileError, SCHEDULE_VERSION, VERSION};
 
 /// A named signal with its unit (SI, spelled as in the plant model, e.g. `"m/s^2"`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -198,11 +199,12 @@ fn check_provenance(provenance: &Provenance) -> Result<(), FileError> {
     Ok(())
 }
 
-/// A validated controller file (format version 1).
+/// A validated controller file (format version 1, or 2 with a [`Schedule`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerFile {
     continuous: Option<Controller>,
     discrete: Option<DiscreteForm>,
+    schedule: Option<Schedule>,
     signals: Signals,
     cusum: Option<Vec<CusumSettings>>,
     provenance: Provenance,
@@ -226,7 +228,8 @@ impl ControllerFile {
             (None, None) => {
                 return Err(FileError::invalid(
                     ".",
-                    "the file has neither a `continuous` nor a `discrete` form",
+                    "the file has neither a `continuous` nor a `discrete` form (nor a \
+                     `schedule`)",
                 ));
             }
             (Some(c), None) => (c.n(), c.nu(), c.ny(), c.nr()),
@@ -255,18 +258,53 @@ impl ControllerFile {
                 cd
             }
         };
-        check_signals(&signals, dims)?;
-        if let Some(settings) = &cusum {
-            check_cusum(settings, dims.3)?;
-        }
-        check_provenance(&provenance)?;
+        check_parts(&signals, cusum.as_deref(), &provenance, dims)?;
         Ok(ControllerFile {
             continuous,
             discrete,
+            schedule: None,
             signals,
             cusum,
             provenance,
         })
+    }
+
+    /// A file of a scheduled controller (format version 2): the `schedule` is its only form;
+    /// the signals, CUSUM settings and provenance are checked as by [`ControllerFile::new`],
+    /// and the schedule's signal must not be a control's or a residual's name.
+    pub fn scheduled(
+        schedule: Schedule,
+        signals: Signals,
+        cusum: Option<Vec<CusumSettings>>,
+        provenance: Provenance,
+    ) -> Result<Self, FileError> {
+        let k = schedule.controller();
+        let dims = (k.n(), k.nu(), k.ny(), k.nr());
+        check_parts(&signals, cusum.as_deref(), &provenance, dims)?;
+        schedule.check_signal(&signals)?;
+        Ok(ControllerFile {
+            continuous: None,
+            discrete: None,
+            schedule: Some(schedule),
+            signals,
+            cusum,
+            provenance,
+        })
+    }
+
+    /// The schedule, if the file holds a scheduled controller (it then has no other form).
+    pub fn schedule(&self) -> Option<&Schedule> {
+        self.schedule.as_ref()
+    }
+
+    /// The format version of the file: the lowest that holds it, [`VERSION`] (1), or
+    /// [`SCHEDULE_VERSION`] (2) with a schedule.
+    pub fn version(&self) -> u64 {
+        if self.schedule.is_some() {
+            SCHEDULE_VERSION
+        } else {
+            VERSION
+        }
     }
 
     /// The continuous form, if the file has one.
@@ -295,10 +333,14 @@ impl ControllerFile {
     }
 
     fn dims(&self) -> Dims {
-        match (&self.continuous, &self.discrete) {
-            (Some(c), _) => (c.n(), c.nu(), c.ny(), c.nr()),
-            (None, Some(d)) => discrete_dims(d),
-            (None, None) => (0, 0, 0, 0),
+        match (&self.continuous, &self.discrete, &self.schedule) {
+            (Some(c), _, _) => (c.n(), c.nu(), c.ny(), c.nr()),
+            (None, Some(d), _) => discrete_dims(d),
+            (None, None, Some(s)) => {
+                let k = s.controller();
+                (k.n(), k.nu(), k.ny(), k.nr())
+            }
+            (None, None, None) => (0, 0, 0, 0),
         }
     }
 
@@ -322,6 +364,8 @@ impl ControllerFile {
     /// The runtime at sample time `dt` seconds (state zero): the file's discrete form when
     /// its `dt` matches (relative [`DT_MATCH_RTOL`]); otherwise the continuous form
     /// discretised by `method`; otherwise [`FileError::SampleTime`] naming both sample times.
+    /// A scheduled file's runtime is [`Schedule::runtime`]; here it is an error at
+    /// `schedule`.
     pub fn runtime(
         &self,
         dt: f64,
@@ -346,6 +390,11 @@ impl ControllerFile {
                 file_dt: d.dt(),
                 requested_dt: dt,
             }),
+            (None, None) if self.schedule.is_some() => Err(FileError::invalid(
+                "schedule",
+                "the controller is scheduled on a measured parameter: it runs only with that \
+                 parameter (Schedule::runtime)",
+            )),
             (None, None) => Err(FileError::invalid(".", "the file has no controller form")),
         }
     }
@@ -365,6 +414,20 @@ impl ControllerFile {
             })
             .collect()
     }
+}
+
+/// The checks of the parts every file has: signals, CUSUM settings, provenance.
+fn check_parts(
+    signals: &Signals,
+    cusum: Option<&[CusumSettings]>,
+    provenance: &Provenance,
+    dims: Dims,
+) -> Result<(), FileError> {
+    check_signals(signals, dims)?;
+    if let Some(settings) = cusum {
+        check_cusum(settings, dims.3)?;
+    }
+    check_provenance(provenance)
 }
 
 fn discrete_dims(d: &DiscreteForm) -> Dims {

@@ -16,7 +16,7 @@ pub(crate) struct RawMatrix {
     pub(crate) data: Vec<f64>,
 }
 
-/// The eight matrices of eq. (4).
+/// The eight matrices of eq. (4) (the `continuous` form, and each form of a schedule).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawContinuous {
@@ -60,6 +60,20 @@ pub(crate) struct RawDiscrete {
     pub(crate) d_ry: RawMatrix,
 }
 
+/// The schedule of format version 2: the parameter, its column and unit, the breakpoints,
+/// the sample time and method of every form, and one form (the eight matrices) per breakpoint.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSchedule {
+    pub(crate) parameter: String,
+    pub(crate) signal: String,
+    pub(crate) unit: String,
+    pub(crate) breakpoints: Vec<f64>,
+    pub(crate) dt: f64,
+    pub(crate) method: RawMethod,
+    pub(crate) discrete: Vec<RawContinuous>,
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawSignal {
@@ -99,6 +113,8 @@ pub(crate) struct RawFile {
     pub(crate) continuous: Option<RawContinuous>,
     #[serde(default)]
     pub(crate) discrete: Option<RawDiscrete>,
+    #[serde(default)]
+    pub(crate) schedule: Option<RawSchedule>,
     pub(crate) signals: RawSignals,
     #[serde(default)]
     pub(crate) cusum: Option<Vec<RawCusum>>,

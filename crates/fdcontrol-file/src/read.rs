@@ -6,10 +6,12 @@ use nalgebra::DMatrix;
 use serde_json::{Map, Value};
 
 use crate::model::{ControllerFile, CusumSettings, DiscreteForm, Signal, Signals, continuous_form};
-use crate::raw::{RawContinuous, RawCusum, RawDiscrete, RawFile, RawMatrix, RawSignal};
-use crate::{FORMAT, FileError, MAX_FILE_BYTES, SUPPORTED_VERSIONS};
+use crate::raw::{
+    RawContinuous, RawCusum, RawDiscrete, RawFile, RawMatrix, RawSchedule, RawSignal,
+};
+use crate::{FORMAT, FileError, MAX_FILE_BYTES, SCHEDULE_VERSION, SUPPORTED_VERSIONS, Schedule};
 
-/// Parses and validates the bytes of a controller file (format version 1): at most
+/// Parses and validates the bytes of a controller file (format version 1 or 2): at most
 /// [`MAX_FILE_BYTES`] of them ([`FileError::TooLarge`]), UTF-8 ([`FileError::NotUtf8`]),
 /// then [`parse`]. Readers that read a file or a stream read at most `MAX_FILE_BYTES + 1`
 /// bytes and hand them here, so that every reader gives the same verdict.
@@ -25,15 +27,16 @@ pub fn parse_bytes(bytes: &[u8]) -> Result<ControllerFile, FileError> {
     parse(text)
 }
 
-/// Parses and validates a controller file (format version 1).
+/// Parses and validates a controller file (format version 1, or 2 with a `schedule`).
 ///
 /// Checks, in order: JSON syntax; `format` and `version` (before any other key, so that a
 /// file of another version is reported as such); keys and types of every value (unknown keys
 /// and keys repeated in `provenance` are errors); every matrix's `data` length against its
 /// `shape` and finiteness; shapes within each form; `dt > 0`; equal dimensions of both forms;
-/// signals; CUSUM settings.
+/// a schedule only in a version-2 file and only as the file's one form; signals; CUSUM
+/// settings.
 pub fn parse(text: &str) -> Result<ControllerFile, FileError> {
-    check_header(text)?;
+    let version = check_header(text)?;
     let raw = raw_file(text)?;
     let continuous = raw.continuous.map(continuous).transpose()?;
     let discrete = raw.discrete.map(discrete).transpose()?;
@@ -46,7 +49,41 @@ pub fn parse(text: &str) -> Result<ControllerFile, FileError> {
         r: signals(raw.signals.r),
     };
     let provenance = raw.provenance.unwrap_or_default();
-    ControllerFile::new(continuous, discrete, signals, cusum, provenance)
+    let Some(raw_schedule) = raw.schedule else {
+        return ControllerFile::new(continuous, discrete, signals, cusum, provenance);
+    };
+    check_scheduled(Some(version), continuous.is_some(), discrete.is_some())?;
+    ControllerFile::scheduled(schedule(raw_schedule)?, signals, cusum, provenance)
+}
+
+/// The checks of a file with a `schedule`: its `version` (when given) is at least
+/// [`SCHEDULE_VERSION`], and it has no `continuous` or `discrete` form besides the schedule.
+pub fn check_scheduled(
+    version: Option<u64>,
+    continuous: bool,
+    discrete: bool,
+) -> Result<(), FileError> {
+    if let Some(version) = version.filter(|&v| v < SCHEDULE_VERSION) {
+        return Err(FileError::invalid(
+            "schedule",
+            format!(
+                "a scheduled controller needs format version {SCHEDULE_VERSION}; the file says \
+                 version {version}"
+            ),
+        ));
+    }
+    for (key, present) in [("continuous", continuous), ("discrete", discrete)] {
+        if present {
+            return Err(FileError::invalid(
+                key,
+                format!(
+                    "a scheduled controller has its forms in `schedule.discrete` only: remove \
+                     `{key}`"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The text through the raw layer: keys and types, with the JSON path of an error.
@@ -83,8 +120,8 @@ fn json_error(path: &str, e: &serde_json::Error) -> FileError {
 
 /// Checks JSON syntax, that the top level is an object, and its `format` and `version`, before
 /// anything else, so that a file of another format or version is reported as such rather
-/// than by its first unknown key.
-fn check_header(text: &str) -> Result<(), FileError> {
+/// than by its first unknown key. Returns the version.
+fn check_header(text: &str) -> Result<u64, FileError> {
     let top: Map<String, Value> = serde_json::from_str(text).map_err(|e| json_error("", &e))?;
     check_format(top.get("format"))?;
     check_version(top.get("version"))
@@ -104,12 +141,13 @@ pub fn check_format(found: Option<&Value>) -> Result<(), FileError> {
     }
 }
 
-/// Checks the value of the top-level `version` key (`None`: the key is missing).
-pub fn check_version(found: Option<&Value>) -> Result<(), FileError> {
-    let supported = SUPPORTED_VERSIONS.map(|v| v.to_string()).join(", ");
+/// Checks the value of the top-level `version` key (`None`: the key is missing); returns
+/// the version.
+pub fn check_version(found: Option<&Value>) -> Result<u64, FileError> {
+    let supported = SUPPORTED_VERSIONS.map(|v| v.to_string()).join(" and ");
     match found {
         Some(Value::Number(v)) if v.as_u64().is_some_and(|v| SUPPORTED_VERSIONS.contains(&v)) => {
-            Ok(())
+            Ok(v.as_u64().unwrap_or_default())
         }
         Some(other) => Err(FileError::Version {
             found: other.to_string(),
@@ -207,6 +245,23 @@ fn discrete(d: RawDiscrete) -> Result<DiscreteForm, FileError> {
         "discrete", d.a, d.b_u, d.b_y, d.c, d.d, d.c_r, d.d_ru, d.d_ry,
     )?;
     DiscreteForm::new(m, d.dt, d.method.0)
+}
+
+fn schedule(s: RawSchedule) -> Result<Schedule, FileError> {
+    let mut forms = Vec::with_capacity(s.discrete.len());
+    for (j, c) in s.discrete.into_iter().enumerate() {
+        let prefix = format!("schedule.discrete[{j}]");
+        forms.push(matrices(
+            &prefix, c.a, c.b_u, c.b_y, c.c, c.d, c.c_r, c.d_ru, c.d_ry,
+        )?);
+    }
+    Schedule::new(
+        (s.parameter, s.signal, s.unit),
+        s.breakpoints,
+        forms,
+        s.dt,
+        s.method.0,
+    )
 }
 
 fn cusum_settings(c: RawCusum) -> CusumSettings {

@@ -211,19 +211,22 @@ fn wrong_format_and_version_are_named_before_anything_else() {
             found: "\"other\"".into()
         }
     );
-    // A version-2 file with keys this reader does not know is reported by its version.
+    // A version-3 file with keys this reader does not know is reported by its version.
     let e = err(&edited(
         r#""version": 1,"#,
-        r#""version": 2, "new_key": 0,"#,
+        r#""version": 3, "new_key": 0,"#,
     ));
     assert_eq!(
         e,
         FileError::Version {
-            found: "2".into(),
-            supported: "1".into()
+            found: "3".into(),
+            supported: "1 and 2".into()
         }
     );
-    assert!(e.to_string().contains("unsupported format version 2"));
+    assert!(
+        e.to_string()
+            .ends_with("unsupported format version 3; this reader supports versions 1 and 2")
+    );
     assert!(matches!(
         err(&edited(r#""version": 1,"#, r#""version": "1","#)),
         FileError::Version { .. }

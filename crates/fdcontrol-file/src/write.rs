@@ -13,7 +13,7 @@ use nalgebra::DMatrix;
 use serde_json::{Map, Number, Value};
 
 use crate::model::{ControllerFile, CusumSettings, Signal};
-use crate::{FORMAT, VERSION};
+use crate::{FORMAT, Schedule};
 
 impl ControllerFile {
     /// The file as JSON text, without a final newline (see the module documentation for the
@@ -36,7 +36,7 @@ impl ControllerFile {
     fn document(&self) -> Value {
         let mut doc = Map::new();
         doc.insert("format".into(), FORMAT.into());
-        doc.insert("version".into(), VERSION.into());
+        doc.insert("version".into(), self.version().into());
         if let Some(c) = self.continuous() {
             doc.insert("continuous".into(), matrices(Map::new(), c.matrices()));
         }
@@ -45,6 +45,9 @@ impl ControllerFile {
             head.insert("dt".into(), d.dt().into());
             head.insert("method".into(), d.method().name().into());
             doc.insert("discrete".into(), matrices(head, d.controller().matrices()));
+        }
+        if let Some(s) = self.schedule() {
+            doc.insert("schedule".into(), schedule(s));
         }
         let s = self.signals();
         let mut signals = Map::new();
@@ -70,6 +73,30 @@ fn matrices(mut head: Map<String, Value>, m: &ControllerMatrices) -> Value {
         head.insert(key.into(), matrix(mat));
     }
     Value::Object(head)
+}
+
+/// The schedule: parameter, signal, unit, breakpoints, `dt`, method, then one form of eight
+/// matrices per breakpoint.
+fn schedule(s: &Schedule) -> Value {
+    let mut out = Map::new();
+    for (key, value) in [
+        ("parameter", s.parameter()),
+        ("signal", s.signal()),
+        ("unit", s.unit()),
+    ] {
+        out.insert(key.into(), value.into());
+    }
+    let k = s.controller();
+    out.insert("breakpoints".into(), k.breakpoints().to_vec().into());
+    out.insert("dt".into(), s.dt().into());
+    out.insert("method".into(), s.method().name().into());
+    let forms = k
+        .controllers()
+        .iter()
+        .map(|c| matrices(Map::new(), c.matrices()))
+        .collect();
+    out.insert("discrete".into(), Value::Array(forms));
+    Value::Object(out)
 }
 
 /// `{"shape": [rows, cols], "data": [row-major entries]}`.

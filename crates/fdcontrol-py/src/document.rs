@@ -3,8 +3,8 @@
 
 use fdcontrol_core::{CONTROLLER_MATRIX_NAMES, ControllerMatrices};
 use fdcontrol_file::{
-    ControllerFile, CusumSettings, DiscreteForm, DiscreteOrigin, FileError, Provenance, Signal,
-    Signals, check_format, check_version, continuous_form,
+    ControllerFile, CusumSettings, DiscreteForm, DiscreteOrigin, FileError, Provenance, Schedule,
+    Signal, Signals, check_format, check_scheduled, check_version, continuous_form,
 };
 use nalgebra::DMatrix;
 use numpy::{PyArray2, PyArrayMethods, PyUntypedArrayMethods};
@@ -15,14 +15,25 @@ use crate::convert::matrix_from_numpy;
 use crate::json::{dict_from_py, from_py, str_from_py, type_name};
 
 /// The keys of the document, in the order of the file.
-const DOC_KEYS: [&str; 7] = [
+const DOC_KEYS: [&str; 8] = [
     "format",
     "version",
     "continuous",
     "discrete",
+    "schedule",
     "signals",
     "cusum",
     "provenance",
+];
+/// The keys of a schedule.
+const SCHEDULE_KEYS: [&str; 7] = [
+    "parameter",
+    "signal",
+    "unit",
+    "breakpoints",
+    "dt",
+    "method",
+    "discrete",
 ];
 /// The keys of one CUSUM entry.
 const CUSUM_KEYS: [&str; 6] = ["mu0", "sigma", "k", "h", "reset", "head_start"];
@@ -40,9 +51,10 @@ pub fn file_from_py(doc: &Bound<'_, PyAny>) -> Result<ControllerFile, FileError>
     if let Some(v) = item(doc, "format")? {
         check_format(Some(&from_py(&v, "format", 1)?))?;
     }
-    if let Some(v) = item(doc, "version")? {
-        check_version(Some(&from_py(&v, "version", 1)?))?;
-    }
+    let version = match item(doc, "version")? {
+        Some(v) => Some(check_version(Some(&from_py(&v, "version", 1)?))?),
+        None => None,
+    };
     check_keys(doc, ".", &["signals"], &DOC_KEYS)?;
     let continuous = present(doc, "continuous")?
         .map(|v| continuous_form(matrices_from_py(&v, "continuous", "continuous")?))
@@ -58,7 +70,49 @@ pub fn file_from_py(doc: &Bound<'_, PyAny>) -> Result<ControllerFile, FileError>
         .map(|v| provenance_from_py(&v))
         .transpose()?
         .unwrap_or_default();
-    ControllerFile::new(continuous, discrete, signals, cusum, provenance)
+    let Some(schedule) = present(doc, "schedule")? else {
+        return ControllerFile::new(continuous, discrete, signals, cusum, provenance);
+    };
+    check_scheduled(version, continuous.is_some(), discrete.is_some())?;
+    let schedule = schedule_from_py(&schedule)?;
+    ControllerFile::scheduled(schedule, signals, cusum, provenance)
+}
+
+/// `{"parameter", "signal", "unit", "breakpoints": [float], "dt", "method", "discrete":
+/// [{name: array}]}`.
+fn schedule_from_py(obj: &Bound<'_, PyAny>) -> Result<Schedule, FileError> {
+    let dict = dict_at(obj, "schedule", &SCHEDULE_KEYS, &[])?;
+    let text = |key: &str| -> Result<String, FileError> {
+        let field = format!("schedule.{key}");
+        let value = required(dict, "schedule", key)?;
+        let s = value.cast::<PyString>().map_err(|_| {
+            FileError::invalid(&field, format!("must be a str, got {}", type_name(&value)))
+        })?;
+        str_from_py(s, &field)
+    };
+    let names = (text("parameter")?, text("signal")?, text("unit")?);
+    let breakpoints = list_at(
+        &required(dict, "schedule", "breakpoints")?,
+        "schedule.breakpoints",
+    )?
+    .iter()
+    .enumerate()
+    .map(|(j, b)| number(b, &format!("schedule.breakpoints[{j}]")))
+    .collect::<Result<Vec<f64>, _>>()?;
+    let dt = number(&required(dict, "schedule", "dt")?, "schedule.dt")?;
+    let method = method_from_py(&required(dict, "schedule", "method")?, "schedule.method")?;
+    let forms = list_at(
+        &required(dict, "schedule", "discrete")?,
+        "schedule.discrete",
+    )?
+    .iter()
+    .enumerate()
+    .map(|(j, form)| {
+        let path = format!("schedule.discrete[{j}]");
+        matrices_from_py(form, &path, &path)
+    })
+    .collect::<Result<Vec<_>, _>>()?;
+    Schedule::new(names, breakpoints, forms, dt, method)
 }
 
 /// `dict[key]`, `None` when the key is absent.
@@ -191,8 +245,15 @@ fn matrix_from_py(obj: &Bound<'_, PyAny>, path: &str) -> Result<DMatrix<f64>, Fi
 fn discrete_from_py(obj: &Bound<'_, PyAny>) -> Result<DiscreteForm, FileError> {
     let dict = dict_at(obj, "discrete", &["dt", "method", "matrices"], &[])?;
     let dt = number(&required(dict, "discrete", "dt")?, "discrete.dt")?;
-    let method = required(dict, "discrete", "method")?;
-    let method = method
+    let method = method_from_py(&required(dict, "discrete", "method")?, "discrete.method")?;
+    let matrices = required(dict, "discrete", "matrices")?;
+    let m = matrices_from_py(&matrices, "discrete.matrices", "discrete")?;
+    DiscreteForm::new(m, dt, method)
+}
+
+/// The method of a discrete form at `path`, one of [`DiscreteOrigin::NAMES`].
+fn method_from_py(method: &Bound<'_, PyAny>, path: &str) -> Result<DiscreteOrigin, FileError> {
+    method
         .cast::<PyString>()
         .ok()
         .and_then(|s| s.to_str().ok().and_then(DiscreteOrigin::from_name))
@@ -200,13 +261,10 @@ fn discrete_from_py(obj: &Bound<'_, PyAny>) -> Result<DiscreteForm, FileError> {
             let shown = method.repr().map(|r| r.to_string()).unwrap_or_default();
             let [zoh, rk4, design] = DiscreteOrigin::NAMES;
             FileError::invalid(
-                "discrete.method",
+                path,
                 format!("unknown variant {shown}, expected one of `{zoh}`, `{rk4}`, `{design}`"),
             )
-        })?;
-    let matrices = required(dict, "discrete", "matrices")?;
-    let m = matrices_from_py(&matrices, "discrete.matrices", "discrete")?;
-    DiscreteForm::new(m, dt, method)
+        })
 }
 
 /// A real number at `path` (a bool is not one).

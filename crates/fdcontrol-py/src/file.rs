@@ -3,7 +3,7 @@
 //! problem a `fdcontrol.errors.ControllerFileError`.
 
 use fdcontrol_core::ControllerMatrices;
-use fdcontrol_file::{ControllerFile, FORMAT, FileError, Signal, VERSION};
+use fdcontrol_file::{ControllerFile, FORMAT, FileError, Schedule, Signal};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
@@ -22,6 +22,8 @@ fn file_error(py: Python<'_>, message: String) -> PyErr {
 ///
 /// `{"format": str, "version": int, "continuous": {name: (rows, cols) float64 array} | None,
 /// "discrete": {"dt": seconds, "method": "zoh" | "rk4", "matrices": {name: array}} | None,
+/// "schedule": {"parameter": str, "signal": str, "unit": str, "breakpoints": [float], "dt":
+/// seconds, "method": str, "discrete": [{name: array}]} | None,
 /// "signals": {"y" | "u" | "r": [{"name": str, "unit": str}]}, "cusum": [{"mu0", "sigma",
 /// "k", "h", "reset", "head_start"}] | None, "provenance": dict}`, the matrices named as in
 /// `CONTROLLER_MATRIX_NAMES`.
@@ -62,7 +64,7 @@ pub fn write_controller_file(py: Python<'_>, doc: &Bound<'_, PyAny>) -> PyResult
 fn file_to_py<'py>(py: Python<'py>, file: &ControllerFile) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("format", FORMAT)?;
-    out.set_item("version", VERSION)?;
+    out.set_item("version", file.version())?;
     match file.continuous() {
         Some(c) => out.set_item("continuous", matrices_to_py(py, c.matrices())?)?,
         None => out.set_item("continuous", py.None())?,
@@ -77,6 +79,10 @@ fn file_to_py<'py>(py: Python<'py>, file: &ControllerFile) -> PyResult<Bound<'py
         }
         None => out.set_item("discrete", py.None())?,
     }
+    match file.schedule() {
+        Some(s) => out.set_item("schedule", schedule_to_py(py, s)?)?,
+        None => out.set_item("schedule", py.None())?,
+    }
     let s = file.signals();
     let signals = PyDict::new(py);
     for (key, list) in [("y", &s.y), ("u", &s.u), ("r", &s.r)] {
@@ -88,6 +94,25 @@ fn file_to_py<'py>(py: Python<'py>, file: &ControllerFile) -> PyResult<Bound<'py
         None => out.set_item("cusum", py.None())?,
     }
     out.set_item("provenance", object_to_py(py, file.provenance())?)?;
+    Ok(out)
+}
+
+/// `{"parameter", "signal", "unit", "breakpoints": [float], "dt", "method", "discrete":
+/// [{name: array}]}`.
+fn schedule_to_py<'py>(py: Python<'py>, s: &Schedule) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("parameter", s.parameter())?;
+    out.set_item("signal", s.signal())?;
+    out.set_item("unit", s.unit())?;
+    let k = s.controller();
+    out.set_item("breakpoints", PyList::new(py, k.breakpoints())?)?;
+    out.set_item("dt", s.dt())?;
+    out.set_item("method", s.method().name())?;
+    let forms = PyList::empty(py);
+    for c in k.controllers() {
+        forms.append(matrices_to_py(py, c.matrices())?)?;
+    }
+    out.set_item("discrete", forms)?;
     Ok(out)
 }
 

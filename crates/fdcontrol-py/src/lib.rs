@@ -1,7 +1,8 @@
 //! `fdcontrol._core`: the Rust runtime seen from Python. Glue only: convert the arguments,
 //! call `fdcontrol-core` and `fdcontrol-file`, map their errors onto `fdcontrol.errors`.
 //!
-//! One module per job: `controller` (eq. (4), continuous and sampled), `simulate` (the plant
+//! One module per job: `controller` (eq. (4), continuous and sampled), `scheduled` (the
+//! sampled controller scheduled on a measured parameter), `simulate` (the plant
 //! of eqs. (1)-(3) alone and in closed loop), `sensor_faults` (closed-loop runs with faulty
 //! sensors), `cusum` (residual evaluation), `file` and `document` (the controller file),
 //! `convert` and `json` (Python values to Rust and back), `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`).
@@ -17,6 +18,7 @@ mod errors;
 mod file;
 mod json;
 mod replay;
+mod scheduled;
 mod sensor_faults;
 mod shared;
 mod simulate;
@@ -25,7 +27,8 @@ use fdcontrol_core::{
     ALGEBRAIC_LOOP_RCOND, CONTROLLER_MATRIX_NAMES, Discretization, METHODS, SAMPLES_RULE,
 };
 use fdcontrol_file::{
-    DISCRETE_DESIGN, DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, MAX_PROVENANCE_DEPTH, VERSION,
+    DISCRETE_DESIGN, DT_MATCH_RTOL, FORMAT, MAX_FILE_BYTES, MAX_PROVENANCE_DEPTH, SCHEDULE_VERSION,
+    SUPPORTED_VERSIONS, VERSION,
 };
 use numpy::PyArray2;
 use pyo3::prelude::*;
@@ -89,6 +92,8 @@ fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SAMPLES_RULE", SAMPLES_RULE)?;
     m.add("FILE_FORMAT", FORMAT)?;
     m.add("FILE_VERSION", VERSION)?;
+    m.add("FILE_SCHEDULE_VERSION", SCHEDULE_VERSION)?;
+    m.add("FILE_VERSIONS", PyTuple::new(py, SUPPORTED_VERSIONS)?)?;
     m.add("DT_MATCH_RTOL", DT_MATCH_RTOL)?;
     m.add("MAX_CONTROLLER_FILE_BYTES", MAX_FILE_BYTES)?;
     m.add("MAX_PROVENANCE_DEPTH", MAX_PROVENANCE_DEPTH)?;
@@ -115,6 +120,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(file::write_controller_file, m)?)?;
     m.add_class::<controller::PyObserverController>()?;
     m.add_class::<controller::PyDiscreteController>()?;
+    m.add_class::<scheduled::PyScheduledController>()?;
     m.add_class::<simulate::PyPlant>()?;
     m.add_class::<simulate::PyPlantSimulator>()?;
     m.add_class::<simulate::PyClosedLoop>()?;
