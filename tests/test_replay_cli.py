@@ -17,6 +17,7 @@ import pytest
 
 from fdcontrol.controller_file import CusumSettings, save_controller
 from random_systems import random_controller
+from schedule_reference import scheduled
 
 PYTHON_REPLAY = [sys.executable, "-m", "fdcontrol.cli", "replay"]
 
@@ -41,6 +42,11 @@ def files(tmp_path):
     (tmp_path / "cut_unread.csv").write_text("t,y1,y2,note\n" + noted + "0.2,0.5,1,")
     (tmp_path / "no_newline.csv").write_text("t,y1,y2\n" + _rows(20).rstrip("\n"))
     (tmp_path / "no_column.csv").write_text("t,y1,acc\n" + _rows(3))
+    sched = scheduled((0.0, 0.5), dims=(3, 1, 2, 1), parameter="load", signal="load")
+    save_controller(tmp_path / "sched.json", sched, cusum=[CusumSettings()])
+    loads = "".join(f"{line},{k % 7 / 10!r}\n" for k, line in enumerate(_rows(60).splitlines()))
+    (tmp_path / "loads.csv").write_text("t,y1,y2,load\n" + loads)
+    (tmp_path / "bad_load.csv").write_text("t,y1,y2,load\n" + loads.replace(",0.3\n", ",\n", 1))
     doc = json.loads(ctl.read_text())
     doc["signals"]["u"][0]["name"] = "y1"
     (tmp_path / "bad_ctl.json").write_text(json.dumps(doc))
@@ -63,6 +69,16 @@ CASES = {
     "not utf-8": ["-c", "not_utf8.json", "-i", "in.csv"],
     "output is the input": ["-c", "ctl.json", "-i", "in.csv", "-o", "in.csv"],
     "bad argument": ["-c", "ctl.json", "-i", "in.csv", "--dt", "-1"],
+    "scheduled": ["-c", "sched.json", "-i", "loads.csv"],
+    "scheduled, bad parameter held": [
+        "-c",
+        "sched.json",
+        "-i",
+        "bad_load.csv",
+        "--on-bad-row",
+        "hold",
+    ],
+    "scheduled, no parameter column": ["-c", "sched.json", "-i", "in.csv"],
     "help": ["--help"],
     "version": ["--version"],
 }

@@ -27,7 +27,9 @@ pub(crate) struct Args {
         long,
         short,
         value_name = "FILE|-",
-        help = "Controller file (JSON, docs/controller-format.md); `-` reads stdin"
+        help = "Controller file (JSON, version 1, or 2 for one scheduled on a measured\n\
+                parameter read from its CSV column; docs/controller-format.md);\n\
+                `-` reads stdin"
     )]
     pub(crate) controller: String,
 
@@ -54,7 +56,8 @@ pub(crate) struct Args {
         long = "map",
         value_name = "Y=COLUMN",
         value_parser = parse_map,
-        help = "Read measurement Y from column COLUMN (repeatable, once per Y)"
+        help = "Read measurement Y (or a schedule's parameter, by its signal name)\n\
+                from column COLUMN (repeatable, once per Y)"
     )]
     pub(crate) map: Vec<(String, String)>,
 
@@ -168,7 +171,9 @@ Sample time: the step between the first two rows (or --dt); under --on-bad-row
 skip or hold, between the first two readable times (within the first {PRIMING_MAX} rows).
 Every later step is within --time-tolerance of it. The file's discrete form runs
 when its dt matches (relative {DT_MATCH_RTOL:e}); else the continuous form is
-discretised (--method).
+discretised (--method). A scheduled controller (version 2) runs at its own dt,
+its parameter read per row from the column the file names (a bad cell there is
+a bad row), clamped to its breakpoints and counted in the summary.
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r>
 and gneg_<r> (the CUSUM statistics after that row) and alarm (1 when one

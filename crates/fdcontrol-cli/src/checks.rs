@@ -1,5 +1,6 @@
 //! Warnings about the controller at the data's sample time: too slow a sample time for its
-//! fastest mode, and an unstable discrete controller.
+//! fastest mode, and an unstable discrete controller (for a schedule, the controller at each
+//! breakpoint).
 //!
 //! Both need the controller's poles, a Schur decomposition of `O(n³)`: it is computed up to
 //! the order [`MAX_POLE_ORDER`] (about a second there). Above it, cheap bounds stand in
@@ -7,7 +8,7 @@
 //! warning says that the check was not made and why.
 
 use fdcontrol_core::{DiscreteController, SAMPLES_RULE};
-use fdcontrol_file::{ControllerFile, DiscreteOrigin};
+use fdcontrol_file::{ControllerFile, DiscreteOrigin, Schedule};
 use nalgebra::{DMatrix, Schur};
 
 use crate::text::{approx, num};
@@ -82,6 +83,12 @@ pub(crate) fn fastest_mode(file: &ControllerFile) -> Result<(f64, &'static str),
     let Some(d) = file.discrete().map(|d| d.controller()) else {
         return Err(Unchecked::NoConvergence);
     };
+    discrete_fastest_mode(d)
+}
+
+/// Fastest mode `max |ln z| / dt` of the discrete `Ad + Bud c` of `d`, rad/s (see
+/// [`fastest_mode`]).
+fn discrete_fastest_mode(d: &DiscreteController) -> Result<(f64, &'static str), Unchecked> {
     let m = d.a() + d.b_u() * d.c();
     if m.nrows() > MAX_POLE_ORDER {
         let bound = f64::INFINITY;
@@ -200,6 +207,55 @@ pub(crate) fn warnings(
                 .to_owned(),
         ),
         Err(why) => out.push(not_checked("the stability of the discrete controller", why)),
+    }
+    out
+}
+
+/// The warnings (one line each, without the `warning: ` prefix) for replaying `schedule` at
+/// its own sample time: the sample-time rule (unless designed in discrete time) and the
+/// stability of the controller frozen at each breakpoint. Frozen-parameter stability at the
+/// breakpoints is what is checked; it does not prove the interpolated or the time-varying
+/// controller stable.
+pub(crate) fn schedule_warnings(schedule: &Schedule) -> Vec<String> {
+    let k = schedule.controller();
+    let dt = k.dt();
+    let unit = match schedule.unit() {
+        "" => String::new(),
+        unit => format!(" {unit}"),
+    };
+    let mut out = Vec::new();
+    for (theta, d) in k.breakpoints().iter().zip(k.controllers()) {
+        let at = format!(
+            "at the breakpoint {} = {}{unit}",
+            crate::text::name(schedule.parameter()),
+            num(*theta)
+        );
+        if schedule.method() != DiscreteOrigin::DiscreteDesign {
+            match discrete_fastest_mode(d) {
+                Ok((w, from)) if w * dt > SAMPLES_RULE => out.push(format!(
+                    "{at}: the sample time {} s is too slow for the controller's fastest mode \
+                     {} rad/s ({from}): w_fast*dt = {} > {SAMPLES_RULE}",
+                    num(dt),
+                    approx(w, 4),
+                    approx(w * dt, 3)
+                )),
+                Ok(_) => {}
+                Err(why) => out.push(format!("{at}: {}", not_checked("the sample time", why))),
+            }
+        }
+        match spectral_radius(d) {
+            Ok(rho) if rho > 1.0 => out.push(format!(
+                "{at}: the discrete controller is unstable (spectral radius {} > 1 at dt = {} \
+                 s): a replay of recorded data through it diverges",
+                approx(rho, 6),
+                num(dt)
+            )),
+            Ok(_) => {}
+            Err(why) => out.push(format!(
+                "{at}: {}",
+                not_checked("the stability of the discrete controller", why)
+            )),
+        }
     }
     out
 }

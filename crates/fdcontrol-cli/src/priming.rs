@@ -8,15 +8,25 @@
 
 use std::io::Read;
 
-use fdcontrol_core::{Cusum, DiscreteController};
-use fdcontrol_file::{ControllerFile, RuntimeSource};
+use fdcontrol_core::{Cusum, DiscreteController, ScheduledController};
+use fdcontrol_file::{ControllerFile, RuntimeSource, Schedule};
 
 use crate::checks;
 use crate::error::Failure;
 use crate::input::{Row, SensorReader};
 use crate::settings::{BadRow, PRIMING_MAX, Settings};
-use crate::summary::Summary;
-use crate::text::{num, to_stderr};
+use crate::summary::{ParameterLog, Summary};
+use crate::text::{self, num, to_stderr};
+
+/// The controller a replay steps: the file's discrete runtime, or its schedule (stepped at
+/// the parameter read from the row's one extra column).
+#[derive(Debug)]
+pub(crate) enum Runtime {
+    /// An unscheduled controller.
+    Plain(DiscreteController),
+    /// A controller scheduled on a measured parameter.
+    Scheduled(ScheduledController),
+}
 
 /// What is known before the output is opened: the rows read so far, in order, and (when
 /// there is a data row) the sample time and the runtime.
@@ -24,7 +34,7 @@ pub(crate) struct Start {
     /// Rows read, not yet replayed.
     pub(crate) pending: Vec<Row>,
     /// Sample time, runtime and CUSUMs; `None` when the input has no data rows.
-    pub(crate) run: Option<(f64, Option<DiscreteController>, Vec<Cusum>)>,
+    pub(crate) run: Option<(f64, Option<Runtime>, Vec<Cusum>)>,
 }
 
 /// Reads the rows that give the sample time (one row with `--dt`), then builds the runtime
@@ -59,6 +69,29 @@ pub(crate) fn prime<R: Read>(
             run: Some((dt, None, Vec::new())),
         });
     }
+    let cusums = file
+        .cusums()
+        .map_err(|e| Failure::controller(controller_name, e))?;
+    if let Some(schedule) = file.schedule() {
+        let runtime = schedule
+            .runtime(dt)
+            .map_err(|e| Failure::controller(controller_name, e))?;
+        summary.controller = describe_schedule(schedule);
+        let b = runtime.breakpoints();
+        summary.parameter = Some(ParameterLog::new(
+            &text::name(schedule.parameter()),
+            &text::name(schedule.unit()),
+            &text::name(schedule.signal()),
+            (b[0], b[b.len() - 1]),
+        ));
+        for w in checks::schedule_warnings(schedule) {
+            to_stderr(&format!("warning: {w}\n"));
+        }
+        return Ok(Start {
+            pending,
+            run: Some((dt, Some(Runtime::Scheduled(runtime)), cusums)),
+        });
+    }
     let (runtime, source) = file
         .runtime(dt, settings.method.into())
         .map_err(|e| Failure::controller(controller_name, e))?;
@@ -77,13 +110,37 @@ pub(crate) fn prime<R: Read>(
     for w in checks::warnings(file, &runtime, dt) {
         to_stderr(&format!("warning: {w}\n"));
     }
-    let cusums = file
-        .cusums()
-        .map_err(|e| Failure::controller(controller_name, e))?;
     Ok(Start {
         pending,
-        run: Some((dt, Some(runtime), cusums)),
+        run: Some((dt, Some(Runtime::Plain(runtime)), cusums)),
     })
+}
+
+/// The summary's name of a scheduled runtime: `the file's schedule on load (column
+/// load_measured, 3 breakpoints 0 .. 0.4, discrete-design, dt = 0.001 s)`.
+fn describe_schedule(schedule: &Schedule) -> String {
+    let b = schedule.controller().breakpoints();
+    let unit = match schedule.unit() {
+        "" => String::new(),
+        unit => format!(" {unit}"),
+    };
+    let range = match b {
+        [only] => format!("1 breakpoint {}{unit}", num(*only)),
+        [first, .., last] => format!(
+            "{} breakpoints {} .. {}{unit}",
+            b.len(),
+            num(*first),
+            num(*last)
+        ),
+        [] => "no breakpoints".to_owned(),
+    };
+    format!(
+        "the file's schedule on {} (column {}, {range}, {}, dt = {} s)",
+        text::name(schedule.parameter()),
+        text::name(schedule.signal()),
+        schedule.method().name(),
+        num(schedule.dt())
+    )
 }
 
 /// The sample time from the file: the step between the first two rows whose times are

@@ -16,7 +16,7 @@ use crate::files::{
     check_streams, dump_controller, load_controller, name_of, open_input, open_output,
     refuse_overwrite,
 };
-use crate::input::SensorReader;
+use crate::input::{Extra, SensorReader};
 use crate::interrupt::{Interrupt, Signal};
 use crate::output::RowWriter;
 use crate::priming::prime;
@@ -52,12 +52,24 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
     refuse_overwrite(settings, metadata.as_ref())?;
     let size = metadata.as_ref().filter(|m| m.is_file()).map(Metadata::len);
     let y_names: Vec<&str> = file.signals().y.iter().map(|s| s.name.as_str()).collect();
+    let what = file
+        .schedule()
+        .map(|s| format!("the scheduling parameter {}", s.parameter()));
+    let extra: Vec<Extra<'_>> = file
+        .schedule()
+        .zip(what.as_deref())
+        .map(|(s, what)| Extra {
+            name: s.signal(),
+            what,
+        })
+        .into_iter()
+        .collect();
     let mut sensors = SensorReader::new(
         reader,
         &input_name,
         settings.time_column.as_deref(),
         &y_names,
-        &[],
+        &extra,
         &settings.map,
     )
     .map_err(|f| early(f, interrupt))?;

@@ -8,14 +8,14 @@
 
 use std::io::{self, Read, Write};
 
-use fdcontrol_core::{CoreError, Cusum, DiscreteController};
+use fdcontrol_core::{CoreError, Cusum};
 use fdcontrol_file::ControllerFile;
 
 use crate::error::Failure;
 use crate::input::{Row, SensorReader};
 use crate::interrupt::{Interrupt, Signal};
 use crate::output::RowWriter;
-use crate::priming::Start;
+use crate::priming::{Runtime, Start};
 use crate::progress::Progress;
 use crate::sampling::Clock;
 use crate::settings::{BadRow, Settings};
@@ -24,7 +24,7 @@ use crate::text::{num, to_stderr};
 
 /// The state of one replay.
 struct Replayer {
-    runtime: Option<DiscreteController>,
+    runtime: Option<Runtime>,
     cusums: Vec<Cusum>,
     /// Names of the residuals, for messages.
     r_names: Vec<String>,
@@ -148,7 +148,7 @@ impl Replayer {
         settings: &Settings,
         file: &ControllerFile,
         dt: f64,
-        (runtime, cusums): (Option<DiscreteController>, Vec<Cusum>),
+        (runtime, cusums): (Option<Runtime>, Vec<Cusum>),
         (summary, extra): (Summary, usize),
     ) -> Self {
         let nr = file.nr();
@@ -198,7 +198,13 @@ impl Replayer {
         }
         self.summary.span = Some((self.summary.span.map_or(t, |(t0, _)| t0), t));
         let alarm = if let Some(runtime) = self.runtime.as_mut() {
-            runtime_step(runtime, row, &mut self.u, &mut self.r, sensors)?;
+            runtime_step(
+                runtime,
+                row,
+                (&mut self.u, &mut self.r),
+                sensors,
+                &mut self.summary,
+            )?;
             let sample = usize::try_from(self.summary.rows).unwrap_or(usize::MAX);
             self.control(sample, t, sensors.name(), row.line)?
         } else {
@@ -304,18 +310,25 @@ fn cusum_failure(
     }
 }
 
-/// Steps `runtime` with the row's measurements into `u` and `r`. A non-finite output (the
+/// Steps `runtime` with the row's measurements into `u` and `r` (a schedule at the row's
+/// parameter, its one extra column, the clamp noted in `summary`). A non-finite output (the
 /// controller diverged) is an error naming the row.
 fn runtime_step<R: Read>(
-    runtime: &mut DiscreteController,
+    runtime: &mut Runtime,
     row: &Row,
-    u: &mut [f64],
-    r: &mut [f64],
+    (u, r): (&mut [f64], &mut [f64]),
     sensors: &SensorReader<R>,
+    summary: &mut Summary,
 ) -> Result<(), Failure> {
-    runtime
-        .step(&row.y, u, r)
-        .map_err(|e| Failure::numeric(format!("{} line {}: {e}", sensors.name(), row.line)))?;
+    let stepped = match runtime {
+        Runtime::Plain(k) => k.step(&row.y, u, r),
+        Runtime::Scheduled(k) => {
+            let theta = row.extra.first().copied().unwrap_or(f64::NAN);
+            k.step(theta, &row.y, u, r)
+                .map(|clamp| summary.parameter(theta, clamp))
+        }
+    };
+    stepped.map_err(|e| Failure::numeric(format!("{} line {}: {e}", sensors.name(), row.line)))?;
     if u.iter().chain(r.iter()).any(|v| !v.is_finite()) {
         return Err(Failure::numeric(format!(
             "{} line {}: the controller's output is not finite: the replay diverged (is the \

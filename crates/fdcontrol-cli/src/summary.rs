@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use fdcontrol_core::{Alarm, Direction};
+use fdcontrol_core::{Alarm, Clamp, ClampCounts, Direction};
 
 use crate::text::{approx, num};
 
@@ -56,6 +56,35 @@ struct ChannelLog {
     first: Option<FirstAlarm>,
 }
 
+/// The measured parameter of a scheduled controller: its range and the clamped rows.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ParameterLog {
+    /// The parameter's name, unit and column.
+    pub(crate) name: String,
+    pub(crate) unit: String,
+    pub(crate) column: String,
+    /// The first and the last breakpoint.
+    pub(crate) range: (f64, f64),
+    /// Rows with the parameter below and above the breakpoints.
+    clamped: ClampCounts,
+    /// Smallest and largest value replayed.
+    seen: Option<(f64, f64)>,
+}
+
+impl ParameterLog {
+    /// The log of the parameter `name` (in `unit`, read from `column`) with breakpoints from
+    /// `range.0` to `range.1`.
+    pub(crate) fn new(name: &str, unit: &str, column: &str, range: (f64, f64)) -> Self {
+        ParameterLog {
+            name: name.to_owned(),
+            unit: unit.to_owned(),
+            column: column.to_owned(),
+            range,
+            ..ParameterLog::default()
+        }
+    }
+}
+
 /// Everything the summary reports.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Summary {
@@ -75,6 +104,8 @@ pub(crate) struct Summary {
     pub(crate) dt: Option<f64>,
     /// Which controller ran.
     pub(crate) controller: String,
+    /// The parameter of a scheduled controller.
+    pub(crate) parameter: Option<ParameterLog>,
     channels: Vec<ChannelLog>,
     names: Vec<String>,
 }
@@ -132,6 +163,18 @@ impl Summary {
         }
     }
 
+    /// Notes the parameter `theta` of a replayed row of a scheduled controller, and its clamp.
+    #[inline]
+    pub(crate) fn parameter(&mut self, theta: f64, clamp: Clamp) {
+        if let Some(log) = self.parameter.as_mut() {
+            log.clamped.add(clamp);
+            log.seen = Some(
+                log.seen
+                    .map_or((theta, theta), |(lo, hi)| (lo.min(theta), hi.max(theta))),
+            );
+        }
+    }
+
     /// Total alarms of every channel.
     pub(crate) fn alarms(&self) -> u64 {
         self.channels
@@ -144,6 +187,7 @@ impl Summary {
     pub(crate) fn render(&self, input: &str, monitored: bool) -> String {
         let mut s = String::new();
         self.render_rows(&mut s, input);
+        self.render_parameter(&mut s);
         if monitored {
             self.render_alarms(&mut s);
         } else {
@@ -170,6 +214,34 @@ impl Summary {
             s,
             "fdcontrol-replay: {} rows from {input}{span}{dt}; controller: {}",
             self.rows, self.controller
+        );
+    }
+
+    /// The parameter of a scheduled controller: the range replayed, and the rows clamped to
+    /// the first or the last breakpoint.
+    fn render_parameter(&self, s: &mut String) {
+        let Some(p) = &self.parameter else {
+            return;
+        };
+        let unit = if p.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", p.unit)
+        };
+        let seen = match p.seen {
+            Some((lo, hi)) => format!("{} .. {}{unit}", num(lo), num(hi)),
+            None => "no rows".to_owned(),
+        };
+        let _ = writeln!(
+            s,
+            "parameter {} (column {}): {seen}; breakpoints {} .. {}{unit}; clamped: {} rows \
+             below, {} above",
+            p.name,
+            p.column,
+            num(p.range.0),
+            num(p.range.1),
+            p.clamped.below,
+            p.clamped.above
         );
     }
 
