@@ -19,6 +19,7 @@ from fdcontrol.controller_file import (
     save_controller,
 )
 from fdcontrol.errors import ControllerFileError
+from fdcontrol.tuning.schedule import ScheduledController
 from random_systems import random_controller
 from schedule_reference import scheduled
 
@@ -109,3 +110,36 @@ def test_files_without_a_schedule_stay_version_1(tmp_path):
     f = load_controller(path)
     assert (f.version, f.schedule) == (1, None)
     assert _core.write_controller_file(f._doc()) == path.read_text()
+
+
+def test_the_tuners_scheduled_controller_is_saved_and_runs_as_its_own_at(tmp_path):
+    """``fdcontrol.tuning.schedule.ScheduledController`` (the tuner's result) through the file:
+    the runtime steps the controller its ``at(θ)`` gives (``hat_weights``, the reference)."""
+    k = scheduled((0.0, 0.25, 0.5), dims=(3, 1, 2, 2), seed=7)
+    tuned = ScheduledController(
+        breakpoints=k.breakpoints,
+        controllers=k.controllers,
+        parameter="load",
+        signal="load_measured",
+        unit="1",
+    )
+    f = load_controller(save_controller(tmp_path / "tuned.json", tuned))
+    assert (f.schedule.parameter, f.schedule.signal, f.schedule.method) == (
+        "load",
+        "load_measured",
+        "zoh",
+    )
+    runtime = f.schedule.runtime()
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal((120, 2))
+    theta = 0.25 + 0.4 * np.sin(np.arange(120) / 9)
+    u, r = runtime.run(y, theta)
+    x = np.zeros(3)
+    for kk in range(120):
+        m = tuned.at(theta[kk]).matrices()
+        u_k = m["c"] @ x + m["d"] @ y[kk]
+        r_k = m["c_r"] @ x + m["d_ru"] @ u_k + m["d_ry"] @ y[kk]
+        x = m["a"] @ x + m["b_u"] @ u_k + m["b_y"] @ y[kk]
+        np.testing.assert_allclose(u[kk], u_k, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(r[kk], r_k, rtol=1e-12, atol=1e-12)
+    assert runtime.clamped == (int(np.sum(theta < 0)), int(np.sum(theta > 0.5)))
