@@ -156,3 +156,22 @@ fn a_missing_parameter_column_and_a_version_1_schedule_are_errors() {
         r.stdout
     );
 }
+
+#[test]
+fn an_unstable_breakpoint_is_a_warning_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = scheduled().replacen("\"data\": [0.9]", "\"data\": [1.5]", 1);
+    let sched = write(dir.path(), "sched.json", &text);
+    let input = write(dir.path(), "in.csv", &csv(20, "0"));
+    let r = run(&["-c", &sched, "-i", &input], b"");
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stderr.contains(
+            "warning: at the breakpoint load = 1 1: the discrete controller is unstable \
+             (spectral radius 1.500000 > 1 at dt = 0.01 s)"
+        ),
+        "{}",
+        r.stderr
+    );
+    assert!(!r.stderr.contains("load = 0 1:"), "{}", r.stderr);
+}
