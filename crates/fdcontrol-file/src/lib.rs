@@ -8,7 +8,8 @@
 //! the shortest form that reads back to the same double, so a file round-trips bit-exactly.
 //!
 //! One job per module (all private, their public items listed below): `model` (the validated
-//! data types and the checks that span them), `raw` (serde structs of the exact JSON, unknown
+//! data types and the checks that span them), `signals` ([`Signals`] and the signal-name
+//! rule), `origin` ([`DiscreteOrigin`]: how a discrete form was obtained), `raw` (serde structs of the exact JSON, unknown
 //! and repeated keys rejected), `schedule` ([`Schedule`]: the scheduled form and its checks),
 //! `read` ([`parse`]: the text into the model), `write`
 //! ([`ControllerFile::to_text`]: the model into the text Python's writer writes), `error`
@@ -18,21 +19,24 @@
 
 mod error;
 mod model;
+mod origin;
 mod raw;
 mod read;
 mod schedule;
+mod signals;
 mod write;
 
 pub use error::FileError;
 pub use model::{
-    ControllerFile, CusumSettings, DISCRETE_DESIGN, DiscreteForm, DiscreteOrigin,
-    MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource, Signal, Signals, continuous_form,
-    signal_name_problem,
+    ControllerFile, CusumSettings, DiscreteForm, MAX_PROVENANCE_DEPTH, Provenance, RuntimeSource,
+    continuous_form,
 };
+pub use origin::{DISCRETE_DESIGN, DiscreteOrigin};
 pub use read::{
     check_format, check_scheduled, check_version, matrix_from_rows, parse, parse_bytes,
 };
 pub use schedule::Schedule;
+pub use signals::{Signal, Signals, signal_name_problem};
 
 /// Value of the top-level `format` key.
 pub const FORMAT: &str = "fdcontrol-controller";

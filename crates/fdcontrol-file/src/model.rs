@@ -5,42 +5,14 @@ use std::collections::HashSet;
 
 use fdcontrol_core::{
     AfterAlarm, Controller, ControllerMatrices, CoreError, Cusum, CusumChannel, DiscreteController,
-    Discretization, METHODS,
+    Discretization,
 };
 use serde_json::{Map, Value};
 
+use crate::origin::{DISCRETE_DESIGN, DiscreteOrigin};
 use crate::schedule::Schedule;
+use crate::signals::{Signals, signal_name_problem};
 use crate::{DT_MATCH_RTOL, FileError, SCHEDULE_VERSION, VERSION};
-
-/// A named signal with its unit (SI, spelled as in the plant model, e.g. `"m/s^2"`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Signal {
-    /// Name, unique across `y`, `u` and `r` of one file.
-    pub name: String,
-    /// Unit; may be empty (unspecified).
-    pub unit: String,
-}
-
-impl Signal {
-    /// Signal `name` in `unit`.
-    pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Self {
-        Signal {
-            name: name.into(),
-            unit: unit.into(),
-        }
-    }
-}
-
-/// Names and units of the measurements `y` (ny), controls `u` (nu) and residuals `r` (nr).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Signals {
-    /// Measurements, in the order of the columns of `b_y`.
-    pub y: Vec<Signal>,
-    /// Controls, in the order of the rows of `c`.
-    pub u: Vec<Signal>,
-    /// Residuals, in the order of the rows of `c_r`.
-    pub r: Vec<Signal>,
-}
 
 /// CUSUM settings of one residual channel (see [`fdcontrol_core::Cusum`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,39 +50,6 @@ impl CusumSettings {
         } else {
             AfterAlarm::Continue
         }
-    }
-}
-
-/// The `discrete.method` of a controller designed in discrete time (not discretised).
-pub const DISCRETE_DESIGN: &str = "discrete-design";
-
-/// How a file's discrete form was obtained (its `discrete.method`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DiscreteOrigin {
-    /// Discretised from the continuous form by this method (`"zoh"`, `"rk4"`).
-    Discretized(Discretization),
-    /// Designed in discrete time ([`DISCRETE_DESIGN`]): there is no continuous form.
-    DiscreteDesign,
-}
-
-impl DiscreteOrigin {
-    /// The names a file may give, in the order `"zoh"`, `"rk4"`, [`DISCRETE_DESIGN`].
-    pub const NAMES: [&'static str; 3] = [METHODS[0], METHODS[1], DISCRETE_DESIGN];
-
-    /// The name written in the file.
-    pub fn name(self) -> &'static str {
-        match self {
-            DiscreteOrigin::Discretized(m) => m.name(),
-            DiscreteOrigin::DiscreteDesign => DISCRETE_DESIGN,
-        }
-    }
-
-    /// The origin named `name` (one of [`DiscreteOrigin::NAMES`]), `None` for any other.
-    pub fn from_name(name: &str) -> Option<Self> {
-        if name == DISCRETE_DESIGN {
-            return Some(DiscreteOrigin::DiscreteDesign);
-        }
-        Discretization::from_name(name).map(DiscreteOrigin::Discretized)
     }
 }
 
@@ -465,23 +404,6 @@ fn check_cusum(settings: &[CusumSettings], nr: usize) -> Result<(), FileError> {
             .map_err(|e| cusum_error(i, &e.to_string(), &e))?;
     }
     Ok(())
-}
-
-/// Why `name` is not a valid signal name, if it is not: it must be non-empty, without
-/// leading or trailing whitespace, and free of control characters, commas and double quotes
-/// (it becomes a CSV header cell).
-pub fn signal_name_problem(name: &str) -> Option<&'static str> {
-    if name.is_empty() {
-        Some("is empty")
-    } else if name.trim() != name {
-        Some("has leading or trailing whitespace")
-    } else if name.chars().any(char::is_control) {
-        Some("contains a control character")
-    } else if name.contains(',') || name.contains('"') {
-        Some("contains a comma or a double quote")
-    } else {
-        None
-    }
 }
 
 fn check_signals(signals: &Signals, (_, nu, ny, nr): Dims) -> Result<(), FileError> {

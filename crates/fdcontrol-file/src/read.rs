@@ -5,10 +5,11 @@ use fdcontrol_core::ControllerMatrices;
 use nalgebra::DMatrix;
 use serde_json::{Map, Value};
 
-use crate::model::{ControllerFile, CusumSettings, DiscreteForm, Signal, Signals, continuous_form};
+use crate::model::{ControllerFile, CusumSettings, DiscreteForm, continuous_form};
 use crate::raw::{
     RawContinuous, RawCusum, RawDiscrete, RawFile, RawMatrix, RawSchedule, RawSignal,
 };
+use crate::signals::{Signal, Signals};
 use crate::{FORMAT, FileError, MAX_FILE_BYTES, SCHEDULE_VERSION, SUPPORTED_VERSIONS, Schedule};
 
 /// Parses and validates the bytes of a controller file (format version 1 or 2): at most

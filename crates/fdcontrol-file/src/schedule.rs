@@ -4,7 +4,8 @@
 
 use fdcontrol_core::{ControllerMatrices, CoreError, DiscreteController, ScheduledController};
 
-use crate::model::{DiscreteOrigin, Signals, signal_name_problem};
+use crate::origin::DiscreteOrigin;
+use crate::signals::{Signals, signal_name_problem};
 use crate::{DT_MATCH_RTOL, FileError};
 
 /// A controller scheduled on a measured parameter: `parameter` (its name), read from the input

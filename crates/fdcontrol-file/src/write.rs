@@ -12,7 +12,8 @@ use fdcontrol_core::ControllerMatrices;
 use nalgebra::DMatrix;
 use serde_json::{Map, Number, Value};
 
-use crate::model::{ControllerFile, CusumSettings, Signal};
+use crate::model::{ControllerFile, CusumSettings};
+use crate::signals::Signal;
 use crate::{FORMAT, Schedule};
 
 impl ControllerFile {
