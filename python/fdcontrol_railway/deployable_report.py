@@ -1,0 +1,213 @@
+"""The deployable-controller step of ``fdcontrol reproduce``: design, checks, files, report.
+
+:func:`deployable_step` designs the scheduled controller and the unscheduled alternative
+(:mod:`fdcontrol_railway.deployable`), certifies the scheduled one with the tuner's goals on
+every plant of the family, checks all three controllers (the paper's 1 kHz design too)
+with :func:`fdcontrol_railway.ecu_check.ecu_check`, and writes ``controller.json`` (the
+deployable one) next to ``controller_paper.json`` (the paper-literal reproduction's).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fdcontrol.controller_file import save_controller
+from fdcontrol_railway import deployable, ecu_check
+from fdcontrol_railway.ecu import ecu_plant
+from fdcontrol_railway.report import INTERNAL, Section
+
+#: The done-when limits of issue 26 (RMS, fault-free, track at speed plus sensor noise).
+RESIDUAL_ERROR_LIMIT = 2e-4
+FORCE_LIMIT_RMS = 3000.0
+
+
+@dataclass
+class CheckRow(Section):
+    """One controller under :func:`~fdcontrol_railway.ecu_check.ecu_check` (worst values over
+    every point; ``inf`` where a loop is unstable)."""
+
+    controller: str
+    controller_radius: float
+    unstable_loops: int
+    loops: int
+    worst_loop_radius: float
+    residual_error_rms_exact_load: float
+    residual_error_rms_measured_load: float
+    force_rms: float
+    comfort_wk_rms: float
+    stroke_rms: float
+    peak_command: float | None
+    clipped_fraction: float | None
+
+    @classmethod
+    def of(cls, name: str, check: ecu_check.EcuCheck) -> CheckRow:
+        exact = [p for p in check.performance if p.measured_load == p.load]
+        stable = all(p.stable for p in check.performance)
+        error_exact = max(max(p.residual_error_rms) for p in exact) if stable else math.inf
+        loops = check.stability + check.performance
+        sat = check.saturation
+        return cls(
+            controller=name,
+            controller_radius=check.controller_radius,
+            unstable_loops=sum(not p.stable for p in loops),
+            loops=len(loops),
+            worst_loop_radius=check.worst_loop_radius,
+            residual_error_rms_exact_load=error_exact,
+            residual_error_rms_measured_load=check.worst("residual_error_rms"),
+            force_rms=check.worst("force_rms"),
+            comfort_wk_rms=check.worst("comfort_rms"),
+            stroke_rms=check.worst("stroke_rms"),
+            peak_command=None if sat is None else sat.peak_command,
+            clipped_fraction=None if sat is None else sat.clipped_fraction,
+        )
+
+
+@dataclass
+class DeployableSection(Section):
+    """The deployable controller: its schedule, the tuner's certificates, the checks."""
+
+    breakpoints: list[float]
+    order: int
+    design_seconds: float
+    certificates_total: int
+    certificates_holding: int
+    certificates_failing: list[str]
+    check_loads: list[float]
+    check_speeds: list[float]
+    check_lags_ms: list[float]
+    load_errors: list[float]
+    rows: list[CheckRow]
+    ships: str
+    why: str
+    controller_file: str
+    paper_controller_file: str
+    check_seconds: float
+    controller: object = field(default=None, repr=False, metadata=INTERNAL)
+
+    def markdown(self) -> list[str]:
+        def mm(x: float) -> str:
+            return "unstable" if math.isinf(x) else f"{1e3 * x:.3f}"
+
+        def num(x: float | None, fmt: str) -> str:
+            if x is None:
+                return "—"
+            return "unstable" if math.isinf(x) else format(x, fmt)
+
+        lines = [
+            "## The deployable controller (1 kHz ECU, scheduled on the measured load)",
+            "",
+            "<!-- measured: fdcontrol reproduce -->",
+            f"`{self.controller_file}` is the deployable controller; "
+            f"`{self.paper_controller_file}` is the paper-literal 1 kHz design of the "
+            "reproduction above. The deployable one: one discrete weighted H∞ design per "
+            f"breakpoint of the measured load {self.breakpoints} (order {self.order}, "
+            f"{self.design_seconds:.1f} s), on the plant with 10 Hz actuators, sensor noise "
+            "and the track at speed, interpolated between breakpoints. The tuner's goals "
+            f"certify on {self.certificates_holding} of {self.certificates_total} "
+            "(goal, plant) pairs"
+            + (
+                f"; failing: {', '.join(self.certificates_failing)}."
+                if self.certificates_failing
+                else "."
+            ),
+            "",
+            "Independent check (`fdcontrol_railway.ecu_check`, not the design's code): loads "
+            f"{self.check_loads} (none a breakpoint), speeds {self.check_speeds} m/s, "
+            f"actuator lags {self.check_lags_ms} ms, measured load off by {self.load_errors}; "
+            "RMS on the track plus sensor noise with the exact front-rear delay. "
+            f"Limits: residual error ≤ {1e3 * RESIDUAL_ERROR_LIMIT:g} mm, force ≤ "
+            f"{FORCE_LIMIT_RMS:g} N ({self.check_seconds:.0f} s).",
+            "",
+            "| controller | controller alone, max |z| | unstable loops | worst loop |z| | "
+            "residual error RMS, exact load (mm) | residual error RMS, load ±3 % (mm) | "
+            "force RMS (N) | comfort Wk RMS (m/s²) | stroke RMS (mm) | peak command, 20 s (N) |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in self.rows:
+            lines.append(
+                f"| {r.controller} | {r.controller_radius:.7f} | {r.unstable_loops} of "
+                f"{r.loops} | {r.worst_loop_radius:.4g} | {mm(r.residual_error_rms_exact_load)}"
+                f" | {mm(r.residual_error_rms_measured_load)} | {num(r.force_rms, '.0f')} | "
+                f"{num(r.comfort_wk_rms, '.3f')} | {mm(r.stroke_rms)} | "
+                f"{num(r.peak_command, '.0f')} |"
+            )
+        lines += ["", f"**Ships: {self.ships}.** {self.why}", ""]
+        return lines
+
+
+def _certificates(controller) -> tuple[int, int, list[str]]:
+    """The tuner's certificates at the breakpoints and midway between them."""
+    points = deployable.BREAKPOINTS
+    loads = sorted({*points, *((a + b) / 2 for a, b in itertools.pairwise(points))})
+    rows = deployable.certify(controller, loads)
+    failing = [f"{r.goal} at load {r.load:+.2f}, {r.speed:g} m/s" for r in rows if not r.holds]
+    return len(rows), sum(r.holds for r in rows), failing
+
+
+def controller_signals() -> dict[str, list[tuple[str, str]]]:
+    """Names and units of ``y``, ``u`` and ``r`` of the ECU plant for the controller file."""
+    plant = ecu_plant()
+    return {
+        "y": list(zip(plant.output_names, plant.output_units, strict=True)),
+        "u": list(zip(plant.input_names, plant.input_units, strict=True)),
+        "r": [(f"r_{n}", u) for n, u in zip(plant.fault_names, plant.fault_units, strict=True)],
+    }
+
+
+def deployable_step(out: Path, paper_controller, paper_cusum: list[dict]) -> DeployableSection:
+    """Design, certify and check the deployable controller; write both controller files.
+    The scheduled controller ships when its worst residual error over the check is no worse
+    than the unscheduled one's, else the unscheduled (simpler) one."""
+    start = time.perf_counter()
+    scheduled = deployable.scheduled_controller()
+    unscheduled = deployable.unscheduled_controller()
+    design_seconds = time.perf_counter() - start
+    total, holding, failing = _certificates(scheduled)
+    start = time.perf_counter()
+    paper = CheckRow.of("paper design (1 kHz, LMI (12))", ecu_check.ecu_check(paper_controller))
+    flat = CheckRow.of(
+        f"unscheduled (one design at load {deployable.UNSCHEDULED_LOAD:+.2f})",
+        ecu_check.ecu_check(unscheduled),
+    )
+    sched = CheckRow.of("scheduled on the measured load", ecu_check.ecu_check(scheduled))
+    check_seconds = time.perf_counter() - start
+    schedule_pays = sched.residual_error_rms_measured_load <= flat.residual_error_rms_measured_load
+    shipped = scheduled if schedule_pays else unscheduled
+    why = (
+        f"Worst residual error {1e3 * sched.residual_error_rms_measured_load:.3f} mm scheduled "
+        f"against {1e3 * flat.residual_error_rms_measured_load:.3f} mm unscheduled over the "
+        "same points (the residual error grows with the mismatch between the design's load "
+        "and the true one)."
+    )
+    paper_file = out / "controller_paper.json"
+    paper_controller.save(paper_file, cusum=paper_cusum)
+    controller_file = out / "controller.json"
+    save_controller(
+        controller_file,
+        shipped,
+        signals=controller_signals(),
+        provenance={"design": "fdcontrol_railway.deployable"},
+    )
+    return DeployableSection(
+        breakpoints=list(deployable.BREAKPOINTS),
+        order=scheduled.controllers[0].n,
+        design_seconds=design_seconds,
+        certificates_total=total,
+        certificates_holding=holding,
+        certificates_failing=failing,
+        check_loads=list(ecu_check.CHECK_LOADS),
+        check_speeds=list(ecu_check.CHECK_SPEEDS),
+        check_lags_ms=[round(1e3 * t, 2) for t in ecu_check.CHECK_LAGS],
+        load_errors=list(ecu_check.LOAD_ERRORS),
+        rows=[paper, flat, sched],
+        ships="the scheduled controller" if schedule_pays else "the unscheduled controller",
+        why=why,
+        controller_file=controller_file.name,
+        paper_controller_file=paper_file.name,
+        check_seconds=check_seconds,
+        controller=shipped,
+    )

@@ -1,0 +1,123 @@
+"""The independent ECU check (fdcontrol_railway.ecu_check) against the library's closed loop,
+discrete Lyapunov equations (with an exact delay line) and a scipy simulation."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.signal
+
+from fdcontrol.errors import ParameterError
+from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol_railway import ecu_check, track
+from fdcontrol_railway.deployable import design_at
+from fdcontrol_railway.ecu import ACTUATOR_TAU, ECU_DT, ecu_plant
+
+
+@pytest.fixture(scope="module")
+def controller():
+    return design_at(0.1)
+
+
+@pytest.mark.parametrize("tau", [0.0, ACTUATOR_TAU])
+def test_the_loop_has_the_poles_of_the_librarys_closed_loop(controller, tau):
+    loop = ecu_check.discrete_loop(0.1, 50.0, tau, controller)
+    reference = closed_loop(ecu_plant(0.1, 50.0, tau).discretize(ECU_DT), controller)
+    mine = np.sort_complex(np.linalg.eigvals(loop.A))
+    theirs = np.sort_complex(np.linalg.eigvals(reference.A))
+    np.testing.assert_allclose(mine, theirs, rtol=1e-7, atol=1e-9)
+
+
+def _random_loop(seed, n=5, m=4, p=3):
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((n, n))
+    a *= 0.9 / np.max(np.abs(np.linalg.eigvals(a)))
+    return ecu_check.Loop(
+        a,
+        rng.standard_normal((n, m)),
+        rng.standard_normal((p, n)),
+        0.1 * rng.standard_normal((p, m)),
+        0,
+        0,
+    )
+
+
+def _lyapunov_rms(a, b, c, d, dt):
+    # held inputs of one-sided unit density: sample covariance I / (2 dt)
+    s = np.eye(b.shape[1]) / (2 * dt)
+    p = scipy.linalg.solve_discrete_lyapunov(a, b @ s @ b.T)
+    return np.sqrt(np.diag(c @ p @ c.T + d @ s @ d.T))
+
+
+@pytest.mark.parametrize("samples", [0, 3])
+def test_rms_with_the_delayed_pair_is_the_lyapunov_value_of_a_delay_line(samples):
+    dt = 0.01
+    loop = _random_loop(samples)
+    n, k = loop.A.shape[0], samples
+    # one input w for the pair: w itself to column 0, w delayed by k samples to column 1
+    a = np.zeros((n + k, n + k))
+    a[:n, :n] = loop.A
+    b = np.zeros((n + k, 1 + 2))
+    c = np.hstack([loop.C, np.zeros((loop.C.shape[0], k))])
+    d = np.zeros((loop.C.shape[0], 3))
+    b[:n, 0] = loop.B[:, 0]
+    d[:, 0] = loop.D[:, 0]
+    if k:
+        a[n, n] = 0.0
+        b[n, 0] = 1.0  # the delay line's first cell takes w
+        for i in range(1, k):
+            a[n + i, n + i - 1] = 1.0
+        a[:n, n + k - 1] = loop.B[:, 1]
+        c[:, n + k - 1] += loop.D[:, 1]
+    else:
+        b[:n, 0] += loop.B[:, 1]
+        d[:, 0] += loop.D[:, 1]
+    b[:n, 1:] = loop.B[:, 2:]
+    d[:, 1:] = loop.D[:, 2:]
+    expected = _lyapunov_rms(a, b, c, d, dt)
+    got = ecu_check.loop_rms(loop, dt, k * dt, weighted_rows=slice(0, 0))
+    np.testing.assert_allclose(got, expected, rtol=2e-3)
+
+
+def test_the_unclipped_run_is_a_scipy_simulation_of_the_loop(controller):
+    load, speed, seconds, seed = 0.1, 50.0, 2.0, 4
+    run = ecu_check.saturation_run(
+        controller, load, speed, seconds=seconds, seed=seed, limit=math.inf
+    )
+    loop = ecu_check.discrete_loop(load, speed, ACTUATOR_TAU, controller)
+    steps = round(seconds / ECU_DT)
+    rail = track.track_velocity(steps, ECU_DT, speed=speed, seed=seed) / math.sqrt(
+        track.velocity_density(speed)
+    )
+    rng = np.random.default_rng(seed + 1)
+    noise = math.sqrt(track.sample_variance(1.0, ECU_DT)) * rng.standard_normal((steps, 4))
+    _, out, _ = scipy.signal.dlsim(
+        (loop.A, loop.B, loop.C, loop.D, ECU_DT), np.hstack([rail, noise])
+    )
+    forces, residuals = out[:, ecu_check.FORCES], out[:, loop.nz + loop.nu :]
+    np.testing.assert_allclose(run.force_rms, np.sqrt(np.mean(forces**2, axis=0)), rtol=1e-8)
+    np.testing.assert_allclose(
+        run.residual_error_rms, np.sqrt(np.mean(residuals**2, axis=0)), rtol=1e-8
+    )
+    assert run.clipped_fraction == 0 and run.finite
+
+
+def test_clipped_commands_keep_the_forces_within_the_limit(controller):
+    run = ecu_check.saturation_run(controller, 0.1, 70.0, seconds=1.0, limit=200.0)
+    assert run.peak_command > 200.0 and run.clipped_fraction > 0
+    assert max(run.force_rms) <= 200.0 and run.finite
+
+
+def test_a_continuous_controller_or_no_lag_in_the_saturation_run_is_refused(controller):
+    with pytest.raises(ParameterError, match="tau"):
+        ecu_check.saturation_run(controller, 0.0, 50.0, tau=0.0)
+    with pytest.raises(ParameterError, match="discrete"):
+        ecu_check.discrete_loop(0.0, 50.0, ACTUATOR_TAU, _Continuous(controller))
+
+
+class _Continuous:
+    """A controller without a sample time (only ``dt`` is read before the refusal)."""
+
+    def __init__(self, controller):
+        self.dt = None
