@@ -33,6 +33,17 @@ def _cmd_zoh_example(_args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_design(args: argparse.Namespace) -> int:
+    from fdcontrol.design_spec import run_spec
+
+    result = run_spec(args.spec, args.out)
+    for name, path in result.files.items():
+        print(f"{name}: {path}")
+    verdict = "every goal holds" if result.all_hold else "a goal does NOT hold (REPORT.md)"
+    print(f"{len(result.certificates)} operating points, {verdict} ({result.seconds:.1f} s)")
+    return 0 if result.all_hold else 1
+
+
 def _cmd_replay(argv: list[str]) -> int:
     """``fdcontrol replay ARGS``: ``fdcontrol-replay ARGS`` run in this process.
 
@@ -69,6 +80,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("zoh-example", help="discretise an example oscillator").set_defaults(
         func=_cmd_zoh_example
     )
+    design = sub.add_parser(
+        "design",
+        help="design a controller from a spec file (docs/design-spec.md): controller.json, "
+        "design.json, REPORT.md with every goal's certificate, poles.png",
+    )
+    design.add_argument("spec", help="the spec (TOML)")
+    design.add_argument("--out", required=True, help="output folder (created)")
+    design.set_defaults(func=_cmd_design)
     # Listed for --help only: main() hands everything after `replay` to the replay.
     sub.add_parser(
         "replay",

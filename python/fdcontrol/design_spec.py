@@ -1,0 +1,398 @@
+"""A design from a spec file: ``fdcontrol design SPEC.toml --out DIR`` (``docs/design-spec.md``).
+
+The spec (TOML) names the plant (a builder function ``"module:function"`` returning a
+:class:`~fdcontrol.systems.plant.Plant`, or an ``.npz`` / ``.mat`` file of its matrices),
+the operating points (one plant, or breakpoints of a measured parameter the builder takes
+as a keyword: a scheduled design), the sample rate, the weights of the weighted H∞ design
+(:func:`~fdcontrol.weighted.plant.weighted_plant`) and the goals
+(:mod:`fdcontrol.goals`) every operating point must meet. :func:`run_spec` designs one
+controller per point (:func:`~fdcontrol.weighted.design.synthesize_weighted`, in the plant's
+state coordinates when scheduled), certifies every goal on every point and on the check
+points between them (:class:`~fdcontrol.tuning.evaluate.GoalOnPlant`, the tuner's
+independent certificate), and writes ``controller.json``, ``design.json``, ``REPORT.md``
+and ``poles.png`` (matplotlib, when installed).
+
+A weight or a goal's weight is a number, a list of numbers (one per channel) or a
+``"module:function"`` called without arguments. The spec's builders and weights are Python
+code the user names: the spec is trusted like a script.
+"""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomllib
+
+from fdcontrol.controller_file import save_controller
+from fdcontrol.errors import ParameterError
+from fdcontrol.synthesis.problem import Problem
+from fdcontrol.systems.plant import Plant
+from fdcontrol.tuning import ControllerPoles, Gain, Poles, Variance
+from fdcontrol.tuning.evaluate import GoalOnPlant, SignalNames
+from fdcontrol.tuning.loops import ControllerMatrices, close
+from fdcontrol.tuning.schedule import ScheduledController
+from fdcontrol.weighted.design import synthesize_weighted
+from fdcontrol.weighted.plant import weighted_plant
+
+#: Plant matrices read from an ``.npz`` / ``.mat`` file (missing ones are zero).
+MATRICES = ("A", "B", "Bd", "Bf", "C", "D", "Dd", "Df", "Cz", "Dz", "Dzd")
+#: Goal kinds of the spec and their classes.
+GOALS = {"gain": Gain, "variance": Variance, "poles": Poles, "controller_poles": ControllerPoles}
+
+
+class SpecError(ParameterError):
+    """A spec file that cannot be read or used; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed spec (module docstring); ``folder`` is where relative paths start."""
+
+    name: str
+    plant: dict[str, Any]
+    operating: dict[str, Any] | None
+    dt: float | None
+    weights: dict[str, Any]
+    goals: list[dict[str, Any]]
+    folder: Path
+
+
+def _section(doc: dict, key: str, where: str, required: bool = True) -> dict | None:
+    value = doc.get(key)
+    if value is None:
+        if required:
+            raise SpecError(f"{where}: missing [{key}]")
+        return None
+    if not isinstance(value, dict):
+        raise SpecError(f"{where}: [{key}] must be a table, got {type(value).__name__}")
+    return value
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read and check the spec at ``path``.
+
+    Raises
+    ------
+    SpecError
+        The file is not TOML, or a key is missing or of the wrong kind (named).
+    """
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not a TOML file ({exc})") from None
+    where = str(path)
+    plant = _section(doc, "plant", where) or {}
+    if ("builder" in plant) == ("file" in plant):
+        raise SpecError(f"{where}: [plant] needs exactly one of `builder`, `file`")
+    operating = _section(doc, "operating", where, required=False)
+    if operating is not None:
+        for key in ("parameter", "breakpoints"):
+            if key not in operating:
+                raise SpecError(f"{where}: [operating] needs `{key}`")
+        points = operating["breakpoints"]
+        if not (
+            isinstance(points, list)
+            and points
+            and all(isinstance(p, int | float) for p in points)
+            and all(b > a for a, b in itertools.pairwise(points))
+        ):
+            raise SpecError(f"{where}: [operating] `breakpoints` must be increasing numbers")
+        if "builder" not in plant:
+            raise SpecError(f"{where}: [operating] needs a [plant] `builder` (the parameter)")
+    design = _section(doc, "design", where, required=False) or {}
+    dt = design.get("dt")
+    if dt is not None and not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise SpecError(f"{where}: [design] `dt` must be a positive number of seconds")
+    weights = _section(doc, "weights", where, required=False) or {}
+    unknown = set(weights) - {"z", "u", "e", "d", "f", "noise"}
+    if unknown:
+        raise SpecError(f"{where}: [weights] has unknown keys {sorted(unknown)}")
+    goals = doc.get("goals", [])
+    if not isinstance(goals, list) or not all(isinstance(g, dict) for g in goals):
+        raise SpecError(f"{where}: `goals` must be an array of tables ([[goals]])")
+    for i, goal in enumerate(goals):
+        if goal.get("kind") not in GOALS:
+            raise SpecError(f"{where}: goals[{i}] `kind` must be one of {sorted(GOALS)}")
+    return Spec(
+        name=str(doc.get("name", path.stem)),
+        plant=plant,
+        operating=operating,
+        dt=None if dt is None else float(dt),
+        weights=weights,
+        goals=goals,
+        folder=path.resolve().parent,
+    )
+
+
+def resolve(reference: str, where: str) -> Callable[..., Any]:
+    """The function named ``"module:function"``."""
+    module, _, name = reference.partition(":")
+    if not module or not name:
+        raise SpecError(f"{where}: {reference!r} is not of the form 'module:function'")
+    try:
+        function = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise SpecError(f"{where}: cannot load {reference!r} ({exc})") from None
+    if not callable(function):
+        raise SpecError(f"{where}: {reference!r} is not callable")
+    return function
+
+
+def _weight(value: Any, where: str) -> Any:
+    """A weight of the spec: a number, a list (numbers or references), or a reference."""
+    if isinstance(value, str):
+        return resolve(value, where)()
+    if isinstance(value, list):
+        return [_weight(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, int | float):
+        return float(value)
+    raise SpecError(f"{where}: a weight is a number, a list or 'module:function'")
+
+
+def _plant_file(path: Path, where: str) -> Plant:
+    if not path.is_file():
+        raise SpecError(f"{where}: no file {path}")
+    if path.suffix == ".npz":
+        with np.load(path) as data:
+            found = {k: np.asarray(data[k], dtype=float) for k in MATRICES if k in data}
+    elif path.suffix == ".mat":
+        import scipy.io
+
+        data = scipy.io.loadmat(path)
+        found = {k: np.asarray(data[k], dtype=float) for k in MATRICES if k in data}
+    else:
+        raise SpecError(f"{where}: {path.name}: a plant file is .npz or .mat")
+    missing = [k for k in ("A", "B", "C") if k not in found]
+    if missing:
+        raise SpecError(f"{where}: {path.name} lacks {missing}")
+    n, nu, ny = found["A"].shape[0], found["B"].shape[1], found["C"].shape[0]
+    nd = found.get("Bd", np.zeros((n, 0))).shape[1]
+    nf = found.get("Bf", np.zeros((n, 0))).shape[1]
+    nz = found.get("Cz", np.zeros((0, n))).shape[0]
+    shapes = {
+        "Bd": (n, nd),
+        "Bf": (n, nf),
+        "D": (ny, nu),
+        "Dd": (ny, nd),
+        "Df": (ny, nf),
+        "Cz": (nz, n),
+        "Dz": (nz, nu),
+        "Dzd": (nz, nd),
+    }
+    fields = {k: found.get(k, np.zeros(shape)) for k, shape in shapes.items()}
+    return Plant(A=found["A"], B=found["B"], C=found["C"], name=path.stem, **fields)
+
+
+def build_plant(spec: Spec, theta: float | None) -> Plant:
+    """The plant of ``spec`` at the parameter value ``theta`` (``None``: not scheduled)."""
+    where = f"{spec.name}: [plant]"
+    if "file" in spec.plant:
+        return _plant_file(spec.folder / str(spec.plant["file"]), where)
+    builder = resolve(str(spec.plant["builder"]), where)
+    arguments = dict(spec.plant.get("arguments", {}))
+    if theta is not None and spec.operating is not None:
+        arguments[str(spec.operating["parameter"])] = theta
+    plant = builder(**arguments)
+    if not isinstance(plant, Plant):
+        raise SpecError(f"{where}: the builder returned {type(plant).__name__}, not a Plant")
+    return plant
+
+
+def goals_of(spec: Spec) -> list:
+    """The goal objects of the spec's ``[[goals]]``."""
+    goals = []
+    for i, table in enumerate(spec.goals):
+        options = {k: v for k, v in table.items() if k != "kind"}
+        if "weight" in options:
+            options["weight"] = _weight(options["weight"], f"goals[{i}].weight")
+        try:
+            goals.append(GOALS[table["kind"]](**options))
+        except TypeError as exc:
+            raise SpecError(f"{spec.name}: goals[{i}]: {exc}") from None
+    return goals
+
+
+def design_point(spec: Spec, theta: float | None):
+    """The weighted design of one operating point (module docstring)."""
+    weights = {k: _weight(v, f"[weights].{k}") for k, v in spec.weights.items()}
+    augmented = weighted_plant(build_plant(spec, theta), **weights)
+    coordinates = "plant" if spec.operating is not None else "balanced"
+    return synthesize_weighted(augmented, dt=spec.dt, coordinates=coordinates).controller
+
+
+@dataclass(frozen=True)
+class PointCertificate:
+    """Every goal at one operating point: ``(label, value, bound, holds)``; the loop's poles."""
+
+    theta: float | None
+    check: bool
+    rows: list[tuple[str, float, float | None, bool]]
+    poles: np.ndarray
+
+
+def certify_point(spec: Spec, controller, theta: float | None, check: bool) -> PointCertificate:
+    """The goals' certificates on the plant at ``theta`` (discretised at the spec's ``dt``)."""
+    k = controller.at(theta) if isinstance(controller, ScheduledController) else controller
+    matrices = ControllerMatrices(*k.io_matrices())
+    plant = build_plant(spec, theta)
+    if spec.dt is not None:
+        plant = plant.discretize(spec.dt)
+    problem, names = Problem.from_plant(plant), SignalNames.of(plant)
+    rows = []
+    for goal in goals_of(spec):
+        cert = GoalOnPlant(goal, problem, names, matrices.n).certify(matrices)
+        rows.append((goal.label, float(cert.value), cert.bound, bool(cert.ok)))
+    loop = close(GoalOnPlant(Poles(alpha=0.0), problem, names, matrices.n).map, matrices)
+    return PointCertificate(theta, check, rows, np.linalg.eigvals(loop.A))
+
+
+@dataclass(frozen=True)
+class SpecResult:
+    """The controller of a spec, its certificates and the files written."""
+
+    controller: Any
+    certificates: list[PointCertificate]
+    seconds: float
+    files: dict[str, Path]
+
+    @property
+    def all_hold(self) -> bool:
+        return all(row[3] for c in self.certificates for row in c.rows)
+
+
+def design_from_spec(spec: Spec):
+    """The controller of ``spec``: one design, or a schedule of one design per breakpoint."""
+    if spec.operating is None:
+        return design_point(spec, None)
+    points = tuple(float(p) for p in spec.operating["breakpoints"])
+    return ScheduledController(
+        breakpoints=points,
+        controllers=tuple(design_point(spec, p) for p in points),
+        parameter=str(spec.operating["parameter"]),
+        signal=str(spec.operating.get("signal", spec.operating["parameter"])),
+        unit=str(spec.operating.get("unit", "")),
+    )
+
+
+def check_points(spec: Spec) -> list[tuple[float | None, bool]]:
+    """``(θ, is_check)``: the breakpoints, then the spec's ``check`` points (default: midway
+    between breakpoints)."""
+    if spec.operating is None:
+        return [(None, False)]
+    points = [float(p) for p in spec.operating["breakpoints"]]
+    check = spec.operating.get("check", [(a + b) / 2 for a, b in itertools.pairwise(points)])
+    return [(p, False) for p in points] + [(float(c), True) for c in check]
+
+
+def run_spec(path: str | Path, out: str | Path) -> SpecResult:
+    """Design, certify and write the outputs of the spec at ``path`` into ``out``."""
+    spec = load_spec(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    controller = design_from_spec(spec)
+    certificates = [certify_point(spec, controller, t, c) for t, c in check_points(spec)]
+    seconds = time.perf_counter() - start
+    plant = build_plant(spec, check_points(spec)[0][0])
+    signals = {
+        "y": list(zip(plant.output_names, plant.output_units, strict=True)),
+        "u": list(zip(plant.input_names, plant.input_units, strict=True)),
+        "r": [(f"r_{n}", u) for n, u in zip(plant.fault_names, plant.fault_units, strict=True)],
+    }
+    files = {"controller": out / "controller.json"}
+    save_controller(
+        files["controller"], controller, signals=signals, provenance={"spec": str(path)}
+    )
+    result = SpecResult(controller, certificates, seconds, files)
+    files["design"] = out / "design.json"
+    files["design"].write_text(json.dumps(_as_json(spec, result), indent=2) + "\n")
+    files["report"] = out / "REPORT.md"
+    files["report"].write_text("\n".join(_markdown(spec, result)) + "\n")
+    figure = _pole_figure(spec, result, out / "poles.png")
+    if figure is not None:
+        files["poles"] = figure
+    return result
+
+
+def _as_json(spec: Spec, result: SpecResult) -> dict:
+    return {
+        "name": spec.name,
+        "dt": spec.dt,
+        "seconds": result.seconds,
+        "all_goals_hold": result.all_hold,
+        "points": [
+            {
+                "theta": c.theta,
+                "check": c.check,
+                "goals": [
+                    {"goal": g, "value": v if math.isfinite(v) else None, "bound": b, "holds": h}
+                    for g, v, b, h in c.rows
+                ],
+            }
+            for c in result.certificates
+        ],
+    }
+
+
+def _markdown(spec: Spec, result: SpecResult) -> list[str]:
+    parameter = "—" if spec.operating is None else str(spec.operating["parameter"])
+    lines = [
+        f"# Design: {spec.name}",
+        "",
+        f"Sample time: {spec.dt if spec.dt is not None else 'continuous'}; "
+        f"{len(result.certificates)} operating points; every goal "
+        f"{'holds' if result.all_hold else 'does NOT hold'} at every point "
+        f"({result.seconds:.1f} s). Certificates by independent norms on each plant "
+        "(`fdcontrol.tuning.evaluate.GoalOnPlant`).",
+        "",
+        f"| {parameter} | point | goal | value | bound | holds |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in result.certificates:
+        theta = "—" if c.theta is None else f"{c.theta:g}"
+        kind = "check" if c.check else "design"
+        for goal, value, bound, holds in c.rows:
+            b = "objective" if bound is None else f"{bound:.5g}"
+            lines.append(
+                f"| {theta} | {kind} | {goal} | {value:.5g} | {b} | {'yes' if holds else 'NO'} |"
+            )
+    lines += ["", "Files: " + ", ".join(f"`{p.name}`" for p in result.files.values()), ""]
+    return lines
+
+
+def _pole_figure(spec: Spec, result: SpecResult, path: Path) -> Path | None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for c in result.certificates:
+        label = "single point" if c.theta is None else f"θ = {c.theta:g}"
+        ax.plot(c.poles.real, c.poles.imag, "x", ms=4, label=label)
+    if spec.dt is not None:
+        angle = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(np.cos(angle), np.sin(angle), "k--", lw=0.8)
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+    else:
+        ax.axvline(0.0, color="k", ls="--", lw=0.8)
+        ax.set_xlabel("Re s (1/s)")
+        ax.set_ylabel("Im s (rad/s)")
+    ax.set_title(f"closed-loop poles: {spec.name}")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
