@@ -88,7 +88,7 @@ def test_outputs_are_consistent(run):
     assert report["design"]["gamma_verified"] == run.report["design"]["gamma_verified"]
     text = run.files["REPORT.md"].read_text()
     assert "0.2155" in text and "fdcontrol-replay" in text
-    controller = load_controller(run.files["controller"])
+    controller = load_controller(run.files["controller_paper"])
     assert controller.discrete.dt == report["simulation"]["dt"]
     assert [s.name for s in controller.signals.r] == ["r_f3", "r_f4"]
     assert len(controller.cusum) == 2
@@ -116,16 +116,23 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
         "operating_range",
         "design_plots",
         "sensor_faults",
+        "deployable",
         "sample_rates",
         "steps",
         "status",
     ]
     assert report == json.loads(json.dumps(run.report))
-    assert list(report["files"]) == ["fig3", "fig4", "controller", "sensors", "residuals_inprocess"]
+    assert list(report["files"]) == [
+        "fig3",
+        "fig4",
+        "controller_paper",
+        "sensors",
+        "residuals_inprocess",
+    ]
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 14
+    assert len(status["completed_steps"]) == 15
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -205,14 +212,14 @@ def test_the_design_for_1_khz_does_at_least_as_well_per_sample_as_the_zoh_design
     assert "## Sample rates" in run.files["REPORT.md"].read_text()
 
 
-def test_the_shipped_controller_is_the_1_khz_discrete_design(run):
+def test_the_paper_controller_file_is_the_1_khz_discrete_design(run):
     from fdcontrol.controller_file import DISCRETE_DESIGN
 
     shipped = run.sections.rate_design.design
     assert shipped.dt == 1e-3 and shipped.certified
     assert run.report["rate_design"]["rate_hz"] == 1000.0
     # the file holds that design's discrete recursion only, at its dt
-    saved = load_controller(run.files["controller"])
+    saved = load_controller(run.files["controller_paper"])
     assert saved.continuous is None
     assert saved.discrete.method == DISCRETE_DESIGN and saved.discrete.dt == 1e-3
     for name, matrix in shipped.controller.matrices().items():
@@ -290,3 +297,28 @@ def test_sensor_fault_evaluation_calibrates_and_detects_bias_faults(run):
     saved = load_controller(ev["files"]["controller"]).cusum
     assert [c.h for c in saved] == cal["h"] and [c.k for c in saved] == cal["k"]
     assert "## Sensor faults" in run.files["REPORT.md"].read_text()
+
+
+def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
+    from fdcontrol_railway import deployable, ecu_check
+
+    section = run.sections.deployable
+    saved = load_controller(run.files["controller"])
+    assert saved.schedule is not None and saved.schedule.dt == 1e-3
+    assert list(saved.schedule.breakpoints) == list(deployable.BREAKPOINTS)
+    assert saved.schedule.signal == "load"
+    # the file's breakpoint recursions are the designs' (bit-exact)
+    for form, k in zip(saved.schedule.discrete, section.controller.controllers, strict=True):
+        for name, matrix in k.matrices().items():
+            np.testing.assert_array_equal(form.matrices()[name], matrix, err_msg=name)
+    paper, flat, sched = section.rows
+    # the paper design: unstable with the actuators; the deployable one: stable everywhere
+    assert paper.unstable_loops > 0
+    assert sched.unstable_loops == 0 and sched.controller_radius < 1
+    # independently of the report: the controller alone at a load between breakpoints
+    a_k = section.controller.at(0.21).io_matrices()[0]
+    assert np.max(np.abs(np.linalg.eigvals(a_k))) < 1
+    assert sched.residual_error_rms_exact_load < flat.residual_error_rms_exact_load
+    assert len(section.check_loads) == len(ecu_check.CHECK_LOADS)
+    text = run.files["REPORT.md"].read_text()
+    assert "## The deployable controller" in text and "controller_paper.json" in text

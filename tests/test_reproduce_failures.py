@@ -160,7 +160,7 @@ def test_a_failed_step_leaves_the_finished_work_in_report_json(failed_in_figures
     assert status["failed_step"] == "figures, controller file, sensor CSV, reports"
     assert "matplotlib" in status["error"]
     # The outputs that need no matplotlib were written before the figures.
-    assert (out / "controller.json").is_file() and (out / "sensors.csv").is_file()
+    assert (out / "controller_paper.json").is_file() and (out / "sensors.csv").is_file()
     assert not (out / "REPORT.md").exists()
 
 

@@ -4,7 +4,8 @@
 (:mod:`fdcontrol_railway.deployable`), certifies the scheduled one with the tuner's goals on
 every plant of the family, checks all three controllers (the paper's 1 kHz design too)
 with :func:`fdcontrol_railway.ecu_check.ecu_check`, and writes ``controller.json`` (the
-deployable one) next to ``controller_paper.json`` (the paper-literal reproduction's).
+deployable one; ``controller_paper.json`` beside it, written by the reproduction's outputs
+step, is the paper-literal 1 kHz design).
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ class DeployableSection(Section):
     paper_controller_file: str
     check_seconds: float
     controller: object = field(default=None, repr=False, metadata=INTERNAL)
+    files: dict[str, Path] = field(default_factory=dict, repr=False, metadata=INTERNAL)
 
     def markdown(self) -> list[str]:
         def mm(x: float) -> str:
@@ -158,8 +160,8 @@ def controller_signals() -> dict[str, list[tuple[str, str]]]:
     }
 
 
-def deployable_step(out: Path, paper_controller, paper_cusum: list[dict]) -> DeployableSection:
-    """Design, certify and check the deployable controller; write both controller files.
+def deployable_step(out: Path, paper_controller) -> DeployableSection:
+    """Design, certify and check the deployable controller; write it to ``controller.json``.
     The scheduled controller ships when its worst residual error over the check is no worse
     than the unscheduled one's, else the unscheduled (simpler) one."""
     start = time.perf_counter()
@@ -183,8 +185,6 @@ def deployable_step(out: Path, paper_controller, paper_cusum: list[dict]) -> Dep
         "same points (the residual error grows with the mismatch between the design's load "
         "and the true one)."
     )
-    paper_file = out / "controller_paper.json"
-    paper_controller.save(paper_file, cusum=paper_cusum)
     controller_file = out / "controller.json"
     save_controller(
         controller_file,
@@ -207,7 +207,8 @@ def deployable_step(out: Path, paper_controller, paper_cusum: list[dict]) -> Dep
         ships="the scheduled controller" if schedule_pays else "the unscheduled controller",
         why=why,
         controller_file=controller_file.name,
-        paper_controller_file=paper_file.name,
+        paper_controller_file="controller_paper.json",
         check_seconds=check_seconds,
         controller=shipped,
+        files={"controller": controller_file},
     )

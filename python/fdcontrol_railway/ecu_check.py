@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.integrate
+import scipy.linalg
 import scipy.signal
 
 from fdcontrol.analysis.comfort import wk_gain
@@ -125,6 +126,19 @@ def discrete_loop(load: float, speed: float, tau: float, controller: Controller)
     return Loop(a, b, out_c, out_d, plant.nz, nu)
 
 
+def _frequency_response(loop: Loop, z: np.ndarray) -> np.ndarray:
+    """``C (zI − A)⁻¹ B + D`` at every ``z``, shape ``(len(z), p, m)``: one complex Schur
+    form ``A = U T Uᴴ`` (unitary), then back substitution in ``zI − T`` for all ``z`` at once."""
+    t, u = scipy.linalg.schur(loop.A, output="complex")
+    bt, cu = u.conj().T @ loop.B, loop.C @ u
+    n = t.shape[0]
+    x = np.zeros((z.size, n, bt.shape[1]), dtype=complex)
+    for i in range(n - 1, -1, -1):
+        rest = np.einsum("j,fjm->fm", t[i, i + 1 :], x[:, i + 1 :, :])
+        x[:, i, :] = (bt[i][None, :] + rest) / (z - t[i, i])[:, None]
+    return np.einsum("pj,fjm->fpm", cu, x) + loop.D[None, :, :]
+
+
 def loop_rms(
     loop: Loop, dt: float, delay: float, weighted_rows: slice = ACCELERATIONS
 ) -> np.ndarray:
@@ -132,15 +146,7 @@ def loop_rms(
     the input 0 delayed by ``delay`` (s), Wk applied to ``weighted_rows``."""
     omega = frequency_grid(dt)
     z = np.exp(1j * omega * dt)
-    lam, v = np.linalg.eig(loop.A)
-    if np.linalg.cond(v) < 1e8:  # diagonal resolvent: C V (zI - Λ)^-1 V^-1 B
-        cv, vb = loop.C @ v, np.linalg.solve(v, loop.B)
-        h = np.einsum("pi,fi,im->fpm", cv, 1.0 / (z[:, None] - lam[None, :]), vb)
-        h = h + loop.D[None, :, :]
-    else:
-        n = loop.A.shape[0]
-        resolvent = np.linalg.solve(z[:, None, None] * np.eye(n) - loop.A, loop.B[None, :, :])
-        h = loop.C[None, :, :] @ resolvent + loop.D[None, :, :]
+    h = _frequency_response(loop, z)
     wk = np.zeros(omega.size)  # Wk has a double zero at 0 Hz
     wk[1:] = wk_gain(omega[1:] / (2 * math.pi))
     h[:, weighted_rows, :] *= wk[:, None, None]

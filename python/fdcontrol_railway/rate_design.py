@@ -3,7 +3,7 @@ it runs at (1 kHz), and the options of every runtime design, in one place.
 
 The runtime design (:func:`fdcontrol_railway.reproduce.design_step`) solves LMI (12) in
 continuous time with :data:`RUNTIME_OPTIONS`. The controller that is simulated, saved to
-``controller.json`` and replayed is :func:`design_for_rate` at :data:`RUNTIME_RATE_HZ`:
+``controller_paper.json`` and replayed is :func:`design_for_rate` at :data:`RUNTIME_RATE_HZ`:
 the same options for ``plant.discretize(dt)``, the discrete analogue of LMI (12)
 (:mod:`fdcontrol.synthesis.time_base`), certified by the discrete H∞ norm. The sample-rate table
 (:mod:`fdcontrol_railway.studies.rates`) makes its designs for the other rates by the same function.
@@ -108,9 +108,9 @@ class RateDesignSection(Section):
             "",
             f"`synthesize(plant.discretize({self.dt:g}), {_options_text(self.options)})`, the "
             f"discrete analogue of LMI (12), certified by the discrete H∞ norm.{left} It is "
-            "the controller of the simulation, the figures, `controller.json`, `sensors.csv`, "
-            f"the replay and the sensor-fault evaluation, and the {self.rate_hz:g} Hz row of the "
-            "sample-rate table (the same object).",
+            "the controller of the simulation, the figures, `controller_paper.json`, "
+            f"`sensors.csv`, the replay and the sensor-fault evaluation, and the "
+            f"{self.rate_hz:g} Hz row of the sample-rate table (the same object).",
             "",
             "| quantity | value |",
             "|---|---|",

@@ -349,6 +349,7 @@ _KEYS = (
     ("operating_range", "operating_range"),
     ("plots", "design_plots"),
     ("evaluation", "sensor_faults"),
+    ("deployable", "deployable"),
     ("rates", "sample_rates"),
 )
 
@@ -376,6 +377,8 @@ class ReportSections:
     operating_range: Any = None
     plots: Any = None
     evaluation: Any = None
+    #: The deployable controller (:class:`fdcontrol_railway.deployable_report.DeployableSection`).
+    deployable: Any = None
     #: The sample-rate table (:class:`fdcontrol_railway.studies.rates.RatesSection`).
     rates: MarkdownSection | None = None
     steps: list[Step] = field(default_factory=list)
@@ -731,7 +734,7 @@ def _replay_markdown(replay: ReplaySection | None, files: dict[str, Path]) -> li
         "",
         "```sh",
         "cargo build --release -p fdcontrol-cli",
-        f"target/release/fdcontrol-replay --controller {files['controller']} "
+        f"target/release/fdcontrol-replay --controller {files['controller_paper']} "
         f"--input {files['sensors']} --output replay.csv",
         "```",
         "",
@@ -787,6 +790,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *(report.operating_range.markdown() if report.operating_range is not None else []),
         *(report.plots.markdown() if report.plots is not None else []),
         *(report.evaluation.markdown() if report.evaluation is not None else []),
+        *(report.deployable.markdown() if report.deployable is not None else []),
         *(report.rates.markdown() if report.rates is not None else []),
         *_timings_and_files(report.steps, files),
     ]

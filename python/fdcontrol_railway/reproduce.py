@@ -351,6 +351,10 @@ def reproduce(
         s.evaluation = evaluation_step(
             run.out, s.plants.plant, s.rate_design.design.controller, progress
         )
+    with run.step("deployable controller: 1 kHz ECU, scheduled on the load, checked"):
+        from fdcontrol_railway.deployable_report import deployable_step
+
+        s.deployable = deployable_step(run.out, s.rate_design.design.controller)
     with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
         s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress, rates)
     files = dict(s.outputs.files)
@@ -359,6 +363,7 @@ def reproduce(
     files["weighted_fig"] = Path(s.weighted.figure)
     files["operating_range_fig"] = Path(s.operating_range.figure)
     files.update(s.plots.files)
+    files["controller"] = s.deployable.files["controller"]
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
 
@@ -593,7 +598,7 @@ def outputs_step(
         }
         for i in range(plant.nf)
     ]
-    controller = out / "controller.json"
+    controller = out / "controller_paper.json"
     design.design.save(controller, cusum=cusum)
     sensors = _save_csv(
         out / "sensors.csv", [t, faulty.y, faulty.u], ["t", *plant.output_names, *plant.input_names]
@@ -619,7 +624,7 @@ def outputs_step(
         files={
             "fig3": fig3,
             "fig4": fig4,
-            "controller": controller,
+            "controller_paper": controller,
             "sensors": sensors,
             "residuals_inprocess": inprocess,
         }
@@ -650,11 +655,11 @@ def replay_step(
             ran=False, summary=f"Replay not run: fdcontrol-replay not found ({REPLAY_HINT})."
         )
     files, faulty = outputs.files, sim.faulty
-    output = files["controller"].parent / "replay.csv"
+    output = files["controller_paper"].parent / "replay.csv"
     command = [
         str(binary),
         "--controller",
-        str(files["controller"]),
+        str(files["controller_paper"]),
         "--input",
         str(files["sensors"]),
         "--output",
