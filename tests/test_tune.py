@@ -374,3 +374,22 @@ def test_balanced_truncation_error_is_within_twice_the_discarded_hankel_values()
     assert r.n == 3 and peak <= 2 * hankel[3:].sum() * (1 + 1e-6)
     with pytest.raises(errors.ParameterError, match="order"):
         balanced_truncation(k, -1, None)
+
+
+def test_a_scheduled_start_starts_every_breakpoint_from_its_own_controller():
+    # one design per breakpoint as the start: the start's certificates are those designs'
+    # on their own plants (a start collapsed to one controller would not give them)
+    points = (4.0, 6.25, 9.0)
+    designs = tuple(fdcontrol.synthesize(_spring(k)).controller for k in points)
+    start = ScheduledController(breakpoints=points, controllers=designs, parameter="k", signal="k")
+    family = Family(build=_spring, design=points, name="k", signal="k")
+    goal = Gain(("d", "f"), ("z", "e"))
+    tuned = tune(family, [goal], start=start, max_iterations=0)
+    for report in tuned.start_reports:
+        k = designs[points.index(report.theta)]
+        loop = closed_loop(_spring(report.theta), k)
+        a, b, c, d = loop.block("ze", "df")
+        assert report.value == pytest.approx(fdcontrol.hinf_norm(a, b, c, d), rel=1e-6)
+    # and the delivered schedule is the start's, breakpoint by breakpoint
+    for mine, theirs in zip(tuned.controller.controllers, designs, strict=True):
+        np.testing.assert_allclose(mine.io_matrices()[0], theirs.io_matrices()[0], atol=1e-10)

@@ -68,8 +68,15 @@ class Schedule:
         """Entries of one stacked ``K``."""
         return (self.nv + self.nk) * (self.ny + self.nk)
 
-    def pack(self, k0: ControllerMatrices) -> np.ndarray:
-        """``x`` with every breakpoint's controller ``k0``."""
+    def pack(self, k0: ControllerMatrices | tuple[ControllerMatrices, ...]) -> np.ndarray:
+        """``x`` with every breakpoint's controller ``k0``, or with one controller per
+        breakpoint (a tuple, in the breakpoints' order)."""
+        if isinstance(k0, tuple):
+            if len(k0) != self.breakpoints.size:
+                raise ParameterError(
+                    f"{len(k0)} start controllers for {self.breakpoints.size} breakpoints"
+                )
+            return np.concatenate([k.stacked.ravel() for k in k0])
         return np.tile(k0.stacked.ravel(), self.breakpoints.size)
 
     def at(self, x: np.ndarray, theta: float | None) -> tuple[ControllerMatrices, np.ndarray]:

@@ -216,7 +216,8 @@ def tune(
         raise ParameterError("`goals`: give at least one goal")
     plants_, family = design_plants(plants, dt)
     starts = _starts(plants_, start, dt, order, family)
-    setup = _compile(plants_, goals, starts[0], family, dt)
+    first = starts[0][0] if isinstance(starts[0], tuple) else starts[0]
+    setup = _compile(plants_, goals, first, family, dt)
     candidates = []
     for k in starts:
         x = setup.schedule.pack(k)
@@ -319,7 +320,9 @@ def _default_starts(first: DesignPlant, dt: float | None) -> list[Controller]:
     return starts
 
 
-def _starts(plants: list[DesignPlant], start, dt, order, family) -> list[ControllerMatrices]:
+def _starts(
+    plants: list[DesignPlant], start, dt, order, family
+) -> list[ControllerMatrices | tuple[ControllerMatrices, ...]]:
     """The start controllers' matrices (from ``y`` to ``[u; r]``): ``start`` (one or a
     sequence) or :func:`_default_starts`."""
     thetas = [p.theta for p in plants]
@@ -332,13 +335,19 @@ def _starts(plants: list[DesignPlant], start, dt, order, family) -> list[Control
         starts = list(start)
     out = []
     for s in starts:
+        if isinstance(s, ScheduledController) and family is not None and order is None:
+            # every breakpoint of the tuner's schedule starts from the start's controller there
+            points = family.breakpoints if family.breakpoints is not None else family.design
+            ks = [s.at(float(b)) for b in np.unique(np.asarray(points, dtype=float))]
+            _check_start_rate(ks[0], dt)
+            out.append(tuple(ControllerMatrices(*k.io_matrices()) for k in ks))
+            continue
         if isinstance(s, ScheduledController):
             middle = float(np.median([t for t in thetas if t is not None])) if family else 0.0
             s = s.at(middle)
         if not isinstance(s, Controller):
             raise InputError(f"`start` must be a controller, got {type(s).__name__}")
-        if (s.dt is None) != (dt is None) or (dt is not None and abs(s.dt - dt) > 1e-12 * dt):
-            raise InputError(f"`start` is at dt = {s.dt}, the design at dt = {dt}")
+        _check_start_rate(s, dt)
         a, b, c, d = s.io_matrices()
         k = ControllerMatrices(A=a, B=b, C=c, D=d)
         if order is not None and order < k.n:
@@ -346,9 +355,15 @@ def _starts(plants: list[DesignPlant], start, dt, order, family) -> list[Control
 
             k = balanced_truncation(k, order, dt)
         out.append(k)
-    if len({k.n for k in out}) != 1:
-        raise InputError(f"the start controllers differ in order: {[k.n for k in out]}")
+    orders = [(k[0] if isinstance(k, tuple) else k).n for k in out]
+    if len(set(orders)) != 1:
+        raise InputError(f"the start controllers differ in order: {orders}")
     return out
+
+
+def _check_start_rate(s: Controller, dt: float | None) -> None:
+    if (s.dt is None) != (dt is None) or (dt is not None and abs(s.dt - dt) > 1e-12 * dt):
+        raise InputError(f"`start` is at dt = {s.dt}, the design at dt = {dt}")
 
 
 def _compile(plants: list[DesignPlant], goals, k0: ControllerMatrices, family, dt) -> _Setup:
