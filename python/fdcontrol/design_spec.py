@@ -363,9 +363,9 @@ def _markdown(spec: Spec, result: SpecResult) -> list[str]:
         kind = "check" if c.check else "design"
         for goal, value, bound, holds in c.rows:
             b = "objective" if bound is None else f"{bound:.5g}"
-            lines.append(
-                f"| {theta} | {kind} | {goal} | {value:.5g} | {b} | {'yes' if holds else 'NO'} |"
-            )
+            label = goal.replace("|", "\\|")  # a goal label may hold |z|
+            verdict = "yes" if holds else "NO"
+            lines.append(f"| {theta} | {kind} | {label} | {value:.5g} | {b} | {verdict} |")
     lines += ["", "Files: " + ", ".join(f"`{p.name}`" for p in result.files.values()), ""]
     return lines
 
