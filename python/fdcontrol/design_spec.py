@@ -23,6 +23,7 @@ import importlib
 import itertools
 import json
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +31,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from fdcontrol.controller_file import save_controller
 from fdcontrol.errors import ParameterError
@@ -86,9 +86,10 @@ def load_spec(path: str | Path) -> Spec:
         The file is not TOML, or a key is missing or of the wrong kind (named).
     """
     path = Path(path)
+    toml = importlib.import_module("tomllib" if sys.version_info >= (3, 11) else "tomli")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+        doc = toml.loads(path.read_text(encoding="utf-8"))
+    except toml.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not a TOML file ({exc})") from None
     where = str(path)
     plant = _section(doc, "plant", where) or {}
@@ -189,8 +190,21 @@ def _plant_file(path: Path, where: str) -> Plant:
         "Dz": (nz, nu),
         "Dzd": (nz, nd),
     }
-    fields = {k: found.get(k, np.zeros(shape)) for k, shape in shapes.items()}
-    return Plant(A=found["A"], B=found["B"], C=found["C"], name=path.stem, **fields)
+    m = {k: found.get(k, np.zeros(shape)) for k, shape in shapes.items()}
+    return Plant(
+        A=found["A"],
+        B=found["B"],
+        Bd=m["Bd"],
+        Bf=m["Bf"],
+        C=found["C"],
+        D=m["D"],
+        Dd=m["Dd"],
+        Df=m["Df"],
+        Cz=m["Cz"],
+        Dz=m["Dz"],
+        Dzd=m["Dzd"],
+        name=path.stem,
+    )
 
 
 def build_plant(spec: Spec, theta: float | None) -> Plant:
@@ -242,7 +256,12 @@ class PointCertificate:
 
 def certify_point(spec: Spec, controller, theta: float | None, check: bool) -> PointCertificate:
     """The goals' certificates on the plant at ``theta`` (discretised at the spec's ``dt``)."""
-    k = controller.at(theta) if isinstance(controller, ScheduledController) else controller
+    if isinstance(controller, ScheduledController):
+        if theta is None:
+            raise SpecError(f"{spec.name}: a scheduled controller is certified at a parameter")
+        k = controller.at(theta)
+    else:
+        k = controller
     matrices = ControllerMatrices(*k.io_matrices())
     plant = build_plant(spec, theta)
     if spec.dt is not None:
@@ -291,7 +310,8 @@ def check_points(spec: Spec) -> list[tuple[float | None, bool]]:
         return [(None, False)]
     points = [float(p) for p in spec.operating["breakpoints"]]
     check = spec.operating.get("check", [(a + b) / 2 for a, b in itertools.pairwise(points)])
-    return [(p, False) for p in points] + [(float(c), True) for c in check]
+    out: list[tuple[float | None, bool]] = [(p, False) for p in points]
+    return out + [(float(c), True) for c in check]
 
 
 def run_spec(path: str | Path, out: str | Path) -> SpecResult:

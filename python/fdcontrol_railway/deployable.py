@@ -32,6 +32,7 @@ from fdcontrol.tuning.evaluate import GoalOnPlant, SignalNames
 from fdcontrol.tuning.loops import ControllerMatrices
 from fdcontrol.tuning.schedule import ScheduledController
 from fdcontrol_railway.ecu import ecu_plant
+from fdcontrol_railway.ecu_check import sample_time
 
 #: The design spec of the deployable controller.
 RAILWAY_SPEC = Path(__file__).parent / "specs" / "railway.toml"
@@ -96,7 +97,7 @@ def certify(
         k = controller.at(load) if isinstance(controller, ScheduledController) else controller
         matrices = ControllerMatrices(*k.io_matrices())
         for speed in speeds:
-            plant = ecu_plant(load, speed).discretize(float(k.dt))
+            plant = ecu_plant(load, speed).discretize(sample_time(k))
             problem, names = Problem.from_plant(plant), SignalNames.of(plant)
             for goal in tuner_goals():
                 cert = GoalOnPlant(goal, problem, names, matrices.n).certify(matrices)

@@ -92,12 +92,17 @@ def frozen(controller: Controller | ScheduledController, measured_load: float) -
     return controller
 
 
-def discrete_loop(load: float, speed: float, tau: float, controller: Controller) -> Loop:
-    """The loop of the module docstring at one operating point (``controller`` frozen)."""
+def sample_time(controller: Controller) -> float:
+    """The controller's sample time (s); a continuous controller is refused."""
     if controller.dt is None:
         raise ParameterError("the ECU check needs a discrete controller (its `dt` is None)")
+    return float(controller.dt)
+
+
+def discrete_loop(load: float, speed: float, tau: float, controller: Controller) -> Loop:
+    """The loop of the module docstring at one operating point (``controller`` frozen)."""
+    h = sample_time(controller)
     plant = ecu_plant(load, speed, tau)
-    h = float(controller.dt)
     nu, ny = plant.nu, plant.ny
     c = np.vstack([plant.C, plant.Cz])
     d = np.block([[plant.D, plant.Dd], [plant.Dz, plant.Dzd]])
@@ -170,7 +175,7 @@ def check_point(
     radius = float(np.max(np.abs(np.linalg.eigvals(loop.A))))
     if not (rms and radius < 1.0):
         return PointCheck(load, speed, tau, measured, radius)
-    values = loop_rms(loop, float(k.dt), track.front_rear_delay(speed))
+    values = loop_rms(loop, sample_time(k), track.front_rear_delay(speed))
     nz, nu = loop.nz, loop.nu
     return PointCheck(
         load,
@@ -225,7 +230,7 @@ def saturation_run(
     if not tau > 0:
         raise ParameterError(f"`tau` = {tau!r}: the saturation run needs an actuator lag > 0")
     k = frozen(controller, load)
-    h = float(k.dt)
+    h = sample_time(k)
     plant = ecu_plant(load, speed, tau)
     ad, bd, _, _, _ = scipy.signal.cont2discrete(
         (plant.A, np.hstack([plant.B, plant.Bd]), plant.C, np.hstack([plant.D, plant.Dd])),

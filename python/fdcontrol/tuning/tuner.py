@@ -333,7 +333,7 @@ def _starts(
         starts = [start]
     else:
         starts = list(start)
-    out = []
+    out: list[ControllerMatrices | tuple[ControllerMatrices, ...]] = []
     for s in starts:
         if isinstance(s, ScheduledController) and family is not None and order is None:
             # every breakpoint of the tuner's schedule starts from the start's controller there
@@ -362,7 +362,9 @@ def _starts(
 
 
 def _check_start_rate(s: Controller, dt: float | None) -> None:
-    if (s.dt is None) != (dt is None) or (dt is not None and abs(s.dt - dt) > 1e-12 * dt):
+    if s.dt is None and dt is None:
+        return
+    if s.dt is None or dt is None or abs(s.dt - dt) > 1e-12 * dt:
         raise InputError(f"`start` is at dt = {s.dt}, the design at dt = {dt}")
 
 
