@@ -20,6 +20,7 @@ from fdcontrol.detection.range_calibration import (
 )
 from fdcontrol.errors import ParameterError
 from fdcontrol.runtime import Cusum
+from fdcontrol.tuning.schedule import ScheduledController
 from fdcontrol_railway import detection_range as dr
 from fdcontrol_railway import track
 
@@ -217,6 +218,7 @@ def test_evaluate_range_writes_the_tables_and_the_detection_file(tmp_path, monke
 
     def small(k, **kwargs):  # the command's study at test size
         assert kwargs.pop("false_alarm_rate") == 3000.0
+        assert kwargs["plant_at"] is dr.operating_plant  # a file without a schedule: the paper's
         return real(
             k,
             grid=(dr.Point(0.0, 30.0),),
@@ -239,6 +241,22 @@ def test_evaluate_range_writes_the_tables_and_the_detection_file(tmp_path, monke
     assert "| +40 % / 70 m/s | no |" in text and "whitened CUSUM" in text
     file = load_controller(out / "controller_detection.json")
     assert file.discrete.a.shape[0] > controller.n and len(file.cusum) == 4
+
+
+def test_a_scheduled_controller_file_is_read_as_its_schedule(tmp_path):
+    from fdcontrol.controller_file import save_controller
+
+    ks = tuple(observer_controller(dr.operating_plant(load, 50.0), 1e-3) for load in (0.0, 0.4))
+    schedule = ScheduledController(
+        breakpoints=(0.0, 0.4), controllers=ks, parameter="load", signal="load"
+    )
+    read = dr.as_controller(save_controller(tmp_path / "scheduled.json", schedule))
+    assert isinstance(read, ScheduledController) and read.breakpoints == (0.0, 0.4)
+    assert (read.parameter, read.signal) == ("load", "load")
+    for mine, theirs in zip(read.controllers, ks, strict=True):
+        for name, matrix in theirs.matrices().items():
+            np.testing.assert_array_equal(mine.matrices()[name], matrix, err_msg=name)
+        assert mine.dt == theirs.dt
 
 
 def _two_loads():

@@ -289,22 +289,27 @@ def _evaluate_range(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    from fdcontrol.tuning.schedule import ScheduledController
     from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.ecu import ecu_plant
 
     started = time.perf_counter()
     if args.controller is not None:
         controller = dr.as_controller(args.controller)
     else:
-        from fdcontrol_railway.rate_design import design_for_rate
-        from fdcontrol_railway.vehicle import paper_plant
+        from fdcontrol_railway.deployable import scheduled_controller
 
-        print(f"synthesising the runtime design for dt = {args.dt:g} s", file=sys.stderr)
-        controller = design_for_rate(paper_plant(), args.dt).controller
+        print("designing the deployable controller (specs/railway.toml)", file=sys.stderr)
+        controller = scheduled_controller()
+    # a schedule on the load is the deployable controller's: the ECU plant (actuators, noise)
+    scheduled = isinstance(controller, ScheduledController)
+    plant_at = ecu_plant if scheduled else dr.operating_plant
     sizes: dict[str, Any] = (
         {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
     )
     result = dr.study(
         controller,
+        plant_at=plant_at,
         false_alarm_rate=args.false_alarm_rate,
         seed=args.seed,
         progress=lambda line: print(line, file=sys.stderr),
@@ -315,7 +320,7 @@ def _evaluate_range(args: argparse.Namespace) -> int:
     text = "\n".join(dr.tables(result)) + "\n"
     (out / "detection_range.md").write_text(text)
     path = dr.save_detection_controller(
-        out / "controller_detection.json", result, dr.operating_plant(0.0, 55.0)
+        out / "controller_detection.json", result, plant_at(0.0, 55.0)
     )
     print(text)
     print(
@@ -368,7 +373,9 @@ def _add_evaluate(sub) -> None:
         "--range",
         action="store_true",
         help="detection over loads 0-40 %% and speeds 30-70 m/s: raw CUSUM, whitened CUSUM "
-        "and GLR, one threshold set; writes controller_detection.json (--short: small runs)",
+        "and GLR, one threshold set; writes controller_detection.json (--short: small runs). "
+        "Default controller: the deployable one (results/controller.json's design, on the "
+        "plant with actuators); a file without a schedule runs on the paper's vehicle",
     )
     ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
     ev.set_defaults(func=_cmd_evaluate)

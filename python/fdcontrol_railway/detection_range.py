@@ -141,7 +141,9 @@ def simulate_runs(
 
 def as_controller(controller):
     """``controller`` as the study takes it: a path (``str`` or ``os.PathLike``) is read as a
-    controller file and its discrete form returned; anything else is returned as is.
+    controller file and its discrete form returned (its schedule, as a
+    :class:`~fdcontrol.tuning.schedule.ScheduledController`, for a scheduled file); anything
+    else is returned as is.
 
     Raises
     ------
@@ -152,7 +154,21 @@ def as_controller(controller):
         return controller
     from fdcontrol.controller_file import load_controller
 
-    form = load_controller(controller).discrete
+    file = load_controller(controller)
+    if file.schedule is not None:
+        sched = file.schedule
+        method = None if sched.method == "discrete-design" else sched.method
+        return ScheduledController(
+            breakpoints=tuple(sched.breakpoints),
+            controllers=tuple(
+                DiscreteController(**f.matrices(), dt=sched.dt, method=method)
+                for f in sched.discrete
+            ),
+            parameter=sched.parameter,
+            signal=sched.signal,
+            unit=sched.unit,
+        )
+    form = file.discrete
     if form is None:
         raise ParameterError(f"`controller` {os.fspath(controller)} has no discrete form")
     return DiscreteController(**form.matrices(), dt=form.dt)
@@ -383,16 +399,22 @@ def cusum_settings(result: dict) -> list[dict]:
 
 def save_detection_controller(path, result: dict, plant) -> object:
     """Write the detection controller of :func:`study` with its calibrated CUSUM to ``path``
-    (a controller file in discrete form; ``plant`` names the signals)."""
+    (a controller file in discrete form, or a schedule of them for a scheduled controller;
+    ``plant`` names the signals)."""
     from fdcontrol.controller_file import save_controller
 
-    if not isinstance(result["controller"], DiscreteController):
+    monitored = result["controller"]
+    if isinstance(monitored, ScheduledController):
+        first = monitored.controllers[0]
+    elif isinstance(monitored, DiscreteController):
+        first = monitored
+    else:
         raise ParameterError(
-            "a controller file holds one discrete controller: the study's detection controller "
-            f"is a {type(result['controller']).__name__} (scheduled or per point); write the "
-            "scheduled form, or the controller at one load (`controller_at`)"
+            "a controller file holds a discrete controller or a schedule of them: the study's "
+            f"detection controller is a {type(monitored).__name__} (a controller per point); "
+            "write the controller at one load (`controller_at`)"
         )
-    nr = result["controller"].nr // 2
+    nr = first.nr // 2
     faults = list(plant.fault_names)[:nr]
     units = list(plant.fault_units)[:nr]
     signals = {
