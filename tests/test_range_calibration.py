@@ -311,7 +311,7 @@ def test_controller_at_takes_a_callable_and_refuses_anything_else(tmp_path):
     assert read.dt == k0.dt
 
 
-def test_a_schedule_of_one_design_gives_the_fixed_design_study(small_study):
+def test_a_schedule_of_one_design_gives_the_fixed_design_study(small_study, tmp_path):
     from fdcontrol.tuning.schedule import ScheduledController
 
     controller, fixed = small_study
@@ -331,8 +331,15 @@ def test_a_schedule_of_one_design_gives_the_fixed_design_study(small_study):
         got = [[e.count for e in v.rates] for v in result["held_out"][name]]
         assert got == [[e.count for e in v.rates] for v in fixed["held_out"][name]]
     assert result["delays"] == fixed["delays"]
-    with pytest.raises(ParameterError, match="holds one discrete controller"):
-        dr.save_detection_controller("unused.json", result, dr.operating_plant(0.0, 55.0))
+    # the scheduled detection controller is written as a schedule with the calibrated CUSUM
+    path = dr.save_detection_controller(
+        tmp_path / "detection.json", result, dr.operating_plant(0.0, 55.0)
+    )
+    file = load_controller(path)
+    assert file.schedule is not None and tuple(file.schedule.breakpoints) == (0.0, 0.4)
+    assert len(file.cusum) == 4
+    whitened = result["controller"].controllers[0]
+    np.testing.assert_array_equal(file.schedule.discrete[0].matrices()["a"], whitened.a)
 
 
 def test_runs_at_another_rate_than_the_controller_is_a_parameter_error():
