@@ -124,7 +124,7 @@ class DeployableSection(Section):
             f"Limits: residual error ≤ {1e3 * RESIDUAL_ERROR_LIMIT:g} mm, force ≤ "
             f"{FORCE_LIMIT_RMS:g} N ({self.check_seconds:.0f} s).",
             "",
-            "| controller | controller alone, max |z| | unstable loops | worst loop |z| | "
+            "| controller | controller alone, max \\|z\\| | unstable loops | worst loop \\|z\\| | "
             "residual error RMS, exact load (mm) | residual error RMS, load ±3 % (mm) | "
             "force RMS (N) | comfort Wk RMS (m/s²) | stroke RMS (mm) | peak command, 20 s (N) |",
             "|---|---|---|---|---|---|---|---|---|---|",
@@ -132,7 +132,7 @@ class DeployableSection(Section):
         for r in self.rows:
             lines.append(
                 f"| {r.controller} | {r.controller_radius:.7f} | {r.unstable_loops} of "
-                f"{r.loops} | {r.worst_loop_radius:.4g} | {mm(r.residual_error_rms_exact_load)}"
+                f"{r.loops} | {r.worst_loop_radius:.7g} | {mm(r.residual_error_rms_exact_load)}"
                 f" | {mm(r.residual_error_rms_measured_load)} | {num(r.force_rms, '.0f')} | "
                 f"{num(r.comfort_wk_rms, '.3f')} | {mm(r.stroke_rms)} | "
                 f"{num(r.peak_command, '.0f')} |"
