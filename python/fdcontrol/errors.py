@@ -63,6 +63,19 @@ class NumericalError(FdcontrolError, ArithmeticError):
     whose squares exceed 1.8e308); the message names the routine and the argument."""
 
 
+class FleetLogError(InputError):
+    """A fleet's logs do not follow their layout or schema (``docs/fleet.md``): the message
+    names the folder, file or column."""
+
+
+class ReplayError(FdcontrolError):
+    """A replay stopped: the message is ``fdcontrol-replay``'s (what it prints after
+    ``error:``, naming the input, line and column), ``status`` its exit status (2 bad input: a
+    row, a time step, the controller at the data's sample time; 1 I/O)."""
+
+    status: int = 2
+
+
 class MissingDependencyError(FdcontrolError, ImportError):
     """An optional dependency is not installed; the message gives the ``pip install`` command
     (e.g. python-control: ``pip install 'fdcontrol[control]'``)."""

@@ -358,12 +358,7 @@ impl<R: Read> SensorReader<R> {
     /// The failure of the row at `line` with `problem` (`cut_off`: the row is a last line
     /// without a terminator).
     pub(crate) fn failure(&self, line: u64, problem: &RowProblem, cut_off: bool) -> Failure {
-        let row = BadInput::Row {
-            place: self.place(line, problem),
-            problem: problem.clone(),
-            cut_off,
-        };
-        Failure::BadInput(row, Written::Unsaid)
+        row_failure(&self.name, &self.header, line, problem, cut_off)
     }
 
     fn read_row(&mut self, row: &mut Row) -> Result<bool, Failure> {
@@ -418,24 +413,32 @@ impl<R: Read> SensorReader<R> {
         row.problem = Some(whole_row);
         Ok(true)
     }
+}
 
-    /// Where a row's problem is: `data.csv line 7, column `y2` (3)`, or `data.csv line 7`
-    /// for a problem of the whole row.
-    fn place(&self, line: u64, problem: &RowProblem) -> String {
-        match problem {
-            RowProblem::Cell { column, .. } => format!(
-                "{} line {line}, column `{}` ({})",
-                self.name,
-                self.header
-                    .get(*column)
-                    .map_or(String::new(), |h| text::name(h)),
-                column + 1
-            ),
-            RowProblem::FieldCount { .. } | RowProblem::Malformed(_) => {
-                format!("{} line {line}", self.name)
-            }
-        }
-    }
+/// The failure of the row at `line` of the input `name` (columns `header`) with `problem`
+/// (`cut_off`: the row is a last line without a terminator). The place is `data.csv line 7,
+/// column `y2` (3)`, or `data.csv line 7` for a problem of the whole row.
+pub(crate) fn row_failure(
+    name: &str,
+    header: &[String],
+    line: u64,
+    problem: &RowProblem,
+    cut_off: bool,
+) -> Failure {
+    let place = match problem {
+        RowProblem::Cell { column, .. } => format!(
+            "{name} line {line}, column `{}` ({})",
+            header.get(*column).map_or(String::new(), |h| text::name(h)),
+            column + 1
+        ),
+        RowProblem::FieldCount { .. } | RowProblem::Malformed(_) => format!("{name} line {line}"),
+    };
+    let row = BadInput::Row {
+        place,
+        problem: problem.clone(),
+        cut_off,
+    };
+    Failure::BadInput(row, Written::Unsaid)
 }
 
 /// Checks the `--map` pairs: each for a measurement of the controller or an extra column,

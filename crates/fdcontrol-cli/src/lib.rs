@@ -1,8 +1,9 @@
 //! `fdcontrol-replay`: replays CSV sensor streams through a saved fdcontrol controller.
 //!
 //! One job per module, all private; the public items are the entry [`main_with`] (shared by
-//! the binary and the Python extension), the standard streams as given ([`StdStreams`]), the
-//! stopping [`Signal`]s, [`survive_closed_pipes`], and the budgets [`MAX_RECORD`],
+//! the binary and the Python extension), the column replay [`replay_columns`] and its types
+//! (the Python extension's `replay_columns`), the standard streams as given
+//! ([`StdStreams`]), the stopping [`Signal`]s, [`survive_closed_pipes`], and the budgets [`MAX_RECORD`],
 //! [`PRIMING_MAX`] and [`MAX_POLE_ORDER`]. The modules, each depending only on those listed
 //! before it:
 //!
@@ -14,9 +15,11 @@
 //! - `cells` (what can be wrong with a row), `error` (typed failures and exit statuses),
 //!   `input` (sensor columns and rows),
 //!   `sampling` (sample-time rules), `checks` (warnings about the controller),
-//! - `files` (opening the files; output safety), `priming` (the sample time and the
-//!   runtime), `row_loop` (the rows), `replay` (the whole replay and how it ends),
-//! - `args` (the command line, into `settings`), `entry` (the whole command).
+//! - `source` (what rows are read from: the CSV or columns), `files` (opening the files;
+//!   output safety), `priming` (the sample time and the runtime), `row_loop` (the rows),
+//!   `replay` (the whole replay and how it ends),
+//! - `args` (the command line, into `settings`), `entry` (the whole command), `columns` (the
+//!   same replay of in-memory columns, [`replay_columns`], with the command line's options).
 #![forbid(unsafe_code)]
 #![deny(missing_docs, unreachable_pub)]
 // Messages go through `text::to_stderr` (best effort); output through the checked writers.
@@ -25,6 +28,7 @@
 mod args;
 mod cells;
 mod checks;
+mod columns;
 mod entry;
 mod error;
 mod files;
@@ -38,12 +42,17 @@ mod replay;
 mod row_loop;
 mod sampling;
 mod settings;
+mod source;
 mod streams;
 mod summary;
 mod text;
 mod watch;
 
 pub use checks::MAX_POLE_ORDER;
+pub use columns::{
+    BLOCK_ALARMS, BLOCK_ROWS, Batch, Batches, Block, ChannelReport, ColumnFailure, Outputs, Raised,
+    Report, replay_columns,
+};
 pub use entry::main_with;
 pub use interrupt::{Signal, survive_closed_pipes};
 pub use records::MAX_RECORD;

@@ -1,9 +1,59 @@
-//! The replay CSV: header and rows, each row built in a reused line buffer and written whole.
+//! Where the row loop's output goes ([`Sink`]), and the replay CSV ([`RowWriter`]): header
+//! and rows, each row built in a reused line buffer and written whole.
 //!
 //! Numbers are written by `ryu` in the shortest form that reads back to the same double
 //! (`1.0`, `-2.5e-7`, `NaN`/`inf` cannot occur: values are checked finite before).
 
 use std::io::{self, Write};
+
+use fdcontrol_core::Alarm;
+
+/// The output of the row loop: one row per replayed row, and the alarms as they are raised.
+pub(crate) trait Sink {
+    /// Writes the header `names` (`t`, the `u`, the `r`, then `gpos_`/`gneg_` per residual and
+    /// `alarm` when monitored).
+    fn header(&mut self, names: &[String]) -> io::Result<()>;
+    /// Writes one row: time `t` (s), controls `u`, residuals `r`, and when monitored the
+    /// statistics `g` (`g+`, `g-` per residual, interleaved) and whether any alarm was raised.
+    fn row(
+        &mut self,
+        t: f64,
+        u: &[f64],
+        r: &[f64],
+        monitored: Option<(&[f64], bool)>,
+    ) -> io::Result<()>;
+    /// Notes the alarm of residual `channel` raised at the row at `line`, time `t` (s), with
+    /// the time of its onset estimate when known; called before that row's [`Sink::row`].
+    /// The CSV has no place for it (its `alarm` column says it).
+    #[inline]
+    fn alarm(&mut self, _channel: usize, _alarm: &Alarm, _t: f64, _line: u64, _onset: Option<f64>) {
+    }
+}
+
+impl<W: Write> Sink for RowWriter<W> {
+    fn header(&mut self, names: &[String]) -> io::Result<()> {
+        RowWriter::header(self, names)
+    }
+
+    #[inline]
+    fn row(
+        &mut self,
+        t: f64,
+        u: &[f64],
+        r: &[f64],
+        monitored: Option<(&[f64], bool)>,
+    ) -> io::Result<()> {
+        self.begin();
+        self.numbers(&[t]);
+        self.numbers(u);
+        self.numbers(r);
+        if let Some((g, alarm)) = monitored {
+            self.numbers(g);
+            self.flag(alarm);
+        }
+        self.end()
+    }
+}
 
 /// Writes the replay CSV to `W` through a buffer of [`CAPACITY`] bytes.
 pub(crate) struct RowWriter<W: Write> {

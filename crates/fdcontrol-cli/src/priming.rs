@@ -6,17 +6,16 @@
 //! row among them is the error; under skip and hold at most [`PRIMING_MAX`] rows are read
 //! and held in memory.
 
-use std::io::Read;
-
 use fdcontrol_core::{Cusum, DiscreteController, ScheduledController};
 use fdcontrol_file::{ControllerFile, RuntimeSource, Schedule};
 
 use crate::checks;
 use crate::error::Failure;
-use crate::input::{Row, SensorReader};
+use crate::input::Row;
 use crate::settings::{BadRow, PRIMING_MAX, Settings};
+use crate::source::Source;
 use crate::summary::{ParameterLog, Summary};
-use crate::text::{self, num, to_stderr};
+use crate::text::{self, num};
 
 /// The controller a replay steps: the file's discrete runtime, or its schedule (stepped at
 /// the parameter read from the row's one extra column).
@@ -38,13 +37,14 @@ pub(crate) struct Start {
 }
 
 /// Reads the rows that give the sample time (one row with `--dt`), then builds the runtime
-/// at that sample time and prints its warnings.
-pub(crate) fn prime<R: Read>(
+/// at that sample time and gives its warnings to `warn`.
+pub(crate) fn prime<S: Source>(
     settings: &Settings,
     file: &ControllerFile,
     controller_name: &str,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     summary: &mut Summary,
+    warn: &mut dyn FnMut(String),
 ) -> Result<Start, Failure> {
     let mut pending = Vec::new();
     let dt = match settings.dt {
@@ -85,7 +85,7 @@ pub(crate) fn prime<R: Read>(
             (b[0], b[b.len() - 1]),
         ));
         for w in checks::schedule_warnings(schedule) {
-            to_stderr(&format!("warning: {w}\n"));
+            warn(w);
         }
         return Ok(Start {
             pending,
@@ -108,7 +108,7 @@ pub(crate) fn prime<R: Read>(
         ),
     };
     for w in checks::warnings(file, &runtime, dt) {
-        to_stderr(&format!("warning: {w}\n"));
+        warn(w);
     }
     Ok(Start {
         pending,
@@ -150,9 +150,9 @@ fn describe_schedule(schedule: &Schedule) -> String {
 ///
 /// Under `--on-bad-row error`, a bad row among them is the error. Under skip and hold, at
 /// most [`PRIMING_MAX`] rows are read.
-fn sample_time<R: Read>(
+fn sample_time<S: Source>(
     policy: BadRow,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     pending: &mut Vec<Row>,
 ) -> Result<Option<f64>, Failure> {
     let name = sensors.name().to_owned();
@@ -164,9 +164,9 @@ fn sample_time<R: Read>(
 }
 
 /// Reads rows into `pending` until two have readable times; returns their indices there.
-fn read_two_times<R: Read>(
+fn read_two_times<S: Source>(
     policy: BadRow,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     pending: &mut Vec<Row>,
 ) -> Result<Vec<usize>, Failure> {
     let mut readable: Vec<usize> = Vec::with_capacity(2);

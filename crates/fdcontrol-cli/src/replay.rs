@@ -84,6 +84,7 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         &controller_name,
         &mut sensors,
         &mut summary,
+        &mut |w| to_stderr(&format!("warning: {w}\n")),
     )
     .map_err(|f| early(f, interrupt).written(Written::Nothing))?;
     if let Some(signal) = interrupt.signal() {
@@ -207,7 +208,7 @@ fn conclude(
 
 /// The output header: `t`, the `u` names, the `r` names, then (when monitored) `gpos_<r>`
 /// and `gneg_<r>` per residual and `alarm`. Names that would repeat are an error.
-fn output_columns(
+pub(crate) fn output_columns(
     file: &ControllerFile,
     monitored: bool,
     path: &str,

@@ -6,19 +6,20 @@
 //! The [`Interrupt`] is looked at before each row: on SIGINT or SIGTERM the loop stops
 //! between two rows, every replayed row in the writer.
 
-use std::io::{self, Read, Write};
+use std::io;
 
-use fdcontrol_core::{CoreError, Cusum};
+use fdcontrol_core::{Alarm, CoreError, Cusum};
 use fdcontrol_file::ControllerFile;
 
 use crate::error::Failure;
-use crate::input::{Row, SensorReader};
+use crate::input::Row;
 use crate::interrupt::{Interrupt, Signal};
-use crate::output::RowWriter;
+use crate::output::Sink;
 use crate::priming::{Runtime, Start};
 use crate::progress::Progress;
 use crate::sampling::Clock;
 use crate::settings::{BadRow, Settings};
+use crate::source::Source;
 use crate::summary::Summary;
 use crate::text::{num, to_stderr};
 
@@ -37,7 +38,9 @@ struct Replayer {
     r: Vec<f64>,
     /// `g+`, `g-` per residual, interleaved.
     g: Vec<f64>,
-    alarms: Vec<fdcontrol_core::Alarm>,
+    alarms: Vec<Alarm>,
+    /// The alarms of the current row: channel, alarm, onset time (for the sink).
+    fired: Vec<(usize, Alarm, Option<f64>)>,
     summary: Summary,
     monitored: bool,
 }
@@ -54,20 +57,20 @@ pub(crate) enum Stop {
 }
 
 /// The output of a replay: where it goes, its header, and the flag that stops it.
-pub(crate) struct Output<'a, W: Write> {
-    pub(crate) writer: &'a mut RowWriter<W>,
+pub(crate) struct Output<'a, K: Sink> {
+    pub(crate) writer: &'a mut K,
     pub(crate) columns: &'a [String],
     pub(crate) interrupt: &'a Interrupt,
 }
 
 /// Writes the header, then replays the pending rows of `start` and every further row.
-pub(crate) fn replay<R: Read, W: Write>(
+pub(crate) fn replay<S: Source, K: Sink>(
     settings: &Settings,
     file: &ControllerFile,
     start: Start,
     summary: Summary,
-    sensors: &mut SensorReader<R>,
-    output: Output<'_, W>,
+    sensors: &mut S,
+    output: Output<'_, K>,
     progress: &mut Progress,
 ) -> Result<Summary, Stop> {
     let Output {
@@ -88,7 +91,7 @@ pub(crate) fn replay<R: Read, W: Write>(
         Some(signal) => Err(Stop::Signal(signal, rows)),
         None => Ok(()),
     };
-    let mut step = |state: &mut Replayer, row: &mut Row, sensors: &SensorReader<R>| {
+    let mut step = |state: &mut Replayer, row: &mut Row, sensors: &S| {
         let rows = state.summary.rows;
         state.process(row, sensors, writer).map_err(|f| match f {
             Step::Bad(f) => Stop::Input(f, rows),
@@ -163,17 +166,18 @@ impl Replayer {
             r: vec![0.0; nr],
             g: vec![0.0; 2 * nr],
             alarms: Vec::with_capacity(2 * nr),
+            fired: Vec::with_capacity(2 * nr),
             summary,
             monitored: file.cusum().is_some() && nr > 0,
         }
     }
 
     /// Checks, repairs (under skip/hold) and replays one row, writing its output row.
-    fn process<R: Read, W: Write>(
+    fn process<S: Source, K: Sink>(
         &mut self,
         row: &mut Row,
-        sensors: &SensorReader<R>,
-        writer: &mut RowWriter<W>,
+        sensors: &S,
+        writer: &mut K,
     ) -> Result<(), Step> {
         if let (BadRow::Error, Some(p)) = (self.policy, &row.problem) {
             return Err(sensors.failure(row.line, p, false).into());
@@ -213,15 +217,13 @@ impl Replayer {
             copy_cycled(&row.y, &mut self.g);
             false
         };
-        writer.begin();
-        writer.numbers(&[t]);
-        writer.numbers(&self.u);
-        writer.numbers(&self.r);
-        if self.monitored {
-            writer.numbers(&self.g);
-            writer.flag(alarm);
+        for (channel, fired, onset) in self.fired.drain(..) {
+            writer.alarm(channel, &fired, t, row.line, onset);
         }
-        writer.end().map_err(Step::Write)?;
+        let monitored = self.monitored.then_some((self.g.as_slice(), alarm));
+        writer
+            .row(t, &self.u, &self.r, monitored)
+            .map_err(Step::Write)?;
         self.summary.rows += 1;
         Ok(())
     }
@@ -261,7 +263,8 @@ impl Replayer {
                 .update(sample, r, &mut self.alarms)
                 .map_err(|e| cusum_failure(&e, cusum, name, r[0], file, line))?;
             for alarm in self.alarms.drain(..) {
-                self.summary.alarm(ch, &alarm, t, line);
+                let onset = self.summary.alarm(ch, &alarm, t, line);
+                self.fired.push((ch, alarm, onset));
                 any = true;
             }
             let (gp, gn) = (cusum.g_pos()[0], cusum.g_neg()[0]);
@@ -313,11 +316,11 @@ fn cusum_failure(
 /// Steps `runtime` with the row's measurements into `u` and `r` (a schedule at the row's
 /// parameter, its one extra column, the clamp noted in `summary`). A non-finite output (the
 /// controller diverged) is an error naming the row.
-fn runtime_step<R: Read>(
+fn runtime_step<S: Source>(
     runtime: &mut Runtime,
     row: &Row,
     (u, r): (&mut [f64], &mut [f64]),
-    sensors: &SensorReader<R>,
+    sensors: &S,
     summary: &mut Summary,
 ) -> Result<(), Failure> {
     let stepped = match runtime {

@@ -120,11 +120,16 @@ impl Summary {
         }
     }
 
-    /// Records `alarm` of channel `channel`, raised at time `t` on `line`.
-    pub(crate) fn alarm(&mut self, channel: usize, alarm: &Alarm, t: f64, line: u64) {
-        let Some(log) = self.channels.get_mut(channel) else {
-            return;
-        };
+    /// Records `alarm` of channel `channel`, raised at time `t` on `line`; returns the time
+    /// of its onset estimate when known (the last zero of its statistic, in seconds).
+    pub(crate) fn alarm(
+        &mut self,
+        channel: usize,
+        alarm: &Alarm,
+        t: f64,
+        line: u64,
+    ) -> Option<f64> {
+        let log = self.channels.get_mut(channel)?;
         let stat = match alarm.direction {
             Direction::Up => &mut log.up,
             Direction::Down => &mut log.down,
@@ -140,6 +145,7 @@ impl Summary {
             statistic: alarm.statistic,
             onset,
         });
+        onset.and_then(|(_, t)| t)
     }
 
     /// Notes the statistics of `channel` after the update of `sample` at time `t` (call
@@ -173,6 +179,14 @@ impl Summary {
                     .map_or((theta, theta), |(lo, hi)| (lo.min(theta), hi.max(theta))),
             );
         }
+    }
+
+    /// Per residual channel: its name, its alarms of `g+` and of `g-`, and its first alarm.
+    pub(crate) fn channels(&self) -> impl Iterator<Item = (&str, u64, u64, Option<FirstAlarm>)> {
+        self.names
+            .iter()
+            .zip(&self.channels)
+            .map(|(n, c)| (n.as_str(), c.up.count, c.down.count, c.first))
     }
 
     /// Total alarms of every channel.

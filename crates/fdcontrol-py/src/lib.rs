@@ -5,11 +5,13 @@
 //! sampled controller scheduled on a measured parameter), `simulate` (the plant
 //! of eqs. (1)-(3) alone and in closed loop), `sensor_faults` (closed-loop runs with faulty
 //! sensors), `cusum` (residual evaluation), `file` and `document` (the controller file),
-//! `convert` and `json` (Python values to Rust and back), `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`).
+//! `convert` and `json` (Python values to Rust and back), `errors` (the exceptions), `replay` (`fdcontrol replay`: the replay of `fdcontrol-cli`), `columns` (the
+//! same replay of numpy columns, for the fleet replay of Parquet logs).
 //! Batch calls take `(N, width)` float64 arrays of any memory order, release the GIL while
 //! they run, and return new C-ordered arrays.
 #![deny(missing_docs)]
 
+mod columns;
 mod controller;
 mod convert;
 mod cusum;
@@ -128,6 +130,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<cusum::PyCusum>()?;
     m.add_function(wrap_pyfunction!(cusum::py_calibrate, m)?)?;
     m.add_function(wrap_pyfunction!(replay::replay_main, m)?)?;
+    m.add_function(wrap_pyfunction!(columns::replay_columns, m)?)?;
     Ok(())
 }
 
