@@ -2,7 +2,7 @@
 
 Layers, lowest first: ``_core``/``errors``/``_arrays``/``_statespace`` < ``runtime`` <
 ``systems`` < ``analysis`` < ``controller_file``/``detection`` < ``synthesis`` < ``weighted``
-< ``tuning`` < ``sweep``/``plots`` < ``cli`` and the package itself < the railway application
+< ``tuning`` < ``sweep``/``plots``/``fleet`` < ``cli`` (and ``fleet.cli``) and the package itself < the railway application
 (``fdcontrol_railway``). A module may import its own layer or lower ones, never a higher one,
 and the graph of explicit imports (function-local imports included) has no cycle. Run this
 file as a script to print the graph.
@@ -40,6 +40,8 @@ LAYERS = {
     "fdcontrol.goals": 7,
     "fdcontrol.sweep": 8,
     "fdcontrol.plots": 8,
+    "fdcontrol.fleet": 8,
+    "fdcontrol.fleet.cli": 9,
     "fdcontrol.cli": 9,
     "fdcontrol": 9,
     "fdcontrol_railway": 10,
@@ -47,8 +49,9 @@ LAYERS = {
 
 #: Longest library module (lines); the railway application's modules too.
 MAX_MODULE_LINES = 800
-#: Optional dependencies the library must import without (extras ``dask``, ``plots``).
-OPTIONAL = ("distributed", "dask", "matplotlib")
+#: Optional dependencies the library must import without (extras ``dask``, ``plots``,
+#: ``fleet``).
+OPTIONAL = ("distributed", "dask", "matplotlib", "pyarrow")
 
 
 def module_name(path: Path) -> str:

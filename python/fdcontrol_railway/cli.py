@@ -1,4 +1,5 @@
-"""The railway application's ``fdcontrol`` subcommands: ``reproduce``, ``evaluate``, ``study``.
+"""The railway application's ``fdcontrol`` subcommands: ``reproduce``, ``evaluate``, ``study``,
+``fleet simulate``.
 
 Registered through the ``fdcontrol.commands`` entry point (:func:`register`); the heavy
 modules are imported when a command runs, so ``fdcontrol --help`` works without the
@@ -395,3 +396,58 @@ def register(sub) -> None:
     rep.set_defaults(func=_cmd_reproduce)
     _add_study(sub)
     _add_evaluate(sub)
+    _add_fleet_simulate(sub)
+
+
+def _cmd_fleet_simulate(args: argparse.Namespace) -> int:
+    """``fdcontrol fleet simulate`` (see :mod:`fdcontrol_railway.fleet_sim`)."""
+    from fdcontrol_railway.fleet_sim import FleetSpec, simulate_fleet
+
+    spec = FleetSpec(
+        vehicles=args.vehicles,
+        hours=args.hours,
+        faulty=args.faulty,
+        seed=args.seed,
+        date=args.date,
+        false_alarm_rate=args.false_alarm_rate,
+    )
+    paths = simulate_fleet(
+        spec,
+        args.out,
+        controller_file=args.controller,
+        progress=lambda m: print(m, file=sys.stderr),
+    )
+    print(
+        f"fdcontrol {fdcontrol.__version__}: fleet of {spec.vehicles} vehicles x "
+        f"{spec.hours:g} h ({spec.faulty} with a fault); wrote"
+    )
+    for name, path in paths.items():
+        print(f"    {name:<12} {path}")
+    return 0
+
+
+def _add_fleet_simulate(sub) -> None:
+    from fdcontrol.fleet.cli import fleet_subcommands
+
+    p = fleet_subcommands(sub).add_parser(
+        "simulate",
+        help="synthetic railway fleet logs (Parquet), their controller file and truth table",
+    )
+    p.add_argument("--vehicles", type=int, default=8, help="vehicles (default 8)")
+    p.add_argument("--hours", type=float, default=1.0, help="hours per vehicle (default 1)")
+    p.add_argument(
+        "--faulty", type=int, default=2, help="vehicles with an injected fault (default 2)"
+    )
+    p.add_argument("--out", required=True, help="folder of the logs, controller.json, truth.json")
+    p.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")
+    p.add_argument("--date", default="2026-01-05", help="the logs' date (default 2026-01-05)")
+    p.add_argument(
+        "--false-alarm-rate",
+        type=float,
+        default=10.0,
+        help="CUSUM calibration target, alarms/h/channel (default 10)",
+    )
+    p.add_argument(
+        "--controller", help="controller file to run (discrete form; default: design it)"
+    )
+    p.set_defaults(func=_cmd_fleet_simulate)

@@ -185,3 +185,51 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
         raise ParameterError(
             f"`{name}` must be finite and {'>=' if allow_zero else '>'} 0, got {value!r}"
         )
+
+
+def track_velocity_at(
+    speed: np.ndarray,
+    dt: float,
+    *,
+    roughness: float = TRACK_ROUGHNESS,
+    semi_spacing: float = SEMI_SPACING,
+    seed: int | np.random.Generator | None = None,
+) -> np.ndarray:
+    """Vertical track velocities under the front and rear bogies of a train whose speed
+    varies: ``speed[k]`` (m/s, >= 0) over sample ``k``.
+
+    The track is one spatial process: over sample ``k`` the front bogie covers
+    ``Δx_k = speed[k]·dt`` metres, whose mean slope ``s_k`` is Gaussian with variance
+    ``π² A_r / Δx_k`` (a spatially white slope), and its velocity is ``speed[k]·s_k``: at a
+    constant speed ``v`` that is :func:`track_velocity`'s sequence (variance
+    ``sample_variance(velocity_density(v), dt)``), and a stopped train sees none. The rear
+    bogie, ``2 l`` behind, meets at sample ``k`` the slope the front met at the last sample
+    ``j`` with ``x_j <= x_k − 2 l`` (``x`` the distance run), at its own speed:
+    ``rear[k] = speed[k]·s_j``; before the front has covered ``2 l`` it meets fresh track of
+    the same process.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 2)
+        Front ``Z0l'`` and rear ``Z0r'`` (m/s).
+    """
+    speed = np.asarray(speed, dtype=np.float64)
+    if speed.ndim != 1 or speed.size < 1 or not np.all(np.isfinite(speed)) or np.any(speed < 0):
+        raise ParameterError("`speed` must be a 1-D array of finite speeds >= 0 (m/s)")
+    _positive("dt", dt)
+    _positive("roughness", roughness, allow_zero=True)
+    rng = np.random.default_rng(seed)
+    moving = speed > 0
+    slope = np.zeros(speed.size)
+    slope[moving] = rng.standard_normal(int(moving.sum())) * np.sqrt(
+        math.pi**2 * roughness / (speed[moving] * dt)
+    )
+    x = np.concatenate([[0.0], np.cumsum(speed * dt)[:-1]])
+    j = np.searchsorted(x, x - 2.0 * semi_spacing, side="right") - 1
+    before = x < 2.0 * semi_spacing
+    rear_slope = np.where(before, 0.0, slope[np.maximum(j, 0)])
+    fresh = before & moving
+    rear_slope[fresh] = rng.standard_normal(int(fresh.sum())) * np.sqrt(
+        math.pi**2 * roughness / (speed[fresh] * dt)
+    )
+    return np.column_stack([speed * slope, speed * rear_slope])

@@ -1,0 +1,246 @@
+"""The fleet report: ``report.md``, ``findings.json`` and two figures, from a replay's tables.
+
+- ``alarms_per_vehicle_hour.png``: alarms per vehicle-hour of each vehicle, by channel;
+- ``alarms_heatmap.png``: vehicle × day, alarms per hour (every channel);
+- ``report.md``: the run (controller, partitions, rows, throughput, memory), the failed
+  partitions with their errors, the findings (persistent faults,
+  :mod:`fdcontrol.fleet.findings`), the false-alarm rate outside them against the
+  calibration's (the controller file's ``provenance.calibration``, when there), and, when
+  the logs hold ``truth.json``, the injected faults found or missed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from fdcontrol.fleet.findings import GAP, MIN_ALARMS, compare_truth, find
+
+__all__ = ["write_report"]
+
+
+def _rows(out: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(out / "partitions.parquet").to_pylist()
+
+
+def _figures(out: Path, rows: list[dict]) -> dict[str, Path]:
+    """The two figures (matplotlib, the ``plots`` extra)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "ok" and r["hours"]]
+    vehicles = sorted({r["vehicle"] for r in ok})
+    dates = sorted({r["date"] for r in ok})
+    channels = sorted({c for r in ok for c in json.loads(r["alarms_by_channel"])})
+    files = {}
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(vehicles) + 2), 4.0))
+    bottom = np.zeros(len(vehicles))
+    for channel in channels:
+        rate = np.array(
+            [
+                sum(json.loads(r["alarms_by_channel"]).get(channel, 0) for r in ok if r["vehicle"] == v)
+                / sum(r["hours"] for r in ok if r["vehicle"] == v)
+                for v in vehicles
+            ]
+        )
+        ax.bar(vehicles, rate, bottom=bottom, label=channel)
+        bottom += rate
+    ax.set_yscale("symlog", linthresh=10.0)
+    ax.set_ylabel("alarms per vehicle-hour")
+    ax.set_xlabel("vehicle")
+    ax.legend(title="residual")
+    ax.set_title("Alarms per vehicle-hour")
+    fig.tight_layout()
+    files["alarms_per_vehicle_hour"] = out / "alarms_per_vehicle_hour.png"
+    fig.savefig(files["alarms_per_vehicle_hour"], dpi=120)
+    plt.close(fig)
+    grid = np.full((len(vehicles), len(dates)), np.nan)
+    for r in ok:
+        grid[vehicles.index(r["vehicle"]), dates.index(r["date"])] = r["alarms"] / r["hours"]
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.8 * len(dates) + 3), max(3.0, 0.35 * len(vehicles) + 1.5)))
+    shown = np.log10(1.0 + grid)
+    image = ax.imshow(shown, aspect="auto", cmap="magma_r")
+    ax.set_xticks(range(len(dates)), dates, rotation=45, ha="right")
+    ax.set_yticks(range(len(vehicles)), vehicles)
+    bar = fig.colorbar(image, ax=ax)
+    bar.set_label("log10(1 + alarms per hour)")
+    ax.set_title("Alarms per hour, vehicle x day (blank: no data or failed)")
+    fig.tight_layout()
+    files["alarms_heatmap"] = out / "alarms_heatmap.png"
+    fig.savefig(files["alarms_heatmap"], dpi=120)
+    plt.close(fig)
+    return files
+
+
+def _g(value, digits: int = 4) -> str:
+    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}g}"
+
+
+def _run_lines(rows: list[dict]) -> list[str]:
+    ok = [r for r in rows if r["status"] == "ok"]
+    total_rows = sum(r["rows"] or 0 for r in ok)
+    hours = sum(r["hours"] or 0.0 for r in ok)
+    cpu = sum(r["cpu_seconds"] or 0.0 for r in ok)
+    peak = max((r["peak_rss_bytes"] or 0 for r in ok), default=0)
+    return [
+        f"- partitions: {len(rows)} ({len(ok)} replayed, {len(rows) - len(ok)} failed; "
+        f"{sum(bool(r['from_earlier_run']) for r in rows)} from an earlier run)",
+        f"- rows replayed: {total_rows:,} ({hours:.3g} vehicle-hours), "
+        f"{sum(r['alarms'] or 0 for r in ok):,} alarms",
+        f"- CPU time in the partitions: {cpu:.1f} s ({total_rows / cpu:,.0f} rows per CPU-second)"
+        if cpu > 0
+        else "- CPU time in the partitions: —",
+        f"- largest peak resident size of a worker during a partition: {peak / 2**20:.0f} MiB",
+    ]
+
+
+def _partition_table(rows: list[dict]) -> list[str]:
+    lines = [
+        "| vehicle | date | rows | hours | alarms | per hour | skipped | held | irregular | status |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        per_hour = r["alarms"] / r["hours"] if r["status"] == "ok" and r["hours"] else None
+        lines.append(
+            f"| {r['vehicle']} | {r['date']} | {r['rows'] or '—'} | {_g(r['hours'], 3)} | "
+            f"{r['alarms'] if r['alarms'] is not None else '—'} | {_g(per_hour, 3)} | "
+            f"{r['skipped'] if r['skipped'] is not None else '—'} | "
+            f"{r['held'] if r['held'] is not None else '—'} | "
+            f"{r['irregular'] if r['irregular'] is not None else '—'} | {r['status']} |"
+        )
+    return lines
+
+
+def _calibration_of(controller: str | None) -> dict | None:
+    if not controller:
+        return None
+    from fdcontrol.controller_file import load_controller
+
+    return (load_controller(controller).provenance or {}).get("calibration")
+
+
+def write_report(
+    out: Path,
+    *,
+    logs: Path | None = None,
+    controller: str | None = None,
+    min_alarms: int = MIN_ALARMS,
+    gap: float = GAP,
+    figures: bool = True,
+) -> dict[str, Path]:
+    """Writes ``report.md``, ``findings.json`` and the figures into ``out`` from its tables;
+    ``logs/truth.json``, when there, is compared with the findings; ``controller``'s
+    ``provenance.calibration`` (``false_alarm_rate``, ``validated``: per channel ``rate``,
+    ``low``, ``high``) with the false-alarm rate. Returns the files written."""
+    out = Path(out)
+    rows = _rows(out)
+    found = find(out, rows, min_alarms=min_alarms, gap=gap)
+    estimate = found.rate_estimate()
+    truth_path = None if logs is None else Path(logs) / "truth.json"
+    truth = (
+        compare_truth(found.findings, json.loads(truth_path.read_text())["faults"])
+        if truth_path is not None and truth_path.exists()
+        else None
+    )
+    calibration = _calibration_of(controller)
+    result = {
+        "findings": [asdict(f) for f in found.findings],
+        "rule": {"min_alarms": min_alarms, "gap": gap},
+        "false_alarms": {
+            "count": found.false_alarms,
+            "exposure_channel_hours": found.exposure_hours,
+            "rate": estimate.rate,
+            "low": estimate.low,
+            "high": estimate.high,
+        },
+        "calibration": calibration,
+        "truth": truth,
+    }
+    if calibration is not None:
+        validated = calibration.get("validated") or []
+        result["false_alarms"]["within_calibration"] = [
+            bool(v["low"] <= estimate.rate <= v["high"]) for v in validated
+        ]
+        result["false_alarms"]["calibration_within_fleet"] = bool(
+            estimate.low <= calibration["false_alarm_rate"] <= estimate.high
+        )
+    files = {"findings": out / "findings.json"}
+    files["findings"].write_text(json.dumps(result, indent=2, allow_nan=True))
+    if figures:
+        files.update(_figures(out, rows))
+    lines = ["# Fleet replay", "", *_run_lines(rows), ""]
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        lines += ["## Failed partitions", "", "| vehicle | date | error |", "|---|---|---|"]
+        lines += [f"| {r['vehicle']} | {r['date']} | {r['error']} |" for r in failed]
+        lines.append("")
+    lines += [
+        "## Findings: persistent faults",
+        "",
+        f"A finding is a burst of at least {min_alarms} alarms of one residual, each within "
+        f"{gap:g} s of the previous one; its onset is Page's estimate at its first alarm.",
+        "",
+        "| vehicle | date | residual | onset (s) | first alarm (s) | last alarm (s) | alarms |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {f.vehicle} | {f.date} | {f.channel} | {f.onset:.3f} | {f.first_alarm:.3f} | "
+        f"{f.last_alarm:.3f} | {f.alarms} |"
+        for f in found.findings
+    ] or ["| — | | | | | | |"]
+    lines += [
+        "",
+        "## False alarms (outside the findings)",
+        "",
+        f"{found.false_alarms} alarms in {found.exposure_hours:.3g} channel-hours: "
+        f"{_g(estimate.rate)} per hour per channel, 95 % interval [{_g(estimate.low)}, "
+        f"{_g(estimate.high)}] (t interval over the vehicles).",
+    ]
+    if calibration is not None:
+        v = calibration.get("validated") or []
+        intervals = "; ".join(f"{_g(e['rate'])} [{_g(e['low'])}, {_g(e['high'])}]" for e in v)
+        lines += [
+            "",
+            f"Calibration (the controller file's): target {_g(calibration['false_alarm_rate'])} "
+            f"per hour per channel, validated {intervals}. The fleet's rate is within the "
+            f"validated interval of {sum(result['false_alarms']['within_calibration'])} of "
+            f"{len(v)} channels; the target is "
+            f"{'inside' if result['false_alarms']['calibration_within_fleet'] else 'outside'} "
+            "the fleet's interval.",
+        ]
+    if truth is not None:
+        lines += ["", "## Injected faults (truth.json)", ""]
+        lines += [
+            "| vehicle | date | sensor | model | size | onset (s) | found | delay (s) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
+            f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | {_g(t['delay'], 3)} |"
+            for t in truth["faults"]
+        ]
+        lines += [
+            "",
+            f"Unexpected findings: {len(truth['unexpected'])}. "
+            + ("The findings are exactly the injected faults." if truth["exact"] else
+               "The findings are **not** exactly the injected faults."),
+        ]
+    lines += ["", "## Partitions", "", *_partition_table(rows), ""]
+    if figures:
+        lines += [
+            "![alarms per vehicle-hour](alarms_per_vehicle_hour.png)",
+            "",
+            "![vehicle x day](alarms_heatmap.png)",
+            "",
+        ]
+    files["report"] = out / "report.md"
+    files["report"].write_text("\n".join(lines))
+    return files
