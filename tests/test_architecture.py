@@ -2,10 +2,10 @@
 
 Layers, lowest first: ``_core``/``errors``/``_arrays``/``_statespace`` < ``runtime`` <
 ``systems`` < ``analysis`` < ``controller_file``/``detection`` < ``synthesis`` < ``weighted``
-< ``tuning`` < ``sweep``/``plots``/``fleet`` < ``cli`` (and ``fleet.cli``) and the package itself < the railway application
-(``fdcontrol_railway``). A module may import its own layer or lower ones, never a higher one,
-and the graph of explicit imports (function-local imports included) has no cycle. Run this
-file as a script to print the graph.
+< ``tuning`` < ``sweep``/``plots``/``fleet`` < ``cli`` (and ``fleet.cli``) and the package
+itself < the railway application (``fdcontrol_railway``). A module may import its own layer
+or lower ones, never a higher one, and the graph of explicit imports (function-local imports
+included) has no cycle. Run this file as a script to print the graph.
 """
 
 from __future__ import annotations

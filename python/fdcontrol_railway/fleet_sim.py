@@ -144,7 +144,9 @@ def calibrate(spec: FleetSpec, controller, *, seconds: float = 60.0, warmup: flo
         with ThreadPoolExecutor(spec.workers) as pool:
             return [
                 r[skip:]
-                for r in pool.map(lambda s: _fault_free_residual(spec, controller, s, seconds), chosen)
+                for r in pool.map(
+                    lambda s: _fault_free_residual(spec, controller, s, seconds), chosen
+                )
             ]
 
     standard = np.vstack(runs(20))
@@ -194,10 +196,16 @@ def detector_delay(spec, controller, cal: dict, load, cruise, model, sensor, run
         rng = np.random.default_rng([spec.seed, 2, sensor, i])
         n = round(20.0 / dt)
         d = disturbance(np.full(n, cruise), dt, rng)
-        run = sf.simulate_sensor_faults(noisy_plant(load), controller, d, dt, [_fault(model, sensor, onset)])
+        run = sf.simulate_sensor_faults(
+            noisy_plant(load), controller, d, dt, [_fault(model, sensor, onset)]
+        )
         cusum = Cusum(k=cal["k"], h=cal["h"], mu0=cal["mu0"], sigma=cal["sigma"], reset=True)
         start = sf.first_sample(onset, dt)
-        hits = [a.sample for a in cusum.run(run.sim.r).alarms if a.channel == channel and a.sample >= start]
+        hits = [
+            a.sample
+            for a in cusum.run(run.sim.r).alarms
+            if a.channel == channel and a.sample >= start
+        ]
         delays.append((hits[0] - start) * dt if hits else math.inf)
     return delays
 
@@ -212,9 +220,15 @@ def _continued(fault: sf.SensorFault, onset: int, at: int, frozen, dt: float):
         return [dataclass_replace(fault, onset=0.0)]
     if fault.kind == "drift":
         offset = fault.value * (at - onset) * dt
-        return [sf.bias(j, abs(offset), 0.0, direction=1 if offset >= 0 else -1), sf.drift(j, fault.value, 0.0)]
+        return [
+            sf.bias(j, abs(offset), 0.0, direction=1 if offset >= 0 else -1),
+            sf.drift(j, fault.value, 0.0),
+        ]
     value = float(frozen[j])
-    return [sf.gain_error(j, 0.0, 0.0), sf.bias(j, abs(value), 0.0, direction=1 if value >= 0 else -1)]
+    return [
+        sf.gain_error(j, 0.0, 0.0),
+        sf.bias(j, abs(value), 0.0, direction=1 if value >= 0 else -1),
+    ]
 
 
 def dataclass_replace(fault, **changes):
@@ -241,15 +255,21 @@ def simulate_vehicle(spec: FleetSpec, controller, vehicle: int, fault, folder: P
     for index, at in enumerate(range(0, n, chunk)):
         m = min(chunk, n - at)
         d = disturbance(speed[at : at + m], dt, rng)
-        faults = [] if fault is None or onset >= at + m else _continued(fault, onset, at, frozen, dt)
+        faults = (
+            [] if fault is None or onset >= at + m else _continued(fault, onset, at, frozen, dt)
+        )
         specs = [sf.runtime_spec(f, i, OUTPUT_NAMES, m, dt) for i, f in enumerate(faults)]
-        _x, _xh, _z, y, u, _r, _reading = _core.run_with_sensor_faults(loop, d, np.zeros((m, 2)), specs)
+        _x, _xh, _z, y, u, _r, _reading = _core.run_with_sensor_faults(
+            loop, d, np.zeros((m, 2)), specs
+        )
         if onset is not None and at <= onset - 1 < at + m:
             frozen = y[onset - 1 - at].copy()
         t = (start + at + np.arange(m)) * dt
         columns = {"t": t, **{name: y[:, i] for i, name in enumerate(OUTPUT_NAMES)}}
         columns.update({"Ul": u[:, 0], "Ur": u[:, 1], "load": np.full(m, load)})
-        pq.write_table(pa.table(columns), folder / f"part-{index:03d}.parquet", row_group_size=100_000)
+        pq.write_table(
+            pa.table(columns), folder / f"part-{index:03d}.parquet", row_group_size=100_000
+        )
     return {"load": load, "cruise_speed": cruise, "start": start * dt}
 
 
@@ -279,7 +299,9 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
         controller = DiscreteController(**form.matrices(), dt=form.dt)
     progress("calibrating the CUSUM on the fleet's operating distribution")
     cal = calibrate(spec, controller)
-    rates = ", ".join(f"{v['rate']:.3g} [{v['low']:.3g}, {v['high']:.3g}]" for v in cal["validated"])
+    rates = ", ".join(
+        f"{v['rate']:.3g} [{v['low']:.3g}, {v['high']:.3g}]" for v in cal["validated"]
+    )
     progress(f"  h = {np.round(cal['h'], 3).tolist()}, validated {rates} alarms/h/channel")
     settings = [
         {"mu0": m, "sigma": s, "k": k, "h": h, "reset": True, "head_start": 0.0}
@@ -309,17 +331,26 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
 
     def one(v: int) -> dict:
         model_sensor = faults.get(v)
-        fault = None if model_sensor is None else _fault(model_sensor[0], model_sensor[1], model_sensor[2])
+        fault = (
+            None
+            if model_sensor is None
+            else _fault(model_sensor[0], model_sensor[1], model_sensor[2])
+        )
         folder = logs / f"vehicle=v{v:02d}" / f"date={spec.date}"
         return simulate_vehicle(spec, controller, v, fault, folder)
 
     with ThreadPoolExecutor(min(spec.workers, spec.vehicles)) as pool:
         for v, info in enumerate(pool.map(one, range(spec.vehicles))):
             vehicles.append({"vehicle": f"v{v:02d}", **info})
-            progress(f"  vehicle v{v:02d}: load {info['load']:+.2f}, cruise {info['cruise_speed']:.1f} m/s")
+            progress(
+                f"  vehicle v{v:02d}: load {info['load']:+.2f}, cruise "
+                f"{info['cruise_speed']:.1f} m/s"
+            )
     for v, (model, sensor, onset) in faults.items():
         info = vehicles[v]
-        delays = detector_delay(spec, controller, cal, info["load"], info["cruise_speed"], model, sensor)
+        delays = detector_delay(
+            spec, controller, cal, info["load"], info["cruise_speed"], model, sensor
+        )
         finite = [d for d in delays if math.isfinite(d)]
         truth.append(
             {

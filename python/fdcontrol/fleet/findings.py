@@ -86,7 +86,11 @@ class FleetFindings:
         se = rates.std(ddof=1) / math.sqrt(rates.size)
         half = scipy.stats.t.ppf(0.5 + confidence / 2, rates.size - 1) * se
         return RateEstimate(
-            int(counts.sum()), float(hours.sum()), rate, max(rate - half, 0.0), rate + half,
+            int(counts.sum()),
+            float(hours.sum()),
+            rate,
+            max(rate - half, 0.0),
+            rate + half,
             confidence,
         )
 
@@ -151,7 +155,11 @@ def compare_truth(findings: list[Finding], truth: list[dict]) -> dict:
     for fault in truth:
         match = None
         for i, f in enumerate(findings):
-            if (f.vehicle, f.date, f.channel) != (fault["vehicle"], fault["date"], fault["residual"]):
+            if (f.vehicle, f.date, f.channel) != (
+                fault["vehicle"],
+                fault["date"],
+                fault["residual"],
+            ):
                 continue
             delay = f.first_alarm - fault["onset"]
             if 0.0 <= delay <= fault["max_delay"] and i not in used:

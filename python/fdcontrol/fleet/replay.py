@@ -120,7 +120,8 @@ def replay_fleet(
     partitions = discover(logs)
     out_dir.mkdir(parents=True, exist_ok=True)
     tasks = [
-        _digest_task(t) for t in _tasks(controller, partitions, str(out_dir), options, rows, batch_rows)
+        _digest_task(t)
+        for t in _tasks(controller, partitions, str(out_dir), options, rows, batch_rows)
     ]
     results = run_sweep(
         replay_partition_keyed,

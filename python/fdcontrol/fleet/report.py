@@ -46,7 +46,11 @@ def _figures(out: Path, rows: list[dict]) -> dict[str, Path]:
     for channel in channels:
         rate = np.array(
             [
-                sum(json.loads(r["alarms_by_channel"]).get(channel, 0) for r in ok if r["vehicle"] == v)
+                sum(
+                    json.loads(r["alarms_by_channel"]).get(channel, 0)
+                    for r in ok
+                    if r["vehicle"] == v
+                )
                 / sum(r["hours"] for r in ok if r["vehicle"] == v)
                 for v in vehicles
             ]
@@ -65,7 +69,9 @@ def _figures(out: Path, rows: list[dict]) -> dict[str, Path]:
     grid = np.full((len(vehicles), len(dates)), np.nan)
     for r in ok:
         grid[vehicles.index(r["vehicle"]), dates.index(r["date"])] = r["alarms"] / r["hours"]
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.8 * len(dates) + 3), max(3.0, 0.35 * len(vehicles) + 1.5)))
+    fig, ax = plt.subplots(
+        figsize=(max(5.0, 0.8 * len(dates) + 3), max(3.0, 0.35 * len(vehicles) + 1.5))
+    )
     shown = np.log10(1.0 + grid)
     image = ax.imshow(shown, aspect="auto", cmap="magma_r")
     ax.set_xticks(range(len(dates)), dates, rotation=45, ha="right")
@@ -81,7 +87,11 @@ def _figures(out: Path, rows: list[dict]) -> dict[str, Path]:
 
 
 def _g(value, digits: int = 4) -> str:
-    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}g}"
+    return (
+        "—"
+        if value is None or (isinstance(value, float) and math.isnan(value))
+        else f"{value:.{digits}g}"
+    )
 
 
 def _run_lines(rows: list[dict]) -> list[str]:
@@ -104,7 +114,8 @@ def _run_lines(rows: list[dict]) -> list[str]:
 
 def _partition_table(rows: list[dict]) -> list[str]:
     lines = [
-        "| vehicle | date | rows | hours | alarms | per hour | skipped | held | irregular | status |",
+        "| vehicle | date | rows | hours | alarms | per hour | skipped | held | irregular "
+        "| status |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -230,8 +241,11 @@ def write_report(
         lines += [
             "",
             f"Unexpected findings: {len(truth['unexpected'])}. "
-            + ("The findings are exactly the injected faults." if truth["exact"] else
-               "The findings are **not** exactly the injected faults."),
+            + (
+                "The findings are exactly the injected faults."
+                if truth["exact"]
+                else "The findings are **not** exactly the injected faults."
+            ),
         ]
     lines += ["", "## Partitions", "", *_partition_table(rows), ""]
     if figures:

@@ -147,8 +147,7 @@ def check_schema(path: str, schema, y_names, u_names=()) -> list[str]:
         count = names.count(name)
         if count == 0:
             raise FleetLogError(
-                f"{path}: no column `{name}` ({what}) in the file; its columns are "
-                f"{names[:24]}"
+                f"{path}: no column `{name}` ({what}) in the file; its columns are {names[:24]}"
             )
         if count > 1:
             raise FleetLogError(f"{path}: the column `{name}` appears {count} times")

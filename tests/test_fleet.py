@@ -1,0 +1,241 @@
+"""The fleet replay (fdcontrol.fleet): each partition's outputs equal fdcontrol-replay's on the
+same data as CSV, bit for bit, on a real 2-worker LocalCluster; failing partitions, the
+manifest, schema errors, the findings and the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+distributed = pytest.importorskip("distributed")
+
+from fdcontrol.controller_file import CusumSettings, save_controller  # noqa: E402
+from fdcontrol.errors import FleetLogError  # noqa: E402
+from fdcontrol.fleet.findings import Finding, burst_findings, compare_truth  # noqa: E402
+from fdcontrol.fleet.replay import replay_fleet  # noqa: E402
+from fdcontrol.fleet.schema import discover  # noqa: E402
+from random_systems import random_controller  # noqa: E402
+
+DT = 0.01
+
+
+def _partition(root, vehicle, date, tables):
+    folder = root / f"vehicle={vehicle}" / f"date={date}"
+    folder.mkdir(parents=True)
+    for i, table in enumerate(tables):
+        pq.write_table(table, folder / f"part-{i}.parquet", row_group_size=700)
+    return folder
+
+
+def _data(n, start=0, seed=0, step_at=None):
+    rng = np.random.default_rng(seed)
+    k = np.arange(start, start + n)
+    y1 = np.sin(k / 7.0) + 0.1 * rng.standard_normal(n)
+    if step_at is not None:
+        y1 = y1 + 4.0 * (k >= step_at)
+    return {"t": k * DT, "y1": y1, "y2": np.cos(k / 5.0) + 0.1 * rng.standard_normal(n)}
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    """A controller with a CUSUM and four partitions: clean, with a fault step and nulls and
+    NaNs (replayed under --on-bad-row hold) in two files, and one whose time goes back."""
+    root = tmp_path_factory.mktemp("fleet")
+    ctl = save_controller(
+        root / "ctl.json",
+        random_controller(5, (3, 1, 2, 1), a_scale=0.3, shift=1.0),
+        cusum=[CusumSettings(k=0.5, h=8.0)],
+    )
+    logs = root / "logs"
+    _partition(logs, "a1", "2026-01-01", [pa.table(_data(3000))])
+    d = _data(2500, seed=1, step_at=1500)
+    y1 = pa.array(d["y1"], mask=np.arange(2500) % 97 == 3)
+    y2 = d["y2"].copy()
+    y2[[10, 11, 400]] = [np.nan, np.inf, -np.inf]
+    t = pa.array(d["t"], mask=np.arange(2500) == 700)
+    first = pa.table({"t": t, "y1": y1, "y2": y2, "load": np.full(2500, 0.1)})
+    second = pa.table({**_data(1000, start=2500, seed=2, step_at=0), "load": np.full(1000, 0.1)})
+    _partition(logs, "b2", "2026-01-01", [first, second])
+    _partition(logs, "b2", "2026-01-02", [pa.table(_data(2000, seed=3).copy())])
+    back = _data(800, seed=4)
+    back["t"][500] = back["t"][400]
+    _partition(logs, "c3", "2026-01-01", [pa.table(back)])
+    return root, ctl, logs
+
+
+def _csv(partition, path):
+    """The partition's t and measurement columns as the CSV fdcontrol-replay reads: a null
+    is an empty cell, floats in repr (shortest round trip)."""
+    tables = [pq.read_table(f, columns=["t", "y1", "y2"]) for f in partition.files]
+    table = pa.concat_tables(tables)
+    lines = ["t,y1,y2"]
+    columns = [table.column(c).to_pylist() for c in ("t", "y1", "y2")]
+    for row in zip(*columns, strict=True):
+        lines.append(",".join("" if v is None else repr(float(v)) for v in row))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _replay_csv(binary, ctl, csv, options):
+    out = csv.with_suffix(".out.csv")
+    proc = subprocess.run(
+        [str(binary), "-c", str(ctl), "-i", str(csv), "-o", str(out), *options],
+        capture_output=True,
+        text=True,
+    )
+    return proc, out
+
+
+def test_partitions_equal_the_csv_replay_on_a_two_worker_local_cluster(fleet, replay_binary):
+    root, ctl, logs = fleet
+    out = root / "out"
+    options = ["--on-bad-row", "hold"]
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        run = replay_fleet(ctl, logs, out, scheduler=client, options=options, rows=True)
+        workers = len(client.scheduler_info()["workers"])
+    assert workers == 2
+    by_name = {f"vehicle={r.label['vehicle']}/date={r.label['date']}": r for r in run.results}
+    assert [r.ok for r in run.results] == [True, True, True, False]
+    for partition in discover(logs):
+        csv = root / f"{partition.vehicle}_{partition.date}.csv"
+        _csv(partition, csv)
+        proc, out_csv = _replay_csv(replay_binary, ctl, csv, options)
+        result = by_name[partition.name]
+        if not result.ok:
+            assert proc.returncode == 2
+            message = proc.stderr.strip().splitlines()[-1].removeprefix("error: ")
+            assert result.error == "ReplayError: " + message.replace(str(csv), partition.name)
+            continue
+        assert proc.returncode == 0, proc.stderr
+        header = out_csv.read_text().splitlines()[0].split(",")
+        expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
+        rows = pq.read_table(out / result.value["rows_file"])
+        assert rows.column_names == header
+        for j, name in enumerate(header):
+            got = rows.column(name).to_numpy().astype(np.float64)
+            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        alarms = pq.read_table(out / result.value["alarms_file"])
+        alarm_rows = np.flatnonzero(expected[:, -1] == 1.0)
+        assert np.array_equal(np.unique(alarms.column("sample").to_numpy()), alarm_rows)
+        assert result.value["text"] == proc.stderr.replace(str(csv), partition.name)
+        assert alarms.num_rows == result.value["alarms"] > 0
+    table = pq.read_table(out / "alarms.parquet")
+    assert table.num_rows == sum(r.value["alarms"] for r in run.results if r.ok)
+    assert set(table.column("vehicle").to_pylist()) == {"a1", "b2"}
+    summary = pq.read_table(out / "partitions.parquet").to_pylist()
+    assert [s["status"] for s in summary] == ["ok", "ok", "ok", "failed"]
+    assert "time does not increase" in summary[3]["error"]
+    report = (out / "report.md").read_text()
+    assert "## Failed partitions" in report and "vehicle=c3" not in report.split("## Find")[0][:0]
+    assert (out / "alarms_heatmap.png").stat().st_size > 0
+
+
+def test_a_run_resumes_from_its_manifest(fleet, tmp_path):
+    _root, ctl, logs = fleet
+    out = tmp_path / "out"
+    first = replay_fleet(ctl, logs, out, scheduler="serial", report=False)
+    assert not any(r.cached for r in first.results)
+    again = replay_fleet(ctl, logs, out, scheduler="serial", report=False)
+    assert all(r.cached for r in again.results)
+    assert [r.ok for r in again.results] == [r.ok for r in first.results]
+    assert [r.ok for r in first.results] == [True, False, True, False]  # nulls, time back
+    retried = replay_fleet(ctl, logs, out, scheduler="serial", retry_failed=True, report=False)
+    assert [r.cached for r in retried.results] == [True, False, True, False]
+    # A partition whose file changed replays again; the others stay.
+    path = next((logs / "vehicle=a1" / "date=2026-01-01").glob("*.parquet"))
+    pq.write_table(pa.table(_data(1200)), path)
+    changed = replay_fleet(ctl, logs, out, scheduler="serial", report=False)
+    assert [r.cached for r in changed.results] == [False, True, True, True]
+    assert changed.results[0].value["rows"] == 1200
+    pq.write_table(pa.table(_data(3000)), path)
+
+
+def test_schema_and_layout_errors_name_what_is_wrong(fleet, tmp_path):
+    _root, ctl, _ = fleet
+    logs = tmp_path / "logs"
+    _partition(logs, "x", "2026-02-01", [pa.table({"t": np.arange(5) * DT, "y1": np.ones(5)})])
+    t32 = pa.table(
+        {"t": pa.array(np.arange(5) * DT, pa.float32()), "y1": np.ones(5), "y2": 1.0 * np.ones(5)}
+    )
+    _partition(logs, "y", "2026-02-01", [t32])
+    gap = _data(300)
+    gap["t"][200:] += 0.5
+    _partition(logs, "z", "2026-02-01", [pa.table(gap)])
+    run = replay_fleet(ctl, logs, tmp_path / "out", scheduler="serial", report=False)
+    errors = [r.error for r in run.results]
+    assert "FleetLogError" in errors[0] and "no column `y2`" in errors[0]
+    assert "`t` is float" in errors[1] and "expected float64" in errors[1]
+    assert "irregular sampling" in errors[2] and "vehicle=z/date=2026-02-01 line 202" in errors[2]
+    (logs / "vehicle=bad id").mkdir()
+    with pytest.raises(FleetLogError, match="not one"):
+        discover(logs)
+    with pytest.raises(FleetLogError, match="not a folder"):
+        discover(tmp_path / "missing")
+
+
+def test_a_rate_that_does_not_match_the_controller_is_an_error(tmp_path):
+    from fdcontrol.runtime import DiscreteController
+
+    c = random_controller(5, (3, 1, 2, 1), a_scale=0.3, shift=1.0)
+    discrete = DiscreteController(**c.discretize(DT).matrices(), dt=DT)
+    ctl = save_controller(tmp_path / "d.json", discrete, cusum=[CusumSettings()])
+    slow = _data(100)
+    slow["t"] = slow["t"] * 2
+    _partition(tmp_path / "logs", "v", "2026-01-01", [pa.table(slow)])
+    run = replay_fleet(ctl, tmp_path / "logs", tmp_path / "out", scheduler="serial", report=False)
+    assert not run.results[0].ok
+    assert "ReplayError" in run.results[0].error and "0.02" in run.results[0].error
+
+
+def test_bursts_and_truth_matching():
+    t = np.array([1.0, 100.0, 200.0, 200.5, 201.0, 201.2, 203.0, 400.0])
+    assert burst_findings(t, t, min_alarms=4, gap=2.0) == [(2, 6)]
+    assert burst_findings(t, t, min_alarms=6, gap=2.0) == []
+    assert burst_findings(np.array([]), np.array([])) == []
+    found = [Finding("v1", "d", "f3", 199.0, 200.0, 203.0, 5), Finding("v2", "d", "f4", 5, 6, 9, 9)]
+    truth = [{"vehicle": "v1", "date": "d", "residual": "f3", "onset": 199.5, "max_delay": 1.0}]
+    result = compare_truth(found, truth)
+    assert result["faults"][0]["found"] and result["faults"][0]["delay"] == pytest.approx(0.5)
+    assert not result["exact"] and len(result["unexpected"]) == 1
+    late = [{**truth[0], "max_delay": 0.2}]
+    assert not compare_truth(found[:1], late)["faults"][0]["found"]
+    assert compare_truth(found[:1], truth)["exact"]
+
+
+def test_the_command_line_replays_and_reports(fleet, tmp_path):
+    from fdcontrol.cli import main
+
+    _root, ctl, logs = fleet
+    out = tmp_path / "cli"
+    code = main(
+        [
+            "fleet",
+            "replay",
+            "--controller",
+            str(ctl),
+            "--logs",
+            str(logs),
+            "--out",
+            str(out),
+            "--scheduler",
+            "serial",
+            "-q",
+            "--",
+            "--on-bad-row",
+            "skip",
+        ]
+    )
+    assert code == 1  # one partition failed
+    rows = pq.read_table(out / "partitions.parquet").to_pylist()
+    assert rows[1]["skipped"] > 0 and rows[1]["held"] == 0
+    findings = json.loads((out / "findings.json").read_text())
+    assert findings["false_alarms"]["count"] >= 0
