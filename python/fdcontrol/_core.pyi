@@ -9,6 +9,7 @@ classes below raise ``TypeError`` when given anything else. Time is in seconds; 
 object's state unchanged.
 """
 
+from collections.abc import Callable, Iterator
 from typing import Any, Literal, TypedDict, final
 
 import numpy as np
@@ -412,3 +413,26 @@ def replay_main(argv: list[str], closed: tuple[bool, bool, bool] = ...) -> int:
     input, 130/143 on SIGINT/SIGTERM). The GIL is released while it runs. ``closed`` says
     which standard streams were closed at start-up (``sys.__stdin__ is None``, ...).
     """
+
+def replay_columns(
+    controller: str,
+    name: str,
+    batches: Iterator[
+        tuple[
+            npt.NDArray[np.float64],
+            npt.NDArray[np.bool_] | None,
+            list[npt.NDArray[np.float64]],
+            list[npt.NDArray[np.bool_] | None],
+        ]
+    ],
+    emit: Callable[[str, dict[str, np.ndarray]], None],
+    options: list[str] = ...,
+    rows: bool = ...,
+) -> dict[str, Any]:
+    """Replay the batches ``(t, t_missing, [y...], [y_missing...])`` (the measurements in the
+    controller file's order; masks of missing values or ``None``) through the controller file
+    with ``fdcontrol-replay``'s row loop and row options (``--dt``, ``--method``,
+    ``--time-tolerance``, ``--irregular``, ``--on-bad-row``); ``emit("alarms", columns)`` as
+    alarms are raised, ``emit("rows", columns)`` with the replayed rows when ``rows``. Returns
+    the summary's numbers; raises ``fdcontrol.errors.ReplayError`` with the binary's message
+    and status. The GIL is released between batches."""
