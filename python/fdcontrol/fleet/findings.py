@@ -64,6 +64,7 @@ class FleetFindings:
     false_alarms: int
     exposure_hours: float
     per_vehicle: dict[str, tuple[int, float]]
+    per_channel: dict[str, tuple[int, float]]
 
     @property
     def false_alarm_rate(self) -> float:
@@ -103,6 +104,7 @@ def find(out: Path, partitions: list[dict], *, min_alarms: int = MIN_ALARMS, gap
 
     findings, false_alarms, exposure = [], 0, 0.0
     per_vehicle: dict[str, tuple[int, float]] = {}
+    per_channel: dict[str, tuple[int, float]] = {}
     for p in partitions:
         if p["status"] != "ok":
             continue
@@ -135,13 +137,15 @@ def find(out: Path, partitions: list[dict], *, min_alarms: int = MIN_ALARMS, gap
                 )
             if bursts:
                 lost = p["t_last"] - float(ct[bursts[0][0]])
-            fa += int((~in_burst).sum())
-            exp += max(hours - lost / 3600.0, 0.0)
+            here = (int((~in_burst).sum()), max(hours - lost / 3600.0, 0.0))
+            fa, exp = fa + here[0], exp + here[1]
+            count, h = per_channel.get(channel, (0, 0.0))
+            per_channel[channel] = (count + here[0], h + here[1])
         false_alarms += fa
         exposure += exp
         count, h = per_vehicle.get(p["vehicle"], (0, 0.0))
         per_vehicle[p["vehicle"]] = (count + fa, h + exp)
-    return FleetFindings(findings, false_alarms, exposure, per_vehicle)
+    return FleetFindings(findings, false_alarms, exposure, per_vehicle, per_channel)
 
 
 def compare_truth(findings: list[Finding], truth: list[dict]) -> dict:

@@ -11,6 +11,7 @@ partition interrupted half-way leaves no output that looks finished.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -58,16 +59,40 @@ def _column(array) -> tuple[np.ndarray, np.ndarray | None]:
     return values, array.is_null().to_numpy(zero_copy_only=False)
 
 
-def _batches(partition: Partition, y_names, u_names, batch_rows: int):
-    """``(t, t_missing, [y], [y_missing])`` of every record batch of the partition's files."""
+class _Load:
+    """Running count, sum, minimum and maximum of the ``load`` column, where a file has one."""
+
+    def __init__(self):
+        self.count, self.total, self.low, self.high = 0, 0.0, math.inf, -math.inf
+
+    def add(self, values: np.ndarray) -> None:
+        values = values[np.isfinite(values)]
+        if values.size:
+            self.count += values.size
+            self.total += float(values.sum())
+            self.low, self.high = min(self.low, values.min()), max(self.high, values.max())
+
+    def summary(self) -> dict | None:
+        if not self.count:
+            return None
+        return {"mean": self.total / self.count, "min": float(self.low), "max": float(self.high)}
+
+
+def _batches(partition: Partition, y_names, u_names, batch_rows: int, load: _Load):
+    """``(t, t_missing, [y], [y_missing])`` of every record batch of the partition's files
+    (noting the ``load`` column in ``load`` when a file has it)."""
     import pyarrow.parquet as pq
 
     for path in partition.files:
         with pq.ParquetFile(path, buffer_size=READ_BUFFER, pre_buffer=False) as f:
             columns = check_schema(path, f.schema_arrow, y_names, u_names)
-            for batch in f.iter_batches(batch_size=batch_rows, columns=columns, use_threads=False):
+            has_load = "load" in f.schema_arrow.names
+            read = [*columns, "load"] if has_load else columns
+            for batch in f.iter_batches(batch_size=batch_rows, columns=read, use_threads=False):
                 t, t_missing = _column(batch.column(0))
                 ys = [_column(batch.column(1 + j)) for j in range(len(y_names))]
+                if has_load:
+                    load.add(_column(batch.column(len(columns)))[0])
                 yield t, t_missing, [y for y, _ in ys], [m for _, m in ys]
 
 
@@ -206,12 +231,12 @@ def replay_partition(
     dest = partition_dir(out, partition)
     dest.mkdir(parents=True, exist_ok=True)
     writers = _Writers(dest, partition, r_names)
-    report = None
+    load, report = _Load(), None
     try:
         report = _core.replay_columns(
             controller,
             partition.name,
-            _batches(partition, y_names, u_names, batch_rows),
+            _batches(partition, y_names, u_names, batch_rows, load),
             writers.emit,
             list(options),
             rows,
@@ -233,6 +258,7 @@ def replay_partition(
         "monitored": report["monitored"],
         "channels": report["channels"],
         "alarms": writers.alarm_count,
+        "load": load.summary(),
         "warnings": report["warnings"],
         "text": report["text"],
         "seconds": seconds,

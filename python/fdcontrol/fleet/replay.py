@@ -160,6 +160,7 @@ def _row(partition: Partition, result: TaskResult) -> dict:
         "held": v.get("held"),
         "irregular": v.get("irregular"),
         "alarms": v.get("alarms"),
+        "load": (v.get("load") or {}).get("mean"),
         "alarms_by_channel": json.dumps({c["name"]: c["up"] + c["down"] for c in channels}),
         "warnings": json.dumps(v.get("warnings") or []),
         "seconds": result.seconds,

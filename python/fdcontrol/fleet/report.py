@@ -114,20 +114,26 @@ def _run_lines(rows: list[dict]) -> list[str]:
 
 def _partition_table(rows: list[dict]) -> list[str]:
     lines = [
-        "| vehicle | date | rows | hours | alarms | per hour | skipped | held | irregular "
-        "| status |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| vehicle | date | load | rows | hours | alarms | per hour | skipped | held "
+        "| irregular | status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         per_hour = r["alarms"] / r["hours"] if r["status"] == "ok" and r["hours"] else None
         lines.append(
-            f"| {r['vehicle']} | {r['date']} | {r['rows'] or '—'} | {_g(r['hours'], 3)} | "
+            f"| {r['vehicle']} | {r['date']} | {_g(r.get('load'), 3)} | {r['rows'] or '—'} | "
+            f"{_g(r['hours'], 3)} | "
             f"{r['alarms'] if r['alarms'] is not None else '—'} | {_g(per_hour, 3)} | "
             f"{r['skipped'] if r['skipped'] is not None else '—'} | "
             f"{r['held'] if r['held'] is not None else '—'} | "
             f"{r['irregular'] if r['irregular'] is not None else '—'} | {r['status']} |"
         )
     return lines
+
+
+def _mean_load(rows: list[dict], vehicle: str) -> float | None:
+    loads = [r["load"] for r in rows if r["vehicle"] == vehicle and r.get("load") is not None]
+    return sum(loads) / len(loads) if loads else None
 
 
 def _calibration_of(controller: str | None) -> dict | None:
@@ -172,6 +178,9 @@ def write_report(
             "low": estimate.low,
             "high": estimate.high,
         },
+        "false_alarms_per_channel": {
+            c: {"count": n, "channel_hours": h} for c, (n, h) in found.per_channel.items()
+        },
         "calibration": calibration,
         "truth": truth,
     }
@@ -214,6 +223,20 @@ def write_report(
         f"{found.false_alarms} alarms in {found.exposure_hours:.3g} channel-hours: "
         f"{_g(estimate.rate)} per hour per channel, 95 % interval [{_g(estimate.low)}, "
         f"{_g(estimate.high)}] (t interval over the vehicles).",
+        "",
+        "| residual | false alarms | channel-hours | per hour |",
+        "|---|---|---|---|",
+        *(
+            f"| {c} | {n} | {h:.3g} | {_g(n / h if h else None)} |"
+            for c, (n, h) in sorted(found.per_channel.items())
+        ),
+        "",
+        "| vehicle | mean load | false alarms | channel-hours | per hour per channel |",
+        "|---|---|---|---|---|",
+        *(
+            f"| {v} | {_g(_mean_load(rows, v), 3)} | {n} | {h:.3g} | {_g(n / h if h else None)} |"
+            for v, (n, h) in sorted(found.per_vehicle.items())
+        ),
     ]
     if calibration is not None:
         v = calibration.get("validated") or []
