@@ -7,7 +7,8 @@
 //!
 //! One job per module (all private, their public items listed below): `discretize` (ZOH or
 //! one RK4 step of a held-input ODE), `rk4` (the stage-by-stage integrator), `controller`
-//! (eq. (4), continuous and sampled), `scheduled` (the sampled controller interpolated in a
+//! (eq. (4), continuous and sampled), `open_loop` (the sampled controller's observer driven
+//! by a given control, the recorded one), `scheduled` (the sampled controller interpolated in a
 //! measured parameter), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
 //! the algebraic loop solved), `sensor_faults` (what faulty sensors report in
 //! the loop), `cusum` (residual evaluation), `error` (the error type),
@@ -25,6 +26,7 @@ mod discretize;
 mod error;
 mod linalg;
 mod matvec;
+mod open_loop;
 mod plant;
 mod rk4;
 mod scheduled;
@@ -39,6 +41,7 @@ pub use discretize::{
 };
 pub use error::{Compact, CoreError, Result};
 pub use linalg::{MAX_EXPM_ORDER, MAX_WORK_ENTRIES, norm1};
+pub use open_loop::OpenLoopController;
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::Rk4;
 pub use scheduled::{Clamp, ClampCounts, ScheduledController};

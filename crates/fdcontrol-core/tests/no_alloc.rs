@@ -13,8 +13,8 @@ use std::cell::Cell;
 use common::Rng;
 use fdcontrol_core::{
     AfterAlarm, ClosedLoop, Controller, ControllerMatrices, Cusum, CusumChannel,
-    DiscreteController, Discretization, Plant, PlantMatrices, PlantSeries, PlantSimulator, Rk4,
-    ScheduledController,
+    DiscreteController, Discretization, OpenLoopController, Plant, PlantMatrices, PlantSeries,
+    PlantSimulator, Rk4, ScheduledController,
 };
 use nalgebra::DMatrix;
 
@@ -69,6 +69,7 @@ fn step_loops_allocate_nothing() {
     let mut disc = cont.discretize(0.01, Discretization::Zoh).unwrap();
     let u = controller_and_cusum_allocate_nothing(&mut rng, &mut disc);
     scheduled_steps_allocate_nothing(&mut rng, &disc);
+    open_loop_steps_allocate_nothing(&mut rng, &disc);
     loops_and_simulators_allocate_nothing(&mut rng, cont, disc, &u);
 }
 
@@ -101,6 +102,30 @@ fn scheduled_steps_allocate_nothing(rng: &mut Rng, disc: &DiscreteController) {
                 .unwrap();
         }
         k.run(&theta, &y, &mut u, &mut r).unwrap();
+    });
+    assert_eq!(count, 0);
+}
+
+/// Steps and runs `disc` open loop on random measurements and controls.
+fn open_loop_steps_allocate_nothing(rng: &mut Rng, disc: &DiscreteController) {
+    let (_, nu, ny, nr) = DIMS;
+    let samples = SAMPLES;
+    let mut k = OpenLoopController::new(disc).unwrap();
+    let y: Vec<f64> = (0..samples * ny).map(|_| rng.gaussian()).collect();
+    let u_in: Vec<f64> = (0..samples * nu).map(|_| rng.gaussian()).collect();
+    let (mut u, mut r) = (vec![0.0; samples * nu], vec![0.0; samples * nr]);
+    let (mut uk, mut rk) = (vec![0.0; nu], vec![0.0; nr]);
+    let count = allocations(|| {
+        for j in 0..samples {
+            k.step(
+                &y[j * ny..(j + 1) * ny],
+                &u_in[j * nu..(j + 1) * nu],
+                &mut uk,
+                &mut rk,
+            )
+            .unwrap();
+        }
+        k.run(&y, &u_in, &mut u, &mut r).unwrap();
     });
     assert_eq!(count, 0);
 }
