@@ -222,6 +222,10 @@ class DiscreteController:
         """``y`` ``(ny,)`` in, ``(u, r)`` of shapes ``(nu,)``, ``(nr,)`` out."""
     def run(self, y: _Array) -> tuple[_Array, _Array]:
         """``y`` ``(N, ny)`` in, ``(u, r)`` of shapes ``(N, nu)``, ``(N, nr)`` out."""
+    def run_open_loop(self, y: _Array, u_in: _Array) -> tuple[_Array, _Array]:
+        """``y`` ``(N, ny)`` and the applied controls ``u_in`` ``(N, nu)`` drive the observer;
+        the controller's own ``u`` ``(N, nu)`` and ``r`` ``(N, nr)`` out; the state carries
+        over."""
     @property
     def state(self) -> _Array: ...
     def set_state(self, x0: _Array) -> None: ...

@@ -56,8 +56,9 @@ pub(crate) struct Args {
         long = "map",
         value_name = "Y=COLUMN",
         value_parser = parse_map,
-        help = "Read measurement Y (or a schedule's parameter, by its signal name)\n\
-                from column COLUMN (repeatable, once per Y)"
+        help = "Read measurement Y (or a schedule's parameter, by its signal name, or\n\
+                under --open-loop a control u, by its name) from column COLUMN\n\
+                (repeatable, once per Y)"
     )]
     pub(crate) map: Vec<(String, String)>,
 
@@ -139,6 +140,13 @@ pub(crate) struct Args {
 
     #[arg(
         long,
+        help = "Open loop: the recorded controls (a column per u) drive the observer\n\
+                and the residuals; the controller's own u is still written"
+    )]
+    pub(crate) open_loop: bool,
+
+    #[arg(
+        long,
         help = "Benchmark aid: parse and format only (measurements copied, alarm 0)"
     )]
     pub(crate) passthrough: bool,
@@ -174,6 +182,9 @@ when its dt matches (relative {DT_MATCH_RTOL:e}); else the continuous form is
 discretised (--method). A scheduled controller (version 2) runs at its own dt,
 its parameter read per row from the column the file names (a bad cell there is
 a bad row), clamped to its breakpoints and counted in the summary.
+Open loop (--open-loop): the recorded controls drive the observer (a bad cell
+there is a bad row); the u columns written are the controller's own; the
+stability warning is about the observer's state matrix alone.
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r>
 and gneg_<r> (the CUSUM statistics after that row) and alarm (1 when one
@@ -211,6 +222,7 @@ impl From<Args> for Settings {
             on_bad_row: a.on_bad_row,
             strict_eof: a.strict_eof,
             quiet: a.quiet,
+            open_loop: a.open_loop,
             passthrough: a.passthrough,
             parse_only: a.parse_only,
             dump_controller: a.dump_controller,

@@ -108,7 +108,12 @@ fn discrete_fastest_mode(d: &DiscreteController) -> Result<(f64, &'static str), 
 /// Spectral radius of the running controller, `max |z|` of `Ad + Bud c`; above
 /// [`MAX_POLE_ORDER`] its norm bound when that is below 1 (stable), else `Err`.
 pub(crate) fn spectral_radius(runtime: &DiscreteController) -> Result<f64, Unchecked> {
-    let m = runtime.a() + runtime.b_u() * runtime.c();
+    radius(runtime.a() + runtime.b_u() * runtime.c())
+}
+
+/// `max |z|` of the eigenvalues of `m`; above [`MAX_POLE_ORDER`] its norm bound when that
+/// is below 1, else `Err`.
+fn radius(m: DMatrix<f64>) -> Result<f64, Unchecked> {
     if m.nrows() > MAX_POLE_ORDER {
         let bound = norm_bound(&m);
         return if bound < 1.0 {
@@ -159,11 +164,13 @@ fn designed_in_discrete_time(file: &ControllerFile) -> bool {
 }
 
 /// The warnings (one line each, without the `warning: ` prefix) for replaying `file` with
-/// `runtime` at `dt` seconds.
+/// `runtime` at `dt` seconds; `open_loop`: the stability checked is that of the observer
+/// `Ad` alone (the recorded controls drive it), not of the compensator `Ad + Bud c`.
 pub(crate) fn warnings(
     file: &ControllerFile,
     runtime: &DiscreteController,
     dt: f64,
+    open_loop: bool,
 ) -> Vec<String> {
     let mut out = Vec::new();
     let rule = if designed_in_discrete_time(file) {
@@ -192,6 +199,19 @@ pub(crate) fn warnings(
         )),
         Some(Ok(_)) => {}
         Some(Err(why)) => out.push(not_checked("the sample time", why)),
+    }
+    if open_loop {
+        match radius(runtime.a().clone()) {
+            Ok(rho) if rho > 1.0 => out.push(format!(
+                "the observer is unstable (spectral radius of Ad {} > 1 at dt = {} s): an \
+                 open-loop replay through it diverges",
+                approx(rho, 6),
+                num(dt)
+            )),
+            Ok(_) => {}
+            Err(why) => out.push(not_checked("the stability of the observer", why)),
+        }
+        return out;
     }
     match spectral_radius(runtime) {
         Ok(rho) if rho > 1.0 => out.push(format!(

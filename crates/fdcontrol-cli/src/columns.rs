@@ -196,6 +196,7 @@ fn settings(controller: &str, name: &str, options: &[OsString]) -> Result<Settin
         ("--time-column", settings.time_column.is_some()),
         ("--output", settings.output != "-"),
         ("--strict-eof", settings.strict_eof),
+        ("--open-loop", settings.open_loop),
         ("--passthrough", settings.passthrough),
         ("--parse-only", settings.parse_only),
         ("--dump-controller", settings.dump_controller.is_some()),
@@ -224,6 +225,15 @@ fn run(
     let interrupt = Interrupt::default();
     let controller_name = crate::files::name_of(&settings.controller);
     let file = load_controller(&settings.controller, &interrupt.watch())?;
+    if let Some(schedule) = file.schedule() {
+        return Err(Failure::arguments(format!(
+            "{controller_name}: a scheduled controller (on {}) is not run by the column \
+             replay yet (it reads the time and the measurements only, not the parameter's \
+             column {}); replay it with fdcontrol-replay",
+            crate::text::name(schedule.parameter()),
+            crate::text::name(schedule.signal())
+        )));
+    }
     let y_names: Vec<String> = file.signals().y.iter().map(|s| s.name.clone()).collect();
     let mut source = ColumnSource::new(name, &y_names, input);
     let monitored = file.cusum().is_some() && file.nr() > 0;

@@ -6,7 +6,7 @@
 //! row among them is the error; under skip and hold at most [`PRIMING_MAX`] rows are read
 //! and held in memory.
 
-use fdcontrol_core::{Cusum, DiscreteController, ScheduledController};
+use fdcontrol_core::{Cusum, DiscreteController, OpenLoopController, ScheduledController};
 use fdcontrol_file::{ControllerFile, RuntimeSource, Schedule};
 
 use crate::checks;
@@ -25,6 +25,9 @@ pub(crate) enum Runtime {
     Plain(DiscreteController),
     /// A controller scheduled on a measured parameter.
     Scheduled(ScheduledController),
+    /// An unscheduled controller run open loop: the recorded controls, the row's extra
+    /// columns, drive its observer.
+    OpenLoop(OpenLoopController),
 }
 
 /// What is known before the output is opened: the rows read so far, in order, and (when
@@ -107,13 +110,36 @@ pub(crate) fn prime<S: Source>(
             num(dt)
         ),
     };
-    for w in checks::warnings(file, &runtime, dt) {
+    for w in checks::warnings(file, &runtime, dt, settings.open_loop) {
         warn(w);
     }
+    let runtime = if settings.open_loop {
+        summary.controller.push_str(&format!(
+            ", open loop (the observer driven by the recorded {})",
+            controls(file)
+        ));
+        Runtime::OpenLoop(
+            OpenLoopController::new(&runtime)
+                .map_err(|e| Failure::numeric(format!("{controller_name}: {e}")))?,
+        )
+    } else {
+        Runtime::Plain(runtime)
+    };
     Ok(Start {
         pending,
-        run: Some((dt, Some(Runtime::Plain(runtime)), cusums)),
+        run: Some((dt, Some(runtime), cusums)),
     })
+}
+
+/// The file's controls as the summary names them: `u1, u2`.
+fn controls(file: &ControllerFile) -> String {
+    let names: Vec<String> = file
+        .signals()
+        .u
+        .iter()
+        .map(|s| text::name(&s.name))
+        .collect();
+    names.join(", ")
 }
 
 /// The summary's name of a scheduled runtime: `the file's schedule on load (column

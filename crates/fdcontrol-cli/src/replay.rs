@@ -52,17 +52,14 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
     refuse_overwrite(settings, metadata.as_ref())?;
     let size = metadata.as_ref().filter(|m| m.is_file()).map(Metadata::len);
     let y_names: Vec<&str> = file.signals().y.iter().map(|s| s.name.as_str()).collect();
-    let what = file
-        .schedule()
-        .map(|s| format!("the scheduling parameter {}", s.parameter()));
-    let extra: Vec<Extra<'_>> = file
-        .schedule()
-        .zip(what.as_deref())
-        .map(|(s, what)| Extra {
-            name: s.signal(),
-            what,
+    let (names, what) = extra_columns(settings, &file).map_err(|f| early(f, interrupt))?;
+    let extra: Vec<Extra<'_>> = names
+        .iter()
+        .zip(&what)
+        .map(|(name, what)| Extra {
+            name: name.as_str(),
+            what: what.as_str(),
         })
-        .into_iter()
         .collect();
     let mut sensors = SensorReader::new(
         reader,
@@ -125,6 +122,41 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
         (_, result) => result,
     };
     conclude(settings, names, monitored, result, flushed)
+}
+
+/// The columns read besides the time and the measurements, and what each is for: a
+/// scheduled controller's parameter, or under `--open-loop` the recorded controls (in the
+/// order of the file's `u`). An open-loop replay of a scheduled controller is refused.
+fn extra_columns(
+    settings: &Settings,
+    file: &ControllerFile,
+) -> Result<(Vec<String>, Vec<String>), Failure> {
+    match (file.schedule(), settings.open_loop) {
+        (Some(_), true) => Err(Failure::arguments(
+            "--open-loop runs an unscheduled controller; this controller file holds a \
+             schedule",
+        )),
+        (Some(s), false) => Ok((
+            vec![s.signal().to_owned()],
+            vec![format!("the scheduling parameter {}", s.parameter())],
+        )),
+        (None, true) if file.nu() == 0 => Err(Failure::arguments(
+            "--open-loop: the controller has no controls (nu = 0), so there is no recorded u \
+             to read",
+        )),
+        (None, true) => Ok(file
+            .signals()
+            .u
+            .iter()
+            .map(|s| {
+                (
+                    s.name.clone(),
+                    format!("the recorded control {} (--open-loop)", s.name),
+                )
+            })
+            .unzip()),
+        (None, false) => Ok((Vec::new(), Vec::new())),
+    }
 }
 
 /// The failure to report for `failure`, met before the output was created: the

@@ -314,7 +314,8 @@ fn cusum_failure(
 }
 
 /// Steps `runtime` with the row's measurements into `u` and `r` (a schedule at the row's
-/// parameter, its one extra column, the clamp noted in `summary`). A non-finite output (the
+/// parameter, its one extra column, the clamp noted in `summary`; open loop with the
+/// recorded controls, its extra columns). A non-finite output (the
 /// controller diverged) is an error naming the row.
 fn runtime_step<S: Source>(
     runtime: &mut Runtime,
@@ -330,6 +331,7 @@ fn runtime_step<S: Source>(
             k.step(theta, &row.y, u, r)
                 .map(|clamp| summary.parameter(theta, clamp))
         }
+        Runtime::OpenLoop(k) => k.step(&row.y, &row.extra, u, r),
     };
     stepped.map_err(|e| Failure::numeric(format!("{} line {}: {e}", sensors.name(), row.line)))?;
     if u.iter().chain(r.iter()).any(|v| !v.is_finite()) {

@@ -76,6 +76,8 @@ pub(crate) struct Settings {
     pub(crate) strict_eof: bool,
     /// No progress bar and no summary.
     pub(crate) quiet: bool,
+    /// The recorded controls (one column per `u`) drive the observer, not its own `u`.
+    pub(crate) open_loop: bool,
     /// Parse and format only: no controller, no CUSUM.
     pub(crate) passthrough: bool,
     /// Read and parse every row, replay none (a benchmark of reading alone).

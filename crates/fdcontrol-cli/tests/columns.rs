@@ -235,6 +235,7 @@ fn options_that_concern_no_row_are_refused() {
         &["--map", "y1=a"][..],
         &["--strict-eof"],
         &["--output", "x.csv"],
+        &["--open-loop"],
     ] {
         let mut cut = Cut {
             rows: rows(10),
@@ -268,6 +269,48 @@ fn options_that_concern_no_row_are_refused() {
     )
     .unwrap_err();
     assert!(err.message.contains("sometimes"), "{}", err.message);
+}
+
+#[test]
+fn a_scheduled_controller_is_refused_naming_its_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = small_controller(true);
+    let signals = &plain[plain.find("\"signals\"").unwrap()..];
+    let m =
+        |r: usize, c: usize, data: &str| format!(r#"{{"shape": [{r}, {c}], "data": [{data}]}}"#);
+    let form = format!(
+        r#"{{"a": {}, "b_u": {}, "b_y": {}, "c": {}, "d": {}, "c_r": {}, "d_ru": {}, "d_ry": {}}}"#,
+        m(1, 1, "0.9"),
+        m(1, 1, "0.0"),
+        m(1, 2, "0.01, 0.0"),
+        m(1, 1, "-0.5"),
+        m(1, 2, "0.1, 0.0"),
+        m(1, 1, "1.0"),
+        m(1, 1, "0.0"),
+        m(1, 2, "0.25, -1.0")
+    );
+    let text = format!(
+        r#"{{"format": "fdcontrol-controller", "version": 2,
+  "schedule": {{"parameter": "load", "signal": "load_m", "unit": "1", "breakpoints": [0.0, 1.0],
+    "dt": 0.01, "method": "zoh", "discrete": [{form}, {form}]}},
+  {signals}"#
+    );
+    let controller = write(dir.path(), "sched.json", &text);
+    let mut cut = Cut {
+        rows: rows(10),
+        sizes: vec![10],
+        at: 0,
+        i: 0,
+    };
+    let err =
+        replay_columns(&controller, "p", &[], &mut cut, &mut Collected::default()).unwrap_err();
+    assert_eq!(err.status, 2);
+    assert!(
+        err.message.contains("scheduled controller (on load)")
+            && err.message.contains("column load_m"),
+        "{}",
+        err.message
+    );
 }
 
 /// Batches whose columns disagree in length.

@@ -1,7 +1,7 @@
 //! The observer-controller of eq. (4): `ObserverController` (continuous time) and
 //! `DiscreteController` (the sampled runtime, stepped per sample or run over a batch).
 
-use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController};
+use fdcontrol_core::{Controller, ControllerMatrices, DiscreteController, OpenLoopController};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 
@@ -233,6 +233,45 @@ impl PyDiscreteController {
                 k.set_state(&before)?;
                 return Err(err.into());
             }
+            Ok(())
+        })
+        .map_err(|e| e.into_pyerr(py))?;
+        drop((u_rw, r_rw));
+        Ok((u, r))
+    }
+
+    /// `N` samples open loop: `y` of shape `(N, ny)` and the applied controls `u_in` of
+    /// shape `(N, nu)` in (they drive the observer and the residuals), the controller's own
+    /// `u` and `r` of shapes `(N, nu)`, `(N, nr)` out (`fdcontrol_core::OpenLoopController`);
+    /// the GIL is released while it runs. It starts from the current state and leaves the
+    /// state where the run ends; on error (a non-finite sample) the state is unchanged.
+    fn run_open_loop<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        u_in: &Bound<'py, PyAny>,
+    ) -> PyResult<SeriesPair<'py>> {
+        let (ny, nu, nr) = self.with(py, |k| (k.ny(), k.nu(), k.nr()));
+        let y = series_arg("y", y, None, Some((ny, "ny")))?;
+        let (y_view, rows) = (y.as_array(), y.as_array().nrows());
+        let u_in = series_arg(
+            "u_in",
+            u_in,
+            Some((rows, "N, the rows of y")),
+            Some((nu, "nu")),
+        )?;
+        let u_view = u_in.as_array();
+        let (u, r) = (new_series(py, rows, nu)?, new_series(py, rows, nr)?);
+        let (mut u_rw, mut r_rw) = (writable("u", &u)?, writable("r", &r)?);
+        let (u_out, r_out) = (slice_mut("u", &mut u_rw)?, slice_mut("r", &mut r_rw)?);
+        py.detach(|| -> Result<_, Failure> {
+            let y = contiguous("y", &y_view)?;
+            let u_in = contiguous("u_in", &u_view)?;
+            let mut k = self.inner.lock();
+            let mut open = OpenLoopController::new(&k)?;
+            open.set_state(k.state())?;
+            open.run(&y, &u_in, u_out, r_out)?;
+            k.set_state(open.state())?;
             Ok(())
         })
         .map_err(|e| e.into_pyerr(py))?;

@@ -188,6 +188,36 @@ class DiscreteController(Controller, domain="discrete"):
             check_rows("y", y.shape[0], {"u": self.nu, "r": self.nr})
         return self._core.run(y)
 
+    def run_open_loop(self, y: npt.ArrayLike, u: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``N`` samples open loop: the applied controls ``u`` drive the observer.
+
+        ``x̂[k+1] = Ad x̂[k] + Byd y[k] + Bud u[k]`` and ``r[k] = c_r x̂[k] + d_ry y[k] +
+        d_ru u[k]`` with the given ``u`` (the recorded actuator command), while the
+        controller's own ``c x̂[k] + d y[k]`` is returned beside ``r`` for comparison (eq. (4)
+        with the loop opened; ``fdcontrol-replay --open-loop``). Starts from the current
+        state and leaves it where the run ends.
+
+        Parameters
+        ----------
+        y : (N, ny) array_like
+            Measurements, one sample per row.
+        u : (N, nu) array_like
+            Applied controls, one sample per row.
+
+        Returns
+        -------
+        u_own : (N, nu) ndarray
+            The controller's own controls.
+        r : (N, nr) ndarray
+            Residuals.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, InputError
+            As for :meth:`run` (``u`` named ``u_in``); the state is then unchanged.
+        """
+        return self._core.run_open_loop(as_float_array("y", y), as_float_array("u", u))
+
     def step(self, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Advance one sample: ``y[k]`` of shape ``(ny,)`` in, ``(u[k], r[k])`` out.
 
