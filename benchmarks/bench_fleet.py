@@ -1,0 +1,212 @@
+"""Fleet replay throughput and memory (docs/fleet.md): the same partitions replayed in this
+process, on a LocalCluster of 1 worker and of 2 workers, and by fdcontrol-replay on one
+partition as CSV; then the peak resident size of a worker on a small and on a big partition.
+
+Wall times on a shared machine say little; every table also gives CPU time: rows per
+CPU-second of the partition tasks (the per-worker throughput), with the in-process replay of
+the same partitions in the same run as the baseline and the ratios printed. Nothing is
+asserted.
+
+    python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json \\
+        [--big-gb 4] [--binary target/release/fdcontrol-replay]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from fdcontrol.fleet.replay import replay_fleet
+from fdcontrol.fleet.schema import discover
+
+
+def _load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def _run(controller, logs, scheduler, workers=None) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="bench_fleet_"))
+    try:
+        if scheduler == "local":
+            from distributed import Client, LocalCluster
+
+            with (
+                LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+                ) as cluster,
+                Client(cluster) as client,
+            ):
+                t0 = time.perf_counter()
+                run = replay_fleet(controller, logs, out, scheduler=client, report=False)
+                wall = time.perf_counter() - t0
+        else:
+            t0 = time.perf_counter()
+            run = replay_fleet(controller, logs, out, scheduler="serial", report=False)
+            wall = time.perf_counter() - t0
+        values = [r.value for r in run.results if r.ok]
+        rows = sum(v["rows"] for v in values)
+        cpu = sum(v["cpu_seconds"] for v in values)
+        return {
+            "rows": rows,
+            "wall": wall,
+            "cpu": cpu,
+            "peak": max(v["peak_rss_bytes"] or 0 for v in values),
+            "failed": len(run.failed),
+        }
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def _binary(binary, controller, partition) -> dict:
+    """fdcontrol-replay on the partition written as CSV (the time and measurements)."""
+    from fdcontrol.controller_file import load_controller
+
+    names = ["t", *(s.name for s in load_controller(controller).signals.y)]
+    folder = Path(tempfile.mkdtemp(prefix="bench_fleet_csv_"))
+    try:
+        table = pa.concat_tables(pq.read_table(f, columns=names) for f in partition.files)
+        csv = folder / "in.csv"
+        pacsv.write_csv(table, csv)
+        t0, c0 = time.perf_counter(), os.times()
+        subprocess.run(
+            [binary, "-c", controller, "-i", str(csv), "-o", str(folder / "out.csv"), "-q"],
+            check=True,
+        )
+        c1 = os.times()
+        return {
+            "rows": table.num_rows,
+            "wall": time.perf_counter() - t0,
+            "cpu": (c1.children_user - c0.children_user)
+            + (c1.children_system - c0.children_system),
+        }
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _big_partition(source, root: Path, gigabytes: float) -> Path:
+    """A partition of about ``gigabytes`` GB: ``source``'s first file repeated, its time
+    shifted so that the copies follow one another."""
+    base = pq.read_table(source.files[0])
+    n = base.num_rows
+    t = base.column("t")
+    span = float(t[n - 1].as_py() - t[0].as_py()) * n / (n - 1)
+    folder = root / f"vehicle={source.vehicle}big" / f"date={source.date}"
+    folder.mkdir(parents=True)
+    t0 = base.column("t").to_numpy()
+    written, i = 0, 0
+    while written < gigabytes * 1e9:
+        shifted = base.set_column(0, "t", pa.array(t0 + i * span))
+        path = folder / f"part-{i:04d}.parquet"
+        pq.write_table(shifted, path, row_group_size=250_000, compression="none")
+        written += path.stat().st_size
+        i += 1
+    return folder
+
+
+def _stable_like(controller: str, folder: Path) -> str:
+    """A stable controller with ``controller``'s signals, discrete form and CUSUM: the rows of
+    the big partition (copies of one file, with jumps where they join) would make an unstable
+    compensator diverge, and the memory of a replay does not depend on the controller."""
+    import numpy as np
+
+    from fdcontrol.controller_file import load_controller, save_controller
+    from fdcontrol.runtime import ObserverController
+
+    f = load_controller(controller)
+    ny, nu, nr, n = len(f.signals.y), len(f.signals.u), len(f.signals.r), 6
+    rng = np.random.default_rng(0)
+    c = ObserverController(
+        a=-2.0 * np.eye(n),
+        b_u=np.zeros((n, nu)),
+        b_y=rng.standard_normal((n, ny)),
+        c=rng.standard_normal((nu, n)),
+        d=np.zeros((nu, ny)),
+        c_r=rng.standard_normal((nr, n)),
+        d_ru=np.zeros((nr, nu)),
+        d_ry=np.zeros((nr, ny)),
+    )
+    return str(
+        save_controller(
+            folder / "stable.json",
+            c,
+            discrete_dt=f.discrete.dt,
+            signals={k: [(s.name, s.unit) for s in getattr(f.signals, k)] for k in "yur"},
+            cusum=f.cusum,
+        )
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", required=True)
+    ap.add_argument("--controller", required=True)
+    ap.add_argument("--binary", default="target/release/fdcontrol-replay")
+    ap.add_argument("--big-gb", type=float, default=0.0)
+    args = ap.parse_args()
+    controller = str(Path(args.controller).resolve())
+    partitions = discover(args.logs)
+    print(f"{len(partitions)} partitions, {os.cpu_count()} cores, load average {_load()}")
+    runs = {
+        "in process (baseline)": _run(controller, args.logs, "serial"),
+        "LocalCluster, 1 worker": _run(controller, args.logs, "local", 1),
+        "LocalCluster, 2 workers": _run(controller, args.logs, "local", 2),
+    }
+    base = runs["in process (baseline)"]
+    per_cpu0 = base["rows"] / base["cpu"]
+    print(
+        "\n| run | rows | wall (s) | rows/s (wall) | task CPU (s) | rows per CPU-s | vs baseline |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name, r in runs.items():
+        per_cpu = r["rows"] / r["cpu"]
+        print(
+            f"| {name} | {r['rows']:,} | {r['wall']:.1f} | {r['rows'] / r['wall']:,.0f} | "
+            f"{r['cpu']:.1f} | {per_cpu:,.0f} | {per_cpu / per_cpu0:.2f} |"
+        )
+    two, one = runs["LocalCluster, 2 workers"], runs["LocalCluster, 1 worker"]
+    print(f"\n2 workers vs 1: wall speed-up {one['wall'] / two['wall']:.2f} (load {_load()})")
+    if Path(args.binary).exists():
+        b = _binary(args.binary, controller, partitions[0])
+        print(
+            f"fdcontrol-replay on {partitions[0].name} as CSV: {b['rows']:,} rows, "
+            f"{b['rows'] / b['wall']:,.0f} rows/s wall, {b['rows'] / b['cpu']:,.0f} rows per "
+            f"CPU-s ({b['rows'] / b['cpu'] / per_cpu0:.2f} of the Parquet baseline's)"
+        )
+    if args.big_gb > 0:
+        root = Path(tempfile.mkdtemp(prefix="bench_fleet_big_"))
+        try:
+            small = root / "small"
+            folder = partitions[0].files[0]
+            (small / f"vehicle={partitions[0].vehicle}" / f"date={partitions[0].date}").mkdir(
+                parents=True
+            )
+            shutil.copy(
+                folder, small / f"vehicle={partitions[0].vehicle}" / f"date={partitions[0].date}"
+            )
+            big = root / "big"
+            _big_partition(partitions[0], big, args.big_gb)
+            controller = _stable_like(controller, root)
+            print("\n| partition | bytes | rows | peak RSS of the worker (MiB) | rows per CPU-s |")
+            print("|---|---|---|---|---|")
+            for name, logs in (("one file", small), (f"{args.big_gb:g} GB", big)):
+                size = sum(p.bytes for p in discover(logs))
+                r = _run(controller, logs, "local", 1)
+                print(
+                    f"| {name} | {size / 1e9:.2f} GB | {r['rows']:,} | {r['peak'] / 2**20:.0f} | "
+                    f"{r['rows'] / r['cpu']:,.0f} |"
+                )
+        finally:
+            shutil.rmtree(root, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
