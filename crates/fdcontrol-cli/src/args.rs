@@ -56,9 +56,7 @@ pub(crate) struct Args {
         long = "map",
         value_name = "Y=COLUMN",
         value_parser = parse_map,
-        help = "Read measurement Y (or a schedule's parameter, by its signal name, or\n\
-                under --open-loop a control u, by its name) from column COLUMN\n\
-                (repeatable, once per Y)"
+        help = "Read Y (a measurement, schedule signal or u) from COLUMN (repeatable)"
     )]
     pub(crate) map: Vec<(String, String)>,
 
@@ -140,8 +138,7 @@ pub(crate) struct Args {
 
     #[arg(
         long,
-        help = "Open loop: the recorded controls (a column per u) drive the observer\n\
-                and the residuals; the controller's own u is still written"
+        help = "The recorded u columns drive the observer (docs/replay.md)"
     )]
     pub(crate) open_loop: bool,
 
@@ -179,12 +176,8 @@ Sample time: the step between the first two rows (or --dt); under --on-bad-row
 skip or hold, between the first two readable times (within the first {PRIMING_MAX} rows).
 Every later step is within --time-tolerance of it. The file's discrete form runs
 when its dt matches (relative {DT_MATCH_RTOL:e}); else the continuous form is
-discretised (--method). A scheduled controller (version 2) runs at its own dt,
-its parameter read per row from the column the file names (a bad cell there is
-a bad row), clamped to its breakpoints and counted in the summary.
-Open loop (--open-loop): the recorded controls drive the observer (a bad cell
-there is a bad row); the u columns written are the controller's own; the
-stability warning is about the observer's state matrix alone.
+discretised (--method). A schedule (version 2) runs at its own dt, its parameter
+read from its column per row, clamped to its breakpoints (counted in summary).
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r>
 and gneg_<r> (the CUSUM statistics after that row) and alarm (1 when one
