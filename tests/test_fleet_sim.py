@@ -66,3 +66,17 @@ def test_chunks_continue_the_faults_of_one_run(model):
             frozen = y[onset - 1 - at].copy()
         parts.append(y)
     np.testing.assert_allclose(np.vstack(parts), whole, rtol=1e-12, atol=1e-15)
+
+
+def test_a_controller_file_without_a_discrete_form_is_refused_by_name(tmp_path):
+    """A continuous-only controller file cannot drive the sampled fleet: a ParameterError
+    naming the file, before any vehicle is simulated."""
+    from fdcontrol.controller_file import save_controller
+    from fdcontrol.errors import ParameterError
+
+    path = save_controller(tmp_path / "continuous.json", random_controller(0, (3, 2, 4, 2)))
+    with pytest.raises(ParameterError, match=r"continuous\.json.*no discrete form"):
+        fs.simulate_fleet(
+            fs.FleetSpec(vehicles=1, faulty=0), tmp_path / "out", controller_file=path
+        )
+    assert not list((tmp_path / "out").glob("vehicle=*"))

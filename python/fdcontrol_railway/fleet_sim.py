@@ -256,7 +256,9 @@ def simulate_vehicle(spec: FleetSpec, controller, vehicle: int, fault, folder: P
         m = min(chunk, n - at)
         d = disturbance(speed[at : at + m], dt, rng)
         faults = (
-            [] if fault is None or onset >= at + m else _continued(fault, onset, at, frozen, dt)
+            []
+            if fault is None or onset is None or onset >= at + m
+            else _continued(fault, onset, at, frozen, dt)
         )
         specs = [sf.runtime_spec(f, i, OUTPUT_NAMES, m, dt) for i, f in enumerate(faults)]
         _x, _xh, _z, y, u, _r, _reading = _core.run_with_sensor_faults(
@@ -296,6 +298,12 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
         controller = design_for_rate(paper_plant(), spec.dt).controller
     else:
         form = load_controller(controller_file).discrete
+        if form is None:
+            raise ParameterError(
+                f"`controller_file` = {str(controller_file)!r} holds no discrete form (a "
+                "continuous-only or scheduled controller); the fleet is simulated with a "
+                "discrete controller"
+            )
         controller = DiscreteController(**form.matrices(), dt=form.dt)
     progress("calibrating the CUSUM on the fleet's operating distribution")
     cal = calibrate(spec, controller)
@@ -322,11 +330,14 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
     rng = np.random.default_rng([spec.seed, 4])
     faulty = sorted(rng.choice(spec.vehicles, size=spec.faulty, replace=False).tolist())
     models, sensors = list(FAULTS), list(FAULTY_SENSORS)
-    faults, vehicles, truth = {}, [], []
+    # Vehicle -> (fault model, index of the faulty output, onset in seconds of its log).
+    faults: dict[int, tuple[str, int, float]] = {}
+    vehicles: list[dict] = []
+    truth: list[dict] = []
     for i, v in enumerate(faulty):
-        model, sensor = models[i % len(models)], sensors[i % len(sensors)]
+        model, sensor_name = models[i % len(models)], sensors[i % len(sensors)]
         onset = float(rng.uniform(0.3, 0.7) * spec.hours * HOUR)
-        faults[v] = (model, OUTPUT_NAMES.index(sensor), onset)
+        faults[v] = (model, OUTPUT_NAMES.index(sensor_name), onset)
     logs = out
 
     def one(v: int) -> dict:

@@ -15,10 +15,14 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fdcontrol.fleet.schema import Partition, check_schema
+
+if TYPE_CHECKING:
+    from pyarrow.parquet import ParquetWriter
 
 __all__ = ["BATCH_ROWS", "alarm_schema", "partition_dir", "replay_partition"]
 
@@ -102,8 +106,8 @@ class _Writers:
     def __init__(self, dest: Path, partition: Partition, r_names: list[str]):
         self.dest, self.r_names = dest, r_names
         self.origin = np.datetime64(partition.date, "us")
-        self.alarms = None
-        self.rows = None
+        self.alarms: ParquetWriter | None = None
+        self.rows: ParquetWriter | None = None
         self.alarm_count = 0
 
     def _times(self, seconds: np.ndarray):

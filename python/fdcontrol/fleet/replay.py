@@ -86,9 +86,9 @@ def replay_partition_keyed(
 
 
 def replay_fleet(
-    controller: str | os.PathLike,
-    logs: str | os.PathLike,
-    out: str | os.PathLike,
+    controller: str | os.PathLike[str],
+    logs: str | os.PathLike[str],
+    out: str | os.PathLike[str],
     *,
     scheduler: object = "local",
     n_workers: int | None = None,
@@ -142,7 +142,8 @@ def replay_fleet(
 
 def _row(partition: Partition, result: TaskResult) -> dict:
     """One row of ``partitions.parquet``."""
-    v = result.value or {}
+    # A finished partition's summary is a dict (replay_partition's); a failed one's is None.
+    v = result.value if isinstance(result.value, dict) else {}
     channels = v.get("channels") or []
     return {
         "vehicle": partition.vehicle,

@@ -168,30 +168,35 @@ def write_report(
         else None
     )
     calibration = _calibration_of(controller)
+    false_alarms: dict[str, float | list[bool] | bool] = {
+        "count": found.false_alarms,
+        "exposure_channel_hours": found.exposure_hours,
+        "rate": estimate.rate,
+        "low": estimate.low,
+        "high": estimate.high,
+    }
+    # Per channel: the fleet's rate inside the channel's validated interval; and the
+    # calibration's target inside the fleet's interval (only with a calibration).
+    within_calibration: list[bool] = []
+    calibration_within_fleet = False
+    if calibration is not None:
+        validated = calibration.get("validated") or []
+        within_calibration = [bool(v["low"] <= estimate.rate <= v["high"]) for v in validated]
+        calibration_within_fleet = bool(
+            estimate.low <= calibration["false_alarm_rate"] <= estimate.high
+        )
+        false_alarms["within_calibration"] = within_calibration
+        false_alarms["calibration_within_fleet"] = calibration_within_fleet
     result = {
         "findings": [asdict(f) for f in found.findings],
         "rule": {"min_alarms": min_alarms, "gap": gap},
-        "false_alarms": {
-            "count": found.false_alarms,
-            "exposure_channel_hours": found.exposure_hours,
-            "rate": estimate.rate,
-            "low": estimate.low,
-            "high": estimate.high,
-        },
+        "false_alarms": false_alarms,
         "false_alarms_per_channel": {
             c: {"count": n, "channel_hours": h} for c, (n, h) in found.per_channel.items()
         },
         "calibration": calibration,
         "truth": truth,
     }
-    if calibration is not None:
-        validated = calibration.get("validated") or []
-        result["false_alarms"]["within_calibration"] = [
-            bool(v["low"] <= estimate.rate <= v["high"]) for v in validated
-        ]
-        result["false_alarms"]["calibration_within_fleet"] = bool(
-            estimate.low <= calibration["false_alarm_rate"] <= estimate.high
-        )
     files = {"findings": out / "findings.json"}
     files["findings"].write_text(json.dumps(result, indent=2, allow_nan=True))
     if figures:
@@ -245,9 +250,9 @@ def write_report(
             "",
             f"Calibration (the controller file's): target {_g(calibration['false_alarm_rate'])} "
             f"per hour per channel, validated {intervals}. The fleet's rate is within the "
-            f"validated interval of {sum(result['false_alarms']['within_calibration'])} of "
+            f"validated interval of {sum(within_calibration)} of "
             f"{len(v)} channels; the target is "
-            f"{'inside' if result['false_alarms']['calibration_within_fleet'] else 'outside'} "
+            f"{'inside' if calibration_within_fleet else 'outside'} "
             "the fleet's interval.",
         ]
     if truth is not None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,7 +76,7 @@ def _value(part: str, key: str, path: Path) -> str:
     return part[len(prefix) :]
 
 
-def discover(logs: str | Path) -> list[Partition]:
+def discover(logs: str | os.PathLike[str]) -> list[Partition]:
     """Every partition under ``logs``, sorted by vehicle then date.
 
     Raises
