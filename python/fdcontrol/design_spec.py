@@ -34,6 +34,7 @@ import numpy as np
 
 from fdcontrol.controller_file import save_controller
 from fdcontrol.errors import ParameterError
+from fdcontrol.synthesis.delivery import signals
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.systems.plant import Plant
 from fdcontrol.tuning import ControllerPoles, Gain, Poles, Variance
@@ -324,14 +325,9 @@ def run_spec(path: str | Path, out: str | Path) -> SpecResult:
     certificates = [certify_point(spec, controller, t, c) for t, c in check_points(spec)]
     seconds = time.perf_counter() - start
     plant = build_plant(spec, check_points(spec)[0][0])
-    signals = {
-        "y": list(zip(plant.output_names, plant.output_units, strict=True)),
-        "u": list(zip(plant.input_names, plant.input_units, strict=True)),
-        "r": [(f"r_{n}", u) for n, u in zip(plant.fault_names, plant.fault_units, strict=True)],
-    }
     files = {"controller": out / "controller.json"}
     save_controller(
-        files["controller"], controller, signals=signals, provenance={"spec": str(path)}
+        files["controller"], controller, signals=signals(plant), provenance={"spec": str(path)}
     )
     result = SpecResult(controller, certificates, seconds, files)
     files["design"] = out / "design.json"

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fdcontrol.controller_file import save_controller
+from fdcontrol.synthesis.delivery import signals
 from fdcontrol_railway import deployable, ecu_check
 from fdcontrol_railway.ecu import ecu_plant
 from fdcontrol_railway.report import INTERNAL, Section
@@ -150,16 +151,6 @@ def _certificates(controller) -> tuple[int, int, list[str]]:
     return len(rows), sum(r.holds for r in rows), failing
 
 
-def controller_signals() -> dict[str, list[tuple[str, str]]]:
-    """Names and units of ``y``, ``u`` and ``r`` of the ECU plant for the controller file."""
-    plant = ecu_plant()
-    return {
-        "y": list(zip(plant.output_names, plant.output_units, strict=True)),
-        "u": list(zip(plant.input_names, plant.input_units, strict=True)),
-        "r": [(f"r_{n}", u) for n, u in zip(plant.fault_names, plant.fault_units, strict=True)],
-    }
-
-
 def deployable_step(out: Path, paper_controller) -> DeployableSection:
     """Design, certify and check the deployable controller; write it to ``controller.json``.
     The scheduled controller ships when its worst residual error over the check is no worse
@@ -189,7 +180,7 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
     save_controller(
         controller_file,
         shipped,
-        signals=controller_signals(),
+        signals=signals(ecu_plant()),
         provenance={"design": "fdcontrol_railway.deployable"},
     )
     return DeployableSection(
