@@ -1,4 +1,5 @@
-"""The railway application's ``fdcontrol`` subcommands: ``reproduce``, ``evaluate``, ``study``.
+"""The railway application's ``fdcontrol`` subcommands: ``reproduce``, ``evaluate``, ``study``,
+``fleet simulate``.
 
 Registered through the ``fdcontrol.commands`` entry point (:func:`register`); the heavy
 modules are imported when a command runs, so ``fdcontrol --help`` works without the
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 import fdcontrol
 
@@ -128,6 +130,59 @@ RAILWAY_PLANT = (
 )
 
 
+def _cmd_study_isolation(args: argparse.Namespace) -> int:
+    """The isolation study (see :mod:`fdcontrol_railway.studies.isolation`,
+    ``docs/isolation.md``)."""
+    from fdcontrol_railway.studies import isolation, isolation_report
+
+    controller = _study_controller(args.controller, args.dt)
+    runs = isolation.Runs(
+        runs_per_fault=args.runs,
+        validation_runs=args.validation_runs,
+        seed=args.seed,
+        workers=args.workers or isolation.workers_default(),
+    )
+    loads, speeds = (
+        ((isolation.NOMINAL[0],), (isolation.NOMINAL[1],))
+        if args.nominal_only
+        else (isolation.LOADS, isolation.SPEEDS)
+    )
+    result = isolation_report.run(
+        controller,
+        args.out,
+        runs,
+        loads=loads,
+        speeds=speeds,
+        progress=lambda line: print(line, file=sys.stderr),
+    )
+    print(f"fdcontrol {fdcontrol.__version__}: isolation study in {result['seconds']:.0f} s")
+    for line in isolation_report.markdown(result):
+        print(line)
+    return 0
+
+
+def _study_controller(path, dt: float):
+    """The sampled controller of a controller file, or the design ``fdcontrol reproduce``
+    ships (``design_for_rate`` at ``dt``) when no file is given."""
+    from fdcontrol.controller_file import load_controller
+    from fdcontrol.errors import ParameterError
+    from fdcontrol.runtime import DiscreteController
+
+    if path is None:
+        from fdcontrol_railway.rate_design import design_for_rate
+        from fdcontrol_railway.vehicle import paper_plant
+
+        print(f"synthesising the runtime design for dt = {dt:g} s", file=sys.stderr)
+        return design_for_rate(paper_plant(), dt).controller
+    file = load_controller(path)
+    if file.discrete is not None and abs(file.discrete.dt - dt) <= 1e-9 * dt:
+        return DiscreteController(**file.discrete.matrices(), dt=file.discrete.dt)
+    if file.continuous is None:
+        runs_at = None if file.discrete is None else file.discrete.dt
+        raise ParameterError(f"`--dt` = {dt!r}: {path} runs at dt = {runs_at!r} s only")
+    return file.continuous.discretize(dt)
+
+
 def _add_study(sub) -> None:
     study = sub.add_parser(
         "study",
@@ -181,11 +236,26 @@ def _add_study(sub) -> None:
         help="run again the designs that failed in an earlier run",
     )
     sens.set_defaults(func=_cmd_study_sensors)
+    iso = kinds.add_parser("isolation", help="isolation of single sensor and actuator faults")
+    iso.add_argument("--controller", help="controller file (default: synthesise the design)")
+    iso.add_argument("--dt", type=float, default=1e-3, help="sample time in s (default 1e-3)")
+    iso.add_argument("--out", default="isolation", help="output folder (default: isolation/)")
+    iso.add_argument("--runs", type=int, default=100, help="runs per fault and point (100)")
+    iso.add_argument(
+        "--validation-runs", type=int, default=200, help="fault-free held-out runs per point"
+    )
+    iso.add_argument("--nominal-only", action="store_true", help="the nominal point only")
+    iso.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    iso.add_argument("--workers", type=int, default=None, help="threads (default: CPU count)")
+    iso.set_defaults(func=_cmd_study_isolation)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     """Detection performance on sensor faults (see :mod:`fdcontrol_railway.studies.evaluation`)."""
     from fdcontrol_railway.studies import evaluation
+
+    if args.range:
+        return _evaluate_range(args)
 
     if args.controller is not None:
         setup = evaluation.setup_from_file(args.controller, dt=args.dt)
@@ -211,6 +281,53 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"fdcontrol {fdcontrol.__version__}: evaluation in {result['seconds']:.1f} s; wrote")
     for name, path in result["files"].items():
         print(f"    {name:<20} {path}")
+    return 0
+
+
+def _evaluate_range(args: argparse.Namespace) -> int:
+    """``fdcontrol evaluate --range``: :func:`fdcontrol_railway.detection_range.study` and the
+    detection controller file."""
+    import time
+    from pathlib import Path
+
+    from fdcontrol.tuning.schedule import ScheduledController
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.ecu import ecu_plant
+
+    started = time.perf_counter()
+    if args.controller is not None:
+        controller = dr.as_controller(args.controller)
+    else:
+        from fdcontrol_railway.deployable import scheduled_controller
+
+        print("designing the deployable controller (specs/railway.toml)", file=sys.stderr)
+        controller = scheduled_controller()
+    # a schedule on the load is the deployable controller's: the ECU plant (actuators, noise)
+    scheduled = isinstance(controller, ScheduledController)
+    plant_at = ecu_plant if scheduled else dr.operating_plant
+    sizes: dict[str, Any] = (
+        {"calibration_runs": 60, "validation_runs": 40, "fault_runs": 20} if args.short else {}
+    )
+    result = dr.study(
+        controller,
+        plant_at=plant_at,
+        false_alarm_rate=args.false_alarm_rate,
+        seed=args.seed,
+        progress=lambda line: print(line, file=sys.stderr),
+        **sizes,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = "\n".join(dr.tables(result)) + "\n"
+    (out / "detection_range.md").write_text(text)
+    path = dr.save_detection_controller(
+        out / "controller_detection.json", result, plant_at(0.0, 55.0)
+    )
+    print(text)
+    print(
+        f"fdcontrol {fdcontrol.__version__}: range evaluation in "
+        f"{time.perf_counter() - started:.1f} s; wrote {out / 'detection_range.md'}, {path}"
+    )
     return 0
 
 
@@ -253,6 +370,14 @@ def _add_evaluate(sub) -> None:
         action="store_true",
         help="bias faults of 1, 3, 10 mm on the deflection sensors Zl, Zr only",
     )
+    ev.add_argument(
+        "--range",
+        action="store_true",
+        help="detection over loads 0-40 %% and speeds 30-70 m/s: raw CUSUM, whitened CUSUM "
+        "and GLR, one threshold set; writes controller_detection.json (--short: small runs). "
+        "Default controller: the deployable one (results/controller.json's design, on the "
+        "plant with actuators); a file without a schedule runs on the paper's vehicle",
+    )
     ev.add_argument("--seed", type=int, default=0, help="first seed of the runs (default 0)")
     ev.set_defaults(func=_cmd_evaluate)
 
@@ -271,3 +396,58 @@ def register(sub) -> None:
     rep.set_defaults(func=_cmd_reproduce)
     _add_study(sub)
     _add_evaluate(sub)
+    _add_fleet_simulate(sub)
+
+
+def _cmd_fleet_simulate(args: argparse.Namespace) -> int:
+    """``fdcontrol fleet simulate`` (see :mod:`fdcontrol_railway.fleet_sim`)."""
+    from fdcontrol_railway.fleet_sim import FleetSpec, simulate_fleet
+
+    spec = FleetSpec(
+        vehicles=args.vehicles,
+        hours=args.hours,
+        faulty=args.faulty,
+        seed=args.seed,
+        date=args.date,
+        false_alarm_rate=args.false_alarm_rate,
+    )
+    paths = simulate_fleet(
+        spec,
+        args.out,
+        controller_file=args.controller,
+        progress=lambda m: print(m, file=sys.stderr),
+    )
+    print(
+        f"fdcontrol {fdcontrol.__version__}: fleet of {spec.vehicles} vehicles x "
+        f"{spec.hours:g} h ({spec.faulty} with a fault); wrote"
+    )
+    for name, path in paths.items():
+        print(f"    {name:<12} {path}")
+    return 0
+
+
+def _add_fleet_simulate(sub) -> None:
+    from fdcontrol.fleet.cli import fleet_subcommands
+
+    p = fleet_subcommands(sub).add_parser(
+        "simulate",
+        help="synthetic railway fleet logs (Parquet), their controller file and truth table",
+    )
+    p.add_argument("--vehicles", type=int, default=8, help="vehicles (default 8)")
+    p.add_argument("--hours", type=float, default=1.0, help="hours per vehicle (default 1)")
+    p.add_argument(
+        "--faulty", type=int, default=2, help="vehicles with an injected fault (default 2)"
+    )
+    p.add_argument("--out", required=True, help="folder of the logs, controller.json, truth.json")
+    p.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")
+    p.add_argument("--date", default="2026-01-05", help="the logs' date (default 2026-01-05)")
+    p.add_argument(
+        "--false-alarm-rate",
+        type=float,
+        default=10.0,
+        help="CUSUM calibration target, alarms/h/channel (default 10)",
+    )
+    p.add_argument(
+        "--controller", help="controller file to run (discrete form; default: design it)"
+    )
+    p.set_defaults(func=_cmd_fleet_simulate)

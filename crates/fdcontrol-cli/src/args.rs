@@ -27,7 +27,9 @@ pub(crate) struct Args {
         long,
         short,
         value_name = "FILE|-",
-        help = "Controller file (JSON, docs/controller-format.md); `-` reads stdin"
+        help = "Controller file (JSON, version 1, or 2 for one scheduled on a measured\n\
+                parameter read from its CSV column; docs/controller-format.md);\n\
+                `-` reads stdin"
     )]
     pub(crate) controller: String,
 
@@ -54,7 +56,7 @@ pub(crate) struct Args {
         long = "map",
         value_name = "Y=COLUMN",
         value_parser = parse_map,
-        help = "Read measurement Y from column COLUMN (repeatable, once per Y)"
+        help = "Read Y (a measurement, schedule signal or u) from COLUMN (repeatable)"
     )]
     pub(crate) map: Vec<(String, String)>,
 
@@ -136,6 +138,12 @@ pub(crate) struct Args {
 
     #[arg(
         long,
+        help = "The recorded u columns drive the observer (docs/replay.md)"
+    )]
+    pub(crate) open_loop: bool,
+
+    #[arg(
+        long,
         help = "Benchmark aid: parse and format only (measurements copied, alarm 0)"
     )]
     pub(crate) passthrough: bool,
@@ -168,7 +176,8 @@ Sample time: the step between the first two rows (or --dt); under --on-bad-row
 skip or hold, between the first two readable times (within the first {PRIMING_MAX} rows).
 Every later step is within --time-tolerance of it. The file's discrete form runs
 when its dt matches (relative {DT_MATCH_RTOL:e}); else the continuous form is
-discretised (--method).
+discretised (--method). A schedule (version 2) runs at its own dt, its parameter
+read from its column per row, clamped to its breakpoints (counted in summary).
 
 Output columns: t, the controls u, the residuals r, then per residual gpos_<r>
 and gneg_<r> (the CUSUM statistics after that row) and alarm (1 when one
@@ -206,6 +215,7 @@ impl From<Args> for Settings {
             on_bad_row: a.on_bad_row,
             strict_eof: a.strict_eof,
             quiet: a.quiet,
+            open_loop: a.open_loop,
             passthrough: a.passthrough,
             parse_only: a.parse_only,
             dump_controller: a.dump_controller,

@@ -6,17 +6,29 @@
 //! row among them is the error; under skip and hold at most [`PRIMING_MAX`] rows are read
 //! and held in memory.
 
-use std::io::Read;
-
-use fdcontrol_core::{Cusum, DiscreteController};
-use fdcontrol_file::{ControllerFile, RuntimeSource};
+use fdcontrol_core::{Cusum, DiscreteController, OpenLoopController, ScheduledController};
+use fdcontrol_file::{ControllerFile, RuntimeSource, Schedule};
 
 use crate::checks;
 use crate::error::Failure;
-use crate::input::{Row, SensorReader};
+use crate::input::Row;
 use crate::settings::{BadRow, PRIMING_MAX, Settings};
-use crate::summary::Summary;
-use crate::text::{num, to_stderr};
+use crate::source::Source;
+use crate::summary::{ParameterLog, Summary};
+use crate::text::{self, num};
+
+/// The controller a replay steps: the file's discrete runtime, or its schedule (stepped at
+/// the parameter read from the row's one extra column).
+#[derive(Debug)]
+pub(crate) enum Runtime {
+    /// An unscheduled controller.
+    Plain(DiscreteController),
+    /// A controller scheduled on a measured parameter.
+    Scheduled(ScheduledController),
+    /// An unscheduled controller run open loop: the recorded controls, the row's extra
+    /// columns, drive its observer.
+    OpenLoop(OpenLoopController),
+}
 
 /// What is known before the output is opened: the rows read so far, in order, and (when
 /// there is a data row) the sample time and the runtime.
@@ -24,17 +36,18 @@ pub(crate) struct Start {
     /// Rows read, not yet replayed.
     pub(crate) pending: Vec<Row>,
     /// Sample time, runtime and CUSUMs; `None` when the input has no data rows.
-    pub(crate) run: Option<(f64, Option<DiscreteController>, Vec<Cusum>)>,
+    pub(crate) run: Option<(f64, Option<Runtime>, Vec<Cusum>)>,
 }
 
 /// Reads the rows that give the sample time (one row with `--dt`), then builds the runtime
-/// at that sample time and prints its warnings.
-pub(crate) fn prime<R: Read>(
+/// at that sample time and gives its warnings to `warn`.
+pub(crate) fn prime<S: Source>(
     settings: &Settings,
     file: &ControllerFile,
     controller_name: &str,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     summary: &mut Summary,
+    warn: &mut dyn FnMut(String),
 ) -> Result<Start, Failure> {
     let mut pending = Vec::new();
     let dt = match settings.dt {
@@ -59,6 +72,29 @@ pub(crate) fn prime<R: Read>(
             run: Some((dt, None, Vec::new())),
         });
     }
+    let cusums = file
+        .cusums()
+        .map_err(|e| Failure::controller(controller_name, e))?;
+    if let Some(schedule) = file.schedule() {
+        let runtime = schedule
+            .runtime(dt)
+            .map_err(|e| Failure::controller(controller_name, e))?;
+        summary.controller = describe_schedule(schedule);
+        let b = runtime.breakpoints();
+        summary.parameter = Some(ParameterLog::new(
+            &text::name(schedule.parameter()),
+            &text::name(schedule.unit()),
+            &text::name(schedule.signal()),
+            (b[0], b[b.len() - 1]),
+        ));
+        for w in checks::schedule_warnings(schedule) {
+            warn(w);
+        }
+        return Ok(Start {
+            pending,
+            run: Some((dt, Some(Runtime::Scheduled(runtime)), cusums)),
+        });
+    }
     let (runtime, source) = file
         .runtime(dt, settings.method.into())
         .map_err(|e| Failure::controller(controller_name, e))?;
@@ -74,16 +110,63 @@ pub(crate) fn prime<R: Read>(
             num(dt)
         ),
     };
-    for w in checks::warnings(file, &runtime, dt) {
-        to_stderr(&format!("warning: {w}\n"));
+    for w in checks::warnings(file, &runtime, dt, settings.open_loop) {
+        warn(w);
     }
-    let cusums = file
-        .cusums()
-        .map_err(|e| Failure::controller(controller_name, e))?;
+    let runtime = if settings.open_loop {
+        summary.controller.push_str(&format!(
+            ", open loop (the observer driven by the recorded {})",
+            controls(file)
+        ));
+        Runtime::OpenLoop(
+            OpenLoopController::new(&runtime)
+                .map_err(|e| Failure::numeric(format!("{controller_name}: {e}")))?,
+        )
+    } else {
+        Runtime::Plain(runtime)
+    };
     Ok(Start {
         pending,
         run: Some((dt, Some(runtime), cusums)),
     })
+}
+
+/// The file's controls as the summary names them: `u1, u2`.
+fn controls(file: &ControllerFile) -> String {
+    let names: Vec<String> = file
+        .signals()
+        .u
+        .iter()
+        .map(|s| text::name(&s.name))
+        .collect();
+    names.join(", ")
+}
+
+/// The summary's name of a scheduled runtime: `the file's schedule on load (column
+/// load_measured, 3 breakpoints 0 .. 0.4, discrete-design, dt = 0.001 s)`.
+fn describe_schedule(schedule: &Schedule) -> String {
+    let b = schedule.controller().breakpoints();
+    let unit = match schedule.unit() {
+        "" => String::new(),
+        unit => format!(" {unit}"),
+    };
+    let range = match b {
+        [only] => format!("1 breakpoint {}{unit}", num(*only)),
+        [first, .., last] => format!(
+            "{} breakpoints {} .. {}{unit}",
+            b.len(),
+            num(*first),
+            num(*last)
+        ),
+        [] => "no breakpoints".to_owned(),
+    };
+    format!(
+        "the file's schedule on {} (column {}, {range}, {}, dt = {} s)",
+        text::name(schedule.parameter()),
+        text::name(schedule.signal()),
+        schedule.method().name(),
+        num(schedule.dt())
+    )
 }
 
 /// The sample time from the file: the step between the first two rows whose times are
@@ -93,9 +176,9 @@ pub(crate) fn prime<R: Read>(
 ///
 /// Under `--on-bad-row error`, a bad row among them is the error. Under skip and hold, at
 /// most [`PRIMING_MAX`] rows are read.
-fn sample_time<R: Read>(
+fn sample_time<S: Source>(
     policy: BadRow,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     pending: &mut Vec<Row>,
 ) -> Result<Option<f64>, Failure> {
     let name = sensors.name().to_owned();
@@ -107,9 +190,9 @@ fn sample_time<R: Read>(
 }
 
 /// Reads rows into `pending` until two have readable times; returns their indices there.
-fn read_two_times<R: Read>(
+fn read_two_times<S: Source>(
     policy: BadRow,
-    sensors: &mut SensorReader<R>,
+    sensors: &mut S,
     pending: &mut Vec<Row>,
 ) -> Result<Vec<usize>, Failure> {
     let mut readable: Vec<usize> = Vec::with_capacity(2);

@@ -5,41 +5,14 @@ use std::collections::HashSet;
 
 use fdcontrol_core::{
     AfterAlarm, Controller, ControllerMatrices, CoreError, Cusum, CusumChannel, DiscreteController,
-    Discretization, METHODS,
+    Discretization,
 };
 use serde_json::{Map, Value};
 
-use crate::{DT_MATCH_RTOL, FileError};
-
-/// A named signal with its unit (SI, spelled as in the plant model, e.g. `"m/s^2"`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Signal {
-    /// Name, unique across `y`, `u` and `r` of one file.
-    pub name: String,
-    /// Unit; may be empty (unspecified).
-    pub unit: String,
-}
-
-impl Signal {
-    /// Signal `name` in `unit`.
-    pub fn new(name: impl Into<String>, unit: impl Into<String>) -> Self {
-        Signal {
-            name: name.into(),
-            unit: unit.into(),
-        }
-    }
-}
-
-/// Names and units of the measurements `y` (ny), controls `u` (nu) and residuals `r` (nr).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Signals {
-    /// Measurements, in the order of the columns of `b_y`.
-    pub y: Vec<Signal>,
-    /// Controls, in the order of the rows of `c`.
-    pub u: Vec<Signal>,
-    /// Residuals, in the order of the rows of `c_r`.
-    pub r: Vec<Signal>,
-}
+use crate::origin::{DISCRETE_DESIGN, DiscreteOrigin};
+use crate::schedule::Schedule;
+use crate::signals::{Signals, signal_name_problem};
+use crate::{DT_MATCH_RTOL, FileError, SCHEDULE_VERSION, VERSION};
 
 /// CUSUM settings of one residual channel (see [`fdcontrol_core::Cusum`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,39 +50,6 @@ impl CusumSettings {
         } else {
             AfterAlarm::Continue
         }
-    }
-}
-
-/// The `discrete.method` of a controller designed in discrete time (not discretised).
-pub const DISCRETE_DESIGN: &str = "discrete-design";
-
-/// How a file's discrete form was obtained (its `discrete.method`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DiscreteOrigin {
-    /// Discretised from the continuous form by this method (`"zoh"`, `"rk4"`).
-    Discretized(Discretization),
-    /// Designed in discrete time ([`DISCRETE_DESIGN`]): there is no continuous form.
-    DiscreteDesign,
-}
-
-impl DiscreteOrigin {
-    /// The names a file may give, in the order `"zoh"`, `"rk4"`, [`DISCRETE_DESIGN`].
-    pub const NAMES: [&'static str; 3] = [METHODS[0], METHODS[1], DISCRETE_DESIGN];
-
-    /// The name written in the file.
-    pub fn name(self) -> &'static str {
-        match self {
-            DiscreteOrigin::Discretized(m) => m.name(),
-            DiscreteOrigin::DiscreteDesign => DISCRETE_DESIGN,
-        }
-    }
-
-    /// The origin named `name` (one of [`DiscreteOrigin::NAMES`]), `None` for any other.
-    pub fn from_name(name: &str) -> Option<Self> {
-        if name == DISCRETE_DESIGN {
-            return Some(DiscreteOrigin::DiscreteDesign);
-        }
-        Discretization::from_name(name).map(DiscreteOrigin::Discretized)
     }
 }
 
@@ -198,11 +138,12 @@ fn check_provenance(provenance: &Provenance) -> Result<(), FileError> {
     Ok(())
 }
 
-/// A validated controller file (format version 1).
+/// A validated controller file (format version 1, or 2 with a [`Schedule`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerFile {
     continuous: Option<Controller>,
     discrete: Option<DiscreteForm>,
+    schedule: Option<Schedule>,
     signals: Signals,
     cusum: Option<Vec<CusumSettings>>,
     provenance: Provenance,
@@ -226,7 +167,8 @@ impl ControllerFile {
             (None, None) => {
                 return Err(FileError::invalid(
                     ".",
-                    "the file has neither a `continuous` nor a `discrete` form",
+                    "the file has neither a `continuous` nor a `discrete` form (nor a \
+                     `schedule`)",
                 ));
             }
             (Some(c), None) => (c.n(), c.nu(), c.ny(), c.nr()),
@@ -255,18 +197,53 @@ impl ControllerFile {
                 cd
             }
         };
-        check_signals(&signals, dims)?;
-        if let Some(settings) = &cusum {
-            check_cusum(settings, dims.3)?;
-        }
-        check_provenance(&provenance)?;
+        check_parts(&signals, cusum.as_deref(), &provenance, dims)?;
         Ok(ControllerFile {
             continuous,
             discrete,
+            schedule: None,
             signals,
             cusum,
             provenance,
         })
+    }
+
+    /// A file of a scheduled controller (format version 2): the `schedule` is its only form;
+    /// the signals, CUSUM settings and provenance are checked as by [`ControllerFile::new`],
+    /// and the schedule's signal must not be a control's or a residual's name.
+    pub fn scheduled(
+        schedule: Schedule,
+        signals: Signals,
+        cusum: Option<Vec<CusumSettings>>,
+        provenance: Provenance,
+    ) -> Result<Self, FileError> {
+        let k = schedule.controller();
+        let dims = (k.n(), k.nu(), k.ny(), k.nr());
+        check_parts(&signals, cusum.as_deref(), &provenance, dims)?;
+        schedule.check_signal(&signals)?;
+        Ok(ControllerFile {
+            continuous: None,
+            discrete: None,
+            schedule: Some(schedule),
+            signals,
+            cusum,
+            provenance,
+        })
+    }
+
+    /// The schedule, if the file holds a scheduled controller (it then has no other form).
+    pub fn schedule(&self) -> Option<&Schedule> {
+        self.schedule.as_ref()
+    }
+
+    /// The format version of the file: the lowest that holds it, [`VERSION`] (1), or
+    /// [`SCHEDULE_VERSION`] (2) with a schedule.
+    pub fn version(&self) -> u64 {
+        if self.schedule.is_some() {
+            SCHEDULE_VERSION
+        } else {
+            VERSION
+        }
     }
 
     /// The continuous form, if the file has one.
@@ -295,10 +272,14 @@ impl ControllerFile {
     }
 
     fn dims(&self) -> Dims {
-        match (&self.continuous, &self.discrete) {
-            (Some(c), _) => (c.n(), c.nu(), c.ny(), c.nr()),
-            (None, Some(d)) => discrete_dims(d),
-            (None, None) => (0, 0, 0, 0),
+        match (&self.continuous, &self.discrete, &self.schedule) {
+            (Some(c), _, _) => (c.n(), c.nu(), c.ny(), c.nr()),
+            (None, Some(d), _) => discrete_dims(d),
+            (None, None, Some(s)) => {
+                let k = s.controller();
+                (k.n(), k.nu(), k.ny(), k.nr())
+            }
+            (None, None, None) => (0, 0, 0, 0),
         }
     }
 
@@ -322,6 +303,8 @@ impl ControllerFile {
     /// The runtime at sample time `dt` seconds (state zero): the file's discrete form when
     /// its `dt` matches (relative [`DT_MATCH_RTOL`]); otherwise the continuous form
     /// discretised by `method`; otherwise [`FileError::SampleTime`] naming both sample times.
+    /// A scheduled file's runtime is [`Schedule::runtime`]; here it is an error at
+    /// `schedule`.
     pub fn runtime(
         &self,
         dt: f64,
@@ -346,6 +329,11 @@ impl ControllerFile {
                 file_dt: d.dt(),
                 requested_dt: dt,
             }),
+            (None, None) if self.schedule.is_some() => Err(FileError::invalid(
+                "schedule",
+                "the controller is scheduled on a measured parameter: it runs only with that \
+                 parameter (Schedule::runtime)",
+            )),
             (None, None) => Err(FileError::invalid(".", "the file has no controller form")),
         }
     }
@@ -365,6 +353,20 @@ impl ControllerFile {
             })
             .collect()
     }
+}
+
+/// The checks of the parts every file has: signals, CUSUM settings, provenance.
+fn check_parts(
+    signals: &Signals,
+    cusum: Option<&[CusumSettings]>,
+    provenance: &Provenance,
+    dims: Dims,
+) -> Result<(), FileError> {
+    check_signals(signals, dims)?;
+    if let Some(settings) = cusum {
+        check_cusum(settings, dims.3)?;
+    }
+    check_provenance(provenance)
 }
 
 fn discrete_dims(d: &DiscreteForm) -> Dims {
@@ -402,23 +404,6 @@ fn check_cusum(settings: &[CusumSettings], nr: usize) -> Result<(), FileError> {
             .map_err(|e| cusum_error(i, &e.to_string(), &e))?;
     }
     Ok(())
-}
-
-/// Why `name` is not a valid signal name, if it is not: it must be non-empty, without
-/// leading or trailing whitespace, and free of control characters, commas and double quotes
-/// (it becomes a CSV header cell).
-pub fn signal_name_problem(name: &str) -> Option<&'static str> {
-    if name.is_empty() {
-        Some("is empty")
-    } else if name.trim() != name {
-        Some("has leading or trailing whitespace")
-    } else if name.chars().any(char::is_control) {
-        Some("contains a control character")
-    } else if name.contains(',') || name.contains('"') {
-        Some("contains a comma or a double quote")
-    } else {
-        None
-    }
 }
 
 fn check_signals(signals: &Signals, (_, nu, ny, nr): Dims) -> Result<(), FileError> {
