@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fdcontrol_railway import doc_tables_studies as studies
+
 
 @dataclass(frozen=True)
 class TableSpec:
@@ -22,7 +24,8 @@ class TableSpec:
 
     ``make`` returns the table's rows (header first, no separator row), each a list of cell
     strings; ``None`` when the table comes from a command outside this module (a benchmark
-    script), which makes it slow."""
+    script), which makes it slow; ``index`` is then which of the tables the command prints
+    (0: the first)."""
 
     command: str
     make: Callable[[], list[list[str]]] | None
@@ -30,6 +33,7 @@ class TableSpec:
     rtol: float = 2e-3
     atol: float = 0.0
     ignore: tuple[str, ...] = ()
+    index: int = 0
 
     def __post_init__(self) -> None:
         if self.quick and self.make is None:
@@ -427,6 +431,12 @@ def kinematic_rows() -> list[list[str]]:
     return rows
 
 
+#: The fleet benchmark (docs/fleet.md) on the logs of ``fdcontrol fleet simulate --vehicles 4
+#: --hours 0.25 --faulty 1 --out FLEET``: throughput (its first table) and memory (its second).
+FLEET_BENCH = (
+    "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json --big-gb 1"
+)
+
 #: Every measured table of ``docs/`` by the id of its marker.
 TABLES: dict[str, TableSpec] = {
     # docs/evaluation.md
@@ -453,6 +463,36 @@ TABLES: dict[str, TableSpec] = {
     "evaluation-thresholds-1khz": TableSpec(
         WRITE.format("evaluation-thresholds-1khz"), lambda: thresholds_table("1khz")
     ),
+    "evaluation-range-thresholds": TableSpec(
+        WRITE.format("evaluation-range-thresholds"), studies.range_thresholds_rows
+    ),
+    "evaluation-range-held-out": TableSpec(
+        WRITE.format("evaluation-range-held-out"), studies.range_held_out_rows
+    ),
+    "evaluation-range-delays": TableSpec(
+        WRITE.format("evaluation-range-delays"), studies.range_delay_rows
+    ),
+    # docs/isolation.md
+    "isolation-structure": TableSpec(
+        "python -m fdcontrol_railway.docs_check --write --only isolation-structure",
+        studies.structure_rows,
+        quick=True,
+    ),
+    "isolation-extra-sensors": TableSpec(
+        "python -m fdcontrol_railway.docs_check --write --only isolation-extra-sensors",
+        studies.extra_sensor_rows,
+        quick=True,
+    ),
+    "isolation-paper-sensors": TableSpec(
+        WRITE.format("isolation-paper-sensors"), lambda: studies.isolation_rows("paper")
+    ),
+    "isolation-bogie-accelerometers": TableSpec(
+        WRITE.format("isolation-bogie-accelerometers"),
+        lambda: studies.isolation_rows("Z1l''+Z1r''"),
+    ),
+    # docs/fleet.md
+    "fleet-throughput": TableSpec(FLEET_BENCH, None),
+    "fleet-memory": TableSpec(FLEET_BENCH, None, index=1),
     # docs/reproduction.md
     "reproduction-gamma": TableSpec(WRITE.format("reproduction-gamma"), gamma_rows),
     "reproduction-gamma-vs-rho": TableSpec("python benchmarks/gamma_vs_rho.py", None),

@@ -32,6 +32,7 @@ working tree with changes under ``python/``, ``benchmarks/`` or ``crates/``).
 from __future__ import annotations
 
 import argparse
+import functools
 import re
 import subprocess
 import sys
@@ -40,7 +41,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fdcontrol_railway.doc_tables import TABLES, TableSpec, split_row
+from fdcontrol_railway.doc_tables import TABLES, TableSpec, split_row, table_rows
 
 #: The marker above every table.
 MARKER = re.compile(r"^<!-- table: ([A-Za-z0-9_.-]+) -->$")
@@ -132,18 +133,22 @@ def markdown_rows(rows: Sequence[Sequence[str]]) -> list[str]:
     return out + ["| " + " | ".join(r) + " |" for r in rows[1:]]
 
 
-def run_command(root: Path, command: str) -> list[list[str]]:
-    """The rows of the table ``command`` (a script of the checkout) prints on stdout: its
-    first header and separator and every later line that is a table row."""
+@functools.cache
+def _stdout(root: Path, command: str) -> str:
+    """What ``command`` (a script of the checkout) prints, run once per process."""
     out = subprocess.run(command.split(), cwd=root, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise SystemExit(f"error: `{command}` failed:\n{out.stderr[-2000:]}")
-    lines = out.stdout.splitlines()
-    for i in range(len(lines) - 1):
-        if lines[i].startswith("|") and lines[i + 1].startswith("|--"):
-            rows = [line for line in lines[i + 2 :] if line.startswith("|")]
-            return [split_row(lines[i])] + [split_row(r) for r in rows]
-    raise SystemExit(f"error: `{command}` printed no table")
+    return out.stdout
+
+
+def run_command(root: Path, command: str, index: int = 0) -> list[list[str]]:
+    """The rows of the ``index``-th table ``command`` prints on stdout (0: the first): its
+    header, separator and the table rows right after them."""
+    try:
+        return table_rows(_stdout(root, command).splitlines(), index)
+    except LookupError:
+        raise SystemExit(f"error: `{command}` printed no table {index}") from None
 
 
 def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
@@ -221,7 +226,11 @@ def write(root: Path, ids: Sequence[str], *, slow: bool, tables=None) -> list[st
             if t.marker not in ids or spec is None or (not spec.quick and not slow):
                 continue
             started = time.perf_counter()
-            rows = spec.make() if spec.make is not None else run_command(root, spec.command)
+            rows = (
+                spec.make()
+                if spec.make is not None
+                else run_command(root, spec.command, spec.index)
+            )
             lines = path.read_text(encoding="utf-8").splitlines()
             lines[t.line - 1 : t.end - 1] = markdown_rows(rows)
             if not spec.quick:

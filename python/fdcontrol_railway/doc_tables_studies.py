@@ -1,0 +1,183 @@
+"""Generators of the study tables of ``docs/evaluation.md`` (detection over the operating
+range) and ``docs/isolation.md`` (structure and Monte Carlo), for
+:mod:`fdcontrol_railway.doc_tables`.
+
+The Monte-Carlo studies are slow (minutes of CPU) and shared by their tables through
+:func:`functools.cache`; the structure tables are quick (rank tests, seconds).
+"""
+
+from __future__ import annotations
+
+import functools
+import tempfile
+
+import numpy as np
+
+# --- docs/evaluation.md: detection over the operating range ----------------------------------
+
+#: Sizes of the documented run (``python benchmarks/bench_detectors.py --calibration-runs 400
+#: --validation-runs 200 --fault-runs 20``: half the default validation), seed 0.
+RANGE_SIZES = {"calibration_runs": 400, "validation_runs": 200, "fault_runs": 20}
+
+
+@functools.cache
+def range_study() -> dict:
+    """``detection_range.study`` of the paper controller at 1 kHz, as the benchmark runs it."""
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.rate_design import design_for_rate
+    from fdcontrol_railway.vehicle import paper_plant
+
+    controller = design_for_rate(paper_plant(), 1e-3).controller
+    return dr.study(controller, seed=0, **RANGE_SIZES)
+
+
+def range_thresholds_rows() -> list[list[str]]:
+    """Per test: its channels, drift ``k`` and the threshold set ``h`` over the grid."""
+    from fdcontrol_railway import detection_range as dr
+
+    result = range_study()
+    # Residual channels: the fault estimates r_f, then their whitened innovations w_f.
+    nr = len(result["tests"]["raw CUSUM"].channels)
+    faults = dr.operating_plant(0.0, 55.0).fault_names[:nr]
+    label = [f"r_{f}" for f in faults] + [f"w_{f}" for f in faults]
+    rows = [["test", "channels", "k (σ)", "h (σ, or GLR log-likelihood)"]]
+    for name, det in result["tests"].items():
+        k = getattr(det, "k", None)
+        ks = "-" if k is None else ", ".join(f"{v:.3g}" for v in k)
+        hs = ", ".join(f"{v:.4g}" for v in result["thresholds"][name].h)
+        rows.append([name, ", ".join(label[c] for c in det.channels), ks, hs])
+    return rows
+
+
+def range_held_out_rows() -> list[list[str]]:
+    """Held-out false alarms/h of the worst channel per point and test, 95 % interval
+    (:func:`fdcontrol.detection.calibration.run_rate`)."""
+    result = range_study()
+    names = list(result["tests"])
+    rows = [["point", "on grid", *names]]
+    for i, point in enumerate(result["grid"] + result["off_grid"]):
+        cells = []
+        for name in names:
+            w = result["held_out"][name][i].worst
+            cells.append(f"{w.rate:.3g} [{w.low:.3g}, {w.high:.3g}]")
+        rows.append([str(point), "yes" if point in result["grid"] else "no", *cells])
+    return rows
+
+
+def _span(values, fmt: str) -> str:
+    lo, hi = fmt.format(min(values)), fmt.format(max(values))
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
+def range_delay_rows() -> list[list[str]]:
+    """Per test and bias size: the best–worst median delay (ms, from the bias's first sample
+    to the first alarm of either channel) over the points and sensors, and the range of
+    P(miss) (share of runs without an alarm)."""
+    from fdcontrol_railway import detection_range as dr
+
+    result = range_study()
+    dt = result["runs"].dt
+    rows = [["test", *(f"{1e3 * b:g} mm" for b in dr.BIAS_SIZES)]]
+    for name, delays in result["delays"].items():
+        cells = []
+        for size in dr.BIAS_SIZES:
+            cases = [v for key, v in delays.items() if key[2] == size]
+            medians = [1e3 * dt * float(np.median(found)) for found, _ in cases if found]
+            missed = [m / (len(found) + m) for found, m in cases]
+            median = "all missed" if not medians else f"median {_span(medians, '{:.0f}')} ms"
+            cells.append(f"{median}, P(miss) {_span(missed, '{:.2f}')}")
+        rows.append([name, *cells])
+    return rows
+
+
+# --- docs/isolation.md -----------------------------------------------------------------------
+
+
+@functools.cache
+def _structures() -> dict:
+    from fdcontrol_railway.studies import isolation as iso
+
+    return {k: v.as_dict() for k, v in iso.structures().items()}
+
+
+def _short(fault: str) -> str:
+    return fault.removeprefix("f_")
+
+
+def structure_rows() -> list[list[str]]:
+    """The structure matrix with the paper's 4 sensors (generic rank): the residual blind to
+    the track only and the residual blind to each isolation group (1: the fault shows in
+    it). A ``ValueError`` if the DC or band matrix differs (the docs say they agree)."""
+    s = _structures()["paper"]
+    faults = s["faults"]
+    groups = [sorted(g) for g in s["groups"]]
+    rows = [["residual blind to", *faults]]
+    for p in s["patterns"]:
+        if p["decoupled"] and sorted(p["decoupled"]) not in groups:
+            continue
+        if not (p["generic"] == p["dc"] == p["band"]):
+            raise ValueError(f"structure of {p['decoupled']}: generic, DC and band differ")
+        label = ", ".join(p["decoupled"]) or "(track only)"
+        rows.append([label, *(str(v) for v in p["generic"])])
+    return rows
+
+
+def extra_sensor_rows() -> list[list[str]]:
+    """Per extra sensor (set): the non-isolable groups and the pairs not isolable at DC."""
+    rows = [["extra sensor(s)", "non-isolable groups (generic, band)", "pairs not isolable at DC"]]
+    for name, s in _structures().items():
+        if name == "paper":
+            continue
+        f = s["faults"]
+        dc = [
+            f"{_short(f[i])}/{_short(f[j])}"
+            for i in range(len(f))
+            for j in range(i + 1, len(f))
+            if s["detectable"][i] and s["detectable"][j] and not s["isolable_dc"][i][j]
+        ]
+        groups = ["{" + ", ".join(_short(x) for x in g) + "}" for g in s["groups"] if len(g) > 1]
+        sensors, _, note = name.partition(" ")
+        label = " + ".join(f"`{x}`" for x in sensors.split("+")) + (f" {note}" if note else "")
+        rows.append([label, ", ".join(groups) or "none", ", ".join(dc) or "none"])
+    return rows
+
+
+@functools.cache
+def isolation_study() -> dict:
+    """``fdcontrol study isolation --workers 2`` with its defaults (the paper controller at
+    1 kHz, 100 runs per fault and point, 200 held-out runs per point, seed 0)."""
+    from fdcontrol_railway.rate_design import design_for_rate
+    from fdcontrol_railway.studies import isolation as iso
+    from fdcontrol_railway.studies import isolation_report
+    from fdcontrol_railway.vehicle import paper_plant
+
+    controller = design_for_rate(paper_plant(), 1e-3).controller
+    with tempfile.TemporaryDirectory(prefix="isolation_") as out:
+        return isolation_report.run(
+            controller, out, iso.Runs(workers=2), progress=lambda _line: None
+        )
+
+
+def isolation_rows(configuration: str) -> list[list[str]]:
+    """Per point: the share of 5σ-bias runs attributed to the right fault (for a fault of a
+    non-isolable group, in brackets, to the right group) and the worst bank channel's
+    held-out false alarms/h (95 % upper bound in brackets)."""
+    c = isolation_study()["configurations"][configuration]
+    rows = [["load", "speed", *c["bank"]["faults"], "worst FA/h (95 % high)"]]
+    for p in c["points"]:
+        cells = []
+        for a in p["attribution"]:
+            cell = f"{a['right']:.2f}"
+            if len(a["group"]) > 1:
+                cell += f" ({a['right_group']:.2f})"
+            cells.append(cell)
+        worst = max(p["false_alarms"], key=lambda r: r["rate"])
+        rows.append(
+            [
+                f"{p['load']:g}",
+                f"{p['speed']:g}",
+                *cells,
+                f"{worst['rate']:.1f} ({worst['high']:.1f})",
+            ]
+        )
+    return rows
