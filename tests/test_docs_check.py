@@ -188,3 +188,34 @@ def test_restamp_moves_a_rebased_stamp_only_when_the_code_is_the_same(tmp_path):
     with pytest.raises(SystemExit, match="measure again"):
         dc.restamp(tmp_path)
     assert changed != head
+
+
+def test_write_takes_the_indexed_table_a_script_prints_and_runs_it_once(tmp_path):
+    # A script printing two tables and counting its runs in a file: the second table is
+    # what ``index=1`` writes, and two tables of one command run it once.
+    root, sha = _repo(
+        tmp_path,
+        "Measured at commit `0000000` by `python tables.py`:\n\n<!-- table: first -->\n"
+        "| k | v |\n|---|---|\n| old | 0 |\n\nMeasured at commit `0000000` by "
+        "`python tables.py`:\n\n<!-- table: second -->\n| n | m |\n|---|---|\n| old | 0 |\n",
+    )
+    (root / "tables.py").write_text(
+        "import pathlib\n"
+        "p = pathlib.Path('runs.txt')\n"
+        "p.write_text(p.read_text() + 'x' if p.exists() else 'x')\n"
+        "print('intro\\n| k | v |\\n|---|---|\\n| a | 1 |\\n\\ntext\\n"
+        "| n | m |\\n|---|---|\\n| b | 2 |\\n| c | 3 |')\n"
+    )
+    tables = {
+        "first": TableSpec("python tables.py", None),
+        "second": TableSpec("python tables.py", None, index=1),
+    }
+    dc._stdout.cache_clear()
+    dc.write(root, ["first", "second"], slow=True, tables=tables)
+    text = (root / "docs" / "a.md").read_text(encoding="utf-8")
+    assert "| a | 1 |\n\n" in text and "| b | 2 |\n| c | 3 |\n" in text and "old" not in text
+    assert text.count(f"commit `{sha}`") == 2
+    assert (root / "runs.txt").read_text() == "x"
+    assert dc.check(root, tables) == []
+    with pytest.raises(SystemExit, match="printed no table 2"):
+        dc.run_command(root, "python tables.py", 2)

@@ -28,7 +28,13 @@ def range_study() -> dict:
     from fdcontrol_railway.vehicle import paper_plant
 
     controller = design_for_rate(paper_plant(), 1e-3).controller
-    return dr.study(controller, seed=0, **RANGE_SIZES)
+    return dr.study(
+        controller,
+        seed=0,
+        calibration_runs=RANGE_SIZES["calibration_runs"],
+        validation_runs=RANGE_SIZES["validation_runs"],
+        fault_runs=RANGE_SIZES["fault_runs"],
+    )
 
 
 def range_thresholds_rows() -> list[list[str]]:
