@@ -19,6 +19,7 @@ from fdcontrol.analysis.sampled_data import (
 )
 from fdcontrol.runtime.observer import ObserverController
 from fdcontrol.synthesis.synthesize import synthesize
+from fdcontrol.systems.examples import held_first_order, held_first_order_norm
 from fdcontrol.systems.plant import Plant
 from oscillator_case import oscillator
 
@@ -27,44 +28,6 @@ from oscillator_case import oscillator
 def loop():
     plant = oscillator()
     return plant, synthesize(plant, backoff=0.05, alpha=0.5, rho=20.0)
-
-
-def held_first_order(a: float, b: float, kappa: float) -> tuple[Plant, ObserverController]:
-    """``ẋ = −a x + b u + w``, ``y = x``, the static controller ``u[k] = −κ y[k]`` held
-    over the period, and ``z = u`` (the held control): no faults."""
-    plant = Plant(
-        A=[[-a]],
-        B=[[b]],
-        Bd=[[1.0]],
-        Bf=np.zeros((1, 0)),
-        C=[[1.0]],
-        D=[[0.0]],
-        Dd=[[0.0]],
-        Cz=[[0.0]],
-        Dz=[[1.0]],
-        Dzd=[[0.0]],
-    )
-    static = ObserverController(
-        a=-np.eye(1),
-        b_u=np.zeros((1, 1)),
-        b_y=np.zeros((1, 1)),
-        c=np.zeros((1, 1)),
-        d=np.array([[-kappa]]),
-        c_r=np.zeros((0, 1)),
-        d_ru=np.zeros((0, 1)),
-        d_ry=np.zeros((0, 1)),
-    )
-    return plant, static
-
-
-def held_first_order_norm(a: float, b: float, kappa: float, h: float) -> float:
-    """Closed form. Lifted, ``x[k+1] = â x[k] + B̂ w`` with ``â = e^{−ah} − κ b (1 − e^{−ah})/a``
-    and ``‖B̂‖² = ∫_0^h e^{−2a(h−s)} ds``; the output ``z = −κ x[k]`` over the period has L2
-    norm ``κ √h |x[k]|``; so ``G(z) = −κ √h B̂ / (z − â)`` and its norm is
-    ``κ √h ‖B̂‖ / (1 − |â|)`` (at ``z = sign â``)."""
-    a_hat = np.exp(-a * h) - kappa * b * (1 - np.exp(-a * h)) / a
-    b_norm = np.sqrt((1 - np.exp(-2 * a * h)) / (2 * a))
-    return kappa * np.sqrt(h) * b_norm / (1 - abs(a_hat))
 
 
 @pytest.mark.parametrize(

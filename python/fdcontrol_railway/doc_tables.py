@@ -13,8 +13,6 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from fdcontrol_railway import doc_tables_studies as studies
 
 
@@ -288,8 +286,7 @@ def closed_form_rows() -> list[list[str]]:
     ``κ √h ‖B̂‖ / (1 − |â|)``, ``â = e^{−ah} − κ b (1 − e^{−ah})/a``,
     ``‖B̂‖² = (1 − e^{−2ah}) / (2a)``."""
     from fdcontrol.analysis.sampled_data import fast_sampling_norm, sampled_data_norm
-    from fdcontrol.runtime.observer import ObserverController
-    from fdcontrol.systems.plant import Plant
+    from fdcontrol.systems.examples import held_first_order, held_first_order_norm
 
     rows = [
         [
@@ -311,30 +308,8 @@ def closed_form_rows() -> list[list[str]]:
         (0.5, 2.0, 1.2, 0.5),
         (3.0, 1.0, 5.0, 0.2),
     ):
-        plant = Plant(
-            A=[[-a]],
-            B=[[b]],
-            Bd=[[1.0]],
-            Bf=np.zeros((1, 0)),
-            C=[[1.0]],
-            D=[[0.0]],
-            Dd=[[0.0]],
-            Cz=[[0.0]],
-            Dz=[[1.0]],
-            Dzd=[[0.0]],
-        )
-        static = ObserverController(
-            a=-np.eye(1),
-            b_u=np.zeros((1, 1)),
-            b_y=np.zeros((1, 1)),
-            c=np.zeros((1, 1)),
-            d=np.array([[-kappa]]),
-            c_r=np.zeros((0, 1)),
-            d_ru=np.zeros((0, 1)),
-            d_ry=np.zeros((0, 1)),
-        )
-        a_hat = np.exp(-a * h) - kappa * b * (1 - np.exp(-a * h)) / a
-        exact = kappa * np.sqrt(h * (1 - np.exp(-2 * a * h)) / (2 * a)) / (1 - abs(a_hat))
+        plant, static = held_first_order(a, b, kappa)
+        exact = held_first_order_norm(a, b, kappa, h)
         sd = sampled_data_norm(plant, static, h, oversampling=2)
         fast = [fast_sampling_norm(plant, static, h, oversampling=n).norm for n in (8, 64)]
         rows.append(

@@ -130,18 +130,15 @@ def structure_rows() -> list[list[str]]:
 
 def extra_sensor_rows() -> list[list[str]]:
     """Per extra sensor (set): the non-isolable groups and the pairs not isolable at DC."""
+    from fdcontrol_railway.studies.isolation_report import non_isolable
+
     rows = [["extra sensor(s)", "non-isolable groups (generic, band)", "pairs not isolable at DC"]]
     for name, s in _structures().items():
         if name == "paper":
             continue
-        f = s["faults"]
-        dc = [
-            f"{_short(f[i])}/{_short(f[j])}"
-            for i in range(len(f))
-            for j in range(i + 1, len(f))
-            if s["detectable"][i] and s["detectable"][j] and not s["isolable_dc"][i][j]
-        ]
-        groups = ["{" + ", ".join(_short(x) for x in g) + "}" for g in s["groups"] if len(g) > 1]
+        multi, pairs = non_isolable(s)
+        dc = [f"{_short(a)}/{_short(b)}" for a, b in pairs]
+        groups = ["{" + ", ".join(_short(x) for x in g) + "}" for g in multi]
         sensors, _, note = name.partition(" ")
         label = " + ".join(f"`{x}`" for x in sensors.split("+")) + (f" {note}" if note else "")
         rows.append([label, ", ".join(groups) or "none", ", ".join(dc) or "none"])

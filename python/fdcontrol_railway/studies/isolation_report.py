@@ -136,6 +136,19 @@ def _matrix_table(s: dict, kind: str) -> list[str]:
     return lines
 
 
+def non_isolable(s: dict) -> tuple[list[list[str]], list[tuple[str, str]]]:
+    """Of a structure (``StructureMatrix.as_dict()``): its groups of more than one fault, and
+    the pairs of faults detectable at DC that are not isolable there."""
+    f = s["faults"]
+    pairs = [
+        (f[i], f[j])
+        for i in range(len(f))
+        for j in range(i + 1, len(f))
+        if s["detectable"][i] and s["detectable"][j] and not s["isolable_dc"][i][j]
+    ]
+    return [g for g in s["groups"] if len(g) > 1], pairs
+
+
 def markdown(result: dict) -> list[str]:
     """The report section."""
     lines = ["## Fault isolation (`fdcontrol study isolation`)", ""]
@@ -152,14 +165,8 @@ def markdown(result: dict) -> list[str]:
     for name, s in result["structures"].items():
         if name == "paper":
             continue
-        f = s["faults"]
-        dc = [
-            f"{f[i]}/{f[j]}"
-            for i in range(len(f))
-            for j in range(i + 1, len(f))
-            if s["detectable"][i] and s["detectable"][j] and not s["isolable_dc"][i][j]
-        ]
-        groups = [g for g in s["groups"] if len(g) > 1]
+        groups, pairs = non_isolable(s)
+        dc = [f"{a}/{b}" for a, b in pairs]
         lines.append(f"| {name} | {groups or 'all isolable'} | {', '.join(dc) or '—'} |")
     d = result["delayed_track"]
     lines += [
