@@ -9,7 +9,8 @@
 //! one RK4 step of a held-input ODE), `rk4` (the stage-by-stage integrator), `controller`
 //! (eq. (4), continuous and sampled), `open_loop` (the sampled controller's observer driven
 //! by a given control, the recorded one), `scheduled` (the sampled controller interpolated in a
-//! measured parameter), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
+//! measured parameter), `scheduled_open_loop` (the two together: a schedule's observer driven
+//! by the recorded control), `plant` (eqs. (1)-(3)), `closed_loop` (both together,
 //! the algebraic loop solved), `sensor_faults` (what faulty sensors report in
 //! the loop), `cusum` (residual evaluation), `error` (the error type),
 //! `linalg`, `matvec` and `series` (checks and kernels shared by the others).
@@ -30,6 +31,7 @@ mod open_loop;
 mod plant;
 mod rk4;
 mod scheduled;
+mod scheduled_open_loop;
 mod sensor_faults;
 mod series;
 
@@ -45,4 +47,5 @@ pub use open_loop::OpenLoopController;
 pub use plant::{Plant, PlantMatrices, PlantSeries, PlantSimulator};
 pub use rk4::Rk4;
 pub use scheduled::{Clamp, ClampCounts, ScheduledController};
+pub use scheduled_open_loop::ScheduledOpenLoopController;
 pub use sensor_faults::{NormalStream, SensorFault, SensorFaultKind, SensorFaults};

@@ -28,6 +28,25 @@ use crate::linalg::check_work_size;
 use crate::matvec::Packed;
 use crate::series::{check_len, check_sample, check_series, row, row_mut, sample_count};
 
+/// The open-loop step matrix `[[Ad, Byd, Bud], [c, d, 0], [c_r, d_ry, d_ru]]` of `k`, of
+/// shape `(n + nu + nr) x (n + ny + nu)`, acting on `[x̂; y; u_in]` (module documentation).
+/// It is linear in `k`'s matrices, so a schedule interpolates it entry by entry.
+pub(crate) fn step_matrix(k: &DiscreteController) -> Result<DMatrix<f64>> {
+    let (n, nu, ny, nr) = (k.n(), k.nu(), k.ny(), k.nr());
+    let (rows, cols) = (n + nu + nr, n + ny + nu);
+    check_work_size("the open-loop step matrix", rows, cols)?;
+    let mut f = DMatrix::<f64>::zeros(rows, cols);
+    f.view_mut((0, 0), (n, n)).copy_from(k.a());
+    f.view_mut((0, n), (n, ny)).copy_from(k.b_y());
+    f.view_mut((0, n + ny), (n, nu)).copy_from(k.b_u());
+    f.view_mut((n, 0), (nu, n)).copy_from(k.c());
+    f.view_mut((n, n), (nu, ny)).copy_from(k.d());
+    f.view_mut((n + nu, 0), (nr, n)).copy_from(k.c_r());
+    f.view_mut((n + nu, n), (nr, ny)).copy_from(k.d_ry());
+    f.view_mut((n + nu, n + ny), (nr, nu)).copy_from(k.d_ru());
+    Ok(f)
+}
+
 /// A [`DiscreteController`]'s matrices stepped open loop (see the module documentation);
 /// the state starts at zero.
 #[derive(Debug, Clone)]
@@ -46,20 +65,10 @@ impl OpenLoopController {
     /// The open-loop runtime of `k`'s matrices at `k`'s sample time (state zero, whatever
     /// `k`'s state is).
     pub fn new(k: &DiscreteController) -> Result<Self> {
-        let (n, nu, ny, nr) = (k.n(), k.nu(), k.ny(), k.nr());
-        let (rows, cols) = (n + nu + nr, n + ny + nu);
-        check_work_size("the open-loop step matrix", rows, cols)?;
-        let mut f = DMatrix::<f64>::zeros(rows, cols);
-        f.view_mut((0, 0), (n, n)).copy_from(k.a());
-        f.view_mut((0, n), (n, ny)).copy_from(k.b_y());
-        f.view_mut((0, n + ny), (n, nu)).copy_from(k.b_u());
-        f.view_mut((n, 0), (nu, n)).copy_from(k.c());
-        f.view_mut((n, n), (nu, ny)).copy_from(k.d());
-        f.view_mut((n + nu, 0), (nr, n)).copy_from(k.c_r());
-        f.view_mut((n + nu, n), (nr, ny)).copy_from(k.d_ry());
-        f.view_mut((n + nu, n + ny), (nr, nu)).copy_from(k.d_ru());
+        let f = step_matrix(k)?;
+        let (rows, cols) = f.shape();
         Ok(OpenLoopController {
-            dims: (n, nu, ny, nr),
+            dims: (k.n(), k.nu(), k.ny(), k.nr()),
             dt: k.dt(),
             step: Packed::from_dmatrix(&f),
             z: vec![0.0; cols],

@@ -70,7 +70,7 @@ struct Segment {
 
 /// What the step runs at the current `θ`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum At {
+pub(crate) enum At {
     /// Breakpoint `j`'s fused step.
     Breakpoint(usize),
     /// Segment `s` interpolated at `t` in `(0, 1)`.
@@ -126,8 +126,37 @@ fn stages(k: &DiscreteController) -> (DMatrix<f64>, DMatrix<f64>) {
     (g1, g2)
 }
 
+/// Where `theta` (finite) falls among `b` (strictly increasing, at least one): a breakpoint
+/// or a segment, and whether it was clamped.
+pub(crate) fn locate(b: &[f64], theta: f64) -> (At, Clamp) {
+    let last = b.len() - 1;
+    if theta <= b[0] {
+        let clamp = if theta < b[0] {
+            Clamp::Below
+        } else {
+            Clamp::Inside
+        };
+        return (At::Breakpoint(0), clamp);
+    }
+    if theta >= b[last] {
+        let clamp = if theta > b[last] {
+            Clamp::Above
+        } else {
+            Clamp::Inside
+        };
+        return (At::Breakpoint(last), clamp);
+    }
+    // b[0] < θ < b[last]: the breakpoints <= θ are b[0..=s] with s < last.
+    let s = b.partition_point(|&x| x <= theta) - 1;
+    if theta == b[s] {
+        return (At::Breakpoint(s), Clamp::Inside);
+    }
+    let t = (theta - b[s]) / (b[s + 1] - b[s]);
+    (At::Between(s, t), Clamp::Inside)
+}
+
 /// `right - left`, checked finite (`what` names it).
-fn difference(what: &str, left: &DMatrix<f64>, right: &DMatrix<f64>) -> Result<Packed> {
+pub(crate) fn difference(what: &str, left: &DMatrix<f64>, right: &DMatrix<f64>) -> Result<Packed> {
     let d = right - left;
     if let Some(i) = d.iter().position(|v| !v.is_finite()) {
         let (r, c) = (i % d.nrows(), i / d.nrows());
@@ -242,35 +271,6 @@ impl ScheduledController {
         })
     }
 
-    /// Where `theta` (finite) falls: a breakpoint or a segment, and whether it was clamped.
-    fn locate(&self, theta: f64) -> (At, Clamp) {
-        let b = &self.breakpoints;
-        let last = b.len() - 1;
-        if theta <= b[0] {
-            let clamp = if theta < b[0] {
-                Clamp::Below
-            } else {
-                Clamp::Inside
-            };
-            return (At::Breakpoint(0), clamp);
-        }
-        if theta >= b[last] {
-            let clamp = if theta > b[last] {
-                Clamp::Above
-            } else {
-                Clamp::Inside
-            };
-            return (At::Breakpoint(last), clamp);
-        }
-        // b[0] < θ < b[last]: the breakpoints <= θ are b[0..=s] with s < last.
-        let s = b.partition_point(|&x| x <= theta) - 1;
-        if theta == b[s] {
-            return (At::Breakpoint(s), Clamp::Inside);
-        }
-        let t = (theta - b[s]) / (b[s + 1] - b[s]);
-        (At::Between(s, t), Clamp::Inside)
-    }
-
     /// Advances one sample at the parameter `theta`: reads `y[k]` (length `ny`), writes `u[k]`
     /// (length `nu`) and `r[k]` (length `nr`), moves the state to `x̂[k+1]`, and says whether
     /// `theta` was clamped.
@@ -325,7 +325,7 @@ impl ScheduledController {
     /// One step at `theta`; lengths and finiteness are checked by the caller.
     fn advance(&mut self, theta: f64, y: &[f64], u_out: &mut [f64], r_out: &mut [f64]) -> Clamp {
         let (n, nu, ny) = (self.n, self.nu, self.ny);
-        let (at, clamp) = self.locate(theta);
+        let (at, clamp) = locate(&self.breakpoints, theta);
         self.w[n..n + ny].copy_from_slice(y);
         match at {
             At::Breakpoint(j) => {

@@ -14,7 +14,7 @@ use common::Rng;
 use fdcontrol_core::{
     AfterAlarm, ClosedLoop, Controller, ControllerMatrices, Cusum, CusumChannel,
     DiscreteController, Discretization, OpenLoopController, Plant, PlantMatrices, PlantSeries,
-    PlantSimulator, Rk4, ScheduledController,
+    PlantSimulator, Rk4, ScheduledController, ScheduledOpenLoopController,
 };
 use nalgebra::DMatrix;
 
@@ -73,8 +73,8 @@ fn step_loops_allocate_nothing() {
     loops_and_simulators_allocate_nothing(&mut rng, cont, disc, &u);
 }
 
-/// Steps and runs a schedule of `disc` and two variants of it over a parameter sweeping the
-/// breakpoints and beyond.
+/// Steps and runs a schedule of `disc` and two variants of it, closed and open loop, over a
+/// parameter sweeping the breakpoints and beyond.
 fn scheduled_steps_allocate_nothing(rng: &mut Rng, disc: &DiscreteController) {
     let (_, nu, ny, nr) = DIMS;
     let samples = SAMPLES;
@@ -102,6 +102,22 @@ fn scheduled_steps_allocate_nothing(rng: &mut Rng, disc: &DiscreteController) {
                 .unwrap();
         }
         k.run(&theta, &y, &mut u, &mut r).unwrap();
+    });
+    assert_eq!(count, 0);
+    let mut open = ScheduledOpenLoopController::new(&k).unwrap();
+    let u_in: Vec<f64> = (0..samples * nu).map(|_| rng.gaussian()).collect();
+    let count = allocations(|| {
+        for j in 0..samples {
+            open.step(
+                theta[j],
+                &y[j * ny..(j + 1) * ny],
+                &u_in[j * nu..(j + 1) * nu],
+                &mut uk,
+                &mut rk,
+            )
+            .unwrap();
+        }
+        open.run(&theta, &y, &u_in, &mut u, &mut r).unwrap();
     });
     assert_eq!(count, 0);
 }

@@ -7,7 +7,8 @@ mod common;
 
 use common::{Rng, rel_diff};
 use fdcontrol_core::{
-    Clamp, ClampCounts, ControllerMatrices, CoreError, DiscreteController, ScheduledController,
+    Clamp, ClampCounts, ControllerMatrices, CoreError, DiscreteController, OpenLoopController,
+    ScheduledController, ScheduledOpenLoopController,
 };
 use nalgebra::DMatrix;
 use proptest::prelude::*;
@@ -90,6 +91,27 @@ fn reference_step(m: &ControllerMatrices, x: &[f64], y: &[f64]) -> (Vec<f64>, Ve
     let u = &m.c * &x + &m.d * &y;
     let r = &m.c_r * &x + &m.d_ru * &u + &m.d_ry * &y;
     let next = &m.a * &x + &m.b_u * &u + &m.b_y * &y;
+    (
+        u.as_slice().to_vec(),
+        r.as_slice().to_vec(),
+        next.as_slice().to_vec(),
+    )
+}
+
+/// Eq. (4) open loop one sample: `(u, r, x_next)` with matrices `m` from state `x`, the
+/// measurement `y` and the applied control `u_in` (the controller's own `u` only reported).
+fn reference_open_step(
+    m: &ControllerMatrices,
+    x: &[f64],
+    y: &[f64],
+    u_in: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let x = DMatrix::from_column_slice(x.len(), 1, x);
+    let y = DMatrix::from_column_slice(y.len(), 1, y);
+    let u_in = DMatrix::from_column_slice(u_in.len(), 1, u_in);
+    let u = &m.c * &x + &m.d * &y;
+    let r = &m.c_r * &x + &m.d_ru * &u_in + &m.d_ry * &y;
+    let next = &m.a * &x + &m.b_u * &u_in + &m.b_y * &y;
     (
         u.as_slice().to_vec(),
         r.as_slice().to_vec(),
@@ -328,4 +350,121 @@ proptest! {
         }
         prop_assert_eq!(counts, want);
     }
+}
+
+#[test]
+fn open_loop_between_breakpoints_steps_the_interpolated_matrices() {
+    let mut rng = Rng::new(17);
+    let dims = (6, 2, 3, 2);
+    let s = schedule(&mut rng, &[0.0, 0.1, 0.25, 0.4], dims);
+    let mut open = ScheduledOpenLoopController::new(&s.k).unwrap();
+    let mut x = vec![0.0; 6];
+    let (mut u, mut r) = (vec![0.0; 2], vec![0.0; 2]);
+    let mut worst: f64 = 0.0;
+    for k in 0..400 {
+        let theta = -0.05 + 0.5 * ((k / 2) as f64 * 0.017).sin().abs();
+        let (y, u_in) = (rng.vector(3), rng.vector(2));
+        let clamp = open.step(theta, &y, &u_in, &mut u, &mut r).unwrap();
+        assert_eq!(clamp == Clamp::Inside, (0.0..=0.4).contains(&theta));
+        let (u_ref, r_ref, x_ref) = reference_open_step(&at(&s, theta), &x, &y, &u_in);
+        worst = worst
+            .max(rel_diff(&u, &u_ref))
+            .max(rel_diff(&r, &r_ref))
+            .max(rel_diff(open.state(), &x_ref));
+        x = open.state().to_vec();
+    }
+    assert!(worst < 1e-13, "worst relative difference {worst:e}");
+}
+
+#[test]
+fn open_loop_at_and_beyond_a_breakpoint_is_that_controllers_open_loop_bit_for_bit() {
+    let mut rng = Rng::new(19);
+    let b = [1.0, 2.0, 4.0];
+    for (theta, j) in [(1.0, 0), (0.5, 0), (2.0, 1), (4.0, 2), (1e300, 2)] {
+        let s = schedule(&mut Rng::new(19), &b, (5, 2, 2, 1));
+        let mut open = ScheduledOpenLoopController::new(&s.k).unwrap();
+        let mut plain =
+            OpenLoopController::new(&DiscreteController::new(s.forms[j].clone(), DT).unwrap())
+                .unwrap();
+        let samples = 60;
+        let y: Vec<f64> = (0..samples * 2).map(|_| rng.range(-1.0, 1.0)).collect();
+        let u_in: Vec<f64> = (0..samples * 2).map(|_| rng.range(-1.0, 1.0)).collect();
+        let (mut u, mut r) = (vec![0.0; samples * 2], vec![0.0; samples]);
+        let counts = open
+            .run(&vec![theta; samples], &y, &u_in, &mut u, &mut r)
+            .unwrap();
+        let (mut u0, mut r0) = (vec![0.0; samples * 2], vec![0.0; samples]);
+        plain.run(&y, &u_in, &mut u0, &mut r0).unwrap();
+        assert_eq!((u, r), (u0, r0), "theta = {theta}");
+        assert_eq!(open.state(), plain.state());
+        assert_eq!(
+            counts.below + counts.above > 0,
+            !(1.0..=4.0).contains(&theta)
+        );
+    }
+}
+
+#[test]
+fn open_loop_given_its_own_control_is_the_closed_schedule() {
+    let mut rng = Rng::new(23);
+    let b = [0.0, 0.3, 1.0];
+    let mut closed = schedule(&mut Rng::new(23), &b, (4, 2, 2, 1));
+    let mut open = ScheduledOpenLoopController::new(&closed.k).unwrap();
+    let (mut u, mut r) = ([0.0; 2], [0.0; 1]);
+    let (mut u_open, mut r_open) = ([0.0; 2], [0.0; 1]);
+    let mut worst: f64 = 0.0;
+    for _ in 0..300 {
+        let (theta, y) = (rng.range(-0.2, 1.2), rng.vector(2));
+        closed.k.step(theta, &y, &mut u, &mut r).unwrap();
+        open.step(theta, &y, &u, &mut u_open, &mut r_open).unwrap();
+        worst = worst
+            .max(rel_diff(&u_open, &u))
+            .max(rel_diff(&r_open, &r))
+            .max(rel_diff(open.state(), closed.k.state()));
+    }
+    assert!(worst < 1e-12, "worst relative difference {worst:e}");
+}
+
+#[test]
+fn open_loop_errors_name_the_input_and_leave_the_state() {
+    let mut s = schedule(&mut Rng::new(29), &[0.0, 1.0], (3, 1, 2, 1));
+    let (mut u, mut r) = ([0.0; 1], [0.0; 1]);
+    s.k.step(0.5, &[1.0, 2.0], &mut u, &mut r).unwrap();
+    let mut open = ScheduledOpenLoopController::new(&s.k).unwrap();
+    assert_eq!(
+        open.state(),
+        s.k.state(),
+        "it starts from the schedule's state"
+    );
+    open.step(0.25, &[0.5, -1.0], &[0.2], &mut u, &mut r)
+        .unwrap();
+    let before = open.state().to_vec();
+    for (theta, y, u_in, name) in [
+        (f64::NAN, [1.0, 2.0], [0.0], "theta"),
+        (0.5, [1.0, f64::INFINITY], [0.0], "y"),
+        (0.5, [1.0, 2.0], [f64::NAN], "u_in"),
+    ] {
+        let e = open.step(theta, &y, &u_in, &mut u, &mut r).unwrap_err();
+        assert!(
+            matches!(&e, CoreError::NonFinite { name: n, row: 0, .. } if n == name),
+            "{e}"
+        );
+        assert_eq!(open.state(), before.as_slice());
+    }
+    let e = open
+        .step(0.5, &[1.0, 2.0], &[0.0, 0.0], &mut u, &mut r)
+        .unwrap_err();
+    assert!(e.to_string().contains("`u_in`"), "{e}");
+    let (mut u4, mut r4) = ([9.0; 4], [9.0; 4]);
+    let e = open
+        .run(
+            &[0.1, 0.2, 0.3, 0.4],
+            &[0.0; 8],
+            &[0.0, 0.0, f64::NAN, 0.0],
+            &mut u4,
+            &mut r4,
+        )
+        .unwrap_err();
+    assert!(matches!(e, CoreError::NonFinite { row: 2, .. }), "{e}");
+    assert_eq!(u4[3], 9.0, "the samples after the bad one are not written");
 }
