@@ -18,17 +18,21 @@ def weights(breakpoints, theta: float) -> np.ndarray:
     return np.array([np.interp(theta, b, np.eye(b.size)[j]) for j in range(b.size)])
 
 
-def step_reference(matrices: list[dict], breakpoints, y: np.ndarray, theta: np.ndarray):
-    """``(u, r)`` of eq. (4) with the matrices interpolated at each ``θ[k]``, state from 0."""
+def step_reference(matrices: list[dict], breakpoints, y: np.ndarray, theta: np.ndarray, u_in=None):
+    """``(u, r)`` of eq. (4) with the matrices interpolated at each ``θ[k]``, state from 0;
+    with ``u_in`` (``(N, nu)``) open loop: ``u_in`` drives the observer and the residual, ``u``
+    is the controller's own."""
     n = matrices[0]["a"].shape[0]
     x = np.zeros(n)
     us, rs = [], []
-    for yk, th in zip(np.asarray(y), np.asarray(theta), strict=True):
+    applied = [None] * len(y) if u_in is None else np.asarray(u_in)
+    for yk, uk, th in zip(np.asarray(y), applied, np.asarray(theta), strict=True):
         phi = weights(breakpoints, th)
         m = {name: sum(p * k[name] for p, k in zip(phi, matrices, strict=True)) for name in NAMES}
         u = m["c"] @ x + m["d"] @ yk
-        r = m["c_r"] @ x + m["d_ru"] @ u + m["d_ry"] @ yk
-        x = m["a"] @ x + m["b_u"] @ u + m["b_y"] @ yk
+        drive = u if uk is None else uk
+        r = m["c_r"] @ x + m["d_ru"] @ drive + m["d_ry"] @ yk
+        x = m["a"] @ x + m["b_u"] @ drive + m["b_y"] @ yk
         us.append(u)
         rs.append(r)
     return np.array(us), np.array(rs)

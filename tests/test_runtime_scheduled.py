@@ -47,6 +47,50 @@ def test_at_and_beyond_a_breakpoint_it_is_that_controller_bit_for_bit(theta, j):
     np.testing.assert_array_equal(r, r0)
 
 
+def test_open_loop_is_the_reference_and_a_breakpoint_its_controllers_open_loop():
+    b = (0.0, 0.15, 0.4)
+    k = scheduled(b, dims=(4, 2, 3, 2), seed=13)
+    rng = np.random.default_rng(7)
+    y, u_in = rng.standard_normal((500, 3)), rng.standard_normal((500, 2))
+    theta = 0.2 + 0.45 * np.sin(np.arange(500) / 30)
+    u, r = k.run_open_loop(y, u_in, theta)
+    u_ref, r_ref = step_reference(_matrices(k), b, y, theta, u_in=u_in)
+    np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-12 * np.abs(u_ref).max())
+    np.testing.assert_allclose(r, r_ref, rtol=1e-12, atol=1e-12 * np.abs(r_ref).max())
+    assert k.clamped == (int(np.sum(theta < 0.0)), int(np.sum(theta > 0.4)))
+    # the open loop differs from the closed one: the recorded u is not the controller's
+    assert np.abs(r - k.__class__(b, k.controllers).run(y, theta)[1]).max() > 1e-3
+    for theta0, j in [(0.15, 1), (-1.0, 0), (9.0, 2)]:
+        k.reset()
+        u, r = k.run_open_loop(y, u_in, np.full(500, theta0))
+        plain = k.controllers[j].at_dt(k.dt)
+        u0, r0 = plain.run_open_loop(y, u_in)
+        np.testing.assert_array_equal(u, u0)
+        np.testing.assert_array_equal(r, r0)
+        np.testing.assert_array_equal(k.state, plain.state)
+
+
+def test_open_loop_with_its_own_control_is_the_closed_run_and_errors_leave_the_state():
+    b = (1.0, 2.0, 3.0)
+    k, closed = scheduled(b, seed=21), scheduled(b, seed=21)
+    rng = np.random.default_rng(9)
+    y, theta = rng.standard_normal((300, 2)), rng.uniform(0.5, 3.5, 300)
+    u, r = closed.run(y, theta)
+    u_own, r_open = k.run_open_loop(y, u, theta)
+    np.testing.assert_allclose(u_own, u, rtol=1e-12, atol=1e-12 * np.abs(u).max())
+    np.testing.assert_allclose(r_open, r, rtol=1e-12, atol=1e-12 * np.abs(r).max())
+    before = k.state
+    bad = u.copy()
+    bad[7, 0] = np.nan
+    with pytest.raises(NonFiniteError, match="u_in"):
+        k.run_open_loop(y, bad, theta)
+    with pytest.raises(ShapeError, match="u_in"):
+        k.run_open_loop(y, u[:10], theta)
+    with pytest.raises(ShapeError, match="theta"):
+        k.run_open_loop(y, u, theta[:10])
+    np.testing.assert_array_equal(k.state, before)
+
+
 def test_steps_equal_a_run_and_state_carries_over():
     b = (1.0, 2.0)
     a, s = scheduled(b, seed=8), scheduled(b, seed=8)

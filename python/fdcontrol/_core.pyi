@@ -270,6 +270,11 @@ class ScheduledController:
         """``theta`` and ``y`` ``(ny,)`` in, ``(u, r, clamp)`` out, ``clamp`` -1, 0 or 1."""
     def run(self, y: _Array, theta: _Array) -> tuple[_Array, _Array, int, int]:
         """``y`` ``(N, ny)`` and ``theta`` ``(N,)`` in; ``(u, r, below, above)`` out."""
+    def run_open_loop(
+        self, y: _Array, u_in: _Array, theta: _Array
+    ) -> tuple[_Array, _Array, int, int]:
+        """``y`` ``(N, ny)``, the applied ``u_in`` ``(N, nu)`` and ``theta`` ``(N,)`` in;
+        ``(u_own, r, below, above)`` out."""
     @property
     def state(self) -> _Array: ...
     def set_state(self, x0: _Array) -> None: ...

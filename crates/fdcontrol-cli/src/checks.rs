@@ -233,10 +233,10 @@ pub(crate) fn warnings(
 
 /// The warnings (one line each, without the `warning: ` prefix) for replaying `schedule` at
 /// its own sample time: the sample-time rule (unless designed in discrete time) and the
-/// stability of the controller frozen at each breakpoint. Frozen-parameter stability at the
-/// breakpoints is what is checked; it does not prove the interpolated or the time-varying
-/// controller stable.
-pub(crate) fn schedule_warnings(schedule: &Schedule) -> Vec<String> {
+/// stability of the controller frozen at each breakpoint (`open_loop`: of its observer `Ad`
+/// alone). Frozen-parameter stability at the breakpoints is what is checked; it does not
+/// prove the interpolated or the time-varying controller stable.
+pub(crate) fn schedule_warnings(schedule: &Schedule, open_loop: bool) -> Vec<String> {
     let k = schedule.controller();
     let dt = k.dt();
     let unit = match schedule.unit() {
@@ -262,6 +262,22 @@ pub(crate) fn schedule_warnings(schedule: &Schedule) -> Vec<String> {
                 Ok(_) => {}
                 Err(why) => out.push(format!("{at}: {}", not_checked("the sample time", why))),
             }
+        }
+        if open_loop {
+            match radius(d.a().clone()) {
+                Ok(rho) if rho > 1.0 => out.push(format!(
+                    "{at}: the observer is unstable (spectral radius of Ad {} > 1 at dt = {} \
+                     s): an open-loop replay through it diverges",
+                    approx(rho, 6),
+                    num(dt)
+                )),
+                Ok(_) => {}
+                Err(why) => out.push(format!(
+                    "{at}: {}",
+                    not_checked("the stability of the observer", why)
+                )),
+            }
+            continue;
         }
         match spectral_radius(d) {
             Ok(rho) if rho > 1.0 => out.push(format!(

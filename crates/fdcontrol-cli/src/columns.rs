@@ -3,10 +3,13 @@
 //! runtime, CUSUM and summary, so that data replayed here gives, row for row and bit for
 //! bit, what `fdcontrol-replay` gives on the same data written as CSV.
 //!
-//! The columns are the time (`t`, seconds) and the controller's measurements in its order.
-//! A missing value (null) is an empty cell, a NaN or an infinity a non-finite one. Rows are
-//! numbered in messages as the lines of that CSV: the header is line 1, data row `k`
-//! (0-based) is line `k + 2`, and the columns are `t` (1) and the measurements (2, 3, ...).
+//! The columns are the time (`t`, seconds), the controller's measurements in its order, then
+//! the extra columns the CSV replay reads: a scheduled controller's parameter, then under
+//! `--open-loop` the recorded controls in the order of the file's `u`
+//! ([`crate::replay::extra_columns`]). A missing value (null) is an empty cell, a NaN or an
+//! infinity a non-finite one. Rows are numbered in messages as the lines of that CSV: the
+//! header is line 1, data row `k` (0-based) is line `k + 2`, and the columns are `t` (1), the
+//! measurements (2, 3, ...) and the extra columns after them.
 //! The input is pulled a batch at a time ([`Batches`]) and the output handed over in blocks
 //! of at most [`BLOCK_ROWS`] rows and [`BLOCK_ALARMS`] alarms ([`Outputs`]): memory is bounded
 //! by the batch size whatever the number of rows.
@@ -45,9 +48,10 @@ pub struct Batch {
     pub t: Vec<f64>,
     /// Per row, whether the time is missing (null); empty when none is.
     pub t_missing: Vec<bool>,
-    /// The measurements in the controller's order, one column each.
+    /// The measurements in the controller's order, then the extra columns (the scheduling
+    /// parameter, the recorded controls: module documentation), one column each.
     pub y: Vec<Vec<f64>>,
-    /// Per measurement, per row, whether the value is missing; an empty column (or none at
+    /// Per column of `y`, per row, whether the value is missing; an empty column (or none at
     /// all) when none is.
     pub y_missing: Vec<Vec<bool>>,
 }
@@ -156,8 +160,8 @@ pub struct ColumnFailure {
 
 /// Replays the rows of `input` (named `name` in messages) through the controller file at
 /// `controller`, handing the output to `outputs`. `options` are `fdcontrol-replay`'s options
-/// that concern the rows: `--dt`, `--method`, `--time-tolerance`, `--irregular` and
-/// `--on-bad-row`; the others are refused.
+/// that concern the rows: `--dt`, `--method`, `--time-tolerance`, `--irregular`,
+/// `--on-bad-row` and `--open-loop`; the others are refused.
 pub fn replay_columns(
     controller: &str,
     name: &str,
@@ -196,7 +200,6 @@ fn settings(controller: &str, name: &str, options: &[OsString]) -> Result<Settin
         ("--time-column", settings.time_column.is_some()),
         ("--output", settings.output != "-"),
         ("--strict-eof", settings.strict_eof),
-        ("--open-loop", settings.open_loop),
         ("--passthrough", settings.passthrough),
         ("--parse-only", settings.parse_only),
         ("--dump-controller", settings.dump_controller.is_some()),
@@ -204,7 +207,7 @@ fn settings(controller: &str, name: &str, options: &[OsString]) -> Result<Settin
     if let Some((option, _)) = unused.iter().find(|(_, given)| *given) {
         return Err(refuse(format!(
             "{option} is not an option of a column replay (its options: --dt, --method, \
-             --time-tolerance, --irregular, --on-bad-row)"
+             --time-tolerance, --irregular, --on-bad-row, --open-loop)"
         )));
     }
     if settings.input != name || settings.controller != controller {
@@ -225,17 +228,9 @@ fn run(
     let interrupt = Interrupt::default();
     let controller_name = crate::files::name_of(&settings.controller);
     let file = load_controller(&settings.controller, &interrupt.watch())?;
-    if let Some(schedule) = file.schedule() {
-        return Err(Failure::arguments(format!(
-            "{controller_name}: a scheduled controller (on {}) is not run by the column \
-             replay yet (it reads the time and the measurements only, not the parameter's \
-             column {}); replay it with fdcontrol-replay",
-            crate::text::name(schedule.parameter()),
-            crate::text::name(schedule.signal())
-        )));
-    }
     let y_names: Vec<String> = file.signals().y.iter().map(|s| s.name.clone()).collect();
-    let mut source = ColumnSource::new(name, &y_names, input);
+    let (extra_names, _) = crate::replay::extra_columns(settings, &file)?;
+    let mut source = ColumnSource::new(name, &y_names, &extra_names, input);
     let monitored = file.cusum().is_some() && file.nr() > 0;
     let columns = output_columns(&file, monitored, &controller_name)?;
     let r_names: Vec<String> = file.signals().r.iter().map(|s| s.name.clone()).collect();
@@ -354,8 +349,10 @@ fn first_raised(channel: usize, f: &FirstAlarm) -> Raised {
 struct ColumnSource<'a> {
     input: &'a mut dyn Batches,
     name: String,
-    /// `t`, then the measurements: the header of the CSV of the same data.
+    /// `t`, the measurements, then the extra columns: the header of the CSV of the same data.
     header: Vec<String>,
+    /// Number of measurements (the first columns of a batch's `y`).
+    ny: usize,
     batch: Batch,
     /// Next row of `batch`.
     at: usize,
@@ -366,13 +363,19 @@ struct ColumnSource<'a> {
 }
 
 impl<'a> ColumnSource<'a> {
-    fn new(name: &str, y_names: &[String], input: &'a mut dyn Batches) -> Self {
+    fn new(
+        name: &str,
+        y_names: &[String],
+        extra_names: &[String],
+        input: &'a mut dyn Batches,
+    ) -> Self {
         let mut header = vec!["t".to_owned()];
-        header.extend(y_names.iter().cloned());
+        header.extend(y_names.iter().chain(extra_names).cloned());
         ColumnSource {
             input,
             name: name.to_owned(),
             header,
+            ny: y_names.len(),
             batch: Batch::default(),
             at: 0,
             line: 1,
@@ -400,25 +403,27 @@ impl<'a> ColumnSource<'a> {
         }
     }
 
-    /// Every column of `batch` has the time's length, and there is one per measurement.
+    /// Every column of `batch` has the time's length, and there is one per measurement and
+    /// extra column.
     fn check(&self, batch: &Batch) -> Result<(), Failure> {
         let n = batch.t.len();
-        let ny = self.header.len() - 1;
+        let columns = self.header.len() - 1;
         let bad = |what: String| {
             Err(Failure::arguments(format!(
                 "{}: batch {} of the column replay: {what}",
                 self.name, self.batches
             )))
         };
-        if batch.y.len() != ny {
+        if batch.y.len() != columns {
             return bad(format!(
-                "{} measurement columns, the controller has {ny}",
-                batch.y.len()
+                "{} measurement and extra columns, the replay reads {columns} ({})",
+                batch.y.len(),
+                self.header[1..].join(", ")
             ));
         }
-        if batch.y_missing.len() > ny {
+        if batch.y_missing.len() > columns {
             return bad(format!(
-                "{} missing-value masks for {ny} measurements",
+                "{} missing-value masks for {columns} columns",
                 batch.y_missing.len()
             ));
         }
@@ -474,13 +479,14 @@ impl Source for ColumnSource<'_> {
         row.byte_end = 0;
         row.unterminated = false;
         row.problem = None;
-        row.y.resize(b.y.len(), f64::NAN);
-        row.extra.clear();
+        row.y.resize(self.ny, f64::NAN);
+        row.extra.resize(b.y.len() - self.ny, f64::NAN);
         let missing = |mask: &[bool]| mask.get(i).copied().unwrap_or(false);
         row.t = cell(0, b.t[i], missing(&b.t_missing), &mut row.problem);
-        for (j, (y, column)) in row.y.iter_mut().zip(&b.y).enumerate() {
+        let values = row.y.iter_mut().chain(row.extra.iter_mut());
+        for (j, (v, column)) in values.zip(&b.y).enumerate() {
             let mask = b.y_missing.get(j).map_or(&[][..], Vec::as_slice);
-            *y = cell(j + 1, column[i], missing(mask), &mut row.problem);
+            *v = cell(j + 1, column[i], missing(mask), &mut row.problem);
         }
         Ok(true)
     }
@@ -489,9 +495,9 @@ impl Source for ColumnSource<'_> {
         &self.name
     }
 
-    /// The column replay reads no extra column yet (the time and the measurements only).
+    /// The columns of a batch's `y` after the measurements.
     fn extra_count(&self) -> usize {
-        0
+        self.header.len() - 1 - self.ny
     }
 
     fn failure(&self, line: u64, problem: &RowProblem, cut_off: bool) -> Failure {

@@ -6,7 +6,9 @@
 //! row among them is the error; under skip and hold at most [`PRIMING_MAX`] rows are read
 //! and held in memory.
 
-use fdcontrol_core::{Cusum, DiscreteController, OpenLoopController, ScheduledController};
+use fdcontrol_core::{
+    Cusum, DiscreteController, OpenLoopController, ScheduledController, ScheduledOpenLoopController,
+};
 use fdcontrol_file::{ControllerFile, RuntimeSource, Schedule};
 
 use crate::checks;
@@ -28,6 +30,9 @@ pub(crate) enum Runtime {
     /// An unscheduled controller run open loop: the recorded controls, the row's extra
     /// columns, drive its observer.
     OpenLoop(OpenLoopController),
+    /// A scheduled controller run open loop: the row's first extra column is the parameter,
+    /// the others the recorded controls.
+    ScheduledOpenLoop(ScheduledOpenLoopController),
 }
 
 /// What is known before the output is opened: the rows read so far, in order, and (when
@@ -87,12 +92,21 @@ pub(crate) fn prime<S: Source>(
             &text::name(schedule.signal()),
             (b[0], b[b.len() - 1]),
         ));
-        for w in checks::schedule_warnings(schedule) {
+        for w in checks::schedule_warnings(schedule, settings.open_loop) {
             warn(w);
         }
+        let runtime = if settings.open_loop {
+            summary.controller.push_str(&open_loop_note(file));
+            Runtime::ScheduledOpenLoop(
+                ScheduledOpenLoopController::new(&runtime)
+                    .map_err(|e| Failure::numeric(format!("{controller_name}: {e}")))?,
+            )
+        } else {
+            Runtime::Scheduled(runtime)
+        };
         return Ok(Start {
             pending,
-            run: Some((dt, Some(Runtime::Scheduled(runtime)), cusums)),
+            run: Some((dt, Some(runtime), cusums)),
         });
     }
     let (runtime, source) = file
@@ -114,10 +128,7 @@ pub(crate) fn prime<S: Source>(
         warn(w);
     }
     let runtime = if settings.open_loop {
-        summary.controller.push_str(&format!(
-            ", open loop (the observer driven by the recorded {})",
-            controls(file)
-        ));
+        summary.controller.push_str(&open_loop_note(file));
         Runtime::OpenLoop(
             OpenLoopController::new(&runtime)
                 .map_err(|e| Failure::numeric(format!("{controller_name}: {e}")))?,
@@ -129,6 +140,14 @@ pub(crate) fn prime<S: Source>(
         pending,
         run: Some((dt, Some(runtime), cusums)),
     })
+}
+
+/// What the summary adds to the controller's description under `--open-loop`.
+fn open_loop_note(file: &ControllerFile) -> String {
+    format!(
+        ", open loop (the observer driven by the recorded {})",
+        controls(file)
+    )
 }
 
 /// The file's controls as the summary names them: `u1, u2`.

@@ -125,38 +125,34 @@ pub(crate) fn run(settings: &Settings, session: &Session) -> Result<(), Failure>
 }
 
 /// The columns read besides the time and the measurements, and what each is for: a
-/// scheduled controller's parameter, or under `--open-loop` the recorded controls (in the
-/// order of the file's `u`). An open-loop replay of a scheduled controller is refused.
-fn extra_columns(
+/// scheduled controller's parameter, then under `--open-loop` the recorded controls (in the
+/// order of the file's `u`).
+pub(crate) fn extra_columns(
     settings: &Settings,
     file: &ControllerFile,
 ) -> Result<(Vec<String>, Vec<String>), Failure> {
-    match (file.schedule(), settings.open_loop) {
-        (Some(_), true) => Err(Failure::arguments(
-            "--open-loop runs an unscheduled controller; this controller file holds a \
-             schedule",
-        )),
-        (Some(s), false) => Ok((
-            vec![s.signal().to_owned()],
-            vec![format!("the scheduling parameter {}", s.parameter())],
-        )),
-        (None, true) if file.nu() == 0 => Err(Failure::arguments(
-            "--open-loop: the controller has no controls (nu = 0), so there is no recorded u \
-             to read",
-        )),
-        (None, true) => Ok(file
-            .signals()
-            .u
-            .iter()
-            .map(|s| {
-                (
-                    s.name.clone(),
-                    format!("the recorded control {} (--open-loop)", s.name),
-                )
-            })
-            .unzip()),
-        (None, false) => Ok((Vec::new(), Vec::new())),
+    let mut columns: Vec<(String, String)> = Vec::new();
+    if let Some(s) = file.schedule() {
+        columns.push((
+            s.signal().to_owned(),
+            format!("the scheduling parameter {}", s.parameter()),
+        ));
     }
+    if settings.open_loop {
+        if file.nu() == 0 {
+            return Err(Failure::arguments(
+                "--open-loop: the controller has no controls (nu = 0), so there is no \
+                 recorded u to read",
+            ));
+        }
+        columns.extend(file.signals().u.iter().map(|s| {
+            (
+                s.name.clone(),
+                format!("the recorded control {} (--open-loop)", s.name),
+            )
+        }));
+    }
+    Ok(columns.into_iter().unzip())
 }
 
 /// The failure to report for `failure`, met before the output was created: the

@@ -314,8 +314,8 @@ fn cusum_failure(
 }
 
 /// Steps `runtime` with the row's measurements into `u` and `r` (a schedule at the row's
-/// parameter, its one extra column, the clamp noted in `summary`; open loop with the
-/// recorded controls, its extra columns). A non-finite output (the
+/// parameter, its first extra column, the clamp noted in `summary`; open loop with the
+/// recorded controls, its (other) extra columns). A non-finite output (the
 /// controller diverged) is an error naming the row.
 fn runtime_step<S: Source>(
     runtime: &mut Runtime,
@@ -332,6 +332,14 @@ fn runtime_step<S: Source>(
                 .map(|clamp| summary.parameter(theta, clamp))
         }
         Runtime::OpenLoop(k) => k.step(&row.y, &row.extra, u, r),
+        Runtime::ScheduledOpenLoop(k) => {
+            let (theta, u_in) = match row.extra.split_first() {
+                Some((&theta, u_in)) => (theta, u_in),
+                None => (f64::NAN, &[][..]),
+            };
+            k.step(theta, &row.y, u_in, u, r)
+                .map(|clamp| summary.parameter(theta, clamp))
+        }
     };
     stepped.map_err(|e| Failure::numeric(format!("{} line {}: {e}", sensors.name(), row.line)))?;
     if u.iter().chain(r.iter()).any(|v| !v.is_finite()) {

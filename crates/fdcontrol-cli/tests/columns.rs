@@ -28,12 +28,12 @@ impl Cell {
 }
 
 /// Rows `(t, y1, y2)` at `dt = 0.01` s: a sine and a step (an alarm train after row 150).
-fn rows(n: usize) -> Vec<[Cell; 3]> {
+fn rows(n: usize) -> Vec<Vec<Cell>> {
     (0..n)
         .map(|k| {
             let t = k as f64 * 0.01;
             let step = if k > 150 { 6.0 } else { 0.0 };
-            [
+            vec![
                 Cell::Value(t),
                 Cell::Value((0.3 * k as f64).sin() + step),
                 Cell::Value(0.5 * (k % 7) as f64),
@@ -42,17 +42,20 @@ fn rows(n: usize) -> Vec<[Cell; 3]> {
         .collect()
 }
 
-fn csv_of(rows: &[[Cell; 3]]) -> String {
-    let mut s = String::from("t,y1,y2\n");
+/// The CSV of `rows` under the header `header`.
+fn csv_of(header: &str, rows: &[Vec<Cell>]) -> String {
+    let mut s = format!("{header}\n");
     for r in rows {
-        s.push_str(&format!("{},{},{}\n", r[0].csv(), r[1].csv(), r[2].csv()));
+        let cells: Vec<String> = r.iter().map(|c| c.csv()).collect();
+        s.push_str(&cells.join(","));
+        s.push('\n');
     }
     s
 }
 
 /// The rows cut into batches of the sizes `sizes` (cycled; 0 gives an empty batch).
 struct Cut {
-    rows: Vec<[Cell; 3]>,
+    rows: Vec<Vec<Cell>>,
     sizes: Vec<usize>,
     at: usize,
     i: usize,
@@ -73,13 +76,14 @@ impl Batches for Cut {
             Cell::Missing => 0.0,
         };
         let missing = |c: &Cell| matches!(c, Cell::Missing);
+        let width = part.first().map_or(3, Vec::len);
         Ok(Some(Batch {
             t: part.iter().map(|r| value(&r[0])).collect(),
             t_missing: part.iter().map(|r| missing(&r[0])).collect(),
-            y: (1..3)
+            y: (1..width)
                 .map(|j| part.iter().map(|r| value(&r[j])).collect())
                 .collect(),
-            y_missing: (1..3)
+            y_missing: (1..width)
                 .map(|j| part.iter().map(|r| missing(&r[j])).collect())
                 .collect(),
         }))
@@ -115,12 +119,25 @@ impl Outputs for Collected {
     }
 }
 
-/// Replays `data` both ways with `options` and checks that they agree; returns the column
-/// replay's outputs.
-fn both_ways(data: &[[Cell; 3]], options: &[&str], sizes: &[usize]) -> Collected {
+/// Replays `data` (columns `t, y1, y2`) through the small controller both ways with
+/// `options` and checks that they agree; returns the column replay's outputs.
+fn both_ways(data: &[Vec<Cell>], options: &[&str], sizes: &[usize]) -> Collected {
+    both_ways_with(&small_controller(true), "t,y1,y2", data, options, sizes)
+}
+
+/// Replays `data` (columns `header`: the time, the measurements, then the extra columns the
+/// replay reads) through the controller file `controller` both ways with `options` and checks
+/// that they agree; returns the column replay's outputs.
+fn both_ways_with(
+    controller: &str,
+    header: &str,
+    data: &[Vec<Cell>],
+    options: &[&str],
+    sizes: &[usize],
+) -> Collected {
     let dir = tempfile::tempdir().unwrap();
-    let controller = write(dir.path(), "c.json", &small_controller(true));
-    let input = write(dir.path(), "in.csv", &csv_of(data));
+    let controller = write(dir.path(), "c.json", controller);
+    let input = write(dir.path(), "in.csv", &csv_of(header, data));
     let mut args = vec!["--controller", &controller, "--input", &input];
     args.extend_from_slice(options);
     let binary = run(&args, b"");
@@ -235,7 +252,7 @@ fn options_that_concern_no_row_are_refused() {
         &["--map", "y1=a"][..],
         &["--strict-eof"],
         &["--output", "x.csv"],
-        &["--open-loop"],
+        &["--passthrough"],
     ] {
         let mut cut = Cut {
             rows: rows(10),
@@ -271,31 +288,103 @@ fn options_that_concern_no_row_are_refused() {
     assert!(err.message.contains("sometimes"), "{}", err.message);
 }
 
-#[test]
-fn a_scheduled_controller_is_refused_naming_its_parameter() {
-    let dir = tempfile::tempdir().unwrap();
+/// A controller of `small_controller`'s signals scheduled on `load` (column `load_m`) with
+/// two different breakpoint controllers (`b_u` nonzero, so the recorded control matters).
+fn scheduled_controller() -> String {
     let plain = small_controller(true);
     let signals = &plain[plain.find("\"signals\"").unwrap()..];
     let m =
         |r: usize, c: usize, data: &str| format!(r#"{{"shape": [{r}, {c}], "data": [{data}]}}"#);
-    let form = format!(
-        r#"{{"a": {}, "b_u": {}, "b_y": {}, "c": {}, "d": {}, "c_r": {}, "d_ru": {}, "d_ry": {}}}"#,
-        m(1, 1, "0.9"),
-        m(1, 1, "0.0"),
-        m(1, 2, "0.01, 0.0"),
-        m(1, 1, "-0.5"),
-        m(1, 2, "0.1, 0.0"),
-        m(1, 1, "1.0"),
-        m(1, 1, "0.0"),
-        m(1, 2, "0.25, -1.0")
-    );
-    let text = format!(
+    let form = |a: &str, b_u: &str, c: &str| {
+        format!(
+            r#"{{"a": {}, "b_u": {}, "b_y": {}, "c": {}, "d": {}, "c_r": {}, "d_ru": {}, "d_ry": {}}}"#,
+            m(1, 1, a),
+            m(1, 1, b_u),
+            m(1, 2, "0.01, 0.0"),
+            m(1, 1, c),
+            m(1, 2, "0.1, 0.0"),
+            m(1, 1, "1.0"),
+            m(1, 1, "0.05"),
+            m(1, 2, "0.25, -1.0")
+        )
+    };
+    format!(
         r#"{{"format": "fdcontrol-controller", "version": 2,
   "schedule": {{"parameter": "load", "signal": "load_m", "unit": "1", "breakpoints": [0.0, 1.0],
-    "dt": 0.01, "method": "zoh", "discrete": [{form}, {form}]}},
-  {signals}"#
+    "dt": 0.01, "method": "zoh", "discrete": [{}, {}]}},
+  {signals}"#,
+        form("0.9", "0.02", "-0.5"),
+        form("0.7", "-0.03", "-0.2")
+    )
+}
+
+/// `rows(n)` with the parameter column `load_m` (sweeping past both breakpoints), then,
+/// when `recorded`, the recorded control `u1`.
+fn scheduled_rows(n: usize, recorded: bool) -> Vec<Vec<Cell>> {
+    let mut data = rows(n);
+    for (k, row) in data.iter_mut().enumerate() {
+        row.push(Cell::Value(-0.2 + 1.4 * (0.02 * k as f64).sin().abs()));
+        if recorded {
+            row.push(Cell::Value((0.11 * k as f64).cos()));
+        }
+    }
+    data
+}
+
+#[test]
+fn a_scheduled_controller_replays_as_the_csv_does_closed_and_open_loop() {
+    let controller = scheduled_controller();
+    let mut data = scheduled_rows(300, false);
+    let out = both_ways_with(&controller, "t,y1,y2,load_m", &data, &[], &[64, 7]);
+    assert_eq!(out.values[0].len(), 300);
+    let mut open = scheduled_rows(300, true);
+    let out = both_ways_with(
+        &controller,
+        "t,y1,y2,load_m,u1",
+        &open,
+        &["--open-loop"],
+        &[50, 1],
     );
-    let controller = write(dir.path(), "sched.json", &text);
+    assert_eq!(out.values[0].len(), 300);
+    // Bad parameter and control cells follow the policies as in the CSV.
+    data[10][3] = Cell::Missing;
+    data[20][3] = Cell::Value(f64::NAN);
+    open[30][4] = Cell::Missing;
+    open[31][3] = Cell::Value(f64::INFINITY);
+    for policy in ["skip", "hold", "error"] {
+        both_ways_with(
+            &controller,
+            "t,y1,y2,load_m",
+            &data,
+            &["--on-bad-row", policy],
+            &[16],
+        );
+        both_ways_with(
+            &controller,
+            "t,y1,y2,load_m,u1",
+            &open,
+            &["--open-loop", "--on-bad-row", policy],
+            &[16],
+        );
+    }
+    // An unscheduled controller open loop reads the recorded control alone.
+    let mut plain = rows(200);
+    for (k, row) in plain.iter_mut().enumerate() {
+        row.push(Cell::Value(0.01 * k as f64));
+    }
+    both_ways_with(
+        &small_controller(true),
+        "t,y1,y2,u1",
+        &plain,
+        &["--open-loop"],
+        &[33],
+    );
+}
+
+#[test]
+fn a_batch_without_the_extra_columns_is_refused_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let controller = write(dir.path(), "sched.json", &scheduled_controller());
     let mut cut = Cut {
         rows: rows(10),
         sizes: vec![10],
@@ -306,8 +395,8 @@ fn a_scheduled_controller_is_refused_naming_its_parameter() {
         replay_columns(&controller, "p", &[], &mut cut, &mut Collected::default()).unwrap_err();
     assert_eq!(err.status, 2);
     assert!(
-        err.message.contains("scheduled controller (on load)")
-            && err.message.contains("column load_m"),
+        err.message
+            .contains("2 measurement and extra columns, the replay reads 3 (y1, y2, load_m)"),
         "{}",
         err.message
     );

@@ -2,7 +2,7 @@
 //! (breakpoints and one `DiscreteController` per breakpoint, interpolated entry by entry at
 //! each sample's θ, clamped to the breakpoints).
 
-use fdcontrol_core::{Clamp, ClampCounts, ScheduledController};
+use fdcontrol_core::{Clamp, ClampCounts, ScheduledController, ScheduledOpenLoopController};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 
@@ -121,6 +121,48 @@ impl PyScheduledController {
                         Err(err.into())
                     }
                 }
+            })
+            .map_err(|e| e.into_pyerr(py))?;
+        drop((u_rw, r_rw));
+        Ok((u, r, counts.below, counts.above))
+    }
+
+    /// `N` samples open loop: `y` of shape `(N, ny)`, the applied controls `u_in` of shape
+    /// `(N, nu)` (they drive the observer and the residuals) and `theta` of shape `(N,)` in;
+    /// `(u, r, below, above)` out, `u` the controller's own controls
+    /// (`fdcontrol_core::ScheduledOpenLoopController`). The GIL is released while it runs; it
+    /// starts from the current state and leaves the state where the run ends; on error (a
+    /// non-finite sample) the state is unchanged.
+    fn run_open_loop<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        u_in: &Bound<'py, PyAny>,
+        theta: &Bound<'py, PyAny>,
+    ) -> PyResult<RunResult<'py>> {
+        let (ny, nu, nr) = self.with(py, |k| (k.ny(), k.nu(), k.nr()));
+        let y = series_arg("y", y, None, Some((ny, "ny")))?;
+        let (y_view, rows) = (y.as_array(), y.as_array().nrows());
+        let u_in = series_arg(
+            "u_in",
+            u_in,
+            Some((rows, "N, the rows of y")),
+            Some((nu, "nu")),
+        )?;
+        let u_view = u_in.as_array();
+        let theta = vector_arg("theta", theta, Some((rows, "one per sample of y")))?;
+        let (u, r) = (new_series(py, rows, nu)?, new_series(py, rows, nr)?);
+        let (mut u_rw, mut r_rw) = (writable("u", &u)?, writable("r", &r)?);
+        let (u_out, r_out) = (slice_mut("u", &mut u_rw)?, slice_mut("r", &mut r_rw)?);
+        let counts = py
+            .detach(|| -> Result<ClampCounts, Failure> {
+                let y = contiguous("y", &y_view)?;
+                let u_in = contiguous("u_in", &u_view)?;
+                let mut k = self.inner.lock();
+                let mut open = ScheduledOpenLoopController::new(&k)?;
+                let counts = open.run(&theta, &y, &u_in, u_out, r_out)?;
+                k.set_state(open.state())?;
+                Ok(counts)
             })
             .map_err(|e| e.into_pyerr(py))?;
         drop((u_rw, r_rw));

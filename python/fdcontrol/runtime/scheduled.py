@@ -166,6 +166,46 @@ class ScheduledDiscreteController:
         self._above += above
         return u, r
 
+    def run_open_loop(
+        self, y: npt.ArrayLike, u: npt.ArrayLike, theta: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``N`` samples open loop: the applied controls ``u`` drive the observer of the
+        controller interpolated at each ``θ[k]``.
+
+        ``[x̂[k+1]; u_own[k]; r[k]] = F(θ[k]) [x̂[k]; y[k]; u[k]]`` with ``F`` the open-loop
+        step matrix ``[[a, b_y, b_u], [c, d, 0], [c_r, d_ry, d_ru]]`` interpolated between the
+        breakpoints (``fdcontrol-replay --open-loop`` on a schedule;
+        :meth:`DiscreteController.run_open_loop` at one breakpoint). Starts from the current
+        state and leaves it where the run ends.
+
+        Parameters
+        ----------
+        y : (N, ny) array_like
+            Measurements, one sample per row.
+        u : (N, nu) array_like
+            Applied (recorded) controls, one sample per row.
+        theta : (N,) array_like
+            The parameter measured with each sample, in its unit.
+
+        Returns
+        -------
+        u_own : (N, nu) ndarray
+            The controller's own controls.
+        r : (N, nr) ndarray
+            Residuals.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            As for :meth:`run` (``u`` named ``u_in``); the state is then unchanged.
+        """
+        u_own, r, below, above = self._core.run_open_loop(
+            as_float_array("y", y), as_float_array("u", u), as_float_array("theta", theta)
+        )
+        self._below += below
+        self._above += above
+        return u_own, r
+
     def step(self, y: npt.ArrayLike, theta: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance one sample: ``y[k]`` of shape ``(ny,)`` and ``θ[k]`` in, ``(u[k], r[k])``
         out (shapes ``(nu,)``, ``(nr,)``). Errors as for :meth:`run`."""
