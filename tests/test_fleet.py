@@ -139,6 +139,59 @@ def test_partitions_equal_the_csv_replay_on_a_two_worker_local_cluster(fleet, re
     assert (out / "alarms_heatmap.png").stat().st_size > 0
 
 
+def test_a_scheduled_controller_replays_as_the_csv_does_closed_and_open_loop(
+    tmp_path, replay_binary
+):
+    """A controller scheduled on the ``load`` column: the partition's rows equal
+    ``fdcontrol-replay`` on the same data as CSV bit for bit, closed loop and with
+    ``--open-loop`` (the recorded ``u1`` read too); a file without the parameter's column is
+    a failed partition naming it."""
+    from schedule_reference import scheduled
+
+    sched = scheduled((0.0, 0.2, 0.4), dims=(3, 1, 2, 1), parameter="load", signal="load")
+    ctl = save_controller(tmp_path / "sched.json", sched, cusum=[CusumSettings(k=0.5, h=8.0)])
+    n = 2400
+    data = _data(n, seed=6, step_at=1800)
+    k = np.arange(n)
+    data["load"] = 0.2 + 0.3 * np.sin(k / 300.0)  # sweeps past both ends of the schedule
+    data["u1"] = np.cos(k / 11.0)
+    logs = tmp_path / "logs"
+    _partition(logs, "s1", "2026-03-01", [pa.table(data)])
+    _partition(logs, "s2", "2026-03-01", [pa.table({c: data[c] for c in ("t", "y1", "y2")})])
+    columns = ["t", "y1", "y2", "load", "u1"]
+    csv = tmp_path / "s1.csv"
+    table = pa.concat_tables([pq.read_table(f, columns=columns) for f in discover(logs)[0].files])
+    lines = [",".join(columns)]
+    for row in zip(*(table.column(c).to_pylist() for c in columns), strict=True):
+        lines.append(",".join(repr(float(v)) for v in row))
+    csv.write_text("\n".join(lines) + "\n")
+    for options in ([], ["--open-loop"]):
+        out = tmp_path / ("open" if options else "closed")
+        run = replay_fleet(ctl, logs, out, scheduler="serial", options=options, rows=True)
+        assert [r.ok for r in run.results] == [True, False]
+        assert "no column `load` (the scheduling parameter load)" in run.results[1].error
+        proc, out_csv = _replay_csv(replay_binary, ctl, csv, options)
+        assert proc.returncode == 0, proc.stderr
+        header = out_csv.read_text().splitlines()[0].split(",")
+        expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
+        rows = pq.read_table(out / run.results[0].value["rows_file"])
+        assert rows.column_names == header and rows.num_rows == n
+        for j, name in enumerate(header):
+            got = rows.column(name).to_numpy().astype(np.float64)
+            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        assert run.results[0].value["text"] == proc.stderr.replace(
+            str(csv), "vehicle=s1/date=2026-03-01"
+        )
+        assert "clamped" in run.results[0].value["text"]
+        assert run.results[0].value["alarms"] > 0
+    # the last CSV replay (open loop) is the binding's open-loop run
+    opened = np.loadtxt(tmp_path / "s1.out.csv", delimiter=",", skiprows=1, ndmin=2)
+    u_own, r_open = sched.run_open_loop(
+        np.column_stack([data["y1"], data["y2"]]), data["u1"][:, None], data["load"]
+    )
+    assert np.array_equal(opened[:, 1:3], np.hstack([u_own, r_open]))
+
+
 def test_a_run_resumes_from_its_manifest(fleet, tmp_path):
     _root, ctl, logs = fleet
     out = tmp_path / "out"

@@ -85,7 +85,7 @@ def add_replay(fleet) -> None:
         description="Replays the logs LOGS/vehicle=ID/date=YYYY-MM-DD/*.parquet through the "
         "controller file on Dask and writes the alarms table, the per-partition summaries and "
         "the fleet report into OUT (docs/fleet.md). Options of fdcontrol-replay for the rows "
-        "(--dt, --method, --time-tolerance, --irregular, --on-bad-row) go after `--`.",
+        "(--dt, --method, --time-tolerance, --irregular, --on-bad-row, --open-loop) go after `--`.",
     )
     p.add_argument("--controller", required=True, help="controller file (JSON)")
     p.add_argument("--logs", required=True, help="folder of the Hive partitions")

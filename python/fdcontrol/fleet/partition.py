@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -82,22 +83,36 @@ class _Load:
         return {"mean": self.total / self.count, "min": float(self.low), "max": float(self.high)}
 
 
-def _batches(partition: Partition, y_names, u_names, batch_rows: int, load: _Load):
-    """``(t, t_missing, [y], [y_missing])`` of every record batch of the partition's files
-    (noting the ``load`` column in ``load`` when a file has it)."""
+def _batches(partition: Partition, y_names, u_names, extra, batch_rows: int, load: _Load):
+    """``(t, t_missing, [y], [y_missing])`` of every record batch of the partition's files,
+    ``y`` the measurements then the ``extra`` columns (:func:`check_schema`), noting the
+    ``load`` column in ``load`` when a file has it."""
     import pyarrow.parquet as pq
 
     for path in partition.files:
         with pq.ParquetFile(path, buffer_size=READ_BUFFER, pre_buffer=False) as f:
-            columns = check_schema(path, f.schema_arrow, y_names, u_names)
+            columns = check_schema(path, f.schema_arrow, y_names, u_names, extra)
             has_load = "load" in f.schema_arrow.names
-            read = [*columns, "load"] if has_load else columns
+            read = [*columns, "load"] if has_load and "load" not in columns else columns
+            at_load = read.index("load") if has_load else None
             for batch in f.iter_batches(batch_size=batch_rows, columns=read, use_threads=False):
                 t, t_missing = _column(batch.column(0))
-                ys = [_column(batch.column(1 + j)) for j in range(len(y_names))]
-                if has_load:
-                    load.add(_column(batch.column(len(columns)))[0])
+                ys = [_column(batch.column(j)) for j in range(1, len(columns))]
+                if at_load is not None:
+                    load.add(_column(batch.column(at_load))[0])
                 yield t, t_missing, [y for y, _ in ys], [m for _, m in ys]
+
+
+def extra_columns(file, options: Sequence[str]) -> list[tuple[str, str]]:
+    """The columns the replay of the controller file ``file`` (loaded) reads besides the
+    time and the measurements, with what each is for, in ``fdcontrol-replay``'s order: the
+    scheduling parameter, then under ``--open-loop`` the recorded controls."""
+    extra = []
+    if file.schedule is not None:
+        extra.append((file.schedule.signal, f"the scheduling parameter {file.schedule.parameter}"))
+    if "--open-loop" in options:
+        extra += [(s.name, f"the recorded control {s.name} (--open-loop)") for s in file.signals.u]
+    return extra
 
 
 class _Writers:
@@ -240,7 +255,7 @@ def replay_partition(
         report = _core.replay_columns(
             controller,
             partition.name,
-            _batches(partition, y_names, u_names, batch_rows, load),
+            _batches(partition, y_names, u_names, extra_columns(file, options), batch_rows, load),
             writers.emit,
             list(options),
             rows,

@@ -101,7 +101,7 @@ def replay_fleet(
 ) -> FleetRun:
     """Replays every partition of ``logs`` through ``controller`` into ``out`` (see the
     module); returns the run. ``options`` are ``fdcontrol-replay``'s row options (``--dt``,
-    ``--method``, ``--time-tolerance``, ``--irregular``, ``--on-bad-row``).
+    ``--method``, ``--time-tolerance``, ``--irregular``, ``--on-bad-row``, ``--open-loop``).
 
     Raises
     ------

@@ -8,9 +8,14 @@ column              type         meaning
 ``t``               float64      time, seconds since 00:00 UTC of the partition's date
 measurement names   float64/32   one column per measurement of the controller file (its
                                  ``signals.y`` names), in the controller's units
-``u`` names         float64/32   optional: the recorded controls (kept, not replayed)
-``load``            float64/32   optional: the vehicle's load (issue 22's schedule; kept)
+``u`` names         float64/32   the recorded controls: read by ``--open-loop`` (then
+                                 required), else optional and kept
+``load``            float64/32   the vehicle's load: read by a controller scheduled on it
+                                 (then required; its ``schedule.signal``), else optional
 =================== ============ ==========================================================
+
+A scheduled controller's parameter column is the file's ``schedule.signal`` (``load`` for the
+railway's deployable controller); it is required whatever its name.
 
 Other columns are allowed and not read. A null is a missing value: the replay treats it as
 ``fdcontrol-replay`` treats an empty cell (``--on-bad-row``), a NaN or infinity as a
@@ -131,20 +136,26 @@ def _float_type(field, *, time: bool) -> bool:
     return pa.types.is_float64(field.type) or pa.types.is_float32(field.type)
 
 
-def check_schema(path: str, schema, y_names, u_names=()) -> list[str]:
+def check_schema(path: str, schema, y_names, u_names=(), extra=()) -> list[str]:
     """Checks the Arrow ``schema`` of the file ``path`` against the controller's
-    measurements ``y_names`` (and recorded controls ``u_names``); returns the columns to
-    read: ``t`` then the measurements in the controller's order.
+    measurements ``y_names``, the columns the replay reads besides them ``extra`` (pairs of
+    name and what it is: the scheduling parameter, the recorded controls under
+    ``--open-loop``) and the recorded controls ``u_names``; returns the columns to read:
+    ``t``, the measurements in the controller's order, then the ``extra`` names.
 
     Raises
     ------
     FleetLogError
         A missing or repeated column, or one of another type (``t`` float64, the
-        measurements, controls and ``load`` float64 or float32).
+        measurements, controls, extra columns and ``load`` float64 or float32).
     """
     names = list(schema.names)
-    for name in [TIME, *y_names]:
-        what = "the time" if name == TIME else "a measurement of the controller"
+    required = [
+        (TIME, "the time"),
+        *((name, "a measurement of the controller") for name in y_names),
+        *extra,
+    ]
+    for name, what in required:
         count = names.count(name)
         if count == 0:
             raise FleetLogError(
@@ -152,7 +163,8 @@ def check_schema(path: str, schema, y_names, u_names=()) -> list[str]:
             )
         if count > 1:
             raise FleetLogError(f"{path}: the column `{name}` appears {count} times")
-    for name in [TIME, *y_names, *u_names, *OPTIONAL_COLUMNS]:
+    typed = [TIME, *y_names, *(name for name, _ in extra), *u_names, *OPTIONAL_COLUMNS]
+    for name in dict.fromkeys(typed):
         if name not in names:
             continue
         field = schema.field(name)
@@ -162,7 +174,7 @@ def check_schema(path: str, schema, y_names, u_names=()) -> list[str]:
                 f"{path}: the column `{name}` is {field.type}, expected {wanted}"
                 + (" (seconds since 00:00 UTC of the partition's date)" if name == TIME else "")
             )
-    return [TIME, *y_names]
+    return [TIME, *y_names, *(name for name, _ in extra)]
 
 
 def file_digest(path: str | Path) -> str:
