@@ -102,7 +102,7 @@ def test_a_minute_of_the_vehicle_replays_open_and_closed_loop_as_in_process(
 
 @pytest.mark.skipif(
     os.environ.get("FDCONTROL_SLOW") != "1",
-    reason="slow (about 10 min on a loaded 2-core machine): set FDCONTROL_SLOW=1",
+    reason="slow (18 min on a 2-core machine at load 5): set FDCONTROL_SLOW=1",
 )
 def test_an_hour_of_the_vehicle_replays_finite_open_and_closed_loop(tmp_path, replay_binary):
     """3.6e6 rows at 1 kHz (issue 26: a 1 h stream of track-plus-noise data with recorded u
