@@ -183,16 +183,21 @@ def test_calibrated_settings_in_the_controller_file_replay_the_same_alarms(tmp_p
     np.testing.assert_array_equal(table[:, header.index("r1")], run.sim.r[:, 0])
 
 
-def test_threshold_for_count_is_the_smallest_h_meeting_the_count():
-    rng = np.random.default_rng(4)
-    # An AR(1) residual (correlated, so alarms cluster), two channels.
-    runs = []
-    for _ in range(30):
-        e = rng.standard_normal((3000, 2))
+def _ar1_runs(seed: int, runs: int, samples: int) -> list[np.ndarray]:
+    """Runs of an AR(1) residual (correlated, so alarms cluster), two channels."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(runs):
+        e = rng.standard_normal((samples, 2))
         r = np.zeros_like(e)
         for t in range(1, len(e)):
             r[t] = 0.9 * r[t - 1] + e[t]
-        runs.append(r)
+        out.append(r)
+    return out
+
+
+def test_threshold_for_count_is_the_smallest_h_meeting_the_count():
+    runs = _ar1_runs(4, 30, 3000)
     k, mu0, sigma = np.array([0.5, 0.5]), np.zeros(2), np.full(2, 2.3)
     h = cal.threshold_for_count(runs, k, np.array([1.0, 1.0]), mu0, sigma, allowed=12)
     count = lambda hh: sum(cal.count_alarms(r, k, hh, mu0, sigma) for r in runs)  # noqa: E731
@@ -201,14 +206,7 @@ def test_threshold_for_count_is_the_smallest_h_meeting_the_count():
 
 
 def test_threshold_for_count_without_floor_searches_below_the_start():
-    rng = np.random.default_rng(5)
-    runs = []
-    for _ in range(20):
-        e = rng.standard_normal((2000, 2))
-        r = np.zeros_like(e)
-        for t in range(1, len(e)):
-            r[t] = 0.9 * r[t - 1] + e[t]
-        runs.append(r)
+    runs = _ar1_runs(5, 20, 2000)
     k, mu0, sigma = np.array([0.5, 0.5]), np.zeros(2), np.full(2, 2.3)
     count = lambda hh: sum(cal.count_alarms(r, k, hh, mu0, sigma) for r in runs)  # noqa: E731
     start = np.array([200.0, 150.0])  # far above what 10 alarms need
