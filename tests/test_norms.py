@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -10,7 +12,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdcontrol import errors
-from fdcontrol.analysis.norms import freqresp, hinf_norm, hinf_peak, is_stable
+from fdcontrol.analysis.norms import (
+    BLAS_THREAD_VARIABLES,
+    freqresp,
+    hinf_norm,
+    hinf_peak,
+    hinf_peaks,
+    is_stable,
+    single_threaded_blas,
+    stability_margin,
+)
 from reference_hinf import sweep_peak
 
 
@@ -166,3 +177,62 @@ def test_iteration_limit_is_reported_and_validated():
     for bad in (0, -3, 2.5):
         with pytest.raises(errors.ParameterError, match="max_iterations"):
             hinf_peak(A, B, C, D, max_iterations=bad)
+
+
+def test_stability_margin_is_stated_and_scales_with_a():
+    """The margin is ``100 ε ‖A_b‖_F``: for a diagonal ``A`` (already balanced) the closed
+    form; it scales with ``A`` and does not change under a diagonal similarity."""
+    A = np.diag([-1e-8, -1e4, -3.0])
+    assert stability_margin(A) == pytest.approx(100 * np.finfo(float).eps * np.linalg.norm(A))
+    assert stability_margin(8.0 * A) == pytest.approx(8.0 * stability_margin(A))
+    rng = np.random.default_rng(3)
+    B = rng.standard_normal((3, 3)) - 4 * np.eye(3)
+    S = np.diag([2.0**10, 1.0, 2.0**-7])
+    assert stability_margin(S @ B @ np.linalg.inv(S)) == pytest.approx(stability_margin(B))
+    assert stability_margin(np.zeros((0, 0))) == 0.0
+
+
+def test_poles_inside_the_margin_are_unstable():
+    """A pole at -1e-8 beside one at -1e4 clears the margin (2.2e-10): the norm is the
+    closed form ``1/1e-8 + 1/1e4`` at ω = 0. A pole at -1e-14 does not: its sign is below
+    the rounding of the eigenvalues, and the norm is infinite (main reported 1e14)."""
+    B, C, D = np.ones((2, 1)), np.ones((1, 2)), np.zeros((1, 1))
+    slow = np.diag([-1e-8, -1e4])
+    assert is_stable(slow)
+    assert hinf_norm(slow, B, C, D) == pytest.approx(1e8 + 1e-4, rel=3e-9)
+    marginal = np.diag([-1e-14, -1e4])
+    assert not is_stable(marginal)
+    assert is_stable(marginal, margin=0.0)
+    assert hinf_norm(marginal, B, C, D) == np.inf
+
+
+def test_hinf_peaks_equals_hinf_peak_block_by_block():
+    rng = np.random.default_rng(11)
+    A, B, C, D = _random_stable(rng, 7, 3, 3, 1e-3)
+    blocks = [(B, C, D), (B[:, :1], C[1:], D[1:, :1]), (B[:, 1:], C[:1], D[:1, 1:])]
+    for result, block in zip(hinf_peaks(A, blocks), blocks, strict=True):
+        assert result == hinf_peak(A, *block)
+    assert hinf_peaks(A, []) == []
+
+
+def test_well_conditioned_results_carry_a_small_uncertainty():
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    result = hinf_peak(A, [[0.0], [4.0]], [[1.0, 0.0]], [[0.0]])
+    assert 0.0 <= result.uncertainty < 1e-13
+
+
+@pytest.mark.skipif(
+    any(v in os.environ for v in BLAS_THREAD_VARIABLES), reason="the user set a BLAS thread count"
+)
+def test_single_threaded_blas_limits_and_restores():
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+
+    def blas_threads():
+        return [
+            i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"
+        ]
+
+    before = blas_threads()
+    with single_threaded_blas():
+        assert all(t == 1 for t in blas_threads())
+    assert blas_threads() == before

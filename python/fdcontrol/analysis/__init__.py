@@ -2,6 +2,8 @@
 sampled loop the runtime executes, ride comfort, and the independent certificate.
 
 - :mod:`~fdcontrol.analysis.norms`: continuous H∞ norms and frequency responses;
+- :mod:`~fdcontrol.analysis.schur_form`: frequency responses on one Schur form, and their
+  accurate values by iterative refinement;
 - :mod:`~fdcontrol.analysis.discrete_norms`: the discrete-time H∞ norm;
 - :mod:`~fdcontrol.analysis.sampled_loop`: the sampled-data loop that the runtime executes;
 - :mod:`~fdcontrol.analysis.sampled_data`: the sampled-data norm of the loop that runs
@@ -19,7 +21,15 @@ from fdcontrol.analysis.discrete_norms import (
     dhinf_peak,
     is_schur_stable,
 )
-from fdcontrol.analysis.norms import HinfResult, freqresp, hinf_norm, hinf_peak, is_stable
+from fdcontrol.analysis.norms import (
+    HinfResult,
+    freqresp,
+    hinf_norm,
+    hinf_peak,
+    hinf_peaks,
+    is_stable,
+    stability_margin,
+)
 from fdcontrol.analysis.sampled_data import (
     FastSamplingNorm,
     SampledDataNorm,
@@ -52,10 +62,12 @@ __all__ = [
     "freqresp",
     "hinf_norm",
     "hinf_peak",
+    "hinf_peaks",
     "is_schur_stable",
     "is_stable",
     "sampled_data_convergence",
     "sampled_data_norm",
     "sampled_loop_matrix",
     "spectral_radius",
+    "stability_margin",
 ]

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 
-from fdcontrol.analysis.norms import HinfResult, _check_system, hinf_peak
+from fdcontrol.analysis.norms import HinfResult, _check_system, hinf_peaks
 from fdcontrol.errors import ParameterError
 
 
@@ -137,6 +137,11 @@ def dhinf_peaks(
     scale = 1.0 if dt is None else float(dt)
     trivial = [A.shape[0] == 0 or B.shape[1] == 0 or C.shape[0] == 0 for A, B, C, D in checked]
     cayley = None if all(trivial) else _map_of_stable(checked[0][0])
+    mapped = []
+    if cayley is not None:
+        kept = [c for c, static in zip(checked, trivial, strict=True) if not static]
+        mapped = [cayley.apply(B, C, D) for _, B, C, D in kept]
+    peaks = iter(hinf_peaks(mapped[0][0], [m[1:] for m in mapped], rtol=rtol) if mapped else [])
     results = []
     for (A, B, C, D), static in zip(checked, trivial, strict=True):
         if static:
@@ -144,7 +149,7 @@ def dhinf_peaks(
         elif cayley is None:
             results.append(HinfResult(np.inf, np.nan, 0))
         else:
-            results.append(_peak_through(cayley, A, B, C, D, scale, rtol))
+            results.append(_checked_on_circle(cayley, A, B, C, D, next(peaks), scale))
     return results
 
 
@@ -171,13 +176,16 @@ def _map_of_stable(A: np.ndarray) -> _CayleyMap | None:
     return _CayleyMap(A, -1.0, minus) if minus < plus else _CayleyMap(A, 1.0, plus)
 
 
-def _peak_through(cayley: _CayleyMap, A, B, C, D, scale: float, rtol: float) -> HinfResult:
-    """The continuous peak of the mapped system, its frequency mapped back and checked on
-    the unit circle."""
-    result = hinf_peak(*cayley.apply(B, C, D), rtol=rtol)
+def _checked_on_circle(
+    cayley: _CayleyMap, A, B, C, D, result: HinfResult, scale: float
+) -> HinfResult:
+    """The continuous peak ``result`` of the mapped system, its frequency mapped back and
+    checked on the unit circle."""
     theta = 2.0 * np.arctan(result.frequency) if np.isfinite(result.frequency) else np.pi
     if cayley.sign < 0:
         theta = np.pi - theta  # z ↦ -z turns the circle by π; σ̄ is even in θ
     direct = float(np.linalg.norm(dfreqresp(A, B, C, D, theta)[0], 2))
     norm = max(result.norm, direct)
-    return HinfResult(norm, float(theta) / scale, result.iterations, result.converged)
+    return HinfResult(
+        norm, float(theta) / scale, result.iterations, result.converged, result.uncertainty
+    )

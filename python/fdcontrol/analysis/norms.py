@@ -11,6 +11,10 @@ no crossing is left. This routine is independent of the LMI machinery in
 
 from __future__ import annotations
 
+import contextlib
+import itertools
+import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +22,7 @@ import scipy.linalg
 import scipy.optimize
 
 from fdcontrol._arrays import as_matrix, matrix_dims
+from fdcontrol.analysis.schur_form import EPS, SchurBlock, SchurForm
 from fdcontrol.errors import NumericalError, ParameterError
 
 #: An eigenvalue ``λ`` of the Hamiltonian counts as imaginary when ``|Re λ| <= IMAG_TOL·|λ|``
@@ -33,11 +38,12 @@ class HinfResult:
     Attributes
     ----------
     norm
-        ``‖G‖∞`` (``inf`` for an unstable system): at most ``2·rtol`` above the largest
-        computed ``σ̄(G(jω))``, and no computed ``σ̄`` found above it, so that a certificate
-        built on it errs on the safe side. Its accuracy is that of evaluating ``G(jω)``: for
-        extremely lightly damped, high-gain systems (damping ``< 1e-4``, gains ``> 1e6``) two
-        equivalent realisations can differ by ``1e-3`` relative at the peak.
+        ``‖G‖∞`` (``inf`` for an unstable system). When ``uncertainty <= rtol`` it is at most
+        ``2·rtol`` above the largest computed ``σ̄(G(jω))`` and no computed ``σ̄`` is above it,
+        so that a certificate built on it errs on the safe side. Otherwise it is
+        ``(1 + 2·rtol)`` times the largest ``σ̄`` found by iterative refinement (the exact
+        data's value at that frequency), and ``uncertainty`` says how far the search for it
+        can be trusted.
     frequency
         A frequency in rad/s where the peak is attained (``inf`` when the peak is ``σ̄(D)`` at
         infinite frequency, ``nan`` for an unstable system).
@@ -46,16 +52,65 @@ class HinfResult:
     converged
         ``False`` when ``max_iterations`` ran out before the level iteration stopped: ``norm``
         is then only a lower bound, and no certificate may rest on it.
+    uncertainty
+        Relative error at the peak of the double-precision evaluations of ``G(jω)`` the
+        level-set search used (by the Schur form; refined once when those proved
+        inaccurate to ``rtol``), measured against iterative refinement
+        (:mod:`fdcontrol.analysis.schur_form`): the accuracy to which the search (its
+        crossing test shares that error) established that no frequency exceeds ``norm``.
+        About ``1e-16 · cond`` for a well-conditioned system, up to 1e-6 for a damping of 1e-5
+        far below ``‖A‖``; ``inf`` when the refinement does not converge (``G(jω)`` is not
+        determined in double precision). An estimate, measured at the peak only: above 1e-2
+        the search itself is unreliable. A certificate needs it small
+        (:data:`fdcontrol.analysis.certify.CERTIFY_UNCERTAINTY`) and ``norm · (1 +
+        uncertainty)`` within its tolerance.
     """
 
     norm: float
     frequency: float
     iterations: int
     converged: bool = True
+    uncertainty: float = 0.0
 
 
 #: (row, column) dimensions of ``A, B, C, D``: ``n`` states, ``m`` inputs, ``p`` outputs.
+#: (row, column) dimensions of ``A, B, C, D``: ``n`` states, ``m`` inputs, ``p`` outputs.
 SYSTEM_DIMS = {"A": ("n", "n"), "B": ("n", "m"), "C": ("p", "n"), "D": ("p", "m")}
+
+#: Stability margin: a pole ``λ`` of ``A`` counts as stable only when
+#: ``Re λ < -STABILITY_FACTOR · ε · ‖A_b‖_F`` (discrete time: ``|λ| < 1 - ...``), with ``A_b``
+#: the balanced ``A`` and ``ε`` = 2.2e-16. The computed eigenvalues are exact for some
+#: ``A_b + E`` with ``‖E‖_F`` a modest multiple of ``ε ‖A_b‖_F``, so a real part inside the
+#: margin has no reliable sign, and such a loop is not called stable. The margin does not
+#: grow with an eigenvalue's condition number: a loop whose poles are that sensitive shows it
+#: in its norms' ``uncertainty`` instead. (SLICOT's AB13DD calls a norm infinite when
+#: ``|Re λ| < ε (1000 + max |λ|)``.)
+STABILITY_FACTOR = 100.0
+
+
+#: Environment variables by which a user sets the BLAS thread count; when one is set,
+#: :func:`single_threaded_blas` leaves the count alone.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_controller = None
+
+
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[None]:
+    """The BLAS on one thread for the duration (``threadpoolctl``), unless the user set
+    :data:`BLAS_THREAD_VARIABLES`. The norms' dense problems are small (a few hundred rows):
+    a second thread only adds synchronisation, and on a loaded machine its waiting made the
+    certificate of a 120-state loop 5-20 times slower (``benchmarks/bench_certify_size.py``).
+    The limit is process-wide while it lasts, as ``threadpoolctl``'s limits are."""
+    global _controller
+    if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+        yield
+        return
+    if _controller is None:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    with _controller.limit(limits=1, user_api="blas"):
+        yield
 
 
 def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -65,11 +120,27 @@ def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return matrices["A"], matrices["B"], matrices["C"], matrices["D"]
 
 
-def is_stable(A, margin: float = 0.0) -> bool:
-    """True when every eigenvalue of ``A`` has real part ``< -margin`` (continuous time)."""
+def stability_margin(A) -> float:
+    """The stated margin :data:`STABILITY_FACTOR` ``· ε · ‖A_b‖_F`` (1/s; 0 for an empty
+    ``A``): poles with ``Re λ >= -margin`` count as unstable."""
+    A = as_matrix("A", A)
+    if A.size == 0:
+        return 0.0
+    return _margin(scipy.linalg.matrix_balance(A, permute=False)[0])
+
+
+def _margin(balanced: np.ndarray) -> float:
+    return STABILITY_FACTOR * EPS * float(np.linalg.norm(balanced))
+
+
+def is_stable(A, margin: float | None = None) -> bool:
+    """True when every eigenvalue of ``A`` has real part ``< -margin`` (continuous time);
+    ``margin=None``: the stated margin (:func:`stability_margin`); ``margin=0.0``: the bare
+    sign of the computed real parts."""
     A = as_matrix("A", A)
     if A.size == 0:
         return True
+    margin = stability_margin(A) if margin is None else margin
     return bool(np.max(np.linalg.eigvals(A).real) < -margin)
 
 
@@ -100,18 +171,6 @@ def _freqresp(A, B, C, D, omega: np.ndarray) -> np.ndarray:
     return out
 
 
-def _sigma_maxes(A, B, C, D, omega: np.ndarray) -> np.ndarray:
-    """``σ̄(G(jω))`` at each frequency of ``omega`` (zeros for an empty ``G``)."""
-    g = _freqresp(A, B, C, D, np.asarray(omega, dtype=float))
-    if g.shape[1] == 0 or g.shape[2] == 0:
-        return np.zeros(g.shape[0])
-    return np.linalg.svd(g, compute_uv=False)[:, 0]
-
-
-def _sigma_max(A, B, C, D, w: float) -> float:
-    return float(_sigma_maxes(A, B, C, D, np.array([w]))[0])
-
-
 def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
     """H∞ norm ``sup_ω σ̄(C (jωI - A)^{-1} B + D)`` of a continuous-time system.
 
@@ -120,12 +179,14 @@ def hinf_norm(A, B, C, D, *, rtol: float = 1e-9) -> float:
     A, B, C, D
         State-space matrices, shapes ``(n, n), (n, m), (p, n), (p, m)``.
     rtol
-        Relative accuracy: the result lies in ``[‖G‖∞, (1 + 2 rtol) ‖G‖∞]``.
+        Relative accuracy: the result lies in ``[‖G‖∞, (1 + 2 rtol) ‖G‖∞]`` (up to the
+        result's ``uncertainty``, see :class:`HinfResult`).
 
     Returns
     -------
     float
-        The norm, or ``inf`` when ``A`` has an eigenvalue with ``Re λ >= 0``.
+        The norm, or ``inf`` when a pole of ``A`` has ``Re λ >= -margin``, the stated
+        stability margin (:func:`stability_margin`).
 
     Examples
     --------
@@ -146,16 +207,60 @@ def hinf_peak(A, B, C, D, *, rtol: float = 1e-9, max_iterations: int = 100) -> H
     norm is finite, so an infinite or failed evaluation is never returned as its norm.
     """
     A, B, C, D = _check_system(A, B, C, D)
-    try:
-        with np.errstate(over="raise"):
-            result = _hinf_peak(A, B, C, D, rtol, max_iterations)
-    except (OverflowError, FloatingPointError, np.linalg.LinAlgError) as exc:
-        raise _overflow(A, B, C, D, exc) from exc
-    if np.isinf(result.norm) and np.isnan(result.frequency):
-        return result  # unstable: the norm is infinite by definition
-    if not np.isfinite(result.norm):
-        raise _overflow(A, B, C, D, OverflowError("the peak gain is not finite"))
-    return result
+    return hinf_peaks(A, [(B, C, D)], rtol=rtol, max_iterations=max_iterations)[0]
+
+
+def hinf_peaks(
+    A, blocks: Sequence[tuple], *, rtol: float = 1e-9, max_iterations: int = 100
+) -> list[HinfResult]:
+    """:func:`hinf_peak` of each system ``(A, B, C, D)`` for ``(B, C, D)`` in ``blocks``: the
+    balancing, the Schur form and the poles of ``A`` are computed once for all of them
+    (:class:`~fdcontrol.analysis.schur_form.SchurForm`). Each result is the one
+    :func:`hinf_peak` gives for its block alone."""
+    checked = [_check_system(A, B, C, D) for B, C, D in blocks]
+    _check_options(rtol, max_iterations)
+    with single_threaded_blas():
+        return _peaks_of(checked, rtol, max_iterations)
+
+
+def _peaks_of(checked, rtol, max_iterations) -> list[HinfResult]:
+    """:func:`hinf_peaks` on checked ``(A, B, C, D)`` (all on the same ``A``)."""
+    if not checked:
+        return []
+    A = checked[0][0]
+    trivial = [A.shape[0] == 0 or B.shape[1] == 0 or C.shape[0] == 0 for A, B, C, D in checked]
+    form = None
+    if not all(trivial):
+        try:
+            with np.errstate(over="raise"):
+                form = SchurForm(A)
+        except (OverflowError, FloatingPointError, np.linalg.LinAlgError, ValueError) as exc:
+            raise _overflow(*checked[0], exc) from exc
+    stable = form is not None and bool(np.max(form.poles.real) < -_margin(form.a))
+    results = []
+    for (A, B, C, D), static in zip(checked, trivial, strict=True):
+        sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
+        if static:
+            results.append(HinfResult(sigma_d, np.inf, 0))
+        elif not stable:
+            results.append(HinfResult(np.inf, np.nan, 0))
+        else:
+            try:
+                with np.errstate(over="raise"):
+                    result = _block_norm(form.block(B, C, D), sigma_d, rtol, max_iterations)
+            except (OverflowError, FloatingPointError, np.linalg.LinAlgError) as exc:
+                raise _overflow(A, B, C, D, exc) from exc
+            if not np.isfinite(result.norm):
+                raise _overflow(A, B, C, D, OverflowError("the peak gain is not finite"))
+            results.append(result)
+    return results
+
+
+def _check_options(rtol, max_iterations) -> None:
+    if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
+        raise ParameterError(f"`rtol` = {rtol!r} is invalid: it must lie in (0, 1)")
+    if not (isinstance(max_iterations, int | np.integer) and max_iterations >= 1):
+        raise ParameterError(f"`max_iterations` = {max_iterations!r} is invalid: need an int >= 1")
 
 
 def _overflow(A, B, C, D, exc: BaseException) -> NumericalError:
@@ -167,29 +272,28 @@ def _overflow(A, B, C, D, exc: BaseException) -> NumericalError:
     )
 
 
-def _hinf_peak(A, B, C, D, rtol, max_iterations) -> HinfResult:
-    """The Bruinsma-Steinbuch iteration on checked matrices."""
-    if not (isinstance(rtol, int | float) and np.isfinite(rtol) and 0 < rtol < 1):
-        raise ParameterError(f"`rtol` = {rtol!r} is invalid: it must lie in (0, 1)")
-    if not (isinstance(max_iterations, int | np.integer) and max_iterations >= 1):
-        raise ParameterError(f"`max_iterations` = {max_iterations!r} is invalid: need an int >= 1")
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
-    sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
-    if n == 0 or m == 0 or p == 0:
-        return HinfResult(sigma_d, np.inf, 0)
-    # Balancing is a diagonal similarity: it leaves G(s) unchanged and helps every eigensolve.
-    A, T = scipy.linalg.matrix_balance(A, permute=False)
-    B = np.linalg.solve(T, B)
-    C = C @ T
-    poles = np.linalg.eigvals(A)
-    if np.max(poles.real) >= 0:
-        return HinfResult(np.inf, np.nan, 0)
+def _block_norm(block: SchurBlock, sigma_d: float, rtol, max_iterations) -> HinfResult:
+    """:func:`_level_set` with plain evaluations by (1); when they prove inaccurate to ``rtol``
+    at the peak and refined ones (:meth:`SchurBlock.refined`) do not, again with those."""
+    result, iterations = _level_set(block, sigma_d, rtol, max_iterations)
+    if result is None:
+        result, _ = _level_set(block.refined(), sigma_d, rtol, max_iterations, iterations)
+    return result
 
+
+def _level_set(
+    block: SchurBlock, sigma_d: float, rtol, max_iterations, iterations: int = 0
+) -> tuple[HinfResult | None, int]:
+    """The Bruinsma-Steinbuch iteration on one block of a Schur form, then the accurate
+    evaluation of its peak (:func:`_accurate_peak`): ``(result, Hamiltonian eigenproblems
+    solved)``, the result ``None`` when refined evaluations should take over
+    (``iterations``: eigenproblems solved before)."""
+    poles = block.form.poles
     # Initial lower bound (Bruinsma & Steinbuch, step 1, extended): σ̄ at zero frequency, at
-    # every pole magnitude and damped frequency, and on a logarithmic grid around them. A
-    # level close to σ̄(D) makes the Hamiltonian ill-conditioned (DᵀD - γ²I nearly singular)
-    # and its imaginary eigenvalues unreliable, so the iteration starts as high as cheap
-    # evaluations allow.
+    # every pole magnitude and damped frequency, and on a logarithmic grid around them, the
+    # best of them polished by a local search. A level close to σ̄(D) makes the Hamiltonian
+    # ill-conditioned (DᵀD - γ²I nearly singular) and its imaginary eigenvalues unreliable,
+    # so the iteration starts as high as cheap evaluations allow.
     magnitudes = np.abs(poles)
     candidates = np.concatenate(
         [
@@ -200,34 +304,37 @@ def _hinf_peak(A, B, C, D, rtol, max_iterations) -> HinfResult:
         ]
     )
     gamma_lb, peak = sigma_d, np.inf
-    sigmas = _sigma_maxes(A, B, C, D, candidates)
+    sigmas = block.sigma_maxes(candidates)
     if sigmas.size and sigmas.max() > gamma_lb:
         best = int(np.argmax(sigmas))
         gamma_lb, peak = float(sigmas[best]), float(candidates[best])
+        gamma_lb, peak = max((gamma_lb, peak), _maximise(block, peak, REFINE_WIDTH))
     if gamma_lb == 0.0:
-        return HinfResult(0.0, np.inf, 0)
+        return HinfResult(0.0, np.inf, 0), iterations
 
-    iterations = 0
     while True:
-        if iterations == max_iterations:
-            return HinfResult(gamma_lb * (1.0 + 2.0 * rtol), peak, iterations, converged=False)
+        if iterations >= max_iterations:
+            unconverged = HinfResult(gamma_lb * (1.0 + 2.0 * rtol), peak, iterations, False)
+            return unconverged, iterations
         iterations += 1
         gamma = (1.0 + 2.0 * rtol) * gamma_lb
-        omegas = _crossing_frequencies(A, B, C, D, gamma)
-        best_sigma, best_w = _best_between(A, B, C, D, omegas)
+        omegas = _crossing_frequencies(block, gamma)
+        best_sigma, best_w = _best_between(block, omegas)
+        maxima: list[tuple[float, float]] = []
         if best_sigma <= gamma:
             # No test point rose above the level. Crossings at a sharp peak come from nearly
             # coalescing eigenvalues, accurate only to about √eps, and may straddle the true
             # interval; a peak may also hide between crossings that were missed. So maximise
             # σ̄ locally around each crossing, each lightly damped pole and the peak so far
             # before accepting the level as an upper bound.
-            best_sigma, best_w = _local_refinement(A, B, C, D, omegas, poles, peak)
+            maxima = _local_maxima(block, omegas, peak)
+            best_sigma, best_w = max(maxima, default=(-np.inf, np.nan))
         if best_sigma <= gamma:
-            return HinfResult(gamma, peak, iterations)
-        gamma_lb, peak = best_sigma, best_w
+            return _accurate_peak(block, gamma, peak, maxima, iterations, rtol), iterations
+        gamma_lb, peak = max((best_sigma, best_w), _maximise(block, best_w, REFINE_WIDTH))
 
 
-def _best_between(A, B, C, D, omegas: np.ndarray) -> tuple[float, float]:
+def _best_between(block: SchurBlock, omegas: np.ndarray) -> tuple[float, float]:
     """Largest σ̄ over the test frequencies of one level-set step (``-inf`` without crossings).
 
     Between consecutive crossings: the arithmetic midpoint (Bruinsma-Steinbuch) and the
@@ -241,42 +348,209 @@ def _best_between(A, B, C, D, omegas: np.ndarray) -> tuple[float, float]:
     tests = np.concatenate(
         [(low + high) / 2.0, np.sqrt(low * high), [omegas[0] / 2, omegas[-1] * 2]]
     )
-    sigmas = _sigma_maxes(A, B, C, D, tests)
+    sigmas = block.sigma_maxes(tests)
     best = int(np.argmax(sigmas))
     return float(sigmas[best]), float(tests[best])
 
 
-#: Relative half-width of the neighbourhoods searched by :func:`_local_refinement`.
+#: Relative half-width of the neighbourhoods searched by :func:`_local_maxima`.
 REFINE_WIDTH = 1e-2
+#: Poles with damping below this get a second, tight neighbourhood of ``±3ζ`` (relative):
+#: their peak is narrower than :data:`REFINE_WIDTH`, and a search over ±1 % can miss it.
+SHARP_DAMPING = 1e-3
 
 
-def _local_refinement(A, B, C, D, omegas, poles, peak) -> tuple[float, float]:
-    """Largest local maximum of σ̄ near the crossings, the lightly damped poles and ``peak``."""
-    centres = list(omegas)
+def _maximise(
+    block: SchurBlock, centre: float, width: float, sigma=None, xatol: float = 1e-12
+) -> tuple[float, float]:
+    """Local maximum of ``sigma`` (default: plain σ̄) over ``ω ∈ centre · [1 - width, 1 +
+    width]`` as ``(σ̄, ω)``, by bounded Brent in ``x = log(ω / centre)`` (whose tolerance,
+    ``1.5e-8 |x| + xatol``, is relative to the bracket); ``(-inf, nan)`` for a centre <= 0."""
+    if not (np.isfinite(centre) and centre > 0 and width > 0):
+        return -np.inf, np.nan
+    sigma = block.sigma_max if sigma is None else sigma
+    result = scipy.optimize.minimize_scalar(
+        lambda x: -sigma(centre * float(np.exp(x))),
+        bounds=(np.log1p(-min(width, 0.5)), np.log1p(width)),
+        method="bounded",
+        options={"xatol": xatol},
+    )
+    return float(-result.fun), centre * float(np.exp(result.x))
+
+
+def _local_maxima(block: SchurBlock, omegas, peak) -> list[tuple[float, float]]:
+    """``(σ̄, ω)`` of the local maximum near each crossing, each lightly damped pole and
+    ``peak``."""
+    poles = block.form.poles
     damping = -poles.real / np.abs(poles)
     light = (damping < 0.2) & (poles.imag > 0)
-    centres += list(np.abs(poles[light]))
+    centres = list(omegas) + list(np.abs(poles[light]))
     widths = [REFINE_WIDTH] * len(omegas) + list(np.maximum(3 * damping[light], REFINE_WIDTH))
+    sharp = light & (damping < SHARP_DAMPING)
+    centres += list(np.abs(poles[sharp]))
+    widths += list(3 * damping[sharp])
     if np.isfinite(peak) and peak > 0:
         centres.append(peak)
         widths.append(REFINE_WIDTH)
-    best_sigma, best_w = -np.inf, np.nan
-    for centre, width in zip(centres, widths, strict=True):
-        if not centre > 0:
+    found = [_maximise(block, c, w) for c, w in zip(centres, widths, strict=True)]
+    return [f for f in found if np.isfinite(f[0])]
+
+
+#: The level found with evaluations whose error at the peak is below this many ``rtol`` stands
+#: (that error is the result's uncertainty: at most 1e-8 for the default ``rtol``, which a
+#: certificate adds to the norm).
+ACCEPT_ERROR = 10.0
+
+#: Refined evaluations take over the search when they are this many times more accurate
+#: at the peak than plain ones (or accurate to ``rtol``).
+REFINED_GAIN = 0.1
+
+#: Local maxima whose plain σ̄ is within this many of the peak's plain-evaluation errors below
+#: the level are evaluated accurately too (one of them may be the highest in the exact data),
+#: at most :data:`CLOSE_PEAKS_MAX` of them, highest first.
+CLOSE_PEAKS = 10.0
+CLOSE_PEAKS_MAX = 5
+
+
+def _accurate_peak(block: SchurBlock, gamma, peak, maxima, iterations, rtol) -> HinfResult | None:
+    """The converged level ``gamma`` checked by iterative refinement at the peak.
+
+    When the block's evaluation there is accurate to :data:`ACCEPT_ERROR` ``rtol`` the level
+    stands (raised if the accurate value is higher). When plain evaluations are not but
+    refined ones are far better (:data:`REFINED_GAIN`: a realisation ill-conditioned in
+    norm, not entry by entry), ``None``: search again with refined ones. Otherwise the search ran on
+    evaluations of error ``δ`` (plain ones, whose error is a smooth bias, rather than
+    refined ones, whose error is noise), and a frequency whose σ̄ is up to about ``δ`` below
+    the level may be the exact data's peak: one more Hamiltonian test at ``(1 - CLOSE_PEAKS
+    δ)`` times the level gives every interval above it; the local maxima of each interval
+    (and those already found) are evaluated accurately, the best is maximised with accurate
+    evaluations, and the norm is that value, with uncertainty ``δ``.
+    """
+    acc = block.accurate(peak)
+    if not acc.converged:
+        return HinfResult(gamma, peak, iterations, uncertainty=np.inf)
+    error = abs(block.sigma_max(peak) / acc.sigma - 1) if np.isfinite(peak) else 0.0
+    if error <= ACCEPT_ERROR * rtol:
+        norm = max(gamma, (1.0 + 2.0 * rtol) * acc.sigma)
+        return HinfResult(norm, peak, iterations, uncertainty=error)
+    if not block.refine and abs(block.refined().sigma_max(peak) / acc.sigma - 1) <= max(
+        rtol, REFINED_GAIN * error
+    ):
+        return None  # refined evaluations are far more accurate here: search again with them
+    low = gamma / (1.0 + 2.0 * rtol) * (1.0 - CLOSE_PEAKS * error)
+    found = list(maxima)
+    sigma_d = float(np.linalg.norm(block.d, 2)) if block.d.size else 0.0
+    if low > sigma_d * (1.0 + 1e-9):
+        iterations += 1
+        found += _interval_maxima(block, _crossing_frequencies(block, low), low)
+    best_sigma, best_w, width_error = acc.sigma, peak, error
+    for _, w in _distinct(sorted((m for m in found if m[0] >= low), reverse=True), peak):
+        other = block.accurate(w)
+        if not other.converged:
+            error = np.inf
+        elif other.sigma > best_sigma:
+            best_sigma, best_w = other.sigma, w
+    found = _parabolic_peak(block, best_w, _peak_width(block, best_w, width_error))
+    if found[0] > best_sigma:
+        best_sigma, best_w = found
+    return HinfResult((1.0 + 2.0 * rtol) * best_sigma, best_w, iterations, uncertainty=error)
+
+
+#: Plain evaluations per interval of :func:`_interval_maxima` (log-spaced).
+INTERVAL_GRID = 64
+
+
+def _distinct(maxima, peak: float) -> list[tuple[float, float]]:
+    """The first :data:`CLOSE_PEAKS_MAX` of ``maxima`` (highest first) whose frequencies
+    differ from each other's and from ``peak`` by more than 0.1 % (one per peak)."""
+    kept: list[tuple[float, float]] = []
+    seen = [peak]
+    for sigma, w in maxima:
+        if all(abs(w - v) > 1e-3 * max(abs(w), abs(v)) for v in seen):
+            kept.append((sigma, w))
+            seen.append(w)
+        if len(kept) == CLOSE_PEAKS_MAX:
+            break
+    return kept
+
+
+def _interval_maxima(
+    block: SchurBlock, omegas: np.ndarray, low: float
+) -> list[tuple[float, float]]:
+    """``(σ̄, ω)`` of the local maxima of the plain σ̄ over the intervals between consecutive
+    crossings ``omegas``, ``[ω₁/10, ω₁]`` and ``[ω_k, 10 ω_k]`` (and σ̄ at 0): each interval
+    sampled at :data:`INTERVAL_GRID` points, and the highest sampled maxima within 1 % of
+    ``low`` (at most ``2 CLOSE_PEAKS_MAX``) polished within their grid step. (An interval
+    above the level may hold several maxima; a sharp one rising above the level has
+    crossings of its own.)"""
+    if omegas.size == 0:
+        return []
+    edges = [(lo, hi) for lo, hi in itertools.pairwise(omegas) if lo > 0]
+    edges += [(omegas[0] / 10, omegas[0]), (omegas[-1], 10 * omegas[-1])]
+    sampled = [(block.sigma_max(0.0), 0.0, 0.0)]
+    for lo, hi in edges:
+        if not (lo > 0 and hi > lo):
             continue
-        result = scipy.optimize.minimize_scalar(
-            lambda log_w: -_sigma_max(A, B, C, D, float(np.exp(log_w))),
-            bounds=(np.log(centre) + np.log1p(-min(width, 0.5)), np.log(centre) + np.log1p(width)),
-            method="bounded",
-            options={"xatol": 1e-12},
+        grid = np.geomspace(lo, hi, INTERVAL_GRID)
+        sigma = block.sigma_maxes(grid)
+        padded = np.concatenate([[-np.inf], sigma, [-np.inf]])
+        peaks = np.flatnonzero((sigma >= padded[:-2]) & (sigma >= padded[2:]))
+        step = float(grid[1] / grid[0] - 1.0)
+        sampled += [(float(sigma[i]), float(grid[i]), step) for i in peaks]
+    sampled = sorted((m for m in sampled if m[0] >= 0.99 * low), reverse=True)
+    out = []
+    for sigma, w, step in sampled[: 2 * CLOSE_PEAKS_MAX]:
+        out.append(max((sigma, w), _maximise(block, w, step)) if step > 0 else (sigma, w))
+    return [f for f in out if np.isfinite(f[0])]
+
+
+#: Rounds of :func:`_parabolic_peak`, each on a bracket ten times narrower.
+PARABOLA_ROUNDS = 3
+
+
+def _parabolic_peak(block: SchurBlock, centre: float, width: float) -> tuple[float, float]:
+    """The best accurate ``(σ̄, ω)`` near ``centre`` by successive parabolas: accurate σ̄ at
+    ``c · (1 + t · w)`` for ``t = -1, 0, 1`` and at the vertex of the parabola through them
+    (clipped to the bracket), then again around the best point with ``w / 10``, for
+    :data:`PARABOLA_ROUNDS` rounds. Near a resonance's top σ̄ is a parabola to many digits
+    over a bracket well inside it (:func:`_peak_width`)."""
+    if not (np.isfinite(centre) and centre > 0 and width > 0):
+        return -np.inf, np.nan
+    best = (block.accurate(centre).sigma, float(centre))
+    for _ in range(PARABOLA_ROUNDS):
+        c = best[1]
+        f = np.array(
+            [
+                block.accurate(c * (1.0 - width)).sigma,
+                best[0],
+                block.accurate(c * (1.0 + width)).sigma,
+            ]
         )
-        if -result.fun > best_sigma:
-            best_sigma, best_w = float(-result.fun), float(np.exp(result.x))
-    return best_sigma, best_w
+        trials = [(f[0], c * (1.0 - width)), best, (f[2], c * (1.0 + width))]
+        curvature = f[0] - 2.0 * f[1] + f[2]
+        if curvature < 0:
+            w = c * (1.0 + float(np.clip(0.5 * (f[0] - f[2]) / curvature, -1.0, 1.0)) * width)
+            trials.append((block.accurate(w).sigma, w))
+        best = max(trials)
+        best = (float(best[0]), float(best[1]))
+        width /= 10.0
+    return best
 
 
-def _crossing_frequencies(A, B, C, D, gamma: float) -> np.ndarray:
+def _peak_width(block: SchurBlock, omega: float, error: float) -> float:
+    """Relative half-width of the accurate search near ``ω``: the distance to the nearest
+    pole (the width of its resonance) times ``CLOSE_PEAKS · √error``, which bounds how far an
+    evaluation error ``error`` can move the peak (a smooth bias moves it by ``error`` widths,
+    noise by ``√(2 error)``)."""
+    if not (np.isfinite(omega) and omega > 0):
+        return 0.0
+    distance = float(np.min(np.abs(1j * omega - block.form.poles)))
+    return float(np.clip(CLOSE_PEAKS * np.sqrt(error) * distance / omega, 1e-12, REFINE_WIDTH))
+
+
+def _crossing_frequencies(block: SchurBlock, gamma: float) -> np.ndarray:
     """Sorted frequencies ``ω >= 0`` where ``σ(G(jω)) = γ`` for some singular value."""
+    A, B, C, D = block.form.a, block.b, block.c, block.d
     m, p = B.shape[1], C.shape[0]
     r = D.T @ D - gamma**2 * np.eye(m)
     s = D @ D.T - gamma**2 * np.eye(p)
@@ -287,7 +561,7 @@ def _crossing_frequencies(A, B, C, D, gamma: float) -> np.ndarray:
     h21 = gamma * C.T @ np.linalg.solve(s, C)
     h22 = -A.T + C.T @ D @ r_inv_bt
     ham = np.block([[h11, h12], [h21, h22]])
-    eig = scipy.linalg.eigvals(ham)
+    eig = scipy.linalg.eigvals(ham, check_finite=False)
     floor = 1e-12 * max(1.0, float(np.linalg.norm(ham, 1)))
     imaginary = eig[np.abs(eig.real) <= IMAG_TOL * np.abs(eig) + floor]
     omegas = np.unique(np.round(np.abs(imaginary.imag), 12))
