@@ -122,7 +122,17 @@ def _check_system(A, B, C, D) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
 
 def stability_margin(A) -> float:
     """The stated margin :data:`STABILITY_FACTOR` ``· ε · ‖A_b‖_F`` (1/s; 0 for an empty
-    ``A``): poles with ``Re λ >= -margin`` count as unstable."""
+    ``A``): poles with ``Re λ >= -margin`` count as unstable.
+
+    Examples
+    --------
+    A pole at -1e-14 1/s beside one at -1e4 lies inside the margin (2.2e-10 1/s):
+
+    >>> from fdcontrol.analysis import is_stable, stability_margin
+    >>> A = [[-1e-14, 0.0], [0.0, -1e4]]
+    >>> f"{stability_margin(A):.2g}", is_stable(A), is_stable(A, margin=0.0)
+    ('2.2e-10', False, True)
+    """
     A = as_matrix("A", A)
     if A.size == 0:
         return 0.0
@@ -216,7 +226,18 @@ def hinf_peaks(
     """:func:`hinf_peak` of each system ``(A, B, C, D)`` for ``(B, C, D)`` in ``blocks``: the
     balancing, the Schur form and the poles of ``A`` are computed once for all of them
     (:class:`~fdcontrol.analysis.schur_form.SchurForm`). Each result is the one
-    :func:`hinf_peak` gives for its block alone."""
+    :func:`hinf_peak` gives for its block alone.
+
+    Examples
+    --------
+    Two outputs of one ``A``: ``1/(s + 1)`` and ``1/(s + 10)``, peaks 1 and 0.1 at ω = 0:
+
+    >>> from fdcontrol.analysis import hinf_peaks
+    >>> A, B = [[-1.0, 0.0], [0.0, -10.0]], [[1.0], [1.0]]
+    >>> blocks = [(B, [[1.0, 0.0]], [[0.0]]), (B, [[0.0, 1.0]], [[0.0]])]
+    >>> [round(r.norm, 6) for r in hinf_peaks(A, blocks)]
+    [1.0, 0.1]
+    """
     checked = [_check_system(A, B, C, D) for B, C, D in blocks]
     _check_options(rtol, max_iterations)
     with single_threaded_blas():
