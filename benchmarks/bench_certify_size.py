@@ -47,28 +47,13 @@ from fdcontrol.systems.closed_loop import closed_loop
 from main_baseline import BASELINE_REV, module_at
 
 
-def observer(k) -> ObserverController:
-    """The :class:`IoController` ``k`` as an observer-controller (``B̂u = 0``, ``D̂ru = 0``)."""
-    nu, nf, n = k.d.shape[0], k.d_ry.shape[0], k.a.shape[0]
-    return ObserverController(
-        a=k.a,
-        b_u=np.zeros((n, nu)),
-        b_y=k.b_y,
-        c=k.c,
-        d=k.d,
-        c_r=k.c_r,
-        d_ru=np.zeros((nf, nu)),
-        d_ry=k.d_ry,
-    )
-
-
 def loops(sizes, ill_conditioned: bool) -> list[tuple[str, object, ObserverController, float]]:
     """``(label, plant, controller, γ)`` of each benchmark loop."""
     out = []
     for n in sizes:
         plant = bench_riccati.random_plant(n, n)
         sol = solve_riccati(bench_riccati.lmi_plant(plant))
-        out.append((f"riccati n={n}", plant, observer(sol.controller), sol.gamma))
+        out.append((f"riccati n={n}", plant, bench_riccati.observer(sol.controller), sol.gamma))
     if ill_conditioned:
         plant = bench_synthesis.random_plant(60, seed=60)
         problem = bench_riccati.lmi_plant(plant)
@@ -76,7 +61,7 @@ def loops(sizes, ill_conditioned: bool) -> list[tuple[str, object, ObserverContr
         for delta in (1e-3, 1e-2):
             sol = solve_riccati(problem, gamma=(1 + delta) * gamma_opt)
             label = f"synthesis n=60 δ={delta:g}"
-            out.append((label, plant, observer(sol.controller), sol.gamma))
+            out.append((label, plant, bench_riccati.observer(sol.controller), sol.gamma))
     return out
 
 

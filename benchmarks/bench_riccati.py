@@ -73,9 +73,10 @@ def lmi_plant(plant: Plant) -> Problem:
     return Problem.from_plant(plant.replace(D=np.zeros_like(plant.D)))
 
 
-def certified_norm(plant: Plant, k: Controller) -> str:
+def observer(k: Controller) -> ObserverController:
+    """The controller ``k`` as an observer-controller (``B̂u = 0``, ``D̂ru = 0``)."""
     nu, nf, n = k.d.shape[0], k.d_ry.shape[0], k.a.shape[0]
-    oc = ObserverController(
+    return ObserverController(
         a=k.a,
         b_u=np.zeros((n, nu)),
         b_y=k.b_y,
@@ -85,8 +86,11 @@ def certified_norm(plant: Plant, k: Controller) -> str:
         d_ru=np.zeros((nf, nu)),
         d_ry=k.d_ry,
     )
+
+
+def certified_norm(plant: Plant, k: Controller) -> str:
     try:
-        cert = certify(plant, oc)
+        cert = certify(plant, observer(k))
     except FdcontrolError as exc:
         return f"failed ({type(exc).__name__})"
     if not cert.stable:
