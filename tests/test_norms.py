@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -236,3 +238,27 @@ def test_single_threaded_blas_limits_and_restores():
     with single_threaded_blas():
         assert all(t == 1 for t in blas_threads())
     assert blas_threads() == before
+
+
+@pytest.mark.skipif(
+    any(v in os.environ for v in BLAS_THREAD_VARIABLES), reason="the user set a BLAS thread count"
+)
+def test_single_threaded_blas_limits_a_blas_loaded_after_its_first_use():
+    """slycot loads its own OpenBLAS: a limit taken after importing it must cover that one
+    too (a controller cached at the first use did not; in a fresh process, so that slycot
+    is not loaded yet)."""
+    pytest.importorskip("threadpoolctl")
+    pytest.importorskip("slycot")
+    script = """
+import threadpoolctl
+from fdcontrol.analysis.norms import single_threaded_blas
+with single_threaded_blas():
+    pass
+import slycot
+with single_threaded_blas():
+    info = threadpoolctl.threadpool_info()
+print(sorted({i["filepath"] for i in info if i["user_api"] == "blas" and i["num_threads"] != 1}))
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -91,7 +92,11 @@ STABILITY_FACTOR = 100.0
 #: Environment variables by which a user sets the BLAS thread count; when one is set,
 #: :func:`single_threaded_blas` leaves the count alone.
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: The cached ``threadpoolctl.ThreadpoolController`` and ``len(sys.modules)`` when it was made:
+#: a library imported since may bring its own BLAS (slycot does), which a controller made
+#: before it does not see.
 _controller = None
+_modules_seen = -1
 
 
 @contextlib.contextmanager
@@ -99,16 +104,16 @@ def single_threaded_blas() -> Iterator[None]:
     """The BLAS on one thread for the duration (``threadpoolctl``), unless the user set
     :data:`BLAS_THREAD_VARIABLES`. The norms' dense problems are small (a few hundred rows):
     a second thread only adds synchronisation, and on a loaded machine its waiting made the
-    certificate of a 120-state loop 5-20 times slower (``benchmarks/bench_certify_size.py``).
+    certificates of 60-120-state loops 5-58 times slower (``benchmarks/bench_certify_size.py``).
     The limit is process-wide while it lasts, as ``threadpoolctl``'s limits are."""
-    global _controller
+    global _controller, _modules_seen
     if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
         yield
         return
-    if _controller is None:
+    if _controller is None or len(sys.modules) != _modules_seen:
         from threadpoolctl import ThreadpoolController
 
-        _controller = ThreadpoolController()
+        _controller, _modules_seen = ThreadpoolController(), len(sys.modules)
     with _controller.limit(limits=1, user_api="blas"):
         yield
 
