@@ -262,3 +262,10 @@ print(sorted({i["filepath"] for i in info if i["user_api"] == "blas" and i["num_
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_stability_margin_of_huge_entries_is_finite():
+    """‖diag(-1e160, -2e160)‖_F = √5 · 1e160 (closed form), whose square overflows."""
+    A = np.diag([-1e160, -2e160])
+    assert stability_margin(A) == pytest.approx(100 * np.finfo(float).eps * np.sqrt(5) * 1e160)
+    assert is_stable(A)

@@ -145,7 +145,13 @@ def stability_margin(A) -> float:
 
 
 def _margin(balanced: np.ndarray) -> float:
-    return STABILITY_FACTOR * EPS * float(np.linalg.norm(balanced))
+    """``STABILITY_FACTOR · ε · ‖balanced‖_F``, the norm taken of the matrix scaled by its
+    largest entry (``np.linalg.norm`` sums squares: entries above 1e154 overflowed to an
+    infinite margin, which called every pole unstable)."""
+    scale = float(np.max(np.abs(balanced))) if balanced.size else 0.0
+    if scale == 0.0 or not np.isfinite(scale):
+        return STABILITY_FACTOR * EPS * scale
+    return STABILITY_FACTOR * EPS * scale * float(np.linalg.norm(balanced / scale))
 
 
 def is_stable(A, margin: float | None = None) -> bool:
