@@ -75,7 +75,6 @@ class HinfResult:
 
 
 #: (row, column) dimensions of ``A, B, C, D``: ``n`` states, ``m`` inputs, ``p`` outputs.
-#: (row, column) dimensions of ``A, B, C, D``: ``n`` states, ``m`` inputs, ``p`` outputs.
 SYSTEM_DIMS = {"A": ("n", "n"), "B": ("n", "m"), "C": ("p", "n"), "D": ("p", "m")}
 
 #: Stability margin: a pole ``λ`` of ``A`` counts as stable only when
@@ -255,7 +254,11 @@ def hinf_peaks(
         return _peaks_of(checked, rtol, max_iterations)
 
 
-def _peaks_of(checked, rtol, max_iterations) -> list[HinfResult]:
+def _peaks_of(
+    checked: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+    rtol: float,
+    max_iterations: int,
+) -> list[HinfResult]:
     """:func:`hinf_peaks` on checked ``(A, B, C, D)`` (all on the same ``A``)."""
     if not checked:
         return []
@@ -274,7 +277,7 @@ def _peaks_of(checked, rtol, max_iterations) -> list[HinfResult]:
         sigma_d = float(np.linalg.norm(D, 2)) if D.size else 0.0
         if static:
             results.append(HinfResult(sigma_d, np.inf, 0))
-        elif not stable:
+        elif form is None or not stable:
             results.append(HinfResult(np.inf, np.nan, 0))
         else:
             try:
@@ -310,6 +313,7 @@ def _block_norm(block: SchurBlock, sigma_d: float, rtol, max_iterations) -> Hinf
     result, iterations = _level_set(block, sigma_d, rtol, max_iterations)
     if result is None:
         result, _ = _level_set(block.refined(), sigma_d, rtol, max_iterations, iterations)
+    assert result is not None, "a refined block's search never defers to refined evaluations"
     return result
 
 
@@ -482,9 +486,9 @@ def _accurate_peak(block: SchurBlock, gamma, peak, maxima, iterations, rtol) -> 
             error = np.inf
         elif other.sigma > best_sigma:
             best_sigma, best_w = other.sigma, w
-    found = _parabolic_peak(block, best_w, _peak_width(block, best_w, width_error))
-    if found[0] > best_sigma:
-        best_sigma, best_w = found
+    parabola = _parabolic_peak(block, best_w, _peak_width(block, best_w, width_error))
+    if parabola[0] > best_sigma:
+        best_sigma, best_w = parabola
     return HinfResult((1.0 + 2.0 * rtol) * best_sigma, best_w, iterations, uncertainty=error)
 
 
@@ -531,8 +535,8 @@ def _interval_maxima(
         sampled += [(float(sigma[i]), float(grid[i]), step) for i in peaks]
     sampled = sorted((m for m in sampled if m[0] >= 0.99 * low), reverse=True)
     out = []
-    for sigma, w, step in sampled[: 2 * CLOSE_PEAKS_MAX]:
-        out.append(max((sigma, w), _maximise(block, w, step)) if step > 0 else (sigma, w))
+    for s, w, step in sampled[: 2 * CLOSE_PEAKS_MAX]:
+        out.append(max((s, w), _maximise(block, w, step)) if step > 0 else (s, w))
     return [f for f in out if np.isfinite(f[0])]
 
 
