@@ -240,6 +240,13 @@ def test_single_threaded_blas_limits_and_restores():
     assert blas_threads() == before
 
 
+def _fresh_env() -> dict[str, str]:
+    """This process's environment without the BLAS thread variables, for a fresh process in
+    which the user set none: they may have been written here since pytest started
+    (distributed's Nanny sets ``OPENBLAS_NUM_THREADS=1`` before it spawns a worker)."""
+    return {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES}
+
+
 @pytest.mark.skipif(
     any(v in os.environ for v in BLAS_THREAD_VARIABLES), reason="the user set a BLAS thread count"
 )
@@ -259,7 +266,34 @@ with single_threaded_blas():
     info = threadpoolctl.threadpool_info()
 print(sorted({i["filepath"] for i in info if i["user_api"] == "blas" and i["num_threads"] != 1}))
 """
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=_fresh_env()
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.skipif(
+    any(v in os.environ for v in BLAS_THREAD_VARIABLES), reason="the user set a BLAS thread count"
+)
+def test_single_threaded_blas_ignores_a_thread_variable_set_after_import():
+    """A BLAS thread variable set after the BLAS was loaded does not change its count
+    (distributed's Nanny writes ``OPENBLAS_NUM_THREADS=1`` into the parent's environment
+    before it spawns a worker: after a LocalCluster, the limit was skipped and the BLAS ran
+    on two threads); the limit still applies. In a fresh process, the count set to 2 first."""
+    pytest.importorskip("threadpoolctl")
+    script = """
+import os, threadpoolctl
+from fdcontrol.analysis.norms import single_threaded_blas
+threadpoolctl.threadpool_limits(limits=2, user_api="blas")
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+with single_threaded_blas():
+    info = threadpoolctl.threadpool_info()
+print(sorted({i["filepath"] for i in info if i["user_api"] == "blas" and i["num_threads"] != 1}))
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, env=_fresh_env()
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
 

@@ -88,9 +88,14 @@ SYSTEM_DIMS = {"A": ("n", "n"), "B": ("n", "m"), "C": ("p", "n"), "D": ("p", "m"
 STABILITY_FACTOR = 100.0
 
 
-#: Environment variables by which a user sets the BLAS thread count; when one is set,
-#: :func:`single_threaded_blas` leaves the count alone.
+#: Environment variables by which a user sets the BLAS thread count; when one was set as this
+#: module was imported, :func:`single_threaded_blas` leaves the count alone.
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: Whether the user set the count: read once, at import. OpenBLAS and MKL read the variables
+#: when they are loaded (numpy and scipy, imported above); one set later does not change the
+#: loaded BLAS's count, and libraries do set them later: distributed's Nanny writes
+#: ``OPENBLAS_NUM_THREADS=1`` into this process's environment before it spawns a worker.
+_USER_SET_THREADS = any(name in os.environ for name in BLAS_THREAD_VARIABLES)
 #: The cached ``threadpoolctl.ThreadpoolController`` and ``len(sys.modules)`` when it was made:
 #: a library imported since may bring its own BLAS (slycot does), which a controller made
 #: before it does not see.
@@ -101,12 +106,13 @@ _modules_seen = -1
 @contextlib.contextmanager
 def single_threaded_blas() -> Iterator[None]:
     """The BLAS on one thread for the duration (``threadpoolctl``), unless the user set
-    :data:`BLAS_THREAD_VARIABLES`. The norms' dense problems are small (a few hundred rows):
-    a second thread only adds synchronisation, and on a loaded machine its waiting made the
-    certificates of 60-120-state loops 5-58 times slower (``benchmarks/bench_certify_size.py``).
-    The limit is process-wide while it lasts, as ``threadpoolctl``'s limits are."""
+    :data:`BLAS_THREAD_VARIABLES` (in the environment as it was at import). The norms' dense
+    problems are small (a few hundred rows): a second thread only adds synchronisation, and on
+    a loaded machine its waiting made the certificates of 60-120-state loops 5-58 times slower
+    (``benchmarks/bench_certify_size.py``). The limit is process-wide while it lasts, as
+    ``threadpoolctl``'s limits are."""
     global _controller, _modules_seen
-    if any(name in os.environ for name in BLAS_THREAD_VARIABLES):
+    if _USER_SET_THREADS:
         yield
         return
     if _controller is None or len(sys.modules) != _modules_seen:
