@@ -121,3 +121,34 @@ class _Continuous:
 
     def __init__(self, controller):
         self.dt = None
+
+
+def test_a_load_is_the_body_mass_and_inertia_of_the_vehicles_parameters():
+    """``loaded_plant(load, params)``: the load scales the given vehicle's body mass and pitch
+    inertia (closed form: +20 % load = the parameters with both times 1.2)."""
+    from dataclasses import replace
+
+    from fdcontrol_railway.vehicle import VehicleParams, loaded_plant
+
+    p = VehicleParams()
+    heavy = replace(p, body_mass=p.body_mass * 1.2, body_pitch_inertia=p.body_pitch_inertia * 1.2)
+    np.testing.assert_allclose(loaded_plant(0.0, heavy).A, loaded_plant(0.2).A, rtol=1e-14)
+    assert np.array_equal(ecu_plant(0.2, 50.0, params=p).A, ecu_plant(0.2, 50.0).A)
+
+
+def test_the_spread_check_perturbs_one_parameter_and_all_of_them(controller):
+    rows = ecu_check.spread_check(controller, loads=(0.1,), spread=0.1)
+    names = [what for what, _ in rows]
+    assert len(rows) == 2 * (len(ecu_check.SPREAD_PARAMETERS) + 1)
+    assert names[0] == "primary_stiffness x0.9, load +10%" and names[-1] == "all x1.1, load +10%"
+    nominal = ecu_check.check_point(controller, 0.1, 70.0, ACTUATOR_TAU)
+    changed = dict(rows)["secondary_stiffness x1.1, load +10%"]
+    # the loop really changed: the airspring is in the residual's model
+    assert changed.residual_error_rms != nominal.residual_error_rms
+    plant = ecu_plant(0.1, 70.0, params=ecu_check.spread_params({"secondary_stiffness": 1.1}))
+    loop = ecu_check.discrete_loop(0.1, 70.0, ACTUATOR_TAU, controller)
+    reference = closed_loop(plant.discretize(ECU_DT), controller)
+    assert changed.loop_radius == pytest.approx(max(abs(np.linalg.eigvals(reference.A))), rel=1e-9)
+    assert nominal.loop_radius == pytest.approx(max(abs(np.linalg.eigvals(loop.A))), rel=1e-12)
+    same = ecu_check.spread_check(controller, loads=(0.1,), spread=0.0)
+    assert all(p == nominal for _, p in same)

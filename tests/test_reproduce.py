@@ -322,3 +322,8 @@ def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
     assert len(section.check_loads) == len(ecu_check.CHECK_LOADS)
     text = run.files["REPORT.md"].read_text()
     assert "## The deployable controller" in text and "controller_paper.json" in text
+    # the suspension ±20 %, one parameter at a time and all together: every loop stays stable
+    changes = [r.change for r in section.spread]
+    assert len(changes) == 2 * (len(ecu_check.SPREAD_PARAMETERS) + 1) and "all x0.8" in changes
+    assert all(r.unstable_loops == 0 and r.loops == 2 for r in section.spread)
+    assert "Parameter spread" in text and "| all x1.2 |" in text

@@ -69,6 +69,43 @@ class CheckRow(Section):
 
 
 @dataclass
+class SpreadRow(Section):
+    """One change of the suspension's parameters (:func:`~fdcontrol_railway.ecu_check.
+    spread_check`) for the shipped controller: worst values over the check's loads."""
+
+    change: str
+    unstable_loops: int
+    loops: int
+    worst_loop_radius: float
+    residual_error_rms: float
+    force_rms: float
+
+    @classmethod
+    def rows(cls, checks) -> list[SpreadRow]:
+        """The rows of :func:`~fdcontrol_railway.ecu_check.spread_check`'s pairs, grouped by
+        change (the loads merged)."""
+        groups: dict[str, list] = {}
+        for what, point in checks:
+            groups.setdefault(what.split(", load")[0], []).append(point)
+        out = []
+        for change, points in groups.items():
+            stable = all(p.stable for p in points)
+            out.append(
+                cls(
+                    change=change,
+                    unstable_loops=sum(not p.stable for p in points),
+                    loops=len(points),
+                    worst_loop_radius=max(p.loop_radius for p in points),
+                    residual_error_rms=(
+                        max(max(p.residual_error_rms) for p in points) if stable else math.inf
+                    ),
+                    force_rms=max(max(p.force_rms) for p in points) if stable else math.inf,
+                )
+            )
+        return out
+
+
+@dataclass
 class DeployableSection(Section):
     """The deployable controller: its schedule, the tuner's certificates, the checks."""
 
@@ -88,6 +125,9 @@ class DeployableSection(Section):
     controller_file: str
     paper_controller_file: str
     check_seconds: float
+    spread: list[SpreadRow]
+    spread_loads: list[float]
+    spread_speed: float
     controller: object = field(default=None, repr=False, metadata=INTERNAL)
     files: dict[str, Path] = field(default_factory=dict, repr=False, metadata=INTERNAL)
 
@@ -139,6 +179,22 @@ class DeployableSection(Section):
                 f"{num(r.peak_command, '.0f')} |"
             )
         lines += ["", f"**Ships: {self.ships}.** {self.why}", ""]
+        lines += [
+            "Parameter spread (`ecu_check.spread_check`): the shipped controller on vehicles "
+            "whose suspension stiffnesses and dampings are off the design's values, at loads "
+            f"{self.spread_loads} (known exactly), {self.spread_speed:g} m/s, the model's lag:",
+            "",
+            "| change | unstable loops | worst loop \\|z\\| | residual error RMS (mm) | "
+            "force RMS (N) |",
+            "|---|---|---|---|---|",
+        ]
+        for spread in self.spread:
+            lines.append(
+                f"| {spread.change} | {spread.unstable_loops} of {spread.loops} | "
+                f"{spread.worst_loop_radius:.7g} | {mm(spread.residual_error_rms)} | "
+                f"{num(spread.force_rms, '.0f')} |"
+            )
+        lines.append("")
         return lines
 
 
@@ -167,9 +223,11 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         ecu_check.ecu_check(unscheduled),
     )
     sched = CheckRow.of("scheduled on the measured load", ecu_check.ecu_check(scheduled))
-    check_seconds = time.perf_counter() - start
     schedule_pays = sched.residual_error_rms_measured_load <= flat.residual_error_rms_measured_load
     shipped = scheduled if schedule_pays else unscheduled
+    spread_loads = (0.0, 0.45)
+    spread = SpreadRow.rows(ecu_check.spread_check(shipped, loads=spread_loads))
+    check_seconds = time.perf_counter() - start
     why = (
         f"Worst residual error {1e3 * sched.residual_error_rms_measured_load:.3f} mm scheduled "
         f"against {1e3 * flat.residual_error_rms_measured_load:.3f} mm unscheduled over the "
@@ -200,6 +258,9 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         controller_file=controller_file.name,
         paper_controller_file="controller_paper.json",
         check_seconds=check_seconds,
+        spread=spread,
+        spread_loads=list(spread_loads),
+        spread_speed=ecu_check.CHECK_SPEEDS[-1],
         controller=shipped,
         files={"controller": controller_file},
     )

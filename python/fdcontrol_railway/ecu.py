@@ -35,7 +35,7 @@ import numpy as np
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway import track
 from fdcontrol_railway.practical import with_sensor_noise
-from fdcontrol_railway.vehicle import STATE_NAMES, loaded_plant
+from fdcontrol_railway.vehicle import STATE_NAMES, VehicleParams, loaded_plant
 from fdcontrol_railway.weighting import sensor_noise
 
 #: Actuator bandwidth (Hz) of the model (module docstring) and its time constant (s).
@@ -95,13 +95,17 @@ def with_actuators(plant: Plant, tau: float) -> Plant:
 
 
 def ecu_plant(
-    load: float = 0.0, speed: float = track.TRAIN_SPEED, tau: float = ACTUATOR_TAU
+    load: float = 0.0,
+    speed: float = track.TRAIN_SPEED,
+    tau: float = ACTUATOR_TAU,
+    params: VehicleParams | None = None,
 ) -> Plant:
     """The design plant at ``load`` (fraction of tare), ``speed`` (m/s) and actuator lag
-    ``tau`` (s): module docstring. Inputs ``d``: the two track velocities (unit density) and
-    the four sensor noises (unit density); regulated outputs: ``Z3c'', Z3l'', Z3r''`` (m/s²),
-    ``F_l, F_r`` (N), ``stroke_l, stroke_r`` (m)."""
-    base = loaded_plant(load)
+    ``tau`` (s): module docstring; ``params`` the vehicle's physical parameters (default the
+    paper's, :class:`~fdcontrol_railway.vehicle.VehicleParams` ()). Inputs ``d``: the two
+    track velocities (unit density) and the four sensor noises (unit density); regulated
+    outputs: ``Z3c'', Z3l'', Z3r''`` (m/s²), ``F_l, F_r`` (N), ``stroke_l, stroke_r`` (m)."""
+    base = loaded_plant(load, params)
     scale = math.sqrt(track.velocity_density(speed))
     base = base.replace(Bd=base.Bd * scale, Dd=base.Dd * scale, Dzd=base.Dzd * scale)
     base = with_sensor_noise(base, sensor_noise())

@@ -18,7 +18,10 @@ on any design grid:
   (the design models them as independent) and white sensor noise; every input held over a
   sample (one-sided unit densities, sample variance ``1/(2h)``);
 * **saturation**: a time-domain run of the same loop with the force commands clipped at
-  :data:`~fdcontrol_railway.ecu.FORCE_LIMIT` on a generated track (exact delay) and noise.
+  :data:`~fdcontrol_railway.ecu.FORCE_LIMIT` on a generated track (exact delay) and noise;
+* **parameter spread** (:func:`spread_check`): the suspension's stiffnesses and dampings
+  (:data:`SPREAD_PARAMETERS`) each ± :data:`SPREAD` and all together, the controller
+  designed for the nominal vehicle.
 
 Nothing here uses the tuner, the synthesis or the runtime's loop code.
 """
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.integrate
@@ -41,6 +44,7 @@ from fdcontrol.tuning.schedule import ScheduledController
 from fdcontrol_railway import track
 from fdcontrol_railway.ecu import ACTUATOR_TAU, FORCE_LIMIT, LOAD_ACCURACY, ecu_plant
 from fdcontrol_railway.practical import frequency_grid
+from fdcontrol_railway.vehicle import VehicleParams
 
 #: Check points: loads (fraction of tare) off the design grid, speeds (m/s), actuator lags (s).
 CHECK_LOADS = (-0.10, 0.0, 0.05, 0.2, 0.25, 0.4, 0.45, 0.50)
@@ -48,6 +52,17 @@ CHECK_SPEEDS = (30.0, 50.0, 70.0)
 CHECK_LAGS = (0.0, 1e-3, 5e-3, 10e-3, ACTUATOR_TAU, 20e-3)
 #: Errors of the measured load (the air-spring estimate) tried at every point.
 LOAD_ERRORS = (-LOAD_ACCURACY, 0.0, LOAD_ACCURACY)
+#: The suspension parameters spread by :func:`spread_check`, and the relative spread: ±20 %
+#: covers air-spring stiffness with the pressure (load) and temperature, and damper and
+#: rubber ageing (our assumption for the check, not a supplier's tolerance).
+SPREAD_PARAMETERS = (
+    "primary_stiffness",
+    "primary_damping",
+    "secondary_stiffness",
+    "series_stiffness",
+    "series_damping",
+)
+SPREAD = 0.2
 #: Regulated outputs of :func:`ecu_plant`: accelerations, forces, strokes.
 ACCELERATIONS, FORCES, STROKES = slice(0, 3), slice(3, 5), slice(5, 7)
 
@@ -99,10 +114,17 @@ def sample_time(controller: Controller) -> float:
     return float(controller.dt)
 
 
-def discrete_loop(load: float, speed: float, tau: float, controller: Controller) -> Loop:
-    """The loop of the module docstring at one operating point (``controller`` frozen)."""
+def discrete_loop(
+    load: float,
+    speed: float,
+    tau: float,
+    controller: Controller,
+    params: VehicleParams | None = None,
+) -> Loop:
+    """The loop of the module docstring at one operating point (``controller`` frozen;
+    ``params`` the vehicle's parameters, default the paper's)."""
     h = sample_time(controller)
-    plant = ecu_plant(load, speed, tau)
+    plant = ecu_plant(load, speed, tau, params)
     nu, ny = plant.nu, plant.ny
     c = np.vstack([plant.C, plant.Cz])
     d = np.block([[plant.D, plant.Dd], [plant.Dz, plant.Dzd]])
@@ -167,11 +189,13 @@ def check_point(
     tau: float,
     load_error: float = 0.0,
     rms: bool = True,
+    params: VehicleParams | None = None,
 ) -> PointCheck:
-    """The check of one operating point (``rms=False``: stability only)."""
+    """The check of one operating point (``rms=False``: stability only; ``params`` the
+    vehicle's parameters, default the paper's)."""
     measured = load + load_error
     k = frozen(controller, measured)
-    loop = discrete_loop(load, speed, tau, k)
+    loop = discrete_loop(load, speed, tau, k, params)
     radius = float(np.max(np.abs(np.linalg.eigvals(loop.A))))
     if not (rms and radius < 1.0):
         return PointCheck(load, speed, tau, measured, radius)
@@ -331,3 +355,36 @@ def ecu_check(
     if saturation_seconds > 0 and all(p.stable for p in performance):
         saturation = saturation_run(controller, max(loads), max(speeds), seconds=saturation_seconds)
     return EcuCheck(radius, stability, performance, saturation)
+
+
+def spread_params(changes: dict[str, float]) -> VehicleParams:
+    """The paper's vehicle with each parameter of ``changes`` multiplied by its factor."""
+    p = VehicleParams()
+    return replace(p, **{name: getattr(p, name) * f for name, f in changes.items()})
+
+
+def spread_check(
+    controller: Controller | ScheduledController,
+    *,
+    loads: Sequence[float] = (0.0, 0.45),
+    speed: float = CHECK_SPEEDS[-1],
+    tau: float = ACTUATOR_TAU,
+    spread: float = SPREAD,
+) -> tuple[tuple[str, PointCheck], ...]:
+    """The vehicle's suspension off its nominal values, the controller unchanged (it was
+    designed for the nominal vehicle): each of :data:`SPREAD_PARAMETERS` times ``1 - spread``
+    and ``1 + spread`` alone, then all of them together each way, at every load of
+    ``loads`` (known exactly) and ``speed``, lag ``tau``. Returns ``(what, check)`` pairs,
+    ``what`` naming the change (``"secondary_stiffness x0.8"``, ``"all x1.2"``)."""
+    cases: list[tuple[str, dict[str, float]]] = []
+    for factor in (1.0 - spread, 1.0 + spread):
+        cases += [(f"{name} x{factor:g}", {name: factor}) for name in SPREAD_PARAMETERS]
+        cases.append((f"all x{factor:g}", dict.fromkeys(SPREAD_PARAMETERS, factor)))
+    return tuple(
+        (
+            f"{what}, load {load:+.0%}",
+            check_point(controller, load, speed, tau, params=spread_params(changes)),
+        )
+        for what, changes in cases
+        for load in loads
+    )

@@ -291,8 +291,9 @@ def vehicle_plant(params: VehicleParams | None = None) -> Plant:
     return _assemble(a, b, bd, c, d, dd, name="railway vehicle (physical parameters)")
 
 
-def loaded_plant(load: float) -> Plant:
-    """The physical-parameter vehicle with body mass and pitch inertia times ``1 + load``.
+def loaded_plant(load: float, params: VehicleParams | None = None) -> Plant:
+    """The physical-parameter vehicle (``params``, default :class:`VehicleParams` ()) with body
+    mass and pitch inertia times ``1 + load``.
 
     The one meaning of a load in this project (the operating range of
     :mod:`fdcontrol_railway.studies.operating_range` and the mismatch study of
@@ -310,7 +311,7 @@ def loaded_plant(load: float) -> Plant:
         raise ParameterError(f"`load` must be a number, got {load!r}")
     if not (math.isfinite(load) and load > -1.0):
         raise ParameterError(f"`load` must be finite and > -1 (a fraction of tare), got {load!r}")
-    p = VehicleParams()
+    p = VehicleParams() if params is None else params
     scale = 1.0 + float(load)
     return vehicle_plant(
         replace(p, body_mass=p.body_mass * scale, body_pitch_inertia=p.body_pitch_inertia * scale)
