@@ -412,6 +412,11 @@ FLEET_BENCH = (
     "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json --big-gb 1"
 )
 
+#: The norms' benchmarks (docs/norms.md), main's norms at a833e30 (before the Schur-form
+#: rewrite) beside today's: AB13DD and exact references (four tables), certificate times.
+NORMS_REFERENCE = "python benchmarks/bench_norms_reference.py --baseline-rev a833e30"
+CERTIFY_SIZE = "python benchmarks/bench_certify_size.py --baseline-rev a833e30 --no-ill-conditioned"
+
 #: Every measured table of ``docs/`` by the id of its marker.
 TABLES: dict[str, TableSpec] = {
     # docs/evaluation.md
@@ -494,6 +499,12 @@ TABLES: dict[str, TableSpec] = {
     "weighted-bench-multimodel": TableSpec(
         "python benchmarks/bench_multimodel.py --small-gain", None
     ),
+    # docs/norms.md
+    "norms-reference-random": TableSpec(NORMS_REFERENCE, None),
+    "norms-reference-random-wide": TableSpec(NORMS_REFERENCE, None, index=1),
+    "norms-reference-sharp": TableSpec(NORMS_REFERENCE, None, index=2),
+    "norms-reference-compleib": TableSpec(NORMS_REFERENCE, None, index=3),
+    "norms-certify-size": TableSpec(CERTIFY_SIZE, None),
     # docs/railway-model.md
     "railway-kinematic-rows": TableSpec(
         "python -m fdcontrol_railway.docs_check --write --only railway-kinematic-rows",
