@@ -51,6 +51,8 @@ def files(tmp_path):
     doc["signals"]["u"][0]["name"] = "y1"
     (tmp_path / "bad_ctl.json").write_text(json.dumps(doc))
     (tmp_path / "not_utf8.json").write_bytes(ctl.read_bytes().replace(b'"u1"', b'"u\xff"'))
+    (tmp_path / "a directory").mkdir()
+    (tmp_path / "données.csv").write_text("t,y1,y2\n" + _rows(30))
     return tmp_path
 
 
@@ -81,10 +83,32 @@ CASES = {
     "scheduled, no parameter column": ["-c", "sched.json", "-i", "in.csv"],
     "help": ["--help"],
     "version": ["--version"],
+    # paths (issue 30, item 7): each refused alike, status 1 (I/O) or 2 (an argument)
+    "missing input": ["-c", "ctl.json", "-i", "missing.csv", "-o", "out.csv"],
+    "missing controller": ["-c", "missing.json", "-i", "in.csv"],
+    "input is a directory": ["-c", "ctl.json", "-i", "a directory", "-o", "out.csv"],
+    "controller is a directory": ["-c", "a directory", "-i", "in.csv"],
+    "output in a missing directory": ["-c", "ctl.json", "-i", "in.csv", "-o", "no/out.csv"],
+    "output is a directory": ["-c", "ctl.json", "-i", "in.csv", "-o", "a directory"],
+    "non-ASCII path": ["-c", "ctl.json", "-i", "données.csv", "-o", "out.csv"],
+    "input path not utf-8": ["-c", "ctl.json", "-i", b"in\xff.csv", "-o", "out.csv"],
+    "output path not utf-8": ["-c", "ctl.json", "-i", "in.csv", "-o", b"out\xff.csv"],
+}
+#: The status of each path case: 1 a file that cannot be read or written, 2 a bad argument.
+PATH_STATUS = {
+    "missing input": 1,
+    "missing controller": 1,
+    "input is a directory": 1,
+    "controller is a directory": 1,
+    "output in a missing directory": 1,
+    "output is a directory": 1,
+    "non-ASCII path": 0,
+    "input path not utf-8": 2,
+    "output path not utf-8": 2,
 }
 
 
-def _run(command: list[str], cwd, stdin: bytes) -> tuple[int, bytes, bytes, bytes | None]:
+def _run(command: list[str | bytes], cwd, stdin: bytes) -> tuple[int, bytes, bytes, bytes | None]:
     out_file = cwd / "out.csv"
     out_file.unlink(missing_ok=True)
     done = subprocess.run(command, cwd=cwd, input=stdin, capture_output=True, timeout=120)
@@ -110,6 +134,11 @@ def test_fdcontrol_replay_is_byte_identical_to_the_binary(case, files, replay_bi
     assert binary[0] in (0, 1, 2)
     if case in ("replay to stdout", "csv from stdin", "dump", "help", "version"):
         assert binary[0] == 0 and binary[1]
+    if case in PATH_STATUS:
+        assert binary[0] == PATH_STATUS[case], binary[2]
+        assert (binary[2].startswith(b"error: ") and binary[3] is None) == (binary[0] != 0)
+    if case == "non-ASCII path":
+        assert binary[3] is not None and binary[3].count(b"\n") == 31
     if case == "cut in an unread column":  # the empty field is in `note`, which no one reads
         assert binary[0] == 2 and b"column `note` (4): empty cell" in binary[2], binary[2]
         assert b"the input looks cut off" in binary[2]

@@ -1,8 +1,10 @@
 """Both replay front ends (``fdcontrol-replay`` and ``fdcontrol replay``) on live streams and
 unwritable messages (issue 30, items 5-7): a signal stops a replay that waits (an idle input
 pipe, a controller file awaited on stdin, a full output pipe) and a signal as the input ends is
-an interruption; a stderr that cannot be written changes nothing but the messages; a
-non-UTF-8 argument is a clean error. The two front ends give the same status and bytes."""
+an interruption, the rows written those of an uninterrupted replay; a stderr that cannot be
+written (full, or a pipe without a reader) changes nothing but the messages; a non-UTF-8
+argument is a clean error. The two front ends give the same status and bytes; the one
+difference, a directory as stdin (CPython refuses to start), is pinned as documented."""
 
 from __future__ import annotations
 
@@ -77,7 +79,7 @@ def _wait_for(path, child: subprocess.Popen) -> None:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_signal_stops_a_replay_waiting_on_an_idle_input(files, replay, sig):
+def test_a_signal_stops_a_replay_waiting_on_an_idle_input(files, replay, replay_binary, sig):
     out = files / "out.csv"
     cmd = [*replay, "-c", "ctl.json", "-i", "-", "-o", "out.csv", "-q"]
     child = subprocess.Popen(cmd, cwd=files, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -96,6 +98,11 @@ def test_a_signal_stops_a_replay_waiting_on_an_idle_input(files, replay, sig):
         "out.csv\n"
     )
     assert len(out.read_text().splitlines()) == 121
+    # the rows written are those of an uninterrupted replay of the same 120 rows, byte for byte
+    (files / "first.csv").write_text("t,y1,y2\n" + _rows(120))
+    whole = [str(replay_binary), "-c", "ctl.json", "-i", "first.csv", "-o", "whole.csv", "-q"]
+    subprocess.run(whole, cwd=files, check=True, timeout=120)
+    assert out.read_bytes() == (files / "whole.csv").read_bytes()
 
 
 def test_a_signal_as_the_input_ends_is_an_interruption(files, replay):
@@ -187,6 +194,65 @@ def test_a_stderr_whose_reader_goes_away_changes_nothing(files, replay_binary):
         assert done.stdout.startswith(b"fdcontrol-replay: 300 rows from in.csv"), done.stdout
         assert len((files / "out.csv").read_text().splitlines()) == 301
     assert statuses == [0, 0]
+
+
+@pytest.mark.parametrize("source", ["in.csv", "bad.csv"])
+def test_a_stderr_whose_reader_is_already_gone_changes_nothing(files, replay_binary, source):
+    """A stderr pipe with no reader left (every message write fails with EPIPE): the status and
+    the output are those of a writable stderr, in both front ends (the binary aborted, status
+    134, and ``fdcontrol replay`` ended with status 1)."""
+    args = ["-c", "ctl.json", "-i", source, "-o", "out.csv"]
+    results = []
+    for command in ([str(replay_binary), *args], [*PYTHON_REPLAY, *args]):
+        normal = _outcome(command, files, stderr=subprocess.DEVNULL)
+        read_end, write_end = os.pipe()
+        os.close(read_end)
+        try:
+            results.append(_outcome(command, files, stderr=write_end))
+        finally:
+            os.close(write_end)
+        assert results[-1] == normal
+    assert results[0] == results[1]
+    assert results[0][0] == (0 if source == "in.csv" else 2)
+
+
+def test_a_directory_as_stdin_is_the_one_documented_difference(files, replay_binary):
+    """``< /`` (docs/replay.md): the binary reads stdin only if asked to, and then reports the
+    directory (status 1); CPython refuses to start with a directory as stdin, in
+    ``init_sys_streams``, before any code of ``fdcontrol replay`` (or a ``site`` hook) runs, so
+    the Python front end ends with the interpreter's fatal error, status 1, either way. When
+    CPython accepts such a stdin this test fails, and the page must say so."""
+    args = ["-c", "ctl.json", "-i", "in.csv", "-o", "out.csv"]
+    normal = _outcome([str(replay_binary), *args], files)
+    root = os.open("/", os.O_RDONLY)  # a directory (Python's open() refuses one)
+    try:
+        binary = _outcome([str(replay_binary), *args], files, stdin=root)
+        assert binary == normal and binary[0] == 0
+        asked = subprocess.run(
+            [str(replay_binary), "-c", "ctl.json", "-i", "-"],
+            cwd=files,
+            stdin=root,
+            capture_output=True,
+            timeout=120,
+        )
+        assert (asked.returncode, asked.stdout) == (1, b"")
+        assert asked.stderr == b"error: reading <stdin>: Is a directory (os error 21)\n"
+        for python_args in (args, ["-c", "ctl.json", "-i", "-"]):
+            python = subprocess.run(
+                [*PYTHON_REPLAY, *python_args],
+                cwd=files,
+                stdin=root,
+                capture_output=True,
+                timeout=120,
+            )
+            assert (python.returncode, python.stdout) == (1, b"")
+            assert python.stderr.startswith(
+                b"Fatal Python error: init_sys_streams: <stdin> is a directory, cannot continue\n"
+            ), python.stderr
+            assert b"<no Python frame>" in python.stderr  # no code of ours had run
+    finally:
+        os.close(root)
+    assert not (files / "out.csv").exists()
 
 
 def test_a_non_utf8_argument_is_the_same_clean_error(files, replay_binary):
