@@ -1,6 +1,6 @@
 """Benchmark of the tuner (``fdcontrol.tune``) beside today's engine, in one run.
 
-Run: ``python benchmarks/bench_tune.py [--only stable compleib family] [--max-n 12]``.
+Run: ``python benchmarks/bench_tune.py [--only stable compleib family residual] [--max-n 12]``.
 
 1. **Stable compensator**: the paper's runtime problem (α = 0.1, ρ = 100) at 1 kHz. Today's
    design for the rate (``design_for_rate``) is an unstable compensator; the tuner with
@@ -14,6 +14,16 @@ Run: ``python benchmarks/bench_tune.py [--only stable compleib family] [--max-n 
 3. **A 16-point railway family**: the weighted railway plant at 4 loads × 4 speeds, one
    controller minimising the worst weighted norm: seconds, worst γ, against today's
    multi-model design (``synthesize_multimodel``) on the same plants.
+4. **A hard bound on the residual channel** (issue 25, done-when item 2): on the operating
+   grid of ``fdcontrol reproduce``'s robustness step (loads 0-40 % x speeds 30, 55, 70 m/s,
+   15 points, the nominal point empty at 55 m/s among them), the tuner minimising the
+   worst weighted-loop norm with ``Gain(("d", "f"), ("e",), bound=B)`` hard on every point,
+   ``B`` = 1.2 x the nominal design's gain of that channel at the nominal point (and again
+   with the sensor noise ``v`` in the channel), started from today's multi-model and nominal
+   designs; beside those two, made and measured as the robustness step makes and measures
+   them (:mod:`fdcontrol_railway.studies.operating_range`): the fault-free residual error
+   RMS at the nominal point (``grid_point``) and the worst certified weighted-loop γ over
+   the grid (``certify_weighted``, the step's "γ worst"; 0.3332 in docs/weighted-design.md).
 
 Nothing is asserted; the machine may be shared, so read ratios of one run.
 """
@@ -140,10 +150,139 @@ def railway_family() -> None:
     print()
 
 
+def _block_gain(aug, controller, groups) -> float:
+    """H∞ norm (Hamiltonian) of ``W_e e`` from the input ``groups`` of the weighted loop,
+    from the signal equations (:func:`~fdcontrol.weighted.design.weighted_loop`), not the
+    tuner's own loop."""
+    from fdcontrol.analysis.norms import hinf_peak
+    from fdcontrol.weighted.design import weighted_loop
+
+    loop = weighted_loop(aug, controller)
+    rows = aug.rows("e")
+    cols = np.r_[tuple(aug.columns(g) for g in groups)]
+    return hinf_peak(loop.A, loop.B[:, cols], loop.C[rows], loop.D[rows][:, cols]).norm
+
+
+#: The residual channels bounded in section 4: the issue's (track and faults) and the same
+#: with the sensor noise, which drives most of the nominal design's residual error.
+RESIDUAL_CHANNELS = (("d", "f"), ("d", "v", "f"))
+
+
+def _tuned_row(plants, nominal, multimodel, channel, bound, max_iterations):
+    goals = [
+        Gain(("d", "v", "f"), ("z", "u", "e"), name="weighted loop"),
+        Gain(channel, ("e",), bound=bound, name="residual"),
+    ]
+    t0 = time.perf_counter()
+    try:
+        tuned = tune(plants, goals, start=[multimodel, nominal], max_iterations=max_iterations)
+        failure = ""
+    except TuningError as exc:
+        tuned, failure = exc.best, str(exc)
+    seconds = time.perf_counter() - t0
+    accepted = sum(h.accepted for h in tuned.history)
+    note = (
+        f"tune, bound on ({', '.join(channel)}) -> e: {len(tuned.history)} iterations "
+        f"({accepted} accepted), stopped: {tuned.stop_reason}" + (f"; {failure}" if failure else "")
+    )
+    name = f"tune, {len(plants)} points, ‖W_e T_e,({','.join(channel)})‖∞ <= {bound:.4g}"
+    return (name, tuned.controller, "yes" if tuned.certified else "NO", seconds), note
+
+
+def residual_bound(max_iterations: int) -> None:
+    from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
+    from fdcontrol_railway import track
+    from fdcontrol_railway.studies.operating_range import (
+        LOADS,
+        MULTIMODEL_ITERATIONS,
+        SPEEDS,
+        design_vertices,
+        grid_point,
+    )
+
+    print("## 4. A hard bound on the residual channel (issue 25, item 2)\n")
+    points = [(x, v) for x in LOADS for v in SPEEDS]
+    plants = [railway_weighted_plant(loaded_plant(x), v) for x, v in points]
+    home = points.index((0.0, track.TRAIN_SPEED))
+    # the robustness step's two designs (operating_range), made as it makes them
+    t0 = time.perf_counter()
+    nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0))).controller
+    t_nominal = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    multimodel = synthesize_multimodel(design_vertices(), max_iterations=MULTIMODEL_ITERATIONS)
+    t_mm = time.perf_counter() - t0
+    rows = [
+        ("today: nominal weighted design (empty, 55 m/s)", nominal, "-", t_nominal),
+        (
+            f"today: multi-model, {len(design_vertices())} vertices "
+            f"({MULTIMODEL_ITERATIONS} iterations)",
+            multimodel.controller,
+            "-",
+            t_mm,
+        ),
+    ]
+    notes = []
+    for channel in RESIDUAL_CHANNELS:
+        bound = 1.2 * _block_gain(plants[home].augmented, nominal, channel)
+        row, note = _tuned_row(
+            plants, nominal, multimodel.controller, channel, bound, max_iterations
+        )
+        rows.append(row)
+        notes.append(note)
+    measured = []
+    for name, k, certified, seconds in rows:
+        error = 1e3 * np.asarray(grid_point(k, 0.0, track.TRAIN_SPEED).residual_error_rms)
+        gamma = [certify_weighted(p.augmented, k) for p in plants]
+        gains = [[_block_gain(p.augmented, k, c) for p in plants] for c in RESIDUAL_CHANNELS]
+        measured.append((name, error, gamma, gains, certified, seconds))
+    base_error = float(np.max(measured[0][1]))
+    base_gamma = max(c.gamma_verified for c in measured[1][2])
+    print(
+        f"Grid: loads {', '.join(f'{x:g}' for x in LOADS)} x speeds "
+        f"{', '.join(f'{v:g}' for v in SPEEDS)} m/s ({len(plants)} points, all of them design "
+        "points of the tuner). Residual error: fault-free RMS of r - f at the nominal point "
+        f"(empty, {track.TRAIN_SPEED:g} m/s; track with the exact front-rear delay + sensor "
+        "noise; front / rear), ratio of the larger to the nominal design's. γ worst: the "
+        "largest certified weighted-loop norm over the grid (the robustness step's "
+        '"γ worst"). Gains ‖W_e T_e,(d,f)‖∞ and ‖W_e T_e,(d,v,f)‖∞ (v: sensor noise) at the '
+        "nominal point / worst over the grid; each tuned design's bound is 1.2 x the "
+        "nominal design's gain of its channel at the nominal point, hard on every point.\n"
+    )
+    print(
+        "| design | residual error RMS (mm) | / nominal design | gain (d,f)→e nominal / worst "
+        "| gain (d,v,f)→e nominal / worst | γ worst | / today's multi-model | stable on the "
+        "grid | certified | s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    verdicts = []
+    for name, error, certs, gains, certified, seconds in measured:
+        gamma = max(c.gamma_verified for c in certs)
+        ratios = (float(np.max(error)) / base_error, gamma / base_gamma)
+        verdicts.append(ratios)
+        cells = " | ".join(f"{g[home]:.3g} / {max(g):.3g}" for g in gains)
+        print(
+            f"| {name} | {error[0]:.4g} / {error[1]:.4g} | {ratios[0]:.3f} | {cells} | "
+            f"{gamma:.4f} | {ratios[1]:.3f} | {'yes' if all(c.stable for c in certs) else 'NO'} "
+            f"| {certified} | {seconds:.1f} |"
+        )
+    print()
+    for note, (channel, ratios) in zip(
+        notes, zip(RESIDUAL_CHANNELS, verdicts[2:], strict=True), strict=True
+    ):
+        met = ratios[0] <= 1.2 and ratios[1] <= 1.1
+        print(
+            f"- {note}\n  item 2 with the bound on ({', '.join(channel)}) -> e (residual error "
+            f"<= 1.2 x the nominal design's, γ worst <= 1.1 x today's multi-model): "
+            f"{'met' if met else 'NOT met'} (ratios {ratios[0]:.3f}, {ratios[1]:.3f})"
+        )
+    print()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", nargs="+", default=["stable", "compleib", "family"])
+    parser.add_argument("--only", nargs="+", default=["stable", "compleib", "family", "residual"])
     parser.add_argument("--max-n", type=int, default=12)
+    parser.add_argument("--residual-iterations", type=int, default=60)
     args = parser.parse_args()
     if "stable" in args.only:
         stable_compensator()
@@ -151,6 +290,8 @@ def main() -> None:
         compleib_rows(args.max_n)
     if "family" in args.only:
         railway_family()
+    if "residual" in args.only:
+        residual_bound(args.residual_iterations)
 
 
 if __name__ == "__main__":
