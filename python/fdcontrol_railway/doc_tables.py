@@ -416,6 +416,7 @@ FLEET_BENCH = (
 #: rewrite) beside today's: AB13DD and exact references (four tables), certificate times.
 NORMS_REFERENCE = "python benchmarks/bench_norms_reference.py --baseline-rev a833e30"
 CERTIFY_SIZE = "python benchmarks/bench_certify_size.py --baseline-rev a833e30 --no-ill-conditioned"
+CERTIFY_ILL = "python benchmarks/bench_certify_size.py --baseline-rev a833e30 --sizes"
 
 #: Every measured table of ``docs/`` by the id of its marker.
 TABLES: dict[str, TableSpec] = {
@@ -505,6 +506,7 @@ TABLES: dict[str, TableSpec] = {
     "norms-reference-sharp": TableSpec(NORMS_REFERENCE, None, index=2),
     "norms-reference-compleib": TableSpec(NORMS_REFERENCE, None, index=3),
     "norms-certify-size": TableSpec(CERTIFY_SIZE, None),
+    "norms-certify-size-ill-conditioned": TableSpec(CERTIFY_ILL, None),
     # docs/railway-model.md
     "railway-kinematic-rows": TableSpec(
         "python -m fdcontrol_railway.docs_check --write --only railway-kinematic-rows",
