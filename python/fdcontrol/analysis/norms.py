@@ -108,9 +108,9 @@ def single_threaded_blas() -> Iterator[None]:
     """The BLAS on one thread for the duration (``threadpoolctl``), unless the user set
     :data:`BLAS_THREAD_VARIABLES` (in the environment as it was at import). The norms' dense
     problems are small (a few hundred rows): a second thread only adds synchronisation, and on
-    a loaded machine its waiting made the certificates of 60-120-state loops 5-58 times slower
-    (``benchmarks/bench_certify_size.py``). The limit is process-wide while it lasts, as
-    ``threadpoolctl``'s limits are."""
+    a loaded machine its waiting makes the certificates of large loops many times slower (the
+    "BLAS threads" rows of ``benchmarks/bench_certify_size.py``'s table in ``docs/norms.md``).
+    The limit is process-wide while it lasts, as ``threadpoolctl``'s limits are."""
     global _controller, _modules_seen
     if _USER_SET_THREADS:
         yield
