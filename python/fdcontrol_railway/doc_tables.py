@@ -507,6 +507,8 @@ TABLES: dict[str, TableSpec] = {
     "norms-reference-compleib": TableSpec(NORMS_REFERENCE, None, index=3),
     "norms-certify-size": TableSpec(CERTIFY_SIZE, None),
     "norms-certify-size-ill-conditioned": TableSpec(CERTIFY_ILL, None),
+    # docs/tuning.md
+    "tuning-residual-bound": TableSpec("python benchmarks/bench_tune.py --only residual", None),
     # docs/railway-model.md
     "railway-kinematic-rows": TableSpec(
         "python -m fdcontrol_railway.docs_check --write --only railway-kinematic-rows",
