@@ -138,11 +138,12 @@ def test_a_load_is_the_body_mass_and_inertia_of_the_vehicles_parameters():
 
 def test_the_spread_check_perturbs_one_parameter_and_all_of_them(controller):
     rows = ecu_check.spread_check(controller, loads=(0.1,), spread=0.1)
-    names = [what for what, _ in rows]
+    names = [change for change, _, _ in rows]
     assert len(rows) == 2 * (len(ecu_check.SPREAD_PARAMETERS) + 1)
-    assert names[0] == "primary_stiffness x0.9, load +10%" and names[-1] == "all x1.1, load +10%"
+    assert names[0] == "primary_stiffness x0.9" and names[-1] == "all x1.1"
+    assert {load for _, load, _ in rows} == {0.1}
     nominal = ecu_check.check_point(controller, 0.1, 70.0, ACTUATOR_TAU)
-    changed = dict(rows)["secondary_stiffness x1.1, load +10%"]
+    changed = {change: p for change, _, p in rows}["secondary_stiffness x1.1"]
     # the loop really changed: the airspring is in the residual's model
     assert changed.residual_error_rms != nominal.residual_error_rms
     plant = ecu_plant(0.1, 70.0, params=ecu_check.spread_params({"secondary_stiffness": 1.1}))
@@ -150,5 +151,8 @@ def test_the_spread_check_perturbs_one_parameter_and_all_of_them(controller):
     reference = closed_loop(plant.discretize(ECU_DT), controller)
     assert changed.loop_radius == pytest.approx(max(abs(np.linalg.eigvals(reference.A))), rel=1e-9)
     assert nominal.loop_radius == pytest.approx(max(abs(np.linalg.eigvals(loop.A))), rel=1e-12)
-    same = ecu_check.spread_check(controller, loads=(0.1,), spread=0.0)
-    assert all(p == nominal for _, p in same)
+    unchanged = ecu_check.spread_params(dict.fromkeys(ecu_check.SPREAD_PARAMETERS, 1.0))
+    assert ecu_check.check_point(controller, 0.1, 70.0, ACTUATOR_TAU, params=unchanged) == nominal
+    for bad in (0.0, 1.0, -0.1, float("nan")):
+        with pytest.raises(ParameterError, match="spread"):
+            ecu_check.spread_check(controller, spread=bad)

@@ -192,6 +192,47 @@ def test_a_scheduled_controller_replays_as_the_csv_does_closed_and_open_loop(
     assert np.array_equal(opened[:, 1:3], np.hstack([u_own, r_open]))
 
 
+def test_a_schedule_on_one_of_the_measurements_reads_that_column_twice(tmp_path, replay_binary):
+    """The schedule's signal may be a measurement (docs/controller-format.md): the column is
+    read once from the file and handed to the replay as the measurement and the parameter,
+    as ``fdcontrol-replay`` reads the CSV; a ``load`` column beside it is summarised."""
+    from schedule_reference import scheduled
+
+    sched = scheduled((-1.0, 0.0, 1.0), dims=(3, 1, 2, 1), parameter="y1", signal="y1")
+    ctl = save_controller(tmp_path / "on_y1.json", sched)
+    data = {**_data(1500, seed=9), "load": np.full(1500, 0.25)}
+    logs = tmp_path / "logs"
+    _partition(logs, "m1", "2026-04-01", [pa.table(data)])
+    run = replay_fleet(ctl, logs, tmp_path / "out", scheduler="serial", rows=True)
+    assert run.results[0].ok, run.results[0].error
+    csv = tmp_path / "m1.csv"
+    lines = ["t,y1,y2"] + [
+        ",".join(repr(float(v)) for v in row)
+        for row in zip(data["t"], data["y1"], data["y2"], strict=True)
+    ]
+    csv.write_text("\n".join(lines) + "\n")
+    proc, out_csv = _replay_csv(replay_binary, ctl, csv, [])
+    assert proc.returncode == 0, proc.stderr
+    expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
+    rows = pq.read_table(tmp_path / "out" / run.results[0].value["rows_file"])
+    for j, name in enumerate(rows.column_names):
+        got = rows.column(name).to_numpy().astype(np.float64)
+        assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+    assert run.results[0].value["load"] == {"mean": 0.25, "min": 0.25, "max": 0.25}
+
+
+def test_a_fleet_whose_every_partition_failed_is_still_reported(fleet, tmp_path):
+    _root, ctl, _ = fleet
+    logs = tmp_path / "logs"
+    _partition(logs, "x", "2026-02-01", [pa.table({"t": np.arange(5) * DT, "y1": np.ones(5)})])
+    run = replay_fleet(ctl, logs, tmp_path / "out", scheduler="serial")
+    assert [r.ok for r in run.results] == [False]
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "## Failed partitions" in report and "no column `y2`" in report
+    found = json.loads((tmp_path / "out" / "findings.json").read_text())
+    assert found["false_alarms"]["exposure_channel_hours"] == 0
+
+
 def test_a_run_resumes_from_its_manifest(fleet, tmp_path):
     _root, ctl, logs = fleet
     out = tmp_path / "out"

@@ -85,8 +85,8 @@ class SpreadRow(Section):
         """The rows of :func:`~fdcontrol_railway.ecu_check.spread_check`'s pairs, grouped by
         change (the loads merged)."""
         groups: dict[str, list] = {}
-        for what, point in checks:
-            groups.setdefault(what.split(", load")[0], []).append(point)
+        for change, _load, point in checks:
+            groups.setdefault(change, []).append(point)
         out = []
         for change, points in groups.items():
             stable = all(p.stable for p in points)
@@ -126,6 +126,7 @@ class DeployableSection(Section):
     paper_controller_file: str
     check_seconds: float
     spread: list[SpreadRow]
+    spread_seconds: float
     spread_loads: list[float]
     spread_speed: float
     controller: object = field(default=None, repr=False, metadata=INTERNAL)
@@ -179,10 +180,13 @@ class DeployableSection(Section):
                 f"{num(r.peak_command, '.0f')} |"
             )
         lines += ["", f"**Ships: {self.ships}.** {self.why}", ""]
+        within = sum(r.residual_error_rms <= RESIDUAL_ERROR_LIMIT for r in self.spread)
         lines += [
             "Parameter spread (`ecu_check.spread_check`): the shipped controller on vehicles "
             "whose suspension stiffnesses and dampings are off the design's values, at loads "
-            f"{self.spread_loads} (known exactly), {self.spread_speed:g} m/s, the model's lag:",
+            f"{self.spread_loads} (known exactly), {self.spread_speed:g} m/s, the model's lag "
+            f"({self.spread_seconds:.0f} s). Residual error within the limit of "
+            f"{1e3 * RESIDUAL_ERROR_LIMIT:g} mm for {within} of {len(self.spread)} changes:",
             "",
             "| change | unstable loops | worst loop \\|z\\| | residual error RMS (mm) | "
             "force RMS (N) |",
@@ -225,9 +229,11 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
     sched = CheckRow.of("scheduled on the measured load", ecu_check.ecu_check(scheduled))
     schedule_pays = sched.residual_error_rms_measured_load <= flat.residual_error_rms_measured_load
     shipped = scheduled if schedule_pays else unscheduled
-    spread_loads = (0.0, 0.45)
-    spread = SpreadRow.rows(ecu_check.spread_check(shipped, loads=spread_loads))
     check_seconds = time.perf_counter() - start
+    start = time.perf_counter()
+    spread_loads, spread_speed = (0.0, 0.45), ecu_check.CHECK_SPEEDS[-1]
+    spread = SpreadRow.rows(ecu_check.spread_check(shipped, loads=spread_loads, speed=spread_speed))
+    spread_seconds = time.perf_counter() - start
     why = (
         f"Worst residual error {1e3 * sched.residual_error_rms_measured_load:.3f} mm scheduled "
         f"against {1e3 * flat.residual_error_rms_measured_load:.3f} mm unscheduled over the "
@@ -259,8 +265,9 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         paper_controller_file="controller_paper.json",
         check_seconds=check_seconds,
         spread=spread,
+        spread_seconds=spread_seconds,
         spread_loads=list(spread_loads),
-        spread_speed=ecu_check.CHECK_SPEEDS[-1],
+        spread_speed=spread_speed,
         controller=shipped,
         files={"controller": controller_file},
     )

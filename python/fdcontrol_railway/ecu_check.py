@@ -370,21 +370,26 @@ def spread_check(
     speed: float = CHECK_SPEEDS[-1],
     tau: float = ACTUATOR_TAU,
     spread: float = SPREAD,
-) -> tuple[tuple[str, PointCheck], ...]:
+) -> tuple[tuple[str, float, PointCheck], ...]:
     """The vehicle's suspension off its nominal values, the controller unchanged (it was
     designed for the nominal vehicle): each of :data:`SPREAD_PARAMETERS` times ``1 - spread``
     and ``1 + spread`` alone, then all of them together each way, at every load of
-    ``loads`` (known exactly) and ``speed``, lag ``tau``. Returns ``(what, check)`` pairs,
-    ``what`` naming the change (``"secondary_stiffness x0.8"``, ``"all x1.2"``)."""
+    ``loads`` (known exactly) and ``speed``, lag ``tau``. Returns ``(change, load, check)``
+    triples, ``change`` naming the change (``"secondary_stiffness x0.8"``, ``"all x1.2"``).
+
+    Raises
+    ------
+    ParameterError
+        ``spread`` is not in ``(0, 1)``.
+    """
+    if not 0.0 < spread < 1.0:
+        raise ParameterError(f"`spread` = {spread!r}: a relative spread in (0, 1)")
     cases: list[tuple[str, dict[str, float]]] = []
     for factor in (1.0 - spread, 1.0 + spread):
         cases += [(f"{name} x{factor:g}", {name: factor}) for name in SPREAD_PARAMETERS]
         cases.append((f"all x{factor:g}", dict.fromkeys(SPREAD_PARAMETERS, factor)))
     return tuple(
-        (
-            f"{what}, load {load:+.0%}",
-            check_point(controller, load, speed, tau, params=spread_params(changes)),
-        )
-        for what, changes in cases
+        (change, load, check_point(controller, load, speed, tau, params=spread_params(changes)))
+        for change, changes in cases
         for load in loads
     )

@@ -14,8 +14,9 @@
 //! open-loop step of the interpolated controller `K(θ)`, one stage instead of the closed
 //! loop's two. At a breakpoint (and wherever `θ` is clamped) the step is
 //! [`crate::OpenLoopController`]'s of that breakpoint's controller, bit for bit. Only the
-//! observer `a(θ)` is iterated, so the state stays bounded when the observer is stable at
-//! every `θ` even if a compensator `a + b_u c` is not.
+//! observer `a(θ)` is iterated, not a compensator `a + b_u c`; an `a(θ)` stable for every
+//! frozen `θ` keeps the state bounded when `θ` moves slowly enough, which the frozen checks
+//! (the replay's warnings at the breakpoints) do not prove.
 
 use crate::error::Result;
 use crate::matvec::Packed;

@@ -80,6 +80,8 @@ class FleetFindings:
 
         counts = np.array([c for c, _ in self.per_vehicle.values()], dtype=float)
         hours = np.array([h for _, h in self.per_vehicle.values()], dtype=float)
+        if not hours.sum() > 0:  # no partition replayed: no exposure, no rate
+            return RateEstimate(0, 0.0, math.nan, math.nan, math.nan, confidence)
         if counts.sum() == 0 or counts.size < 2:
             return poisson_rate(int(counts.sum()), float(hours.sum()), confidence)
         rates = counts / hours

@@ -93,20 +93,24 @@ def _batches(partition: Partition, y_names, u_names, extra, batch_rows: int, loa
         with pq.ParquetFile(path, buffer_size=READ_BUFFER, pre_buffer=False) as f:
             columns = check_schema(path, f.schema_arrow, y_names, u_names, extra)
             has_load = "load" in f.schema_arrow.names
-            read = [*columns, "load"] if has_load and "load" not in columns else columns
-            at_load = read.index("load") if has_load else None
+            # each file column once (pyarrow drops a repeated name): a schedule's signal may
+            # be a measurement too, and the load both the parameter and the summary's column
+            read = list(dict.fromkeys([*columns, *(["load"] if has_load else [])]))
             for batch in f.iter_batches(batch_size=batch_rows, columns=read, use_threads=False):
-                t, t_missing = _column(batch.column(0))
-                ys = [_column(batch.column(j)) for j in range(1, len(columns))]
-                if at_load is not None:
-                    load.add(_column(batch.column(at_load))[0])
+                values = {name: _column(batch.column(i)) for i, name in enumerate(read)}
+                t, t_missing = values[columns[0]]
+                ys = [values[name] for name in columns[1:]]
+                if has_load:
+                    load.add(values["load"][0])
                 yield t, t_missing, [y for y, _ in ys], [m for _, m in ys]
 
 
 def extra_columns(file, options: Sequence[str]) -> list[tuple[str, str]]:
     """The columns the replay of the controller file ``file`` (loaded) reads besides the
     time and the measurements, with what each is for, in ``fdcontrol-replay``'s order: the
-    scheduling parameter, then under ``--open-loop`` the recorded controls."""
+    scheduling parameter, then under ``--open-loop`` the recorded controls. (The Rust side,
+    ``replay::extra_columns``, decides the same list; a batch that disagrees with it is
+    refused there with a message naming the columns.)"""
     extra = []
     if file.schedule is not None:
         extra.append((file.schedule.signal, f"the scheduling parameter {file.schedule.parameter}"))
