@@ -346,3 +346,28 @@ def test_runs_at_another_rate_than_the_controller_is_a_parameter_error():
     k0, _ = _two_loads()
     with pytest.raises(ParameterError, match="not the controller's dt"):
         dr.study(k0, runs=dr.Runs(dt=2e-3), calibration_runs=1, validation_runs=1, fault_runs=1)
+
+
+def test_study_runs_the_chosen_tests_and_biases_only():
+    controller = observer_controller(dr.operating_plant(0.0, 30.0), 1e-3)
+    runs = dr.Runs(samples=2500, warmup=500, onset=1500, workers=2)
+    with pytest.raises(ParameterError, match="test_names"):
+        dr.study(controller, runs=runs, test_names=("whitened CUSUM", "Shewhart"))
+    with pytest.raises(ParameterError, match="test_names"):
+        dr.study(controller, runs=runs, test_names=())
+    result = dr.study(
+        controller,
+        grid=(dr.Point(0.0, 30.0),),
+        off_grid=(),
+        runs=runs,
+        false_alarm_rate=2000.0,
+        calibration_runs=6,
+        validation_runs=3,
+        fault_runs=2,
+        bias_sizes=(0.003,),
+        test_names=("whitened CUSUM",),
+    )
+    assert list(result["tests"]) == list(result["thresholds"]) == ["whitened CUSUM"]
+    assert sorted(result["delays"]["whitened CUSUM"]) == [
+        (dr.Point(0.0, 30.0), sensor, 0.003) for sensor in dr.DEFLECTION_SENSORS
+    ]

@@ -11,6 +11,7 @@ import pytest
 from fdcontrol import errors
 from fdcontrol.cli import main
 from fdcontrol.controller_file import load_controller
+from fdcontrol_railway.deployable_detection import DetectionRuns
 from fdcontrol_railway.reproduce import reproduce
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -27,7 +28,13 @@ def run(tmp_path_factory, replay_binary):
     mp.setenv("FDCONTROL_REPLAY", str(replay_binary))
     try:
         yield reproduce(
-            out, seed=3, duration=7.0, all_readings=False, progress=PROGRESS.append, rates=(1000.0,)
+            out,
+            seed=3,
+            duration=7.0,
+            all_readings=False,
+            progress=PROGRESS.append,
+            rates=(1000.0,),
+            detection_runs=DetectionRuns(calibration=30, validation=20, faults=4),
         )
     finally:
         mp.undo()
@@ -117,6 +124,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
         "design_plots",
         "sensor_faults",
         "deployable",
+        "deployable_detection",
         "sample_rates",
         "steps",
         "status",
@@ -132,7 +140,7 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
     status = report["status"]
     assert status["complete"] and status["failed_step"] is None and status["error"] is None
     assert status["completed_steps"] == [s["name"] for s in report["steps"]]
-    assert len(status["completed_steps"]) == 15
+    assert len(status["completed_steps"]) == 16
     assert "REPORT.md" not in run.files["REPORT.md"].read_text().split("## Files")[1]
 
 
@@ -307,10 +315,25 @@ def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
     assert saved.schedule is not None and saved.schedule.dt == 1e-3
     assert list(saved.schedule.breakpoints) == list(deployable.BREAKPOINTS)
     assert saved.schedule.signal == "load"
-    # the file's breakpoint recursions are the designs' (bit-exact)
+    # the file's breakpoint recursions are the designs' with the whitening folded in: the
+    # control law (A, B, C, D) and the fault estimates (the first two residuals) unchanged
     for form, k in zip(saved.schedule.discrete, section.controller.controllers, strict=True):
-        for name, matrix in k.matrices().items():
-            np.testing.assert_array_equal(form.matrices()[name], matrix, err_msg=name)
+        m, mk, n = form.matrices(), k.matrices(), k.n
+        parts = {
+            "a": m["a"][:n, :n],
+            "b_y": m["b_y"][:n],
+            "b_u": m["b_u"][:n],
+            "c": m["c"][:, :n],
+            "d": m["d"],
+            "c_r": m["c_r"][:2, :n],
+            "d_ry": m["d_ry"][:2],
+            "d_ru": m["d_ru"][:2],
+        }
+        for name, part in parts.items():
+            np.testing.assert_array_equal(part, mk[name], err_msg=name)
+        # the whitening states neither drive the observer nor the command
+        np.testing.assert_array_equal(m["a"][:n, n:], 0.0)
+        np.testing.assert_array_equal(m["c"][:, n:], 0.0)
     paper, flat, sched = section.rows
     # the paper design: unstable with the actuators; the deployable one: stable everywhere
     assert paper.unstable_loops > 0
@@ -327,3 +350,44 @@ def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
     assert len(changes) == 2 * (len(ecu_check.SPREAD_PARAMETERS) + 1) and "all x0.8" in changes
     assert all(r.unstable_loops == 0 and r.loops == 2 for r in section.spread)
     assert "Parameter spread" in text and "| all x1.2 |" in text
+
+
+def test_the_shipped_file_detects_with_its_own_thresholds_off_the_grid(run):
+    """The file ``fdcontrol reproduce`` ships, read back and run by the runtime (not the
+    study's code): its CUSUM on its residuals, at a point off the calibration grid and with
+    the schedule at that load, stays silent fault-free and alarms on the right deflection
+    sensor's channels within the issue's 20 ms for a 3 mm bias."""
+    from fdcontrol.runtime import Cusum
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.ecu import ecu_plant
+
+    section = run.sections.deployable_detection
+    saved = load_controller(run.files["controller"])
+    assert saved.signals is not None
+    assert [s.name for s in saved.signals.r] == ["r_f3", "r_f4", "w_f3", "w_f4"]
+    assert [c.h for c in saved.cusum[2:]] == section.h and [
+        c.k for c in saved.cusum[2:]
+    ] == section.k
+    assert len(section.held_out) == len(dr.GRID) + len(dr.OFF_GRID)
+    point = dr.Point(0.33, 45.0)
+    controller = dr.controller_at(dr.as_controller(run.files["controller"]), point)
+    plant = ecu_plant(point.load, point.speed)
+    n, onset = 6000, 3000
+    d = dr.disturbance(point, n, 1e-3, plant.nd, seed=987_654)
+    for sensor in (0, 1):
+        f = np.zeros((n, plant.nf))
+        f[onset:, sensor] = 0.003
+        r = runtime_loop(plant, controller, 1e-3).run(d, f)[5]
+        cusum = Cusum(
+            k=[c.k for c in saved.cusum],
+            h=[c.h for c in saved.cusum],
+            mu0=[c.mu0 for c in saved.cusum],
+            sigma=[c.sigma for c in saved.cusum],
+            reset=True,
+        )
+        alarms = cusum.run(r[1000:]).alarms
+        before = [a for a in alarms if a.sample + 1000 < onset and a.channel >= 2]
+        after = [a for a in alarms if a.sample + 1000 >= onset and a.channel == 2 + sensor]
+        assert not before
+        assert after and after[0].sample + 1000 - onset <= 20

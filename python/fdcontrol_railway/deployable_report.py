@@ -4,8 +4,10 @@
 (:mod:`fdcontrol_railway.deployable`), certifies the scheduled one with the tuner's goals on
 every plant of the family, checks all three controllers (the paper's 1 kHz design too)
 with :func:`fdcontrol_railway.ecu_check.ecu_check`, and writes ``controller.json`` (the
-deployable one; ``controller_paper.json`` beside it, written by the reproduction's outputs
-step, is the paper-literal 1 kHz design).
+deployable control law; the next step, :mod:`fdcontrol_railway.deployable_detection`,
+rewrites it with the whitened residual and the calibrated CUSUM folded in;
+``controller_paper.json`` beside it, written by the reproduction's outputs step, is the
+paper-literal 1 kHz design).
 """
 
 from __future__ import annotations

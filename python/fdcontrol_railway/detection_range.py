@@ -26,6 +26,7 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -299,6 +300,8 @@ def study(
     calibration_runs: int | None = None,
     validation_runs: int = 400,
     fault_runs: int = 40,
+    bias_sizes: Sequence[float] = BIAS_SIZES,
+    test_names: Sequence[str] | None = None,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> dict:
@@ -314,16 +317,24 @@ def study(
     :class:`ScheduledController` on the load, or a callable ``(load, speed) -> controller``
     (:func:`controller_at`); ``plant_at(load, speed)``: the plant at a point, disturbance
     inputs of unit density (module docstring); ``runs`` default: :class:`Runs` at the
-    controller's ``dt``.
+    controller's ``dt``; ``bias_sizes`` (m): the biases of the delay table; ``test_names``:
+    the names of :func:`detectors` to run (default all three; the GLR is the slow one).
 
     Raises
     ------
     ParameterError
         ``margin`` below 1, ``runs.dt`` not the controller's, an unusable controller
-        (:func:`controller_at`), or an unstable loop at the whitening point.
+        (:func:`controller_at`), an unknown test, or an unstable loop at the whitening point.
     """
     if not (np.isfinite(margin) and margin >= 1.0):
         raise ParameterError(f"`margin` = {margin!r} is invalid: need finite >= 1")
+    known = ("raw CUSUM", "whitened CUSUM", "whitened GLR")
+    chosen = known if test_names is None else tuple(test_names)
+    unknown = [name for name in chosen if name not in known]
+    if unknown or not chosen:
+        raise ParameterError(
+            f"`test_names` = {test_names!r}: need a non-empty subset of {list(known)}"
+        )
     say = progress or (lambda _: None)
     monitored, filt = detection_controller(controller, plant_at)
     det_centre = controller_at(monitored, WHITENING_POINT)
@@ -343,7 +354,8 @@ def study(
             plant_at(p.load, p.speed), controller_at(monitored, p), p, runs, seeds
         )
         say(f"  calibration runs at {p}: {n_cal}")
-    tests = detectors(centre, det_centre, nr, [r for rs in cal.values() for r in rs[:20]])
+    every = detectors(centre, det_centre, nr, [r for rs in cal.values() for r in rs[:20]])
+    tests = {name: every[name] for name in known if name in chosen}
     thresholds = {}
     for name, det in tests.items():
         thresholds[name] = calibrate_over_points(det, cal, target, runs.hours)
@@ -360,7 +372,7 @@ def study(
             held_out[name] += validate(det, thresholds[name].h, {p: free}, runs.hours)
         del free
         for c, (j, size) in enumerate(
-            (j, s) for j in range(len(DEFLECTION_SENSORS)) for s in BIAS_SIZES
+            (j, s) for j in range(len(DEFLECTION_SENSORS)) for s in bias_sizes
         ):
             fb = seed + 10**6 * i + 700_000 + 10_000 * c
             faulty = simulate_runs(
@@ -397,7 +409,7 @@ def cusum_settings(result: dict) -> list[dict]:
     return raw.settings(h["raw CUSUM"].h) + white.settings(h["whitened CUSUM"].h)
 
 
-def save_detection_controller(path, result: dict, plant) -> object:
+def save_detection_controller(path, result: dict, plant) -> Path:
     """Write the detection controller of :func:`study` with its calibrated CUSUM to ``path``
     (a controller file in discrete form, or a schedule of them for a scheduled controller;
     ``plant`` names the signals)."""

@@ -350,6 +350,7 @@ _KEYS = (
     ("plots", "design_plots"),
     ("evaluation", "sensor_faults"),
     ("deployable", "deployable"),
+    ("deployable_detection", "deployable_detection"),
     ("rates", "sample_rates"),
 )
 
@@ -379,6 +380,9 @@ class ReportSections:
     evaluation: Any = None
     #: The deployable controller (:class:`fdcontrol_railway.deployable_report.DeployableSection`).
     deployable: Any = None
+    #: Its detection over the range
+    #: (:class:`fdcontrol_railway.deployable_detection.DeployableDetectionSection`).
+    deployable_detection: Any = None
     #: The sample-rate table (:class:`fdcontrol_railway.studies.rates.RatesSection`).
     rates: MarkdownSection | None = None
     steps: list[Step] = field(default_factory=list)
@@ -791,6 +795,11 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *(report.plots.markdown() if report.plots is not None else []),
         *(report.evaluation.markdown() if report.evaluation is not None else []),
         *(report.deployable.markdown() if report.deployable is not None else []),
+        *(
+            report.deployable_detection.markdown()
+            if report.deployable_detection is not None
+            else []
+        ),
         *(report.rates.markdown() if report.rates is not None else []),
         *_timings_and_files(report.steps, files),
     ]

@@ -63,6 +63,8 @@ from fdcontrol.errors import FdcontrolError, ParameterError
 from fdcontrol.systems import faults
 from fdcontrol.systems.simulation import time_rms
 from fdcontrol_railway import figures, track
+from fdcontrol_railway.deployable_detection import REPRODUCE_RUNS, DetectionRuns
+from fdcontrol_railway.deployable_detection import detection_step as range_detection_step
 from fdcontrol_railway.paper_detection import detection_step
 from fdcontrol_railway.rate_design import (
     ALPHA,
@@ -277,6 +279,7 @@ def reproduce(
     all_readings: bool = True,
     progress: Callable[[str], None] = _log_progress,
     rates: tuple[float, ...] | None = None,
+    detection_runs: DetectionRuns = REPRODUCE_RUNS,
 ) -> Reproduction:
     """Run the reproduction and write its outputs into ``out_dir``.
 
@@ -297,6 +300,9 @@ def reproduce(
     rates
         Sample rates (Hz) of the sample-rate table (:mod:`fdcontrol_railway.studies.rates`);
         ``None``: all of :data:`fdcontrol_railway.studies.rates.RATES_HZ`, ``()``: no table.
+    detection_runs
+        Run counts of the deployable controller's detection study
+        (:mod:`fdcontrol_railway.deployable_detection`).
 
     Raises
     ------
@@ -355,6 +361,10 @@ def reproduce(
         from fdcontrol_railway.deployable_report import deployable_step
 
         s.deployable = deployable_step(run.out, s.rate_design.design.controller)
+    with run.step("detection of the deployable controller over the range: whitened CUSUM"):
+        s.deployable_detection = range_detection_step(
+            run.out, s.deployable.controller, runs=detection_runs, seed=seed
+        )
     with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
         s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress, rates)
     files = dict(s.outputs.files)
@@ -363,7 +373,7 @@ def reproduce(
     files["weighted_fig"] = Path(s.weighted.figure)
     files["operating_range_fig"] = Path(s.operating_range.figure)
     files.update(s.plots.files)
-    files["controller"] = s.deployable.files["controller"]
+    files["controller"] = s.deployable_detection.files["controller"]
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
 

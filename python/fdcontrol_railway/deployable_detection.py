@@ -1,0 +1,247 @@
+"""The detection step of ``fdcontrol reproduce`` for the deployable controller: the whitened
+residual folded into the shipped schedule, one CUSUM threshold set calibrated over the
+operating range, validated on held-out runs at every point, and the controller that ships
+(``controller.json``) rewritten with it.
+
+It is :func:`fdcontrol_railway.detection_range.study` on the shipped controller and the ECU
+plant (:func:`fdcontrol_railway.ecu.ecu_plant`: 10 Hz actuators, track at speed, sensor
+noise), with the two CUSUMs the runtime runs (the raw one on the fault estimates ``r_f3``,
+``r_f4`` and the whitened one on their innovations ``w_f3``, ``w_f4``; the GLR comparison
+stays in ``fdcontrol evaluate --range``) and fewer runs than that command's defaults
+(:data:`REPRODUCE_RUNS`): 0.5 h of fault-free data per point to calibrate, 0.5 h per point
+held out, so the 95 % upper bound of a point without alarms is 7.4 /h and one with two is
+11.1 /h (Fay and Feuer's interval, :func:`fdcontrol.detection.calibration.run_rate`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fdcontrol_railway import detection_range as dr
+from fdcontrol_railway.ecu import ecu_plant
+from fdcontrol_railway.report import INTERNAL, Section
+
+#: The tests calibrated (both go into the controller file's ``cusum``).
+TESTS = ("raw CUSUM", "whitened CUSUM")
+#: The test the verdicts are about (the one issue 26 ships, docs/evaluation.md).
+SHIPPED_TEST = "whitened CUSUM"
+#: Biases of the delay table (m) and the done-when limits of issue 26 on their median delay (s).
+DELAY_LIMITS = {0.001: 0.100, 0.003: 0.020}
+#: Issue 26's false-alarm requirement (alarms/h/channel).
+FALSE_ALARM_RATE = 10.0
+
+
+@dataclass(frozen=True)
+class DetectionRuns:
+    """Sizes of the study: fault-free runs per grid point to calibrate on, held-out runs per
+    point, faulty runs per (point, sensor, bias); every run 10 s at 1 kHz, 9 s monitored."""
+
+    calibration: int = 200
+    validation: int = 200
+    faults: int = 20
+
+
+#: The sizes ``fdcontrol reproduce`` runs.
+REPRODUCE_RUNS = DetectionRuns()
+
+
+@dataclass
+class HeldOutRow(Section):
+    """Held-out false alarms/h of the shipped test at one point, worst channel (95 %)."""
+
+    point: str
+    on_grid: bool
+    rate: float
+    low: float
+    high: float
+
+
+@dataclass
+class DelayRow(Section):
+    """Delays of one bias on one deflection sensor at one point, shipped test (s)."""
+
+    point: str
+    sensor: str
+    bias: float
+    median_delay: float | None
+    p95_delay: float | None
+    missed: int
+    runs: int
+
+
+@dataclass
+class DeployableDetectionSection(Section):
+    """The shipped controller's detection over the operating range."""
+
+    test: str
+    channels: list[str]
+    k: list[float]
+    h: list[float]
+    raw_k: list[float]
+    raw_h: list[float]
+    false_alarm_rate: float
+    calibrated_rate: float
+    calibration_runs: int
+    validation_runs: int
+    fault_runs: int
+    run_seconds: float
+    held_out: list[HeldOutRow]
+    delays: list[DelayRow]
+    worst_rate: float
+    worst_high: float
+    points_proved: int
+    worst_median_delay: dict[str, float | None]
+    controller_file: str
+    seconds: float
+    controller: object = field(default=None, repr=False, metadata=INTERNAL)
+    files: dict[str, Path] = field(default_factory=dict, repr=False, metadata=INTERNAL)
+
+    def markdown(self) -> list[str]:
+        def ms(x: float | None) -> str:
+            return "—" if x is None else f"{1e3 * x:.0f}"
+
+        limits = ", ".join(
+            f"≤ {1e3 * limit:g} ms for {1e3 * size:g} mm" for size, limit in DELAY_LIMITS.items()
+        )
+        lines = [
+            "## Detection of the deployable controller over the operating range",
+            "",
+            "<!-- measured: fdcontrol reproduce -->",
+            f"`{self.controller_file}` carries the detection that ships: the residuals "
+            "`r_f3, r_f4` (fault estimates, m) and `w_f3, w_f4` (their normalised "
+            "innovations, the exact innovations filter of the loop at +20 % / 50 m/s folded "
+            "into every breakpoint), with one CUSUM threshold set for the whole range "
+            "(`fdcontrol_railway.deployable_detection`, `detection_range.study` on the ECU "
+            f"plant). Calibrated for {self.calibrated_rate:g} alarms/h/channel on "
+            f"{self.calibration_runs} fault-free runs of {self.run_seconds:g} s per grid "
+            f"point; validated on {self.validation_runs} other runs per point, on the grid "
+            f"and off it; {self.fault_runs} faulty runs per case ({self.seconds:.0f} s). "
+            f"Requirement: ≤ {self.false_alarm_rate:g} false alarms/h/channel; median delay "
+            f"{limits}.",
+            "",
+            f"Shipped test: {self.test} on {', '.join(self.channels)}, k = "
+            f"{', '.join(f'{v:.3g}' for v in self.k)} σ, h = "
+            f"{', '.join(f'{v:.4g}' for v in self.h)} σ (the raw CUSUM on the estimates, "
+            f"also in the file: k = {', '.join(f'{v:.3g}' for v in self.raw_k)} σ, h = "
+            f"{', '.join(f'{v:.4g}' for v in self.raw_h)} σ). Worst held-out rate "
+            f"{self.worst_rate:.3g} /h; the 95 % upper bound is within the requirement at "
+            f"{self.points_proved} of {len(self.held_out)} points (worst "
+            f"{self.worst_high:.3g} /h).",
+            "",
+            "| point | on grid | false alarms/h, worst channel [95 %] | "
+            + " | ".join(f"median delay {1e3 * s:g} mm (ms), Zl / Zr" for s in DELAY_LIMITS)
+            + " | P(miss) |",
+            "|---|---|---|" + "---|" * len(DELAY_LIMITS) + "---|",
+        ]
+        for row in self.held_out:
+            cells, missed, runs = [], 0, 0
+            for size in DELAY_LIMITS:
+                here = [d for d in self.delays if d.point == row.point and d.bias == size]
+                cells.append(" / ".join(ms(d.median_delay) for d in here))
+                missed += sum(d.missed for d in here)
+                runs += sum(d.runs for d in here)
+            lines.append(
+                f"| {row.point} | {'yes' if row.on_grid else 'no'} | {row.rate:.3g} "
+                f"[{row.low:.3g}, {row.high:.3g}] | " + " | ".join(cells) + f" | "
+                f"{missed / runs:.2f} |"
+            )
+        lines.append("")
+        return lines
+
+
+def _seconds(samples: list[int], dt: float, q: float) -> float | None:
+    return float(np.percentile(samples, q)) * dt if samples else None
+
+
+def detection_step(
+    out: Path,
+    controller,
+    *,
+    runs: DetectionRuns = REPRODUCE_RUNS,
+    seed: int = 0,
+    progress=None,
+) -> DeployableDetectionSection:
+    """Calibrate and validate the detection of ``controller`` (the shipped schedule) over
+    the range and write its detection controller to ``out / "controller.json"``."""
+    start = time.perf_counter()
+    result = dr.study(
+        controller,
+        ecu_plant,
+        test_names=TESTS,
+        calibration_runs=runs.calibration,
+        validation_runs=runs.validation,
+        fault_runs=runs.faults,
+        bias_sizes=tuple(DELAY_LIMITS),
+        false_alarm_rate=FALSE_ALARM_RATE,
+        seed=seed,
+        progress=progress,
+    )
+    plant = ecu_plant(0.0, 55.0)
+    path = dr.save_detection_controller(out / "controller.json", result, plant)
+    seconds = time.perf_counter() - start
+    dt = result["runs"].dt
+    shipped, raw = result["tests"][SHIPPED_TEST], result["tests"]["raw CUSUM"]
+    points = result["grid"] + result["off_grid"]
+    held_out = []
+    for point, check in zip(points, result["held_out"][SHIPPED_TEST], strict=True):
+        worst = check.worst
+        held_out.append(
+            HeldOutRow(str(point), point in result["grid"], worst.rate, worst.low, worst.high)
+        )
+    names = list(plant.output_names)
+    delays = []
+    for (point, sensor, size), (found, missed) in result["delays"][SHIPPED_TEST].items():
+        delays.append(
+            DelayRow(
+                point=str(point),
+                sensor=names[sensor],
+                bias=size,
+                median_delay=_seconds(found, dt, 50),
+                p95_delay=_seconds(found, dt, 95),
+                missed=missed,
+                runs=len(found) + missed,
+            )
+        )
+    worst_delay: dict[str, float | None] = {}
+    for size in DELAY_LIMITS:
+        medians = [d.median_delay for d in delays if d.bias == size]
+        worst_delay[f"{1e3 * size:g} mm"] = (
+            None if any(m is None for m in medians) else max(m for m in medians if m is not None)
+        )
+    faults = [f"w_{f}" for f in list(plant.fault_names)[: len(shipped.channels)]]
+    return DeployableDetectionSection(
+        test=SHIPPED_TEST,
+        channels=faults,
+        k=[float(v) for v in shipped.k],
+        h=[float(v) for v in result["thresholds"][SHIPPED_TEST].h],
+        raw_k=[float(v) for v in raw.k],
+        raw_h=[float(v) for v in result["thresholds"]["raw CUSUM"].h],
+        false_alarm_rate=result["false_alarm_rate"],
+        calibrated_rate=result["calibrated_rate"],
+        calibration_runs=result["calibration_runs"],
+        validation_runs=result["validation_runs"],
+        fault_runs=result["fault_runs"],
+        run_seconds=result["runs"].samples * dt,
+        held_out=held_out,
+        delays=delays,
+        worst_rate=max(r.rate for r in held_out),
+        worst_high=max(r.high for r in held_out),
+        points_proved=sum(r.high <= FALSE_ALARM_RATE for r in held_out),
+        worst_median_delay=worst_delay,
+        controller_file=path.name,
+        seconds=seconds,
+        controller=result["controller"],
+        files={"controller": path},
+    )
+
+
+__all__ = [
+    "REPRODUCE_RUNS",
+    "DeployableDetectionSection",
+    "DetectionRuns",
+    "detection_step",
+]
