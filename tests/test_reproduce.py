@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -305,6 +306,9 @@ def test_sensor_fault_evaluation_calibrates_and_detects_bias_faults(run):
     saved = load_controller(ev["files"]["controller"]).cusum
     assert [c.h for c in saved] == cal["h"] and [c.k for c in saved] == cal["k"]
     assert "## Sensor faults" in run.files["REPORT.md"].read_text()
+    # issue 30 item 16: `fdcontrol evaluate` prints result["files"]; evaluation.json is in it
+    assert Path(ev["files"]["evaluation"]).name == "evaluation.json"
+    assert json.loads(Path(ev["files"]["evaluation"]).read_text())["calibration"] == cal
 
 
 def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
@@ -391,3 +395,20 @@ def test_the_shipped_file_detects_with_its_own_thresholds_off_the_grid(run):
         after = [a for a in alarms if a.sample + 1000 >= onset and a.channel == 2 + sensor]
         assert not before
         assert after and after[0].sample + 1000 - onset <= 20
+
+
+def test_the_report_puts_the_paper_and_the_deployable_controller_side_by_side(run):
+    text = run.files["REPORT.md"].read_text()
+    table = text.split("## Issue 26's figures")[1].split("\n## ")[0]
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line.split(" | ")[1:]
+        for line in table.splitlines()
+        if line.startswith("| ") and not line.startswith("| figure")
+    }
+    paper_radius, ours_radius = (float(v.strip(" |")) for v in rows[next(iter(rows))])
+    section = run.sections.deployable
+    assert paper_radius == pytest.approx(section.rows[0].controller_radius, abs=1e-7)
+    assert paper_radius > 1 > ours_radius  # the paper's compensator is unstable, ours is not
+    assert len(rows) == 7
+    detection = run.sections.deployable_detection
+    assert f"at {detection.points_proved} of 8 points" in table

@@ -239,9 +239,98 @@ def detection_step(
     )
 
 
+def done_when_markdown(deployable, detection: DeployableDetectionSection, evaluation) -> list[str]:
+    """Issue 26's done-when figures for the paper controller and the shipped one side by
+    side, from the sections of this run: ``deployable``
+    (:class:`~fdcontrol_railway.deployable_report.DeployableSection`, the ECU check),
+    ``detection`` (this module's) and ``evaluation`` (step 10, the paper controller's
+    detection, calibrated and measured at the nominal point only)."""
+    from fdcontrol_railway.deployable_report import FORCE_LIMIT_RMS, RESIDUAL_ERROR_LIMIT
+
+    # rows: the paper design, the unscheduled alternative, the scheduled controller
+    paper = deployable.rows[0]
+    shipped = deployable.rows[1 if deployable.ships == "the unscheduled controller" else 2]
+
+    def mm(x: float) -> str:
+        return "unstable" if x == float("inf") else f"{1e3 * x:.3f}"
+
+    def kn(x: float) -> str:
+        return "unstable" if x == float("inf") else f"{x:.0f}"
+
+    ev = evaluation.result
+    val = ev["calibration"]["validated"]
+    worst_val = max(val, key=lambda e: e["high"])
+
+    def paper_delay(size: float) -> str:
+        rows = [d for d in ev["detections"] if d["model"] == "bias" and d["size"] == size]
+        medians = [d["median_delay"] for d in rows]
+        if not rows or any(m is None for m in medians):
+            return "missed"
+        return f"{1e3 * max(medians):.0f} (nominal point)"
+
+    def ours_delay(size: float) -> str:
+        worst = detection.worst_median_delay[f"{1e3 * size:g} mm"]
+        return (
+            "missed"
+            if worst is None
+            else f"{1e3 * worst:.0f} (worst of {len(detection.held_out)} points)"
+        )
+
+    rows = [
+        (
+            "controller alone: largest pole modulus per sample (< 1)",
+            f"{paper.controller_radius:.7f}",
+            f"{shipped.controller_radius:.7f}",
+        ),
+        (
+            "unstable closed loops (lags 0-20 ms, loads -10 … +50 %, load ±3 %)",
+            f"{paper.unstable_loops} of {paper.loops}",
+            f"{shipped.unstable_loops} of {shipped.loops}",
+        ),
+        (
+            f"residual error RMS, worst point, load ±3 % (≤ {1e3 * RESIDUAL_ERROR_LIMIT:g} mm)",
+            mm(paper.residual_error_rms_measured_load),
+            mm(shipped.residual_error_rms_measured_load),
+        ),
+        (
+            f"actuator force RMS, worst point (≤ {FORCE_LIMIT_RMS:g} N)",
+            kn(paper.force_rms),
+            kn(shipped.force_rms),
+        ),
+        (
+            "held-out false alarms/h/channel [95 %] "
+            f"(≤ {detection.false_alarm_rate:g} at every point)",
+            f"{worst_val['rate']:.3g} [{worst_val['low']:.3g}, {worst_val['high']:.3g}] "
+            "(nominal point only; calibrated there)",
+            f"worst {detection.worst_rate:.3g}, upper bound ≤ {detection.false_alarm_rate:g} at "
+            f"{detection.points_proved} of {len(detection.held_out)} points (worst "
+            f"{detection.worst_high:.3g})",
+        ),
+        ("median delay, 1 mm bias on Zl/Zr (≤ 100 ms)", paper_delay(0.001), ours_delay(0.001)),
+        ("median delay, 3 mm bias on Zl/Zr (≤ 20 ms)", paper_delay(0.003), ours_delay(0.003)),
+    ]
+    lines = [
+        "## Issue 26's figures: the paper controller and the deployable one",
+        "",
+        "<!-- measured: fdcontrol reproduce -->",
+        "From the sections above (the ECU check and the detection step; the paper "
+        "controller's detection is step 10's, on the plant without actuators, at the nominal "
+        "point). Not measured by this command: isolation of the six single faults "
+        "(`docs/isolation.md`, `fdcontrol study isolation`) and the 1 h open-loop replay "
+        "(`tests/test_replay_deployable.py`, `FDCONTROL_SLOW=1`).",
+        "",
+        "| figure | paper controller (`controller_paper.json`) | deployable "
+        f"(`{detection.controller_file}`, {deployable.ships[4:]}) |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return [*lines, ""]
+
+
 __all__ = [
     "REPRODUCE_RUNS",
     "DeployableDetectionSection",
     "DetectionRuns",
     "detection_step",
+    "done_when_markdown",
 ]

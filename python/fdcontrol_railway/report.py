@@ -773,6 +773,16 @@ def _computed(section: _S | None, name: str) -> _S:
     return section
 
 
+def _done_when(report: ReportSections) -> list[str]:
+    """Issue 26's side-by-side table, when its three sections were computed."""
+    if None in (report.deployable, report.deployable_detection, report.evaluation):
+        return []
+    # deployable_detection builds on this module's Section: imported here, not at the top
+    from fdcontrol_railway.deployable_detection import done_when_markdown
+
+    return done_when_markdown(report.deployable, report.deployable_detection, report.evaluation)
+
+
 def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -> Path:
     """Write ``REPORT.md`` of a complete run (every section computed) and return its path."""
     gamma = _computed(report.gamma, "gamma")
@@ -800,6 +810,7 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
             if report.deployable_detection is not None
             else []
         ),
+        *_done_when(report),
         *(report.rates.markdown() if report.rates is not None else []),
         *_timings_and_files(report.steps, files),
     ]
