@@ -371,3 +371,42 @@ def test_study_runs_the_chosen_tests_and_biases_only():
     assert sorted(result["delays"]["whitened CUSUM"]) == [
         (dr.Point(0.0, 30.0), sensor, 0.003) for sensor in dr.DEFLECTION_SENSORS
     ]
+
+
+def _threshold_counting_every_run(detector, runs, allowed):
+    """The bisection of ``threshold_at_point`` with every run counted at every step (the
+    reference for its pruning of runs that stay below the step's threshold)."""
+    from fdcontrol.detection.calibration import BISECTION_STEPS
+
+    high = np.max([detector.maxima(r) for r in runs], axis=0) * (1 + 1e-9) + 1e-12
+    low = np.zeros_like(high)
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (low + high)
+        counts = np.sum([[len(a) for a in detector.alarms(r, mid)] for r in runs], axis=0)
+        ok = counts <= allowed
+        low, high = np.where(ok, low, mid), np.where(ok, mid, high)
+    return high
+
+
+@pytest.mark.parametrize("allowed", [0, 1, 4])
+def test_the_pruned_bisection_is_the_bisection_over_every_run(allowed):
+    # correlated runs of unequal roughness: a few runs carry the alarms, most stay below
+    rng = np.random.default_rng(allowed)
+    runs = []
+    for i in range(30):
+        e = rng.standard_normal((1500, 2)) * (1.0 + (i % 7 == 0))
+        for k in range(1, len(e)):
+            e[k] += 0.8 * e[k - 1]
+        runs.append(e)
+    glr = GlrDetector(
+        (0, 1),
+        (GlrChannel(np.ones(10)), GlrChannel(np.linspace(1.0, 0.2, 10))),
+        np.zeros(2),
+        np.full(2, 3.0),
+    )
+    for detector in (_cusum(), glr):
+        prepared = [detector.prepare(r) for r in runs]
+        np.testing.assert_array_equal(
+            threshold_at_point(detector, prepared, allowed),
+            _threshold_counting_every_run(detector, prepared, allowed),
+        )

@@ -125,12 +125,20 @@ def _counts(detector, runs: Sequence[np.ndarray], h) -> np.ndarray:
 def threshold_at_point(detector, runs: Sequence[np.ndarray], allowed: float) -> np.ndarray:
     """Per channel the smallest ``h`` (bisection, 2^-30 of the bracket) at which the
     detector raises at most ``allowed`` alarms over ``runs``; the bracket starts at the
-    largest run maximum (no alarm at all) and 0."""
-    high = np.max([detector.maxima(r) for r in runs], axis=0) * (1 + 1e-9) + 1e-12
+    largest run maximum (no alarm at all) and 0.
+
+    Each step counts alarms only on the runs whose statistic, never restarted, reaches the
+    step's ``h`` on some channel: up to its first alarm the restarted statistic is the
+    unrestarted one, so a run that stays below ``h`` raises none there (the counts, hence
+    ``h``, are those of counting every run)."""
+    maxima = np.array([detector.maxima(r) for r in runs])
+    high = maxima.max(axis=0) * (1 + 1e-9) + 1e-12
     low = np.zeros_like(high)
     for _ in range(BISECTION_STEPS):
         mid = 0.5 * (low + high)
-        ok = _counts(detector, runs, mid) <= allowed
+        live = [r for r, m in zip(runs, maxima, strict=True) if np.any(m >= mid)]
+        counts = _counts(detector, live, mid) if live else np.zeros(len(mid))
+        ok = counts <= allowed
         low, high = np.where(ok, low, mid), np.where(ok, mid, high)
     return high
 
