@@ -471,6 +471,10 @@ TABLES: dict[str, TableSpec] = {
         WRITE.format("isolation-bogie-accelerometers"),
         lambda: studies.isolation_rows("Z1l''+Z1r''"),
     ),
+    # docs/replay.md
+    "replay-foreign-data": TableSpec(
+        WRITE.format("replay-foreign-data"), studies.foreign_data_rows
+    ),
     # docs/fleet.md
     "fleet-throughput": TableSpec(FLEET_BENCH, None),
     "fleet-memory": TableSpec(FLEET_BENCH, None, index=1),

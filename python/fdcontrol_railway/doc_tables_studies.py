@@ -184,3 +184,86 @@ def isolation_rows(configuration: str) -> list[list[str]]:
             ]
         )
     return rows
+
+
+# --- docs/replay.md: the deployable controller open loop on data it did not produce -------
+
+#: The operating point of the streams (off the design grid) and their length (s; the first
+#: :data:`FOREIGN_WARMUP` s are left out of the RMS).
+FOREIGN_POINT = (0.27, 55.0)
+FOREIGN_SECONDS = 60.0
+FOREIGN_WARMUP = 5.0
+
+
+def foreign_data_rows() -> list[list[str]]:
+    """The deployable controller (``deployable.scheduled_controller()`` at the true load) run
+    open loop (:meth:`~fdcontrol.runtime.DiscreteController.run_open_loop`: recorded ``y`` and
+    ``u`` drive its observer) on fault-free streams of the ECU plant produced by other
+    controllers: its fault-estimate error RMS (the residual itself, the faults being zero)
+    against the same on the stream of its own loop. Same track and noise seed for every
+    stream."""
+    from fdcontrol.runtime import DiscreteController
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import deployable
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.ecu import ecu_plant
+
+    load, speed = FOREIGN_POINT
+    point = dr.Point(load, speed)
+    plant = ecu_plant(load, speed)
+    dt = 1e-3
+    n, skip = round(FOREIGN_SECONDS / dt), round(FOREIGN_WARMUP / dt)
+    scheduled = deployable.scheduled_controller()
+    ours = scheduled.at(load)
+    m = ours.matrices()
+    passive = DiscreteController(
+        a=np.zeros((1, 1)),
+        b_u=np.zeros((1, m["b_u"].shape[1])),
+        b_y=np.zeros((1, m["b_y"].shape[1])),
+        c=np.zeros((m["c"].shape[0], 1)),
+        d=np.zeros_like(m["d"]),
+        c_r=np.zeros((m["c_r"].shape[0], 1)),
+        d_ru=np.zeros_like(m["d_ru"]),
+        d_ry=np.zeros_like(m["d_ry"]),
+        dt=dt,
+    )
+    producers = [
+        ("its own loop (the deployable controller at the true load)", ours),
+        (
+            f"the same schedule read at {load - 0.1:+.2f} (a load 10 % low)",
+            scheduled.at(load - 0.1),
+        ),
+        (
+            f"the unscheduled design (one design at {deployable.UNSCHEDULED_LOAD:+.2f})",
+            deployable.unscheduled_controller(),
+        ),
+        ("passive (no control: u = 0)", passive),
+    ]
+    d = dr.disturbance(point, n, dt, plant.nd, seed=2026)
+    f = np.zeros((n, plant.nf))
+    rows = [
+        [
+            "stream produced by",
+            "force RMS of the stream, front / rear (N)",
+            "residual error RMS open loop, f3 / f4 (mm)",
+            "/ own loop",
+        ]
+    ]
+    own = None
+    for name, producer in producers:
+        _, _, _, y, u, _ = runtime_loop(plant, producer, dt).run(d, f)
+        observer = scheduled.at(load)  # a fresh state for every stream
+        assert isinstance(observer, DiscreteController)  # a schedule of discrete designs
+        _, r = observer.run_open_loop(y, u)
+        error = np.sqrt(np.mean(r[skip:] ** 2, axis=0))
+        force = np.sqrt(np.mean(u[skip:] ** 2, axis=0))
+        own = error if own is None else own
+        rows.append(
+            [
+                name,
+                " / ".join(f"{v:.0f}" for v in force),
+                " / ".join(f"{1e3 * v:.4f}" for v in error),
+                " / ".join(f"{v:.2f}" for v in error / own),
+            ]
+        )
+    return rows
