@@ -410,3 +410,10 @@ def test_the_pruned_bisection_is_the_bisection_over_every_run(allowed):
             threshold_at_point(detector, prepared, allowed),
             _threshold_counting_every_run(detector, prepared, allowed),
         )
+
+
+def test_a_file_with_whitened_residuals_is_refused_by_name(small_study, tmp_path):
+    _, result = small_study
+    path = dr.save_detection_controller(tmp_path / "k.json", result, dr.operating_plant(0.0, 55.0))
+    with pytest.raises(ParameterError, match=r"already holds whitened residuals.*w_f3"):
+        dr.as_controller(path)

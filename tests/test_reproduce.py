@@ -125,7 +125,6 @@ def test_report_json_keeps_its_layout_and_says_the_run_completed(run):
         "design_plots",
         "sensor_faults",
         "deployable",
-        "deployable_detection",
         "sample_rates",
         "steps",
         "status",
@@ -358,15 +357,15 @@ def test_the_controller_that_ships_is_the_scheduled_deployable_one(run):
 
 def test_the_shipped_file_detects_with_its_own_thresholds_off_the_grid(run):
     """The file ``fdcontrol reproduce`` ships, read back and run by the runtime (not the
-    study's code): its CUSUM on its residuals, at a point off the calibration grid and with
-    the schedule at that load, stays silent fault-free and alarms on the right deflection
-    sensor's channels within the issue's 20 ms for a 3 mm bias."""
+    study's code): its CUSUM, at a point off the calibration grid and with the schedule at
+    that load, raises no alarm on the whitened channels in the 2 s before a 3 mm bias and
+    alarms on the biased sensor's whitened channel within the issue's 20 ms."""
     from fdcontrol.runtime import Cusum
     from fdcontrol.systems.simulation import runtime_loop
     from fdcontrol_railway import detection_range as dr
     from fdcontrol_railway.ecu import ecu_plant
 
-    section = run.sections.deployable_detection
+    section = run.sections.deployable.detection
     saved = load_controller(run.files["controller"])
     assert saved.signals is not None
     assert [s.name for s in saved.signals.r] == ["r_f3", "r_f4", "w_f3", "w_f4"]
@@ -410,5 +409,3 @@ def test_the_report_puts_the_paper_and_the_deployable_controller_side_by_side(ru
     assert paper_radius == pytest.approx(section.rows[0].controller_radius, abs=1e-7)
     assert paper_radius > 1 > ours_radius  # the paper's compensator is unstable, ours is not
     assert len(rows) == 7
-    detection = run.sections.deployable_detection
-    assert f"at {detection.points_proved} of 8 points" in table

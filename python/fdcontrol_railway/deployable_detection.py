@@ -8,20 +8,31 @@ plant (:func:`fdcontrol_railway.ecu.ecu_plant`: 10 Hz actuators, track at speed,
 noise), with the two CUSUMs the runtime runs (the raw one on the fault estimates ``r_f3``,
 ``r_f4`` and the whitened one on their innovations ``w_f3``, ``w_f4``; the GLR comparison
 stays in ``fdcontrol evaluate --range``) and fewer runs than that command's defaults
-(:data:`REPRODUCE_RUNS`): 0.5 h of fault-free data per point to calibrate, 0.5 h per point
-held out, so the 95 % upper bound of a point without alarms is 7.4 /h and one with two is
-11.1 /h (Fay and Feuer's interval, :func:`fdcontrol.detection.calibration.run_rate`).
+(:data:`REPRODUCE_RUNS`): 0.5 h of fault-free data per point to calibrate (a quarter of
+the ten expected exceedances of :func:`fdcontrol.detection.calibration.runs_needed`, so the
+thresholds are noisier than ``fdcontrol evaluate --range``'s), 0.5 h per point held out, so
+the 95 % upper bound of Fay and Feuer's interval
+(:func:`fdcontrol.detection.calibration.run_rate`) is 7.4 /h for a point without alarms,
+11.1 /h with one and 14.4 /h with two in different runs: only a point without alarms proves
+≤ 10 /h.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from fdcontrol.errors import ParameterError
 from fdcontrol_railway import detection_range as dr
+from fdcontrol_railway.deployable_report import (
+    FORCE_LIMIT_RMS,
+    RESIDUAL_ERROR_LIMIT,
+    DeployableSection,
+)
 from fdcontrol_railway.ecu import ecu_plant
 from fdcontrol_railway.report import INTERNAL, Section
 
@@ -44,6 +55,15 @@ class DetectionRuns:
     validation: int = 200
     faults: int = 20
 
+    def __post_init__(self) -> None:
+        for name in ("calibration", "validation", "faults"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and 1 <= value < 10_000):
+                raise ParameterError(
+                    f"`{name}` = {value!r} runs: need an integer in [1, 10000) (the study's "
+                    "seed sets are disjoint below 10^4 runs)"
+                )
+
 
 #: The sizes ``fdcontrol reproduce`` runs.
 REPRODUCE_RUNS = DetectionRuns()
@@ -51,7 +71,9 @@ REPRODUCE_RUNS = DetectionRuns()
 
 @dataclass
 class HeldOutRow(Section):
-    """Held-out false alarms/h of the shipped test at one point, worst channel (95 %)."""
+    """Held-out false alarms/h of the shipped test at one point: the highest channel's rate
+    and its interval's lower end, and the highest 95 % upper bound of any channel (the
+    intervals are per point and channel, not simultaneous)."""
 
     point: str
     on_grid: bool
@@ -62,7 +84,9 @@ class HeldOutRow(Section):
 
 @dataclass
 class DelayRow(Section):
-    """Delays of one bias on one deflection sensor at one point, shipped test (s)."""
+    """Delays of one bias on one deflection sensor at one point, shipped test (s): the median
+    and 95th percentile over all runs, a missed run counting as an infinite delay (``None``
+    when that percentile is a miss)."""
 
     point: str
     sensor: str
@@ -99,10 +123,14 @@ class DeployableDetectionSection(Section):
     seconds: float
     controller: object = field(default=None, repr=False, metadata=INTERNAL)
     files: dict[str, Path] = field(default_factory=dict, repr=False, metadata=INTERNAL)
+    #: The sections the done-when table reads: the ECU check's and the paper controller's
+    #: detection (step 10).
+    check: DeployableSection | None = field(default=None, repr=False, metadata=INTERNAL)
+    paper_detection: object = field(default=None, repr=False, metadata=INTERNAL)
 
     def markdown(self) -> list[str]:
         def ms(x: float | None) -> str:
-            return "—" if x is None else f"{1e3 * x:.0f}"
+            return "missed" if x is None else f"{1e3 * x:.0f}"
 
         limits = ", ".join(
             f"≤ {1e3 * limit:g} ms for {1e3 * size:g} mm" for size, limit in DELAY_LIMITS.items()
@@ -114,14 +142,18 @@ class DeployableDetectionSection(Section):
             f"`{self.controller_file}` carries the detection that ships: the residuals "
             "`r_f3, r_f4` (fault estimates, m) and `w_f3, w_f4` (their normalised "
             "innovations, the exact innovations filter of the loop at +20 % / 50 m/s folded "
-            "into every breakpoint), with one CUSUM threshold set for the whole range "
+            "into the controller), with one CUSUM threshold set for the whole range "
             "(`fdcontrol_railway.deployable_detection`, `detection_range.study` on the ECU "
             f"plant). Calibrated for {self.calibrated_rate:g} alarms/h/channel on "
             f"{self.calibration_runs} fault-free runs of {self.run_seconds:g} s per grid "
             f"point; validated on {self.validation_runs} other runs per point, on the grid "
             f"and off it; {self.fault_runs} faulty runs per case ({self.seconds:.0f} s). "
             f"Requirement: ≤ {self.false_alarm_rate:g} false alarms/h/channel; median delay "
-            f"{limits}.",
+            f"{limits} (a missed run counts as an infinite delay). With "
+            f"{self.validation_runs} held-out runs only a point without alarms has its 95 % "
+            "upper bound within the requirement; the calibration runs are fewer than the ten "
+            "expected exceedances `runs_needed` asks (`fdcontrol evaluate --range` runs "
+            "that).",
             "",
             f"Shipped test: {self.test} on {', '.join(self.channels)}, k = "
             f"{', '.join(f'{v:.3g}' for v in self.k)} σ, h = "
@@ -133,43 +165,54 @@ class DeployableDetectionSection(Section):
             f"{self.worst_high:.3g} /h).",
             "",
             "| point | on grid | false alarms/h, worst channel [95 %] | "
-            + " | ".join(f"median delay {1e3 * s:g} mm (ms), Zl / Zr" for s in DELAY_LIMITS)
-            + " | P(miss) |",
-            "|---|---|---|" + "---|" * len(DELAY_LIMITS) + "---|",
+            + " | ".join(
+                f"{1e3 * s:g} mm: median delay (ms) Zl / Zr, P(miss)" for s in DELAY_LIMITS
+            )
+            + " |",
+            "|---|---|---|" + "---|" * len(DELAY_LIMITS),
         ]
         for row in self.held_out:
-            cells, missed, runs = [], 0, 0
+            cells = []
             for size in DELAY_LIMITS:
                 here = [d for d in self.delays if d.point == row.point and d.bias == size]
-                cells.append(" / ".join(ms(d.median_delay) for d in here))
-                missed += sum(d.missed for d in here)
-                runs += sum(d.runs for d in here)
+                missed = sum(d.missed for d in here) / sum(d.runs for d in here)
+                cells.append(" / ".join(ms(d.median_delay) for d in here) + f", {missed:.2f}")
             lines.append(
                 f"| {row.point} | {'yes' if row.on_grid else 'no'} | {row.rate:.3g} "
-                f"[{row.low:.3g}, {row.high:.3g}] | " + " | ".join(cells) + f" | "
-                f"{missed / runs:.2f} |"
+                f"[{row.low:.3g}, {row.high:.3g}] | " + " | ".join(cells) + " |"
             )
         lines.append("")
+        if self.check is not None and self.paper_detection is not None:
+            lines += done_when_markdown(self.check, self, self.paper_detection)
         return lines
 
 
-def _seconds(samples: list[int], dt: float, q: float) -> float | None:
-    return float(np.percentile(samples, q)) * dt if samples else None
+def _seconds(found: list[int], missed: int, dt: float, q: float) -> float | None:
+    """The ``q`` th percentile (s) of the delays ``found`` (samples) and ``missed`` infinite
+    ones, ``None`` when it is a miss: numpy's (linear) percentile without misses, else the
+    run's delay at or above the percentile (a delay is not interpolated towards a miss)."""
+    if missed == 0:
+        return float(np.percentile(found, q)) * dt if found else None
+    value = float(np.percentile([*found, *[math.inf] * missed], q, method="higher"))
+    return None if math.isinf(value) else value * dt
 
 
 def detection_step(
     out: Path,
-    controller,
+    check: DeployableSection,
+    paper_detection=None,
     *,
     runs: DetectionRuns = REPRODUCE_RUNS,
     seed: int = 0,
     progress=None,
 ) -> DeployableDetectionSection:
-    """Calibrate and validate the detection of ``controller`` (the shipped schedule) over
-    the range and write its detection controller to ``out / "controller.json"``."""
+    """Calibrate and validate the detection of the controller that ships (``check.controller``,
+    the previous step's) over the range and write its detection controller to
+    ``out / "controller.json"``; ``paper_detection``: step 10's section, for the done-when
+    table (none without it)."""
     start = time.perf_counter()
     result = dr.study(
-        controller,
+        check.controller,
         ecu_plant,
         test_names=TESTS,
         calibration_runs=runs.calibration,
@@ -187,10 +230,12 @@ def detection_step(
     shipped, raw = result["tests"][SHIPPED_TEST], result["tests"]["raw CUSUM"]
     points = result["grid"] + result["off_grid"]
     held_out = []
-    for point, check in zip(points, result["held_out"][SHIPPED_TEST], strict=True):
-        worst = check.worst
+    for point, validation in zip(points, result["held_out"][SHIPPED_TEST], strict=True):
+        # the channel with the highest rate, and the highest upper bound of any channel
+        worst = validation.worst
+        high = max(e.high for e in validation.rates)
         held_out.append(
-            HeldOutRow(str(point), point in result["grid"], worst.rate, worst.low, worst.high)
+            HeldOutRow(str(point), point in result["grid"], worst.rate, worst.low, high)
         )
     names = list(plant.output_names)
     delays = []
@@ -200,8 +245,8 @@ def detection_step(
                 point=str(point),
                 sensor=names[sensor],
                 bias=size,
-                median_delay=_seconds(found, dt, 50),
-                p95_delay=_seconds(found, dt, 95),
+                median_delay=_seconds(found, missed, dt, 50),
+                p95_delay=_seconds(found, missed, dt, 95),
                 missed=missed,
                 runs=len(found) + missed,
             )
@@ -236,17 +281,19 @@ def detection_step(
         seconds=seconds,
         controller=result["controller"],
         files={"controller": path},
+        check=check,
+        paper_detection=paper_detection,
     )
 
 
-def done_when_markdown(deployable, detection: DeployableDetectionSection, evaluation) -> list[str]:
+def done_when_markdown(
+    deployable: DeployableSection, detection: DeployableDetectionSection, evaluation
+) -> list[str]:
     """Issue 26's done-when figures for the paper controller and the shipped one side by
     side, from the sections of this run: ``deployable``
     (:class:`~fdcontrol_railway.deployable_report.DeployableSection`, the ECU check),
     ``detection`` (this module's) and ``evaluation`` (step 10, the paper controller's
     detection, calibrated and measured at the nominal point only)."""
-    from fdcontrol_railway.deployable_report import FORCE_LIMIT_RMS, RESIDUAL_ERROR_LIMIT
-
     # rows: the paper design, the unscheduled alternative, the scheduled controller
     paper = deployable.rows[0]
     shipped = deployable.rows[1 if deployable.ships == "the unscheduled controller" else 2]
@@ -264,9 +311,15 @@ def done_when_markdown(deployable, detection: DeployableDetectionSection, evalua
     def paper_delay(size: float) -> str:
         rows = [d for d in ev["detections"] if d["model"] == "bias" and d["size"] == size]
         medians = [d["median_delay"] for d in rows]
-        if not rows or any(m is None for m in medians):
+        if not rows:
+            return "not measured"
+        if any(m is None for m in medians):
             return "missed"
-        return f"{1e3 * max(medians):.0f} (nominal point)"
+        missed = max(d["missed_probability"] for d in rows)
+        return (
+            f"{1e3 * max(medians):.0f} (nominal point; median of the detected runs, "
+            f"P(miss) ≤ {missed:.2f})"
+        )
 
     def ours_delay(size: float) -> str:
         worst = detection.worst_median_delay[f"{1e3 * size:g} mm"]
@@ -283,7 +336,8 @@ def done_when_markdown(deployable, detection: DeployableDetectionSection, evalua
             f"{shipped.controller_radius:.7f}",
         ),
         (
-            "unstable closed loops (lags 0-20 ms, loads -10 … +50 %, load ±3 %)",
+            f"unstable closed loops (lags {deployable.check_lags_ms} ms, loads "
+            f"{deployable.check_loads}, measured load off by {deployable.load_errors})",
             f"{paper.unstable_loops} of {paper.loops}",
             f"{shipped.unstable_loops} of {shipped.loops}",
         ),
@@ -306,8 +360,14 @@ def done_when_markdown(deployable, detection: DeployableDetectionSection, evalua
             f"{detection.points_proved} of {len(detection.held_out)} points (worst "
             f"{detection.worst_high:.3g})",
         ),
-        ("median delay, 1 mm bias on Zl/Zr (≤ 100 ms)", paper_delay(0.001), ours_delay(0.001)),
-        ("median delay, 3 mm bias on Zl/Zr (≤ 20 ms)", paper_delay(0.003), ours_delay(0.003)),
+    ]
+    rows += [
+        (
+            f"median delay, {1e3 * size:g} mm bias on Zl/Zr (≤ {1e3 * limit:g} ms)",
+            paper_delay(size),
+            ours_delay(size),
+        )
+        for size, limit in DELAY_LIMITS.items()
     ]
     lines = [
         "## Issue 26's figures: the paper controller and the deployable one",

@@ -3,11 +3,11 @@
 :func:`deployable_step` designs the scheduled controller and the unscheduled alternative
 (:mod:`fdcontrol_railway.deployable`), certifies the scheduled one with the tuner's goals on
 every plant of the family, checks all three controllers (the paper's 1 kHz design too)
-with :func:`fdcontrol_railway.ecu_check.ecu_check`, and writes ``controller.json`` (the
-deployable control law; the next step, :mod:`fdcontrol_railway.deployable_detection`,
-rewrites it with the whitened residual and the calibrated CUSUM folded in;
-``controller_paper.json`` beside it, written by the reproduction's outputs step, is the
-paper-literal 1 kHz design).
+with :func:`fdcontrol_railway.ecu_check.ecu_check`. The next step,
+:mod:`fdcontrol_railway.deployable_detection`, writes it as ``controller.json`` with the
+whitened residual and the calibrated CUSUM folded in (so that a failure there leaves no
+controller file without its detection; ``controller_paper.json``, written by the
+reproduction's outputs step, is the paper-literal 1 kHz design).
 """
 
 from __future__ import annotations
@@ -16,13 +16,9 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from fdcontrol.controller_file import save_controller
-from fdcontrol.synthesis.delivery import signals
 from fdcontrol_railway import deployable, ecu_check
-from fdcontrol_railway.ecu import ecu_plant
-from fdcontrol_railway.report import INTERNAL, Section
+from fdcontrol_railway.report import INTERNAL, MarkdownSection, Section
 
 #: The done-when limits of issue 26 (RMS, fault-free, track at speed plus sensor noise).
 RESIDUAL_ERROR_LIMIT = 2e-4
@@ -131,8 +127,10 @@ class DeployableSection(Section):
     spread_seconds: float
     spread_loads: list[float]
     spread_speed: float
+    #: The next step's detection over the range
+    #: (:class:`fdcontrol_railway.deployable_detection.DeployableDetectionSection`).
+    detection: MarkdownSection | None = None
     controller: object = field(default=None, repr=False, metadata=INTERNAL)
-    files: dict[str, Path] = field(default_factory=dict, repr=False, metadata=INTERNAL)
 
     def markdown(self) -> list[str]:
         def mm(x: float) -> str:
@@ -201,7 +199,7 @@ class DeployableSection(Section):
                 f"{num(spread.force_rms, '.0f')} |"
             )
         lines.append("")
-        return lines
+        return lines + (self.detection.markdown() if self.detection is not None else [])
 
 
 def _certificates(controller) -> tuple[int, int, list[str]]:
@@ -213,8 +211,9 @@ def _certificates(controller) -> tuple[int, int, list[str]]:
     return len(rows), sum(r.holds for r in rows), failing
 
 
-def deployable_step(out: Path, paper_controller) -> DeployableSection:
-    """Design, certify and check the deployable controller; write it to ``controller.json``.
+def deployable_step(paper_controller) -> DeployableSection:
+    """Design, certify and check the deployable controller (``paper_controller``: the
+    reproduction's 1 kHz paper design, checked beside it).
     The scheduled controller ships when its worst residual error over the check is no worse
     than the unscheduled one's, else the unscheduled (simpler) one."""
     start = time.perf_counter()
@@ -242,13 +241,6 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         "same points (the residual error grows with the mismatch between the design's load "
         "and the true one)."
     )
-    controller_file = out / "controller.json"
-    save_controller(
-        controller_file,
-        shipped,
-        signals=signals(ecu_plant()),
-        provenance={"design": "fdcontrol_railway.deployable"},
-    )
     return DeployableSection(
         breakpoints=list(deployable.BREAKPOINTS),
         order=scheduled.controllers[0].n,
@@ -263,7 +255,7 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         rows=[paper, flat, sched],
         ships="the scheduled controller" if schedule_pays else "the unscheduled controller",
         why=why,
-        controller_file=controller_file.name,
+        controller_file="controller.json",
         paper_controller_file="controller_paper.json",
         check_seconds=check_seconds,
         spread=spread,
@@ -271,5 +263,4 @@ def deployable_step(out: Path, paper_controller) -> DeployableSection:
         spread_loads=list(spread_loads),
         spread_speed=spread_speed,
         controller=shipped,
-        files={"controller": controller_file},
     )

@@ -82,6 +82,8 @@ DEFLECTION_SENSORS = (2, 3)
 MIN_FAULT = 0.001
 #: GLR window (samples).
 GLR_WINDOW = 20
+#: The tests of :func:`detectors`, in their order.
+TEST_NAMES = ("raw CUSUM", "whitened CUSUM", "whitened GLR")
 
 
 def operating_plant(load: float, speed: float):
@@ -156,6 +158,14 @@ def as_controller(controller):
     from fdcontrol.controller_file import load_controller
 
     file = load_controller(controller)
+    names = [] if file.signals is None else [s.name for s in file.signals.r]
+    if any(name.startswith("w_") for name in names):
+        raise ParameterError(
+            f"`controller` {os.fspath(controller)} already holds whitened residuals "
+            f"({', '.join(names)}): the study folds its own filter into the controller it "
+            "is given; pass the controller without detection (`fdcontrol evaluate --range` "
+            "without --controller designs the deployable one, as `fdcontrol reproduce` does)"
+        )
     if file.schedule is not None:
         sched = file.schedule
         method = None if sched.method == "discrete-design" else sched.method
@@ -328,7 +338,7 @@ def study(
     """
     if not (np.isfinite(margin) and margin >= 1.0):
         raise ParameterError(f"`margin` = {margin!r} is invalid: need finite >= 1")
-    known = ("raw CUSUM", "whitened CUSUM", "whitened GLR")
+    known = TEST_NAMES
     chosen = known if test_names is None else tuple(test_names)
     unknown = [name for name in chosen if name not in known]
     if unknown or not chosen:
@@ -405,6 +415,12 @@ def cusum_settings(result: dict) -> list[dict]:
     settings on the fault estimates, then the whitened CUSUM's on their innovations, each
     with the thresholds calibrated over the grid (one set for the whole range)."""
     tests, h = result["tests"], result["thresholds"]
+    missing = [name for name in ("raw CUSUM", "whitened CUSUM") if name not in tests]
+    if missing:
+        raise ParameterError(
+            f"the study ran without {', '.join(missing)}: the controller file's `cusum` needs "
+            "both CUSUMs (run the study with them in `test_names`)"
+        )
     raw, white = tests["raw CUSUM"], tests["whitened CUSUM"]
     return raw.settings(h["raw CUSUM"].h) + white.settings(h["whitened CUSUM"].h)
 

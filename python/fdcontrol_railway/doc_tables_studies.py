@@ -244,7 +244,7 @@ def foreign_data_rows() -> list[list[str]]:
     rows = [
         [
             "stream produced by",
-            "force RMS of the stream, front / rear (N)",
+            "command RMS of the stream, Ul / Ur (N)",
             "residual error RMS open loop, f3 / f4 (mm)",
             "/ own loop",
         ]

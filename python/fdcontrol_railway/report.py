@@ -350,7 +350,6 @@ _KEYS = (
     ("plots", "design_plots"),
     ("evaluation", "sensor_faults"),
     ("deployable", "deployable"),
-    ("deployable_detection", "deployable_detection"),
     ("rates", "sample_rates"),
 )
 
@@ -380,9 +379,6 @@ class ReportSections:
     evaluation: Any = None
     #: The deployable controller (:class:`fdcontrol_railway.deployable_report.DeployableSection`).
     deployable: Any = None
-    #: Its detection over the range
-    #: (:class:`fdcontrol_railway.deployable_detection.DeployableDetectionSection`).
-    deployable_detection: Any = None
     #: The sample-rate table (:class:`fdcontrol_railway.studies.rates.RatesSection`).
     rates: MarkdownSection | None = None
     steps: list[Step] = field(default_factory=list)
@@ -773,16 +769,6 @@ def _computed(section: _S | None, name: str) -> _S:
     return section
 
 
-def _done_when(report: ReportSections) -> list[str]:
-    """Issue 26's side-by-side table, when its three sections were computed."""
-    if None in (report.deployable, report.deployable_detection, report.evaluation):
-        return []
-    # deployable_detection builds on this module's Section: imported here, not at the top
-    from fdcontrol_railway.deployable_detection import done_when_markdown
-
-    return done_when_markdown(report.deployable, report.deployable_detection, report.evaluation)
-
-
 def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -> Path:
     """Write ``REPORT.md`` of a complete run (every section computed) and return its path."""
     gamma = _computed(report.gamma, "gamma")
@@ -805,12 +791,6 @@ def write_markdown(path: Path, report: ReportSections, files: dict[str, Path]) -
         *(report.plots.markdown() if report.plots is not None else []),
         *(report.evaluation.markdown() if report.evaluation is not None else []),
         *(report.deployable.markdown() if report.deployable is not None else []),
-        *(
-            report.deployable_detection.markdown()
-            if report.deployable_detection is not None
-            else []
-        ),
-        *_done_when(report),
         *(report.rates.markdown() if report.rates is not None else []),
         *_timings_and_files(report.steps, files),
     ]

@@ -360,10 +360,10 @@ def reproduce(
     with run.step("deployable controller: 1 kHz ECU, scheduled on the load, checked"):
         from fdcontrol_railway.deployable_report import deployable_step
 
-        s.deployable = deployable_step(run.out, s.rate_design.design.controller)
+        s.deployable = deployable_step(s.rate_design.design.controller)
     with run.step("detection of the deployable controller over the range: whitened CUSUM"):
-        s.deployable_detection = range_detection_step(
-            run.out, s.deployable.controller, runs=detection_runs, seed=seed
+        s.deployable.detection = range_detection_step(
+            run.out, s.deployable, s.evaluation, runs=detection_runs, seed=seed
         )
     with run.step("sample rates: continuous design + ZOH vs a design for each rate"):
         s.rates = rates_section(s.plants, s.design, s.rate_design, duration, seed, progress, rates)
@@ -373,7 +373,7 @@ def reproduce(
     files["weighted_fig"] = Path(s.weighted.figure)
     files["operating_range_fig"] = Path(s.operating_range.figure)
     files.update(s.plots.files)
-    files["controller"] = s.deployable_detection.files["controller"]
+    files["controller"] = s.deployable.detection.files["controller"]
     files = run.finish(files)
     return Reproduction(out_dir=run.out, sections=s, files=files)
 
