@@ -412,8 +412,22 @@ def test_the_pruned_bisection_is_the_bisection_over_every_run(allowed):
         )
 
 
-def test_a_file_with_whitened_residuals_is_refused_by_name(small_study, tmp_path):
+def test_a_file_with_whitened_residuals_is_not_whitened_again(small_study, tmp_path):
     _, result = small_study
     path = dr.save_detection_controller(tmp_path / "k.json", result, dr.operating_plant(0.0, 55.0))
     with pytest.raises(ParameterError, match=r"already holds whitened residuals.*w_f3"):
-        dr.as_controller(path)
+        dr.detection_controller(path, dr.operating_plant)
+    # read as a controller to run, the file is its detection controller
+    np.testing.assert_array_equal(dr.as_controller(path).a, result["controller"].a)
+
+
+def test_evaluate_range_refuses_a_detection_file_before_simulating(small_study, tmp_path, capsys):
+    from fdcontrol.cli import main
+
+    _, result = small_study
+    path = dr.save_detection_controller(tmp_path / "k.json", result, dr.operating_plant(0.0, 55.0))
+    argv = ["evaluate", "--range", "--controller", str(path), "--out", str(tmp_path / "out")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and "already holds whitened residuals" in err
+    assert not (tmp_path / "out").exists()

@@ -296,6 +296,7 @@ def _evaluate_range(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     if args.controller is not None:
+        dr.refuse_whitened(args.controller)
         controller = dr.as_controller(args.controller)
     else:
         from fdcontrol_railway.deployable import scheduled_controller

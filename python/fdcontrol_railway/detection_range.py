@@ -158,14 +158,6 @@ def as_controller(controller):
     from fdcontrol.controller_file import load_controller
 
     file = load_controller(controller)
-    names = [] if file.signals is None else [s.name for s in file.signals.r]
-    if any(name.startswith("w_") for name in names):
-        raise ParameterError(
-            f"`controller` {os.fspath(controller)} already holds whitened residuals "
-            f"({', '.join(names)}): the study folds its own filter into the controller it "
-            "is given; pass the controller without detection (`fdcontrol evaluate --range` "
-            "without --controller designs the deployable one, as `fdcontrol reproduce` does)"
-        )
     if file.schedule is not None:
         sched = file.schedule
         method = None if sched.method == "discrete-design" else sched.method
@@ -183,6 +175,22 @@ def as_controller(controller):
     if form is None:
         raise ParameterError(f"`controller` {os.fspath(controller)} has no discrete form")
     return DiscreteController(**form.matrices(), dt=form.dt)
+
+
+def refuse_whitened(path) -> None:
+    """A :class:`ParameterError` when the controller file at ``path`` already holds whitened
+    residuals (``w_*``, as :func:`save_detection_controller` names them)."""
+    from fdcontrol.controller_file import load_controller
+
+    file = load_controller(path)
+    names = [] if file.signals is None else [s.name for s in file.signals.r]
+    if any(name.startswith("w_") for name in names):
+        raise ParameterError(
+            f"`controller` {os.fspath(path)} already holds whitened residuals "
+            f"({', '.join(names)}): the study folds its own filter into the controller it "
+            "is given; pass the controller without detection (`fdcontrol evaluate --range` "
+            "without --controller designs the deployable one, as `fdcontrol reproduce` does)"
+        )
 
 
 def controller_at(controller, point: Point) -> DiscreteController:
@@ -222,6 +230,8 @@ def detection_controller(controller, plant_at: Callable, point: Point = WHITENIN
     docstring). A scheduled controller gives the schedule of its whitened breakpoints (the
     folding is linear in the controller's matrices, so interpolating the whitened nodes is
     whitening the interpolated controller); a callable gives a callable."""
+    if isinstance(controller, (str, os.PathLike)):
+        refuse_whitened(controller)
     controller = as_controller(controller)
     k0 = controller_at(controller, point)
     filt = innovations_filter(residual_loop(plant_at(point.load, point.speed), k0))
