@@ -28,8 +28,12 @@ def test_step_elementwise(t, onset, magnitude):
 def test_ramp_is_piecewise_linear_interpolation(t, start, rise, magnitude):
     end = start + rise
     expected = np.interp(t, [start, end], [0.0, magnitude])
+    # a subnormal magnitude carries no relative precision: 1e-300 absolute floors the tolerance
     np.testing.assert_allclose(
-        faults.ramp(t, start, end, magnitude), expected, rtol=1e-12, atol=1e-12 * abs(magnitude)
+        faults.ramp(t, start, end, magnitude),
+        expected,
+        rtol=1e-12,
+        atol=1e-12 * abs(magnitude) + 1e-300,
     )
 
 
