@@ -448,6 +448,10 @@ def _add_fleet_simulate(sub) -> None:
         help="CUSUM calibration target, alarms/h/channel (default 10)",
     )
     p.add_argument(
-        "--controller", help="controller file to run (discrete form; default: design it)"
+        "--controller",
+        metavar="FILE",
+        help="controller file to run (a discrete form, or a schedule on `load`), its residuals "
+        "as the file names them; default: the deployable controller (specs/railway.toml) with "
+        "its whitened residuals r_f3, r_f4, w_f3, w_f4",
     )
     p.set_defaults(func=_cmd_fleet_simulate)

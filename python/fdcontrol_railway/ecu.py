@@ -94,6 +94,22 @@ def with_actuators(plant: Plant, tau: float) -> Plant:
     )
 
 
+def with_goal_outputs(plant: Plant) -> Plant:
+    """``plant`` (the vehicle without actuators) with the regulated outputs of the goals after
+    its own: the force commands ``F_l, F_r`` (N) and the secondary strokes ``stroke_l,
+    stroke_r`` (m)."""
+    n, nu = plant.n, plant.nu
+    forces_cz = np.zeros((nu, n))
+    strokes_cz = np.eye(n)[list(STROKE_STATES)]
+    return plant.replace(
+        Cz=np.vstack([plant.Cz, forces_cz, strokes_cz]),
+        Dz=np.vstack([plant.Dz, np.eye(nu), np.zeros((2, nu))]),
+        Dzd=np.vstack([plant.Dzd, np.zeros((nu + 2, plant.nd))]),
+        regulated_names=(*plant.regulated_names, "F_l", "F_r", "stroke_l", "stroke_r"),
+        regulated_units=(*plant.regulated_units, "N", "N", "m", "m"),
+    )
+
+
 def ecu_plant(
     load: float = 0.0,
     speed: float = track.TRAIN_SPEED,
@@ -109,15 +125,21 @@ def ecu_plant(
     scale = math.sqrt(track.velocity_density(speed))
     base = base.replace(Bd=base.Bd * scale, Dd=base.Dd * scale, Dzd=base.Dzd * scale)
     base = with_sensor_noise(base, sensor_noise())
-    n, nu = base.n, base.nu
-    forces_cz = np.zeros((nu, n))
-    strokes_cz = np.eye(n)[list(STROKE_STATES)]
-    plant = base.replace(
-        Cz=np.vstack([base.Cz, forces_cz, strokes_cz]),
-        Dz=np.vstack([base.Dz, np.eye(nu), np.zeros((2, nu))]),
-        Dzd=np.vstack([base.Dzd, np.zeros((nu + 2, base.nd))]),
-        regulated_names=(*base.regulated_names, "F_l", "F_r", "stroke_l", "stroke_r"),
-        regulated_units=(*base.regulated_units, "N", "N", "m", "m"),
-        name=f"railway vehicle, load {100 * load:+.0f} %, {speed:g} m/s",
+    plant = with_goal_outputs(base).replace(
+        name=f"railway vehicle, load {100 * load:+.0f} %, {speed:g} m/s"
+    )
+    return with_actuators(plant, tau)
+
+
+def ecu_vehicle(
+    load: float = 0.0, tau: float = ACTUATOR_TAU, params: VehicleParams | None = None
+) -> Plant:
+    """The physics of :func:`ecu_plant` for a simulation at any speed profile: the vehicle at
+    ``load`` (fraction of tare) behind actuators of lag ``tau`` (s), its inputs ``d`` the two
+    physical track velocities (m/s, front then rear, unscaled: the speed enters through the
+    track signal, e.g. :func:`~fdcontrol_railway.track.track_velocity_at`), no sensor-noise
+    inputs (the simulation adds its own); regulated outputs as :func:`ecu_plant`'s."""
+    plant = with_goal_outputs(loaded_plant(load, params)).replace(
+        name=f"railway vehicle, load {100 * load:+.0f} %, physical track"
     )
     return with_actuators(plant, tau)

@@ -152,32 +152,39 @@ def find(out: Path, partitions: list[dict], *, min_alarms: int = MIN_ALARMS, gap
 
 def compare_truth(findings: list[Finding], truth: list[dict]) -> dict:
     """Each injected fault of ``truth`` (``vehicle``, ``date``, ``residual``, ``onset`` s,
-    ``max_delay`` s, ...) found or missed: found when a finding of its vehicle, date and
-    residual channel has its first alarm in ``[onset, onset + max_delay]``; the findings that
-    match no injected fault are *unexpected*. ``exact`` when every fault is found and
-    nothing else is."""
+    ``max_delay`` s, optionally ``channels``: every residual that estimates the fault, each
+    with its own ``max_delay``) found or missed: found when a finding of its vehicle, date and
+    one of its residual channels (``residual`` with ``max_delay``, and those of ``channels``
+    with theirs) has its first alarm in ``[onset, onset + max_delay]``; ``found_on`` lists
+    those channels, ``delay`` is the earliest first alarm's, ``estimated_onset`` that
+    finding's onset. The findings that match no injected fault are *unexpected*. ``exact``
+    when every fault is found and nothing else is."""
     used: set[int] = set()
     rows = []
     for fault in truth:
-        match = None
-        for i, f in enumerate(findings):
-            if (f.vehicle, f.date, f.channel) != (
-                fault["vehicle"],
-                fault["date"],
-                fault["residual"],
-            ):
-                continue
-            delay = f.first_alarm - fault["onset"]
-            if 0.0 <= delay <= fault["max_delay"] and i not in used:
-                match = i
-                break
-        if match is not None:
-            used.add(match)
-        found = findings[match] if match is not None else None
+        windows = {fault["residual"]: fault["max_delay"]}
+        for name, channel in (fault.get("channels") or {}).items():
+            windows.setdefault(name, channel["max_delay"])
+        matched: list[int] = []
+        for channel, window in windows.items():
+            for i, f in enumerate(findings):
+                if i in used or (f.vehicle, f.date, f.channel) != (
+                    fault["vehicle"],
+                    fault["date"],
+                    channel,
+                ):
+                    continue
+                if 0.0 <= f.first_alarm - fault["onset"] <= window:
+                    used.add(i)
+                    matched.append(i)
+                    break
+        first = min(matched, key=lambda i: findings[i].first_alarm) if matched else None
+        found = findings[first] if first is not None else None
         rows.append(
             {
                 **fault,
                 "found": found is not None,
+                "found_on": [findings[i].channel for i in matched],
                 "delay": None if found is None else found.first_alarm - fault["onset"],
                 "estimated_onset": None if found is None else found.onset,
             }

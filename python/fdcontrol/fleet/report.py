@@ -258,12 +258,13 @@ def write_report(
     if truth is not None:
         lines += ["", "## Injected faults (truth.json)", ""]
         lines += [
-            "| vehicle | date | sensor | model | size | onset (s) | found | delay (s) |",
-            "|---|---|---|---|---|---|---|---|",
+            "| vehicle | date | sensor | model | size | onset (s) | found | on | delay (s) |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         lines += [
             f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
-            f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | {_g(t['delay'], 3)} |"
+            f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | "
+            f"{', '.join(t.get('found_on') or []) or '—'} | {_g(t['delay'], 3)} |"
             for t in truth["faults"]
         ]
         lines += [
