@@ -305,6 +305,35 @@ def test_bursts_and_truth_matching():
     assert compare_truth(found[:1], truth)["exact"]
 
 
+def test_a_fault_is_matched_on_every_residual_that_estimates_it():
+    """A truth row with ``channels``: a finding on each of them within its own window is the
+    fault's (``found_on``, the earliest first alarm's delay); a finding on one of them after
+    its window, or on another channel, is unexpected."""
+    fault = {
+        "vehicle": "v1",
+        "date": "d",
+        "residual": "w_f3",
+        "onset": 100.0,
+        "max_delay": 0.5,
+        "channels": {"w_f3": {"max_delay": 0.5}, "r_f3": {"max_delay": 3.0}},
+    }
+    both = [
+        Finding("v1", "d", "r_f3", 100.0, 102.0, 300.0, 40),
+        Finding("v1", "d", "w_f3", 100.0, 100.2, 300.0, 40),
+    ]
+    result = compare_truth(both, [fault])
+    row = result["faults"][0]
+    assert result["exact"] and row["found"] and row["found_on"] == ["w_f3", "r_f3"]
+    assert row["delay"] == pytest.approx(0.2)
+    late = [Finding("v1", "d", "r_f3", 100.0, 104.0, 300.0, 40), both[1]]
+    result = compare_truth(late, [fault])
+    assert result["faults"][0]["found_on"] == ["w_f3"] and not result["exact"]
+    assert [u["channel"] for u in result["unexpected"]] == ["r_f3"]
+    other = [both[1], Finding("v1", "d", "w_f4", 100.0, 110.0, 300.0, 40)]
+    result = compare_truth(other, [fault])
+    assert result["faults"][0]["found"] and [u["channel"] for u in result["unexpected"]] == ["w_f4"]
+
+
 def test_the_command_line_replays_and_reports(fleet, tmp_path):
     from fdcontrol.cli import main
 

@@ -1,8 +1,11 @@
 """The railway fleet simulation (fdcontrol_railway.fleet_sim): the track at a varying speed,
-and the closed loop run in chunks equal to one run with the same faults."""
+the closed loop run in chunks equal to one run with the same faults, the ECU vehicle, and a
+small fleet of the deployable controller with its whitened detection, replayed on a 2-worker
+LocalCluster bit for bit as fdcontrol-replay replays the same data as CSV."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -47,7 +50,7 @@ def test_the_duty_cycle_stays_within_its_speeds():
 
 @pytest.mark.parametrize("model", ["bias", "drift", "gain", "stuck"])
 def test_chunks_continue_the_faults_of_one_run(model):
-    plant = fs.noisy_plant(0.1)
+    plant = fs.fleet_vehicle(0.1)
     controller = random_controller(3, (2, 2, 4, 2), a_scale=0.3, shift=1.0)
     dt, n, chunk = 1e-3, 3000, 700
     rng = np.random.default_rng(5)
@@ -80,3 +83,216 @@ def test_a_controller_file_without_a_discrete_form_is_refused_by_name(tmp_path):
             fs.FleetSpec(vehicles=1, faulty=0), tmp_path / "out", controller_file=path
         )
     assert not list((tmp_path / "out").glob("vehicle=*"))
+    from schedule_reference import scheduled
+
+    other = save_controller(
+        tmp_path / "on_speed.json",
+        scheduled((0.0, 1.0), dims=(3, 2, 4, 2), parameter="speed", signal="speed"),
+    )
+    with pytest.raises(ParameterError, match=r"on_speed\.json.*scheduled on 'speed'"):
+        fs.simulate_fleet(
+            fs.FleetSpec(vehicles=1, faulty=0), tmp_path / "out", controller_file=other
+        )
+    from fdcontrol.runtime import DiscreteController
+
+    z = np.zeros
+    diverging = DiscreteController(
+        a=[[1.5]],
+        b_u=z((1, 2)),
+        b_y=z((1, 4)),
+        c=[[1.0], [1.0]],
+        d=z((2, 4)),
+        c_r=z((2, 1)),
+        d_ru=z((2, 2)),
+        d_ry=z((2, 4)),
+        dt=1e-3,
+    )
+    unstable = save_controller(
+        tmp_path / "unstable.json", diverging, signals={"r": [("f3", "m"), ("f4", "m")]}
+    )
+    with pytest.raises(ParameterError, match=r"unstable\.json.*vehicle v00.*is unstable"):
+        fs.simulate_fleet(
+            fs.FleetSpec(vehicles=1, faulty=0), tmp_path / "out", controller_file=unstable
+        )
+
+
+def test_the_fleet_vehicle_is_the_ecu_plant_with_the_physical_track():
+    """ecu_vehicle has ecu_plant's physics (actuator states, outputs, goals) and its track
+    inputs are ecu_plant's unit-density ones times 1/sqrt(S1(v)) at any speed; the fleet's
+    vehicle adds one noise input per sensor with gain 1."""
+    from fdcontrol_railway.ecu import ecu_plant, ecu_vehicle
+
+    for load, speed in ((0.0, 30.0), (0.35, 70.0)):
+        design, physical = ecu_plant(load, speed), ecu_vehicle(load)
+        for name in ("A", "B", "Bf", "C", "D", "Df", "Cz", "Dz"):
+            assert np.array_equal(getattr(design, name), getattr(physical, name)), name
+        scale = math.sqrt(track.velocity_density(speed))
+        np.testing.assert_allclose(design.Bd[:, :2], physical.Bd * scale, rtol=1e-15)
+        np.testing.assert_allclose(design.Dd[:, :2], physical.Dd * scale, rtol=1e-15)
+        assert physical.disturbance_units == ("m/s", "m/s")
+        assert physical.regulated_names == design.regulated_names
+    vehicle = fs.fleet_vehicle(0.2)
+    assert vehicle.nd == 6 and np.array_equal(vehicle.Dd[:, 2:], np.eye(4))
+    assert np.all(vehicle.Bd[:, 2:] == 0.0)
+
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+
+#: A small fleet: 2 vehicles x 2 minutes, one with a 4 mm bias on Zl; the CUSUM calibrated
+#: for 50 alarms/h/channel on 10 s runs (fewer runs than the command's 10 /h on 60 s runs).
+SMALL = fs.FleetSpec(
+    vehicles=2,
+    hours=2 / 60,
+    faulty=1,
+    seed=3,
+    false_alarm_rate=50.0,
+    calibration_runs=60,
+    validation_runs=30,
+    calibration_seconds=10.0,
+)
+
+
+@pytest.fixture(scope="module")
+def small_fleet(tmp_path_factory):
+    """The small fleet's logs, controller.json and truth.json."""
+    out = tmp_path_factory.mktemp("fleet")
+    paths = fs.simulate_fleet(SMALL, out, progress=lambda _: None)
+    truth = json.loads(paths["truth"].read_text())
+    return out, paths["controller"], truth
+
+
+def test_the_written_controller_is_the_deployable_schedule_with_whitened_residuals(small_fleet):
+    """controller.json is a schedule on the load of the deployable breakpoints, residuals
+    r_f3, r_f4, w_f3, w_f4 with a CUSUM each; frozen at a load it computes the deployable
+    controller's controls and fault estimates (the whitening adds w, changes neither)."""
+    from fdcontrol.controller_file import load_controller
+    from fdcontrol_railway import deployable
+    from fdcontrol_railway.detection_range import as_controller
+
+    _out, path, _truth = small_fleet
+    file = load_controller(path)
+    assert file.schedule is not None and file.schedule.signal == "load"
+    assert tuple(file.schedule.breakpoints) == deployable.BREAKPOINTS
+    assert [s.name for s in file.signals.r] == ["r_f3", "r_f4", "w_f3", "w_f4"]
+    assert [s.name for s in file.signals.y] == ["Z3l''", "Z3r''", "Zl", "Zr"]
+    assert len(file.cusum) == 4 and all(c.reset for c in file.cusum)
+    calibration = file.provenance["calibration"]
+    assert calibration["channels"] == ["r_f3", "r_f4", "w_f3", "w_f4"]
+    assert len(calibration["validated"]) == 4
+    ours = as_controller(path).at(0.13)
+    shipped = deployable.scheduled_controller().at(0.13)
+    y = np.random.default_rng(1).standard_normal((400, 4)) * [0.1, 0.1, 1e-3, 1e-3]
+    u_ours, r_ours = ours.run(y)
+    u_ship, r_ship = shipped.run(y)
+    scale = np.abs(u_ship).max()
+    np.testing.assert_allclose(u_ours, u_ship, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(r_ours[:, :2], r_ship, rtol=0, atol=1e-9 * np.abs(r_ship).max())
+    assert np.abs(r_ours[:, 2:]).max() > 0
+
+
+def test_the_whitened_drift_is_half_the_runtime_jump_of_the_smallest_fault(small_fleet):
+    """k of w_f3/w_f4 (σ) is half the first-sample jump of a min_fault bias, here measured by
+    the runtime's loop (noise-free ECU plant at the whitening point, a sensor-fault bias)
+    instead of the residual-loop model the simulation takes it from; k of r_f3/r_f4 is
+    min_fault / (2 σ)."""
+    from fdcontrol.controller_file import load_controller
+    from fdcontrol.detection import sensor_faults as sf
+    from fdcontrol_railway.detection_range import WHITENING_POINT, as_controller
+    from fdcontrol_railway.ecu import ecu_plant
+
+    _out, path, _truth = small_fleet
+    cusum = load_controller(path).cusum
+    k = as_controller(path).at(WHITENING_POINT.load)
+    plant = ecu_plant(WHITENING_POINT.load, WHITENING_POINT.speed)
+    n, onset, dt = 50, 20, SMALL.dt
+    for channel, sensor in ((2, 2), (3, 3)):
+        run = sf.simulate_sensor_faults(
+            plant, k, np.zeros((n, plant.nd)), dt, [sf.bias(sensor, SMALL.min_fault, onset * dt)]
+        )
+        jump = abs(run.sim.r[onset, channel] - run.sim.r[onset - 1, channel])
+        assert cusum[channel].k == pytest.approx(jump / (2 * cusum[channel].sigma), rel=1e-9)
+    for channel in (0, 1):
+        expected = SMALL.min_fault / (2 * cusum[channel].sigma)
+        assert cusum[channel].k == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_load_column_is_the_measured_load(small_fleet):
+    """Each vehicle's load column is its measured load: constant, within LOAD_ACCURACY of the
+    true load in truth.json and not equal to it."""
+    from fdcontrol_railway.ecu import LOAD_ACCURACY
+
+    out, _path, truth = small_fleet
+    for vehicle in truth["vehicles"]:
+        files = sorted((out / f"vehicle={vehicle['vehicle']}").glob("date=*/*.parquet"))
+        load = np.concatenate(
+            [pq.read_table(f, columns=["load"])["load"].to_numpy() for f in files]
+        )
+        assert np.all(load == vehicle["measured_load"])
+        assert 0 < abs(vehicle["measured_load"] - vehicle["load"]) <= LOAD_ACCURACY
+
+
+def _csv(files, path, columns):
+    table = pa.concat_tables([pq.read_table(f, columns=columns) for f in files])
+    lines = [",".join(columns)]
+    for row in zip(*(table.column(c).to_pylist() for c in columns), strict=True):
+        lines.append(",".join(repr(float(v)) for v in row))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_the_replay_finds_the_fault_on_its_channels_as_fdcontrol_replay_does(
+    small_fleet, tmp_path, replay_binary
+):
+    """The fleet replay of the small fleet on a real 2-worker LocalCluster: every partition's
+    rows equal fdcontrol-replay's on the same data as CSV (t, the sensors, the load column)
+    bit for bit; the replay's controls are the logged ones (the vehicle ran the schedule at
+    its measured load); the injected bias is found on w_f3 (and r_f3), within the measured
+    delay, and the fault-free vehicle has no finding on the faulty sensor's channels."""
+    import subprocess
+
+    distributed = pytest.importorskip("distributed")
+    from fdcontrol.fleet.replay import replay_fleet
+    from fdcontrol.fleet.schema import discover
+
+    logs, path, truth = small_fleet
+    out = tmp_path / "out"
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        run = replay_fleet(path, logs, out, scheduler=client, rows=True)
+        assert len(client.scheduler_info()["workers"]) == 2
+    assert all(r.ok for r in run.results), [r.error for r in run.results]
+    columns = ["t", "Z3l''", "Z3r''", "Zl", "Zr", "load"]
+    for partition, result in zip(discover(logs), run.results, strict=True):
+        csv = tmp_path / f"{partition.vehicle}.csv"
+        _csv(partition.files, csv, columns)
+        replayed = csv.with_suffix(".out.csv")
+        proc = subprocess.run(
+            [str(replay_binary), "-c", str(path), "-i", str(csv), "-o", str(replayed)],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 0, proc.stderr
+        header = replayed.read_text().splitlines()[0].split(",")
+        expected = np.loadtxt(replayed, delimiter=",", skiprows=1, ndmin=2)
+        rows = pq.read_table(out / result.value["rows_file"])
+        assert rows.column_names == header
+        for j, name in enumerate(header):
+            got = rows.column(name).to_numpy().astype(np.float64)
+            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        logged = pa.concat_tables([pq.read_table(f, columns=["Ul", "Ur"]) for f in partition.files])
+        for name in ("Ul", "Ur"):
+            want = logged[name].to_numpy()
+            got = rows.column(name).to_numpy()
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(want).max())
+    findings = json.loads((out / "findings.json").read_text())
+    (fault,) = findings["truth"]["faults"]
+    assert fault["vehicle"] == truth["faults"][0]["vehicle"] and fault["sensor"] == "Zl"
+    assert fault["residual"] == "w_f3" and fault["found"]
+    assert "w_f3" in fault["found_on"] and 0.0 <= fault["delay"] <= fault["max_delay"]
+    faulty = {f["vehicle"] for f in truth["faults"]}
+    on_f3 = [f for f in findings["findings"] if f["channel"] in ("r_f3", "w_f3")]
+    assert on_f3 and all(f["vehicle"] in faulty for f in on_f3)
