@@ -5,7 +5,6 @@ manifest, schema errors, the findings and the command line."""
 from __future__ import annotations
 
 import json
-import subprocess
 
 import numpy as np
 import pytest
@@ -19,6 +18,7 @@ from fdcontrol.errors import FleetLogError  # noqa: E402
 from fdcontrol.fleet.findings import Finding, burst_findings, compare_truth  # noqa: E402
 from fdcontrol.fleet.replay import replay_fleet  # noqa: E402
 from fdcontrol.fleet.schema import discover  # noqa: E402
+from fleet_reference import assert_rows_equal_csv, replay_csv  # noqa: E402
 from random_systems import random_controller  # noqa: E402
 
 DT = 0.01
@@ -80,16 +80,6 @@ def _csv(partition, path):
     path.write_text("\n".join(lines) + "\n")
 
 
-def _replay_csv(binary, ctl, csv, options):
-    out = csv.with_suffix(".out.csv")
-    proc = subprocess.run(
-        [str(binary), "-c", str(ctl), "-i", str(csv), "-o", str(out), *options],
-        capture_output=True,
-        text=True,
-    )
-    return proc, out
-
-
 def test_partitions_equal_the_csv_replay_on_a_two_worker_local_cluster(fleet, replay_binary):
     root, ctl, logs = fleet
     out = root / "out"
@@ -108,7 +98,7 @@ def test_partitions_equal_the_csv_replay_on_a_two_worker_local_cluster(fleet, re
     for partition in discover(logs):
         csv = root / f"{partition.vehicle}_{partition.date}.csv"
         _csv(partition, csv)
-        proc, out_csv = _replay_csv(replay_binary, ctl, csv, options)
+        proc, out_csv = replay_csv(replay_binary, ctl, csv, options)
         result = by_name[partition.name]
         if not result.ok:
             assert proc.returncode == 2
@@ -116,13 +106,8 @@ def test_partitions_equal_the_csv_replay_on_a_two_worker_local_cluster(fleet, re
             assert result.error == "ReplayError: " + message.replace(str(csv), partition.name)
             continue
         assert proc.returncode == 0, proc.stderr
-        header = out_csv.read_text().splitlines()[0].split(",")
-        expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
         rows = pq.read_table(out / result.value["rows_file"])
-        assert rows.column_names == header
-        for j, name in enumerate(header):
-            got = rows.column(name).to_numpy().astype(np.float64)
-            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        expected = assert_rows_equal_csv(rows, out_csv)
         alarms = pq.read_table(out / result.value["alarms_file"])
         alarm_rows = np.flatnonzero(expected[:, -1] == 1.0)
         assert np.array_equal(np.unique(alarms.column("sample").to_numpy()), alarm_rows)
@@ -170,15 +155,11 @@ def test_a_scheduled_controller_replays_as_the_csv_does_closed_and_open_loop(
         run = replay_fleet(ctl, logs, out, scheduler="serial", options=options, rows=True)
         assert [r.ok for r in run.results] == [True, False]
         assert "no column `load` (the scheduling parameter load)" in run.results[1].error
-        proc, out_csv = _replay_csv(replay_binary, ctl, csv, options)
+        proc, out_csv = replay_csv(replay_binary, ctl, csv, options)
         assert proc.returncode == 0, proc.stderr
-        header = out_csv.read_text().splitlines()[0].split(",")
-        expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
         rows = pq.read_table(out / run.results[0].value["rows_file"])
-        assert rows.column_names == header and rows.num_rows == n
-        for j, name in enumerate(header):
-            got = rows.column(name).to_numpy().astype(np.float64)
-            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        assert rows.num_rows == n
+        assert_rows_equal_csv(rows, out_csv)
         assert run.results[0].value["text"] == proc.stderr.replace(
             str(csv), "vehicle=s1/date=2026-03-01"
         )
@@ -211,13 +192,11 @@ def test_a_schedule_on_one_of_the_measurements_reads_that_column_twice(tmp_path,
         for row in zip(data["t"], data["y1"], data["y2"], strict=True)
     ]
     csv.write_text("\n".join(lines) + "\n")
-    proc, out_csv = _replay_csv(replay_binary, ctl, csv, [])
+    proc, out_csv = replay_csv(replay_binary, ctl, csv, [])
     assert proc.returncode == 0, proc.stderr
-    expected = np.loadtxt(out_csv, delimiter=",", skiprows=1, ndmin=2)
-    rows = pq.read_table(tmp_path / "out" / run.results[0].value["rows_file"])
-    for j, name in enumerate(rows.column_names):
-        got = rows.column(name).to_numpy().astype(np.float64)
-        assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+    assert_rows_equal_csv(
+        pq.read_table(tmp_path / "out" / run.results[0].value["rows_file"]), out_csv
+    )
     assert run.results[0].value["load"] == {"mean": 0.25, "min": 0.25, "max": 0.25}
 
 

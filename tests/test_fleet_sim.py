@@ -248,11 +248,10 @@ def test_the_replay_finds_the_fault_on_its_channels_as_fdcontrol_replay_does(
     bit for bit; the replay's controls are the logged ones (the vehicle ran the schedule at
     its measured load); the injected bias is found on w_f3 (and r_f3), within the measured
     delay, and the fault-free vehicle has no finding on the faulty sensor's channels."""
-    import subprocess
-
     distributed = pytest.importorskip("distributed")
     from fdcontrol.fleet.replay import replay_fleet
     from fdcontrol.fleet.schema import discover
+    from fleet_reference import assert_rows_equal_csv, replay_csv
 
     logs, path, truth = small_fleet
     out = tmp_path / "out"
@@ -269,20 +268,10 @@ def test_the_replay_finds_the_fault_on_its_channels_as_fdcontrol_replay_does(
     for partition, result in zip(discover(logs), run.results, strict=True):
         csv = tmp_path / f"{partition.vehicle}.csv"
         _csv(partition.files, csv, columns)
-        replayed = csv.with_suffix(".out.csv")
-        proc = subprocess.run(
-            [str(replay_binary), "-c", str(path), "-i", str(csv), "-o", str(replayed)],
-            capture_output=True,
-            text=True,
-        )
+        proc, replayed = replay_csv(replay_binary, path, csv)
         assert proc.returncode == 0, proc.stderr
-        header = replayed.read_text().splitlines()[0].split(",")
-        expected = np.loadtxt(replayed, delimiter=",", skiprows=1, ndmin=2)
         rows = pq.read_table(out / result.value["rows_file"])
-        assert rows.column_names == header
-        for j, name in enumerate(header):
-            got = rows.column(name).to_numpy().astype(np.float64)
-            assert np.array_equal(got.view(np.uint64), expected[:, j].view(np.uint64)), name
+        assert_rows_equal_csv(rows, replayed)
         logged = pa.concat_tables([pq.read_table(f, columns=["Ul", "Ur"]) for f in partition.files])
         for name in ("Ul", "Ur"):
             want = logged[name].to_numpy()
