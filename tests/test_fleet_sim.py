@@ -191,6 +191,44 @@ def test_the_written_controller_is_the_deployable_schedule_with_whitened_residua
     assert np.abs(r_ours[:, 2:]).max() > 0
 
 
+def test_a_discrete_controller_file_runs_frozen_on_every_vehicle(small_fleet, tmp_path):
+    """``controller_file`` with a discrete form (the small fleet's schedule frozen at +20 %):
+    controller.json is that discrete controller with the file's residuals and a fresh CUSUM,
+    and the logs' load column is still each vehicle's measured load."""
+    from fdcontrol.controller_file import load_controller, save_controller
+    from fdcontrol_railway.detection_range import as_controller
+
+    _out, path, _truth = small_fleet
+    file = load_controller(path)
+    frozen = save_controller(
+        tmp_path / "frozen.json",
+        as_controller(path).at(0.2),
+        signals={"r": [(s.name, s.unit) for s in file.signals.r]},
+    )
+    spec = fs.FleetSpec(
+        vehicles=1,
+        hours=1 / 60,
+        faulty=0,
+        seed=4,
+        false_alarm_rate=200.0,
+        calibration_runs=20,
+        validation_runs=10,
+        calibration_seconds=5.0,
+    )
+    paths = fs.simulate_fleet(spec, tmp_path / "fleet", controller_file=frozen, progress=print)
+    written = load_controller(paths["controller"])
+    assert written.schedule is None and written.discrete is not None
+    assert [s.name for s in written.signals.r] == ["r_f3", "r_f4", "w_f3", "w_f4"]
+    assert len(written.cusum) == 4
+    np.testing.assert_array_equal(
+        written.discrete.matrices()["a"], as_controller(frozen).matrices()["a"]
+    )
+    truth = json.loads(paths["truth"].read_text())
+    files = sorted((tmp_path / "fleet").glob("vehicle=v00/date=*/*.parquet"))
+    load = pq.read_table(files[0], columns=["load"])["load"].to_numpy()
+    assert np.all(load == truth["vehicles"][0]["measured_load"])
+
+
 def test_the_whitened_drift_is_half_the_runtime_jump_of_the_smallest_fault(small_fleet):
     """k of w_f3/w_f4 (σ) is half the first-sample jump of a min_fault bias, here measured by
     the runtime's loop (noise-free ECU plant at the whitening point, a sensor-fault bias)
