@@ -67,10 +67,14 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
 
 
 def _binary(binary, controller, partition) -> dict:
-    """fdcontrol-replay on the partition written as CSV (the time and measurements)."""
+    """fdcontrol-replay on the partition written as CSV (the time, the measurements and a
+    schedule's parameter column)."""
     from fdcontrol.controller_file import load_controller
 
-    names = ["t", *(s.name for s in load_controller(controller).signals.y)]
+    file = load_controller(controller)
+    names = ["t", *(s.name for s in file.signals.y)]
+    if file.schedule is not None and file.schedule.signal not in names:
+        names.append(file.schedule.signal)
     folder = Path(tempfile.mkdtemp(prefix="bench_fleet_csv_"))
     try:
         table = pa.concat_tables(pq.read_table(f, columns=names) for f in partition.files)
@@ -113,9 +117,10 @@ def _big_partition(source, root: Path, gigabytes: float) -> Path:
 
 
 def _stable_like(controller: str, folder: Path) -> str:
-    """A stable controller with ``controller``'s signals, discrete form and CUSUM: the rows of
-    the big partition (copies of one file, with jumps where they join) would make an unstable
-    compensator diverge, and the memory of a replay does not depend on the controller."""
+    """A stable controller with ``controller``'s signals, sample time and CUSUM (a discrete
+    form, also for a scheduled file): the rows of the big partition (copies of one file, with
+    jumps where they join) would make an unstable compensator diverge, and the memory of a
+    replay does not depend on the controller."""
     import numpy as np
 
     from fdcontrol.controller_file import load_controller, save_controller
@@ -138,7 +143,7 @@ def _stable_like(controller: str, folder: Path) -> str:
         save_controller(
             folder / "stable.json",
             c,
-            discrete_dt=f.discrete.dt,
+            discrete_dt=f.discrete.dt if f.discrete is not None else f.schedule.dt,
             signals={k: [(s.name, s.unit) for s in getattr(f.signals, k)] for k in "yur"},
             cusum=f.cusum,
         )
