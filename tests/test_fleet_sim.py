@@ -191,20 +191,24 @@ def test_the_written_controller_is_the_deployable_schedule_with_whitened_residua
     assert np.abs(r_ours[:, 2:]).max() > 0
 
 
-def test_a_discrete_controller_file_runs_frozen_on_every_vehicle(small_fleet, tmp_path):
-    """``controller_file`` with a discrete form (the small fleet's schedule frozen at +20 %):
-    controller.json is that discrete controller with the file's residuals and a fresh CUSUM,
-    and the logs' load column is still each vehicle's measured load."""
+@pytest.mark.parametrize("form", ["discrete", "schedule"])
+def test_a_controller_file_runs_on_every_vehicle_at_its_measured_load(small_fleet, tmp_path, form):
+    """``controller_file`` with a discrete form (the small fleet's schedule frozen at +20 %)
+    or a schedule on the load (the small fleet's own controller.json): controller.json is
+    that controller, in that form, with the file's residuals and a fresh CUSUM, and the logs'
+    load column is still each vehicle's measured load."""
     from fdcontrol.controller_file import load_controller, save_controller
     from fdcontrol_railway.detection_range import as_controller
 
     _out, path, _truth = small_fleet
     file = load_controller(path)
-    frozen = save_controller(
-        tmp_path / "frozen.json",
-        as_controller(path).at(0.2),
-        signals={"r": [(s.name, s.unit) for s in file.signals.r]},
-    )
+    given = path
+    if form == "discrete":
+        given = save_controller(
+            tmp_path / "frozen.json",
+            as_controller(path).at(0.2),
+            signals={"r": [(s.name, s.unit) for s in file.signals.r]},
+        )
     spec = fs.FleetSpec(
         vehicles=1,
         hours=1 / 60,
@@ -215,18 +219,21 @@ def test_a_discrete_controller_file_runs_frozen_on_every_vehicle(small_fleet, tm
         validation_runs=10,
         calibration_seconds=5.0,
     )
-    paths = fs.simulate_fleet(spec, tmp_path / "fleet", controller_file=frozen, progress=print)
+    paths = fs.simulate_fleet(spec, tmp_path / "fleet", controller_file=given, progress=print)
     written = load_controller(paths["controller"])
-    assert written.schedule is None and written.discrete is not None
+    assert (written.schedule is None) == (form == "discrete")
     assert [s.name for s in written.signals.r] == ["r_f3", "r_f4", "w_f3", "w_f4"]
-    assert len(written.cusum) == 4
-    np.testing.assert_array_equal(
-        written.discrete.matrices()["a"], as_controller(frozen).matrices()["a"]
-    )
+    assert len(written.cusum) == 4 and written.cusum != file.cusum
     truth = json.loads(paths["truth"].read_text())
+    measured = truth["vehicles"][0]["measured_load"]
+    ran, expected = as_controller(paths["controller"]), as_controller(given)
+    if form == "schedule":
+        ran, expected = ran.at(measured), expected.at(measured)
+    for name, matrix in expected.matrices().items():
+        np.testing.assert_array_equal(ran.matrices()[name], matrix, err_msg=name)
     files = sorted((tmp_path / "fleet").glob("vehicle=v00/date=*/*.parquet"))
     load = pq.read_table(files[0], columns=["load"])["load"].to_numpy()
-    assert np.all(load == truth["vehicles"][0]["measured_load"])
+    assert np.all(load == measured)
 
 
 def test_the_whitened_drift_is_half_the_runtime_jump_of_the_smallest_fault(small_fleet):
