@@ -6,6 +6,7 @@
 
 use std::fmt;
 
+use crate::numbers;
 use crate::records::Malformed;
 use crate::text::{self, num};
 
@@ -37,9 +38,13 @@ impl fmt::Display for CellProblem {
 /// Parses one cell as a finite number, after trimming ASCII whitespace.
 pub(crate) fn parse_cell(bytes: &[u8]) -> Result<f64, CellProblem> {
     let bytes = bytes.trim_ascii();
+    if let Some(v) = numbers::parse_finite(bytes) {
+        return Ok(v);
+    }
     if bytes.is_empty() {
         return Err(CellProblem::Empty);
     }
+    // Whatever the fast path does not read as a finite number, `str::parse` judges.
     let Some((text, v)) = std::str::from_utf8(bytes)
         .ok()
         .and_then(|s| Some((s, s.parse::<f64>().ok()?)))

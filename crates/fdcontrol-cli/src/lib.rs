@@ -8,7 +8,8 @@
 //! before it:
 //!
 //! - `settings`: what a replay is asked to do (the policy types; no clap),
-//! - `text`: names and numbers in messages; `interrupt`: SIGINT and SIGTERM, and `watch`:
+//! - `numbers`: the parse and the text of numbers (the hot paths), `text`: names and
+//!   numbers in messages; `interrupt`: SIGINT and SIGTERM, and `watch`:
 //!   reads and writes a signal stops while they wait; `streams`:
 //!   closed standard descriptors; `records`: CSV records; `output`: the replay CSV;
 //!   `progress`: the progress bar; `summary`: the summary on stderr,
@@ -34,6 +35,7 @@ mod error;
 mod files;
 mod input;
 mod interrupt;
+mod numbers;
 mod output;
 mod priming;
 mod progress;

@@ -1,12 +1,15 @@
 //! Where the row loop's output goes ([`Sink`]), and the replay CSV ([`RowWriter`]): header
 //! and rows, each row built in a reused line buffer and written whole.
 //!
-//! Numbers are written by `ryu` in the shortest form that reads back to the same double
-//! (`1.0`, `-2.5e-7`, `NaN`/`inf` cannot occur: values are checked finite before).
+//! Numbers are written in the shortest form that reads back to the same double, in `ryu`'s
+//! spelling (`1.0`, `-2.5e-7`; [`crate::numbers::push_shortest`]); `NaN`/`inf` cannot occur:
+//! values are checked finite before.
 
 use std::io::{self, Write};
 
 use fdcontrol_core::Alarm;
+
+use crate::numbers::push_shortest;
 
 /// The output of the row loop: one row per replayed row, and the alarms as they are raised.
 pub(crate) trait Sink {
@@ -59,7 +62,7 @@ impl<W: Write> Sink for RowWriter<W> {
 pub(crate) struct RowWriter<W: Write> {
     out: io::BufWriter<W>,
     line: Vec<u8>,
-    number: ryu::Buffer,
+    number: zmij::Buffer,
 }
 
 /// Output buffer size, bytes.
@@ -71,7 +74,7 @@ impl<W: Write> RowWriter<W> {
         RowWriter {
             out: io::BufWriter::with_capacity(CAPACITY, out),
             line: Vec::with_capacity(256),
-            number: ryu::Buffer::new(),
+            number: zmij::Buffer::new(),
         }
     }
 
@@ -101,8 +104,7 @@ impl<W: Write> RowWriter<W> {
             if !self.line.is_empty() {
                 self.line.push(b',');
             }
-            self.line
-                .extend_from_slice(self.number.format(v).as_bytes());
+            push_shortest(&mut self.line, &mut self.number, v);
         }
     }
 

@@ -147,20 +147,11 @@ impl<R: BufRead> Records<R> {
             if self.raw.iter().all(u8::is_ascii_whitespace) {
                 continue;
             }
-            if self.raw.contains(&b'"') {
+            let end = trim_newline(&self.raw);
+            if !split_plain(&self.raw[..end], &mut self.fields) {
                 return self.split_quoted(line);
             }
             self.quoted = false;
-            let end = trim_newline(&self.raw);
-            self.fields.clear();
-            let mut start = 0;
-            for (i, &b) in self.raw[..end].iter().enumerate() {
-                if b == b',' {
-                    self.fields.push((start, i));
-                    start = i + 1;
-                }
-            }
-            self.fields.push((start, end));
             return Ok(Next::Record { line });
         }
     }
@@ -227,6 +218,55 @@ impl<R: BufRead> Records<R> {
             .and_then(|&(a, b)| buf.get(a..b))
             .unwrap_or_default()
     }
+}
+
+/// `0x0101...01` times `b`: the byte `b` in each of the eight lanes of a `u64`.
+const fn lanes(b: u8) -> u64 {
+    u64::from_ne_bytes([b; 8])
+}
+
+/// The lanes of `v` that hold the byte `b`: the high bit of each such byte set, every other
+/// bit clear (exact per lane: no carry crosses a lane).
+#[inline]
+fn lanes_equal(v: u64, b: u8) -> u64 {
+    let x = v ^ lanes(b);
+    let low7 = lanes(0x7F);
+    !(((x & low7).wrapping_add(low7)) | x | low7)
+}
+
+/// Splits `line` (a record without its line break) at its commas into `fields`, eight bytes
+/// at a time; `false` (and `fields` in no particular state) when it has a quote.
+#[inline]
+fn split_plain(line: &[u8], fields: &mut Vec<(usize, usize)>) -> bool {
+    fields.clear();
+    let mut start = 0;
+    let (chunks, tail) = line.as_chunks::<8>();
+    for (k, chunk) in chunks.iter().enumerate() {
+        let v = u64::from_le_bytes(*chunk);
+        if lanes_equal(v, b'"') != 0 {
+            return false;
+        }
+        let mut commas = lanes_equal(v, b',');
+        while commas != 0 {
+            let at = 8 * k + (commas.trailing_zeros() / 8) as usize;
+            fields.push((start, at));
+            start = at + 1;
+            commas &= commas - 1;
+        }
+    }
+    let base = 8 * chunks.len();
+    for (i, &b) in tail.iter().enumerate() {
+        match b {
+            b'"' => return false,
+            b',' => {
+                fields.push((start, base + i));
+                start = base + i + 1;
+            }
+            _ => {}
+        }
+    }
+    fields.push((start, line.len()));
+    true
 }
 
 /// Length of `raw` without its trailing `\n` or `\r\n`.
@@ -583,6 +623,30 @@ mod tests {
 
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+
+        #[test]
+        fn the_split_in_lanes_is_the_split_at_every_comma(
+            line in proptest::collection::vec(
+                proptest::sample::select(b",\",,aa0.-e\x80\xac\xa2\x23\x21\x2b\x2d\xff\x01\x00 ".to_vec()),
+                0..70,
+            )
+        ) {
+            let mut fields = Vec::new();
+            let plain = split_plain(&line, &mut fields);
+            proptest::prop_assert_eq!(plain, !line.contains(&b'"'));
+            if plain {
+                let mut want = Vec::new();
+                let mut start = 0;
+                for (i, &b) in line.iter().enumerate() {
+                    if b == b',' {
+                        want.push((start, i));
+                        start = i + 1;
+                    }
+                }
+                want.push((start, line.len()));
+                proptest::prop_assert_eq!(fields, want);
+            }
+        }
 
         #[test]
         fn the_incremental_scan_reads_what_splitting_again_reads(

@@ -69,9 +69,8 @@ impl fmt::Display for Num {
         if v.is_infinite() {
             return f.write_str(if v > 0.0 { "inf" } else { "-inf" });
         }
-        let mut buffer = ryu::Buffer::new();
-        let text = buffer.format_finite(v);
-        f.write_str(text.strip_suffix(".0").unwrap_or(text))
+        let text = crate::numbers::shortest(v);
+        f.write_str(text.strip_suffix(".0").unwrap_or(&text))
     }
 }
 
