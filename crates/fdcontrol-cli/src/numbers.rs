@@ -31,6 +31,16 @@ const POSITIVE_EXPONENT: f64 = 1e16;
 /// reused `buffer` (`NaN`, `inf`, `-inf` as `ryu` spells them, should one occur).
 #[inline]
 pub(crate) fn push_shortest(line: &mut Vec<u8>, buffer: &mut zmij::Buffer, v: f64) {
+    if v == 0.0 {
+        // A CUSUM statistic at rest, most rows: as ryu spells the two zeros.
+        let zero: &[u8] = if v.is_sign_negative() {
+            b"-0.0"
+        } else {
+            b"0.0"
+        };
+        line.extend_from_slice(zero);
+        return;
+    }
     let text = buffer.format(v).as_bytes();
     // Below 1e16 no shortest text reaches 1e16 (1e16 is a double): fixed or `e-N`.
     if v.abs() < POSITIVE_EXPONENT {

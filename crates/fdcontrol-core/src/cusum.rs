@@ -243,6 +243,28 @@ fn advance(
     Some(onset)
 }
 
+/// Appends the alarms of channel `channel` at `sample`: `Up` (onset `up`, statistic `gp`)
+/// then `Down`, each if it fired.
+#[cold]
+fn push_alarms(
+    alarms: &mut Vec<Alarm>,
+    (sample, channel): (usize, usize),
+    (up, gp): (Option<Option<usize>>, f64),
+    (down, gn): (Option<Option<usize>>, f64),
+) {
+    for (onset, direction, statistic) in [(up, Direction::Up, gp), (down, Direction::Down, gn)] {
+        if let Some(onset) = onset {
+            alarms.push(Alarm {
+                sample,
+                channel,
+                direction,
+                onset,
+                statistic,
+            });
+        }
+    }
+}
+
 /// Two-sided CUSUM over `nr` residual channels (see the module documentation).
 ///
 /// Buffers are allocated at construction; [`Cusum::update`] allocates nothing except by
@@ -362,12 +384,80 @@ impl Cusum {
                 "the sample numbers overflow",
             ));
         }
-        for k in 0..n_samples {
-            self.update(first_sample + k, row(r, k, nr), alarms)?;
-            row_mut(g_pos_out, k, nr).copy_from_slice(&self.g_pos);
-            row_mut(g_neg_out, k, nr).copy_from_slice(&self.g_neg);
+        // The channels are independent: each runs over a stretch of good samples on its own
+        // (its recursion in registers), and the stretch's alarms are then put in the order
+        // of `update` (sample, then channel, `Up` before `Down`). A bad sample ends the
+        // stretch; `update` then reports it exactly as a sample-by-sample run would.
+        let mut start = 0;
+        while start < n_samples {
+            let end = (start..n_samples)
+                .find(|&k| !self.is_good(row(r, k, nr)))
+                .unwrap_or(n_samples);
+            let (rows, at) = (start * nr..end * nr, first_sample + start);
+            self.run_stretch(
+                at,
+                &r[rows.clone()],
+                (&mut g_pos_out[rows.clone()], &mut g_neg_out[rows]),
+                alarms,
+            );
+            if end == n_samples {
+                break;
+            }
+            self.update(first_sample + end, row(r, end, nr), alarms)?;
+            row_mut(g_pos_out, end, nr).copy_from_slice(&self.g_pos);
+            row_mut(g_neg_out, end, nr).copy_from_slice(&self.g_neg);
+            start = end + 1;
         }
         Ok(n_samples)
+    }
+
+    /// Whether [`Cusum::update`] accepts the sample `r` (length `nr`): every residual and
+    /// its standardised value finite.
+    #[inline]
+    fn is_good(&self, r: &[f64]) -> bool {
+        r.iter()
+            .zip(&self.channels)
+            .all(|(&ri, c)| ri.is_finite() && ((ri - c.mu0) / c.sigma).is_finite())
+    }
+
+    /// [`Cusum::update`] of the samples `r` (`N x nr`, every one good: [`Cusum::is_good`])
+    /// numbered from `first`, channel by channel, writing `g+` and `g-` after each into `g`
+    /// (`N x nr` each) and appending the alarms in `update`'s order.
+    fn run_stretch(
+        &mut self,
+        first: usize,
+        r: &[f64],
+        (g_pos_out, g_neg_out): (&mut [f64], &mut [f64]),
+        alarms: &mut Vec<Alarm>,
+    ) {
+        let nr = self.channels.len();
+        if r.is_empty() {
+            return;
+        }
+        let reset = self.after_alarm == AfterAlarm::Reset;
+        let appended = alarms.len();
+        for (channel, c) in self.channels.iter().enumerate() {
+            let (mut gp, mut gn) = (self.g_pos[channel], self.g_neg[channel]);
+            let (mut tp, mut tn) = (self.t_pos[channel], self.t_neg[channel]);
+            for k in 0..r.len() / nr {
+                let (i, sample) = (k * nr + channel, first + k);
+                let s = (r[i] - c.mu0) / c.sigma;
+                let up = advance(&mut gp, &mut tp, c, s, reset, sample);
+                let down = advance(&mut gn, &mut tn, c, -s, reset, sample);
+                (g_pos_out[i], g_neg_out[i]) = (gp, gn);
+                if up.is_some() || down.is_some() {
+                    push_alarms(alarms, (sample, channel), (up, gp), (down, gn));
+                }
+            }
+            (self.g_pos[channel], self.g_neg[channel]) = (gp, gn);
+            (self.t_pos[channel], self.t_neg[channel]) = (tp, tn);
+            let last = &r[r.len() - nr..];
+            self.s[channel] = (last[channel] - c.mu0) / c.sigma;
+        }
+        // One alarm per sample, channel and direction: the key orders them all (and an
+        // unstable sort allocates nothing).
+        alarms[appended..]
+            .sort_unstable_by_key(|a| (a.sample, a.channel, a.direction == Direction::Down));
     }
 
     /// Restarts monitoring: both statistics back to the head start, no pending reset, no

@@ -6,12 +6,20 @@
 use crate::error::{CoreError, Result};
 
 /// Checks that the vector `name` has exactly `len` entries; `meaning` names the dimension.
+/// (Inlined into the per-sample loops; the error is built out of line.)
+#[inline]
 pub(crate) fn check_len(name: &str, found: usize, len: usize, meaning: &str) -> Result<()> {
     if found == len {
         Ok(())
     } else {
-        Err(CoreError::length(name, found, format!("{len} ({meaning})")))
+        Err(length_error(name, found, len, meaning))
     }
+}
+
+#[cold]
+#[inline(never)]
+fn length_error(name: &str, found: usize, len: usize, meaning: &str) -> CoreError {
+    CoreError::length(name, found, format!("{len} ({meaning})"))
 }
 
 /// Checks that the series `name` holds `n_samples` samples of `width` channels.
@@ -58,7 +66,17 @@ pub(crate) fn sample_count(
 
 /// Checks that every value of one sample is finite; a failure reports `row` as the sample
 /// index and the channel as the column.
+#[inline]
 pub(crate) fn check_sample(name: &str, row: usize, sample: &[f64]) -> Result<()> {
+    if sample.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    non_finite(name, row, sample)
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite(name: &str, row: usize, sample: &[f64]) -> Result<()> {
     match sample.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
         Some(col) => Err(CoreError::NonFinite {

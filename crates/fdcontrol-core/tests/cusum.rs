@@ -361,3 +361,74 @@ proptest! {
         }
     }
 }
+
+/// A whole number in `0..n`.
+fn below(rng: &mut Rng, n: u32) -> u32 {
+    ((rng.uniform() * f64::from(n)) as u32).min(n - 1)
+}
+
+/// A residual value of the property test below: mostly Gaussian around `shift`, sometimes
+/// a value that is not finite or whose standardisation overflows.
+fn residual(rng: &mut Rng, shift: f64, bad: u32) -> f64 {
+    match below(rng, 1000) {
+        k if k < bad => [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, -1e308][k as usize % 5],
+        _ => shift + rng.gaussian(),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The batch run (channel by channel over stretches of good samples) equals the
+    /// sample-by-sample updates: every `g`, every alarm in order, the state after, and the
+    /// error of the first bad sample with the rows before it written.
+    #[test]
+    fn run_equals_sample_by_sample_updates_whatever_the_channels_and_samples(
+        seed in any::<u64>(),
+        nr in 1usize..5,
+        n in 0usize..400,
+        bad in 0u32..8,
+        reset in any::<bool>(),
+        first in 0usize..1000,
+    ) {
+        let mut rng = Rng::new(seed);
+        let channels: Vec<CusumChannel> = (0..nr)
+            .map(|_| {
+                let h = 0.5 + 5.0 * rng.uniform();
+                let sigma = if below(&mut rng, 4) == 0 { 1e-300 } else { 0.2 + rng.uniform() };
+                CusumChannel {
+                    k: rng.uniform(),
+                    h,
+                    mu0: rng.gaussian(),
+                    sigma,
+                    head_start: if below(&mut rng, 2) == 0 { 0.0 } else { h * rng.uniform() },
+                }
+            })
+            .collect();
+        let after = if reset { AfterAlarm::Reset } else { AfterAlarm::Continue };
+        let shifts: Vec<f64> = (0..nr).map(|_| 2.0 * rng.gaussian()).collect();
+        let r: Vec<f64> = (0..n * nr).map(|i| residual(&mut rng, shifts[i % nr], bad)).collect();
+        let mut a = Cusum::new(channels, after).unwrap();
+        let mut b = a.clone();
+        let (mut gp, mut gn) = (vec![-1.0; n * nr], vec![-1.0; n * nr]);
+        let mut alarms_a = vec![];
+        let got = a.run(first, &r, &mut gp, &mut gn, &mut alarms_a);
+        let (mut want_gp, mut want_gn) = (vec![-1.0; n * nr], vec![-1.0; n * nr]);
+        let mut alarms_b = vec![];
+        let mut want = Ok(n);
+        for k in 0..n {
+            if let Err(e) = b.update(first + k, &r[k * nr..(k + 1) * nr], &mut alarms_b) {
+                want = Err(e);
+                break;
+            }
+            want_gp[k * nr..(k + 1) * nr].copy_from_slice(b.g_pos());
+            want_gn[k * nr..(k + 1) * nr].copy_from_slice(b.g_neg());
+        }
+        // Debug text: a NaN in the error is not equal to itself.
+        prop_assert_eq!(format!("{got:?}"), format!("{want:?}"));
+        prop_assert_eq!(gp, want_gp);
+        prop_assert_eq!(gn, want_gn);
+        prop_assert_eq!(alarms_a, alarms_b);
+        prop_assert!(a == b, "the state after the run differs");
+    }
+}
