@@ -14,17 +14,23 @@ directory, builds the release binary, and in the same run times
 
 all writing to /dev/null, best of ``--repeat`` runs each, wall time and CPU time (user +
 system, which a loaded machine inflates less). With ``--baseline BINARY`` (e.g. the current
-main's build) the full and passthrough passes of that binary are timed in the same run,
-interleaved with this build's, and the ratios printed. Prints rows/s and the controller's cost
-relative to the parse-and-format pass. Targets: >= 2.5e6 rows/s end to end, bit-exact.
+main's build) the same three passes of that binary are timed in the same run, interleaved with
+this build's, and the ratios printed. Prints rows/s and the controller's cost relative to the
+parse-and-format pass. Targets: >= 2.5e6 rows/s end to end, bit-exact.
+
+``--callgrind ROWS`` also counts the instructions of each pass (and of the baseline's) on the
+first ROWS rows under ``valgrind --tool=callgrind``: on a shared machine, where wall and even
+CPU time move with the load, the instruction count is the repeatable measure.
 
     python benchmarks/bench_replay.py [--rows 10000000] [--repeat 3] [--baseline BIN] [--keep]
+        [--callgrind 200000]
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import re
 import resource
 import shutil
 import subprocess
@@ -82,6 +88,16 @@ def digest(args: list) -> str:
     return sha.hexdigest()
 
 
+def instructions(args: list) -> int:
+    """Instructions executed by one run of ``args`` (callgrind's ``I refs``)."""
+    cmd = ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *map(str, args)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    found = re.search(r"I\s+refs:\s+([\d,]+)", out.stderr)
+    if out.returncode != 0 or not found:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{out.stderr}")
+    return int(found[1].replace(",", ""))
+
+
 def best_times(passes: dict[str, list], repeat: int) -> dict[str, tuple[float, float]]:
     """Best wall and best CPU time of each pass, the passes interleaved in every round."""
     best = {name: (float("inf"), float("inf")) for name in passes}
@@ -92,12 +108,37 @@ def best_times(passes: dict[str, list], repeat: int) -> dict[str, tuple[float, f
     return best
 
 
+def count_instructions(tmp: Path, data: Path, passes: dict[str, list], rows: int) -> None:
+    """Prints the instructions per row of every pass on the first ``rows`` rows of ``data``."""
+    head = tmp / "head.csv"
+    with open(data) as src, open(head, "w") as dst:
+        for _, line in zip(range(rows + 1), src, strict=False):
+            dst.write(line)
+    print()
+    print(f"instructions per row (valgrind --tool=callgrind, first {rows} rows, start-up included)")
+    print()
+    print("| pass | instructions / row |")
+    print("|---|---:|")
+    counted = {}
+    for name, args in passes.items():
+        on_head = [head if a == data else a for a in args]
+        counted[name] = instructions(on_head) / rows
+        print(f"| {name} | {counted[name]:,.0f} |")
+    for name in list(counted):
+        old = counted.get("baseline: " + name.split(" (")[0])
+        if old is not None:
+            print(f"{name}: baseline / this build = {old / counted[name]:.2f}x (instructions)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=10_000_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--keep", action="store_true", help="keep the temporary directory")
     parser.add_argument("--baseline", help="another fdcontrol-replay binary to time alike")
+    parser.add_argument(
+        "--callgrind", type=int, metavar="ROWS", help="count instructions on the first ROWS rows"
+    )
     opts = parser.parse_args()
 
     subprocess.run(
@@ -135,6 +176,7 @@ def main() -> None:
             "full replay": [BINARY, *tail],
         }
         if opts.baseline:
+            passes["baseline: parse only"] = [opts.baseline, *tail, "--parse-only"]
             passes["baseline: parse + format only"] = [opts.baseline, *tail, "--passthrough"]
             passes["baseline: full replay"] = [opts.baseline, *tail]
             to_stdout = [*tail[:-3], "-o", "-", "-q"]
@@ -159,10 +201,16 @@ def main() -> None:
             f"(parse only) {opts.rows / floor / 1e6:.2f} M rows/s"
         )
         if opts.baseline:
-            for name in ("full replay", "parse + format only (--passthrough)"):
+            for name in (
+                "full replay",
+                "parse + format only (--passthrough)",
+                "parse only (--parse-only): the floor",
+            ):
                 old_name = "baseline: " + name.split(" (")[0]
                 wall, cpu = (best[old_name][i] / best[name][i] for i in (0, 1))
                 print(f"{name}: baseline / this build = {wall:.2f}x (wall), {cpu:.2f}x (CPU)")
+        if opts.callgrind:
+            count_instructions(tmp, data, passes, opts.callgrind)
     finally:
         if opts.keep:
             print(f"kept {tmp}")
