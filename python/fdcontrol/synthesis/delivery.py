@@ -35,7 +35,8 @@ class Delivered:
     ``gamma`` the bound the solver proved (``gamma_min`` the minimum it found);
     ``report`` the reconstruction's condition numbers (NaN for a Riccati controller);
     ``solutions`` the LMI solves behind it; ``chain`` the transforms it was mapped back
-    through; the rest say how it was chosen.
+    through; the rest say how it was chosen (``cut_short``: a regularised Riccati ladder that
+    numerics stopped, :mod:`fdcontrol.synthesis.riccati_path`).
     """
 
     controller: Controller
@@ -53,6 +54,7 @@ class Delivered:
     certify_seconds: float = 0.0
     tradeoff: tuple = ()
     chain: Chain | None = None
+    cut_short: bool = False
 
     @property
     def certified(self) -> bool:

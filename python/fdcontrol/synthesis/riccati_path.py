@@ -11,6 +11,14 @@ of a singular problem only as the controller's gain grows (``Design.diagnostics.
 lists each ε). The central controller is formed at ``(1 + δ) γ_opt``, ``δ`` the first of
 :data:`RICCATI_BACKOFFS` whose controller certifies (``backoff="auto"``) or the given
 ``backoff``. Each solve is recorded in ``attempts``.
+
+A ladder is *cut short* when a γ-iteration fails, γ gets worse at a smaller ε, or a
+certificate fails: its γ then says where double precision gave out, not where the problem's
+infimum is. The ladder is then run again on the minimal regularisation
+(:class:`~fdcontrol.synthesis.transforms.Regularize` with ``minimal=True``: only the
+measurement noise or control weight that rank needs) and the better certified controller is
+delivered; :func:`~fdcontrol.synthesis.synthesize.synthesize` compares it with LMI (12) too
+(:attr:`RiccatiOutcome.cut_short`).
 """
 
 from __future__ import annotations
@@ -45,16 +53,27 @@ class Candidate:
     problem: Problem
     solution: riccati.RiccatiSolution
     speed: float
+    minimal: bool = False
 
     @property
     def step(self) -> str:
         """Name of the step in the design's attempts."""
-        return step_name(self.eps)
+        return step_name(self.eps, self.minimal)
 
 
-def step_name(eps: float | None) -> str:
-    """``"Riccati"`` or ``"Riccati ε = ..."``."""
-    return "Riccati" if eps is None else f"Riccati ε = {eps:g}"
+def step_name(eps: float | None, minimal: bool = False) -> str:
+    """``"Riccati"``, ``"Riccati ε = ..."`` or ``"Riccati ε = ... (minimal)"``."""
+    if eps is None:
+        return "Riccati"
+    return f"Riccati ε = {eps:g}" + (" (minimal)" if minimal else "")
+
+
+@dataclass(frozen=True)
+class Ladder:
+    """The candidates of one ε ladder and whether it was cut short (module docstring)."""
+
+    candidates: list[Candidate]
+    cut_short: bool
 
 
 def riccati_path(
@@ -65,35 +84,75 @@ def riccati_path(
     path: str = "riccati",
 ) -> Delivered | None:
     """The Riccati path (module docstring): the first certified controller, ``None`` if none
-    certifies."""
+    certifies. A regularised ladder cut short is run again on the minimal regularisation and
+    the smaller certified ``‖T_inf‖∞`` of the two delivered; the result's ``cut_short`` says
+    whether the ladder delivered was cut short."""
+    if path == "riccati":
+        return ladder_delivery(problem, delivery, options, attempts, (None,), False)
+    full = ladder_delivery(problem, delivery, options, attempts, REGULARIZATIONS, False)
+    if full is not None and not full.cut_short:
+        return full
+    if not riccati.is_regular(Regularize(REGULARIZATIONS[0], minimal=True).forward(problem))[0]:
+        return full  # the minimal regularisation leaves it singular: nothing to try
+    minimal = ladder_delivery(problem, delivery, options, attempts, REGULARIZATIONS, True)
+    return better(full, minimal)
+
+
+def better(a: Delivered | None, b: Delivered | None) -> Delivered | None:
+    """The delivery with the smaller certified ``‖T_inf‖∞`` (``a`` on a tie; either if the
+    other is ``None``)."""
+    if a is None or b is None:
+        return a if b is None else b
+    return b if b.certificate.gamma_verified < a.certificate.gamma_verified else a
+
+
+def ladder_delivery(
+    problem: Problem,
+    delivery: Delivery,
+    options: SynthesisOptions,
+    attempts: list[Attempt],
+    eps_list: tuple,
+    minimal: bool,
+) -> Delivered | None:
+    """One ε ladder (``(None,)``: the problem as it is) and its first certified controller,
+    smallest ε first, with ``cut_short`` set (module docstring)."""
     # "auto" is the one string `check` accepts for the backoff
-    ladder = RICCATI_BACKOFFS if isinstance(options.backoff, str) else (options.backoff,)
-    eps_list = (None,) if path == "riccati" else REGULARIZATIONS
-    candidates = gamma_iterations(problem, delivery, eps_list, options, ladder[0], attempts)
+    backoffs = RICCATI_BACKOFFS if isinstance(options.backoff, str) else (options.backoff,)
+    ladder = gamma_iterations(problem, delivery, eps_list, options, backoffs[0], attempts, minimal)
+    candidates = ladder.candidates
     table = tuple((c.eps, c.solution.gamma, c.speed) for c in candidates)
+    failed = False
     for c in reversed(candidates):
-        for backoff in ladder if options.gamma is None else ladder[:1]:
-            formed = c.solution if backoff == ladder[0] else reformed(c, backoff, attempts)
+        for backoff in backoffs if options.gamma is None else backoffs[:1]:
+            formed = c.solution if backoff == backoffs[0] else reformed(c, backoff, attempts)
             if formed is None:
                 continue
-            d = delivered(delivery, formed, attempts, c.eps)
+            d = delivered(delivery, formed, attempts, c.eps, minimal)
             if d is not None:
                 used = None if options.gamma is not None else backoff
-                return replace(d, backoff_used=used, tradeoff=table)
+                cut = ladder.cut_short or failed
+                return replace(d, backoff_used=used, tradeoff=table, cut_short=cut)
+        failed = True  # no back-off of this ε certified: a smaller ε than the one delivered
     return None
 
 
-def gamma_iterations(problem, delivery, eps_list, options, backoff, attempts) -> list[Candidate]:
-    """A :class:`Candidate` per ε of ``eps_list``, stopping once γ stops improving."""
+def gamma_iterations(
+    problem, delivery, eps_list, options, backoff, attempts, minimal: bool = False
+) -> Ladder:
+    """A :class:`Candidate` per ε of ``eps_list``, stopping once γ stops improving; the ladder
+    is cut short when a γ-iteration fails or γ gets worse (not merely less than
+    :data:`REGULARIZATION_RTOL` better)."""
     out: list[Candidate] = []
+    cut_short = False
     for eps in eps_list:
         t0 = time.perf_counter()
-        solved = problem if eps is None else Regularize(eps).forward(problem)
-        step = step_name(eps)
+        solved = problem if eps is None else Regularize(eps, minimal=minimal).forward(problem)
+        step = step_name(eps, minimal)
         try:
             sol = riccati.solve_riccati(solved, gamma=options.gamma, backoff=backoff)
         except SynthesisError as exc:
             attempts.append(Attempt(step, "γ-iteration", "failed", str(exc), _since(t0)))
+            cut_short = bool(out)
             break
         speed = continuous_speed(delivery, sol.controller)
         message = f"γ = {sol.gamma:.6g}, controller fastest mode {speed:.3g} rad/s"
@@ -101,9 +160,10 @@ def gamma_iterations(problem, delivery, eps_list, options, backoff, attempts) ->
         if options.max_speed is not None and speed > options.max_speed:
             break
         if out and sol.gamma >= out[-1].solution.gamma * (1 - REGULARIZATION_RTOL):
+            cut_short = sol.gamma > out[-1].solution.gamma
             break  # less than REGULARIZATION_RTOL better, for a faster controller: stop here
-        out.append(Candidate(eps, solved, sol, speed))
-    return out
+        out.append(Candidate(eps, solved, sol, speed, minimal))
+    return Ladder(out, cut_short)
 
 
 def continuous_speed(delivery: Delivery, k: Controller) -> float:
@@ -135,7 +195,7 @@ def reformed(c: Candidate, backoff: float, attempts) -> riccati.RiccatiSolution 
     return replace(again, gamma_opt=gamma_opt)
 
 
-def delivered(delivery: Delivery, sol, attempts, eps) -> Delivered | None:
+def delivered(delivery: Delivery, sol, attempts, eps, minimal: bool = False) -> Delivered | None:
     """Deliver and certify one Riccati controller; ``None`` unless certified."""
     d = delivery.deliver(sol.controller, sol.gamma, require_certified=False)
     certificate = d.certificate
@@ -146,14 +206,18 @@ def delivered(delivery: Delivery, sol, attempts, eps) -> Delivered | None:
     )
     attempts.append(
         Attempt(
-            step_name(eps), "certificate", "solved" if ok else "failed", message, d.certify_seconds
+            step_name(eps, minimal),
+            "certificate",
+            "solved" if ok else "failed",
+            message,
+            d.certify_seconds,
         )
     )
     if not ok:
         return None
     reason = "central controller at (1 + δ) γ_opt: at γ_opt itself I - γ⁻²Y∞X∞ is singular"
     if eps is not None:
-        reason += f"; regularisation ε = {eps:g}"
+        reason += f"; regularisation ε = {eps:g}" + (" (minimal)" if minimal else "")
     return replace(
         d,
         gamma_min=sol.gamma_opt,

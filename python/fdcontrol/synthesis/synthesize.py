@@ -46,6 +46,11 @@ from fdcontrol.systems.plant import Plant
 #: Largest state dimension for which a failed Riccati path falls back to LMI (12) without
 #: being asked (the LMI's interior-point cost grows like n^6; at n = 40 a solve takes minutes).
 LMI_FALLBACK_MAX_N = 30
+#: Largest state dimension for which a regularised Riccati design whose ε ladder was cut short
+#: by numerics is compared with LMI (12) (:func:`_lmi_beside`). Measured on COMPleib: the LMI
+#: design takes 21 s at n = 16 (NN11) and 10 minutes at n = 21 (IH, where every γ
+#: minimisation fails and the bisection runs 25 solves).
+LMI_BESIDE_MAX_N = 16
 
 
 def synthesize(
@@ -205,6 +210,20 @@ def synthesize(
     delivered = None
     if path.startswith("riccati"):
         delivered = riccati_path(problem, delivery, options, attempts, path)
+    if delivered is not None and delivered.cut_short and _lmi_beside(problem, options):
+        # The regularised ladder was stopped by numerics, not by a plateau: LMI (12) too, and
+        # the smaller certified norm delivered (both certified on the user's plant).
+        try:
+            other = lmi_path(problem, delivery, options, attempts)
+        except SynthesisError:
+            other = None
+        if other is not None and other.certified:
+            if other.certificate.gamma_verified < delivered.certificate.gamma_verified:
+                reason = (
+                    f"{reason}; the {path} ladder was cut short by numerics (see attempts) and "
+                    "LMI (12) certified a smaller norm"
+                )
+                delivered, path = other, "lmi"
     if delivered is None:
         if path.startswith("riccati"):
             if options.method != "auto":
@@ -226,6 +245,12 @@ def synthesize(
             first = str(exc).splitlines()[0]
             raise attempts_error(first, attempts, type(exc)) from exc
     return assemble(plant, delivered, options, attempts, (path, reason), chain, t_start)
+
+
+def _lmi_beside(problem: Problem, options: SynthesisOptions) -> bool:
+    """Whether a regularised Riccati design cut short is compared with LMI (12): ``method``
+    ``"auto"`` and at most :data:`LMI_BESIDE_MAX_N` states."""
+    return options.method == "auto" and problem.n <= LMI_BESIDE_MAX_N
 
 
 def base_chain(problem: Problem, options: SynthesisOptions) -> Chain:

@@ -28,12 +28,20 @@ import scipy.linalg
 
 from fdcontrol.errors import SynthesisError
 from fdcontrol.runtime.controller import Controller
-from fdcontrol.synthesis import time_base
+from fdcontrol.synthesis import riccati, time_base
 from fdcontrol.synthesis.problem import Problem
 
 #: Smallest singular value of ``I + D̂₀ D`` accepted by the loop shift (the identity sets the
 #: scale, so the test is absolute).
 LOOP_SHIFT_TOL = 1e-9
+#: :meth:`Scale.fit` balances the states by ``A`` alone unless that leaves the system matrix
+#: ``[[A, B1, B2], [C1, D11, D12], [C2, D21, D22]]`` more than this many times further from
+#: balanced (the off-diagonal Frobenius norm of its state rows and columns) than a balancing of
+#: the system matrix itself. It happens when states are coupled only through ``B`` or ``C``
+#: (zero rows or columns of ``A``): COMPleib TF1-TF3, where balancing ``A`` alone spreads the
+#: state scales over 3.4e10 and every solver on the scaled data fails or lies; on the other 41
+#: COMPleib problems and the paper plant the ratio is at most 73.
+SYSTEM_BALANCE_RATIO = 1e3
 
 
 class Transform:
@@ -199,11 +207,12 @@ class Scale(Transform):
 
     @classmethod
     def fit(cls, problem: Problem) -> Scale:
-        """Balancing of ``A`` for the states, then unit column norms of ``[B; Dz]`` for ``u``
-        and unit row norms of ``[C, D21]`` for ``y`` (powers of two). For a problem of a plant
-        (1)-(3) ``[B; Dz]`` is ``[B2; D12]`` restricted to ``u`` and the ``z`` rows."""
-        _, T = scipy.linalg.matrix_balance(problem.A, permute=False)
-        t = np.diag(T)
+        """Balancing of ``A`` for the states (of the system matrix instead when that of ``A``
+        is degenerate, :data:`SYSTEM_BALANCE_RATIO`), then unit column norms of ``[B; Dz]``
+        for ``u`` and unit row norms of ``[C, D21]`` for ``y`` (powers of two). For a problem
+        of a plant (1)-(3) ``[B; Dz]`` is ``[B2; D12]`` restricted to ``u`` and the ``z``
+        rows."""
+        t = state_balance(problem)
         b = np.vstack([problem.B / t[:, None], problem.Dz])
         c = np.hstack([problem.C2 * t[None, :], problem.D21])
         su = _power_of_two(1.0 / _nonzero(np.linalg.norm(b, axis=0)))
@@ -288,6 +297,57 @@ def balance(k: Controller) -> Controller:
     )
 
 
+def system_balance(a: np.ndarray, b: np.ndarray, c: np.ndarray, sweeps: int = 200) -> np.ndarray:
+    """Diagonal state scaling ``t`` (powers of two) balancing ``[[A, B], [C, 0]]`` in the
+    states only: ``x = diag(t) x̃`` makes each state's row ``[A_i•, B_i•]`` and column
+    ``[A_•i; C_•i]`` (diagonal of ``A`` left out) of about equal 2-norm, as SLICOT ``TB01ID``
+    and LAPACK ``DGEBAL`` do (Osborne's iteration, radix 2: exact). Inputs and outputs are
+    not scaled."""
+    n = a.shape[0]
+    off = np.abs(a) ** 2
+    np.fill_diagonal(off, 0.0)
+    b2 = np.sum(np.abs(b) ** 2, axis=1) if b.size else np.zeros(n)
+    c2 = np.sum(np.abs(c) ** 2, axis=0) if c.size else np.zeros(n)
+    t = np.ones(n)
+    for _ in range(sweeps):
+        changed = False
+        for i in range(n):
+            row = float(off[i] @ (t**2)) / t[i] ** 2 + b2[i] / t[i] ** 2
+            col = float(off[:, i] @ (1.0 / t**2)) * t[i] ** 2 + c2[i] * t[i] ** 2
+            if row == 0.0 or col == 0.0:
+                continue
+            f = 2.0 ** np.round(0.25 * np.log2(row / col))
+            if f != 1.0 and row / f**2 + col * f**2 < 0.95 * (row + col):
+                t[i] *= f
+                changed = True
+        if not changed:
+            break
+    return t
+
+
+def _off_diagonal_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray, t: np.ndarray) -> float:
+    """Frobenius norm of the state rows and columns of ``[[A, B], [C, ·]]`` under
+    ``x = diag(t) x̃``, the diagonal of ``A`` left out."""
+    scaled = a * t[None, :] / t[:, None]
+    np.fill_diagonal(scaled, 0.0)
+    parts = (scaled, b / t[:, None], c * t[None, :])
+    return float(np.sqrt(sum(np.sum(m**2) for m in parts)))
+
+
+def state_balance(problem: Problem) -> np.ndarray:
+    """The state scales of :meth:`Scale.fit`: ``scipy.linalg.matrix_balance`` of ``A``, or
+    :func:`system_balance` of the whole system matrix when balancing ``A`` alone leaves it
+    more than :data:`SYSTEM_BALANCE_RATIO` times further from balanced."""
+    _, T = scipy.linalg.matrix_balance(problem.A, permute=False)
+    t = np.diag(T).copy()
+    b = np.hstack([problem.B1, problem.B2])
+    c = np.vstack([problem.C1, problem.C2])
+    t_sys = system_balance(problem.A, b, c)
+    own = _off_diagonal_norm(problem.A, b, c, t)
+    whole = _off_diagonal_norm(problem.A, b, c, t_sys)
+    return t_sys if own > SYSTEM_BALANCE_RATIO * whole else t
+
+
 def _nonzero(v: np.ndarray) -> np.ndarray:
     return np.where(v > 0, v, 1.0)
 
@@ -299,30 +359,51 @@ def _power_of_two(v: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------- regularisation
 @dataclass(frozen=True)
 class Regularize(Transform):
-    """ε-regularisation, which makes a singular problem regular: new disturbances ``ε I`` on
-    every measurement and every state (appended to the input group ``d``), new regulated
-    outputs ``ε x`` and ``ε u`` (appended to the output group ``z``); ε relative to the
+    """ε-regularisation, which makes a singular problem regular; ε relative to the
     unit-scaled data. The true T_inf is a sub-block of the regularised one, so a controller
-    with regularised norm below γ has true ``‖T_inf‖∞ < γ`` too: ``back`` is the identity."""
+    with regularised norm below γ has true ``‖T_inf‖∞ < γ`` too: ``back`` is the identity.
+
+    ``minimal=False`` (the full regularisation): new disturbances ``ε I`` on every
+    measurement and every state (appended to the input group ``d``), new regulated outputs
+    ``ε x`` and ``ε u`` (appended to the output group ``z``). ``minimal=True``: only what
+    rank needs, the measurement noise ``ε I`` when ``D21`` lacks full row rank and the output
+    ``ε u`` when ``D12`` lacks full column rank (:data:`~fdcontrol.synthesis.riccati.
+    RANK_TOL`). It leaves the states unweighted, so the regularised optimum tends to the
+    singular one as ε → 0 even when the true optimum needs states the full regularisation
+    penalises (COMPleib IH: γ = 0 is reached by a static gain, the full regularisation's
+    ``ε x`` through ten lightly damped cascaded modes keeps γ_ε near 0.2 at ε = 1e-4); but it
+    does not remove invariant zeros on the imaginary axis (then the problem stays singular:
+    :func:`~fdcontrol.synthesis.riccati.is_regular` says so)."""
 
     eps: float
     inputs: str = "d"
     outputs: str = "z"
     name: str = field(default="regularisation")
+    minimal: bool = False
 
     def forward(self, problem: Problem) -> Problem:
         n, _, nv, _, ny = problem.dims
         nu, eps = problem.nu, self.eps
+        # New inputs: noise on y (columns of D21), disturbances on x (columns of B1); new
+        # outputs: ε x (rows of C1), ε u (rows of D12). The minimal kind keeps what rank needs.
+        noise_y, noise_x = ny, n
+        out_x, out_u = n, nu
+        if self.minimal:
+            noise_x, out_x = 0, 0
+            noise_y = ny if riccati._scaled_rank(problem.D21, axis=1)[0] < ny else 0
+            out_u = nu if riccati._scaled_rank(problem.D12, axis=0)[0] < nv else 0
+        new_w = np.hstack([eps * np.eye(ny)[:, :noise_y], np.zeros((ny, noise_x))])
+        new_b1 = np.hstack([np.zeros((n, noise_y)), eps * np.eye(n)[:, :noise_x]])
+        new_c1 = np.vstack([eps * np.eye(n)[:out_x], np.zeros((out_u, n))])
+        d12_u = np.hstack([eps * np.eye(nu), np.zeros((nu, nv - nu))])[:out_u]
+        new_d12 = np.vstack([np.zeros((out_x, nv)), d12_u])
         d, z = problem.columns(self.inputs), problem.rows(self.outputs)
-        added_w, added_z = ny + n, n + nu
-        B1 = _insert_columns(problem.B1, d.stop, np.hstack([np.zeros((n, ny)), eps * np.eye(n)]))
-        D21 = _insert_columns(problem.D21, d.stop, np.hstack([eps * np.eye(ny), np.zeros((ny, n))]))
+        added_w, added_z = new_w.shape[1], new_c1.shape[0]
+        B1 = _insert_columns(problem.B1, d.stop, new_b1)
+        D21 = _insert_columns(problem.D21, d.stop, new_w)
         D11 = _insert_columns(problem.D11, d.stop, np.zeros((problem.D11.shape[0], added_w)))
-        C1 = _insert_rows(problem.C1, z.stop, np.vstack([eps * np.eye(n), np.zeros((nu, n))]))
-        D12_new = np.vstack(
-            [np.zeros((n, nv)), np.hstack([eps * np.eye(nu), np.zeros((nu, nv - nu))])]
-        )
-        D12 = _insert_rows(problem.D12, z.stop, D12_new)
+        C1 = _insert_rows(problem.C1, z.stop, new_c1)
+        D12 = _insert_rows(problem.D12, z.stop, new_d12)
         D11 = _insert_rows(D11, z.stop, np.zeros((added_z, D11.shape[1])))
         inputs = tuple((g, s + added_w if g == self.inputs else s) for g, s in problem.inputs)
         outputs = tuple((g, s + added_z if g == self.outputs else s) for g, s in problem.outputs)
@@ -347,7 +428,8 @@ class Regularize(Transform):
         return k
 
     def describe(self) -> str:
-        return f"{self.name} (ε = {self.eps:g})"
+        kind = ", minimal" if self.minimal else ""
+        return f"{self.name} (ε = {self.eps:g}{kind})"
 
 
 def _insert_columns(m: np.ndarray, at: int, new: np.ndarray) -> np.ndarray:
