@@ -244,14 +244,15 @@ fn advance(
 }
 
 /// Appends the alarms of channel `channel` at `sample`: `Up` (onset `up`, statistic `gp`)
-/// then `Down`, each if it fired.
+/// then `Down`, each if it fired; returns how many it appended.
 #[cold]
 fn push_alarms(
     alarms: &mut Vec<Alarm>,
     (sample, channel): (usize, usize),
     (up, gp): (Option<Option<usize>>, f64),
     (down, gn): (Option<Option<usize>>, f64),
-) {
+) -> usize {
+    let before = alarms.len();
     for (onset, direction, statistic) in [(up, Direction::Up, gp), (down, Direction::Down, gn)] {
         if let Some(onset) = onset {
             alarms.push(Alarm {
@@ -263,6 +264,7 @@ fn push_alarms(
             });
         }
     }
+    alarms.len() - before
 }
 
 /// Two-sided CUSUM over `nr` residual channels (see the module documentation).
@@ -341,19 +343,8 @@ impl Cusum {
         {
             let up = advance(gp, tp, c, s, reset, sample);
             let down = advance(gn, tn, c, -s, reset, sample);
-            for (onset, direction, statistic) in
-                [(up, Direction::Up, *gp), (down, Direction::Down, *gn)]
-            {
-                if let Some(onset) = onset {
-                    alarms.push(Alarm {
-                        sample,
-                        channel,
-                        direction,
-                        onset,
-                        statistic,
-                    });
-                    fired += 1;
-                }
+            if up.is_some() || down.is_some() {
+                fired += push_alarms(alarms, (sample, channel), (up, *gp), (down, *gn));
             }
         }
         Ok(fired)
