@@ -129,6 +129,10 @@ def test_a_mat_file_gives_the_plant_of_the_npz_file(tmp_path):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
+_SCHEDULED = "[plant]\nbuilder = 'a:b'\n[operating]\nparameter = 'q'\nbreakpoints = [0, 1]\n"
+_GOAL = "[[goals]]\nkind = 'poles'\nalpha = 0.0\n"
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -143,6 +147,11 @@ def test_a_mat_file_gives_the_plant_of_the_npz_file(tmp_path):
         ("[plant]\nfile = 'p.npz'\n[[goals]]\nkind = 'fast'", "kind"),
         ("[plant]\nfile = 'p.npz'\n[design]\ndt = -1", "dt"),
         ("[plant\n", "not a TOML file"),
+        ("[plant]\nfile = 'p.npz'\n[tune]\nspread = 0.1", r"needs \[operating\]"),
+        (_SCHEDULED + "[tune]\nspread = -1\n" + _GOAL, "`spread` must be"),
+        (_SCHEDULED + "[tune]\nspread = 1\niterations = 0\n" + _GOAL, "`iterations` must"),
+        (_SCHEDULED + "[tune]\nspread = 1\nsteps = 3\n" + _GOAL, "unknown keys"),
+        (_SCHEDULED + "[tune]\nspread = 1\n", r"needs \[\[goals\]\]"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_key(tmp_path, text, message):

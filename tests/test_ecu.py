@@ -7,7 +7,8 @@ import pytest
 
 from fdcontrol.analysis.norms import freqresp
 from fdcontrol_railway import track
-from fdcontrol_railway.ecu import ACTUATOR_TAU, ecu_plant, with_actuators
+from fdcontrol_railway.deployable import railway_spec
+from fdcontrol_railway.ecu import ACTUATOR_TAU, LOAD_ACCURACY, ecu_plant, with_actuators
 from fdcontrol_railway.vehicle import loaded_plant
 
 
@@ -57,3 +58,8 @@ def test_track_inputs_are_scaled_by_the_root_of_the_velocity_density_and_the_res
     # the regulated forces are the actuator states: the force equals the command at DC
     dc = _response(plant.A, plant.B, plant.Cz, plant.Dz, 0.0)
     np.testing.assert_allclose(dc[3:5].real, np.eye(2), atol=1e-9)
+
+
+def test_the_railway_spec_tunes_over_the_load_estimates_accuracy():
+    tune = railway_spec().tune
+    assert tune is not None and tune.spread == LOAD_ACCURACY

@@ -11,13 +11,13 @@ import scipy.signal
 from fdcontrol.errors import ParameterError
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol_railway import ecu_check, track
-from fdcontrol_railway.deployable import design_at
+from fdcontrol_railway.deployable import weighted_design_at
 from fdcontrol_railway.ecu import ACTUATOR_TAU, ECU_DT, ecu_plant
 
 
 @pytest.fixture(scope="module")
 def controller():
-    return design_at(0.1)
+    return weighted_design_at(0.1)
 
 
 @pytest.mark.parametrize("tau", [0.0, ACTUATOR_TAU])

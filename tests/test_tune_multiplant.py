@@ -13,22 +13,15 @@ import numpy as np
 import pytest
 
 from fdcontrol.systems.closed_loop import closed_loop
-from fdcontrol.systems.examples import mass_spring
 from fdcontrol.systems.plant import Plant
 from fdcontrol.tuning import Gain, tune
+from spec_builders import spring as _spring
 
 slycot = pytest.importorskip("slycot")
 
 #: Below the objective-only design's residual gain on the stiffer plant (0.2479), so the bound
 #: binds; asked for 0.24 the tuner stops at 0.2425 on the softer plant, so it is near the edge.
 BOUND = 0.245
-
-
-def _spring(stiffness: float) -> Plant:
-    p = mass_spring()
-    a = np.array(p.A, dtype=float)
-    a[1, 0] = -stiffness
-    return p.replace(A=a, name=f"spring {stiffness:g}")
 
 
 def _residual_gain_ab13dd(plant: Plant, controller) -> float:

@@ -26,7 +26,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +65,19 @@ class Spec:
     weights: dict[str, Any]
     goals: list[dict[str, Any]]
     folder: Path
+    tune: TuneOptions | None = None
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """``[tune]``: after its weighted design, each breakpoint is tuned by
+    :func:`fdcontrol.tune` against the spec's goals on the plants at ``θ − spread``, ``θ`` and
+    ``θ + spread`` (the parameter's measurement accuracy, in its unit: the runtime may run the
+    breakpoint's controller on any plant in that band), ``iterations`` SCP iterations at
+    most."""
+
+    spread: float
+    iterations: int = 30
 
 
 def _section(doc: dict, key: str, where: str, required: bool = True) -> dict | None:
@@ -133,7 +146,27 @@ def load_spec(path: str | Path) -> Spec:
         weights=weights,
         goals=goals,
         folder=path.resolve().parent,
+        tune=_tune_options(_section(doc, "tune", where, required=False), operating, goals, where),
     )
+
+
+def _tune_options(table: dict | None, operating, goals: list, where: str) -> TuneOptions | None:
+    """The checked ``[tune]`` table (:class:`TuneOptions`), or ``None`` without one."""
+    if table is None:
+        return None
+    unknown = set(table) - {"spread", "iterations"}
+    if unknown:
+        raise SpecError(f"{where}: [tune] has unknown keys {sorted(unknown)}")
+    if operating is None:
+        raise SpecError(f"{where}: [tune] needs [operating] (the spread is of its parameter)")
+    if not goals:
+        raise SpecError(f"{where}: [tune] needs [[goals]] to tune against")
+    spread, iterations = table.get("spread"), table.get("iterations", 30)
+    if not (isinstance(spread, int | float) and math.isfinite(spread) and spread >= 0):
+        raise SpecError(f"{where}: [tune] `spread` must be a number >= 0, got {spread!r}")
+    if not (isinstance(iterations, int) and not isinstance(iterations, bool) and iterations >= 1):
+        raise SpecError(f"{where}: [tune] `iterations` must be an integer >= 1, got {iterations!r}")
+    return TuneOptions(float(spread), iterations)
 
 
 def resolve(reference: str, where: str) -> Callable[..., Any]:
@@ -237,12 +270,129 @@ def goals_of(spec: Spec) -> list:
     return goals
 
 
-def design_point(spec: Spec, theta: float | None):
+def weighted_point(spec: Spec, theta: float | None):
     """The weighted design of one operating point (module docstring)."""
     weights = {k: _weight(v, f"[weights].{k}") for k, v in spec.weights.items()}
     augmented = weighted_plant(build_plant(spec, theta), **weights)
     coordinates = "plant" if spec.operating is not None else "balanced"
     return synthesize_weighted(augmented, dt=spec.dt, coordinates=coordinates).controller
+
+
+@dataclass(frozen=True)
+class PointTuning:
+    """What ``[tune]`` did at the breakpoint ``theta``: per goal ``(label, worst value over
+    the three plants at the start, after tuning, bound)``, the SCP iterations, why they
+    stopped and the seconds."""
+
+    theta: float
+    spread: float
+    rows: list[tuple[str, float, float, float | None]]
+    iterations: int
+    stop_reason: str
+    seconds: float
+
+
+def tuned_point(spec: Spec, theta: float) -> tuple[Any, PointTuning]:
+    """The controller of the breakpoint ``theta``: its weighted design tuned by
+    :func:`fdcontrol.tune` against the spec's goals on the plants at ``θ − spread``, ``θ``,
+    ``θ + spread`` (:class:`TuneOptions`), and what the tuning did."""
+    from fdcontrol.tuning.tuner import tune
+
+    options = spec.tune
+    if options is None:
+        raise SpecError(f"{spec.name}: the spec has no [tune]")
+    start = weighted_point(spec, theta)
+    offsets = (-options.spread, 0.0, options.spread) if options.spread > 0 else (0.0,)
+    plants = [build_plant(spec, theta + o) for o in offsets]
+    result = tune(
+        plants,
+        goals_of(spec),
+        dt=spec.dt,
+        start=start,
+        max_iterations=options.iterations,
+        require_certified=False,
+    )
+
+    def worst(reports, label: str) -> float:
+        return max(r.value for r in reports if r.goal == label)
+
+    rows = [
+        (g.label, worst(result.start_reports, g.label), worst(result.reports, g.label), g.bound)
+        for g in result.goals
+    ]
+    record = PointTuning(
+        theta,
+        options.spread,
+        rows,
+        len(result.history),
+        result.stop_reason,
+        result.seconds,
+    )
+    return result.controller, record
+
+
+def tuned_matrices(spec: Spec, theta: float):
+    """:func:`tuned_point` for a worker process (:mod:`fdcontrol.tune_worker`): the
+    controller as its ``io_matrices`` (a runtime controller does not pickle)."""
+    controller, record = tuned_point(spec, theta)
+    return controller.io_matrices(), record
+
+
+def _tuned_in_worker(spec: Spec, theta: float):
+    """:func:`tuned_matrices` in a fresh ``python -m fdcontrol.tune_worker`` process (no
+    ``fork`` of this one, no re-import of the caller's ``__main__``)."""
+    import os
+    import pickle
+    import subprocess
+
+    # the caller's import path (a spec's builder may live beside its script); the BLAS
+    # threads as in this process, so that the result does not depend on the worker count
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    done = subprocess.run(
+        [sys.executable, "-m", "fdcontrol.tune_worker"],
+        input=pickle.dumps((spec, theta)),
+        capture_output=True,
+        env=env,
+        check=False,
+    )
+    if done.returncode != 0:
+        lines = done.stderr.decode(errors="replace").strip().splitlines() or ["no message"]
+        raise SpecError(
+            f"{spec.name}: tuning the breakpoint {theta:g} failed in its worker process "
+            f"(exit status {done.returncode}): {lines[-1]}"
+        )
+    return pickle.loads(done.stdout)
+
+
+def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = None):
+    """:func:`tuned_point` at every breakpoint, ``workers`` at a time in worker processes
+    (default one per core, at most one per point; 1: in this process):
+    ``(controllers, records)``."""
+    import concurrent.futures
+    import os
+
+    from fdcontrol.runtime.controller import io_controller
+
+    workers = min(len(points), os.cpu_count() or 1) if workers is None else workers
+    if workers <= 1:
+        done = [tuned_point(spec, p) for p in points]
+        return [c for c, _ in done], [r for _, r in done]
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        results = list(pool.map(_tuned_in_worker, [spec] * len(points), points))
+    nu = build_plant(spec, points[0]).nu
+    controllers = [
+        io_controller(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:], dt=spec.dt)
+        for (a, b, c, d), _ in results
+    ]
+    return controllers, [r for _, r in results]
+
+
+def design_point(spec: Spec, theta: float | None):
+    """The controller of one operating point: the weighted design, tuned when the spec has
+    ``[tune]`` (:func:`tuned_point`)."""
+    if spec.tune is None or theta is None:
+        return weighted_point(spec, theta)
+    return tuned_point(spec, theta)[0]
 
 
 @dataclass(frozen=True)
@@ -284,24 +434,37 @@ class SpecResult:
     certificates: list[PointCertificate]
     seconds: float
     files: dict[str, Path]
+    tuning: list[PointTuning] = field(default_factory=list)
 
     @property
     def all_hold(self) -> bool:
         return all(row[3] for c in self.certificates for row in c.rows)
 
 
-def design_from_spec(spec: Spec):
-    """The controller of ``spec``: one design, or a schedule of one design per breakpoint."""
+def design_with_tuning(spec: Spec) -> tuple[Any, list[PointTuning]]:
+    """The controller of ``spec`` (one design, or a schedule of one design per breakpoint)
+    and what ``[tune]`` did at each breakpoint (empty without ``[tune]``)."""
     if spec.operating is None:
-        return design_point(spec, None)
+        return design_point(spec, None), []
     points = tuple(float(p) for p in spec.operating["breakpoints"])
-    return ScheduledController(
+    records: list[PointTuning] = []
+    if spec.tune is None:
+        controllers = [design_point(spec, p) for p in points]
+    else:
+        controllers, records = tuned_points(spec, points)
+    schedule = ScheduledController(
         breakpoints=points,
-        controllers=tuple(design_point(spec, p) for p in points),
+        controllers=tuple(controllers),
         parameter=str(spec.operating["parameter"]),
         signal=str(spec.operating.get("signal", spec.operating["parameter"])),
         unit=str(spec.operating.get("unit", "")),
     )
+    return schedule, records
+
+
+def design_from_spec(spec: Spec):
+    """The controller of ``spec`` (:func:`design_with_tuning` without the records)."""
+    return design_with_tuning(spec)[0]
 
 
 def check_points(spec: Spec) -> list[tuple[float | None, bool]]:
@@ -321,7 +484,7 @@ def run_spec(path: str | Path, out: str | Path) -> SpecResult:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    controller = design_from_spec(spec)
+    controller, tuning = design_with_tuning(spec)
     certificates = [certify_point(spec, controller, t, c) for t, c in check_points(spec)]
     seconds = time.perf_counter() - start
     plant = build_plant(spec, check_points(spec)[0][0])
@@ -329,7 +492,7 @@ def run_spec(path: str | Path, out: str | Path) -> SpecResult:
     save_controller(
         files["controller"], controller, signals=signals(plant), provenance={"spec": str(path)}
     )
-    result = SpecResult(controller, certificates, seconds, files)
+    result = SpecResult(controller, certificates, seconds, files, tuning)
     files["design"] = out / "design.json"
     files["design"].write_text(json.dumps(_as_json(spec, result), indent=2) + "\n")
     files["report"] = out / "REPORT.md"
@@ -357,6 +520,19 @@ def _as_json(spec: Spec, result: SpecResult) -> dict:
             }
             for c in result.certificates
         ],
+        "tuning": [
+            {
+                "theta": t.theta,
+                "spread": t.spread,
+                "iterations": t.iterations,
+                "stop_reason": t.stop_reason,
+                "seconds": t.seconds,
+                "goals": [
+                    {"goal": g, "start": a, "tuned": b, "bound": bound} for g, a, b, bound in t.rows
+                ],
+            }
+            for t in result.tuning
+        ],
     }
 
 
@@ -382,7 +558,31 @@ def _markdown(spec: Spec, result: SpecResult) -> list[str]:
             label = goal.replace("|", "\\|")  # a goal label may hold |z|
             verdict = "yes" if holds else "NO"
             lines.append(f"| {theta} | {kind} | {label} | {value:.5g} | {b} | {verdict} |")
+    lines += _tuning_markdown(parameter, result.tuning)
     lines += ["", "Files: " + ", ".join(f"`{p.name}`" for p in result.files.values()), ""]
+    return lines
+
+
+def _tuning_markdown(parameter: str, tuning: list[PointTuning]) -> list[str]:
+    """The ``[tune]`` records: each goal's worst value over θ and θ ± spread, before and
+    after."""
+    if not tuning:
+        return []
+    lines = [
+        "",
+        f"Tuned (`fdcontrol.tune`, `[tune]`): each goal's worst value over the plants at the "
+        f"breakpoint and ± {tuning[0].spread:g} of {parameter}, weighted design → tuned.",
+        "",
+        f"| {parameter} | goal | weighted design | tuned | bound | iterations |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in tuning:
+        for goal, before, after, bound in t.rows:
+            b = "objective" if bound is None else f"{bound:.5g}"
+            label = goal.replace("|", "\\|")
+            lines.append(
+                f"| {t.theta:g} | {label} | {before:.5g} | {after:.5g} | {b} | {t.iterations} |"
+            )
     return lines
 
 

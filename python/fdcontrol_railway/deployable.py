@@ -4,8 +4,12 @@ The design is the spec ``specs/railway.toml`` (:data:`RAILWAY_SPEC`, run by
 :func:`fdcontrol.design_spec.run_spec`, i.e. ``fdcontrol design``): one discrete weighted H∞
 design per breakpoint of the measured load on :func:`~fdcontrol_railway.ecu.ecu_plant` (the
 plant with actuator lag and sensor noise), the controllers in the plant's own state
-coordinates so that their matrices interpolate, scheduled piecewise-linearly on the load
-the ECU reads from the air-spring pressure
+coordinates so that their matrices interpolate, each then tuned by :func:`fdcontrol.tune`
+against the spec's goals on the plants at its load and ±
+:data:`~fdcontrol_railway.ecu.LOAD_ACCURACY` (the spec's ``[tune]``: the ECU runs a
+breakpoint's controller on any true load within the air-spring estimate's accuracy, and the
+weighted design's residual is accurate only on its own load), scheduled piecewise-linearly
+on the load the ECU reads from the air-spring pressure
 (:class:`~fdcontrol.tuning.schedule.ScheduledController`). The weights (in the spec): the
 comfort weight on the three body accelerations, ``1/F_REF`` on the actuator forces, 100/m
 on the strokes, ``3/F_REF`` on the force commands, :func:`~fdcontrol_railway.weighting.
@@ -21,11 +25,20 @@ result independently.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from fdcontrol.design_spec import Spec, design_from_spec, design_point, goals_of, load_spec
+from fdcontrol.design_spec import (
+    PointTuning,
+    Spec,
+    design_point,
+    design_with_tuning,
+    goals_of,
+    load_spec,
+    weighted_point,
+)
 from fdcontrol.runtime.controller import Controller
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.tuning.evaluate import GoalOnPlant, SignalNames
@@ -52,18 +65,34 @@ BREAKPOINTS: tuple[float, ...] = tuple(railway_spec().operating["breakpoints"]) 
 
 
 def design_at(load: float) -> Controller:
-    """The spec's discrete weighted design at ``load``."""
+    """The spec's design at ``load``: the weighted design tuned over ``load`` ± the spread."""
     return design_point(railway_spec(), load)
 
 
+def weighted_design_at(load: float) -> Controller:
+    """The spec's discrete weighted design at ``load``, before tuning (seconds, not a minute)."""
+    return weighted_point(railway_spec(), load)
+
+
+@functools.cache
+def scheduled_design() -> tuple[ScheduledController, tuple[PointTuning, ...]]:
+    """One design per breakpoint of the spec, scheduled on the measured load, and what the
+    tuning did at each breakpoint (computed once per process: the tuning takes a minute or
+    more; the schedule is immutable, its ``at`` a new controller each time)."""
+    controller, tuning = design_with_tuning(railway_spec())
+    return controller, tuple(tuning)
+
+
 def scheduled_controller() -> ScheduledController:
-    """One design per breakpoint of the spec, scheduled on the measured load."""
-    return design_from_spec(railway_spec())
+    """The schedule of :func:`scheduled_design`."""
+    return scheduled_design()[0]
 
 
 def unscheduled_controller(load: float = UNSCHEDULED_LOAD) -> Controller:
-    """The one design at ``load`` for the whole range (the alternative measured against)."""
-    return design_at(load)
+    """The one design at ``load`` for the whole range (the alternative measured against): the
+    weighted design, not tuned (a tuning for ± 3 % at one load does nothing for the 30 %
+    mismatches this controller meets across the range)."""
+    return weighted_design_at(load)
 
 
 def tuner_goals() -> list:

@@ -7,14 +7,14 @@ It is :func:`fdcontrol_railway.detection_range.study` on the shipped controller 
 plant (:func:`fdcontrol_railway.ecu.ecu_plant`: 10 Hz actuators, track at speed, sensor
 noise), with the two CUSUMs the runtime runs (the raw one on the fault estimates ``r_f3``,
 ``r_f4`` and the whitened one on their innovations ``w_f3``, ``w_f4``; the GLR comparison
-stays in ``fdcontrol evaluate --range``) and fewer runs than that command's defaults
-(:data:`REPRODUCE_RUNS`): 0.5 h of fault-free data per point to calibrate (a quarter of
-the ten expected exceedances of :func:`fdcontrol.detection.calibration.runs_needed`, so the
-thresholds are noisier than ``fdcontrol evaluate --range``'s), 0.5 h per point held out, so
-the 95 % upper bound of Fay and Feuer's interval
-(:func:`fdcontrol.detection.calibration.run_rate`) is 7.4 /h for a point without alarms,
-11.1 /h with one and 14.4 /h with two in different runs: only a point without alarms proves
-≤ 10 /h.
+stays in ``fdcontrol evaluate --range``) and fewer calibration runs than that command's
+defaults (:data:`REPRODUCE_RUNS`): 0.5 h of fault-free data per grid point to calibrate (a
+quarter of the ten expected exceedances of :func:`fdcontrol.detection.calibration.
+runs_needed`, so the thresholds are noisier than ``fdcontrol evaluate --range``'s), 1 h per
+point held out (400 runs of 9 s monitored), so that the 95 % upper bound of Fay and Feuer's
+interval (:func:`fdcontrol.detection.calibration.run_rate`) proves ≤ 10 /h with up to three
+alarms in different runs (3.7, 5.6, 7.2, 8.8 /h for 0-3; 10.2 /h for 4); with 0.5 h (200
+runs) only a point without alarms proves it (7.4 /h; one alarm gives 11.1 /h).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class DetectionRuns:
     point, faulty runs per (point, sensor, bias); every run 10 s at 1 kHz, 9 s monitored."""
 
     calibration: int = 200
-    validation: int = 200
+    validation: int = 400
     faults: int = 20
 
     def __post_init__(self) -> None:

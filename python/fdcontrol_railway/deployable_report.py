@@ -104,6 +104,29 @@ class SpreadRow(Section):
 
 
 @dataclass
+class TuningRow(Section):
+    """One goal at one breakpoint under the spec's ``[tune]``: its worst value over the plants
+    at the breakpoint's load and ± the spread, for the weighted design and after tuning."""
+
+    load: float
+    goal: str
+    weighted: float
+    tuned: float
+    bound: float | None
+    iterations: int
+    stop_reason: str
+
+    @classmethod
+    def rows(cls, tuning) -> list[TuningRow]:
+        """The rows of :class:`fdcontrol.design_spec.PointTuning` records."""
+        return [
+            cls(t.theta, goal, before, after, bound, t.iterations, t.stop_reason)
+            for t in tuning
+            for goal, before, after, bound in t.rows
+        ]
+
+
+@dataclass
 class DeployableSection(Section):
     """The deployable controller: its schedule, the tuner's certificates, the checks."""
 
@@ -127,6 +150,8 @@ class DeployableSection(Section):
     spread_seconds: float
     spread_loads: list[float]
     spread_speed: float
+    tuning: list[TuningRow] = field(default_factory=list)
+    tuning_spread: float = 0.0
     #: The next step's detection over the range
     #: (:class:`fdcontrol_railway.deployable_detection.DeployableDetectionSection`).
     detection: MarkdownSection | None = None
@@ -148,9 +173,11 @@ class DeployableSection(Section):
             f"`{self.controller_file}` is the deployable controller; "
             f"`{self.paper_controller_file}` is the paper-literal 1 kHz design of the "
             "reproduction above. The deployable one: one discrete weighted H∞ design per "
-            f"breakpoint of the measured load {self.breakpoints} (order {self.order}, "
-            f"{self.design_seconds:.1f} s), on the plant with 10 Hz actuators, sensor noise "
-            "and the track at speed, interpolated between breakpoints. The tuner's goals "
+            f"breakpoint of the measured load {self.breakpoints} (order {self.order}), on the "
+            "plant with 10 Hz actuators, sensor noise and the track at speed, each tuned by "
+            "`fdcontrol.tune` against the spec's goals on the plants at its load and "
+            f"± {self.tuning_spread:g} (the load estimate's accuracy; table below), "
+            f"interpolated between breakpoints ({self.design_seconds:.1f} s). The tuner's goals "
             f"certify on {self.certificates_holding} of {self.certificates_total} "
             "(goal, plant) pairs"
             + (
@@ -180,6 +207,7 @@ class DeployableSection(Section):
                 f"{num(r.peak_command, '.0f')} |"
             )
         lines += ["", f"**Ships: {self.ships}.** {self.why}", ""]
+        lines += _tuning_lines(self.tuning, self.tuning_spread)
         within = sum(r.residual_error_rms <= RESIDUAL_ERROR_LIMIT for r in self.spread)
         lines += [
             "Parameter spread (`ecu_check.spread_check`): the shipped controller on vehicles "
@@ -202,6 +230,29 @@ class DeployableSection(Section):
         return lines + (self.detection.markdown() if self.detection is not None else [])
 
 
+def _tuning_lines(rows: list[TuningRow], spread: float) -> list[str]:
+    """The tuning table: each goal's worst value over a breakpoint's three plants."""
+    if not rows:
+        return []
+    lines = [
+        "The tuning (`specs/railway.toml` `[tune]`): each goal's worst value over the plants "
+        f"at the breakpoint's load and ± {spread:g} (design speed), weighted design → tuned "
+        "(the tuner's certificates; a bound the tuned value exceeds is met at the load itself "
+        "and missed at ± the spread):",
+        "",
+        "| load | goal | weighted design | tuned | bound | iterations |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        bound = "objective" if r.bound is None else f"{r.bound:.4g}"
+        goal = r.goal.replace("|", "\\|")
+        lines.append(
+            f"| {r.load:+.2f} | {goal} | {r.weighted:.5g} | {r.tuned:.5g} | {bound} | "
+            f"{r.iterations} |"
+        )
+    return [*lines, ""]
+
+
 def _certificates(controller) -> tuple[int, int, list[str]]:
     """The tuner's certificates at the breakpoints and midway between them."""
     points = deployable.BREAKPOINTS
@@ -217,7 +268,7 @@ def deployable_step(paper_controller) -> DeployableSection:
     The scheduled controller ships when its worst residual error over the check is no worse
     than the unscheduled one's, else the unscheduled (simpler) one."""
     start = time.perf_counter()
-    scheduled = deployable.scheduled_controller()
+    scheduled, tuning = deployable.scheduled_design()
     unscheduled = deployable.unscheduled_controller()
     design_seconds = time.perf_counter() - start
     total, holding, failing = _certificates(scheduled)
@@ -262,5 +313,7 @@ def deployable_step(paper_controller) -> DeployableSection:
         spread_seconds=spread_seconds,
         spread_loads=list(spread_loads),
         spread_speed=spread_speed,
+        tuning=TuningRow.rows(tuning),
+        tuning_spread=tuning[0].spread if tuning else 0.0,
         controller=shipped,
     )
