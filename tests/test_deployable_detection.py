@@ -8,9 +8,10 @@ import math
 
 import numpy as np
 import pytest
+import scipy.stats
 
 from fdcontrol.errors import ParameterError
-from fdcontrol_railway.deployable_detection import DetectionRuns, _seconds
+from fdcontrol_railway.deployable_detection import DetectionRuns, _seconds, provable_alarms
 
 
 @pytest.mark.parametrize("field", ["calibration", "validation", "faults"])
@@ -86,6 +87,7 @@ def test_the_done_when_table_reads_the_shipped_row_and_says_unstable_and_missed(
         worst_rate=0.0,
         worst_high=7.4,
         points_proved=1,
+        provable_alarms=0,
         worst_median_delay={"1 mm": None, "3 mm": 0.004},
         controller_file="controller.json",
         seconds=1.0,
@@ -109,3 +111,19 @@ def test_the_done_when_table_reads_the_shipped_row_and_says_unstable_and_missed(
     one_mm, three_mm = cells[5], cells[6]
     assert one_mm == ["not measured", "missed"]
     assert three_mm[0] == "missed" and three_mm[1].startswith("4 ")
+
+
+def _garwood_high(alarms: int, hours: float) -> float:
+    """Exact Poisson 95 % upper bound per hour (Garwood): what Fay and Feuer's interval is
+    for alarms one per run."""
+    return float(scipy.stats.chi2.ppf(0.975, 2 * (alarms + 1))) / 2 / hours
+
+
+@pytest.mark.parametrize("runs", [20, 200, 400, 1000])
+def test_the_provable_alarm_count_is_the_last_one_whose_exact_bound_is_within(runs):
+    hours = 9.0 / 3600
+    alarms = provable_alarms(runs, hours, 10.0)
+    assert _garwood_high(alarms + 1, runs * hours) > 10.0
+    if alarms >= 0:
+        assert _garwood_high(alarms, runs * hours) <= 10.0
+    assert {200: 0, 400: 3}.get(runs, alarms) == alarms  # 7.38 / 11.1 and 8.77 / 10.2 per h

@@ -316,8 +316,15 @@ def tuned_point(spec: Spec, theta: float) -> tuple[Any, PointTuning]:
     def worst(reports, label: str) -> float:
         return max(r.value for r in reports if r.goal == label)
 
+    # the bound as the certificate states it (a pole goal's own field may be 0 for "inside")
+    bounds = {r.goal: r.bound for r in result.reports}
     rows = [
-        (g.label, worst(result.start_reports, g.label), worst(result.reports, g.label), g.bound)
+        (
+            g.label,
+            worst(result.start_reports, g.label),
+            worst(result.reports, g.label),
+            bounds[g.label],
+        )
         for g in result.goals
     ]
     record = PointTuning(

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdcontrol.detection.calibration import run_rate
 from fdcontrol.errors import ParameterError
 from fdcontrol_railway import detection_range as dr
 from fdcontrol_railway.deployable_report import (
@@ -118,6 +119,9 @@ class DeployableDetectionSection(Section):
     worst_rate: float
     worst_high: float
     points_proved: int
+    #: The most alarms (each in its own run) with which a point's 95 % upper bound still
+    #: proves the requirement, for ``validation_runs`` held-out runs (:func:`provable_alarms`).
+    provable_alarms: int
     worst_median_delay: dict[str, float | None]
     controller_file: str
     seconds: float
@@ -150,8 +154,9 @@ class DeployableDetectionSection(Section):
             f"and off it; {self.fault_runs} faulty runs per case ({self.seconds:.0f} s). "
             f"Requirement: ≤ {self.false_alarm_rate:g} false alarms/h/channel; median delay "
             f"{limits} (a missed run counts as an infinite delay). With "
-            f"{self.validation_runs} held-out runs only a point without alarms has its 95 % "
-            "upper bound within the requirement; the calibration runs are fewer than the ten "
+            f"{self.validation_runs} held-out runs a point's 95 % upper bound is within the "
+            f"requirement when it has at most {self.provable_alarms} alarms, each in its own "
+            "run; the calibration runs are fewer than the ten "
             "expected exceedances `runs_needed` asks (`fdcontrol evaluate --range` runs "
             "that).",
             "",
@@ -276,6 +281,9 @@ def detection_step(
         worst_rate=max(r.rate for r in held_out),
         worst_high=max(r.high for r in held_out),
         points_proved=sum(r.high <= FALSE_ALARM_RATE for r in held_out),
+        provable_alarms=provable_alarms(
+            result["validation_runs"], result["runs"].hours, FALSE_ALARM_RATE
+        ),
         worst_median_delay=worst_delay,
         controller_file=path.name,
         seconds=seconds,
@@ -284,6 +292,19 @@ def detection_step(
         check=check,
         paper_detection=paper_detection,
     )
+
+
+def provable_alarms(runs: int, run_hours: float, rate: float) -> int:
+    """The most alarms, one per run, in ``runs`` runs of ``run_hours`` whose 95 % upper bound
+    (:func:`fdcontrol.detection.calibration.run_rate`) is at most ``rate`` per hour (−1:
+    not even none)."""
+    best = -1
+    for alarms in range(runs + 1):
+        counts = [1] * alarms + [0] * (runs - alarms)
+        if run_rate(counts, run_hours).high > rate:
+            break
+        best = alarms
+    return best
 
 
 def done_when_markdown(
