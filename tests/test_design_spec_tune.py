@@ -11,8 +11,16 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fdcontrol.design_spec import design_with_tuning, load_spec, tuned_points
+from fdcontrol import design_spec
+from fdcontrol.design_spec import (
+    build_plant,
+    design_point,
+    design_with_tuning,
+    load_spec,
+    tuned_points,
+)
 from fdcontrol.systems.closed_loop import closed_loop
+from fdcontrol.systems.simulation import runtime_loop
 from spec_builders import spring
 
 SPEC = """
@@ -96,5 +104,59 @@ def test_the_records_are_the_worst_values_over_the_three_plants(designs):
 def test_worker_processes_give_the_in_process_tuning(designs):
     *_, spec, (tuned, _) = designs
     alone, _ = tuned_points(spec, (9.0,), workers=1)
-    for got, want in zip(tuned.controllers[1].io_matrices(), alone[0].io_matrices(), strict=True):
-        np.testing.assert_array_equal(got, want)
+    got, want = tuned.controllers[1].matrices(), alone[0].matrices()
+    assert list(got) == list(want)
+    for name in got:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
+def observer(spec, theta: float):
+    """The spec's controller at the breakpoint ``theta``, fresh (its state at rest)."""
+    return design_point(spec, theta)
+
+
+def _open_loop_residuals(spec, observer_at: float, producers) -> list[np.ndarray]:
+    """The fault-free residual of the spec's controller at ``observer_at`` run open loop on the
+    recorded ``y``, ``u`` of loops that each ``producer`` closed on the plant there."""
+    plant = build_plant(spec, observer_at)
+    rng = np.random.default_rng(7)
+    d = rng.standard_normal((3000, plant.nd))
+    f = np.zeros((3000, plant.nf))
+    residuals = []
+    for producer in producers:
+        _, _, _, y, u, _ = runtime_loop(plant, producer, spec.dt).run(d, f)
+        residuals.append(observer(spec, observer_at).run_open_loop(y, u)[1])
+    return residuals
+
+
+def test_the_observer_gains_keep_the_map_and_feed_recorded_commands_to_the_state(
+    tmp_path, monkeypatch
+):
+    path = tmp_path / "spec.toml"
+    discrete = SPEC.format(tune="", bound=1e3).replace(
+        "[weights]", "[design]\ndt = 0.01\n[weights]"
+    )
+    path.write_text(discrete)
+    spec = load_spec(path)
+    other = design_with_tuning(spec)[0].at(9.0)  # another controller's commands
+    passive = other.with_matrices(**{k: 0 * v for k, v in other.matrices().items()})
+    producers = [observer(spec, 4.0), other, passive]
+
+    def discrepancy() -> list[float]:
+        own, *foreign = _open_loop_residuals(spec, 4.0, producers)
+        return [float(np.sqrt(np.mean((r - own) ** 2))) for r in foreign]
+
+    with_gains = discrepancy()
+    k = observer(spec, 4.0)
+    assert np.any(k.matrices()["b_u"])
+    monkeypatch.setattr(design_spec, "observer_free_gains", lambda k, _augmented: k)
+    bare = observer(spec, 4.0)  # the weighted design as synthesize_weighted delivers it
+    assert not np.any(bare.matrices()["b_u"])
+    for got, want in zip(k.io_matrices(), bare.io_matrices(), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)  # the same loop
+    without = discrepancy()
+    # measured: 0.0040 against 0.0163 (another design's commands), 0.0205 against 0.0550
+    # (none), the residual's own RMS 0.040: the discrete H∞ controller's worst-case estimate
+    # also depends on u here, so the observer is not exact; on the railway it is (docs/replay.md)
+    for a, b in zip(with_gains, without, strict=True):
+        assert a < 0.5 * b, (with_gains, without)

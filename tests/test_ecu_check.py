@@ -156,3 +156,26 @@ def test_the_spread_check_perturbs_one_parameter_and_all_of_them(controller):
     for bad in (0.0, 1.0, -0.1, float("nan")):
         with pytest.raises(ParameterError, match="spread"):
             ecu_check.spread_check(controller, spread=bad)
+
+
+def test_run_open_loop_the_design_observes_the_commands_of_any_controller(controller):
+    """The scheduled weighted design carries the observer's free gains
+    (``design_spec.observer_free_gains``): on streams that other controllers' commands made,
+    its open-loop residual is its own loop's (to 1 %; it was 1.35x to 48x with ``B̂u = 0``)."""
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import detection_range as dr
+
+    plant = ecu_plant(0.1, 50.0)
+    n = 20_000
+    d = dr.disturbance(dr.Point(0.1, 50.0), n, ECU_DT, plant.nd, seed=11)
+    f = np.zeros((n, plant.nf))
+    other = weighted_design_at(0.54)
+    passive = other.with_matrices(**{k: 0 * v for k, v in other.matrices().items()})
+    rms = []
+    for producer in (controller, other, passive):
+        _, _, _, y, u, _ = runtime_loop(plant, producer, ECU_DT).run(d, f)
+        _, r = weighted_design_at(0.1).run_open_loop(y, u)
+        rms.append(np.sqrt(np.mean(r[5000:] ** 2, axis=0)))
+    assert np.all(rms[0] > 0)
+    for foreign in rms[1:]:
+        np.testing.assert_allclose(foreign, rms[0], rtol=0.01)

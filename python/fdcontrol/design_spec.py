@@ -34,7 +34,7 @@ import numpy as np
 
 from fdcontrol.controller_file import save_controller
 from fdcontrol.errors import ParameterError
-from fdcontrol.synthesis.delivery import signals
+from fdcontrol.synthesis.delivery import signals, with_free_gains
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.systems.plant import Plant
 from fdcontrol.tuning import ControllerPoles, Gain, Poles, Variance
@@ -270,12 +270,49 @@ def goals_of(spec: Spec) -> list:
     return goals
 
 
-def weighted_point(spec: Spec, theta: float | None):
-    """The weighted design of one operating point (module docstring)."""
+def _weighted(spec: Spec, theta: float | None):
+    """The weighted plant of one operating point."""
     weights = {k: _weight(v, f"[weights].{k}") for k, v in spec.weights.items()}
-    augmented = weighted_plant(build_plant(spec, theta), **weights)
-    coordinates = "plant" if spec.operating is not None else "balanced"
-    return synthesize_weighted(augmented, dt=spec.dt, coordinates=coordinates).controller
+    return weighted_plant(build_plant(spec, theta), **weights)
+
+
+def _design_model(spec: Spec, theta: float):
+    """The augmented plant the scheduled design's controller state lives in (at ``dt``)."""
+    augmented = _weighted(spec, theta).augmented
+    return augmented if spec.dt is None else augmented.discretize(spec.dt)
+
+
+def weighted_point(spec: Spec, theta: float | None):
+    """The weighted design of one operating point (module docstring); in the plant's
+    coordinates (a scheduled spec) with the free gains of an observer of the commands
+    (:func:`observer_free_gains`)."""
+    weighted = _weighted(spec, theta)
+    if spec.operating is None or theta is None:
+        return synthesize_weighted(weighted, dt=spec.dt, coordinates="balanced").controller
+    k = synthesize_weighted(weighted, dt=spec.dt, coordinates="plant").controller
+    return observer_free_gains(k, _design_model(spec, theta))
+
+
+def observer_free_gains(k, augmented):
+    """``k`` (a controller in the coordinates of the augmented plant ``augmented``, in its
+    time domain) with the free gains of Lemma 3.2 that make it an observer of the commands:
+    ``B̂u = B_u − L D``, ``D̂ru = −R D`` (``B_u``, ``D`` the augmented plant's input matrix
+    and feedthrough of ``u``; ``L = (B̄y − B_u D̂)(I − D D̂)⁻¹`` and ``R = D̄ry (I − D D̂)⁻¹``
+    the observer and residual gains the map ``y → [u; r]`` implies). The closed loop is
+    unchanged; run open loop, the recorded commands then drive the state as the plant's,
+    so the fault-free residual does not depend on which controller produced them."""
+    from fdcontrol.runtime.controller import io_controller
+
+    nu = k.nu
+    b_u, d = augmented.B2[:, :nu], augmented.D22[:, :nu]
+    a_bar, b_bar, c_bar, d_bar = k.io_matrices()
+    d_hat, d_ry = d_bar[:nu], d_bar[nu:]
+    inverse = np.linalg.inv(np.eye(d.shape[0]) - d @ d_hat)
+    observer = (b_bar - b_u @ d_hat) @ inverse
+    mapping = io_controller(
+        a=a_bar, b_y=b_bar, c=c_bar[:nu], d=d_hat, c_r=c_bar[nu:], d_ry=d_ry, dt=k.dt
+    )
+    return with_free_gains(mapping, b_u - observer @ d, -(d_ry @ inverse) @ d)
 
 
 @dataclass(frozen=True)
@@ -335,14 +372,17 @@ def tuned_point(spec: Spec, theta: float) -> tuple[Any, PointTuning]:
         result.stop_reason,
         result.seconds,
     )
-    return result.controller, record
+    # the tuner delivers the map y -> [u; r] (free gains zero); the observer's free gains
+    # leave that map and every closed loop unchanged and make the controller, run open
+    # loop, an observer of the recorded commands
+    return observer_free_gains(result.controller, _design_model(spec, theta)), record
 
 
 def tuned_matrices(spec: Spec, theta: float):
     """:func:`tuned_point` for a worker process (:mod:`fdcontrol.tune_worker`): the
-    controller as its ``io_matrices`` (a runtime controller does not pickle)."""
+    controller as its eight matrices (a runtime controller does not pickle)."""
     controller, record = tuned_point(spec, theta)
-    return controller.io_matrices(), record
+    return controller.matrices(), record
 
 
 def _tuned_in_worker(spec: Spec, theta: float):
@@ -378,7 +418,7 @@ def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = No
     import concurrent.futures
     import os
 
-    from fdcontrol.runtime.controller import io_controller
+    from fdcontrol.runtime.controller import controller
 
     workers = min(len(points), os.cpu_count() or 1) if workers is None else workers
     if workers <= 1:
@@ -386,12 +426,7 @@ def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = No
         return [c for c, _ in done], [r for _, r in done]
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:
         results = list(pool.map(_tuned_in_worker, [spec] * len(points), points))
-    nu = build_plant(spec, points[0]).nu
-    controllers = [
-        io_controller(a=a, b_y=b, c=c[:nu], d=d[:nu], c_r=c[nu:], d_ry=d[nu:], dt=spec.dt)
-        for (a, b, c, d), _ in results
-    ]
-    return controllers, [r for _, r in results]
+    return [controller(m, spec.dt) for m, _ in results], [r for _, r in results]
 
 
 def design_point(spec: Spec, theta: float | None):

@@ -293,6 +293,12 @@ def clear_cache() -> None:
 #: 200 Hz: 0.60258 with 2 threads, 0.60222 with 1) and changed which recovery step
 #: succeeded. One thread: the same γ on every machine, and no oversubscription of shared cores.
 CLARABEL_THREADS = 1
+#: Clarabel settings (through cvxpy) of the dense trust-region QPs, the steps of
+#: :func:`fdcontrol.tune` and of the multi-model design (~10³ variables, ~10² dense cuts):
+#: one thread as above, and QDLDL instead of the automatic choice, which factors these KKT
+#: systems 2-3x slower (``python benchmarks/bench_tune_step.py``: the railway tuner's steps,
+#: 2.4-3.2x on 2 shared cores, the steps equal to 4e-8 of the trust radius's unit).
+QP_SETTINGS = {"max_threads": CLARABEL_THREADS, "direct_solve_method": "qdldl"}
 
 
 def _settings(solver_options: dict | None) -> clarabel.DefaultSettings:

@@ -34,6 +34,7 @@ import numpy as np
 from fdcontrol.errors import FdcontrolError, InputError, ParameterError, SynthesisError
 from fdcontrol.runtime.controller import Controller, io_controller
 from fdcontrol.runtime.observer import continuous
+from fdcontrol.synthesis.conic import QP_SETTINGS
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol.systems.plant import Plant
@@ -494,7 +495,7 @@ def _qp(cuts, scales: np.ndarray, radius: float, setup: _Setup) -> tuple[np.ndar
     weight = PROXIMAL / (2.0 * radius * radius * nx)
     problem = cp.Problem(cp.Minimize(t + PENALTY * s + weight * cp.sum_squares(z)), cons)
     try:
-        problem.solve(solver=cp.CLARABEL)
+        problem.solve(solver=cp.CLARABEL, **QP_SETTINGS)
     except cp.error.SolverError as exc:
         raise SynthesisError(f"tune: the convex step failed ({exc})") from exc
     if z.value is None:

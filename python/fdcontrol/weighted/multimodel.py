@@ -55,6 +55,7 @@ from fdcontrol.analysis.norms import freqresp
 from fdcontrol.errors import FdcontrolError, InputError, ParameterError, SynthesisError
 from fdcontrol.runtime.controller import io_controller
 from fdcontrol.runtime.observer import ObserverController, continuous
+from fdcontrol.synthesis.conic import QP_SETTINGS
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.weighted.design import (
     WeightedCertificate,
@@ -277,7 +278,7 @@ def proximal_step(
         constraints.append(s0 + (root * g0) @ x <= cap)
     problem = cp.Problem(cp.Minimize(t + cp.sum_squares(x) / 2), constraints)
     try:
-        problem.solve(solver=cp.CLARABEL)
+        problem.solve(solver=cp.CLARABEL, **QP_SETTINGS)
     except cp.error.SolverError as exc:
         raise SynthesisError(f"multi-model: the convex step failed ({exc})") from exc
     if x.value is None:
