@@ -5,6 +5,7 @@ worker processes against the in-process tuning, and the records against the same
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -17,6 +18,7 @@ from fdcontrol.design_spec import (
     design_point,
     design_with_tuning,
     load_spec,
+    run_spec,
     tuned_points,
 )
 from fdcontrol.systems.closed_loop import closed_loop
@@ -160,3 +162,18 @@ def test_the_observer_gains_keep_the_map_and_feed_recorded_commands_to_the_state
     # also depends on u here, so the observer is not exact; on the railway it is (docs/replay.md)
     for a, b in zip(with_gains, without, strict=True):
         assert a < 0.5 * b, (with_gains, without)
+
+
+def test_the_design_command_writes_what_the_tuning_did(tmp_path):
+    spec_path = tmp_path / "spec.toml"
+    text = SPEC.format(tune=f"[tune]\nspread = {SPREAD}\niterations = 4", bound=1e3)
+    spec_path.write_text(text.replace("[weights]", "[design]\ndt = 0.01\n[weights]"))
+    result = run_spec(spec_path, tmp_path / "out")
+    written = json.loads(result.files["design"].read_text())["tuning"]
+    assert [t["theta"] for t in written] == [4.0, 9.0]
+    for entry, record in zip(written, result.tuning, strict=True):
+        assert entry["iterations"] == record.iterations >= 1
+        assert [g["goal"] for g in entry["goals"]] == ["z1", "e", "Poles alpha=0"]
+        assert [g["tuned"] for g in entry["goals"]] == [row[2] for row in record.rows]
+    report = result.files["report"].read_text()
+    assert "| stiffness | goal | weighted design | tuned | bound | iterations |" in report
