@@ -408,4 +408,8 @@ def test_the_report_puts_the_paper_and_the_deployable_controller_side_by_side(ru
     section = run.sections.deployable
     assert paper_radius == pytest.approx(section.rows[0].controller_radius, abs=1e-7)
     assert paper_radius > 1 > ours_radius  # the paper's compensator is unstable, ours is not
-    assert len(rows) == 7
+    assert len(rows) == 8
+    isolation = section.detection.isolation
+    paper_cell, ours_cell = (v.strip(" |") for v in rows[next(r for r in rows if "single" in r)])
+    assert paper_cell == isolation.paper_cell() and ours_cell == isolation.deployable_cell()
+    assert "{f_Zl, f_Ul}, {f_Zr, f_Ur} not isolable" in ours_cell

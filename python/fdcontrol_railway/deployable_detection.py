@@ -28,6 +28,7 @@ import numpy as np
 
 from fdcontrol.errors import ParameterError
 from fdcontrol_railway import detection_range as dr
+from fdcontrol_railway.deployable_isolation import IsolationStatement, isolation_statement
 from fdcontrol_railway.deployable_report import (
     FORCE_LIMIT_RMS,
     RESIDUAL_ERROR_LIMIT,
@@ -127,6 +128,9 @@ class DeployableDetectionSection(Section):
     #: detection (step 10).
     check: DeployableSection | None = field(default=None, repr=False, metadata=INTERNAL)
     paper_detection: object = field(default=None, repr=False, metadata=INTERNAL)
+    #: The structure of the 6 faults on both controllers' plants (the done-when table's
+    #: isolation row; none: the row is left out).
+    isolation: IsolationStatement | None = None
 
     def markdown(self) -> list[str]:
         def ms(x: float | None) -> str:
@@ -283,6 +287,7 @@ def detection_step(
         files={"controller": path},
         check=check,
         paper_detection=paper_detection,
+        isolation=isolation_statement(),
     )
 
 
@@ -369,14 +374,25 @@ def done_when_markdown(
         )
         for size, limit in DELAY_LIMITS.items()
     ]
+    if detection.isolation is not None:
+        rows.append(
+            (
+                "single faults on the 6 sensors and actuators (5σ bias) attributed ≥ 95 %, or "
+                "the structural reason why not",
+                detection.isolation.paper_cell(),
+                detection.isolation.deployable_cell(),
+            )
+        )
     lines = [
         "## Issue 26's figures: the paper controller and the deployable one",
         "",
         "<!-- measured: fdcontrol reproduce -->",
         "From the sections above (the ECU check and the detection step; the paper "
         "controller's detection is step 10's, on the plant without actuators, at the nominal "
-        "point). Not measured by this command: isolation of the six single faults "
-        "(`docs/isolation.md`, `fdcontrol study isolation`) and the 1 h open-loop replay "
+        "point; the isolation row is the structure matrix of the six faults, computed by "
+        "`fdcontrol_railway.deployable_isolation`). Not measured by this command: the "
+        "attribution Monte Carlo of the six faults (`docs/isolation.md`, section 5, for the "
+        "deployable controller) and the 1 h open-loop replay "
         "(`tests/test_replay_deployable.py`, `FDCONTROL_SLOW=1`).",
         "",
         "| figure | paper controller (`controller_paper.json`) | deployable "

@@ -1,0 +1,128 @@
+"""Isolation for the deployable controller: the ECU fault plant against ``ecu_plant`` (built
+by other code), its structure against the normal-rank test and a direct SVD, and the done-when
+row made from the computed structure."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from fdcontrol.detection.isolation import rank_isolable
+from fdcontrol.detection.structure import transfer_at
+from fdcontrol_railway.deployable_isolation import (
+    BOGIE_SENSORS,
+    IsolationStatement,
+    StructureCase,
+    ecu_fault_plant,
+    ecu_sim_plant,
+    isolation_statement,
+    structure_of,
+)
+from fdcontrol_railway.ecu import ACTUATOR_TAU, ecu_plant
+from fdcontrol_railway.sensors import PAPER_SENSORS
+
+
+@pytest.mark.parametrize(("load", "speed"), [(0.0, 30.0), (0.33, 65.0)])
+def test_the_simulated_fault_plant_is_the_ecu_plant_on_the_paper_sensors(load, speed):
+    ours, theirs = ecu_sim_plant(PAPER_SENSORS, load, speed), ecu_plant(load, speed)
+    for name in ("A", "B", "Bd", "C", "D", "Dd"):
+        np.testing.assert_allclose(getattr(ours, name), getattr(theirs, name), rtol=1e-12)
+    # the actuator faults are the command's columns (behind the lag), the sensor faults add to y
+    np.testing.assert_array_equal(ours.Bf[:, 4:], ours.B)
+    np.testing.assert_array_equal(ours.Df[:, 4:], np.zeros((4, 2)))
+    np.testing.assert_array_equal(ours.Df[:, :4], np.eye(4))
+
+
+def test_the_actuator_fault_reaches_the_sensors_through_the_lag():
+    lagged, direct = ecu_fault_plant(PAPER_SENSORS), ecu_fault_plant(PAPER_SENSORS, tau=0.0)
+    for s in (0.7j, 3.0 + 20j, 150j):
+        g_lag = transfer_at(lagged.A, lagged.Bf[:, 4:], lagged.C, lagged.Df[:, 4:], s)
+        g_force = transfer_at(direct.A, direct.Bf[:, 4:], direct.C, direct.Df[:, 4:], s)
+        np.testing.assert_allclose(g_lag, g_force / (1 + ACTUATOR_TAU * s), rtol=1e-9)
+
+
+@pytest.mark.parametrize("sensors", [PAPER_SENSORS, BOGIE_SENSORS])
+def test_ecu_structure_groups_agree_with_the_normal_rank_test(sensors):
+    plant = ecu_fault_plant(sensors, load=0.2)
+    s = structure_of(plant)
+    for i, j in itertools.combinations(range(plant.nf), 2):
+        assert bool(s.isolable[i, j]) == rank_isolable(plant, i, j, [0, 1]), (i, j)
+    names = s.group_names()
+    if sensors == PAPER_SENSORS:
+        assert names == [["f_Z3l''"], ["f_Z3r''"], ["f_Zl", "f_Ul"], ["f_Zr", "f_Ur"]]
+    else:
+        assert all(len(g) == 1 for g in names) and len(names) == 8
+
+
+def test_the_tie_is_a_rank_deficiency_at_every_frequency_by_svd():
+    """[G_yd g_Zl g_Ul] has rank 3 with the paper's sensors (the tie) and 4 with the bogie
+    accelerometers, on the frequency axis, by a direct SVD of the frequency response."""
+    for sensors, rank in ((PAPER_SENSORS, 3), (BOGIE_SENSORS, 4)):
+        plant = ecu_fault_plant(sensors, load=0.4)
+        zl, ul = plant.fault_names.index("f_Zl"), plant.fault_names.index("f_Ul")
+        for w in (0.5, 6.0, 60.0):
+            gd = transfer_at(plant.A, plant.Bd, plant.C, plant.Dd, 1j * w)
+            gf = transfer_at(plant.A, plant.Bf, plant.C, plant.Df, 1j * w)[:, [zl, ul]]
+            m = np.hstack([gd, gf])
+            m = m / np.linalg.norm(m, axis=0)
+            sv = np.linalg.svd(m, compute_uv=False)
+            assert int(np.sum(sv > 1e-8 * sv[0])) == rank, (sensors, w, sv)
+
+
+def _case(groups, dc=()):
+    return StructureCase("p", ["y"], [0.0], [groups], [list(dc)])
+
+
+def test_the_done_when_row_is_made_from_the_structure():
+    from fdcontrol_railway.deployable_detection import done_when_markdown
+
+    computed = isolation_statement(loads=(0.0,))
+    assert "{f_Zl, f_Ul}, {f_Zr, f_Ur} not isolable" in computed.paper_cell()
+    assert "4 sensors: {f_Zl, f_Ul}, {f_Zr, f_Ur} not isolable" in computed.deployable_cell()
+    assert "all 8 faults isolable; not at DC: f_Zl/f_Ul, f_Zr/f_Ur" in computed.deployable_cell()
+    # a different structure gives a different row
+    alone = [[f] for f in ("f_Z3l''", "f_Z3r''", "f_Zl", "f_Zr", "f_Ul", "f_Ur")]
+    tied = [["f_Z3l''", "f_Z3r''"], ["f_Zl"], ["f_Zr"], ["f_Ul"], ["f_Ur"]]
+    other = IsolationStatement(_case(alone), _case(tied), _case(alone, [["f_Zl", "f_Ul"]]))
+    assert other.paper_cell().endswith(": all 6 faults isolable")
+    assert "4 sensors: {f_Z3l'', f_Z3r''} not isolable" in other.deployable_cell()
+    assert other.deployable_cell().endswith("all 6 faults isolable; not at DC: f_Zl/f_Ul")
+
+    from types import SimpleNamespace
+
+    row_of = dict(
+        controller_radius=0.9,
+        unstable_loops=0,
+        loops=1,
+        residual_error_rms_measured_load=1e-4,
+        force_rms=900.0,
+    )
+    rows = [SimpleNamespace(**row_of) for _ in range(3)]
+    check = SimpleNamespace(
+        rows=rows, ships="the scheduled controller", check_lags_ms=[0.0], check_loads=[0.0]
+    )
+    check.load_errors = [0.0]
+    detection = SimpleNamespace(
+        false_alarm_rate=10.0,
+        worst_rate=0.0,
+        points_proved=1,
+        held_out=[1],
+        worst_high=7.4,
+        worst_median_delay={"1 mm": 0.01, "3 mm": 0.004},
+        controller_file="controller.json",
+        isolation=other,
+    )
+    paper = SimpleNamespace(
+        result={"calibration": {"validated": [{"rate": 4.0, "low": 0.1, "high": 22.3}]}}
+    )
+    paper.result["detections"] = []
+    lines = done_when_markdown(check, detection, paper)  # type: ignore[arg-type]
+    row = next(line for line in lines if line.startswith("| single faults"))
+    assert other.paper_cell() in row and other.deployable_cell() in row
+    detection.isolation = None
+    assert not any(
+        line.startswith("| single faults")
+        for line in done_when_markdown(check, detection, paper)  # type: ignore[arg-type]
+    )
