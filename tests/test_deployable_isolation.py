@@ -126,3 +126,115 @@ def test_the_done_when_row_is_made_from_the_structure():
         line.startswith("| single faults")
         for line in done_when_markdown(check, detection, paper)  # type: ignore[arg-type]
     )
+
+
+# --- the Monte Carlo for the deployable controller (small cases) ---------------------------
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 10), (3, 10), (97, 100), (100, 100)])
+def test_clopper_pearson_is_scipys_exact_interval(k, n):
+    import scipy.stats
+
+    from fdcontrol_railway.studies.isolation_deployable import clopper_pearson
+
+    ci = scipy.stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    assert clopper_pearson(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def schedule():
+    from fdcontrol_railway import deployable
+
+    return deployable.scheduled_controller()
+
+
+def test_the_bank_on_the_ecu_plant_is_blind_to_the_track_in_the_deployable_loop(schedule):
+    """Noise-free, track only, in closed loop with the schedule: the bank designed with the
+    actuators leaves a small fraction of a 5σ bias's largest response (on Zl); the same bank
+    designed without the actuators (the plant of the paper controller's study) leaks more
+    (about 5 times)."""
+    from fdcontrol.detection.residual_bank import append_bank, design_bank
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.studies import isolation as iso
+    from fdcontrol_railway.studies import isolation_deployable as idp
+
+    point = dr.Point(0.3, 65.0)
+    m = idp.monitor_at(schedule, point, None, 1e-3)
+    n = 4000
+    d = dr.disturbance(point, n, 1e-3, m.plant.nd, seed=5)
+    d[:, 2:] = 0.0  # no sensor noise
+    f = np.zeros((n, m.plant.nf))
+    sizes = idp.fault_sizes(m, idp.McRuns(sizes=1, samples=4000), seed=1)
+    step = np.zeros((n, m.plant.nf))
+    step[2000:, 2] = sizes[2]  # a 5σ bias on Zl
+    ch = list(m.channels)
+
+    def leak(controller) -> float:
+        track = runtime_loop(m.plant, controller, 1e-3).run(d, f)[5][1000:, ch]
+        fault = runtime_loop(m.plant, controller, 1e-3).run(0 * d, step)[5][2000:, ch]
+        seen = m.bank.structure[:, 2].astype(bool)
+        return float(np.max(np.abs(track)) / np.max(np.abs(fault[:, seen])))
+
+    ours = leak(m.controller)
+    without = design_bank(
+        ecu_fault_plant(BOGIE_SENSORS, point.load, tau=0.0),
+        disturbances=[0, 1],
+        rate=iso.RATE,
+        band=iso.BAND,
+        noise=iso.noise_densities(BOGIE_SENSORS),
+    ).discretize(1e-3, "tustin")
+    other = leak(append_bank(dr.controller_at(schedule, point), without))
+    assert ours < 1e-2
+    assert other > 3 * ours
+
+
+def test_range_thresholds_hold_on_their_calibration_runs_and_are_tight(schedule):
+    """Recount the alarms with the runtime's CUSUM on re-simulated calibration runs: at most
+    the allowed count at every grid point at ``h``, and above it somewhere just below ``h``."""
+    from fdcontrol.runtime import Cusum
+    from fdcontrol_railway.studies import isolation_deployable as idp
+
+    runs = idp.McRuns(standardise=2, calibration=6, sizes=1, samples=3000, warmup=500)
+    runs = idp.McRuns(**{**vars(runs), "onset": 1000, "fault_samples": 2000})
+    cal = idp.calibrate(schedule, runs, seed=11)
+    det = cal.detector
+    allowed = idp.FALSE_ALARM_RATE / idp.MARGIN * runs.calibration * runs.hours
+    below = np.zeros(len(cal.h), dtype=bool)
+    for i, point in enumerate(idp.GRID):
+        m = idp.monitor_at(schedule, point, cal.sizes_reference, runs.dt)
+        rs = idp._free_runs(m, runs, range(11 + 10**6 * i, 11 + 10**6 * i + runs.calibration))
+
+        def count(h, rs=rs) -> np.ndarray:
+            total = np.zeros(len(h), dtype=int)
+            for r in rs:
+                for a in (
+                    Cusum(k=det.k, h=h, mu0=det.mu0, sigma=det.sigma, reset=True).run(r).alarms
+                ):
+                    total[a.channel] += 1
+            return total
+
+        assert np.all(count(cal.h) <= allowed)
+        below |= count(cal.h * (1 - 1e-6)) > allowed
+    assert np.all(below | (cal.h < 1e-9))
+
+
+def test_five_sigma_biases_are_found_and_never_given_to_a_fault_outside_their_dc_pair(
+    schedule,
+):
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.studies import isolation_deployable as idp
+
+    runs = idp.McRuns(standardise=2, calibration=4, validation=2, faults=4, sizes=1)
+    result = idp.study(schedule, runs, points=[dr.Point(0.25, 45.0)], seed=3)
+    (point,) = result["points"]
+    assert [a["fault"] for a in point["attribution"]] == list(point["faults"])
+    pairs = {"f_Ul": "f_Zl", "f_Ur": "f_Zr", "f_Zl": "f_Ul", "f_Zr": "f_Ur"}
+    for a in point["attribution"]:
+        assert a["missed"] == 0.0, a
+        pair = pairs.get(a["fault"])
+        allowed = set() if pair is None else {f"{pair}/{a['fault']}", f"{a['fault']}/{pair}"}
+        assert set(a["wrong"]) <= allowed, a
+        assert a["right_low"] <= a["right"] <= a["right_high"]
+    sensors = [a for a in point["attribution"] if a["fault"] in ("f_Z3l''", "f_Zl", "f_Zr")]
+    assert all(a["right"] == 1.0 for a in sensors)

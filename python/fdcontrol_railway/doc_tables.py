@@ -471,6 +471,14 @@ TABLES: dict[str, TableSpec] = {
         WRITE.format("isolation-bogie-accelerometers"),
         lambda: studies.isolation_rows("Z1l''+Z1r''"),
     ),
+    "isolation-deployable": TableSpec(
+        WRITE.format("isolation-deployable isolation-deployable-below"),
+        studies.deployable_isolation_rows,
+    ),
+    "isolation-deployable-below": TableSpec(
+        WRITE.format("isolation-deployable isolation-deployable-below"),
+        studies.deployable_isolation_below_rows,
+    ),
     # docs/replay.md
     "replay-foreign-data": TableSpec(
         WRITE.format("replay-foreign-data"), studies.foreign_data_rows

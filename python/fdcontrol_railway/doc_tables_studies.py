@@ -186,6 +186,75 @@ def isolation_rows(configuration: str) -> list[list[str]]:
     return rows
 
 
+@functools.cache
+def deployable_isolation_study() -> dict:
+    """The isolation Monte Carlo of the deployable controller
+    (:func:`fdcontrol_railway.studies.isolation_deployable.study`, default sizes, 2 workers,
+    seed 0)."""
+    from fdcontrol_railway.studies import isolation_deployable as idp
+
+    return idp.study(runs=idp.McRuns(workers=2), seed=0)
+
+
+def _share(a: dict) -> str:
+    return f"{a['right']:.2f} [{a['right_low']:.2f}, {a['right_high']:.2f}]"
+
+
+def deployable_isolation_rows() -> list[list[str]]:
+    """Per point: the worst bank channel's held-out false alarms/h [95 %] and per fault the
+    share of 5σ-bias runs attributed to it alone [95 % Clopper-Pearson]."""
+    points = deployable_isolation_study()["points"]
+    faults = points[0]["faults"]
+    rows = [["point", "on grid", "worst FA/h [95 %]", *faults]]
+    for p in points:
+        worst = max(p["false_alarms"], key=lambda r: r["rate"])
+        high = max(r["high"] for r in p["false_alarms"])
+        rows.append(
+            [
+                str(p["point"]),
+                "yes" if p["on_grid"] else "no",
+                f"{worst['rate']:.3g} [{worst['low']:.3g}, {high:.3g}]",
+                *(_share(a) for a in p["attribution"]),
+            ]
+        )
+    return rows
+
+
+def deployable_isolation_below_rows() -> list[list[str]]:
+    """Every (point, fault) attributed alone in fewer than 95 % of runs: the share, what the
+    other runs were given (a tie names its candidates), missed runs, the median delay."""
+    from fdcontrol_railway.studies.isolation_deployable import REQUIRED_SHARE
+
+    rows = [
+        [
+            "point",
+            "fault",
+            "attributed alone",
+            "given instead (share)",
+            "missed",
+            "median delay (ms)",
+        ]
+    ]
+    for p in deployable_isolation_study()["points"]:
+        for a in p["attribution"]:
+            if a["right"] >= REQUIRED_SHARE:
+                continue
+            runs = a["runs"]
+            other = ", ".join(f"{k} {v / runs:.2f}" for k, v in a["wrong"].items()) or "-"
+            delay = a["median_delay_s"]
+            rows.append(
+                [
+                    str(p["point"]),
+                    a["fault"],
+                    _share(a),
+                    other,
+                    f"{a['missed']:.2f}",
+                    "-" if delay is None else f"{1e3 * delay:.0f}",
+                ]
+            )
+    return rows
+
+
 # --- docs/replay.md: the deployable controller open loop on data it did not produce -------
 
 #: The operating point of the streams (off the design grid) and their length (s; the first
