@@ -238,3 +238,38 @@ def test_five_sigma_biases_are_found_and_never_given_to_a_fault_outside_their_dc
         assert a["right_low"] <= a["right"] <= a["right_high"]
     sensors = [a for a in point["attribution"] if a["fault"] in ("f_Z3l''", "f_Zl", "f_Zr")]
     assert all(a["right"] == 1.0 for a in sensors)
+
+
+def test_dc_transients_are_the_cusum_of_the_noise_free_onset_by_numpy(schedule):
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import detection_range as dr
+    from fdcontrol_railway.studies import isolation_deployable as idp
+
+    runs = idp.McRuns(standardise=2, calibration=2, sizes=1, samples=3000, warmup=500)
+    runs = idp.McRuns(**{**vars(runs), "onset": 1000, "fault_samples": 2500})
+    cal = idp.calibrate(schedule, runs, seed=2)
+    m = idp.monitor_at(schedule, dr.Point(0.3, 65.0), cal.sizes_reference, runs.dt)
+    sizes = idp.fault_sizes(m, runs, seed=4)
+    found = idp.dc_transients(m, cal, sizes, runs)
+    assert {(t["fault"], t["row"]) for t in found} == {
+        ("f_Zl", "r_not[f_Ul]"),
+        ("f_Zr", "r_not[f_Ur]"),
+        ("f_Ul", "r_not[f_Zl]"),
+        ("f_Ur", "r_not[f_Zr]"),
+    }
+    det = cal.detector
+    for t in found:
+        j, i = m.plant.fault_names.index(t["fault"]), list(m.bank.labels).index(t["row"])
+        f = np.zeros((runs.fault_samples, m.plant.nf))
+        f[runs.onset :, j] = sizes[j]
+        r = runtime_loop(m.plant, m.controller, runs.dt).run(
+            np.zeros((runs.fault_samples, m.plant.nd)), f
+        )[5][:, m.channels[i]]
+        z, k = r / det.sigma[i], det.k[i]
+        g_pos = g_neg = peak = 0.0
+        for v in z:
+            g_pos, g_neg = max(0.0, g_pos + v - k), max(0.0, g_neg - v - k)
+            peak = max(peak, g_pos, g_neg)
+        assert t["cusum_peak"] == pytest.approx(peak, rel=1e-9, abs=1e-12)
+        assert t["peak_sigma"] == pytest.approx(np.max(np.abs(z)), rel=1e-12)
+        assert t["h"] == cal.h[i]

@@ -69,6 +69,10 @@ def table_rows(markdown: Sequence[str], index: int = 0) -> list[list[str]]:
 
 #: The command that regenerates a table of this module.
 WRITE = "python -m fdcontrol_railway.docs_check --write --slow --only {}"
+#: The tables of the deployable controller's isolation Monte Carlo (one run makes all three).
+DEPLOYABLE_ISOLATION = (
+    "isolation-deployable isolation-deployable-below isolation-deployable-transients"
+)
 
 
 def _g(value, digits: int = 4) -> str:
@@ -472,12 +476,13 @@ TABLES: dict[str, TableSpec] = {
         lambda: studies.isolation_rows("Z1l''+Z1r''"),
     ),
     "isolation-deployable": TableSpec(
-        WRITE.format("isolation-deployable isolation-deployable-below"),
-        studies.deployable_isolation_rows,
+        WRITE.format(DEPLOYABLE_ISOLATION), studies.deployable_isolation_rows
     ),
     "isolation-deployable-below": TableSpec(
-        WRITE.format("isolation-deployable isolation-deployable-below"),
-        studies.deployable_isolation_below_rows,
+        WRITE.format(DEPLOYABLE_ISOLATION), studies.deployable_isolation_below_rows
+    ),
+    "isolation-deployable-transients": TableSpec(
+        WRITE.format(DEPLOYABLE_ISOLATION), studies.deployable_isolation_transient_rows
     ),
     # docs/replay.md
     "replay-foreign-data": TableSpec(

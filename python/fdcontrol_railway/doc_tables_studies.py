@@ -255,6 +255,20 @@ def deployable_isolation_below_rows() -> list[list[str]]:
     return rows
 
 
+def deployable_isolation_transient_rows() -> list[list[str]]:
+    """Per point, for each fault of a pair not isolable at DC: the largest CUSUM statistic of
+    the noise-free response to its 5σ bias in the row that sees it only at the onset, against
+    that row's threshold (both σ)."""
+    points = deployable_isolation_study()["points"]
+    cases = [(t["fault"], t["row"]) for t in points[0]["transients"]]
+    rows = [["point", *(f"{f} in {r}: CUSUM peak / h" for f, r in cases)]]
+    for p in points:
+        by_case = {(t["fault"], t["row"]): t for t in p["transients"]}
+        cells = [f"{by_case[c]['cusum_peak']:.3g} / {by_case[c]['h']:.3g}" for c in cases]
+        rows.append([str(p["point"]), *cells])
+    return rows
+
+
 # --- docs/replay.md: the deployable controller open loop on data it did not produce -------
 
 #: The operating point of the streams (off the design grid) and their length (s; the first

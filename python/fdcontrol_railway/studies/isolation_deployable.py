@@ -307,6 +307,41 @@ def summarise(m: Monitor, found: list, sizes: np.ndarray, dt: float) -> list[dic
     return out
 
 
+def dc_transients(m: Monitor, cal: Calibration, sizes: np.ndarray, runs: McRuns) -> list[dict]:
+    """For every fault ``j`` the bank cannot tell from another at DC, and every row that sees
+    ``j`` generically but not at DC (only the bias's onset transient reaches it): the largest
+    CUSUM statistic (σ, two-sided, the range's drift, never restarted) of the noise-free
+    response to the 5σ bias ``sizes[j]``, against that row's threshold ``h``. Below ``h`` the
+    row alarms only when the noise adds enough, and without that alarm the signature ties
+    ``j`` with its DC partner."""
+    det = cal.detector
+    n = runs.fault_samples
+    structure, dc = m.bank.structure, m.bank.structure_dc
+    out = []
+    for j, name in enumerate(m.plant.fault_names):
+        rows = [i for i in range(structure.shape[0]) if structure[i, j] and not dc[i, j]]
+        if not rows:
+            continue
+        f = np.zeros((n, m.plant.nf))
+        f[runs.onset :, j] = sizes[j]
+        d = np.zeros((n, m.plant.nd))
+        r = runtime_loop(m.plant, m.controller, runs.dt).run(d, f)[5][:, list(m.channels)]
+        free = Cusum(k=det.k, h=1e300, mu0=np.zeros(det.k.size), sigma=det.sigma, reset=False)
+        g = free.run(r)
+        peak = np.maximum(g.g_pos.max(axis=0), g.g_neg.max(axis=0))
+        for i in rows:
+            out.append(
+                {
+                    "fault": name,
+                    "row": m.bank.labels[i],
+                    "peak_sigma": float(np.max(np.abs(r[:, i])) / det.sigma[i]),
+                    "cusum_peak": float(peak[i]),
+                    "h": float(cal.h[i]),
+                }
+            )
+    return out
+
+
 def point_study(schedule, point: dr.Point, cal: Calibration, runs: McRuns, seed: int) -> dict:
     """At ``point``: the held-out false alarms/h per bank channel (interval) with the range's
     thresholds, the 5σ sizes there and the attribution of every fault."""
@@ -317,6 +352,7 @@ def point_study(schedule, point: dr.Point, cal: Calibration, runs: McRuns, seed:
     sizes = fault_sizes(m, runs, seed + 600_000)
     found = attribution(m, cal, sizes, runs, seed + 700_000)
     return {
+        "transients": dc_transients(m, cal, sizes, runs),
         "point": point,
         "on_grid": point in GRID,
         "false_alarms": [
