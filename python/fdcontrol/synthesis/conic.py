@@ -44,6 +44,7 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from fdcontrol.errors import InfeasibleError, ParameterError, SynthesisError
+from fdcontrol.synthesis import sdp
 from fdcontrol.synthesis import time_base as discrete
 from fdcontrol.synthesis.affine import (
     Affine,
@@ -295,6 +296,14 @@ def clear_cache() -> None:
 CLARABEL_THREADS = 1
 
 
+#: Whether a continuous-time solve with a pole region and no ``solver_options`` goes to the
+#: Schur-complement interior-point method of :mod:`fdcontrol.synthesis.sdp` first (Clarabel
+#: when that leaves it unsolved). The region LMIs make cones of side ``2n`` and ``4n`` whose dense
+#: scaling blocks dominate Clarabel's KKT factorisation; the Schur complement stays the size
+#: of the variables (``benchmarks/bench_region.py`` measures both).
+REGION_IPM = True
+
+
 def _settings(solver_options: dict | None) -> clarabel.DefaultSettings:
     settings = clarabel.DefaultSettings()
     settings.verbose = False
@@ -332,9 +341,13 @@ def _run_clarabel(
     margin: float,
     solver_options: dict | None,
     what: str,
+    ipm: bool = False,
 ) -> _ClarabelResult:
     """Stack ``rows``, fix the columns in ``fixed`` (moved into ``b``), keep the columns
-    ``keep``, and solve ``min q·x``; raises :class:`SynthesisError` unless solved."""
+    ``keep``, and solve ``min q·x``; raises :class:`SynthesisError` unless solved. With
+    ``ipm`` the Schur-complement method of :mod:`fdcontrol.synthesis.sdp` solves first;
+    Clarabel solves (and classifies) what it leaves unsolved, its time and iterations added
+    to the result's."""
     a_full = sp.vstack([r.A for r in rows], format="csc")
     b = np.concatenate([r.b0 + margin * r.bm for r in rows])
     for col, value in fixed.items():
@@ -342,6 +355,19 @@ def _run_clarabel(
     a = a_full[:, keep]
     a.eliminate_zeros()
     nx = keep.size
+    spent = (0.0, 0, "")
+    if ipm:
+        res = sdp.solve(a, b, q_full[keep], [c for r in rows for c in r.cones])
+        if res.status in _ACCEPTED:
+            return _ClarabelResult(
+                x=res.x,
+                status=f"{_ACCEPTED[res.status]} (Schur IPM)",
+                clarabel_status=res.status,
+                iterations=res.iterations,
+                solve_seconds=res.solve_seconds,
+                objective=res.objective,
+            )
+        spent = (res.solve_seconds, res.iterations, f" (Clarabel after Schur IPM {res.status})")
     solver = clarabel.DefaultSolver(
         sp.csc_matrix((nx, nx)),
         q_full[keep],
@@ -358,10 +384,10 @@ def _run_clarabel(
         raise kind(f"{what}: Clarabel returned status {raw!r} (direct conic path)")
     return _ClarabelResult(
         x=np.asarray(sol.x, dtype=float),
-        status=_ACCEPTED[raw],
+        status=_ACCEPTED[raw] + spent[2],
         clarabel_status=raw,
-        iterations=int(sol.iterations),
-        solve_seconds=float(sol.solve_time),
+        iterations=int(sol.iterations) + spent[1],
+        solve_seconds=float(sol.solve_time) + spent[0],
         objective=float(sol.obj_val),
     )
 
@@ -412,7 +438,8 @@ def solve_lmi12(
     s = _cached("lmi12", p, _lmi12_structure)
     problem = _lmi12_problem(s, gamma, region, strictly_proper, xy_bound, separation)
     what = f"LMI (12) with γ = {gamma:.6g}" if gamma is not None else "LMI (12), minimum γ"
-    res = _run_clarabel(*problem, margin, solver_options, what)
+    ipm = REGION_IPM and solver_options is None and bool(_region_rows(s, region)) and s.dt is None
+    res = _run_clarabel(*problem, margin, solver_options, what, ipm)
     return _lmi12_solution(s.layout, res, problem, gamma, strictly_proper, t0)
 
 
