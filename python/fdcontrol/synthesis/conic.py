@@ -101,6 +101,9 @@ class _Lmi12Structure:
     x_blk: Affine
     rows: dict[tuple, Rows] = field(default_factory=dict)
     dt: float | None = None
+    #: Per (region, strictly_proper, margin): the primal-feasible iterates ``(γ, x)`` (full
+    #: layout) of the last γ minimisation by the Schur IPM, warm starts of fixed-γ solves.
+    paths: dict[tuple, list[tuple[float, np.ndarray]]] = field(default_factory=dict)
 
 
 def _lmi12_blocks(p: Problem, lay: Layout) -> tuple[Affine, ...]:
@@ -296,7 +299,9 @@ def clear_cache() -> None:
 CLARABEL_THREADS = 1
 
 
-#: Whether a continuous-time solve with a pole region and no ``solver_options`` goes to the
+#: Whether a continuous-time solve with a pole region, no ``solver_options`` and no
+#: ``xy_bound`` objective (near γ_min that problem is often infeasible or unbounded, which
+#: the IPM only finds out slowly, and Clarabel then fails on as well) goes to the
 #: Schur-complement interior-point method of :mod:`fdcontrol.synthesis.sdp` first (Clarabel
 #: when that leaves it unsolved). The region LMIs make cones of side ``2n`` and ``4n`` whose dense
 #: scaling blocks dominate Clarabel's KKT factorisation; the Schur complement stays the size
@@ -342,6 +347,8 @@ def _run_clarabel(
     solver_options: dict | None,
     what: str,
     ipm: bool = False,
+    x0: np.ndarray | None = None,
+    path: list | None = None,
 ) -> _ClarabelResult:
     """Stack ``rows``, fix the columns in ``fixed`` (moved into ``b``), keep the columns
     ``keep``, and solve ``min q·x``; raises :class:`SynthesisError` unless solved. With
@@ -357,7 +364,8 @@ def _run_clarabel(
     nx = keep.size
     spent = (0.0, 0, "")
     if ipm:
-        res = sdp.solve(a, b, q_full[keep], [c for r in rows for c in r.cones])
+        cones = [c for r in rows for c in r.cones]
+        res = sdp.solve(a, b, q_full[keep], cones, x0=x0, path=path)
         if res.status in _ACCEPTED:
             return _ClarabelResult(
                 x=res.x,
@@ -438,9 +446,44 @@ def solve_lmi12(
     s = _cached("lmi12", p, _lmi12_structure)
     problem = _lmi12_problem(s, gamma, region, strictly_proper, xy_bound, separation)
     what = f"LMI (12) with γ = {gamma:.6g}" if gamma is not None else "LMI (12), minimum γ"
-    ipm = REGION_IPM and solver_options is None and bool(_region_rows(s, region)) and s.dt is None
-    res = _run_clarabel(*problem, margin, solver_options, what, ipm)
+    ipm = (
+        REGION_IPM
+        and solver_options is None
+        and s.dt is None
+        and not xy_bound
+        and bool(_region_rows(s, region))
+    )
+    key = (region, strictly_proper, float(margin))
+    path: list | None = [] if ipm and gamma is None else None
+    x0 = _warm_start(s, key, problem[1], gamma) if ipm else None
+    res = _run_clarabel(*problem, margin, solver_options, what, ipm, x0, path)
+    if path:
+        s.paths[key] = [(x[s.layout.slices["g"].start], x) for x in _full(problem[1], path, s)]
     return _lmi12_solution(s.layout, res, problem, gamma, strictly_proper, t0)
+
+
+def _full(keep: np.ndarray, path: list, s: _Lmi12Structure) -> list[np.ndarray]:
+    """The iterates of ``path`` (``(objective, x)``, ``x`` over the columns ``keep``) in the
+    full layout."""
+    out = []
+    for _, x in path:
+        full = np.zeros(s.layout.nvar)
+        full[keep] = x
+        out.append(full)
+    return out
+
+
+def _warm_start(s, key, keep, gamma) -> np.ndarray | None:
+    """A warm start of a fixed-γ solve: the iterate of the last γ minimisation (same region,
+    ``strictly_proper``, margin) with the largest γ below ``gamma``. The LMIs only loosen as
+    γ grows, so it is strictly feasible at ``gamma`` (the solver checks, and starts cold if
+    not)."""
+    if gamma is None or key not in s.paths:
+        return None
+    below = [(g, x) for g, x in s.paths[key] if g < gamma]
+    if not below:
+        return None
+    return max(below, key=lambda item: item[0])[1][keep]
 
 
 def _lmi12_problem(

@@ -36,10 +36,11 @@ from fdcontrol.synthesis.affine import upper_colmajor
 SQRT2 = np.sqrt(2.0)
 #: Tolerances (relative primal and dual residuals and duality gap) of a solved problem.
 TOL = 1e-8
-#: Looser tolerances reported as ``"AlmostSolved"`` when the iterations stall before ``TOL``.
+#: Looser tolerances reported as ``"AlmostSolved"`` when the iterations stall before ``TOL``
+#: (then the primal-feasible iterate within them of least objective is returned).
 TOL_INACCURATE = 5e-5
 #: Iterations without progress after which a problem within ``TOL_INACCURATE`` stops.
-STALL = 5
+STALL = 3
 #: Iterations without progress after which any problem stops (as not solved).
 NO_PROGRESS = 12
 #: Iteration limit.
@@ -67,6 +68,7 @@ class _Block:
     chunks: tuple[tuple[int, int, sp.csr_matrix], ...]
     iu: tuple[np.ndarray, np.ndarray]
     scale: np.ndarray
+    flat: np.ndarray  # indices of the block's (cols x cols) entries in the flat nx x nx M
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,7 @@ class SdpResult:
 
 
 def _block(a: sp.csc_matrix, start: int, k: int, chunk: int) -> _Block:
+    nx = a.shape[1]
     size = k * (k + 1) // 2
     rows = slice(start, start + size)
     sub = a[rows, :].tocoo()
@@ -108,7 +111,9 @@ def _block(a: sp.csc_matrix, start: int, k: int, chunk: int) -> _Block:
             (vv[sel], (rr[sel] * (hi - lo) + ll[sel] - lo, cc[sel])), shape=(k * (hi - lo), k)
         )
         chunks.append((lo, hi, stack))
-    return _Block(rows, k, cols, gt, tuple(chunks), (i, j), np.where(i == j, 1.0, SQRT2))
+    flat = (cols[:, None] * nx + cols[None, :]).reshape(-1)
+    scale = np.where(i == j, 1.0, SQRT2)
+    return _Block(rows, k, cols, gt, tuple(chunks), (i, j), scale, flat)
 
 
 def _smat(v: np.ndarray, blk: _Block) -> np.ndarray:
@@ -216,11 +221,12 @@ class _Iterate:
     def schur(self, nx: int) -> np.ndarray:
         c = self.cones
         m = np.zeros((nx, nx))
+        flat = m.reshape(-1)
         if c.lin_rows.size:
             al = c.a_lin
             m += (al.T @ al.multiply((self.lin_z / self.lin_s)[:, None])).toarray()
         for blk, sc in zip(c.blocks, self.nt, strict=True):
-            m[np.ix_(blk.cols, blk.cols)] += _schur_block(blk, sc.Winv)
+            flat[blk.flat] += _schur_block(blk, sc.Winv).reshape(-1)
         return m
 
     def h(self, v: np.ndarray) -> np.ndarray:
@@ -299,18 +305,43 @@ def solve(
     q: np.ndarray,
     cones: list[tuple[str, int]],
     *,
+    x0: np.ndarray | None = None,
+    path: list | None = None,
     tol: float = TOL,
     max_iter: int = MAX_ITER,
     chunk: int = 4_000_000,
 ) -> SdpResult:
     """``min qᵀx`` s.t. ``b - A x ∈ K`` (module docstring); ``cones`` as ``("psd", side)``
-    and ``("nonneg", rows)`` in row order. ``chunk`` bounds the doubles of one dense
-    intermediate of the Schur complement (memory)."""
+    and ``("nonneg", rows)`` in row order.
+
+    ``x0``: a warm start, used when ``b - A x0`` is strictly inside ``K`` (then the first
+    iterate is primal feasible, with ``z = (b - A x0)⁻¹`` per cone, on the central path of
+    ``μ = 1``); otherwise the cold start. ``path``: a list to which ``(qᵀx, x)`` of every
+    primal-feasible iterate (relative residual at most ``tol``) is appended. ``chunk`` bounds
+    the doubles of one dense intermediate of the Schur complement (memory)."""
     with single_threaded_blas():
-        return _solve(a, b, q, cones, tol, max_iter, chunk)
+        return _solve(a, b, q, cones, x0, path, tol, max_iter, chunk)
 
 
-def _newton(c: _Cones, a, at, x, s, z, rp, rd) -> tuple[np.ndarray, ...]:
+def _warm(c: _Cones, a, b, x0) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(s, z)`` of the warm start ``x0``, or ``None`` if ``b - A x0`` is not inside."""
+    s = b - a @ x0
+    z = np.zeros_like(s)
+    lin = s[c.lin_rows]
+    if lin.size and not np.all(lin > 0):
+        return None
+    z[c.lin_rows] = 1.0 / lin
+    for blk in c.blocks:
+        try:
+            low = np.linalg.cholesky(_smat(s[blk.rows], blk))
+        except np.linalg.LinAlgError:
+            return None
+        inv = scipy.linalg.cho_solve((low, True), np.eye(blk.k))
+        z[blk.rows] = _svec(inv, blk)
+    return s, z
+
+
+def _newton(c: _Cones, a, at, x, s, z, rp, rd) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """One predictor-corrector step: ``(dx, ds, dz, α)`` with ``α`` the common step length
     (:data:`STEP` of the way to the boundary, at most 1)."""
     point = _Iterate(c, x, s, z)
@@ -334,16 +365,20 @@ def _newton(c: _Cones, a, at, x, s, z, rp, rd) -> tuple[np.ndarray, ...]:
     return dx, ds, dz, alpha
 
 
-def _solve(a, b, q, cones, tol, max_iter, chunk) -> SdpResult:
+def _solve(a, b, q, cones, x0, path, tol, max_iter, chunk) -> SdpResult:
     t0 = time.perf_counter()
     a = sp.csc_matrix(a)
     b, q = np.asarray(b, dtype=float), np.asarray(q, dtype=float)
     c = _Cones(a, cones, chunk)
     at = a.T.tocsr()
     x, s, z = np.zeros(a.shape[1]), c.shift_inside(b), c.identity()
+    warm = None if x0 is None else _warm(c, a, b, np.asarray(x0, dtype=float))
+    if warm is not None:
+        x, (s, z) = np.asarray(x0, dtype=float), warm
     nb, nq = 1.0 + np.linalg.norm(b), 1.0 + np.linalg.norm(q)
-    best, least = (np.inf, x, s, z), np.inf
-    since_best, status, iterations = 0, "NotSolved", 0
+    best, least, lowest = (np.inf, x, s, z), np.inf, (np.inf, x, s, z)
+    since_best = since_least = iterations = 0
+    status = "NotSolved"
     for it in range(1, max_iter + 1):
         iterations = it
         rp, rd = a @ x + s - b, at @ z + q
@@ -353,17 +388,20 @@ def _solve(a, b, q, cones, tol, max_iter, chunk) -> SdpResult:
         worst = max(pres, dres, rgap)
         if TRACE is not None:
             TRACE.append((it, pcost, dcost, pres, dres, rgap))
-        if worst < best[0]:
+        if path is not None and pres <= tol:
+            path.append((pcost, x))
+        since_best = 0 if worst < best[0] else since_best + 1
+        if since_best == 0:
             best = (worst, x, s, z)
+        if pres <= tol and worst <= TOL_INACCURATE and pcost < lowest[0]:
+            lowest = (pcost, x, s, z)
         # progress: residuals or complementarity still falling (the objective gap can grow
         # while the dual residual is not yet small).
         progress = max(pres, dres, float(s @ z) / max(1.0, abs(pcost)))
-        if progress < 0.9 * least:
-            least, since_best = progress, 0
-        else:
-            since_best += 1
-            if since_best >= (STALL if best[0] <= TOL_INACCURATE else NO_PROGRESS):
-                break
+        since_least = 0 if progress < 0.9 * least else since_least + 1
+        least = min(least, progress)
+        if (since_best >= STALL and best[0] <= TOL_INACCURATE) or since_least >= NO_PROGRESS:
+            break
         if worst <= tol:
             status = "Solved"
             break
@@ -377,7 +415,9 @@ def _solve(a, b, q, cones, tol, max_iter, chunk) -> SdpResult:
             break
         x, s, z = x + alpha * dx, s + alpha * ds, z + alpha * dz
     if status != "Solved" and best[0] <= TOL_INACCURATE:
+        # the primal-feasible iterate within the loose tolerances of least objective
         status = "AlmostSolved"
+        best = lowest if lowest[0] < np.inf else best
     _, x, s, z = best
     return SdpResult(
         x=x,
