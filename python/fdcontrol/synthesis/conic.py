@@ -432,6 +432,11 @@ def solve_lmi12(
     on a cached plant, and Clarabel's own setup). ``status`` is ``"optimal"`` (Clarabel
     ``Solved``) or ``"optimal_inaccurate"`` (``AlmostSolved``), the names cvxpy uses.
 
+    With a pole region in continuous time (and no ``solver_options``, no ``xy_bound``) the
+    Schur-complement IPM of :mod:`fdcontrol.synthesis.sdp` solves first (:data:`REGION_IPM`;
+    ``status`` then ends in ``"(Schur IPM)"``), and a fixed-γ solve starts from the
+    primal-feasible iterate of the last γ minimisation with the largest γ below it.
+
     Raises
     ------
     ParameterError

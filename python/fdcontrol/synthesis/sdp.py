@@ -11,10 +11,10 @@ predictor-corrector (Vandenberghe, "The CVXOPT linear and quadratic cone program
 reduced to the Schur complement ``M Δx = r``, ``M = Aᵀ H A``, ``H(U) = W⁻¹ U W⁻¹`` per PSD
 block, and ``M`` is formed from the sparse symmetric matrices ``Fᵢ = smat(A[:, i])`` of each
 block: ``Mᵢⱼ = tr(Fᵢ W⁻¹ Fⱼ W⁻¹)`` costs one sparse-dense product ``Fⱼ W⁻¹``, one dense
-product by ``W⁻¹`` and a sparse-dense ``Gᵀ T`` per block, so a step of the paper plant's
-region design (306 variables, blocks of sizes 24, 20, 20, 40) is a few milliseconds where
-the KKT system of a general conic solver, with the dense ``(k(k+1)/2)²`` scaling block of each
-cone, costs tens.
+product by ``W⁻¹`` and a sparse-dense ``Gᵀ T`` per block. For the paper plant's region
+design (306 variables, blocks of sides 29, 20, 20, 40) that makes a step several times
+cheaper than Clarabel's, whose KKT system holds the dense ``(k(k+1)/2)²`` scaling block of
+each cone (``benchmarks/bench_region.py`` times both).
 
 No infeasibility certificates: a problem it does not solve to the tolerances is reported
 as not solved (``status`` ``"NotSolved"`` or ``"NumericalError"``), and the caller falls
