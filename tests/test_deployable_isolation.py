@@ -16,6 +16,7 @@ from fdcontrol_railway.deployable_isolation import (
     IsolationStatement,
     StructureCase,
     ecu_fault_plant,
+    ecu_load_cell_plant,
     ecu_sim_plant,
     isolation_statement,
     structure_of,
@@ -71,6 +72,38 @@ def test_the_tie_is_a_rank_deficiency_at_every_frequency_by_svd():
             assert int(np.sum(sv > 1e-8 * sv[0])) == rank, (sensors, w, sv)
 
 
+def _dc_rank(plant, b, d) -> int:
+    """Rank of the system matrix ``[[−A, B], [C, D]]`` at s = 0 (SVD, relative 1e-9; the
+    vehicle's ``A`` is singular, so not through ``A⁻¹``), columns scaled to unit norm."""
+    m = np.block([[-plant.A, b], [plant.C, d]])
+    norms = np.linalg.norm(m, axis=0)
+    sv = np.linalg.svd(m / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    return int(np.sum(sv > 1e-9 * sv[0]))
+
+
+def test_load_cells_separate_an_actuator_bias_from_the_deflection_bias_at_dc():
+    """At DC the pair (f_Zl, f_Ul) adds one to the rank of the track's system matrix on the
+    ECU plant's 4 sensors and with the bogie accelerometers too (they see only the onset), two
+    with a load cell on each actuator (numpy, independent of the structure matrix)."""
+    cases = (
+        (ecu_fault_plant(PAPER_SENSORS, 0.4), 1),
+        (ecu_fault_plant(BOGIE_SENSORS, 0.4), 1),
+        (ecu_load_cell_plant(PAPER_SENSORS, 0.4), 2),
+    )
+    for plant, added in cases:
+        faults = [plant.fault_names.index(f) for f in ("f_Zl", "f_Ul")]
+        track = _dc_rank(plant, plant.Bd, plant.Dd)
+        both = _dc_rank(
+            plant,
+            np.hstack([plant.Bd, plant.Bf[:, faults]]),
+            np.hstack([plant.Dd, plant.Df[:, faults]]),
+        )
+        assert both - track == added, (plant.output_names, track, both)
+    cells = ecu_load_cell_plant(PAPER_SENSORS, 0.4)
+    assert cells.fault_names[-2:] == ("f_F_l", "f_F_r")
+    np.testing.assert_array_equal(cells.Df[-2:, -2:], np.eye(2))
+
+
 def _case(groups, dc=()):
     return StructureCase("p", ["y"], [0.0], [groups], [list(dc)])
 
@@ -85,10 +118,18 @@ def test_the_done_when_row_is_made_from_the_structure():
     # a different structure gives a different row
     alone = [[f] for f in ("f_Z3l''", "f_Z3r''", "f_Zl", "f_Zr", "f_Ul", "f_Ur")]
     tied = [["f_Z3l''", "f_Z3r''"], ["f_Zl"], ["f_Zr"], ["f_Ul"], ["f_Ur"]]
-    other = IsolationStatement(_case(alone), _case(tied), _case(alone, [["f_Zl", "f_Ul"]]))
+    other = IsolationStatement(
+        _case(alone), _case(tied), _case(alone, [["f_Zl", "f_Ul"]]), _case(tied)
+    )
     assert other.paper_cell().endswith(": all 6 faults isolable")
     assert "4 sensors: {f_Z3l'', f_Z3r''} not isolable" in other.deployable_cell()
-    assert other.deployable_cell().endswith("all 6 faults isolable; not at DC: f_Zl/f_Ul")
+    assert (
+        "all 6 faults isolable; not at DC: f_Zl/f_Ul; with a load cell" in other.deployable_cell()
+    )
+    assert other.deployable_cell().endswith("{f_Z3l'', f_Z3r''} not isolable")
+    assert computed.deployable_cell().endswith(
+        "not a sensor-study candidate): all 8 faults isolable"
+    )
 
     from types import SimpleNamespace
 

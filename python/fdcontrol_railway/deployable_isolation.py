@@ -21,6 +21,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from fdcontrol.detection.isolation import StructureMatrix, structure_matrix
 from fdcontrol.systems.plant import Plant
 from fdcontrol_railway import track
@@ -35,6 +37,10 @@ from fdcontrol_railway.vehicle import INPUT_NAMES
 BOGIE_ACCELEROMETERS = ("Z1l''", "Z1r''")
 #: The paper's sensors and the bogie accelerometers.
 BOGIE_SENSORS = (*PAPER_SENSORS, *BOGIE_ACCELEROMETERS)
+#: Load cells on the two actuators (the force each applies, N): not a candidate of the sensor
+#: study, the sensor with DC content on the force path that separates an actuator bias from
+#: the deflection-sensor bias at its end.
+LOAD_CELLS = ("F_l", "F_r")
 #: The six faults of issue 26 (4 sensors, 2 actuators).
 SIX_FAULTS = ("f_Z3l''", "f_Z3r''", "f_Zl", "f_Zr", "f_Ul", "f_Ur")
 #: Loads (fraction of tare) the structure is computed at: the ends of the operating range.
@@ -50,6 +56,32 @@ def ecu_fault_plant(
     noise channels)."""
     plant = subset_plant(sensors, sensors, params=iso.loaded_params(load), noise=False)
     return with_actuators(plant, tau).with_actuator_faults(list(INPUT_NAMES), append=True)
+
+
+def with_load_cells(plant: Plant) -> Plant:
+    """``plant`` (an :func:`ecu_fault_plant`) with :data:`LOAD_CELLS` measuring its actuator
+    states (the forces), each with a bias fault of its own (``f_F_l``, ``f_F_r``, N)."""
+    forces = [plant.state_names.index(f"F_{u}") for u in plant.input_names]
+    rows = np.eye(plant.n)[forces]
+    k, nf = len(forces), plant.nf
+    return plant.replace(
+        C=np.vstack([plant.C, rows]),
+        D=np.vstack([plant.D, np.zeros((k, plant.nu))]),
+        Dd=np.vstack([plant.Dd, np.zeros((k, plant.nd))]),
+        Bf=np.hstack([plant.Bf, np.zeros((plant.n, k))]),
+        Df=np.block([[plant.Df, np.zeros((plant.ny, k))], [np.zeros((k, nf)), np.eye(k)]]),
+        output_names=(*plant.output_names, *LOAD_CELLS),
+        output_units=(*plant.output_units, *("N",) * k),
+        fault_names=(*plant.fault_names, *(f"f_{c}" for c in LOAD_CELLS)),
+        fault_units=(*plant.fault_units, *("N",) * k),
+    )
+
+
+def ecu_load_cell_plant(
+    sensors: Sequence[str] = PAPER_SENSORS, load: float = 0.0, tau: float = ACTUATOR_TAU
+) -> Plant:
+    """:func:`ecu_fault_plant` with a load cell on each actuator (:func:`with_load_cells`)."""
+    return with_load_cells(ecu_fault_plant(sensors, load, tau))
 
 
 def ecu_sim_plant(
@@ -127,22 +159,25 @@ class StructureCase(Section):
 @dataclass
 class IsolationStatement(Section):
     """The structural statement of issue 26 item 4 for the report: the paper controller's
-    plant (no actuators, its 4 sensors), the ECU plant with the 4 sensors and with the bogie
-    accelerometers (:func:`isolation_statement`)."""
+    plant (no actuators, its 4 sensors), the ECU plant with the 4 sensors, with the bogie
+    accelerometers, and with load cells on the actuators (:func:`isolation_statement`)."""
 
     paper: StructureCase
     ecu: StructureCase
     ecu_bogie: StructureCase
+    ecu_load_cells: StructureCase
 
     def paper_cell(self) -> str:
         return f"structure, plant without actuators, 4 sensors: {self.paper.summary()}"
 
     def deployable_cell(self) -> str:
         extra = ", ".join(BOGIE_ACCELEROMETERS)
+        cells = ", ".join(LOAD_CELLS)
         return (
             f"structure, ECU plant (actuator fault at the command, behind the lag), 4 sensors: "
             f"{self.ecu.summary()}; with the bogie accelerometers {extra}: "
-            f"{self.ecu_bogie.summary()}"
+            f"{self.ecu_bogie.summary()}; with a load cell on each actuator ({cells}, faults "
+            f"of their own; not a sensor-study candidate): {self.ecu_load_cells.summary()}"
         )
 
 
@@ -158,19 +193,22 @@ def _case(name: str, build, sensors: Sequence[str], loads: Sequence[float]) -> S
 
 
 def isolation_statement(loads: Sequence[float] = STRUCTURE_LOADS) -> IsolationStatement:
-    """The three structures of :class:`IsolationStatement` at ``loads`` (a few seconds)."""
+    """The four structures of :class:`IsolationStatement` at ``loads`` (a few seconds)."""
     return IsolationStatement(
         paper=_case("vehicle without actuators", iso.fault_plant, PAPER_SENSORS, loads),
         ecu=_case("ECU plant", ecu_fault_plant, PAPER_SENSORS, loads),
         ecu_bogie=_case("ECU plant", ecu_fault_plant, BOGIE_SENSORS, loads),
+        ecu_load_cells=_case("ECU plant, load cells", ecu_load_cell_plant, PAPER_SENSORS, loads),
     )
 
 
 __all__ = [
     "BOGIE_SENSORS",
+    "LOAD_CELLS",
     "IsolationStatement",
     "StructureCase",
     "ecu_fault_plant",
+    "ecu_load_cell_plant",
     "ecu_sim_plant",
     "isolation_statement",
 ]
