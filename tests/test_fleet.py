@@ -15,7 +15,13 @@ distributed = pytest.importorskip("distributed")
 
 from fdcontrol.controller_file import CusumSettings, save_controller  # noqa: E402
 from fdcontrol.errors import FleetLogError  # noqa: E402
-from fdcontrol.fleet.findings import Finding, burst_findings, compare_truth  # noqa: E402
+from fdcontrol.fleet.attribution import (  # noqa: E402
+    attribute,
+    channel_input,
+    compare_truth,
+    events,
+)
+from fdcontrol.fleet.findings import Finding, burst_findings  # noqa: E402
 from fdcontrol.fleet.replay import replay_fleet  # noqa: E402
 from fdcontrol.fleet.schema import discover  # noqa: E402
 from fleet_reference import assert_rows_equal_csv, replay_csv  # noqa: E402
@@ -275,19 +281,113 @@ def test_bursts_and_truth_matching():
     assert burst_findings(t, t, min_alarms=6, gap=2.0) == []
     assert burst_findings(np.array([]), np.array([])) == []
     found = [Finding("v1", "d", "f3", 199.0, 200.0, 203.0, 5), Finding("v2", "d", "f4", 5, 6, 9, 9)]
+    faults = attribute(found)
+    assert [(f.vehicle, f.fault, f.rule) for f in faults] == [
+        ("v1", "f3", "estimate"),
+        ("v2", "f4", "estimate"),
+    ]
     truth = [{"vehicle": "v1", "date": "d", "residual": "f3", "onset": 199.5, "max_delay": 1.0}]
-    result = compare_truth(found, truth)
+    result = compare_truth(faults, truth)
     assert result["faults"][0]["found"] and result["faults"][0]["delay"] == pytest.approx(0.5)
     assert not result["exact"] and len(result["unexpected"]) == 1
     late = [{**truth[0], "max_delay": 0.2}]
-    assert not compare_truth(found[:1], late)["faults"][0]["found"]
-    assert compare_truth(found[:1], truth)["exact"]
+    assert not compare_truth(faults[:1], late)["faults"][0]["found"]
+    assert compare_truth(faults[:1], truth)["exact"]
+
+
+def test_the_channel_names_say_which_input_and_whether_whitened():
+    assert channel_input("w_f3") == ("f3", True)
+    assert channel_input("r_f4") == ("f4", False)
+    assert channel_input("f3") == ("f3", False)
+    assert channel_input("w_") == ("w_", False)
+
+
+def test_events_are_the_findings_that_overlap_in_time():
+    """Findings of one partition join an event while each starts within ``gap`` of the
+    latest end of those before it (checked against a pairwise-overlap grouping); other
+    partitions' findings never join."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        starts = np.sort(rng.uniform(0, 100, 8))
+        spans = [(float(a), float(a + rng.exponential(5.0))) for a in starts]
+        found = [Finding("v", "d", f"c{i}", a, a, b, 30) for i, (a, b) in enumerate(spans)]
+        found.append(Finding("u", "d", "c0", 0.0, spans[0][0], spans[-1][1], 30))
+        groups = events(found, gap=1.0)
+        ours = sorted(sorted(f.channel for f in g) for g in groups if g[0].vehicle == "v")
+        # Independent: connected components of the intervals [first, last + gap] that
+        # overlap, by repeated merging of label sets.
+        label = list(range(len(spans)))
+        changed = True
+        while changed:
+            changed = False
+            for i, (a, b) in enumerate(spans):
+                for j, (c, d) in enumerate(spans):
+                    if a <= d + 1.0 and c <= b + 1.0 and label[i] != label[j]:
+                        low = min(label[i], label[j])
+                        label = [low if x in (label[i], label[j]) else x for x in label]
+                        changed = True
+        expected: dict[int, list[str]] = {}
+        for i in range(len(spans)):
+            expected.setdefault(label[i], []).append(f"c{i}")
+        assert ours == sorted(sorted(v) for v in expected.values())
+        assert sum(g[0].vehicle == "u" for g in groups) == 1
+
+
+def test_a_whitened_finding_is_attributed_to_the_input_whose_estimate_alarmed():
+    """A drift on Zr: r_f4 and w_f4 alarm, w_f3 follows 10 s later through the whitening
+    filter's mixing. One fault, f4 (Zr, from the sensor map), confirmed by r_f4, with w_f3 as
+    *also*; the truth's fault on Zr is found exactly. The same event without the estimates
+    (whitened channels only) is attributed to the earliest alarm's input; an estimate's
+    finding of the other input is a second fault."""
+    sensors = {"f3": "Zl", "f4": "Zr"}
+    drift = [
+        Finding("v7", "d", "w_f3", 110.2, 110.6, 900.0, 400),
+        Finding("v7", "d", "r_f4", 100.3, 100.86, 900.0, 900),
+        Finding("v7", "d", "w_f4", 100.5, 101.2, 900.0, 900),
+    ]
+    (fault,) = attribute(drift, sensors)
+    assert (fault.fault, fault.sensor, fault.rule) == ("f4", "Zr", "estimate")
+    assert fault.channels == ("r_f4", "w_f4") and fault.also == ("w_f3",)
+    assert fault.onset == 100.3 and fault.first_alarm == 100.86 and fault.alarms == 2200
+    truth = {
+        "vehicle": "v7",
+        "date": "d",
+        "sensor": "Zr",
+        "fault": "f4",
+        "residual": "w_f4",
+        "onset": 100.0,
+        "max_delay": 3.4,
+        "channels": {"r_f4": {"max_delay": 2.3}, "w_f4": {"max_delay": 3.4}},
+    }
+    result = compare_truth([fault], [truth])
+    row = result["faults"][0]
+    assert result["exact"] and row["found_on"] == ["r_f4", "w_f4"]
+    assert row["also_on"] == ["w_f3"] and row["delay"] == pytest.approx(0.86)
+    # The old per-channel reading: w_f3 a fault of Zl, which was never injected.
+    wrong = [{**truth, "sensor": "Zl", "fault": "f3", "residual": "w_f3"}]
+    assert not compare_truth([fault], wrong)["faults"][0]["found"]
+    (white,) = attribute([drift[0], drift[2]], sensors)
+    assert (white.fault, white.rule, white.also) == ("f4", "earliest", ("w_f3",))
+    both = attribute([*drift, Finding("v7", "d", "r_f3", 105.0, 105.5, 900.0, 500)], sensors)
+    # A whitened finding that starts before the estimate of another input: its own fault.
+    early = attribute([drift[1], Finding("v7", "d", "w_f3", 99.0, 99.5, 900.0, 400)], sensors)
+    assert [(f.fault, f.rule, f.also) for f in early] == [
+        ("f3", "earliest", ()),
+        ("f4", "estimate", ()),
+    ]
+    assert [(f.fault, f.channels, f.also) for f in both] == [
+        ("f4", ("r_f4", "w_f4"), ()),
+        ("f3", ("r_f3", "w_f3"), ()),
+    ]
+    apart = attribute([drift[1], Finding("v7", "d", "w_f3", 950.0, 951.0, 990.0, 30)], sensors)
+    assert [(f.fault, f.rule) for f in apart] == [("f4", "estimate"), ("f3", "earliest")]
 
 
 def test_a_fault_is_matched_on_every_residual_that_estimates_it():
-    """A truth row with ``channels``: a finding on each of them within its own window is the
-    fault's (``found_on``, the earliest first alarm's delay); a finding on one of them after
-    its window, or on another channel, is unexpected."""
+    """A truth row with ``channels``: a fault whose own channels' first alarms fall in their
+    windows is found on those (``found_on``, the earliest first alarm's delay); a finding of
+    one of them after its window is still the fault's; another input's fault is
+    unexpected."""
     fault = {
         "vehicle": "v1",
         "date": "d",
@@ -300,17 +400,18 @@ def test_a_fault_is_matched_on_every_residual_that_estimates_it():
         Finding("v1", "d", "r_f3", 100.0, 102.0, 300.0, 40),
         Finding("v1", "d", "w_f3", 100.0, 100.2, 300.0, 40),
     ]
-    result = compare_truth(both, [fault])
+    result = compare_truth(attribute(both), [fault])
     row = result["faults"][0]
     assert result["exact"] and row["found"] and row["found_on"] == ["w_f3", "r_f3"]
     assert row["delay"] == pytest.approx(0.2)
     late = [Finding("v1", "d", "r_f3", 100.0, 104.0, 300.0, 40), both[1]]
-    result = compare_truth(late, [fault])
-    assert result["faults"][0]["found_on"] == ["w_f3"] and not result["exact"]
-    assert [u["channel"] for u in result["unexpected"]] == ["r_f3"]
-    other = [both[1], Finding("v1", "d", "w_f4", 100.0, 110.0, 300.0, 40)]
-    result = compare_truth(other, [fault])
-    assert result["faults"][0]["found"] and [u["channel"] for u in result["unexpected"]] == ["w_f4"]
+    result = compare_truth(attribute(late), [fault])
+    assert result["faults"][0]["found_on"] == ["w_f3"] and result["exact"]
+    other = [both[1], Finding("v1", "d", "r_f4", 100.0, 110.0, 300.0, 40)]
+    result = compare_truth(attribute(other), [fault])
+    assert result["faults"][0]["found"] and [u["fault"] for u in result["unexpected"]] == ["f4"]
+    nowhere = compare_truth(attribute([Finding("v1", "d", "r_f3", 90, 99.0, 300.0, 40)]), [fault])
+    assert not nowhere["faults"][0]["found"] and len(nowhere["unexpected"]) == 1
 
 
 def test_the_command_line_replays_and_reports(fleet, tmp_path):

@@ -5,6 +5,7 @@ LocalCluster bit for bit as fdcontrol-replay replays the same data as CSV."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -330,3 +331,37 @@ def test_the_replay_finds_the_fault_on_its_channels_as_fdcontrol_replay_does(
     faulty = {f["vehicle"] for f in truth["faults"]}
     on_f3 = [f for f in findings["findings"] if f["channel"] in ("r_f3", "w_f3")]
     assert on_f3 and all(f["vehicle"] in faulty for f in on_f3)
+
+
+#: A drift on Zr that the whitening filter's mixing carries into w_f3: the small fleet with
+#: the drift on Zr as its fault.
+DRIFT = dataclasses.replace(SMALL, fault_cases=(("drift", "Zr"),))
+
+
+def test_a_drift_on_zr_that_raises_w_f3_is_found_exactly_on_zr(tmp_path):
+    """The whitened channels mix the sensors: the Zr drift raises a finding on w_f3 too (a
+    per-channel reading calls it a fault of Zl). The report attributes the event to f4, the
+    input whose estimate r_f4 alarmed, names its sensor Zr from the controller file's
+    fault_sensors (the plant's Df), lists w_f3 as also raised, and finds exactly the injected
+    fault, its first alarm and Page's onset within the measured delay; the fault-free vehicle
+    has no fault."""
+    from fdcontrol.fleet.replay import replay_fleet
+
+    paths = fs.simulate_fleet(DRIFT, tmp_path, progress=lambda _: None)
+    truth = json.loads(paths["truth"].read_text())
+    (injected,) = truth["faults"]
+    assert (injected["sensor"], injected["model"], injected["fault"]) == ("Zr", "drift", "f4")
+    replay_fleet(paths["controller"], tmp_path, tmp_path / "out", scheduler="serial")
+    report = json.loads((tmp_path / "out" / "findings.json").read_text())
+    channels = {f["channel"] for f in report["findings"] if f["vehicle"] == injected["vehicle"]}
+    assert "w_f3" in channels and "r_f3" not in channels  # the mixing, and the isolation
+    assert report["truth"]["exact"], report["truth"]["unexpected"]
+    (fault,) = report["faults"]
+    assert (fault["vehicle"], fault["fault"], fault["sensor"]) == (injected["vehicle"], "f4", "Zr")
+    assert fault["rule"] == "estimate" and "w_f3" in fault["also"]
+    (row,) = report["truth"]["faults"]
+    assert row["found"] and row["found_sensor"] == "Zr"
+    assert "w_f3" in row["also_on"] and set(row["found_on"]) <= {"r_f4", "w_f4"}
+    windows = {c: v["max_delay"] for c, v in injected["channels"].items()}
+    assert 0.0 <= row["delay"] <= max(windows[c] for c in row["found_on"])
+    assert 0.0 <= row["estimated_onset"] - injected["onset"] <= max(windows.values())

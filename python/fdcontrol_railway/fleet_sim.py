@@ -93,6 +93,9 @@ class FleetSpec:
     calibration_seconds: float = 60.0
     validation_runs: int = 200
     workers: int = os.cpu_count() or 1
+    #: ``(model, sensor)`` of each faulty vehicle in turn (a key of :data:`FAULTS`, one of
+    #: :data:`FAULTY_SENSORS`); empty: the models and sensors in turn.
+    fault_cases: tuple[tuple[str, str], ...] = ()
 
 
 def speed_profile(n: int, dt: float, cruise: float, rng: np.random.Generator) -> np.ndarray:
@@ -230,6 +233,18 @@ def fault_channels(residuals, fault: str) -> list[int]:
     """Indices of the residuals that estimate the fault input ``fault`` (``"f3"``): the one
     named ``fault`` and those named ``*_fault`` (``r_f3``, ``w_f3``)."""
     return [i for i, (n, _) in enumerate(residuals) if n == fault or n.endswith(f"_{fault}")]
+
+
+def fault_sensors(plant: Plant) -> dict[str, str]:
+    """The sensor each fault input of ``plant`` is a fault of: the output whose ``Df`` row is
+    the input's only non-zero entry, when ``Bf`` does not move the states with it (the
+    fleet report names a fault's sensor by it)."""
+    out = {}
+    for j, name in enumerate(plant.fault_names):
+        rows = np.flatnonzero(plant.Df[:, j])
+        if rows.size == 1 and not np.any(plant.Bf[:, j]):
+            out[name] = plant.output_names[int(rows[0])]
+    return out
 
 
 def shipped_channel(residuals, fault: str) -> int:
@@ -469,6 +484,12 @@ def _check_spec(spec: FleetSpec) -> None:
         )
     if not (math.isfinite(spec.load_accuracy) and 0.0 <= spec.load_accuracy < 1.0):
         raise ParameterError(f"`load_accuracy` = {spec.load_accuracy!r}: need 0 <= it < 1")
+    for case in spec.fault_cases:
+        if len(case) != 2 or case[0] not in FAULTS or case[1] not in FAULTY_SENSORS:
+            raise ParameterError(
+                f"`fault_cases` entry {case!r}: need (model, sensor) with a model of "
+                f"{list(FAULTS)} and a sensor of {list(FAULTY_SENSORS)}"
+            )
 
 
 def _check_loops(spec: FleetSpec, fc: FleetController) -> None:
@@ -547,6 +568,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
         cusum=settings,
         provenance={
             "calibration": cal,
+            "fault_sensors": fault_sensors(fleet_vehicle(0.0)),
             "controller": fc.description,
             "vehicle": "fdcontrol_railway.fleet_sim.fleet_vehicle (ecu_vehicle: actuator lag "
             f"{1e3 * ACTUATOR_TAU:.2f} ms, physical track, sensor noise std {list(NOISE)})",
@@ -561,7 +583,11 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
     vehicles: list[dict] = []
     truth: list[dict] = []
     for i, v in enumerate(faulty):
-        model, sensor_name = models[i % len(models)], sensors[i % len(sensors)]
+        model, sensor_name = (
+            spec.fault_cases[i % len(spec.fault_cases)]
+            if spec.fault_cases
+            else (models[i % len(models)], sensors[i % len(sensors)])
+        )
         onset = float(rng.uniform(0.3, 0.7) * spec.hours * HOUR)
         faults[v] = (model, OUTPUT_NAMES.index(sensor_name), onset)
     logs = out
@@ -602,6 +628,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
                 "vehicle": f"v{v:02d}",
                 "date": spec.date,
                 "sensor": OUTPUT_NAMES[sensor],
+                "fault": fault_name,
                 "residual": shipped,
                 "model": model,
                 "size": FAULTS[model],

@@ -1,6 +1,6 @@
-"""What a fleet's alarms say: persistent faults (*findings*), the false-alarm rate outside
-them, and, when the logs carry a truth table (``truth.json``, written by
-``fdcontrol fleet simulate``), which injected faults were found.
+"""What a fleet's alarms say: persistent faults (*findings*) and the false-alarm rate outside
+them. Which fault input (sensor) the findings point at, and which injected faults of a
+``truth.json`` they found, is :mod:`fdcontrol.fleet.attribution`'s.
 
 A CUSUM with reset keeps alarming while a fault persists (its statistic climbs back over
 ``h`` within the detection delay after every reset), while false alarms of a calibrated
@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Finding", "FleetFindings", "burst_findings", "compare_truth", "find"]
+__all__ = ["Finding", "FleetFindings", "burst_findings", "find"]
 
 #: Alarms of a burst that make it a finding.
 MIN_ALARMS = 20
@@ -148,47 +148,3 @@ def find(out: Path, partitions: list[dict], *, min_alarms: int = MIN_ALARMS, gap
         count, h = per_vehicle.get(p["vehicle"], (0, 0.0))
         per_vehicle[p["vehicle"]] = (count + fa, h + exp)
     return FleetFindings(findings, false_alarms, exposure, per_vehicle, per_channel)
-
-
-def compare_truth(findings: list[Finding], truth: list[dict]) -> dict:
-    """Each injected fault of ``truth`` (``vehicle``, ``date``, ``residual``, ``onset`` s,
-    ``max_delay`` s, optionally ``channels``: every residual that estimates the fault, each
-    with its own ``max_delay``) found or missed: found when a finding of its vehicle, date and
-    one of its residual channels (``residual`` with ``max_delay``, and those of ``channels``
-    with theirs) has its first alarm in ``[onset, onset + max_delay]``; ``found_on`` lists
-    those channels, ``delay`` is the earliest first alarm's, ``estimated_onset`` that
-    finding's onset. The findings that match no injected fault are *unexpected*. ``exact``
-    when every fault is found and nothing else is."""
-    used: set[int] = set()
-    rows = []
-    for fault in truth:
-        windows = {fault["residual"]: fault["max_delay"]}
-        for name, channel in (fault.get("channels") or {}).items():
-            windows.setdefault(name, channel["max_delay"])
-        matched: list[int] = []
-        for channel, window in windows.items():
-            for i, f in enumerate(findings):
-                if i in used or (f.vehicle, f.date, f.channel) != (
-                    fault["vehicle"],
-                    fault["date"],
-                    channel,
-                ):
-                    continue
-                if 0.0 <= f.first_alarm - fault["onset"] <= window:
-                    used.add(i)
-                    matched.append(i)
-                    break
-        first = min(matched, key=lambda i: findings[i].first_alarm) if matched else None
-        found = findings[first] if first is not None else None
-        rows.append(
-            {
-                **fault,
-                "found": found is not None,
-                "found_on": [findings[i].channel for i in matched],
-                "delay": None if found is None else found.first_alarm - fault["onset"],
-                "estimated_onset": None if found is None else found.onset,
-            }
-        )
-    unexpected = [asdict(f) for i, f in enumerate(findings) if i not in used]
-    exact = all(r["found"] for r in rows) and not unexpected
-    return {"faults": rows, "unexpected": unexpected, "exact": exact}

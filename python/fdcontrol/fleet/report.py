@@ -3,10 +3,12 @@
 - ``alarms_per_vehicle_hour.png``: alarms per vehicle-hour of each vehicle, by channel;
 - ``alarms_heatmap.png``: vehicle × day, alarms per hour (every channel);
 - ``report.md``: the run (controller, partitions, rows, throughput, memory), the failed
-  partitions with their errors, the findings (persistent faults,
-  :mod:`fdcontrol.fleet.findings`), the false-alarm rate outside them against the
-  calibration's (the controller file's ``provenance.calibration``, when there), and, when
-  the logs hold ``truth.json``, the injected faults found or missed.
+  partitions with their errors, the findings (persistent faults of each channel,
+  :mod:`fdcontrol.fleet.findings`) and the faults they point at (input and sensor,
+  :mod:`fdcontrol.fleet.attribution`), the false-alarm rate outside them, for the fleet and
+  per vehicle with their intervals, against the calibration's (the controller file's
+  ``provenance.calibration``, when there), and, when the logs hold ``truth.json``, the
+  injected faults found or missed.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.fleet.findings import GAP, MIN_ALARMS, compare_truth, find
+from fdcontrol.fleet.attribution import attribute, compare_truth
+from fdcontrol.fleet.findings import GAP, MIN_ALARMS, find
 
 __all__ = ["write_report"]
 
@@ -136,12 +139,52 @@ def _mean_load(rows: list[dict], vehicle: str) -> float | None:
     return sum(loads) / len(loads) if loads else None
 
 
-def _calibration_of(controller: str | None) -> dict | None:
+def _provenance(controller: str | None) -> dict:
     if not controller:
-        return None
+        return {}
     from fdcontrol.controller_file import load_controller
 
-    return (load_controller(controller).provenance or {}).get("calibration")
+    return load_controller(controller).provenance or {}
+
+
+def _fault_lines(faults) -> list[str]:
+    lines = [
+        "| vehicle | date | sensor | fault input | onset (s) | first alarm (s) | on | also "
+        "| by | alarms |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {f.vehicle} | {f.date} | {f.sensor or '—'} | {f.fault} | {f.onset:.3f} | "
+        f"{f.first_alarm:.3f} | {', '.join(f.channels)} | {', '.join(f.also) or '—'} | "
+        f"{f.rule} | {f.alarms} |"
+        for f in faults
+    ] or ["| — | | | | | | | | | |"]
+    return lines
+
+
+def _truth_lines(truth: dict) -> list[str]:
+    lines = ["", "## Injected faults (truth.json)", ""]
+    lines += [
+        "| vehicle | date | sensor | model | size | onset (s) | found | on | also | delay (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
+        f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | "
+        f"{', '.join(t.get('found_on') or []) or '—'} | "
+        f"{', '.join(t.get('also_on') or []) or '—'} | {_g(t['delay'], 3)} |"
+        for t in truth["faults"]
+    ]
+    return [
+        *lines,
+        "",
+        f"Unexpected faults: {len(truth['unexpected'])}. "
+        + (
+            "The faults found are exactly the injected ones."
+            if truth["exact"]
+            else "The faults found are **not** exactly the injected ones."
+        ),
+    ]
 
 
 def write_report(
@@ -154,21 +197,24 @@ def write_report(
     figures: bool = True,
 ) -> dict[str, Path]:
     """Writes ``report.md``, ``findings.json`` and the figures into ``out`` from its tables;
-    ``logs/truth.json``, when there, is compared with the findings; ``controller``'s
-    ``provenance.calibration`` (``false_alarm_rate``, ``validated``: per channel ``rate``,
-    ``low``, ``high``) with the false-alarm rate. Returns the files written."""
+    ``logs/truth.json``, when there, is compared with the faults found; ``controller``'s
+    ``provenance``: ``calibration`` (``false_alarm_rate``, ``validated``: per channel
+    ``rate``, ``low``, ``high``) with the false-alarm rate, ``fault_sensors`` (fault input to
+    sensor) names the faults' sensors. Returns the files written."""
     out = Path(out)
     rows = _rows(out)
     found = find(out, rows, min_alarms=min_alarms, gap=gap)
+    provenance = _provenance(controller)
+    faults = attribute(found.findings, provenance.get("fault_sensors"), gap=gap)
     estimate = found.rate_estimate()
     truth_path = None if logs is None else Path(logs) / "truth.json"
     truth = (
-        compare_truth(found.findings, json.loads(truth_path.read_text())["faults"])
+        compare_truth(faults, json.loads(truth_path.read_text())["faults"])
         if truth_path is not None and truth_path.exists()
         else None
     )
-    calibration = _calibration_of(controller)
-    false_alarms: dict[str, float | list[bool] | bool] = {
+    calibration = provenance.get("calibration")
+    false_alarms: dict = {
         "count": found.false_alarms,
         "exposure_channel_hours": found.exposure_hours,
         "rate": estimate.rate,
@@ -189,6 +235,7 @@ def write_report(
         false_alarms["calibration_within_fleet"] = calibration_within_fleet
     result = {
         "findings": [asdict(f) for f in found.findings],
+        "faults": [asdict(f) for f in faults],
         "rule": {"min_alarms": min_alarms, "gap": gap},
         "false_alarms": false_alarms,
         "false_alarms_per_channel": {
@@ -208,7 +255,16 @@ def write_report(
         lines += [f"| {r['vehicle']} | {r['date']} | {r['error']} |" for r in failed]
         lines.append("")
     lines += [
-        "## Findings: persistent faults",
+        "## Faults: what the findings point at",
+        "",
+        "The findings of a partition that overlap in time are one event; its faults are the "
+        "inputs whose estimate (`r_*`) has a finding in it, else the input of its earliest "
+        "alarm; the other inputs' whitened channels it raised are listed as *also* "
+        "(docs/fleet.md).",
+        "",
+        *_fault_lines(faults),
+        "",
+        "## Findings: persistent alarms of each residual",
         "",
         f"A finding is a burst of at least {min_alarms} alarms of one residual, each within "
         f"{gap:g} s of the previous one; its onset is Page's estimate at its first alarm.",
@@ -256,26 +312,7 @@ def write_report(
             "the fleet's interval.",
         ]
     if truth is not None:
-        lines += ["", "## Injected faults (truth.json)", ""]
-        lines += [
-            "| vehicle | date | sensor | model | size | onset (s) | found | on | delay (s) |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        lines += [
-            f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
-            f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | "
-            f"{', '.join(t.get('found_on') or []) or '—'} | {_g(t['delay'], 3)} |"
-            for t in truth["faults"]
-        ]
-        lines += [
-            "",
-            f"Unexpected findings: {len(truth['unexpected'])}. "
-            + (
-                "The findings are exactly the injected faults."
-                if truth["exact"]
-                else "The findings are **not** exactly the injected faults."
-            ),
-        ]
+        lines += _truth_lines(truth)
     lines += ["", "## Partitions", "", *_partition_table(rows), ""]
     if figures:
         lines += [
