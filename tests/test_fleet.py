@@ -5,6 +5,7 @@ manifest, schema errors, the findings and the command line."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -21,7 +22,12 @@ from fdcontrol.fleet.attribution import (  # noqa: E402
     compare_truth,
     events,
 )
-from fdcontrol.fleet.findings import Finding, burst_findings  # noqa: E402
+from fdcontrol.fleet.findings import (  # noqa: E402
+    Finding,
+    FleetFindings,
+    burst_findings,
+    segment_counts,
+)
 from fdcontrol.fleet.replay import replay_fleet  # noqa: E402
 from fdcontrol.fleet.schema import discover  # noqa: E402
 from fleet_reference import assert_rows_equal_csv, replay_csv  # noqa: E402
@@ -215,7 +221,7 @@ def test_a_fleet_whose_every_partition_failed_is_still_reported(fleet, tmp_path)
     report = (tmp_path / "out" / "report.md").read_text()
     assert "## Failed partitions" in report and "no column `y2`" in report
     found = json.loads((tmp_path / "out" / "findings.json").read_text())
-    assert found["false_alarms"]["exposure_channel_hours"] == 0
+    assert found["false_alarms"]["exposure_hours"] == 0
 
 
 def test_a_run_resumes_from_its_manifest(fleet, tmp_path):
@@ -412,6 +418,57 @@ def test_a_fault_is_matched_on_every_residual_that_estimates_it():
     assert result["faults"][0]["found"] and [u["fault"] for u in result["unexpected"]] == ["f4"]
     nowhere = compare_truth(attribute([Finding("v1", "d", "r_f3", 90, 99.0, 300.0, 40)]), [fault])
     assert not nowhere["faults"][0]["found"] and len(nowhere["unexpected"]) == 1
+
+
+def test_segment_counts_match_a_direct_count():
+    """Each piece's false alarms and channel-hours, against a loop over pieces and
+    channels."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t0 = float(rng.uniform(0, 1000))
+        t1 = t0 + float(rng.uniform(1, 500))
+        ends = [float(rng.uniform(t0, t1)) if rng.random() < 0.5 else t1 for _ in range(3)]
+        alarms = [np.sort(rng.uniform(t0, e, rng.integers(0, 30))) for e in ends]
+        counts, exposure = segment_counts(t0, t1, alarms, ends, segment=37.0)
+        want_c, want_e = [], []
+        a = t0
+        while a < t1:
+            b = min(a + 37.0, t1)
+            last = b >= t1
+            e = sum(max(0.0, min(b, end) - a) for end in ends) / 3600.0
+            c = sum(int(np.sum((x >= a) & ((x < b) | (last & (x <= b))))) for x in alarms)
+            if e > 0:
+                want_c.append(c)
+                want_e.append(e)
+            a += 37.0
+        assert counts.tolist() == want_c
+        np.testing.assert_allclose(exposure, want_e, rtol=1e-12, atol=1e-15)
+        assert counts.sum() == sum(x.size for x in alarms)
+
+
+def test_the_fleet_and_vehicle_rates_have_run_rates_interval():
+    """The fleet's interval is run_rate's on the vehicles' counts (mean exposure), a
+    vehicle's on its pieces; with one vehicle the fleet's is the vehicle's; no exposure is a
+    NaN rate. One false alarm in eight vehicles has a lower bound above 0 (a t interval's
+    would be 0)."""
+    from fdcontrol.detection.calibration import run_rate
+
+    pieces = {
+        f"v{i}": (np.array([0, 1, 0] if i == 3 else [0, 0, 0]), np.full(3, 0.05)) for i in range(8)
+    }
+    per_vehicle = {v: (int(c.sum()), float(e.sum())) for v, (c, e) in pieces.items()}
+    found = FleetFindings([], 1, 8 * 0.15, per_vehicle, {}, pieces)
+    e = found.rate_estimate()
+    want = run_rate([per_vehicle[v][0] for v in pieces], 0.15)
+    assert [e.rate, e.low, e.high] == pytest.approx([want.rate, want.low, want.high], 1e-12)
+    assert e.rate == pytest.approx(1 / 1.2) and e.low > 0
+    v3 = found.vehicle_estimate("v3")
+    want = run_rate([0, 1, 0], 0.05)
+    assert [v3.rate, v3.low, v3.high] == pytest.approx([want.rate, want.low, want.high], 1e-12)
+    one = FleetFindings([], 1, 0.15, {"v3": per_vehicle["v3"]}, {}, {"v3": pieces["v3"]})
+    assert one.rate_estimate().high == v3.high
+    empty = FleetFindings([], 0, 0.0, {}, {}, {})
+    assert math.isnan(empty.rate_estimate().rate)
 
 
 def test_the_command_line_replays_and_reports(fleet, tmp_path):

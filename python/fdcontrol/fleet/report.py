@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from fdcontrol.fleet.attribution import attribute, compare_truth
-from fdcontrol.fleet.findings import GAP, MIN_ALARMS, find
+from fdcontrol.fleet.findings import GAP, MIN_ALARMS, SEGMENT, find
 
 __all__ = ["write_report"]
 
@@ -147,6 +147,11 @@ def _provenance(controller: str | None) -> dict:
     return load_controller(controller).provenance or {}
 
 
+def _estimate_doc(e) -> dict:
+    """A ``RateEstimate`` as JSON; its exposure is in channel-hours."""
+    return asdict(e)
+
+
 def _fault_lines(faults) -> list[str]:
     lines = [
         "| vehicle | date | sensor | fault input | onset (s) | first alarm (s) | on | also "
@@ -207,6 +212,7 @@ def write_report(
     provenance = _provenance(controller)
     faults = attribute(found.findings, provenance.get("fault_sensors"), gap=gap)
     estimate = found.rate_estimate()
+    per_vehicle = {v: found.vehicle_estimate(v) for v in sorted(found.per_vehicle)}
     truth_path = None if logs is None else Path(logs) / "truth.json"
     truth = (
         compare_truth(faults, json.loads(truth_path.read_text())["faults"])
@@ -214,13 +220,7 @@ def write_report(
         else None
     )
     calibration = provenance.get("calibration")
-    false_alarms: dict = {
-        "count": found.false_alarms,
-        "exposure_channel_hours": found.exposure_hours,
-        "rate": estimate.rate,
-        "low": estimate.low,
-        "high": estimate.high,
-    }
+    false_alarms: dict = _estimate_doc(estimate)
     # Per channel: the fleet's rate inside the channel's validated interval; and the
     # calibration's target inside the fleet's interval (only with a calibration).
     within_calibration: list[bool] = []
@@ -236,11 +236,12 @@ def write_report(
     result = {
         "findings": [asdict(f) for f in found.findings],
         "faults": [asdict(f) for f in faults],
-        "rule": {"min_alarms": min_alarms, "gap": gap},
+        "rule": {"min_alarms": min_alarms, "gap": gap, "segment": SEGMENT},
         "false_alarms": false_alarms,
         "false_alarms_per_channel": {
             c: {"count": n, "channel_hours": h} for c, (n, h) in found.per_channel.items()
         },
+        "false_alarms_per_vehicle": {v: _estimate_doc(e) for v, e in per_vehicle.items()},
         "calibration": calibration,
         "truth": truth,
     }
@@ -258,9 +259,9 @@ def write_report(
         "## Faults: what the findings point at",
         "",
         "The findings of a partition that overlap in time are one event; its faults are the "
-        "inputs whose estimate (`r_*`) has a finding in it, else the input of its earliest "
-        "alarm; the other inputs' whitened channels it raised are listed as *also* "
-        "(docs/fleet.md).",
+        "inputs whose estimate (`r_*`) has a finding in it (*by* estimate) and those with "
+        "whitened findings only that no fault of the event preceded (*by* earliest); the "
+        "other inputs' whitened channels it raised are listed as *also* (docs/fleet.md).",
         "",
         *_fault_lines(faults),
         "",
@@ -279,11 +280,12 @@ def write_report(
     ] or ["| — | | | | | | |"]
     lines += [
         "",
-        "## False alarms (outside the findings)",
+        "## False alarms (before each channel's first finding)",
         "",
         f"{found.false_alarms} alarms in {found.exposure_hours:.3g} channel-hours: "
         f"{_g(estimate.rate)} per hour per channel, 95 % interval [{_g(estimate.low)}, "
-        f"{_g(estimate.high)}] (t interval over the vehicles).",
+        f"{_g(estimate.high)}] (Fay–Feuer, `run_rate`, the vehicles as runs; dispersion "
+        f"{_g(estimate.dispersion, 3)}).",
         "",
         "| residual | false alarms | channel-hours | per hour |",
         "|---|---|---|---|",
@@ -292,11 +294,15 @@ def write_report(
             for c, (n, h) in sorted(found.per_channel.items())
         ),
         "",
-        "| vehicle | mean load | false alarms | channel-hours | per hour per channel |",
-        "|---|---|---|---|---|",
+        f"Per vehicle, 95 % interval from its {SEGMENT:g}-second pieces as runs (`run_rate`):",
+        "",
+        "| vehicle | mean load | false alarms | channel-hours | per hour per channel | "
+        "95 % interval |",
+        "|---|---|---|---|---|---|",
         *(
-            f"| {v} | {_g(_mean_load(rows, v), 3)} | {n} | {h:.3g} | {_g(n / h if h else None)} |"
-            for v, (n, h) in sorted(found.per_vehicle.items())
+            f"| {v} | {_g(_mean_load(rows, v), 3)} | {e.count} | {e.exposure_hours:.3g} | "
+            f"{_g(e.rate)} | [{_g(e.low)}, {_g(e.high)}] |"
+            for v, e in per_vehicle.items()
         ),
     ]
     if calibration is not None:
