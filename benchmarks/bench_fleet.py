@@ -4,8 +4,16 @@ partition as CSV; then the peak resident size of a worker on a small and on a bi
 
 Wall times on a shared machine say little; every table also gives CPU time: rows per
 CPU-second of the partition tasks (the per-worker throughput), with the in-process replay of
-the same partitions in the same run as the baseline and the ratios printed. Nothing is
-asserted.
+the same partitions in the same run as the baseline and the ratios printed, and the load
+average when each run ended. Nothing is asserted.
+
+The big partition is the first file of the first partition written again and again, each copy
+with its time stamps continued (one sample after the previous copy's last), uncompressed, in
+row groups of 250,000 rows, until it holds ``--big-gb`` GB: one valid stream at the
+controller's rate, replayed through the same controller file (its schedule on the ``load``
+column, every residual and CUSUM) as a real log. Where two copies join, the measurements jump,
+which the detector sees as a fault (the alarms are written as for any log, streamed to the
+partition's alarms file).
 
     python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json \\
         [--big-gb 4] [--binary target/release/fdcontrol-replay]
@@ -48,10 +56,12 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
                 t0 = time.perf_counter()
                 run = replay_fleet(controller, logs, out, scheduler=client, report=False)
                 wall = time.perf_counter() - t0
+                load = _load()
         else:
             t0 = time.perf_counter()
             run = replay_fleet(controller, logs, out, scheduler="serial", report=False)
             wall = time.perf_counter() - t0
+            load = _load()
         values = [r.value for r in run.results if r.ok]
         rows = sum(v["rows"] for v in values)
         cpu = sum(v["cpu_seconds"] for v in values)
@@ -61,6 +71,8 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
             "cpu": cpu,
             "peak": max(v["peak_rss_bytes"] or 0 for v in values),
             "failed": len(run.failed),
+            "alarms": sum(v["alarms"] for v in values),
+            "load": load,
         }
     finally:
         shutil.rmtree(out, ignore_errors=True)
@@ -116,40 +128,6 @@ def _big_partition(source, root: Path, gigabytes: float) -> Path:
     return folder
 
 
-def _stable_like(controller: str, folder: Path) -> str:
-    """A stable controller with ``controller``'s signals, sample time and CUSUM (a discrete
-    form, also for a scheduled file): the rows of the big partition (copies of one file, with
-    jumps where they join) would make an unstable compensator diverge, and the memory of a
-    replay does not depend on the controller."""
-    import numpy as np
-
-    from fdcontrol.controller_file import load_controller, save_controller
-    from fdcontrol.runtime import ObserverController
-
-    f = load_controller(controller)
-    ny, nu, nr, n = len(f.signals.y), len(f.signals.u), len(f.signals.r), 6
-    rng = np.random.default_rng(0)
-    c = ObserverController(
-        a=-2.0 * np.eye(n),
-        b_u=np.zeros((n, nu)),
-        b_y=rng.standard_normal((n, ny)),
-        c=rng.standard_normal((nu, n)),
-        d=np.zeros((nu, ny)),
-        c_r=rng.standard_normal((nr, n)),
-        d_ru=np.zeros((nr, nu)),
-        d_ry=np.zeros((nr, ny)),
-    )
-    return str(
-        save_controller(
-            folder / "stable.json",
-            c,
-            discrete_dt=f.discrete.dt if f.discrete is not None else f.schedule.dt,
-            signals={k: [(s.name, s.unit) for s in getattr(f.signals, k)] for k in "yur"},
-            cusum=f.cusum,
-        )
-    )
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--logs", required=True)
@@ -168,14 +146,15 @@ def main() -> None:
     base = runs["in process (baseline)"]
     per_cpu0 = base["rows"] / base["cpu"]
     print(
-        "\n| run | rows | wall (s) | rows/s (wall) | task CPU (s) | rows per CPU-s | vs baseline |"
+        "\n| run | rows | wall (s) | rows/s (wall) | task CPU (s) | rows per CPU-s | vs baseline "
+        "| load average at the end |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for name, r in runs.items():
         per_cpu = r["rows"] / r["cpu"]
         print(
             f"| {name} | {r['rows']:,} | {r['wall']:.1f} | {r['rows'] / r['wall']:,.0f} | "
-            f"{r['cpu']:.1f} | {per_cpu:,.0f} | {per_cpu / per_cpu0:.2f} |"
+            f"{r['cpu']:.1f} | {per_cpu:,.0f} | {per_cpu / per_cpu0:.2f} | {r['load']} |"
         )
     two, one = runs["LocalCluster, 2 workers"], runs["LocalCluster, 1 worker"]
     print(f"\n2 workers vs 1: wall speed-up {one['wall'] / two['wall']:.2f} (load {_load()})")
@@ -198,16 +177,21 @@ def main() -> None:
                 folder, small / f"vehicle={partitions[0].vehicle}" / f"date={partitions[0].date}"
             )
             big = root / "big"
+            t0 = time.perf_counter()
             _big_partition(partitions[0], big, args.big_gb)
-            controller = _stable_like(controller, root)
-            print("\n| partition | bytes | rows | peak RSS of the worker (MiB) | rows per CPU-s |")
-            print("|---|---|---|---|---|")
+            print(f"\nwrote the {args.big_gb:g} GB partition in {time.perf_counter() - t0:.0f} s")
+            print(
+                "\n| partition | bytes | rows | files | alarms | peak RSS of the worker (MiB) "
+                "| rows per CPU-s | wall (s) | load average at the end |"
+            )
+            print("|---|---|---|---|---|---|---|---|---|")
             for name, logs in (("one file", small), (f"{args.big_gb:g} GB", big)):
-                size = sum(p.bytes for p in discover(logs))
+                (part,) = discover(logs)
                 r = _run(controller, logs, "local", 1)
                 print(
-                    f"| {name} | {size / 1e9:.2f} GB | {r['rows']:,} | {r['peak'] / 2**20:.0f} | "
-                    f"{r['rows'] / r['cpu']:,.0f} |"
+                    f"| {name} | {part.bytes / 1e9:.2f} GB | {r['rows']:,} | {len(part.files)} | "
+                    f"{r['alarms']:,} | {r['peak'] / 2**20:.0f} | {r['rows'] / r['cpu']:,.0f} | "
+                    f"{r['wall']:.0f} | {r['load']} |"
                 )
         finally:
             shutil.rmtree(root, ignore_errors=True)

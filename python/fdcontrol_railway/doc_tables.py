@@ -409,7 +409,7 @@ def kinematic_rows() -> list[list[str]]:
 #: The fleet benchmark (docs/fleet.md) on the logs of ``fdcontrol fleet simulate --vehicles 4
 #: --hours 0.25 --faulty 1 --out FLEET``: throughput (its first table) and memory (its second).
 FLEET_BENCH = (
-    "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json --big-gb 1"
+    "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json --big-gb 4"
 )
 
 #: The norms' benchmarks (docs/norms.md), main's norms at a833e30 (before the Schur-form
