@@ -3,10 +3,12 @@
 - ``alarms_per_vehicle_hour.png``: alarms per vehicle-hour of each vehicle, by channel;
 - ``alarms_heatmap.png``: vehicle × day, alarms per hour (every channel);
 - ``report.md``: the run (controller, partitions, rows, throughput, memory), the failed
-  partitions with their errors, the findings (persistent faults,
-  :mod:`fdcontrol.fleet.findings`), the false-alarm rate outside them against the
-  calibration's (the controller file's ``provenance.calibration``, when there), and, when
-  the logs hold ``truth.json``, the injected faults found or missed.
+  partitions with their errors, the findings (persistent faults of each channel,
+  :mod:`fdcontrol.fleet.findings`) and the faults they point at (input and sensor,
+  :mod:`fdcontrol.fleet.attribution`), the false-alarm rate outside them, for the fleet and
+  per vehicle with their intervals, against the calibration's (the controller file's
+  ``provenance.calibration``, when there), and, when the logs hold ``truth.json``, the
+  injected faults found or missed.
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fdcontrol.fleet.findings import GAP, MIN_ALARMS, compare_truth, find
+from fdcontrol.fleet.attribution import attribute, compare_truth
+from fdcontrol.fleet.findings import GAP, MIN_ALARMS, SEGMENT, find
 
 __all__ = ["write_report"]
 
@@ -136,12 +139,57 @@ def _mean_load(rows: list[dict], vehicle: str) -> float | None:
     return sum(loads) / len(loads) if loads else None
 
 
-def _calibration_of(controller: str | None) -> dict | None:
+def _provenance(controller: str | None) -> dict:
     if not controller:
-        return None
+        return {}
     from fdcontrol.controller_file import load_controller
 
-    return (load_controller(controller).provenance or {}).get("calibration")
+    return load_controller(controller).provenance or {}
+
+
+def _estimate_doc(e) -> dict:
+    """A ``RateEstimate`` as JSON; its exposure is in channel-hours."""
+    return asdict(e)
+
+
+def _fault_lines(faults) -> list[str]:
+    lines = [
+        "| vehicle | date | sensor | fault input | onset (s) | first alarm (s) | on | also "
+        "| by | alarms |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {f.vehicle} | {f.date} | {f.sensor or '—'} | {f.fault} | {f.onset:.3f} | "
+        f"{f.first_alarm:.3f} | {', '.join(f.channels)} | {', '.join(f.also) or '—'} | "
+        f"{f.rule} | {f.alarms} |"
+        for f in faults
+    ] or ["| — | | | | | | | | | |"]
+    return lines
+
+
+def _truth_lines(truth: dict) -> list[str]:
+    lines = ["", "## Injected faults (truth.json)", ""]
+    lines += [
+        "| vehicle | date | sensor | model | size | onset (s) | found | on | also | delay (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [
+        f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
+        f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | "
+        f"{', '.join(t.get('found_on') or []) or '—'} | "
+        f"{', '.join(t.get('also_on') or []) or '—'} | {_g(t['delay'], 3)} |"
+        for t in truth["faults"]
+    ]
+    return [
+        *lines,
+        "",
+        f"Unexpected faults: {len(truth['unexpected'])}. "
+        + (
+            "The faults found are exactly the injected ones."
+            if truth["exact"]
+            else "The faults found are **not** exactly the injected ones."
+        ),
+    ]
 
 
 def write_report(
@@ -154,27 +202,25 @@ def write_report(
     figures: bool = True,
 ) -> dict[str, Path]:
     """Writes ``report.md``, ``findings.json`` and the figures into ``out`` from its tables;
-    ``logs/truth.json``, when there, is compared with the findings; ``controller``'s
-    ``provenance.calibration`` (``false_alarm_rate``, ``validated``: per channel ``rate``,
-    ``low``, ``high``) with the false-alarm rate. Returns the files written."""
+    ``logs/truth.json``, when there, is compared with the faults found; ``controller``'s
+    ``provenance``: ``calibration`` (``false_alarm_rate``, ``validated``: per channel
+    ``rate``, ``low``, ``high``) with the false-alarm rate, ``fault_sensors`` (fault input to
+    sensor) names the faults' sensors. Returns the files written."""
     out = Path(out)
     rows = _rows(out)
     found = find(out, rows, min_alarms=min_alarms, gap=gap)
+    provenance = _provenance(controller)
+    faults = attribute(found.findings, provenance.get("fault_sensors"), gap=gap)
     estimate = found.rate_estimate()
+    per_vehicle = {v: found.vehicle_estimate(v) for v in sorted(found.per_vehicle)}
     truth_path = None if logs is None else Path(logs) / "truth.json"
     truth = (
-        compare_truth(found.findings, json.loads(truth_path.read_text())["faults"])
+        compare_truth(faults, json.loads(truth_path.read_text())["faults"])
         if truth_path is not None and truth_path.exists()
         else None
     )
-    calibration = _calibration_of(controller)
-    false_alarms: dict[str, float | list[bool] | bool] = {
-        "count": found.false_alarms,
-        "exposure_channel_hours": found.exposure_hours,
-        "rate": estimate.rate,
-        "low": estimate.low,
-        "high": estimate.high,
-    }
+    calibration = provenance.get("calibration")
+    false_alarms: dict = _estimate_doc(estimate)
     # Per channel: the fleet's rate inside the channel's validated interval; and the
     # calibration's target inside the fleet's interval (only with a calibration).
     within_calibration: list[bool] = []
@@ -189,11 +235,13 @@ def write_report(
         false_alarms["calibration_within_fleet"] = calibration_within_fleet
     result = {
         "findings": [asdict(f) for f in found.findings],
-        "rule": {"min_alarms": min_alarms, "gap": gap},
+        "faults": [asdict(f) for f in faults],
+        "rule": {"min_alarms": min_alarms, "gap": gap, "segment": SEGMENT},
         "false_alarms": false_alarms,
         "false_alarms_per_channel": {
             c: {"count": n, "channel_hours": h} for c, (n, h) in found.per_channel.items()
         },
+        "false_alarms_per_vehicle": {v: _estimate_doc(e) for v, e in per_vehicle.items()},
         "calibration": calibration,
         "truth": truth,
     }
@@ -208,7 +256,16 @@ def write_report(
         lines += [f"| {r['vehicle']} | {r['date']} | {r['error']} |" for r in failed]
         lines.append("")
     lines += [
-        "## Findings: persistent faults",
+        "## Faults: what the findings point at",
+        "",
+        "The findings of a partition that overlap in time are one event; its faults are the "
+        "inputs whose estimate (`r_*`) has a finding in it (*by* estimate) and those with "
+        "whitened findings only that no fault of the event preceded (*by* earliest); the "
+        "other inputs' whitened channels it raised are listed as *also* (docs/fleet.md).",
+        "",
+        *_fault_lines(faults),
+        "",
+        "## Findings: persistent alarms of each residual",
         "",
         f"A finding is a burst of at least {min_alarms} alarms of one residual, each within "
         f"{gap:g} s of the previous one; its onset is Page's estimate at its first alarm.",
@@ -223,11 +280,12 @@ def write_report(
     ] or ["| — | | | | | | |"]
     lines += [
         "",
-        "## False alarms (outside the findings)",
+        "## False alarms (before each channel's first finding)",
         "",
         f"{found.false_alarms} alarms in {found.exposure_hours:.3g} channel-hours: "
         f"{_g(estimate.rate)} per hour per channel, 95 % interval [{_g(estimate.low)}, "
-        f"{_g(estimate.high)}] (t interval over the vehicles).",
+        f"{_g(estimate.high)}] (Fay–Feuer, `run_rate`, the vehicles as runs; dispersion "
+        f"{_g(estimate.dispersion, 3)}).",
         "",
         "| residual | false alarms | channel-hours | per hour |",
         "|---|---|---|---|",
@@ -236,11 +294,15 @@ def write_report(
             for c, (n, h) in sorted(found.per_channel.items())
         ),
         "",
-        "| vehicle | mean load | false alarms | channel-hours | per hour per channel |",
-        "|---|---|---|---|---|",
+        f"Per vehicle, 95 % interval from its {SEGMENT:g}-second pieces as runs (`run_rate`):",
+        "",
+        "| vehicle | mean load | false alarms | channel-hours | per hour per channel | "
+        "95 % interval |",
+        "|---|---|---|---|---|---|",
         *(
-            f"| {v} | {_g(_mean_load(rows, v), 3)} | {n} | {h:.3g} | {_g(n / h if h else None)} |"
-            for v, (n, h) in sorted(found.per_vehicle.items())
+            f"| {v} | {_g(_mean_load(rows, v), 3)} | {e.count} | {e.exposure_hours:.3g} | "
+            f"{_g(e.rate)} | [{_g(e.low)}, {_g(e.high)}] |"
+            for v, e in per_vehicle.items()
         ),
     ]
     if calibration is not None:
@@ -256,26 +318,7 @@ def write_report(
             "the fleet's interval.",
         ]
     if truth is not None:
-        lines += ["", "## Injected faults (truth.json)", ""]
-        lines += [
-            "| vehicle | date | sensor | model | size | onset (s) | found | on | delay (s) |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        lines += [
-            f"| {t['vehicle']} | {t['date']} | {t['sensor']} | {t['model']} | {t['size']:g} | "
-            f"{t['onset']:.3f} | {'yes' if t['found'] else '**no**'} | "
-            f"{', '.join(t.get('found_on') or []) or '—'} | {_g(t['delay'], 3)} |"
-            for t in truth["faults"]
-        ]
-        lines += [
-            "",
-            f"Unexpected findings: {len(truth['unexpected'])}. "
-            + (
-                "The findings are exactly the injected faults."
-                if truth["exact"]
-                else "The findings are **not** exactly the injected faults."
-            ),
-        ]
+        lines += _truth_lines(truth)
     lines += ["", "## Partitions", "", *_partition_table(rows), ""]
     if figures:
         lines += [
