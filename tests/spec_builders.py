@@ -15,3 +15,14 @@ def spring(stiffness: float = 4.0) -> Plant:
     a = np.array(p.A, dtype=float)
     a[1, 0] = -stiffness
     return p.replace(A=a, name=f"spring {stiffness:g}")
+
+
+def noisy_spring(stiffness: float = 4.0) -> Plant:
+    """:func:`spring`, printing to standard output and to its file descriptor as it builds."""
+    import os
+    import sys
+
+    print(f"building spring {stiffness}")
+    sys.stdout.flush()
+    os.write(1, b"a native library's line\n")
+    return spring(stiffness)

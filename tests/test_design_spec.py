@@ -152,6 +152,8 @@ _GOAL = "[[goals]]\nkind = 'poles'\nalpha = 0.0\n"
         (_SCHEDULED + "[tune]\nspread = 1\niterations = 0\n" + _GOAL, "`iterations` must"),
         (_SCHEDULED + "[tune]\nspread = 1\nsteps = 3\n" + _GOAL, "unknown keys"),
         (_SCHEDULED + "[tune]\nspread = 1\n", r"needs \[\[goals\]\]"),
+        (_SCHEDULED + "[tune]\nspread = true\n" + _GOAL, "`spread` must be"),
+        (_SCHEDULED + "[tune]\niterations = 3\n" + _GOAL, "missing `spread`"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_key(tmp_path, text, message):

@@ -104,12 +104,21 @@ def test_the_records_are_the_worst_values_over_the_three_plants(designs):
 
 
 def test_worker_processes_give_the_in_process_tuning(designs):
-    *_, spec, (tuned, _) = designs
-    alone, _ = tuned_points(spec, (9.0,), workers=1)
-    got, want = tuned.controllers[1].matrices(), alone[0].matrices()
+    *_, spec, _ = designs
+    workers, _ = tuned_points(spec, (4.0, 9.0), workers=2)  # two worker processes
+    alone, _ = tuned_points(spec, (9.0,), workers=1)  # in this process
+    got, want = workers[1].matrices(), alone[0].matrices()
     assert list(got) == list(want)
     for name in got:
         np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
+def test_a_builder_that_prints_does_not_break_the_workers_result(tmp_path):
+    path = tmp_path / "spec.toml"
+    text = SPEC.format(tune="[tune]\nspread = 1.0\niterations = 2", bound=1e3)
+    path.write_text(text.replace("spec_builders:spring", "spec_builders:noisy_spring"))
+    controllers, records = tuned_points(load_spec(path), (4.0, 9.0), workers=2)
+    assert len(controllers) == 2 and [r.theta for r in records] == [4.0, 9.0]
 
 
 def observer(spec, theta: float):

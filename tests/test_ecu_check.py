@@ -179,3 +179,27 @@ def test_run_open_loop_the_design_observes_the_commands_of_any_controller(contro
     assert np.all(rms[0] > 0)
     for foreign in rms[1:]:
         np.testing.assert_allclose(foreign, rms[0], rtol=0.01)
+
+
+def test_run_open_loop_the_shipped_tuned_schedule_observes_other_commands(controller):
+    """The same for the schedule that ships (tuned; its map is an observer's only
+    approximately, so this bounds a measurement, not an identity): within 5 % at +10 % /
+    50 m/s (measured: 2.3 % on the weighted design's stream; without the free gains the
+    tuned schedule was 19x and 71x off on other streams)."""
+    from fdcontrol.systems.simulation import runtime_loop
+    from fdcontrol_railway import deployable
+    from fdcontrol_railway import detection_range as dr
+
+    plant = ecu_plant(0.1, 50.0)
+    n = 20_000
+    d = dr.disturbance(dr.Point(0.1, 50.0), n, ECU_DT, plant.nd, seed=12)
+    f = np.zeros((n, plant.nf))
+    shipped = deployable.scheduled_controller()
+    passive = controller.with_matrices(**{k: 0 * v for k, v in controller.matrices().items()})
+    rms = []
+    for producer in (shipped.at(0.1), controller, passive):
+        _, _, _, y, u, _ = runtime_loop(plant, producer, ECU_DT).run(d, f)
+        _, r = shipped.at(0.1).run_open_loop(y, u)
+        rms.append(np.sqrt(np.mean(r[5000:] ** 2, axis=0)))
+    for foreign in rms[1:]:
+        np.testing.assert_allclose(foreign, rms[0], rtol=0.05)

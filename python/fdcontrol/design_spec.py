@@ -161,8 +161,11 @@ def _tune_options(table: dict | None, operating, goals: list, where: str) -> Tun
         raise SpecError(f"{where}: [tune] needs [operating] (the spread is of its parameter)")
     if not goals:
         raise SpecError(f"{where}: [tune] needs [[goals]] to tune against")
-    spread, iterations = table.get("spread"), table.get("iterations", 30)
-    if not (isinstance(spread, int | float) and math.isfinite(spread) and spread >= 0):
+    if "spread" not in table:
+        raise SpecError(f"{where}: [tune] is missing `spread`")
+    spread, iterations = table["spread"], table.get("iterations", 30)
+    number = isinstance(spread, int | float) and not isinstance(spread, bool)
+    if not (number and math.isfinite(spread) and spread >= 0):
         raise SpecError(f"{where}: [tune] `spread` must be a number >= 0, got {spread!r}")
     if not (isinstance(iterations, int) and not isinstance(iterations, bool) and iterations >= 1):
         raise SpecError(f"{where}: [tune] `iterations` must be an integer >= 1, got {iterations!r}")
@@ -299,8 +302,11 @@ def observer_free_gains(k, augmented):
     ``B̂u = B_u − L D``, ``D̂ru = −R D`` (``B_u``, ``D`` the augmented plant's input matrix
     and feedthrough of ``u``; ``L = (B̄y − B_u D̂)(I − D D̂)⁻¹`` and ``R = D̄ry (I − D D̂)⁻¹``
     the observer and residual gains the map ``y → [u; r]`` implies). The closed loop is
-    unchanged; run open loop, the recorded commands then drive the state as the plant's,
-    so the fault-free residual does not depend on which controller produced them."""
+    unchanged; run open loop, the recorded commands then drive the state as the plant's.
+    The fault-free residual is then independent of which controller produced the commands
+    exactly when the map is an observer's (``Â = A − L C``, ``Ĉr = −R C``); a weighted H∞
+    design is one up to its worst-case estimate, a tuned design only approximately (the
+    railway's, measured: docs/replay.md)."""
     from fdcontrol.runtime.controller import io_controller
 
     nu = k.nu
@@ -392,8 +398,8 @@ def _tuned_in_worker(spec: Spec, theta: float):
     import pickle
     import subprocess
 
-    # the caller's import path (a spec's builder may live beside its script); the BLAS
-    # threads as in this process, so that the result does not depend on the worker count
+    # the caller's import path (a spec's builder may live beside its script); the rest of
+    # the environment (BLAS thread settings among it) is this process's
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
     done = subprocess.run(
         [sys.executable, "-m", "fdcontrol.tune_worker"],
@@ -408,7 +414,13 @@ def _tuned_in_worker(spec: Spec, theta: float):
             f"{spec.name}: tuning the breakpoint {theta:g} failed in its worker process "
             f"(exit status {done.returncode}): {lines[-1]}"
         )
-    return pickle.loads(done.stdout)
+    try:
+        return pickle.loads(done.stdout)
+    except Exception as exc:
+        raise SpecError(
+            f"{spec.name}: the worker tuning the breakpoint {theta:g} returned no result "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = None):

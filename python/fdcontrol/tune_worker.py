@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 import sys
 
@@ -13,8 +14,15 @@ from fdcontrol.design_spec import tuned_matrices
 
 def main() -> None:
     spec, theta = pickle.loads(sys.stdin.buffer.read())
+    # the result goes out on the original stdout; anything else written to file descriptor 1
+    # while tuning (a builder's print, a native library) goes to stderr instead
+    result_fd = os.dup(1)
+    sys.stdout.flush()
+    os.dup2(2, 1)
     result = tuned_matrices(spec, theta)
-    sys.stdout.buffer.write(pickle.dumps(result))
+    sys.stdout.flush()
+    with os.fdopen(result_fd, "wb") as out:
+        out.write(pickle.dumps(result))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ result independently.
 from __future__ import annotations
 
 import functools
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,12 +76,14 @@ def weighted_design_at(load: float) -> Controller:
 
 
 @functools.cache
-def scheduled_design() -> tuple[ScheduledController, tuple[PointTuning, ...]]:
-    """One design per breakpoint of the spec, scheduled on the measured load, and what the
-    tuning did at each breakpoint (computed once per process: the tuning takes a minute or
-    more; the schedule is immutable, its ``at`` a new controller each time)."""
+def scheduled_design() -> tuple[ScheduledController, tuple[PointTuning, ...], float]:
+    """One design per breakpoint of the spec, scheduled on the measured load, what the tuning
+    did at each breakpoint, and the seconds the design took (computed once per process: the
+    tuning takes a minute or more; the schedule is immutable, its ``at`` a new controller
+    each time)."""
+    start = time.perf_counter()
     controller, tuning = design_with_tuning(railway_spec())
-    return controller, tuple(tuning)
+    return controller, tuple(tuning), time.perf_counter() - start
 
 
 def scheduled_controller() -> ScheduledController:

@@ -237,8 +237,7 @@ def _tuning_lines(rows: list[TuningRow], spread: float) -> list[str]:
     lines = [
         "The tuning (`specs/railway.toml` `[tune]`): each goal's worst value over the plants "
         f"at the breakpoint's load and ± {spread:g} (design speed), weighted design → tuned "
-        "(the tuner's certificates; a bound the tuned value exceeds is met at the load itself "
-        "and missed at ± the spread):",
+        "(the tuner's certificates on the three plants):",
         "",
         "| load | goal | weighted design | tuned | bound | iterations |",
         "|---|---|---|---|---|---|",
@@ -267,10 +266,10 @@ def deployable_step(paper_controller) -> DeployableSection:
     reproduction's 1 kHz paper design, checked beside it).
     The scheduled controller ships when its worst residual error over the check is no worse
     than the unscheduled one's, else the unscheduled (simpler) one."""
+    scheduled, tuning, scheduled_seconds = deployable.scheduled_design()
     start = time.perf_counter()
-    scheduled, tuning = deployable.scheduled_design()
     unscheduled = deployable.unscheduled_controller()
-    design_seconds = time.perf_counter() - start
+    design_seconds = scheduled_seconds + time.perf_counter() - start
     total, holding, failing = _certificates(scheduled)
     start = time.perf_counter()
     paper = CheckRow.of("paper design (1 kHz, LMI (12))", ecu_check.ecu_check(paper_controller))
