@@ -158,27 +158,41 @@ def test_the_spread_check_perturbs_one_parameter_and_all_of_them(controller):
             ecu_check.spread_check(controller, spread=bad)
 
 
-def test_run_open_loop_the_design_observes_the_commands_of_any_controller(controller):
-    """The scheduled weighted design carries the observer's free gains
-    (``design_spec.observer_free_gains``): on streams that other controllers' commands made,
-    its open-loop residual is its own loop's (to 1 %; it was 1.35x to 48x with ``B̂u = 0``)."""
+def _open_loop_rms(observer_at, producers, seed: int) -> list[np.ndarray]:
+    """RMS of the fault-free residual of ``observer_at()`` (a fresh controller each time) run
+    open loop on 20 s streams of the ECU plant at +10 % / 50 m/s that each producer's loop
+    made (the first 5 s left out)."""
     from fdcontrol.systems.simulation import runtime_loop
     from fdcontrol_railway import detection_range as dr
 
     plant = ecu_plant(0.1, 50.0)
     n = 20_000
-    d = dr.disturbance(dr.Point(0.1, 50.0), n, ECU_DT, plant.nd, seed=11)
+    d = dr.disturbance(dr.Point(0.1, 50.0), n, ECU_DT, plant.nd, seed=seed)
     f = np.zeros((n, plant.nf))
-    other = weighted_design_at(0.54)
-    passive = other.with_matrices(**{k: 0 * v for k, v in other.matrices().items()})
     rms = []
-    for producer in (controller, other, passive):
+    for producer in producers:
         _, _, _, y, u, _ = runtime_loop(plant, producer, ECU_DT).run(d, f)
-        _, r = weighted_design_at(0.1).run_open_loop(y, u)
+        _, r = observer_at().run_open_loop(y, u)
         rms.append(np.sqrt(np.mean(r[5000:] ** 2, axis=0)))
-    assert np.all(rms[0] > 0)
-    for foreign in rms[1:]:
-        np.testing.assert_allclose(foreign, rms[0], rtol=0.01)
+    return rms
+
+
+def _passive(k):
+    """A controller of ``k``'s sizes whose commands are all zero."""
+    return k.with_matrices(**{name: 0 * v for name, v in k.matrices().items()})
+
+
+def test_run_open_loop_the_design_observes_the_commands_of_any_controller(controller):
+    """The scheduled weighted design carries the observer's free gains
+    (``design_spec.observer_free_gains``): on streams that other controllers' commands made,
+    its open-loop residual is its own loop's (to 1 %; it was 1.35x to 48x with ``B̂u = 0``)."""
+    other = weighted_design_at(0.54)
+    own, *foreign = _open_loop_rms(
+        lambda: weighted_design_at(0.1), (controller, other, _passive(other)), seed=11
+    )
+    assert np.all(own > 0)
+    for rms in foreign:
+        np.testing.assert_allclose(rms, own, rtol=0.01)
 
 
 def test_run_open_loop_the_shipped_tuned_schedule_observes_other_commands(controller):
@@ -186,20 +200,11 @@ def test_run_open_loop_the_shipped_tuned_schedule_observes_other_commands(contro
     approximately, so this bounds a measurement, not an identity): within 5 % at +10 % /
     50 m/s (measured: 2.3 % on the weighted design's stream; without the free gains the
     tuned schedule was 19x and 71x off on other streams)."""
-    from fdcontrol.systems.simulation import runtime_loop
     from fdcontrol_railway import deployable
-    from fdcontrol_railway import detection_range as dr
 
-    plant = ecu_plant(0.1, 50.0)
-    n = 20_000
-    d = dr.disturbance(dr.Point(0.1, 50.0), n, ECU_DT, plant.nd, seed=12)
-    f = np.zeros((n, plant.nf))
     shipped = deployable.scheduled_controller()
-    passive = controller.with_matrices(**{k: 0 * v for k, v in controller.matrices().items()})
-    rms = []
-    for producer in (shipped.at(0.1), controller, passive):
-        _, _, _, y, u, _ = runtime_loop(plant, producer, ECU_DT).run(d, f)
-        _, r = shipped.at(0.1).run_open_loop(y, u)
-        rms.append(np.sqrt(np.mean(r[5000:] ** 2, axis=0)))
-    for foreign in rms[1:]:
-        np.testing.assert_allclose(foreign, rms[0], rtol=0.05)
+    own, *foreign = _open_loop_rms(
+        lambda: shipped.at(0.1), (shipped.at(0.1), controller, _passive(controller)), seed=12
+    )
+    for rms in foreign:
+        np.testing.assert_allclose(rms, own, rtol=0.05)

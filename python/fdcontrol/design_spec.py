@@ -279,21 +279,25 @@ def _weighted(spec: Spec, theta: float | None):
     return weighted_plant(build_plant(spec, theta), **weights)
 
 
-def _design_model(spec: Spec, theta: float):
-    """The augmented plant the scheduled design's controller state lives in (at ``dt``)."""
-    augmented = _weighted(spec, theta).augmented
-    return augmented if spec.dt is None else augmented.discretize(spec.dt)
+def _scheduled_point(spec: Spec, theta: float):
+    """The weighted design of a breakpoint in the plant's coordinates with an observer's
+    free gains (:func:`observer_free_gains`), and the augmented plant (at ``dt``) its state
+    lives in."""
+    weighted = _weighted(spec, theta)
+    k = synthesize_weighted(weighted, dt=spec.dt, coordinates="plant").controller
+    augmented = weighted.augmented
+    model = augmented if spec.dt is None else augmented.discretize(spec.dt)
+    return observer_free_gains(k, model), model
 
 
 def weighted_point(spec: Spec, theta: float | None):
     """The weighted design of one operating point (module docstring); in the plant's
     coordinates (a scheduled spec) with the free gains of an observer of the commands
     (:func:`observer_free_gains`)."""
-    weighted = _weighted(spec, theta)
     if spec.operating is None or theta is None:
+        weighted = _weighted(spec, theta)
         return synthesize_weighted(weighted, dt=spec.dt, coordinates="balanced").controller
-    k = synthesize_weighted(weighted, dt=spec.dt, coordinates="plant").controller
-    return observer_free_gains(k, _design_model(spec, theta))
+    return _scheduled_point(spec, theta)[0]
 
 
 def observer_free_gains(k, augmented):
@@ -344,7 +348,7 @@ def tuned_point(spec: Spec, theta: float) -> tuple[Any, PointTuning]:
     options = spec.tune
     if options is None:
         raise SpecError(f"{spec.name}: the spec has no [tune]")
-    start = weighted_point(spec, theta)
+    start, model = _scheduled_point(spec, theta)
     offsets = (-options.spread, 0.0, options.spread) if options.spread > 0 else (0.0,)
     plants = [build_plant(spec, theta + o) for o in offsets]
     result = tune(
@@ -381,7 +385,7 @@ def tuned_point(spec: Spec, theta: float) -> tuple[Any, PointTuning]:
     # the tuner delivers the map y -> [u; r] (free gains zero); the observer's free gains
     # leave that map and every closed loop unchanged and make the controller, run open
     # loop, an observer of the recorded commands
-    return observer_free_gains(result.controller, _design_model(spec, theta)), record
+    return observer_free_gains(result.controller, model), record
 
 
 def tuned_matrices(spec: Spec, theta: float):
@@ -622,21 +626,27 @@ def _tuning_markdown(parameter: str, tuning: list[PointTuning]) -> list[str]:
     after."""
     if not tuning:
         return []
-    lines = [
+    rows = [(t.theta, *row, t.iterations) for t in tuning for row in t.rows]
+    return [
         "",
         f"Tuned (`fdcontrol.tune`, `[tune]`): each goal's worst value over the plants at the "
         f"breakpoint and ± {tuning[0].spread:g} of {parameter}, weighted design → tuned.",
         "",
+        *tuning_table(parameter, rows),
+    ]
+
+
+def tuning_table(parameter: str, rows) -> list[str]:
+    """A Markdown table of tuning records: rows ``(θ, goal, value before, after, bound,
+    iterations)``, ``bound`` ``None`` for an objective."""
+    lines = [
         f"| {parameter} | goal | weighted design | tuned | bound | iterations |",
         "|---|---|---|---|---|---|",
     ]
-    for t in tuning:
-        for goal, before, after, bound in t.rows:
-            b = "objective" if bound is None else f"{bound:.5g}"
-            label = goal.replace("|", "\\|")
-            lines.append(
-                f"| {t.theta:g} | {label} | {before:.5g} | {after:.5g} | {b} | {t.iterations} |"
-            )
+    for theta, goal, before, after, bound, iterations in rows:
+        b = "objective" if bound is None else f"{bound:.5g}"
+        label = goal.replace("|", "\\|")  # a goal label may hold |z|
+        lines.append(f"| {theta:g} | {label} | {before:.5g} | {after:.5g} | {b} | {iterations} |")
     return lines
 
 

@@ -17,6 +17,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+from fdcontrol.design_spec import tuning_table
 from fdcontrol_railway import deployable, ecu_check
 from fdcontrol_railway.report import INTERNAL, MarkdownSection, Section
 
@@ -234,22 +235,15 @@ def _tuning_lines(rows: list[TuningRow], spread: float) -> list[str]:
     """The tuning table: each goal's worst value over a breakpoint's three plants."""
     if not rows:
         return []
-    lines = [
+    table = [(r.load, r.goal, r.weighted, r.tuned, r.bound, r.iterations) for r in rows]
+    return [
         "The tuning (`specs/railway.toml` `[tune]`): each goal's worst value over the plants "
         f"at the breakpoint's load and ± {spread:g} (design speed), weighted design → tuned "
         "(the tuner's certificates on the three plants):",
         "",
-        "| load | goal | weighted design | tuned | bound | iterations |",
-        "|---|---|---|---|---|---|",
+        *tuning_table("load", table),
+        "",
     ]
-    for r in rows:
-        bound = "objective" if r.bound is None else f"{r.bound:.4g}"
-        goal = r.goal.replace("|", "\\|")
-        lines.append(
-            f"| {r.load:+.2f} | {goal} | {r.weighted:.5g} | {r.tuned:.5g} | {bound} | "
-            f"{r.iterations} |"
-        )
-    return [*lines, ""]
 
 
 def _certificates(controller) -> tuple[int, int, list[str]]:
