@@ -3,7 +3,10 @@ vocabulary: ``TuningGoal.Gain``, ``Variance``, ``Poles``, ``ControllerPoles``).
 
 A goal with ``bound=None`` is an **objective**: the tuner minimises the worst value over the
 plants (of every objective, each divided by its value at the start). A goal with a number is a
-**hard** goal: every plant must meet it. Channels are named by the problem's signal groups —
+**hard** goal: every plant must meet it. ``plants`` (``systune``'s ``Models``) restricts a
+:class:`Gain`, :class:`Variance` or :class:`Poles` goal to some of the plants, by their index
+in the order given to :func:`fdcontrol.tune` (a family's design points); such a goal is not
+evaluated on a family's check points. Channels are named by the problem's signal groups —
 inputs ``"d"`` (disturbances, sensor noise included) and ``"f"`` (faults), outputs ``"z"``
 (regulated) and ``"e"`` (the fault-estimation error ``e = r − f``) — or by signal names (the
 plant's disturbance, fault and regulated-output names; ``e_<fault>`` for the error rows).
@@ -48,6 +51,21 @@ def _names(value, what: str) -> tuple[str, ...]:
     return out
 
 
+def _plants(value) -> tuple[int, ...] | None:
+    """The plant indices of a goal's ``plants`` (``None``: every plant)."""
+    if value is None:
+        return None
+    try:
+        out = tuple(value)
+    except TypeError:
+        raise ParameterError(f"`plants` must be a sequence of indices, got {value!r}") from None
+    if not out or not all(
+        isinstance(i, int | np.integer) and not isinstance(i, bool) and i >= 0 for i in out
+    ):
+        raise ParameterError(f"`plants` must be indices (integers >= 0), at least one: {value!r}")
+    return tuple(sorted({int(i) for i in out}))
+
+
 def _bound(value, what: str) -> float | None:
     if value is None:
         return None
@@ -62,7 +80,8 @@ def _bound(value, what: str) -> float | None:
 @dataclass(frozen=True)
 class Gain:
     """The H∞ norm of the channel ``inputs → outputs`` (module docstring); ``bound=None``: an
-    objective, else a hard bound on every plant (the units of the outputs per unit input)."""
+    objective, else a hard bound on every plant (the units of the outputs per unit input), or
+    on the plants of index ``plants``."""
 
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
@@ -70,11 +89,13 @@ class Gain:
     weight: object = None
     input_weight: object = None
     name: str = ""
+    plants: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inputs", _names(self.inputs, "inputs"))
         object.__setattr__(self, "outputs", _names(self.outputs, "outputs"))
         object.__setattr__(self, "bound", _bound(self.bound, "bound"))
+        object.__setattr__(self, "plants", _plants(self.plants))
 
     @property
     def label(self) -> str:
@@ -85,7 +106,7 @@ class Gain:
 @dataclass(frozen=True)
 class Variance:
     """The H2 norm (RMS for white inputs of ``density``) of ``inputs → outputs``; ``density``
-    a number or one per input column (module docstring)."""
+    a number or one per input column (module docstring); ``plants`` as for :class:`Gain`."""
 
     inputs: tuple[str, ...]
     outputs: tuple[str, ...]
@@ -93,11 +114,13 @@ class Variance:
     density: object = 1.0
     weight: object = None
     name: str = ""
+    plants: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "inputs", _names(self.inputs, "inputs"))
         object.__setattr__(self, "outputs", _names(self.outputs, "outputs"))
         object.__setattr__(self, "bound", _bound(self.bound, "bound"))
+        object.__setattr__(self, "plants", _plants(self.plants))
         density = np.atleast_1d(np.asarray(self.density, dtype=float))
         if density.ndim != 1 or not np.all(np.isfinite(density)) or np.any(density < 0):
             raise ParameterError(f"`density` must be finite and >= 0, got {self.density!r}")
@@ -111,15 +134,18 @@ class Variance:
 @dataclass(frozen=True)
 class Poles:
     """Every closed-loop pole in the region of ``alpha`` (1/s), ``rho`` (rad/s),
-    ``min_damping`` and, discrete only, ``radius`` (module docstring); always hard."""
+    ``min_damping`` and, discrete only, ``radius`` (module docstring); always hard; on every
+    plant or those of index ``plants``."""
 
     alpha: float | None = None
     rho: float | None = None
     min_damping: float | None = None
     radius: float | None = None
     name: str = ""
+    plants: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "plants", _plants(self.plants))
         for key in ("alpha", "rho", "min_damping", "radius"):
             value = getattr(self, key)
             if value is None:
@@ -196,3 +222,9 @@ Goal = Gain | Variance | Poles | ControllerPoles
 def is_objective(goal: Goal) -> bool:
     """A goal without a bound (only :class:`Gain` and :class:`Variance` can be)."""
     return isinstance(goal, Gain | Variance) and goal.bound is None
+
+
+def applies(goal: Goal, plant: int) -> bool:
+    """Whether ``goal`` is evaluated on plant index ``plant`` (its ``plants``, else every one)."""
+    chosen = getattr(goal, "plants", None)
+    return chosen is None or plant in chosen

@@ -39,7 +39,7 @@ from fdcontrol.synthesis.problem import Problem
 from fdcontrol.synthesis.synthesize import synthesize
 from fdcontrol.systems.plant import Plant
 from fdcontrol.tuning.evaluate import Certified, Cut, GoalOnPlant
-from fdcontrol.tuning.goals import Goal, Poles, is_objective
+from fdcontrol.tuning.goals import Goal, Poles, applies, is_objective
 from fdcontrol.tuning.loops import ControllerMatrices
 from fdcontrol.tuning.plants import DesignPlant, Family, at_point, design_plants
 from fdcontrol.tuning.schedule import Schedule, ScheduledController
@@ -137,7 +137,8 @@ class Tuned:
 class _Setup:
     """Everything the iteration needs: compiled goals per plant, the schedule, sizes."""
 
-    evaluators: list[list[GoalOnPlant]]
+    #: Per plant, per goal: the compiled goal, ``None`` where the goal's ``plants`` leave it out.
+    evaluators: list[list[GoalOnPlant | None]]
     thetas: list[float | None]
     schedule: Schedule
     nv: int
@@ -153,7 +154,10 @@ def tune(
     *,
     dt: float | None = None,
     order: int | None = None,
-    start: Controller | ScheduledController | None = None,
+    start: Controller
+    | ScheduledController
+    | Sequence[Controller | ScheduledController]
+    | None = None,
     max_iterations: int = 60,
     require_certified: bool = True,
 ) -> Tuned:
@@ -380,8 +384,16 @@ def _compile(plants: list[DesignPlant], goals, k0: ControllerMatrices, family, d
             f"the start controller maps {ny} measurements to {nv} outputs; the plants have "
             f"{q.C2.shape[0]} and {q.B2.shape[1]}"
         )
+    for g in goals:
+        outside = [i for i in getattr(g, "plants", None) or () if i >= len(problems)]
+        if outside:
+            raise InputError(
+                f"goal {g.label!r}: `plants` {list(outside)} out of range (there are "
+                f"{len(problems)} plants, indices 0 to {len(problems) - 1})"
+            )
     evaluators = [
-        [GoalOnPlant(g, p, nm, k0.n) for g in goals] for p, nm in zip(problems, names, strict=True)
+        [GoalOnPlant(g, p, nm, k0.n) if applies(g, i) else None for g in goals]
+        for i, (p, nm) in enumerate(zip(problems, names, strict=True))
     ]
     schedule = Schedule.of(family, k0, discrete=dt is not None)
     return _Setup(evaluators, list(thetas), schedule, nv, ny, q.nu, dt)
@@ -399,6 +411,7 @@ class _Merit:
 class _Model:
     goal: int
     plant: int
+    compiled: GoalOnPlant
     value: float
     cuts: list[Cut]
     weights: np.ndarray
@@ -410,9 +423,11 @@ def _merit(setup: _Setup, x: np.ndarray) -> tuple[_Merit, list[_Model]]:
     for i, (evs, theta) in enumerate(zip(setup.evaluators, setup.thetas, strict=True)):
         k, weights = setup.schedule.at(x, theta)
         for j, ev in enumerate(evs):
+            if ev is None:
+                continue
             level = ev.goal.bound if ev.goal.bound is not None else np.inf
             value, cuts = ev.model(k, level)
-            models.append(_Model(j, i, value, cuts, weights))
+            models.append(_Model(j, i, ev, value, cuts, weights))
             if is_objective(ev.goal):
                 scale = setup.objective_scale.setdefault(
                     j, value if np.isfinite(value) and value > 0 else 1.0
@@ -456,7 +471,7 @@ class _QpCut:
 def _cuts(setup: _Setup, models: list[_Model], merit: _Merit):
     objective, hard = [], []
     for m in models:
-        ev = setup.evaluators[m.plant][m.goal]
+        ev = m.compiled
         for c in m.cuts:
             vec = setup.schedule.slope(c.slope, m.weights)
             if is_objective(ev.goal):
@@ -523,6 +538,8 @@ def _certify(setup: _Setup, x: np.ndarray, goals, design: bool) -> list[GoalRepo
     for i, (evs, theta) in enumerate(zip(setup.evaluators, setup.thetas, strict=True)):
         k, _ = setup.schedule.at(x, theta)
         for ev in evs:
+            if ev is None:
+                continue
             c: Certified = ev.certify(k)
             out.append(GoalReport(ev.goal.label, i, theta, c.value, c.bound, c.ok, design))
     return out
@@ -535,6 +552,8 @@ def _check_points(setup: _Setup, x: np.ndarray, goals, family: Family, dt) -> li
         k, _ = setup.schedule.at(x, float(theta))
         for plant in at_point(family, float(theta), dt, index):
             for g in goals:
+                if getattr(g, "plants", None) is not None:
+                    continue  # a goal on chosen design plants is not checked between them
                 c = GoalOnPlant(g, plant.problem, plant.names, k.n).certify(k)
                 out.append(GoalReport(g.label, index, float(theta), c.value, c.bound, c.ok, False))
             index += 1
