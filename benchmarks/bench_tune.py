@@ -1,6 +1,7 @@
 """Benchmark of the tuner (``fdcontrol.tune``) beside today's engine, in one run.
 
-Run: ``python benchmarks/bench_tune.py [--only stable compleib family residual] [--max-n 12]``.
+Run: ``python benchmarks/bench_tune.py [--only stable compleib family residual] [--max-n 12]
+[--residual-extents 'every point' 'nominal point']``.
 
 1. **Stable compensator**: the paper's runtime problem (α = 0.1, ρ = 100) at 1 kHz. Today's
    design for the rate (``design_for_rate``) is an unstable compensator; the tuner with
@@ -20,10 +21,17 @@ Run: ``python benchmarks/bench_tune.py [--only stable compleib family residual] 
    worst weighted-loop norm with ``Gain(("d", "f"), ("e",), bound=B)`` hard on every point,
    ``B`` = 1.2 x the nominal design's gain of that channel at the nominal point (and again
    with the sensor noise ``v`` in the channel), started from today's multi-model and nominal
-   designs; beside those two, made and measured as the robustness step makes and measures
-   them (:mod:`fdcontrol_railway.studies.operating_range`): the fault-free residual error
-   RMS at the nominal point (``grid_point``) and the worst certified weighted-loop γ over
-   the grid (``certify_weighted``, the step's "γ worst"; 0.3332 in docs/weighted-design.md).
+   designs; the same with the bound hard on the nominal point only (``plants=(nominal,)``,
+   the issue's "keeps the nominal residual error within 1.2x"; ``--residual-extents``);
+   beside those two, made and measured as the robustness step makes and measures them
+   (:mod:`fdcontrol_railway.studies.operating_range`): the fault-free residual error RMS at
+   the nominal point (``grid_point``) and the worst certified weighted-loop γ over the grid
+   (``certify_weighted``, the step's "γ worst"; 0.3332 in docs/weighted-design.md).
+5. **A trade-off sweep** of that nominal-point bound (``fdcontrol.tuning.tradeoff``): from
+   1.2 x the nominal design's value up to the multi-model design's in geometric steps, each
+   tuning started from the previous one's controller, the first from the nominal design
+   (``--tradeoff-steps``, ``--tradeoff-iterations``); ``--tradeoff-from multimodel``: the
+   other way, tightening from the multi-model design.
 
 Nothing is asserted; the machine may be shared, so read ratios of one run.
 """
@@ -31,8 +39,10 @@ Nothing is asserted; the machine may be shared, so read ratios of one run.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -166,12 +176,17 @@ def _block_gain(aug, controller, groups) -> float:
 #: The residual channels bounded in section 4: the issue's (track and faults) and the same
 #: with the sensor noise, which drives most of the nominal design's residual error.
 RESIDUAL_CHANNELS = (("d", "f"), ("d", "v", "f"))
+#: Where section 4's bound is hard: on every point of the grid, or on the nominal point only
+#: (``Gain(..., plants=(nominal,))``, systune's ``Models``; the issue's "keeps the nominal
+#: residual error within 1.2x").
+RESIDUAL_EXTENTS = ("every point", "nominal point")
 
 
-def _tuned_row(plants, nominal, multimodel, channel, bound, max_iterations):
+def _tuned_row(plants, nominal, multimodel, channel, bound, home, extent, max_iterations):
+    chosen = None if extent == "every point" else (home,)
     goals = [
         Gain(("d", "v", "f"), ("z", "u", "e"), name="weighted loop"),
-        Gain(channel, ("e",), bound=bound, name="residual"),
+        Gain(channel, ("e",), bound=bound, name="residual", plants=chosen),
     ]
     t0 = time.perf_counter()
     try:
@@ -182,15 +197,56 @@ def _tuned_row(plants, nominal, multimodel, channel, bound, max_iterations):
     seconds = time.perf_counter() - t0
     accepted = sum(h.accepted for h in tuned.history)
     note = (
-        f"tune, bound on ({', '.join(channel)}) -> e: {len(tuned.history)} iterations "
-        f"({accepted} accepted), stopped: {tuned.stop_reason}" + (f"; {failure}" if failure else "")
+        f"tune, bound on ({', '.join(channel)}) -> e at {extent}: {len(tuned.history)} "
+        f"iterations ({accepted} accepted), stopped: {tuned.stop_reason}"
+        + (f"; {failure}" if failure else "")
     )
-    name = f"tune, {len(plants)} points, ‖W_e T_e,({','.join(channel)})‖∞ <= {bound:.4g}"
+    name = (
+        f"tune, {len(plants)} points, ‖W_e T_e,({','.join(channel)})‖∞ <= {bound:.4g} at {extent}"
+    )
     return (name, tuned.controller, "yes" if tuned.certified else "NO", seconds), note
 
 
-def residual_bound(max_iterations: int) -> None:
-    from fdcontrol.weighted.design import certify_weighted, synthesize_weighted
+@dataclass(frozen=True)
+class _Grid:
+    """Sections 4 and 5's operating grid and today's two designs on it, with their seconds."""
+
+    points: list
+    plants: list
+    home: int
+    nominal: object
+    nominal_seconds: float
+    multimodel: object
+    multimodel_seconds: float
+
+
+@functools.cache
+def _grid() -> _Grid:
+    """The robustness step's grid and its nominal and multi-model designs, made as
+    :mod:`fdcontrol_railway.studies.operating_range` makes them (once for both sections)."""
+    from fdcontrol.weighted.design import synthesize_weighted
+    from fdcontrol_railway import track
+    from fdcontrol_railway.studies.operating_range import (
+        LOADS,
+        MULTIMODEL_ITERATIONS,
+        SPEEDS,
+        design_vertices,
+    )
+
+    points = [(x, v) for x in LOADS for v in SPEEDS]
+    plants = [railway_weighted_plant(loaded_plant(x), v) for x, v in points]
+    t0 = time.perf_counter()
+    nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0))).controller
+    t_nominal = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    multimodel = synthesize_multimodel(design_vertices(), max_iterations=MULTIMODEL_ITERATIONS)
+    t_mm = time.perf_counter() - t0
+    home = points.index((0.0, track.TRAIN_SPEED))
+    return _Grid(points, plants, home, nominal, t_nominal, multimodel, t_mm)
+
+
+def residual_bound(max_iterations: int, extents=RESIDUAL_EXTENTS) -> None:
+    from fdcontrol.weighted.design import certify_weighted
     from fdcontrol_railway import track
     from fdcontrol_railway.studies.operating_range import (
         LOADS,
@@ -201,16 +257,9 @@ def residual_bound(max_iterations: int) -> None:
     )
 
     print("## 4. A hard bound on the residual channel (issue 25, item 2)\n")
-    points = [(x, v) for x in LOADS for v in SPEEDS]
-    plants = [railway_weighted_plant(loaded_plant(x), v) for x, v in points]
-    home = points.index((0.0, track.TRAIN_SPEED))
-    # the robustness step's two designs (operating_range), made as it makes them
-    t0 = time.perf_counter()
-    nominal = synthesize_weighted(railway_weighted_plant(loaded_plant(0.0))).controller
-    t_nominal = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    multimodel = synthesize_multimodel(design_vertices(), max_iterations=MULTIMODEL_ITERATIONS)
-    t_mm = time.perf_counter() - t0
+    grid = _grid()
+    plants, home, nominal, multimodel = grid.plants, grid.home, grid.nominal, grid.multimodel
+    t_nominal, t_mm = grid.nominal_seconds, grid.multimodel_seconds
     rows = [
         ("today: nominal weighted design (empty, 55 m/s)", nominal, "-", t_nominal),
         (
@@ -221,14 +270,16 @@ def residual_bound(max_iterations: int) -> None:
             t_mm,
         ),
     ]
-    notes = []
-    for channel in RESIDUAL_CHANNELS:
-        bound = 1.2 * _block_gain(plants[home].augmented, nominal, channel)
-        row, note = _tuned_row(
-            plants, nominal, multimodel.controller, channel, bound, max_iterations
-        )
-        rows.append(row)
-        notes.append(note)
+    notes, cases = [], []
+    for extent in extents:
+        for channel in RESIDUAL_CHANNELS:
+            bound = 1.2 * _block_gain(plants[home].augmented, nominal, channel)
+            row, note = _tuned_row(
+                plants, nominal, multimodel.controller, channel, bound, home, extent, max_iterations
+            )
+            rows.append(row)
+            notes.append(note)
+            cases.append((channel, extent))
     measured = []
     for name, k, certified, seconds in rows:
         error = 1e3 * np.asarray(grid_point(k, 0.0, track.TRAIN_SPEED).residual_error_rms)
@@ -246,7 +297,8 @@ def residual_bound(max_iterations: int) -> None:
         "largest certified weighted-loop norm over the grid (the robustness step's "
         '"γ worst"). Gains ‖W_e T_e,(d,f)‖∞ and ‖W_e T_e,(d,v,f)‖∞ (v: sensor noise) at the '
         "nominal point / worst over the grid; each tuned design's bound is 1.2 x the "
-        "nominal design's gain of its channel at the nominal point, hard on every point.\n"
+        "nominal design's gain of its channel at the nominal point, hard on every point or on "
+        "the nominal point only (as the row says).\n"
     )
     print(
         "| design | residual error RMS (mm) | / nominal design | gain (d,f)→e nominal / worst "
@@ -266,23 +318,88 @@ def residual_bound(max_iterations: int) -> None:
             f"| {certified} | {seconds:.1f} |"
         )
     print()
-    for note, (channel, ratios) in zip(
-        notes, zip(RESIDUAL_CHANNELS, verdicts[2:], strict=True), strict=True
+    for note, ((channel, extent), ratios) in zip(
+        notes, zip(cases, verdicts[2:], strict=True), strict=True
     ):
         met = ratios[0] <= 1.2 and ratios[1] <= 1.1
         print(
-            f"- {note}\n  item 2 with the bound on ({', '.join(channel)}) -> e (residual error "
-            f"<= 1.2 x the nominal design's, γ worst <= 1.1 x today's multi-model): "
-            f"{'met' if met else 'NOT met'} (ratios {ratios[0]:.3f}, {ratios[1]:.3f})"
+            f"- {note}\n  item 2 with the bound on ({', '.join(channel)}) -> e at {extent} "
+            "(residual error <= 1.2 x the nominal design's, γ worst <= 1.1 x today's "
+            f"multi-model): {'met' if met else 'NOT met'} (ratios {ratios[0]:.3f}, "
+            f"{ratios[1]:.3f})"
+        )
+    print()
+
+
+def residual_tradeoff(max_iterations: int, steps: int, origin: str = "nominal") -> None:
+    """Section 5: the nominal-point residual bound swept from today's multi-model design's
+    value down to item 2's (1.2 x the nominal design's), ``fdcontrol.tuning.tradeoff``."""
+    from fdcontrol.tuning import tradeoff
+    from fdcontrol.weighted.design import certify_weighted
+    from fdcontrol_railway import track
+    from fdcontrol_railway.studies.operating_range import grid_point
+
+    print("## 5. A trade-off sweep of the nominal residual bound (issue 25, item 2)\n")
+    grid = _grid()
+    plants, home, nominal, multimodel = grid.plants, grid.home, grid.nominal, grid.multimodel
+    channel = ("d", "f")
+    target = 1.2 * _block_gain(plants[home].augmented, nominal, channel)
+    first = _block_gain(plants[home].augmented, multimodel.controller, channel)
+    # origin "nominal": from the tight end, where the nominal design meets the bound,
+    # loosening, so every tuning starts from a controller that meets its bound; "multimodel":
+    # tightening from the multi-model design, which misses the tight bounds 400-fold
+    bounds = list(np.geomspace(target, first, steps))
+    start = nominal
+    if origin == "multimodel":
+        bounds, start = bounds[::-1], multimodel.controller
+    goals = [
+        Gain(("d", "v", "f"), ("z", "u", "e"), name="weighted loop"),
+        Gain(channel, ("e",), bound=first, name="residual", plants=(home,)),
+    ]
+    t0 = time.perf_counter()
+    sweep = tradeoff(plants, goals, 1, bounds, start=start, max_iterations=max_iterations)
+    seconds = time.perf_counter() - t0
+    base_error = 1e3 * float(np.max(grid_point(nominal, 0.0, track.TRAIN_SPEED).residual_error_rms))
+    base_gamma = max(
+        certify_weighted(p.augmented, multimodel.controller).gamma_verified for p in plants
+    )
+    print(
+        f"Grid and measures as in section 4. Bound on ‖W_e T_e,(d,f)‖∞ at the nominal point "
+        f"only, between 1.2 x the nominal design's ({target:.4g}) and today's multi-model "
+        f"design's value ({first:.4g}) in {steps} geometric steps, in the order of the rows, "
+        f"each tuning ({max_iterations} iterations) started from the previous one's controller "
+        f"and the {origin} design; {seconds:.1f} s in all.\n"
+    )
+    print(
+        "| bound | certified | gain at the nominal point | residual error RMS (mm) | "
+        "/ nominal design | γ worst | / today's multi-model | stop |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for p in sweep:
+        k = p.tuned.controller
+        error = 1e3 * np.asarray(grid_point(k, 0.0, track.TRAIN_SPEED).residual_error_rms)
+        gamma = max(certify_weighted(q.augmented, k).gamma_verified for q in plants)
+        print(
+            f"| {p.bound:.4g} | {'yes' if p.certified else 'NO'} | {p.value:.4g} | "
+            f"{error[0]:.4g} / {error[1]:.4g} | {float(np.max(error)) / base_error:.3f} | "
+            f"{gamma:.4f} | {gamma / base_gamma:.3f} | {p.tuned.stop_reason} |"
         )
     print()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", nargs="+", default=["stable", "compleib", "family", "residual"])
+    parser.add_argument(
+        "--only", nargs="+", default=["stable", "compleib", "family", "residual", "tradeoff"]
+    )
     parser.add_argument("--max-n", type=int, default=12)
     parser.add_argument("--residual-iterations", type=int, default=60)
+    parser.add_argument(
+        "--residual-extents", nargs="+", choices=RESIDUAL_EXTENTS, default=list(RESIDUAL_EXTENTS)
+    )
+    parser.add_argument("--tradeoff-iterations", type=int, default=20)
+    parser.add_argument("--tradeoff-steps", type=int, default=6)
+    parser.add_argument("--tradeoff-from", choices=("nominal", "multimodel"), default="nominal")
     args = parser.parse_args()
     if "stable" in args.only:
         stable_compensator()
@@ -291,7 +408,9 @@ def main() -> None:
     if "family" in args.only:
         railway_family()
     if "residual" in args.only:
-        residual_bound(args.residual_iterations)
+        residual_bound(args.residual_iterations, tuple(args.residual_extents))
+    if "tradeoff" in args.only:
+        residual_tradeoff(args.tradeoff_iterations, args.tradeoff_steps, args.tradeoff_from)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,13 @@
 
 :func:`tradeoff` tunes once per bound of one hard-able goal (a :class:`Gain` or
 :class:`Variance`), in the order the bounds are given, each tuning started from the
-controller the previous bound gave (and from ``start``): a continuation, so a tight bound is
-approached from a design that met a looser one instead of from a start that violates it by
-orders of magnitude (the merit then trades the objective away for the violation). Every
+controller the previous bound gave (and from ``start``): a continuation. Given loosening
+bounds from a ``start`` that meets the first, every tuning starts from a controller that
+meets its bound, and the points trace how much the objectives gain as the bound is relaxed.
+(Tightening from a start that misses the bounds by orders of magnitude works less well: while
+a hard goal is violated the merit trades the objectives for the violation; ``python
+benchmarks/bench_tune.py --only tradeoff [--tradeoff-from multimodel]`` measures both on the
+railway grid.) Every
 point is certified by :func:`~fdcontrol.tuning.tuner.tune`'s independent certificates; a bound
 that is not met is a point with ``certified = False`` and the best controller found, and the
 sweep goes on from it.
