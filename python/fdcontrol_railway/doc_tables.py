@@ -525,7 +525,12 @@ TABLES: dict[str, TableSpec] = {
     "norms-certify-size": TableSpec(CERTIFY_SIZE, None),
     "norms-certify-size-ill-conditioned": TableSpec(CERTIFY_ILL, None),
     # docs/tuning.md
-    "tuning-residual-bound": TableSpec("python benchmarks/bench_tune.py --only residual", None),
+    "tuning-residual-bound": TableSpec(
+        "python benchmarks/bench_tune.py --only residual tradeoff", None
+    ),
+    "tuning-residual-tradeoff": TableSpec(
+        "python benchmarks/bench_tune.py --only residual tradeoff", None
+    ),
     # docs/railway-model.md
     "railway-kinematic-rows": TableSpec(
         "python -m fdcontrol_railway.docs_check --write --only railway-kinematic-rows",
