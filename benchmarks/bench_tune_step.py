@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 import fdcontrol.tuning.tuner as tuner
-from fdcontrol.design_spec import TuneOptions, tuned_point
+from fdcontrol.spec_file import TuneOptions
+from fdcontrol.spec_tuning import tuned_point
 from fdcontrol.synthesis.conic import QP_SETTINGS
 from fdcontrol_railway.deployable import railway_spec
 

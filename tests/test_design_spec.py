@@ -12,7 +12,8 @@ import scipy.linalg
 
 from fdcontrol.cli import main
 from fdcontrol.controller_file import load_controller
-from fdcontrol.design_spec import SpecError, build_plant, load_spec, run_spec
+from fdcontrol.design_spec import run_spec
+from fdcontrol.spec_file import SpecError, build_plant, load_spec
 from fdcontrol.systems.closed_loop import closed_loop, loop_signals
 from fdcontrol.systems.plant import Plant
 

@@ -1,4 +1,4 @@
-"""The spec's ``[tune]`` (fdcontrol.design_spec.tuned_points): each breakpoint's weighted
+"""The spec's ``[tune]`` (fdcontrol.spec_tuning.tuned_points): each breakpoint's weighted
 design tuned on the plants at ``θ`` and ``θ ± spread``, checked by a closed-loop variance
 computed here (scipy's Lyapunov solver on the loop rebuilt from the signal equations), the
 worker processes against the in-process tuning, and the records against the same norms."""
@@ -12,15 +12,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from fdcontrol import design_spec
-from fdcontrol.design_spec import (
-    build_plant,
-    design_point,
-    design_with_tuning,
-    load_spec,
-    run_spec,
-    tuned_points,
-)
+from fdcontrol import spec_tuning
+from fdcontrol.design_spec import run_spec
+from fdcontrol.spec_file import build_plant, load_spec
+from fdcontrol.spec_tuning import design_point, design_with_tuning, tuned_points
 from fdcontrol.systems.closed_loop import closed_loop
 from fdcontrol.systems.simulation import runtime_loop
 from spec_builders import spring
@@ -160,7 +155,7 @@ def test_the_observer_gains_keep_the_map_and_feed_recorded_commands_to_the_state
     with_gains = discrepancy()
     k = observer(spec, 4.0)
     assert np.any(k.matrices()["b_u"])
-    monkeypatch.setattr(design_spec, "observer_free_gains", lambda k, _augmented: k)
+    monkeypatch.setattr(spec_tuning, "observer_free_gains", lambda k, _augmented: k)
     bare = observer(spec, 4.0)  # the weighted design as synthesize_weighted delivers it
     assert not np.any(bare.matrices()["b_u"])
     for got, want in zip(k.io_matrices(), bare.io_matrices(), strict=True):

@@ -184,7 +184,7 @@ def _passive(k):
 
 def test_run_open_loop_the_design_observes_the_commands_of_any_controller(controller):
     """The scheduled weighted design carries the observer's free gains
-    (``design_spec.observer_free_gains``): on streams that other controllers' commands made,
+    (``spec_tuning.observer_free_gains``): on streams that other controllers' commands made,
     its open-loop residual is its own loop's (to 1 %; it was 1.35x to 48x with ``B̂u = 0``)."""
     other = weighted_design_at(0.54)
     own, *foreign = _open_loop_rms(

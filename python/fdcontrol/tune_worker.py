@@ -1,6 +1,6 @@
-"""Worker process of :func:`fdcontrol.design_spec.tuned_points`: reads a pickled
+"""Worker process of :func:`fdcontrol.spec_tuning.tuned_points`: reads a pickled
 ``(spec, theta)`` on stdin, writes the pickled result of
-:func:`~fdcontrol.design_spec.tuned_matrices` on stdout. Run as
+:func:`~fdcontrol.spec_tuning.tuned_matrices` on stdout. Run as
 ``python -m fdcontrol.tune_worker`` by the design, not by hand."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import os
 import pickle
 import sys
 
-from fdcontrol.design_spec import tuned_matrices
+from fdcontrol.spec_tuning import tuned_matrices
 
 
 def main() -> None:

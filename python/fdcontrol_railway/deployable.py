@@ -31,16 +31,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from fdcontrol.design_spec import (
-    PointTuning,
-    Spec,
-    design_point,
-    design_with_tuning,
-    goals_of,
-    load_spec,
-    weighted_point,
-)
 from fdcontrol.runtime.controller import Controller
+from fdcontrol.spec_file import Spec, goals_of, load_spec
+from fdcontrol.spec_tuning import PointTuning, design_point, design_with_tuning, weighted_point
 from fdcontrol.synthesis.problem import Problem
 from fdcontrol.tuning.evaluate import GoalOnPlant, SignalNames
 from fdcontrol.tuning.loops import ControllerMatrices

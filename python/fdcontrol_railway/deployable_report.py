@@ -17,7 +17,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
-from fdcontrol.design_spec import tuning_table
+from fdcontrol.spec_tuning import tuning_table
 from fdcontrol_railway import deployable, ecu_check
 from fdcontrol_railway.report import INTERNAL, MarkdownSection, Section
 
@@ -119,7 +119,7 @@ class TuningRow(Section):
 
     @classmethod
     def rows(cls, tuning) -> list[TuningRow]:
-        """The rows of :class:`fdcontrol.design_spec.PointTuning` records."""
+        """The rows of :class:`fdcontrol.spec_tuning.PointTuning` records."""
         return [
             cls(t.theta, goal, before, after, bound, t.iterations, t.stop_reason)
             for t in tuning
