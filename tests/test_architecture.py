@@ -1,6 +1,6 @@
 """The packages' shape: imports run one way, no circles, modules of a readable size.
 
-Layers, lowest first: ``_core``/``errors``/``_arrays``/``_statespace`` < ``runtime`` <
+Layers, lowest first: ``_core``/``errors``/``_arrays``/``_statespace``/``_cpus`` < ``runtime`` <
 ``systems`` < ``analysis`` < ``controller_file``/``detection`` < ``synthesis`` < ``weighted``
 < ``tuning`` < ``sweep``/``plots``/``fleet`` < ``cli`` (and ``fleet.cli``) and the package
 itself < the railway application (``fdcontrol_railway``). A module may import its own layer
@@ -29,6 +29,7 @@ LAYERS = {
     "fdcontrol.errors": 0,
     "fdcontrol._arrays": 0,
     "fdcontrol._statespace": 0,
+    "fdcontrol._cpus": 0,
     "fdcontrol.runtime": 1,
     "fdcontrol.systems": 2,
     "fdcontrol.analysis": 3,

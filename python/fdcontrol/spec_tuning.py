@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.spec_file import Spec, SpecError, build_plant, goals_of, weighted_plant_of
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.tuning.schedule import ScheduledController
@@ -178,11 +179,10 @@ def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = No
     (default one per core, at most one per point; 1: in this process):
     ``(controllers, records)``."""
     import concurrent.futures
-    import os
 
     from fdcontrol.runtime.controller import controller
 
-    workers = min(len(points), os.cpu_count() or 1) if workers is None else workers
+    workers = min(len(points), usable_cpus()) if workers is None else workers
     if workers <= 1:
         done = [tuned_point(spec, p) for p in points]
         return [c for c, _ in done], [r for _, r in done]

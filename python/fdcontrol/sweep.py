@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.errors import InputError, ParameterError, StoreWarning
 
 #: Scheduler address schemes accepted by :func:`run_sweep` (those of ``distributed.comm``).
@@ -526,13 +527,13 @@ class _ClientFor:
 def local_cluster(n_workers: int | None = None):
     """An embedded ``distributed.LocalCluster``: ``n_workers`` single-threaded processes.
 
-    Default: one worker per core (``os.cpu_count()``). The dashboard is off. Dask's nanny
-    sets ``OMP/MKL/OPENBLAS_NUM_THREADS = 1`` in each worker, so the workers do not
-    oversubscribe the cores.
+    Default: one worker per usable CPU (:func:`~fdcontrol._cpus.usable_cpus`). The dashboard
+    is off. Dask's nanny sets ``OMP/MKL/OPENBLAS_NUM_THREADS = 1`` in each worker, so the
+    workers do not oversubscribe the cores.
     """
     from distributed import LocalCluster
 
-    n = (os.cpu_count() or 1) if n_workers is None else n_workers
+    n = usable_cpus() if n_workers is None else n_workers
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
         raise ParameterError(f"`n_workers` must be an integer >= 1, got {n_workers!r}")
     return LocalCluster(

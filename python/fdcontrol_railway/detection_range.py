@@ -25,11 +25,12 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.detection.calibration import runs_needed
 from fdcontrol.detection.glr import GlrChannel
 from fdcontrol.detection.range_calibration import (
@@ -116,7 +117,7 @@ class Runs:
     samples: int = 10_000
     warmup: int = 1_000
     onset: int = 3_000
-    workers: int = os.cpu_count() or 1
+    workers: int = field(default_factory=usable_cpus)
 
     @property
     def hours(self) -> float:

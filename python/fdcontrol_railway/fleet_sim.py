@@ -38,14 +38,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from fdcontrol import _core
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.detection import sensor_faults as sf
 from fdcontrol.detection.calibration import (
     HOUR,
@@ -92,7 +92,7 @@ class FleetSpec:
     calibration_runs: int = 400
     calibration_seconds: float = 60.0
     validation_runs: int = 200
-    workers: int = os.cpu_count() or 1
+    workers: int = field(default_factory=usable_cpus)
     #: ``(model, sensor)`` of each faulty vehicle in turn (a key of :data:`FAULTS`, one of
     #: :data:`FAULTY_SENSORS`); empty: the models and sensors in turn.
     fault_cases: tuple[tuple[str, str], ...] = ()

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -41,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.stats
 
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.detection.rules import threshold_for_arl0
 from fdcontrol.errors import ParameterError
 from fdcontrol.runtime import Cusum
@@ -274,7 +274,8 @@ def residual_runs(
     """Fault-free residuals ``r[warmup_samples:]`` of one run per seed, in seed order.
 
     ``disturbance(seed)`` gives the run's ``(N, nd)`` disturbance. The runs go through the
-    Rust runtime on ``workers`` threads (default: the CPU count), which release the GIL.
+    Rust runtime on ``workers`` threads (default: the usable CPUs,
+    :func:`~fdcontrol._cpus.usable_cpus`), which release the GIL.
     """
     nf = plant.Bf.shape[1]
     loop_of = lambda: runtime_loop(plant, controller, dt, "zoh")  # noqa: E731
@@ -285,7 +286,7 @@ def residual_runs(
         loop = loop_of()
         return loop.run(d, np.zeros((d.shape[0], nf)))[5][warmup_samples:]
 
-    workers = workers or os.cpu_count() or 1
+    workers = workers or usable_cpus()
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for done, r in enumerate(pool.map(one, seeds), start=1):
             if progress is not None:

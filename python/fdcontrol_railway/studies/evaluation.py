@@ -15,7 +15,6 @@ it; a run with no alarm by the end of the run is a missed detection.
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from fdcontrol import _core
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.detection import sensor_faults as sf
 from fdcontrol.detection.calibration import (
     HOUR,
@@ -116,7 +116,7 @@ class Setup:
     warmup: float = 1.0
     onset: float = 3.0
     speed: float = track.TRAIN_SPEED
-    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
+    workers: int = field(default_factory=usable_cpus)
 
     @property
     def samples(self) -> int:

@@ -20,13 +20,13 @@ sensors): the bank reads ``(u, y)`` only, so it works with whichever controller 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from fdcontrol._cpus import usable_cpus
 from fdcontrol.detection.calibration import (
     HOUR,
     ThresholdCalibration,
@@ -396,8 +396,8 @@ def attribution_rates(
 
 
 def workers_default() -> int:
-    """Threads of the Monte Carlo: the CPU count (the runtime releases the GIL)."""
-    return os.cpu_count() or 1
+    """Threads of the Monte Carlo: the usable CPUs (the runtime releases the GIL)."""
+    return usable_cpus()
 
 
 #: The sensor sets of the Monte Carlo: the paper's four, and with the cheapest extra pair
