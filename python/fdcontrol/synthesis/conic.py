@@ -335,7 +335,10 @@ def _clarabel_cones(rows: list[Rows]) -> list:
 
 
 @dataclass(frozen=True)
-class _ClarabelResult:
+class _ConicResult:
+    """A solve of :func:`_solve_conic`: ``clarabel_status`` is the status of the solver that
+    solved it (Clarabel's, or the Schur IPM's when it did)."""
+
     x: np.ndarray
     status: str
     clarabel_status: str
@@ -344,7 +347,7 @@ class _ClarabelResult:
     objective: float
 
 
-def _run_clarabel(
+def _solve_conic(
     rows: list[Rows],
     keep: np.ndarray,
     fixed: dict[int, float],
@@ -355,7 +358,7 @@ def _run_clarabel(
     ipm: bool = False,
     x0: np.ndarray | None = None,
     path: list | None = None,
-) -> _ClarabelResult:
+) -> _ConicResult:
     """Stack ``rows``, fix the columns in ``fixed`` (moved into ``b``), keep the columns
     ``keep``, and solve ``min q·x``; raises :class:`SynthesisError` unless solved. With
     ``ipm`` the Schur-complement method of :mod:`fdcontrol.synthesis.sdp` solves first;
@@ -373,7 +376,7 @@ def _run_clarabel(
         cones = [c for r in rows for c in r.cones]
         res = sdp.solve(a, b, q_full[keep], cones, x0=x0, path=path)
         if res.status in _ACCEPTED:
-            return _ClarabelResult(
+            return _ConicResult(
                 x=res.x,
                 status=f"{_ACCEPTED[res.status]} (Schur IPM)",
                 clarabel_status=res.status,
@@ -396,7 +399,7 @@ def _run_clarabel(
     if raw not in _ACCEPTED:
         kind = InfeasibleError if raw in _INFEASIBLE else SynthesisError
         raise kind(f"{what}: Clarabel returned status {raw!r} (direct conic path)")
-    return _ClarabelResult(
+    return _ConicResult(
         x=np.asarray(sol.x, dtype=float),
         status=_ACCEPTED[raw] + spent[2],
         clarabel_status=raw,
@@ -467,7 +470,7 @@ def solve_lmi12(
     key = (region, strictly_proper, float(margin))
     path: list | None = [] if ipm and gamma is None else None
     x0 = _warm_start(s, key, problem[1], gamma) if ipm else None
-    res = _run_clarabel(*problem, margin, solver_options, what, ipm, x0, path)
+    res = _solve_conic(*problem, margin, solver_options, what, ipm, x0, path)
     if path:
         s.paths[key] = [(x[s.layout.slices["g"].start], x) for x in _full(problem[1], path, s)]
     return _lmi12_solution(s.layout, res, problem, gamma, strictly_proper, t0)
@@ -532,7 +535,7 @@ def _lmi12_problem(
 
 def _lmi12_solution(
     lay: Layout,
-    res: _ClarabelResult,
+    res: _ConicResult,
     problem: tuple,
     gamma: float | None,
     strictly_proper: bool,
@@ -657,9 +660,7 @@ def gamma_min_eliminated(
     q = np.zeros(lay.nvar)
     q[lay.slices["g"].start] = 1.0
     keep = np.arange(lay.nvar)
-    res = _run_clarabel(
-        s.rows, keep, {}, q, margin, solver_options, "eliminated H∞ LMIs, minimum γ"
-    )
+    res = _solve_conic(s.rows, keep, {}, q, margin, solver_options, "eliminated H∞ LMIs, minimum γ")
     total = time.perf_counter() - t0
     info = {
         "status": res.status,
