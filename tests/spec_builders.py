@@ -26,3 +26,25 @@ def noisy_spring(stiffness: float = 4.0) -> Plant:
     sys.stdout.flush()
     os.write(1, b"a native library's line\n")
     return spring(stiffness)
+
+
+def sleepy_spring(stiffness: float = 4.0, ready: str = "") -> Plant:
+    """:func:`spring` after an hour's sleep (a hung builder); first writes its process id to
+    the file ``ready`` (when given)."""
+    import os
+    import time
+
+    if ready:
+        with open(ready, "w") as out:
+            out.write(str(os.getpid()))
+    time.sleep(3600.0)
+    return spring(stiffness)
+
+
+def broken_spring(stiffness: float = 4.0) -> Plant:
+    """A builder that fails, two calls deep."""
+    return _break(stiffness)
+
+
+def _break(stiffness: float) -> Plant:
+    raise RuntimeError(f"the spring broke at stiffness {stiffness:g}")

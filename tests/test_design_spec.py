@@ -155,6 +155,9 @@ _GOAL = "[[goals]]\nkind = 'poles'\nalpha = 0.0\n"
         (_SCHEDULED + "[tune]\nspread = 1\n", r"needs \[\[goals\]\]"),
         (_SCHEDULED + "[tune]\nspread = true\n" + _GOAL, "`spread` must be"),
         (_SCHEDULED + "[tune]\niterations = 3\n" + _GOAL, "missing `spread`"),
+        (_SCHEDULED + "[tune]\nspread = 1\ntimeout = 0\n" + _GOAL, "`timeout` must be"),
+        (_SCHEDULED + "[tune]\nspread = 1\ntimeout = 'long'\n" + _GOAL, "`timeout` must be"),
+        (_SCHEDULED + "[tune]\nspread = 1\ntimeout = inf\n" + _GOAL, "`timeout` must be"),
     ],
 )
 def test_a_bad_spec_is_refused_naming_the_key(tmp_path, text, message):

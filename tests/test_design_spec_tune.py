@@ -101,7 +101,7 @@ def test_the_records_are_the_worst_values_over_the_three_plants(designs):
 def test_worker_processes_give_the_in_process_tuning(designs):
     *_, spec, _ = designs
     workers, _ = tuned_points(spec, (4.0, 9.0), workers=2)  # two worker processes
-    alone, _ = tuned_points(spec, (9.0,), workers=1)  # in this process
+    alone, _ = tuned_points(spec, (9.0,), workers=0)  # in this process
     got, want = workers[1].matrices(), alone[0].matrices()
     assert list(got) == list(want)
     for name in got:

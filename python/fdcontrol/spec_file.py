@@ -61,10 +61,12 @@ class TuneOptions:
     :func:`fdcontrol.tune` against the spec's goals on the plants at ``θ − spread``, ``θ`` and
     ``θ + spread`` (the parameter's measurement accuracy, in its unit: the runtime may run the
     breakpoint's controller on any plant in that band), ``iterations`` SCP iterations at
-    most."""
+    most, ``timeout`` seconds at most for a breakpoint's worker process
+    (:func:`fdcontrol.spec_tuning.tuned_points` kills it then)."""
 
     spread: float
     iterations: int = 30
+    timeout: float = 3600.0
 
 
 def _section(doc: dict, key: str, where: str, required: bool = True) -> dict | None:
@@ -141,7 +143,7 @@ def _tune_options(table: dict | None, operating, goals: list, where: str) -> Tun
     """The checked ``[tune]`` table (:class:`TuneOptions`), or ``None`` without one."""
     if table is None:
         return None
-    unknown = set(table) - {"spread", "iterations"}
+    unknown = set(table) - {"spread", "iterations", "timeout"}
     if unknown:
         raise SpecError(f"{where}: [tune] has unknown keys {sorted(unknown)}")
     if operating is None:
@@ -151,12 +153,20 @@ def _tune_options(table: dict | None, operating, goals: list, where: str) -> Tun
     if "spread" not in table:
         raise SpecError(f"{where}: [tune] is missing `spread`")
     spread, iterations = table["spread"], table.get("iterations", 30)
-    number = isinstance(spread, int | float) and not isinstance(spread, bool)
-    if not (number and math.isfinite(spread) and spread >= 0):
+    timeout = table.get("timeout", TuneOptions.timeout)
+    if not (_is_number(spread) and math.isfinite(spread) and spread >= 0):
         raise SpecError(f"{where}: [tune] `spread` must be a number >= 0, got {spread!r}")
     if not (isinstance(iterations, int) and not isinstance(iterations, bool) and iterations >= 1):
         raise SpecError(f"{where}: [tune] `iterations` must be an integer >= 1, got {iterations!r}")
-    return TuneOptions(float(spread), iterations)
+    if not (_is_number(timeout) and math.isfinite(timeout) and timeout > 0):
+        raise SpecError(
+            f"{where}: [tune] `timeout` must be a number of seconds > 0, got {timeout!r}"
+        )
+    return TuneOptions(float(spread), iterations, float(timeout))
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def resolve(reference: str, where: str) -> Callable[..., Any]:

@@ -20,7 +20,14 @@ from typing import Any
 import numpy as np
 
 from fdcontrol._cpus import usable_cpus
-from fdcontrol.spec_file import Spec, SpecError, build_plant, goals_of, weighted_plant_of
+from fdcontrol.spec_file import (
+    Spec,
+    SpecError,
+    TuneOptions,
+    build_plant,
+    goals_of,
+    weighted_plant_of,
+)
 from fdcontrol.synthesis.delivery import with_free_gains
 from fdcontrol.tuning.schedule import ScheduledController
 from fdcontrol.weighted.design import synthesize_weighted
@@ -142,31 +149,41 @@ def tuned_matrices(spec: Spec, theta: float):
     return controller.matrices(), record
 
 
+#: Lines of a failed worker's standard error that its :class:`SpecError` quotes: the last
+#: traceback (at most :data:`TRACEBACK_LINES`, its end), or without one the last
+#: :data:`STDERR_LINES`.
+STDERR_LINES = 20
+TRACEBACK_LINES = 200
+#: Seconds a worker past its timeout is given to write its stack (:mod:`faulthandler`)
+#: before it is killed.
+STACK_SECONDS = 1.0
+
+
 def _tuned_in_worker(spec: Spec, theta: float):
     """:func:`tuned_matrices` in a fresh ``python -m fdcontrol.tune_worker`` process (no
-    ``fork`` of this one, no re-import of the caller's ``__main__``)."""
-    import os
+    ``fork`` of this one, no re-import of the caller's ``__main__``), killed after the
+    ``[tune]`` ``timeout`` (:class:`~fdcontrol.spec_file.TuneOptions`)."""
     import pickle
     import subprocess
 
-    # the caller's import path (a spec's builder may live beside its script); the rest of
-    # the environment (BLAS thread settings among it) is this process's
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    done = subprocess.run(
-        [sys.executable, "-m", "fdcontrol.tune_worker"],
-        input=pickle.dumps((spec, theta)),
-        capture_output=True,
-        env=env,
-        check=False,
-    )
-    if done.returncode != 0:
-        lines = done.stderr.decode(errors="replace").strip().splitlines() or ["no message"]
+    timeout = TuneOptions.timeout if spec.tune is None else spec.tune.timeout
+    with _start_worker() as worker:
+        try:
+            out, err = worker.communicate(pickle.dumps((spec, theta)), timeout=timeout)
+        except subprocess.TimeoutExpired:
+            stack = _tail(_stop(worker))
+            raise SpecError(
+                f"{spec.name}: tuning the breakpoint {theta:g} took longer than the [tune] "
+                f"`timeout` of {timeout:g} s; its worker process was killed. The end of its "
+                f"standard error (its stack at the timeout):\n{stack}"
+            ) from None
+    if worker.returncode != 0:
         raise SpecError(
             f"{spec.name}: tuning the breakpoint {theta:g} failed in its worker process "
-            f"(exit status {done.returncode}): {lines[-1]}"
+            f"(exit status {worker.returncode}). The end of its standard error:\n{_tail(err)}"
         )
     try:
-        return pickle.loads(done.stdout)
+        return pickle.loads(out)
     except Exception as exc:
         raise SpecError(
             f"{spec.name}: the worker tuning the breakpoint {theta:g} returned no result "
@@ -174,20 +191,72 @@ def _tuned_in_worker(spec: Spec, theta: float):
         ) from None
 
 
+def _start_worker():
+    """A fresh ``python -m fdcontrol.tune_worker`` (:class:`subprocess.Popen`, its standard
+    streams piped)."""
+    import os
+    import subprocess
+
+    # the caller's import path (a spec's builder may live beside its script); the rest of
+    # the environment (BLAS thread settings among it) is this process's
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    pipe = subprocess.PIPE
+    command = [sys.executable, "-m", "fdcontrol.tune_worker"]
+    return subprocess.Popen(command, stdin=pipe, stdout=pipe, stderr=pipe, env=env)
+
+
+def _stop(worker) -> bytes:
+    """Kill ``worker`` (a :class:`subprocess.Popen` past its timeout, its output being
+    collected), first asking for its stack (``SIGUSR1``, :mod:`fdcontrol.tune_worker`'s
+    :mod:`faulthandler`, where the system has the signal): all it wrote on stderr."""
+    import signal
+    import subprocess
+
+    if hasattr(signal, "SIGUSR1"):
+        worker.send_signal(signal.SIGUSR1)
+        try:
+            return worker.communicate(timeout=STACK_SECONDS)[1]  # it ended meanwhile
+        except subprocess.TimeoutExpired:
+            pass
+    worker.kill()
+    try:
+        return worker.communicate(timeout=STACK_SECONDS)[1]
+    except subprocess.TimeoutExpired as exc:  # a process it started holds the pipes
+        return exc.stderr or b""
+
+
+def _tail(stderr: bytes) -> str:
+    """The end of a worker's standard error: from its last traceback's first line (at most
+    :data:`TRACEBACK_LINES` lines), else its last :data:`STDERR_LINES` lines."""
+    lines = stderr.decode(errors="replace").rstrip().splitlines()
+    starts = [i for i, line in enumerate(lines) if line.startswith("Traceback (most recent")]
+    start = max(starts[-1], len(lines) - TRACEBACK_LINES) if starts else -STDERR_LINES
+    return "\n".join(lines[start:]) or "(nothing)"
+
+
 def tuned_points(spec: Spec, points: tuple[float, ...], workers: int | None = None):
-    """:func:`tuned_point` at every breakpoint, ``workers`` at a time in worker processes
-    (default one per core, at most one per point; 1: in this process):
-    ``(controllers, records)``."""
+    """:func:`tuned_point` at every breakpoint, each in a worker process
+    (:func:`_tuned_in_worker`, killed after the ``[tune]`` ``timeout``), ``workers`` at a
+    time (default one per usable CPU, :func:`~fdcontrol._cpus.usable_cpus`, at most one per
+    point); ``workers=0``: in this process, one after the other and without a timeout:
+    ``(controllers, records)``. A failing breakpoint raises :class:`SpecError` and cancels
+    the breakpoints not started yet."""
     import concurrent.futures
 
     from fdcontrol.runtime.controller import controller
 
     workers = min(len(points), usable_cpus()) if workers is None else workers
-    if workers <= 1:
+    if workers <= 0:
         done = [tuned_point(spec, p) for p in points]
         return [c for c, _ in done], [r for _, r in done]
     with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-        results = list(pool.map(_tuned_in_worker, [spec] * len(points), points))
+        futures = [pool.submit(_tuned_in_worker, spec, p) for p in points]
+        try:
+            results = [f.result() for f in futures]
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
     return [controller(m, spec.dt) for m, _ in results], [r for _, r in results]
 
 
