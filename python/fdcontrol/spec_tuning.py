@@ -289,11 +289,6 @@ def design_with_tuning(spec: Spec) -> tuple[Any, list[PointTuning]]:
     return schedule, records
 
 
-def design_from_spec(spec: Spec):
-    """The controller of ``spec`` (:func:`design_with_tuning` without the records)."""
-    return design_with_tuning(spec)[0]
-
-
 def tuning_table(parameter: str, rows) -> list[str]:
     """A Markdown table of tuning records: rows ``(θ, goal, value before, after, bound,
     iterations)``, ``bound`` ``None`` for an objective."""
