@@ -8,12 +8,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 
 from fdcontrol import _core
 from fdcontrol.detection import sensor_faults as sf
+from fdcontrol.errors import ParameterError
 from fdcontrol.systems.simulation import runtime_loop
 from fdcontrol_railway import fleet_sim as fs
 from fdcontrol_railway import track
@@ -365,3 +367,133 @@ def test_a_drift_on_zr_that_raises_w_f3_is_found_exactly_on_zr(tmp_path):
     windows = {c: v["max_delay"] for c, v in injected["channels"].items()}
     assert 0.0 <= row["delay"] <= max(windows[c] for c in row["found_on"])
     assert 0.0 <= row["estimated_onset"] - injected["onset"] <= max(windows.values())
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("v03:Zl:bias:0.004:1200", fs.InjectedFault(3, "Zl", "bias", 0.004, 1200.0)),
+        ("7:Zr:drift::900", fs.InjectedFault(7, "Zr", "drift", None, 900.0)),
+        ("v12:Zr:gain:-0.5", fs.InjectedFault(12, "Zr", "gain", -0.5, None)),
+        ("v00:Zl:stuck", fs.InjectedFault(0, "Zl", "stuck", None, None)),
+    ],
+)
+def test_a_fault_is_read_from_its_text(text, expected):
+    """VEHICLE:SENSOR:MODEL[:SIZE[:ONSET]], the empty or missing fields the defaults; its
+    text reads back as the same fault."""
+    fault = fs.parse_fault(text)
+    assert fault == expected
+    assert fs.parse_fault(str(fault)) == fault
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("v03:Zl", "need VEHICLE:SENSOR:MODEL"),
+        ("v03:Zl:bias:1:2:3", "got 6 fields"),
+        ("car3:Zl:bias", "VEHICLE 'car3'"),
+        ("v03:Zx:bias", "SENSOR 'Zx'"),
+        ("v03:Zl:melt", "MODEL 'melt'"),
+        ("v03:Zl:bias:4mm", "SIZE '4mm' is not a number"),
+        ("v03:Zl:bias:inf", "SIZE 'inf' is not a finite number"),
+        ("v03:Zl:bias:0", "SIZE 0 of a bias"),
+        ("v03:Zl:gain:-1.5", "SIZE -1.5 is the gain − 1"),
+        ("v03:Zl:stuck:0.1", "SIZE 0.1 for a stuck sensor"),
+        ("v03:Zl:bias::-5", "ONSET -5.0"),
+        ("v03:Zl:bias::soon", "ONSET 'soon' is not a number"),
+    ],
+)
+def test_a_bad_fault_text_is_refused_naming_its_field(text, field):
+    with pytest.raises(ParameterError, match=re.escape(field)):
+        fs.parse_fault(text)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"faults": (fs.InjectedFault(2, "Zl", "bias"),)}, "VEHICLE v02 is not in the fleet"),
+        (
+            {
+                "faults": (fs.InjectedFault(0, "Zl", "bias"), fs.InjectedFault(0, "Zr", "drift")),
+                "faulty": 2,
+            },
+            "vehicle v00 has a fault already (v00:Zl:bias)",
+        ),
+        ({"faults": (fs.InjectedFault(1, "Zl", "bias", None, 120.0),)}, "ONSET 120 s"),
+        ({"faults": (fs.InjectedFault(1, "Zl", "bias"),), "faulty": 2}, "`faulty` = 2 with 1"),
+        (
+            {"faults": (fs.InjectedFault(1, "Zl", "bias"),), "fault_cases": (("bias", "Zl"),)},
+            "not both",
+        ),
+    ],
+)
+def test_faults_that_do_not_fit_the_fleet_are_refused_before_anything_runs(changes, message):
+    """The vehicle must be in the fleet, one fault per vehicle, the onset within the log."""
+    spec = dataclasses.replace(SMALL, **changes)
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        fs.simulate_fleet(spec, "/nonexistent/never-written", progress=lambda _: None)
+
+
+def test_the_fault_option_of_fleet_simulate(monkeypatch, capsys, tmp_path):
+    """``--fault`` (repeatable) gives the spec its faults and their number as ``faulty``; a
+    bad one is argparse's error (status 2) naming the option and the field; a fault outside
+    the fleet is the command's error naming it."""
+    from fdcontrol.cli import main
+
+    seen = []
+
+    def fake_simulate(spec, out, **_):
+        seen.append(spec)
+        return {}
+
+    monkeypatch.setattr(fs, "simulate_fleet", fake_simulate)
+    argv = ["fleet", "simulate", "--out", str(tmp_path), "--vehicles", "4"]
+    assert main([*argv, "--fault", "v03:Zl:bias:0.002:600", "--fault", "1:Zr:stuck"]) == 0
+    (spec,) = seen
+    assert spec.faulty == 2 and spec.faults == (
+        fs.InjectedFault(3, "Zl", "bias", 0.002, 600.0),
+        fs.InjectedFault(1, "Zr", "stuck"),
+    )
+    assert main(argv) == 0 and seen[-1].faulty == 2 and seen[-1].faults == ()
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--fault", "v03:Zl:bias:x"])
+    assert exit_.value.code == 2
+    assert "argument --fault: fault 'v03:Zl:bias:x': SIZE 'x'" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert main([*argv, "--fault", "v04:Zl:bias"]) == 2
+    assert "VEHICLE v04 is not in the fleet of 4 vehicles" in capsys.readouterr().err
+
+
+#: The small fleet with a given fault instead of the drawn one: a 3 mm bias on Zl of v00 at
+#: 45 s into its log.
+GIVEN = dataclasses.replace(SMALL, faults=(fs.parse_fault("v00:Zl:bias:0.003:45"),), fault_cases=())
+
+
+def test_a_given_fault_is_injected_where_and_when_it_says_and_found_there(tmp_path):
+    """The Zl log of v00 jumps by the bias (3 mm, against sensor noise of 0.1 mm per sample)
+    at the sample 45 s after its first one and nowhere else; truth.json names it, and the
+    fleet replay finds exactly it, its first alarm within the measured delay."""
+    from fdcontrol.fleet.replay import replay_fleet
+
+    paths = fs.simulate_fleet(GIVEN, tmp_path, progress=lambda _: None)
+    truth = json.loads(paths["truth"].read_text())
+    (injected,) = truth["faults"]
+    assert (injected["vehicle"], injected["sensor"], injected["model"]) == ("v00", "Zl", "bias")
+    assert injected["size"] == 0.003
+    files = sorted((tmp_path / "vehicle=v00").glob("date=*/*.parquet"))
+    table = pa.concat_tables([pq.read_table(f, columns=["t", "Zl"]) for f in files])
+    t, zl = table["t"].to_numpy(), table["Zl"].to_numpy()
+    step = np.diff(zl)
+    jump = int(np.argmax(np.abs(step))) + 1
+    assert t[jump] == pytest.approx(t[0] + 45.0, abs=1e-9)
+    assert injected["onset"] == pytest.approx(t[jump], abs=1e-9)
+    assert step[jump - 1] == pytest.approx(0.003, abs=1e-3)
+    assert np.max(np.abs(np.delete(step, jump - 1))) < 1e-3
+    replay_fleet(paths["controller"], tmp_path, tmp_path / "out", scheduler="serial")
+    report = json.loads((tmp_path / "out" / "findings.json").read_text())
+    assert report["truth"]["exact"], report["truth"]["unexpected"]
+    (row,) = report["truth"]["faults"]
+    assert row["found"] and row["found_sensor"] == "Zl"
+    windows = {c: v["max_delay"] for c, v in injected["channels"].items()}
+    assert 0.0 <= row["delay"] <= max(windows[c] for c in row["found_on"])

@@ -404,13 +404,19 @@ def _cmd_fleet_simulate(args: argparse.Namespace) -> int:
     """``fdcontrol fleet simulate`` (see :mod:`fdcontrol_railway.fleet_sim`)."""
     from fdcontrol_railway.fleet_sim import FleetSpec, simulate_fleet
 
+    faults = tuple(args.fault or ())
+    if args.faulty is not None:
+        faulty = args.faulty
+    else:
+        faulty = len(faults) if faults else 2
     spec = FleetSpec(
         vehicles=args.vehicles,
         hours=args.hours,
-        faulty=args.faulty,
+        faulty=faulty,
         seed=args.seed,
         date=args.date,
         false_alarm_rate=args.false_alarm_rate,
+        faults=faults,
     )
     paths = simulate_fleet(
         spec,
@@ -427,6 +433,16 @@ def _cmd_fleet_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fault_argument(text: str):
+    """``--fault``'s value as an injected fault; a bad one is argparse's error naming it."""
+    from fdcontrol_railway.fleet_sim import parse_fault
+
+    try:
+        return parse_fault(text)
+    except fdcontrol.errors.ParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_fleet_simulate(sub) -> None:
     from fdcontrol.fleet.cli import fleet_subcommands
 
@@ -437,7 +453,22 @@ def _add_fleet_simulate(sub) -> None:
     p.add_argument("--vehicles", type=int, default=8, help="vehicles (default 8)")
     p.add_argument("--hours", type=float, default=1.0, help="hours per vehicle (default 1)")
     p.add_argument(
-        "--faulty", type=int, default=2, help="vehicles with an injected fault (default 2)"
+        "--faulty",
+        type=int,
+        default=None,
+        help="vehicles with an injected fault, drawn at random (default 2; with --fault, the "
+        "faults' number)",
+    )
+    p.add_argument(
+        "--fault",
+        action="append",
+        type=_fault_argument,
+        metavar="VEHICLE:SENSOR:MODEL[:SIZE[:ONSET]]",
+        help="inject this fault (repeatable, one per vehicle; then only these): VEHICLE vNN or "
+        "NN, SENSOR Zl or Zr, MODEL bias, drift, gain or stuck, SIZE in m (bias), m/s (drift) "
+        "or gain - 1 (default 0.004, 0.0005, 0.6; none for stuck), ONSET in s after the "
+        "vehicle's first logged sample (default: drawn in 30-70 %% of the log); e.g. "
+        "v03:Zl:bias:0.004:1200 or v07:Zr:drift::900",
     )
     p.add_argument("--out", required=True, help="folder of the logs, controller.json, truth.json")
     p.add_argument("--seed", type=int, default=0, help="seed of everything random (default 0)")

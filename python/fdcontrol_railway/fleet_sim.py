@@ -36,6 +36,7 @@ that vehicle's load and speed (``max_delay``: the largest of them times 1.5, plu
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -96,6 +97,111 @@ class FleetSpec:
     #: ``(model, sensor)`` of each faulty vehicle in turn (a key of :data:`FAULTS`, one of
     #: :data:`FAULTY_SENSORS`); empty: the models and sensors in turn.
     fault_cases: tuple[tuple[str, str], ...] = ()
+    #: The faults to inject, each on its own vehicle (then ``faulty`` is their number and
+    #: ``fault_cases`` is empty); empty: ``faulty`` vehicles drawn at random.
+    faults: tuple[InjectedFault, ...] = ()
+
+
+#: The fields of a fault written as text (:func:`parse_fault`), the optional ones last.
+FAULT_FIELDS = ("VEHICLE", "SENSOR", "MODEL", "SIZE", "ONSET")
+
+
+@dataclass(frozen=True)
+class InjectedFault:
+    """One fault to inject: on vehicle ``vehicle`` (its index, ``vNN``), sensor ``sensor`` (one
+    of :data:`FAULTY_SENSORS`), model ``model`` (a key of :data:`FAULTS`) of size ``size``
+    (bias m, drift m/s, a negative one downwards; gain: the gain − 1; stuck: none; ``None``:
+    :data:`FAULTS`'), from ``onset`` seconds after the vehicle's first logged sample
+    (``None``: drawn in 30–70 % of the log, as for a random fault)."""
+
+    vehicle: int
+    sensor: str
+    model: str
+    size: float | None = None
+    onset: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.vehicle, int) or self.vehicle < 0:
+            raise ParameterError(f"fault {self}: VEHICLE {self.vehicle!r} must be an index >= 0")
+        if self.sensor not in FAULTY_SENSORS:
+            raise ParameterError(
+                f"fault {self}: SENSOR {self.sensor!r} is not one of {', '.join(FAULTY_SENSORS)}"
+            )
+        if self.model not in FAULTS:
+            raise ParameterError(
+                f"fault {self}: MODEL {self.model!r} is not one of {', '.join(FAULTS)}"
+            )
+        size = self.size
+        if size is not None:
+            if not math.isfinite(size):
+                raise ParameterError(f"fault {self}: SIZE {size!r} is not a finite number")
+            if self.model == "stuck" and size != 0.0:
+                raise ParameterError(
+                    f"fault {self}: SIZE {size!r} for a stuck sensor (it has none: leave it out)"
+                )
+            if self.model in ("bias", "drift") and size == 0.0:
+                raise ParameterError(f"fault {self}: SIZE 0 of a {self.model} is no fault")
+            if self.model == "gain" and not (size >= -1.0 and size != 0.0):
+                raise ParameterError(
+                    f"fault {self}: SIZE {size!r} is the gain − 1 of a gain error: need it "
+                    ">= -1 and not 0 (no fault)"
+                )
+        if self.onset is not None and not (math.isfinite(self.onset) and self.onset >= 0.0):
+            raise ParameterError(
+                f"fault {self}: ONSET {self.onset!r} must be a time >= 0 s after the log's start"
+            )
+
+    @property
+    def name(self) -> str:
+        """The vehicle's name in the logs (``vNN``)."""
+        return f"v{self.vehicle:02d}" if isinstance(self.vehicle, int) else repr(self.vehicle)
+
+    def __str__(self) -> str:
+        fields = [self.name, str(self.sensor), str(self.model)]
+        if self.size is not None or self.onset is not None:
+            fields.append("" if self.size is None else f"{self.size:g}")
+        if self.onset is not None:
+            fields.append(f"{self.onset:g}")
+        return ":".join(fields)
+
+
+def parse_fault(text: str) -> InjectedFault:
+    """The fault of ``VEHICLE:SENSOR:MODEL[:SIZE[:ONSET]]`` (``v03:Zl:bias:0.004:1200``:
+    vehicle ``v03`` (or ``3``), a 4 mm bias on ``Zl`` from 1200 s after its log's start); an
+    empty SIZE is the model's default (``v03:Zr:drift::900``).
+
+    Raises
+    ------
+    ParameterError
+        Naming the text and the field that is wrong.
+    """
+    parts = text.split(":")
+    if not 3 <= len(parts) <= len(FAULT_FIELDS):
+        raise ParameterError(
+            f"fault {text!r}: need {':'.join(FAULT_FIELDS[:3])}[:SIZE[:ONSET]], got "
+            f"{len(parts)} field{'s' if len(parts) != 1 else ''}"
+        )
+    vehicle = parts[0].strip()
+    digits = vehicle[1:] if vehicle[:1] == "v" else vehicle
+    if not (digits.isascii() and digits.isdigit()):
+        raise ParameterError(
+            f"fault {text!r}: VEHICLE {vehicle!r} is not a vehicle (vNN, or its number NN)"
+        )
+
+    def number(field: str, value: str) -> float | None:
+        if value.strip() == "":
+            return None
+        try:
+            x = float(value)
+        except ValueError:
+            raise ParameterError(f"fault {text!r}: {field} {value!r} is not a number") from None
+        if not math.isfinite(x):
+            raise ParameterError(f"fault {text!r}: {field} {value!r} is not a finite number")
+        return x
+
+    size = number("SIZE", parts[3]) if len(parts) > 3 else None
+    onset = number("ONSET", parts[4]) if len(parts) > 4 else None
+    return InjectedFault(int(digits), parts[1].strip(), parts[2].strip(), size, onset)
 
 
 def speed_profile(n: int, dt: float, cruise: float, rng: np.random.Generator) -> np.ndarray:
@@ -361,22 +467,33 @@ def calibrate(spec: FleetSpec, fc: FleetController, *, warmup: float = 1.0) -> d
     }
 
 
-def _fault(model: str, sensor: int, onset: float) -> sf.SensorFault:
-    size = FAULTS[model]
+def _fault(model: str, sensor: int, onset: float, size: float | None = None) -> sf.SensorFault:
+    """The fault ``model`` of ``size`` (default :data:`FAULTS`') on output ``sensor``."""
+    size = FAULTS[model] if size is None else size
+    way = -1 if size < 0 else 1
     return {
-        "bias": lambda: sf.bias(sensor, size, onset),
-        "drift": lambda: sf.drift(sensor, size, onset),
+        "bias": lambda: sf.bias(sensor, abs(size), onset, direction=way),
+        "drift": lambda: sf.drift(sensor, abs(size), onset, direction=way),
         "gain": lambda: sf.gain_error(sensor, 1.0 + size, onset),
         "stuck": lambda: sf.stuck_at(sensor, onset),
     }[model]()
 
 
 def detector_delay(
-    spec: FleetSpec, fc: FleetController, cal: dict, load, measured, cruise, model, sensor, runs=10
+    spec: FleetSpec,
+    fc: FleetController,
+    cal: dict,
+    load,
+    measured,
+    cruise,
+    model,
+    sensor,
+    runs=10,
+    size=None,
 ) -> dict[str, list[float]]:
-    """Per residual that estimates the fault, the delays (s) of its first alarm after the
-    onset on ``runs`` independent 20 s runs (onset at 5 s) of this vehicle's true and measured
-    load at its cruising speed."""
+    """Per residual that estimates the fault (of ``size``, default :data:`FAULTS`'), the
+    delays (s) of its first alarm after the onset on ``runs`` independent 20 s runs (onset at
+    5 s) of this vehicle's true and measured load at its cruising speed."""
     dt, onset = spec.dt, 5.0
     channels = fault_channels(fc.residuals, FAULTY_SENSORS[OUTPUT_NAMES[sensor]])
     delays: dict[str, list[float]] = {fc.residuals[c][0]: [] for c in channels}
@@ -385,7 +502,7 @@ def detector_delay(
         n = round(20.0 / dt)
         d = disturbance(np.full(n, cruise), dt, rng)
         run = sf.simulate_sensor_faults(
-            fleet_vehicle(load), fc.at(measured), d, dt, [_fault(model, sensor, onset)]
+            fleet_vehicle(load), fc.at(measured), d, dt, [_fault(model, sensor, onset, size)]
         )
         cusum = Cusum(k=cal["k"], h=cal["h"], mu0=cal["mu0"], sigma=cal["sigma"], reset=True)
         start = sf.first_sample(onset, dt)
@@ -490,6 +607,33 @@ def _check_spec(spec: FleetSpec) -> None:
                 f"`fault_cases` entry {case!r}: need (model, sensor) with a model of "
                 f"{list(FAULTS)} and a sensor of {list(FAULTY_SENSORS)}"
             )
+    if spec.faults and spec.fault_cases:
+        raise ParameterError("give `faults` or `fault_cases`, not both")
+    if spec.faults and spec.faulty != len(spec.faults):
+        raise ParameterError(
+            f"`faulty` = {spec.faulty} with {len(spec.faults)} faults given: the faulty "
+            "vehicles are the faults' (leave `faulty` (--faulty) out, or give it their number)"
+        )
+    seen: dict[int, InjectedFault] = {}
+    for fault in spec.faults:
+        if not isinstance(fault, InjectedFault):
+            raise ParameterError(f"`faults` entry {fault!r}: need an InjectedFault")
+        if fault.vehicle >= spec.vehicles:
+            raise ParameterError(
+                f"fault {fault}: VEHICLE {fault.name} is not in the fleet of {spec.vehicles} "
+                f"vehicles (v00–v{spec.vehicles - 1:02d})"
+            )
+        if fault.vehicle in seen:
+            raise ParameterError(
+                f"fault {fault}: vehicle {fault.name} has a fault already ({seen[fault.vehicle]});"
+                " one fault per vehicle"
+            )
+        seen[fault.vehicle] = fault
+        if fault.onset is not None and not fault.onset < spec.hours * HOUR:
+            raise ParameterError(
+                f"fault {fault}: ONSET {fault.onset:g} s is not within the log's "
+                f"{spec.hours * HOUR:g} s"
+            )
 
 
 def _check_loops(spec: FleetSpec, fc: FleetController) -> None:
@@ -576,29 +720,35 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
         },
     )
     rng = np.random.default_rng([spec.seed, 4])
-    faulty = sorted(rng.choice(spec.vehicles, size=spec.faulty, replace=False).tolist())
     models, sensors = list(FAULTS), list(FAULTY_SENSORS)
-    # Vehicle -> (fault model, index of the faulty output, onset in seconds of its log).
-    faults: dict[int, tuple[str, int, float]] = {}
+    # Vehicle -> (fault model, index of the faulty output, onset in seconds of its log, size).
+    faults: dict[int, tuple[str, int, float, float]] = {}
     vehicles: list[dict] = []
     truth: list[dict] = []
-    for i, v in enumerate(faulty):
-        model, sensor_name = (
-            spec.fault_cases[i % len(spec.fault_cases)]
-            if spec.fault_cases
-            else (models[i % len(models)], sensors[i % len(sensors)])
-        )
-        onset = float(rng.uniform(0.3, 0.7) * spec.hours * HOUR)
-        faults[v] = (model, OUTPUT_NAMES.index(sensor_name), onset)
+    if spec.faults:
+        for given in sorted(spec.faults, key=lambda f: f.vehicle):
+            onset = (
+                float(rng.uniform(0.3, 0.7) * spec.hours * HOUR)
+                if given.onset is None
+                else float(given.onset)
+            )
+            size = FAULTS[given.model] if given.size is None else float(given.size)
+            faults[given.vehicle] = (given.model, OUTPUT_NAMES.index(given.sensor), onset, size)
+    else:
+        faulty = sorted(rng.choice(spec.vehicles, size=spec.faulty, replace=False).tolist())
+        for i, v in enumerate(faulty):
+            model, sensor_name = (
+                spec.fault_cases[i % len(spec.fault_cases)]
+                if spec.fault_cases
+                else (models[i % len(models)], sensors[i % len(sensors)])
+            )
+            onset = float(rng.uniform(0.3, 0.7) * spec.hours * HOUR)
+            faults[v] = (model, OUTPUT_NAMES.index(sensor_name), onset, FAULTS[model])
     logs = out
 
     def one(v: int) -> dict:
-        model_sensor = faults.get(v)
-        fault = (
-            None
-            if model_sensor is None
-            else _fault(model_sensor[0], model_sensor[1], model_sensor[2])
-        )
+        case = faults.get(v)
+        fault = None if case is None else _fault(*case)
         folder = logs / f"vehicle=v{v:02d}" / f"date={spec.date}"
         return simulate_vehicle(spec, fc, v, fault, folder)
 
@@ -609,7 +759,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
                 f"  vehicle v{v:02d}: load {info['load']:+.3f} (measured "
                 f"{info['measured_load']:+.3f}), cruise {info['cruise_speed']:.1f} m/s"
             )
-    for v, (model, sensor, onset) in faults.items():
+    for v, (model, sensor, onset, size) in faults.items():
         info = vehicles[v]
         delays = detector_delay(
             spec,
@@ -620,6 +770,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
             info["cruise_speed"],
             model,
             sensor,
+            size=size,
         )
         fault_name = FAULTY_SENSORS[OUTPUT_NAMES[sensor]]
         shipped = fc.residuals[shipped_channel(fc.residuals, fault_name)][0]
@@ -631,7 +782,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
                 "fault": fault_name,
                 "residual": shipped,
                 "model": model,
-                "size": FAULTS[model],
+                "size": size,
                 "onset": info["start"] + sf.first_sample(onset, spec.dt) * spec.dt,
                 "delays": delays[shipped],
                 "max_delay": max_delay(delays[shipped]),
@@ -640,6 +791,7 @@ def simulate_fleet(spec: FleetSpec, out, *, controller_file=None, progress=print
                 },
             }
         )
-    doc = {"faults": truth, "vehicles": vehicles, "spec": {**spec.__dict__}}
+    written = {**spec.__dict__, "faults": [dataclasses.asdict(f) for f in spec.faults]}
+    doc = {"faults": truth, "vehicles": vehicles, "spec": written}
     (out / "truth.json").write_text(json.dumps(doc, indent=2, default=list))
     return {"logs": logs, "controller": path, "truth": out / "truth.json"}
