@@ -78,6 +78,119 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
         shutil.rmtree(out, ignore_errors=True)
 
 
+def _timed_partition(controller, partition, out) -> dict:
+    """One partition's replay with the CPU seconds of the thread that ran it (the replay reads
+    its batches in this thread and the Rust row loop starts none) beside the process's."""
+    from fdcontrol.fleet.partition import replay_partition
+
+    t0 = time.thread_time()
+    summary = replay_partition(controller, partition, out)
+    return {
+        "rows": summary["rows"],
+        "cpu": summary["cpu_seconds"],
+        "thread_cpu": time.thread_time() - t0,
+    }
+
+
+def _cap_arrow_threads() -> None:
+    """A worker's Arrow thread pools at one thread each (CPU and I/O)."""
+    pa.set_cpu_count(1)
+    pa.set_io_thread_count(1)
+
+
+def _contention_run(controller, partitions, how: str) -> dict:
+    """The partitions replayed by ``how``: ``serial`` (this process), ``processes`` (2 plain
+    processes, no Dask), ``dask`` (a 2-worker LocalCluster), ``dask-noprofile`` (its workers'
+    statistical profiler off), ``dask-arrow1`` (their Arrow pools at 1 thread)."""
+    import dask
+
+    out = tempfile.mkdtemp(prefix="bench_fleet_c_")
+    try:
+        t0 = time.perf_counter()
+        if how == "serial":
+            values = [_timed_partition(controller, p, out) for p in partitions]
+        elif how == "processes":
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(2, mp_context=context) as pool:
+                t0 = time.perf_counter()
+                futures = [pool.submit(_timed_partition, controller, p, out) for p in partitions]
+                values = [f.result() for f in futures]
+        else:
+            from distributed import Client, LocalCluster
+
+            config = {"distributed.worker.profile.enabled": how != "dask-noprofile"}
+            with (
+                dask.config.set(config),
+                LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+                ) as cluster,
+                Client(cluster) as client,
+            ):
+                if how == "dask-arrow1":
+                    client.run(_cap_arrow_threads)
+                t0 = time.perf_counter()
+                futures = [
+                    client.submit(_timed_partition, controller, p, out, pure=False)
+                    for p in partitions
+                ]
+                values = client.gather(futures)
+        wall = time.perf_counter() - t0
+        return {
+            "rows": sum(v["rows"] for v in values),
+            "cpu": sum(v["cpu"] for v in values),
+            "thread_cpu": sum(v["thread_cpu"] for v in values),
+            "wall": wall,
+        }
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+#: The contention runs, with what each row of their table says.
+CONTENTION = {
+    "serial": "in process (baseline)",
+    "processes": "2 plain processes, no Dask",
+    "dask": "LocalCluster, 2 workers",
+    "dask-noprofile": "LocalCluster, 2 workers, profiler off",
+    "dask-arrow1": "LocalCluster, 2 workers, Arrow pools 1 thread",
+}
+
+
+def contention(controller, partitions, repeats: int) -> None:
+    """Each way of :data:`CONTENTION` ``repeats`` times, in a rotated order each round; per
+    way the median over rounds of rows per CPU-second of the process and of the task's thread,
+    each against the same round's in-process run (median, min and max of the ratio)."""
+    import statistics
+
+    ways = list(CONTENTION)
+    seen: dict[str, list[dict]] = {w: [] for w in ways}
+    for r in range(repeats):
+        for way in ways[r % len(ways) :] + ways[: r % len(ways)]:
+            seen[way].append(_contention_run(controller, partitions, way))
+    print(
+        "\n| run | rounds | rows per CPU-s (process) | vs in process | rows per CPU-s (task "
+        "thread) | vs in process | wall (s) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for way in ways:
+        runs = seen[way]
+        process = [x["rows"] / x["cpu"] for x in runs]
+        thread = [x["rows"] / x["thread_cpu"] for x in runs]
+        base_p = [x["rows"] / x["cpu"] for x in seen["serial"]]
+        base_t = [x["rows"] / x["thread_cpu"] for x in seen["serial"]]
+        rp = [a / b for a, b in zip(process, base_p, strict=True)]
+        rt = [a / b for a, b in zip(thread, base_t, strict=True)]
+        print(
+            f"| {CONTENTION[way]} | {len(runs)} | {statistics.median(process):,.0f} | "
+            f"{statistics.median(rp):.2f} ({min(rp):.2f}–{max(rp):.2f}) | "
+            f"{statistics.median(thread):,.0f} | {statistics.median(rt):.2f} "
+            f"({min(rt):.2f}–{max(rt):.2f}) | {statistics.median(x['wall'] for x in runs):.1f} |"
+        )
+    print(f"\nload average at the end {_load()}")
+
+
 def _binary(binary, controller, partition) -> dict:
     """fdcontrol-replay on the partition written as CSV (the time, the measurements and a
     schedule's parameter column)."""
@@ -134,10 +247,21 @@ def main() -> None:
     ap.add_argument("--controller", required=True)
     ap.add_argument("--binary", default="target/release/fdcontrol-replay")
     ap.add_argument("--big-gb", type=float, default=0.0)
+    ap.add_argument(
+        "--contention",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="only the contention table: in process, 2 plain processes and 2-worker "
+        "LocalClusters (as they are, profiler off, Arrow pools at 1 thread), ROUNDS rounds",
+    )
     args = ap.parse_args()
     controller = str(Path(args.controller).resolve())
     partitions = discover(args.logs)
     print(f"{len(partitions)} partitions, {os.cpu_count()} cores, load average {_load()}")
+    if args.contention > 0:
+        contention(controller, partitions, args.contention)
+        return
     runs = {
         "in process (baseline)": _run(controller, args.logs, "serial"),
         "LocalCluster, 1 worker": _run(controller, args.logs, "local", 1),
