@@ -35,6 +35,7 @@ import pyarrow.parquet as pq
 
 from fdcontrol.fleet.replay import replay_fleet
 from fdcontrol.fleet.schema import discover
+from fdcontrol.sweep import local_cluster
 
 
 def _load() -> str:
@@ -45,14 +46,9 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
     out = Path(tempfile.mkdtemp(prefix="bench_fleet_"))
     try:
         if scheduler == "local":
-            from distributed import Client, LocalCluster
+            from distributed import Client
 
-            with (
-                LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-                ) as cluster,
-                Client(cluster) as client,
-            ):
+            with local_cluster(workers) as cluster, Client(cluster) as client:
                 t0 = time.perf_counter()
                 run = replay_fleet(controller, logs, out, scheduler=client, report=False)
                 wall = time.perf_counter() - t0
@@ -100,8 +96,10 @@ def _cap_arrow_threads() -> None:
 
 def _contention_run(controller, partitions, how: str) -> dict:
     """The partitions replayed by ``how``: ``serial`` (this process), ``processes`` (2 plain
-    processes, no Dask), ``dask`` (a 2-worker LocalCluster), ``dask-noprofile`` (its workers'
-    statistical profiler off), ``dask-arrow1`` (their Arrow pools at 1 thread)."""
+    processes, no Dask), ``dask`` (a 2-worker :func:`~fdcontrol.sweep.local_cluster`, as the
+    fleet replay makes it: the workers' statistical profiler off), ``dask-profile`` (the same
+    with distributed's default, the profiler on), ``dask-arrow1`` (``dask``'s workers with
+    their Arrow pools at 1 thread)."""
     import dask
 
     out = tempfile.mkdtemp(prefix="bench_fleet_c_")
@@ -121,14 +119,19 @@ def _contention_run(controller, partitions, how: str) -> dict:
         else:
             from distributed import Client, LocalCluster
 
-            config = {"distributed.worker.profile.enabled": how != "dask-noprofile"}
-            with (
-                dask.config.set(config),
-                LocalCluster(
-                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-                ) as cluster,
-                Client(cluster) as client,
-            ):
+            if how == "dask-profile":
+                with dask.config.set({"distributed.worker.profile.enabled": True}):
+                    cluster = LocalCluster(
+                        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+                    )
+            else:
+                cluster = local_cluster(2)
+            with cluster, Client(cluster) as client:
+                profiling = client.run(
+                    lambda dask_worker: "profile" in dask_worker.periodic_callbacks
+                )
+                if any(profiling.values()) != (how == "dask-profile"):
+                    raise RuntimeError(f"{how}: the workers' profiler is {profiling}")
                 if how == "dask-arrow1":
                     client.run(_cap_arrow_threads)
                 t0 = time.perf_counter()
@@ -152,9 +155,9 @@ def _contention_run(controller, partitions, how: str) -> dict:
 CONTENTION = {
     "serial": "in process (baseline)",
     "processes": "2 plain processes, no Dask",
-    "dask": "LocalCluster, 2 workers",
-    "dask-noprofile": "LocalCluster, 2 workers, profiler off",
-    "dask-arrow1": "LocalCluster, 2 workers, Arrow pools 1 thread",
+    "dask": "local_cluster, 2 workers (profiler off)",
+    "dask-profile": "LocalCluster, 2 workers, profiler on (distributed's default)",
+    "dask-arrow1": "local_cluster, 2 workers, Arrow pools 1 thread",
 }
 
 
@@ -253,7 +256,8 @@ def main() -> None:
         default=0,
         metavar="ROUNDS",
         help="only the contention table: in process, 2 plain processes and 2-worker "
-        "LocalClusters (as they are, profiler off, Arrow pools at 1 thread), ROUNDS rounds",
+        "LocalClusters (as the fleet replay makes them, profiler on, Arrow pools at 1 thread), "
+        "ROUNDS rounds",
     )
     args = ap.parse_args()
     controller = str(Path(args.controller).resolve())

@@ -97,7 +97,8 @@ def test_paper_sensors_equal_a_direct_synthesize_call():
 
 
 def test_local_cluster_gives_the_serial_table_and_reports_the_raising_task(tmp_path):
-    """A real 2-worker LocalCluster, started and stopped here, no mock."""
+    """A real 2-worker LocalCluster, started and stopped here, no mock; its workers run
+    without the statistical profiler (local_cluster's WORKER_CONFIG) and with their heartbeat."""
     from distributed import Client
 
     from fdcontrol.sweep import local_cluster
@@ -107,6 +108,9 @@ def test_local_cluster_gives_the_serial_table_and_reports_the_raising_task(tmp_p
     assert serial[0].result.error.startswith(("ShapeError", "ParameterError", "InputError"))
     with local_cluster(2) as cluster, Client(cluster) as client:
         assert len(client.scheduler_info()["workers"]) == 2
+        callbacks = client.run(lambda dask_worker: sorted(dask_worker.periodic_callbacks))
+        assert len(callbacks) == 2
+        assert all("heartbeat" in c and "profile" not in c for c in callbacks.values())
         parallel = run_study(SMALL, tmp_path, scheduler=client)
     assert _comparable(parallel) == _comparable(serial)
     again = run_study(SMALL, tmp_path, scheduler="serial")  # resumed: nothing recomputed

@@ -526,18 +526,30 @@ class _ClientFor:
 def local_cluster(n_workers: int | None = None):
     """An embedded ``distributed.LocalCluster``: ``n_workers`` single-threaded processes.
 
-    Default: one worker per core (``os.cpu_count()``). The dashboard is off. Dask's nanny
-    sets ``OMP/MKL/OPENBLAS_NUM_THREADS = 1`` in each worker, so the workers do not
-    oversubscribe the cores.
+    Default: one worker per core (``os.cpu_count()``). The dashboard is off, and with it the
+    workers' statistical profiler (:data:`WORKER_CONFIG`), which samples every thread's stack
+    every 10 ms for the dashboard's profile page: on the fleet replay it cost about a tenth
+    of each worker's CPU time (docs/fleet.md). Dask's nanny sets
+    ``OMP/MKL/OPENBLAS_NUM_THREADS = 1`` in each worker, so the workers do not oversubscribe
+    the cores.
     """
+    import dask
     from distributed import LocalCluster
 
     n = (os.cpu_count() or 1) if n_workers is None else n_workers
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
         raise ParameterError(f"`n_workers` must be an integer >= 1, got {n_workers!r}")
-    return LocalCluster(
-        n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=None
-    )
+    # the nannies take the configuration they start with to their worker processes
+    with dask.config.set(WORKER_CONFIG):
+        return LocalCluster(
+            n_workers=int(n), threads_per_worker=1, processes=True, dashboard_address=None
+        )
+
+
+#: The Dask configuration of the embedded cluster's workers: no statistical profiler (it
+#: feeds the dashboard, which is off). On an existing cluster the same is
+#: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` in each worker's environment.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 def _connect(address: str):
