@@ -415,6 +415,11 @@ def kinematic_rows() -> list[list[str]]:
 FLEET_BENCH = (
     "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json --big-gb 4"
 )
+#: Its contention run (docs/fleet.md): in process, 2 plain processes, 2-worker clusters.
+FLEET_CONTENTION = (
+    "python benchmarks/bench_fleet.py --logs FLEET --controller FLEET/controller.json "
+    "--contention 5"
+)
 
 #: The norms' benchmarks (docs/norms.md), main's norms at a833e30 (before the Schur-form
 #: rewrite) beside today's: AB13DD and exact references (four tables), certificate times.
@@ -491,6 +496,7 @@ TABLES: dict[str, TableSpec] = {
     # docs/fleet.md
     "fleet-throughput": TableSpec(FLEET_BENCH, None),
     "fleet-memory": TableSpec(FLEET_BENCH, None, index=1),
+    "fleet-contention": TableSpec(FLEET_CONTENTION, None),
     # docs/reproduction.md
     "reproduction-gamma": TableSpec(WRITE.format("reproduction-gamma"), gamma_rows),
     "reproduction-gamma-vs-rho": TableSpec("python benchmarks/gamma_vs_rho.py", None),
