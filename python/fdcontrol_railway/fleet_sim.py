@@ -16,7 +16,8 @@ true load plus an error drawn uniformly within ± :data:`~fdcontrol_railway.ecu.
 that measured load, and a controller scheduled on the load runs frozen at it (what the
 runtime does on a constant ``load`` column). The chosen vehicles get one fault each (bias,
 drift, gain or stuck-at on a deflection sensor, whose fault input ``f3``/``f4`` the residuals
-estimate) at a random time.
+estimate) at a random time, or exactly the faults given (:class:`InjectedFault`,
+``FleetSpec.faults``, ``--fault``).
 
 The controller is by default the deployable one with the detection that ships
 (:func:`deployable_detection`: the schedule of :func:`fdcontrol_railway.deployable.
