@@ -35,6 +35,7 @@ import pyarrow.parquet as pq
 
 from fdcontrol.fleet.replay import replay_fleet
 from fdcontrol.fleet.schema import discover
+from fdcontrol.sweep import local_cluster
 
 
 def _load() -> str:
@@ -45,14 +46,9 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
     out = Path(tempfile.mkdtemp(prefix="bench_fleet_"))
     try:
         if scheduler == "local":
-            from distributed import Client, LocalCluster
+            from distributed import Client
 
-            with (
-                LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-                ) as cluster,
-                Client(cluster) as client,
-            ):
+            with local_cluster(workers) as cluster, Client(cluster) as client:
                 t0 = time.perf_counter()
                 run = replay_fleet(controller, logs, out, scheduler=client, report=False)
                 wall = time.perf_counter() - t0
@@ -76,6 +72,126 @@ def _run(controller, logs, scheduler, workers=None) -> dict:
         }
     finally:
         shutil.rmtree(out, ignore_errors=True)
+
+
+def _timed_partition(controller, partition, out) -> dict:
+    """One partition's replay with the CPU seconds of the thread that ran it (the replay reads
+    its batches in this thread and the Rust row loop starts none) beside the process's."""
+    from fdcontrol.fleet.partition import replay_partition
+
+    t0 = time.thread_time()
+    summary = replay_partition(controller, partition, out)
+    return {
+        "rows": summary["rows"],
+        "cpu": summary["cpu_seconds"],
+        "thread_cpu": time.thread_time() - t0,
+    }
+
+
+def _cap_arrow_threads() -> None:
+    """A worker's Arrow thread pools at one thread each (CPU and I/O)."""
+    pa.set_cpu_count(1)
+    pa.set_io_thread_count(1)
+
+
+def _contention_run(controller, partitions, how: str) -> dict:
+    """The partitions replayed by ``how``: ``serial`` (this process), ``processes`` (2 plain
+    processes, no Dask), ``dask`` (a 2-worker :func:`~fdcontrol.sweep.local_cluster`, as the
+    fleet replay makes it: the workers' statistical profiler off), ``dask-profile`` (the same
+    with distributed's default, the profiler on), ``dask-arrow1`` (``dask``'s workers with
+    their Arrow pools at 1 thread)."""
+    import dask
+
+    out = tempfile.mkdtemp(prefix="bench_fleet_c_")
+    try:
+        t0 = time.perf_counter()
+        if how == "serial":
+            values = [_timed_partition(controller, p, out) for p in partitions]
+        elif how == "processes":
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(2, mp_context=context) as pool:
+                t0 = time.perf_counter()
+                futures = [pool.submit(_timed_partition, controller, p, out) for p in partitions]
+                values = [f.result() for f in futures]
+        else:
+            from distributed import Client, LocalCluster
+
+            if how == "dask-profile":
+                with dask.config.set({"distributed.worker.profile.enabled": True}):
+                    cluster = LocalCluster(
+                        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+                    )
+            else:
+                cluster = local_cluster(2)
+            with cluster, Client(cluster) as client:
+                profiling = client.run(
+                    lambda dask_worker: "profile" in dask_worker.periodic_callbacks
+                )
+                if any(profiling.values()) != (how == "dask-profile"):
+                    raise RuntimeError(f"{how}: the workers' profiler is {profiling}")
+                if how == "dask-arrow1":
+                    client.run(_cap_arrow_threads)
+                t0 = time.perf_counter()
+                futures = [
+                    client.submit(_timed_partition, controller, p, out, pure=False)
+                    for p in partitions
+                ]
+                values = client.gather(futures)
+        wall = time.perf_counter() - t0
+        return {
+            "rows": sum(v["rows"] for v in values),
+            "cpu": sum(v["cpu"] for v in values),
+            "thread_cpu": sum(v["thread_cpu"] for v in values),
+            "wall": wall,
+        }
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+#: The contention runs, with what each row of their table says.
+CONTENTION = {
+    "serial": "in process (baseline)",
+    "processes": "2 plain processes, no Dask",
+    "dask": "local_cluster, 2 workers (profiler off)",
+    "dask-profile": "LocalCluster, 2 workers, profiler on (distributed's default)",
+    "dask-arrow1": "local_cluster, 2 workers, Arrow pools 1 thread",
+}
+
+
+def contention(controller, partitions, repeats: int) -> None:
+    """Each way of :data:`CONTENTION` ``repeats`` times, in a rotated order each round; per
+    way the median over rounds of rows per CPU-second of the process and of the task's thread,
+    each against the same round's in-process run (median, min and max of the ratio)."""
+    import statistics
+
+    ways = list(CONTENTION)
+    seen: dict[str, list[dict]] = {w: [] for w in ways}
+    for r in range(repeats):
+        for way in ways[r % len(ways) :] + ways[: r % len(ways)]:
+            seen[way].append(_contention_run(controller, partitions, way))
+    print(
+        "\n| run | rounds | rows per CPU-s (process) | vs in process | rows per CPU-s (task "
+        "thread) | vs in process | wall (s) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for way in ways:
+        runs = seen[way]
+        process = [x["rows"] / x["cpu"] for x in runs]
+        thread = [x["rows"] / x["thread_cpu"] for x in runs]
+        base_p = [x["rows"] / x["cpu"] for x in seen["serial"]]
+        base_t = [x["rows"] / x["thread_cpu"] for x in seen["serial"]]
+        rp = [a / b for a, b in zip(process, base_p, strict=True)]
+        rt = [a / b for a, b in zip(thread, base_t, strict=True)]
+        print(
+            f"| {CONTENTION[way]} | {len(runs)} | {statistics.median(process):,.0f} | "
+            f"{statistics.median(rp):.2f} ({min(rp):.2f}–{max(rp):.2f}) | "
+            f"{statistics.median(thread):,.0f} | {statistics.median(rt):.2f} "
+            f"({min(rt):.2f}–{max(rt):.2f}) | {statistics.median(x['wall'] for x in runs):.1f} |"
+        )
+    print(f"\nload average at the end {_load()}")
 
 
 def _binary(binary, controller, partition) -> dict:
@@ -134,10 +250,22 @@ def main() -> None:
     ap.add_argument("--controller", required=True)
     ap.add_argument("--binary", default="target/release/fdcontrol-replay")
     ap.add_argument("--big-gb", type=float, default=0.0)
+    ap.add_argument(
+        "--contention",
+        type=int,
+        default=0,
+        metavar="ROUNDS",
+        help="only the contention table: in process, 2 plain processes and 2-worker "
+        "LocalClusters (as the fleet replay makes them, profiler on, Arrow pools at 1 thread), "
+        "ROUNDS rounds",
+    )
     args = ap.parse_args()
     controller = str(Path(args.controller).resolve())
     partitions = discover(args.logs)
     print(f"{len(partitions)} partitions, {os.cpu_count()} cores, load average {_load()}")
+    if args.contention > 0:
+        contention(controller, partitions, args.contention)
+        return
     runs = {
         "in process (baseline)": _run(controller, args.logs, "serial"),
         "LocalCluster, 1 worker": _run(controller, args.logs, "local", 1),
