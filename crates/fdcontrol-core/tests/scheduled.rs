@@ -98,6 +98,39 @@ fn reference_step(m: &ControllerMatrices, x: &[f64], y: &[f64]) -> (Vec<f64>, Ve
     )
 }
 
+/// The rounding scales of [`reference_step`]'s `(u, r, x_next)` at `theta`: per entry the sum of
+/// the magnitudes of its terms, with each matrix entry the larger magnitude of the two
+/// breakpoints' around `theta` (the interpolation rounds on that scale) and `u` entering `r`
+/// and `x_next` on its own scale (it is rounded first). A result that cancels to far below
+/// its terms is exact only to this scale.
+fn rounding_scales(s: &Sched, theta: f64, x: &[f64], y: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (j, _) = hat(&s.breakpoints, theta);
+    let k0 = &s.forms[j];
+    let k1 = s.forms.get(j + 1).unwrap_or(k0);
+    let big = |a: &DMatrix<f64>, b: &DMatrix<f64>| a.abs().zip_map(&b.abs(), f64::max);
+    let x = DMatrix::from_iterator(x.len(), 1, x.iter().map(|v| v.abs()));
+    let y = DMatrix::from_iterator(y.len(), 1, y.iter().map(|v| v.abs()));
+    let u = big(&k0.c, &k1.c) * &x + big(&k0.d, &k1.d) * &y;
+    let r =
+        big(&k0.c_r, &k1.c_r) * &x + big(&k0.d_ru, &k1.d_ru) * &u + big(&k0.d_ry, &k1.d_ry) * &y;
+    let next = big(&k0.a, &k1.a) * &x + big(&k0.b_u, &k1.b_u) * &u + big(&k0.b_y, &k1.b_y) * &y;
+    (
+        u.as_slice().to_vec(),
+        r.as_slice().to_vec(),
+        next.as_slice().to_vec(),
+    )
+}
+
+/// The largest difference of `got` and `want`, each entry relative to its rounding scale.
+fn scaled_diff(got: &[f64], want: &[f64], scale: &[f64]) -> f64 {
+    assert!(got.len() == want.len() && want.len() == scale.len());
+    got.iter()
+        .zip(want)
+        .zip(scale)
+        .map(|((g, w), s)| (g - w).abs() / s.max(1e-300))
+        .fold(0.0, f64::max)
+}
+
 /// Eq. (4) open loop one sample: `(u, r, x_next)` with matrices `m` from state `x`, the
 /// measurement `y` and the applied control `u_in` (the controller's own `u` only reported).
 fn reference_open_step(
@@ -338,14 +371,12 @@ proptest! {
             let y = rng.vector(ny);
             counts.add(s.k.step(theta, &y, &mut u, &mut r).unwrap());
             let (u_ref, r_ref, x_ref) = reference_step(&at(&s, theta), &x, &y);
-            for (got, want) in [(&u, &u_ref), (&r, &r_ref)] {
-                if !got.is_empty() {
-                    prop_assert!(rel_diff(got, want) < 1e-12);
-                }
-            }
-            if n > 0 {
-                prop_assert!(rel_diff(s.k.state(), &x_ref) < 1e-12);
-            }
+            // relative to the sizes of the terms: an output that cancels to 1e-5 of its terms
+            // is exact to rounding of the terms, not of itself (seed 15648172653909512578)
+            let (u_scale, r_scale, x_scale) = rounding_scales(&s, theta, &x, &y);
+            prop_assert!(scaled_diff(&u, &u_ref, &u_scale) < 1e-12);
+            prop_assert!(scaled_diff(&r, &r_ref, &r_scale) < 1e-12);
+            prop_assert!(scaled_diff(s.k.state(), &x_ref, &x_scale) < 1e-12);
             x = s.k.state().to_vec();
         }
         prop_assert_eq!(counts, want);
