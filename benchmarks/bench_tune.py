@@ -207,9 +207,22 @@ def _tuned_row(plants, nominal, multimodel, channel, bound, home, extent, max_it
     return (name, tuned.controller, "yes" if tuned.certified else "NO", seconds), note
 
 
+def _measure(plants, controller) -> tuple[np.ndarray, list]:
+    """Sections 4 and 5's measures of a design, as the robustness step takes them: the
+    fault-free residual error RMS at the nominal point (mm, front / rear; ``grid_point``) and
+    its weighted-loop certificate on every plant of the grid (``certify_weighted``)."""
+    from fdcontrol.weighted.design import certify_weighted
+    from fdcontrol_railway import track
+    from fdcontrol_railway.studies.operating_range import grid_point
+
+    error = 1e3 * np.asarray(grid_point(controller, 0.0, track.TRAIN_SPEED).residual_error_rms)
+    return error, [certify_weighted(p.augmented, controller) for p in plants]
+
+
 @dataclass(frozen=True)
 class _Grid:
-    """Sections 4 and 5's operating grid and today's two designs on it, with their seconds."""
+    """Sections 4 and 5's operating grid and today's two designs on it, with their seconds
+    and their measures (:func:`_measure`)."""
 
     points: list
     plants: list
@@ -218,6 +231,18 @@ class _Grid:
     nominal_seconds: float
     multimodel: object
     multimodel_seconds: float
+    nominal_measure: tuple
+    multimodel_measure: tuple
+
+    @property
+    def base_error(self) -> float:
+        """The nominal design's larger residual error RMS (mm): the ratios' base."""
+        return float(np.max(self.nominal_measure[0]))
+
+    @property
+    def base_gamma(self) -> float:
+        """Today's multi-model design's γ worst over the grid: the ratios' base."""
+        return max(c.gamma_verified for c in self.multimodel_measure[1])
 
 
 @functools.cache
@@ -242,18 +267,17 @@ def _grid() -> _Grid:
     multimodel = synthesize_multimodel(design_vertices(), max_iterations=MULTIMODEL_ITERATIONS)
     t_mm = time.perf_counter() - t0
     home = points.index((0.0, track.TRAIN_SPEED))
-    return _Grid(points, plants, home, nominal, t_nominal, multimodel, t_mm)
+    measures = (_measure(plants, nominal), _measure(plants, multimodel.controller))
+    return _Grid(points, plants, home, nominal, t_nominal, multimodel, t_mm, *measures)
 
 
 def residual_bound(max_iterations: int, extents=RESIDUAL_EXTENTS) -> None:
-    from fdcontrol.weighted.design import certify_weighted
     from fdcontrol_railway import track
     from fdcontrol_railway.studies.operating_range import (
         LOADS,
         MULTIMODEL_ITERATIONS,
         SPEEDS,
         design_vertices,
-        grid_point,
     )
 
     print("## 4. A hard bound on the residual channel (issue 25, item 2)\n")
@@ -281,13 +305,12 @@ def residual_bound(max_iterations: int, extents=RESIDUAL_EXTENTS) -> None:
             notes.append(note)
             cases.append((channel, extent))
     measured = []
-    for name, k, certified, seconds in rows:
-        error = 1e3 * np.asarray(grid_point(k, 0.0, track.TRAIN_SPEED).residual_error_rms)
-        gamma = [certify_weighted(p.augmented, k) for p in plants]
+    for index, (name, k, certified, seconds) in enumerate(rows):
+        known = (grid.nominal_measure, grid.multimodel_measure)
+        error, gamma = known[index] if index < len(known) else _measure(plants, k)
         gains = [[_block_gain(p.augmented, k, c) for p in plants] for c in RESIDUAL_CHANNELS]
         measured.append((name, error, gamma, gains, certified, seconds))
-    base_error = float(np.max(measured[0][1]))
-    base_gamma = max(c.gamma_verified for c in measured[1][2])
+    base_error, base_gamma = grid.base_error, grid.base_gamma
     print(
         f"Grid: loads {', '.join(f'{x:g}' for x in LOADS)} x speeds "
         f"{', '.join(f'{v:g}' for v in SPEEDS)} m/s ({len(plants)} points, all of them design "
@@ -332,12 +355,11 @@ def residual_bound(max_iterations: int, extents=RESIDUAL_EXTENTS) -> None:
 
 
 def residual_tradeoff(max_iterations: int, steps: int, origin: str = "nominal") -> None:
-    """Section 5: the nominal-point residual bound swept from today's multi-model design's
-    value down to item 2's (1.2 x the nominal design's), ``fdcontrol.tuning.tradeoff``."""
+    """Section 5: the nominal-point residual bound swept between item 2's (1.2 x the nominal
+    design's) and today's multi-model design's value, ``fdcontrol.tuning.tradeoff``:
+    loosening from the nominal design (``origin="nominal"``) or tightening from the
+    multi-model design (``"multimodel"``)."""
     from fdcontrol.tuning import tradeoff
-    from fdcontrol.weighted.design import certify_weighted
-    from fdcontrol_railway import track
-    from fdcontrol_railway.studies.operating_range import grid_point
 
     print("## 5. A trade-off sweep of the nominal residual bound (issue 25, item 2)\n")
     grid = _grid()
@@ -359,10 +381,7 @@ def residual_tradeoff(max_iterations: int, steps: int, origin: str = "nominal") 
     t0 = time.perf_counter()
     sweep = tradeoff(plants, goals, 1, bounds, start=start, max_iterations=max_iterations)
     seconds = time.perf_counter() - t0
-    base_error = 1e3 * float(np.max(grid_point(nominal, 0.0, track.TRAIN_SPEED).residual_error_rms))
-    base_gamma = max(
-        certify_weighted(p.augmented, multimodel.controller).gamma_verified for p in plants
-    )
+    base_error, base_gamma = grid.base_error, grid.base_gamma
     print(
         f"Grid and measures as in section 4. Bound on ‖W_e T_e,(d,f)‖∞ at the nominal point "
         f"only, between 1.2 x the nominal design's ({target:.4g}) and today's multi-model "
@@ -376,9 +395,8 @@ def residual_tradeoff(max_iterations: int, steps: int, origin: str = "nominal") 
     )
     print("|---|---|---|---|---|---|---|---|")
     for p in sweep:
-        k = p.tuned.controller
-        error = 1e3 * np.asarray(grid_point(k, 0.0, track.TRAIN_SPEED).residual_error_rms)
-        gamma = max(certify_weighted(q.augmented, k).gamma_verified for q in plants)
+        error, certs = _measure(plants, p.tuned.controller)
+        gamma = max(c.gamma_verified for c in certs)
         print(
             f"| {p.bound:.4g} | {'yes' if p.certified else 'NO'} | {p.value:.4g} | "
             f"{error[0]:.4g} / {error[1]:.4g} | {float(np.max(error)) / base_error:.3f} | "

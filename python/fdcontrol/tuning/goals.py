@@ -204,6 +204,8 @@ class ControllerPoles:
             raise ParameterError(f"`margin` must be >= 0, got {self.margin!r}")
 
     bound = 0.0
+    #: The controller's own poles: one goal for every plant, never restricted to some.
+    plants = None
 
     @property
     def label(self) -> str:
@@ -226,5 +228,4 @@ def is_objective(goal: Goal) -> bool:
 
 def applies(goal: Goal, plant: int) -> bool:
     """Whether ``goal`` is evaluated on plant index ``plant`` (its ``plants``, else every one)."""
-    chosen = getattr(goal, "plants", None)
-    return chosen is None or plant in chosen
+    return goal.plants is None or plant in goal.plants

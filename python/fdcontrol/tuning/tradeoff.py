@@ -8,10 +8,9 @@ meets its bound, and the points trace how much the objectives gain as the bound 
 (Tightening from a start that misses the bounds by orders of magnitude works less well: while
 a hard goal is violated the merit trades the objectives for the violation; ``python
 benchmarks/bench_tune.py --only tradeoff [--tradeoff-from multimodel]`` measures both on the
-railway grid.) Every
-point is certified by :func:`~fdcontrol.tuning.tuner.tune`'s independent certificates; a bound
-that is not met is a point with ``certified = False`` and the best controller found, and the
-sweep goes on from it.
+railway grid.) Every point is certified by :func:`~fdcontrol.tuning.tuner.tune`'s independent
+certificates; a bound that is not met is a point with ``certified = False`` and the best
+controller found, and the sweep goes on from it.
 """
 
 from __future__ import annotations
@@ -33,10 +32,14 @@ class TradeoffPoint:
 
     bound: float
     tuned: Tuned
-    certified: bool
     objectives: dict[str, float]
     #: The swept goal's worst certified value over the plants it applies to.
     value: float
+
+    @property
+    def certified(self) -> bool:
+        """Every hard goal (the swept one at ``bound`` among them) met on every plant."""
+        return self.tuned.certified
 
 
 def tradeoff(
@@ -90,14 +93,12 @@ def tradeoff(
             if exc.best is None:
                 raise
             tuned = exc.best
-        label = trial[goal].label
         out.append(
             TradeoffPoint(
                 bound=bound,
                 tuned=tuned,
-                certified=tuned.certified,
                 objectives={g.label: tuned.worst(g.label) for g in objectives},
-                value=tuned.worst(label),
+                value=tuned.worst(swept.label),
             )
         )
     return out

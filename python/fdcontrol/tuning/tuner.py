@@ -385,7 +385,7 @@ def _compile(plants: list[DesignPlant], goals, k0: ControllerMatrices, family, d
             f"{q.C2.shape[0]} and {q.B2.shape[1]}"
         )
     for g in goals:
-        outside = [i for i in getattr(g, "plants", None) or () if i >= len(problems)]
+        outside = [i for i in g.plants or () if i >= len(problems)]
         if outside:
             raise InputError(
                 f"goal {g.label!r}: `plants` {list(outside)} out of range (there are "
@@ -552,7 +552,7 @@ def _check_points(setup: _Setup, x: np.ndarray, goals, family: Family, dt) -> li
         k, _ = setup.schedule.at(x, float(theta))
         for plant in at_point(family, float(theta), dt, index):
             for g in goals:
-                if getattr(g, "plants", None) is not None:
+                if g.plants is not None:
                     continue  # a goal on chosen design plants is not checked between them
                 c = GoalOnPlant(g, plant.problem, plant.names, k.n).certify(k)
                 out.append(GoalReport(g.label, index, float(theta), c.value, c.bound, c.ok, False))
